@@ -1,0 +1,245 @@
+"""Turn the symbolic model into CasADi functions, C sources and a manifest.
+
+``python -m derive`` (``make derive``) calls :func:`write_generated`.  The
+output is deterministic: the same ``derive/`` sources give the same bytes.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import casadi as ca
+import sympy as sp
+
+from derive.dynamics import Dynamics, bias, build_dynamics
+from derive.model import Model, build_model
+from derive.symbols import COORDINATES, INPUTS, PARAMETER_LAYOUT, VELOCITIES
+from derive.to_casadi import SympyToSX
+
+DERIVE_DIR = Path(__file__).resolve().parent
+LIBRARY = "spacemanip_model"
+
+
+def cholesky_solve(M: ca.SX, B: ca.SX) -> ca.SX:
+    """Solve ``M X = B`` for symmetric positive definite ``M`` (never ``M⁻¹`` symbolically)."""
+    R = ca.chol(M)  # upper triangular, M = Rᵀ R
+    n = M.shape[0]
+    Y = ca.SX(n, B.shape[1])
+    for i in range(n):
+        acc = B[i, :]
+        for k in range(i):
+            acc = acc - R[k, i] * Y[k, :]
+        Y[i, :] = acc / R[i, i]
+    X = ca.SX(n, B.shape[1])
+    for i in reversed(range(n)):
+        acc = Y[i, :]
+        for k in range(i + 1, n):
+            acc = acc - R[i, k] * X[k, :]
+        X[i, :] = acc / R[i, i]
+    return X
+
+
+@dataclass(frozen=True)
+class Signature:
+    """Names and shapes of one generated function's inputs and outputs."""
+
+    inputs: tuple[tuple[str, tuple[int, int]], ...]
+    outputs: tuple[tuple[str, tuple[int, int]], ...]
+
+
+def build_functions(m: Model, d: Dynamics) -> list[ca.Function]:
+    """The exported functions, in a fixed order.
+
+    Inputs are among ``q`` (10), ``z`` (9), ``u`` (5: τ0 in the base frame, τ1,
+    f2), ``f_ee`` (6: force and torque on the end effector at its contact point,
+    inertial), ``a_ref`` (6: the contact point's inertial acceleration and the
+    end effector's angular acceleration that the constraint imposes) and ``p``.
+    """
+    s = m.s
+    q = ca.SX.sym("q", len(COORDINATES))
+    z = ca.SX.sym("z", len(VELOCITIES))
+    u = ca.SX.sym("u", len(INPUTS))
+    p = ca.SX.sym("p", s.p.rows)
+    f_ee = ca.SX.sym("f_ee", 6)
+    a_ref = ca.SX.sym("a_ref", 6)
+    leaves = {**dict(zip(s.q, ca.vertsplit(q))), **dict(zip(s.z, ca.vertsplit(z)))}
+    leaves.update(zip(s.u, ca.vertsplit(u)))
+    leaves.update(zip(s.p, ca.vertsplit(p)))
+    sx = SympyToSX(leaves)
+
+    M_full = sx(m.mass_matrix)
+    # Mirror the upper triangle: the lower one is the same sums in other orders, computed twice.
+    M = ca.SX(9, 9)
+    for i in range(9):
+        for j in range(i, 9):
+            M[i, j] = M_full[i, j]
+            M[j, i] = M_full[i, j]
+    qd = sx(m.qdot)
+
+    def rate_of(e: ca.SX) -> ca.SX:
+        return ca.jtimes(e, q, qd)  # forward-mode AD: (∂e/∂q) q̇
+
+    V = {i: sx(v) for i, v in m.body_velocity.items()}
+    W = {i: sx(w) for i, w in m.body_rate.items()}
+    h = bias(V, W, {i: sx(x) for i, x in d.mass.items()}, {i: sx(x) for i, x in d.inertia.items()}, z, rate_of)
+    Jee = sx(m.ee_jacobian)
+    Jdz = rate_of(Jee @ z)
+    Q = sx(d.generalized_force)
+    T = sx(d.kinetic_energy)
+    U_spring = sx(d.spring_energy)
+    rot3 = sx(m.body_rotation[3])
+
+    zdot = cholesky_solve(M, Q - h + Jee.T @ f_ee)
+
+    # Constrained dynamics: M ż = Q − h + Jeeᵀ λ, Jee ż + J̇ee z = a_ref.
+    Y = cholesky_solve(M, ca.horzcat(Jee.T, Q - h))
+    S = Jee @ Y[:, :6]
+    lam_inertial = cholesky_solve(S, a_ref - Jdz - Jee @ Y[:, 6])
+    zdot_c = Y[:, 6] + Y[:, :6] @ lam_inertial
+    R3 = ca.diagcat(rot3, rot3)
+    lam_frame3 = R3.T @ lam_inertial  # [λr; λθ] in the end-effector frame, as in Eqs. (3)–(7)
+
+    def F(name: str, ins: list[tuple[str, ca.SX]], outs: list[tuple[str, ca.SX]]) -> ca.Function:
+        return ca.Function(
+            name,
+            [v for _, v in ins],
+            [ca.densify(v) for _, v in outs],
+            [n for n, _ in ins],
+            [n for n, _ in outs],
+            {"cse": True},
+        )
+
+    Iq, Iz, Iu, Ip = ("q", q), ("z", z), ("u", u), ("p", p)
+    return [
+        F("mass_matrix", [Iq, Ip], [("M", M)]),
+        F("bias", [Iq, Iz, Ip], [("h", h)]),
+        F("generalized_momentum", [Iq, Iz, Ip], [("L", M @ z)]),
+        F("generalized_force", [Iq, Iz, Iu, ("f_ee", f_ee), Ip], [("Q", Q + Jee.T @ f_ee)]),
+        F("forward_dynamics", [Iq, Iz, Iu, ("f_ee", f_ee), Ip], [("zdot", zdot)]),
+        F("constrained_dynamics", [Iq, Iz, Iu, ("a_ref", a_ref), Ip], [("zdot", zdot_c), ("lam", lam_frame3)]),
+        F("qdot", [Iq, Iz], [("qdot", qd)]),
+        F("system_momentum", [Iq, Iz, Ip], [("P", sx(d.linear_momentum)), ("H", sx(d.angular_momentum))]),
+        F("kinetic_energy", [Iq, Iz, Ip], [("T", T)]),
+        F("total_energy", [Iq, Iz, Ip], [("E", T + U_spring)]),
+        F("ee_pose", [Iq, Ip], [("position", sx(m.contact_position)), ("rotation", rot3)]),
+        F("ee_jacobian", [Iq, Ip], [("J", Jee)]),
+        F("ee_bias_acceleration", [Iq, Iz, Ip], [("Jdot_z", Jdz)]),
+    ]
+
+
+def signature(f: ca.Function) -> Signature:
+    """The names and shapes of ``f``'s inputs and outputs."""
+    ins = tuple((f.name_in(i), tuple(f.size_in(i))) for i in range(f.n_in()))
+    outs = tuple((f.name_out(i), tuple(f.size_out(i))) for i in range(f.n_out()))
+    return Signature(inputs=ins, outputs=outs)
+
+
+def batch_wrapper(f: ca.Function) -> str:
+    """C source of ``<name>_batch``: one call evaluates ``f`` at ``n`` states.
+
+    Argument and result ``k`` of state ``j`` start at ``arg[k] + j*arg_stride[k]``;
+    a stride of 0 shares an input (the parameters) across the batch.
+    """
+    name = f.name()
+    return f"""
+CASADI_SYMBOL_EXPORT int {name}_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride,
+    casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w) {{
+  const casadi_real* a[{f.n_in()}];
+  casadi_real* r[{f.n_out()}];
+  casadi_int j, k;
+  for (j = 0; j < n; ++j) {{
+    for (k = 0; k < {f.n_in()}; ++k) a[k] = arg[k] + j * arg_stride[k];
+    for (k = 0; k < {f.n_out()}; ++k) r[k] = res[k] + j * res_stride[k];
+    if ({name}(a, r, iw, w, 0)) return 1;
+  }}
+  return 0;
+}}
+"""
+
+
+def derive_sha256() -> str:
+    """Hash of ``derive/``'s Python sources, in a fixed order."""
+    digest = hashlib.sha256()
+    for path in sorted(DERIVE_DIR.glob("*.py")):
+        digest.update(path.name.encode())
+        digest.update(path.read_bytes())
+    return digest.hexdigest()
+
+
+def write_generated(out_dir: Path) -> dict:
+    """Derive the model and write C sources, serialized functions and ``MANIFEST.json``.
+
+    Files are written to a temporary folder and moved into place only when
+    all of them exist, so a failure leaves ``out_dir`` as it was.
+    """
+    t0 = time.perf_counter()
+    model = build_model()
+    dyn = build_dynamics(model)
+    t_sympy = time.perf_counter() - t0
+    functions = build_functions(model, dyn)
+    t_casadi = time.perf_counter() - t0 - t_sympy
+
+    out_dir = Path(out_dir)
+    tmp = out_dir.with_name(out_dir.name + ".tmp")
+    if tmp.exists():
+        for f in tmp.iterdir():
+            f.unlink()
+    tmp.mkdir(parents=True, exist_ok=True)
+
+    cg = ca.CodeGenerator(f"{LIBRARY}.c", {"with_header": True, "casadi_real": "double", "casadi_int": "long long int"})
+    for f in functions:
+        cg.add(f)
+    cwd = os.getcwd()
+    try:
+        os.chdir(tmp)
+        cg.generate()
+    finally:
+        os.chdir(cwd)
+    with open(tmp / f"{LIBRARY}.c", "a", encoding="utf-8") as src:
+        src.write("\n/* Batch evaluation, written by derive/codegen.py. */\n")
+        for f in functions:
+            src.write(batch_wrapper(f))
+    with open(tmp / f"{LIBRARY}.h", "a", encoding="utf-8") as hdr:
+        for f in functions:
+            hdr.write(
+                f"int {f.name()}_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, "
+                "casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);\n"
+            )
+    for f in functions:
+        (tmp / f"{f.name()}.casadi").write_text(f.serialize(), encoding="utf-8")
+
+    files = sorted(p.name for p in tmp.iterdir())
+    manifest = {
+        "derive_sha256": derive_sha256(),
+        "library": LIBRARY,
+        "casadi_version": ca.__version__,
+        "sympy_version": sp.__version__,
+        "coordinates": list(COORDINATES),
+        "velocities": list(VELOCITIES),
+        "inputs": list(INPUTS),
+        "parameters": [{"name": n, "size": k} for n, k in PARAMETER_LAYOUT],
+        "functions": {
+            f.name(): {
+                "inputs": [[n, list(sh)] for n, sh in signature(f).inputs],
+                "outputs": [[n, list(sh)] for n, sh in signature(f).outputs],
+                "instructions": int(f.n_instructions()),
+            }
+            for f in functions
+        },
+        "files": {name: hashlib.sha256((tmp / name).read_bytes()).hexdigest() for name in files},
+    }
+    (tmp / "MANIFEST.json").write_text(json.dumps(manifest, indent=2, sort_keys=True) + "\n", encoding="utf-8")
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    for old in out_dir.iterdir():
+        if old.is_file():
+            old.unlink()
+    for new in tmp.iterdir():
+        new.replace(out_dir / new.name)
+    tmp.rmdir()
+    return {"seconds_sympy": t_sympy, "seconds_casadi": t_casadi, "seconds": time.perf_counter() - t0}

@@ -1,0 +1,331 @@
+"""Load the functions that ``make derive`` wrote to ``generated/``.
+
+Two interchangeable back ends with the same numbers:
+
+- ``compiled``: the C sources are built once into a shared library in a cache
+  keyed by the sources' hash and called through ``ctypes`` (about a
+  microsecond of overhead per call instead of CasADi's ~20 µs);
+- ``serialized``: the serialized CasADi functions, used where no C compiler
+  exists (one warning says so).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import json
+import os
+import platform
+import shutil
+import subprocess
+import tempfile
+import warnings
+from functools import cache
+from itertools import pairwise
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+GENERATED = Path(os.environ.get("SPACEMANIP_GENERATED", Path(__file__).resolve().parent.parent / "generated"))
+# IEEE semantics kept (no -ffast-math); -march=native is safe because the cache key includes the host.
+CFLAGS = ("-O3", "-march=native", "-fno-math-errno", "-fno-trapping-math", "-fPIC", "-shared")
+
+Shape = tuple[int, int]
+
+
+@cache
+def manifest() -> dict:
+    """``generated/MANIFEST.json``: parameter order and function signatures."""
+    path = GENERATED / "MANIFEST.json"
+    if not path.exists():
+        raise FileNotFoundError(f"{path} is missing: run 'make derive'")
+    return json.loads(path.read_text(encoding="utf-8"))
+
+
+def parameter_layout() -> list[tuple[str, int]]:
+    """(dotted name, size) of each entry block of the parameter vector ``p``."""
+    return [(e["name"], e["size"]) for e in manifest()["parameters"]]
+
+
+def cache_dir() -> Path:
+    """Where compiled libraries live: ``$SPACEMANIP_CACHE`` or ``~/.cache/spacemanip``."""
+    return Path(os.environ.get("SPACEMANIP_CACHE", Path.home() / ".cache" / "spacemanip"))
+
+
+def compiler() -> str | None:
+    """The C compiler to use (``$CC``, ``cc`` or ``gcc``), or None when there is none."""
+    for name in (os.environ.get("CC"), "cc", "gcc"):
+        if name and shutil.which(name):
+            return name
+    return None
+
+
+def _cpu_model() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith(("model name", "flags")):
+                return line
+    except OSError:
+        pass
+    return ""
+
+
+@cache
+def compiled_library() -> Path:
+    """Build ``generated/`` into a shared library once; return its path.
+
+    The build goes to a temporary name and is renamed into place, so processes
+    that start together never load a half-written library.
+    """
+    lib = manifest()["library"]
+    src, hdr = GENERATED / f"{lib}.c", GENERATED / f"{lib}.h"
+    host = " ".join(platform.uname()) + _cpu_model()
+    key = src.read_bytes() + hdr.read_bytes() + " ".join(CFLAGS).encode() + host.encode()
+    digest = hashlib.sha256(key).hexdigest()[:16]
+    target = cache_dir() / digest / f"{lib}.so"
+    if target.exists():
+        return target
+    cc = compiler()
+    if cc is None:
+        raise RuntimeError("no C compiler found (tried $CC, cc, gcc)")
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(suffix=".so", dir=target.parent)
+    os.close(fd)
+    try:
+        subprocess.run([cc, *CFLAGS, str(src), "-o", tmp, "-lm"], check=True, capture_output=True, text=True)
+        os.replace(tmp, target)
+    except subprocess.CalledProcessError as exc:
+        raise RuntimeError(f"compiling {src} failed:\n{exc.stderr}") from None
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return target
+
+
+class GeneratedFunction:
+    """One generated function: numpy in, numpy out, shapes checked.
+
+    Vectors are passed and returned as 1-D arrays, matrices as 2-D.  Inputs
+    named in ``pinned`` are bound once (the parameter vector) and left out of
+    the calls.  Not safe to call from several threads at once: each instance
+    owns its buffers.
+    """
+
+    def __init__(self, name: str, pinned: dict[str, np.ndarray] | None = None):
+        sig = manifest()["functions"][name]
+        self.name = name
+        self.signature: list[tuple[str, Shape]] = [(n, tuple(s)) for n, s in sig["inputs"]]
+        self.outputs: list[tuple[str, Shape]] = [(n, tuple(s)) for n, s in sig["outputs"]]
+        pinned = dict(pinned or {})
+        unknown = set(pinned) - {n for n, _ in self.signature}
+        if unknown:
+            raise KeyError(f"{name} has no input {sorted(unknown)[0]!r}")
+        self.pinned = {
+            k: self._column_major(k, self._shape(k), np.asarray(v, dtype=float), batch=False)[0]
+            for k, v in pinned.items()
+        }
+        self.inputs = [(n, s) for n, s in self.signature if n not in self.pinned]
+        self._want = [(s[0],) if s[1] == 1 else s for _, s in self.inputs]
+
+    def _shape(self, name: str) -> Shape:
+        return dict(self.signature)[name]
+
+    def _column_major(self, name: str, shape: Shape, a: np.ndarray, batch: bool) -> tuple[np.ndarray, bool]:
+        """Check ``a`` against ``shape``; return it in CasADi's column-major layout and whether it is batched."""
+        want = (shape[0],) if shape[1] == 1 else shape
+        batched = batch and a.ndim == len(want) + 1 and a.shape[1:] == want
+        if not batched and a.shape != want and not (shape[1] == 1 and a.shape == shape):
+            extra = f" or (n, {', '.join(map(str, want))})" if batch else ""
+            raise ValueError(f"{self.name}: {name} must have shape {want}{extra}, got {a.shape}")
+        if len(want) == 2:
+            a = np.swapaxes(a, -1, -2)
+        return np.ascontiguousarray(a, dtype=float), batched
+
+    def _full(self, args: tuple) -> list[np.ndarray]:
+        """All inputs in signature order, pinned ones included."""
+        it = iter(args)
+        return [self.pinned[n] if n in self.pinned else next(it) for n, _ in self.signature]
+
+    def _arity(self, args: tuple) -> None:
+        if len(args) != len(self.inputs):
+            names = ", ".join(n for n, _ in self.inputs)
+            raise TypeError(f"{self.name}({names}) takes {len(self.inputs)} arguments, got {len(args)}")
+
+    def __call__(self, *args: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Evaluate at one point; returns one array per output (NaN in gives NaN out)."""
+        self._arity(args)
+        flat = [
+            self._column_major(n, s, np.asarray(a, dtype=float), batch=False)[0] for (n, s), a in zip(self.inputs, args)
+        ]
+        return self._evaluate(self._full(tuple(flat)))
+
+    def batch(self, *args: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Evaluate at many points: inputs of shape (n, ...), or unbatched ones shared by all."""
+        self._arity(args)
+        checked = [
+            self._column_major(n, s, np.asarray(a, dtype=float), batch=True) for (n, s), a in zip(self.inputs, args)
+        ]
+        sizes = {a.shape[0] for a, b in checked if b}
+        if len(sizes) > 1:
+            raise ValueError(f"{self.name}: batched inputs have different numbers of states {sorted(sizes)}")
+        flat = self._full(tuple(a for a, _ in checked))
+        shared = self._full(tuple(not b for _, b in checked))
+        shared = [True if n in self.pinned else s for (n, _), s in zip(self.signature, shared)]
+        if not sizes:
+            out = tuple(r[None] for r in self._evaluate(flat))
+        else:
+            out = self._evaluate_batch(flat, shared, sizes.pop())
+        return out
+
+    def _shape_out(self, flat: np.ndarray, shape: Shape, n: int | None) -> np.ndarray:
+        rows, cols = shape
+        if n is None:
+            return flat.reshape(rows) if cols == 1 else flat.reshape(cols, rows).T
+        return flat.reshape(n, rows) if cols == 1 else flat.reshape(n, cols, rows).transpose(0, 2, 1)
+
+    def _evaluate(self, flat: list[np.ndarray]) -> tuple[np.ndarray, ...]:
+        raise NotImplementedError
+
+    def _evaluate_batch(self, flat: list[np.ndarray], shared: list[bool], n: int) -> tuple[np.ndarray, ...]:
+        raise NotImplementedError
+
+
+class CompiledFunction(GeneratedFunction):
+    """A generated function called in the compiled library through ``ctypes``.
+
+    Inputs are copied into buffers whose addresses are fixed once: a copy
+    costs less than asking numpy for a fresh array's address.
+    """
+
+    def __init__(self, name: str, library: ctypes.CDLL, pinned: dict[str, np.ndarray] | None = None):
+        super().__init__(name, pinned)
+        self._f = getattr(library, name)
+        self._f.restype = ctypes.c_int
+        self._batch = getattr(library, f"{name}_batch")
+        self._batch.restype = ctypes.c_int
+        sizes = [ctypes.c_longlong() for _ in range(4)]
+        getattr(library, f"{name}_work")(*[ctypes.byref(s) for s in sizes])
+        self._iw = np.zeros(max(sizes[2].value, 1), dtype=np.int64)
+        self._w = np.zeros(max(sizes[3].value, 1), dtype=float)
+        self._numel = [r * c for _, (r, c) in self.outputs]
+        # One buffer for the free inputs and one for the outputs: the arguments'
+        # pointers are offsets into them, fixed for the life of the instance.
+        self._free = [i for i, (n, _) in enumerate(self.signature) if n not in self.pinned]
+        sizes_in = [r * c for _, (r, c) in self.signature]
+        self._buf = np.zeros(sum(sizes_in[i] for i in self._free))
+        self._in: list[np.ndarray] = []
+        offset = 0
+        for i, (n, _) in enumerate(self.signature):
+            if n in self.pinned:
+                self._in.append(self.pinned[n])
+            else:
+                self._in.append(self._buf[offset : offset + sizes_in[i]])
+                offset += sizes_in[i]
+        self._outbuf = np.zeros(sum(self._numel))
+        bounds = np.cumsum([0, *self._numel])
+        self._slices = [slice(a, b) for a, b in pairwise(bounds)]
+        self._out = [self._outbuf[s] for s in self._slices]
+        self._vector_out = all(c == 1 for _, (_, c) in self.outputs)
+        self._arg = (ctypes.c_void_p * max(sizes[0].value, len(self._in)))(*[a.ctypes.data for a in self._in])
+        self._res = (ctypes.c_void_p * max(sizes[1].value, len(self._out)))(*[o.ctypes.data for o in self._out])
+        # Pre-built ctypes objects: converting them per call costs more than the C body.
+        addresses = (ctypes.addressof(self._arg), ctypes.addressof(self._res), self._iw.ctypes.data)
+        addresses += (self._w.ctypes.data,)
+        self._ptrs = (*(ctypes.c_void_p(a) for a in addresses), ctypes.c_int(0))
+
+    def __call__(self, *args: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Evaluate at one point; returns one array per output (NaN in gives NaN out)."""
+        # The hot path of per-step Python loops: one copy in, one copy out.
+        try:
+            fast = [a.shape for a in args] == self._want
+        except AttributeError:
+            fast = False
+        if not fast:
+            return super().__call__(*args)  # the general path explains or transposes
+        np.concatenate(args, out=self._buf)
+        if self._f(*self._ptrs):
+            raise RuntimeError(f"{self.name}: evaluation failed")
+        out = self._outbuf.copy()
+        if self._vector_out:
+            return tuple(out[s] for s in self._slices)
+        return tuple(self._shape_out(out[s], sh, None) for s, (_, sh) in zip(self._slices, self.outputs))
+
+    def _evaluate(self, flat: list[np.ndarray]) -> tuple[np.ndarray, ...]:
+        for i in self._free:
+            self._in[i][:] = flat[i].reshape(-1)
+        if self._f(*self._ptrs):
+            raise RuntimeError(f"{self.name}: evaluation failed")
+        return tuple(self._shape_out(o.copy(), s, None) for o, (_, s) in zip(self._out, self.outputs))
+
+    def _evaluate_batch(self, flat: list[np.ndarray], shared: list[bool], n: int) -> tuple[np.ndarray, ...]:
+        arg = (ctypes.c_void_p * len(flat))(*[a.ctypes.data for a in flat])
+        stride = (ctypes.c_longlong * len(flat))(*[0 if s else a[0].size for a, s in zip(flat, shared)])
+        outs = [np.empty(n * k) for k in self._numel]
+        res = (ctypes.c_void_p * len(outs))(*[o.ctypes.data for o in outs])
+        rstride = (ctypes.c_longlong * len(outs))(*self._numel)
+        if self._batch(ctypes.c_longlong(n), arg, stride, res, rstride, self._iw.ctypes.data, self._w.ctypes.data):
+            raise RuntimeError(f"{self.name}: batch evaluation failed")
+        return tuple(self._shape_out(o, s, n) for o, (_, s) in zip(outs, self.outputs))
+
+
+class SerializedFunction(GeneratedFunction):
+    """A generated function evaluated by CasADi from its serialized form."""
+
+    def __init__(self, name: str, pinned: dict[str, np.ndarray] | None = None):
+        super().__init__(name, pinned)
+        self._f = ca.Function.deserialize((GENERATED / f"{name}.casadi").read_text(encoding="utf-8"))
+        self._maps: dict[int, ca.Function] = {}
+
+    def _evaluate(self, flat: list[np.ndarray]) -> tuple[np.ndarray, ...]:
+        res = self._f.call([ca.DM(a.reshape(-1)) for a in flat])
+        return tuple(
+            self._shape_out(np.asarray(r).reshape(-1, order="F"), s, None) for r, (_, s) in zip(res, self.outputs)
+        )
+
+    def _evaluate_batch(self, flat: list[np.ndarray], shared: list[bool], n: int) -> tuple[np.ndarray, ...]:
+        if n not in self._maps:
+            self._maps[n] = self._f.map(n)
+        args = []
+        for a, s, (_, (rows, cols)) in zip(flat, shared, self.signature):
+            block = a.reshape(-1) if s else a.reshape(n, -1).reshape(-1)
+            # map() lays the states side by side: a (rows, cols·n) matrix, column-major.
+            args.append(ca.DM(np.tile(block, n) if s else block).reshape((rows, cols * n)))
+        res = self._maps[n].call(args)
+        return tuple(
+            self._shape_out(np.asarray(r).reshape(-1, order="F"), s, n) for r, (_, s) in zip(res, self.outputs)
+        )
+
+
+@cache
+def _library() -> ctypes.CDLL:
+    return ctypes.CDLL(str(compiled_library()))
+
+
+_warned = False
+
+
+def resolve_backend(backend: str = "auto") -> str:
+    """``"compiled"`` or ``"serialized"``; ``"auto"`` picks compiled when a C compiler exists."""
+    global _warned
+    if backend not in ("auto", "compiled", "serialized"):
+        raise ValueError(f"backend: must be 'auto', 'compiled' or 'serialized', got {backend!r}")
+    if backend == "auto":
+        if compiler() is not None:
+            return "compiled"
+        if not _warned:
+            warnings.warn(
+                "no C compiler found: using the serialized CasADi functions (same numbers, slower)", stacklevel=3
+            )
+            _warned = True
+        return "serialized"
+    return backend
+
+
+def load_function(name: str, backend: str = "auto", pinned: dict[str, np.ndarray] | None = None) -> GeneratedFunction:
+    """The generated function ``name`` from the chosen back end, with ``pinned`` inputs bound."""
+    if name not in manifest()["functions"]:
+        raise KeyError(f"no generated function {name!r}; have {', '.join(manifest()['functions'])}")
+    if resolve_backend(backend) == "compiled":
+        return CompiledFunction(name, _library(), pinned)
+    return SerializedFunction(name, pinned)

@@ -1,0 +1,353 @@
+"""Physical parameters: a frozen, validated tree loaded from TOML.
+
+The defaults, ``spacemanip/data/paper.toml``, are the paper's Table 1 plus every
+assumption it leaves out, each with its reason.  Keys ending in ``_deg`` are
+degrees in the file and radians in :class:`Params` (the suffix is dropped).
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+Vector = tuple[float, float, float]
+Range = tuple[float, float]
+
+DEFAULT_PARAMS = "paper.toml"
+
+
+def _number(name: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"{name}: expected a number, got {type(value).__name__} {value!r}")
+    x = float(value)
+    if not math.isfinite(x):
+        raise ValueError(f"{name}: must be finite, got {x}")
+    return x
+
+
+def _numbers(name: str, value: Any, size: int) -> tuple[float, ...]:
+    if not isinstance(value, (list, tuple)) or len(value) != size:
+        raise ValueError(f"{name}: expected a list of {size} numbers, got {value!r}")
+    return tuple(_number(f"{name}[{i}]", v) for i, v in enumerate(value))
+
+
+def positive(name: str, value: Any) -> float:
+    """A finite number > 0."""
+    x = _number(name, value)
+    if x <= 0.0:
+        raise ValueError(f"{name}: must be > 0, got {x}")
+    return x
+
+
+def nonnegative(name: str, value: Any) -> float:
+    """A finite number ≥ 0."""
+    x = _number(name, value)
+    if x < 0.0:
+        raise ValueError(f"{name}: must be >= 0, got {x}")
+    return x
+
+
+def vector(name: str, value: Any) -> Vector:
+    """Three finite numbers."""
+    return _numbers(name, value, 3)  # type: ignore[return-value]
+
+
+def positive_vector(name: str, value: Any) -> Vector:
+    """Three finite numbers > 0."""
+    v = vector(name, value)
+    for i, x in enumerate(v):
+        if x <= 0.0:
+            raise ValueError(f"{name}[{i}]: must be > 0, got {x}")
+    return v
+
+
+def unit_vector(name: str, value: Any) -> Vector:
+    """Three finite numbers of norm 1 (to 1e-6)."""
+    v = vector(name, value)
+    n = math.sqrt(sum(x * x for x in v))
+    if abs(n - 1.0) > 1e-6:
+        raise ValueError(f"{name}: must be a unit vector, got norm {n:.6g}")
+    return tuple(x / n for x in v)  # type: ignore[return-value]
+
+
+def principal_inertia(name: str, value: Any) -> Vector:
+    """Principal moments of a rigid body: positive, each ≤ the sum of the other two."""
+    v = positive_vector(name, value)
+    for i in range(3):
+        others = v[(i + 1) % 3] + v[(i + 2) % 3]
+        if v[i] > others * (1.0 + 1e-12):
+            raise ValueError(
+                f"{name}: moment [{i}] = {v[i]} exceeds the sum of the other two ({others}); "
+                "no rigid body has these principal moments (triangle inequality)"
+            )
+    return v
+
+
+def interval(name: str, value: Any) -> Range:
+    """Two finite numbers, lower < upper."""
+    lo, hi = _numbers(name, value, 2)
+    if not lo < hi:
+        raise ValueError(f"{name}: lower bound {lo} must be < upper bound {hi}")
+    return (lo, hi)
+
+
+def angle_deg(name: str, value: Any) -> float:
+    """An angle given in degrees, returned in radians."""
+    return math.radians(_number(name, value))
+
+
+def interval_deg(name: str, value: Any) -> Range:
+    """An interval of angles given in degrees, returned in radians."""
+    lo, hi = interval(name, value)
+    return (math.radians(lo), math.radians(hi))
+
+
+Check = Callable[[str, Any], Any]
+
+
+@dataclass(frozen=True)
+class MainBody:
+    """Body 0: the spacecraft, free in space."""
+
+    mass: float
+    inertia: Vector
+    size: Vector
+    joint_position: Vector
+    torque_limit: float
+
+
+@dataclass(frozen=True)
+class Link1:
+    """Body 1: the upper link, on the rotary joint."""
+
+    mass: float
+    inertia: Vector
+    com: Vector
+    joint_axis: Vector
+    angle_limits: Range
+    torque_limit: float
+
+
+@dataclass(frozen=True)
+class Link2:
+    """Body 2: the lower link, on the linear joint."""
+
+    mass: float
+    inertia: Vector
+    com: Vector
+    joint_axis: Vector
+    hinge_position: Vector
+    stroke: Range
+    force_limit: float
+
+
+@dataclass(frozen=True)
+class EndEffector:
+    """Body 3: the end effector, on the passive compliance hinge."""
+
+    mass: float
+    inertia: Vector
+    com: Vector
+    contact_point: Vector
+    foot_half_length: float
+
+
+@dataclass(frozen=True)
+class Compliance:
+    """The passive compliance mechanism: a torsional spring-damper hinge."""
+
+    axis: Vector
+    stiffness: float
+    damping: float
+    rest_angle: float
+    angle_limits: Range
+
+
+#: TOML key → check, per section.  The check's return value is stored.
+SCHEMA: dict[str, tuple[type, dict[str, Check]]] = {
+    "main_body": (
+        MainBody,
+        {
+            "mass": positive,
+            "inertia": principal_inertia,
+            "size": positive_vector,
+            "joint_position": vector,
+            "torque_limit": positive,
+        },
+    ),
+    "link1": (
+        Link1,
+        {
+            "mass": positive,
+            "inertia": principal_inertia,
+            "com": vector,
+            "joint_axis": unit_vector,
+            "angle_limits_deg": interval_deg,
+            "torque_limit": positive,
+        },
+    ),
+    "link2": (
+        Link2,
+        {
+            "mass": positive,
+            "inertia": principal_inertia,
+            "com": vector,
+            "joint_axis": unit_vector,
+            "hinge_position": vector,
+            "stroke": interval,
+            "force_limit": positive,
+        },
+    ),
+    "end_effector": (
+        EndEffector,
+        {
+            "mass": positive,
+            "inertia": principal_inertia,
+            "com": vector,
+            "contact_point": vector,
+            "foot_half_length": positive,
+        },
+    ),
+    "compliance": (
+        Compliance,
+        {
+            "axis": unit_vector,
+            "stiffness": nonnegative,
+            "damping": nonnegative,
+            "rest_angle_deg": angle_deg,
+            "angle_limits_deg": interval_deg,
+        },
+    ),
+}
+
+
+def _field_name(key: str) -> str:
+    return key[: -len("_deg")] if key.endswith("_deg") else key
+
+
+@dataclass(frozen=True)
+class Params:
+    """All physical parameters of the robot (SI units, radians)."""
+
+    main_body: MainBody
+    link1: Link1
+    link2: Link2
+    end_effector: EndEffector
+    compliance: Compliance
+
+    def get(self, dotted: str) -> Any:
+        """The value of a field by its internal dotted name, e.g. ``"link2.mass"``."""
+        section, name = dotted.split(".")
+        return getattr(getattr(self, section), name)
+
+    def vector(self, layout: list[tuple[str, int]]) -> np.ndarray:
+        """The flat parameter vector in ``layout``'s order (from ``generated/MANIFEST.json``)."""
+        out = [np.atleast_1d(np.asarray(self.get(name), dtype=float)) for name, _ in layout]
+        vec = np.concatenate(out)
+        if vec.size != sum(n for _, n in layout):
+            raise ValueError("parameter layout does not match the parameters' sizes")
+        return vec
+
+    def to_toml_dict(self) -> dict[str, dict[str, Any]]:
+        """The parameters in the file's units and keys (degrees for ``_deg`` keys)."""
+        out: dict[str, dict[str, Any]] = {}
+        for section, (_, checks) in SCHEMA.items():
+            values = {}
+            for key in checks:
+                v = getattr(getattr(self, section), _field_name(key))
+                if key.endswith("_deg"):
+                    v = [math.degrees(x) for x in v] if isinstance(v, tuple) else math.degrees(v)
+                values[key] = list(v) if isinstance(v, tuple) else v
+            out[section] = values
+        return out
+
+
+def _read_default() -> dict[str, Any]:
+    text = resources.files("spacemanip.data").joinpath(DEFAULT_PARAMS).read_text(encoding="utf-8")
+    return tomllib.loads(text)
+
+
+def _merge(base: dict[str, Any], update: Mapping[str, Any], where: str) -> None:
+    for key, value in update.items():
+        if key not in base:
+            raise ValueError(f"{where}{key}: unknown key (known: {', '.join(sorted(base))})")
+        if isinstance(base[key], dict):
+            if not isinstance(value, Mapping):
+                raise ValueError(f"{where}{key}: expected a table of values, got {value!r}")
+            _merge(base[key], value, f"{where}{key}.")
+        else:
+            base[key] = value
+
+
+def params_from_dict(raw: Mapping[str, Any]) -> Params:
+    """Validate a complete parameter table (TOML keys and units) into :class:`Params`."""
+    sections = {}
+    for section, (cls, checks) in SCHEMA.items():
+        table = raw.get(section)
+        if not isinstance(table, Mapping):
+            raise ValueError(f"{section}: missing section")
+        unknown = set(table) - set(checks)
+        if unknown:
+            raise ValueError(f"{section}.{sorted(unknown)[0]}: unknown key (known: {', '.join(checks)})")
+        values = {}
+        for key, check in checks.items():
+            if key not in table:
+                raise ValueError(f"{section}.{key}: missing")
+            values[_field_name(key)] = check(f"{section}.{key}", table[key])
+        sections[section] = cls(**values)
+    unknown = set(raw) - set(SCHEMA)
+    if unknown:
+        raise ValueError(f"{sorted(unknown)[0]}: unknown section (known: {', '.join(SCHEMA)})")
+    return Params(**sections)
+
+
+def load_params(path: str | Path | None = None, **overrides: Any) -> Params:
+    """Load and validate the robot's parameters.
+
+    Parameters
+    ----------
+    path
+        A TOML file with some or all of the default file's keys; what it omits
+        keeps the default (paper Table 1 and the documented assumptions).
+    **overrides
+        Dotted TOML keys, e.g. ``load_params(**{"main_body.mass": 300.0})``.
+
+    Raises
+    ------
+    ValueError
+        Naming the field and the bound, before anything is computed.
+    """
+    raw = _read_default()
+    if path is not None:
+        path = Path(path)
+        try:
+            user = tomllib.loads(path.read_text(encoding="utf-8"))
+        except tomllib.TOMLDecodeError as exc:
+            raise ValueError(f"{path}: not valid TOML ({exc})") from None
+        _merge(raw, user, "")
+    for dotted, value in overrides.items():
+        *parents, leaf = dotted.split(".")
+        _merge(raw, _nest(parents, leaf, value), "")
+    return params_from_dict(raw)
+
+
+def _nest(parents: list[str], leaf: str, value: Any) -> dict[str, Any]:
+    out: dict[str, Any] = {leaf: value}
+    for p in reversed(parents):
+        out = {p: out}
+    return out
+
+
+def field_names() -> list[str]:
+    """Every dotted TOML key that :func:`load_params` accepts."""
+    return [f"{s}.{k}" for s, (_, checks) in SCHEMA.items() for k in checks]
+
+
+__all__ = ["Params", "field_names", "load_params", "params_from_dict"]

@@ -1,0 +1,161 @@
+"""The numeric model of the robot: the generated functions with the parameters bound.
+
+Like Pinocchio's ``Model``, a :class:`Robot` is constant: the parameters and
+the loaded functions.  Every method takes the state explicitly, either one
+state (``q`` of shape (10,)) or a batch (``q`` of shape (n, 10)); a batch is
+evaluated in one call into compiled code.
+"""
+
+from __future__ import annotations
+
+from functools import cached_property
+
+import numpy as np
+
+from spacemanip.backend import GeneratedFunction, load_function, manifest, parameter_layout, resolve_backend
+from spacemanip.params import Params, load_params
+
+NQ, NZ, NU = 10, 9, 5
+_ZEROS = {6: np.zeros(6)}  # read-only default wrench / constraint acceleration
+_ZEROS[6].flags.writeable = False
+
+
+def _is_batch(q: np.ndarray) -> bool:
+    ndim = getattr(q, "ndim", None)  # an attribute read is cheaper than np.ndim on the hot path
+    return (np.ndim(q) if ndim is None else ndim) == 2
+
+
+class Robot:
+    """Free-floating space manipulator of the paper's Section 2.
+
+    Parameters
+    ----------
+    params
+        Physical parameters; the defaults of :func:`spacemanip.load_params` when None.
+    backend
+        ``"auto"`` (compiled C, or the serialized functions where no compiler
+        exists), ``"compiled"`` or ``"serialized"``.
+
+    Notes
+    -----
+    ``q = [r (3), base quaternion (w, x, y, z), θ1, d, φ]``,
+    ``z = [ṙ (3, inertial), ḋ, ω0 (3, base frame), θ̇1, φ̇]`` (Eq. 1) and
+    ``u = [τ0 (3, base frame), τ1, f2]``.  τ0 is an external torque on the
+    base (thrusters; wheel momentum is not modelled).
+    """
+
+    def __init__(self, params: Params | None = None, backend: str = "auto"):
+        self.params = params if params is not None else load_params()
+        self.backend = resolve_backend(backend)
+        self.p = self.params.vector(parameter_layout())
+        self._functions: dict[str, GeneratedFunction] = {}
+
+    def function(self, name: str) -> GeneratedFunction:
+        """The generated function ``name`` (loaded once)."""
+        f = self._functions.get(name)
+        if f is None:
+            has_p = any(n == "p" for n, _ in manifest()["functions"][name]["inputs"])
+            f = load_function(name, self.backend, {"p": self.p} if has_p else None)
+            self._functions[name] = f
+        return f
+
+    def _eval(self, name: str, *args: np.ndarray) -> tuple[np.ndarray, ...]:
+        f = self._functions.get(name) or self.function(name)
+        return f.batch(*args) if _is_batch(args[0]) else f(*args)
+
+    def _zeros_like_batch(self, q: np.ndarray, size: int) -> np.ndarray:
+        return np.zeros((len(q), size)) if _is_batch(q) else _ZEROS[size]
+
+    # ------------------------------------------------------------ Eq. (2)
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        """M(q) of Eq. (2), 9×9, symmetric positive definite."""
+        return self._eval("mass_matrix", q)[0]
+
+    def generalized_momentum(self, q: np.ndarray, z: np.ndarray) -> np.ndarray:
+        """L = M(q) z, Eq. (2)."""
+        return self._eval("generalized_momentum", q, z)[0]
+
+    def bias(self, q: np.ndarray, z: np.ndarray) -> np.ndarray:
+        """Coriolis and gyroscopic terms h(q, z) of Eqs. (3)–(7)."""
+        return self._eval("bias", q, z)[0]
+
+    # ---------------------------------------------------------- Eqs. (3)–(7)
+    def generalized_force(
+        self, q: np.ndarray, z: np.ndarray, u: np.ndarray, f_ee: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Q: inputs, the compliance torque τ3 and the end-effector wrench mapped on z."""
+        return self._eval("generalized_force", q, z, u, self._wrench(q, f_ee))[0]
+
+    def forward_dynamics(
+        self, q: np.ndarray, z: np.ndarray, u: np.ndarray, f_ee: np.ndarray | None = None
+    ) -> np.ndarray:
+        """ż from M ż + h = Q, Eqs. (3)–(7) without contact constraint.
+
+        ``f_ee`` is a force (3) or a force and torque (6) on the end effector
+        at its contact point, inertial frame.
+        """
+        return self._eval("forward_dynamics", q, z, u, self._wrench(q, f_ee))[0]
+
+    def constrained_dynamics(
+        self, q: np.ndarray, z: np.ndarray, u: np.ndarray, a_ref: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """ż and the multipliers [λr, λθ] of Eqs. (3)–(7) with the end effector held.
+
+        The contact point's inertial acceleration and the end effector's angular
+        acceleration are set to ``a_ref`` (zero by default; a drift-stabilizing
+        term in simulation).  λr, λθ are the force and torque the constraint
+        applies to the end effector, in the end effector's frame as in the paper.
+        """
+        a = self._zeros_like_batch(q, 6) if a_ref is None else a_ref
+        zdot, lam = self._eval("constrained_dynamics", q, z, u, a)
+        return zdot, lam
+
+    def _wrench(self, q: np.ndarray, f_ee: np.ndarray | None) -> np.ndarray:
+        if f_ee is None:
+            return self._zeros_like_batch(q, 6)
+        f = np.asarray(f_ee, dtype=float)
+        if f.shape[-1] == 3:
+            f = np.concatenate([f, np.zeros((*f.shape[:-1], 3))], axis=-1)
+        return f
+
+    # -------------------------------------------------------------- kinematics
+    def qdot(self, q: np.ndarray, z: np.ndarray) -> np.ndarray:
+        """q̇ from z (quaternion rate ½ q ⊗ ω0)."""
+        return self._eval("qdot", q, z)[0]
+
+    def ee_pose(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Contact point position (inertial) and the end effector's rotation A_{-1,3}."""
+        pos, rot = self._eval("ee_pose", q)
+        return pos, rot
+
+    def ee_jacobian(self, q: np.ndarray) -> np.ndarray:
+        """6×9: [contact-point velocity; end-effector angular velocity] (inertial) = J z."""
+        return self._eval("ee_jacobian", q)[0]
+
+    def ee_bias_acceleration(self, q: np.ndarray, z: np.ndarray) -> np.ndarray:
+        """J̇ z, the end-effector acceleration at ż = 0 (inertial)."""
+        return self._eval("ee_bias_acceleration", q, z)[0]
+
+    # ------------------------------------------------------ invariants
+    def system_momentum(self, q: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Linear and angular momentum (about the inertial origin) of the whole system, inertial."""
+        P, H = self._eval("system_momentum", q, z)
+        return P, H
+
+    def kinetic_energy(self, q: np.ndarray, z: np.ndarray) -> np.ndarray:
+        """½ Σ (m v·v + ω·J ω) over the four bodies."""
+        return self._eval("kinetic_energy", q, z)[0][..., 0]
+
+    def total_energy(self, q: np.ndarray, z: np.ndarray) -> np.ndarray:
+        """Kinetic energy plus the compliance spring's energy."""
+        return self._eval("total_energy", q, z)[0][..., 0]
+
+    # --------------------------------------------------------------- states
+    @cached_property
+    def rest_configuration(self) -> np.ndarray:
+        """q with the base at the origin, level, joints at zero, the linear joint mid-stroke."""
+        q = np.zeros(NQ)
+        q[3] = 1.0
+        q[8] = float(np.mean(self.params.link2.stroke))
+        q[9] = self.params.compliance.rest_angle
+        return q

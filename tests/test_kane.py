@@ -1,0 +1,42 @@
+"""The generated model against an independent Kane's-method model (sympy.physics.mechanics).
+
+Both are exact formulas in double precision; 1e-10 relative leaves four
+orders of magnitude for the different operation orders.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from spacemanip import Robot, load_params
+from tests.conftest import tilted_params
+from tests.kane_reference import build_kane_model
+
+
+@pytest.fixture(scope="module", params=["default", "tilted"])
+def pair(request):
+    params = load_params() if request.param == "default" else tilted_params()
+    return Robot(params), build_kane_model(params)
+
+
+def test_mass_matrix_and_forward_dynamics_agree(pair):
+    robot, kane = pair
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        euler = rng.uniform(-1.2, 1.2, 3)
+        x, y, z, w = Rotation.from_matrix(kane.dcm(euler)).as_quat()
+        q = np.concatenate(
+            [rng.normal(size=3), [w, x, y, z], [rng.uniform(-0.7, 0.7), rng.uniform(0, 0.25), rng.uniform(-0.5, 0.5)]]
+        )
+        qk = kane.state_from_quaternion_model(q)
+        zz = rng.normal(size=9)
+        u = rng.normal(size=5)
+        f = rng.normal(size=6)
+        Mk = kane.mass(qk, zz)
+        M = robot.mass_matrix(q)
+        assert np.max(np.abs(M - Mk)) <= 1e-10 * np.max(np.abs(Mk))
+        zdot_k = np.linalg.solve(Mk, kane.forcing(qk, zz, u, f))
+        zdot = robot.forward_dynamics(q, zz, u, f)
+        assert np.max(np.abs(zdot - zdot_k)) <= 1e-10 * np.max(np.abs(zdot_k))
