@@ -26,6 +26,9 @@ test: $(STAMP)  ## the test suite
 bench: $(STAMP)  ## speed, side by side with baselines, as ratios
 	$(PY) -m benchmarks
 
+demo: $(STAMP)  ## the paper's Section 4 case: metrics, verdict, plots and data in out/paper
+	$(VENV)/bin/spacemanip simulate --out out/paper
+
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 

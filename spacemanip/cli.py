@@ -1,0 +1,81 @@
+"""The ``spacemanip`` command line.
+
+``spacemanip simulate [--config FILE.toml] [--set key=value ...] [--gains FILE] [--out FOLDER]``
+runs a scenario (the paper's Section 4 case by default), prints its metrics
+and the verdict, and writes plots and data.  Exit status: 0 when the verdict
+passes, 1 when it fails, 2 on bad input (refused before anything runs).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tomllib
+from pathlib import Path
+from typing import Any
+
+
+def parse_assignment(text: str) -> tuple[str, Any]:
+    """``key=value`` with the value read as TOML (``1e4``, ``true``, ``[1, 2]``) or else as a string."""
+    key, sep, value = text.partition("=")
+    if not sep or not key.strip():
+        raise ValueError(f"--set {text!r}: expected key=value")
+    try:
+        parsed = tomllib.loads(f"v = {value.strip()}")["v"]
+    except tomllib.TOMLDecodeError:
+        parsed = value.strip()
+    return key.strip(), parsed
+
+
+def _simulate(args: argparse.Namespace) -> int:
+    from spacemanip.control import load_gains
+    from spacemanip.metrics import format_metrics
+    from spacemanip.scenario import Scenario
+    from spacemanip.simulation import SimulationDiverged, simulate
+
+    try:
+        overrides = dict(parse_assignment(s) for s in args.set)
+        scenario = Scenario.paper(args.config, **overrides)
+        gains = load_gains(args.gains) if args.gains else None
+        if args.duration is not None and not args.duration > 0:
+            raise ValueError(f"--duration: must be > 0, got {args.duration}")
+    except (ValueError, FileNotFoundError) as exc:
+        print(f"spacemanip simulate: {exc}", file=sys.stderr)
+        return 2
+    try:
+        result = simulate(scenario, gains=gains, duration=args.duration, progress=not args.quiet)
+    except SimulationDiverged as exc:
+        print(f"spacemanip simulate: the simulation diverged: {exc}", file=sys.stderr)
+        return 1
+    print(format_metrics(result.metrics))
+    if args.out:
+        written = result.save(args.out)
+        print(f"wrote {', '.join(str(p) for p in sorted(written))}")
+    return 0 if result.metrics.get("passed") else 1
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``spacemanip`` console script."""
+    ap = argparse.ArgumentParser(prog="spacemanip", description="Force control of a free-floating space manipulator.")
+    sub = ap.add_subparsers(dest="command", required=True)
+    sim = sub.add_parser("simulate", help="run a closed-loop scenario (default: the paper's Section 4 case)")
+    sim.add_argument("--config", type=Path, help="TOML file of scenario keys and robot parameter sections")
+    sim.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a dotted key, e.g. surface.stiffness=1e5 or main_body.mass=300",
+    )
+    sim.add_argument("--gains", type=Path, help="gains TOML file (default: the hand-chosen gains)")
+    sim.add_argument("--duration", type=float, help="simulated time, s (default: the scenario's)")
+    sim.add_argument("--out", type=Path, help="folder for timeseries.csv, run.json and the plots")
+    sim.add_argument("--quiet", action="store_true", help="no progress line")
+    args = ap.parse_args(argv)
+    if args.command == "simulate":
+        return _simulate(args)
+    return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,130 @@
+"""Metrics of a closed-loop run and the paper's verdict: the desired force, no shock, no slip.
+
+The verdict's limits (issue "The paper's closed loop"): the normal force within
+±5 % of F_d no later than 2 s after touchdown and until the push ends; peak
+force ≤ 1.3 F_d; the contact point moves ≤ 1 mm along the surface after
+touchdown; the base attitude within 0.5° of its command.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+SETTLE_BAND = 0.05
+SETTLE_LIMIT = 2.0
+SHOCK_LIMIT = 1.3
+SLIP_LIMIT = 1e-3
+ATTITUDE_LIMIT_DEG = 0.5
+
+
+def _attitude_error_deg(quat: np.ndarray) -> np.ndarray:
+    w = np.abs(np.clip(quat[:, 0], -1.0, 1.0))
+    return np.degrees(2.0 * np.arccos(w))
+
+
+def evaluate(result) -> dict[str, Any]:
+    """All metrics of ``result`` (a :class:`spacemanip.simulation.Result`) and the verdict."""
+    s = result.scenario
+    t = result.t
+    fn = result.force[:, 0]
+    fd = s.desired_force
+    touch = [e.t for e in result.events if e.kind == "touchdown"]
+    m: dict[str, Any] = {"desired_force": fd, "peak_force": result.peak_force}
+    m["touchdown_time"] = touch[0] if touch else None
+    m["max_attitude_error_deg"] = float(_attitude_error_deg(result.base_attitude).max())
+    dt = t[1] - t[0] if len(t) > 1 else 0.0
+    m["saturation_time"] = float(result.saturated.sum() * dt)
+    m["base_drift"] = float(np.linalg.norm(result.base_position[-1] - result.base_position[0]))
+    m["base_velocity_change"] = float(np.linalg.norm(result.z[-1, 0:3] - result.z[0, 0:3]))
+    lo, hi = s.params.link2.stroke
+    m["stroke_used"] = [float(result.q[:, 8].min()), float(result.q[:, 8].max())]
+    m["stroke_exceeded"] = bool(result.q[:, 8].min() < lo or result.q[:, 8].max() > hi)
+    if not touch:
+        m["verdict"] = {"touchdown": False}
+        m["passed"] = False
+        return m
+    t0 = touch[0]
+    push = np.isin(result.phase, ["push"])
+    if not push.any():
+        m["verdict"] = {"touchdown": True, "push": False}
+        m["passed"] = False
+        return m
+    push_start = t[np.argmax(push)]
+    push_end = push_start + s.push_duration
+    window = (t >= t0) & (t <= push_end)
+    m["push_start"] = float(push_start)
+    m["push_end"] = float(push_end)
+    m["overshoot"] = float(fn[window].max() / fd - 1.0)
+    outside = window & (np.abs(fn - fd) > SETTLE_BAND * fd)
+    last_out = t[outside].max() if outside.any() else t0
+    m["settling_time"] = float(last_out - t0) if last_out < push_end - dt else math.inf
+    tail = window & (t >= push_end - 1.0)
+    if not tail.any():  # a run cut short of the push's last second
+        tail = window
+    m["steady_error"] = float(np.mean(np.abs(fn[tail] - fd)) / fd)
+    m["force_rms_error_after_settling"] = float(np.sqrt(np.mean((fn[tail] - fd) ** 2)))
+    after = t >= t0
+    m["slip_distance"] = float(result.slid[window].max()) if window.any() else 0.0
+    # The foot's centre along the surface while it is flat (all rim points touching) and pushing.
+    flat = window & (result.contacts == result.contacts.max())
+    if flat.any():
+        fall, lateral = s.surface.fall_line, s.surface.lateral
+        p = result.ee_position[flat]
+        along = np.stack([p @ fall, p @ lateral], axis=1)
+        m["contact_point_travel"] = float(np.linalg.norm(along - along[0], axis=1).max())
+        m["flat_time"] = float(t[flat][0])
+        m["ee_tilt_final_deg"] = float(np.degrees(result.ee_tilt[flat][-1]))
+    else:
+        m["contact_point_travel"] = math.inf
+        m["flat_time"] = None
+        m["ee_tilt_final_deg"] = float(np.degrees(result.ee_tilt[after][-1]))
+    m["ee_tilt_initial_deg"] = float(np.degrees(result.ee_tilt[0]))
+    m["max_attitude_error_after_touchdown_deg"] = float(_attitude_error_deg(result.base_attitude[after]).max())
+    verdict = {
+        "push_completed": bool(t[-1] >= push_end - dt),
+        "settles_within_2s": m["settling_time"] <= SETTLE_LIMIT,
+        "no_shock": m["peak_force"] <= SHOCK_LIMIT * fd,
+        "no_slip": max(m["slip_distance"], m["contact_point_travel"]) <= SLIP_LIMIT,
+        "attitude_within_0.5deg": m["max_attitude_error_deg"] <= ATTITUDE_LIMIT_DEG,
+    }
+    m["verdict"] = verdict
+    m["passed"] = all(verdict.values())
+    return m
+
+
+def format_metrics(metrics: dict[str, Any]) -> str:
+    """A two-column table of the metrics and the verdict."""
+    rows = []
+    units = {
+        "peak_force": "N",
+        "desired_force": "N",
+        "touchdown_time": "s",
+        "settling_time": "s",
+        "slip_distance": "m",
+        "contact_point_travel": "m",
+        "base_drift": "m",
+        "base_velocity_change": "m/s",
+        "saturation_time": "s",
+        "push_start": "s",
+        "push_end": "s",
+        "flat_time": "s",
+        "force_rms_error_after_settling": "N",
+    }
+    for k, v in metrics.items():
+        if k in ("verdict", "passed"):
+            continue
+        if isinstance(v, float):
+            text = f"{v:.4g}"
+        elif isinstance(v, list):
+            text = "[" + ", ".join(f"{x:.4g}" for x in v) + "]"
+        else:
+            text = str(v)
+        rows.append(f"  {k:<40} {text} {units.get(k, '')}".rstrip())
+    rows.append("verdict:")
+    for k, ok in metrics.get("verdict", {}).items():
+        rows.append(f"  {k:<40} {'PASS' if ok else 'FAIL'}")
+    rows.append(f"  {'overall':<40} {'PASS' if metrics.get('passed') else 'FAIL'}")
+    return "\n".join(rows)

@@ -1,0 +1,57 @@
+"""The paper's figures for a run: Fig. 3 (push normal to the surface) and Fig. 4 (positions)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def plot_result(result, show: bool = False):
+    """Return the figures ``(force, positions)`` of ``result``."""
+    import matplotlib
+
+    if not show:
+        matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    s = result.scenario
+    t = result.t
+    fd = s.desired_force
+
+    fig3, ax = plt.subplots(2, 1, figsize=(8, 6), sharex=True, height_ratios=[3, 1.2])
+    ax[0].plot(t, result.force[:, 0], label="normal force")
+    ax[0].axhline(fd, color="k", lw=0.8, ls="--", label=f"$F_d$ = {fd:g} N")
+    ax[0].axhspan(0.95 * fd, 1.05 * fd, color="g", alpha=0.12, label="±5 %")
+    ax[0].axhline(1.3 * fd, color="r", lw=0.8, ls=":", label="shock limit 1.3 $F_d$")
+    ax[0].plot(t, result.force[:, 1], lw=0.9, label="tangential force")
+    ax[0].set_ylabel("force on the surface [N]")
+    ax[0].set_title(
+        f"Fig. 3: reaction force normal to the surface ({np.degrees(s.surface.inclination):.0f}° slope, "
+        f"k = {s.surface.stiffness:.0e} N/m, {s.contact_model})"
+    )
+    ax[0].legend(loc="lower right", fontsize=8)
+    ax[0].grid(alpha=0.3)
+    ax[1].plot(t, np.degrees(result.ee_tilt), color="C2")
+    ax[1].set_ylabel("foot tilt from\nsurface [deg]")
+    ax[1].set_xlabel("time [s]")
+    ax[1].grid(alpha=0.3)
+    fig3.tight_layout()
+
+    fig4, ax = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    fall, normal = s.surface.fall_line, s.surface.normal
+    b, e = result.base_position, result.ee_position
+    ax[0].plot(t, (b - b[0]) @ normal * 1e3, label="main body, normal to surface")
+    ax[0].plot(t, (b - b[0]) @ fall * 1e3, label="main body, along the slope")
+    ax[0].set_ylabel("displacement [mm]")
+    ax[0].set_title("Fig. 4: positions of the main body and the end effector")
+    ax[0].legend(fontsize=8)
+    ax[0].grid(alpha=0.3)
+    ax[1].plot(t, (e - e[0]) @ normal * 1e3, label="end effector, normal to surface")
+    ax[1].plot(t, (e - e[0]) @ fall * 1e3, label="end effector, along the slope")
+    ax[1].set_ylabel("displacement [mm]")
+    ax[1].set_xlabel("time [s]")
+    ax[1].legend(fontsize=8)
+    ax[1].grid(alpha=0.3)
+    fig4.tight_layout()
+    if show:
+        plt.show()
+    return fig3, fig4

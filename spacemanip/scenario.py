@@ -1,0 +1,194 @@
+"""Scenarios: the paper's Section 4 case and its variations.
+
+``Scenario.paper(**overrides)`` takes dotted keys: scenario keys
+(``"desired_force"``, ``"surface.stiffness"``, ``"surface.inclination_deg"``,
+``"rates.attitude"``, …) and robot parameters (``"main_body.mass"``, …).
+Everything is validated before anything runs.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import asdict, dataclass, replace
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from spacemanip.contact import Surface
+from spacemanip.params import SCHEMA, Params, _number, load_params, nonnegative, positive
+
+CONTACT_MODELS = ("compliant", "rigid")
+
+
+@dataclass(frozen=True)
+class Rates:
+    """The three time scales of Section 3, Hz: force sensor ≥ manipulator ≥ attitude."""
+
+    force_sensor: float
+    manipulator: float
+    attitude: float
+
+    def ratios(self) -> tuple[int, int]:
+        """Force-sensor samples per manipulator period, manipulator periods per attitude period."""
+        return round(self.force_sensor / self.manipulator), round(self.manipulator / self.attitude)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One closed-loop run: robot, surface, approach, push and release."""
+
+    params: Params
+    surface: Surface
+    rates: Rates
+    contact_model: str
+    approach_speed: float
+    desired_force: float
+    push_duration: float
+    release_duration: float
+    after_release: float
+    initial_gap: float
+    initial_extension: float
+    touchdown_force: float
+
+    @classmethod
+    def paper(cls, config: str | Path | None = None, **overrides: Any) -> Scenario:
+        """The Section 4 case: Table 1, a 10° slope approached at 1.0 cm/s, a push normal to it.
+
+        Parameters
+        ----------
+        config
+            Optional TOML file with scenario keys (as in ``data/scenario.toml``)
+            and robot sections (as in ``data/paper.toml``).
+        **overrides
+            Dotted keys, e.g. ``Scenario.paper(**{"surface.stiffness": 1e5})``.
+        """
+        raw = tomllib.loads(resources.files("spacemanip.data").joinpath("scenario.toml").read_text(encoding="utf-8"))
+        robot: dict[str, Any] = {}
+        if config is not None:
+            path = Path(config)
+            try:
+                user = tomllib.loads(path.read_text(encoding="utf-8"))
+            except tomllib.TOMLDecodeError as exc:
+                raise ValueError(f"{path}: not valid TOML ({exc})") from None
+            for key, value in user.items():
+                if key in SCHEMA:
+                    if not isinstance(value, dict):
+                        raise ValueError(f"{key}: expected a table of values, got {value!r}")
+                    robot.update({f"{key}.{k}": v for k, v in value.items()})
+                elif isinstance(value, dict) and isinstance(raw.get(key), dict):
+                    overrides = {**{f"{key}.{k}": v for k, v in value.items()}, **overrides}
+                else:
+                    overrides = {key: value, **overrides}
+        for key, value in overrides.items():
+            head, _, tail = key.partition(".")
+            if head in SCHEMA:
+                robot[key] = value
+            elif tail:
+                if not isinstance(raw.get(head), dict):
+                    raise ValueError(f"{key}: unknown key (known: {', '.join(scenario_keys())})")
+                if tail not in raw[head]:
+                    raise ValueError(f"{key}: unknown key (known: {', '.join(sorted(raw[head]))})")
+                raw[head][tail] = value
+            else:
+                if key not in raw or isinstance(raw[key], dict):
+                    raise ValueError(f"{key}: unknown key (known: {', '.join(scenario_keys())})")
+                raw[key] = value
+        return _validate(raw, load_params(**robot))
+
+    @property
+    def duration(self) -> float:
+        """Approach time at constant speed, then push, release and the time after."""
+        approach = self.initial_gap / self.approach_speed
+        return approach + self.push_duration + self.release_duration + self.after_release
+
+    def with_overrides(self, **overrides: Any) -> Scenario:
+        """A copy with more dotted overrides (scenario keys only)."""
+        out = self
+        for key, value in overrides.items():
+            head, _, tail = key.partition(".")
+            if tail:
+                part = getattr(out, head)
+                out = replace(out, **{head: replace(part, **{tail: value})})
+            else:
+                out = replace(out, **{key: value})
+        return out
+
+    def to_dict(self) -> dict[str, Any]:
+        """Scenario keys in the file's units, and the robot parameters, for saving with a result."""
+        d = asdict(self)
+        d.pop("params")
+        d["surface"]["inclination_deg"] = math.degrees(d["surface"].pop("inclination"))
+        d["surface"]["tangential_stiffness_ratio"] = self.surface.tangential_stiffness / self.surface.stiffness
+        del d["surface"]["tangential_stiffness"], d["surface"]["height"]
+        d["params"] = self.params.to_toml_dict()
+        return d
+
+
+def scenario_keys() -> list[str]:
+    """Every dotted scenario key accepted by :meth:`Scenario.paper` (robot keys come from ``paper.toml``)."""
+    raw = tomllib.loads(resources.files("spacemanip.data").joinpath("scenario.toml").read_text(encoding="utf-8"))
+    keys = []
+    for k, v in raw.items():
+        keys.extend(f"{k}.{kk}" for kk in v) if isinstance(v, dict) else keys.append(k)
+    return keys
+
+
+def _validate(raw: dict[str, Any], params: Params) -> Scenario:
+    s = raw["surface"]
+    hinge = max(abs(a) for a in params.compliance.angle_limits)
+    incl_deg = _number("surface.inclination_deg", s["inclination_deg"])
+    if not abs(math.radians(incl_deg)) < hinge:
+        raise ValueError(
+            f"surface.inclination_deg: must be within ±{math.degrees(hinge):.0f}° (the compliance hinge's travel, "
+            f"compliance.angle_limits_deg), got {incl_deg}"
+        )
+    restitution = _number("surface.restitution", s["restitution"])
+    if not 0.0 < restitution <= 1.0:
+        raise ValueError(f"surface.restitution: must be in (0, 1], got {restitution}")
+    surface = Surface(
+        inclination=math.radians(incl_deg),
+        height=0.0,
+        stiffness=positive("surface.stiffness", s["stiffness"]),
+        restitution=restitution,
+        friction=nonnegative("surface.friction", s["friction"]),
+        reference_speed=positive("surface.reference_speed", s["reference_speed"]),
+        tangential_stiffness=positive("surface.tangential_stiffness_ratio", s["tangential_stiffness_ratio"])
+        * positive("surface.stiffness", s["stiffness"]),
+    )
+    r = raw["rates"]
+    rates = Rates(*(positive(f"rates.{k}", r[k]) for k in ("force_sensor", "manipulator", "attitude")))
+    for fast, slow in (("force_sensor", "manipulator"), ("manipulator", "attitude")):
+        ratio = getattr(rates, fast) / getattr(rates, slow)
+        if ratio < 1.0 - 1e-9 or abs(ratio - round(ratio)) > 1e-9:
+            raise ValueError(f"rates.{fast}: must be a whole multiple of rates.{slow} (got a ratio of {ratio:.4g})")
+    model = raw["contact_model"]
+    if model not in CONTACT_MODELS:
+        raise ValueError(f"contact_model: must be one of {', '.join(CONTACT_MODELS)}, got {model!r}")
+    force = positive("desired_force", raw["desired_force"])
+    if force > params.link2.force_limit:
+        raise ValueError(f"desired_force: must be <= link2.force_limit ({params.link2.force_limit} N), got {force}")
+    speed = positive("approach_speed", raw["approach_speed"])
+    if speed > 0.1:
+        raise ValueError(f"approach_speed: must be <= 0.1 m/s (a sampling approach, not a crash), got {speed}")
+    extension = _number("initial_extension", raw["initial_extension"])
+    lo, hi = params.link2.stroke
+    if not lo <= extension <= hi:
+        raise ValueError(f"initial_extension: must be within link2.stroke [{lo}, {hi}] m, got {extension}")
+    touchdown = positive("touchdown_force", raw["touchdown_force"])
+    if touchdown >= force:
+        raise ValueError(f"touchdown_force: must be < desired_force ({force} N), got {touchdown}")
+    return Scenario(
+        params=params,
+        surface=surface,
+        rates=rates,
+        contact_model=model,
+        approach_speed=speed,
+        desired_force=force,
+        push_duration=positive("push_duration", raw["push_duration"]),
+        release_duration=positive("release_duration", raw["release_duration"]),
+        after_release=nonnegative("after_release", raw["after_release"]),
+        initial_gap=positive("initial_gap", raw["initial_gap"]),
+        initial_extension=extension,
+        touchdown_force=touchdown,
+    )
