@@ -32,7 +32,8 @@ def evaluate(result) -> dict[str, Any]:
     fn = result.force[:, 0]
     fd = s.desired_force
     touch = [e.t for e in result.events if e.kind == "touchdown"]
-    m: dict[str, Any] = {"desired_force": fd, "peak_force": result.peak_force}
+    # The peak between samples, or a sample's mean force (how a rigid contact's impact impulse shows).
+    m: dict[str, Any] = {"desired_force": fd, "peak_force": max(result.peak_force, float(fn.max(initial=0.0)))}
     m["touchdown_time"] = touch[0] if touch else None
     m["max_attitude_error_deg"] = float(_attitude_error_deg(result.base_attitude).max())
     dt = t[1] - t[0] if len(t) > 1 else 0.0

@@ -120,7 +120,7 @@ class Scenario:
         d.pop("params")
         d["surface"]["inclination_deg"] = math.degrees(d["surface"].pop("inclination"))
         d["surface"]["tangential_stiffness_ratio"] = self.surface.tangential_stiffness / self.surface.stiffness
-        del d["surface"]["tangential_stiffness"], d["surface"]["height"]
+        del d["surface"]["tangential_stiffness"]
         d["params"] = self.params.to_toml_dict()
         return d
 
@@ -148,7 +148,7 @@ def _validate(raw: dict[str, Any], params: Params) -> Scenario:
         raise ValueError(f"surface.restitution: must be in (0, 1], got {restitution}")
     surface = Surface(
         inclination=math.radians(incl_deg),
-        height=0.0,
+        height=_number("surface.height", s["height"]),
         stiffness=positive("surface.stiffness", s["stiffness"]),
         restitution=restitution,
         friction=nonnegative("surface.friction", s["friction"]),

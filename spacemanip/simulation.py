@@ -173,6 +173,10 @@ class _Plant:
         wrench = self.contact(q, z, fs)[0]
         return np.concatenate([self.robot.qdot(q, z), self.robot.forward_dynamics(q, z, u, wrench), wrench[:3]])
 
+    def sense(self, x: np.ndarray, u: np.ndarray, fs: FrictionState) -> np.ndarray:
+        """The surface's wrench on the end effector at its contact point (inertial)."""
+        return self.contact(x[:10], x[10:19], fs)[0]
+
     def step(self, x: np.ndarray, u: np.ndarray, fs: FrictionState, h: float) -> np.ndarray:
         k1 = self.derivative(x, u, fs)
         k2 = self.derivative(x + 0.5 * h * k1, u, fs)
@@ -226,12 +230,6 @@ def simulate(
         When the state becomes non-finite or leaves any physical range.
     """
     scenario = scenario if scenario is not None else Scenario.paper()
-    if scenario.contact_model == "rigid":
-        from spacemanip.rigid_contact import simulate_rigid
-
-        return simulate_rigid(
-            scenario, gains=gains, controller=controller, duration=duration, robot=robot, progress=progress
-        )
     if isinstance(gains, str) or hasattr(gains, "__fspath__"):
         gains = load_gains(gains)
     if controller is None:
@@ -241,7 +239,16 @@ def simulate(
     if not duration > 0:
         raise ValueError(f"duration: must be > 0, got {duration}")
 
-    plant = _Plant(robot, scenario.surface)
+    if scenario.contact_model == "rigid":
+        from spacemanip.rigid_contact import RigidPlant, RigidState, advance_rigid
+
+        plant = RigidPlant(robot, scenario.surface, rim_offsets(robot.params), scenario.surface.restitution)
+        fs = RigidState(N_RIM)
+        advance = advance_rigid
+    else:
+        plant = _Plant(robot, scenario.surface)
+        fs = FrictionState.empty(N_RIM)
+        advance = _advance
     q0, z0 = initial_state(robot, scenario)
     controller.reset(robot, scenario, q0)
     ctrl_rate = getattr(controller, "rate", scenario.rates.manipulator)
@@ -252,7 +259,7 @@ def simulate(
         )
     per_ctrl = round(ratio)
     h_s = 1.0 / scenario.rates.force_sensor
-    n_sub = substeps_for(scenario, robot, h_s)
+    n_sub = 1 if scenario.contact_model == "rigid" else substeps_for(scenario, robot, h_s)
     h = h_s / n_sub
     n_samples = math.floor(duration / h_s + 1e-9)
 
@@ -260,7 +267,6 @@ def simulate(
         [robot.params.main_body.torque_limit] * 3 + [robot.params.link1.torque_limit, robot.params.link2.force_limit]
     )
     x = np.concatenate([q0, z0, np.zeros(3)])
-    fs = FrictionState.empty(N_RIM)
     rec = _Recorder(n_samples + 1)
     events: list[Event] = []
     sensor_sum = np.zeros(6)
@@ -270,15 +276,18 @@ def simulate(
     peak = 0.0
     frame = scenario.surface.frame
 
-    def sense(x_: np.ndarray, fs_: FrictionState):
-        wrench, pts, F, R3 = plant.contact(x_[:10], x_[10:19], fs_)
-        return np.concatenate([R3.T @ wrench[:3], R3.T @ wrench[3:]]), wrench, pts, F
+    def sense(x_: np.ndarray, fs_):
+        """The force sensor's reading (end-effector frame) and the wrench (inertial)."""
+        wrench = plant.sense(x_, u, fs_)
+        _, R3 = robot.ee_pose(x_[:10])
+        return np.concatenate([R3.T @ wrench[:3], R3.T @ wrench[3:]]), wrench
 
-    reading, wrench, pts, _ = sense(x, fs)
+    reading, wrench = sense(x, fs)
+    mean_force = scenario.contact_model == "rigid"
     for k in range(n_samples + 1):
         t = k * h_s
         push = np.array([-1.0, -1.0, 1.0]) * (frame @ wrench[:3])  # [along fall line, lateral, into the surface]
-        rec.add(t, x, u, saturated, push, pts, fs, phase, plant)
+        rec.add(t, x, u, saturated, push, fs, phase, plant)
         if k == n_samples:
             break
         sensor_sum += reading
@@ -294,15 +303,22 @@ def simulate(
             if cmd.phase != phase:
                 events.append(Event(t, "phase", f"{phase} → {cmd.phase}"))
                 phase = cmd.phase
+        impulse_before = x[19:22].copy()
         for j in range(n_sub):
             t_sub = t + j * h
-            x, fs = _advance(plant, x, u, fs, h, t_sub, events)
-            peak = max(peak, float(scenario.surface.normal @ plant.contact(x[:10], x[10:19], fs)[0][:3]))
+            x, fs = advance(plant, x, u, fs, h, t_sub, events)
+            peak = max(peak, float(scenario.surface.normal @ plant.sense(x, u, fs)[:3]))
         if not np.all(np.isfinite(x)) or np.max(np.abs(x[10:19])) > 1e3:
             raise SimulationDiverged(f"state diverged at t={t + h_s:.4f} s (max |z| = {np.max(np.abs(x[10:19])):.3g})")
         if plant.gaps(x).min() < -0.05:
             raise SimulationDiverged(f"the foot is {-plant.gaps(x).min():.3f} m into the surface at t={t + h_s:.4f} s")
-        reading, wrench, pts, _ = sense(x, fs)
+        reading, wrench = sense(x, fs)
+        if mean_force:
+            # A rigid contact's impacts are impulses: the sensor reports the mean force over its sample.
+            impulse_step = (x[19:22] - impulse_before) / h_s
+            _, R3 = robot.ee_pose(x[:10])
+            reading = np.concatenate([R3.T @ impulse_step, reading[3:]])
+            wrench = np.concatenate([impulse_step, wrench[3:]])
         if progress and k % max(1, n_samples // 20) == 0:
             print(f"\rsimulating: {100 * k / n_samples:5.1f} % (t = {t:6.2f} s)", end="", file=sys.stderr)
     if progress:
@@ -362,7 +378,7 @@ class _Recorder:
         self.phase = np.empty(n, dtype=object)
         self.impulse = np.zeros((n, 3))
 
-    def add(self, t, x, u, sat, push, pts, fs: FrictionState, phase, plant: _Plant):
+    def add(self, t, x, u, sat, push, fs, phase, plant):
         i = self.n
         self.t[i], self.q[i], self.z[i], self.u[i], self.sat[i] = t, x[:10], x[10:19], u, sat
         self.impulse[i] = x[19:22]

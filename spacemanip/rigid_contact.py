@@ -1,0 +1,339 @@
+"""Rigid contact: the end effector held by kinematic constraints with multipliers, Eqs. (3)–(7).
+
+Modes of the foot (a disc of radius ``foot_half_length``):
+
+- ``free``: no contact;
+- ``edge``: one rim point on the surface, held in place (λr only: the foot
+  can still pivot about it, which is how the compliance turns it flat), or
+  sliding with Coulomb friction μλn against its slip;
+- ``flat``: the sole on the surface, the paper's constraint: contact point and
+  orientation held, multipliers λr and λθ (the generated
+  ``constrained_dynamics``); or sliding, the normal and rotations held.
+
+Every constraint is drift-stabilized (Baumgarte, ω_b = 50 rad/s).  A new
+contact is an impact: restitution on the normal, plastic along the surface
+(within the friction cone).  Contact is left when the normal multiplier would
+pull; a flat foot tips onto its edge when the moment it must carry exceeds
+``λn · radius``; a stuck contact slides when ``|λt| > μ λn``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from spacemanip.robot import Robot
+
+BAUMGARTE = 50.0  # rad/s: constraint drift decays in ~20 ms, ω_b h = 0.05 at 1 kHz
+STICK_SPEED = 1e-6  # m/s: a sliding contact slower than this sticks again
+BOUNCE_SPEED = 5e-3  # m/s: slower impacts are plastic; else a foot pushed at 3 N re-bounces every step (Zeno)
+
+
+def _skew(v: np.ndarray) -> np.ndarray:
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+@dataclass
+class RigidState:
+    """The contact mode, where it is anchored and the bookkeeping the metrics read."""
+
+    n_rim: int
+    mode: str = "free"  # free | edge | flat
+    point: int = -1  # the rim point of an edge contact
+    sliding: bool = False
+    anchor: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    anchor_rotation: np.ndarray = field(default_factory=lambda: np.eye(3))
+    slide_direction: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    slid_total: float = 0.0
+    impulses: list = field(default_factory=list)
+
+    @property
+    def touching(self) -> np.ndarray:
+        out = np.zeros(self.n_rim, bool)
+        if self.mode == "flat":
+            out[:] = True
+        elif self.mode == "edge":
+            out[self.point] = True
+        return out
+
+    @property
+    def slipping(self) -> np.ndarray:
+        return self.touching & self.sliding
+
+    @property
+    def slid(self) -> np.ndarray:
+        return np.full(self.n_rim, self.slid_total)
+
+
+class RigidPlant:
+    """The robot against a rigid surface, for :func:`spacemanip.simulation.simulate`."""
+
+    def __init__(self, robot: Robot, surface, rim: np.ndarray, restitution: float):
+        self.robot = robot
+        self.surface = surface
+        self.rim = rim
+        self.restitution = restitution
+        self.radius = float(np.linalg.norm(rim[0]))
+
+    # ------------------------------------------------------------ geometry
+    def _kinematics(self, q, z):
+        pos, R3 = self.robot.ee_pose(q)
+        J = self.robot.ee_jacobian(q)
+        return pos, R3, J, J @ z
+
+    def gaps(self, x: np.ndarray) -> np.ndarray:
+        pos, R3 = self.robot.ee_pose(x[:10])
+        return self.surface.gap(pos + self.rim @ R3.T)
+
+    def _rows(self, st: RigidState, pos, R3, twist):
+        """Constraint rows G (k×6 on the twist), force map D (k×6), acceleration bias and position error."""
+        n = self.surface.normal
+        mu = self.surface.friction
+        omega = twist[3:]
+        if st.mode == "edge":
+            r = R3 @ self.rim[st.point]
+            P = np.hstack([np.eye(3), -_skew(r)])
+            bias_extra = np.cross(omega, np.cross(omega, r))
+            p = pos + r
+            if st.sliding:
+                G = n[None] @ P
+                D = (n - mu * st.slide_direction)[None] @ P
+                return G, D, n @ bias_extra, np.array([self.surface.gap(p)])
+            return P, P, bias_extra, p - st.anchor
+        # flat
+        E = R3 @ st.anchor_rotation.T
+        rot_err = 0.5 * np.array([E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1]])
+        if st.sliding:
+            G = np.zeros((4, 6))
+            G[0, :3] = n
+            G[1:, 3:] = np.eye(3)
+            D = G.copy()
+            D[0, :3] = n - mu * st.slide_direction
+            return G, D, np.zeros(4), np.concatenate([[self.surface.gap(pos)], rot_err])
+        return np.eye(6), np.eye(6), np.zeros(6), np.concatenate([pos - st.anchor, rot_err])
+
+    # ------------------------------------------------------------ dynamics
+    def solve(self, x: np.ndarray, u: np.ndarray, st: RigidState):
+        """ż and the constraint's wrench on the end effector at its contact point (inertial)."""
+        q, z = x[:10], x[10:19]
+        robot = self.robot
+        if st.mode == "free":
+            return robot.forward_dynamics(q, z, u), np.zeros(6)
+        pos, R3, J, twist = self._kinematics(q, z)
+        G, D, bias_extra, err = self._rows(st, pos, R3, twist)
+        a_stab = -2.0 * BAUMGARTE * (G @ twist) - BAUMGARTE**2 * err
+        if st.mode == "flat" and not st.sliding:
+            # The paper's constraint: the generated constrained dynamics of Eqs. (3)–(7).
+            zdot, lam = robot.constrained_dynamics(q, z, u, a_stab)
+            return zdot, np.concatenate([R3 @ lam[:3], R3 @ lam[3:]])
+        return self.kkt(q, z, u, J, G, D, bias_extra, a_stab)
+
+    def kkt(self, q, z, u, J, G, D, bias_extra, a_ref):
+        """Solve ``M ż = Q − h + Jᵀ Dᵀ λ`` with ``G (J ż + J̇ z) + bias_extra = a_ref``; return ż and ``Dᵀ λ``.
+
+        ``D ≠ G`` for a sliding contact, whose normal multiplier also pushes
+        ``μ λn`` against the slip.
+        """
+        robot = self.robot
+        M = robot.mass_matrix(q)
+        free = robot.generalized_force(q, z, u) - robot.bias(q, z)
+        Jb = robot.ee_bias_acceleration(q, z)
+        L = np.linalg.cholesky(M)
+        Y = np.linalg.solve(L.T, np.linalg.solve(L, np.column_stack([J.T @ D.T, free])))
+        A = G @ J @ Y[:, :-1]
+        lam = np.linalg.solve(A, a_ref - G @ Jb - bias_extra - G @ J @ Y[:, -1])
+        zdot = Y[:, -1] + Y[:, :-1] @ lam
+        return zdot, D.T @ lam
+
+    def derivative(self, x, u, st):
+        q, z = x[:10], x[10:19]
+        zdot, wrench = self.solve(x, u, st)
+        return np.concatenate([self.robot.qdot(q, z), zdot, wrench[:3]])
+
+    def step(self, x, u, st, h):
+        k1 = self.derivative(x, u, st)
+        k2 = self.derivative(x + 0.5 * h * k1, u, st)
+        k3 = self.derivative(x + 0.5 * h * k2, u, st)
+        k4 = self.derivative(x + h * k3, u, st)
+        out = x + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+        out[3:7] /= np.linalg.norm(out[3:7])
+        return out
+
+    def sense(self, x, u, st):
+        """The constraint wrench (inertial) at state ``x`` under the held command ``u``."""
+        return self.solve(x, u, st)[1]
+
+    # ------------------------------------------------------------ impacts
+    def impact(self, x: np.ndarray, st: RigidState, mode: str, point: int, t: float) -> tuple[np.ndarray, RigidState]:
+        """Apply the impulse of a new contact and return the state after it and the new mode."""
+        q, z = x[:10], x[10:19]
+        pos, R3, J, twist = self._kinematics(q, z)
+        n = self.surface.normal
+        new = RigidState(self.rim.shape[0], mode=mode, point=point, slid_total=st.slid_total, impulses=st.impulses)
+        if mode == "edge":
+            r = R3 @ self.rim[point]
+            G = np.hstack([np.eye(3), -_skew(r)])
+            v = G @ twist
+            vn = float(v @ n)
+            e = self.restitution if -vn > BOUNCE_SPEED else 0.0
+            target = -e * vn * n
+        else:
+            G = np.eye(6)
+            v = G @ twist
+            target = np.zeros(6)
+        M = self.robot.mass_matrix(q)
+        A = G @ J @ np.linalg.solve(M, J.T @ G.T)
+        Lam = np.linalg.solve(A, target - v)
+        if mode == "edge":
+            ln = float(Lam @ n)
+            lt = Lam - ln * n
+            if np.linalg.norm(lt) > self.surface.friction * ln:  # outside the cone: slide during the impact
+                lt *= self.surface.friction * ln / np.linalg.norm(lt)
+                Lam = ln * n + lt
+        dz = np.linalg.solve(M, J.T @ (G.T @ Lam))
+        out = x.copy()
+        out[10:19] = z + dz
+        out[19:22] += (G.T @ Lam)[:3]  # the impulse counts in the surface's impulse on the robot
+        new.impulses.append((t, float(np.linalg.norm((G.T @ Lam)[:3]))))
+        pos, R3 = self.robot.ee_pose(q)
+        if mode == "edge":
+            p = pos + R3 @ self.rim[point]
+            new.anchor = p - self.surface.gap(p) * n
+            if e > 0.0:
+                new.mode, new.point = "free", -1  # it bounces
+        else:
+            new.anchor = pos - self.surface.gap(pos) * n
+            sole = R3[:, 2]
+            axis = np.cross(sole, n)
+            s = np.linalg.norm(axis)
+            # Hold the sole exactly on the surface: the orientation at the impact turned by its tilt.
+            if s > 1e-15:
+                ang = math.atan2(s, float(sole @ n))
+                k = _skew(axis / s)
+                Rt = np.eye(3) + math.sin(ang) * k + (1 - math.cos(ang)) * k @ k
+            else:
+                Rt = np.eye(3)
+            new.anchor_rotation = Rt @ R3
+        return out, new
+
+    # ------------------------------------------------------------ transitions
+    def transition(self, x, u, st: RigidState, t: float, events: list) -> RigidState:
+        """Leave contact, tip, slide or stick, from the multipliers at the end of a step."""
+        if st.mode == "free":
+            return st
+        from spacemanip.simulation import Event
+
+        q, z = x[:10], x[10:19]
+        wrench = self.sense(x, u, st)
+        n = self.surface.normal
+        f = wrench[:3]
+        fn = float(f @ n)
+        ft = f - fn * n
+        pos, R3, _, twist = self._kinematics(q, z)
+        if fn < 0.0:
+            events.append(Event(t, "lift-off", st.mode))
+            return RigidState(st.n_rim, slid_total=st.slid_total, impulses=st.impulses)
+        r = R3 @ self.rim[st.point] if st.mode == "edge" else np.zeros(3)
+        v = twist[:3] + np.cross(twist[3:], r)
+        vt = v - (v @ n) * n
+        if st.mode == "flat":
+            m = wrench[3:]
+            m_tilt = m - (m @ n) * n
+            if np.linalg.norm(m_tilt) > self.radius * fn:
+                towards = np.cross(n, m_tilt)
+                rim_world = self.rim @ R3.T
+                i = int(np.argmax(rim_world @ towards))
+                events.append(Event(t, "tip", f"onto rim point {i}"))
+                p = pos + rim_world[i]
+                return RigidState(
+                    st.n_rim,
+                    "edge",
+                    i,
+                    anchor=p - self.surface.gap(p) * n,
+                    slid_total=st.slid_total,
+                    impulses=st.impulses,
+                )
+        new = RigidState(
+            st.n_rim,
+            st.mode,
+            st.point,
+            st.sliding,
+            st.anchor,
+            st.anchor_rotation,
+            st.slide_direction,
+            st.slid_total,
+            st.impulses,
+        )
+        if not st.sliding and np.linalg.norm(ft) > self.surface.friction * fn:
+            speed = np.linalg.norm(vt)
+            new.sliding = True
+            new.slide_direction = vt / speed if speed > 1e-12 else -ft / np.linalg.norm(ft)
+            events.append(Event(t, "slip", st.mode))
+        elif st.sliding:
+            if np.linalg.norm(vt) < STICK_SPEED or vt @ st.slide_direction < 0.0:
+                new.sliding = False
+                p = pos + r
+                new.anchor = p - self.surface.gap(p) * n
+                events.append(Event(t, "stick", st.mode))
+            else:
+                new.slide_direction = vt / np.linalg.norm(vt)
+        return new
+
+    def slide_increment(self, x_before, x_after, st: RigidState) -> float:
+        if not st.sliding or st.mode == "free":
+            return 0.0
+        r_idx = st.point if st.mode == "edge" else None
+
+        def point(x):
+            pos, R3 = self.robot.ee_pose(x[:10])
+            return pos + (R3 @ self.rim[r_idx] if r_idx is not None else 0.0)
+
+        d = point(x_after) - point(x_before)
+        return float(np.linalg.norm(d - (d @ self.surface.normal) * self.surface.normal))
+
+
+def _locate(plant: RigidPlant, x, u, st, h, crossed) -> float:
+    """The fraction of a step at which ``crossed(x)`` first becomes true (bisection to 1e-7)."""
+    lo, hi = 0.0, 1.0
+    for _ in range(24):
+        mid = 0.5 * (lo + hi)
+        if crossed(plant.step(x, u, st, mid * h)):
+            hi = mid
+        else:
+            lo = mid
+    return hi
+
+
+def advance_rigid(plant: RigidPlant, x, u, st: RigidState, h: float, t: float, events: list):
+    """One step of the rigid plant, split at a new contact (an impact) inside it."""
+    from spacemanip.simulation import Event
+
+    trial = plant.step(x, u, st, h)
+    if st.mode == "free":
+        crossed = lambda y: plant.gaps(y).min() < 0.0  # noqa: E731
+        kind = "touchdown"
+    elif st.mode == "edge":
+        others = np.arange(plant.rim.shape[0]) != st.point
+        crossed = lambda y: plant.gaps(y)[others].min() < 0.0  # noqa: E731
+        kind = "flat"
+    else:
+        crossed = None
+    if crossed is not None and crossed(trial):
+        frac = _locate(plant, x, u, st, h, crossed)
+        x_event = plant.step(x, u, st, frac * h)
+        if st.mode == "free":
+            i = int(np.argmin(plant.gaps(x_event)))
+            x_event, new = plant.impact(x_event, st, "edge", i, t + frac * h)
+            impulse = new.impulses[-1][1]
+            detail = f"rim point {i}, impulse {impulse:.3g} N s" + (", bounced" if new.mode == "free" else "")
+            events.append(Event(t + frac * h, kind, detail))
+        else:
+            x_event, new = plant.impact(x_event, st, "flat", -1, t + frac * h)
+            events.append(Event(t + frac * h, kind, "sole on the surface"))
+        trial = plant.step(x_event, u, new, (1.0 - frac) * h) if frac < 1.0 else x_event
+        st = new
+    new_st = plant.transition(trial, u, st, t + h, events)
+    new_st.slid_total += plant.slide_increment(x, trial, st)
+    return trial, new_st
