@@ -4,7 +4,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: setup derive derive-check test bench lint demo clean
+.PHONY: setup derive derive-check test bench lint demo tune clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -28,6 +28,9 @@ bench: $(STAMP)  ## speed, side by side with baselines, as ratios
 
 demo: $(STAMP)  ## the paper's Section 4 case: metrics, verdict, plots and data in out/paper
 	$(VENV)/bin/spacemanip simulate --out out/paper
+
+tune: $(STAMP)  ## design the gains over 1e2–1e6 N/m and write the defaults that simulate uses
+	$(VENV)/bin/spacemanip tune --gains spacemanip/data/gains.toml --out spacemanip/data/gains.toml --json out/tune/report.json --plots out/tune
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

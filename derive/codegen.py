@@ -104,6 +104,16 @@ def build_functions(m: Model, d: Dynamics) -> list[ca.Function]:
     R3 = ca.diagcat(rot3, rot3)
     lam_frame3 = R3.T @ lam_inertial  # [λr; λθ] in the end-effector frame, as in Eqs. (3)–(7)
 
+    # Eqs. (10) and (13): the rotary joint's row and the base's rotational rows of
+    # M ż + h = Q + Jeeᵀ λ, with the contact force λ = ṗ0 (Eq. 3: the only external force).
+    zd = ca.SX.sym("zdot", 9)
+    K44 = M[7, 7]
+    h1 = M[7, :] @ zd - K44 * zd[7] + h[7]
+    J_rot = Jee[:3, 7]
+    K33 = M[4:7, 4:7]
+    h2 = M[4:7, :] @ zd - K33 @ zd[4:7] + h[4:7]
+    push_map = Jee[:3, 4:7].T  # (r̃0ᵀ A0−1 + A10ᵀ Jᵀ): the contact force's moment about the base's centre of mass
+
     def F(name: str, ins: list[tuple[str, ca.SX]], outs: list[tuple[str, ca.SX]]) -> ca.Function:
         return ca.Function(
             name,
@@ -129,6 +139,8 @@ def build_functions(m: Model, d: Dynamics) -> list[ca.Function]:
         F("ee_pose", [Iq, Ip], [("position", sx(m.contact_position)), ("rotation", rot3)]),
         F("ee_jacobian", [Iq, Ip], [("J", Jee)]),
         F("ee_bias_acceleration", [Iq, Iz, Ip], [("Jdot_z", Jdz)]),
+        F("force_loop_reduction", [Iq, Iz, ("zdot", zd), Ip], [("K44", K44), ("h1", h1), ("J", J_rot)]),
+        F("attitude_loop_reduction", [Iq, Iz, ("zdot", zd), Ip], [("K33", K33), ("h2", h2), ("push_map", push_map)]),
     ]
 
 

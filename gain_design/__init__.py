@@ -1,4 +1,8 @@
-"""Gain design: linear plants from Eqs. (10)–(14) and PI/PD synthesis with python-control.
+"""Gain design: linear plants from Eqs. (10)–(14) and their margins with python-control.
 
-Reads the model from :mod:`spacemanip`; writes gains that :mod:`spacemanip` reads.
+``gain_design.loops`` holds the loop transfer functions — the paper's reduced
+models and the exact linearization of :mod:`spacemanip.linearization` with the
+sample-and-hold of each rate — and their stability margins.  It reads the
+model from :mod:`spacemanip`; gains it designs are data that :mod:`spacemanip`
+reads.
 """

@@ -251,6 +251,42 @@ int ee_bias_acceleration_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casa
 #define ee_bias_acceleration_SZ_RES 1
 #define ee_bias_acceleration_SZ_IW 0
 #define ee_bias_acceleration_SZ_W 0
+int force_loop_reduction(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int force_loop_reduction_checkout(void);
+void force_loop_reduction_release(int mem);
+void force_loop_reduction_incref(void);
+void force_loop_reduction_decref(void);
+casadi_int force_loop_reduction_n_in(void);
+casadi_int force_loop_reduction_n_out(void);
+casadi_real force_loop_reduction_default_in(casadi_int i);
+const char* force_loop_reduction_name_in(casadi_int i);
+const char* force_loop_reduction_name_out(casadi_int i);
+const casadi_int* force_loop_reduction_sparsity_in(casadi_int i);
+const casadi_int* force_loop_reduction_sparsity_out(casadi_int i);
+int force_loop_reduction_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int force_loop_reduction_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define force_loop_reduction_SZ_ARG 4
+#define force_loop_reduction_SZ_RES 3
+#define force_loop_reduction_SZ_IW 0
+#define force_loop_reduction_SZ_W 0
+int attitude_loop_reduction(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int attitude_loop_reduction_checkout(void);
+void attitude_loop_reduction_release(int mem);
+void attitude_loop_reduction_incref(void);
+void attitude_loop_reduction_decref(void);
+casadi_int attitude_loop_reduction_n_in(void);
+casadi_int attitude_loop_reduction_n_out(void);
+casadi_real attitude_loop_reduction_default_in(casadi_int i);
+const char* attitude_loop_reduction_name_in(casadi_int i);
+const char* attitude_loop_reduction_name_out(casadi_int i);
+const casadi_int* attitude_loop_reduction_sparsity_in(casadi_int i);
+const casadi_int* attitude_loop_reduction_sparsity_out(casadi_int i);
+int attitude_loop_reduction_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int attitude_loop_reduction_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define attitude_loop_reduction_SZ_ARG 4
+#define attitude_loop_reduction_SZ_RES 3
+#define attitude_loop_reduction_SZ_IW 0
+#define attitude_loop_reduction_SZ_W 0
 void spacemanip_model_casadi_version(int* major, int* minor, int* patch);
 int spacemanip_model_casadi_int_size(void);
 int spacemanip_model_casadi_real_size(void);
@@ -270,3 +306,5 @@ int total_energy_batch(casadi_int n, const casadi_real** arg, const casadi_int* 
 int ee_pose_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int ee_jacobian_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int ee_bias_acceleration_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
+int force_loop_reduction_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
+int attitude_loop_reduction_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);

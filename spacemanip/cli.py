@@ -9,6 +9,7 @@ passes, 1 when it fails, 2 on bad input (refused before anything runs).
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import tomllib
 from pathlib import Path
@@ -54,6 +55,50 @@ def _simulate(args: argparse.Namespace) -> int:
     return 0 if result.metrics.get("passed") else 1
 
 
+def _parse_range(text: str) -> tuple[float, float]:
+    lo, sep, hi = text.partition(":")
+    try:
+        return (float(lo), float(hi if sep else lo))
+    except ValueError:
+        raise ValueError(f"--stiffness {text!r}: expected LOW:HIGH in N/m, e.g. 1e2:1e6") from None
+
+
+def _tune(args: argparse.Namespace) -> int:
+    from gain_design.report import write_gains, write_json, write_plots
+    from gain_design.synthesis import design, format_report, parse_specs
+    from spacemanip.control import load_gains
+    from spacemanip.scenario import Scenario
+
+    try:
+        try:
+            restitutions = tuple(float(x) for x in args.restitution.split(","))
+        except ValueError:
+            raise ValueError(f"--restitution {args.restitution!r}: expected numbers separated by commas") from None
+        specs = parse_specs(dict(parse_assignment(s) for s in args.spec), _parse_range(args.stiffness), restitutions)
+        scenario = Scenario.paper(args.config)
+        base = load_gains(args.gains) if args.gains else load_gains()
+    except (ValueError, FileNotFoundError) as exc:
+        print(f"spacemanip tune: {exc}", file=sys.stderr)
+        return 2
+    n = specs.stiffness_points * len(specs.restitutions)
+    print(f"tuning over {n} surfaces, {specs.stiffness[0]:.3g} to {specs.stiffness[1]:.3g} N/m ...", file=sys.stderr)
+    d = design(scenario, base, specs, choose=not args.check)
+    print(format_report(d))
+    if args.out:
+        write_gains(d, args.out)
+        print(f"wrote {args.out}")
+    if args.json:
+        write_json(d, args.json)
+        print(f"wrote {args.json}")
+    if args.plots:
+        from gain_design.synthesis import pitch_inertia_of
+
+        w_min = 2 * math.pi / scenario.push_duration
+        for p in write_plots(d, args.plots, pitch_inertia_of(scenario, base), w_min):
+            print(f"wrote {p}")
+    return 0 if d.passed else 1
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``spacemanip`` console script."""
     ap = argparse.ArgumentParser(prog="spacemanip", description="Force control of a free-floating space manipulator.")
@@ -71,9 +116,25 @@ def main(argv: list[str] | None = None) -> int:
     sim.add_argument("--duration", type=float, help="simulated time, s (default: the scenario's)")
     sim.add_argument("--out", type=Path, help="folder for timeseries.csv, run.json and the plots")
     sim.add_argument("--quiet", action="store_true", help="no progress line")
+    tune = sub.add_parser("tune", help="choose the PI/PD gains and report stability margins over the surface grid")
+    tune.add_argument("--config", type=Path, help="TOML file of scenario keys and robot parameter sections")
+    tune.add_argument("--stiffness", default="1e2:1e6", help="surface stiffness range LOW:HIGH, N/m (default 1e2:1e6)")
+    tune.add_argument(
+        "--restitution",
+        default="0.3,0.9",
+        help="surface restitutions (its damping), comma-separated (default 0.3,0.9)",
+    )
+    tune.add_argument("--spec", action="append", default=[], metavar="KEY=VALUE", help="a requirement, e.g. gm_db=6")
+    tune.add_argument("--gains", type=Path, help="starting gains (damping and hold gains are kept from it)")
+    tune.add_argument("--check", action="store_true", help="only check --gains (or the defaults), choose nothing")
+    tune.add_argument("--out", type=Path, help="write the gains TOML here")
+    tune.add_argument("--json", type=Path, help="write the full report (open loops and margins) here")
+    tune.add_argument("--plots", type=Path, help="folder for the Bode and Nyquist plots")
     args = ap.parse_args(argv)
     if args.command == "simulate":
         return _simulate(args)
+    if args.command == "tune":
+        return _tune(args)
     return 2
 
 

@@ -9,15 +9,13 @@ touchdown and back at release.
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import asdict, dataclass, field, replace
-from importlib import resources
 from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
 
-from spacemanip.params import _number, nonnegative
+from spacemanip.params import _number, nonnegative, read_default, read_toml
 from spacemanip.robot import Robot
 
 PHASES = ("approach", "push", "release", "retract")
@@ -115,14 +113,10 @@ def load_gains(path: str | Path | None = None, **overrides: Any) -> Gains:
 
     Raises ``ValueError`` naming the key for unknown keys, non-numbers and negative gains.
     """
-    raw = tomllib.loads(resources.files("spacemanip.data").joinpath("gains.toml").read_text(encoding="utf-8"))
+    raw = read_default("gains.toml")
     updates: dict[str, Any] = {}
     if path is not None:
-        path = Path(path)
-        try:
-            user = tomllib.loads(path.read_text(encoding="utf-8"))
-        except tomllib.TOMLDecodeError as exc:
-            raise ValueError(f"{path}: not valid TOML ({exc})") from None
+        user = read_toml(path)
         user.pop("report", None)  # a tuning report may sit beside the gains
         for section, table in user.items():
             if not isinstance(table, dict):

@@ -269,9 +269,22 @@ class Params:
         return out
 
 
+def read_toml(path: str | Path) -> dict[str, Any]:
+    """A user's TOML file; a syntax error becomes a ``ValueError`` naming the file."""
+    path = Path(path)
+    try:
+        return tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(f"{path}: not valid TOML ({exc})") from None
+
+
+def read_default(name: str) -> dict[str, Any]:
+    """One of the TOML files shipped in ``spacemanip/data``."""
+    return tomllib.loads(resources.files("spacemanip.data").joinpath(name).read_text(encoding="utf-8"))
+
+
 def _read_default() -> dict[str, Any]:
-    text = resources.files("spacemanip.data").joinpath(DEFAULT_PARAMS).read_text(encoding="utf-8")
-    return tomllib.loads(text)
+    return read_default(DEFAULT_PARAMS)
 
 
 def _merge(base: dict[str, Any], update: Mapping[str, Any], where: str) -> None:
@@ -326,12 +339,7 @@ def load_params(path: str | Path | None = None, **overrides: Any) -> Params:
     """
     raw = _read_default()
     if path is not None:
-        path = Path(path)
-        try:
-            user = tomllib.loads(path.read_text(encoding="utf-8"))
-        except tomllib.TOMLDecodeError as exc:
-            raise ValueError(f"{path}: not valid TOML ({exc})") from None
-        _merge(raw, user, "")
+        _merge(raw, read_toml(path), "")
     for dotted, value in overrides.items():
         *parents, leaf = dotted.split(".")
         _merge(raw, _nest(parents, leaf, value), "")

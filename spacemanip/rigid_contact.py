@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from spacemanip.robot import Robot
+from spacemanip.stepping import rk4_step
 
 BAUMGARTE = 50.0  # rad/s: constraint drift decays in ~20 ms, ω_b h = 0.05 at 1 kHz
 STICK_SPEED = 1e-6  # m/s: a sliding contact slower than this sticks again
@@ -153,13 +154,7 @@ class RigidPlant:
         return np.concatenate([self.robot.qdot(q, z), zdot, wrench[:3]])
 
     def step(self, x, u, st, h):
-        k1 = self.derivative(x, u, st)
-        k2 = self.derivative(x + 0.5 * h * k1, u, st)
-        k3 = self.derivative(x + 0.5 * h * k2, u, st)
-        k4 = self.derivative(x + h * k3, u, st)
-        out = x + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
-        out[3:7] /= np.linalg.norm(out[3:7])
-        return out
+        return rk4_step(self.derivative, x, u, st, h)
 
     def sense(self, x, u, st):
         """The constraint wrench (inertial) at state ``x`` under the held command ``u``."""

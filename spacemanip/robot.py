@@ -136,6 +136,24 @@ class Robot:
         """J̇ z, the end-effector acceleration at ż = 0 (inertial)."""
         return self._eval("ee_bias_acceleration", q, z)[0]
 
+    # --------------------------------------------------- Eqs. (10), (13)
+    def force_loop_reduction(self, q: np.ndarray, z: np.ndarray, zdot: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Eq. (10): ``K44 θ̈1 + h1 = τ1 + Jᵀ ṗ0`` — returns K44, h1 (the rest of the row) and J (3).
+
+        J is the contact point's inertial velocity per θ̇1.  The paper's minus
+        sign counts ṗ0 as the force on the surface; here it is the force on the robot.
+        """
+        K44, h1, J = self._eval("force_loop_reduction", q, z, zdot)
+        return K44[..., 0], h1[..., 0], J
+
+    def attitude_loop_reduction(self, q: np.ndarray, z: np.ndarray, zdot: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Eq. (13): ``K33 ω̇0 + h2 = τ0 + push_map F`` — returns K33 (3×3), h2 (3), push_map (3×3).
+
+        ``push_map F`` is the moment, in the base frame, of a force F (inertial)
+        on the end effector about the base's centre of mass.
+        """
+        return self._eval("attitude_loop_reduction", q, z, zdot)
+
     # ------------------------------------------------------ invariants
     def system_momentum(self, q: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Linear and angular momentum (about the inertial origin) of the whole system, inertial."""

@@ -9,14 +9,12 @@ Everything is validated before anything runs.
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import asdict, dataclass, replace
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
 from spacemanip.contact import Surface
-from spacemanip.params import SCHEMA, Params, _number, load_params, nonnegative, positive
+from spacemanip.params import SCHEMA, Params, _number, load_params, nonnegative, positive, read_default, read_toml
 
 CONTACT_MODELS = ("compliant", "rigid")
 
@@ -63,14 +61,10 @@ class Scenario:
         **overrides
             Dotted keys, e.g. ``Scenario.paper(**{"surface.stiffness": 1e5})``.
         """
-        raw = tomllib.loads(resources.files("spacemanip.data").joinpath("scenario.toml").read_text(encoding="utf-8"))
+        raw = read_default("scenario.toml")
         robot: dict[str, Any] = {}
         if config is not None:
-            path = Path(config)
-            try:
-                user = tomllib.loads(path.read_text(encoding="utf-8"))
-            except tomllib.TOMLDecodeError as exc:
-                raise ValueError(f"{path}: not valid TOML ({exc})") from None
+            user = read_toml(config)
             for key, value in user.items():
                 if key in SCHEMA:
                     if not isinstance(value, dict):
@@ -127,7 +121,7 @@ class Scenario:
 
 def scenario_keys() -> list[str]:
     """Every dotted scenario key accepted by :meth:`Scenario.paper` (robot keys come from ``paper.toml``)."""
-    raw = tomllib.loads(resources.files("spacemanip.data").joinpath("scenario.toml").read_text(encoding="utf-8"))
+    raw = read_default("scenario.toml")
     keys = []
     for k, v in raw.items():
         keys.extend(f"{k}.{kk}" for kk in v) if isinstance(v, dict) else keys.append(k)

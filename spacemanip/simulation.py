@@ -20,6 +20,7 @@ from spacemanip.contact import FrictionState, Surface, compliant_forces, update_
 from spacemanip.control import Command, Controller, Gains, Measurement, load_gains, paper_controller
 from spacemanip.robot import Robot
 from spacemanip.scenario import Scenario
+from spacemanip.stepping import rk4_step
 
 N_RIM = 8  # points on the foot's rim: with 4, the centre line lands at once and the load jumps (1.27 F_d at 1e5 N/m)
 
@@ -64,6 +65,7 @@ class Result:
     events: list[Event]
     peak_force: float
     contact_impulse: np.ndarray  # ∫ (surface's force on the robot) dt, inertial
+    final_contact_state: Any = None  # the contact's state at the end (anchors, modes): to restart or linearize
     metrics: dict[str, Any] = field(default_factory=dict)
 
     @property
@@ -178,13 +180,7 @@ class _Plant:
         return self.contact(x[:10], x[10:19], fs)[0]
 
     def step(self, x: np.ndarray, u: np.ndarray, fs: FrictionState, h: float) -> np.ndarray:
-        k1 = self.derivative(x, u, fs)
-        k2 = self.derivative(x + 0.5 * h * k1, u, fs)
-        k3 = self.derivative(x + 0.5 * h * k2, u, fs)
-        k4 = self.derivative(x + h * k3, u, fs)
-        out = x + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
-        out[3:7] /= np.linalg.norm(out[3:7])
-        return out
+        return rk4_step(self.derivative, x, u, fs, h)
 
     def gaps(self, x: np.ndarray) -> np.ndarray:
         pos, R3 = self.robot.ee_pose(x[:10])
@@ -327,6 +323,7 @@ def simulate(
     from spacemanip.metrics import evaluate
 
     result = rec.result(scenario, getattr(controller, "gains", None), events, peak)
+    result.final_contact_state = fs
     result.metrics = evaluate(result)
     return result
 

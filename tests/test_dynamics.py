@@ -195,3 +195,29 @@ def test_ee_jacobian_is_the_derivative_of_the_pose(robot):
     pos_p, _ = robot.ee_pose(q + h * qd)
     pos_m, _ = robot.ee_pose(q - h * qd)
     assert rel((pos_p - pos_m) / (2 * h), robot.ee_jacobian(q)[:3] @ z) < 1e-7
+
+
+def test_reductions_of_equations_10_and_13(robot):
+    """With a pure force F on the end effector (so ṗ0 = F, Eq. 3), the rotary joint's row is
+    K44 θ̈1 + h1 = τ1 + Jᵀ F (Eq. 10) and the base's rotational rows K33 ω̇0 + h2 = τ0 + push_map F (Eq. 13)."""
+    rng = np.random.default_rng(RNG_SEED + 9)
+    for _ in range(5):
+        q, z = random_state(rng, scale=0.3)
+        u = rng.normal(size=5)
+        F = rng.normal(size=3)
+        zdot = robot.forward_dynamics(q, z, u, F)
+        K44, h1, J = robot.force_loop_reduction(q, z, zdot)
+        assert K44 * zdot[7] + h1 == pytest.approx(u[3] + J @ F, rel=1e-10, abs=1e-12)
+        assert K44 == pytest.approx(robot.mass_matrix(q)[7, 7], rel=1e-14)
+        K33, h2, push_map = robot.attitude_loop_reduction(q, z, zdot)
+        assert np.allclose(K33 @ zdot[4:7] + h2, u[0:3] + push_map @ F, rtol=1e-10, atol=1e-12)
+        pos, _ = robot.ee_pose(q)
+        w, x, y, zq = q[3:7]
+        C0 = np.array(
+            [
+                [1 - 2 * (y * y + zq * zq), 2 * (x * y - w * zq), 2 * (x * zq + w * y)],
+                [2 * (x * y + w * zq), 1 - 2 * (x * x + zq * zq), 2 * (y * zq - w * x)],
+                [2 * (x * zq - w * y), 2 * (y * zq + w * x), 1 - 2 * (x * x + y * y)],
+            ]
+        )
+        assert np.allclose(push_map @ F, C0.T @ np.cross(pos - q[0:3], F), rtol=1e-10, atol=1e-12)

@@ -1,0 +1,247 @@
+"""The exact linearization, by CasADi's AD, of the closed loop while pushing (gain design, Eqs. 10–14).
+
+The operating point is a state of the nonlinear run with the foot flat on the
+compliant surface, pushing at F_d.  Around it the model is the whole
+9-DOF plant, the linearized contact (Hunt–Crossley stiffness and damping on
+every rim point, the stuck friction springs), the compliance hinge and the
+controller's inner laws; what is left open is one loop at a time:
+
+- ``force``: input the normal command w_n of Eq. (8)–(9), output the normal
+  force the sensor reads; the attitude law, the tangential PI and the
+  contact-velocity damping are closed inside;
+- ``attitude``: input the base torque about the lateral (pitch) axis, outputs
+  the attitude error and rate about it (what Eq. 12 feeds back); the force
+  loops are closed inside.  Above ~1 rad/s it is Eq. (14)'s ``1/(K33 s²)``
+  to within 10 %; below ~0.3 rad/s the contact couples the base to slow,
+  lightly damped modes (0.05–0.26 rad/s) whose periods exceed the push.
+
+Both are discrete-time, with the sample-and-hold of each rate.  The base keeps
+drifting while it pushes, so this is a linearization
+along the trajectory at one instant, not about an equilibrium.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import cache
+
+import casadi as ca
+import numpy as np
+
+from spacemanip.backend import GENERATED
+from spacemanip.contact import Surface
+from spacemanip.control import Gains
+from spacemanip.robot import Robot
+from spacemanip.scenario import Scenario
+
+
+@dataclass(frozen=True)
+class OperatingPoint:
+    """A pushing state: robot state, contact anchors, the integrators' values and the surface it rests on."""
+
+    scenario: Scenario
+    gains: Gains
+    q: np.ndarray
+    z: np.ndarray
+    anchors: np.ndarray  # (n_rim, 3) stuck contact anchors, inertial
+    t: float
+
+
+@dataclass(frozen=True)
+class LinearLoop:
+    """A discrete-time plant ``x₊ = A x + B u, y = C x + D u`` (period ``dt``) with one loop left open."""
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    inputs: tuple[str, ...]
+    outputs: tuple[str, ...]
+    dt: float
+
+
+@cache
+def _sx(name: str) -> ca.Function:
+    return ca.Function.deserialize((GENERATED / f"{name}.casadi").read_text(encoding="utf-8"))
+
+
+def operating_point(scenario: Scenario, gains: Gains, after_touchdown: float = 3.0) -> OperatingPoint:
+    """Run the nonlinear loop to ``after_touchdown`` s into the push and take its state there."""
+    from spacemanip.simulation import simulate
+
+    probe = simulate(scenario, gains=gains, duration=scenario.initial_gap / scenario.approach_speed + after_touchdown)
+    st = probe.final_contact_state
+    if not np.all(st.touching):
+        raise ValueError("the foot is not flat on the surface at the operating point; push longer before linearizing")
+    return OperatingPoint(scenario, gains, probe.q[-1].copy(), probe.z[-1].copy(), st.anchor.copy(), float(probe.t[-1]))
+
+
+def _rotation_from_vector(v):
+    """Quaternion (w, x, y, z) of the rotation vector v, as SX (first-order accurate is enough near 0)."""
+    half = 0.5 * v
+    w = ca.sqrt(1 - ca.sumsqr(half))
+    return ca.vertcat(w, half)
+
+
+def _quat_mul(a, b):
+    aw, ax, ay, az = a[0], a[1], a[2], a[3]
+    bw, bx, by, bz = b[0], b[1], b[2], b[3]
+    return ca.vertcat(
+        aw * bw - ax * bx - ay * by - az * bz,
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+    )
+
+
+def linear_loops(op: OperatingPoint, rim: np.ndarray) -> dict[str, LinearLoop]:
+    """The ``force`` and ``attitude`` loops at ``op``, in discrete time (see the module's docstring).
+
+    The physical plant is linearized in continuous time and held over each
+    manipulator period (ZOH); every control law acts on the sampled state at
+    that rate, and the attitude loop is then seen at the attitude rate (its
+    torque held for a whole attitude period; roll and yaw PD approximated at
+    the manipulator rate inside the force loop).
+    """
+    period = 1.0 / op.scenario.rates.manipulator
+    period_attitude = 1.0 / op.scenario.rates.attitude
+    s = op.scenario
+    g = op.gains
+    surf: Surface = s.surface
+    robot = Robot(s.params)
+    p = robot.p
+    n_rim = rim.shape[0]
+
+    # Local state: base position, attitude as a rotation vector from op's, joints, and z; two integrators.
+    x = ca.SX.sym("x", 18)
+    xi = ca.SX.sym("xi", 2)  # ∫ tangential force, ∫ normal force error
+    w_in = ca.SX.sym("w_n")
+    tau_in = ca.SX.sym("tau0_y")
+    quat = _quat_mul(ca.DM(op.q[3:7]), _rotation_from_vector(x[3:6]))
+    q = ca.vertcat(x[0:3], quat, x[6:9])
+    z = x[9:18]
+
+    pos, R3 = _sx("ee_pose")(q, p)
+    J = _sx("ee_jacobian")(q, p)
+    twist = J @ z
+    nrm = ca.DM(surf.normal)
+    k_pt = surf.stiffness / n_rim
+    lam_pt = surf.damping_coefficient / n_rim
+    kt_pt = surf.tangential_stiffness / n_rim
+    ct_pt = 2.0 * math.sqrt(kt_pt * s.params.end_effector.mass / n_rim)
+    force = ca.SX.zeros(3)
+    moment = ca.SX.zeros(3)
+    for i in range(n_rim):
+        r = R3 @ ca.DM(rim[i])
+        pt = pos + r
+        v = twist[:3] + ca.cross(twist[3:], r)
+        depth = -ca.dot(pt - ca.DM(surf.origin), nrm)
+        rate = ca.dot(v, nrm)
+        fn = k_pt * depth + lam_pt * depth * (-rate)
+        off = pt - ca.DM(op.anchors[i])
+        off = off - ca.dot(off, nrm) * nrm
+        vt = v - rate * nrm
+        f = fn * nrm - kt_pt * off - ct_pt * vt
+        force += f
+        moment += ca.cross(r, f)
+    wrench = ca.vertcat(force, moment)
+
+    # The controller's laws, as in spacemanip.control.PaperController, as functions of the sampled state.
+    n_hat, t_hat = R3[:, 2], R3[:, 0]
+    fn_meas = ca.dot(force, n_hat)
+    ft_meas = -ca.dot(force, t_hat)
+    v_c = twist[:3]
+    v_n = ca.dot(v_c, n_hat) * n_hat
+    theta = ca.DM(_attitude_vector(op.q[3:7])) + x[3:6]  # the attitude error, to first order
+
+    def law(close_force: bool, close_pitch: bool):
+        w_t = -g.tangential_kp * ft_meas - g.tangential_ki * xi[0]
+        w_n = w_in
+        if close_force:
+            w_n = w_n - g.normal_kp * (fn_meas - s.desired_force) - g.normal_ki * xi[1]
+        w = t_hat * w_t - n_hat * w_n - g.normal_damping * v_n - g.tangential_damping * (v_c - v_n)
+        joint = J[:3, [7, 3]].T @ w
+        pd = g.attitude_kp * theta + g.attitude_kd * z[4:7]
+        tau = ca.vertcat(-pd[0], tau_in - (pd[1] if close_pitch else 0.0), -pd[2])
+        if g.attitude_push_feedforward:
+            tau = tau - _sx_rotation(quat).T @ (ca.cross(pos - q[0:3], force) + moment)
+        return ca.vertcat(tau, joint)
+
+    u = ca.SX.sym("u", 5)
+    zdot = _sx("forward_dynamics")(q, z, u, wrench, p)
+    qd = _sx("qdot")(q, z)
+    # Rotation-vector kinematics, first order: δθ̇ = ω + ½ δθ × ω.
+    xdot = ca.vertcat(qd[0:3], z[4:7] + 0.5 * ca.cross(x[3:6], z[4:7]), qd[7:10], zdot)
+    x0 = np.concatenate([op.q[0:3], np.zeros(3), op.q[7:10], op.z])
+    u_force = law(close_force=False, close_pitch=True)
+    u_att = law(close_force=True, close_pitch=False)
+    u0 = np.asarray(ca.Function("u0", [x, xi, w_in, tau_in], [u_force])(x0, np.zeros(2), 0.0, 0.0)).ravel()
+
+    def num(expr, wrt):
+        f = ca.Function("j", [x, xi, w_in, tau_in, u], [ca.jacobian(expr, wrt)])
+        return np.asarray(f(x0, np.zeros(2), 0.0, 0.0, u0))
+
+    Ac, Bc = num(xdot, x), num(xdot, u)
+    Ad, Bd = _zoh(Ac, Bc, period)
+    xi_rate = ca.vertcat(ft_meas, fn_meas - s.desired_force)
+    Cxi = num(xi_rate, x)
+    C_fn = num(fn_meas, x)
+    C_att = num(ca.vertcat(theta[1], z[5]), x)
+    loops = {}
+    for name, law_u, w_sym, y_C in (("force", u_force, w_in, C_fn), ("attitude", u_att, tau_in, C_att)):
+        Kx, Kxi, Kw = num(law_u, x), num(law_u, xi), num(law_u, w_sym)
+        # x₊ = Ad x + Bd (Kx x + Kξ ξ + Kw w),  ξ₊ = ξ + T Cξ x: the laws act on the sampled state.
+        A = np.block([[Ad + Bd @ Kx, Bd @ Kxi], [period * Cxi, np.eye(2)]])
+        if name == "force":
+            A[-1, :] = 0.0  # the normal integrator belongs to the open loop's controller, not the plant
+            A[-1, -1] = 1.0
+        B = np.vstack([Bd @ Kw, np.zeros((2, 1))])
+        C = np.hstack([y_C, np.zeros((y_C.shape[0], 2))])
+        D = np.zeros((y_C.shape[0], 1))
+        if name == "attitude":
+            A, B = _lift(A, B, round(period_attitude / period))
+        loops[name] = LinearLoop(
+            A,
+            B,
+            C,
+            D,
+            (str(w_sym.name()),),
+            ("F_n",) if name == "force" else ("theta_y", "omega_y"),
+            period if name == "force" else period_attitude,
+        )
+    return loops
+
+
+def _zoh(A: np.ndarray, B: np.ndarray, T: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact zero-order-hold discretization (matrix exponential of the augmented matrix)."""
+    from scipy.linalg import expm
+
+    n, m = B.shape
+    E = expm(np.block([[A, B], [np.zeros((m, n + m))]]) * T)
+    return E[:n, :n], E[:n, n:]
+
+
+def _lift(A: np.ndarray, B: np.ndarray, steps: int) -> tuple[np.ndarray, np.ndarray]:
+    """The same discrete system seen every ``steps`` samples, its input held that long (multi-rate)."""
+    Ak = np.eye(A.shape[0])
+    Bk = np.zeros_like(B)
+    for _ in range(steps):
+        Bk = A @ Bk + B
+        Ak = A @ Ak
+    return Ak, Bk
+
+
+def _attitude_vector(quat: np.ndarray) -> np.ndarray:
+    from spacemanip.control import attitude_error
+
+    return attitude_error(quat)
+
+
+def _sx_rotation(quat):
+    w, x, y, z = quat[0], quat[1], quat[2], quat[3]
+    return ca.vertcat(
+        ca.horzcat(1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)),
+        ca.horzcat(2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)),
+        ca.horzcat(2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)),
+    )

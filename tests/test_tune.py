@@ -1,0 +1,48 @@
+"""`spacemanip tune`: refusals, and a check of the default (designed) gains with its JSON report."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from spacemanip.cli import main
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--spec", "gm_db=-3"], "--spec gm_db: must be > 0"),
+        (["--spec", "bandwidth=3"], "--spec bandwidth: unknown"),
+        (["--stiffness", "1e6:1e2"], "--stiffness: expected 0 < low <= high"),
+        (["--stiffness", "soft"], "--stiffness 'soft': expected LOW:HIGH"),
+        (["--restitution", "0.3,2"], "--restitution: each must be in (0, 1]"),
+    ],
+)
+def test_bad_input_is_refused(args, message, tmp_path, capsys):
+    out = tmp_path / "g.toml"
+    assert main(["tune", *args, "--out", str(out)]) == 2
+    assert message in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_default_gains_pass_the_check_and_the_report_lets_anyone_recompute(tmp_path, capsys):
+    report = tmp_path / "r.json"
+    args = ["tune", "--check", "--stiffness", "1e3:1e5", "--spec", "stiffness_points=2", "--restitution", "0.3"]
+    code = main([*args, "--json", str(report)])
+    assert code == 0, capsys.readouterr().out
+    data = json.loads(report.read_text())
+    assert data["passed"] is True and data["hierarchy"]["attitude_below_force_over_10"]
+    for point in data["grid"]:
+        for loop in ("force", "attitude"):
+            entry = point[loop]
+            assert {"gm_db", "pm_deg", "delay_margin_s"} <= set(entry)
+            ol = entry["open_loop"]
+            A, B, C, D = (np.array(ol[k]) for k in "ABCD")
+            # Recompute the phase margin from the stored open loop.
+            w = entry["crossover_rad_s"]
+            z = np.exp(1j * w * ol["dt"])
+            L = complex((C @ np.linalg.solve(z * np.eye(A.shape[0]) - A, B) + D)[0, 0])
+            assert abs(L) == pytest.approx(1.0, abs=1e-2)
+            assert 180.0 + np.degrees(np.angle(L)) == pytest.approx(entry["pm_deg"], abs=0.5)
