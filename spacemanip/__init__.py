@@ -4,8 +4,24 @@ The paper is "Force Control of a Space Manipulator"; equation numbers in the
 docstrings refer to it.
 """
 
+from spacemanip.control import Command, Controller, Measurement, load_gains, paper_controller
 from spacemanip.params import Params, load_params
 from spacemanip.robot import Robot
+from spacemanip.scenario import Scenario
+from spacemanip.simulation import Result, SimulationDiverged, simulate
 
-__all__ = ["Params", "Robot", "load_params"]
+__all__ = [
+    "Command",
+    "Controller",
+    "Measurement",
+    "Params",
+    "Result",
+    "Robot",
+    "Scenario",
+    "SimulationDiverged",
+    "load_gains",
+    "load_params",
+    "paper_controller",
+    "simulate",
+]
 __version__ = "0.1.0"

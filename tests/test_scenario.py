@@ -41,3 +41,10 @@ def test_config_file(tmp_path):
     f.write_text("desired_force = 2.0\n[surface]\nstiffness = 1e3\n[main_body]\nmass = 350.0\n")
     s = Scenario.paper(f, push_duration=2.0)
     assert (s.desired_force, s.surface.stiffness, s.params.main_body.mass, s.push_duration) == (2.0, 1e3, 350.0, 2.0)
+
+
+def test_top_level_api():
+    import spacemanip
+
+    assert spacemanip.Scenario is Scenario
+    assert callable(spacemanip.simulate) and callable(spacemanip.load_gains)
