@@ -114,7 +114,7 @@ def write_plots(d: Design, folder: Path, inertia: float, w_min: float) -> list[P
     folder.mkdir(parents=True, exist_ok=True)
     written = []
     for name in ("force", "attitude"):
-        loops = [(f"k = {p.stiffness:.0e} N/m", getattr(p, f"{name}_loop")) for p in d.points]
+        loops = [(f"k = {p.stiffness:.0e} N/m, e = {p.restitution:g}", getattr(p, f"{name}_loop")) for p in d.points]
         dt = loops[0][1].dt
         paper = (
             force_loop(paper_force_plant(dt), d.gains, d.specs.sensor_delay)
