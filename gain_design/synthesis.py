@@ -317,10 +317,11 @@ def format_report(d: Design) -> str:
     lines.append(f"{'paper':>9} {'':>4} | {cols(d.paper['force'])} |    {cols(d.paper['attitude'])}")
     lines.append("  (paper: Eq. 11 as P(z) = z⁻¹, the rigid limit; Eq. 14 as 1/(K33 s²) with the hold)")
     worst = min(p.force.gm_db for p in d.points)
+    best = max(p.force.gm_db for p in d.points)
     lines.append(
-        f"  Eq. (11) holds for a rigid surface and is conservative on a compliant one (GM "
-        f"{d.paper['force'].gm_db:.1f} dB against ≥ {worst:.1f} dB exact);\n  Eq. (14) holds above ~1 rad/s "
-        "and misses the contact-coupled modes below ~0.3 rad/s."
+        f"  Eq. (11), the rigid limit, gives GM {d.paper['force'].gm_db:.1f} dB; the exact loops {worst:.1f}–{best:.1f} dB:"
+        "\n  optimistic where a lightly damped contact resonates, conservative where the surface damps it;"
+        "\n  Eq. (14) holds above ~1 rad/s and misses the contact-coupled modes below ~0.3 rad/s."
     )
     h = d.hierarchy
     lines += [
