@@ -319,7 +319,8 @@ def format_report(d: Design) -> str:
     worst = min(p.force.gm_db for p in d.points)
     best = max(p.force.gm_db for p in d.points)
     lines.append(
-        f"  Eq. (11), the rigid limit, gives GM {d.paper['force'].gm_db:.1f} dB; the exact loops {worst:.1f}–{best:.1f} dB:"
+        f"  Eq. (11), the rigid limit, gives GM {d.paper['force'].gm_db:.1f} dB; "
+        f"the exact loops {worst:.1f}–{best:.1f} dB:"
         "\n  optimistic where a lightly damped contact resonates, conservative where the surface damps it;"
         "\n  Eq. (14) holds above ~1 rad/s and misses the contact-coupled modes below ~0.3 rad/s."
     )
