@@ -9,7 +9,7 @@ touchdown and back at release.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -277,8 +277,3 @@ class PaperController:
 def paper_controller(gains: Gains | None = None) -> PaperController:
     """The paper's controller with ``gains`` (the defaults of ``data/gains.toml`` when None)."""
     return PaperController(gains=gains if gains is not None else load_gains())
-
-
-def with_gains(gains: Gains, **changes: float) -> Gains:
-    """A copy of ``gains`` with some fields changed (e.g. scaled force gains)."""
-    return replace(gains, **changes)

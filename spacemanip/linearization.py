@@ -31,7 +31,7 @@ import numpy as np
 
 from spacemanip.backend import GENERATED
 from spacemanip.contact import Surface
-from spacemanip.control import Gains
+from spacemanip.control import Gains, attitude_error
 from spacemanip.robot import Robot
 from spacemanip.scenario import Scenario
 
@@ -153,7 +153,7 @@ def linear_loops(op: OperatingPoint, rim: np.ndarray) -> dict[str, LinearLoop]:
     ft_meas = -ca.dot(force, t_hat)
     v_c = twist[:3]
     v_n = ca.dot(v_c, n_hat) * n_hat
-    theta = ca.DM(_attitude_vector(op.q[3:7])) + x[3:6]  # the attitude error, to first order
+    theta = ca.DM(attitude_error(op.q[3:7])) + x[3:6]  # the attitude error, to first order
 
     def law(close_force: bool, close_pitch: bool):
         w_t = -g.tangential_kp * ft_meas - g.tangential_ki * xi[0]
@@ -230,12 +230,6 @@ def _lift(A: np.ndarray, B: np.ndarray, steps: int) -> tuple[np.ndarray, np.ndar
         Bk = A @ Bk + B
         Ak = A @ Ak
     return Ak, Bk
-
-
-def _attitude_vector(quat: np.ndarray) -> np.ndarray:
-    from spacemanip.control import attitude_error
-
-    return attitude_error(quat)
 
 
 def _sx_rotation(quat):

@@ -9,7 +9,7 @@ Everything is validated before anything runs.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -95,18 +95,6 @@ class Scenario:
         """Approach time at constant speed, then push, release and the time after."""
         approach = self.initial_gap / self.approach_speed
         return approach + self.push_duration + self.release_duration + self.after_release
-
-    def with_overrides(self, **overrides: Any) -> Scenario:
-        """A copy with more dotted overrides (scenario keys only)."""
-        out = self
-        for key, value in overrides.items():
-            head, _, tail = key.partition(".")
-            if tail:
-                part = getattr(out, head)
-                out = replace(out, **{head: replace(part, **{tail: value})})
-            else:
-                out = replace(out, **{key: value})
-        return out
 
     def to_dict(self) -> dict[str, Any]:
         """Scenario keys in the file's units, and the robot parameters, for saving with a result."""

@@ -272,13 +272,12 @@ def simulate(
     peak = 0.0
     frame = scenario.surface.frame
 
-    def sense(x_: np.ndarray, fs_):
-        """The force sensor's reading (end-effector frame) and the wrench (inertial)."""
-        wrench = plant.sense(x_, u, fs_)
+    def sense(x_: np.ndarray, wrench: np.ndarray):
+        """The force sensor's reading (end-effector frame) of the contact wrench (inertial)."""
         _, R3 = robot.ee_pose(x_[:10])
         return np.concatenate([R3.T @ wrench[:3], R3.T @ wrench[3:]]), wrench
 
-    reading, wrench = sense(x, fs)
+    reading, wrench = sense(x, plant.sense(x, u, fs))
     mean_force = scenario.contact_model == "rigid"
     for k in range(n_samples + 1):
         t = k * h_s
@@ -303,12 +302,14 @@ def simulate(
         for j in range(n_sub):
             t_sub = t + j * h
             x, fs = advance(plant, x, u, fs, h, t_sub, events)
-            peak = max(peak, float(scenario.surface.normal @ plant.sense(x, u, fs)[:3]))
+            contact = plant.sense(x, u, fs)  # the last substep's is also the sample's
+            peak = max(peak, float(scenario.surface.normal @ contact[:3]))
         if not np.all(np.isfinite(x)) or np.max(np.abs(x[10:19])) > 1e3:
             raise SimulationDiverged(f"state diverged at t={t + h_s:.4f} s (max |z| = {np.max(np.abs(x[10:19])):.3g})")
-        if plant.gaps(x).min() < -0.05:
-            raise SimulationDiverged(f"the foot is {-plant.gaps(x).min():.3f} m into the surface at t={t + h_s:.4f} s")
-        reading, wrench = sense(x, fs)
+        depth = -plant.gaps(x).min()
+        if depth > 0.05:
+            raise SimulationDiverged(f"the foot is {depth:.3f} m into the surface at t={t + h_s:.4f} s")
+        reading, wrench = sense(x, contact)
         if mean_force:
             # A rigid contact's impacts are impulses: the sensor reports the mean force over its sample.
             impulse_step = (x[19:22] - impulse_before) / h_s

@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
+from scipy.spatial.transform import Rotation
 
 from spacemanip import Robot, load_params
 from tests.conftest import random_state, tilted_params
@@ -102,14 +103,9 @@ def _integrate(robot: Robot, q0, z0, inputs, f_ee=None, t_end=20.0):
 
 
 def _base_rotation(q):
+    """Base-to-inertial rotation of the quaternion (w, x, y, z), by scipy (independent of the model's formula)."""
     w, x, y, z = q[3:7]
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
+    return Rotation.from_quat([x, y, z, w]).as_matrix()
 
 
 def test_free_flight_conserves_momentum_with_joint_inputs(robot):
@@ -212,12 +208,5 @@ def test_reductions_of_equations_10_and_13(robot):
         K33, h2, push_map = robot.attitude_loop_reduction(q, z, zdot)
         assert np.allclose(K33 @ zdot[4:7] + h2, u[0:3] + push_map @ F, rtol=1e-10, atol=1e-12)
         pos, _ = robot.ee_pose(q)
-        w, x, y, zq = q[3:7]
-        C0 = np.array(
-            [
-                [1 - 2 * (y * y + zq * zq), 2 * (x * y - w * zq), 2 * (x * zq + w * y)],
-                [2 * (x * y + w * zq), 1 - 2 * (x * x + zq * zq), 2 * (y * zq - w * x)],
-                [2 * (x * zq - w * y), 2 * (y * zq + w * x), 1 - 2 * (x * x + y * y)],
-            ]
-        )
+        C0 = _base_rotation(q)
         assert np.allclose(push_map @ F, C0.T @ np.cross(pos - q[0:3], F), rtol=1e-10, atol=1e-12)
