@@ -16,6 +16,7 @@ from pathlib import Path
 import casadi as ca
 import sympy as sp
 
+from derive.closed_loop import aligned_entries, build_closed_loop
 from derive.dynamics import Dynamics, bias, build_dynamics
 from derive.model import Model, build_model
 from derive.symbols import COORDINATES, INPUTS, PARAMETER_LAYOUT, VELOCITIES
@@ -194,6 +195,7 @@ def write_generated(out_dir: Path) -> dict:
     dyn = build_dynamics(model)
     t_sympy = time.perf_counter() - t0
     functions = build_functions(model, dyn)
+    functions += build_closed_loop({f.name(): f for f in functions}, PARAMETER_LAYOUT)
     t_casadi = time.perf_counter() - t0 - t_sympy
 
     out_dir = Path(out_dir)
@@ -235,6 +237,7 @@ def write_generated(out_dir: Path) -> dict:
         "velocities": list(VELOCITIES),
         "inputs": list(INPUTS),
         "parameters": [{"name": n, "size": k} for n, k in PARAMETER_LAYOUT],
+        "aligned_geometry": [[i, v] for i, v in aligned_entries(PARAMETER_LAYOUT)],
         "functions": {
             f.name(): {
                 "inputs": [[n, list(sh)] for n, sh in signature(f).inputs],

@@ -8,7 +8,7 @@ from spacemanip.control import Command, Controller, Measurement, load_gains, pap
 from spacemanip.params import Params, load_params
 from spacemanip.robot import Robot
 from spacemanip.scenario import Scenario
-from spacemanip.simulation import Result, SimulationDiverged, simulate
+from spacemanip.simulation import Result, SimulationDiverged, simulate, simulate_batch
 
 __all__ = [
     "Command",
@@ -23,5 +23,6 @@ __all__ = [
     "load_params",
     "paper_controller",
     "simulate",
+    "simulate_batch",
 ]
 __version__ = "0.1.0"

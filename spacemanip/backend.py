@@ -28,6 +28,8 @@ import casadi as ca
 import numpy as np
 
 GENERATED = Path(os.environ.get("SPACEMANIP_GENERATED", Path(__file__).resolve().parent.parent / "generated"))
+# Hand-written C compiled with the generated sources: the closed loop's horizon driver.
+NATIVE_SOURCES = (Path(__file__).resolve().parent / "native" / "closed_loop.c",)
 # IEEE semantics kept (no -ffast-math); -march=native is safe because the cache key includes the host.
 CFLAGS = ("-O3", "-march=native", "-fno-math-errno", "-fno-trapping-math", "-fPIC", "-shared")
 
@@ -80,8 +82,9 @@ def compiled_library() -> Path:
     """
     lib = manifest()["library"]
     src, hdr = GENERATED / f"{lib}.c", GENERATED / f"{lib}.h"
+    sources = [src, *NATIVE_SOURCES]
     host = " ".join(platform.uname()) + _cpu_model()
-    key = src.read_bytes() + hdr.read_bytes() + " ".join(CFLAGS).encode() + host.encode()
+    key = b"".join(f.read_bytes() for f in (*sources, hdr)) + " ".join(CFLAGS).encode() + host.encode()
     digest = hashlib.sha256(key).hexdigest()[:16]
     target = cache_dir() / digest / f"{lib}.so"
     if target.exists():
@@ -93,7 +96,8 @@ def compiled_library() -> Path:
     fd, tmp = tempfile.mkstemp(suffix=".so", dir=target.parent)
     os.close(fd)
     try:
-        subprocess.run([cc, *CFLAGS, str(src), "-o", tmp, "-lm"], check=True, capture_output=True, text=True)
+        command = [cc, *CFLAGS, f"-I{GENERATED}", *map(str, sources), "-o", tmp, "-lm"]
+        subprocess.run(command, check=True, capture_output=True, text=True)
         os.replace(tmp, target)
     except subprocess.CalledProcessError as exc:
         raise RuntimeError(f"compiling {src} failed:\n{exc.stderr}") from None
@@ -298,7 +302,8 @@ class SerializedFunction(GeneratedFunction):
 
 
 @cache
-def _library() -> ctypes.CDLL:
+def library() -> ctypes.CDLL:
+    """The compiled library (generated functions and the closed-loop driver), loaded once."""
     return ctypes.CDLL(str(compiled_library()))
 
 
@@ -327,5 +332,5 @@ def load_function(name: str, backend: str = "auto", pinned: dict[str, np.ndarray
     if name not in manifest()["functions"]:
         raise KeyError(f"no generated function {name!r}; have {', '.join(manifest()['functions'])}")
     if resolve_backend(backend) == "compiled":
-        return CompiledFunction(name, _library(), pinned)
+        return CompiledFunction(name, library(), pinned)
     return SerializedFunction(name, pinned)

@@ -4,7 +4,10 @@ Compliant model (default): at each contact point a Hunt–Crossley normal force
 ``Fn = k δ (1 + (λ/k) δ̇)``, clipped at zero so the surface never pulls, and a
 regularized Coulomb friction: an elastic tangential spring-damper anchored
 where the point stuck, capped at ``μ Fn``; when capped the point slips and
-its anchor follows it.  Rigid model: :mod:`spacemanip.rigid_contact`.
+its anchor follows it.  The laws themselves are written once, for CasADi, in
+:mod:`derive.closed_loop` (the compiled simulation runs them); this module
+holds the surface and the Hunt–Crossley damping that gives a restitution.
+Rigid model: :mod:`spacemanip.rigid_contact`.
 """
 
 from __future__ import annotations
@@ -125,92 +128,11 @@ def hunt_crossley_lambda(stiffness: float, restitution: float, impact_speed: flo
     return hunt_crossley_beta(restitution) * stiffness / impact_speed
 
 
-def normal_force(gap: np.ndarray, gap_rate: np.ndarray, stiffness: float, lam: float) -> np.ndarray:
-    """Hunt–Crossley normal force of each point, ≥ 0 (zero when not touching)."""
-    depth = np.maximum(-gap, 0.0)
-    return np.maximum(stiffness * depth + lam * depth * (-gap_rate), 0.0)
-
-
 @dataclass
 class FrictionState:
-    """Per contact point: the anchor where it stuck (inertial) and whether it is in contact and slipping."""
+    """Per contact point: the anchor where it stuck (inertial), whether it touches and slips, how far it slid."""
 
     anchor: np.ndarray  # (n, 3)
     touching: np.ndarray  # (n,) bool
     slipping: np.ndarray  # (n,) bool
     slid: np.ndarray  # (n,) path length slid so far, m
-
-    @classmethod
-    def empty(cls, n: int) -> FrictionState:
-        return cls(np.zeros((n, 3)), np.zeros(n, bool), np.zeros(n, bool), np.zeros(n))
-
-    def copy(self) -> FrictionState:
-        return FrictionState(self.anchor.copy(), self.touching.copy(), self.slipping.copy(), self.slid.copy())
-
-
-def compliant_forces(
-    surface: Surface,
-    points: np.ndarray,
-    velocities: np.ndarray,
-    state: FrictionState,
-    n_points: int,
-    damping_ratio: float = 1.0,
-    effective_mass: float = 1.0,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Forces of the surface on ``points`` (n, 3), and each point's normal and tangential magnitude.
-
-    The stiffnesses of ``surface`` belong to the whole foot and are shared
-    equally by its ``n_points``.  The tangential spring is damped at
-    ``damping_ratio`` for ``effective_mass`` (kg) per point.  Pure: the
-    friction ``state`` is read, not changed (see :func:`update_friction`).
-    """
-    n = surface.normal
-    gap = surface.gap(points)
-    gap_rate = velocities @ n
-    k = surface.stiffness / n_points
-    fn = normal_force(gap, gap_rate, k, surface.damping_coefficient / n_points)
-    touching = fn > 0.0
-    kt = surface.tangential_stiffness / n_points
-    ct = 2.0 * damping_ratio * math.sqrt(kt * effective_mass)
-    offset = points - state.anchor
-    offset -= np.outer(offset @ n, n)
-    v_t = velocities - np.outer(gap_rate, n)
-    ft = -kt * offset - ct * v_t
-    ft = np.where((touching & state.touching)[:, None], ft, 0.0)  # a new contact starts stuck where it is
-    mag = np.linalg.norm(ft, axis=1)
-    cap = surface.friction * fn
-    scale = np.where(mag > cap, cap / np.maximum(mag, 1e-300), 1.0)
-    ft *= scale[:, None]
-    forces = np.outer(fn, n) + ft
-    return forces, fn, np.linalg.norm(ft, axis=1)
-
-
-def update_friction(surface: Surface, points: np.ndarray, state: FrictionState, n_points: int) -> FrictionState:
-    """Advance the stick/slip state after a step: new contacts stick where they are; capped ones slip.
-
-    A slipping point's anchor is moved so that its spring force equals the cap
-    ``μ Fn`` (the damping part is left out of the cap here, which is the
-    usual elasto-plastic bristle).
-    """
-    n = surface.normal
-    gap = surface.gap(points)
-    touching = gap < 0.0
-    new = state.copy()
-    kt = surface.tangential_stiffness / n_points
-    fn = surface.stiffness / n_points * np.maximum(-gap, 0.0)
-    cap = surface.friction * fn
-    offset = points - state.anchor
-    offset -= np.outer(offset @ n, n)
-    spring = kt * np.linalg.norm(offset, axis=1)
-    slipping = touching & state.touching & (spring > cap)
-    stretch = np.where(slipping, cap / np.maximum(kt, 1e-300), 0.0)
-    direction = offset / np.maximum(np.linalg.norm(offset, axis=1), 1e-300)[:, None]
-    # Anchors live on the surface: project the contact point and keep the allowed stretch.
-    projected = points - np.outer(gap, n)
-    anchor = np.where(slipping[:, None], projected - direction * stretch[:, None], state.anchor)
-    anchor = np.where((touching & ~state.touching)[:, None], projected, anchor)
-    new.slid = state.slid + np.where(slipping, np.linalg.norm(anchor - state.anchor, axis=1), 0.0)
-    new.anchor = anchor
-    new.touching = touching
-    new.slipping = slipping
-    return new

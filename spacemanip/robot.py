@@ -50,6 +50,14 @@ class Robot:
         self.p = self.params.vector(parameter_layout())
         self._functions: dict[str, GeneratedFunction] = {}
 
+    @cached_property
+    def aligned_geometry(self) -> bool:
+        """Whether the parameters have the paper's aligned geometry (``derive.closed_loop.ALIGNED_GEOMETRY``).
+
+        The closed loop then runs the generated functions specialized to it (the same numbers, fewer operations).
+        """
+        return all(self.p[i] == v for i, v in manifest()["aligned_geometry"])
+
     def function(self, name: str) -> GeneratedFunction:
         """The generated function ``name`` (loaded once)."""
         f = self._functions.get(name)

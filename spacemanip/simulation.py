@@ -10,19 +10,23 @@ the phase switch do not depend on the step size.
 from __future__ import annotations
 
 import math
+import os
 import sys
-from dataclasses import dataclass, field
+import threading
+from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
 
-from spacemanip.contact import FrictionState, Surface, compliant_forces, update_friction
+from derive import closed_loop
+from derive.closed_loop import N_RIM
+from spacemanip.contact import FrictionState
 from spacemanip.control import Command, Controller, Gains, Measurement, load_gains, paper_controller
+from spacemanip.native import NEED_COMMAND, ClosedLoop, DriverError
 from spacemanip.robot import Robot
 from spacemanip.scenario import Scenario
-from spacemanip.stepping import rk4_step
-
-N_RIM = 8  # points on the foot's rim: with 4, the centre line lands at once and the load jumps (1.27 F_d at 1e5 N/m)
 
 
 class SimulationDiverged(RuntimeError):
@@ -132,9 +136,7 @@ class Result:
 
 def rim_offsets(params) -> np.ndarray:
     """``N_RIM`` points evenly on the rim of the foot's sole (a disc), end-effector frame, from its centre."""
-    a = params.end_effector.foot_half_length
-    ang = 2 * np.pi * np.arange(N_RIM) / N_RIM
-    return a * np.stack([np.cos(ang), np.sin(ang), np.zeros(N_RIM)], axis=1)
+    return np.hstack([np.asarray(r) for r in closed_loop.rim_offsets(params.end_effector.foot_half_length)]).T
 
 
 def initial_state(robot: Robot, scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
@@ -149,49 +151,54 @@ def initial_state(robot: Robot, scenario: Scenario) -> tuple[np.ndarray, np.ndar
     return q, z
 
 
-class _Plant:
-    """The robot against the compliant surface; one RK4 step at a time."""
-
-    def __init__(self, robot: Robot, surface: Surface):
-        self.robot = robot
-        self.surface = surface
-        self.rim = rim_offsets(robot.params)
-        self.m_ee = robot.params.end_effector.mass
-
-    def contact(self, q: np.ndarray, z: np.ndarray, fs: FrictionState):
-        """Wrench on the end effector at its contact point (inertial), the rim points and their forces."""
-        pos, R3 = self.robot.ee_pose(q)
-        twist = self.robot.ee_jacobian(q) @ z
-        r = self.rim @ R3.T
-        pts = pos + r
-        vel = twist[:3] + np.cross(twist[3:], r)
-        F, _, _ = compliant_forces(self.surface, pts, vel, fs, N_RIM, effective_mass=self.m_ee / N_RIM)
-        wrench = np.concatenate([F.sum(axis=0), np.cross(r, F).sum(axis=0)])
-        return wrench, pts, F, R3
-
-    def derivative(self, x: np.ndarray, u: np.ndarray, fs: FrictionState) -> np.ndarray:
-        """[q̇, ż, contact force]: the last three integrate the surface's impulse on the robot."""
-        q, z = x[:10], x[10:19]
-        wrench = self.contact(q, z, fs)[0]
-        return np.concatenate([self.robot.qdot(q, z), self.robot.forward_dynamics(q, z, u, wrench), wrench[:3]])
-
-    def sense(self, x: np.ndarray, u: np.ndarray, fs: FrictionState) -> np.ndarray:
-        """The surface's wrench on the end effector at its contact point (inertial)."""
-        return self.contact(x[:10], x[10:19], fs)[0]
-
-    def step(self, x: np.ndarray, u: np.ndarray, fs: FrictionState, h: float) -> np.ndarray:
-        return rk4_step(self.derivative, x, u, fs, h)
-
-    def gaps(self, x: np.ndarray) -> np.ndarray:
-        pos, R3 = self.robot.ee_pose(x[:10])
-        return self.surface.gap(pos + self.rim @ R3.T)
-
-
 def substeps_for(scenario: Scenario, robot: Robot, period: float) -> int:
     """RK4 substeps per sensor period: the foot's contact mode ω = √(k/m_ee) resolved at ω h ≤ 0.3."""
     k = max(scenario.surface.stiffness, scenario.surface.tangential_stiffness)
     omega = 1.5 * math.sqrt(k / robot.params.end_effector.mass)
     return max(1, math.ceil(period * omega / 0.3))
+
+
+def surface_vector(scenario: Scenario, robot: Robot) -> np.ndarray:
+    """The generated functions' ``surface`` input (``derive.closed_loop.SURFACE_LAYOUT``).
+
+    The surface's stiffnesses belong to the whole foot and are shared by its
+    rim points; the tangential spring is critically damped for the foot's
+    mass per point.
+    """
+    s = scenario.surface
+    m_pt = robot.params.end_effector.mass / N_RIM
+    kt = s.tangential_stiffness / N_RIM
+    values = {
+        "normal": s.normal,
+        "offset": float(s.origin @ s.normal),
+        "stiffness": s.stiffness / N_RIM,
+        "damping": s.damping_coefficient / N_RIM,
+        "friction": s.friction,
+        "tangential_stiffness": kt,
+        "tangential_damping": 2.0 * math.sqrt(kt * m_pt),
+        "radius": robot.params.end_effector.foot_half_length,
+    }
+    return np.hstack([np.atleast_1d(values[name]) for name, _ in closed_loop.SURFACE_LAYOUT])
+
+
+def control_vector(scenario: Scenario, robot: Robot, gains: Gains) -> np.ndarray:
+    """The generated ``paper_control``'s ``control`` input (``derive.closed_loop.CONTROL_LAYOUT``)."""
+    values = {k: float(v) for k, v in asdict(gains).items()}
+    values.update(
+        desired_force=scenario.desired_force,
+        touchdown_force=scenario.touchdown_force,
+        push_duration=scenario.push_duration,
+        release_duration=scenario.release_duration,
+        period=1.0 / scenario.rates.manipulator,
+        attitude_every=max(1, round(scenario.rates.manipulator / scenario.rates.attitude)),
+        limits=[robot.params.link1.torque_limit, robot.params.link2.force_limit],
+    )
+    return np.hstack([np.atleast_1d(values[name]) for name, _ in closed_loop.CONTROL_LAYOUT])
+
+
+def _actuator_limits(robot: Robot) -> np.ndarray:
+    p = robot.params
+    return np.array([p.main_body.torque_limit] * 3 + [p.link1.torque_limit, p.link2.force_limit])
 
 
 def simulate(
@@ -203,6 +210,12 @@ def simulate(
     progress: bool = False,
 ) -> Result:
     """Run a closed-loop simulation.
+
+    With the paper's controller (``controller`` None) the whole loop runs in
+    compiled code: the generated RK4 substep, contact update and controller
+    (Eqs. 8, 9, 12, 13) driven by ``spacemanip/native/closed_loop.c``.  A
+    Python ``controller`` is called at each of its samples from the same
+    driver, so both give the same trajectory (to rounding) for the same laws.
 
     Parameters
     ----------
@@ -229,39 +242,237 @@ def simulate(
     if isinstance(gains, str) or hasattr(gains, "__fspath__"):
         gains = load_gains(gains)
     if controller is None:
-        controller = paper_controller(gains)
+        gains = gains if gains is not None else load_gains()
     robot = robot if robot is not None else Robot(scenario.params)
     duration = scenario.duration if duration is None else float(duration)
     if not duration > 0:
         raise ValueError(f"duration: must be > 0, got {duration}")
-
     if scenario.contact_model == "rigid":
-        from spacemanip.rigid_contact import RigidPlant, RigidState, advance_rigid
+        return _simulate_rigid(scenario, controller or paper_controller(gains), duration, robot, progress)
+    return _simulate_compliant(scenario, gains, controller, duration, robot, progress)
 
-        plant = RigidPlant(robot, scenario.surface, rim_offsets(robot.params), scenario.surface.restitution)
-        fs = RigidState(N_RIM)
-        advance = advance_rigid
+
+def simulate_batch(
+    scenarios: Sequence[Scenario],
+    gains: Gains | str | Sequence[Gains] | None = None,
+    duration: float | None = None,
+    workers: int | None = None,
+    errors: str = "raise",
+) -> list[Result | SimulationDiverged]:
+    """Run many scenarios with the paper's controller at once; one result per scenario, in the order given.
+
+    Each run is :func:`simulate`'s compiled path; ``ctypes`` releases the GIL
+    while the C loop runs, so ``workers`` threads (one per core by default)
+    run in parallel.  Robots are built once per thread and parameter set.
+
+    Parameters
+    ----------
+    scenarios
+        The cases (e.g. ``[Scenario.paper(**{"surface.stiffness": k}) for k in ks]``).
+    gains
+        One set for all, a path to a gains file, or one set per scenario.
+    duration
+        Simulated time of every run (each scenario's own when None).
+    workers
+        Threads (``os.cpu_count()`` when None).
+    errors
+        ``"raise"``: the first run that diverges raises, naming its index;
+        ``"keep"``: its :class:`SimulationDiverged` takes its place in the list.
+    """
+    scenarios = list(scenarios)
+    if errors not in ("raise", "keep"):
+        raise ValueError(f"errors: must be 'raise' or 'keep', got {errors!r}")
+    if isinstance(gains, (list, tuple)):
+        if len(gains) != len(scenarios):
+            raise ValueError(f"gains: {len(gains)} sets for {len(scenarios)} scenarios")
+        per_run = [g if isinstance(g, Gains) else load_gains(g) for g in gains]
     else:
-        plant = _Plant(robot, scenario.surface)
-        fs = FrictionState.empty(N_RIM)
-        advance = _advance
-    q0, z0 = initial_state(robot, scenario)
-    controller.reset(robot, scenario, q0)
-    ctrl_rate = getattr(controller, "rate", scenario.rates.manipulator)
+        one = gains if isinstance(gains, Gains) else load_gains(gains)
+        per_run = [one] * len(scenarios)
+    local = threading.local()
+
+    def run(i: int) -> Result | SimulationDiverged:
+        robots = local.__dict__.setdefault("robots", {})
+        params = scenarios[i].params
+        robot = robots.get(params) or robots.setdefault(params, Robot(params))
+        try:
+            return simulate(scenarios[i], per_run[i], duration=duration, robot=robot)
+        except SimulationDiverged as exc:
+            if errors == "raise":
+                raise SimulationDiverged(f"scenario {i}: {exc}") from None
+            return exc
+
+    with ThreadPoolExecutor(max_workers=workers or os.cpu_count() or 1) as pool:
+        return list(pool.map(run, range(len(scenarios))))
+
+
+def _control_ratio(scenario: Scenario, ctrl_rate: float) -> int:
     ratio = scenario.rates.force_sensor / ctrl_rate
     if abs(ratio - round(ratio)) > 1e-9 or ratio < 1:
         raise ValueError(
             f"controller rate {ctrl_rate} Hz must divide the force sensor's {scenario.rates.force_sensor} Hz"
         )
-    per_ctrl = round(ratio)
+    return round(ratio)
+
+
+def _simulate_compliant(
+    scenario: Scenario,
+    gains: Gains | None,
+    controller: Controller | None,
+    duration: float,
+    robot: Robot,
+    progress: bool,
+) -> Result:
+    q0, z0 = initial_state(robot, scenario)
+    if controller is not None:
+        controller.reset(robot, scenario, q0)
+        ctrl_rate = getattr(controller, "rate", scenario.rates.manipulator)
+        gains = getattr(controller, "gains", None)
+    else:
+        ctrl_rate = scenario.rates.manipulator
     h_s = 1.0 / scenario.rates.force_sensor
-    n_sub = 1 if scenario.contact_model == "rigid" else substeps_for(scenario, robot, h_s)
-    h = h_s / n_sub
+    n_samples = math.floor(duration / h_s + 1e-9)
+    cstate0 = np.zeros(10)
+    cstate0[2:4] = q0[7], q0[8]  # the joints hold their initial position during the approach
+    loop = ClosedLoop(
+        robot.p,
+        surface_vector(scenario, robot),
+        control_vector(scenario, robot, gains) if controller is None else np.zeros(21),
+        _actuator_limits(robot),
+        np.concatenate([q0, z0, np.zeros(3)]),
+        np.zeros(closed_loop.NFRIC),
+        cstate0,
+        n_samples,
+        _control_ratio(scenario, ctrl_rate),
+        substeps_for(scenario, robot, h_s),
+        h_s,
+        external=controller is not None,
+        aligned=robot.aligned_geometry,
+    )
+    py_events: list[Event] = []
+    try:
+        if progress:
+            print("simulating …", end="", file=sys.stderr, flush=True)
+        if controller is None:
+            loop.run()
+        else:
+            _drive(loop, controller, h_s, n_samples, py_events, progress)
+    except DriverError as exc:
+        raise SimulationDiverged(str(exc)) from None
+    if progress:
+        print("\rsimulating: 100.0 %                 ", file=sys.stderr)
+    phases = list(closed_loop.PHASES) if controller is None else loop.phase_names
+    events = [_event(t, kind, detail, phases) for t, kind, detail in loop.events]
+    events = sorted(events + py_events, key=lambda e: e.t)  # stable: at a tie the driver's come first
+    x, fric = loop.rec_x, loop.rec_fric
+    result = _result(
+        scenario,
+        gains,
+        robot,
+        t=np.arange(n_samples + 1) * h_s,
+        x=x,
+        u=loop.rec_u,
+        saturated=loop.rec_flags[:, 0].astype(bool),
+        contact_force=loop.rec_force,
+        contacts=fric[:, 0].round().astype(int),
+        slipping=fric[:, 1] > 0.5,
+        slid=fric[:, 2],
+        phase=np.array(phases, dtype=object)[loop.rec_flags[:, 1]].astype(str),
+        events=events,
+        peak=loop.sim.peak,
+    )
+    f = np.array(loop.sim.fric)
+    n = closed_loop.N_RIM
+    result.final_contact_state = FrictionState(
+        f[: 3 * n].reshape(n, 3), f[3 * n : 4 * n] > 0.5, f[4 * n : 5 * n] > 0.5, f[5 * n :].copy()
+    )
+    from spacemanip.metrics import evaluate
+
+    result.metrics = evaluate(result)
+    return result
+
+
+def _event(t: float, kind: str, detail: int, phases: list[str]) -> Event:
+    if kind == "phase":
+        return Event(t, "phase", f"{phases[detail - 1] if detail else '?'} → {phases[detail]}")
+    if kind in ("slip", "stick"):
+        return Event(t, kind, f"rim point {detail}")
+    return Event(t, kind)
+
+
+def _drive(loop: ClosedLoop, controller: Controller, h_s: float, n_samples: int, events: list, progress: bool):
+    """The per-sample path: the driver stops at each control sample and ``controller`` answers."""
+    phases = loop.phase_names = list(closed_loop.PHASES)
+    phase = phases[0]
+    code = 0
+    x = np.ctypeslib.as_array(loop.sim.x)
+    average = np.ctypeslib.as_array(loop.sim.average)
+    every = max(1, n_samples // 20)
+    rc = loop.run()
+    while rc == NEED_COMMAND:
+        k = loop.sim.k
+        t = k * h_s
+        m = Measurement(t, x[:10].copy(), x[10:19].copy(), average[:3].copy(), average[3:].copy())
+        cmd: Command = controller.update(t, m)
+        raw = np.asarray(cmd.u, dtype=float)
+        if raw.shape != (5,) or not np.all(np.isfinite(raw)):
+            raise SimulationDiverged(f"controller command at t={t:.4f} s is not 5 finite numbers: {raw}")
+        if cmd.phase != phase:
+            events.append(Event(t, "phase", f"{phase} → {cmd.phase}"))
+            phase = cmd.phase
+            if phase not in phases:
+                phases.append(phase)
+            code = phases.index(phase)
+        if progress and k % every == 0:
+            print(f"\rsimulating: {100 * k / n_samples:5.1f} % (t = {t:6.2f} s)", end="", file=sys.stderr)
+        rc = loop.resume(raw, code)
+
+
+def _result(
+    scenario, gains, robot, *, t, x, u, saturated, contact_force, contacts, slipping, slid, phase, events, peak
+):
+    """A :class:`Result` from the sampled histories (``x`` = [q, z, ∫ contact force])."""
+    s = scenario.surface
+    push = contact_force @ s.frame.T * np.array([-1.0, -1.0, 1.0])  # [along the fall line, lateral, into the surface]
+    pos, R3 = robot.ee_pose(x[:, :10])
+    sole = R3[:, :, 2]
+    # Signed tilt of the foot's sole from the surface, about the lateral axis.
+    tilt = np.arctan2(np.cross(s.normal, sole) @ s.lateral, sole @ s.normal)
+    return Result(
+        scenario=scenario,
+        gains=gains,
+        t=t,
+        q=x[:, :10],
+        z=x[:, 10:19],
+        commands=u,
+        saturated=saturated,
+        force=np.stack([push[:, 2], push[:, 0]], axis=1),
+        force_lateral=push[:, 1],
+        ee_position=pos,
+        ee_tilt=tilt,
+        contacts=contacts,
+        slipping=slipping,
+        slid=slid,
+        phase=phase,
+        events=events,
+        peak_force=peak,
+        contact_impulse=x[:, 19:22],
+    )
+
+
+def _simulate_rigid(scenario: Scenario, controller: Controller, duration: float, robot: Robot, progress: bool):
+    """The rigid contact model (:mod:`spacemanip.rigid_contact`): a Python loop, one step per sensor sample."""
+    from spacemanip.rigid_contact import RigidPlant, RigidState, advance_rigid
+
+    plant = RigidPlant(robot, scenario.surface, rim_offsets(robot.params), scenario.surface.restitution)
+    fs = RigidState(N_RIM)
+    q0, z0 = initial_state(robot, scenario)
+    controller.reset(robot, scenario, q0)
+    per_ctrl = _control_ratio(scenario, getattr(controller, "rate", scenario.rates.manipulator))
+    h_s = 1.0 / scenario.rates.force_sensor
     n_samples = math.floor(duration / h_s + 1e-9)
 
-    limits = np.array(
-        [robot.params.main_body.torque_limit] * 3 + [robot.params.link1.torque_limit, robot.params.link2.force_limit]
-    )
+    limits = _actuator_limits(robot)
     x = np.concatenate([q0, z0, np.zeros(3)])
     rec = _Recorder(n_samples + 1)
     events: list[Event] = []
@@ -270,7 +481,6 @@ def simulate(
     saturated = False
     phase = "approach"
     peak = 0.0
-    frame = scenario.surface.frame
 
     def sense(x_: np.ndarray, wrench: np.ndarray):
         """The force sensor's reading (end-effector frame) of the contact wrench (inertial)."""
@@ -278,11 +488,9 @@ def simulate(
         return np.concatenate([R3.T @ wrench[:3], R3.T @ wrench[3:]]), wrench
 
     reading, wrench = sense(x, plant.sense(x, u, fs))
-    mean_force = scenario.contact_model == "rigid"
     for k in range(n_samples + 1):
         t = k * h_s
-        push = np.array([-1.0, -1.0, 1.0]) * (frame @ wrench[:3])  # [along fall line, lateral, into the surface]
-        rec.add(t, x, u, saturated, push, fs, phase, plant)
+        rec.add(t, x, u, saturated, wrench[:3], fs, phase)
         if k == n_samples:
             break
         sensor_sum += reading
@@ -299,23 +507,19 @@ def simulate(
                 events.append(Event(t, "phase", f"{phase} → {cmd.phase}"))
                 phase = cmd.phase
         impulse_before = x[19:22].copy()
-        for j in range(n_sub):
-            t_sub = t + j * h
-            x, fs = advance(plant, x, u, fs, h, t_sub, events)
-            contact = plant.sense(x, u, fs)  # the last substep's is also the sample's
-            peak = max(peak, float(scenario.surface.normal @ contact[:3]))
+        x, fs = advance_rigid(plant, x, u, fs, h_s, t, events)
+        contact = plant.sense(x, u, fs)
+        peak = max(peak, float(scenario.surface.normal @ contact[:3]))
         if not np.all(np.isfinite(x)) or np.max(np.abs(x[10:19])) > 1e3:
             raise SimulationDiverged(f"state diverged at t={t + h_s:.4f} s (max |z| = {np.max(np.abs(x[10:19])):.3g})")
         depth = -plant.gaps(x).min()
         if depth > 0.05:
             raise SimulationDiverged(f"the foot is {depth:.3f} m into the surface at t={t + h_s:.4f} s")
-        reading, wrench = sense(x, contact)
-        if mean_force:
-            # A rigid contact's impacts are impulses: the sensor reports the mean force over its sample.
-            impulse_step = (x[19:22] - impulse_before) / h_s
-            _, R3 = robot.ee_pose(x[:10])
-            reading = np.concatenate([R3.T @ impulse_step, reading[3:]])
-            wrench = np.concatenate([impulse_step, wrench[3:]])
+        # A rigid contact's impacts are impulses: the sensor reports the mean force over its sample.
+        impulse_step = (x[19:22] - impulse_before) / h_s
+        _, R3 = robot.ee_pose(x[:10])
+        reading = np.concatenate([R3.T @ impulse_step, R3.T @ contact[3:]])
+        wrench = np.concatenate([impulse_step, contact[3:]])
         if progress and k % max(1, n_samples // 20) == 0:
             print(f"\rsimulating: {100 * k / n_samples:5.1f} % (t = {t:6.2f} s)", end="", file=sys.stderr)
     if progress:
@@ -323,95 +527,51 @@ def simulate(
 
     from spacemanip.metrics import evaluate
 
-    result = rec.result(scenario, getattr(controller, "gains", None), events, peak)
+    result = rec.result(scenario, getattr(controller, "gains", None), robot, events, peak)
     result.final_contact_state = fs
     result.metrics = evaluate(result)
     return result
 
 
-def _advance(plant: _Plant, x, u, fs: FrictionState, h: float, t: float, events: list[Event]):
-    """One substep, split at a touchdown or lift-off inside it; then the stick/slip update."""
-    before = plant.gaps(x)
-    trial = plant.step(x, u, fs, h)
-    after = plant.gaps(trial)
-    was, now = bool((before < 0).any()), bool((after < 0).any())
-    if was != now:
-        # Locate the event: the fraction of the substep at which min gap crosses zero.
-        lo, hi = 0.0, 1.0
-        for _ in range(24):
-            mid = 0.5 * (lo + hi)
-            touching = bool((plant.gaps(plant.step(x, u, fs, mid * h)) < 0).any())
-            lo, hi = (mid, hi) if touching == was else (lo, mid)
-        x_event = plant.step(x, u, fs, hi * h)
-        events.append(Event(t + hi * h, "touchdown" if now else "lift-off"))
-        fs = update_friction(plant.surface, _rim(plant, x_event), fs, N_RIM)
-        trial = plant.step(x_event, u, fs, (1.0 - hi) * h) if hi < 1.0 else x_event
-    new_fs = update_friction(plant.surface, _rim(plant, trial), fs, N_RIM)
-    for i in np.flatnonzero(new_fs.slipping != fs.slipping):
-        events.append(Event(t + h, "slip" if new_fs.slipping[i] else "stick", f"rim point {i}"))
-    return trial, new_fs
-
-
-def _rim(plant: _Plant, x: np.ndarray) -> np.ndarray:
-    pos, R3 = plant.robot.ee_pose(x[:10])
-    return pos + plant.rim @ R3.T
-
-
 class _Recorder:
-    """Pre-allocated time histories."""
+    """Pre-allocated time histories of the rigid model's Python loop."""
 
     def __init__(self, n: int):
         self.n = 0
         self.t = np.zeros(n)
-        self.q = np.zeros((n, 10))
-        self.z = np.zeros((n, 9))
+        self.x = np.zeros((n, 22))
         self.u = np.zeros((n, 5))
         self.sat = np.zeros(n, bool)
-        self.push = np.zeros((n, 3))
-        self.ee = np.zeros((n, 3))
-        self.tilt = np.zeros(n)
+        self.force = np.zeros((n, 3))
         self.contacts = np.zeros(n, int)
         self.slipping = np.zeros(n, bool)
         self.slid = np.zeros(n)
         self.phase = np.empty(n, dtype=object)
-        self.impulse = np.zeros((n, 3))
 
-    def add(self, t, x, u, sat, push, fs, phase, plant):
+    def add(self, t, x, u, sat, force, fs, phase):
         i = self.n
-        self.t[i], self.q[i], self.z[i], self.u[i], self.sat[i] = t, x[:10], x[10:19], u, sat
-        self.impulse[i] = x[19:22]
-        self.push[i] = push
-        pos, R3 = plant.robot.ee_pose(x[:10])
-        self.ee[i] = pos
-        s = plant.surface
-        # Signed tilt of the foot's sole from the surface, about the lateral axis.
-        sole = R3[:, 2]
-        self.tilt[i] = math.atan2(float(np.cross(s.normal, sole) @ s.lateral), float(sole @ s.normal))
+        self.t[i], self.x[i], self.u[i], self.sat[i], self.force[i] = t, x, u, sat, force
         self.contacts[i] = int(fs.touching.sum())
         self.slipping[i] = bool(fs.slipping.any())
         self.slid[i] = float(fs.slid.max())
         self.phase[i] = phase
         self.n += 1
 
-    def result(self, scenario, gains, events, peak) -> Result:
+    def result(self, scenario, gains, robot, events, peak) -> Result:
         n = self.n
-        return Result(
-            scenario=scenario,
-            gains=gains,
+        return _result(
+            scenario,
+            gains,
+            robot,
             t=self.t[:n],
-            q=self.q[:n],
-            z=self.z[:n],
-            commands=self.u[:n],
+            x=self.x[:n],
+            u=self.u[:n],
             saturated=self.sat[:n],
-            force=np.stack([self.push[:n, 2], self.push[:n, 0]], axis=1),
-            force_lateral=self.push[:n, 1],
-            ee_position=self.ee[:n],
-            ee_tilt=self.tilt[:n],
+            contact_force=self.force[:n],
             contacts=self.contacts[:n],
             slipping=self.slipping[:n],
             slid=self.slid[:n],
             phase=self.phase[:n].astype(str),
             events=events,
-            peak_force=peak,
-            contact_impulse=self.impulse[:n],
+            peak=peak,
         )

@@ -1,0 +1,356 @@
+"""The closed loop as CasADi functions: contact laws, one RK4 substep, the stick/slip update, the paper's controller.
+
+These are the one home of the compliant contact law and of the controller
+that the compiled simulation runs (:mod:`spacemanip.simulation` drives them
+from C, ``spacemanip/native/closed_loop.c``).  Vectors the C driver passes:
+
+- ``x`` (22): ``[q (10), z (9), ∫ contact force dt (3, inertial)]``;
+- ``fric`` (48): per rim point, anchors (8×3, inertial), touching, slipping
+  (0/1) and path length slid;
+- ``surface`` (10): :data:`SURFACE_LAYOUT`; ``control`` (21):
+  :data:`CONTROL_LAYOUT`; ``cstate`` (10): :data:`CSTATE_LAYOUT`.
+
+Every law is written for SX, branch-free (``if_else``), so that the same
+expression is the simulation's and the linearization's (:mod:`spacemanip.linearization`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import casadi as ca
+
+N_RIM = 8  # points on the foot's rim: with 4, the centre line lands at once and the load jumps (1.27 F_d at 1e5 N/m)
+NX = 22
+NFRIC = 6 * N_RIM
+
+SURFACE_LAYOUT = (
+    ("normal", 3),  # outward unit normal, inertial
+    ("offset", 1),  # normal · (a point of the plane)
+    ("stiffness", 1),  # N/m per rim point
+    ("damping", 1),  # Hunt–Crossley λ per rim point, N s/m²
+    ("friction", 1),  # Coulomb μ
+    ("tangential_stiffness", 1),  # N/m per rim point
+    ("tangential_damping", 1),  # N s/m per rim point
+    ("radius", 1),  # the sole's radius, m
+)
+CONTROL_LAYOUT = (
+    ("normal_kp", 1),
+    ("normal_ki", 1),
+    ("tangential_kp", 1),
+    ("tangential_ki", 1),
+    ("normal_damping", 1),
+    ("tangential_damping", 1),
+    ("hold_linear_kp", 1),
+    ("hold_linear_kd", 1),
+    ("hold_rotary_kp", 1),
+    ("hold_rotary_kd", 1),
+    ("attitude_kp", 1),
+    ("attitude_kd", 1),
+    ("attitude_push_feedforward", 1),  # 0 or 1
+    ("desired_force", 1),
+    ("touchdown_force", 1),
+    ("push_duration", 1),
+    ("release_duration", 1),
+    ("period", 1),  # the manipulator's period, s
+    ("attitude_every", 1),  # manipulator periods per attitude period
+    ("limits", 2),  # |τ1|, |f2| of the actuators
+)
+CSTATE_LAYOUT = (
+    ("phase", 1),  # 0 approach, 1 push, 2 release, 3 retract
+    ("touchdown_time", 1),
+    ("hold", 2),  # θ1, d held outside force control
+    ("integral", 2),  # ∫(Fs − Fd) dt: tangential, normal
+    ("tau0", 3),  # the attitude command, held between attitude samples
+    ("count", 1),  # manipulator samples so far
+)
+PHASES = ("approach", "push", "release", "retract")
+RETRACT_STROKE = 0.03  # m the linear joint pulls back after the release
+
+
+def _size(layout) -> int:
+    return sum(n for _, n in layout)
+
+
+def unpack(layout, v: ca.SX) -> dict[str, ca.SX]:
+    """Named slices of ``v`` by ``layout``."""
+    out, i = {}, 0
+    for name, n in layout:
+        out[name] = v[i] if n == 1 else v[i : i + n]
+        i += n
+    return out
+
+
+def rim_offsets(radius) -> list[ca.SX]:
+    """``N_RIM`` points evenly on the rim of the foot's sole (a disc), end-effector frame, from its centre."""
+    angles = [2 * math.pi * i / N_RIM for i in range(N_RIM)]
+    return [radius * ca.DM([math.cos(a), math.sin(a), 0.0]) for a in angles]
+
+
+def _norm(v: ca.SX) -> ca.SX:
+    return ca.sqrt(ca.dot(v, v))
+
+
+def point_force(gap, velocity, offset_from_anchor, stuck, s: dict[str, ca.SX]) -> tuple[ca.SX, ca.SX]:
+    """The surface's force on one contact point, and its normal part.
+
+    Hunt–Crossley ``Fn = k δ (1 + (λ/k) δ̇)`` clipped at zero (the surface
+    never pulls); an elastic tangential spring-damper from the anchor, only
+    for a point that was touching already (a new contact starts stuck where
+    it is: ``stuck`` = 1), capped at ``μ Fn`` (regularized Coulomb).
+    """
+    n = s["normal"]
+    gap_rate = ca.dot(velocity, n)
+    depth = ca.fmax(-gap, 0)
+    fn = ca.fmax(s["stiffness"] * depth + s["damping"] * depth * (-gap_rate), 0)
+    offset = offset_from_anchor - ca.dot(offset_from_anchor, n) * n
+    v_t = velocity - gap_rate * n
+    ft = -s["tangential_stiffness"] * offset - s["tangential_damping"] * v_t
+    ft = ca.if_else(ca.logic_and(fn > 0, stuck > 0.5), ft, ca.DM.zeros(3))
+    mag = _norm(ft)
+    cap = s["friction"] * fn
+    ft = ft * ca.if_else(mag > cap, cap / ca.fmax(mag, 1e-300), 1)
+    return fn * n + ft, fn
+
+
+def rim_kinematics(q, z, p, radius, ee_pose: ca.Function, ee_jacobian: ca.Function):
+    """Rim points' inertial positions, velocities and offsets from the sole's centre, and the foot's rotation."""
+    pos, R3 = ee_pose(q, p)
+    twist = ee_jacobian(q, p) @ z
+    r = [R3 @ a for a in rim_offsets(radius)]
+    return [pos + ri for ri in r], [twist[:3] + ca.cross(twist[3:], ri) for ri in r], r, pos, R3
+
+
+def contact_wrench(q, z, fric, p, surface, ee_pose, ee_jacobian) -> ca.SX:
+    """The surface's wrench on the end effector at its contact point (force; moment about it), inertial."""
+    s = unpack(SURFACE_LAYOUT, surface)
+    pts, vels, r, _, _ = rim_kinematics(q, z, p, s["radius"], ee_pose, ee_jacobian)
+    force, moment = ca.SX.zeros(3), ca.SX.zeros(3)
+    for i in range(N_RIM):
+        gap = ca.dot(pts[i], s["normal"]) - s["offset"]
+        f, _ = point_force(gap, vels[i], pts[i] - fric[3 * i : 3 * i + 3], fric[3 * N_RIM + i], s)
+        force += f
+        moment += ca.cross(r[i], f)
+    return ca.vertcat(force, moment)
+
+
+def friction_update(points: list[ca.SX], fric: ca.SX, s: dict[str, ca.SX]) -> ca.SX:
+    """The stick/slip state after a step: new contacts stick where they are; capped ones slip.
+
+    A slipping point's anchor moves so that its spring force equals the cap
+    ``μ Fn`` (the damping part left out of the cap: the usual elasto-plastic
+    bristle).  Anchors live on the surface.
+    """
+    n = s["normal"]
+    kt = s["tangential_stiffness"]
+    anchors, touching, slipping, slid = [], [], [], []
+    for i, pt in enumerate(points):
+        anchor = fric[3 * i : 3 * i + 3]
+        was = fric[3 * N_RIM + i] > 0.5
+        gap = ca.dot(pt, n) - s["offset"]
+        now = gap < 0
+        cap = s["friction"] * s["stiffness"] * ca.fmax(-gap, 0)
+        offset = pt - anchor
+        offset = offset - ca.dot(offset, n) * n
+        length = _norm(offset)
+        slips = ca.logic_and(ca.logic_and(now, was), kt * length > cap)
+        projected = pt - gap * n
+        moved = projected - offset / ca.fmax(length, 1e-300) * (cap / ca.fmax(kt, 1e-300))
+        new_anchor = ca.if_else(slips, moved, anchor)
+        new_anchor = ca.if_else(ca.logic_and(now, ca.logic_not(was)), projected, new_anchor)
+        anchors.append(new_anchor)
+        touching.append(ca.if_else(now, 1, 0))
+        slipping.append(ca.if_else(slips, 1, 0))
+        slid.append(fric[5 * N_RIM + i] + ca.if_else(slips, _norm(new_anchor - anchor), 0))
+    return ca.vertcat(*anchors, *touching, *slipping, *slid)
+
+
+def min_gap(points: list[ca.SX], s: dict[str, ca.SX]) -> ca.SX:
+    """The lowest rim point's height above the plane (negative: touching)."""
+    gaps = [ca.dot(pt, s["normal"]) - s["offset"] for pt in points]
+    out = gaps[0]
+    for g in gaps[1:]:
+        out = ca.fmin(out, g)
+    return out
+
+
+def rk4(derivative: Callable[[ca.SX], ca.SX], x: ca.SX, h: ca.SX) -> ca.SX:
+    """One classical RK4 step; the base quaternion renormalized after it (RK4 keeps it unit only to its error)."""
+    k1 = derivative(x)
+    k2 = derivative(x + 0.5 * h * k1)
+    k3 = derivative(x + 0.5 * h * k2)
+    k4 = derivative(x + h * k3)
+    out = x + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+    quat = out[3:7] / _norm(out[3:7])
+    return ca.vertcat(out[0:3], quat, out[7:])
+
+
+def attitude_error(quat: ca.SX) -> ca.SX:
+    """Rotation vector (base frame) from the commanded attitude (level) to ``quat`` (w, x, y, z)."""
+    flip = ca.if_else(quat[0] < 0, -1, 1)  # the shorter way round
+    w, v = flip * quat[0], flip * quat[1:4]
+    s = _norm(v)
+    return ca.if_else(s < 1e-12, 2 * v, 2 * ca.atan2(s, w) * v / ca.fmax(s, 1e-300))
+
+
+def base_rotation(quat: ca.SX) -> ca.SX:
+    """A_{-1,0}: base-frame to inertial components, from the quaternion (w, x, y, z)."""
+    w, x, y, z = quat[0], quat[1], quat[2], quat[3]
+    return ca.vertcat(
+        ca.horzcat(1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)),
+        ca.horzcat(2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)),
+        ca.horzcat(2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)),
+    )
+
+
+def paper_control(cstate, t, q, z, reading, control, p, ee_pose, ee_jacobian) -> tuple[ca.SX, ca.SX]:
+    """One sample of the hierarchical controller of Fig. 2 (as :class:`spacemanip.control.PaperController`).
+
+    Returns the controller's next state and the raw command ``u`` (before the
+    actuators' saturation).  Force control: Eq. (9) ``[τ1, f2] = Jᵀ w`` with
+    ``w = −Kp (Fs − Fd) − Ki ∫(Fs − Fd) − B v_c`` in the foot's
+    tangential/normal frame (Eq. 8 is its linear-joint row); attitude: Eq. (12)
+    with Eq. (13)'s push moment fed forward, every ``attitude_every`` samples.
+    """
+    g = unpack(CONTROL_LAYOUT, control)
+    c = unpack(CSTATE_LAYOUT, cstate)
+    pos, R3 = ee_pose(q, p)
+    force_on_ee = R3 @ reading[0:3]
+    normal, tangent = R3[:, 2], R3[:, 0]  # the sole, aligned with the surface by the compliance
+    fn = ca.dot(force_on_ee, normal)  # the push on the surface, along −normal
+    ft = -ca.dot(force_on_ee, tangent)
+
+    phase, td = c["phase"], c["touchdown_time"]
+    lands = ca.logic_and(phase == 0, fn > g["touchdown_force"])
+    td = ca.if_else(lands, t, td)
+    phase = ca.if_else(lands, 1, phase)
+    t_push = t - td
+    forcing = ca.logic_or(phase == 1, phase == 2)
+    phase = ca.if_else(ca.logic_and(forcing, t_push > g["push_duration"]), 2, phase)
+    retracts = ca.logic_and(forcing, t_push > g["push_duration"] + g["release_duration"])
+    phase = ca.if_else(retracts, 3, phase)
+    hold = ca.if_else(retracts, ca.vertcat(q[7], q[8] - RETRACT_STROKE), c["hold"])
+    integral = ca.if_else(retracts, ca.DM.zeros(2), c["integral"])
+
+    ramp = ca.fmax(0, 1 - (t_push - g["push_duration"]) / g["release_duration"])
+    fd = g["desired_force"] * ca.if_else(t_push <= g["push_duration"], 1, ramp)
+    error = ca.vertcat(ft, fn - fd)
+    w = -ca.vertcat(g["tangential_kp"], g["normal_kp"]) * error
+    w -= ca.vertcat(g["tangential_ki"], g["normal_ki"]) * integral
+    J_ee = ee_jacobian(q, p)[:3, :]
+    v_c = J_ee @ z
+    v_n = ca.dot(normal, v_c) * normal
+    w_inertial = tangent * w[0] - normal * w[1] - g["normal_damping"] * v_n - g["tangential_damping"] * (v_c - v_n)
+    force_joint = ca.horzcat(J_ee[:, 7], J_ee[:, 3]).T @ w_inertial  # contact-point velocity per (θ̇1, ḋ): Eq. (9)
+    saturated = ca.logic_or(ca.fabs(force_joint[0]) > g["limits"][0], ca.fabs(force_joint[1]) > g["limits"][1])
+    forcing = ca.logic_or(phase == 1, phase == 2)
+    # Conditional integration: while an actuator saturates, the integrators stop winding up.
+    integral = ca.if_else(ca.logic_and(forcing, ca.logic_not(saturated)), integral + error * g["period"], integral)
+    kp = ca.vertcat(g["hold_rotary_kp"], g["hold_linear_kp"])
+    kd = ca.vertcat(g["hold_rotary_kd"], g["hold_linear_kd"])
+    hold_joint = -kp * (ca.vertcat(q[7], q[8]) - hold) - kd * ca.vertcat(z[7], z[3])
+    joint = ca.if_else(forcing, force_joint, hold_joint)
+
+    tau = -g["attitude_kp"] * attitude_error(q[3:7]) - g["attitude_kd"] * z[4:7]
+    moment = ca.cross(pos - q[0:3], force_on_ee) + R3 @ reading[3:6]
+    tau -= g["attitude_push_feedforward"] * (base_rotation(q[3:7]).T @ moment)
+    tau0 = ca.if_else(ca.fmod(c["count"], g["attitude_every"]) == 0, tau, c["tau0"])
+    cstate_next = ca.vertcat(phase, td, hold, integral, tau0, c["count"] + 1)
+    return cstate_next, ca.vertcat(tau0, joint)
+
+
+# The paper's geometry: each joint axis along a body axis, each centre of mass, hinge and contact
+# point on its link's axis.  Fixing these entries (masses, inertias, lengths and springs stay free)
+# folds the zeros of the kinematics away: the RK4 substep drops from 20.6k to 11.8k operations.
+ALIGNED_GEOMETRY = {
+    "main_body.joint_position": (0.0, 0.0, None),
+    "link1.com": (0.0, 0.0, 0.0),
+    "link1.joint_axis": (0.0, 1.0, 0.0),
+    "link2.com": (0.0, 0.0, None),
+    "link2.joint_axis": (0.0, 0.0, -1.0),
+    "link2.hinge_position": (0.0, 0.0, None),
+    "end_effector.com": (0.0, 0.0, None),
+    "end_effector.contact_point": (0.0, 0.0, None),
+    "compliance.axis": (0.0, 1.0, 0.0),
+}
+
+
+def aligned_entries(layout) -> list[tuple[int, float]]:
+    """(index in ``p``, value) of the entries :data:`ALIGNED_GEOMETRY` fixes, for a parameter layout."""
+    out, i = [], 0
+    for name, n in layout:
+        for j, v in enumerate(ALIGNED_GEOMETRY.get(name, (None,) * n)):
+            if v is not None:
+                out.append((i + j, v))
+        i += n
+    return out
+
+
+def build_closed_loop(fns: dict[str, ca.Function], layout) -> list[ca.Function]:
+    """The closed loop's functions, built on the model's ee_pose, ee_jacobian, qdot and forward_dynamics.
+
+    Each comes twice: for any geometry, and ``<name>_aligned`` for the
+    :data:`ALIGNED_GEOMETRY` (which ignores the entries of ``p`` it fixes).
+    """
+    general = _closed_loop_functions(fns, lambda p: p, "")
+    fixed = dict(aligned_entries(layout))
+
+    def aligned(p: ca.SX) -> ca.SX:
+        return ca.vertcat(*[ca.SX(fixed[i]) if i in fixed else p[i] for i in range(p.numel())])
+
+    return general + _closed_loop_functions(fns, aligned, "_aligned")
+
+
+def _closed_loop_functions(fns: dict[str, ca.Function], geometry: Callable, suffix: str) -> list[ca.Function]:
+    ee_pose, ee_jacobian = fns["ee_pose"], fns["ee_jacobian"]
+    x = ca.SX.sym("x", NX)
+    fric = ca.SX.sym("fric", NFRIC)
+    u = ca.SX.sym("u", 5)
+    p_in = ca.SX.sym("p", fns["ee_pose"].size1_in(1))
+    p = geometry(p_in)
+    surface = ca.SX.sym("surface", _size(SURFACE_LAYOUT))
+    control = ca.SX.sym("control", _size(CONTROL_LAYOUT))
+    cstate = ca.SX.sym("cstate", _size(CSTATE_LAYOUT))
+    h = ca.SX.sym("h")
+    t = ca.SX.sym("t")
+    reading = ca.SX.sym("reading", 6)
+    s = unpack(SURFACE_LAYOUT, surface)
+
+    def derivative(xs: ca.SX) -> ca.SX:
+        q, z = xs[:10], xs[10:19]
+        wrench = contact_wrench(q, z, fric, p, surface, ee_pose, ee_jacobian)
+        return ca.vertcat(fns["qdot"](q, z), fns["forward_dynamics"](q, z, u, wrench, p), wrench[:3])
+
+    x_next = rk4(derivative, x, h)
+    pts, _, _, _, R3 = rim_kinematics(x[:10], x[10:19], p, s["radius"], ee_pose, ee_jacobian)
+    fric_next = friction_update(pts, fric, s)
+    wrench = contact_wrench(x[:10], x[10:19], fric_next, p, surface, ee_pose, ee_jacobian)
+    sensed = ca.vertcat(R3.T @ wrench[:3], R3.T @ wrench[3:])
+    q, z = ca.SX.sym("q", 10), ca.SX.sym("z", 9)
+    cs_next, u_raw = paper_control(cstate, t, q, z, reading, control, p, ee_pose, ee_jacobian)
+
+    def F(name, ins, outs):
+        return ca.Function(
+            name + suffix,
+            [v for _, v in ins],
+            [ca.densify(v) for _, v in outs],
+            [n for n, _ in ins],
+            [n for n, _ in outs],
+            {"cse": True},
+        )
+
+    Ix, Ifr, Ip, Is = ("x", x), ("fric", fric), ("p", p_in), ("surface", surface)
+    return [
+        F("closed_loop_substep", [Ix, Ifr, ("u", u), Ip, Is, ("h", h)], [("x_next", x_next)]),
+        F(
+            "contact_update",
+            [Ix, Ifr, Ip, Is],
+            [("fric_next", fric_next), ("wrench", wrench), ("reading", sensed), ("min_gap", min_gap(pts, s))],
+        ),
+        F(
+            "paper_control",
+            [("cstate", cstate), ("t", t), ("q", q), ("z", z), ("reading", reading), ("control", control), Ip],
+            [("cstate_next", cs_next), ("u", u_raw)],
+        ),
+    ]

@@ -1,0 +1,248 @@
+/* The closed-loop simulation's inner loop, in C: the horizon driver of the generated functions.
+ *
+ * Per force-sensor sample: record, feed the sensor, run the controller at its
+ * samples (the generated paper_control, or hand the averaged reading back to
+ * Python for a user's controller), then n_sub RK4 substeps of the generated
+ * closed_loop_substep.  A substep in which the lowest rim point crosses the
+ * surface is split at the crossing, located by bisection to 2^-24 of the
+ * substep; the stick/slip state is updated after every substep
+ * (contact_update).  This is spacemanip.simulation's loop, moved out of Python:
+ * both paths of simulate() run this code.
+ *
+ * Not generated: it is written by hand and compiled with generated/ by
+ * spacemanip/backend.py.
+ */
+#include <math.h>
+#include <string.h>
+
+#include "spacemanip_model.h"
+
+#define NX 22
+#define NRIM 8
+#define NFRIC (6 * NRIM)
+#define TOUCHING (3 * NRIM)
+#define SLIPPING (4 * NRIM)
+#define SLID (5 * NRIM)
+#define NCS 10
+#define BISECTIONS 24
+
+enum { SM_DONE = 0, SM_NEED_COMMAND = 1, SM_DIVERGED = -1, SM_TOO_DEEP = -2, SM_BAD_COMMAND = -3,
+       SM_EVENTS_FULL = -4, SM_EVAL_FAILED = -5 };
+enum { EV_TOUCHDOWN = 0, EV_LIFTOFF = 1, EV_SLIP = 2, EV_STICK = 3, EV_PHASE = 4 };
+
+/* Mirrored field by field by spacemanip.native.Sim (ctypes): keep the two in step. */
+typedef struct {
+  /* set once */
+  long long n_samples, per_ctrl, n_sub, external, max_events, aligned;
+  double h_s;
+  const double *p, *surface, *control;
+  double limits[5];
+  /* the run's state */
+  long long k, resume, saturated, phase, n_events;
+  double x[NX], fric[NFRIC], cstate[NCS], u[5], raw[5];
+  double reading[6], wrench[6], sensor_sum[6], average[6];
+  double gap, peak, fail_t, fail_value;
+  /* records, one row per sample 0..n_samples */
+  double *rec_x, *rec_u, *rec_force, *rec_fric; /* 22, 5, 3 (contact force, inertial), 3 (touching, slipping, slid) */
+  long long *rec_flags;                         /* 2: saturated, phase */
+  double *event_t;
+  long long *event_kind, *event_detail;
+  /* work vectors of the generated functions */
+  casadi_int *iw;
+  double *w;
+} sm_sim;
+
+long long sm_struct_size(void) { return (long long)sizeof(sm_sim); }
+
+typedef int (*work_size_fn)(casadi_int *, casadi_int *, casadi_int *, casadi_int *);
+
+/* Work vector sizes for any of the functions used here. */
+void sm_work_size(long long *n_iw, long long *n_w) {
+  static const work_size_fn sizes[] = {closed_loop_substep_work, contact_update_work, paper_control_work,
+                                       closed_loop_substep_aligned_work, contact_update_aligned_work,
+                                       paper_control_aligned_work};
+  casadi_int a, r, iw, w;
+  size_t i;
+  *n_iw = 0;
+  *n_w = 0;
+  for (i = 0; i < sizeof sizes / sizeof sizes[0]; ++i) {
+    sizes[i](&a, &r, &iw, &w);
+    if (iw > *n_iw) *n_iw = iw;
+    if (w > *n_w) *n_w = w;
+  }
+}
+
+/* The general functions, or those of the aligned geometry (derive/closed_loop.py's ALIGNED_GEOMETRY). */
+static int substep(sm_sim *s, const double *x, const double *fric, double h, double *x_out) {
+  const double *arg[6] = {x, fric, s->u, s->p, s->surface, &h};
+  double *res[1] = {x_out};
+  return (s->aligned ? closed_loop_substep_aligned : closed_loop_substep)(arg, res, s->iw, s->w, 0);
+}
+
+static int update(sm_sim *s, const double *x, const double *fric, double *fric_out, double *wrench, double *reading,
+                  double *gap) {
+  const double *arg[4] = {x, fric, s->p, s->surface};
+  double *res[4] = {fric_out, wrench, reading, gap};
+  return (s->aligned ? contact_update_aligned : contact_update)(arg, res, s->iw, s->w, 0);
+}
+
+static int control(sm_sim *s, const double *t, double *cstate_next) {
+  const double *arg[7] = {s->cstate, t, s->x, s->x + 10, s->average, s->control, s->p};
+  double *res[2] = {cstate_next, s->raw};
+  return (s->aligned ? paper_control_aligned : paper_control)(arg, res, s->iw, s->w, 0);
+}
+
+static int event(sm_sim *s, double t, long long kind, long long detail) {
+  if (s->n_events >= s->max_events) return SM_EVENTS_FULL;
+  s->event_t[s->n_events] = t;
+  s->event_kind[s->n_events] = kind;
+  s->event_detail[s->n_events] = detail;
+  s->n_events++;
+  return 0;
+}
+
+/* The sensor's first reading, before any step (the friction state is not advanced). */
+int sm_start(sm_sim *s) {
+  double fric[NFRIC];
+  s->k = 0;
+  s->resume = 0;
+  s->n_events = 0;
+  s->peak = 0.0;
+  memset(s->sensor_sum, 0, sizeof s->sensor_sum);
+  return update(s, s->x, s->fric, fric, s->wrench, s->reading, &s->gap) ? SM_EVAL_FAILED : 0;
+}
+
+static void record(sm_sim *s, long long k) {
+  double touching = 0.0, slipping = 0.0, slid = 0.0;
+  int i;
+  memcpy(s->rec_x + NX * k, s->x, sizeof s->x);
+  memcpy(s->rec_u + 5 * k, s->u, sizeof s->u);
+  memcpy(s->rec_force + 3 * k, s->wrench, 3 * sizeof(double));
+  for (i = 0; i < NRIM; ++i) {
+    touching += s->fric[TOUCHING + i];
+    if (s->fric[SLIPPING + i] > 0.5) slipping = 1.0;
+    if (s->fric[SLID + i] > slid) slid = s->fric[SLID + i];
+  }
+  s->rec_fric[3 * k] = touching;
+  s->rec_fric[3 * k + 1] = slipping;
+  s->rec_fric[3 * k + 2] = slid;
+  s->rec_flags[2 * k] = s->saturated;
+  s->rec_flags[2 * k + 1] = s->phase;
+}
+
+static int apply_command(sm_sim *s, double t) {
+  int i;
+  s->saturated = 0;
+  for (i = 0; i < 5; ++i) {
+    double r = s->raw[i], lim = s->limits[i];
+    if (!isfinite(r)) {
+      s->fail_t = t;
+      s->fail_value = r;
+      return SM_BAD_COMMAND;
+    }
+    if (fabs(r) > lim) s->saturated = 1;
+    s->u[i] = r > lim ? lim : (r < -lim ? -lim : r);
+  }
+  return 0;
+}
+
+/* One substep from s->x, split at a touchdown or lift-off inside it; then the stick/slip update. */
+static int advance_substep(sm_sim *s, double t, double h) {
+  double trial[NX], xe[NX], fric_new[NFRIC], wrench[6], reading[6], gap;
+  int was, now, i, rc;
+  was = s->gap < 0.0;
+  if (substep(s, s->x, s->fric, h, trial)) return SM_EVAL_FAILED;
+  if (update(s, trial, s->fric, fric_new, wrench, reading, &gap)) return SM_EVAL_FAILED;
+  now = gap < 0.0;
+  if (was != now) {
+    double lo = 0.0, hi = 1.0, g;
+    for (i = 0; i < BISECTIONS; ++i) {
+      double mid = 0.5 * (lo + hi);
+      if (substep(s, s->x, s->fric, mid * h, xe) || update(s, xe, s->fric, fric_new, wrench, reading, &g))
+        return SM_EVAL_FAILED;
+      if ((g < 0.0) == was) lo = mid; else hi = mid;
+    }
+    if (substep(s, s->x, s->fric, hi * h, xe) || update(s, xe, s->fric, fric_new, wrench, reading, &g))
+      return SM_EVAL_FAILED;
+    if ((rc = event(s, t + hi * h, now ? EV_TOUCHDOWN : EV_LIFTOFF, 0))) return rc;
+    memcpy(s->fric, fric_new, sizeof fric_new);
+    if (hi < 1.0) {
+      if (substep(s, xe, s->fric, (1.0 - hi) * h, trial)) return SM_EVAL_FAILED;
+    } else {
+      memcpy(trial, xe, sizeof xe);
+    }
+    if (update(s, trial, s->fric, fric_new, wrench, reading, &gap)) return SM_EVAL_FAILED;
+  }
+  for (i = 0; i < NRIM; ++i) {
+    int before = s->fric[SLIPPING + i] > 0.5, after = fric_new[SLIPPING + i] > 0.5;
+    if (before != after && (rc = event(s, t + h, after ? EV_SLIP : EV_STICK, i))) return rc;
+  }
+  memcpy(s->x, trial, sizeof trial);
+  memcpy(s->fric, fric_new, sizeof fric_new);
+  memcpy(s->wrench, wrench, sizeof wrench);
+  memcpy(s->reading, reading, sizeof reading);
+  s->gap = gap;
+  {
+    const double *n = s->surface;
+    double push = n[0] * wrench[0] + n[1] * wrench[1] + n[2] * wrench[2];
+    if (push > s->peak) s->peak = push;
+  }
+  return 0;
+}
+
+/* Run samples s->k .. n_samples.  Returns SM_DONE, SM_NEED_COMMAND (external controller: the averaged
+ * reading is in s->average; put the command in s->raw, set s->resume = 1 and call again) or an error. */
+int sm_run(sm_sim *s) {
+  const double h = s->h_s / (double)s->n_sub;
+  for (;;) {
+    const long long k = s->k;
+    const double t = (double)k * s->h_s;
+    int i, rc;
+    if (s->resume) {
+      s->resume = 0;
+      if ((rc = apply_command(s, t))) return rc;
+    } else {
+      record(s, k);
+      if (k == s->n_samples) return SM_DONE;
+      for (i = 0; i < 6; ++i) s->sensor_sum[i] += s->reading[i];
+      if (k % s->per_ctrl == 0) {
+        const double scale = k == 0 ? 1.0 : 1.0 / (double)s->per_ctrl;
+        for (i = 0; i < 6; ++i) {
+          s->average[i] = s->sensor_sum[i] * scale;
+          s->sensor_sum[i] = 0.0;
+        }
+        if (s->external) return SM_NEED_COMMAND;
+        {
+          double cs_next[NCS];
+          if (control(s, &t, cs_next)) return SM_EVAL_FAILED;
+          memcpy(s->cstate, cs_next, sizeof cs_next);
+        }
+        if ((rc = apply_command(s, t))) return rc;
+        if ((long long)s->cstate[0] != s->phase) {
+          s->phase = (long long)s->cstate[0];
+          if ((rc = event(s, t, EV_PHASE, s->phase))) return rc;
+        }
+      }
+    }
+    for (i = 0; i < s->n_sub; ++i) {
+      if ((rc = advance_substep(s, t + i * h, h))) return rc;
+    }
+    {
+      double zmax = 0.0;
+      int finite = 1;
+      for (i = 0; i < NX; ++i) finite &= isfinite(s->x[i]);
+      for (i = 10; i < 19; ++i) zmax = fabs(s->x[i]) > zmax ? fabs(s->x[i]) : zmax;
+      if (!finite || zmax > 1e3) {
+        s->fail_t = t + s->h_s;
+        s->fail_value = finite ? zmax : NAN;
+        return SM_DIVERGED;
+      }
+      if (-s->gap > 0.05) {
+        s->fail_t = t + s->h_s;
+        s->fail_value = -s->gap;
+        return SM_TOO_DEEP;
+      }
+    }
+    s->k = k + 1;
+  }
+}
