@@ -56,6 +56,7 @@ CONTROL_LAYOUT = (
     ("period", 1),  # the manipulator's period, s
     ("attitude_every", 1),  # manipulator periods per attitude period
     ("limits", 2),  # |τ1|, |f2| of the actuators
+    ("base_torque_limit", 1),  # |τ0| per axis
 )
 CSTATE_LAYOUT = (
     ("phase", 1),  # 0 approach, 1 push, 2 release, 3 retract
@@ -65,6 +66,7 @@ CSTATE_LAYOUT = (
     ("tau0", 3),  # the attitude command, held between attitude samples
     ("count", 1),  # manipulator samples so far
 )
+CONTROL_SIZE = sum(n for _, n in CONTROL_LAYOUT)
 PHASES = ("approach", "push", "release", "retract")
 RETRACT_STROKE = 0.03  # m the linear joint pulls back after the release
 
@@ -314,21 +316,32 @@ def _closed_loop_functions(fns: dict[str, ca.Function], geometry: Callable, suff
     cstate = ca.SX.sym("cstate", _size(CSTATE_LAYOUT))
     h = ca.SX.sym("h")
     t = ca.SX.sym("t")
-    reading = ca.SX.sym("reading", 6)
     s = unpack(SURFACE_LAYOUT, surface)
 
-    def derivative(xs: ca.SX) -> ca.SX:
-        q, z = xs[:10], xs[10:19]
-        wrench = contact_wrench(q, z, fric, p, surface, ee_pose, ee_jacobian)
-        return ca.vertcat(fns["qdot"](q, z), fns["forward_dynamics"](q, z, u, wrench, p), wrench[:3])
+    def substep(x0: ca.SX, fric_: ca.SX, u_: ca.SX) -> ca.SX:
+        def derivative(xs: ca.SX) -> ca.SX:
+            q, z = xs[:10], xs[10:19]
+            wrench = contact_wrench(q, z, fric_, p, surface, ee_pose, ee_jacobian)
+            return ca.vertcat(fns["qdot"](q, z), fns["forward_dynamics"](q, z, u_, wrench, p), wrench[:3])
 
-    x_next = rk4(derivative, x, h)
+        return rk4(derivative, x0, h)
+
+    # The contact update at x: the stick/slip state, the wrench and the sensor's reading of it.
     pts, _, _, _, R3 = rim_kinematics(x[:10], x[10:19], p, s["radius"], ee_pose, ee_jacobian)
     fric_next = friction_update(pts, fric, s)
     wrench = contact_wrench(x[:10], x[10:19], fric_next, p, surface, ee_pose, ee_jacobian)
     sensed = ca.vertcat(R3.T @ wrench[:3], R3.T @ wrench[3:])
-    q, z = ca.SX.sym("q", 10), ca.SX.sym("z", 9)
-    cs_next, u_raw = paper_control(cstate, t, q, z, reading, control, p, ee_pose, ee_jacobian)
+    update = [("fric_next", fric_next), ("wrench", wrench), ("reading", sensed), ("min_gap", min_gap(pts, s))]
+
+    # A control period: the update, the controller on the averaged reading, the actuators' saturation and
+    # the first substep.  One call shares the kinematics and contact forces at x among the three.
+    sensor_sum, scale = ca.SX.sym("sensor_sum", 6), ca.SX.sym("scale")
+    cs_next, u_raw = paper_control(
+        cstate, t, x[:10], x[10:19], (sensor_sum + sensed) * scale, control, p, ee_pose, ee_jacobian
+    )
+    g = unpack(CONTROL_LAYOUT, control)
+    limits = ca.vertcat(g["base_torque_limit"] * ca.DM.ones(3), g["limits"])
+    u_sat = ca.fmin(ca.fmax(u_raw, -limits), limits)
 
     def F(name, ins, outs):
         return ca.Function(
@@ -341,16 +354,13 @@ def _closed_loop_functions(fns: dict[str, ca.Function], geometry: Callable, suff
         )
 
     Ix, Ifr, Ip, Is = ("x", x), ("fric", fric), ("p", p_in), ("surface", surface)
+    Ich = [("control", control), ("h", h)]
     return [
-        F("closed_loop_substep", [Ix, Ifr, ("u", u), Ip, Is, ("h", h)], [("x_next", x_next)]),
+        F("closed_loop_substep", [Ix, Ifr, ("u", u), Ip, Is, ("h", h)], [("x_next", substep(x, fric, u))]),
+        F("contact_update", [Ix, Ifr, Ip, Is], update),
         F(
-            "contact_update",
-            [Ix, Ifr, Ip, Is],
-            [("fric_next", fric_next), ("wrench", wrench), ("reading", sensed), ("min_gap", min_gap(pts, s))],
-        ),
-        F(
-            "paper_control",
-            [("cstate", cstate), ("t", t), ("q", q), ("z", z), ("reading", reading), ("control", control), Ip],
-            [("cstate_next", cs_next), ("u", u_raw)],
+            "closed_loop_period",
+            [Ix, Ifr, ("cstate", cstate), ("sensor_sum", sensor_sum), ("scale", scale), ("t", t), Ip, Is, *Ich],
+            [*update, ("cstate_next", cs_next), ("u_raw", u_raw), ("x_next", substep(x, fric_next, u_sat))],
         ),
     ]

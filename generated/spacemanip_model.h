@@ -323,24 +323,24 @@ int contact_update_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int
 #define contact_update_SZ_RES 4
 #define contact_update_SZ_IW 0
 #define contact_update_SZ_W 0
-int paper_control(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int paper_control_checkout(void);
-void paper_control_release(int mem);
-void paper_control_incref(void);
-void paper_control_decref(void);
-casadi_int paper_control_n_in(void);
-casadi_int paper_control_n_out(void);
-casadi_real paper_control_default_in(casadi_int i);
-const char* paper_control_name_in(casadi_int i);
-const char* paper_control_name_out(casadi_int i);
-const casadi_int* paper_control_sparsity_in(casadi_int i);
-const casadi_int* paper_control_sparsity_out(casadi_int i);
-int paper_control_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int paper_control_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define paper_control_SZ_ARG 7
-#define paper_control_SZ_RES 2
-#define paper_control_SZ_IW 0
-#define paper_control_SZ_W 0
+int closed_loop_period(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int closed_loop_period_checkout(void);
+void closed_loop_period_release(int mem);
+void closed_loop_period_incref(void);
+void closed_loop_period_decref(void);
+casadi_int closed_loop_period_n_in(void);
+casadi_int closed_loop_period_n_out(void);
+casadi_real closed_loop_period_default_in(casadi_int i);
+const char* closed_loop_period_name_in(casadi_int i);
+const char* closed_loop_period_name_out(casadi_int i);
+const casadi_int* closed_loop_period_sparsity_in(casadi_int i);
+const casadi_int* closed_loop_period_sparsity_out(casadi_int i);
+int closed_loop_period_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int closed_loop_period_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define closed_loop_period_SZ_ARG 10
+#define closed_loop_period_SZ_RES 7
+#define closed_loop_period_SZ_IW 0
+#define closed_loop_period_SZ_W 0
 int closed_loop_substep_aligned(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int closed_loop_substep_aligned_checkout(void);
 void closed_loop_substep_aligned_release(int mem);
@@ -377,24 +377,24 @@ int contact_update_aligned_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, ca
 #define contact_update_aligned_SZ_RES 4
 #define contact_update_aligned_SZ_IW 0
 #define contact_update_aligned_SZ_W 0
-int paper_control_aligned(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int paper_control_aligned_checkout(void);
-void paper_control_aligned_release(int mem);
-void paper_control_aligned_incref(void);
-void paper_control_aligned_decref(void);
-casadi_int paper_control_aligned_n_in(void);
-casadi_int paper_control_aligned_n_out(void);
-casadi_real paper_control_aligned_default_in(casadi_int i);
-const char* paper_control_aligned_name_in(casadi_int i);
-const char* paper_control_aligned_name_out(casadi_int i);
-const casadi_int* paper_control_aligned_sparsity_in(casadi_int i);
-const casadi_int* paper_control_aligned_sparsity_out(casadi_int i);
-int paper_control_aligned_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int paper_control_aligned_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define paper_control_aligned_SZ_ARG 7
-#define paper_control_aligned_SZ_RES 2
-#define paper_control_aligned_SZ_IW 0
-#define paper_control_aligned_SZ_W 0
+int closed_loop_period_aligned(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int closed_loop_period_aligned_checkout(void);
+void closed_loop_period_aligned_release(int mem);
+void closed_loop_period_aligned_incref(void);
+void closed_loop_period_aligned_decref(void);
+casadi_int closed_loop_period_aligned_n_in(void);
+casadi_int closed_loop_period_aligned_n_out(void);
+casadi_real closed_loop_period_aligned_default_in(casadi_int i);
+const char* closed_loop_period_aligned_name_in(casadi_int i);
+const char* closed_loop_period_aligned_name_out(casadi_int i);
+const casadi_int* closed_loop_period_aligned_sparsity_in(casadi_int i);
+const casadi_int* closed_loop_period_aligned_sparsity_out(casadi_int i);
+int closed_loop_period_aligned_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int closed_loop_period_aligned_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define closed_loop_period_aligned_SZ_ARG 10
+#define closed_loop_period_aligned_SZ_RES 7
+#define closed_loop_period_aligned_SZ_IW 0
+#define closed_loop_period_aligned_SZ_W 0
 void spacemanip_model_casadi_version(int* major, int* minor, int* patch);
 int spacemanip_model_casadi_int_size(void);
 int spacemanip_model_casadi_real_size(void);
@@ -418,7 +418,7 @@ int force_loop_reduction_batch(casadi_int n, const casadi_real** arg, const casa
 int attitude_loop_reduction_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int closed_loop_substep_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int contact_update_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
-int paper_control_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
+int closed_loop_period_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int closed_loop_substep_aligned_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int contact_update_aligned_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
-int paper_control_aligned_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
+int closed_loop_period_aligned_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);

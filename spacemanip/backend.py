@@ -31,7 +31,15 @@ GENERATED = Path(os.environ.get("SPACEMANIP_GENERATED", Path(__file__).resolve()
 # Hand-written C compiled with the generated sources: the closed loop's horizon driver.
 NATIVE_SOURCES = (Path(__file__).resolve().parent / "native" / "closed_loop.c",)
 # IEEE semantics kept (no -ffast-math); -march=native is safe because the cache key includes the host.
-CFLAGS = ("-O3", "-march=native", "-fno-math-errno", "-fno-trapping-math", "-fPIC", "-shared")
+CFLAGS = (
+    "-O3",
+    "-march=native",
+    "-fno-math-errno",
+    "-fno-trapping-math",
+    "-fno-semantic-interposition",
+    "-fPIC",
+    "-shared",
+)
 
 Shape = tuple[int, int]
 

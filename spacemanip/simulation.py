@@ -192,6 +192,7 @@ def control_vector(scenario: Scenario, robot: Robot, gains: Gains) -> np.ndarray
         period=1.0 / scenario.rates.manipulator,
         attitude_every=max(1, round(scenario.rates.manipulator / scenario.rates.attitude)),
         limits=[robot.params.link1.torque_limit, robot.params.link2.force_limit],
+        base_torque_limit=robot.params.main_body.torque_limit,
     )
     return np.hstack([np.atleast_1d(values[name]) for name, _ in closed_loop.CONTROL_LAYOUT])
 
@@ -337,7 +338,7 @@ def _simulate_compliant(
     loop = ClosedLoop(
         robot.p,
         surface_vector(scenario, robot),
-        control_vector(scenario, robot, gains) if controller is None else np.zeros(21),
+        control_vector(scenario, robot, gains) if controller is None else np.zeros(closed_loop.CONTROL_SIZE),
         _actuator_limits(robot),
         np.concatenate([q0, z0, np.zeros(3)]),
         np.zeros(closed_loop.NFRIC),

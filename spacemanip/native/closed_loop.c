@@ -1,13 +1,14 @@
 /* The closed-loop simulation's inner loop, in C: the horizon driver of the generated functions.
  *
- * Per force-sensor sample: record, feed the sensor, run the controller at its
- * samples (the generated paper_control, or hand the averaged reading back to
- * Python for a user's controller), then n_sub RK4 substeps of the generated
+ * Per force-sensor sample: accept the last substep's end (the contact update:
+ * stick/slip state, wrench, sensor reading), record, run the controller at its
+ * samples, then n_sub RK4 substeps.  With the paper's controller a control
+ * sample is one call of the generated closed_loop_period (update, controller,
+ * saturation and first substep); with a Python controller the driver hands the
+ * averaged reading back and resumes with its command, using contact_update and
  * closed_loop_substep.  A substep in which the lowest rim point crosses the
- * surface is split at the crossing, located by bisection to 2^-24 of the
- * substep; the stick/slip state is updated after every substep
- * (contact_update).  This is spacemanip.simulation's loop, moved out of Python:
- * both paths of simulate() run this code.
+ * surface is redone, split at the crossing located by bisection to 2^-24 of
+ * the substep.  Both paths of spacemanip.simulation.simulate() run this code.
  *
  * Not generated: it is written by hand and compiled with generated/ by
  * spacemanip/backend.py.
@@ -38,8 +39,9 @@ typedef struct {
   const double *p, *surface, *control;
   double limits[5];
   /* the run's state */
-  long long k, resume, saturated, phase, n_events;
-  double x[NX], fric[NFRIC], cstate[NCS], u[5], raw[5];
+  long long k, resume, saturated, phase, n_events, pending;
+  double x[NX], fric[NFRIC], cstate[NCS], u[5], raw[5];  /* x: the end of the pending substep */
+  double x_start[NX], gap_start;                          /* its start (accepted), and the gap there */
   double reading[6], wrench[6], sensor_sum[6], average[6];
   double gap, peak, fail_t, fail_value;
   /* records, one row per sample 0..n_samples */
@@ -58,9 +60,9 @@ typedef int (*work_size_fn)(casadi_int *, casadi_int *, casadi_int *, casadi_int
 
 /* Work vector sizes for any of the functions used here. */
 void sm_work_size(long long *n_iw, long long *n_w) {
-  static const work_size_fn sizes[] = {closed_loop_substep_work, contact_update_work, paper_control_work,
-                                       closed_loop_substep_aligned_work, contact_update_aligned_work,
-                                       paper_control_aligned_work};
+  static const work_size_fn sizes[] = {closed_loop_substep_work,         contact_update_work,
+                                       closed_loop_period_work,          closed_loop_substep_aligned_work,
+                                       contact_update_aligned_work,      closed_loop_period_aligned_work};
   casadi_int a, r, iw, w;
   size_t i;
   *n_iw = 0;
@@ -79,17 +81,23 @@ static int substep(sm_sim *s, const double *x, const double *fric, double h, dou
   return (s->aligned ? closed_loop_substep_aligned : closed_loop_substep)(arg, res, s->iw, s->w, 0);
 }
 
-static int update(sm_sim *s, const double *x, const double *fric, double *fric_out, double *wrench, double *reading,
-                  double *gap) {
-  const double *arg[4] = {x, fric, s->p, s->surface};
-  double *res[4] = {fric_out, wrench, reading, gap};
-  return (s->aligned ? contact_update_aligned : contact_update)(arg, res, s->iw, s->w, 0);
-}
+/* The contact update at x; with control_out, also the controller and the first substep (closed_loop_period). */
+typedef struct {
+  double fric[NFRIC], wrench[6], reading[6], gap, cstate[NCS], raw[5], x_next[NX];
+} accepted;
 
-static int control(sm_sim *s, const double *t, double *cstate_next) {
-  const double *arg[7] = {s->cstate, t, s->x, s->x + 10, s->average, s->control, s->p};
-  double *res[2] = {cstate_next, s->raw};
-  return (s->aligned ? paper_control_aligned : paper_control)(arg, res, s->iw, s->w, 0);
+static int update(sm_sim *s, const double *x, const double *fric, int with_control, double t, double h,
+                  accepted *out) {
+  if (with_control) {
+    const double scale = s->k == 0 ? 1.0 : 1.0 / (double)s->per_ctrl;
+    const double *arg[10] = {x, fric, s->cstate, s->sensor_sum, &scale, &t, s->p, s->surface, s->control, &h};
+    double *res[7] = {out->fric, out->wrench, out->reading, &out->gap, out->cstate, out->raw, out->x_next};
+    return (s->aligned ? closed_loop_period_aligned : closed_loop_period)(arg, res, s->iw, s->w, 0);
+  } else {
+    const double *arg[4] = {x, fric, s->p, s->surface};
+    double *res[4] = {out->fric, out->wrench, out->reading, &out->gap};
+    return (s->aligned ? contact_update_aligned : contact_update)(arg, res, s->iw, s->w, 0);
+  }
 }
 
 static int event(sm_sim *s, double t, long long kind, long long detail) {
@@ -101,15 +109,14 @@ static int event(sm_sim *s, double t, long long kind, long long detail) {
   return 0;
 }
 
-/* The sensor's first reading, before any step (the friction state is not advanced). */
 int sm_start(sm_sim *s) {
-  double fric[NFRIC];
   s->k = 0;
   s->resume = 0;
+  s->pending = 0;
   s->n_events = 0;
   s->peak = 0.0;
   memset(s->sensor_sum, 0, sizeof s->sensor_sum);
-  return update(s, s->x, s->fric, fric, s->wrench, s->reading, &s->gap) ? SM_EVAL_FAILED : 0;
+  return 0;
 }
 
 static void record(sm_sim *s, long long k) {
@@ -130,11 +137,11 @@ static void record(sm_sim *s, long long k) {
   s->rec_flags[2 * k + 1] = s->phase;
 }
 
-static int apply_command(sm_sim *s, double t) {
+static int apply_command(sm_sim *s, const double *raw, double t) {
   int i;
   s->saturated = 0;
   for (i = 0; i < 5; ++i) {
-    double r = s->raw[i], lim = s->limits[i];
+    double r = raw[i], lim = s->limits[i];
     if (!isfinite(r)) {
       s->fail_t = t;
       s->fail_value = r;
@@ -146,46 +153,67 @@ static int apply_command(sm_sim *s, double t) {
   return 0;
 }
 
-/* One substep from s->x, split at a touchdown or lift-off inside it; then the stick/slip update. */
-static int advance_substep(sm_sim *s, double t, double h) {
-  double trial[NX], xe[NX], fric_new[NFRIC], wrench[6], reading[6], gap;
-  int was, now, i, rc;
-  was = s->gap < 0.0;
-  if (substep(s, s->x, s->fric, h, trial)) return SM_EVAL_FAILED;
-  if (update(s, trial, s->fric, fric_new, wrench, reading, &gap)) return SM_EVAL_FAILED;
-  now = gap < 0.0;
-  if (was != now) {
-    double lo = 0.0, hi = 1.0, g;
+/* Accept the end of the pending substep (time t): the contact update there, after redoing the substep split
+ * at a touchdown or lift-off inside it; the stick/slip events; the peak force. */
+static int accept(sm_sim *s, double t, double h, int with_control, accepted *a) {
+  int i, rc;
+  if (update(s, s->x, s->fric, with_control, t, h, a)) return SM_EVAL_FAILED;
+  if (s->pending && (a->gap < 0.0) != (s->gap_start < 0.0)) {
+    const int was = s->gap_start < 0.0;
+    double lo = 0.0, hi = 1.0, xe[NX];
     for (i = 0; i < BISECTIONS; ++i) {
       double mid = 0.5 * (lo + hi);
-      if (substep(s, s->x, s->fric, mid * h, xe) || update(s, xe, s->fric, fric_new, wrench, reading, &g))
-        return SM_EVAL_FAILED;
-      if ((g < 0.0) == was) lo = mid; else hi = mid;
+      if (substep(s, s->x_start, s->fric, mid * h, xe) || update(s, xe, s->fric, 0, t, h, a)) return SM_EVAL_FAILED;
+      if ((a->gap < 0.0) == was) lo = mid; else hi = mid;
     }
-    if (substep(s, s->x, s->fric, hi * h, xe) || update(s, xe, s->fric, fric_new, wrench, reading, &g))
-      return SM_EVAL_FAILED;
-    if ((rc = event(s, t + hi * h, now ? EV_TOUCHDOWN : EV_LIFTOFF, 0))) return rc;
-    memcpy(s->fric, fric_new, sizeof fric_new);
+    if (substep(s, s->x_start, s->fric, hi * h, xe) || update(s, xe, s->fric, 0, t, h, a)) return SM_EVAL_FAILED;
+    if ((rc = event(s, t - h + hi * h, was ? EV_LIFTOFF : EV_TOUCHDOWN, 0))) return rc;
+    memcpy(s->fric, a->fric, sizeof a->fric);
     if (hi < 1.0) {
-      if (substep(s, xe, s->fric, (1.0 - hi) * h, trial)) return SM_EVAL_FAILED;
+      if (substep(s, xe, s->fric, (1.0 - hi) * h, s->x)) return SM_EVAL_FAILED;
     } else {
-      memcpy(trial, xe, sizeof xe);
+      memcpy(s->x, xe, sizeof xe);
     }
-    if (update(s, trial, s->fric, fric_new, wrench, reading, &gap)) return SM_EVAL_FAILED;
+    if (update(s, s->x, s->fric, with_control, t, h, a)) return SM_EVAL_FAILED;
   }
   for (i = 0; i < NRIM; ++i) {
-    int before = s->fric[SLIPPING + i] > 0.5, after = fric_new[SLIPPING + i] > 0.5;
-    if (before != after && (rc = event(s, t + h, after ? EV_SLIP : EV_STICK, i))) return rc;
+    int before = s->fric[SLIPPING + i] > 0.5, after = a->fric[SLIPPING + i] > 0.5;
+    if (before != after && (rc = event(s, t, after ? EV_SLIP : EV_STICK, i))) return rc;
   }
-  memcpy(s->x, trial, sizeof trial);
-  memcpy(s->fric, fric_new, sizeof fric_new);
-  memcpy(s->wrench, wrench, sizeof wrench);
-  memcpy(s->reading, reading, sizeof reading);
-  s->gap = gap;
+  memcpy(s->fric, a->fric, sizeof a->fric);
+  memcpy(s->wrench, a->wrench, sizeof a->wrench);
+  memcpy(s->reading, a->reading, sizeof a->reading);
+  s->gap = a->gap;
+  s->pending = 0;
   {
     const double *n = s->surface;
-    double push = n[0] * wrench[0] + n[1] * wrench[1] + n[2] * wrench[2];
+    double push = n[0] * a->wrench[0] + n[1] * a->wrench[1] + n[2] * a->wrench[2];
     if (push > s->peak) s->peak = push;
+  }
+  return 0;
+}
+
+/* Start a substep from the accepted s->x: its end becomes the pending state. */
+static int begin_substep(sm_sim *s, double h, const double *x_next) {
+  memcpy(s->x_start, s->x, sizeof s->x);
+  s->gap_start = s->gap;
+  s->pending = 1;
+  if (x_next) {
+    memcpy(s->x, x_next, sizeof s->x);
+    return 0;
+  }
+  return substep(s, s->x_start, s->fric, h, s->x) ? SM_EVAL_FAILED : 0;
+}
+
+static int check_state(sm_sim *s, double t) {
+  double zmax = 0.0;
+  int finite = 1, i;
+  for (i = 0; i < NX; ++i) finite &= isfinite(s->x[i]);
+  for (i = 10; i < 19; ++i) zmax = fabs(s->x[i]) > zmax ? fabs(s->x[i]) : zmax;
+  if (!finite || zmax > 1e3) {
+    s->fail_t = t;
+    s->fail_value = finite ? zmax : NAN;
+    return SM_DIVERGED;
   }
   return 0;
 }
@@ -194,54 +222,46 @@ static int advance_substep(sm_sim *s, double t, double h) {
  * reading is in s->average; put the command in s->raw, set s->resume = 1 and call again) or an error. */
 int sm_run(sm_sim *s) {
   const double h = s->h_s / (double)s->n_sub;
+  accepted a;
   for (;;) {
     const long long k = s->k;
     const double t = (double)k * s->h_s;
+    const int control_sample = k % s->per_ctrl == 0 && k < s->n_samples;
+    const int fused = control_sample && !s->external;
     int i, rc;
     if (s->resume) {
       s->resume = 0;
-      if ((rc = apply_command(s, t))) return rc;
+      if ((rc = apply_command(s, s->raw, t))) return rc;
+      if ((rc = begin_substep(s, h, NULL))) return rc;
     } else {
+      if ((rc = check_state(s, t))) return rc;
+      if ((rc = accept(s, t, h, fused, &a))) return rc;
+      if (-s->gap > 0.05) {
+        s->fail_t = t;
+        s->fail_value = -s->gap;
+        return SM_TOO_DEEP;
+      }
       record(s, k);
       if (k == s->n_samples) return SM_DONE;
-      for (i = 0; i < 6; ++i) s->sensor_sum[i] += s->reading[i];
-      if (k % s->per_ctrl == 0) {
+      if (control_sample) {
         const double scale = k == 0 ? 1.0 : 1.0 / (double)s->per_ctrl;
-        for (i = 0; i < 6; ++i) {
-          s->average[i] = s->sensor_sum[i] * scale;
-          s->sensor_sum[i] = 0.0;
-        }
+        for (i = 0; i < 6; ++i) s->average[i] = (s->sensor_sum[i] + s->reading[i]) * scale;
+        memset(s->sensor_sum, 0, sizeof s->sensor_sum);
         if (s->external) return SM_NEED_COMMAND;
-        {
-          double cs_next[NCS];
-          if (control(s, &t, cs_next)) return SM_EVAL_FAILED;
-          memcpy(s->cstate, cs_next, sizeof cs_next);
-        }
-        if ((rc = apply_command(s, t))) return rc;
+        memcpy(s->cstate, a.cstate, sizeof a.cstate);
+        if ((rc = apply_command(s, a.raw, t))) return rc;
         if ((long long)s->cstate[0] != s->phase) {
           s->phase = (long long)s->cstate[0];
           if ((rc = event(s, t, EV_PHASE, s->phase))) return rc;
         }
+        if ((rc = begin_substep(s, h, a.x_next))) return rc;
+      } else {
+        for (i = 0; i < 6; ++i) s->sensor_sum[i] += s->reading[i];
+        if ((rc = begin_substep(s, h, NULL))) return rc;
       }
     }
-    for (i = 0; i < s->n_sub; ++i) {
-      if ((rc = advance_substep(s, t + i * h, h))) return rc;
-    }
-    {
-      double zmax = 0.0;
-      int finite = 1;
-      for (i = 0; i < NX; ++i) finite &= isfinite(s->x[i]);
-      for (i = 10; i < 19; ++i) zmax = fabs(s->x[i]) > zmax ? fabs(s->x[i]) : zmax;
-      if (!finite || zmax > 1e3) {
-        s->fail_t = t + s->h_s;
-        s->fail_value = finite ? zmax : NAN;
-        return SM_DIVERGED;
-      }
-      if (-s->gap > 0.05) {
-        s->fail_t = t + s->h_s;
-        s->fail_value = -s->gap;
-        return SM_TOO_DEEP;
-      }
+    for (i = 1; i < s->n_sub; ++i) {
+      if ((rc = accept(s, t + i * h, h, 0, &a)) || (rc = begin_substep(s, h, NULL))) return rc;
     }
     s->k = k + 1;
   }
