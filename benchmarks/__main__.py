@@ -1,15 +1,26 @@
-"""``make bench``: speed of the generated model, side by side with baselines, in one run.
+"""``make bench``: speed, side by side with baselines, all numbers from one run.
 
-Rows: the compiled C library (ctypes), the serialized CasADi functions, and a
-sympy baseline written as a user of ``sympy.physics.mechanics`` would
-(Kane's method, ``lambdify(cse=True)``, ``numpy.linalg.solve``).  Times are
-medians of repeated runs; ratios are against the compiled path.
+1. The closed loop on the paper's case with a 30 s push (32.5 s simulated at
+   1 kHz): the compiled path (one generated call per control period, driven
+   from C), the Python-controller path (the same plant, the controller called
+   from Python each period) and a naive baseline (``benchmarks/naive.py``:
+   sympy Kane + ``lambdify`` + ``solve_ivp``); wall time, real-time factor,
+   ratios and how far each trajectory is from the compiled one.
+2. Batches: runs per minute of the default paper case, on 1 and on all cores.
+3. The dynamics alone: compiled C (ctypes), serialized CasADi, sympy Kane
+   ``lambdify`` + ``numpy.linalg.solve``; per call and batched.
+4. ``make derive``'s time, and the targets of the speed issue.
+
+Times are medians of repeated runs where a run is short, single runs where it is long.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+import subprocess
 import sys
+import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -19,7 +30,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from spacemanip import Robot  # noqa: E402
+from spacemanip import Robot, Scenario, simulate, simulate_batch  # noqa: E402
+from spacemanip.control import paper_controller  # noqa: E402
 
 
 def median_time(fn: Callable[[], object], repeat: int, number: int) -> float:
@@ -44,14 +56,8 @@ def states(robot: Robot, n: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray,
     return Q, rng.normal(size=(n, 9)), rng.normal(size=(n, 5))
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Print the benchmark table."""
-    ap = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__)
-    ap.add_argument("--batch", type=int, default=10_000, help="states per batched call")
-    ap.add_argument("--repeat", type=int, default=7, help="repeats per measurement (median)")
-    ap.add_argument("--no-baseline", action="store_true", help="skip the sympy baseline (it takes ~20 s to build)")
-    args = ap.parse_args(argv)
-
+def bench_dynamics(args, rows_out: list[str]) -> None:
+    """Per-call and batched mass matrix and forward dynamics, three paths."""
     compiled, serialized = Robot(backend="compiled"), Robot(backend="serialized")
     Q, Z, U = states(compiled, args.batch)
     q, z, u = Q[0], Z[0], U[0]
@@ -73,12 +79,8 @@ def main(argv: list[str] | None = None) -> int:
                 median_time(lambda r=r: r.forward_dynamics(Q, Z, U), args.repeat, 1) / args.batch,
             )
         )
-    if not args.no_baseline:
-        from tests.kane_reference import build_kane_model
-
-        t0 = time.perf_counter()
-        kane = build_kane_model(compiled.params)
-        build = time.perf_counter() - t0
+    if args.kane is not None:
+        kane, build = args.kane
         qk = kane.state_from_quaternion_model(q)
         f_ee = np.zeros(6)
         small = max(1, args.batch // 20)
@@ -107,16 +109,132 @@ def main(argv: list[str] | None = None) -> int:
                 / small,
             )
         )
-
     base = {fn: (call, batch) for fn, label, call, batch in rows if label.startswith("compiled")}
-    print(f"spacemanip benchmark: batch of {args.batch} states, median of {args.repeat}")
-    print(f"{'function':<18} {'path':<34} {'per call':>11} {'×':>7} {'batched/state':>14} {'×':>7}")
+    rows_out.append(f"3. dynamics: batch of {args.batch} states, median of {args.repeat}")
+    rows_out.append(f"{'function':<18} {'path':<34} {'per call':>11} {'×':>7} {'batched/state':>14} {'×':>7}")
     for fn, label, call, batch in rows:
         c0, b0 = base[fn]
-        print(
+        rows_out.append(
             f"{fn:<18} {label:<34} {call * 1e6:>8.2f} µs {call / c0:>7.1f} {batch * 1e6:>11.3f} µs {batch / b0:>7.1f}"
         )
-    print("× = time relative to the compiled path (higher is slower).")
+
+
+def bench_closed_loop(args, rows_out: list[str]) -> dict[str, float]:
+    """The paper's case with a long push: compiled, Python-controller and naive paths."""
+    s = Scenario.paper(push_duration=args.push)
+    robot = Robot(s.params)
+    simulate(s, robot=robot, duration=0.1)  # warm: the library is built and loaded
+    runs = []
+    for _ in range(args.repeat):
+        t0 = time.perf_counter()
+        ref = simulate(s, robot=robot)
+        runs.append(time.perf_counter() - t0)
+    t_compiled = float(np.median(runs))
+    t0 = time.perf_counter()
+    py = simulate(s, controller=paper_controller(), robot=robot)
+    t_python = time.perf_counter() - t0
+    rows = [("compiled (generated period, C driver)", t_compiled, s.duration, "reference")]
+    dq = np.abs(py.q - ref.q).max() / np.abs(ref.q).max()
+    rows.append(("Python controller (per-period path)", t_python, s.duration, f"|Δq|/|q| {dq:.1e}"))
+    out = {"rtf": s.duration / t_compiled, "compiled": t_compiled, "python": t_python}
+    if args.kane is not None:
+        from benchmarks.naive import run_naive
+
+        naive_s = s if args.naive_push is None else Scenario.paper(push_duration=args.naive_push)
+        t0 = time.perf_counter()
+        nv = run_naive(naive_s, args.kane[0])
+        t_naive = time.perf_counter() - t0
+        same = ref if naive_s is s else simulate(naive_s, robot=robot)
+        df = np.abs(nv.force_normal - same.force[:, 0]).max()
+        db = np.abs(nv.base_position - same.base_position).max()
+        rows.append(
+            ("naive (sympy lambdify + solve_ivp)", t_naive, naive_s.duration, f"|ΔF| {df:.1e} N, base {db:.0e} m")
+        )
+        out["naive_ratio"] = (t_naive / naive_s.duration) / (t_compiled / s.duration)
+    rows_out.append(
+        f"1. closed loop: the paper's case, {args.push:g} s push ({s.duration:g} s simulated, "
+        f"{s.rates.manipulator:g} Hz control, k = {s.surface.stiffness:g} N/m), median of {args.repeat} (compiled)"
+    )
+    rows_out.append(f"{'path':<40} {'simulated':>9} {'wall':>10} {'real-time ×':>12} {'× slower':>9}  agreement")
+    per_s = t_compiled / s.duration
+    for label, wall, simulated, agree in rows:
+        rows_out.append(
+            f"{label:<40} {simulated:>7.1f} s {wall:>8.3f} s {simulated / wall:>12.1f} "
+            f"{(wall / simulated) / per_s:>9.1f}  {agree}"
+        )
+    return out
+
+
+def bench_batch(args, rows_out: list[str]) -> dict[str, float]:
+    """Runs per minute of the default paper case: one worker, then one per core."""
+    s = Scenario.paper()
+    simulate(s, duration=0.1)
+    out = {}
+    cores = os.cpu_count() or 1
+    rows_out.append(f"2. batch: {args.runs} runs of the default paper case ({s.duration:g} s simulated each)")
+    rows_out.append(f"{'workers':<10} {'wall':>9} {'runs/min':>10} {'×':>6}")
+    for workers in sorted({1, cores}):
+        t0 = time.perf_counter()
+        results = simulate_batch([s] * args.runs, workers=workers)
+        wall = time.perf_counter() - t0
+        assert all(r.metrics["passed"] for r in results)
+        out[workers] = 60 * args.runs / wall
+        rows_out.append(f"{workers:<10} {wall:>7.2f} s {out[workers]:>10.0f} {out[workers] / out[1]:>6.2f}")
+    out["cores"] = cores
+    return out
+
+
+def bench_derive(rows_out: list[str]) -> float:
+    """``make derive``'s work (``python -m derive``) into a scratch folder, timed as a whole process."""
+    with tempfile.TemporaryDirectory() as scratch:
+        t0 = time.perf_counter()
+        env = {**os.environ, "PYTHONHASHSEED": "0"}
+        subprocess.run(
+            [sys.executable, "-m", "derive", "--out", scratch], check=True, cwd=ROOT, env=env, capture_output=True
+        )
+        wall = time.perf_counter() - t0
+    rows_out.append(f"4. make derive: {wall:.1f} s (python -m derive, whole process)")
+    return wall
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Print the benchmark table."""
+    ap = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__)
+    ap.add_argument("--batch", type=int, default=10_000, help="states per batched dynamics call")
+    ap.add_argument("--repeat", type=int, default=5, help="repeats per short measurement (median)")
+    ap.add_argument("--push", type=float, default=30.0, help="push duration of the closed-loop case, s")
+    ap.add_argument("--runs", type=int, default=200, help="runs in the batch measurement")
+    ap.add_argument("--naive-push", type=float, default=None, help="a shorter push for the naive baseline, s")
+    ap.add_argument("--no-baseline", action="store_true", help="skip the sympy baselines (~15 s build, ~2 min run)")
+    args = ap.parse_args(argv)
+    args.kane = None
+    if not args.no_baseline:
+        from tests.kane_reference import build_kane_model
+
+        t0 = time.perf_counter()
+        kane = build_kane_model(Robot().params)
+        args.kane = (kane, time.perf_counter() - t0)
+
+    lines: list[str] = [f"spacemanip benchmark ({os.cpu_count()} cores); × = time relative to the compiled path", ""]
+    loop = bench_closed_loop(args, lines)
+    lines.append("")
+    batch = bench_batch(args, lines)
+    lines.append("")
+    bench_dynamics(args, lines)
+    lines.append("")
+    derive_s = bench_derive(lines)
+    lines.append("")
+    lines.append("targets (issue: speed):")
+    lines.append(
+        f"  real-time factor ≥ 300 on one core: {loop['rtf']:.0f}  {'met' if loop['rtf'] >= 300 else 'MISSED'}"
+    )
+    if "naive_ratio" in loop:
+        r = loop["naive_ratio"]
+        lines.append(f"  ≥ 100× faster than the naive baseline: {r:.0f}×  {'met' if r >= 100 else 'MISSED'}")
+    best = batch[batch["cores"]]
+    lines.append(f"  ≥ 1000 runs/min on {batch['cores']} cores: {best:.0f}  {'met' if best >= 1000 else 'MISSED'}")
+    lines.append(f"  make derive ≤ 60 s: {derive_s:.1f} s  {'met' if derive_s <= 60 else 'MISSED'}")
+    print("\n".join(lines))
     return 0
 
 

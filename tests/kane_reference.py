@@ -29,6 +29,8 @@ class KaneModel:
     mass: object  # callable(q_euler, u) -> (9, 9)
     forcing: object  # callable(q_euler, u, inputs, f_ee) -> (9,)
     dcm: object  # callable(euler) -> base-to-inertial rotation
+    qdot: object  # callable(q_euler, u) -> (9,): the kinematical equations solved for the coordinates' rates
+    end_effector: object  # callable(q_euler, u) -> contact point, E-to-inertial rotation, its velocity, E's rate
 
     def state_from_quaternion_model(self, q: np.ndarray) -> np.ndarray:
         """Our q (with a quaternion) as Kane's coordinates (with body-fixed XYZ Euler angles)."""
@@ -125,8 +127,28 @@ def build_kane_model(params: Params) -> KaneModel:
     mass = sp.lambdify([coords, u], M, cse=True)
     forcing = sp.lambdify([coords, u, tau, fe], F, cse=True)
     dcm = sp.lambdify([[e1, e2, e3]], N.dcm(B))
+    rates = kane.kindiffdict()
+    qdot = sp.lambdify([coords, u], [rates[c.diff(t)] for c in coords], cse=True)
+    pos = contact.pos_from(base) + x * N.x + y * N.y + zc * N.z  # the base's centre of mass is at (x, y, zc)
+    ee = sp.lambdify(
+        [coords, u],
+        [pos.to_matrix(N), N.dcm(E), contact.vel(N).to_matrix(N), E.ang_vel_in(N).to_matrix(N)],
+        cse=True,
+    )
+
+    def end_effector(qk, uk):
+        p, R, v, w = ee(qk, uk)
+        return (
+            np.asarray(p, dtype=float).ravel(),
+            np.asarray(R, dtype=float),
+            np.asarray(v, dtype=float).ravel(),
+            np.asarray(w, dtype=float).ravel(),
+        )
+
     return KaneModel(
         mass=lambda qk, uk: np.asarray(mass(qk, uk), dtype=float),
         forcing=lambda qk, uk, inp, f: np.asarray(forcing(qk, uk, inp, f), dtype=float).reshape(-1),
         dcm=lambda e: np.asarray(dcm(e), dtype=float),
+        qdot=lambda qk, uk: np.asarray(qdot(qk, uk), dtype=float),
+        end_effector=end_effector,
     )

@@ -1,0 +1,93 @@
+"""The compiled closed loop (issue: speed): its two paths, its specializations, batches and failures."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from spacemanip import Robot, simulate_batch
+from spacemanip.control import load_gains, paper_controller
+from spacemanip.scenario import Scenario
+from spacemanip.simulation import SimulationDiverged, simulate
+
+# Both paths run the same C plant; they differ in the controller's arithmetic (generated C vs numpy), a few
+# ulps per sample that the stable loop does not amplify: 1e-9 of each signal's magnitude is far above that
+# and far below anything physical (1e-9 of 3 N is a nanonewton).
+REL = 1e-9
+
+
+def _close(a: np.ndarray, b: np.ndarray) -> float:
+    """Largest difference relative to the signal's largest magnitude (the lateral ones stay ~1e-20 by symmetry)."""
+    return float(np.max(np.abs(a - b)) / np.max(np.abs(a)))
+
+
+def _assert_same_run(a, b):
+    for name in ("q", "z", "force", "commands", "ee_position", "contact_impulse"):
+        assert _close(getattr(a, name), getattr(b, name)) < REL, name
+    assert np.array_equal(a.phase, b.phase) and np.array_equal(a.contacts, b.contacts)
+    assert [(e.kind, e.detail) for e in a.events] == [(e.kind, e.detail) for e in b.events]
+    assert np.allclose([e.t for e in a.events], [e.t for e in b.events], rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        {},  # the paper's case: one RK4 substep per 1 kHz sample
+        {"surface.stiffness": 1e5},  # three substeps per sample
+        {"rates.force_sensor": 2000.0},  # two sensor samples averaged per control sample
+    ],
+)
+def test_the_compiled_and_the_python_controller_paths_give_the_same_trajectory(overrides):
+    s = Scenario.paper(**overrides)
+    gains = load_gains()
+    compiled = simulate(s, gains)
+    python = simulate(s, controller=paper_controller(gains))
+    _assert_same_run(compiled, python)
+    kinds = {e.kind for e in compiled.events}
+    assert {"touchdown", "phase"} <= kinds
+    assert compiled.metrics["passed"]
+
+
+def test_the_aligned_specialization_is_the_general_model():
+    """The functions specialized to the paper's geometry give the general functions' trajectory.
+
+    A 1e-12 m offset of link 1's centre of mass takes the general path; it moves the trajectory by ~1e-12.
+    """
+    s = Scenario.paper()
+    shifted = Scenario.paper(**{"link1.com": [1e-12, 0.0, 0.0]})
+    assert Robot(s.params).aligned_geometry and not Robot(shifted.params).aligned_geometry
+    _assert_same_run(simulate(s), simulate(shifted))
+
+
+def test_a_batch_returns_each_scenarios_own_run_in_order():
+    stiffnesses = [1e3, 1e4, 3e4, 1e3]
+    scenarios = [Scenario.paper(**{"surface.stiffness": k}) for k in stiffnesses]
+    batch = simulate_batch(scenarios, workers=2)
+    assert [r.scenario.surface.stiffness for r in batch] == stiffnesses
+    for r, s in zip(batch, scenarios):
+        alone = simulate(s)
+        assert np.array_equal(r.q, alone.q) and np.array_equal(r.force, alone.force)
+    assert np.array_equal(batch[0].q, batch[3].q)
+    assert not np.allclose(batch[1].force, batch[2].force)
+
+
+def test_a_batch_takes_one_gain_set_per_scenario_and_keeps_failures_in_place():
+    s = Scenario.paper()
+    good = load_gains()
+    gains = [good, load_gains(**{"force.normal_kp": 2.0})]  # Kp ≥ 1: the force loop oscillates (issue 3)
+    runs = simulate_batch([s, s], gains=gains, duration=2.0)
+    assert runs[0].gains == good and runs[1].gains.normal_kp == 2.0
+    with pytest.raises(ValueError, match="gains: 1 sets for 2 scenarios"):
+        simulate_batch([s, s], gains=[good])
+    soft = Scenario.paper(**{"surface.stiffness": 1.0, "approach_speed": 0.1})
+    out = simulate_batch([s, soft], duration=1.0, errors="keep")
+    assert out[0].t[-1] == pytest.approx(1.0) and isinstance(out[1], SimulationDiverged)
+    with pytest.raises(SimulationDiverged, match="scenario 1: foot too deep"):
+        simulate_batch([s, soft], duration=1.0)
+
+
+def test_the_compiled_path_stops_with_a_clear_error_when_the_foot_sinks():
+    """At 10 cm/s onto 1 N/m the foot (≈2.4 kg) would sink v √(m/k) ≈ 15 cm: the run stops at 5 cm, naming when."""
+    soft = Scenario.paper(**{"surface.stiffness": 1.0, "approach_speed": 0.1})
+    with pytest.raises(SimulationDiverged, match=r"foot too deep into the surface at t=0\.6\d+ s \(0\.05"):
+        simulate(soft, duration=3.0)
