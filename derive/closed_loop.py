@@ -5,10 +5,14 @@ that the compiled simulation runs (:mod:`spacemanip.simulation` drives them
 from C, ``spacemanip/native/closed_loop.c``).  Vectors the C driver passes:
 
 - ``x`` (22): ``[q (10), z (9), ∫ contact force dt (3, inertial)]``;
-- ``fric`` (48): per rim point, anchors (8×3, inertial), touching, slipping
-  (0/1) and path length slid;
-- ``surface`` (10): :data:`SURFACE_LAYOUT`; ``control`` (21):
+- ``fric`` (40): per rim point, its anchor (8×2: coordinates along the fall
+  line and across the slope), touching, slipping (0/1) and path length slid;
+- ``surface`` (16): :data:`SURFACE_LAYOUT`; ``control`` (22):
   :data:`CONTROL_LAYOUT`; ``cstate`` (10): :data:`CSTATE_LAYOUT`.
+
+The contact is computed in the surface's frame (normal, fall line, lateral):
+a rim point is ``(gap, x1, x2)``, its anchor ``(a1, a2)``, and the foot's
+wrench is summed there, which costs about half of doing it in 3D per point.
 
 Every law is written for SX, branch-free (``if_else``), so that the same
 expression is the simulation's and the linearization's (:mod:`spacemanip.linearization`).
@@ -23,10 +27,13 @@ import casadi as ca
 
 N_RIM = 8  # points on the foot's rim: with 4, the centre line lands at once and the load jumps (1.27 F_d at 1e5 N/m)
 NX = 22
-NFRIC = 6 * N_RIM
+NFRIC = 5 * N_RIM
+TOUCHING, SLIPPING, SLID = 2 * N_RIM, 3 * N_RIM, 4 * N_RIM  # offsets in fric
 
 SURFACE_LAYOUT = (
     ("normal", 3),  # outward unit normal, inertial
+    ("fall_line", 3),  # unit tangent downhill, inertial
+    ("lateral", 3),  # unit tangent across the slope
     ("offset", 1),  # normal · (a point of the plane)
     ("stiffness", 1),  # N/m per rim point
     ("damping", 1),  # Hunt–Crossley λ per rim point, N s/m²
@@ -84,96 +91,108 @@ def unpack(layout, v: ca.SX) -> dict[str, ca.SX]:
     return out
 
 
-def rim_offsets(radius) -> list[ca.SX]:
-    """``N_RIM`` points evenly on the rim of the foot's sole (a disc), end-effector frame, from its centre."""
-    angles = [2 * math.pi * i / N_RIM for i in range(N_RIM)]
-    return [radius * ca.DM([math.cos(a), math.sin(a), 0.0]) for a in angles]
+def rim_angles() -> list[tuple[float, float]]:
+    """(cos, sin) of the ``N_RIM`` points evenly on the rim of the foot's sole (a disc)."""
+    return [(math.cos(2 * math.pi * i / N_RIM), math.sin(2 * math.pi * i / N_RIM)) for i in range(N_RIM)]
 
 
 def _norm(v: ca.SX) -> ca.SX:
     return ca.sqrt(ca.dot(v, v))
 
 
-def point_force(gap, velocity, offset_from_anchor, stuck, s: dict[str, ca.SX]) -> tuple[ca.SX, ca.SX]:
-    """The surface's force on one contact point, and its normal part.
+def point_force(gap, gap_rate, offset, slide_velocity, stuck, s: dict[str, ca.SX]) -> tuple[ca.SX, ca.SX]:
+    """The surface's force on one contact point: normal part (a scalar) and tangential part (2, surface frame).
 
     Hunt–Crossley ``Fn = k δ (1 + (λ/k) δ̇)`` clipped at zero (the surface
-    never pulls); an elastic tangential spring-damper from the anchor, only
-    for a point that was touching already (a new contact starts stuck where
-    it is: ``stuck`` = 1), capped at ``μ Fn`` (regularized Coulomb).
+    never pulls); an elastic tangential spring-damper from the anchor
+    (``offset`` = point − anchor along the surface), only for a point that
+    was touching already (a new contact starts stuck where it is:
+    ``stuck`` = 1), capped at ``μ Fn`` (regularized Coulomb).
     """
-    n = s["normal"]
-    gap_rate = ca.dot(velocity, n)
     depth = ca.fmax(-gap, 0)
     fn = ca.fmax(s["stiffness"] * depth + s["damping"] * depth * (-gap_rate), 0)
-    offset = offset_from_anchor - ca.dot(offset_from_anchor, n) * n
-    v_t = velocity - gap_rate * n
-    ft = -s["tangential_stiffness"] * offset - s["tangential_damping"] * v_t
-    ft = ca.if_else(ca.logic_and(fn > 0, stuck > 0.5), ft, ca.DM.zeros(3))
+    ft = -s["tangential_stiffness"] * offset - s["tangential_damping"] * slide_velocity
+    ft = ca.if_else(ca.logic_and(fn > 0, stuck > 0.5), ft, ca.DM.zeros(2))
     mag = _norm(ft)
     cap = s["friction"] * fn
-    ft = ft * ca.if_else(mag > cap, cap / ca.fmax(mag, 1e-300), 1)
-    return fn * n + ft, fn
+    return fn, ft * ca.if_else(mag > cap, cap / ca.fmax(mag, 1e-300), 1)
 
 
-def rim_kinematics(q, z, p, radius, ee_pose: ca.Function, ee_jacobian: ca.Function):
-    """Rim points' inertial positions, velocities and offsets from the sole's centre, and the foot's rotation."""
+def rim_state(q, z, p, s: dict[str, ca.SX], ee_pose: ca.Function, ee_jacobian: ca.Function):
+    """Each rim point's ``(gap, x1, x2)`` and their rates in the surface's frame, the rim's two radius vectors.
+
+    A rim point is ``pos + cᵢ e1 + sᵢ e2`` with ``e1, e2`` the sole's radius
+    vectors (inertial); its velocity ``v + cᵢ ω×e1 + sᵢ ω×e2``.  Also returns
+    the foot's position and rotation.
+    """
     pos, R3 = ee_pose(q, p)
     twist = ee_jacobian(q, p) @ z
-    r = [R3 @ a for a in rim_offsets(radius)]
-    return [pos + ri for ri in r], [twist[:3] + ca.cross(twist[3:], ri) for ri in r], r, pos, R3
+    e1, e2 = s["radius"] * R3[:, 0], s["radius"] * R3[:, 1]
+    frame = ca.horzcat(s["normal"], s["fall_line"], s["lateral"]).T
+
+    def local(v):
+        return frame @ v
+
+    p0 = local(pos) - ca.vertcat(s["offset"], 0, 0)
+    p1, p2 = local(e1), local(e2)
+    v0, v1, v2 = local(twist[:3]), local(ca.cross(twist[3:], e1)), local(ca.cross(twist[3:], e2))
+    points = [p0 + c * p1 + sn * p2 for c, sn in rim_angles()]
+    rates = [v0 + c * v1 + sn * v2 for c, sn in rim_angles()]
+    return points, rates, (e1, e2), pos, R3
 
 
-def contact_wrench(q, z, fric, p, surface, ee_pose, ee_jacobian) -> ca.SX:
-    """The surface's wrench on the end effector at its contact point (force; moment about it), inertial."""
-    s = unpack(SURFACE_LAYOUT, surface)
-    pts, vels, r, _, _ = rim_kinematics(q, z, p, s["radius"], ee_pose, ee_jacobian)
-    force, moment = ca.SX.zeros(3), ca.SX.zeros(3)
-    for i in range(N_RIM):
-        gap = ca.dot(pts[i], s["normal"]) - s["offset"]
-        f, _ = point_force(gap, vels[i], pts[i] - fric[3 * i : 3 * i + 3], fric[3 * N_RIM + i], s)
-        force += f
-        moment += ca.cross(r[i], f)
-    return ca.vertcat(force, moment)
+def contact_wrench(q, z, fric, p, s: dict[str, ca.SX], ee_pose, ee_jacobian) -> ca.SX:
+    """The surface's wrench on the end effector at its contact point (force; moment about it), inertial.
+
+    The moment of the rim forces is ``e1 × Σ cᵢ Fᵢ + e2 × Σ sᵢ Fᵢ``: sums of
+    scalars per point, one cross product per radius vector.
+    """
+    points, rates, (e1, e2), _, _ = rim_state(q, z, p, s, ee_pose, ee_jacobian)
+    total, by_c, by_s = ca.SX.zeros(3), ca.SX.zeros(3), ca.SX.zeros(3)
+    for i, (c, sn) in enumerate(rim_angles()):
+        pt, rate = points[i], rates[i]
+        fn, ft = point_force(pt[0], rate[0], pt[1:3] - fric[2 * i : 2 * i + 2], rate[1:3], fric[TOUCHING + i], s)
+        f_local = ca.vertcat(fn, ft)
+        total += f_local
+        by_c += c * f_local
+        by_s += sn * f_local
+    frame = ca.horzcat(s["normal"], s["fall_line"], s["lateral"])
+    return ca.vertcat(frame @ total, ca.cross(e1, frame @ by_c) + ca.cross(e2, frame @ by_s))
 
 
 def friction_update(points: list[ca.SX], fric: ca.SX, s: dict[str, ca.SX]) -> ca.SX:
     """The stick/slip state after a step: new contacts stick where they are; capped ones slip.
 
-    A slipping point's anchor moves so that its spring force equals the cap
-    ``μ Fn`` (the damping part left out of the cap: the usual elasto-plastic
-    bristle).  Anchors live on the surface.
+    ``points`` are ``(gap, x1, x2)`` in the surface's frame.  A slipping
+    point's anchor moves so that its spring force equals the cap ``μ Fn``
+    (the damping part left out of the cap: the usual elasto-plastic bristle).
     """
-    n = s["normal"]
     kt = s["tangential_stiffness"]
     anchors, touching, slipping, slid = [], [], [], []
     for i, pt in enumerate(points):
-        anchor = fric[3 * i : 3 * i + 3]
-        was = fric[3 * N_RIM + i] > 0.5
-        gap = ca.dot(pt, n) - s["offset"]
+        anchor = fric[2 * i : 2 * i + 2]
+        was = fric[TOUCHING + i] > 0.5
+        gap, x = pt[0], pt[1:3]
         now = gap < 0
         cap = s["friction"] * s["stiffness"] * ca.fmax(-gap, 0)
-        offset = pt - anchor
-        offset = offset - ca.dot(offset, n) * n
+        offset = x - anchor
         length = _norm(offset)
         slips = ca.logic_and(ca.logic_and(now, was), kt * length > cap)
-        projected = pt - gap * n
-        moved = projected - offset / ca.fmax(length, 1e-300) * (cap / ca.fmax(kt, 1e-300))
+        moved = x - offset / ca.fmax(length, 1e-300) * (cap / ca.fmax(kt, 1e-300))
         new_anchor = ca.if_else(slips, moved, anchor)
-        new_anchor = ca.if_else(ca.logic_and(now, ca.logic_not(was)), projected, new_anchor)
+        new_anchor = ca.if_else(ca.logic_and(now, ca.logic_not(was)), x, new_anchor)
         anchors.append(new_anchor)
         touching.append(ca.if_else(now, 1, 0))
         slipping.append(ca.if_else(slips, 1, 0))
-        slid.append(fric[5 * N_RIM + i] + ca.if_else(slips, _norm(new_anchor - anchor), 0))
+        slid.append(fric[SLID + i] + ca.if_else(slips, _norm(new_anchor - anchor), 0))
     return ca.vertcat(*anchors, *touching, *slipping, *slid)
 
 
-def min_gap(points: list[ca.SX], s: dict[str, ca.SX]) -> ca.SX:
+def min_gap(points: list[ca.SX]) -> ca.SX:
     """The lowest rim point's height above the plane (negative: touching)."""
-    gaps = [ca.dot(pt, s["normal"]) - s["offset"] for pt in points]
-    out = gaps[0]
-    for g in gaps[1:]:
-        out = ca.fmin(out, g)
+    out = points[0][0]
+    for pt in points[1:]:
+        out = ca.fmin(out, pt[0])
     return out
 
 
@@ -321,17 +340,17 @@ def _closed_loop_functions(fns: dict[str, ca.Function], geometry: Callable, suff
     def substep(x0: ca.SX, fric_: ca.SX, u_: ca.SX) -> ca.SX:
         def derivative(xs: ca.SX) -> ca.SX:
             q, z = xs[:10], xs[10:19]
-            wrench = contact_wrench(q, z, fric_, p, surface, ee_pose, ee_jacobian)
+            wrench = contact_wrench(q, z, fric_, p, s, ee_pose, ee_jacobian)
             return ca.vertcat(fns["qdot"](q, z), fns["forward_dynamics"](q, z, u_, wrench, p), wrench[:3])
 
         return rk4(derivative, x0, h)
 
     # The contact update at x: the stick/slip state, the wrench and the sensor's reading of it.
-    pts, _, _, _, R3 = rim_kinematics(x[:10], x[10:19], p, s["radius"], ee_pose, ee_jacobian)
+    pts, _, _, _, R3 = rim_state(x[:10], x[10:19], p, s, ee_pose, ee_jacobian)
     fric_next = friction_update(pts, fric, s)
-    wrench = contact_wrench(x[:10], x[10:19], fric_next, p, surface, ee_pose, ee_jacobian)
+    wrench = contact_wrench(x[:10], x[10:19], fric_next, p, s, ee_pose, ee_jacobian)
     sensed = ca.vertcat(R3.T @ wrench[:3], R3.T @ wrench[3:])
-    update = [("fric_next", fric_next), ("wrench", wrench), ("reading", sensed), ("min_gap", min_gap(pts, s))]
+    update = [("fric_next", fric_next), ("wrench", wrench), ("reading", sensed), ("min_gap", min_gap(pts))]
 
     # A control period: the update, the controller on the averaged reading, the actuators' saturation and
     # the first substep.  One call shares the kinematics and contact forces at x among the three.

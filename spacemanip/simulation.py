@@ -136,7 +136,8 @@ class Result:
 
 def rim_offsets(params) -> np.ndarray:
     """``N_RIM`` points evenly on the rim of the foot's sole (a disc), end-effector frame, from its centre."""
-    return np.hstack([np.asarray(r) for r in closed_loop.rim_offsets(params.end_effector.foot_half_length)]).T
+    a = params.end_effector.foot_half_length
+    return np.array([[a * c, a * s, 0.0] for c, s in closed_loop.rim_angles()])
 
 
 def initial_state(robot: Robot, scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
@@ -170,6 +171,8 @@ def surface_vector(scenario: Scenario, robot: Robot) -> np.ndarray:
     kt = s.tangential_stiffness / N_RIM
     values = {
         "normal": s.normal,
+        "fall_line": s.fall_line,
+        "lateral": s.lateral,
         "offset": float(s.origin @ s.normal),
         "stiffness": s.stiffness / N_RIM,
         "damping": s.damping_coefficient / N_RIM,
@@ -378,15 +381,16 @@ def _simulate_compliant(
         contacts=fric[:, 0].round().astype(int),
         slipping=fric[:, 1] > 0.5,
         slid=fric[:, 2],
-        phase=np.array(phases, dtype=object)[loop.rec_flags[:, 1]].astype(str),
+        phase=np.array(phases)[loop.rec_flags[:, 1]],
         events=events,
         peak=loop.sim.peak,
     )
     f = np.array(loop.sim.fric)
-    n = closed_loop.N_RIM
-    result.final_contact_state = FrictionState(
-        f[: 3 * n].reshape(n, 3), f[3 * n : 4 * n] > 0.5, f[4 * n : 5 * n] > 0.5, f[5 * n :].copy()
-    )
+    n, s = closed_loop.N_RIM, scenario.surface
+    along = f[: 2 * n].reshape(n, 2)
+    anchors = (s.origin @ s.normal) * s.normal + along[:, :1] * s.fall_line + along[:, 1:] * s.lateral
+    T, S, L = closed_loop.TOUCHING, closed_loop.SLIPPING, closed_loop.SLID
+    result.final_contact_state = FrictionState(anchors, f[T : T + n] > 0.5, f[S : S + n] > 0.5, f[L : L + n].copy())
     from spacemanip.metrics import evaluate
 
     result.metrics = evaluate(result)

@@ -10,7 +10,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from derive import closed_loop
-from derive.closed_loop import N_RIM, SURFACE_LAYOUT
+from derive.closed_loop import SURFACE_LAYOUT
 from spacemanip.contact import Surface, hunt_crossley_lambda
 
 
@@ -22,6 +22,8 @@ def one_point_laws(s: Surface, mass: float):
     """The force on one contact point and its stick/slip update, as numeric functions (the surface all on it)."""
     values = {
         "normal": s.normal,
+        "fall_line": s.fall_line,
+        "lateral": s.lateral,
         "offset": s.origin @ s.normal,
         "stiffness": s.stiffness,
         "damping": s.damping_coefficient,
@@ -32,13 +34,18 @@ def one_point_laws(s: Surface, mass: float):
     }
     vec = ca.DM(np.hstack([np.atleast_1d(values[n]) for n, _ in SURFACE_LAYOUT]))
     laws = closed_loop.unpack(SURFACE_LAYOUT, vec)
-    pt, vel, fric = ca.SX.sym("pt", 3), ca.SX.sym("v", 3), ca.SX.sym("fric", 6 * N_RIM)
-    gap = ca.dot(pt, laws["normal"]) - laws["offset"]
-    force = closed_loop.point_force(gap, vel, pt - fric[0:3], fric[3 * N_RIM], laws)[0]
-    update = closed_loop.friction_update([pt], fric, laws)  # point 0 of the layout: anchor, touching, slipping, slid
+    pt, vel, fric = ca.SX.sym("pt", 3), ca.SX.sym("v", 3), ca.SX.sym("fric", closed_loop.NFRIC)
+    frame = ca.DM(np.stack([s.normal, s.fall_line, s.lateral]))
+    local = frame @ pt - ca.vertcat(laws["offset"], 0, 0)  # (gap, along the fall line, across)
+    rate = frame @ vel
+    fn, ft = closed_loop.point_force(
+        local[0], rate[0], local[1:] - fric[0:2], rate[1:], fric[closed_loop.TOUCHING], laws
+    )
+    force = frame.T @ ca.vertcat(fn, ft)
+    update = closed_loop.friction_update([local], fric, laws)  # point 0 of the layout: anchor, touching, slipping, slid
     f_force = ca.Function("force", [pt, vel, fric], [force])
     f_update = ca.Function("update", [pt, fric], [update])
-    slots = [0, 1, 2, 3 * N_RIM, 4 * N_RIM, 5 * N_RIM]
+    slots = [0, 1, closed_loop.TOUCHING, closed_loop.SLIPPING, closed_loop.SLID]
 
     def force_on(x, v, st):
         return np.asarray(f_force(x, v, st)).ravel()
@@ -57,7 +64,7 @@ def test_a_dropped_mass_rebounds_with_the_set_restitution(e, mass, k):
     v_in = 0.01
     s = surface(k=k, e=e, v_ref=v_in)
     force_on, _ = one_point_laws(s, mass)
-    fric = np.zeros(6 * N_RIM)
+    fric = np.zeros(closed_loop.NFRIC)
 
     def rhs(_t, y):
         return [y[1], force_on([0.0, 0.0, y[0]], [0.0, 0.0, y[1]], fric)[2] / mass]
@@ -75,7 +82,7 @@ def test_a_dropped_mass_rebounds_with_the_set_restitution(e, mass, k):
 
 def test_the_surface_never_pulls():
     force_on, _ = one_point_laws(surface(k=1e4), 1.0)
-    fric = np.zeros(6 * N_RIM)
+    fric = np.zeros(closed_loop.NFRIC)
     leaving_fast = force_on([0, 0, -1e-3], [0, 0, 0.5], fric)  # Hunt–Crossley damping would pull: clipped
     above = force_on([0, 0, 1e-3], [0, 0, -1.0], fric)
     pressed = force_on([0, 0, -1e-3], [0, 0, 0.0], fric)
@@ -90,7 +97,7 @@ def _block_on_slope(incl_deg: float, mu: float, t_end: float = 2.0, g: float = 1
     force_on, updated = one_point_laws(s, m)
     x = s.origin - s.normal * (m * g * math.cos(s.inclination) / s.stiffness)  # resting depth
     v = np.zeros(3)
-    fric = updated(x, np.zeros(6 * N_RIM))
+    fric = updated(x, np.zeros(closed_loop.NFRIC))
     h = 2e-4
     start = x.copy()
     gravity = np.array([0.0, 0.0, -m * g])
@@ -99,7 +106,7 @@ def _block_on_slope(incl_deg: float, mu: float, t_end: float = 2.0, g: float = 1
         v = v + h * (force_on(x, v, fric) + gravity) / m
         x = x + h * v
         fric = updated(x, fric)
-    return float((x - start) @ s.fall_line), fric[4 * N_RIM] > 0.5
+    return float((x - start) @ s.fall_line), fric[closed_loop.SLIPPING] > 0.5
 
 
 def test_a_block_sticks_below_the_friction_angle():

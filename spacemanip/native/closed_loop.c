@@ -20,10 +20,10 @@
 
 #define NX 22
 #define NRIM 8
-#define NFRIC (6 * NRIM)
-#define TOUCHING (3 * NRIM)
-#define SLIPPING (4 * NRIM)
-#define SLID (5 * NRIM)
+#define NFRIC (5 * NRIM) /* derive/closed_loop.py's fric layout */
+#define TOUCHING (2 * NRIM)
+#define SLIPPING (3 * NRIM)
+#define SLID (4 * NRIM)
 #define NCS 10
 #define BISECTIONS 24
 
