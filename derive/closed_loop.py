@@ -346,11 +346,12 @@ def _closed_loop_functions(fns: dict[str, ca.Function], geometry: Callable, suff
         return rk4(derivative, x0, h)
 
     # The contact update at x: the stick/slip state, the wrench and the sensor's reading of it.
-    pts, _, _, _, R3 = rim_state(x[:10], x[10:19], p, s, ee_pose, ee_jacobian)
+    pts, _, _, pos, R3 = rim_state(x[:10], x[10:19], p, s, ee_pose, ee_jacobian)
     fric_next = friction_update(pts, fric, s)
     wrench = contact_wrench(x[:10], x[10:19], fric_next, p, s, ee_pose, ee_jacobian)
     sensed = ca.vertcat(R3.T @ wrench[:3], R3.T @ wrench[3:])
     update = [("fric_next", fric_next), ("wrench", wrench), ("reading", sensed), ("min_gap", min_gap(pts))]
+    update.append(("foot", ca.vertcat(pos, R3[:, 2])))  # recorded: the contact point and the sole's normal
 
     # A control period: the update, the controller on the averaged reading, the actuators' saturation and
     # the first substep.  One call shares the kinematics and contact forces at x among the three.

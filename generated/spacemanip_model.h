@@ -320,7 +320,7 @@ const casadi_int* contact_update_sparsity_out(casadi_int i);
 int contact_update_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int contact_update_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define contact_update_SZ_ARG 4
-#define contact_update_SZ_RES 4
+#define contact_update_SZ_RES 5
 #define contact_update_SZ_IW 0
 #define contact_update_SZ_W 0
 int closed_loop_period(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
@@ -338,7 +338,7 @@ const casadi_int* closed_loop_period_sparsity_out(casadi_int i);
 int closed_loop_period_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int closed_loop_period_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define closed_loop_period_SZ_ARG 10
-#define closed_loop_period_SZ_RES 7
+#define closed_loop_period_SZ_RES 8
 #define closed_loop_period_SZ_IW 0
 #define closed_loop_period_SZ_W 0
 int closed_loop_substep_aligned(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
@@ -374,7 +374,7 @@ const casadi_int* contact_update_aligned_sparsity_out(casadi_int i);
 int contact_update_aligned_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int contact_update_aligned_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define contact_update_aligned_SZ_ARG 4
-#define contact_update_aligned_SZ_RES 4
+#define contact_update_aligned_SZ_RES 5
 #define contact_update_aligned_SZ_IW 0
 #define contact_update_aligned_SZ_W 0
 int closed_loop_period_aligned(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
@@ -392,7 +392,7 @@ const casadi_int* closed_loop_period_aligned_sparsity_out(casadi_int i);
 int closed_loop_period_aligned_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int closed_loop_period_aligned_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define closed_loop_period_aligned_SZ_ARG 10
-#define closed_loop_period_aligned_SZ_RES 7
+#define closed_loop_period_aligned_SZ_RES 8
 #define closed_loop_period_aligned_SZ_IW 0
 #define closed_loop_period_aligned_SZ_W 0
 void spacemanip_model_casadi_version(int* major, int* minor, int* patch);

@@ -48,7 +48,7 @@ def evaluate(result) -> dict[str, Any]:
         m["passed"] = False
         return m
     t0 = touch[0]
-    push = np.isin(result.phase, ["push"])
+    push = result.phase == "push"
     if not push.any():
         m["verdict"] = {"touchdown": True, "push": False}
         m["passed"] = False

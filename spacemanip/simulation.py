@@ -384,6 +384,7 @@ def _simulate_compliant(
         phase=np.array(phases)[loop.rec_flags[:, 1]],
         events=events,
         peak=loop.sim.peak,
+        foot=loop.rec_foot,
     )
     f = np.array(loop.sim.fric)
     n, s = closed_loop.N_RIM, scenario.surface
@@ -434,13 +435,34 @@ def _drive(loop: ClosedLoop, controller: Controller, h_s: float, n_samples: int,
 
 
 def _result(
-    scenario, gains, robot, *, t, x, u, saturated, contact_force, contacts, slipping, slid, phase, events, peak
+    scenario,
+    gains,
+    robot,
+    *,
+    t,
+    x,
+    u,
+    saturated,
+    contact_force,
+    contacts,
+    slipping,
+    slid,
+    phase,
+    events,
+    peak,
+    foot=None,
 ):
-    """A :class:`Result` from the sampled histories (``x`` = [q, z, ∫ contact force])."""
+    """A :class:`Result` from the sampled histories (``x`` = [q, z, ∫ contact force]).
+
+    ``foot`` holds each sample's contact point and sole normal (computed from ``x`` when None).
+    """
     s = scenario.surface
     push = contact_force @ s.frame.T * np.array([-1.0, -1.0, 1.0])  # [along the fall line, lateral, into the surface]
-    pos, R3 = robot.ee_pose(x[:, :10])
-    sole = R3[:, :, 2]
+    if foot is None:
+        pos, R3 = robot.ee_pose(x[:, :10])
+        sole = R3[:, :, 2]
+    else:
+        pos, sole = foot[:, :3], foot[:, 3:]
     # Signed tilt of the foot's sole from the surface, about the lateral axis.
     tilt = np.arctan2(np.cross(s.normal, sole) @ s.lateral, sole @ s.normal)
     return Result(

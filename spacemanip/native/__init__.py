@@ -43,9 +43,9 @@ class Sim(ctypes.Structure):
         ("raw", _D * 5),
         ("x_start", _D * NX),
         ("gap_start", _D),
-        *((name, _D * 6) for name in ("reading", "wrench", "sensor_sum", "average")),
+        *((name, _D * 6) for name in ("reading", "wrench", "sensor_sum", "average", "foot")),
         *((name, _D) for name in ("gap", "peak", "fail_t", "fail_value")),
-        *((name, _P) for name in ("rec_x", "rec_u", "rec_force", "rec_fric", "rec_flags")),
+        *((name, _P) for name in ("rec_x", "rec_u", "rec_force", "rec_fric", "rec_foot", "rec_flags")),
         *((name, _P) for name in ("event_t", "event_kind", "event_detail", "iw", "w")),
     ]
 
@@ -95,11 +95,12 @@ class ClosedLoop:
         self.lib = _checked_library()
         n = n_samples + 1
         self._keep = [np.ascontiguousarray(a, dtype=float) for a in (p, surface, control)]
-        self.rec_x = np.zeros((n, NX))
-        self.rec_u = np.zeros((n, 5))
-        self.rec_force = np.zeros((n, 3))
-        self.rec_fric = np.zeros((n, 3))
-        self.rec_flags = np.zeros((n, 2), dtype=np.int64)
+        self.rec_x = np.empty((n, NX))  # every row is written (or the run raises)
+        self.rec_u = np.empty((n, 5))
+        self.rec_force = np.empty((n, 3))
+        self.rec_fric = np.empty((n, 3))
+        self.rec_foot = np.empty((n, 6))
+        self.rec_flags = np.empty((n, 2), dtype=np.int64)
         self.event_t = np.zeros(max_events)
         self.event_kind = np.zeros(max_events, dtype=np.int64)
         self.event_detail = np.zeros(max_events, dtype=np.int64)
@@ -120,7 +121,8 @@ class ClosedLoop:
         s.p, s.surface, s.control = (a.ctypes.data for a in self._keep)
         s.limits[:] = np.asarray(limits, dtype=float)
         s.x[:], s.fric[:], s.cstate[:] = x0, fric0, cstate0
-        for name in ("rec_x", "rec_u", "rec_force", "rec_fric", "rec_flags", "event_t", "event_kind", "event_detail"):
+        records = ("rec_x", "rec_u", "rec_force", "rec_fric", "rec_foot", "rec_flags")
+        for name in (*records, "event_t", "event_kind", "event_detail"):
             setattr(s, name, getattr(self, name).ctypes.data)
         s.iw, s.w = self.iw.ctypes.data, self.w.ctypes.data
         self.sim = s

@@ -42,10 +42,11 @@ typedef struct {
   long long k, resume, saturated, phase, n_events, pending;
   double x[NX], fric[NFRIC], cstate[NCS], u[5], raw[5];  /* x: the end of the pending substep */
   double x_start[NX], gap_start;                          /* its start (accepted), and the gap there */
-  double reading[6], wrench[6], sensor_sum[6], average[6];
+  double reading[6], wrench[6], sensor_sum[6], average[6], foot[6];
   double gap, peak, fail_t, fail_value;
   /* records, one row per sample 0..n_samples */
   double *rec_x, *rec_u, *rec_force, *rec_fric; /* 22, 5, 3 (contact force, inertial), 3 (touching, slipping, slid) */
+  double *rec_foot;                             /* 6: contact point, sole's normal (inertial) */
   long long *rec_flags;                         /* 2: saturated, phase */
   double *event_t;
   long long *event_kind, *event_detail;
@@ -83,7 +84,7 @@ static int substep(sm_sim *s, const double *x, const double *fric, double h, dou
 
 /* The contact update at x; with control_out, also the controller and the first substep (closed_loop_period). */
 typedef struct {
-  double fric[NFRIC], wrench[6], reading[6], gap, cstate[NCS], raw[5], x_next[NX];
+  double fric[NFRIC], wrench[6], reading[6], gap, foot[6], cstate[NCS], raw[5], x_next[NX];
 } accepted;
 
 static int update(sm_sim *s, const double *x, const double *fric, int with_control, double t, double h,
@@ -91,11 +92,11 @@ static int update(sm_sim *s, const double *x, const double *fric, int with_contr
   if (with_control) {
     const double scale = s->k == 0 ? 1.0 : 1.0 / (double)s->per_ctrl;
     const double *arg[10] = {x, fric, s->cstate, s->sensor_sum, &scale, &t, s->p, s->surface, s->control, &h};
-    double *res[7] = {out->fric, out->wrench, out->reading, &out->gap, out->cstate, out->raw, out->x_next};
+    double *res[8] = {out->fric, out->wrench, out->reading, &out->gap, out->foot, out->cstate, out->raw, out->x_next};
     return (s->aligned ? closed_loop_period_aligned : closed_loop_period)(arg, res, s->iw, s->w, 0);
   } else {
     const double *arg[4] = {x, fric, s->p, s->surface};
-    double *res[4] = {out->fric, out->wrench, out->reading, &out->gap};
+    double *res[5] = {out->fric, out->wrench, out->reading, &out->gap, out->foot};
     return (s->aligned ? contact_update_aligned : contact_update)(arg, res, s->iw, s->w, 0);
   }
 }
@@ -125,6 +126,7 @@ static void record(sm_sim *s, long long k) {
   memcpy(s->rec_x + NX * k, s->x, sizeof s->x);
   memcpy(s->rec_u + 5 * k, s->u, sizeof s->u);
   memcpy(s->rec_force + 3 * k, s->wrench, 3 * sizeof(double));
+  memcpy(s->rec_foot + 6 * k, s->foot, sizeof s->foot);
   for (i = 0; i < NRIM; ++i) {
     touching += s->fric[TOUCHING + i];
     if (s->fric[SLIPPING + i] > 0.5) slipping = 1.0;
@@ -183,6 +185,7 @@ static int accept(sm_sim *s, double t, double h, int with_control, accepted *a) 
   memcpy(s->fric, a->fric, sizeof a->fric);
   memcpy(s->wrench, a->wrench, sizeof a->wrench);
   memcpy(s->reading, a->reading, sizeof a->reading);
+  memcpy(s->foot, a->foot, sizeof a->foot);
   s->gap = a->gap;
   s->pending = 0;
   {
