@@ -28,7 +28,6 @@ from gain_design.loops import (
 from spacemanip.control import Gains
 from spacemanip.linearization import linear_loops, operating_point
 from spacemanip.scenario import Scenario
-from spacemanip.simulation import rim_offsets
 
 
 @dataclass(frozen=True)
@@ -122,7 +121,6 @@ def _min_margin_score(m: Margins, specs: Specs, dt: float) -> float:
 
 def design(scenario: Scenario, base: Gains, specs: Specs, choose: bool = True) -> Design:
     """Choose the gains (``choose``) or only check ``base``, over the specs' stiffness grid."""
-    rim = rim_offsets(scenario.params)
     dt_f = 1.0 / scenario.rates.manipulator
     dt_a = 1.0 / scenario.rates.attitude
     w_min = 2 * math.pi / scenario.push_duration  # the force loop: slower than this the push is over
@@ -139,7 +137,7 @@ def design(scenario: Scenario, base: Gains, specs: Specs, choose: bool = True) -
                 scenario.surface, stiffness=float(k), tangential_stiffness=ratio * float(k), restitution=e
             )
             op = operating_point(replace(scenario, surface=surface), base)
-            lin = linear_loops(op, rim)
+            lin = linear_loops(op)
             plants.append((float(k), e, plant(lin["force"]), plant(lin["attitude"])))
     op = operating_point(scenario, base)
 

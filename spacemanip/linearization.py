@@ -22,18 +22,19 @@ along the trajectory at one instant, not about an equilibrium.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from functools import cache
 
 import casadi as ca
 import numpy as np
 
+from derive import closed_loop
 from spacemanip.backend import GENERATED
 from spacemanip.contact import Surface
 from spacemanip.control import Gains, attitude_error
 from spacemanip.robot import Robot
 from spacemanip.scenario import Scenario
+from spacemanip.simulation import simulate, surface_vector
 
 
 @dataclass(frozen=True)
@@ -68,8 +69,6 @@ def _sx(name: str) -> ca.Function:
 
 def operating_point(scenario: Scenario, gains: Gains, after_touchdown: float = 3.0) -> OperatingPoint:
     """Run the nonlinear loop to ``after_touchdown`` s into the push and take its state there."""
-    from spacemanip.simulation import simulate
-
     probe = simulate(scenario, gains=gains, duration=scenario.initial_gap / scenario.approach_speed + after_touchdown)
     st = probe.final_contact_state
     if not np.all(st.touching):
@@ -95,7 +94,7 @@ def _quat_mul(a, b):
     )
 
 
-def linear_loops(op: OperatingPoint, rim: np.ndarray) -> dict[str, LinearLoop]:
+def linear_loops(op: OperatingPoint) -> dict[str, LinearLoop]:
     """The ``force`` and ``attitude`` loops at ``op``, in discrete time (see the module's docstring).
 
     The physical plant is linearized in continuous time and held over each
@@ -111,7 +110,6 @@ def linear_loops(op: OperatingPoint, rim: np.ndarray) -> dict[str, LinearLoop]:
     surf: Surface = s.surface
     robot = Robot(s.params)
     p = robot.p
-    n_rim = rim.shape[0]
 
     # Local state: base position, attitude as a rotation vector from op's, joints, and z; two integrators.
     x = ca.SX.sym("x", 18)
@@ -125,27 +123,14 @@ def linear_loops(op: OperatingPoint, rim: np.ndarray) -> dict[str, LinearLoop]:
     pos, R3 = _sx("ee_pose")(q, p)
     J = _sx("ee_jacobian")(q, p)
     twist = J @ z
-    nrm = ca.DM(surf.normal)
-    k_pt = surf.stiffness / n_rim
-    lam_pt = surf.damping_coefficient / n_rim
-    kt_pt = surf.tangential_stiffness / n_rim
-    ct_pt = 2.0 * math.sqrt(kt_pt * s.params.end_effector.mass / n_rim)
-    force = ca.SX.zeros(3)
-    moment = ca.SX.zeros(3)
-    for i in range(n_rim):
-        r = R3 @ ca.DM(rim[i])
-        pt = pos + r
-        v = twist[:3] + ca.cross(twist[3:], r)
-        depth = -ca.dot(pt - ca.DM(surf.origin), nrm)
-        rate = ca.dot(v, nrm)
-        fn = k_pt * depth + lam_pt * depth * (-rate)
-        off = pt - ca.DM(op.anchors[i])
-        off = off - ca.dot(off, nrm) * nrm
-        vt = v - rate * nrm
-        f = fn * nrm - kt_pt * off - ct_pt * vt
-        force += f
-        moment += ca.cross(r, f)
-    wrench = ca.vertcat(force, moment)
+    # The simulation's contact law (derive.closed_loop), every rim point stuck at its anchor of op.
+    n_rim = closed_loop.N_RIM
+    fric = np.zeros(closed_loop.NFRIC)
+    fric[: 2 * n_rim] = (op.anchors @ np.stack([surf.fall_line, surf.lateral]).T).ravel()
+    fric[closed_loop.TOUCHING : closed_loop.TOUCHING + n_rim] = 1.0
+    laws = closed_loop.unpack(closed_loop.SURFACE_LAYOUT, ca.DM(surface_vector(s, robot)))
+    wrench = closed_loop.contact_wrench(q, z, ca.DM(fric), p, laws, _sx("ee_pose"), _sx("ee_jacobian"))
+    force, moment = wrench[:3], wrench[3:]
 
     # The controller's laws, as in spacemanip.control.PaperController, as functions of the sampled state.
     n_hat, t_hat = R3[:, 2], R3[:, 0]
@@ -165,7 +150,7 @@ def linear_loops(op: OperatingPoint, rim: np.ndarray) -> dict[str, LinearLoop]:
         pd = g.attitude_kp * theta + g.attitude_kd * z[4:7]
         tau = ca.vertcat(-pd[0], tau_in - (pd[1] if close_pitch else 0.0), -pd[2])
         if g.attitude_push_feedforward:
-            tau = tau - _sx_rotation(quat).T @ (ca.cross(pos - q[0:3], force) + moment)
+            tau = tau - closed_loop.base_rotation(quat).T @ (ca.cross(pos - q[0:3], force) + moment)
         return ca.vertcat(tau, joint)
 
     u = ca.SX.sym("u", 5)
@@ -230,12 +215,3 @@ def _lift(A: np.ndarray, B: np.ndarray, steps: int) -> tuple[np.ndarray, np.ndar
         Bk = A @ Bk + B
         Ak = A @ Ak
     return Ak, Bk
-
-
-def _sx_rotation(quat):
-    w, x, y, z = quat[0], quat[1], quat[2], quat[3]
-    return ca.vertcat(
-        ca.horzcat(1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)),
-        ca.horzcat(2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)),
-        ca.horzcat(2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)),
-    )

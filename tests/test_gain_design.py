@@ -12,7 +12,7 @@ from gain_design.loops import force_loop, margins, paper_force_plant, plant
 from spacemanip.control import PaperController, load_gains
 from spacemanip.linearization import linear_loops, operating_point
 from spacemanip.scenario import Scenario
-from spacemanip.simulation import rim_offsets, simulate
+from spacemanip.simulation import simulate
 
 STEP_AT = 3.0  # s after touchdown: the foot is flat and the push settled
 W_MIN = 2 * math.pi / 5.0  # below this the 5 s push is over
@@ -24,7 +24,7 @@ def setting():
     s = Scenario.paper()
     g = load_gains()
     op = operating_point(s, g, after_touchdown=STEP_AT)
-    P = plant(linear_loops(op, rim_offsets(s.params))["force"])
+    P = plant(linear_loops(op)["force"])
     return s, g, P
 
 
