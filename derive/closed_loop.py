@@ -25,6 +25,8 @@ from collections.abc import Callable
 
 import casadi as ca
 
+from derive.to_casadi import named_function
+
 N_RIM = 8  # points on the foot's rim: with 4, the centre line lands at once and the load jumps (1.27 F_d at 1e5 N/m)
 NX = 22
 NFRIC = 5 * N_RIM
@@ -364,14 +366,7 @@ def _closed_loop_functions(fns: dict[str, ca.Function], geometry: Callable, suff
     u_sat = ca.fmin(ca.fmax(u_raw, -limits), limits)
 
     def F(name, ins, outs):
-        return ca.Function(
-            name + suffix,
-            [v for _, v in ins],
-            [ca.densify(v) for _, v in outs],
-            [n for n, _ in ins],
-            [n for n, _ in outs],
-            {"cse": True},
-        )
+        return named_function(name + suffix, ins, outs)
 
     Ix, Ifr, Ip, Is = ("x", x), ("fric", fric), ("p", p_in), ("surface", surface)
     Ich = [("control", control), ("h", h)]

@@ -20,7 +20,7 @@ from derive.closed_loop import aligned_entries, build_closed_loop
 from derive.dynamics import Dynamics, bias, build_dynamics
 from derive.model import Model, build_model
 from derive.symbols import COORDINATES, INPUTS, PARAMETER_LAYOUT, VELOCITIES
-from derive.to_casadi import SympyToSX
+from derive.to_casadi import SympyToSX, named_function
 
 DERIVE_DIR = Path(__file__).resolve().parent
 LIBRARY = "spacemanip_model"
@@ -115,16 +115,7 @@ def build_functions(m: Model, d: Dynamics) -> list[ca.Function]:
     h2 = M[4:7, :] @ zd - K33 @ zd[4:7] + h[4:7]
     push_map = Jee[:3, 4:7].T  # (r̃0ᵀ A0−1 + A10ᵀ Jᵀ): the contact force's moment about the base's centre of mass
 
-    def F(name: str, ins: list[tuple[str, ca.SX]], outs: list[tuple[str, ca.SX]]) -> ca.Function:
-        return ca.Function(
-            name,
-            [v for _, v in ins],
-            [ca.densify(v) for _, v in outs],
-            [n for n, _ in ins],
-            [n for n, _ in outs],
-            {"cse": True},
-        )
-
+    F = named_function
     Iq, Iz, Iu, Ip = ("q", q), ("z", z), ("u", u), ("p", p)
     return [
         F("mass_matrix", [Iq, Ip], [("M", M)]),

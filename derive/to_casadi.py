@@ -95,3 +95,15 @@ class SympyToSX:
         if fn is not None:
             return fn(args[0])
         raise NotImplementedError(f"no CasADi counterpart for sympy {node.func}")
+
+
+def named_function(name: str, ins: list[tuple[str, ca.SX]], outs: list[tuple[str, ca.SX]]) -> ca.Function:
+    """An SX function with named inputs and outputs, dense outputs and common subexpressions merged."""
+    return ca.Function(
+        name,
+        [v for _, v in ins],
+        [ca.densify(v) for _, v in outs],
+        [n for n, _ in ins],
+        [n for n, _ in outs],
+        {"cse": True},
+    )
