@@ -40,3 +40,19 @@ def test_mass_matrix_and_forward_dynamics_agree(pair):
         zdot_k = np.linalg.solve(Mk, kane.forcing(qk, zz, u, f))
         zdot = robot.forward_dynamics(q, zz, u, f)
         assert np.max(np.abs(zdot - zdot_k)) <= 1e-10 * np.max(np.abs(zdot_k))
+
+
+def test_end_effector_kinematics_agree(pair):
+    """Contact point, foot rotation and twist (what the contact laws see) against Kane's frames and points."""
+    robot, kane = pair
+    rng = np.random.default_rng(11)
+    for _ in range(10):
+        euler = rng.uniform(-1.2, 1.2, 3)
+        x, y, z, w = Rotation.from_matrix(kane.dcm(euler)).as_quat()
+        q = np.concatenate([rng.normal(size=3), [w, x, y, z], rng.uniform(-0.5, 0.5, 3)])
+        zz = rng.normal(size=9)
+        pos_k, R_k, v_k, w_k = kane.end_effector(kane.state_from_quaternion_model(q), zz)
+        pos, R3 = robot.ee_pose(q)
+        twist = robot.ee_jacobian(q) @ zz
+        assert np.allclose(pos, pos_k, rtol=0, atol=1e-12) and np.allclose(R3, R_k, rtol=0, atol=1e-12)
+        assert np.allclose(twist, np.concatenate([v_k, w_k]), rtol=0, atol=1e-11 * np.abs(zz).max())
