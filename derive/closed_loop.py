@@ -114,10 +114,9 @@ def point_force(gap, gap_rate, offset, slide_velocity, stuck, s: dict[str, ca.SX
     depth = ca.fmax(-gap, 0)
     fn = ca.fmax(s["stiffness"] * depth + s["damping"] * depth * (-gap_rate), 0)
     ft = -s["tangential_stiffness"] * offset - s["tangential_damping"] * slide_velocity
-    ft = ca.if_else(ca.logic_and(fn > 0, stuck > 0.5), ft, ca.DM.zeros(2))
-    mag = _norm(ft)
+    ft = ft * ca.logic_and(fn > 0, stuck > 0.5)  # a 0/1 factor: cheaper than a branch per component
     cap = s["friction"] * fn
-    return fn, ft * ca.if_else(mag > cap, cap / ca.fmax(mag, 1e-300), 1)
+    return fn, ft * ca.fmin(1, cap / ca.fmax(_norm(ft), 1e-300))
 
 
 def rim_state(q, z, p, s: dict[str, ca.SX], ee_pose: ca.Function, ee_jacobian: ca.Function):
