@@ -31,6 +31,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from spacemanip import Robot, Scenario, simulate, simulate_batch  # noqa: E402
+from spacemanip.backend import manifest  # noqa: E402
 from spacemanip.control import paper_controller  # noqa: E402
 
 
@@ -136,7 +137,7 @@ def bench_closed_loop(args, rows_out: list[str]) -> dict[str, float]:
     rows = [("compiled (generated period, C driver)", t_compiled, s.duration, "reference")]
     dq = np.abs(py.q - ref.q).max() / np.abs(ref.q).max()
     rows.append(("Python controller (per-period path)", t_python, s.duration, f"|Δq|/|q| {dq:.1e}"))
-    out = {"rtf": s.duration / t_compiled, "compiled": t_compiled, "python": t_python}
+    out = {"rtf": s.duration / t_compiled, "compiled": t_compiled, "per_sample": t_compiled / len(ref.t)}
     if args.kane is not None:
         from benchmarks.naive import run_naive
 
@@ -227,6 +228,11 @@ def main(argv: list[str] | None = None) -> int:
     lines.append("targets (issue: speed):")
     lines.append(
         f"  real-time factor ≥ 300 on one core: {loop['rtf']:.0f}  {'met' if loop['rtf'] >= 300 else 'MISSED'}"
+    )
+    ops = manifest()["functions"]["closed_loop_period_aligned"]["instructions"]
+    lines.append(
+        f"    bound: one generated call per 1 ms sample, {ops:,} operations (4 RK4 stages of the 9-DOF dynamics"
+        f" and the 8-point contact); {loop['per_sample'] * 1e6:.2f} µs per sample, all included"
     )
     if "naive_ratio" in loop:
         r = loop["naive_ratio"]
