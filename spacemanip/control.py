@@ -184,6 +184,10 @@ class PaperController:
     The attitude law, Eq. (12), ``τ0 = −KPθ θ − KDθ ω0`` runs at the attitude
     rate; with ``push_feedforward`` it also cancels the measured push's moment
     about the base's centre of mass (the ``F_s^d`` term of Eq. 13).
+
+    ``simulate`` runs the same laws compiled (``derive.closed_loop.paper_control``);
+    this Python twin is the readable reference and a template for user
+    controllers, and ``tests/test_compiled_loop.py`` holds the two to 1e-9.
     """
 
     gains: Gains
