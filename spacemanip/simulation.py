@@ -24,9 +24,11 @@ from derive import closed_loop
 from derive.closed_loop import N_RIM
 from spacemanip.contact import FrictionState
 from spacemanip.control import Command, Controller, Gains, Measurement, load_gains, paper_controller
-from spacemanip.native import NEED_COMMAND, ClosedLoop, DriverError
+from spacemanip.native import EVENTS_FULL, NEED_COMMAND, ClosedLoop, DriverError
 from spacemanip.robot import Robot
 from spacemanip.scenario import Scenario
+
+INITIAL_EVENTS = 4096  # room in the compiled loop's event log; a run that fills it runs again with more
 
 
 class SimulationDiverged(RuntimeError):
@@ -328,17 +330,16 @@ def _simulate_compliant(
     progress: bool,
 ) -> Result:
     q0, z0 = initial_state(robot, scenario)
+    ctrl_rate = scenario.rates.manipulator
     if controller is not None:
         controller.reset(robot, scenario, q0)
-        ctrl_rate = getattr(controller, "rate", scenario.rates.manipulator)
+        ctrl_rate = getattr(controller, "rate", ctrl_rate)
         gains = getattr(controller, "gains", None)
-    else:
-        ctrl_rate = scenario.rates.manipulator
     h_s = 1.0 / scenario.rates.force_sensor
     n_samples = math.floor(duration / h_s + 1e-9)
     cstate0 = np.zeros(10)
     cstate0[2:4] = q0[7], q0[8]  # the joints hold their initial position during the approach
-    loop = ClosedLoop(
+    inputs = (
         robot.p,
         surface_vector(scenario, robot),
         control_vector(scenario, robot, gains) if controller is None else np.zeros(closed_loop.CONTROL_SIZE),
@@ -350,19 +351,28 @@ def _simulate_compliant(
         _control_ratio(scenario, ctrl_rate),
         substeps_for(scenario, robot, h_s),
         h_s,
-        external=controller is not None,
-        aligned=robot.aligned_geometry,
     )
-    py_events: list[Event] = []
-    try:
-        if progress:
-            print("simulating …", end="", file=sys.stderr, flush=True)
-        if controller is None:
-            loop.run()
-        else:
-            _drive(loop, controller, h_s, n_samples, py_events, progress)
-    except DriverError as exc:
-        raise SimulationDiverged(str(exc)) from None
+    if progress:
+        print("simulating …", end="", file=sys.stderr, flush=True)
+    max_events = INITIAL_EVENTS
+    while True:
+        loop = ClosedLoop(
+            *inputs, external=controller is not None, aligned=robot.aligned_geometry, max_events=max_events
+        )
+        py_events: list[Event] = []
+        try:
+            if controller is None:
+                loop.run()
+            else:
+                _drive(loop, controller, h_s, n_samples, py_events, progress)
+            break
+        except DriverError as exc:
+            if exc.code != EVENTS_FULL:
+                raise SimulationDiverged(str(exc)) from None
+        # A stick/slip chatter filled the event log: run again with room for eight times as many.
+        max_events *= 8
+        if controller is not None:
+            controller.reset(robot, scenario, q0)
     if progress:
         print("\rsimulating: 100.0 %                 ", file=sys.stderr)
     phases = list(closed_loop.PHASES) if controller is None else loop.phase_names

@@ -91,3 +91,15 @@ def test_the_compiled_path_stops_with_a_clear_error_when_the_foot_sinks():
     soft = Scenario.paper(**{"surface.stiffness": 1.0, "approach_speed": 0.1})
     with pytest.raises(SimulationDiverged, match=r"foot too deep into the surface at t=0\.6\d+ s \(0\.05"):
         simulate(soft, duration=3.0)
+
+
+def test_a_full_event_log_is_grown_not_lost(monkeypatch):
+    """With room for 2 events the driver stops, and the run is redone with more: the same events in the end."""
+    import spacemanip.simulation as simulation
+
+    s = Scenario.paper()
+    normal = simulate(s)
+    monkeypatch.setattr(simulation, "INITIAL_EVENTS", 2)
+    small = simulate(s)
+    assert len(normal.events) > 8
+    assert [(e.t, e.kind, e.detail) for e in small.events] == [(e.t, e.kind, e.detail) for e in normal.events]

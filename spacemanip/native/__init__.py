@@ -15,6 +15,7 @@ from derive.closed_loop import NFRIC, NX, PHASES
 from spacemanip.backend import library
 
 DONE, NEED_COMMAND = 0, 1
+EVENTS_FULL = -4
 FAILURES = {
     -1: "state diverged",
     -2: "foot too deep into the surface",
@@ -162,4 +163,4 @@ class DriverError(RuntimeError):
         super().__init__(f"{FAILURES.get(code, f'error {code}')} at t={sim.fail_t:.4f} s ({sim.fail_value:.3g})")
 
 
-__all__ = ["DONE", "NEED_COMMAND", "PHASES", "ClosedLoop", "DriverError"]
+__all__ = ["DONE", "EVENTS_FULL", "NEED_COMMAND", "PHASES", "ClosedLoop", "DriverError"]
