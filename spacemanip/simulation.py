@@ -360,11 +360,12 @@ def _simulate_compliant(
             *inputs, external=controller is not None, aligned=robot.aligned_geometry, max_events=max_events
         )
         py_events: list[Event] = []
+        phases = list(closed_loop.PHASES)
         try:
             if controller is None:
                 loop.run()
             else:
-                _drive(loop, controller, h_s, n_samples, py_events, progress)
+                phases = _drive(loop, controller, h_s, n_samples, py_events, progress)
             break
         except DriverError as exc:
             if exc.code != EVENTS_FULL:
@@ -375,8 +376,7 @@ def _simulate_compliant(
             controller.reset(robot, scenario, q0)
     if progress:
         print("\rsimulating: 100.0 %                 ", file=sys.stderr)
-    phases = list(closed_loop.PHASES) if controller is None else loop.phase_names
-    events = [_event(t, kind, detail, phases) for t, kind, detail in loop.events]
+    events = _events(loop.events, phases)
     events = sorted(events + py_events, key=lambda e: e.t)  # stable: at a tie the driver's come first
     x, fric = loop.rec_x, loop.rec_fric
     result = _result(
@@ -408,17 +408,28 @@ def _simulate_compliant(
     return result
 
 
-def _event(t: float, kind: str, detail: int, phases: list[str]) -> Event:
-    if kind == "phase":
-        return Event(t, "phase", f"{phases[detail - 1] if detail else '?'} → {phases[detail]}")
-    if kind in ("slip", "stick"):
-        return Event(t, kind, f"rim point {detail}")
-    return Event(t, kind)
+def _events(logged: list[tuple[float, str, int]], phases: list[str]) -> list[Event]:
+    """The driver's event log as :class:`Event` objects (a phase event logs the new phase's index)."""
+    out, current = [], 0
+    for t, kind, detail in logged:
+        if kind == "phase":
+            out.append(Event(t, "phase", f"{phases[current]} → {phases[detail]}"))
+            current = detail
+        elif kind in ("slip", "stick"):
+            out.append(Event(t, kind, f"rim point {detail}"))
+        else:
+            out.append(Event(t, kind))
+    return out
 
 
-def _drive(loop: ClosedLoop, controller: Controller, h_s: float, n_samples: int, events: list, progress: bool):
-    """The per-sample path: the driver stops at each control sample and ``controller`` answers."""
-    phases = loop.phase_names = list(closed_loop.PHASES)
+def _drive(
+    loop: ClosedLoop, controller: Controller, h_s: float, n_samples: int, events: list, progress: bool
+) -> list[str]:
+    """The per-sample path: the driver stops at each control sample and ``controller`` answers.
+
+    Returns the phase labels by the codes the driver recorded (the paper's, then any new ones the controller used).
+    """
+    phases = list(closed_loop.PHASES)
     phase = phases[0]
     code = 0
     x = np.ctypeslib.as_array(loop.sim.x)
@@ -442,6 +453,7 @@ def _drive(loop: ClosedLoop, controller: Controller, h_s: float, n_samples: int,
         if progress and k % every == 0:
             print(f"\rsimulating: {100 * k / n_samples:5.1f} % (t = {t:6.2f} s)", end="", file=sys.stderr)
         rc = loop.resume(raw, code)
+    return phases
 
 
 def _result(
