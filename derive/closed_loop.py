@@ -76,6 +76,7 @@ CSTATE_LAYOUT = (
     ("count", 1),  # manipulator samples so far
 )
 CONTROL_SIZE = sum(n for _, n in CONTROL_LAYOUT)
+CSTATE_SIZE = sum(n for _, n in CSTATE_LAYOUT)
 PHASES = ("approach", "push", "release", "retract")
 RETRACT_STROKE = 0.03  # m the linear joint pulls back after the release
 

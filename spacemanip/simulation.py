@@ -337,7 +337,7 @@ def _simulate_compliant(
         gains = getattr(controller, "gains", None)
     h_s = 1.0 / scenario.rates.force_sensor
     n_samples = math.floor(duration / h_s + 1e-9)
-    cstate0 = np.zeros(10)
+    cstate0 = np.zeros(closed_loop.CSTATE_SIZE)
     cstate0[2:4] = q0[7], q0[8]  # the joints hold their initial position during the approach
     inputs = (
         robot.p,

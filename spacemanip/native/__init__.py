@@ -11,6 +11,7 @@ import ctypes
 
 import numpy as np
 
+from derive import closed_loop
 from derive.closed_loop import NFRIC, NX, PHASES
 from spacemanip.backend import library
 
@@ -39,7 +40,7 @@ class Sim(ctypes.Structure):
         *((name, _L) for name in ("k", "resume", "saturated", "phase", "n_events", "pending")),
         ("x", _D * NX),
         ("fric", _D * NFRIC),
-        ("cstate", _D * 10),
+        ("cstate", _D * closed_loop.CSTATE_SIZE),
         ("u", _D * 5),
         ("raw", _D * 5),
         ("x_start", _D * NX),
@@ -53,8 +54,11 @@ class Sim(ctypes.Structure):
 
 def _checked_library() -> ctypes.CDLL:
     lib = library()
-    if lib.sm_struct_size() != ctypes.sizeof(Sim):
-        raise RuntimeError("spacemanip.native.Sim does not match closed_loop.c's sm_sim: rebuild both together")
+    layout = (ctypes.c_longlong * 6)()
+    lib.sm_layout(layout)
+    expected = (NX, NFRIC, closed_loop.TOUCHING, closed_loop.SLIPPING, closed_loop.SLID, closed_loop.CSTATE_SIZE)
+    if lib.sm_struct_size() != ctypes.sizeof(Sim) or tuple(layout) != expected:
+        raise RuntimeError("closed_loop.c's sm_sim or layout differs from spacemanip.native and derive/closed_loop.py")
     lib.sm_run.argtypes = lib.sm_start.argtypes = [ctypes.POINTER(Sim)]
     return lib
 

@@ -57,6 +57,16 @@ typedef struct {
 
 long long sm_struct_size(void) { return (long long)sizeof(sm_sim); }
 
+/* The layout constants this file assumes, for spacemanip.native to check against derive/closed_loop.py. */
+void sm_layout(long long *out) {
+  out[0] = NX;
+  out[1] = NFRIC;
+  out[2] = TOUCHING;
+  out[3] = SLIPPING;
+  out[4] = SLID;
+  out[5] = NCS;
+}
+
 typedef int (*work_size_fn)(casadi_int *, casadi_int *, casadi_int *, casadi_int *);
 
 /* Work vector sizes for any of the functions used here. */
