@@ -21,17 +21,19 @@ def pair(request):
     return Robot(params), build_kane_model(params)
 
 
+def _random_state(rng: np.random.Generator, kane) -> tuple[np.ndarray, np.ndarray]:
+    """A state away from the Euler angles' singularity: q (with a quaternion) and z."""
+    x, y, z, w = Rotation.from_matrix(kane.dcm(rng.uniform(-1.2, 1.2, 3))).as_quat()
+    joints = [rng.uniform(-0.7, 0.7), rng.uniform(0, 0.25), rng.uniform(-0.5, 0.5)]
+    return np.concatenate([rng.normal(size=3), [w, x, y, z], joints]), rng.normal(size=9)
+
+
 def test_mass_matrix_and_forward_dynamics_agree(pair):
     robot, kane = pair
     rng = np.random.default_rng(7)
     for _ in range(20):
-        euler = rng.uniform(-1.2, 1.2, 3)
-        x, y, z, w = Rotation.from_matrix(kane.dcm(euler)).as_quat()
-        q = np.concatenate(
-            [rng.normal(size=3), [w, x, y, z], [rng.uniform(-0.7, 0.7), rng.uniform(0, 0.25), rng.uniform(-0.5, 0.5)]]
-        )
+        q, zz = _random_state(rng, kane)
         qk = kane.state_from_quaternion_model(q)
-        zz = rng.normal(size=9)
         u = rng.normal(size=5)
         f = rng.normal(size=6)
         Mk = kane.mass(qk, zz)
@@ -47,10 +49,7 @@ def test_end_effector_kinematics_agree(pair):
     robot, kane = pair
     rng = np.random.default_rng(11)
     for _ in range(10):
-        euler = rng.uniform(-1.2, 1.2, 3)
-        x, y, z, w = Rotation.from_matrix(kane.dcm(euler)).as_quat()
-        q = np.concatenate([rng.normal(size=3), [w, x, y, z], rng.uniform(-0.5, 0.5, 3)])
-        zz = rng.normal(size=9)
+        q, zz = _random_state(rng, kane)
         pos_k, R_k, v_k, w_k = kane.end_effector(kane.state_from_quaternion_model(q), zz)
         pos, R3 = robot.ee_pose(q)
         twist = robot.ee_jacobian(q) @ zz
