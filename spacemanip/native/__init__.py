@@ -8,11 +8,12 @@ in different threads proceed in parallel (:func:`spacemanip.simulation.simulate_
 from __future__ import annotations
 
 import ctypes
+from functools import cache
 
 import numpy as np
 
 from derive import closed_loop
-from derive.closed_loop import NFRIC, NX, PHASES
+from derive.closed_loop import NFRIC, NX
 from spacemanip.backend import library
 
 DONE, NEED_COMMAND = 0, 1
@@ -52,7 +53,9 @@ class Sim(ctypes.Structure):
     ]
 
 
+@cache
 def _checked_library() -> ctypes.CDLL:
+    """The compiled library, once its driver is checked against this module's and derive's layouts."""
     lib = library()
     layout = (ctypes.c_longlong * 6)()
     lib.sm_layout(layout)
@@ -167,4 +170,4 @@ class DriverError(RuntimeError):
         super().__init__(f"{FAILURES.get(code, f'error {code}')} at t={sim.fail_t:.4f} s ({sim.fail_value:.3g})")
 
 
-__all__ = ["DONE", "EVENTS_FULL", "NEED_COMMAND", "PHASES", "ClosedLoop", "DriverError"]
+__all__ = ["DONE", "EVENTS_FULL", "NEED_COMMAND", "ClosedLoop", "DriverError"]
