@@ -38,19 +38,14 @@ def plot_result(result, show: bool = False):
 
     fig4, ax = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
     fall, normal = s.surface.fall_line, s.surface.normal
-    b, e = result.base_position, result.ee_position
-    ax[0].plot(t, (b - b[0]) @ normal * 1e3, label="main body, normal to surface")
-    ax[0].plot(t, (b - b[0]) @ fall * 1e3, label="main body, along the slope")
-    ax[0].set_ylabel("displacement [mm]")
+    for panel, (name, p) in zip(ax, (("main body", result.base_position), ("end effector", result.ee_position))):
+        panel.plot(t, (p - p[0]) @ normal * 1e3, label=f"{name}, normal to surface")
+        panel.plot(t, (p - p[0]) @ fall * 1e3, label=f"{name}, along the slope")
+        panel.set_ylabel("displacement [mm]")
+        panel.legend(fontsize=8)
+        panel.grid(alpha=0.3)
     ax[0].set_title("Fig. 4: positions of the main body and the end effector")
-    ax[0].legend(fontsize=8)
-    ax[0].grid(alpha=0.3)
-    ax[1].plot(t, (e - e[0]) @ normal * 1e3, label="end effector, normal to surface")
-    ax[1].plot(t, (e - e[0]) @ fall * 1e3, label="end effector, along the slope")
-    ax[1].set_ylabel("displacement [mm]")
     ax[1].set_xlabel("time [s]")
-    ax[1].legend(fontsize=8)
-    ax[1].grid(alpha=0.3)
     fig4.tight_layout()
     if show:
         plt.show()

@@ -97,10 +97,13 @@ typedef struct {
   double fric[NFRIC], wrench[6], reading[6], gap, foot[6], cstate[NCS], raw[5], x_next[NX];
 } accepted;
 
+/* The weight of each sensor sample in the average a control sample sees (the first sample stands alone). */
+static double average_weight(const sm_sim *s) { return s->k == 0 ? 1.0 : 1.0 / (double)s->per_ctrl; }
+
 static int update(sm_sim *s, const double *x, const double *fric, int with_control, double t, double h,
                   accepted *out) {
   if (with_control) {
-    const double scale = s->k == 0 ? 1.0 : 1.0 / (double)s->per_ctrl;
+    const double scale = average_weight(s);
     const double *arg[10] = {x, fric, s->cstate, s->sensor_sum, &scale, &t, s->p, s->surface, s->control, &h};
     double *res[8] = {out->fric, out->wrench, out->reading, &out->gap, out->foot, out->cstate, out->raw, out->x_next};
     return (s->aligned ? closed_loop_period_aligned : closed_loop_period)(arg, res, s->iw, s->w, 0);
@@ -257,7 +260,7 @@ int sm_run(sm_sim *s) {
       record(s, k);
       if (k == s->n_samples) return SM_DONE;
       if (control_sample) {
-        const double scale = k == 0 ? 1.0 : 1.0 / (double)s->per_ctrl;
+        const double scale = average_weight(s);
         for (i = 0; i < 6; ++i) s->average[i] = (s->sensor_sum[i] + s->reading[i]) * scale;
         memset(s->sensor_sum, 0, sizeof s->sensor_sum);
         if (s->external) return SM_NEED_COMMAND;
