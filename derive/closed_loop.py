@@ -285,7 +285,7 @@ def paper_control(cstate, t, q, z, reading, control, p, ee_pose, ee_jacobian) ->
 
 # The paper's geometry: each joint axis along a body axis, each centre of mass, hinge and contact
 # point on its link's axis.  Fixing these entries (masses, inertias, lengths and springs stay free)
-# folds the zeros of the kinematics away: the RK4 substep drops from 20.6k to 11.8k operations.
+# folds the zeros of the kinematics away: the RK4 substep drops from 19.5k to 10.5k operations.
 ALIGNED_GEOMETRY = {
     "main_body.joint_position": (0.0, 0.0, None),
     "link1.com": (0.0, 0.0, 0.0),

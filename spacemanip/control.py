@@ -15,10 +15,9 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from derive.closed_loop import RETRACT_STROKE
 from spacemanip.params import _number, nonnegative, read_default, read_toml
 from spacemanip.robot import Robot
-
-PHASES = ("approach", "push", "release", "retract")
 
 
 @dataclass(frozen=True)
@@ -239,7 +238,7 @@ class PaperController:
                 self.phase = "release"
             if t_push > s.push_duration + s.release_duration:
                 self.phase = "retract"
-                self._hold = np.array([q[7], q[8] - 0.03])
+                self._hold = np.array([q[7], q[8] - RETRACT_STROKE])
                 self._integral[:] = 0.0
 
         rates = np.array([z[7], z[3]])  # θ̇1, ḋ
