@@ -25,7 +25,7 @@ from collections.abc import Callable
 
 import casadi as ca
 
-from derive.to_casadi import named_function
+from derive.to_casadi import named_function, unpack
 
 N_RIM = 8  # points on the foot's rim: with 4, the centre line lands at once and the load jumps (1.27 F_d at 1e5 N/m)
 NX = 22
@@ -66,6 +66,9 @@ CONTROL_LAYOUT = (
     ("attitude_every", 1),  # manipulator periods per attitude period
     ("limits", 2),  # |τ1|, |f2| of the actuators
     ("base_torque_limit", 1),  # |τ0| per axis
+    ("travel", 4),  # θ1's and d's travel: [θ1 lo, θ1 hi, d lo, d hi]
+    ("travel_margin", 2),  # rotary (rad), linear (m): the push ends this far (plus the release's run) from an end
+    ("release_travel", 1),  # m the base's recession under the release ramp adds to the linear joint's extension
 )
 CSTATE_LAYOUT = (
     ("phase", 1),  # 0 approach, 1 push, 2 release, 3 retract
@@ -74,24 +77,18 @@ CSTATE_LAYOUT = (
     ("integral", 2),  # ∫(Fs − Fd) dt: tangential, normal
     ("tau0", 3),  # the attitude command, held between attitude samples
     ("count", 1),  # manipulator samples so far
+    ("push_length", 1),  # s the push lasts: push_duration, or shorter when the travel ran out
+    ("exhausted", 1),  # why the push ended early: 0 it did not, 1 rotary travel, 2 linear stroke
 )
 CONTROL_SIZE = sum(n for _, n in CONTROL_LAYOUT)
 CSTATE_SIZE = sum(n for _, n in CSTATE_LAYOUT)
 PHASES = ("approach", "push", "release", "retract")
+EXHAUSTED = ("", "rotary", "linear")  # by the code in cstate's "exhausted"
 RETRACT_STROKE = 0.03  # m the linear joint pulls back after the release
 
 
 def _size(layout) -> int:
     return sum(n for _, n in layout)
-
-
-def unpack(layout, v: ca.SX) -> dict[str, ca.SX]:
-    """Named slices of ``v`` by ``layout``."""
-    out, i = {}, 0
-    for name, n in layout:
-        out[name] = v[i] if n == 1 else v[i : i + n]
-        i += n
-    return out
 
 
 def rim_angles() -> list[tuple[float, float]]:
@@ -227,6 +224,26 @@ def base_rotation(quat: ca.SX) -> ca.SX:
     )
 
 
+def travel_left(x, v, travel, margin, g):
+    """Travel left to the rotary and the linear joint once the release has run, less the margin (2).
+
+    ``x, v``: [θ1, d] and their rates; ``travel``: [θ1 lo, θ1 hi, d lo, d hi].
+    A joint moving towards an end at ``v`` covers ``|v| T_release`` while
+    the force ramps down, and the ramp's push adds ``release_travel`` to the
+    linear joint's extension (the base keeps accelerating away), so the push
+    must end that much before the end, plus a fixed margin for the hold's
+    transient.  Negative: the push must end now.
+    """
+    lo, hi = ca.vertcat(travel[0], travel[2]), ca.vertcat(travel[1], travel[3] - g["release_travel"])
+    run = g["release_duration"]
+    return ca.fmin(hi - x - ca.fmax(v, 0) * run, x - lo - ca.fmax(-v, 0) * run) - margin
+
+
+def retract_target(d, travel, margin):
+    """Where the linear joint holds after the release: ``RETRACT_STROKE`` back, kept a margin inside the stroke."""
+    return ca.fmin(ca.fmax(d - RETRACT_STROKE, travel[2] + margin[1]), travel[3] - margin[1])
+
+
 def paper_control(cstate, t, q, z, reading, control, p, ee_pose, ee_jacobian) -> tuple[ca.SX, ca.SX]:
     """One sample of the hierarchical controller of Fig. 2 (as :class:`spacemanip.control.PaperController`).
 
@@ -247,17 +264,24 @@ def paper_control(cstate, t, q, z, reading, control, p, ee_pose, ee_jacobian) ->
     phase, td = c["phase"], c["touchdown_time"]
     lands = ca.logic_and(phase == 0, fn > g["touchdown_force"])
     td = ca.if_else(lands, t, td)
+    push_length = ca.if_else(lands, g["push_duration"], c["push_length"])
     phase = ca.if_else(lands, 1, phase)
     t_push = t - td
+    # The travel: the push ends early when a joint would reach its end during the release.
+    left = travel_left(ca.vertcat(q[7], q[8]), ca.vertcat(z[7], z[3]), g["travel"], g["travel_margin"], g)
+    ends = ca.logic_and(phase == 1, ca.logic_or(left[0] < 0, left[1] < 0))
+    exhausted = ca.if_else(ends, ca.if_else(left[1] < 0, 2, 1), c["exhausted"])
+    push_length = ca.if_else(ends, t_push, push_length)
+    phase = ca.if_else(ends, 2, phase)
     forcing = ca.logic_or(phase == 1, phase == 2)
-    phase = ca.if_else(ca.logic_and(forcing, t_push > g["push_duration"]), 2, phase)
-    retracts = ca.logic_and(forcing, t_push > g["push_duration"] + g["release_duration"])
+    phase = ca.if_else(ca.logic_and(forcing, t_push > push_length), 2, phase)
+    retracts = ca.logic_and(forcing, t_push > push_length + g["release_duration"])
     phase = ca.if_else(retracts, 3, phase)
-    hold = ca.if_else(retracts, ca.vertcat(q[7], q[8] - RETRACT_STROKE), c["hold"])
+    hold = ca.if_else(retracts, ca.vertcat(q[7], retract_target(q[8], g["travel"], g["travel_margin"])), c["hold"])
     integral = ca.if_else(retracts, ca.DM.zeros(2), c["integral"])
 
-    ramp = ca.fmax(0, 1 - (t_push - g["push_duration"]) / g["release_duration"])
-    fd = g["desired_force"] * ca.if_else(t_push <= g["push_duration"], 1, ramp)
+    ramp = ca.fmax(0, 1 - (t_push - push_length) / g["release_duration"])
+    fd = g["desired_force"] * ca.if_else(t_push <= push_length, 1, ramp)
     error = ca.vertcat(ft, fn - fd)
     w = -ca.vertcat(g["tangential_kp"], g["normal_kp"]) * error
     w -= ca.vertcat(g["tangential_ki"], g["normal_ki"]) * integral
@@ -279,7 +303,7 @@ def paper_control(cstate, t, q, z, reading, control, p, ee_pose, ee_jacobian) ->
     moment = ca.cross(pos - q[0:3], force_on_ee) + R3 @ reading[3:6]
     tau -= g["attitude_push_feedforward"] * (base_rotation(q[3:7]).T @ moment)
     tau0 = ca.if_else(ca.fmod(c["count"], g["attitude_every"]) == 0, tau, c["tau0"])
-    cstate_next = ca.vertcat(phase, td, hold, integral, tau0, c["count"] + 1)
+    cstate_next = ca.vertcat(phase, td, hold, integral, tau0, c["count"] + 1, push_length, exhausted)
     return cstate_next, ca.vertcat(tau0, joint)
 
 
@@ -354,6 +378,7 @@ def _closed_loop_functions(fns: dict[str, ca.Function], geometry: Callable, suff
     sensed = ca.vertcat(R3.T @ wrench[:3], R3.T @ wrench[3:])
     update = [("fric_next", fric_next), ("wrench", wrench), ("reading", sensed), ("min_gap", min_gap(pts))]
     update.append(("foot", ca.vertcat(pos, R3[:, 2])))  # recorded: the contact point and the sole's normal
+    update.append(("stop_depth", fns["end_stops"](x[:10], x[10:19], p)[3]))  # each joint's depth past its travel
 
     # A control period: the update, the controller on the averaged reading, the actuators' saturation and
     # the first substep.  One call shares the kinematics and contact forces at x among the three.

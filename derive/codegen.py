@@ -18,9 +18,10 @@ import sympy as sp
 
 from derive.closed_loop import aligned_entries, build_closed_loop
 from derive.dynamics import Dynamics, bias, build_dynamics
+from derive.end_stops import end_stops
 from derive.model import Model, build_model
 from derive.symbols import COORDINATES, INPUTS, PARAMETER_LAYOUT, VELOCITIES
-from derive.to_casadi import SympyToSX, named_function
+from derive.to_casadi import SympyToSX, named_function, unpack
 
 DERIVE_DIR = Path(__file__).resolve().parent
 LIBRARY = "spacemanip_model"
@@ -90,9 +91,10 @@ def build_functions(m: Model, d: Dynamics) -> list[ca.Function]:
     h = bias(V, W, {i: sx(x) for i, x in d.mass.items()}, {i: sx(x) for i, x in d.inertia.items()}, z, rate_of)
     Jee = sx(m.ee_jacobian)
     Jdz = rate_of(Jee @ z)
-    Q = sx(d.generalized_force)
+    Q_stops, U_stops, stop_power, stop_depth = end_stops(q, z, unpack(PARAMETER_LAYOUT, p))
+    Q = sx(d.generalized_force) + Q_stops
     T = sx(d.kinetic_energy)
-    U_spring = sx(d.spring_energy)
+    U_spring = sx(d.spring_energy) + U_stops
     rot3 = sx(m.body_rotation[3])
 
     zdot = cholesky_solve(M, Q - h + Jee.T @ f_ee)
@@ -128,6 +130,11 @@ def build_functions(m: Model, d: Dynamics) -> list[ca.Function]:
         F("system_momentum", [Iq, Iz, Ip], [("P", sx(d.linear_momentum)), ("H", sx(d.angular_momentum))]),
         F("kinetic_energy", [Iq, Iz, Ip], [("T", T)]),
         F("total_energy", [Iq, Iz, Ip], [("E", T + U_spring)]),
+        F(
+            "end_stops",
+            [Iq, Iz, Ip],
+            [("Q", Q_stops), ("energy", U_stops), ("dissipation", stop_power), ("depth", stop_depth)],
+        ),
         F("ee_pose", [Iq, Ip], [("position", sx(m.contact_position)), ("rotation", rot3)]),
         F("ee_jacobian", [Iq, Ip], [("J", Jee)]),
         F("ee_bias_acceleration", [Iq, Iz, Ip], [("Jdot_z", Jdz)]),

@@ -35,6 +35,16 @@ PARAMETER_LAYOUT: tuple[tuple[str, int], ...] = (
     ("compliance.stiffness", 1),
     ("compliance.damping", 1),
     ("compliance.rest_angle", 1),
+    # The end stops (derive.end_stops): each joint's travel, stiffness and Hunt–Crossley damping.
+    ("link1.angle_limits", 2),
+    ("link1.stop_stiffness", 1),
+    ("link1.stop_damping", 1),
+    ("link2.stroke", 2),
+    ("link2.stop_stiffness", 1),
+    ("link2.stop_damping", 1),
+    ("compliance.angle_limits", 2),
+    ("compliance.stop_stiffness", 1),
+    ("compliance.stop_damping", 1),
 )
 
 COORDINATES = ("x", "y", "z", "qw", "qx", "qy", "qz", "theta1", "d", "phi")

@@ -107,3 +107,12 @@ def named_function(name: str, ins: list[tuple[str, ca.SX]], outs: list[tuple[str
         [n for n, _ in outs],
         {"cse": True},
     )
+
+
+def unpack(layout, v: ca.SX) -> dict[str, ca.SX]:
+    """Named slices of ``v`` by ``layout`` ((name, size) pairs, in order)."""
+    out, i = {}, 0
+    for name, n in layout:
+        out[name] = v[i] if n == 1 else v[i : i + n]
+        i += n
+    return out

@@ -42,6 +42,9 @@ REASONS = {
     "kp": "N m/rad: K33 ωn² on Eq. (14), K33 about the pitch axis while pushing",
     "kd": "N m s/rad: 2 ζ ωn K33",
     "push_feedforward": "Eq. (13)'s push torque cancelled from the measured force (else the offset τ/Kp stays)",
+    "rotary_margin_deg": "deg: the push ends when θ1 would come this close to an end after the release's run "
+    "(kept as given)",
+    "linear_margin": "m: likewise for the linear joint; covers the retract hold's transient (kept as given)",
 }
 
 

@@ -94,6 +94,7 @@ class GridPoint:
     attitude: Margins
     force_loop: ct.StateSpace = field(repr=False)
     attitude_loop: ct.StateSpace = field(repr=False)
+    travel_left: tuple[float, float] = (math.inf, math.inf)  # rotary (rad), linear (m) at the operating point
 
 
 @dataclass
@@ -138,7 +139,7 @@ def design(scenario: Scenario, base: Gains, specs: Specs, choose: bool = True) -
             )
             op = operating_point(replace(scenario, surface=surface), base)
             lin = linear_loops(op)
-            plants.append((float(k), e, plant(lin["force"]), plant(lin["attitude"])))
+            plants.append((float(k), e, plant(lin["force"]), plant(lin["attitude"]), travel_left(op)))
     op = operating_point(scenario, base)
 
     gains = base
@@ -151,7 +152,7 @@ def design(scenario: Scenario, base: Gains, specs: Specs, choose: bool = True) -
                 [_min_margin_score(rigid, specs, dt_f)]
                 + [
                     _min_margin_score(margins(force_loop(P, trial, specs.sensor_delay), w_min, drift), specs, dt_f)
-                    for _, _, P, _ in plants
+                    for _, _, P, _, _ in plants
                 ]
             )
             if best is None or score > best[0]:
@@ -162,10 +163,10 @@ def design(scenario: Scenario, base: Gains, specs: Specs, choose: bool = True) -
         gains = replace(gains, attitude_kp=inertia * wn**2, attitude_kd=2 * zeta * wn * inertia)
 
     points = []
-    for k, e, Pf, Pa in plants:
+    for k, e, Pf, Pa, left in plants:
         Lf = force_loop(Pf, gains, specs.sensor_delay)
         La = attitude_loop(Pa, gains, specs.sensor_delay)
-        points.append(GridPoint(k, e, margins(Lf, w_min, drift), margins(La, w_min_att, drift), Lf, La))
+        points.append(GridPoint(k, e, margins(Lf, w_min, drift), margins(La, w_min_att, drift), Lf, La, left))
     inertia = _pitch_inertia(op)
     paper = {
         "force": margins(force_loop(paper_force_plant(dt_f), gains, specs.sensor_delay), w_min, drift),
@@ -204,6 +205,32 @@ def design(scenario: Scenario, base: Gains, specs: Specs, choose: bool = True) -
         )
     offset = _pd_offset(op, gains, inertia, dt_a, w_min_att)
     return Design(gains, specs, points, paper, hierarchy, offset, failures)
+
+
+def travel_left(op) -> tuple[float, float]:
+    """How far the rotary (rad) and the linear joint (m) are from their nearest end at the operating point."""
+    p = op.scenario.params
+    return tuple(
+        float(min(x - lo, hi - x)) for x, (lo, hi) in ((op.q[7], p.link1.angle_limits), (op.q[8], p.link2.stroke))
+    )
+
+
+def travel_notes(d: Design) -> list[str]:
+    """The grid points whose operating point lies within the controller's travel margin of a stop."""
+    g = d.gains
+    notes = []
+    for pt in d.points:
+        for name, left, margin, unit in (
+            ("rotary", math.degrees(pt.travel_left[0]), math.degrees(g.travel_rotary_margin), "°"),
+            ("linear", pt.travel_left[1], g.travel_linear_margin, " m"),
+        ):
+            if left < margin:
+                notes.append(
+                    f"k = {pt.stiffness:.3g} N/m, e = {pt.restitution:g}: the {name} joint is {left:.3g}{unit} from "
+                    f"its stop, inside the travel margin ({margin:.3g}{unit}): the push ends early near this point "
+                    "and the loops hold only until then"
+                )
+    return notes
 
 
 def pitch_inertia_of(scenario: Scenario, gains: Gains) -> float:
@@ -280,9 +307,11 @@ def report_dict(d: Design) -> dict[str, Any]:
                 "restitution": p.restitution,
                 "force": {**mdict(p.force), "open_loop": system(p.force_loop)},
                 "attitude": {**mdict(p.attitude), "open_loop": system(p.attitude_loop)},
+                "travel_left": {"rotary_deg": math.degrees(p.travel_left[0]), "linear_m": p.travel_left[1]},
             }
             for p in d.points
         ],
+        "travel_notes": travel_notes(d),
     }
 
 
@@ -313,6 +342,14 @@ def format_report(d: Design) -> str:
     for p in d.points:
         lines.append(f"{p.stiffness:>9.3g} {p.restitution:>4.2g} | {cols(p.force)} |    {cols(p.attitude)}")
     lines.append(f"{'paper':>9} {'':>4} | {cols(d.paper['force'])} |    {cols(d.paper['attitude'])}")
+    notes = travel_notes(d)
+    closest = min(math.degrees(p.travel_left[0]) for p in d.points), min(p.travel_left[1] for p in d.points)
+    lines.append(
+        f"  travel: every operating point is at least {closest[0]:.3g}° (rotary) and {closest[1]:.3g} m (linear) "
+        "from a stop, outside the travel margins: the stops play no part in these loops"
+        if not notes
+        else "  travel: " + "\n  travel: ".join(notes)
+    )
     lines.append("  (paper: Eq. 11 as P(z) = z⁻¹, the rigid limit; Eq. 14 as 1/(K33 s²) with the hold)")
     worst = min(p.force.gm_db for p in d.points)
     best = max(p.force.gm_db for p in d.points)

@@ -197,6 +197,24 @@ int total_energy_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *
 #define total_energy_SZ_RES 1
 #define total_energy_SZ_IW 0
 #define total_energy_SZ_W 0
+int end_stops(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int end_stops_checkout(void);
+void end_stops_release(int mem);
+void end_stops_incref(void);
+void end_stops_decref(void);
+casadi_int end_stops_n_in(void);
+casadi_int end_stops_n_out(void);
+casadi_real end_stops_default_in(casadi_int i);
+const char* end_stops_name_in(casadi_int i);
+const char* end_stops_name_out(casadi_int i);
+const casadi_int* end_stops_sparsity_in(casadi_int i);
+const casadi_int* end_stops_sparsity_out(casadi_int i);
+int end_stops_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int end_stops_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define end_stops_SZ_ARG 3
+#define end_stops_SZ_RES 4
+#define end_stops_SZ_IW 0
+#define end_stops_SZ_W 0
 int ee_pose(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int ee_pose_checkout(void);
 void ee_pose_release(int mem);
@@ -320,7 +338,7 @@ const casadi_int* contact_update_sparsity_out(casadi_int i);
 int contact_update_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int contact_update_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define contact_update_SZ_ARG 4
-#define contact_update_SZ_RES 5
+#define contact_update_SZ_RES 6
 #define contact_update_SZ_IW 0
 #define contact_update_SZ_W 0
 int closed_loop_period(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
@@ -338,7 +356,7 @@ const casadi_int* closed_loop_period_sparsity_out(casadi_int i);
 int closed_loop_period_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int closed_loop_period_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define closed_loop_period_SZ_ARG 10
-#define closed_loop_period_SZ_RES 8
+#define closed_loop_period_SZ_RES 9
 #define closed_loop_period_SZ_IW 0
 #define closed_loop_period_SZ_W 0
 int closed_loop_substep_aligned(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
@@ -374,7 +392,7 @@ const casadi_int* contact_update_aligned_sparsity_out(casadi_int i);
 int contact_update_aligned_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int contact_update_aligned_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define contact_update_aligned_SZ_ARG 4
-#define contact_update_aligned_SZ_RES 5
+#define contact_update_aligned_SZ_RES 6
 #define contact_update_aligned_SZ_IW 0
 #define contact_update_aligned_SZ_W 0
 int closed_loop_period_aligned(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
@@ -392,7 +410,7 @@ const casadi_int* closed_loop_period_aligned_sparsity_out(casadi_int i);
 int closed_loop_period_aligned_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int closed_loop_period_aligned_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define closed_loop_period_aligned_SZ_ARG 10
-#define closed_loop_period_aligned_SZ_RES 8
+#define closed_loop_period_aligned_SZ_RES 9
 #define closed_loop_period_aligned_SZ_IW 0
 #define closed_loop_period_aligned_SZ_W 0
 void spacemanip_model_casadi_version(int* major, int* minor, int* patch);
@@ -411,6 +429,7 @@ int qdot_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stri
 int system_momentum_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int kinetic_energy_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int total_energy_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
+int end_stops_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int ee_pose_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int ee_jacobian_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int ee_bias_acceleration_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);

@@ -29,7 +29,7 @@ def parse_assignment(text: str) -> tuple[str, Any]:
 
 
 def _simulate(args: argparse.Namespace) -> int:
-    from spacemanip.control import load_gains
+    from spacemanip.control import check_travel_margins, load_gains
     from spacemanip.metrics import format_metrics
     from spacemanip.scenario import Scenario
     from spacemanip.simulation import SimulationDiverged, simulate
@@ -37,12 +37,21 @@ def _simulate(args: argparse.Namespace) -> int:
     try:
         overrides = dict(parse_assignment(s) for s in args.set)
         scenario = Scenario.paper(args.config, **overrides)
-        gains = load_gains(args.gains) if args.gains else None
+        gains = load_gains(args.gains) if args.gains else load_gains()
+        check_travel_margins(gains, scenario.params)
         if args.duration is not None and not args.duration > 0:
             raise ValueError(f"--duration: must be > 0, got {args.duration}")
     except (ValueError, FileNotFoundError) as exc:
         print(f"spacemanip simulate: {exc}", file=sys.stderr)
         return 2
+    longest = scenario.longest_push
+    if scenario.push_duration > longest:
+        print(
+            f"spacemanip simulate: warning: push_duration {scenario.push_duration:g} s exceeds the longest push the "
+            f"linear joint's stroke allows ({longest:.3g} s, from momentum): the push will end early "
+            "(stroke exhausted) and the verdict fail",
+            file=sys.stderr,
+        )
     try:
         result = simulate(scenario, gains=gains, duration=args.duration, progress=not args.quiet)
     except SimulationDiverged as exc:

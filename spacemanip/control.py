@@ -15,7 +15,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from derive.closed_loop import RETRACT_STROKE
+from derive.closed_loop import EXHAUSTED, RETRACT_STROKE
 from spacemanip.params import _number, nonnegative, read_default, read_toml
 from spacemanip.robot import Robot
 
@@ -39,10 +39,15 @@ class Measurement:
 
 @dataclass(frozen=True)
 class Command:
-    """Actuator commands ``u = [τ0 (3, base frame), τ1, f2]`` and the controller's phase label."""
+    """Actuator commands ``u = [τ0 (3, base frame), τ1, f2]``, the controller's phase label and its events.
+
+    ``events`` are ``(kind, detail)`` pairs the controller reports at this
+    sample (e.g. ``("stroke exhausted", "linear joint")``); the simulator logs them.
+    """
 
     u: np.ndarray
     phase: str = "push"
+    events: tuple[tuple[str, str], ...] = ()
 
 
 class Controller(Protocol):
@@ -76,6 +81,8 @@ class Gains:
     attitude_kp: float
     attitude_kd: float
     attitude_push_feedforward: bool = True
+    travel_rotary_margin: float = math.radians(2.0)  # rad
+    travel_linear_margin: float = 0.01  # m
 
     def to_toml_dict(self) -> dict[str, dict[str, Any]]:
         d = asdict(self)
@@ -97,6 +104,10 @@ class Gains:
                 "kd": d["attitude_kd"],
                 "push_feedforward": d["attitude_push_feedforward"],
             },
+            "travel": {
+                "rotary_margin_deg": math.degrees(d["travel_rotary_margin"]),
+                "linear_margin": d["travel_linear_margin"],
+            },
         }
 
 
@@ -104,6 +115,7 @@ _GAIN_KEYS = {
     "force": ("normal_kp", "normal_ki", "tangential_kp", "tangential_ki", "normal_damping", "tangential_damping"),
     "hold": ("linear_kp", "linear_kd", "rotary_kp", "rotary_kd"),
     "attitude": ("kp", "kd", "push_feedforward"),
+    "travel": ("rotary_margin_deg", "linear_margin"),
 }
 
 
@@ -138,9 +150,35 @@ def load_gains(path: str | Path | None = None, **overrides: Any) -> Gains:
                     raise ValueError(f"{name}: expected true or false, got {v!r}")
                 values["attitude_push_feedforward"] = v
                 continue
-            field_name = {"force": key, "hold": f"hold_{key}", "attitude": f"attitude_{key}"}[section]
-            values[field_name] = nonnegative(name, _number(name, v))
+            field_name = key if section == "force" else f"{section}_{key}"
+            value = nonnegative(name, _number(name, v))
+            if key.endswith("_deg"):  # degrees in the file, radians inside
+                field_name, value = field_name.removesuffix("_deg"), math.radians(value)
+            values[field_name] = value
     return Gains(**values)
+
+
+def check_travel_margins(gains: Gains, params: Any) -> None:
+    """Refuse travel margins that leave no room to push: each must be under half its joint's travel."""
+    rotary = ("rotary_margin_deg", gains.travel_rotary_margin, "link1.angle_limits_deg", params.link1.angle_limits)
+    linear = ("linear_margin", gains.travel_linear_margin, "link2.stroke", params.link2.stroke)
+    for (key, margin, travel, (lo, hi)), scale in ((rotary, math.degrees(1.0)), (linear, 1.0)):  # shown in file units
+        if not 2 * margin < hi - lo:
+            raise ValueError(
+                f"travel.{key}: must be < half the joint's travel ({travel} spans {(hi - lo) * scale:g}), "
+                f"got {margin * scale:g}"
+            )
+
+
+def release_travel(scenario: Any) -> float:
+    """m the linear joint extends under the release ramp beyond its rate's run: ``F_d T_r² / (3 m_b)``.
+
+    The ramp ``F_d (1 − τ/T_r)`` keeps accelerating the main body and link 1
+    (``m_b``) away from the foot; integrated twice over ``T_r`` it moves them
+    ``F_d T_r² / (3 m_b)`` (an upper bound on the joint's share of it).
+    """
+    p = scenario.params
+    return scenario.desired_force * scenario.release_duration**2 / (3.0 * (p.main_body.mass + p.link1.mass))
 
 
 def attitude_error(quat: np.ndarray) -> np.ndarray:
@@ -178,7 +216,11 @@ class PaperController:
       velocity (a PI on a mass against a spring needs damping; on the joint
       rates it would fight the base as it recedes and leave a force error).
     - Release (after ``push_duration``): Fd ramps to zero over ``release_duration``.
-    - Retract: the joints hold, the linear joint pulled 3 cm back.
+      The push ends early, with a ``stroke exhausted`` (or ``travel exhausted``)
+      event, when the linear (or rotary) joint would otherwise come within its
+      travel margin (``gains.travel_*_margin``) of an end by the release's end,
+      at its present rate: force control never drives a joint into its stop.
+    - Retract: the joints hold, the linear joint pulled 3 cm back (kept a margin inside its stroke).
 
     The attitude law, Eq. (12), ``τ0 = −KPθ θ − KDθ ω0`` runs at the attitude
     rate; with ``push_feedforward`` it also cancels the measured push's moment
@@ -208,15 +250,27 @@ class PaperController:
         self.phase = "approach"
         self.touchdown_time: float | None = None
         self._limits = np.array([robot.params.link1.torque_limit, robot.params.link2.force_limit])
+        p = robot.params
+        check_travel_margins(self.gains, p)
+        self._travel = np.array([p.link1.angle_limits, p.link2.stroke])  # rows: θ1, d
+        self._margin = np.array([self.gains.travel_rotary_margin, self.gains.travel_linear_margin])
+        self.push_length = scenario.push_duration
+        self.exhausted = ""  # the joint whose travel ended the push early, if any
 
     def _desired_force(self, t: float) -> float:
         s = self._scenario
         if self.touchdown_time is None:
             return 0.0
         t_push = t - self.touchdown_time
-        if t_push <= s.push_duration:
+        if t_push <= self.push_length:
             return s.desired_force
-        return s.desired_force * max(0.0, 1.0 - (t_push - s.push_duration) / s.release_duration)
+        return s.desired_force * max(0.0, 1.0 - (t_push - self.push_length) / s.release_duration)
+
+    def _travel_left(self, x: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """[θ1, d]'s travel left once the release has run, less the margin (``derive.closed_loop.travel_left``)."""
+        run = self._scenario.release_duration
+        lo, hi = self._travel[:, 0], self._travel[:, 1] - [0.0, release_travel(self._scenario)]
+        return np.minimum(hi - x - np.maximum(v, 0) * run, x - lo - np.maximum(-v, 0) * run) - self._margin
 
     def update(self, t: float, m: Measurement) -> Command:
         robot = self._robot
@@ -229,16 +283,25 @@ class PaperController:
         push = -force_on_ee  # what the end effector applies to the surface
         fn, ft = float(push @ -normal), float(push @ tangent)
 
+        events: tuple[tuple[str, str], ...] = ()
         if self.phase == "approach" and fn > self._scenario.touchdown_force:
             self.phase, self.touchdown_time = "push", t
+        if self.phase == "push":
+            left = self._travel_left(np.array([q[7], q[8]]), np.array([z[7], z[3]]))
+            if left.min() < 0:  # a joint would reach its end during the release: end the push now
+                self.exhausted = EXHAUSTED[2 if left[1] < 0 else 1]
+                self.push_length = t - self.touchdown_time
+                self.phase = "release"
+                events = (travel_event(self.exhausted),)
         if self.phase in ("push", "release") and self.touchdown_time is not None:
             t_push = t - self.touchdown_time
             s = self._scenario
-            if t_push > s.push_duration:
+            if t_push > self.push_length:
                 self.phase = "release"
-            if t_push > s.push_duration + s.release_duration:
+            if t_push > self.push_length + s.release_duration:
                 self.phase = "retract"
-                self._hold = np.array([q[7], q[8] - RETRACT_STROKE])
+                lo, hi = self._travel[1] + np.array([1, -1]) * self._margin[1]
+                self._hold = np.array([q[7], min(max(q[8] - RETRACT_STROKE, lo), hi)])
                 self._integral[:] = 0.0
 
         rates = np.array([z[7], z[3]])  # θ̇1, ḋ
@@ -274,7 +337,12 @@ class PaperController:
                 tau = tau - C0.T @ moment
             self._tau0 = tau
         self._count += 1
-        return Command(u=np.concatenate([self._tau0, joint]), phase=self.phase)
+        return Command(u=np.concatenate([self._tau0, joint]), phase=self.phase, events=events)
+
+
+def travel_event(joint: str) -> tuple[str, str]:
+    """The (kind, detail) of the event that ends a push early because ``joint``'s travel ran out."""
+    return ("stroke exhausted", "linear joint") if joint == "linear" else ("travel exhausted", f"{joint} joint")
 
 
 def paper_controller(gains: Gains | None = None) -> PaperController:

@@ -3,7 +3,10 @@
 The verdict's limits (issue "The paper's closed loop"): the normal force within
 ±5 % of F_d no later than 2 s after touchdown and until the push ends; peak
 force ≤ 1.3 F_d; the contact point moves ≤ 1 mm along the surface after
-touchdown; the base attitude within 0.5° of its command.
+touchdown; the base attitude within 0.5° of its command.  And two that a run must
+meet to mean anything: the push lasted the ``push_duration`` asked for (not
+ended early because a joint's travel ran out), and no joint went past its end
+stop by more than the stop's give.
 """
 
 from __future__ import annotations
@@ -13,6 +16,9 @@ from typing import Any
 
 import numpy as np
 
+from derive.end_stops import JOINT_STOPS
+
+EARLY_END = ("stroke exhausted", "travel exhausted")  # the controller's events that end a push early
 SETTLE_BAND = 0.05
 SETTLE_LIMIT = 2.0
 SHOCK_LIMIT = 1.3
@@ -23,6 +29,28 @@ ATTITUDE_LIMIT_DEG = 0.5
 def _attitude_error_deg(quat: np.ndarray) -> np.ndarray:
     w = np.abs(np.clip(quat[:, 0], -1.0, 1.0))
     return np.degrees(2.0 * np.arccos(w))
+
+
+def travel(result) -> tuple[dict[str, Any], bool]:
+    """Each joint's travel used, the travel left at its closest and how far past a stop it went; within the give?
+
+    Linear in m, rotary and hinge in degrees.  "Left" is negative past an end;
+    the depth past a stop also counts the excursions between samples that the
+    compiled loop saw (``result.stop_peak``).
+    """
+    m: dict[str, Any] = {}
+    within = True
+    for j, (name, section, limits, iq, _) in enumerate(JOINT_STOPS):
+        joint = getattr(result.scenario.params, section)
+        lo, hi = getattr(joint, limits)
+        x = result.q[:, iq]
+        depth = max(float(result.stop_peak[j]), lo - float(x.min()), float(x.max()) - hi, 0.0)
+        within &= depth <= joint.stop_give
+        scale, unit = (1.0, "") if name == "linear" else (math.degrees(1.0), "_deg")
+        m[f"{name}_travel_used{unit}"] = [scale * float(x.min()), scale * float(x.max())]
+        m[f"{name}_travel_left{unit}"] = scale * min(float(x.min()) - lo, hi - float(x.max()))
+        m[f"{name}_past_stop{unit}"] = scale * depth
+    return m, bool(within)
 
 
 def evaluate(result) -> dict[str, Any]:
@@ -40,21 +68,23 @@ def evaluate(result) -> dict[str, Any]:
     m["saturation_time"] = float(result.saturated.sum() * dt)
     m["base_drift"] = float(np.linalg.norm(result.base_position[-1] - result.base_position[0]))
     m["base_velocity_change"] = float(np.linalg.norm(result.z[-1, 0:3] - result.z[0, 0:3]))
-    lo, hi = s.params.link2.stroke
-    m["stroke_used"] = [float(result.q[:, 8].min()), float(result.q[:, 8].max())]
-    m["stroke_exceeded"] = bool(result.q[:, 8].min() < lo or result.q[:, 8].max() > hi)
+    joints, within_travel = travel(result)
+    m.update(joints)
+    early = [e for e in result.events if e.kind in EARLY_END]
+    m["push_end_reason"] = f"{early[0].kind} ({early[0].detail})" if early else "planned"
+    m["push_ended_early_at"] = early[0].t if early else None
     if not touch:
-        m["verdict"] = {"touchdown": False}
+        m["verdict"] = {"touchdown": False, "within_travel": within_travel}
         m["passed"] = False
         return m
     t0 = touch[0]
     push = result.phase == "push"
-    if not push.any():
-        m["verdict"] = {"touchdown": True, "push": False}
+    if not push.any():  # the travel ran out at touchdown, or the controller never pushed
+        m["verdict"] = {"touchdown": True, "push_completed": False, "within_travel": within_travel}
         m["passed"] = False
         return m
     push_start = t[np.argmax(push)]
-    push_end = push_start + s.push_duration
+    push_end = early[0].t if early else push_start + s.push_duration
     window = (t >= t0) & (t <= push_end)
     m["push_start"] = float(push_start)
     m["push_end"] = float(push_end)
@@ -85,7 +115,8 @@ def evaluate(result) -> dict[str, Any]:
     m["ee_tilt_initial_deg"] = float(np.degrees(result.ee_tilt[0]))
     m["max_attitude_error_after_touchdown_deg"] = float(_attitude_error_deg(result.base_attitude[after]).max())
     verdict = {
-        "push_completed": bool(t[-1] >= push_end - dt),
+        "push_completed": not early and bool(t[-1] >= push_end - dt),
+        "within_travel": within_travel,
         "settles_within_2s": m["settling_time"] <= SETTLE_LIMIT,
         "no_shock": m["peak_force"] <= SHOCK_LIMIT * fd,
         "no_slip": max(m["slip_distance"], m["contact_point_travel"]) <= SLIP_LIMIT,
@@ -108,6 +139,10 @@ def format_metrics(metrics: dict[str, Any]) -> str:
         "contact_point_travel": "m",
         "base_drift": "m",
         "base_velocity_change": "m/s",
+        "linear_travel_used": "m",
+        "linear_travel_left": "m",
+        "linear_past_stop": "m",
+        "push_ended_early_at": "s",
         "saturation_time": "s",
         "push_start": "s",
         "push_end": "s",

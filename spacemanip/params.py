@@ -17,6 +17,8 @@ from typing import Any
 
 import numpy as np
 
+from spacemanip.contact import hunt_crossley_lambda
+
 Vector = tuple[float, float, float]
 Range = tuple[float, float]
 
@@ -133,6 +135,15 @@ class Link1:
     joint_axis: Vector
     angle_limits: Range
     torque_limit: float
+    stop_stiffness: float
+    stop_restitution: float
+    stop_speed: float
+    stop_give: float
+
+    @property
+    def stop_damping(self) -> float:
+        """Hunt–Crossley λ of the end stops, from their restitution at ``stop_speed``."""
+        return hunt_crossley_lambda(self.stop_stiffness, self.stop_restitution, self.stop_speed)
 
 
 @dataclass(frozen=True)
@@ -146,6 +157,15 @@ class Link2:
     hinge_position: Vector
     stroke: Range
     force_limit: float
+    stop_stiffness: float
+    stop_restitution: float
+    stop_speed: float
+    stop_give: float
+
+    @property
+    def stop_damping(self) -> float:
+        """Hunt–Crossley λ of the end stops, from their restitution at ``stop_speed``."""
+        return hunt_crossley_lambda(self.stop_stiffness, self.stop_restitution, self.stop_speed)
 
 
 @dataclass(frozen=True)
@@ -168,7 +188,43 @@ class Compliance:
     damping: float
     rest_angle: float
     angle_limits: Range
+    stop_stiffness: float
+    stop_restitution: float
+    stop_speed: float
+    stop_give: float
 
+    @property
+    def stop_damping(self) -> float:
+        """Hunt–Crossley λ of the end stops, from their restitution at ``stop_speed``."""
+        return hunt_crossley_lambda(self.stop_stiffness, self.stop_restitution, self.stop_speed)
+
+
+def restitution(name: str, value: Any) -> float:
+    """A coefficient of restitution in (0, 1]."""
+    x = _number(name, value)
+    if not 0.0 < x <= 1.0:
+        raise ValueError(f"{name}: must be in (0, 1], got {x}")
+    return x
+
+
+def positive_deg(name: str, value: Any) -> float:
+    """An angle (or angular rate) > 0 given in degrees, returned in radians."""
+    return math.radians(positive(name, value))
+
+
+# The end stops of a joint: a stiff Hunt–Crossley spring-damper past each end of its travel.
+_STOP_CHECKS: dict[str, Check] = {
+    "stop_stiffness": positive,
+    "stop_restitution": restitution,
+    "stop_speed": positive,
+    "stop_give": positive,
+}
+_STOP_CHECKS_DEG: dict[str, Check] = {
+    "stop_stiffness": positive,
+    "stop_restitution": restitution,
+    "stop_speed_deg": positive_deg,
+    "stop_give_deg": positive_deg,
+}
 
 #: TOML key → check, per section.  The check's return value is stored.
 SCHEMA: dict[str, tuple[type, dict[str, Check]]] = {
@@ -191,6 +247,7 @@ SCHEMA: dict[str, tuple[type, dict[str, Check]]] = {
             "joint_axis": unit_vector,
             "angle_limits_deg": interval_deg,
             "torque_limit": positive,
+            **_STOP_CHECKS_DEG,
         },
     ),
     "link2": (
@@ -203,6 +260,7 @@ SCHEMA: dict[str, tuple[type, dict[str, Check]]] = {
             "hinge_position": vector,
             "stroke": interval,
             "force_limit": positive,
+            **_STOP_CHECKS,
         },
     ),
     "end_effector": (
@@ -223,6 +281,7 @@ SCHEMA: dict[str, tuple[type, dict[str, Check]]] = {
             "damping": nonnegative,
             "rest_angle_deg": angle_deg,
             "angle_limits_deg": interval_deg,
+            **_STOP_CHECKS_DEG,
         },
     ),
 }
@@ -318,7 +377,24 @@ def params_from_dict(raw: Mapping[str, Any]) -> Params:
     unknown = set(raw) - set(SCHEMA)
     if unknown:
         raise ValueError(f"{sorted(unknown)[0]}: unknown section (known: {', '.join(SCHEMA)})")
+    _check_start_inside_travel(sections["link1"], sections["compliance"])
     return Params(**sections)
+
+
+def _check_start_inside_travel(link1: Link1, compliance: Compliance) -> None:
+    """A run starts at θ1 = 0 and φ at its rest angle: both must lie inside their travel."""
+    lo, hi = link1.angle_limits
+    if not lo <= 0.0 <= hi:
+        raise ValueError(
+            f"link1.angle_limits_deg: must contain 0 (the rotary joint's rest position, where a run starts), "
+            f"got [{math.degrees(lo):g}, {math.degrees(hi):g}]"
+        )
+    lo, hi = compliance.angle_limits
+    if not lo <= compliance.rest_angle <= hi:
+        raise ValueError(
+            f"compliance.rest_angle_deg: must lie within compliance.angle_limits_deg "
+            f"[{math.degrees(lo):g}, {math.degrees(hi):g}], got {math.degrees(compliance.rest_angle):g}"
+        )
 
 
 def load_params(path: str | Path | None = None, **overrides: Any) -> Params:

@@ -15,21 +15,33 @@ contact is an impact: restitution on the normal, plastic along the surface
 (within the friction cone).  Contact is left when the normal multiplier would
 pull; a flat foot tips onto its edge when the moment it must carry exceeds
 ``λn · radius``; a stuck contact slides when ``|λt| > μ λn``.
+
+The joints' end stops are one-sided constraints on the joint's coordinate,
+``q_j ≤ hi`` (or ``≥ lo``), solved with the contact's rows in one KKT system.
+Reaching a stop is an impact with the stop's restitution (``stop_restitution``)
+in which the contact keeps its velocity; a slow one (under a tenth of
+``stop_speed``) is plastic and the stop holds the joint until its multiplier
+would pull.  The generalized force of the compliant stops that ``Q`` carries
+(``derive.end_stops``) sees only the Baumgarte residue here and is absorbed by
+the multiplier.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from derive.end_stops import JOINT_STOPS
 from spacemanip.robot import Robot
 from spacemanip.stepping import rk4_step
 
 BAUMGARTE = 50.0  # rad/s: constraint drift decays in ~20 ms, ω_b h = 0.05 at 1 kHz
 STICK_SPEED = 1e-6  # m/s: a sliding contact slower than this sticks again
 BOUNCE_SPEED = 5e-3  # m/s: slower impacts are plastic; else a foot pushed at 3 N re-bounces every step (Zeno)
+STOP_BOUNCE = 0.1  # of a stop's stop_speed: slower stop impacts are plastic, for the same reason
+EVENTS_PER_STEP = 8  # impacts located inside one step at most; a later one waits for the next step
 
 
 def _skew(v: np.ndarray) -> np.ndarray:
@@ -49,6 +61,7 @@ class RigidState:
     slide_direction: np.ndarray = field(default_factory=lambda: np.zeros(3))
     slid_total: float = 0.0
     impulses: list = field(default_factory=list)
+    stops: tuple[tuple[int, int], ...] = ()  # joints held at a stop: (index in JOINT_STOPS, +1 upper / −1 lower)
 
     @property
     def touching(self) -> np.ndarray:
@@ -77,6 +90,11 @@ class RigidPlant:
         self.rim = rim
         self.restitution = restitution
         self.radius = float(np.linalg.norm(rim[0]))
+        # Per joint: coordinate index in q, rate index in z, travel, restitution and plastic speed of its stops.
+        self.joints = []
+        for _, section, travel, iq, iz in JOINT_STOPS:
+            j = getattr(robot.params, section)
+            self.joints.append((iq, iz, getattr(j, travel), j.stop_restitution, STOP_BOUNCE * j.stop_speed))
 
     # ------------------------------------------------------------ geometry
     def _kinematics(self, q, z):
@@ -118,35 +136,58 @@ class RigidPlant:
     # ------------------------------------------------------------ dynamics
     def solve(self, x: np.ndarray, u: np.ndarray, st: RigidState):
         """ż and the constraint's wrench on the end effector at its contact point (inertial)."""
+        zdot, wrench, _ = self.solve_all(x, u, st)
+        return zdot, wrench
+
+    def solve_all(self, x: np.ndarray, u: np.ndarray, st: RigidState):
+        """ż, the contact's wrench (inertial) and the stops' generalized forces (one per ``st.stops``)."""
         q, z = x[:10], x[10:19]
         robot = self.robot
+        if st.mode == "free" and not st.stops:
+            return robot.forward_dynamics(q, z, u), np.zeros(6), np.zeros(0)
+        E, a_stop = self._stop_rows(q, z, st)
         if st.mode == "free":
-            return robot.forward_dynamics(q, z, u), np.zeros(6)
+            zdot, lam = self.kkt(q, z, u, np.zeros((0, 9)), np.zeros((0, 9)), np.zeros(0), E, a_stop)
+            return zdot, np.zeros(6), lam
         pos, R3, J, twist = self._kinematics(q, z)
         G, D, bias_extra, err = self._rows(st, pos, R3, twist)
         a_stab = -2.0 * BAUMGARTE * (G @ twist) - BAUMGARTE**2 * err
-        if st.mode == "flat" and not st.sliding:
+        if st.mode == "flat" and not st.sliding and not st.stops:
             # The paper's constraint: the generated constrained dynamics of Eqs. (3)–(7).
             zdot, lam = robot.constrained_dynamics(q, z, u, a_stab)
-            return zdot, np.concatenate([R3 @ lam[:3], R3 @ lam[3:]])
-        return self.kkt(q, z, u, J, G, D, bias_extra, a_stab)
+            return zdot, np.concatenate([R3 @ lam[:3], R3 @ lam[3:]]), np.zeros(0)
+        Jb = robot.ee_bias_acceleration(q, z)
+        k = G.shape[0]
+        zdot, lam = self.kkt(q, z, u, G @ J, D @ J, a_stab - G @ Jb - bias_extra, E, a_stop)
+        return zdot, D.T @ lam[:k], lam[k:]
 
-    def kkt(self, q, z, u, J, G, D, bias_extra, a_ref):
-        """Solve ``M ż = Q − h + Jᵀ Dᵀ λ`` with ``G (J ż + J̇ z) + bias_extra = a_ref``; return ż and ``Dᵀ λ``.
+    def _stop_rows(self, q, z, st: RigidState):
+        """Rows on ż of the held stops and their drift-stabilized accelerations."""
+        E = np.zeros((len(st.stops), 9))
+        a = np.zeros(len(st.stops))
+        for r, (j, side) in enumerate(st.stops):
+            iq, iz, (lo, hi), _, _ = self.joints[j]
+            E[r, iz] = 1.0
+            a[r] = -2.0 * BAUMGARTE * z[iz] - BAUMGARTE**2 * (q[iq] - (hi if side > 0 else lo))
+        return E, a
 
+    def kkt(self, q, z, u, C, Dz, rhs, E=None, a_stop=None):
+        """Solve ``M ż = Q − h + Dzᵀ λc + Eᵀ λs`` with ``C ż = rhs`` and ``E ż = a_stop``; return ż and ``[λc, λs]``.
+
+        ``C`` and ``Dz`` are the contact's rows on ż (``G J`` and ``D J``:
         ``D ≠ G`` for a sliding contact, whose normal multiplier also pushes
-        ``μ λn`` against the slip.
+        ``μ λn`` against the slip), ``E`` the held stops' rows.
         """
+        if E is not None and len(E):
+            C, Dz, rhs = np.vstack([C, E]), np.vstack([Dz, E]), np.concatenate([rhs, a_stop])
         robot = self.robot
         M = robot.mass_matrix(q)
         free = robot.generalized_force(q, z, u) - robot.bias(q, z)
-        Jb = robot.ee_bias_acceleration(q, z)
         L = np.linalg.cholesky(M)
-        Y = np.linalg.solve(L.T, np.linalg.solve(L, np.column_stack([J.T @ D.T, free])))
-        A = G @ J @ Y[:, :-1]
-        lam = np.linalg.solve(A, a_ref - G @ Jb - bias_extra - G @ J @ Y[:, -1])
-        zdot = Y[:, -1] + Y[:, :-1] @ lam
-        return zdot, D.T @ lam
+        Y = np.linalg.solve(L.T, np.linalg.solve(L, np.column_stack([Dz.T, free])))
+        A = C @ Y[:, :-1]
+        lam = np.linalg.solve(A, rhs - C @ Y[:, -1])
+        return Y[:, -1] + Y[:, :-1] @ lam, lam
 
     def derivative(self, x, u, st):
         q, z = x[:10], x[10:19]
@@ -166,7 +207,9 @@ class RigidPlant:
         q, z = x[:10], x[10:19]
         pos, R3, J, twist = self._kinematics(q, z)
         n = self.surface.normal
-        new = RigidState(self.rim.shape[0], mode=mode, point=point, slid_total=st.slid_total, impulses=st.impulses)
+        new = RigidState(
+            self.rim.shape[0], mode=mode, point=point, slid_total=st.slid_total, impulses=st.impulses, stops=st.stops
+        )
         if mode == "edge":
             r = R3 @ self.rim[point]
             G = np.hstack([np.eye(3), -_skew(r)])
@@ -179,15 +222,19 @@ class RigidPlant:
             v = G @ twist
             target = np.zeros(6)
         M = self.robot.mass_matrix(q)
-        A = G @ J @ np.linalg.solve(M, J.T @ G.T)
-        Lam = np.linalg.solve(A, target - v)
+        # The held stops keep their joints still through the impact: extra rows with a zero target.
+        E, _ = self._stop_rows(q, z, st)
+        C = np.vstack([G @ J, E])
+        Lam_all = np.linalg.solve(C @ np.linalg.solve(M, C.T), np.concatenate([target - v, -E @ z]))
+        Lam = Lam_all[: G.shape[0]]
         if mode == "edge":
             ln = float(Lam @ n)
             lt = Lam - ln * n
             if np.linalg.norm(lt) > self.surface.friction * ln:  # outside the cone: slide during the impact
                 lt *= self.surface.friction * ln / np.linalg.norm(lt)
                 Lam = ln * n + lt
-        dz = np.linalg.solve(M, J.T @ (G.T @ Lam))
+                Lam_all = np.concatenate([Lam, Lam_all[G.shape[0] :]])
+        dz = np.linalg.solve(M, C.T @ Lam_all)
         out = x.copy()
         out[10:19] = z + dz
         out[19:22] += (G.T @ Lam)[:3]  # the impulse counts in the surface's impulse on the robot
@@ -213,12 +260,57 @@ class RigidPlant:
             new.anchor_rotation = Rt @ R3
         return out, new
 
+    def stop_crossed(self, x: np.ndarray, st: RigidState) -> tuple[int, int] | None:
+        """The first joint (index, side) past an end of its travel that no stop holds yet, or None."""
+        held = {j for j, _ in st.stops}
+        for j, (iq, _, (lo, hi), _, _) in enumerate(self.joints):
+            if j not in held and not lo <= x[iq] <= hi:
+                return j, 1 if x[iq] > hi else -1
+        return None
+
+    def stop_impact(self, x: np.ndarray, st: RigidState, joint: int, side: int) -> tuple[np.ndarray, RigidState, str]:
+        """A joint reaching its stop: the impulse that reverses its rate with the stop's restitution.
+
+        The contact's rows (as ``st.mode`` holds them) and the stops already
+        held keep their velocities through the impact; the impulse is a
+        generalized impulse on the joints alone, so momentum is unchanged.
+        """
+        q, z = x[:10], x[10:19]
+        _, iz, _, e, plastic = self.joints[joint]
+        rows, target = [], []
+        if st.mode != "free":
+            pos, R3, J, twist = self._kinematics(q, z)
+            G = self._rows(st, pos, R3, twist)[0]
+            rows.append(G @ J)
+            target.append(G @ twist)
+        E, _ = self._stop_rows(q, z, st)
+        rows.append(E)
+        target.append(np.zeros(len(E)))
+        v = float(z[iz])
+        bounces = abs(v) > plastic
+        rows.append(np.eye(9)[iz][None])
+        target.append([-e * v if bounces else 0.0])
+        C = np.vstack(rows)
+        M = self.robot.mass_matrix(q)
+        Lam = np.linalg.solve(C @ np.linalg.solve(M, C.T), np.concatenate(target) - C @ z)
+        out = x.copy()
+        out[10:19] = z + np.linalg.solve(M, C.T @ Lam)
+        new = replace(st, stops=st.stops if bounces else (*st.stops, (joint, side)))
+        return out, new, f"at {abs(v):.3g} {'m/s' if iz == 3 else 'rad/s'}" + (", bounced" if bounces else "")
+
     # ------------------------------------------------------------ transitions
     def transition(self, x, u, st: RigidState, t: float, events: list) -> RigidState:
         """Leave contact, tip, slide or stick, from the multipliers at the end of a step."""
+        from spacemanip.simulation import Event, stop_detail
+
+        if st.stops:
+            _, _, lam = self.solve_all(x, u, st)
+            keep = tuple(held for held, f in zip(st.stops, lam) if held[1] * f <= 0.0)  # a stop only pushes
+            for j, side in set(st.stops) - set(keep):
+                events.append(Event(t, "end stop left", stop_detail(j, side > 0)))
+            st = replace(st, stops=keep)
         if st.mode == "free":
             return st
-        from spacemanip.simulation import Event
 
         q, z = x[:10], x[10:19]
         wrench = self.sense(x, u, st)
@@ -229,7 +321,7 @@ class RigidPlant:
         pos, R3, _, twist = self._kinematics(q, z)
         if fn < 0.0:
             events.append(Event(t, "lift-off", st.mode))
-            return RigidState(st.n_rim, slid_total=st.slid_total, impulses=st.impulses)
+            return RigidState(st.n_rim, slid_total=st.slid_total, impulses=st.impulses, stops=st.stops)
         r = R3 @ self.rim[st.point] if st.mode == "edge" else np.zeros(3)
         v = twist[:3] + np.cross(twist[3:], r)
         vt = v - (v @ n) * n
@@ -249,18 +341,9 @@ class RigidPlant:
                     anchor=p - self.surface.gap(p) * n,
                     slid_total=st.slid_total,
                     impulses=st.impulses,
+                    stops=st.stops,
                 )
-        new = RigidState(
-            st.n_rim,
-            st.mode,
-            st.point,
-            st.sliding,
-            st.anchor,
-            st.anchor_rotation,
-            st.slide_direction,
-            st.slid_total,
-            st.impulses,
-        )
+        new = replace(st)
         if not st.sliding and np.linalg.norm(ft) > self.surface.friction * fn:
             speed = np.linalg.norm(vt)
             new.sliding = True
@@ -302,33 +385,59 @@ def _locate(plant: RigidPlant, x, u, st, h, crossed) -> float:
 
 
 def advance_rigid(plant: RigidPlant, x, u, st: RigidState, h: float, t: float, events: list):
-    """One step of the rigid plant, split at a new contact (an impact) inside it."""
-    from spacemanip.simulation import Event
+    """One step of the rigid plant, split at each impact inside it: a new contact, or a joint reaching a stop."""
+    from spacemanip.simulation import Event, stop_detail
 
-    trial = plant.step(x, u, st, h)
-    if st.mode == "free":
-        crossed = lambda y: plant.gaps(y).min() < 0.0  # noqa: E731
-        kind = "touchdown"
-    elif st.mode == "edge":
-        others = np.arange(plant.rim.shape[0]) != st.point
-        crossed = lambda y: plant.gaps(y)[others].min() < 0.0  # noqa: E731
-        kind = "flat"
-    else:
-        crossed = None
-    if crossed is not None and crossed(trial):
-        frac = _locate(plant, x, u, st, h, crossed)
-        x_event = plant.step(x, u, st, frac * h)
-        if st.mode == "free":
-            i = int(np.argmin(plant.gaps(x_event)))
-            x_event, new = plant.impact(x_event, st, "edge", i, t + frac * h)
-            impulse = new.impulses[-1][1]
-            detail = f"rim point {i}, impulse {impulse:.3g} N s" + (", bounced" if new.mode == "free" else "")
-            events.append(Event(t + frac * h, kind, detail))
+    x_start, st_start = x, st
+    done = 0.0  # the fraction of the step already taken
+    for _ in range(EVENTS_PER_STEP):
+        rest = (1.0 - done) * h
+        trial = plant.step(x, u, st, rest)
+        contact = _contact_crossing(plant, st)
+        candidates = []
+        if contact is not None and contact(trial):
+            candidates.append((_locate(plant, x, u, st, rest, contact), "contact"))
+        if plant.stop_crossed(trial, st) is not None:
+            held = st
+
+            def crossed(y, held=held):
+                return plant.stop_crossed(y, held) is not None
+
+            candidates.append((_locate(plant, x, u, st, rest, crossed), "stop"))
+        if not candidates:
+            break
+        frac, kind = min(candidates)
+        x = plant.step(x, u, st, frac * rest)
+        t_event = t + done * h + frac * rest
+        if kind == "stop":
+            joint, side = plant.stop_crossed(x, st)
+            x, st, detail = plant.stop_impact(x, st, joint, side)
+            events.append(Event(t_event, "end stop", f"{stop_detail(joint, side > 0)}, {detail}"))
+        elif st.mode == "free":
+            i = int(np.argmin(plant.gaps(x)))
+            x, st = plant.impact(x, st, "edge", i, t_event)
+            impulse = st.impulses[-1][1]
+            detail = f"rim point {i}, impulse {impulse:.3g} N s" + (", bounced" if st.mode == "free" else "")
+            events.append(Event(t_event, "touchdown", detail))
         else:
-            x_event, new = plant.impact(x_event, st, "flat", -1, t + frac * h)
-            events.append(Event(t + frac * h, kind, "sole on the surface"))
-        trial = plant.step(x_event, u, new, (1.0 - frac) * h) if frac < 1.0 else x_event
-        st = new
+            x, st = plant.impact(x, st, "flat", -1, t_event)
+            events.append(Event(t_event, "flat", "sole on the surface"))
+        done += frac * (1.0 - done)
+        if done >= 1.0:
+            trial = x
+            break
+    else:
+        trial = plant.step(x, u, st, (1.0 - done) * h)
     new_st = plant.transition(trial, u, st, t + h, events)
-    new_st.slid_total += plant.slide_increment(x, trial, st)
+    new_st.slid_total += plant.slide_increment(x_start, trial, st_start)
     return trial, new_st
+
+
+def _contact_crossing(plant: RigidPlant, st: RigidState):
+    """The test that a step made a new contact: any rim point below the surface (free), another one (edge)."""
+    if st.mode == "free":
+        return lambda y: plant.gaps(y).min() < 0.0
+    if st.mode == "edge":
+        others = np.arange(plant.rim.shape[0]) != st.point
+        return lambda y: plant.gaps(y)[others].min() < 0.0
+    return None

@@ -91,7 +91,7 @@ class Robot:
     def generalized_force(
         self, q: np.ndarray, z: np.ndarray, u: np.ndarray, f_ee: np.ndarray | None = None
     ) -> np.ndarray:
-        """Q: inputs, the compliance torque τ3 and the end-effector wrench mapped on z."""
+        """Q: inputs, the compliance torque τ3, the end stops and the end-effector wrench mapped on z."""
         return self._eval("generalized_force", q, z, u, self._wrench(q, f_ee))[0]
 
     def forward_dynamics(
@@ -100,7 +100,8 @@ class Robot:
         """ż from M ż + h = Q, Eqs. (3)–(7) without contact constraint.
 
         ``f_ee`` is a force (3) or a force and torque (6) on the end effector
-        at its contact point, inertial frame.
+        at its contact point, inertial frame.  ``Q`` carries the joints' end
+        stops (:meth:`end_stops`), which act only past a joint's travel.
         """
         return self._eval("forward_dynamics", q, z, u, self._wrench(q, f_ee))[0]
 
@@ -173,8 +174,15 @@ class Robot:
         return self._eval("kinetic_energy", q, z)[0][..., 0]
 
     def total_energy(self, q: np.ndarray, z: np.ndarray) -> np.ndarray:
-        """Kinetic energy plus the compliance spring's energy."""
+        """Kinetic energy plus the energy stored in the compliance spring and the end stops."""
         return self._eval("total_energy", q, z)[0][..., 0]
+
+    def end_stops(self, q: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The joints' end stops (``derive.end_stops``): generalized force Q (9), stored energy, dissipated power,
+        and each joint's depth past its travel ``[θ1, d, φ]`` (positive past the upper end, negative past the lower).
+        """
+        Q, energy, power, depth = self._eval("end_stops", q, z)
+        return Q, energy[..., 0], power[..., 0], depth
 
     # --------------------------------------------------------------- states
     @cached_property

@@ -13,6 +13,8 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from spacemanip.contact import Surface
 from spacemanip.params import SCHEMA, Params, _number, load_params, nonnegative, positive, read_default, read_toml
 
@@ -95,6 +97,48 @@ class Scenario:
         """Approach time at constant speed, then push, release and the time after."""
         approach = self.initial_gap / self.approach_speed
         return approach + self.push_duration + self.release_duration + self.after_release
+
+    @property
+    def longest_push(self) -> float:
+        """The longest ``push_duration`` the linear joint's stroke allows, predicted from momentum, s.
+
+        Once the foot is down, the surface's push ``F_d`` is the only force on
+        the robot along the normal.  Link 2 and the foot stay on the surface;
+        the main body and link 1 (``m_b``) approach at ``v_a`` and are pushed
+        back: ``x_b(t) = −v_a t + F_d t² / (2 m_b)``, then the release ramp
+        ``F_d (1 − τ/T_r)``.  The linear joint takes the part along its axis,
+        ``d(t) = d_0 + cos α · x_b(t)`` (``α`` between the arm and the normal),
+        and must stay inside ``link2.stroke`` through the push and the
+        release.  Returns ``inf`` when no push length reaches an end.  The
+        controller ends the push a little earlier (its travel margin); the
+        rotary joint and the impact at touchdown are left out.
+        """
+        p = self.params
+        m_b = p.main_body.mass + p.link1.mass
+        axis = np.array(p.link2.joint_axis)  # in the base frame, which starts level
+        cos_a = abs(float(axis @ self.surface.normal))
+        lo, hi = p.link2.stroke
+        d0, v, a, t_r = self.initial_extension, self.approach_speed, self.desired_force / m_b, self.release_duration
+
+        def inside(push: float) -> bool:
+            t = np.linspace(0.0, push, 400)
+            x = -v * t + 0.5 * a * t**2
+            x_end, v_end = x[-1], -v + a * push
+            tau = np.linspace(0.0, t_r, 100)
+            x_rel = x_end + v_end * tau + a * (tau**2 / 2 - tau**3 / (6 * t_r))
+            d = d0 + cos_a * np.concatenate([x, x_rel])
+            return bool(d.min() >= lo and d.max() <= hi)
+
+        if not inside(0.0):
+            return 0.0
+        top = 1e4
+        if inside(top):
+            return math.inf
+        low = 0.0
+        for _ in range(50):  # bisection to top / 2⁵⁰
+            mid = 0.5 * (low + top)
+            low, top = (mid, top) if inside(mid) else (low, mid)
+        return low
 
     def to_dict(self) -> dict[str, Any]:
         """Scenario keys in the file's units, and the robot parameters, for saving with a result."""

@@ -22,8 +22,19 @@ import numpy as np
 
 from derive import closed_loop
 from derive.closed_loop import N_RIM
+from derive.end_stops import JOINT_STOPS
 from spacemanip.contact import FrictionState
-from spacemanip.control import Command, Controller, Gains, Measurement, load_gains, paper_controller
+from spacemanip.control import (
+    Command,
+    Controller,
+    Gains,
+    Measurement,
+    check_travel_margins,
+    load_gains,
+    paper_controller,
+    release_travel,
+    travel_event,
+)
 from spacemanip.native import EVENTS_FULL, NEED_COMMAND, ClosedLoop, DriverError
 from spacemanip.robot import Robot
 from spacemanip.scenario import Scenario
@@ -71,6 +82,7 @@ class Result:
     events: list[Event]
     peak_force: float
     contact_impulse: np.ndarray  # ∫ (surface's force on the robot) dt, inertial
+    stop_peak: np.ndarray  # [θ1, d, φ]: the most each joint went past its travel (between samples too), ≥ 0
     final_contact_state: Any = None  # the contact's state at the end (anchors, modes): to restart or linearize
     metrics: dict[str, Any] = field(default_factory=dict)
 
@@ -155,10 +167,20 @@ def initial_state(robot: Robot, scenario: Scenario) -> tuple[np.ndarray, np.ndar
 
 
 def substeps_for(scenario: Scenario, robot: Robot, period: float) -> int:
-    """RK4 substeps per sensor period: the foot's contact mode ω = √(k/m_ee) resolved at ω h ≤ 0.3."""
+    """RK4 substeps per sensor period: the stiffest mode resolved at 1.5 ω h ≤ 0.3.
+
+    The modes: the foot on the surface, ω = √(k/m_ee), and each joint on its
+    end stop, ω = √(k_stop / m_j) with ``m_j = 1/(M⁻¹)_jj`` the joint's
+    free-floating inertia at the start.
+    """
     k = max(scenario.surface.stiffness, scenario.surface.tangential_stiffness)
-    omega = 1.5 * math.sqrt(k / robot.params.end_effector.mass)
-    return max(1, math.ceil(period * omega / 0.3))
+    omega = math.sqrt(k / robot.params.end_effector.mass)
+    q0, _ = initial_state(robot, scenario)
+    inverse_inertia = np.diag(np.linalg.inv(robot.mass_matrix(q0)))
+    for _, section, _, _, iz in JOINT_STOPS:
+        stiffness = getattr(robot.params, section).stop_stiffness
+        omega = max(omega, math.sqrt(stiffness * inverse_inertia[iz]))
+    return max(1, math.ceil(period * 1.5 * omega / 0.3))
 
 
 def surface_vector(scenario: Scenario, robot: Robot) -> np.ndarray:
@@ -188,6 +210,7 @@ def surface_vector(scenario: Scenario, robot: Robot) -> np.ndarray:
 
 def control_vector(scenario: Scenario, robot: Robot, gains: Gains) -> np.ndarray:
     """The generated ``paper_control``'s ``control`` input (``derive.closed_loop.CONTROL_LAYOUT``)."""
+    check_travel_margins(gains, robot.params)
     values = {k: float(v) for k, v in asdict(gains).items()}
     values.update(
         desired_force=scenario.desired_force,
@@ -198,6 +221,9 @@ def control_vector(scenario: Scenario, robot: Robot, gains: Gains) -> np.ndarray
         attitude_every=max(1, round(scenario.rates.manipulator / scenario.rates.attitude)),
         limits=[robot.params.link1.torque_limit, robot.params.link2.force_limit],
         base_torque_limit=robot.params.main_body.torque_limit,
+        travel=[*robot.params.link1.angle_limits, *robot.params.link2.stroke],
+        travel_margin=[gains.travel_rotary_margin, gains.travel_linear_margin],
+        release_travel=release_travel(scenario),
     )
     return np.hstack([np.atleast_1d(values[name]) for name, _ in closed_loop.CONTROL_LAYOUT])
 
@@ -395,6 +421,7 @@ def _simulate_compliant(
         events=events,
         peak=loop.sim.peak,
         foot=loop.rec_foot,
+        stop_peak=np.array(loop.sim.stop_peak),
     )
     f = np.array(loop.sim.fric)
     n, s = closed_loop.N_RIM, scenario.surface
@@ -417,9 +444,18 @@ def _events(logged: list[tuple[float, str, int]], phases: list[str]) -> list[Eve
             current = detail
         elif kind in ("slip", "stick"):
             out.append(Event(t, kind, f"rim point {detail}"))
+        elif kind in ("end stop", "end stop left"):
+            out.append(Event(t, kind, stop_detail(detail // 2, bool(detail % 2))))
+        elif kind == "exhausted":
+            out.append(Event(t, *travel_event(closed_loop.EXHAUSTED[detail])))
         else:
             out.append(Event(t, kind))
     return out
+
+
+def stop_detail(joint: int, upper: bool) -> str:
+    """An end-stop event's detail: which joint (``derive.end_stops.JOINT_STOPS``) and which end."""
+    return f"{JOINT_STOPS[joint][0]} joint, {'upper' if upper else 'lower'} end"
 
 
 def _drive(
@@ -444,6 +480,7 @@ def _drive(
         raw = np.asarray(cmd.u, dtype=float)
         if raw.shape != (5,) or not np.all(np.isfinite(raw)):
             raise SimulationDiverged(f"controller command at t={t:.4f} s is not 5 finite numbers: {raw}")
+        events.extend(Event(t, kind, detail) for kind, detail in cmd.events)
         if cmd.phase != phase:
             events.append(Event(t, "phase", f"{phase} → {cmd.phase}"))
             phase = cmd.phase
@@ -473,11 +510,15 @@ def _result(
     events,
     peak,
     foot=None,
+    stop_peak=None,
 ):
     """A :class:`Result` from the sampled histories (``x`` = [q, z, ∫ contact force]).
 
-    ``foot`` holds each sample's contact point and sole normal (computed from ``x`` when None).
+    ``foot`` holds each sample's contact point and sole normal (computed from ``x`` when None);
+    ``stop_peak`` the most each joint went past its travel (from the samples when None).
     """
+    if stop_peak is None:
+        stop_peak = np.abs(robot.end_stops(x[:, :10], x[:, 10:19])[3]).max(axis=0, initial=0.0)
     s = scenario.surface
     push = contact_force @ s.frame.T * np.array([-1.0, -1.0, 1.0])  # [along the fall line, lateral, into the surface]
     if foot is None:
@@ -506,6 +547,7 @@ def _result(
         events=events,
         peak_force=peak,
         contact_impulse=x[:, 19:22],
+        stop_peak=stop_peak,
     )
 
 
@@ -552,6 +594,7 @@ def _simulate_rigid(scenario: Scenario, controller: Controller, duration: float,
                 raise SimulationDiverged(f"controller command at t={t:.4f} s is not 5 finite numbers: {raw}")
             u = np.clip(raw, -limits, limits)
             saturated = bool(np.any(np.abs(raw) > limits))
+            events.extend(Event(t, kind, detail) for kind, detail in cmd.events)
             if cmd.phase != phase:
                 events.append(Event(t, "phase", f"{phase} → {cmd.phase}"))
                 phase = cmd.phase

@@ -48,6 +48,22 @@ def test_the_compiled_and_the_python_controller_paths_give_the_same_trajectory(o
     assert compiled.metrics["passed"]
 
 
+@pytest.mark.parametrize(
+    ("overrides", "kinds"),
+    [
+        ({"push_duration": 60.0}, {"stroke exhausted"}),  # the stroke ends the push early
+        ({"main_body.mass": 1e30}, {"stroke exhausted", "end stop"}),  # an immovable base drives d into its stop
+    ],
+)
+def test_both_paths_agree_when_the_travel_runs_out(overrides, kinds):
+    s = Scenario.paper(**overrides)
+    compiled = simulate(s)
+    python = simulate(s, controller=paper_controller())
+    _assert_same_run(compiled, python)
+    assert kinds <= {e.kind for e in compiled.events}
+    assert compiled.metrics["push_end_reason"] == "stroke exhausted (linear joint)"
+
+
 def test_the_aligned_specialization_is_the_general_model():
     """The functions specialized to the paper's geometry give the general functions' trajectory.
 

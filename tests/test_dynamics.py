@@ -143,8 +143,12 @@ def test_external_wrench_changes_momentum_by_its_impulse(robot):
     assert rel(H - H0, x[22:25]) < 1e-9
 
 
+ELASTIC_STOPS = {f"{joint}.stop_restitution": 1.0 for joint in ("link1", "link2", "compliance")}
+
+
 def test_energy_is_conserved_without_inputs_or_damping():
-    r = Robot(load_params(**{"compliance.damping": 0.0, "compliance.stiffness": 2.0}))
+    """The joints hit their stops on the way; elastic stops (restitution 1, λ = 0) store and return the energy."""
+    r = Robot(load_params(**{"compliance.damping": 0.0, "compliance.stiffness": 2.0, **ELASTIC_STOPS}))
     rng = np.random.default_rng(RNG_SEED + 6)
     q0, z0 = random_state(rng, scale=0.3)
     sol = _integrate(r, q0, z0, lambda t: np.zeros(5))

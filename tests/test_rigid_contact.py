@@ -67,6 +67,6 @@ def test_flat_contact_uses_the_generated_constrained_dynamics():
     twist = J @ z
     _, _, _, err = plant._rows(st, *robot.ee_pose(q), twist)
     a = -2 * 50.0 * twist - 50.0**2 * err
-    zdot2, wrench2 = plant.kkt(q, z, u, J, np.eye(6), np.eye(6), np.zeros(6), a)
+    zdot2, wrench2 = plant.kkt(q, z, u, J, J, a - robot.ee_bias_acceleration(q, z))
     assert np.allclose(zdot, zdot2, rtol=1e-8, atol=1e-10)
     assert np.allclose(wrench, wrench2, rtol=1e-8, atol=1e-10)

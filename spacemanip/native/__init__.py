@@ -14,6 +14,7 @@ import numpy as np
 
 from derive import closed_loop
 from derive.closed_loop import NFRIC, NX
+from derive.end_stops import JOINT_STOPS
 from spacemanip.backend import library
 
 DONE, NEED_COMMAND = 0, 1
@@ -25,7 +26,7 @@ FAILURES = {
     -4: "event buffer full",
     -5: "evaluation of a generated function failed",
 }
-EVENT_KINDS = ("touchdown", "lift-off", "slip", "stick", "phase")
+EVENT_KINDS = ("touchdown", "lift-off", "slip", "stick", "phase", "end stop", "end stop left", "exhausted")
 
 _D, _L, _P = ctypes.c_double, ctypes.c_longlong, ctypes.c_void_p
 
@@ -47,6 +48,7 @@ class Sim(ctypes.Structure):
         ("x_start", _D * NX),
         ("gap_start", _D),
         *((name, _D * 6) for name in ("reading", "wrench", "sensor_sum", "average", "foot")),
+        *((name, _D * len(JOINT_STOPS)) for name in ("stop_depth", "stop_peak")),
         *((name, _D) for name in ("gap", "peak", "fail_t", "fail_value")),
         *((name, _P) for name in ("rec_x", "rec_u", "rec_force", "rec_fric", "rec_foot", "rec_flags")),
         *((name, _P) for name in ("event_t", "event_kind", "event_detail", "iw", "w")),
@@ -57,9 +59,18 @@ class Sim(ctypes.Structure):
 def _checked_library() -> ctypes.CDLL:
     """The compiled library, once its driver is checked against this module's and derive's layouts."""
     lib = library()
-    layout = (ctypes.c_longlong * 6)()
+    expected = (
+        NX,
+        NFRIC,
+        closed_loop.TOUCHING,
+        closed_loop.SLIPPING,
+        closed_loop.SLID,
+        closed_loop.CSTATE_SIZE,
+        closed_loop.CSTATE_SIZE - 1,  # "exhausted", the layout's last entry
+        len(JOINT_STOPS),
+    )
+    layout = (ctypes.c_longlong * len(expected))()
     lib.sm_layout(layout)
-    expected = (NX, NFRIC, closed_loop.TOUCHING, closed_loop.SLIPPING, closed_loop.SLID, closed_loop.CSTATE_SIZE)
     if lib.sm_struct_size() != ctypes.sizeof(Sim) or tuple(layout) != expected:
         raise RuntimeError("closed_loop.c's sm_sim or layout differs from spacemanip.native and derive/closed_loop.py")
     lib.sm_run.argtypes = lib.sm_start.argtypes = [ctypes.POINTER(Sim)]

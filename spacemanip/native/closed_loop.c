@@ -24,12 +24,15 @@
 #define TOUCHING (2 * NRIM)
 #define SLIPPING (3 * NRIM)
 #define SLID (4 * NRIM)
-#define NCS 10
+#define NCS 12
+#define CS_EXHAUSTED 11 /* derive/closed_loop.py's CSTATE_LAYOUT: why the push ended early */
+#define NSTOPS 3        /* derive/end_stops.py's JOINT_STOPS: rotary, linear, hinge */
 #define BISECTIONS 24
 
 enum { SM_DONE = 0, SM_NEED_COMMAND = 1, SM_DIVERGED = -1, SM_TOO_DEEP = -2, SM_BAD_COMMAND = -3,
        SM_EVENTS_FULL = -4, SM_EVAL_FAILED = -5 };
-enum { EV_TOUCHDOWN = 0, EV_LIFTOFF = 1, EV_SLIP = 2, EV_STICK = 3, EV_PHASE = 4 };
+enum { EV_TOUCHDOWN = 0, EV_LIFTOFF = 1, EV_SLIP = 2, EV_STICK = 3, EV_PHASE = 4, EV_STOP = 5, EV_STOP_LEFT = 6,
+       EV_EXHAUSTED = 7 };
 
 /* Mirrored field by field by spacemanip.native.Sim (ctypes): keep the two in step. */
 typedef struct {
@@ -43,6 +46,7 @@ typedef struct {
   double x[NX], fric[NFRIC], cstate[NCS], u[5], raw[5];  /* x: the end of the pending substep */
   double x_start[NX], gap_start;                          /* its start (accepted), and the gap there */
   double reading[6], wrench[6], sensor_sum[6], average[6], foot[6];
+  double stop_depth[NSTOPS], stop_peak[NSTOPS];           /* each joint's depth past its travel: now, the run's most */
   double gap, peak, fail_t, fail_value;
   /* records, one row per sample 0..n_samples */
   double *rec_x, *rec_u, *rec_force, *rec_fric; /* 22, 5, 3 (contact force, inertial), 3 (touching, slipping, slid) */
@@ -65,6 +69,8 @@ void sm_layout(long long *out) {
   out[3] = SLIPPING;
   out[4] = SLID;
   out[5] = NCS;
+  out[6] = CS_EXHAUSTED;
+  out[7] = NSTOPS;
 }
 
 typedef int (*work_size_fn)(casadi_int *, casadi_int *, casadi_int *, casadi_int *);
@@ -94,7 +100,7 @@ static int substep(sm_sim *s, const double *x, const double *fric, double h, dou
 
 /* The contact update at x; with control_out, also the controller and the first substep (closed_loop_period). */
 typedef struct {
-  double fric[NFRIC], wrench[6], reading[6], gap, foot[6], cstate[NCS], raw[5], x_next[NX];
+  double fric[NFRIC], wrench[6], reading[6], gap, foot[6], stop_depth[NSTOPS], cstate[NCS], raw[5], x_next[NX];
 } accepted;
 
 /* The weight of each sensor sample in the average a control sample sees (the first sample stands alone). */
@@ -105,11 +111,12 @@ static int update(sm_sim *s, const double *x, const double *fric, int with_contr
   if (with_control) {
     const double scale = average_weight(s);
     const double *arg[10] = {x, fric, s->cstate, s->sensor_sum, &scale, &t, s->p, s->surface, s->control, &h};
-    double *res[8] = {out->fric, out->wrench, out->reading, &out->gap, out->foot, out->cstate, out->raw, out->x_next};
+    double *res[9] = {out->fric,       out->wrench, out->reading, &out->gap,   out->foot,
+                      out->stop_depth, out->cstate, out->raw,     out->x_next};
     return (s->aligned ? closed_loop_period_aligned : closed_loop_period)(arg, res, s->iw, s->w, 0);
   } else {
     const double *arg[4] = {x, fric, s->p, s->surface};
-    double *res[5] = {out->fric, out->wrench, out->reading, &out->gap, out->foot};
+    double *res[6] = {out->fric, out->wrench, out->reading, &out->gap, out->foot, out->stop_depth};
     return (s->aligned ? contact_update_aligned : contact_update)(arg, res, s->iw, s->w, 0);
   }
 }
@@ -130,6 +137,8 @@ int sm_start(sm_sim *s) {
   s->n_events = 0;
   s->peak = 0.0;
   memset(s->sensor_sum, 0, sizeof s->sensor_sum);
+  memset(s->stop_depth, 0, sizeof s->stop_depth);
+  memset(s->stop_peak, 0, sizeof s->stop_peak);
   return 0;
 }
 
@@ -194,6 +203,16 @@ static int accept(sm_sim *s, double t, double h, int with_control, accepted *a) 
   for (i = 0; i < NRIM; ++i) {
     int before = s->fric[SLIPPING + i] > 0.5, after = a->fric[SLIPPING + i] > 0.5;
     if (before != after && (rc = event(s, t, after ? EV_SLIP : EV_STICK, i))) return rc;
+  }
+  /* A joint entering or leaving an end stop: detail 2 j + (1 at the upper end). */
+  for (i = 0; i < NSTOPS; ++i) {
+    const double before = s->stop_depth[i], after = a->stop_depth[i];
+    if ((before != 0.0) != (after != 0.0)) {
+      const double depth = after != 0.0 ? after : before;
+      if ((rc = event(s, t, after != 0.0 ? EV_STOP : EV_STOP_LEFT, 2 * i + (depth > 0.0)))) return rc;
+    }
+    s->stop_depth[i] = after;
+    if (fabs(after) > s->stop_peak[i]) s->stop_peak[i] = fabs(after);
   }
   memcpy(s->fric, a->fric, sizeof a->fric);
   memcpy(s->wrench, a->wrench, sizeof a->wrench);
@@ -264,6 +283,9 @@ int sm_run(sm_sim *s) {
         for (i = 0; i < 6; ++i) s->average[i] = (s->sensor_sum[i] + s->reading[i]) * scale;
         memset(s->sensor_sum, 0, sizeof s->sensor_sum);
         if (s->external) return SM_NEED_COMMAND;
+        if (s->cstate[CS_EXHAUSTED] == 0.0 && a.cstate[CS_EXHAUSTED] != 0.0 &&
+            (rc = event(s, t, EV_EXHAUSTED, (long long)a.cstate[CS_EXHAUSTED])))
+          return rc;
         memcpy(s->cstate, a.cstate, sizeof a.cstate);
         if ((rc = apply_command(s, a.raw, t))) return rc;
         if ((long long)s->cstate[0] != s->phase) {
