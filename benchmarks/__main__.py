@@ -1,7 +1,9 @@
 """``make bench``: speed, side by side with baselines, all numbers from one run.
 
-1. The closed loop on the paper's case with a 30 s push (32.5 s simulated at
-   1 kHz): the compiled path (one generated call per control period, driven
+1. The closed loop on the paper's case with a 30 s push asked for (32.5 s
+   simulated at 1 kHz; the stroke ends the push at 6.7 s, ``stroke exhausted``,
+   and the loop runs on through the release, the retract and free flight):
+   the compiled path (one generated call per control period, driven
    from C), the Python-controller path (the same plant, the controller called
    from Python each period) and a naive baseline (``benchmarks/naive.py``:
    sympy Kane + ``lambdify`` + ``solve_ivp``); wall time, real-time factor,
