@@ -34,6 +34,10 @@ def test_default_gains_pass_the_check_and_the_report_lets_anyone_recompute(tmp_p
     assert code == 0, capsys.readouterr().out
     data = json.loads(report.read_text())
     assert data["passed"] is True and data["hierarchy"]["attitude_below_force_over_10"]
+    # The operating points push with every joint well inside its travel: no stop is near the linearization.
+    assert data["travel_notes"] == []
+    assert all(p["travel_left"]["linear_m"] > 0.01 and p["travel_left"]["rotary_deg"] > 2 for p in data["grid"])
+    assert "the stops play no part in these loops" in capsys.readouterr().out
     for point in data["grid"]:
         for loop in ("force", "attitude"):
             entry = point[loop]
@@ -46,3 +50,14 @@ def test_default_gains_pass_the_check_and_the_report_lets_anyone_recompute(tmp_p
             L = complex((C @ np.linalg.solve(z * np.eye(A.shape[0]) - A, B) + D)[0, 0])
             assert abs(L) == pytest.approx(1.0, abs=1e-2)
             assert 180.0 + np.degrees(np.angle(L)) == pytest.approx(entry["pm_deg"], abs=0.5)
+
+
+def test_the_report_says_when_an_operating_point_is_within_a_stops_margin():
+    from gain_design.synthesis import Design, GridPoint, Specs, travel_notes
+    from spacemanip.control import load_gains
+
+    near = GridPoint(1e6, 0.3, None, None, None, None, travel_left=(0.5, 0.004))  # 4 mm from the stroke's end
+    far = GridPoint(1e2, 0.3, None, None, None, None, travel_left=(0.5, 0.1))
+    d = Design(load_gains(), Specs(), [near, far], {}, {}, {}, [])
+    (note,) = travel_notes(d)
+    assert note.startswith("k = 1e+06 N/m, e = 0.3: the linear joint is 0.004 m from its stop")
