@@ -20,7 +20,8 @@ from scipy.spatial.transform import Rotation
 from spacemanip.control import Measurement, paper_controller
 from spacemanip.robot import Robot
 from spacemanip.scenario import Scenario
-from spacemanip.simulation import N_RIM, initial_state, rim_offsets
+from spacemanip.contact import rim_offsets
+from spacemanip.layout import N_RIM
 
 
 @dataclass
@@ -57,7 +58,7 @@ def run_naive(scenario: Scenario, kane, rtol: float = 1e-6, atol: float = 1e-9) 
     limits = np.array(
         [robot.params.main_body.torque_limit] * 3 + [robot.params.link1.torque_limit, robot.params.link2.force_limit]
     )
-    q0, z0 = initial_state(robot, scenario)
+    q0, z0 = scenario.initial_state(robot)
     controller = paper_controller()
     controller.reset(robot, scenario, q0)
     y = np.concatenate([kane.state_from_quaternion_model(q0), z0])

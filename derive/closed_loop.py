@@ -4,96 +4,42 @@ These are the one home of the compliant contact law and of the controller
 that the compiled simulation runs (:mod:`spacemanip.simulation` drives them
 from C, ``spacemanip/native/closed_loop.c``).  Vectors the C driver passes:
 
-- ``x`` (22): ``[q (10), z (9), ∫ contact force dt (3, inertial)]``;
-- ``fric`` (40): per rim point, its anchor (8×2: coordinates along the fall
-  line and across the slope), touching, slipping (0/1) and path length slid;
-- ``surface`` (16): :data:`SURFACE_LAYOUT`; ``control`` (22):
-  :data:`CONTROL_LAYOUT`; ``cstate`` (10): :data:`CSTATE_LAYOUT`.
+``x``, ``fric``, ``surface``, ``control``, ``cstate`` and ``loop``, laid
+out as :mod:`derive.layouts` says (``STATE_LAYOUT``, ``FRIC_LAYOUT``, …).
 
 The contact is computed in the surface's frame (normal, fall line, lateral):
 a rim point is ``(gap, x1, x2)``, its anchor ``(a1, a2)``, and the foot's
 wrench is summed there, which costs about half of doing it in 3D per point.
 
 Every law is written for SX, branch-free (``if_else``), so that the same
-expression is the simulation's and the linearization's (:mod:`spacemanip.linearization`).
+expression is the simulation's, the Python controller's (``paper_control``,
+evaluated by :class:`spacemanip.control.PaperController`) and the
+linearization's (:mod:`gain_design.linearization`, which opens one loop at a
+time by the ``loop`` argument).
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 
 import casadi as ca
 
+from derive.layouts import (
+    CONTROL_LAYOUT,
+    CSTATE_LAYOUT,
+    FRIC_LAYOUT,
+    LOOP_LAYOUT,
+    NFRIC,
+    NX,
+    SURFACE_LAYOUT,
+    offsets,
+    rim_angles,
+    size,
+)
 from derive.to_casadi import named_function, unpack
 
-N_RIM = 8  # points on the foot's rim: with 4, the centre line lands at once and the load jumps (1.27 F_d at 1e5 N/m)
-NX = 22
-NFRIC = 5 * N_RIM
-TOUCHING, SLIPPING, SLID = 2 * N_RIM, 3 * N_RIM, 4 * N_RIM  # offsets in fric
-
-SURFACE_LAYOUT = (
-    ("normal", 3),  # outward unit normal, inertial
-    ("fall_line", 3),  # unit tangent downhill, inertial
-    ("lateral", 3),  # unit tangent across the slope
-    ("offset", 1),  # normal · (a point of the plane)
-    ("stiffness", 1),  # N/m per rim point
-    ("damping", 1),  # Hunt–Crossley λ per rim point, N s/m²
-    ("friction", 1),  # Coulomb μ
-    ("tangential_stiffness", 1),  # N/m per rim point
-    ("tangential_damping", 1),  # N s/m per rim point
-    ("radius", 1),  # the sole's radius, m
-)
-CONTROL_LAYOUT = (
-    ("normal_kp", 1),
-    ("normal_ki", 1),
-    ("tangential_kp", 1),
-    ("tangential_ki", 1),
-    ("normal_damping", 1),
-    ("tangential_damping", 1),
-    ("hold_linear_kp", 1),
-    ("hold_linear_kd", 1),
-    ("hold_rotary_kp", 1),
-    ("hold_rotary_kd", 1),
-    ("attitude_kp", 1),
-    ("attitude_kd", 1),
-    ("attitude_push_feedforward", 1),  # 0 or 1
-    ("desired_force", 1),
-    ("touchdown_force", 1),
-    ("push_duration", 1),
-    ("release_duration", 1),
-    ("period", 1),  # the manipulator's period, s
-    ("attitude_every", 1),  # manipulator periods per attitude period
-    ("limits", 2),  # |τ1|, |f2| of the actuators
-    ("base_torque_limit", 1),  # |τ0| per axis
-    ("travel", 4),  # θ1's and d's travel: [θ1 lo, θ1 hi, d lo, d hi]
-    ("travel_margin", 2),  # rotary (rad), linear (m): the push ends this far (plus the release's run) from an end
-    ("release_travel", 1),  # m the base's recession under the release ramp adds to the linear joint's extension
-)
-CSTATE_LAYOUT = (
-    ("phase", 1),  # 0 approach, 1 push, 2 release, 3 retract
-    ("touchdown_time", 1),
-    ("hold", 2),  # θ1, d held outside force control
-    ("integral", 2),  # ∫(Fs − Fd) dt: tangential, normal
-    ("tau0", 3),  # the attitude command, held between attitude samples
-    ("count", 1),  # manipulator samples so far
-    ("push_length", 1),  # s the push lasts: push_duration, or shorter when the travel ran out
-    ("exhausted", 1),  # why the push ended early: 0 it did not, 1 rotary travel, 2 linear stroke
-)
-CONTROL_SIZE = sum(n for _, n in CONTROL_LAYOUT)
-CSTATE_SIZE = sum(n for _, n in CSTATE_LAYOUT)
-PHASES = ("approach", "push", "release", "retract")
-EXHAUSTED = ("", "rotary", "linear")  # by the code in cstate's "exhausted"
+TOUCHING, SLIPPING, SLID = (offsets(FRIC_LAYOUT)[k] for k in ("touching", "slipping", "slid"))
 RETRACT_STROKE = 0.03  # m the linear joint pulls back after the release
-
-
-def _size(layout) -> int:
-    return sum(n for _, n in layout)
-
-
-def rim_angles() -> list[tuple[float, float]]:
-    """(cos, sin) of the ``N_RIM`` points evenly on the rim of the foot's sole (a disc)."""
-    return [(math.cos(2 * math.pi * i / N_RIM), math.sin(2 * math.pi * i / N_RIM)) for i in range(N_RIM)]
 
 
 def _norm(v: ca.SX) -> ca.SX:
@@ -244,17 +190,23 @@ def retract_target(d, travel, margin):
     return ca.fmin(ca.fmax(d - RETRACT_STROKE, travel[2] + margin[1]), travel[3] - margin[1])
 
 
-def paper_control(cstate, t, q, z, reading, control, p, ee_pose, ee_jacobian) -> tuple[ca.SX, ca.SX]:
-    """One sample of the hierarchical controller of Fig. 2 (as :class:`spacemanip.control.PaperController`).
+def paper_control(cstate, t, q, z, reading, control, p, ee_pose, ee_jacobian, loop=None) -> tuple[ca.SX, ca.SX]:
+    """One sample of the hierarchical controller of Fig. 2 (:class:`spacemanip.control.PaperController`).
 
     Returns the controller's next state and the raw command ``u`` (before the
     actuators' saturation).  Force control: Eq. (9) ``[τ1, f2] = Jᵀ w`` with
     ``w = −Kp (Fs − Fd) − Ki ∫(Fs − Fd) − B v_c`` in the foot's
     tangential/normal frame (Eq. 8 is its linear-joint row); attitude: Eq. (12)
     with Eq. (13)'s push moment fed forward, every ``attitude_every`` samples.
+    Phases: approach (hold), push from touchdown, release (the force ramps
+    down) after ``push_duration`` or as soon as a joint's travel would run
+    out (:func:`travel_left`), retract.  ``loop`` (``LOOP_LAYOUT``; none: the
+    closed loop) injects a command and leaves out a law, for the linearization.
     """
     g = unpack(CONTROL_LAYOUT, control)
     c = unpack(CSTATE_LAYOUT, cstate)
+    lp = unpack(LOOP_LAYOUT, ca.DM.zeros(size(LOOP_LAYOUT)) if loop is None else loop)
+    closed = 1 - lp["open"]
     pos, R3 = ee_pose(q, p)
     force_on_ee = R3 @ reading[0:3]
     normal, tangent = R3[:, 2], R3[:, 0]  # the sole, aligned with the surface by the compliance
@@ -285,6 +237,7 @@ def paper_control(cstate, t, q, z, reading, control, p, ee_pose, ee_jacobian) ->
     error = ca.vertcat(ft, fn - fd)
     w = -ca.vertcat(g["tangential_kp"], g["normal_kp"]) * error
     w -= ca.vertcat(g["tangential_ki"], g["normal_ki"]) * integral
+    w = ca.vertcat(w[0], closed[0] * w[1] + lp["inject"][0])
     J_ee = ee_jacobian(q, p)[:3, :]
     v_c = J_ee @ z
     v_n = ca.dot(normal, v_c) * normal
@@ -300,6 +253,7 @@ def paper_control(cstate, t, q, z, reading, control, p, ee_pose, ee_jacobian) ->
     joint = ca.if_else(forcing, force_joint, hold_joint)
 
     tau = -g["attitude_kp"] * attitude_error(q[3:7]) - g["attitude_kd"] * z[4:7]
+    tau = ca.vertcat(tau[0], closed[1] * tau[1] + lp["inject"][1], tau[2])
     moment = ca.cross(pos - q[0:3], force_on_ee) + R3 @ reading[3:6]
     tau -= g["attitude_push_feedforward"] * (base_rotation(q[3:7]).T @ moment)
     tau0 = ca.if_else(ca.fmod(c["count"], g["attitude_every"]) == 0, tau, c["tau0"])
@@ -356,9 +310,9 @@ def _closed_loop_functions(fns: dict[str, ca.Function], geometry: Callable, suff
     u = ca.SX.sym("u", 5)
     p_in = ca.SX.sym("p", fns["ee_pose"].size1_in(1))
     p = geometry(p_in)
-    surface = ca.SX.sym("surface", _size(SURFACE_LAYOUT))
-    control = ca.SX.sym("control", _size(CONTROL_LAYOUT))
-    cstate = ca.SX.sym("cstate", _size(CSTATE_LAYOUT))
+    surface = ca.SX.sym("surface", size(SURFACE_LAYOUT))
+    control = ca.SX.sym("control", size(CONTROL_LAYOUT))
+    cstate = ca.SX.sym("cstate", size(CSTATE_LAYOUT))
     h = ca.SX.sym("h")
     t = ca.SX.sym("t")
     s = unpack(SURFACE_LAYOUT, surface)
@@ -395,7 +349,12 @@ def _closed_loop_functions(fns: dict[str, ca.Function], geometry: Callable, suff
 
     Ix, Ifr, Ip, Is = ("x", x), ("fric", fric), ("p", p_in), ("surface", surface)
     Ich = [("control", control), ("h", h)]
+    # The controller alone, for a Python-side caller and the linearization (which opens loops by ``loop``).
+    q_in, z_in, reading, loop = ca.SX.sym("q", 10), ca.SX.sym("z", 9), ca.SX.sym("reading", 6), ca.SX.sym("loop", 4)
+    cs_alone, u_alone = paper_control(cstate, t, q_in, z_in, reading, control, p, ee_pose, ee_jacobian, loop)
+    controller = [("cstate", cstate), ("t", t), ("q", q_in), ("z", z_in), ("reading", reading), ("control", control)]
     return [
+        F("paper_control", [*controller, Ip, ("loop", loop)], [("cstate_next", cs_alone), ("u_raw", u_alone)]),
         F("closed_loop_substep", [Ix, Ifr, ("u", u), Ip, Is, ("h", h)], [("x_next", substep(x, fric, u))]),
         F("contact_update", [Ix, Ifr, Ip, Is], update),
         F(

@@ -16,7 +16,8 @@ from pathlib import Path
 import casadi as ca
 import sympy as sp
 
-from derive.closed_loop import aligned_entries, build_closed_loop
+from derive import layouts
+from derive.closed_loop import aligned_entries, attitude_error, build_closed_loop
 from derive.dynamics import Dynamics, bias, build_dynamics
 from derive.end_stops import end_stops
 from derive.model import Model, build_model
@@ -68,6 +69,7 @@ def build_functions(m: Model, d: Dynamics) -> list[ca.Function]:
     u = ca.SX.sym("u", len(INPUTS))
     p = ca.SX.sym("p", s.p.rows)
     f_ee = ca.SX.sym("f_ee", 6)
+    quat = ca.SX.sym("quat", 4)
     a_ref = ca.SX.sym("a_ref", 6)
     leaves = {**dict(zip(s.q, ca.vertsplit(q))), **dict(zip(s.z, ca.vertsplit(z)))}
     leaves.update(zip(s.u, ca.vertsplit(u)))
@@ -138,6 +140,7 @@ def build_functions(m: Model, d: Dynamics) -> list[ca.Function]:
         F("ee_pose", [Iq, Ip], [("position", sx(m.contact_position)), ("rotation", rot3)]),
         F("ee_jacobian", [Iq, Ip], [("J", Jee)]),
         F("ee_bias_acceleration", [Iq, Iz, Ip], [("Jdot_z", Jdz)]),
+        F("attitude_error", [("quat", quat)], [("theta", attitude_error(quat))]),
         F("force_loop_reduction", [Iq, Iz, ("zdot", zd), Ip], [("K44", K44), ("h1", h1), ("J", J_rot)]),
         F("attitude_loop_reduction", [Iq, Iz, ("zdot", zd), Ip], [("K33", K33), ("h2", h2), ("push_map", push_map)]),
     ]
@@ -224,6 +227,7 @@ def write_generated(out_dir: Path) -> dict:
             )
     for f in functions:
         (tmp / f"{f.name()}.casadi").write_text(f.serialize(), encoding="utf-8")
+    (tmp / "closed_loop_layout.h").write_text(layouts.c_header(), encoding="utf-8")
 
     files = sorted(p.name for p in tmp.iterdir())
     manifest = {
@@ -236,6 +240,7 @@ def write_generated(out_dir: Path) -> dict:
         "inputs": list(INPUTS),
         "parameters": [{"name": n, "size": k} for n, k in PARAMETER_LAYOUT],
         "aligned_geometry": [[i, v] for i, v in aligned_entries(PARAMETER_LAYOUT)],
+        "closed_loop": layouts.manifest_entry(),
         "functions": {
             f.name(): {
                 "inputs": [[n, list(sh)] for n, sh in signature(f).inputs],

@@ -13,8 +13,8 @@ from dataclasses import dataclass
 import control as ct
 import numpy as np
 
-from spacemanip.control import Gains
-from spacemanip.linearization import LinearLoop
+from gain_design.linearization import LinearLoop
+from spacemanip.gains import Gains
 
 
 def pi_controller(kp: float, ki: float, dt: float) -> ct.StateSpace:
@@ -34,23 +34,120 @@ def delay(samples: int, dt: float) -> ct.StateSpace:
     return ct.ss(A, B, C, [[0.0]], dt)
 
 
-def plant(loop: LinearLoop) -> ct.StateSpace:
-    """A :class:`~spacemanip.linearization.LinearLoop` as a python-control system."""
-    return ct.ss(loop.A, loop.B, loop.C, loop.D, loop.dt)
+def plant(loop: LinearLoop, name: str = "plant") -> ct.StateSpace:
+    """A :class:`~gain_design.linearization.LinearLoop` as a python-control system, inputs, outputs and states named."""
+    return ct.ss(
+        loop.A,
+        loop.B,
+        loop.C,
+        loop.D,
+        loop.dt,
+        inputs=list(loop.inputs),
+        outputs=list(loop.outputs),
+        states=list(loop.states),
+        name=name,
+    )
+
+
+def _labels(P: ct.StateSpace, prefix: str) -> list[str]:
+    """State names of ``P`` where it has them (python-control numbers the states of a product)."""
+    named = P.state_labels if not P.state_labels[0].startswith("x[") else [f"{prefix}_x[{i}]" for i in range(P.nstates)]
+    return list(named)
 
 
 def force_loop(P: ct.StateSpace, gains: Gains, sensor_delay: int = 0) -> ct.StateSpace:
-    """``L(z) = C_PI(z) z^-d P(z)`` for the normal force (P: commanded push w_n → measured F_n)."""
+    """``L(z) = C_PI(z) z^-d P(z)`` for the normal force (P: commanded push w_n → measured F_n).
+
+    Named: input ``w_n`` (the loop broken at the plant input), output
+    ``w_n_fb`` (what the PI of the measured force feeds back), states the
+    plant's, the sensor delay's and the PI's integrator.
+    """
     dt = P.dt
-    return pi_controller(gains.normal_kp, gains.normal_ki, dt) * delay(sensor_delay, dt) * P
+    L = pi_controller(gains.normal_kp, gains.normal_ki, dt) * delay(sensor_delay, dt) * P
+    states = [*_labels(P, "plant"), *(f"sensor_delay[{i}]" for i in range(sensor_delay)), "pi_integral"]
+    L.update_names(inputs=["w_n"], outputs=["w_n_fb"], states=states, name="force_loop")
+    return L
 
 
 def attitude_loop(P: ct.StateSpace, gains: Gains, sensor_delay: int = 0) -> ct.StateSpace:
-    """``L(z) = [KPθ, KDθ] z^-d P(z)`` for Eq. (12) (P: base torque → attitude error and rate)."""
+    """``L(z) = [KPθ, KDθ] z^-d P(z)`` for Eq. (12) (P: base torque → attitude error and rate).
+
+    Named: input ``tau0_y``, output ``tau0_y_fb`` (the PD's torque from the
+    measured attitude error and rate), states the plant's and the delays'.
+    """
     dt = P.dt
     pd = ct.ss([], [], [], [[gains.attitude_kp, gains.attitude_kd]], dt)
     d = delay(sensor_delay, dt)
-    return pd * ct.append(d, d) * P
+    L = pd * ct.append(d, d) * P
+    delays = [f"{y}_delay[{i}]" for y in ("theta_y", "omega_y") for i in range(sensor_delay)]
+    L.update_names(
+        inputs=["tau0_y"], outputs=["tau0_y_fb"], states=[*_labels(P, "plant"), *delays], name="attitude_loop"
+    )
+    return L
+
+
+def valid_band(scenario, loop: str) -> tuple[float, float]:
+    """rad/s where a loop's linearization means something: from the push's length to the loop's Nyquist rate.
+
+    Below ``2π/T_push`` (force) or ``π/T_push`` (attitude: its crossover sits
+    lower) the push is over before a cycle is; there the free-floating base's
+    drift (modes at z ≈ 1: the base receding under the push, its lever arm
+    changing) dominates the state-space model, and python-control's margins of
+    the whole state space find crossings there that mean nothing.  Give
+    python-control :func:`loop_frd` instead: the loop over this band.
+    """
+    rate = scenario.rates.manipulator if loop == "force" else scenario.rates.attitude
+    low = (2.0 if loop == "force" else 1.0) * math.pi / scenario.push_duration
+    return low, math.pi * rate
+
+
+def loop_frd(L: ct.StateSpace, band: tuple[float, float], n: int = 3000) -> ct.FrequencyResponseData:
+    """``L`` as a python-control FRD over ``band``, log-spaced up to the Nyquist frequency π/T and one point past it.
+
+    Past π/T a discrete loop's response is the mirror image of the one just
+    below (complex conjugate), so python-control's interpolation sees a phase
+    crossover at π/T itself (a pure delay's) that a grid stopping there misses.
+    """
+    top = np.pi / L.dt
+    omega = np.logspace(np.log10(band[0]), np.log10(min(band[1], top)), n)
+    if band[1] >= top:
+        omega = np.append(omega, top * 1.0005)
+    return ct.frd(L, omega)
+
+
+def linear_loops(scenario, gains: Gains | None = None, sensor_delay: int = 0) -> dict[str, ct.StateSpace]:
+    """The report's loops for one surface, as named python-control systems.
+
+    Parameters
+    ----------
+    scenario
+        The case (its surface, rates and push); the loops are linearized at a
+        pushing state of its nonlinear run (:func:`gain_design.linearization.operating_point`).
+    gains
+        The controller's gains (``data/gains.toml`` when None).
+    sensor_delay
+        Whole samples of force-sensor delay in the loops.
+
+    Returns
+    -------
+    dict
+        ``force`` and ``attitude``: the open loops ``L(z)`` broken at the
+        plant input (negative feedback: ``ct.feedback(L)`` is the closed
+        loop); ``force_plant`` and ``attitude_plant``: the plants alone.
+        Margins: ``ct.stability_margins(loop_frd(L, valid_band(scenario, name)))``.
+    """
+    from gain_design.linearization import linearize, operating_point
+    from spacemanip.gains import load_gains
+
+    gains = gains if gains is not None else load_gains()
+    lin = linearize(operating_point(scenario, gains))
+    Pf, Pa = plant(lin["force"], "force_plant"), plant(lin["attitude"], "attitude_plant")
+    return {
+        "force": force_loop(Pf, gains, sensor_delay),
+        "attitude": attitude_loop(Pa, gains, sensor_delay),
+        "force_plant": Pf,
+        "attitude_plant": Pa,
+    }
 
 
 def paper_force_plant(dt: float) -> ct.StateSpace:
@@ -89,7 +186,7 @@ class Margins:
 
 
 def frequencies(dt: float, w_min: float, n: int = 3000) -> np.ndarray:
-    """A log grid from ``w_min`` to the Nyquist frequency π/dt."""
+    """A log grid from ``w_min`` to (just short of) the Nyquist frequency π/dt, for plots."""
     return np.logspace(np.log10(w_min), np.log10(np.pi / dt * 0.999), n)
 
 
@@ -103,13 +200,7 @@ def margins(L: ct.StateSpace, w_min: float, drift_rate: float = 0.0) -> Margins:
     """
     if not np.all(np.isfinite(L.A)):  # a lifted inner loop that was unstable already
         return Margins(-math.inf, -math.inf, 0.0, math.nan, math.nan, False, np.array([math.inf]))
-    om = frequencies(L.dt, w_min)
-    gm, pm, _, wpc, wgc, _ = ct.stability_margins(ct.frd(L, om))
-    # The grid stops short of π/T; a phase crossover exactly there (a pure delay's) is checked apart.
-    at_nyquist = complex(np.squeeze(L(-1.0)))
-    if at_nyquist.real < 0 and abs(at_nyquist.imag) <= 1e-9 * max(abs(at_nyquist), 1e-300):
-        if not np.isfinite(gm) or -1.0 / at_nyquist.real < gm:
-            gm, wpc = -1.0 / at_nyquist.real, np.pi / L.dt
+    gm, pm, _, wpc, wgc, _ = ct.stability_margins(loop_frd(L, (w_min, np.pi / L.dt)))
     gm_db = float(20 * np.log10(gm)) if np.isfinite(gm) and gm > 0 else float("inf")
     pm = float(pm) if np.isfinite(pm) else float("inf")
     wgc = float(wgc) if np.isfinite(wgc) else float("nan")

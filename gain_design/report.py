@@ -10,7 +10,14 @@ from pathlib import Path
 
 import numpy as np
 
-from gain_design.loops import attitude_loop, force_loop, frequencies, paper_attitude_plant, paper_force_plant
+from gain_design.loops import (
+    attitude_loop,
+    force_loop,
+    loop_frd,
+    paper_attitude_plant,
+    paper_force_plant,
+    valid_band,
+)
 from gain_design.synthesis import Design, report_dict
 
 
@@ -100,17 +107,17 @@ def write_json(d: Design, path: Path) -> None:
     _atomic_write(path, json.dumps(clean(report_dict(d)), indent=1) + "\n")
 
 
-def _response(L, w):
-    A, B, C, D = L.A, L.B, L.C, L.D
-    n = A.shape[0]
-    return np.array([complex((C @ np.linalg.solve(np.exp(1j * x * L.dt) * np.eye(n) - A, B) + D)[0, 0]) for x in w])
+def write_plots(d: Design, folder: Path, inertia: float, scenario) -> list[Path]:
+    """Bode and Nyquist plots of both loops at every grid point beside the paper's reduced models.
 
-
-def write_plots(d: Design, folder: Path, inertia: float, w_min: float) -> list[Path]:
-    """Bode and Nyquist plots of both loops at every grid point, beside the paper's reduced models."""
+    Drawn by python-control (``bode_plot`` with the margins marked,
+    ``nyquist_plot`` with the negative frequencies mirrored and arrows) from
+    each loop's response over its valid band (:func:`gain_design.loops.valid_band`).
+    """
     import matplotlib
 
     matplotlib.use("Agg", force=False)
+    import control as ct
     import matplotlib.pyplot as plt
 
     folder = Path(folder)
@@ -124,36 +131,29 @@ def write_plots(d: Design, folder: Path, inertia: float, w_min: float) -> list[P
             if name == "force"
             else attitude_loop(paper_attitude_plant(inertia, dt), d.gains, d.specs.sensor_delay)
         )
-        # The analysis band: below it the push is over (see gain_design.synthesis).
-        w = frequencies(dt, (1.0 if name == "force" else 0.5) * w_min, 800)
-        fig, ax = plt.subplots(2, 1, figsize=(8, 7), sharex=True)
-        fig2, ax2 = plt.subplots(figsize=(6, 6))
-        for label, L in [*loops, ("paper model", paper)]:
-            r = _response(L, w)
-            style = {"color": "k", "ls": "--", "lw": 1.5} if label == "paper model" else {"lw": 1.0}
-            ax[0].semilogx(w, 20 * np.log10(np.abs(r)), label=label, **style)
-            phase = np.degrees(np.unwrap(np.angle(r)))
-            phase -= 360.0 * np.round((phase[len(w) // 4] + 90.0) / 360.0)  # one branch for every curve
-            ax[1].semilogx(w, phase, **style)
-            ax2.plot(r.real, r.imag, label=label, **style)
-        ax[0].axhline(0, color="grey", lw=0.5)
-        ax[1].axhline(-180, color="grey", lw=0.5)
-        ax[0].set_ylabel("|L| [dB]")
-        ax[1].set_ylabel("phase [deg]")
-        ax[1].set_xlabel("frequency [rad/s]")
-        ax[0].set_title(f"Bode: {name} loop broken at the plant input (exact linearization vs paper)")
-        ax[0].legend(fontsize=7)
-        for a in ax:
-            a.grid(alpha=0.3, which="both")
-        fig.tight_layout()
-        ax2.plot([-1], [0], "r+", ms=12)
+        band = valid_band(scenario, name)
+        named = [*loops, ("paper model", paper)]
+        responses = []
+        for label, L in named:
+            frd = loop_frd(L, band, 800)
+            frd.sysname = label
+            responses.append(frd)
+        plt.figure(figsize=(8, 7))
+        ct.bode_plot(responses, display_margins=True, title=f"Bode: {name} loop broken at the plant input")
+        fig = plt.gcf()
+        fig2 = plt.figure(figsize=(7, 7))
+        ct.nyquist_plot(
+            [L for _, L in named],
+            omega=np.logspace(np.log10(band[0]), np.log10(0.999 * math.pi / dt), 800),
+            warn_encirclements=False,
+            warn_nyquist=False,
+            label=[label for label, _ in named],
+            title=f"Nyquist: {name} loop (dashed: negative frequencies)",
+        )
+        ax2 = fig2.axes[0]
         ax2.set_xlim(-2, 2)
         ax2.set_ylim(-2, 2)
         ax2.set_aspect("equal")
-        ax2.grid(alpha=0.3)
-        ax2.set_title(f"Nyquist: {name} loop")
-        ax2.legend(fontsize=7)
-        fig2.tight_layout()
         for f, fname in ((fig, f"bode_{name}.png"), (fig2, f"nyquist_{name}.png")):
             f.savefig(folder / fname, dpi=110)
             plt.close(f)

@@ -16,6 +16,7 @@ from typing import Any
 import control as ct
 import numpy as np
 
+from gain_design.linearization import linearize, operating_point
 from gain_design.loops import (
     Margins,
     attitude_loop,
@@ -25,8 +26,7 @@ from gain_design.loops import (
     paper_force_plant,
     plant,
 )
-from spacemanip.control import Gains
-from spacemanip.linearization import linear_loops, operating_point
+from spacemanip.gains import Gains
 from spacemanip.scenario import Scenario
 
 
@@ -138,7 +138,7 @@ def design(scenario: Scenario, base: Gains, specs: Specs, choose: bool = True) -
                 scenario.surface, stiffness=float(k), tangential_stiffness=ratio * float(k), restitution=e
             )
             op = operating_point(replace(scenario, surface=surface), base)
-            lin = linear_loops(op)
+            lin = linearize(op)
             plants.append((float(k), e, plant(lin["force"]), plant(lin["attitude"]), travel_left(op)))
     op = operating_point(scenario, base)
 
@@ -342,6 +342,7 @@ def format_report(d: Design) -> str:
     for p in d.points:
         lines.append(f"{p.stiffness:>9.3g} {p.restitution:>4.2g} | {cols(p.force)} |    {cols(p.attitude)}")
     lines.append(f"{'paper':>9} {'':>4} | {cols(d.paper['force'])} |    {cols(d.paper['attitude'])}")
+    lines.append("  (paper: Eq. 11 as P(z) = z⁻¹, the rigid limit; Eq. 14 as 1/(K33 s²) with the hold)")
     notes = travel_notes(d)
     closest = min(math.degrees(p.travel_left[0]) for p in d.points), min(p.travel_left[1] for p in d.points)
     lines.append(
@@ -350,7 +351,6 @@ def format_report(d: Design) -> str:
         if not notes
         else "  travel: " + "\n  travel: ".join(notes)
     )
-    lines.append("  (paper: Eq. 11 as P(z) = z⁻¹, the rigid limit; Eq. 14 as 1/(K33 s²) with the hold)")
     worst = min(p.force.gm_db for p in d.points)
     best = max(p.force.gm_db for p in d.points)
     lines.append(

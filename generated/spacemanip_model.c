@@ -44,6 +44,9 @@ extern "C" {
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f20 CASADI_PREFIX(f20)
 #define casadi_f21 CASADI_PREFIX(f21)
+#define casadi_f22 CASADI_PREFIX(f22)
+#define casadi_f23 CASADI_PREFIX(f23)
+#define casadi_f24 CASADI_PREFIX(f24)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
 #define casadi_f5 CASADI_PREFIX(f5)
@@ -61,6 +64,7 @@ extern "C" {
 #define casadi_s12 CASADI_PREFIX(s12)
 #define casadi_s13 CASADI_PREFIX(s13)
 #define casadi_s14 CASADI_PREFIX(s14)
+#define casadi_s15 CASADI_PREFIX(s15)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
@@ -134,11 +138,12 @@ static const casadi_int casadi_s6[3] = {3, 1, 1};
 static const casadi_int casadi_s7[3] = {1, 1, 1};
 static const casadi_int casadi_s8[3] = {3, 3, 1};
 static const casadi_int casadi_s9[3] = {6, 9, 1};
-static const casadi_int casadi_s10[3] = {22, 1, 1};
-static const casadi_int casadi_s11[3] = {40, 1, 1};
-static const casadi_int casadi_s12[3] = {16, 1, 1};
-static const casadi_int casadi_s13[3] = {12, 1, 1};
-static const casadi_int casadi_s14[3] = {29, 1, 1};
+static const casadi_int casadi_s10[3] = {4, 1, 1};
+static const casadi_int casadi_s11[3] = {12, 1, 1};
+static const casadi_int casadi_s12[3] = {29, 1, 1};
+static const casadi_int casadi_s13[3] = {22, 1, 1};
+static const casadi_int casadi_s14[3] = {40, 1, 1};
+static const casadi_int casadi_s15[3] = {16, 1, 1};
 
 /* mass_matrix:(q[10],p[58])->(M[9x9]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -24483,8 +24488,135 @@ CASADI_SYMBOL_EXPORT int ee_bias_acceleration_work_bytes(casadi_int *sz_arg, cas
   return 0;
 }
 
-/* force_loop_reduction:(q[10],z[9],zdot[9],p[58])->(K44,h1,J[3]) */
+/* attitude_error:(quat[4])->(theta[3]) */
 static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8;
+  a0=arg[0]? arg[0][0] : 0;
+  a1=0.;
+  a1=(a0<a1);
+  a2=-1.;
+  a2=(a1?a2:0);
+  a1=(!a1);
+  a3=1.;
+  a1=(a1?a3:0);
+  a2=(a2+a1);
+  a1=arg[0]? arg[0][1] : 0;
+  a1=(a2*a1);
+  a3=casadi_sq(a1);
+  a4=arg[0]? arg[0][2] : 0;
+  a4=(a2*a4);
+  a5=casadi_sq(a4);
+  a3=(a3+a5);
+  a5=arg[0]? arg[0][3] : 0;
+  a5=(a2*a5);
+  a6=casadi_sq(a5);
+  a3=(a3+a6);
+  a3=sqrt(a3);
+  a6=9.9999999999999998e-13;
+  a6=(a3<a6);
+  a7=(2.*a1);
+  a7=(a6?a7:0);
+  a8=(!a6);
+  a2=(a2*a0);
+  a2=atan2(a3,a2);
+  a2=(2.*a2);
+  a1=(a2*a1);
+  a0=1.0000000000000000e-300;
+  a3=casadi_fmax(a3,a0);
+  a1=(a1/a3);
+  a1=(a8?a1:0);
+  a7=(a7+a1);
+  if (res[0]!=0) res[0][0]=a7;
+  a7=(2.*a4);
+  a7=(a6?a7:0);
+  a4=(a2*a4);
+  a4=(a4/a3);
+  a4=(a8?a4:0);
+  a7=(a7+a4);
+  if (res[0]!=0) res[0][1]=a7;
+  a7=(2.*a5);
+  a6=(a6?a7:0);
+  a2=(a2*a5);
+  a2=(a2/a3);
+  a8=(a8?a2:0);
+  a6=(a6+a8);
+  if (res[0]!=0) res[0][2]=a6;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int attitude_error(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f14(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int attitude_error_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void attitude_error_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void attitude_error_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void attitude_error_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int attitude_error_n_in(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_int attitude_error_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real attitude_error_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* attitude_error_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "quat";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* attitude_error_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "theta";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* attitude_error_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s10;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* attitude_error_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int attitude_error_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int attitude_error_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* force_loop_reduction:(q[10],z[9],zdot[9],p[58])->(K44,h1,J[3]) */
+static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
   casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
@@ -26803,7 +26935,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int force_loop_reduction(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f14(arg, res, iw, w, mem);
+  return casadi_f15(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int force_loop_reduction_checkout(void) {
@@ -26884,7 +27016,7 @@ CASADI_SYMBOL_EXPORT int force_loop_reduction_work_bytes(casadi_int *sz_arg, cas
 }
 
 /* attitude_loop_reduction:(q[10],z[9],zdot[9],p[58])->(K33[3x3],h2[3],push_map[3x3]) */
-static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
   casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
@@ -29820,7 +29952,7 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int attitude_loop_reduction(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f15(arg, res, iw, w, mem);
+  return casadi_f16(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int attitude_loop_reduction_checkout(void) {
@@ -29900,8 +30032,1297 @@ CASADI_SYMBOL_EXPORT int attitude_loop_reduction_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
+/* paper_control:(cstate[12],t,q[10],z[9],reading[6],control[29],p[58],loop[4])->(cstate_next[12],u_raw[5]) */
+static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
+  casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
+  casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
+  casadi_real a036, a037, a038, a039, a040, a041, a042, a043, a044, a045, a046, a047;
+  casadi_real a048, a049, a050, a051, a052, a053, a054, a055, a056, a057, a058, a059;
+  casadi_real a060, a061, a062, a063, a064, a065, a066, a067, a068, a069, a070, a071;
+  casadi_real a072, a073, a074, a075, a076, a077, a078, a079, a080, a081, a082, a083;
+  casadi_real a084, a085, a086, a087, a088, a089, a090, a091, a092, a093, a094, a095;
+  casadi_real a096, a097, a098, a099, a100, a101, a102, a103, a104, a105, a106, a107;
+  casadi_real a108, a109, a110, a111, a112, a113, a114, a115, a116, a117, a118, a119;
+  casadi_real a120, a121, a122;
+  a000=arg[0]? arg[0][0] : 0;
+  a001=0.;
+  a002=(a000==a001);
+  a003=arg[5]? arg[5][14] : 0;
+  a004=1.;
+  a005=arg[2]? arg[2][9] : 0;
+  a006=cos(a005);
+  a006=(a004-a006);
+  a007=arg[6]? arg[6][41] : 0;
+  a008=casadi_sq(a007);
+  a009=arg[6]? arg[6][42] : 0;
+  a010=casadi_sq(a009);
+  a011=(a008+a010);
+  a011=(a006*a011);
+  a011=(a004-a011);
+  a012=arg[2]? arg[2][7] : 0;
+  a013=cos(a012);
+  a013=(a004-a013);
+  a014=arg[6]? arg[6][15] : 0;
+  a015=casadi_sq(a014);
+  a016=arg[6]? arg[6][16] : 0;
+  a017=casadi_sq(a016);
+  a018=(a015+a017);
+  a018=(a013*a018);
+  a018=(a004-a018);
+  a019=-2.;
+  a020=arg[2]? arg[2][5] : 0;
+  a021=casadi_sq(a020);
+  a022=(a019*a021);
+  a023=(a004+a022);
+  a024=arg[2]? arg[2][6] : 0;
+  a025=casadi_sq(a024);
+  a026=(a019*a025);
+  a023=(a023+a026);
+  a027=(a018*a023);
+  a028=sin(a012);
+  a029=(a016*a028);
+  a030=arg[6]? arg[6][14] : 0;
+  a031=(a030*a014);
+  a031=(a031*a013);
+  a032=(a029+a031);
+  a033=arg[2]? arg[2][3] : 0;
+  a034=(a019*a033);
+  a035=(a034*a024);
+  a036=arg[2]? arg[2][4] : 0;
+  a037=(2.*a036);
+  a038=(a037*a020);
+  a035=(a035+a038);
+  a039=(a032*a035);
+  a027=(a027+a039);
+  a039=(a030*a016);
+  a039=(a039*a013);
+  a040=(a014*a028);
+  a041=(a039-a040);
+  a042=(2.*a033);
+  a043=(a042*a020);
+  a037=(a037*a024);
+  a043=(a043+a037);
+  a044=(a041*a043);
+  a027=(a027+a044);
+  a044=(a011*a027);
+  a005=sin(a005);
+  a045=(a009*a005);
+  a046=arg[6]? arg[6][40] : 0;
+  a047=(a046*a007);
+  a047=(a047*a006);
+  a048=(a045+a047);
+  a049=casadi_sq(a030);
+  a017=(a049+a017);
+  a017=(a013*a017);
+  a017=(a004-a017);
+  a050=(a017*a035);
+  a028=(a030*a028);
+  a051=(a014*a016);
+  a051=(a051*a013);
+  a052=(a028+a051);
+  a053=(a052*a043);
+  a050=(a050+a053);
+  a031=(a031-a029);
+  a029=(a031*a023);
+  a050=(a050+a029);
+  a029=(a048*a050);
+  a044=(a044+a029);
+  a029=(a046*a009);
+  a029=(a029*a006);
+  a053=(a007*a005);
+  a054=(a029-a053);
+  a049=(a049+a015);
+  a013=(a013*a049);
+  a013=(a004-a013);
+  a049=(a013*a043);
+  a040=(a040+a039);
+  a039=(a040*a023);
+  a049=(a049+a039);
+  a051=(a051-a028);
+  a028=(a051*a035);
+  a049=(a049+a028);
+  a028=(a054*a049);
+  a044=(a044+a028);
+  a028=arg[4]? arg[4][0] : 0;
+  a039=(a044*a028);
+  a015=casadi_sq(a046);
+  a010=(a015+a010);
+  a010=(a006*a010);
+  a010=(a004-a010);
+  a055=(a010*a050);
+  a005=(a046*a005);
+  a056=(a007*a009);
+  a056=(a056*a006);
+  a057=(a005+a056);
+  a058=(a057*a049);
+  a055=(a055+a058);
+  a047=(a047-a045);
+  a045=(a047*a027);
+  a055=(a055+a045);
+  a045=arg[4]? arg[4][1] : 0;
+  a058=(a055*a045);
+  a039=(a039+a058);
+  a015=(a015+a008);
+  a006=(a006*a015);
+  a006=(a004-a006);
+  a015=(a006*a049);
+  a053=(a053+a029);
+  a029=(a053*a027);
+  a015=(a015+a029);
+  a056=(a056-a005);
+  a005=(a056*a050);
+  a015=(a015+a005);
+  a005=arg[4]? arg[4][2] : 0;
+  a029=(a015*a005);
+  a039=(a039+a029);
+  a029=(a039*a015);
+  a008=(a042*a024);
+  a008=(a008+a038);
+  a038=(a018*a008);
+  a058=casadi_sq(a036);
+  a019=(a019*a058);
+  a019=(a004+a019);
+  a026=(a019+a026);
+  a059=(a032*a026);
+  a038=(a038+a059);
+  a059=(a034*a036);
+  a060=(2.*a020);
+  a060=(a060*a024);
+  a059=(a059+a060);
+  a061=(a041*a059);
+  a038=(a038+a061);
+  a061=(a011*a038);
+  a062=(a017*a026);
+  a063=(a052*a059);
+  a062=(a062+a063);
+  a063=(a031*a008);
+  a062=(a062+a063);
+  a063=(a048*a062);
+  a061=(a061+a063);
+  a063=(a013*a059);
+  a064=(a040*a008);
+  a063=(a063+a064);
+  a064=(a051*a026);
+  a063=(a063+a064);
+  a064=(a054*a063);
+  a061=(a061+a064);
+  a064=(a061*a028);
+  a065=(a010*a062);
+  a066=(a057*a063);
+  a065=(a065+a066);
+  a066=(a047*a038);
+  a065=(a065+a066);
+  a066=(a065*a045);
+  a064=(a064+a066);
+  a066=(a006*a063);
+  a067=(a053*a038);
+  a066=(a066+a067);
+  a067=(a056*a062);
+  a066=(a066+a067);
+  a067=(a066*a005);
+  a064=(a064+a067);
+  a067=(a064*a066);
+  a029=(a029+a067);
+  a034=(a034*a020);
+  a034=(a034+a037);
+  a037=(a018*a034);
+  a042=(a042*a036);
+  a042=(a042+a060);
+  a060=(a032*a042);
+  a037=(a037+a060);
+  a019=(a019+a022);
+  a022=(a041*a019);
+  a037=(a037+a022);
+  a022=(a011*a037);
+  a060=(a017*a042);
+  a067=(a052*a019);
+  a060=(a060+a067);
+  a067=(a031*a034);
+  a060=(a060+a067);
+  a067=(a048*a060);
+  a022=(a022+a067);
+  a067=(a013*a019);
+  a068=(a040*a034);
+  a067=(a067+a068);
+  a068=(a051*a042);
+  a067=(a067+a068);
+  a068=(a054*a067);
+  a022=(a022+a068);
+  a028=(a022*a028);
+  a068=(a010*a060);
+  a069=(a057*a067);
+  a068=(a068+a069);
+  a069=(a047*a037);
+  a068=(a068+a069);
+  a045=(a068*a045);
+  a028=(a028+a045);
+  a045=(a006*a067);
+  a069=(a053*a037);
+  a045=(a045+a069);
+  a069=(a056*a060);
+  a045=(a045+a069);
+  a005=(a045*a005);
+  a028=(a028+a005);
+  a005=(a028*a045);
+  a029=(a029+a005);
+  a003=(a003<a029);
+  a002=(a002&&a003);
+  a003=(a002?a004:0);
+  a005=(!a002);
+  a000=(a005?a000:0);
+  a003=(a003+a000);
+  a000=(a003==a004);
+  a069=arg[5]? arg[5][23] : 0;
+  a069=(a069-a012);
+  a070=arg[3]? arg[3][7] : 0;
+  a071=casadi_fmax(a070,a001);
+  a072=arg[5]? arg[5][16] : 0;
+  a071=(a071*a072);
+  a069=(a069-a071);
+  a071=arg[5]? arg[5][22] : 0;
+  a071=(a012-a071);
+  a073=(-a070);
+  a073=casadi_fmax(a073,a001);
+  a073=(a073*a072);
+  a071=(a071-a073);
+  a069=casadi_fmin(a069,a071);
+  a071=arg[5]? arg[5][26] : 0;
+  a069=(a069-a071);
+  a069=(a069<a001);
+  a071=arg[5]? arg[5][25] : 0;
+  a073=arg[5]? arg[5][28] : 0;
+  a073=(a071-a073);
+  a074=arg[2]? arg[2][8] : 0;
+  a073=(a073-a074);
+  a075=arg[3]? arg[3][3] : 0;
+  a076=casadi_fmax(a075,a001);
+  a076=(a076*a072);
+  a073=(a073-a076);
+  a076=arg[5]? arg[5][24] : 0;
+  a077=(a074-a076);
+  a078=(-a075);
+  a078=casadi_fmax(a078,a001);
+  a078=(a078*a072);
+  a077=(a077-a078);
+  a073=casadi_fmin(a073,a077);
+  a077=arg[5]? arg[5][27] : 0;
+  a073=(a073-a077);
+  a073=(a073<a001);
+  a069=(a069||a073);
+  a000=(a000&&a069);
+  a069=2.;
+  a078=(a000?a069:0);
+  a079=(!a000);
+  a003=(a079?a003:0);
+  a078=(a078+a003);
+  a003=(a078==a004);
+  a080=(a078==a069);
+  a003=(a003||a080);
+  a080=arg[1]? arg[1][0] : 0;
+  a081=(a002?a080:0);
+  a082=arg[0]? arg[0][1] : 0;
+  a082=(a005?a082:0);
+  a081=(a081+a082);
+  a080=(a080-a081);
+  a082=(a000?a080:0);
+  a083=arg[5]? arg[5][15] : 0;
+  a002=(a002?a083:0);
+  a083=arg[0]? arg[0][10] : 0;
+  a005=(a005?a083:0);
+  a002=(a002+a005);
+  a002=(a079?a002:0);
+  a082=(a082+a002);
+  a002=(a082+a072);
+  a002=(a002<a080);
+  a002=(a003&&a002);
+  a005=3.;
+  a005=(a002?a005:0);
+  a083=(!a002);
+  a084=(a082<a080);
+  a003=(a003&&a084);
+  a084=(a003?a069:0);
+  a003=(!a003);
+  a003=(a003?a078:0);
+  a084=(a084+a003);
+  a084=(a083?a084:0);
+  a005=(a005+a084);
+  if (res[0]!=0) res[0][0]=a005;
+  if (res[0]!=0) res[0][1]=a081;
+  a081=(a002?a012:0);
+  a084=arg[0]? arg[0][2] : 0;
+  a084=(a083?a084:0);
+  a081=(a081+a084);
+  if (res[0]!=0) res[0][2]=a081;
+  a084=2.9999999999999999e-02;
+  a084=(a074-a084);
+  a076=(a076+a077);
+  a084=casadi_fmax(a084,a076);
+  a071=(a071-a077);
+  a084=casadi_fmin(a084,a071);
+  a002=(a002?a084:0);
+  a084=arg[0]? arg[0][3] : 0;
+  a084=(a083?a084:0);
+  a002=(a002+a084);
+  if (res[0]!=0) res[0][3]=a002;
+  a084=(a005==a004);
+  a005=(a005==a069);
+  a084=(a084||a005);
+  a005=arg[5]? arg[5][19] : 0;
+  a071=arg[6]? arg[6][38] : 0;
+  a077=(a030*a011);
+  a076=(a014*a048);
+  a077=(a077+a076);
+  a076=(a016*a054);
+  a077=(a077+a076);
+  a076=(a071*a077);
+  a003=arg[6]? arg[6][28] : 0;
+  a078=(a003*a006);
+  a085=arg[6]? arg[6][29] : 0;
+  a086=(a085*a056);
+  a078=(a078-a086);
+  a086=arg[6]? arg[6][25] : 0;
+  a087=(a074*a086);
+  a088=(a087*a006);
+  a078=(a078+a088);
+  a088=arg[6]? arg[6][26] : 0;
+  a089=(a074*a088);
+  a090=(a089*a056);
+  a078=(a078-a090);
+  a090=(a030*a078);
+  a076=(a076+a090);
+  a090=(a085*a053);
+  a091=arg[6]? arg[6][27] : 0;
+  a092=(a091*a006);
+  a090=(a090-a092);
+  a092=(a089*a053);
+  a090=(a090+a092);
+  a092=arg[6]? arg[6][24] : 0;
+  a093=(a074*a092);
+  a094=(a093*a006);
+  a090=(a090-a094);
+  a094=(a014*a090);
+  a076=(a076+a094);
+  a094=(a091*a056);
+  a095=(a003*a053);
+  a094=(a094-a095);
+  a095=(a093*a056);
+  a094=(a094+a095);
+  a095=(a087*a053);
+  a094=(a094-a095);
+  a095=(a016*a094);
+  a076=(a076+a095);
+  a095=arg[6]? arg[6][37] : 0;
+  a096=(a030*a047);
+  a097=(a014*a010);
+  a096=(a096+a097);
+  a097=(a016*a057);
+  a096=(a096+a097);
+  a097=(a095*a096);
+  a076=(a076-a097);
+  a097=(a015*a076);
+  a098=(a030*a053);
+  a099=(a014*a056);
+  a098=(a098+a099);
+  a099=(a016*a006);
+  a098=(a098+a099);
+  a099=(a095*a098);
+  a100=(a003*a057);
+  a101=(a085*a010);
+  a100=(a100-a101);
+  a101=(a087*a057);
+  a100=(a100+a101);
+  a101=(a089*a010);
+  a100=(a100-a101);
+  a101=(a030*a100);
+  a099=(a099+a101);
+  a101=(a085*a047);
+  a102=(a091*a057);
+  a101=(a101-a102);
+  a102=(a089*a047);
+  a101=(a101+a102);
+  a102=(a093*a057);
+  a101=(a101-a102);
+  a102=(a014*a101);
+  a099=(a099+a102);
+  a102=(a091*a010);
+  a103=(a003*a047);
+  a102=(a102-a103);
+  a103=(a093*a010);
+  a102=(a102+a103);
+  a103=(a087*a047);
+  a102=(a102-a103);
+  a103=(a016*a102);
+  a099=(a099+a103);
+  a103=arg[6]? arg[6][39] : 0;
+  a077=(a103*a077);
+  a099=(a099-a077);
+  a077=(a055*a099);
+  a097=(a097+a077);
+  a096=(a103*a096);
+  a077=(a003*a054);
+  a104=(a085*a048);
+  a077=(a077-a104);
+  a104=(a087*a054);
+  a077=(a077+a104);
+  a104=(a089*a048);
+  a077=(a077-a104);
+  a030=(a030*a077);
+  a096=(a096+a030);
+  a030=(a085*a011);
+  a104=(a091*a054);
+  a030=(a030-a104);
+  a104=(a089*a011);
+  a030=(a030+a104);
+  a104=(a093*a054);
+  a030=(a030-a104);
+  a014=(a014*a030);
+  a096=(a096+a014);
+  a014=(a091*a048);
+  a104=(a003*a011);
+  a014=(a014-a104);
+  a104=(a093*a048);
+  a014=(a014+a104);
+  a104=(a087*a011);
+  a014=(a014-a104);
+  a016=(a016*a014);
+  a096=(a096+a016);
+  a098=(a071*a098);
+  a096=(a096-a098);
+  a098=(a044*a096);
+  a097=(a097+a098);
+  a098=arg[5]? arg[5][2] : 0;
+  a016=(a039*a044);
+  a104=(a064*a061);
+  a016=(a016+a104);
+  a104=(a028*a022);
+  a016=(a016+a104);
+  a098=(a098*a016);
+  a104=arg[5]? arg[5][3] : 0;
+  a105=arg[0]? arg[0][4] : 0;
+  a104=(a104*a105);
+  a104=(a083?a104:0);
+  a098=(a098-a104);
+  a104=(a044*a098);
+  a106=arg[7]? arg[7][0] : 0;
+  a107=arg[7]? arg[7][2] : 0;
+  a107=(a004-a107);
+  a108=arg[5]? arg[5][0] : 0;
+  a109=arg[5]? arg[5][13] : 0;
+  a110=(a080<=a082);
+  a111=(a110?a004:0);
+  a110=(!a110);
+  a080=(a080-a082);
+  a080=(a080/a072);
+  a080=(a004-a080);
+  a080=casadi_fmax(a001,a080);
+  a110=(a110?a080:0);
+  a111=(a111+a110);
+  a109=(a109*a111);
+  a029=(a029-a109);
+  a108=(a108*a029);
+  a109=arg[5]? arg[5][1] : 0;
+  a111=arg[0]? arg[0][5] : 0;
+  a109=(a109*a111);
+  a109=(a083?a109:0);
+  a108=(a108+a109);
+  a107=(a107*a108);
+  a106=(a106-a107);
+  a107=(a015*a106);
+  a104=(a104-a107);
+  a107=arg[5]? arg[5][4] : 0;
+  a108=casadi_sq(a015);
+  a109=casadi_sq(a055);
+  a108=(a108+a109);
+  a109=casadi_sq(a044);
+  a108=(a108+a109);
+  a109=arg[3]? arg[3][0] : 0;
+  a108=(a108*a109);
+  a110=(a066*a015);
+  a080=(a055*a065);
+  a110=(a110+a080);
+  a080=(a061*a044);
+  a110=(a110+a080);
+  a080=arg[3]? arg[3][1] : 0;
+  a072=(a110*a080);
+  a108=(a108+a072);
+  a072=(a015*a045);
+  a112=(a055*a068);
+  a072=(a072+a112);
+  a112=(a022*a044);
+  a072=(a072+a112);
+  a112=arg[3]? arg[3][2] : 0;
+  a113=(a072*a112);
+  a108=(a108+a113);
+  a113=(a092*a011);
+  a114=(a086*a048);
+  a113=(a113+a114);
+  a114=(a088*a054);
+  a113=(a113+a114);
+  a114=(a113*a044);
+  a115=(a092*a053);
+  a116=(a086*a056);
+  a115=(a115+a116);
+  a116=(a088*a006);
+  a115=(a115+a116);
+  a116=(a115*a015);
+  a114=(a114+a116);
+  a092=(a092*a047);
+  a086=(a086*a010);
+  a092=(a092+a086);
+  a088=(a088*a057);
+  a092=(a092+a088);
+  a088=(a092*a055);
+  a114=(a114+a088);
+  a088=(a114*a075);
+  a108=(a108+a088);
+  a088=(a011*a018);
+  a086=(a048*a031);
+  a088=(a088+a086);
+  a086=(a040*a054);
+  a088=(a088+a086);
+  a086=(a071*a088);
+  a116=arg[6]? arg[6][5] : 0;
+  a117=(a006*a013);
+  a118=(a053*a041);
+  a117=(a117+a118);
+  a118=(a052*a056);
+  a117=(a117+a118);
+  a118=(a116*a117);
+  a086=(a086+a118);
+  a118=(a018*a078);
+  a086=(a086+a118);
+  a118=(a040*a094);
+  a086=(a086+a118);
+  a118=(a031*a090);
+  a086=(a086+a118);
+  a118=(a010*a031);
+  a119=(a018*a047);
+  a118=(a118+a119);
+  a119=(a057*a040);
+  a118=(a118+a119);
+  a119=(a095*a118);
+  a086=(a086-a119);
+  a119=arg[6]? arg[6][6] : 0;
+  a120=(a006*a051);
+  a121=(a017*a056);
+  a120=(a120+a121);
+  a121=(a053*a032);
+  a120=(a120+a121);
+  a121=(a119*a120);
+  a086=(a086-a121);
+  a121=(a015*a086);
+  a006=(a006*a040);
+  a053=(a018*a053);
+  a006=(a006+a053);
+  a056=(a056*a031);
+  a006=(a006+a056);
+  a056=(a095*a006);
+  a053=(a010*a052);
+  a122=(a013*a057);
+  a053=(a053+a122);
+  a122=(a047*a041);
+  a053=(a053+a122);
+  a122=(a116*a053);
+  a056=(a056+a122);
+  a122=(a018*a100);
+  a056=(a056+a122);
+  a122=(a040*a102);
+  a056=(a056+a122);
+  a122=(a031*a101);
+  a056=(a056+a122);
+  a122=(a103*a088);
+  a056=(a056-a122);
+  a010=(a010*a017);
+  a057=(a057*a051);
+  a010=(a010+a057);
+  a047=(a032*a047);
+  a010=(a010+a047);
+  a047=(a119*a010);
+  a056=(a056-a047);
+  a047=(a055*a056);
+  a121=(a121+a047);
+  a047=(a103*a118);
+  a057=(a011*a041);
+  a122=(a013*a054);
+  a057=(a057+a122);
+  a122=(a048*a052);
+  a057=(a057+a122);
+  a122=(a116*a057);
+  a047=(a047+a122);
+  a018=(a018*a077);
+  a047=(a047+a018);
+  a040=(a040*a014);
+  a047=(a047+a040);
+  a031=(a031*a030);
+  a047=(a047+a031);
+  a031=(a071*a006);
+  a047=(a047-a031);
+  a011=(a011*a032);
+  a048=(a017*a048);
+  a011=(a011+a048);
+  a054=(a054*a051);
+  a011=(a011+a054);
+  a054=(a119*a011);
+  a047=(a047-a054);
+  a054=(a044*a047);
+  a121=(a121+a054);
+  a054=arg[3]? arg[3][4] : 0;
+  a121=(a121*a054);
+  a108=(a108+a121);
+  a121=(a071*a011);
+  a048=(a119*a006);
+  a121=(a121+a048);
+  a048=(a017*a090);
+  a121=(a121+a048);
+  a048=(a032*a078);
+  a121=(a121+a048);
+  a048=(a051*a094);
+  a121=(a121+a048);
+  a048=(a095*a010);
+  a121=(a121-a048);
+  a048=arg[6]? arg[6][4] : 0;
+  a031=(a048*a117);
+  a121=(a121-a031);
+  a031=(a015*a121);
+  a040=(a095*a120);
+  a018=(a119*a118);
+  a040=(a040+a018);
+  a018=(a017*a101);
+  a040=(a040+a018);
+  a018=(a032*a100);
+  a040=(a040+a018);
+  a018=(a051*a102);
+  a040=(a040+a018);
+  a018=(a103*a011);
+  a040=(a040-a018);
+  a018=(a048*a053);
+  a040=(a040-a018);
+  a018=(a055*a040);
+  a031=(a031+a018);
+  a018=(a103*a010);
+  a122=(a119*a088);
+  a018=(a018+a122);
+  a017=(a017*a030);
+  a018=(a018+a017);
+  a032=(a032*a077);
+  a018=(a018+a032);
+  a051=(a051*a014);
+  a018=(a018+a051);
+  a051=(a071*a120);
+  a018=(a018-a051);
+  a051=(a048*a057);
+  a018=(a018-a051);
+  a051=(a044*a018);
+  a031=(a031+a051);
+  a051=arg[3]? arg[3][5] : 0;
+  a031=(a031*a051);
+  a108=(a108+a031);
+  a031=(a071*a057);
+  a120=(a048*a120);
+  a031=(a031+a120);
+  a094=(a013*a094);
+  a031=(a031+a094);
+  a090=(a052*a090);
+  a031=(a031+a090);
+  a078=(a041*a078);
+  a031=(a031+a078);
+  a078=(a095*a053);
+  a031=(a031-a078);
+  a006=(a116*a006);
+  a031=(a031-a006);
+  a006=(a015*a031);
+  a078=(a095*a117);
+  a010=(a048*a010);
+  a078=(a078+a010);
+  a102=(a013*a102);
+  a078=(a078+a102);
+  a101=(a052*a101);
+  a078=(a078+a101);
+  a100=(a041*a100);
+  a078=(a078+a100);
+  a057=(a103*a057);
+  a078=(a078-a057);
+  a118=(a116*a118);
+  a078=(a078-a118);
+  a118=(a055*a078);
+  a006=(a006+a118);
+  a053=(a103*a053);
+  a011=(a048*a011);
+  a053=(a053+a011);
+  a013=(a013*a014);
+  a053=(a053+a013);
+  a052=(a052*a030);
+  a053=(a053+a052);
+  a041=(a041*a077);
+  a053=(a053+a041);
+  a117=(a071*a117);
+  a053=(a053-a117);
+  a088=(a116*a088);
+  a053=(a053-a088);
+  a088=(a044*a053);
+  a006=(a006+a088);
+  a088=arg[3]? arg[3][6] : 0;
+  a006=(a006*a088);
+  a108=(a108+a006);
+  a006=(a097*a070);
+  a108=(a108+a006);
+  a006=(a046*a071);
+  a117=(a007*a095);
+  a006=(a006-a117);
+  a117=(a006*a015);
+  a007=(a007*a103);
+  a041=(a009*a071);
+  a007=(a007-a041);
+  a041=(a007*a044);
+  a117=(a117+a041);
+  a009=(a009*a095);
+  a046=(a046*a103);
+  a009=(a009-a046);
+  a046=(a009*a055);
+  a117=(a117+a046);
+  a046=arg[3]? arg[3][8] : 0;
+  a117=(a117*a046);
+  a108=(a108+a117);
+  a117=(a015*a108);
+  a110=(a110*a109);
+  a041=casadi_sq(a066);
+  a077=casadi_sq(a065);
+  a041=(a041+a077);
+  a077=casadi_sq(a061);
+  a041=(a041+a077);
+  a041=(a041*a080);
+  a110=(a110+a041);
+  a041=(a066*a045);
+  a077=(a068*a065);
+  a041=(a041+a077);
+  a077=(a022*a061);
+  a041=(a041+a077);
+  a077=(a041*a112);
+  a110=(a110+a077);
+  a077=(a113*a061);
+  a052=(a115*a066);
+  a077=(a077+a052);
+  a052=(a092*a065);
+  a077=(a077+a052);
+  a052=(a077*a075);
+  a110=(a110+a052);
+  a052=(a066*a086);
+  a030=(a065*a056);
+  a052=(a052+a030);
+  a030=(a061*a047);
+  a052=(a052+a030);
+  a052=(a052*a054);
+  a110=(a110+a052);
+  a052=(a066*a121);
+  a030=(a065*a040);
+  a052=(a052+a030);
+  a030=(a061*a018);
+  a052=(a052+a030);
+  a052=(a052*a051);
+  a110=(a110+a052);
+  a052=(a066*a031);
+  a030=(a065*a078);
+  a052=(a052+a030);
+  a030=(a061*a053);
+  a052=(a052+a030);
+  a052=(a052*a088);
+  a110=(a110+a052);
+  a052=(a066*a076);
+  a030=(a065*a099);
+  a052=(a052+a030);
+  a030=(a061*a096);
+  a052=(a052+a030);
+  a030=(a052*a070);
+  a110=(a110+a030);
+  a030=(a006*a066);
+  a013=(a007*a061);
+  a030=(a030+a013);
+  a013=(a009*a065);
+  a030=(a030+a013);
+  a030=(a030*a046);
+  a110=(a110+a030);
+  a030=(a066*a110);
+  a117=(a117+a030);
+  a072=(a072*a109);
+  a041=(a041*a080);
+  a072=(a072+a041);
+  a041=casadi_sq(a045);
+  a080=casadi_sq(a068);
+  a041=(a041+a080);
+  a080=casadi_sq(a022);
+  a041=(a041+a080);
+  a041=(a041*a112);
+  a072=(a072+a041);
+  a113=(a113*a022);
+  a115=(a115*a045);
+  a113=(a113+a115);
+  a092=(a092*a068);
+  a113=(a113+a092);
+  a092=(a113*a075);
+  a072=(a072+a092);
+  a086=(a045*a086);
+  a056=(a068*a056);
+  a086=(a086+a056);
+  a047=(a022*a047);
+  a086=(a086+a047);
+  a086=(a086*a054);
+  a072=(a072+a086);
+  a121=(a045*a121);
+  a040=(a068*a040);
+  a121=(a121+a040);
+  a018=(a022*a018);
+  a121=(a121+a018);
+  a121=(a121*a051);
+  a072=(a072+a121);
+  a031=(a045*a031);
+  a078=(a068*a078);
+  a031=(a031+a078);
+  a053=(a022*a053);
+  a031=(a031+a053);
+  a031=(a031*a088);
+  a072=(a072+a031);
+  a076=(a045*a076);
+  a099=(a068*a099);
+  a076=(a076+a099);
+  a096=(a022*a096);
+  a076=(a076+a096);
+  a096=(a076*a070);
+  a072=(a072+a096);
+  a006=(a006*a045);
+  a007=(a007*a022);
+  a006=(a006+a007);
+  a009=(a009*a068);
+  a006=(a006+a009);
+  a006=(a006*a046);
+  a072=(a072+a006);
+  a006=(a045*a072);
+  a117=(a117+a006);
+  a006=(a117*a015);
+  a046=(a107*a006);
+  a104=(a104-a046);
+  a046=arg[5]? arg[5][5] : 0;
+  a108=(a108-a006);
+  a108=(a046*a108);
+  a104=(a104-a108);
+  a097=(a097*a104);
+  a108=(a061*a098);
+  a006=(a066*a106);
+  a108=(a108-a006);
+  a006=(a117*a066);
+  a009=(a107*a006);
+  a108=(a108-a009);
+  a110=(a110-a006);
+  a110=(a046*a110);
+  a108=(a108-a110);
+  a052=(a052*a108);
+  a097=(a097+a052);
+  a098=(a022*a098);
+  a106=(a045*a106);
+  a098=(a098-a106);
+  a117=(a117*a045);
+  a107=(a107*a117);
+  a098=(a098-a107);
+  a072=(a072-a117);
+  a046=(a046*a072);
+  a098=(a098-a046);
+  a076=(a076*a098);
+  a097=(a097+a076);
+  a076=casadi_fabs(a097);
+  a005=(a005<a076);
+  a076=arg[5]? arg[5][20] : 0;
+  a114=(a114*a104);
+  a077=(a077*a108);
+  a114=(a114+a077);
+  a113=(a113*a098);
+  a114=(a114+a113);
+  a113=casadi_fabs(a114);
+  a076=(a076<a113);
+  a005=(a005||a076);
+  a005=(!a005);
+  a005=(a084&&a005);
+  a105=(a083?a105:0);
+  a076=arg[5]? arg[5][17] : 0;
+  a016=(a016*a076);
+  a016=(a105-a016);
+  a016=(a005?a016:0);
+  a113=(!a005);
+  a105=(a113?a105:0);
+  a016=(a016+a105);
+  if (res[0]!=0) res[0][4]=a016;
+  a083=(a083?a111:0);
+  a029=(a029*a076);
+  a029=(a083+a029);
+  a005=(a005?a029:0);
+  a113=(a113?a083:0);
+  a005=(a005+a113);
+  if (res[0]!=0) res[0][5]=a005;
+  a005=arg[0]? arg[0][9] : 0;
+  a113=arg[5]? arg[5][18] : 0;
+  a113=fmod(a005,a113);
+  a113=(a113==a001);
+  a083=arg[5]? arg[5][10] : 0;
+  a001=(a033<a001);
+  a029=-1.;
+  a029=(a001?a029:0);
+  a001=(!a001);
+  a001=(a001?a004:0);
+  a029=(a029+a001);
+  a001=(a029*a036);
+  a076=casadi_sq(a001);
+  a111=(a029*a020);
+  a016=casadi_sq(a111);
+  a076=(a076+a016);
+  a016=(a029*a024);
+  a105=casadi_sq(a016);
+  a076=(a076+a105);
+  a076=sqrt(a076);
+  a105=9.9999999999999998e-13;
+  a105=(a076<a105);
+  a098=(2.*a001);
+  a098=(a105?a098:0);
+  a077=(!a105);
+  a029=(a029*a033);
+  a029=atan2(a076,a029);
+  a029=(2.*a029);
+  a001=(a029*a001);
+  a108=1.0000000000000000e-300;
+  a076=casadi_fmax(a076,a108);
+  a001=(a001/a076);
+  a001=(a077?a001:0);
+  a098=(a098+a001);
+  a098=(a083*a098);
+  a001=arg[5]? arg[5][11] : 0;
+  a054=(a001*a054);
+  a098=(a098+a054);
+  a054=arg[5]? arg[5][12] : 0;
+  a108=(a021+a025);
+  a108=(2.*a108);
+  a108=(a004-a108);
+  a104=arg[2]? arg[2][1] : 0;
+  a046=(a095*a061);
+  a046=(a104+a046);
+  a072=(a071*a065);
+  a046=(a046+a072);
+  a072=(a103*a066);
+  a046=(a046+a072);
+  a072=(a091*a038);
+  a046=(a046+a072);
+  a072=(a003*a062);
+  a046=(a046+a072);
+  a072=(a085*a063);
+  a046=(a046+a072);
+  a008=(a048*a008);
+  a046=(a046+a008);
+  a026=(a116*a026);
+  a046=(a046+a026);
+  a059=(a119*a059);
+  a046=(a046+a059);
+  a038=(a093*a038);
+  a046=(a046+a038);
+  a062=(a087*a062);
+  a046=(a046+a062);
+  a063=(a089*a063);
+  a046=(a046+a063);
+  a046=(a046-a104);
+  a104=(a046*a028);
+  a063=arg[2]? arg[2][2] : 0;
+  a062=(a095*a022);
+  a062=(a063+a062);
+  a038=(a071*a068);
+  a062=(a062+a038);
+  a038=(a103*a045);
+  a062=(a062+a038);
+  a038=(a091*a037);
+  a062=(a062+a038);
+  a038=(a003*a060);
+  a062=(a062+a038);
+  a038=(a085*a067);
+  a062=(a062+a038);
+  a034=(a048*a034);
+  a062=(a062+a034);
+  a042=(a116*a042);
+  a062=(a062+a042);
+  a019=(a119*a019);
+  a062=(a062+a019);
+  a037=(a093*a037);
+  a062=(a062+a037);
+  a060=(a087*a060);
+  a062=(a062+a060);
+  a067=(a089*a067);
+  a062=(a062+a067);
+  a062=(a062-a063);
+  a063=(a062*a064);
+  a104=(a104-a063);
+  a063=arg[4]? arg[4][3] : 0;
+  a067=(a044*a063);
+  a060=arg[4]? arg[4][4] : 0;
+  a037=(a055*a060);
+  a067=(a067+a037);
+  a037=arg[4]? arg[4][5] : 0;
+  a019=(a015*a037);
+  a067=(a067+a019);
+  a104=(a104+a067);
+  a108=(a108*a104);
+  a067=(a036*a020);
+  a019=(a033*a024);
+  a042=(a067+a019);
+  a042=(2.*a042);
+  a062=(a062*a039);
+  a034=arg[2]? arg[2][0] : 0;
+  a095=(a095*a044);
+  a095=(a034+a095);
+  a071=(a071*a055);
+  a095=(a095+a071);
+  a103=(a103*a015);
+  a095=(a095+a103);
+  a091=(a091*a027);
+  a095=(a095+a091);
+  a003=(a003*a050);
+  a095=(a095+a003);
+  a085=(a085*a049);
+  a095=(a095+a085);
+  a048=(a048*a023);
+  a095=(a095+a048);
+  a116=(a116*a035);
+  a095=(a095+a116);
+  a119=(a119*a043);
+  a095=(a095+a119);
+  a093=(a093*a027);
+  a095=(a095+a093);
+  a087=(a087*a050);
+  a095=(a095+a087);
+  a089=(a089*a049);
+  a095=(a095+a089);
+  a095=(a095-a034);
+  a028=(a095*a028);
+  a062=(a062-a028);
+  a061=(a061*a063);
+  a065=(a065*a060);
+  a061=(a061+a065);
+  a066=(a066*a037);
+  a061=(a061+a066);
+  a062=(a062+a061);
+  a042=(a042*a062);
+  a108=(a108+a042);
+  a042=(a036*a024);
+  a061=(a033*a020);
+  a066=(a042-a061);
+  a066=(2.*a066);
+  a095=(a095*a064);
+  a046=(a046*a039);
+  a095=(a095-a046);
+  a022=(a022*a063);
+  a068=(a068*a060);
+  a022=(a022+a068);
+  a045=(a045*a037);
+  a022=(a022+a045);
+  a095=(a095+a022);
+  a066=(a066*a095);
+  a108=(a108+a066);
+  a108=(a054*a108);
+  a098=(a098+a108);
+  a098=(-a098);
+  a098=(a113?a098:0);
+  a108=(!a113);
+  a066=arg[0]? arg[0][6] : 0;
+  a066=(a108?a066:0);
+  a098=(a098+a066);
+  if (res[0]!=0) res[0][6]=a098;
+  a066=arg[7]? arg[7][1] : 0;
+  a022=arg[7]? arg[7][3] : 0;
+  a022=(a004-a022);
+  a045=(2.*a111);
+  a045=(a105?a045:0);
+  a111=(a029*a111);
+  a111=(a111/a076);
+  a111=(a077?a111:0);
+  a045=(a045+a111);
+  a045=(a083*a045);
+  a051=(a001*a051);
+  a045=(a045+a051);
+  a022=(a022*a045);
+  a066=(a066-a022);
+  a067=(a067-a019);
+  a067=(2.*a067);
+  a067=(a067*a104);
+  a025=(a058+a025);
+  a025=(2.*a025);
+  a025=(a004-a025);
+  a025=(a025*a062);
+  a067=(a067+a025);
+  a020=(a020*a024);
+  a033=(a033*a036);
+  a036=(a020+a033);
+  a036=(2.*a036);
+  a036=(a036*a095);
+  a067=(a067+a036);
+  a067=(a054*a067);
+  a066=(a066-a067);
+  a066=(a113?a066:0);
+  a067=arg[0]? arg[0][7] : 0;
+  a067=(a108?a067:0);
+  a066=(a066+a067);
+  if (res[0]!=0) res[0][7]=a066;
+  a067=(2.*a016);
+  a105=(a105?a067:0);
+  a029=(a029*a016);
+  a029=(a029/a076);
+  a077=(a077?a029:0);
+  a105=(a105+a077);
+  a083=(a083*a105);
+  a001=(a001*a088);
+  a083=(a083+a001);
+  a042=(a042+a061);
+  a042=(2.*a042);
+  a042=(a042*a104);
+  a020=(a020-a033);
+  a020=(2.*a020);
+  a020=(a020*a062);
+  a042=(a042+a020);
+  a058=(a058+a021);
+  a058=(2.*a058);
+  a058=(a004-a058);
+  a058=(a058*a095);
+  a042=(a042+a058);
+  a054=(a054*a042);
+  a083=(a083+a054);
+  a083=(-a083);
+  a113=(a113?a083:0);
+  a083=arg[0]? arg[0][8] : 0;
+  a108=(a108?a083:0);
+  a113=(a113+a108);
+  if (res[0]!=0) res[0][8]=a113;
+  a005=(a005+a004);
+  if (res[0]!=0) res[0][9]=a005;
+  if (res[0]!=0) res[0][10]=a082;
+  a069=(a073?a069:0);
+  a073=(!a073);
+  a073=(a073?a004:0);
+  a069=(a069+a073);
+  a000=(a000?a069:0);
+  a069=arg[0]? arg[0][11] : 0;
+  a079=(a079?a069:0);
+  a000=(a000+a079);
+  if (res[0]!=0) res[0][11]=a000;
+  if (res[1]!=0) res[1][0]=a098;
+  if (res[1]!=0) res[1][1]=a066;
+  if (res[1]!=0) res[1][2]=a113;
+  a097=(a084?a097:0);
+  a113=(!a084);
+  a066=arg[5]? arg[5][8] : 0;
+  a012=(a012-a081);
+  a066=(a066*a012);
+  a012=arg[5]? arg[5][9] : 0;
+  a012=(a012*a070);
+  a066=(a066+a012);
+  a066=(-a066);
+  a066=(a113?a066:0);
+  a097=(a097+a066);
+  if (res[1]!=0) res[1][3]=a097;
+  a084=(a084?a114:0);
+  a114=arg[5]? arg[5][6] : 0;
+  a074=(a074-a002);
+  a114=(a114*a074);
+  a074=arg[5]? arg[5][7] : 0;
+  a074=(a074*a075);
+  a114=(a114+a074);
+  a114=(-a114);
+  a113=(a113?a114:0);
+  a084=(a084+a113);
+  if (res[1]!=0) res[1][4]=a084;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int paper_control(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f17(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int paper_control_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void paper_control_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void paper_control_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void paper_control_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int paper_control_n_in(void) { return 8;}
+
+CASADI_SYMBOL_EXPORT casadi_int paper_control_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real paper_control_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* paper_control_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "cstate";
+    case 1: return "t";
+    case 2: return "q";
+    case 3: return "z";
+    case 4: return "reading";
+    case 5: return "control";
+    case 6: return "p";
+    case 7: return "loop";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* paper_control_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "cstate_next";
+    case 1: return "u_raw";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* paper_control_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s11;
+    case 1: return casadi_s7;
+    case 2: return casadi_s0;
+    case 3: return casadi_s3;
+    case 4: return casadi_s5;
+    case 5: return casadi_s12;
+    case 6: return casadi_s1;
+    case 7: return casadi_s10;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* paper_control_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s11;
+    case 1: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int paper_control_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 8;
+  if (sz_res) *sz_res = 2;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int paper_control_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 8*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
 /* closed_loop_substep:(x[22],fric[40],u[5],p[58],surface[16],h)->(x_next[22]) */
-static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
   casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
@@ -49694,7 +51115,7 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int closed_loop_substep(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f16(arg, res, iw, w, mem);
+  return casadi_f18(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int closed_loop_substep_checkout(void) {
@@ -49741,11 +51162,11 @@ CASADI_SYMBOL_EXPORT const char* closed_loop_substep_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* closed_loop_substep_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
-    case 1: return casadi_s11;
+    case 0: return casadi_s13;
+    case 1: return casadi_s14;
     case 2: return casadi_s4;
     case 3: return casadi_s1;
-    case 4: return casadi_s12;
+    case 4: return casadi_s15;
     case 5: return casadi_s7;
     default: return 0;
   }
@@ -49753,7 +51174,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* closed_loop_substep_sparsity_in(casadi_in
 
 CASADI_SYMBOL_EXPORT const casadi_int* closed_loop_substep_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
+    case 0: return casadi_s13;
     default: return 0;
   }
 }
@@ -49775,7 +51196,7 @@ CASADI_SYMBOL_EXPORT int closed_loop_substep_work_bytes(casadi_int *sz_arg, casa
 }
 
 /* contact_update:(x[22],fric[40],p[58],surface[16])->(fric_next[40],wrench[6],reading[6],min_gap,foot[6],stop_depth[3]) */
-static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
   casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
@@ -51880,7 +53301,7 @@ static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int contact_update(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f17(arg, res, iw, w, mem);
+  return casadi_f19(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int contact_update_checkout(void) {
@@ -51930,17 +53351,17 @@ CASADI_SYMBOL_EXPORT const char* contact_update_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* contact_update_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
-    case 1: return casadi_s11;
+    case 0: return casadi_s13;
+    case 1: return casadi_s14;
     case 2: return casadi_s1;
-    case 3: return casadi_s12;
+    case 3: return casadi_s15;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* contact_update_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s11;
+    case 0: return casadi_s14;
     case 1: return casadi_s5;
     case 2: return casadi_s5;
     case 3: return casadi_s7;
@@ -51967,7 +53388,7 @@ CASADI_SYMBOL_EXPORT int contact_update_work_bytes(casadi_int *sz_arg, casadi_in
 }
 
 /* closed_loop_period:(x[22],fric[40],cstate[12],sensor_sum[6],scale,t,p[58],surface[16],control[29],h)->(fric_next[40],wrench[6],reading[6],min_gap,foot[6],stop_depth[3],cstate_next[12],u_raw[5],x_next[22]) */
-static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
   casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
@@ -72689,7 +74110,7 @@ static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int closed_loop_period(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f18(arg, res, iw, w, mem);
+  return casadi_f20(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int closed_loop_period_checkout(void) {
@@ -72748,15 +74169,15 @@ CASADI_SYMBOL_EXPORT const char* closed_loop_period_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* closed_loop_period_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
-    case 1: return casadi_s11;
-    case 2: return casadi_s13;
+    case 0: return casadi_s13;
+    case 1: return casadi_s14;
+    case 2: return casadi_s11;
     case 3: return casadi_s5;
     case 4: return casadi_s7;
     case 5: return casadi_s7;
     case 6: return casadi_s1;
-    case 7: return casadi_s12;
-    case 8: return casadi_s14;
+    case 7: return casadi_s15;
+    case 8: return casadi_s12;
     case 9: return casadi_s7;
     default: return 0;
   }
@@ -72764,15 +74185,15 @@ CASADI_SYMBOL_EXPORT const casadi_int* closed_loop_period_sparsity_in(casadi_int
 
 CASADI_SYMBOL_EXPORT const casadi_int* closed_loop_period_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s11;
+    case 0: return casadi_s14;
     case 1: return casadi_s5;
     case 2: return casadi_s5;
     case 3: return casadi_s7;
     case 4: return casadi_s5;
     case 5: return casadi_s6;
-    case 6: return casadi_s13;
+    case 6: return casadi_s11;
     case 7: return casadi_s4;
-    case 8: return casadi_s10;
+    case 8: return casadi_s13;
     default: return 0;
   }
 }
@@ -72793,8 +74214,802 @@ CASADI_SYMBOL_EXPORT int closed_loop_period_work_bytes(casadi_int *sz_arg, casad
   return 0;
 }
 
+/* paper_control_aligned:(cstate[12],t,q[10],z[9],reading[6],control[29],p[58],loop[4])->(cstate_next[12],u_raw[5]) */
+static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
+  casadi_real a60, a61, a62, a63, a64, a65, a66, a67, a68, a69, a70, a71;
+  casadi_real a72, a73, a74, a75, a76;
+  a00=arg[0]? arg[0][0] : 0;
+  a01=0.;
+  a02=(a00==a01);
+  a03=arg[5]? arg[5][14] : 0;
+  a04=1.;
+  a05=arg[2]? arg[2][9] : 0;
+  a06=cos(a05);
+  a06=(a04-a06);
+  a06=(a04-a06);
+  a07=arg[2]? arg[2][7] : 0;
+  a08=cos(a07);
+  a08=(a04-a08);
+  a08=(a04-a08);
+  a09=-2.;
+  a10=arg[2]? arg[2][5] : 0;
+  a11=casadi_sq(a10);
+  a12=(a09*a11);
+  a13=(a04+a12);
+  a14=arg[2]? arg[2][6] : 0;
+  a15=casadi_sq(a14);
+  a16=(a09*a15);
+  a13=(a13+a16);
+  a17=(a08*a13);
+  a18=sin(a07);
+  a19=arg[2]? arg[2][3] : 0;
+  a20=(2.*a19);
+  a21=(a20*a10);
+  a22=arg[2]? arg[2][4] : 0;
+  a23=(2.*a22);
+  a24=(a23*a14);
+  a21=(a21+a24);
+  a25=(a18*a21);
+  a17=(a17-a25);
+  a25=(a06*a17);
+  a05=sin(a05);
+  a26=(a08*a21);
+  a13=(a18*a13);
+  a26=(a26+a13);
+  a13=(a05*a26);
+  a25=(a25-a13);
+  a13=arg[4]? arg[4][0] : 0;
+  a27=(a25*a13);
+  a28=(a09*a19);
+  a29=(a28*a14);
+  a23=(a23*a10);
+  a29=(a29+a23);
+  a30=arg[4]? arg[4][1] : 0;
+  a31=(a29*a30);
+  a27=(a27+a31);
+  a31=(a06*a26);
+  a17=(a05*a17);
+  a31=(a31+a17);
+  a17=arg[4]? arg[4][2] : 0;
+  a32=(a31*a17);
+  a27=(a27+a32);
+  a32=(a27*a31);
+  a33=(a20*a14);
+  a33=(a33+a23);
+  a23=(a08*a33);
+  a34=(a28*a22);
+  a35=(2.*a10);
+  a35=(a35*a14);
+  a34=(a34+a35);
+  a36=(a18*a34);
+  a23=(a23-a36);
+  a36=(a06*a23);
+  a37=(a08*a34);
+  a33=(a18*a33);
+  a37=(a37+a33);
+  a33=(a05*a37);
+  a36=(a36-a33);
+  a33=(a36*a13);
+  a38=casadi_sq(a22);
+  a09=(a09*a38);
+  a09=(a04+a09);
+  a16=(a09+a16);
+  a39=(a16*a30);
+  a33=(a33+a39);
+  a39=(a06*a37);
+  a23=(a05*a23);
+  a39=(a39+a23);
+  a23=(a39*a17);
+  a33=(a33+a23);
+  a23=(a33*a39);
+  a32=(a32+a23);
+  a28=(a28*a10);
+  a28=(a28+a24);
+  a24=(a08*a28);
+  a09=(a09+a12);
+  a12=(a18*a09);
+  a24=(a24-a12);
+  a12=(a06*a24);
+  a23=(a08*a09);
+  a28=(a18*a28);
+  a23=(a23+a28);
+  a28=(a05*a23);
+  a12=(a12-a28);
+  a13=(a12*a13);
+  a20=(a20*a22);
+  a20=(a20+a35);
+  a30=(a20*a30);
+  a13=(a13+a30);
+  a30=(a06*a23);
+  a24=(a05*a24);
+  a30=(a30+a24);
+  a17=(a30*a17);
+  a13=(a13+a17);
+  a17=(a13*a30);
+  a32=(a32+a17);
+  a03=(a03<a32);
+  a02=(a02&&a03);
+  a03=(a02?a04:0);
+  a17=(!a02);
+  a00=(a17?a00:0);
+  a03=(a03+a00);
+  a00=(a03==a04);
+  a24=arg[5]? arg[5][23] : 0;
+  a24=(a24-a07);
+  a35=arg[3]? arg[3][7] : 0;
+  a28=casadi_fmax(a35,a01);
+  a40=arg[5]? arg[5][16] : 0;
+  a28=(a28*a40);
+  a24=(a24-a28);
+  a28=arg[5]? arg[5][22] : 0;
+  a28=(a07-a28);
+  a41=(-a35);
+  a41=casadi_fmax(a41,a01);
+  a41=(a41*a40);
+  a28=(a28-a41);
+  a24=casadi_fmin(a24,a28);
+  a28=arg[5]? arg[5][26] : 0;
+  a24=(a24-a28);
+  a24=(a24<a01);
+  a28=arg[5]? arg[5][25] : 0;
+  a41=arg[5]? arg[5][28] : 0;
+  a41=(a28-a41);
+  a42=arg[2]? arg[2][8] : 0;
+  a41=(a41-a42);
+  a43=arg[3]? arg[3][3] : 0;
+  a44=casadi_fmax(a43,a01);
+  a44=(a44*a40);
+  a41=(a41-a44);
+  a44=arg[5]? arg[5][24] : 0;
+  a45=(a42-a44);
+  a46=(-a43);
+  a46=casadi_fmax(a46,a01);
+  a46=(a46*a40);
+  a45=(a45-a46);
+  a41=casadi_fmin(a41,a45);
+  a45=arg[5]? arg[5][27] : 0;
+  a41=(a41-a45);
+  a41=(a41<a01);
+  a24=(a24||a41);
+  a00=(a00&&a24);
+  a24=2.;
+  a46=(a00?a24:0);
+  a47=(!a00);
+  a03=(a47?a03:0);
+  a46=(a46+a03);
+  a03=(a46==a04);
+  a48=(a46==a24);
+  a03=(a03||a48);
+  a48=arg[1]? arg[1][0] : 0;
+  a49=(a02?a48:0);
+  a50=arg[0]? arg[0][1] : 0;
+  a50=(a17?a50:0);
+  a49=(a49+a50);
+  a48=(a48-a49);
+  a50=(a00?a48:0);
+  a51=arg[5]? arg[5][15] : 0;
+  a02=(a02?a51:0);
+  a51=arg[0]? arg[0][10] : 0;
+  a17=(a17?a51:0);
+  a02=(a02+a17);
+  a02=(a47?a02:0);
+  a50=(a50+a02);
+  a02=(a50+a40);
+  a02=(a02<a48);
+  a02=(a03&&a02);
+  a17=3.;
+  a17=(a02?a17:0);
+  a51=(!a02);
+  a52=(a50<a48);
+  a03=(a03&&a52);
+  a52=(a03?a24:0);
+  a03=(!a03);
+  a03=(a03?a46:0);
+  a52=(a52+a03);
+  a52=(a51?a52:0);
+  a17=(a17+a52);
+  if (res[0]!=0) res[0][0]=a17;
+  if (res[0]!=0) res[0][1]=a49;
+  a49=(a02?a07:0);
+  a52=arg[0]? arg[0][2] : 0;
+  a52=(a51?a52:0);
+  a49=(a49+a52);
+  if (res[0]!=0) res[0][2]=a49;
+  a52=2.9999999999999999e-02;
+  a52=(a42-a52);
+  a44=(a44+a45);
+  a52=casadi_fmax(a52,a44);
+  a28=(a28-a45);
+  a52=casadi_fmin(a52,a28);
+  a02=(a02?a52:0);
+  a52=arg[0]? arg[0][3] : 0;
+  a52=(a51?a52:0);
+  a02=(a02+a52);
+  if (res[0]!=0) res[0][3]=a02;
+  a52=(a17==a04);
+  a17=(a17==a24);
+  a52=(a52||a17);
+  a17=arg[5]? arg[5][19] : 0;
+  a28=arg[6]? arg[6][29] : 0;
+  a45=(a28*a05);
+  a44=(a42*a05);
+  a45=(a45-a44);
+  a44=(a31*a45);
+  a03=arg[6]? arg[6][39] : 0;
+  a46=(a28*a06);
+  a53=(a42*a06);
+  a46=(a46-a53);
+  a53=(a03+a46);
+  a54=(a25*a53);
+  a44=(a44+a54);
+  a54=arg[5]? arg[5][2] : 0;
+  a55=(a27*a25);
+  a56=(a33*a36);
+  a55=(a55+a56);
+  a56=(a13*a12);
+  a55=(a55+a56);
+  a54=(a54*a55);
+  a56=arg[5]? arg[5][3] : 0;
+  a57=arg[0]? arg[0][4] : 0;
+  a56=(a56*a57);
+  a56=(a51?a56:0);
+  a54=(a54-a56);
+  a56=(a25*a54);
+  a58=arg[7]? arg[7][0] : 0;
+  a59=arg[7]? arg[7][2] : 0;
+  a59=(a04-a59);
+  a60=arg[5]? arg[5][0] : 0;
+  a61=arg[5]? arg[5][13] : 0;
+  a62=(a48<=a50);
+  a63=(a62?a04:0);
+  a62=(!a62);
+  a48=(a48-a50);
+  a48=(a48/a40);
+  a48=(a04-a48);
+  a48=casadi_fmax(a01,a48);
+  a62=(a62?a48:0);
+  a63=(a63+a62);
+  a61=(a61*a63);
+  a32=(a32-a61);
+  a60=(a60*a32);
+  a61=arg[5]? arg[5][1] : 0;
+  a63=arg[0]? arg[0][5] : 0;
+  a61=(a61*a63);
+  a61=(a51?a61:0);
+  a60=(a60+a61);
+  a59=(a59*a60);
+  a58=(a58-a59);
+  a59=(a31*a58);
+  a56=(a56-a59);
+  a59=arg[5]? arg[5][4] : 0;
+  a60=casadi_sq(a31);
+  a61=casadi_sq(a29);
+  a60=(a60+a61);
+  a61=casadi_sq(a25);
+  a60=(a60+a61);
+  a61=arg[3]? arg[3][0] : 0;
+  a60=(a60*a61);
+  a62=(a39*a31);
+  a48=(a29*a16);
+  a62=(a62+a48);
+  a48=(a36*a25);
+  a62=(a62+a48);
+  a48=arg[3]? arg[3][1] : 0;
+  a40=(a62*a48);
+  a60=(a60+a40);
+  a40=(a31*a30);
+  a64=(a29*a20);
+  a40=(a40+a64);
+  a64=(a12*a25);
+  a40=(a40+a64);
+  a64=arg[3]? arg[3][2] : 0;
+  a65=(a40*a64);
+  a60=(a60+a65);
+  a65=(a05*a25);
+  a66=(a06*a31);
+  a65=(a65-a66);
+  a66=(a65*a43);
+  a60=(a60+a66);
+  a66=(a42-a28);
+  a67=(a08*a66);
+  a68=(a06*a08);
+  a69=(a18*a05);
+  a68=(a68-a69);
+  a69=(a03*a68);
+  a67=(a67-a69);
+  a69=arg[6]? arg[6][6] : 0;
+  a67=(a67-a69);
+  a70=(a29*a67);
+  a71=arg[3]? arg[3][4] : 0;
+  a70=(a70*a71);
+  a60=(a60+a70);
+  a70=(a06*a18);
+  a08=(a08*a05);
+  a70=(a70+a08);
+  a08=(a69*a70);
+  a08=(a08+a45);
+  a72=(a31*a08);
+  a68=(a69*a68);
+  a68=(a03+a68);
+  a68=(a68+a46);
+  a46=(a25*a68);
+  a72=(a72+a46);
+  a46=arg[3]? arg[3][5] : 0;
+  a72=(a72*a46);
+  a60=(a60+a72);
+  a70=(a03*a70);
+  a18=(a18*a66);
+  a70=(a70-a18);
+  a18=(a29*a70);
+  a66=arg[3]? arg[3][6] : 0;
+  a18=(a18*a66);
+  a60=(a60+a18);
+  a18=(a44*a35);
+  a60=(a60+a18);
+  a18=(a03*a25);
+  a72=arg[3]? arg[3][8] : 0;
+  a18=(a18*a72);
+  a60=(a60+a18);
+  a18=(a31*a60);
+  a62=(a62*a61);
+  a73=casadi_sq(a39);
+  a74=casadi_sq(a16);
+  a73=(a73+a74);
+  a74=casadi_sq(a36);
+  a73=(a73+a74);
+  a73=(a73*a48);
+  a62=(a62+a73);
+  a73=(a39*a30);
+  a74=(a20*a16);
+  a73=(a73+a74);
+  a74=(a12*a36);
+  a73=(a73+a74);
+  a74=(a73*a64);
+  a62=(a62+a74);
+  a74=(a05*a36);
+  a75=(a06*a39);
+  a74=(a74-a75);
+  a75=(a74*a43);
+  a62=(a62+a75);
+  a75=(a16*a67);
+  a75=(a75*a71);
+  a62=(a62+a75);
+  a75=(a39*a08);
+  a76=(a36*a68);
+  a75=(a75+a76);
+  a75=(a75*a46);
+  a62=(a62+a75);
+  a75=(a16*a70);
+  a75=(a75*a66);
+  a62=(a62+a75);
+  a75=(a39*a45);
+  a76=(a36*a53);
+  a75=(a75+a76);
+  a76=(a75*a35);
+  a62=(a62+a76);
+  a76=(a03*a36);
+  a76=(a76*a72);
+  a62=(a62+a76);
+  a76=(a39*a62);
+  a18=(a18+a76);
+  a40=(a40*a61);
+  a73=(a73*a48);
+  a40=(a40+a73);
+  a73=casadi_sq(a30);
+  a48=casadi_sq(a20);
+  a73=(a73+a48);
+  a48=casadi_sq(a12);
+  a73=(a73+a48);
+  a73=(a73*a64);
+  a40=(a40+a73);
+  a05=(a05*a12);
+  a06=(a06*a30);
+  a05=(a05-a06);
+  a06=(a05*a43);
+  a40=(a40+a06);
+  a67=(a20*a67);
+  a67=(a67*a71);
+  a40=(a40+a67);
+  a08=(a30*a08);
+  a68=(a12*a68);
+  a08=(a08+a68);
+  a08=(a08*a46);
+  a40=(a40+a08);
+  a70=(a20*a70);
+  a70=(a70*a66);
+  a40=(a40+a70);
+  a45=(a30*a45);
+  a53=(a12*a53);
+  a45=(a45+a53);
+  a53=(a45*a35);
+  a40=(a40+a53);
+  a53=(a03*a12);
+  a53=(a53*a72);
+  a40=(a40+a53);
+  a53=(a30*a40);
+  a18=(a18+a53);
+  a53=(a18*a31);
+  a72=(a59*a53);
+  a56=(a56-a72);
+  a72=arg[5]? arg[5][5] : 0;
+  a60=(a60-a53);
+  a60=(a72*a60);
+  a56=(a56-a60);
+  a44=(a44*a56);
+  a60=(a36*a54);
+  a53=(a39*a58);
+  a60=(a60-a53);
+  a53=(a18*a39);
+  a70=(a59*a53);
+  a60=(a60-a70);
+  a62=(a62-a53);
+  a62=(a72*a62);
+  a60=(a60-a62);
+  a75=(a75*a60);
+  a44=(a44+a75);
+  a54=(a12*a54);
+  a58=(a30*a58);
+  a54=(a54-a58);
+  a18=(a18*a30);
+  a59=(a59*a18);
+  a54=(a54-a59);
+  a40=(a40-a18);
+  a72=(a72*a40);
+  a54=(a54-a72);
+  a45=(a45*a54);
+  a44=(a44+a45);
+  a45=casadi_fabs(a44);
+  a17=(a17<a45);
+  a45=arg[5]? arg[5][20] : 0;
+  a65=(a65*a56);
+  a74=(a74*a60);
+  a65=(a65+a74);
+  a05=(a05*a54);
+  a65=(a65+a05);
+  a05=casadi_fabs(a65);
+  a45=(a45<a05);
+  a17=(a17||a45);
+  a17=(!a17);
+  a17=(a52&&a17);
+  a57=(a51?a57:0);
+  a45=arg[5]? arg[5][17] : 0;
+  a55=(a55*a45);
+  a55=(a57-a55);
+  a55=(a17?a55:0);
+  a05=(!a17);
+  a57=(a05?a57:0);
+  a55=(a55+a57);
+  if (res[0]!=0) res[0][4]=a55;
+  a51=(a51?a63:0);
+  a32=(a32*a45);
+  a32=(a51+a32);
+  a17=(a17?a32:0);
+  a05=(a05?a51:0);
+  a17=(a17+a05);
+  if (res[0]!=0) res[0][5]=a17;
+  a17=arg[0]? arg[0][9] : 0;
+  a05=arg[5]? arg[5][18] : 0;
+  a05=fmod(a17,a05);
+  a05=(a05==a01);
+  a51=arg[5]? arg[5][10] : 0;
+  a01=(a19<a01);
+  a32=-1.;
+  a32=(a01?a32:0);
+  a01=(!a01);
+  a01=(a01?a04:0);
+  a32=(a32+a01);
+  a01=(a32*a22);
+  a45=casadi_sq(a01);
+  a63=(a32*a10);
+  a55=casadi_sq(a63);
+  a45=(a45+a55);
+  a55=(a32*a14);
+  a57=casadi_sq(a55);
+  a45=(a45+a57);
+  a45=sqrt(a45);
+  a57=9.9999999999999998e-13;
+  a57=(a45<a57);
+  a54=(2.*a01);
+  a54=(a57?a54:0);
+  a74=(!a57);
+  a32=(a32*a19);
+  a32=atan2(a45,a32);
+  a32=(2.*a32);
+  a01=(a32*a01);
+  a60=1.0000000000000000e-300;
+  a45=casadi_fmax(a45,a60);
+  a01=(a01/a45);
+  a01=(a74?a01:0);
+  a54=(a54+a01);
+  a54=(a51*a54);
+  a01=arg[5]? arg[5][11] : 0;
+  a71=(a01*a71);
+  a54=(a54+a71);
+  a71=arg[5]? arg[5][12] : 0;
+  a60=(a11+a15);
+  a60=(2.*a60);
+  a60=(a04-a60);
+  a56=arg[2]? arg[2][1] : 0;
+  a72=(a03*a39);
+  a72=(a56+a72);
+  a40=(a28*a37);
+  a72=(a72+a40);
+  a34=(a69*a34);
+  a72=(a72+a34);
+  a37=(a42*a37);
+  a72=(a72-a37);
+  a72=(a72-a56);
+  a56=(a72*a13);
+  a37=arg[2]? arg[2][2] : 0;
+  a34=(a03*a30);
+  a34=(a37+a34);
+  a40=(a28*a23);
+  a34=(a34+a40);
+  a09=(a69*a09);
+  a34=(a34+a09);
+  a23=(a42*a23);
+  a34=(a34-a23);
+  a34=(a34-a37);
+  a37=(a34*a33);
+  a56=(a56-a37);
+  a37=arg[4]? arg[4][3] : 0;
+  a25=(a25*a37);
+  a23=arg[4]? arg[4][4] : 0;
+  a29=(a29*a23);
+  a25=(a25+a29);
+  a29=arg[4]? arg[4][5] : 0;
+  a09=(a31*a29);
+  a25=(a25+a09);
+  a56=(a56+a25);
+  a60=(a60*a56);
+  a25=(a22*a10);
+  a09=(a19*a14);
+  a40=(a25+a09);
+  a40=(2.*a40);
+  a34=(a34*a27);
+  a18=arg[2]? arg[2][0] : 0;
+  a03=(a03*a31);
+  a03=(a18+a03);
+  a28=(a28*a26);
+  a03=(a03+a28);
+  a69=(a69*a21);
+  a03=(a03+a69);
+  a26=(a42*a26);
+  a03=(a03-a26);
+  a03=(a03-a18);
+  a13=(a03*a13);
+  a34=(a34-a13);
+  a36=(a36*a37);
+  a16=(a16*a23);
+  a36=(a36+a16);
+  a39=(a39*a29);
+  a36=(a36+a39);
+  a34=(a34+a36);
+  a40=(a40*a34);
+  a60=(a60+a40);
+  a40=(a22*a14);
+  a36=(a19*a10);
+  a39=(a40-a36);
+  a39=(2.*a39);
+  a03=(a03*a33);
+  a72=(a72*a27);
+  a03=(a03-a72);
+  a12=(a12*a37);
+  a20=(a20*a23);
+  a12=(a12+a20);
+  a30=(a30*a29);
+  a12=(a12+a30);
+  a03=(a03+a12);
+  a39=(a39*a03);
+  a60=(a60+a39);
+  a60=(a71*a60);
+  a54=(a54+a60);
+  a54=(-a54);
+  a54=(a05?a54:0);
+  a60=(!a05);
+  a39=arg[0]? arg[0][6] : 0;
+  a39=(a60?a39:0);
+  a54=(a54+a39);
+  if (res[0]!=0) res[0][6]=a54;
+  a39=arg[7]? arg[7][1] : 0;
+  a12=arg[7]? arg[7][3] : 0;
+  a12=(a04-a12);
+  a30=(2.*a63);
+  a30=(a57?a30:0);
+  a63=(a32*a63);
+  a63=(a63/a45);
+  a63=(a74?a63:0);
+  a30=(a30+a63);
+  a30=(a51*a30);
+  a46=(a01*a46);
+  a30=(a30+a46);
+  a12=(a12*a30);
+  a39=(a39-a12);
+  a25=(a25-a09);
+  a25=(2.*a25);
+  a25=(a25*a56);
+  a15=(a38+a15);
+  a15=(2.*a15);
+  a15=(a04-a15);
+  a15=(a15*a34);
+  a25=(a25+a15);
+  a10=(a10*a14);
+  a19=(a19*a22);
+  a22=(a10+a19);
+  a22=(2.*a22);
+  a22=(a22*a03);
+  a25=(a25+a22);
+  a25=(a71*a25);
+  a39=(a39-a25);
+  a39=(a05?a39:0);
+  a25=arg[0]? arg[0][7] : 0;
+  a25=(a60?a25:0);
+  a39=(a39+a25);
+  if (res[0]!=0) res[0][7]=a39;
+  a25=(2.*a55);
+  a57=(a57?a25:0);
+  a32=(a32*a55);
+  a32=(a32/a45);
+  a74=(a74?a32:0);
+  a57=(a57+a74);
+  a51=(a51*a57);
+  a01=(a01*a66);
+  a51=(a51+a01);
+  a40=(a40+a36);
+  a40=(2.*a40);
+  a40=(a40*a56);
+  a10=(a10-a19);
+  a10=(2.*a10);
+  a10=(a10*a34);
+  a40=(a40+a10);
+  a38=(a38+a11);
+  a38=(2.*a38);
+  a38=(a04-a38);
+  a38=(a38*a03);
+  a40=(a40+a38);
+  a71=(a71*a40);
+  a51=(a51+a71);
+  a51=(-a51);
+  a05=(a05?a51:0);
+  a51=arg[0]? arg[0][8] : 0;
+  a60=(a60?a51:0);
+  a05=(a05+a60);
+  if (res[0]!=0) res[0][8]=a05;
+  a17=(a17+a04);
+  if (res[0]!=0) res[0][9]=a17;
+  if (res[0]!=0) res[0][10]=a50;
+  a24=(a41?a24:0);
+  a41=(!a41);
+  a41=(a41?a04:0);
+  a24=(a24+a41);
+  a00=(a00?a24:0);
+  a24=arg[0]? arg[0][11] : 0;
+  a47=(a47?a24:0);
+  a00=(a00+a47);
+  if (res[0]!=0) res[0][11]=a00;
+  if (res[1]!=0) res[1][0]=a54;
+  if (res[1]!=0) res[1][1]=a39;
+  if (res[1]!=0) res[1][2]=a05;
+  a44=(a52?a44:0);
+  a05=(!a52);
+  a39=arg[5]? arg[5][8] : 0;
+  a07=(a07-a49);
+  a39=(a39*a07);
+  a07=arg[5]? arg[5][9] : 0;
+  a07=(a07*a35);
+  a39=(a39+a07);
+  a39=(-a39);
+  a39=(a05?a39:0);
+  a44=(a44+a39);
+  if (res[1]!=0) res[1][3]=a44;
+  a52=(a52?a65:0);
+  a65=arg[5]? arg[5][6] : 0;
+  a42=(a42-a02);
+  a65=(a65*a42);
+  a42=arg[5]? arg[5][7] : 0;
+  a42=(a42*a43);
+  a65=(a65+a42);
+  a65=(-a65);
+  a05=(a05?a65:0);
+  a52=(a52+a05);
+  if (res[1]!=0) res[1][4]=a52;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int paper_control_aligned(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f21(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int paper_control_aligned_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void paper_control_aligned_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void paper_control_aligned_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void paper_control_aligned_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int paper_control_aligned_n_in(void) { return 8;}
+
+CASADI_SYMBOL_EXPORT casadi_int paper_control_aligned_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real paper_control_aligned_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* paper_control_aligned_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "cstate";
+    case 1: return "t";
+    case 2: return "q";
+    case 3: return "z";
+    case 4: return "reading";
+    case 5: return "control";
+    case 6: return "p";
+    case 7: return "loop";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* paper_control_aligned_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "cstate_next";
+    case 1: return "u_raw";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* paper_control_aligned_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s11;
+    case 1: return casadi_s7;
+    case 2: return casadi_s0;
+    case 3: return casadi_s3;
+    case 4: return casadi_s5;
+    case 5: return casadi_s12;
+    case 6: return casadi_s1;
+    case 7: return casadi_s10;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* paper_control_aligned_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s11;
+    case 1: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int paper_control_aligned_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 8;
+  if (sz_res) *sz_res = 2;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int paper_control_aligned_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 8*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
 /* closed_loop_substep_aligned:(x[22],fric[40],u[5],p[58],surface[16],h)->(x_next[22]) */
-static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
   casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
@@ -83567,7 +85782,7 @@ static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int closed_loop_substep_aligned(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f19(arg, res, iw, w, mem);
+  return casadi_f22(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int closed_loop_substep_aligned_checkout(void) {
@@ -83614,11 +85829,11 @@ CASADI_SYMBOL_EXPORT const char* closed_loop_substep_aligned_name_out(casadi_int
 
 CASADI_SYMBOL_EXPORT const casadi_int* closed_loop_substep_aligned_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
-    case 1: return casadi_s11;
+    case 0: return casadi_s13;
+    case 1: return casadi_s14;
     case 2: return casadi_s4;
     case 3: return casadi_s1;
-    case 4: return casadi_s12;
+    case 4: return casadi_s15;
     case 5: return casadi_s7;
     default: return 0;
   }
@@ -83626,7 +85841,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* closed_loop_substep_aligned_sparsity_in(c
 
 CASADI_SYMBOL_EXPORT const casadi_int* closed_loop_substep_aligned_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
+    case 0: return casadi_s13;
     default: return 0;
   }
 }
@@ -83648,7 +85863,7 @@ CASADI_SYMBOL_EXPORT int closed_loop_substep_aligned_work_bytes(casadi_int *sz_a
 }
 
 /* contact_update_aligned:(x[22],fric[40],p[58],surface[16])->(fric_next[40],wrench[6],reading[6],min_gap,foot[6],stop_depth[3]) */
-static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
   casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
@@ -85204,7 +87419,7 @@ static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int contact_update_aligned(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f20(arg, res, iw, w, mem);
+  return casadi_f23(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int contact_update_aligned_checkout(void) {
@@ -85254,17 +87469,17 @@ CASADI_SYMBOL_EXPORT const char* contact_update_aligned_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* contact_update_aligned_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
-    case 1: return casadi_s11;
+    case 0: return casadi_s13;
+    case 1: return casadi_s14;
     case 2: return casadi_s1;
-    case 3: return casadi_s12;
+    case 3: return casadi_s15;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* contact_update_aligned_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s11;
+    case 0: return casadi_s14;
     case 1: return casadi_s5;
     case 2: return casadi_s5;
     case 3: return casadi_s7;
@@ -85291,7 +87506,7 @@ CASADI_SYMBOL_EXPORT int contact_update_aligned_work_bytes(casadi_int *sz_arg, c
 }
 
 /* closed_loop_period_aligned:(x[22],fric[40],cstate[12],sensor_sum[6],scale,t,p[58],surface[16],control[29],h)->(fric_next[40],wrench[6],reading[6],min_gap,foot[6],stop_depth[3],cstate_next[12],u_raw[5],x_next[22]) */
-static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
   casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
@@ -96990,7 +99205,7 @@ static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int closed_loop_period_aligned(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f21(arg, res, iw, w, mem);
+  return casadi_f24(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int closed_loop_period_aligned_checkout(void) {
@@ -97049,15 +99264,15 @@ CASADI_SYMBOL_EXPORT const char* closed_loop_period_aligned_name_out(casadi_int 
 
 CASADI_SYMBOL_EXPORT const casadi_int* closed_loop_period_aligned_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
-    case 1: return casadi_s11;
-    case 2: return casadi_s13;
+    case 0: return casadi_s13;
+    case 1: return casadi_s14;
+    case 2: return casadi_s11;
     case 3: return casadi_s5;
     case 4: return casadi_s7;
     case 5: return casadi_s7;
     case 6: return casadi_s1;
-    case 7: return casadi_s12;
-    case 8: return casadi_s14;
+    case 7: return casadi_s15;
+    case 8: return casadi_s12;
     case 9: return casadi_s7;
     default: return 0;
   }
@@ -97065,15 +99280,15 @@ CASADI_SYMBOL_EXPORT const casadi_int* closed_loop_period_aligned_sparsity_in(ca
 
 CASADI_SYMBOL_EXPORT const casadi_int* closed_loop_period_aligned_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s11;
+    case 0: return casadi_s14;
     case 1: return casadi_s5;
     case 2: return casadi_s5;
     case 3: return casadi_s7;
     case 4: return casadi_s5;
     case 5: return casadi_s6;
-    case 6: return casadi_s13;
+    case 6: return casadi_s11;
     case 7: return casadi_s4;
-    case 8: return casadi_s10;
+    case 8: return casadi_s13;
     default: return 0;
   }
 }
@@ -97283,6 +99498,19 @@ CASADI_SYMBOL_EXPORT int ee_bias_acceleration_batch(casadi_int n, const casadi_r
   return 0;
 }
 
+CASADI_SYMBOL_EXPORT int attitude_error_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride,
+    casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w) {
+  const casadi_real* a[1];
+  casadi_real* r[1];
+  casadi_int j, k;
+  for (j = 0; j < n; ++j) {
+    for (k = 0; k < 1; ++k) a[k] = arg[k] + j * arg_stride[k];
+    for (k = 0; k < 1; ++k) r[k] = res[k] + j * res_stride[k];
+    if (attitude_error(a, r, iw, w, 0)) return 1;
+  }
+  return 0;
+}
+
 CASADI_SYMBOL_EXPORT int force_loop_reduction_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride,
     casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w) {
   const casadi_real* a[4];
@@ -97305,6 +99533,19 @@ CASADI_SYMBOL_EXPORT int attitude_loop_reduction_batch(casadi_int n, const casad
     for (k = 0; k < 4; ++k) a[k] = arg[k] + j * arg_stride[k];
     for (k = 0; k < 3; ++k) r[k] = res[k] + j * res_stride[k];
     if (attitude_loop_reduction(a, r, iw, w, 0)) return 1;
+  }
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int paper_control_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride,
+    casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w) {
+  const casadi_real* a[8];
+  casadi_real* r[2];
+  casadi_int j, k;
+  for (j = 0; j < n; ++j) {
+    for (k = 0; k < 8; ++k) a[k] = arg[k] + j * arg_stride[k];
+    for (k = 0; k < 2; ++k) r[k] = res[k] + j * res_stride[k];
+    if (paper_control(a, r, iw, w, 0)) return 1;
   }
   return 0;
 }
@@ -97344,6 +99585,19 @@ CASADI_SYMBOL_EXPORT int closed_loop_period_batch(casadi_int n, const casadi_rea
     for (k = 0; k < 10; ++k) a[k] = arg[k] + j * arg_stride[k];
     for (k = 0; k < 9; ++k) r[k] = res[k] + j * res_stride[k];
     if (closed_loop_period(a, r, iw, w, 0)) return 1;
+  }
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int paper_control_aligned_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride,
+    casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w) {
+  const casadi_real* a[8];
+  casadi_real* r[2];
+  casadi_int j, k;
+  for (j = 0; j < n; ++j) {
+    for (k = 0; k < 8; ++k) a[k] = arg[k] + j * arg_stride[k];
+    for (k = 0; k < 2; ++k) r[k] = res[k] + j * res_stride[k];
+    if (paper_control_aligned(a, r, iw, w, 0)) return 1;
   }
   return 0;
 }

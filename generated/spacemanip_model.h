@@ -269,6 +269,24 @@ int ee_bias_acceleration_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casa
 #define ee_bias_acceleration_SZ_RES 1
 #define ee_bias_acceleration_SZ_IW 0
 #define ee_bias_acceleration_SZ_W 0
+int attitude_error(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int attitude_error_checkout(void);
+void attitude_error_release(int mem);
+void attitude_error_incref(void);
+void attitude_error_decref(void);
+casadi_int attitude_error_n_in(void);
+casadi_int attitude_error_n_out(void);
+casadi_real attitude_error_default_in(casadi_int i);
+const char* attitude_error_name_in(casadi_int i);
+const char* attitude_error_name_out(casadi_int i);
+const casadi_int* attitude_error_sparsity_in(casadi_int i);
+const casadi_int* attitude_error_sparsity_out(casadi_int i);
+int attitude_error_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int attitude_error_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define attitude_error_SZ_ARG 1
+#define attitude_error_SZ_RES 1
+#define attitude_error_SZ_IW 0
+#define attitude_error_SZ_W 0
 int force_loop_reduction(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int force_loop_reduction_checkout(void);
 void force_loop_reduction_release(int mem);
@@ -305,6 +323,24 @@ int attitude_loop_reduction_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, c
 #define attitude_loop_reduction_SZ_RES 3
 #define attitude_loop_reduction_SZ_IW 0
 #define attitude_loop_reduction_SZ_W 0
+int paper_control(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int paper_control_checkout(void);
+void paper_control_release(int mem);
+void paper_control_incref(void);
+void paper_control_decref(void);
+casadi_int paper_control_n_in(void);
+casadi_int paper_control_n_out(void);
+casadi_real paper_control_default_in(casadi_int i);
+const char* paper_control_name_in(casadi_int i);
+const char* paper_control_name_out(casadi_int i);
+const casadi_int* paper_control_sparsity_in(casadi_int i);
+const casadi_int* paper_control_sparsity_out(casadi_int i);
+int paper_control_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int paper_control_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define paper_control_SZ_ARG 8
+#define paper_control_SZ_RES 2
+#define paper_control_SZ_IW 0
+#define paper_control_SZ_W 0
 int closed_loop_substep(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int closed_loop_substep_checkout(void);
 void closed_loop_substep_release(int mem);
@@ -359,6 +395,24 @@ int closed_loop_period_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi
 #define closed_loop_period_SZ_RES 9
 #define closed_loop_period_SZ_IW 0
 #define closed_loop_period_SZ_W 0
+int paper_control_aligned(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int paper_control_aligned_checkout(void);
+void paper_control_aligned_release(int mem);
+void paper_control_aligned_incref(void);
+void paper_control_aligned_decref(void);
+casadi_int paper_control_aligned_n_in(void);
+casadi_int paper_control_aligned_n_out(void);
+casadi_real paper_control_aligned_default_in(casadi_int i);
+const char* paper_control_aligned_name_in(casadi_int i);
+const char* paper_control_aligned_name_out(casadi_int i);
+const casadi_int* paper_control_aligned_sparsity_in(casadi_int i);
+const casadi_int* paper_control_aligned_sparsity_out(casadi_int i);
+int paper_control_aligned_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int paper_control_aligned_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define paper_control_aligned_SZ_ARG 8
+#define paper_control_aligned_SZ_RES 2
+#define paper_control_aligned_SZ_IW 0
+#define paper_control_aligned_SZ_W 0
 int closed_loop_substep_aligned(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int closed_loop_substep_aligned_checkout(void);
 void closed_loop_substep_aligned_release(int mem);
@@ -433,11 +487,14 @@ int end_stops_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg
 int ee_pose_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int ee_jacobian_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int ee_bias_acceleration_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
+int attitude_error_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int force_loop_reduction_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int attitude_loop_reduction_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
+int paper_control_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int closed_loop_substep_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int contact_update_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int closed_loop_period_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
+int paper_control_aligned_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int closed_loop_substep_aligned_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int contact_update_aligned_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int closed_loop_period_aligned_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);

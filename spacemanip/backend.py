@@ -89,10 +89,11 @@ def compiled_library() -> Path:
     that start together never load a half-written library.
     """
     lib = manifest()["library"]
-    src, hdr = GENERATED / f"{lib}.c", GENERATED / f"{lib}.h"
+    src = GENERATED / f"{lib}.c"
     sources = [src, *NATIVE_SOURCES]
+    headers = sorted(GENERATED.glob("*.h"))
     host = " ".join(platform.uname()) + _cpu_model()
-    key = b"".join(f.read_bytes() for f in (*sources, hdr)) + " ".join(CFLAGS).encode() + host.encode()
+    key = b"".join(f.read_bytes() for f in (*sources, *headers)) + " ".join(CFLAGS).encode() + host.encode()
     digest = hashlib.sha256(key).hexdigest()[:16]
     target = cache_dir() / digest / f"{lib}.so"
     if target.exists():
@@ -286,6 +287,7 @@ class SerializedFunction(GeneratedFunction):
 
     def __init__(self, name: str, pinned: dict[str, np.ndarray] | None = None):
         super().__init__(name, pinned)
+        # Its own copy: a CasADi function's numeric evaluation is not shared between instances (threads).
         self._f = ca.Function.deserialize((GENERATED / f"{name}.casadi").read_text(encoding="utf-8"))
         self._maps: dict[int, ca.Function] = {}
 
@@ -307,6 +309,14 @@ class SerializedFunction(GeneratedFunction):
         return tuple(
             self._shape_out(np.asarray(r).reshape(-1, order="F"), s, n) for r, (_, s) in zip(res, self.outputs)
         )
+
+
+@cache
+def casadi_function(name: str) -> ca.Function:
+    """The generated function ``name`` as a CasADi function, to call on symbols (AD, composition)."""
+    if name not in manifest()["functions"]:
+        raise KeyError(f"no generated function {name!r}; have {', '.join(manifest()['functions'])}")
+    return ca.Function.deserialize((GENERATED / f"{name}.casadi").read_text(encoding="utf-8"))
 
 
 @cache

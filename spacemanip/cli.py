@@ -9,7 +9,6 @@ passes, 1 when it fails, 2 on bad input (refused before anything runs).
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 import tomllib
 from pathlib import Path
@@ -102,8 +101,7 @@ def _tune(args: argparse.Namespace) -> int:
     if args.plots:
         from gain_design.synthesis import pitch_inertia_of
 
-        w_min = 2 * math.pi / scenario.push_duration
-        for p in write_plots(d, args.plots, pitch_inertia_of(scenario, base), w_min):
+        for p in write_plots(d, args.plots, pitch_inertia_of(scenario, base), scenario):
             print(f"wrote {p}")
     return 0 if d.passed else 1
 

@@ -15,10 +15,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import cache
+from typing import Any
 
 import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
+
+from spacemanip.layout import N_RIM, RIM_ANGLES, SURFACE_LAYOUT
 
 
 @dataclass(frozen=True)
@@ -126,6 +129,36 @@ def hunt_crossley_beta(restitution: float) -> float:
 def hunt_crossley_lambda(stiffness: float, restitution: float, impact_speed: float) -> float:
     """Hunt–Crossley λ (N s/m²) giving ``restitution`` for an impact at ``impact_speed``."""
     return hunt_crossley_beta(restitution) * stiffness / impact_speed
+
+
+def rim_offsets(params: Any) -> np.ndarray:
+    """``N_RIM`` points evenly on the rim of the foot's sole (a disc), end-effector frame, from its centre."""
+    a = params.end_effector.foot_half_length
+    return np.array([[a * c, a * s, 0.0] for c, s in RIM_ANGLES])
+
+
+def surface_vector(surface: Surface, params: Any) -> np.ndarray:
+    """The generated functions' ``surface`` input (``SURFACE_LAYOUT``).
+
+    The surface's stiffnesses belong to the whole foot and are shared by its
+    rim points; the tangential spring is critically damped for the foot's
+    mass per point.
+    """
+    m_pt = params.end_effector.mass / N_RIM
+    kt = surface.tangential_stiffness / N_RIM
+    values = {
+        "normal": surface.normal,
+        "fall_line": surface.fall_line,
+        "lateral": surface.lateral,
+        "offset": float(surface.origin @ surface.normal),
+        "stiffness": surface.stiffness / N_RIM,
+        "damping": surface.damping_coefficient / N_RIM,
+        "friction": surface.friction,
+        "tangential_stiffness": kt,
+        "tangential_damping": 2.0 * math.sqrt(kt * m_pt),
+        "radius": params.end_effector.foot_half_length,
+    }
+    return np.hstack([np.atleast_1d(values[name]) for name, _ in SURFACE_LAYOUT])
 
 
 @dataclass

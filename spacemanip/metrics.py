@@ -16,7 +16,8 @@ from typing import Any
 
 import numpy as np
 
-from derive.end_stops import JOINT_STOPS
+from spacemanip.backend import load_function
+from spacemanip.layout import JOINT_STOPS
 
 EARLY_END = ("stroke exhausted", "travel exhausted")  # the controller's events that end a push early
 SETTLE_BAND = 0.05
@@ -27,8 +28,9 @@ ATTITUDE_LIMIT_DEG = 0.5
 
 
 def _attitude_error_deg(quat: np.ndarray) -> np.ndarray:
-    w = np.abs(np.clip(quat[:, 0], -1.0, 1.0))
-    return np.degrees(2.0 * np.arccos(w))
+    """The size of the attitude error the controller feeds back (the generated ``attitude_error``), degrees."""
+    theta = load_function("attitude_error").batch(quat)[0]
+    return np.degrees(np.linalg.norm(theta, axis=1))
 
 
 def travel(result) -> tuple[dict[str, Any], bool]:

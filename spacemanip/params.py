@@ -3,6 +3,9 @@
 The defaults, ``spacemanip/data/paper.toml``, are the paper's Table 1 plus every
 assumption it leaves out, each with its reason.  Keys ending in ``_deg`` are
 degrees in the file and radians in :class:`Params` (the suffix is dropped).
+
+Longer than most modules because it is the schema: one dataclass and one
+list of checks per section of the file, each check naming its bound.
 """
 
 from __future__ import annotations

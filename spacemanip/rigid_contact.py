@@ -24,6 +24,11 @@ in which the contact keeps its velocity; a slow one (under a tenth of
 would pull.  The generalized force of the compliant stops that ``Q`` carries
 (``derive.end_stops``) sees only the Baumgarte residue here and is absorbed by
 the multiplier.
+
+The module holds the whole rigid model — plant, impacts, mode transitions
+and its simulation loop (:func:`simulate_rigid`) — in one place, which makes
+it longer than the others: it is one model, and it stays whole until it is
+compiled like the compliant loop.
 """
 
 from __future__ import annotations
@@ -32,10 +37,15 @@ import math
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
-from derive.end_stops import JOINT_STOPS
+from spacemanip.contact import rim_offsets
+from spacemanip.control import Controller, Measurement, actuator_limits, controller_command
+from spacemanip.layout import DIVERGED_SPEED, JOINT_STOPS, N_RIM, TOO_DEEP
+from spacemanip.progress import progress_bar
+from spacemanip.results import Event, Result, SimulationDiverged, result_from_records, stop_detail
 from spacemanip.robot import Robot
-from spacemanip.stepping import rk4_step
+from spacemanip.scenario import Scenario
 
 BAUMGARTE = 50.0  # rad/s: constraint drift decays in ~20 ms, ω_b h = 0.05 at 1 kHz
 STICK_SPEED = 1e-6  # m/s: a sliding contact slower than this sticks again
@@ -44,8 +54,25 @@ STOP_BOUNCE = 0.1  # of a stop's stop_speed: slower stop impacts are plastic, fo
 EVENTS_PER_STEP = 8  # impacts located inside one step at most; a later one waits for the next step
 
 
-def _skew(v: np.ndarray) -> np.ndarray:
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+def _point_map(r: np.ndarray) -> np.ndarray:
+    """3×6: the velocity of the point ``r`` off the contact point from the twist, ``v + ω × r``."""
+    return np.hstack([np.eye(3), np.cross(np.eye(3), r).T])
+
+
+def rk4_step(derivative, x: np.ndarray, u: np.ndarray, state, h: float) -> np.ndarray:
+    """One classical RK4 step of ``ẋ = derivative(x, u, state)``, the base quaternion renormalized after it.
+
+    The rigid loop's own integrator: its derivative is a mode-dependent KKT
+    solve in Python, so it cannot use the generated substep of the compliant
+    loop (``derive/closed_loop.py``'s ``rk4``) until the rigid model is compiled too.
+    """
+    k1 = derivative(x, u, state)
+    k2 = derivative(x + 0.5 * h * k1, u, state)
+    k3 = derivative(x + 0.5 * h * k2, u, state)
+    k4 = derivative(x + h * k3, u, state)
+    out = x + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+    out[3:7] /= np.linalg.norm(out[3:7])
+    return out
 
 
 @dataclass
@@ -113,7 +140,7 @@ class RigidPlant:
         omega = twist[3:]
         if st.mode == "edge":
             r = R3 @ self.rim[st.point]
-            P = np.hstack([np.eye(3), -_skew(r)])
+            P = _point_map(r)
             bias_extra = np.cross(omega, np.cross(omega, r))
             p = pos + r
             if st.sliding:
@@ -212,7 +239,7 @@ class RigidPlant:
         )
         if mode == "edge":
             r = R3 @ self.rim[point]
-            G = np.hstack([np.eye(3), -_skew(r)])
+            G = _point_map(r)
             v = G @ twist
             vn = float(v @ n)
             e = self.restitution if -vn > BOUNCE_SPEED else 0.0
@@ -251,13 +278,8 @@ class RigidPlant:
             axis = np.cross(sole, n)
             s = np.linalg.norm(axis)
             # Hold the sole exactly on the surface: the orientation at the impact turned by its tilt.
-            if s > 1e-15:
-                ang = math.atan2(s, float(sole @ n))
-                k = _skew(axis / s)
-                Rt = np.eye(3) + math.sin(ang) * k + (1 - math.cos(ang)) * k @ k
-            else:
-                Rt = np.eye(3)
-            new.anchor_rotation = Rt @ R3
+            tilt = axis / s * math.atan2(s, float(sole @ n)) if s > 1e-15 else np.zeros(3)
+            new.anchor_rotation = Rotation.from_rotvec(tilt).as_matrix() @ R3
         return out, new
 
     def stop_crossed(self, x: np.ndarray, st: RigidState) -> tuple[int, int] | None:
@@ -301,8 +323,6 @@ class RigidPlant:
     # ------------------------------------------------------------ transitions
     def transition(self, x, u, st: RigidState, t: float, events: list) -> RigidState:
         """Leave contact, tip, slide or stick, from the multipliers at the end of a step."""
-        from spacemanip.simulation import Event, stop_detail
-
         if st.stops:
             _, _, lam = self.solve_all(x, u, st)
             keep = tuple(held for held, f in zip(st.stops, lam) if held[1] * f <= 0.0)  # a stop only pushes
@@ -386,8 +406,6 @@ def _locate(plant: RigidPlant, x, u, st, h, crossed) -> float:
 
 def advance_rigid(plant: RigidPlant, x, u, st: RigidState, h: float, t: float, events: list):
     """One step of the rigid plant, split at each impact inside it: a new contact, or a joint reaching a stop."""
-    from spacemanip.simulation import Event, stop_detail
-
     x_start, st_start = x, st
     done = 0.0  # the fraction of the step already taken
     for _ in range(EVENTS_PER_STEP):
@@ -441,3 +459,118 @@ def _contact_crossing(plant: RigidPlant, st: RigidState):
         others = np.arange(plant.rim.shape[0]) != st.point
         return lambda y: plant.gaps(y)[others].min() < 0.0
     return None
+
+
+def simulate_rigid(scenario: Scenario, controller: Controller, duration: float, robot: Robot, progress: bool) -> Result:
+    """The rigid contact model: a Python loop, one step per sensor sample (:func:`spacemanip.simulate` calls it)."""
+    plant = RigidPlant(robot, scenario.surface, rim_offsets(robot.params), scenario.surface.restitution)
+    fs = RigidState(N_RIM)
+    q0, z0 = scenario.initial_state(robot)
+    controller.reset(robot, scenario, q0)
+    per_ctrl = scenario.rates.samples_per(getattr(controller, "rate", scenario.rates.manipulator))
+    h_s = 1.0 / scenario.rates.force_sensor
+    n_samples = math.floor(duration / h_s + 1e-9)
+
+    limits = actuator_limits(robot.params)
+    x = np.concatenate([q0, z0, np.zeros(3)])
+    rec = _Recorder(n_samples + 1)
+    events: list[Event] = []
+    sensor_sum = np.zeros(6)
+    u = np.zeros(5)
+    saturated = False
+    phase = "approach"
+    peak = 0.0
+
+    def sense(x_: np.ndarray, wrench: np.ndarray):
+        """The force sensor's reading (end-effector frame) of the contact wrench (inertial)."""
+        _, R3 = robot.ee_pose(x_[:10])
+        return np.concatenate([R3.T @ wrench[:3], R3.T @ wrench[3:]]), wrench
+
+    reading, wrench = sense(x, plant.sense(x, u, fs))
+    with progress_bar(n_samples, "samples", progress) as bar:
+        for k in range(n_samples + 1):
+            t = k * h_s
+            rec.add(t, x, u, saturated, wrench[:3], fs, phase)
+            if k == n_samples:
+                break
+            sensor_sum += reading
+            if k % per_ctrl == 0:
+                avg = sensor_sum / (1 if k == 0 else per_ctrl)
+                sensor_sum[:] = 0.0
+                m = Measurement(t, x[:10].copy(), x[10:19].copy(), avg[:3], avg[3:])
+                cmd = controller_command(controller, t, m)
+                raw = np.asarray(cmd.u, dtype=float)
+                u = np.clip(raw, -limits, limits)
+                saturated = bool(np.any(np.abs(raw) > limits))
+                events.extend(Event(t, kind, detail) for kind, detail in cmd.events)
+                if cmd.phase != phase:
+                    events.append(Event(t, "phase", f"{phase} → {cmd.phase}"))
+                    phase = cmd.phase
+            impulse_before = x[19:22].copy()
+            x, fs = advance_rigid(plant, x, u, fs, h_s, t, events)
+            contact = plant.sense(x, u, fs)
+            peak = max(peak, float(scenario.surface.normal @ contact[:3]))
+            if not np.all(np.isfinite(x)) or np.max(np.abs(x[10:19])) > DIVERGED_SPEED:
+                raise SimulationDiverged(
+                    f"state diverged at t={t + h_s:.4f} s (max |z| = {np.max(np.abs(x[10:19])):.3g})"
+                )
+            depth = -plant.gaps(x).min()
+            if depth > TOO_DEEP:
+                raise SimulationDiverged(f"the foot is {depth:.3f} m into the surface at t={t + h_s:.4f} s")
+            # A rigid contact's impacts are impulses: the sensor reports the mean force over its sample.
+            impulse_step = (x[19:22] - impulse_before) / h_s
+            _, R3 = robot.ee_pose(x[:10])
+            reading = np.concatenate([R3.T @ impulse_step, R3.T @ contact[3:]])
+            wrench = np.concatenate([impulse_step, contact[3:]])
+            bar.update(1)
+
+    from spacemanip.metrics import evaluate
+
+    result = rec.result(scenario, getattr(controller, "gains", None), robot, events, peak)
+    result.final_contact_state = fs
+    result.metrics = evaluate(result)
+    return result
+
+
+class _Recorder:
+    """Pre-allocated time histories of the rigid model's Python loop."""
+
+    def __init__(self, n: int):
+        self.n = 0
+        self.t = np.zeros(n)
+        self.x = np.zeros((n, 22))
+        self.u = np.zeros((n, 5))
+        self.sat = np.zeros(n, bool)
+        self.force = np.zeros((n, 3))
+        self.contacts = np.zeros(n, int)
+        self.slipping = np.zeros(n, bool)
+        self.slid = np.zeros(n)
+        self.phase = np.empty(n, dtype=object)
+
+    def add(self, t, x, u, sat, force, fs, phase):
+        i = self.n
+        self.t[i], self.x[i], self.u[i], self.sat[i], self.force[i] = t, x, u, sat, force
+        self.contacts[i] = int(fs.touching.sum())
+        self.slipping[i] = bool(fs.slipping.any())
+        self.slid[i] = float(fs.slid.max())
+        self.phase[i] = phase
+        self.n += 1
+
+    def result(self, scenario, gains, robot, events, peak) -> Result:
+        n = self.n
+        return result_from_records(
+            scenario,
+            gains,
+            robot,
+            t=self.t[:n],
+            x=self.x[:n],
+            u=self.u[:n],
+            saturated=self.sat[:n],
+            contact_force=self.force[:n],
+            contacts=self.contacts[:n],
+            slipping=self.slipping[:n],
+            slid=self.slid[:n],
+            phase=self.phase[:n].astype(str),
+            events=events,
+            peak=peak,
+        )

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from spacemanip.contact import Surface
+from spacemanip.contact import Surface, rim_offsets
 from spacemanip.params import SCHEMA, Params, _number, load_params, nonnegative, positive, read_default, read_toml
 
 CONTACT_MODELS = ("compliant", "rigid")
@@ -32,6 +32,13 @@ class Rates:
     def ratios(self) -> tuple[int, int]:
         """Force-sensor samples per manipulator period, manipulator periods per attitude period."""
         return round(self.force_sensor / self.manipulator), round(self.manipulator / self.attitude)
+
+    def samples_per(self, rate: float) -> int:
+        """Force-sensor samples per period of a controller running at ``rate`` Hz (which must divide it)."""
+        ratio = self.force_sensor / rate
+        if abs(ratio - round(ratio)) > 1e-9 or ratio < 1:
+            raise ValueError(f"controller rate {rate} Hz must divide the force sensor's {self.force_sensor} Hz")
+        return round(ratio)
 
 
 @dataclass(frozen=True)
@@ -92,11 +99,38 @@ class Scenario:
                 raw[key] = value
         return _validate(raw, load_params(**robot))
 
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> Scenario:
+        """The scenario :meth:`to_dict` wrote (as ``run.json`` keeps it with a result)."""
+        overrides: dict[str, Any] = {}
+        for key, value in d.items():
+            if key == "params":
+                overrides.update({f"{s}.{k}": v for s, table in value.items() for k, v in table.items()})
+            elif isinstance(value, dict):
+                overrides.update({f"{key}.{k}": v for k, v in value.items()})
+            else:
+                overrides[key] = value
+        return cls.paper(**overrides)
+
     @property
     def duration(self) -> float:
         """Approach time at constant speed, then push, release and the time after."""
         approach = self.initial_gap / self.approach_speed
         return approach + self.push_duration + self.release_duration + self.after_release
+
+    def initial_state(self, robot: Any) -> tuple[np.ndarray, np.ndarray]:
+        """q and z at t = 0: the base level, moving at the approach speed along −n, the foot ``initial_gap`` above.
+
+        ``robot`` is a :class:`spacemanip.Robot` for ``self.params``.
+        """
+        q = robot.rest_configuration.copy()
+        q[8] = self.initial_extension
+        pos, R3 = robot.ee_pose(q)
+        gaps = self.surface.gap(pos + rim_offsets(self.params) @ R3.T)
+        q[0:3] += self.surface.normal * (self.initial_gap - gaps.min())
+        z = np.zeros(9)
+        z[0:3] = -self.approach_speed * self.surface.normal
+        return q, z
 
     @property
     def longest_push(self) -> float:

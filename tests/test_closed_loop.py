@@ -100,7 +100,9 @@ def test_result_api(paper_run, tmp_path):
     assert r.force.shape == (len(r.t), 2) and r.base_attitude.shape == (len(r.t), 4)
     assert r.scenario.desired_force == 3.0 and r.scenario.push_duration == 5.0
     df = r.to_dataframe()
-    assert {"t", "force_normal", "base_x", "ee_z", "theta1", "phase"} <= set(df.columns)
+    assert {"force_normal", "x", "ee_z", "theta1", "phase"} <= set(df.columns)
+    assert df.index.name == "t" and df.attrs["units"]["force_normal"] == "N" and df.attrs["units"]["t"] == "s"
+    assert repr(r).startswith("Result(compliant, k = 1e+04 N/m, 7.5 s, 7501 samples")
     written = r.save(tmp_path / "run")
     names = {p.name for p in written}
     assert names == {"timeseries.csv", "run.json", "force.png", "positions.png"}
@@ -116,6 +118,23 @@ def test_result_api(paper_run, tmp_path):
         }
     )
     assert again == r.scenario
+
+
+def test_a_saved_result_loads_back_the_same(paper_run, tmp_path):
+    """Time series to the last bit (17 digits), scenario, parameters, gains, metrics and events."""
+    from spacemanip.results import Result
+
+    r = paper_run
+    r.save(tmp_path / "run")
+    back = Result.load(tmp_path / "run")
+    assert back.scenario == r.scenario and back.gains == r.gains
+    for name in ("t", "q", "z", "commands", "force", "force_lateral", "ee_position", "ee_tilt", "slid", "stop_peak"):
+        np.testing.assert_array_equal(getattr(back, name), getattr(r, name), err_msg=name)
+    for name in ("contacts", "slipping", "saturated", "phase"):
+        np.testing.assert_array_equal(getattr(back, name), getattr(r, name), err_msg=name)
+    assert back.events == r.events
+    assert back.metrics == r.metrics  # JSON keeps a float's every digit; infinities come back as floats
+    assert back.metrics["passed"] is True and back.peak_force == r.peak_force
 
 
 class ZeroController:

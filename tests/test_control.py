@@ -1,4 +1,4 @@
-"""The hand-chosen default gains: stable over the surface's unknown stiffness, and validated."""
+"""The designed default gains: stable over the surface's unknown stiffness, and validated; the attitude error."""
 
 from __future__ import annotations
 
@@ -6,7 +6,10 @@ import numpy as np
 import pytest
 
 from spacemanip import load_params
-from spacemanip.control import attitude_error, load_gains
+from scipy.spatial.transform import Rotation
+
+from spacemanip.backend import load_function
+from spacemanip.control import load_gains
 
 
 def test_default_force_loop_is_stable_from_1e2_to_1e6():
@@ -46,8 +49,11 @@ def test_gain_refusals(tmp_path):
 
 
 def test_attitude_error_is_the_rotation_vector():
-    angle = 0.3
-    axis = np.array([0.0, 1.0, 0.0])
-    quat = np.concatenate([[np.cos(angle / 2)], np.sin(angle / 2) * axis])
-    assert np.allclose(attitude_error(quat), angle * axis)
-    assert np.allclose(attitude_error(-quat), angle * axis)  # q and −q are the same attitude
+    """The generated attitude error (Eq. 12's θ) is the rotation vector, by scipy's independent formula."""
+    attitude_error = load_function("attitude_error")
+    rng = np.random.default_rng(5)
+    for rotvec in [np.array([0.0, 0.3, 0.0]), *rng.uniform(-1.5, 1.5, (20, 3))]:
+        x, y, z, w = Rotation.from_rotvec(rotvec).as_quat()
+        quat = np.array([w, x, y, z])
+        assert np.allclose(attitude_error(quat)[0], rotvec, atol=1e-12)
+        assert np.allclose(attitude_error(-quat)[0], rotvec, atol=1e-12)  # q and −q are the same attitude

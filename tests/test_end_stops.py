@@ -21,7 +21,8 @@ from spacemanip.cli import main
 from spacemanip.control import paper_controller
 from spacemanip.rigid_contact import RigidPlant, RigidState, advance_rigid
 from spacemanip.scenario import Scenario
-from spacemanip.simulation import rim_offsets, simulate
+from spacemanip.contact import rim_offsets
+from spacemanip.simulation import simulate
 
 # (joint, its coordinate in q, its rate in z, the parameter section, the actuator input in u or None)
 JOINTS = [("rotary", 7, 7, "link1", 3), ("linear", 8, 3, "link2", 4), ("hinge", 9, 8, "compliance", None)]

@@ -8,9 +8,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from gain_design.linearization import linearize, operating_point
 from gain_design.loops import force_loop, margins, paper_force_plant, plant
 from spacemanip.control import PaperController, load_gains
-from spacemanip.linearization import linear_loops, operating_point
+from spacemanip.layout import CONTROL_LAYOUT, offsets
 from spacemanip.scenario import Scenario
 from spacemanip.simulation import simulate
 
@@ -24,7 +25,7 @@ def setting():
     s = Scenario.paper()
     g = load_gains()
     op = operating_point(s, g, after_touchdown=STEP_AT)
-    P = plant(linear_loops(op)["force"])
+    P = plant(linearize(op)["force"])
     return s, g, P
 
 
@@ -35,14 +36,20 @@ def _step_metrics(t, y):
 
 
 class StepController(PaperController):
-    """The paper's controller with F_d stepped by ``df`` at ``STEP_AT`` s into the push."""
+    """The paper's controller with F_d stepped by ``df`` at ``STEP_AT`` s into the push (its control vector's)."""
 
     df = 0.3
 
-    def _desired_force(self, t):
-        base = super()._desired_force(t)
-        stepped = self.touchdown_time is not None and t - self.touchdown_time >= STEP_AT and self.phase == "push"
-        return base + self.df if stepped else base
+    def reset(self, robot, scenario, q0):
+        super().reset(robot, scenario, q0)
+        self._stepped = False
+
+    def update(self, t, m):
+        td = self.touchdown_time
+        if not self._stepped and td is not None and t - td >= STEP_AT and self.phase == "push":
+            self._control[offsets(CONTROL_LAYOUT)["desired_force"]] += self.df
+            self._stepped = True
+        return super().update(t, m)
 
 
 def test_linear_force_step_predicts_the_nonlinear_one(setting):

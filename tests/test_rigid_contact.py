@@ -8,7 +8,8 @@ import pytest
 from spacemanip import Robot
 from spacemanip.rigid_contact import RigidPlant, RigidState
 from spacemanip.scenario import Scenario
-from spacemanip.simulation import initial_state, rim_offsets, simulate
+from spacemanip.contact import rim_offsets
+from spacemanip.simulation import simulate
 
 
 @pytest.fixture(scope="module")
@@ -54,7 +55,7 @@ def test_flat_contact_uses_the_generated_constrained_dynamics():
     s = Scenario.paper(contact_model="rigid")
     robot = Robot(s.params)
     plant = RigidPlant(robot, s.surface, rim_offsets(s.params), s.surface.restitution)
-    q, z = initial_state(robot, s)
+    q, z = s.initial_state(robot)
     rng = np.random.default_rng(3)
     z = z + 0.01 * rng.normal(size=9)
     x = np.concatenate([q, z, np.zeros(3)])

@@ -12,67 +12,28 @@ from functools import cache
 
 import numpy as np
 
-from derive import closed_loop
-from derive.closed_loop import NFRIC, NX
-from derive.end_stops import JOINT_STOPS
 from spacemanip.backend import library
+from spacemanip.layout import EVENT_KINDS, FAILURES, RECORDS, SIM_STRUCT, STATUS
 
-DONE, NEED_COMMAND = 0, 1
-EVENTS_FULL = -4
-FAILURES = {
-    -1: "state diverged",
-    -2: "foot too deep into the surface",
-    -3: "controller command is not finite",
-    -4: "event buffer full",
-    -5: "evaluation of a generated function failed",
-}
-EVENT_KINDS = ("touchdown", "lift-off", "slip", "stick", "phase", "end stop", "end stop left", "exhausted")
-
-_D, _L, _P = ctypes.c_double, ctypes.c_longlong, ctypes.c_void_p
+DONE, NEED_COMMAND, EVENTS_FULL = STATUS["DONE"], STATUS["NEED_COMMAND"], STATUS["EVENTS_FULL"]
+_CTYPES = {"long long": ctypes.c_longlong, "double": ctypes.c_double}
 
 
 class Sim(ctypes.Structure):
-    """Field by field the ``sm_sim`` struct of ``closed_loop.c``."""
+    """The driver's ``sm_sim``, field by field from ``generated/MANIFEST.json`` (pointers as addresses)."""
 
     _fields_ = [
-        *((name, _L) for name in ("n_samples", "per_ctrl", "n_sub", "external", "max_events", "aligned")),
-        ("h_s", _D),
-        *((name, _P) for name in ("p", "surface", "control")),
-        ("limits", _D * 5),
-        *((name, _L) for name in ("k", "resume", "saturated", "phase", "n_events", "pending")),
-        ("x", _D * NX),
-        ("fric", _D * NFRIC),
-        ("cstate", _D * closed_loop.CSTATE_SIZE),
-        ("u", _D * 5),
-        ("raw", _D * 5),
-        ("x_start", _D * NX),
-        ("gap_start", _D),
-        *((name, _D * 6) for name in ("reading", "wrench", "sensor_sum", "average", "foot")),
-        *((name, _D * len(JOINT_STOPS)) for name in ("stop_depth", "stop_peak")),
-        *((name, _D) for name in ("gap", "peak", "fail_t", "fail_value")),
-        *((name, _P) for name in ("rec_x", "rec_u", "rec_force", "rec_fric", "rec_foot", "rec_flags")),
-        *((name, _P) for name in ("event_t", "event_kind", "event_detail", "iw", "w")),
+        (name, ctypes.c_void_p if ctype.endswith("*") else _CTYPES[ctype] * n if n > 1 else _CTYPES[ctype])
+        for name, ctype, n in SIM_STRUCT
     ]
 
 
 @cache
 def _checked_library() -> ctypes.CDLL:
-    """The compiled library, once its driver is checked against this module's and derive's layouts."""
+    """The compiled library, once its driver's struct is checked against the manifest's."""
     lib = library()
-    expected = (
-        NX,
-        NFRIC,
-        closed_loop.TOUCHING,
-        closed_loop.SLIPPING,
-        closed_loop.SLID,
-        closed_loop.CSTATE_SIZE,
-        closed_loop.CSTATE_SIZE - 1,  # "exhausted", the layout's last entry
-        len(JOINT_STOPS),
-    )
-    layout = (ctypes.c_longlong * len(expected))()
-    lib.sm_layout(layout)
-    if lib.sm_struct_size() != ctypes.sizeof(Sim) or tuple(layout) != expected:
-        raise RuntimeError("closed_loop.c's sm_sim or layout differs from spacemanip.native and derive/closed_loop.py")
+    if lib.sm_struct_size() != ctypes.sizeof(Sim):
+        raise RuntimeError("closed_loop.c's sm_sim differs from generated/MANIFEST.json's: run 'make derive'")
     lib.sm_run.argtypes = lib.sm_start.argtypes = [ctypes.POINTER(Sim)]
     return lib
 
@@ -114,16 +75,13 @@ class ClosedLoop:
         self.lib = _checked_library()
         n = n_samples + 1
         self._keep = [np.ascontiguousarray(a, dtype=float) for a in (p, surface, control)]
-        self.rec_x = np.empty((n, NX))  # every row is written (or the run raises)
-        self.rec_u = np.empty((n, 5))
-        self.rec_force = np.empty((n, 3))
-        self.rec_fric = np.empty((n, 3))
-        self.rec_foot = np.empty((n, 6))
+        for name, columns in RECORDS:  # every row is written (or the run raises)
+            setattr(self, name, np.empty((n, columns)))
         self.rec_flags = np.empty((n, 2), dtype=np.int64)
         self.event_t = np.zeros(max_events)
         self.event_kind = np.zeros(max_events, dtype=np.int64)
         self.event_detail = np.zeros(max_events, dtype=np.int64)
-        n_iw, n_w = _L(), _L()
+        n_iw, n_w = ctypes.c_longlong(), ctypes.c_longlong()
         self.lib.sm_work_size(ctypes.byref(n_iw), ctypes.byref(n_w))
         self.iw = np.zeros(max(n_iw.value, 1), dtype=np.int64)
         self.w = np.zeros(max(n_w.value, 1))
@@ -140,8 +98,7 @@ class ClosedLoop:
         s.p, s.surface, s.control = (a.ctypes.data for a in self._keep)
         s.limits[:] = np.asarray(limits, dtype=float)
         s.x[:], s.fric[:], s.cstate[:] = x0, fric0, cstate0
-        records = ("rec_x", "rec_u", "rec_force", "rec_fric", "rec_foot", "rec_flags")
-        for name in (*records, "event_t", "event_kind", "event_detail"):
+        for name in (*(r for r, _ in RECORDS), "rec_flags", "event_t", "event_kind", "event_detail"):
             setattr(s, name, getattr(self, name).ctypes.data)
         s.iw, s.w = self.iw.ctypes.data, self.w.ctypes.data
         self.sim = s

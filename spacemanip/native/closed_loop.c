@@ -16,62 +16,9 @@
 #include <math.h>
 #include <string.h>
 
-#include "spacemanip_model.h"
-
-#define NX 22
-#define NRIM 8
-#define NFRIC (5 * NRIM) /* derive/closed_loop.py's fric layout */
-#define TOUCHING (2 * NRIM)
-#define SLIPPING (3 * NRIM)
-#define SLID (4 * NRIM)
-#define NCS 12
-#define CS_EXHAUSTED 11 /* derive/closed_loop.py's CSTATE_LAYOUT: why the push ended early */
-#define NSTOPS 3        /* derive/end_stops.py's JOINT_STOPS: rotary, linear, hinge */
-#define BISECTIONS 24
-
-enum { SM_DONE = 0, SM_NEED_COMMAND = 1, SM_DIVERGED = -1, SM_TOO_DEEP = -2, SM_BAD_COMMAND = -3,
-       SM_EVENTS_FULL = -4, SM_EVAL_FAILED = -5 };
-enum { EV_TOUCHDOWN = 0, EV_LIFTOFF = 1, EV_SLIP = 2, EV_STICK = 3, EV_PHASE = 4, EV_STOP = 5, EV_STOP_LEFT = 6,
-       EV_EXHAUSTED = 7 };
-
-/* Mirrored field by field by spacemanip.native.Sim (ctypes): keep the two in step. */
-typedef struct {
-  /* set once */
-  long long n_samples, per_ctrl, n_sub, external, max_events, aligned;
-  double h_s;
-  const double *p, *surface, *control;
-  double limits[5];
-  /* the run's state */
-  long long k, resume, saturated, phase, n_events, pending;
-  double x[NX], fric[NFRIC], cstate[NCS], u[5], raw[5];  /* x: the end of the pending substep */
-  double x_start[NX], gap_start;                          /* its start (accepted), and the gap there */
-  double reading[6], wrench[6], sensor_sum[6], average[6], foot[6];
-  double stop_depth[NSTOPS], stop_peak[NSTOPS];           /* each joint's depth past its travel: now, the run's most */
-  double gap, peak, fail_t, fail_value;
-  /* records, one row per sample 0..n_samples */
-  double *rec_x, *rec_u, *rec_force, *rec_fric; /* 22, 5, 3 (contact force, inertial), 3 (touching, slipping, slid) */
-  double *rec_foot;                             /* 6: contact point, sole's normal (inertial) */
-  long long *rec_flags;                         /* 2: saturated, phase */
-  double *event_t;
-  long long *event_kind, *event_detail;
-  /* work vectors of the generated functions */
-  casadi_int *iw;
-  double *w;
-} sm_sim;
+#include "closed_loop_layout.h" /* NX, NRIM, …, the status and event codes, sm_sim: written by make derive */
 
 long long sm_struct_size(void) { return (long long)sizeof(sm_sim); }
-
-/* The layout constants this file assumes, for spacemanip.native to check against derive/closed_loop.py. */
-void sm_layout(long long *out) {
-  out[0] = NX;
-  out[1] = NFRIC;
-  out[2] = TOUCHING;
-  out[3] = SLIPPING;
-  out[4] = SLID;
-  out[5] = NCS;
-  out[6] = CS_EXHAUSTED;
-  out[7] = NSTOPS;
-}
 
 typedef int (*work_size_fn)(casadi_int *, casadi_int *, casadi_int *, casadi_int *);
 
@@ -209,7 +156,7 @@ static int accept(sm_sim *s, double t, double h, int with_control, accepted *a) 
     const double before = s->stop_depth[i], after = a->stop_depth[i];
     if ((before != 0.0) != (after != 0.0)) {
       const double depth = after != 0.0 ? after : before;
-      if ((rc = event(s, t, after != 0.0 ? EV_STOP : EV_STOP_LEFT, 2 * i + (depth > 0.0)))) return rc;
+      if ((rc = event(s, t, after != 0.0 ? EV_END_STOP : EV_END_STOP_LEFT, 2 * i + (depth > 0.0)))) return rc;
     }
     s->stop_depth[i] = after;
     if (fabs(after) > s->stop_peak[i]) s->stop_peak[i] = fabs(after);
@@ -245,7 +192,7 @@ static int check_state(sm_sim *s, double t) {
   int finite = 1, i;
   for (i = 0; i < NX; ++i) finite &= isfinite(s->x[i]);
   for (i = 10; i < 19; ++i) zmax = fabs(s->x[i]) > zmax ? fabs(s->x[i]) : zmax;
-  if (!finite || zmax > 1e3) {
+  if (!finite || zmax > DIVERGED_SPEED) {
     s->fail_t = t;
     s->fail_value = finite ? zmax : NAN;
     return SM_DIVERGED;
@@ -271,7 +218,7 @@ int sm_run(sm_sim *s) {
     } else {
       if ((rc = check_state(s, t))) return rc;
       if ((rc = accept(s, t, h, fused, &a))) return rc;
-      if (-s->gap > 0.05) {
+      if (-s->gap > TOO_DEEP) {
         s->fail_t = t;
         s->fail_value = -s->gap;
         return SM_TOO_DEEP;
@@ -288,8 +235,8 @@ int sm_run(sm_sim *s) {
           return rc;
         memcpy(s->cstate, a.cstate, sizeof a.cstate);
         if ((rc = apply_command(s, a.raw, t))) return rc;
-        if ((long long)s->cstate[0] != s->phase) {
-          s->phase = (long long)s->cstate[0];
+        if ((long long)s->cstate[CS_PHASE] != s->phase) {
+          s->phase = (long long)s->cstate[CS_PHASE];
           if ((rc = event(s, t, EV_PHASE, s->phase))) return rc;
         }
         if ((rc = begin_substep(s, h, a.x_next))) return rc;

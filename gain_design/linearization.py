@@ -22,19 +22,27 @@ along the trajectory at one instant, not about an equilibrium.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from functools import cache
+from dataclasses import dataclass, replace
 
 import casadi as ca
 import numpy as np
 
-from derive import closed_loop
-from spacemanip.backend import GENERATED
-from spacemanip.contact import Surface
-from spacemanip.control import Gains, attitude_error
+from spacemanip.backend import casadi_function
+from spacemanip.contact import surface_vector
+from spacemanip.control import control_vector
+from spacemanip.gains import Gains
+from spacemanip.layout import CSTATE, CSTATE_LAYOUT, FRIC, LOOP_LAYOUT, NFRIC, size
 from spacemanip.robot import Robot
 from spacemanip.scenario import Scenario
-from spacemanip.simulation import simulate, surface_vector
+from spacemanip.simulation import simulate
+
+#: The local state of the linearization: base position, attitude as a rotation vector from the operating
+#: point's, the joints, the generalized velocities (Eq. 1), then the force PI's two integrators.
+STATE_NAMES = (
+    *("x", "y", "z", "rot_x", "rot_y", "rot_z", "theta1", "d", "phi"),
+    *("vx", "vy", "vz", "d_dot", "wx", "wy", "wz", "theta1_dot", "phi_dot"),
+    *("int_Ft", "int_Fn"),
+)
 
 
 @dataclass(frozen=True)
@@ -60,11 +68,7 @@ class LinearLoop:
     inputs: tuple[str, ...]
     outputs: tuple[str, ...]
     dt: float
-
-
-@cache
-def _sx(name: str) -> ca.Function:
-    return ca.Function.deserialize((GENERATED / f"{name}.casadi").read_text(encoding="utf-8"))
+    states: tuple[str, ...] = STATE_NAMES
 
 
 def operating_point(scenario: Scenario, gains: Gains, after_touchdown: float = 3.0) -> OperatingPoint:
@@ -94,24 +98,25 @@ def _quat_mul(a, b):
     )
 
 
-def linear_loops(op: OperatingPoint) -> dict[str, LinearLoop]:
-    """The ``force`` and ``attitude`` loops at ``op``, in discrete time (see the module's docstring).
+def linearize(op: OperatingPoint) -> dict[str, LinearLoop]:
+    """The ``force`` and ``attitude`` plants at ``op``, in discrete time (see the module's docstring).
 
-    The physical plant is linearized in continuous time and held over each
-    manipulator period (ZOH); every control law acts on the sampled state at
-    that rate, and the attitude loop is then seen at the attitude rate (its
-    torque held for a whole attitude period; roll and yaw PD approximated at
-    the manipulator rate inside the force loop).
+    Every law is a generated function: the contact (``contact_update``, the
+    rim points stuck at their anchors of ``op``), the dynamics and the
+    controller (``paper_control``, pushing, with one loop opened by its
+    ``loop`` argument: the command injected, the law left out).  The physical
+    plant is linearized in continuous time and held over each manipulator
+    period (ZOH); every control law acts on the sampled state at that rate,
+    and the attitude loop is then seen at the attitude rate (its torque held
+    for a whole attitude period; roll and yaw PD at the manipulator rate
+    inside the force loop).
     """
     period = 1.0 / op.scenario.rates.manipulator
     period_attitude = 1.0 / op.scenario.rates.attitude
     s = op.scenario
-    g = op.gains
-    surf: Surface = s.surface
     robot = Robot(s.params)
     p = robot.p
 
-    # Local state: base position, attitude as a rotation vector from op's, joints, and z; two integrators.
     x = ca.SX.sym("x", 18)
     xi = ca.SX.sym("xi", 2)  # ∫ tangential force, ∫ normal force error
     w_in = ca.SX.sym("w_n")
@@ -120,47 +125,43 @@ def linear_loops(op: OperatingPoint) -> dict[str, LinearLoop]:
     q = ca.vertcat(x[0:3], quat, x[6:9])
     z = x[9:18]
 
-    pos, R3 = _sx("ee_pose")(q, p)
-    J = _sx("ee_jacobian")(q, p)
-    twist = J @ z
-    # The simulation's contact law (derive.closed_loop), every rim point stuck at its anchor of op.
-    n_rim = closed_loop.N_RIM
-    fric = np.zeros(closed_loop.NFRIC)
-    fric[: 2 * n_rim] = (op.anchors @ np.stack([surf.fall_line, surf.lateral]).T).ravel()
-    fric[closed_loop.TOUCHING : closed_loop.TOUCHING + n_rim] = 1.0
-    laws = closed_loop.unpack(closed_loop.SURFACE_LAYOUT, ca.DM(surface_vector(s, robot)))
-    wrench = closed_loop.contact_wrench(q, z, ca.DM(fric), p, laws, _sx("ee_pose"), _sx("ee_jacobian"))
-    force, moment = wrench[:3], wrench[3:]
+    # The simulation's contact law, every rim point stuck at its anchor of op.
+    surf = s.surface
+    fric = np.zeros(NFRIC)
+    n_rim = len(op.anchors)
+    fric[FRIC["anchor"] : FRIC["anchor"] + 2 * n_rim] = (
+        op.anchors @ np.stack([surf.fall_line, surf.lateral]).T
+    ).ravel()
+    fric[FRIC["touching"] : FRIC["touching"] + n_rim] = 1.0
+    _, wrench, reading, *_ = casadi_function("contact_update")(
+        ca.vertcat(q, z, 0, 0, 0), fric, p, surface_vector(surf, s.params)
+    )
+    _, R3 = casadi_function("ee_pose")(q, p)
+    fn_meas = ca.dot(wrench[:3], R3[:, 2])  # what the sensor reads along the sole's normal
 
-    # The controller's laws, as in spacemanip.control.PaperController, as functions of the sampled state.
-    n_hat, t_hat = R3[:, 2], R3[:, 0]
-    fn_meas = ca.dot(force, n_hat)
-    ft_meas = -ca.dot(force, t_hat)
-    v_c = twist[:3]
-    v_n = ca.dot(v_c, n_hat) * n_hat
-    theta = ca.DM(attitude_error(op.q[3:7])) + x[3:6]  # the attitude error, to first order
+    # The controller while pushing, its attitude law sampled at every call (the loop is lifted after).
+    control = control_vector(replace(s, rates=replace(s.rates, attitude=s.rates.manipulator)), robot, op.gains)
+    cstate = np.zeros(size(CSTATE_LAYOUT))
+    cstate[CSTATE["phase"]] = 1  # pushing
+    cstate[CSTATE["touchdown_time"]] = op.t - 1.0  # well inside the push (its length is push_duration)
+    cstate[CSTATE["push_length"]] = s.push_duration
+    cstate = ca.vertcat(cstate[: CSTATE["integral"]], xi, cstate[CSTATE["integral"] + 2 :])
+    paper_control = casadi_function("paper_control")
+    assert size(LOOP_LAYOUT) == 4  # inject (w_n, τ0_y), open (normal PI, pitch PD)
 
-    def law(close_force: bool, close_pitch: bool):
-        w_t = -g.tangential_kp * ft_meas - g.tangential_ki * xi[0]
-        w_n = w_in
-        if close_force:
-            w_n = w_n - g.normal_kp * (fn_meas - s.desired_force) - g.normal_ki * xi[1]
-        w = t_hat * w_t - n_hat * w_n - g.normal_damping * v_n - g.tangential_damping * (v_c - v_n)
-        joint = J[:3, [7, 3]].T @ w
-        pd = g.attitude_kp * theta + g.attitude_kd * z[4:7]
-        tau = ca.vertcat(-pd[0], tau_in - (pd[1] if close_pitch else 0.0), -pd[2])
-        if g.attitude_push_feedforward:
-            tau = tau - closed_loop.base_rotation(quat).T @ (ca.cross(pos - q[0:3], force) + moment)
-        return ca.vertcat(tau, joint)
+    def law(loop):
+        cs_next, u = paper_control(cstate, op.t, q, z, reading, control, p, loop)
+        return u, cs_next[CSTATE["integral"] : CSTATE["integral"] + 2]
+
+    u_force, xi_next = law(ca.vertcat(w_in, 0, 1, 0))
+    u_att, _ = law(ca.vertcat(0, tau_in, 0, 1))
 
     u = ca.SX.sym("u", 5)
-    zdot = _sx("forward_dynamics")(q, z, u, wrench, p)
-    qd = _sx("qdot")(q, z)
+    zdot = casadi_function("forward_dynamics")(q, z, u, wrench, p)
+    qd = casadi_function("qdot")(q, z)
     # Rotation-vector kinematics, first order: δθ̇ = ω + ½ δθ × ω.
     xdot = ca.vertcat(qd[0:3], z[4:7] + 0.5 * ca.cross(x[3:6], z[4:7]), qd[7:10], zdot)
     x0 = np.concatenate([op.q[0:3], np.zeros(3), op.q[7:10], op.z])
-    u_force = law(close_force=False, close_pitch=True)
-    u_att = law(close_force=True, close_pitch=False)
     u0 = np.asarray(ca.Function("u0", [x, xi, w_in, tau_in], [u_force])(x0, np.zeros(2), 0.0, 0.0)).ravel()
 
     def num(expr, wrt):
@@ -169,15 +170,15 @@ def linear_loops(op: OperatingPoint) -> dict[str, LinearLoop]:
 
     Ac, Bc = num(xdot, x), num(xdot, u)
     Ad, Bd = _zoh(Ac, Bc, period)
-    xi_rate = ca.vertcat(ft_meas, fn_meas - s.desired_force)
-    Cxi = num(xi_rate, x)
+    Xi_x, Xi_xi = num(xi_next, x), num(xi_next, xi)
     C_fn = num(fn_meas, x)
+    theta = casadi_function("attitude_error")(quat)
     C_att = num(ca.vertcat(theta[1], z[5]), x)
     loops = {}
     for name, law_u, w_sym, y_C in (("force", u_force, w_in, C_fn), ("attitude", u_att, tau_in, C_att)):
         Kx, Kxi, Kw = num(law_u, x), num(law_u, xi), num(law_u, w_sym)
-        # x₊ = Ad x + Bd (Kx x + Kξ ξ + Kw w),  ξ₊ = ξ + T Cξ x: the laws act on the sampled state.
-        A = np.block([[Ad + Bd @ Kx, Bd @ Kxi], [period * Cxi, np.eye(2)]])
+        # x₊ = Ad x + Bd (Kx x + Kξ ξ + Kw w),  ξ₊ = ξ + T error(x): the laws act on the sampled state.
+        A = np.block([[Ad + Bd @ Kx, Bd @ Kxi], [Xi_x, Xi_xi]])
         if name == "force":
             A[-1, :] = 0.0  # the normal integrator belongs to the open loop's controller, not the plant
             A[-1, -1] = 1.0

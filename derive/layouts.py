@@ -1,0 +1,221 @@
+"""Every layout the generated code, the C driver and the run time share, written once.
+
+``make derive`` writes them to ``generated/MANIFEST.json`` (read by
+:mod:`spacemanip.layout`) and to ``generated/closed_loop_layout.h`` (included
+by ``spacemanip/native/closed_loop.c``), so no layout is typed twice: a
+vector's order, the driver's struct, the event and status codes, the phase
+names and the driver's thresholds all come from here.
+"""
+
+from __future__ import annotations
+
+import math
+
+from derive.end_stops import JOINT_STOPS
+
+N_RIM = 8  # points on the foot's rim: with 4, the centre line lands at once and the load jumps (1.27 F_d at 1e5 N/m)
+
+#: The closed loop's plant state ``x``.
+STATE_LAYOUT = (("q", 10), ("z", 9), ("impulse", 3))  # impulse: ∫ contact force dt, inertial
+#: Per rim point: its anchor (coordinates along the fall line and across the slope), touching and slipping
+#: (0/1) and the path length it slid.
+FRIC_LAYOUT = (("anchor", 2 * N_RIM), ("touching", N_RIM), ("slipping", N_RIM), ("slid", N_RIM))
+
+SURFACE_LAYOUT = (
+    ("normal", 3),  # outward unit normal, inertial
+    ("fall_line", 3),  # unit tangent downhill, inertial
+    ("lateral", 3),  # unit tangent across the slope
+    ("offset", 1),  # normal · (a point of the plane)
+    ("stiffness", 1),  # N/m per rim point
+    ("damping", 1),  # Hunt–Crossley λ per rim point, N s/m²
+    ("friction", 1),  # Coulomb μ
+    ("tangential_stiffness", 1),  # N/m per rim point
+    ("tangential_damping", 1),  # N s/m per rim point
+    ("radius", 1),  # the sole's radius, m
+)
+CONTROL_LAYOUT = (
+    ("normal_kp", 1),
+    ("normal_ki", 1),
+    ("tangential_kp", 1),
+    ("tangential_ki", 1),
+    ("normal_damping", 1),
+    ("tangential_damping", 1),
+    ("hold_linear_kp", 1),
+    ("hold_linear_kd", 1),
+    ("hold_rotary_kp", 1),
+    ("hold_rotary_kd", 1),
+    ("attitude_kp", 1),
+    ("attitude_kd", 1),
+    ("attitude_push_feedforward", 1),  # 0 or 1
+    ("desired_force", 1),
+    ("touchdown_force", 1),
+    ("push_duration", 1),
+    ("release_duration", 1),
+    ("period", 1),  # the manipulator's period, s
+    ("attitude_every", 1),  # manipulator periods per attitude period
+    ("limits", 2),  # |τ1|, |f2| of the actuators
+    ("base_torque_limit", 1),  # |τ0| per axis
+    ("travel", 4),  # θ1's and d's travel: [θ1 lo, θ1 hi, d lo, d hi]
+    ("travel_margin", 2),  # rotary (rad), linear (m): the push ends this far (plus the release's run) from an end
+    ("release_travel", 1),  # m the base's recession under the release ramp adds to the linear joint's extension
+)
+CSTATE_LAYOUT = (
+    ("phase", 1),  # index in PHASES
+    ("touchdown_time", 1),
+    ("hold", 2),  # θ1, d held outside force control
+    ("integral", 2),  # ∫(Fs − Fd) dt: tangential, normal
+    ("tau0", 3),  # the attitude command, held between attitude samples
+    ("count", 1),  # manipulator samples so far
+    ("push_length", 1),  # s the push lasts: push_duration, or shorter when the travel ran out
+    ("exhausted", 1),  # why the push ended early: an index in EXHAUSTED
+)
+#: Arguments by which the linearization opens one loop of the controller: a command injected, a law left out.
+LOOP_LAYOUT = (
+    ("inject", 2),  # added to the normal push command w_n (N) and to the pitch torque τ0_y (N m)
+    ("open", 2),  # 1 leaves out the normal PI (force loop opened) / the pitch PD (attitude loop opened)
+)
+PHASES = ("approach", "push", "release", "retract")
+EXHAUSTED = ("", "rotary", "linear")  # why a push ended early, by the code in cstate's "exhausted"
+
+#: The driver's event log: kind by code; the detail is a rim point, a phase, 2 j + (1 at the upper end) for
+#: the stop of JOINT_STOPS[j], or an EXHAUSTED code.
+EVENT_KINDS = ("touchdown", "lift-off", "slip", "stick", "phase", "end stop", "end stop left", "exhausted")
+#: The driver's return codes: 0 done, 1 a Python controller's turn, negative a failure.
+STATUS = (
+    ("DONE", 0, "done"),
+    ("NEED_COMMAND", 1, "a Python controller's command is needed"),
+    ("DIVERGED", -1, "state diverged"),
+    ("TOO_DEEP", -2, "foot too deep into the surface"),
+    ("BAD_COMMAND", -3, "controller command is not finite"),
+    ("EVENTS_FULL", -4, "event buffer full"),
+    ("EVAL_FAILED", -5, "evaluation of a generated function failed"),
+)
+#: Where a run stops meaning anything: |z| beyond this (m/s, rad/s), or the foot deeper than this (m).
+LIMITS = (("diverged_speed", 1e3), ("too_deep", 0.05))
+BISECTIONS = 24  # a touchdown or lift-off is located inside its substep to 2^-24 of it
+
+#: The records the driver writes, one row per sample: (name, columns).
+RECORDS = (
+    ("rec_x", 22),  # the state
+    ("rec_u", 5),  # the command applied (saturated)
+    ("rec_force", 3),  # the contact force, inertial
+    ("rec_fric", 3),  # rim points touching, any slipping, most slid
+    ("rec_foot", 6),  # the contact point and the sole's normal, inertial
+)
+RECORD_FLAGS = ("saturated", "phase")  # rec_flags: integers per sample
+
+NX = sum(n for _, n in STATE_LAYOUT)
+NFRIC = sum(n for _, n in FRIC_LAYOUT)
+
+
+def offsets(layout) -> dict[str, int]:
+    """Where each named block of ``layout`` starts."""
+    out, i = {}, 0
+    for name, n in layout:
+        out[name] = i
+        i += n
+    return out
+
+
+def size(layout) -> int:
+    """The length of a vector laid out by ``layout``."""
+    return sum(n for _, n in layout)
+
+
+def rim_angles() -> list[tuple[float, float]]:
+    """(cos, sin) of the ``N_RIM`` points evenly on the rim of the foot's sole (a disc)."""
+    return [(math.cos(2 * math.pi * i / N_RIM), math.sin(2 * math.pi * i / N_RIM)) for i in range(N_RIM)]
+
+
+#: The C driver's state, ``sm_sim``: (name, C type, count).  ctypes builds its mirror from the manifest.
+SIM_STRUCT = (
+    # set once
+    *((name, "long long", 1) for name in ("n_samples", "per_ctrl", "n_sub", "external", "max_events", "aligned")),
+    ("h_s", "double", 1),
+    *((name, "const double *", 1) for name in ("p", "surface", "control")),
+    ("limits", "double", 5),
+    # the run's state
+    *((name, "long long", 1) for name in ("k", "resume", "saturated", "phase", "n_events", "pending")),
+    ("x", "double", NX),  # the end of the pending substep
+    ("fric", "double", NFRIC),
+    ("cstate", "double", size(CSTATE_LAYOUT)),
+    ("u", "double", 5),
+    ("raw", "double", 5),
+    ("x_start", "double", NX),  # the pending substep's start (accepted)
+    ("gap_start", "double", 1),  # and the lowest rim point's gap there
+    *((name, "double", 6) for name in ("reading", "wrench", "sensor_sum", "average", "foot")),
+    ("stop_depth", "double", len(JOINT_STOPS)),  # each joint's depth past its travel, now
+    ("stop_peak", "double", len(JOINT_STOPS)),  # and the most of the run
+    *((name, "double", 1) for name in ("gap", "peak", "fail_t", "fail_value")),
+    *((name, "double *", 1) for name, _ in RECORDS),
+    ("rec_flags", "long long *", 1),
+    ("event_t", "double *", 1),
+    *((name, "long long *", 1) for name in ("event_kind", "event_detail")),
+    ("iw", "casadi_int *", 1),  # work vectors of the generated functions
+    ("w", "double *", 1),
+)
+
+
+def manifest_entry() -> dict:
+    """The layouts as ``MANIFEST.json`` records them (under ``"closed_loop"``)."""
+
+    def pairs(layout):
+        return [[name, n] for name, n in layout]
+
+    return {
+        "n_rim": N_RIM,
+        "rim_angles": rim_angles(),
+        "state": pairs(STATE_LAYOUT),
+        "fric": pairs(FRIC_LAYOUT),
+        "surface": pairs(SURFACE_LAYOUT),
+        "control": pairs(CONTROL_LAYOUT),
+        "cstate": pairs(CSTATE_LAYOUT),
+        "loop": pairs(LOOP_LAYOUT),
+        "phases": list(PHASES),
+        "exhausted": list(EXHAUSTED),
+        "joint_stops": [list(j) for j in JOINT_STOPS],
+        "event_kinds": list(EVENT_KINDS),
+        "status": [[name, code, message] for name, code, message in STATUS],
+        "limits": dict(LIMITS),
+        "records": pairs(RECORDS),
+        "record_flags": list(RECORD_FLAGS),
+        "sim_struct": [list(f) for f in SIM_STRUCT],
+    }
+
+
+def c_header() -> str:
+    """``closed_loop_layout.h``: the driver's constants, codes and struct."""
+    fric = offsets(FRIC_LAYOUT)
+    cstate = offsets(CSTATE_LAYOUT)
+    lines = [
+        "/* Written by derive/layouts.py (make derive): the closed-loop driver's layouts. Do not edit. */",
+        "#ifndef CLOSED_LOOP_LAYOUT_H",
+        "#define CLOSED_LOOP_LAYOUT_H",
+        '#include "spacemanip_model.h"',
+        "",
+        f"#define NX {NX}",
+        f"#define NRIM {N_RIM}",
+        f"#define NFRIC {NFRIC}",
+        f"#define TOUCHING {fric['touching']}",
+        f"#define SLIPPING {fric['slipping']}",
+        f"#define SLID {fric['slid']}",
+        f"#define NCS {size(CSTATE_LAYOUT)}",
+        f"#define CS_PHASE {cstate['phase']}",
+        f"#define CS_EXHAUSTED {cstate['exhausted']}",
+        f"#define NSTOPS {len(JOINT_STOPS)}",
+        f"#define BISECTIONS {BISECTIONS}",
+        *(f"#define {name.upper()} {value!r}" for name, value in LIMITS),
+        "",
+        "enum { " + ", ".join(f"SM_{name} = {code}" for name, code, _ in STATUS) + " };",
+        "enum { "
+        + ", ".join(f"EV_{kind.upper().replace(' ', '_').replace('-', '')} = {i}" for i, kind in enumerate(EVENT_KINDS))
+        + " };",
+        "",
+        "typedef struct {",
+        *(f"  {ctype} {name}{f'[{n}]' if n > 1 else ''};" for name, ctype, n in SIM_STRUCT),
+        "} sm_sim;",
+        "",
+        "#endif",
+        "",
+    ]
+    return "\n".join(lines)

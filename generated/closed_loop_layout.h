@@ -1,0 +1,72 @@
+/* Written by derive/layouts.py (make derive): the closed-loop driver's layouts. Do not edit. */
+#ifndef CLOSED_LOOP_LAYOUT_H
+#define CLOSED_LOOP_LAYOUT_H
+#include "spacemanip_model.h"
+
+#define NX 22
+#define NRIM 8
+#define NFRIC 40
+#define TOUCHING 16
+#define SLIPPING 24
+#define SLID 32
+#define NCS 12
+#define CS_PHASE 0
+#define CS_EXHAUSTED 11
+#define NSTOPS 3
+#define BISECTIONS 24
+#define DIVERGED_SPEED 1000.0
+#define TOO_DEEP 0.05
+
+enum { SM_DONE = 0, SM_NEED_COMMAND = 1, SM_DIVERGED = -1, SM_TOO_DEEP = -2, SM_BAD_COMMAND = -3, SM_EVENTS_FULL = -4, SM_EVAL_FAILED = -5 };
+enum { EV_TOUCHDOWN = 0, EV_LIFTOFF = 1, EV_SLIP = 2, EV_STICK = 3, EV_PHASE = 4, EV_END_STOP = 5, EV_END_STOP_LEFT = 6, EV_EXHAUSTED = 7 };
+
+typedef struct {
+  long long n_samples;
+  long long per_ctrl;
+  long long n_sub;
+  long long external;
+  long long max_events;
+  long long aligned;
+  double h_s;
+  const double * p;
+  const double * surface;
+  const double * control;
+  double limits[5];
+  long long k;
+  long long resume;
+  long long saturated;
+  long long phase;
+  long long n_events;
+  long long pending;
+  double x[22];
+  double fric[40];
+  double cstate[12];
+  double u[5];
+  double raw[5];
+  double x_start[22];
+  double gap_start;
+  double reading[6];
+  double wrench[6];
+  double sensor_sum[6];
+  double average[6];
+  double foot[6];
+  double stop_depth[3];
+  double stop_peak[3];
+  double gap;
+  double peak;
+  double fail_t;
+  double fail_value;
+  double * rec_x;
+  double * rec_u;
+  double * rec_force;
+  double * rec_fric;
+  double * rec_foot;
+  long long * rec_flags;
+  double * event_t;
+  long long * event_kind;
+  long long * event_detail;
+  casadi_int * iw;
+  double * w;
+} sm_sim;
+
+#endif

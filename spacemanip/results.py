@@ -1,0 +1,297 @@
+"""A run's results: its time histories, events and metrics; saved to a folder and loaded back.
+
+:class:`Result` is what :func:`spacemanip.simulate` returns.  ``save`` writes
+``timeseries.csv`` (every signal, 17 significant digits, so a load gives the
+same numbers), ``run.json`` (scenario, parameters, gains, metrics, events) and
+the paper's figures; :meth:`Result.load` reads them back.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from spacemanip.gains import Gains, gains_from_toml_dict
+from spacemanip.layout import JOINT_STOPS
+from spacemanip.scenario import Scenario
+
+
+class SimulationDiverged(RuntimeError):
+    """The state left the range where the model means anything (non-finite, or absurd speeds)."""
+
+
+@dataclass
+class Event:
+    """A discrete event of the run: touchdown, lift-off, slip, stick, phase changes, end stops, an early end."""
+
+    t: float
+    kind: str
+    detail: str = ""
+
+
+def travel_event(joint: str) -> tuple[str, str]:
+    """The (kind, detail) of the event that ends a push early because ``joint``'s travel ran out."""
+    return ("stroke exhausted", "linear joint") if joint == "linear" else ("travel exhausted", f"{joint} joint")
+
+
+def stop_detail(joint: int, upper: bool) -> str:
+    """An end-stop event's detail: which joint (``JOINT_STOPS``) and which end."""
+    return f"{JOINT_STOPS[joint][0]} joint, {'upper' if upper else 'lower'} end"
+
+
+# Columns of the time series: (name, unit, how to read it from a Result, how to put it back).
+_VECTORS = (
+    ("q", ("x", "y", "z", "qw", "qx", "qy", "qz", "theta1", "d", "phi"), ("m",) * 3 + ("",) * 4 + ("rad", "m", "rad")),
+    (
+        "z",
+        ("vx", "vy", "vz", "d_dot", "wx", "wy", "wz", "theta1_dot", "phi_dot"),
+        ("m/s",) * 4 + ("rad/s",) * 3 + ("rad/s",) * 2,
+    ),
+    ("commands", ("tau0_x", "tau0_y", "tau0_z", "tau1", "f2"), ("N m",) * 4 + ("N",)),
+    ("force", ("force_normal", "force_tangential"), ("N", "N")),
+    ("ee_position", ("ee_x", "ee_y", "ee_z"), ("m",) * 3),
+    ("contact_impulse", ("impulse_x", "impulse_y", "impulse_z"), ("N s",) * 3),
+)
+_SCALARS = (
+    ("force_lateral", "N"),
+    ("ee_tilt", "rad"),
+    ("contacts", ""),
+    ("slipping", ""),
+    ("slid", "m"),
+    ("saturated", ""),
+    ("phase", ""),
+)
+
+
+@dataclass
+class Result:
+    """Time histories of one run, its events and its metrics.
+
+    Arrays are sampled at the force sensor's rate.  ``force`` is the push on
+    the surface, [normal (into it, positive), tangential along the fall line];
+    positions are inertial; ``joints`` = [θ1, d, φ].
+    """
+
+    scenario: Scenario
+    gains: Gains | None  # None for a user's controller
+    t: np.ndarray
+    q: np.ndarray
+    z: np.ndarray
+    commands: np.ndarray
+    saturated: np.ndarray
+    force: np.ndarray
+    force_lateral: np.ndarray
+    ee_position: np.ndarray
+    ee_tilt: np.ndarray
+    contacts: np.ndarray
+    slipping: np.ndarray
+    slid: np.ndarray
+    phase: np.ndarray
+    events: list[Event]
+    peak_force: float
+    contact_impulse: np.ndarray  # ∫ (surface's force on the robot) dt, inertial
+    stop_peak: np.ndarray  # [θ1, d, φ]: the most each joint went past its travel (between samples too), ≥ 0
+    final_contact_state: Any = None  # the contact's state at the end (anchors, modes): to restart or linearize
+    metrics: dict[str, Any] = field(default_factory=dict)
+
+    def __repr__(self) -> str:
+        verdict = "PASS" if self.metrics.get("passed") else "FAIL"
+        return (
+            f"Result({self.scenario.contact_model}, k = {self.scenario.surface.stiffness:.3g} N/m, "
+            f"{self.t[-1]:.3g} s, {len(self.t)} samples, {len(self.events)} events, verdict {verdict})"
+        )
+
+    @property
+    def base_position(self) -> np.ndarray:
+        return self.q[:, 0:3]
+
+    @property
+    def base_attitude(self) -> np.ndarray:
+        """Quaternions (w, x, y, z) of the main body."""
+        return self.q[:, 3:7]
+
+    @property
+    def joints(self) -> np.ndarray:
+        return self.q[:, 7:10]
+
+    @property
+    def joint_rates(self) -> np.ndarray:
+        return self.z[:, [7, 3, 8]]
+
+    @property
+    def verdict(self) -> dict[str, bool]:
+        return self.metrics.get("verdict", {})
+
+    def to_dataframe(self):
+        """The time histories as a pandas DataFrame indexed by time (s); units in ``df.attrs["units"]``."""
+        import pandas as pd
+
+        columns, units = {}, {}
+        for attr, names, unit in _VECTORS:
+            values = getattr(self, attr)
+            for i, (name, u) in enumerate(zip(names, unit)):
+                columns[name], units[name] = values[:, i], u
+        for attr, unit in _SCALARS:
+            columns[attr], units[attr] = getattr(self, attr), unit
+        df = pd.DataFrame(columns, index=pd.Index(self.t, name="t"))
+        df.attrs["units"] = {"t": "s", **units}
+        return df
+
+    def save(self, folder: str | Path) -> list[Path]:
+        """Write ``timeseries.csv``, ``run.json`` (scenario, parameters, gains, metrics, events) and the plots.
+
+        Everything goes to a scratch folder beside ``folder`` first and moves
+        in at the end, so a failure leaves no half-written run.
+        """
+        folder = Path(folder)
+        folder.parent.mkdir(parents=True, exist_ok=True)
+        scratch = Path(tempfile.mkdtemp(prefix=".spacemanip-", dir=folder.parent))
+        try:
+            self.to_dataframe().to_csv(scratch / "timeseries.csv", float_format="%.17g")
+            record = {
+                "scenario": self.scenario.to_dict(),
+                "gains": self.gains.to_toml_dict() if self.gains is not None else None,
+                "metrics": self.metrics,
+                "events": [{"t": e.t, "kind": e.kind, "detail": e.detail} for e in self.events],
+                "peak_force": self.peak_force,
+                "stop_peak": list(self.stop_peak),
+            }
+            (scratch / "run.json").write_text(json.dumps(_jsonable(record), indent=2) + "\n", encoding="utf-8")
+            import matplotlib.pyplot as plt
+
+            figs = self.plot()
+            for fig, name in zip(figs, ("force.png", "positions.png")):
+                fig.savefig(scratch / name, dpi=120)
+                plt.close(fig)
+            folder.mkdir(exist_ok=True)
+            written = []
+            for item in scratch.iterdir():
+                target = folder / item.name
+                item.replace(target)
+                written.append(target)
+            return written
+        finally:
+            shutil.rmtree(scratch, ignore_errors=True)
+
+    @classmethod
+    def load(cls, folder: str | Path) -> Result:
+        """A run written by :meth:`save`: time series, scenario, parameters, gains, metrics and events."""
+        import pandas as pd
+
+        folder = Path(folder)
+        record = json.loads((folder / "run.json").read_text(encoding="utf-8"))
+        df = pd.read_csv(folder / "timeseries.csv", index_col="t", keep_default_na=False)
+        arrays = {attr: df[list(names)].to_numpy(dtype=float) for attr, names, _ in _VECTORS}
+        kinds = {"contacts": int, "slipping": bool, "saturated": bool, "phase": str}
+        scalars = {attr: df[attr].to_numpy(dtype=kinds.get(attr, float)) for attr, _ in _SCALARS}
+        metrics = record["metrics"]
+        _restore_infinities(metrics)
+        return cls(
+            scenario=Scenario.from_dict(record["scenario"]),
+            gains=gains_from_toml_dict(record["gains"]) if record["gains"] is not None else None,
+            t=df.index.to_numpy(dtype=float),
+            **arrays,
+            **scalars,
+            events=[Event(e["t"], e["kind"], e["detail"]) for e in record["events"]],
+            peak_force=float(record["peak_force"]),
+            stop_peak=np.array(record["stop_peak"], dtype=float),
+            metrics=metrics,
+        )
+
+    def plot(self, show: bool = False):
+        """Figures 3 and 4 of the paper for this run; returns the two matplotlib figures."""
+        from spacemanip.plots import plot_result
+
+        return plot_result(self, show=show)
+
+
+def _jsonable(x):
+    if isinstance(x, dict):
+        return {k: _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, (np.floating, float)):
+        f = float(x)
+        return f if math.isfinite(f) else ("inf" if f > 0 else "-inf" if f < 0 else "nan")
+    if isinstance(x, np.integer):
+        return int(x)
+    if isinstance(x, np.bool_):
+        return bool(x)
+    return x
+
+
+def _restore_infinities(d: dict) -> None:
+    """JSON has no infinity: :func:`_jsonable` wrote it as a string; put the float back."""
+    for k, v in d.items():
+        if isinstance(v, dict):
+            _restore_infinities(v)
+        elif v in ("inf", "-inf", "nan"):
+            d[k] = float(v)
+
+
+def result_from_records(
+    scenario: Scenario,
+    gains: Any,
+    robot,
+    *,
+    t: np.ndarray,
+    x: np.ndarray,
+    u: np.ndarray,
+    saturated: np.ndarray,
+    contact_force: np.ndarray,
+    contacts: np.ndarray,
+    slipping: np.ndarray,
+    slid: np.ndarray,
+    phase: np.ndarray,
+    events: list[Event],
+    peak: float,
+    foot: np.ndarray | None = None,
+    stop_peak: np.ndarray | None = None,
+) -> Result:
+    """A :class:`Result` from the sampled histories (``x`` = [q, z, ∫ contact force]).
+
+    ``foot`` holds each sample's contact point and sole normal (computed from ``x`` when None);
+    ``stop_peak`` the most each joint went past its travel (from the samples when None).
+    """
+    if stop_peak is None:
+        stop_peak = np.abs(robot.end_stops(x[:, :10], x[:, 10:19])[3]).max(axis=0, initial=0.0)
+    s = scenario.surface
+    push = contact_force @ s.frame.T * np.array([-1.0, -1.0, 1.0])  # [along the fall line, lateral, into the surface]
+    if foot is None:
+        pos, R3 = robot.ee_pose(x[:, :10])
+        sole = R3[:, :, 2]
+    else:
+        pos, sole = foot[:, :3], foot[:, 3:]
+    # Signed tilt of the foot's sole from the surface, about the lateral axis.
+    tilt = np.arctan2(np.cross(s.normal, sole) @ s.lateral, sole @ s.normal)
+    return Result(
+        scenario=scenario,
+        gains=gains,
+        t=t,
+        q=x[:, :10],
+        z=x[:, 10:19],
+        commands=u,
+        saturated=saturated,
+        force=np.stack([push[:, 2], push[:, 0]], axis=1),
+        force_lateral=push[:, 1],
+        ee_position=pos,
+        ee_tilt=tilt,
+        contacts=contacts,
+        slipping=slipping,
+        slid=slid,
+        phase=phase,
+        events=events,
+        peak_force=peak,
+        contact_impulse=x[:, 19:22],
+        stop_peak=stop_peak,
+    )
+
+
+__all__ = ["Event", "Result", "SimulationDiverged", "result_from_records", "stop_detail", "travel_event"]
