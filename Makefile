@@ -4,7 +4,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: setup derive derive-check test bench lint demo tune clean
+.PHONY: setup derive derive-check test bench lint demo tune wheel-check clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -32,8 +32,16 @@ demo: $(STAMP)  ## the paper's Section 4 case: metrics, verdict, plots and data 
 tune: $(STAMP)  ## design the gains over 1e2–1e6 N/m and write the defaults that simulate uses
 	$(VENV)/bin/spacemanip tune --gains spacemanip/data/gains.toml --out spacemanip/data/gains.toml --json out/tune/report.json --plots out/tune
 
+wheel-check: $(STAMP)  ## build the wheel, install it in a fresh venv, run the paper's case from an empty folder
+	rm -rf build/wheel-check && mkdir -p build/wheel-check/run
+	$(PY) -m pip wheel --quiet --no-deps . -w build/wheel-check
+	$(PYTHON) -m venv build/wheel-check/venv
+	build/wheel-check/venv/bin/pip install --quiet build/wheel-check/spacemanip-*.whl
+	cd build/wheel-check/run && ../venv/bin/spacemanip simulate --quiet --out paper
+	cd build/wheel-check/run && ../venv/bin/python -c "import importlib.util as u, sys; bad = [m for m in ('derive', 'generated', 'sympy') if u.find_spec(m)]; sys.exit(f'installed beside the wheel: {bad}' if bad else 0)"
+
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 
 clean:
-	rm -rf $(VENV) .pytest_cache .ruff_cache
+	rm -rf $(VENV) .pytest_cache .ruff_cache build

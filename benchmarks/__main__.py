@@ -11,7 +11,9 @@
 2. Batches: runs per minute of the default paper case, on 1 and on all cores.
 3. The dynamics alone: compiled C (ctypes), serialized CasADi, sympy Kane
    ``lambdify`` + ``numpy.linalg.solve``; per call and batched.
-4. ``make derive``'s time, and the targets of the speed issue.
+4. ``make derive``'s time.
+5. ``import spacemanip``'s time, beside importing it with the derivation (as it was before).
+Then the targets of the speed issue.
 
 Times are medians of repeated runs where a run is short, single runs where it is long.
 """
@@ -200,6 +202,26 @@ def bench_derive(rows_out: list[str]) -> float:
     return wall
 
 
+def bench_import(args, rows_out: list[str]) -> None:
+    """``import spacemanip`` in a fresh process, beside what it cost when the run time pulled in the derivation."""
+
+    def timed(code: str) -> float:
+        runs = []
+        for _ in range(args.repeat):
+            t0 = time.perf_counter()
+            subprocess.run([sys.executable, "-c", code], check=True, cwd=ROOT, capture_output=True)
+            runs.append(time.perf_counter() - t0)
+        return float(np.median(runs))
+
+    bare = timed("pass")
+    now = timed("import spacemanip") - bare
+    before = timed("import derive.closed_loop, spacemanip") - bare  # what importing the run time did before
+    rows_out.append(
+        f"5. import spacemanip: {now:.2f} s (fresh process, less the interpreter's start); with the derivation "
+        f"(sympy) as the run time imported it before: {before:.2f} s ({before / now:.1f}×)"
+    )
+
+
 def main(argv: list[str] | None = None) -> int:
     """Print the benchmark table."""
     ap = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__)
@@ -226,6 +248,8 @@ def main(argv: list[str] | None = None) -> int:
     bench_dynamics(args, lines)
     lines.append("")
     derive_s = bench_derive(lines)
+    lines.append("")
+    bench_import(args, lines)
     lines.append("")
     lines.append("targets (issue: speed):")
     lines.append(

@@ -17,11 +17,11 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.spatial.transform import Rotation
 
+from spacemanip.contact import rim_offsets
 from spacemanip.control import Measurement, paper_controller
+from spacemanip.layout import N_RIM
 from spacemanip.robot import Robot
 from spacemanip.scenario import Scenario
-from spacemanip.contact import rim_offsets
-from spacemanip.layout import N_RIM
 
 
 @dataclass

@@ -160,16 +160,6 @@ def attitude_error(quat: ca.SX) -> ca.SX:
     return ca.if_else(s < 1e-12, 2 * v, 2 * ca.atan2(s, w) * v / ca.fmax(s, 1e-300))
 
 
-def base_rotation(quat: ca.SX) -> ca.SX:
-    """A_{-1,0}: base-frame to inertial components, from the quaternion (w, x, y, z)."""
-    w, x, y, z = quat[0], quat[1], quat[2], quat[3]
-    return ca.vertcat(
-        ca.horzcat(1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)),
-        ca.horzcat(2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)),
-        ca.horzcat(2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)),
-    )
-
-
 def travel_left(x, v, travel, margin, g):
     """Travel left to the rotary and the linear joint once the release has run, less the margin (2).
 
@@ -190,7 +180,9 @@ def retract_target(d, travel, margin):
     return ca.fmin(ca.fmax(d - RETRACT_STROKE, travel[2] + margin[1]), travel[3] - margin[1])
 
 
-def paper_control(cstate, t, q, z, reading, control, p, ee_pose, ee_jacobian, loop=None) -> tuple[ca.SX, ca.SX]:
+def paper_control(
+    cstate, t, q, z, reading, control, p, ee_pose, ee_jacobian, base_rotation, loop=None
+) -> tuple[ca.SX, ca.SX]:
     """One sample of the hierarchical controller of Fig. 2 (:class:`spacemanip.control.PaperController`).
 
     Returns the controller's next state and the raw command ``u`` (before the
@@ -202,6 +194,7 @@ def paper_control(cstate, t, q, z, reading, control, p, ee_pose, ee_jacobian, lo
     down) after ``push_duration`` or as soon as a joint's travel would run
     out (:func:`travel_left`), retract.  ``loop`` (``LOOP_LAYOUT``; none: the
     closed loop) injects a command and leaves out a law, for the linearization.
+    ``ee_pose``, ``ee_jacobian`` and ``base_rotation`` are the model's generated functions.
     """
     g = unpack(CONTROL_LAYOUT, control)
     c = unpack(CSTATE_LAYOUT, cstate)
@@ -255,7 +248,7 @@ def paper_control(cstate, t, q, z, reading, control, p, ee_pose, ee_jacobian, lo
     tau = -g["attitude_kp"] * attitude_error(q[3:7]) - g["attitude_kd"] * z[4:7]
     tau = ca.vertcat(tau[0], closed[1] * tau[1] + lp["inject"][1], tau[2])
     moment = ca.cross(pos - q[0:3], force_on_ee) + R3 @ reading[3:6]
-    tau -= g["attitude_push_feedforward"] * (base_rotation(q[3:7]).T @ moment)
+    tau -= g["attitude_push_feedforward"] * (base_rotation(q, p).T @ moment)
     tau0 = ca.if_else(ca.fmod(c["count"], g["attitude_every"]) == 0, tau, c["tau0"])
     cstate_next = ca.vertcat(phase, td, hold, integral, tau0, c["count"] + 1, push_length, exhausted)
     return cstate_next, ca.vertcat(tau0, joint)
@@ -304,7 +297,7 @@ def build_closed_loop(fns: dict[str, ca.Function], layout) -> list[ca.Function]:
 
 
 def _closed_loop_functions(fns: dict[str, ca.Function], geometry: Callable, suffix: str) -> list[ca.Function]:
-    ee_pose, ee_jacobian = fns["ee_pose"], fns["ee_jacobian"]
+    ee_pose, ee_jacobian, rotation = fns["ee_pose"], fns["ee_jacobian"], fns["base_rotation"]
     x = ca.SX.sym("x", NX)
     fric = ca.SX.sym("fric", NFRIC)
     u = ca.SX.sym("u", 5)
@@ -338,7 +331,7 @@ def _closed_loop_functions(fns: dict[str, ca.Function], geometry: Callable, suff
     # the first substep.  One call shares the kinematics and contact forces at x among the three.
     sensor_sum, scale = ca.SX.sym("sensor_sum", 6), ca.SX.sym("scale")
     cs_next, u_raw = paper_control(
-        cstate, t, x[:10], x[10:19], (sensor_sum + sensed) * scale, control, p, ee_pose, ee_jacobian
+        cstate, t, x[:10], x[10:19], (sensor_sum + sensed) * scale, control, p, ee_pose, ee_jacobian, rotation
     )
     g = unpack(CONTROL_LAYOUT, control)
     limits = ca.vertcat(g["base_torque_limit"] * ca.DM.ones(3), g["limits"])
@@ -351,7 +344,7 @@ def _closed_loop_functions(fns: dict[str, ca.Function], geometry: Callable, suff
     Ich = [("control", control), ("h", h)]
     # The controller alone, for a Python-side caller and the linearization (which opens loops by ``loop``).
     q_in, z_in, reading, loop = ca.SX.sym("q", 10), ca.SX.sym("z", 9), ca.SX.sym("reading", 6), ca.SX.sym("loop", 4)
-    cs_alone, u_alone = paper_control(cstate, t, q_in, z_in, reading, control, p, ee_pose, ee_jacobian, loop)
+    cs_alone, u_alone = paper_control(cstate, t, q_in, z_in, reading, control, p, ee_pose, ee_jacobian, rotation, loop)
     controller = [("cstate", cstate), ("t", t), ("q", q_in), ("z", z_in), ("reading", reading), ("control", control)]
     return [
         F("paper_control", [*controller, Ip, ("loop", loop)], [("cstate_next", cs_alone), ("u_raw", u_alone)]),

@@ -140,6 +140,7 @@ def build_functions(m: Model, d: Dynamics) -> list[ca.Function]:
         F("ee_pose", [Iq, Ip], [("position", sx(m.contact_position)), ("rotation", rot3)]),
         F("ee_jacobian", [Iq, Ip], [("J", Jee)]),
         F("ee_bias_acceleration", [Iq, Iz, Ip], [("Jdot_z", Jdz)]),
+        F("base_rotation", [Iq, Ip], [("A", sx(m.body_rotation[0]))]),  # A_{-1,0}: base-frame to inertial
         F("attitude_error", [("quat", quat)], [("theta", attitude_error(quat))]),
         F("force_loop_reduction", [Iq, Iz, ("zdot", zd), Ip], [("K44", K44), ("h1", h1), ("J", J_rot)]),
         F("attitude_loop_reduction", [Iq, Iz, ("zdot", zd), Ip], [("K33", K33), ("h2", h2), ("push_map", push_map)]),

@@ -2,8 +2,8 @@
 
 Sympy shares identical sub-trees (they hash and compare equal); a walk that
 converts each distinct node once keeps that sharing in the SX graph, where a
-naive ``lambdify`` onto SX would re-expand it (DESIGN.md: ~270,000 against
-~1,100 instructions for the 9×9 mass matrix).
+naive ``lambdify`` onto SX would re-expand it (measured on the 9×9 mass
+matrix: ~270,000 instructions against ~1,100).
 """
 
 from __future__ import annotations

@@ -36,6 +36,8 @@ from spacemanip.robot import Robot
 from spacemanip.scenario import Scenario
 from spacemanip.simulation import simulate
 
+__all__ = ["LinearLoop", "OperatingPoint", "linearize", "operating_point"]
+
 #: The local state of the linearization: base position, attitude as a rotation vector from the operating
 #: point's, the joints, the generalized velocities (Eq. 1), then the force PI's two integrators.
 STATE_NAMES = (
@@ -47,7 +49,19 @@ STATE_NAMES = (
 
 @dataclass(frozen=True)
 class OperatingPoint:
-    """A pushing state: robot state, contact anchors, the integrators' values and the surface it rests on."""
+    """A pushing state: robot state, contact anchors, the integrators' values and the surface it rests on.
+
+    Parameters
+    ----------
+    scenario, gains
+        The case and the controller's gains.
+    q, z
+        The robot's state there (Eq. 1).
+    anchors
+        Where each rim point is stuck, inertial.
+    t
+        The time of the state, s.
+    """
 
     scenario: Scenario
     gains: Gains
@@ -59,7 +73,17 @@ class OperatingPoint:
 
 @dataclass(frozen=True)
 class LinearLoop:
-    """A discrete-time plant ``x₊ = A x + B u, y = C x + D u`` (period ``dt``) with one loop left open."""
+    """A discrete-time plant ``x₊ = A x + B u, y = C x + D u`` (period ``dt``) with one loop left open.
+
+    Parameters
+    ----------
+    A, B, C, D
+        The discrete-time matrices.
+    inputs, outputs, states
+        The names of u, y and x.
+    dt
+        The period, s.
+    """
 
     A: np.ndarray
     B: np.ndarray
@@ -72,7 +96,15 @@ class LinearLoop:
 
 
 def operating_point(scenario: Scenario, gains: Gains, after_touchdown: float = 3.0) -> OperatingPoint:
-    """Run the nonlinear loop to ``after_touchdown`` s into the push and take its state there."""
+    """Run the nonlinear loop to ``after_touchdown`` s into the push and take its state there.
+
+    Parameters
+    ----------
+    scenario, gains
+        The case and the gains to run it with.
+    after_touchdown
+        S into the push.
+    """
     probe = simulate(scenario, gains=gains, duration=scenario.initial_gap / scenario.approach_speed + after_touchdown)
     st = probe.final_contact_state
     if not np.all(st.touching):

@@ -16,14 +16,46 @@ import numpy as np
 from gain_design.linearization import LinearLoop
 from spacemanip.gains import Gains
 
+__all__ = [
+    "Margins",
+    "attitude_loop",
+    "delay",
+    "force_loop",
+    "frequencies",
+    "linear_loops",
+    "loop_frd",
+    "margins",
+    "paper_attitude_plant",
+    "paper_force_plant",
+    "pi_controller",
+    "plant",
+    "valid_band",
+]
+
 
 def pi_controller(kp: float, ki: float, dt: float) -> ct.StateSpace:
-    """The PI of Eqs. (8)–(9) as sampled: ``Kp + Ki T / (z − 1)`` (the integral updated after use)."""
+    """The PI of Eqs. (8)–(9) as sampled: ``Kp + Ki T / (z − 1)`` (the integral updated after use).
+
+    Parameters
+    ----------
+    kp, ki
+        The gains.
+    dt
+        The period, s.
+    """
     return ct.tf2ss(ct.tf([kp, ki * dt - kp], [1.0, -1.0], dt))
 
 
 def delay(samples: int, dt: float) -> ct.StateSpace:
-    """``z^-samples``: a sensor's transport delay in whole samples."""
+    """``z^-samples``: a sensor's transport delay in whole samples.
+
+    Parameters
+    ----------
+    samples
+        How many.
+    dt
+        The period, s.
+    """
     if samples == 0:
         return ct.ss([], [], [], [[1.0]], dt)
     A = np.eye(samples, k=-1)
@@ -35,7 +67,15 @@ def delay(samples: int, dt: float) -> ct.StateSpace:
 
 
 def plant(loop: LinearLoop, name: str = "plant") -> ct.StateSpace:
-    """A :class:`~gain_design.linearization.LinearLoop` as a python-control system, inputs, outputs and states named."""
+    """A :class:`~gain_design.linearization.LinearLoop` as a python-control system, inputs, outputs and states named.
+
+    Parameters
+    ----------
+    loop
+        The linearization's plant.
+    name
+        The system's name.
+    """
     return ct.ss(
         loop.A,
         loop.B,
@@ -61,6 +101,15 @@ def force_loop(P: ct.StateSpace, gains: Gains, sensor_delay: int = 0) -> ct.Stat
     Named: input ``w_n`` (the loop broken at the plant input), output
     ``w_n_fb`` (what the PI of the measured force feeds back), states the
     plant's, the sensor delay's and the PI's integrator.
+
+    Parameters
+    ----------
+    P
+        The force plant.
+    gains
+        Its ``normal_kp``, ``normal_ki``.
+    sensor_delay
+        Whole samples of sensor delay.
     """
     dt = P.dt
     L = pi_controller(gains.normal_kp, gains.normal_ki, dt) * delay(sensor_delay, dt) * P
@@ -74,6 +123,15 @@ def attitude_loop(P: ct.StateSpace, gains: Gains, sensor_delay: int = 0) -> ct.S
 
     Named: input ``tau0_y``, output ``tau0_y_fb`` (the PD's torque from the
     measured attitude error and rate), states the plant's and the delays'.
+
+    Parameters
+    ----------
+    P
+        The attitude plant.
+    gains
+        Its ``attitude_kp``, ``attitude_kd``.
+    sensor_delay
+        Whole samples of sensor delay.
     """
     dt = P.dt
     pd = ct.ss([], [], [], [[gains.attitude_kp, gains.attitude_kd]], dt)
@@ -95,6 +153,13 @@ def valid_band(scenario, loop: str) -> tuple[float, float]:
     changing) dominates the state-space model, and python-control's margins of
     the whole state space find crossings there that mean nothing.  Give
     python-control :func:`loop_frd` instead: the loop over this band.
+
+    Parameters
+    ----------
+    scenario
+        The case (its push and rates).
+    loop
+        ``"force"`` or ``"attitude"``.
     """
     rate = scenario.rates.manipulator if loop == "force" else scenario.rates.attitude
     low = (2.0 if loop == "force" else 1.0) * math.pi / scenario.push_duration
@@ -156,12 +221,25 @@ def paper_force_plant(dt: float) -> ct.StateSpace:
     With the linear joint's force transmitted straight to the surface (a rigid
     contact, or any surface at frequencies well below its contact mode), the
     force loop is ``F_k = w_{k−1}``: ``P(z) = z⁻¹``.
+
+    Parameters
+    ----------
+    dt
+        The manipulator period, s.
     """
     return delay(1, dt)
 
 
 def paper_attitude_plant(inertia: float, dt: float) -> ct.StateSpace:
-    """Eq. (14): ``K33 ω̇ = τ`` about one axis, held over the attitude period; outputs θ and ω."""
+    """Eq. (14): ``K33 ω̇ = τ`` about one axis, held over the attitude period; outputs θ and ω.
+
+    Parameters
+    ----------
+    inertia
+        K33 about the axis, kg m².
+    dt
+        The attitude period, s.
+    """
     A = np.array([[0.0, 1.0], [0.0, 0.0]])
     B = np.array([[0.0], [1.0 / inertia]])
     return ct.c2d(ct.ss(A, B, np.eye(2), np.zeros((2, 1))), dt, "zoh")
@@ -169,7 +247,19 @@ def paper_attitude_plant(inertia: float, dt: float) -> ct.StateSpace:
 
 @dataclass(frozen=True)
 class Margins:
-    """Stability margins of one loop: gain margin (dB), phase margin (deg), delay margin (s), crossovers (rad/s)."""
+    """Stability margins of one loop: gain margin (dB), phase margin (deg), delay margin (s), crossovers (rad/s).
+
+    Parameters
+    ----------
+    gm_db, pm_deg, delay_margin_s
+        Gain (dB), phase (°) and delay (s) margins.
+    w_gain_crossover, w_phase_crossover
+        Their frequencies, rad/s.
+    stable
+        Whether the closed loop is stable (the base's drift aside).
+    closed_loop_poles
+        Its poles.
+    """
 
     gm_db: float
     pm_deg: float

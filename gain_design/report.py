@@ -20,6 +20,8 @@ from gain_design.loops import (
 )
 from gain_design.synthesis import Design, report_dict
 
+__all__ = ["gains_toml", "write_gains", "write_json", "write_plots"]
+
 
 def _atomic_write(path: Path, text: str) -> None:
     """Write ``text`` to ``path`` through a temporary file, so a failure leaves nothing half-written."""
@@ -89,10 +91,29 @@ def gains_toml(d: Design) -> str:
 
 
 def write_gains(d: Design, path: Path) -> None:
+    """Write the designed gains as the TOML file :func:`spacemanip.load_gains` reads (with the reasons).
+
+    Parameters
+    ----------
+    d
+        The design.
+    path
+        The TOML file to write (atomically).
+    """
     _atomic_write(path, gains_toml(d))
 
 
 def write_json(d: Design, path: Path) -> None:
+    """Write the whole report (margins, open loops, checks) as JSON: anyone can recompute the margins from it.
+
+    Parameters
+    ----------
+    d
+        The design.
+    path
+        The JSON file to write (atomically).
+    """
+
     def clean(x):
         if isinstance(x, dict):
             return {k: clean(v) for k, v in x.items()}
@@ -113,6 +134,17 @@ def write_plots(d: Design, folder: Path, inertia: float, scenario) -> list[Path]
     Drawn by python-control (``bode_plot`` with the margins marked,
     ``nyquist_plot`` with the negative frequencies mirrored and arrows) from
     each loop's response over its valid band (:func:`gain_design.loops.valid_band`).
+
+    Parameters
+    ----------
+    d
+        The design.
+    folder
+        Where the PNGs go.
+    inertia
+        K33 about the pitch axis for Eq. (14)'s model.
+    scenario
+        The case (the loops' valid bands).
     """
     import matplotlib
 

@@ -5,6 +5,9 @@ Eq. 11's loop) and the proportional gain that maximizes the worst margin over
 the stiffness grid and the rigid limit (Eq. 11's ``P = z⁻¹``); the attitude
 PD from a natural frequency and damping on Eq. (14).  Every requirement is
 checked at every grid point on the exact linearization.
+
+Longer than most modules: the design, its checks and the report's text and
+JSON live together, so that what is printed and what is saved say the same.
 """
 
 from __future__ import annotations
@@ -27,12 +30,42 @@ from gain_design.loops import (
     plant,
 )
 from spacemanip.gains import Gains
+from spacemanip.progress import progress_bar
 from spacemanip.scenario import Scenario
+
+__all__ = [
+    "Design",
+    "GridPoint",
+    "Specs",
+    "design",
+    "format_report",
+    "parse_specs",
+    "pitch_inertia_of",
+    "report_dict",
+    "travel_left",
+    "travel_notes",
+]
 
 
 @dataclass(frozen=True)
 class Specs:
-    """What the design must achieve (defaults: the issue's requirements)."""
+    """What the design must achieve (defaults: the issue's requirements).
+
+    Parameters
+    ----------
+    force_bandwidth
+        Rad/s, the force PI's slow pole.
+    attitude_frequency, attitude_damping
+        The attitude PD's ωn (rad/s) and ζ.
+    gm_db, pm_deg, delay_margin_samples
+        The required margins.
+    stiffness, stiffness_points
+        The grid's range (N/m) and size.
+    restitutions
+        The surface restitutions of the grid.
+    sensor_delay
+        Whole samples.
+    """
 
     force_bandwidth: float = 8.0  # rad/s, the force loop's slow pole: recovers from the foot's landing within 2 s
     attitude_frequency: float = 0.5  # rad/s, natural frequency about the pitch axis
@@ -56,7 +89,17 @@ SPEC_KEYS = {f for f in Specs.__dataclass_fields__}
 def parse_specs(
     items: dict[str, Any], stiffness: tuple[float, float] | None = None, restitutions: tuple[float, ...] | None = None
 ) -> Specs:
-    """Specs from ``key=value`` pairs; unknown keys and non-positive values are refused."""
+    """Specs from ``key=value`` pairs; unknown keys and non-positive values are refused.
+
+    Parameters
+    ----------
+    items
+        ``key=value`` pairs.
+    stiffness
+        The grid's range, N/m.
+    restitutions
+        The grid's restitutions.
+    """
     values: dict[str, Any] = {}
     for key, value in items.items():
         if key not in SPEC_KEYS or key in ("stiffness", "restitutions"):
@@ -86,7 +129,19 @@ def parse_specs(
 
 @dataclass
 class GridPoint:
-    """One surface of the grid and the margins of both loops on it."""
+    """One surface of the grid and the margins of both loops on it.
+
+    Parameters
+    ----------
+    stiffness, restitution
+        The surface.
+    force, attitude
+        The two loops' margins.
+    force_loop, attitude_loop
+        The loops themselves.
+    travel_left
+        Rotary (rad) and linear (m) travel left at the operating point.
+    """
 
     stiffness: float
     restitution: float
@@ -99,7 +154,23 @@ class GridPoint:
 
 @dataclass
 class Design:
-    """The chosen gains, the margins at every grid point, the checks and the paper-model comparison."""
+    """The chosen gains, the margins at every grid point, the checks and the paper-model comparison.
+
+    Parameters
+    ----------
+    gains, specs
+        The chosen gains and the requirements.
+    points
+        One :class:`GridPoint` per surface.
+    paper
+        The margins of the paper's reduced models.
+    hierarchy
+        The three time scales' check.
+    offset
+        What a pure PD leaves under the push torque.
+    failures
+        Every requirement missed.
+    """
 
     gains: Gains
     specs: Specs
@@ -120,8 +191,22 @@ def _min_margin_score(m: Margins, specs: Specs, dt: float) -> float:
     return min(m.gm_db / specs.gm_db, m.pm_deg / specs.pm_deg, m.delay_margin_s / (specs.delay_margin_samples * dt))
 
 
-def design(scenario: Scenario, base: Gains, specs: Specs, choose: bool = True) -> Design:
-    """Choose the gains (``choose``) or only check ``base``, over the specs' stiffness grid."""
+def design(scenario: Scenario, base: Gains, specs: Specs, choose: bool = True, progress: bool = False) -> Design:
+    """Choose the gains (``choose``) or only check ``base``, over the specs' stiffness grid.
+
+    Parameters
+    ----------
+    scenario
+        The case.
+    base
+        The starting gains (damping and hold kept).
+    specs
+        The requirements and the grid.
+    choose
+        Choose the gains (else only check ``base``).
+    progress
+        Show a progress bar over the grid (tqdm, on a terminal).
+    """
     dt_f = 1.0 / scenario.rates.manipulator
     dt_a = 1.0 / scenario.rates.attitude
     w_min = 2 * math.pi / scenario.push_duration  # the force loop: slower than this the push is over
@@ -131,15 +216,17 @@ def design(scenario: Scenario, base: Gains, specs: Specs, choose: bool = True) -
     drift = 1.0 / (10.0 * scenario.push_duration)  # modes slower than a tenth of the push are the base's drift
     plants = []
     ratio = scenario.surface.tangential_stiffness / scenario.surface.stiffness
-    for k in specs.grid():
-        for e in specs.restitutions:
-            # Each surface gets its own operating point: the nonlinear loop run until it pushes, flat.
-            surface = replace(
-                scenario.surface, stiffness=float(k), tangential_stiffness=ratio * float(k), restitution=e
-            )
-            op = operating_point(replace(scenario, surface=surface), base)
-            lin = linearize(op)
-            plants.append((float(k), e, plant(lin["force"]), plant(lin["attitude"]), travel_left(op)))
+    with progress_bar(len(specs.grid()) * len(specs.restitutions), "surfaces", progress) as bar:
+        for k in specs.grid():
+            for e in specs.restitutions:
+                # Each surface gets its own operating point: the nonlinear loop run until it pushes, flat.
+                surface = replace(
+                    scenario.surface, stiffness=float(k), tangential_stiffness=ratio * float(k), restitution=e
+                )
+                op = operating_point(replace(scenario, surface=surface), base)
+                lin = linearize(op)
+                plants.append((float(k), e, plant(lin["force"]), plant(lin["attitude"]), travel_left(op)))
+                bar.update(1)
     op = operating_point(scenario, base)
 
     gains = base
@@ -234,7 +321,13 @@ def travel_notes(d: Design) -> list[str]:
 
 
 def pitch_inertia_of(scenario: Scenario, gains: Gains) -> float:
-    """K33 about the pitch axis while pushing (Eq. 14's inertia)."""
+    """K33 about the pitch axis while pushing (Eq. 14's inertia).
+
+    Parameters
+    ----------
+    scenario, gains
+        The case and gains of the operating point.
+    """
     return _pitch_inertia(operating_point(scenario, gains))
 
 

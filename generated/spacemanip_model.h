@@ -269,6 +269,24 @@ int ee_bias_acceleration_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casa
 #define ee_bias_acceleration_SZ_RES 1
 #define ee_bias_acceleration_SZ_IW 0
 #define ee_bias_acceleration_SZ_W 0
+int base_rotation(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int base_rotation_checkout(void);
+void base_rotation_release(int mem);
+void base_rotation_incref(void);
+void base_rotation_decref(void);
+casadi_int base_rotation_n_in(void);
+casadi_int base_rotation_n_out(void);
+casadi_real base_rotation_default_in(casadi_int i);
+const char* base_rotation_name_in(casadi_int i);
+const char* base_rotation_name_out(casadi_int i);
+const casadi_int* base_rotation_sparsity_in(casadi_int i);
+const casadi_int* base_rotation_sparsity_out(casadi_int i);
+int base_rotation_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int base_rotation_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define base_rotation_SZ_ARG 2
+#define base_rotation_SZ_RES 1
+#define base_rotation_SZ_IW 0
+#define base_rotation_SZ_W 0
 int attitude_error(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int attitude_error_checkout(void);
 void attitude_error_release(int mem);
@@ -487,6 +505,7 @@ int end_stops_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg
 int ee_pose_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int ee_jacobian_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int ee_bias_acceleration_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
+int base_rotation_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int attitude_error_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int force_loop_reduction_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int attitude_loop_reduction_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);

@@ -18,6 +18,7 @@ import os
 import platform
 import shutil
 import subprocess
+import sys
 import tempfile
 import warnings
 from functools import cache
@@ -27,7 +28,32 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-GENERATED = Path(os.environ.get("SPACEMANIP_GENERATED", Path(__file__).resolve().parent.parent / "generated"))
+__all__ = [
+    "CompiledFunction",
+    "GeneratedFunction",
+    "SerializedFunction",
+    "cache_dir",
+    "casadi_function",
+    "compiled_library",
+    "compiler",
+    "library",
+    "load_function",
+    "manifest",
+    "parameter_layout",
+    "resolve_backend",
+]
+
+
+def _generated_dir() -> Path:
+    """``generated/``: ``$SPACEMANIP_GENERATED``, the package's copy (an installed wheel), or the checkout's."""
+    if os.environ.get("SPACEMANIP_GENERATED"):
+        return Path(os.environ["SPACEMANIP_GENERATED"])
+    here = Path(__file__).resolve().parent
+    installed, checkout = here / "generated", here.parent / "generated"
+    return installed if (installed / "MANIFEST.json").exists() else checkout
+
+
+GENERATED = _generated_dir()
 # Hand-written C compiled with the generated sources: the closed loop's horizon driver.
 NATIVE_SOURCES = (Path(__file__).resolve().parent / "native" / "closed_loop.c",)
 # IEEE semantics kept (no -ffast-math); -march=native is safe because the cache key includes the host.
@@ -102,6 +128,7 @@ def compiled_library() -> Path:
     if cc is None:
         raise RuntimeError("no C compiler found (tried $CC, cc, gcc)")
     target.parent.mkdir(parents=True, exist_ok=True)
+    print(f"spacemanip: compiling the generated model, once per version and machine, into {target}", file=sys.stderr)
     fd, tmp = tempfile.mkstemp(suffix=".so", dir=target.parent)
     os.close(fd)
     try:
@@ -209,6 +236,15 @@ class CompiledFunction(GeneratedFunction):
 
     Inputs are copied into buffers whose addresses are fixed once: a copy
     costs less than asking numpy for a fresh array's address.
+
+    Parameters
+    ----------
+    name
+        The generated function's name.
+    library
+        The compiled library.
+    pinned
+        Inputs bound once (the parameters).
     """
 
     def __init__(self, name: str, library: ctypes.CDLL, pinned: dict[str, np.ndarray] | None = None):
@@ -283,7 +319,15 @@ class CompiledFunction(GeneratedFunction):
 
 
 class SerializedFunction(GeneratedFunction):
-    """A generated function evaluated by CasADi from its serialized form."""
+    """A generated function evaluated by CasADi from its serialized form.
+
+    Parameters
+    ----------
+    name
+        The generated function's name.
+    pinned
+        Inputs bound once (the parameters).
+    """
 
     def __init__(self, name: str, pinned: dict[str, np.ndarray] | None = None):
         super().__init__(name, pinned)
@@ -329,7 +373,13 @@ _warned = False
 
 
 def resolve_backend(backend: str = "auto") -> str:
-    """``"compiled"`` or ``"serialized"``; ``"auto"`` picks compiled when a C compiler exists."""
+    """``"compiled"`` or ``"serialized"``; ``"auto"`` picks compiled when a C compiler exists.
+
+    Parameters
+    ----------
+    backend
+        ``"auto"``, ``"compiled"`` or ``"serialized"``.
+    """
     global _warned
     if backend not in ("auto", "compiled", "serialized"):
         raise ValueError(f"backend: must be 'auto', 'compiled' or 'serialized', got {backend!r}")
@@ -346,7 +396,17 @@ def resolve_backend(backend: str = "auto") -> str:
 
 
 def load_function(name: str, backend: str = "auto", pinned: dict[str, np.ndarray] | None = None) -> GeneratedFunction:
-    """The generated function ``name`` from the chosen back end, with ``pinned`` inputs bound."""
+    """The generated function ``name`` from the chosen back end, with ``pinned`` inputs bound.
+
+    Parameters
+    ----------
+    name
+        The generated function.
+    backend
+        ``"auto"``, ``"compiled"`` or ``"serialized"``.
+    pinned
+        Inputs bound once.
+    """
     if name not in manifest()["functions"]:
         raise KeyError(f"no generated function {name!r}; have {', '.join(manifest()['functions'])}")
     if resolve_backend(backend) == "compiled":

@@ -14,9 +14,17 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
+__all__ = ["main", "parse_assignment"]
+
 
 def parse_assignment(text: str) -> tuple[str, Any]:
-    """``key=value`` with the value read as TOML (``1e4``, ``true``, ``[1, 2]``) or else as a string."""
+    """``key=value`` with the value read as TOML (``1e4``, ``true``, ``[1, 2]``) or else as a string.
+
+    Parameters
+    ----------
+    text
+        ``key=value``.
+    """
     key, sep, value = text.partition("=")
     if not sep or not key.strip():
         raise ValueError(f"--set {text!r}: expected key=value")
@@ -90,7 +98,7 @@ def _tune(args: argparse.Namespace) -> int:
         return 2
     n = specs.stiffness_points * len(specs.restitutions)
     print(f"tuning over {n} surfaces, {specs.stiffness[0]:.3g} to {specs.stiffness[1]:.3g} N/m ...", file=sys.stderr)
-    d = design(scenario, base, specs, choose=not args.check)
+    d = design(scenario, base, specs, choose=not args.check, progress=True)
     print(format_report(d))
     if args.out:
         write_gains(d, args.out)
@@ -107,7 +115,13 @@ def _tune(args: argparse.Namespace) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of the ``spacemanip`` console script."""
+    """Entry point of the ``spacemanip`` console script.
+
+    Parameters
+    ----------
+    argv
+        The arguments (``sys.argv[1:]`` when None).
+    """
     ap = argparse.ArgumentParser(prog="spacemanip", description="Force control of a free-floating space manipulator.")
     sub = ap.add_subparsers(dest="command", required=True)
     sim = sub.add_parser("simulate", help="run a closed-loop scenario (default: the paper's Section 4 case)")
@@ -119,7 +133,7 @@ def main(argv: list[str] | None = None) -> int:
         metavar="KEY=VALUE",
         help="override a dotted key, e.g. surface.stiffness=1e5 or main_body.mass=300",
     )
-    sim.add_argument("--gains", type=Path, help="gains TOML file (default: the hand-chosen gains)")
+    sim.add_argument("--gains", type=Path, help="gains TOML file (default: the designed gains of data/gains.toml)")
     sim.add_argument("--duration", type=float, help="simulated time, s (default: the scenario's)")
     sim.add_argument("--out", type=Path, help="folder for timeseries.csv, run.json and the plots")
     sim.add_argument("--quiet", action="store_true", help="no progress line")

@@ -23,6 +23,8 @@ from scipy.optimize import brentq
 
 from spacemanip.layout import N_RIM, RIM_ANGLES, SURFACE_LAYOUT
 
+__all__ = ["FrictionState", "Surface", "hunt_crossley_beta", "hunt_crossley_lambda", "rim_offsets", "surface_vector"]
+
 
 @dataclass(frozen=True)
 class Surface:
@@ -127,12 +129,28 @@ def hunt_crossley_beta(restitution: float) -> float:
 
 
 def hunt_crossley_lambda(stiffness: float, restitution: float, impact_speed: float) -> float:
-    """Hunt–Crossley λ (N s/m²) giving ``restitution`` for an impact at ``impact_speed``."""
+    """Hunt–Crossley λ (N s/m²) giving ``restitution`` for an impact at ``impact_speed``.
+
+    Parameters
+    ----------
+    stiffness
+        K, N/m.
+    restitution
+        E at ``impact_speed``.
+    impact_speed
+        M/s.
+    """
     return hunt_crossley_beta(restitution) * stiffness / impact_speed
 
 
 def rim_offsets(params: Any) -> np.ndarray:
-    """``N_RIM`` points evenly on the rim of the foot's sole (a disc), end-effector frame, from its centre."""
+    """``N_RIM`` points evenly on the rim of the foot's sole (a disc), end-effector frame, from its centre.
+
+    Parameters
+    ----------
+    params
+        The robot's parameters (the sole's radius).
+    """
     a = params.end_effector.foot_half_length
     return np.array([[a * c, a * s, 0.0] for c, s in RIM_ANGLES])
 
@@ -143,6 +161,13 @@ def surface_vector(surface: Surface, params: Any) -> np.ndarray:
     The surface's stiffnesses belong to the whole foot and are shared by its
     rim points; the tangential spring is critically damped for the foot's
     mass per point.
+
+    Parameters
+    ----------
+    surface
+        The plane and its laws.
+    params
+        The robot's parameters (the foot's mass and radius).
     """
     m_pt = params.end_effector.mass / N_RIM
     kt = surface.tangential_stiffness / N_RIM
@@ -163,7 +188,17 @@ def surface_vector(surface: Surface, params: Any) -> np.ndarray:
 
 @dataclass
 class FrictionState:
-    """Per contact point: the anchor where it stuck (inertial), whether it touches and slips, how far it slid."""
+    """Per contact point: the anchor where it stuck (inertial), whether it touches and slips, how far it slid.
+
+    Parameters
+    ----------
+    anchor
+        Where each point stuck, inertial.
+    touching, slipping
+        Per point.
+    slid
+        The path each slid, m.
+    """
 
     anchor: np.ndarray  # (n, 3)
     touching: np.ndarray  # (n,) bool

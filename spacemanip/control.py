@@ -18,6 +18,20 @@ from spacemanip.layout import CONTROL_LAYOUT, CSTATE, CSTATE_LAYOUT, EXHAUSTED, 
 from spacemanip.results import SimulationDiverged, travel_event
 from spacemanip.robot import Robot
 
+__all__ = [
+    "Command",
+    "Controller",
+    "ForceHoldController",
+    "Measurement",
+    "PaperController",
+    "actuator_limits",
+    "control_vector",
+    "controller_command",
+    "initial_cstate",
+    "paper_controller",
+    "release_travel",
+]
+
 
 @dataclass(frozen=True)
 class Measurement:
@@ -72,13 +86,28 @@ def release_travel(scenario: Any) -> float:
     The ramp ``F_d (1 − τ/T_r)`` keeps accelerating the main body and link 1
     (``m_b``) away from the foot; integrated twice over ``T_r`` it moves them
     ``F_d T_r² / (3 m_b)`` (an upper bound on the joint's share of it).
+
+    Parameters
+    ----------
+    scenario
+        The case (its push, release and masses).
     """
     p = scenario.params
     return scenario.desired_force * scenario.release_duration**2 / (3.0 * (p.main_body.mass + p.link1.mass))
 
 
 def control_vector(scenario: Any, robot: Robot, gains: Gains) -> np.ndarray:
-    """The generated controller's ``control`` input (``CONTROL_LAYOUT``): gains, scenario and limits."""
+    """The generated controller's ``control`` input (``CONTROL_LAYOUT``): gains, scenario and limits.
+
+    Parameters
+    ----------
+    scenario
+        The case.
+    robot
+        Its robot (the travel and limits).
+    gains
+        The controller's gains.
+    """
     check_travel_margins(gains, robot.params)
     values = {k: float(v) for k, v in asdict(gains).items()}
     p = robot.params
@@ -99,19 +128,41 @@ def control_vector(scenario: Any, robot: Robot, gains: Gains) -> np.ndarray:
 
 
 def actuator_limits(params: Any) -> np.ndarray:
-    """``|u|`` the actuators can give, ``[τ0 (3, per axis), τ1, f2]``: the one source of the saturation."""
+    """``|u|`` the actuators can give, ``[τ0 (3, per axis), τ1, f2]``: the one source of the saturation.
+
+    Parameters
+    ----------
+    params
+        The robot's parameters.
+    """
     return np.array([params.main_body.torque_limit] * 3 + [params.link1.torque_limit, params.link2.force_limit])
 
 
 def initial_cstate(q0: np.ndarray) -> np.ndarray:
-    """The paper controller's state at the start: approaching, the joints held where they are."""
+    """The paper controller's state at the start: approaching, the joints held where they are.
+
+    Parameters
+    ----------
+    q0
+        The initial configuration.
+    """
     cstate = np.zeros(size(CSTATE_LAYOUT))
     cstate[CSTATE["hold"] : CSTATE["hold"] + 2] = q0[7], q0[8]
     return cstate
 
 
 def controller_command(controller: Controller, t: float, m: Measurement) -> Command:
-    """Ask ``controller`` for its command at ``t``; refuse one that is not 5 finite numbers."""
+    """Ask ``controller`` for its command at ``t``; refuse one that is not 5 finite numbers.
+
+    Parameters
+    ----------
+    controller
+        Any :class:`Controller`.
+    t
+        S.
+    m
+        Its measurement.
+    """
     cmd: Command = controller.update(t, m)
     raw = np.asarray(cmd.u, dtype=float)
     if raw.shape != (5,) or not np.all(np.isfinite(raw)):
@@ -146,6 +197,13 @@ class PaperController:
     compiled loop runs inside ``closed_loop_period``, so both paths give the
     same trajectory.  To write your own controller, start from
     :class:`ForceHoldController`.
+
+    Parameters
+    ----------
+    gains
+        Its gains.
+    rate
+        Hz (the scenario's manipulator rate once reset).
     """
 
     gains: Gains
@@ -200,6 +258,15 @@ class ForceHoldController:
     shows the protocol: ``rate``, ``reset`` once, ``update`` every period
     returning a :class:`Command` with a phase label (the metrics take the
     push from the first ``"push"`` sample).
+
+    Parameters
+    ----------
+    kp_force
+        N/N on the force error.
+    kp_hold, kd_hold
+        The hold's PD, N/m and N s/m.
+    rate
+        Hz.
     """
 
     kp_force: float = 0.5  # N/N on the force error

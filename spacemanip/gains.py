@@ -14,10 +14,28 @@ from typing import Any
 
 from spacemanip.params import _number, nonnegative, read_default, read_toml
 
+__all__ = ["Gains", "check_travel_margins", "gains_from_toml_dict", "load_gains"]
+
 
 @dataclass(frozen=True)
 class Gains:
-    """Gains of the paper's controller (see ``data/gains.toml`` for the reasons)."""
+    """Gains of the paper's controller (see ``data/gains.toml`` for the reasons).
+
+    Parameters
+    ----------
+    normal_kp, normal_ki, tangential_kp, tangential_ki
+        The force PI of Eqs. (8)–(9), normal and along the surface.
+    normal_damping, tangential_damping
+        Damping of the contact point's velocity, N s/m.
+    hold_linear_kp, hold_linear_kd, hold_rotary_kp, hold_rotary_kd
+        The joints' hold outside force control.
+    attitude_kp, attitude_kd
+        Eq. (12)'s PD.
+    attitude_push_feedforward
+        Eq. (13)'s push moment fed forward.
+    travel_rotary_margin, travel_linear_margin
+        How close (rad, m) a joint may come to an end before the push ends.
+    """
 
     normal_kp: float
     normal_ki: float
@@ -74,6 +92,13 @@ def load_gains(path: str | Path | None = None, **overrides: Any) -> Gains:
     """Gains from ``data/gains.toml``, a user file with some of its keys, and dotted overrides.
 
     Raises ``ValueError`` naming the key for unknown keys, non-numbers and negative gains.
+
+    Parameters
+    ----------
+    path
+        A user's gains TOML (some keys).
+    overrides
+        Dotted keys, e.g. ``force.normal_kp``.
     """
     updates = _dotted(read_toml(path)) if path is not None else {}
     updates.update(overrides)
@@ -81,7 +106,13 @@ def load_gains(path: str | Path | None = None, **overrides: Any) -> Gains:
 
 
 def gains_from_toml_dict(tables: dict[str, dict[str, Any]]) -> Gains:
-    """Gains from the sections :meth:`Gains.to_toml_dict` writes (what ``run.json`` keeps with a result)."""
+    """Gains from the sections :meth:`Gains.to_toml_dict` writes (what ``run.json`` keeps with a result).
+
+    Parameters
+    ----------
+    tables
+        Sections as :meth:`Gains.to_toml_dict` writes them.
+    """
     return _gains(_dotted(tables))
 
 
@@ -123,7 +154,15 @@ def _gains(updates: dict[str, Any]) -> Gains:
 
 
 def check_travel_margins(gains: Gains, params: Any) -> None:
-    """Refuse travel margins that leave no room to push: each must be under half its joint's travel."""
+    """Refuse travel margins that leave no room to push: each must be under half its joint's travel.
+
+    Parameters
+    ----------
+    gains
+        The gains' travel margins.
+    params
+        The robot's travel.
+    """
     rotary = ("rotary_margin_deg", gains.travel_rotary_margin, "link1.angle_limits_deg", params.link1.angle_limits)
     linear = ("linear_margin", gains.travel_linear_margin, "link2.stroke", params.link2.stroke)
     for (key, margin, travel, (lo, hi)), scale in ((rotary, math.degrees(1.0)), (linear, 1.0)):  # shown in file units
@@ -132,6 +171,3 @@ def check_travel_margins(gains: Gains, params: Any) -> None:
                 f"travel.{key}: must be < half the joint's travel ({travel} spans {(hi - lo) * scale:g}), "
                 f"got {margin * scale:g}"
             )
-
-
-__all__ = ["Gains", "check_travel_margins", "gains_from_toml_dict", "load_gains"]

@@ -9,6 +9,33 @@ from __future__ import annotations
 
 from spacemanip.backend import manifest
 
+__all__ = [
+    "CONTROL_LAYOUT",
+    "CSTATE",
+    "CSTATE_LAYOUT",
+    "DIVERGED_SPEED",
+    "EVENT_KINDS",
+    "EXHAUSTED",
+    "FAILURES",
+    "FRIC",
+    "FRIC_LAYOUT",
+    "JOINT_STOPS",
+    "LOOP_LAYOUT",
+    "NFRIC",
+    "NX",
+    "N_RIM",
+    "PHASES",
+    "RECORDS",
+    "RIM_ANGLES",
+    "SIM_STRUCT",
+    "STATE_LAYOUT",
+    "STATUS",
+    "SURFACE_LAYOUT",
+    "TOO_DEEP",
+    "offsets",
+    "size",
+]
+
 _L = manifest()["closed_loop"]
 
 
@@ -52,30 +79,3 @@ FAILURES: dict[int, str] = {code: message for _, code, message in _L["status"] i
 DIVERGED_SPEED: float = _L["limits"]["diverged_speed"]
 TOO_DEEP: float = _L["limits"]["too_deep"]
 SIM_STRUCT: tuple[tuple[str, str, int], ...] = tuple(tuple(f) for f in _L["sim_struct"])
-
-__all__ = [
-    "CONTROL_LAYOUT",
-    "CSTATE",
-    "CSTATE_LAYOUT",
-    "DIVERGED_SPEED",
-    "EVENT_KINDS",
-    "EXHAUSTED",
-    "FAILURES",
-    "FRIC",
-    "FRIC_LAYOUT",
-    "JOINT_STOPS",
-    "LOOP_LAYOUT",
-    "NFRIC",
-    "NX",
-    "N_RIM",
-    "PHASES",
-    "RECORDS",
-    "RIM_ANGLES",
-    "SIM_STRUCT",
-    "STATE_LAYOUT",
-    "STATUS",
-    "SURFACE_LAYOUT",
-    "TOO_DEEP",
-    "offsets",
-    "size",
-]

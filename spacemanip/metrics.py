@@ -19,6 +19,8 @@ import numpy as np
 from spacemanip.backend import load_function
 from spacemanip.layout import JOINT_STOPS
 
+__all__ = ["evaluate", "format_metrics", "travel"]
+
 EARLY_END = ("stroke exhausted", "travel exhausted")  # the controller's events that end a push early
 SETTLE_BAND = 0.05
 SETTLE_LIMIT = 2.0

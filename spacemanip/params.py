@@ -22,6 +22,8 @@ import numpy as np
 
 from spacemanip.contact import hunt_crossley_lambda
 
+__all__ = ["Params", "field_names", "load_params", "params_from_dict"]
+
 Vector = tuple[float, float, float]
 Range = tuple[float, float]
 
@@ -296,7 +298,13 @@ def _field_name(key: str) -> str:
 
 @dataclass(frozen=True)
 class Params:
-    """All physical parameters of the robot (SI units, radians)."""
+    """All physical parameters of the robot (SI units, radians).
+
+    Parameters
+    ----------
+    main_body, link1, link2, end_effector, compliance
+        The five sections of ``paper.toml``.
+    """
 
     main_body: MainBody
     link1: Link1
@@ -362,7 +370,13 @@ def _merge(base: dict[str, Any], update: Mapping[str, Any], where: str) -> None:
 
 
 def params_from_dict(raw: Mapping[str, Any]) -> Params:
-    """Validate a complete parameter table (TOML keys and units) into :class:`Params`."""
+    """Validate a complete parameter table (TOML keys and units) into :class:`Params`.
+
+    Parameters
+    ----------
+    raw
+        Every section and key of ``paper.toml``, in its units.
+    """
     sections = {}
     for section, (cls, checks) in SCHEMA.items():
         table = raw.get(section)
@@ -435,6 +449,3 @@ def _nest(parents: list[str], leaf: str, value: Any) -> dict[str, Any]:
 def field_names() -> list[str]:
     """Every dotted TOML key that :func:`load_params` accepts."""
     return [f"{s}.{k}" for s, (_, checks) in SCHEMA.items() for k in checks]
-
-
-__all__ = ["Params", "field_names", "load_params", "params_from_dict"]

@@ -4,9 +4,19 @@ from __future__ import annotations
 
 import numpy as np
 
+__all__ = ["plot_result"]
+
 
 def plot_result(result, show: bool = False):
-    """Return the figures ``(force, positions)`` of ``result``."""
+    """Return the figures ``(force, positions)`` of ``result``.
+
+    Parameters
+    ----------
+    result
+        A run.
+    show
+        Show the figures (else draw off screen).
+    """
     import matplotlib
 
     if not show:

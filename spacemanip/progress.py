@@ -5,6 +5,8 @@ from __future__ import annotations
 import sys
 from contextlib import contextmanager
 
+__all__ = ["progress_bar"]
+
 
 class _Silent:
     """What a progress bar offers, doing nothing: for runs not watched on a terminal."""
@@ -26,8 +28,5 @@ def progress_bar(total: int, unit: str, enabled: bool = True):
         return
     from tqdm import tqdm
 
-    with tqdm(total=total, unit=unit, file=sys.stderr, dynamic_ncols=True, leave=False) as bar:
+    with tqdm(total=total, unit=unit, file=sys.stderr, leave=False) as bar:
         yield bar
-
-
-__all__ = ["progress_bar"]

@@ -22,6 +22,8 @@ from spacemanip.gains import Gains, gains_from_toml_dict
 from spacemanip.layout import JOINT_STOPS
 from spacemanip.scenario import Scenario
 
+__all__ = ["Event", "Result", "SimulationDiverged", "result_from_records", "stop_detail", "travel_event"]
+
 
 class SimulationDiverged(RuntimeError):
     """The state left the range where the model means anything (non-finite, or absurd speeds)."""
@@ -29,7 +31,17 @@ class SimulationDiverged(RuntimeError):
 
 @dataclass
 class Event:
-    """A discrete event of the run: touchdown, lift-off, slip, stick, phase changes, end stops, an early end."""
+    """A discrete event of the run: touchdown, lift-off, slip, stick, phase changes, end stops, an early end.
+
+    Parameters
+    ----------
+    t
+        S.
+    kind
+        What happened.
+    detail
+        Where or which.
+    """
 
     t: float
     kind: str
@@ -37,12 +49,26 @@ class Event:
 
 
 def travel_event(joint: str) -> tuple[str, str]:
-    """The (kind, detail) of the event that ends a push early because ``joint``'s travel ran out."""
+    """The (kind, detail) of the event that ends a push early because ``joint``'s travel ran out.
+
+    Parameters
+    ----------
+    joint
+        ``"linear"`` or ``"rotary"``.
+    """
     return ("stroke exhausted", "linear joint") if joint == "linear" else ("travel exhausted", f"{joint} joint")
 
 
 def stop_detail(joint: int, upper: bool) -> str:
-    """An end-stop event's detail: which joint (``JOINT_STOPS``) and which end."""
+    """An end-stop event's detail: which joint (``JOINT_STOPS``) and which end.
+
+    Parameters
+    ----------
+    joint
+        Index in JOINT_STOPS.
+    upper
+        The upper end (else the lower).
+    """
     return f"{JOINT_STOPS[joint][0]} joint, {'upper' if upper else 'lower'} end"
 
 
@@ -77,6 +103,35 @@ class Result:
     Arrays are sampled at the force sensor's rate.  ``force`` is the push on
     the surface, [normal (into it, positive), tangential along the fall line];
     positions are inertial; ``joints`` = [θ1, d, φ].
+
+    Parameters
+    ----------
+    scenario, gains
+        What ran (gains None for a user's controller).
+    t, q, z
+        Times and states (Eq. 1).
+    commands, saturated
+        The commands applied and whether an actuator saturated.
+    force, force_lateral
+        The push: [normal, along the fall line] and across the slope, N.
+    ee_position, ee_tilt
+        The contact point (inertial) and the sole's tilt from the surface (rad).
+    contacts, slipping, slid
+        Rim points touching, any slipping, the most slid (m).
+    phase
+        The controller's phase per sample.
+    events
+        The discrete events.
+    peak_force
+        The push's peak, between samples too, N.
+    contact_impulse
+        ∫ the surface's force dt.
+    stop_peak
+        How far each joint went past its travel.
+    final_contact_state
+        The contact at the end.
+    metrics
+        Metrics and verdict.
     """
 
     scenario: Scenario
@@ -259,6 +314,19 @@ def result_from_records(
 
     ``foot`` holds each sample's contact point and sole normal (computed from ``x`` when None);
     ``stop_peak`` the most each joint went past its travel (from the samples when None).
+
+    Parameters
+    ----------
+    scenario, gains, robot
+        What ran.
+    t, x, u
+        Times, states [q, z, impulse], commands.
+    saturated, contact_force, contacts, slipping, slid, phase
+        Per-sample records.
+    events, peak
+        The events and the peak force.
+    foot, stop_peak
+        Optional: the recorded contact point and sole normal, the stops' depths.
     """
     if stop_peak is None:
         stop_peak = np.abs(robot.end_stops(x[:, :10], x[:, 10:19])[3]).max(axis=0, initial=0.0)
@@ -292,6 +360,3 @@ def result_from_records(
         contact_impulse=x[:, 19:22],
         stop_peak=stop_peak,
     )
-
-
-__all__ = ["Event", "Result", "SimulationDiverged", "result_from_records", "stop_detail", "travel_event"]

@@ -47,6 +47,8 @@ from spacemanip.results import Event, Result, SimulationDiverged, result_from_re
 from spacemanip.robot import Robot
 from spacemanip.scenario import Scenario
 
+__all__ = ["RigidPlant", "RigidState", "advance_rigid", "rk4_step", "simulate_rigid"]
+
 BAUMGARTE = 50.0  # rad/s: constraint drift decays in ~20 ms, ω_b h = 0.05 at 1 kHz
 STICK_SPEED = 1e-6  # m/s: a sliding contact slower than this sticks again
 BOUNCE_SPEED = 5e-3  # m/s: slower impacts are plastic; else a foot pushed at 3 N re-bounces every step (Zeno)
@@ -65,6 +67,15 @@ def rk4_step(derivative, x: np.ndarray, u: np.ndarray, state, h: float) -> np.nd
     The rigid loop's own integrator: its derivative is a mode-dependent KKT
     solve in Python, so it cannot use the generated substep of the compliant
     loop (``derive/closed_loop.py``'s ``rk4``) until the rigid model is compiled too.
+
+    Parameters
+    ----------
+    derivative
+        Ẋ(x, u, state).
+    x, u, state
+        Held over the step.
+    h
+        The step, s.
     """
     k1 = derivative(x, u, state)
     k2 = derivative(x + 0.5 * h * k1, u, state)
@@ -77,7 +88,25 @@ def rk4_step(derivative, x: np.ndarray, u: np.ndarray, state, h: float) -> np.nd
 
 @dataclass
 class RigidState:
-    """The contact mode, where it is anchored and the bookkeeping the metrics read."""
+    """The contact mode, where it is anchored and the bookkeeping the metrics read.
+
+    Parameters
+    ----------
+    n_rim
+        Rim points.
+    mode, point
+        Free, edge (on rim point ``point``) or flat.
+    sliding, slide_direction
+        Whether the contact slides, and which way.
+    anchor, anchor_rotation
+        Where the contact is held.
+    slid_total
+        M slid so far.
+    impulses
+        (t, |impulse|) of each impact.
+    stops
+        The joints held at a stop.
+    """
 
     n_rim: int
     mode: str = "free"  # free | edge | flat
@@ -109,7 +138,19 @@ class RigidState:
 
 
 class RigidPlant:
-    """The robot against a rigid surface, for :func:`spacemanip.simulation.simulate`."""
+    """The robot against a rigid surface, for :func:`spacemanip.simulation.simulate`.
+
+    Parameters
+    ----------
+    robot
+        The robot.
+    surface
+        The plane.
+    rim
+        The foot's rim points, end-effector frame.
+    restitution
+        Of the surface's impacts.
+    """
 
     def __init__(self, robot: Robot, surface, rim: np.ndarray, restitution: float):
         self.robot = robot
@@ -405,7 +446,21 @@ def _locate(plant: RigidPlant, x, u, st, h, crossed) -> float:
 
 
 def advance_rigid(plant: RigidPlant, x, u, st: RigidState, h: float, t: float, events: list):
-    """One step of the rigid plant, split at each impact inside it: a new contact, or a joint reaching a stop."""
+    """One step of the rigid plant, split at each impact inside it: a new contact, or a joint reaching a stop.
+
+    Parameters
+    ----------
+    plant
+        The rigid plant.
+    x, u
+        The state and the held command.
+    st
+        The contact's mode.
+    h, t
+        The step and its start, s.
+    events
+        Where the step's events go.
+    """
     x_start, st_start = x, st
     done = 0.0  # the fraction of the step already taken
     for _ in range(EVENTS_PER_STEP):
@@ -462,7 +517,21 @@ def _contact_crossing(plant: RigidPlant, st: RigidState):
 
 
 def simulate_rigid(scenario: Scenario, controller: Controller, duration: float, robot: Robot, progress: bool) -> Result:
-    """The rigid contact model: a Python loop, one step per sensor sample (:func:`spacemanip.simulate` calls it)."""
+    """The rigid contact model: a Python loop, one step per sensor sample (:func:`spacemanip.simulate` calls it).
+
+    Parameters
+    ----------
+    scenario
+        The case.
+    controller
+        Any :class:`~spacemanip.control.Controller`.
+    duration
+        Simulated time, s.
+    robot
+        Its robot.
+    progress
+        Show a progress bar.
+    """
     plant = RigidPlant(robot, scenario.surface, rim_offsets(robot.params), scenario.surface.restitution)
     fs = RigidState(N_RIM)
     q0, z0 = scenario.initial_state(robot)

@@ -15,6 +15,8 @@ import numpy as np
 from spacemanip.backend import GeneratedFunction, load_function, manifest, parameter_layout, resolve_backend
 from spacemanip.params import Params, load_params
 
+__all__ = ["Robot"]
+
 NQ, NZ, NU = 10, 9, 5
 _ZEROS = {6: np.zeros(6)}  # read-only default wrench / constraint acceleration
 _ZEROS[6].flags.writeable = False

@@ -18,12 +18,20 @@ import numpy as np
 from spacemanip.contact import Surface, rim_offsets
 from spacemanip.params import SCHEMA, Params, _number, load_params, nonnegative, positive, read_default, read_toml
 
+__all__ = ["Rates", "Scenario", "scenario_keys"]
+
 CONTACT_MODELS = ("compliant", "rigid")
 
 
 @dataclass(frozen=True)
 class Rates:
-    """The three time scales of Section 3, Hz: force sensor ≥ manipulator ≥ attitude."""
+    """The three time scales of Section 3, Hz: force sensor ≥ manipulator ≥ attitude.
+
+    Parameters
+    ----------
+    force_sensor, manipulator, attitude
+        Hz.
+    """
 
     force_sensor: float
     manipulator: float
@@ -43,7 +51,25 @@ class Rates:
 
 @dataclass(frozen=True)
 class Scenario:
-    """One closed-loop run: robot, surface, approach, push and release."""
+    """One closed-loop run: robot, surface, approach, push and release.
+
+    Parameters
+    ----------
+    params
+        The robot.
+    surface, rates
+        The plane and the three time scales.
+    contact_model
+        ``"compliant"`` or ``"rigid"``.
+    approach_speed, desired_force
+        M/s, N.
+    push_duration, release_duration, after_release
+        S.
+    initial_gap, initial_extension
+        M.
+    touchdown_force
+        N: the reading that starts force control.
+    """
 
     params: Params
     surface: Surface

@@ -37,6 +37,8 @@ from spacemanip.results import Event, Result, SimulationDiverged, result_from_re
 from spacemanip.robot import Robot
 from spacemanip.scenario import Scenario
 
+__all__ = ["Result", "SimulationDiverged", "simulate", "simulate_batch", "substeps_for"]
+
 INITIAL_EVENTS = 4096  # room in the compiled loop's event log; a run that fills it runs again with more
 
 
@@ -46,6 +48,13 @@ def substeps_for(scenario: Scenario, robot: Robot, period: float) -> int:
     The modes: the foot on the surface, ω = √(k/m_ee), and each joint on its
     end stop, ω = √(k_stop / m_j) with ``m_j = 1/(M⁻¹)_jj`` the joint's
     free-floating inertia at the start.
+
+    Parameters
+    ----------
+    scenario, robot
+        The case and its robot.
+    period
+        The sensor period, s.
     """
     k = max(scenario.surface.stiffness, scenario.surface.tangential_stiffness)
     omega = math.sqrt(k / robot.params.end_effector.mass)
@@ -305,6 +314,3 @@ def _drive(loop: ClosedLoop, controller: Controller, h_s: float, events: list, b
         bar.update(k - bar.n)
         rc = loop.resume(np.asarray(cmd.u, dtype=float), code)
     return phases
-
-
-__all__ = ["Result", "SimulationDiverged", "simulate", "simulate_batch", "substeps_for"]

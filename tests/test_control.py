@@ -4,10 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from spacemanip import load_params
 from scipy.spatial.transform import Rotation
 
+from spacemanip import load_params
 from spacemanip.backend import load_function
 from spacemanip.control import load_gains
 

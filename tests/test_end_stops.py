@@ -18,10 +18,10 @@ from scipy.integrate import solve_ivp
 
 from spacemanip import Robot, load_params
 from spacemanip.cli import main
+from spacemanip.contact import rim_offsets
 from spacemanip.control import paper_controller
 from spacemanip.rigid_contact import RigidPlant, RigidState, advance_rigid
 from spacemanip.scenario import Scenario
-from spacemanip.contact import rim_offsets
 from spacemanip.simulation import simulate
 
 # (joint, its coordinate in q, its rate in z, the parameter section, the actuator input in u or None)

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from spacemanip import Robot
+from spacemanip.contact import rim_offsets
 from spacemanip.rigid_contact import RigidPlant, RigidState
 from spacemanip.scenario import Scenario
-from spacemanip.contact import rim_offsets
 from spacemanip.simulation import simulate
 
 

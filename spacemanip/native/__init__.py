@@ -15,6 +15,8 @@ import numpy as np
 from spacemanip.backend import library
 from spacemanip.layout import EVENT_KINDS, FAILURES, RECORDS, SIM_STRUCT, STATUS
 
+__all__ = ["DONE", "EVENTS_FULL", "NEED_COMMAND", "ClosedLoop", "DriverError"]
+
 DONE, NEED_COMMAND, EVENTS_FULL = STATUS["DONE"], STATUS["NEED_COMMAND"], STATUS["EVENTS_FULL"]
 _CTYPES = {"long long": ctypes.c_longlong, "double": ctypes.c_double}
 
@@ -49,10 +51,15 @@ class ClosedLoop:
         Actuator limits ``[τ0 (3), τ1, f2]``.
     x0, fric0, cstate0
         Initial plant state ``[q, z, 0 (3)]``, contact state, controller state.
+    n_samples, per_ctrl, n_sub, h_s
+        Sensor samples to run, sensor samples per control sample, RK4 substeps per sensor sample, the sensor
+        period (s).
     external
         True: :meth:`run` returns at each control sample for a Python controller's command.
     aligned
         Run the functions specialized to the aligned geometry (:attr:`spacemanip.Robot.aligned_geometry`).
+    max_events
+        Room in the event log.
     """
 
     def __init__(
@@ -131,11 +138,16 @@ class ClosedLoop:
 
 
 class DriverError(RuntimeError):
-    """The C driver stopped: ``code`` (see ``FAILURES``), at ``t`` with the offending ``value``."""
+    """The C driver stopped: ``code`` (see ``FAILURES``), at ``t`` with the offending ``value``.
+
+    Parameters
+    ----------
+    code
+        The driver's status.
+    sim
+        Its state (time and value of the failure).
+    """
 
     def __init__(self, code: int, sim: Sim):
         self.code, self.t, self.value = code, sim.fail_t, sim.fail_value
         super().__init__(f"{FAILURES.get(code, f'error {code}')} at t={sim.fail_t:.4f} s ({sim.fail_value:.3g})")
-
-
-__all__ = ["DONE", "EVENTS_FULL", "NEED_COMMAND", "ClosedLoop", "DriverError"]

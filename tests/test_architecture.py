@@ -1,0 +1,132 @@
+"""The architecture's promises: data flows one way, no module imports in a circle, the wheel stands alone."""
+
+from __future__ import annotations
+
+import ast
+import inspect
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+PACKAGES = ("spacemanip", "gain_design")
+
+
+def _modules() -> dict[str, Path]:
+    out = {}
+    for pkg in PACKAGES:
+        for path in (ROOT / pkg).rglob("*.py"):
+            parts = path.relative_to(ROOT).with_suffix("").parts
+            name = ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+            out[name] = path
+    return out
+
+
+def _imports(path: Path, modules: dict[str, Path]) -> set[str]:
+    """The project's modules that ``path`` imports, anywhere in it (inside functions too)."""
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        names = []
+        if isinstance(node, ast.Import):
+            names = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            names = [node.module] + [f"{node.module}.{a.name}" for a in node.names]
+        found.update(n for n in names if n in modules)
+    return found
+
+
+def test_no_module_imports_in_a_circle():
+    modules = _modules()
+    graph = {m: _imports(p, modules) - {m} for m, p in modules.items()}
+    # A package's __init__ re-exports its modules: an edge into a package is an edge into its __init__ only.
+    state: dict[str, int] = {}
+    path: list[str] = []
+
+    def visit(m: str) -> None:
+        state[m] = 1
+        path.append(m)
+        for n in graph[m]:
+            if state.get(n) == 1 and not m.startswith(n + "."):
+                cycle = [*path[path.index(n) :], n]
+                pytest.fail(f"import cycle: {' → '.join(cycle)}")
+            if n not in state:
+                visit(n)
+        path.pop()
+        state[m] = 2
+
+    for m in sorted(graph):
+        if m not in state:
+            visit(m)
+
+
+def test_the_run_time_never_imports_the_derivation():
+    """Nothing under spacemanip/ or gain_design/ names derive or sympy; a run leaves neither in sys.modules."""
+    for path in _modules().values():
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, (ast.Import, ast.ImportFrom)):
+                names = [a.name for a in node.names] if isinstance(node, ast.Import) else [node.module or ""]
+                assert not any(n.split(".")[0] in ("derive", "sympy") for n in names), path
+    code = (
+        "import sys, spacemanip; a = {m for m in sys.modules if m.split('.')[0] in ('derive', 'sympy')}; "
+        "spacemanip.simulate(duration=0.6); b = {m for m in sys.modules if m.split('.')[0] in ('derive', 'sympy')}; "
+        "print(sorted(a | b))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd="/")
+    assert out.stdout.strip() == "[]"
+
+
+def test_modules_stay_small_or_say_why():
+    for name, path in _modules().items():
+        lines = path.read_text(encoding="utf-8").count("\n")
+        if lines > 420:
+            doc = ast.get_docstring(ast.parse(path.read_text(encoding="utf-8"))) or ""
+            assert "longer" in doc.lower(), f"{name} has {lines} lines and its docstring does not say why"
+
+
+def _public_api():
+    import importlib
+
+    for name in _modules():
+        module = importlib.import_module(name)
+        for attr in getattr(module, "__all__", ()):
+            obj = getattr(module, attr)
+            if (inspect.isfunction(obj) or inspect.isclass(obj)) and obj.__module__ == module.__name__:
+                yield f"{name}.{attr}", obj
+
+
+def test_every_public_function_and_class_has_a_docstring_naming_its_parameters():
+    """As python-control's docstring test does: each parameter of a public callable appears in its docstring."""
+    missing = []
+    for qualname, obj in _public_api():
+        doc = inspect.getdoc(obj) or ""
+        if not doc:
+            missing.append(f"{qualname}: no docstring")
+            continue
+        target = obj.__init__ if inspect.isclass(obj) and "__init__" in vars(obj) else obj
+        if inspect.isclass(obj) and target is obj:
+            continue  # a dataclass or protocol: its fields are documented as attributes
+        try:
+            params = [p for p in inspect.signature(target).parameters if p not in ("self", "cls", "args", "kwargs")]
+        except (TypeError, ValueError):
+            continue
+        text = doc + (inspect.getdoc(target) or "")
+        missing += [f"{qualname}: parameter {p!r} not in its docstring" for p in params if p not in text]
+    assert not missing, "\n".join(missing)
+
+
+def test_every_public_module_puts_its_all_right_after_the_imports():
+    for name, path in _modules().items():
+        body = ast.parse(path.read_text(encoding="utf-8")).body
+        if name in PACKAGES and name != "spacemanip":
+            continue  # gain_design/__init__ only describes the package
+        head = [n for n in body if not (isinstance(n, ast.Expr) and isinstance(n.value, ast.Constant))]
+        rest = [n for n in head if not isinstance(n, (ast.Import, ast.ImportFrom))]
+        if not rest:
+            continue  # nothing but imports (or an empty package marker)
+        first = rest[0]
+        assert head.index(first) == len(head) - len(rest), f"{name}: an import after other statements"
+        assert isinstance(first, ast.Assign) and any(getattr(t, "id", "") == "__all__" for t in first.targets), (
+            f"{name}: __all__ must come right after the imports"
+        )
