@@ -281,7 +281,7 @@ class ForceHoldController:
 
     def update(self, t: float, m: Measurement) -> Command:
         s = self._scenario
-        push = -m.force[2]  # the sensor reads the surface's force on the foot, along the sole's normal
+        push = m.force[2]  # the surface pushes the foot along the sole's normal (end-effector z)
         if self.phase == "approach" and push > s.touchdown_force:
             self.phase = "push"
         if self.phase == "push":

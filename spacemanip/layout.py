@@ -26,6 +26,7 @@ __all__ = [
     "N_RIM",
     "PHASES",
     "RECORDS",
+    "RECORD_FLAGS",
     "RIM_ANGLES",
     "SIM_STRUCT",
     "STATE_LAYOUT",
@@ -66,6 +67,7 @@ CONTROL_LAYOUT = _pairs("control")
 CSTATE_LAYOUT = _pairs("cstate")
 LOOP_LAYOUT = _pairs("loop")
 RECORDS = _pairs("records")
+RECORD_FLAGS: tuple[str, ...] = tuple(_L["record_flags"])  # the integer records per sample: rec_flags' columns
 NX, NFRIC = size(STATE_LAYOUT), size(FRIC_LAYOUT)
 FRIC = offsets(FRIC_LAYOUT)
 CSTATE = offsets(CSTATE_LAYOUT)

@@ -67,7 +67,8 @@ def evaluate(result) -> dict[str, Any]:
     # The peak between samples, or a sample's mean force (how a rigid contact's impact impulse shows).
     m: dict[str, Any] = {"desired_force": fd, "peak_force": max(result.peak_force, float(fn.max(initial=0.0)))}
     m["touchdown_time"] = touch[0] if touch else None
-    m["max_attitude_error_deg"] = float(_attitude_error_deg(result.base_attitude).max())
+    attitude_error = _attitude_error_deg(result.base_attitude)
+    m["max_attitude_error_deg"] = float(attitude_error.max())
     dt = t[1] - t[0] if len(t) > 1 else 0.0
     m["saturation_time"] = float(result.saturated.sum() * dt)
     m["base_drift"] = float(np.linalg.norm(result.base_position[-1] - result.base_position[0]))
@@ -82,7 +83,8 @@ def evaluate(result) -> dict[str, Any]:
         m["passed"] = False
         return m
     t0 = touch[0]
-    push = result.phase == "push"
+    # The push starts at the controller's first "push" sample; a controller that labels no phase pushes from touchdown.
+    push = result.phase == "push" if np.any(result.phase != "") else t >= t0
     if not push.any():  # the travel ran out at touchdown, or the controller never pushed
         m["verdict"] = {"touchdown": True, "push_completed": False, "within_travel": within_travel}
         m["passed"] = False
@@ -117,7 +119,7 @@ def evaluate(result) -> dict[str, Any]:
         m["flat_time"] = None
         m["ee_tilt_final_deg"] = float(np.degrees(result.ee_tilt[after][-1]))
     m["ee_tilt_initial_deg"] = float(np.degrees(result.ee_tilt[0]))
-    m["max_attitude_error_after_touchdown_deg"] = float(_attitude_error_deg(result.base_attitude[after]).max())
+    m["max_attitude_error_after_touchdown_deg"] = float(attitude_error[after].max())
     verdict = {
         "push_completed": not early and bool(t[-1] >= push_end - dt),
         "within_travel": within_travel,

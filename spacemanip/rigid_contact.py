@@ -572,7 +572,9 @@ def simulate_rigid(scenario: Scenario, controller: Controller, duration: float, 
                 u = np.clip(raw, -limits, limits)
                 saturated = bool(np.any(np.abs(raw) > limits))
                 events.extend(Event(t, kind, detail) for kind, detail in cmd.events)
-                if cmd.phase != phase:
+                if k == 0:  # the controller's own first label names the start
+                    phase = rec.phase[0] = cmd.phase
+                elif cmd.phase != phase:
                     events.append(Event(t, "phase", f"{phase} → {cmd.phase}"))
                     phase = cmd.phase
             impulse_before = x[19:22].copy()

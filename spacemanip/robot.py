@@ -52,6 +52,12 @@ class Robot:
         self.p = self.params.vector(parameter_layout())
         self._functions: dict[str, GeneratedFunction] = {}
 
+    def __repr__(self) -> str:
+        p = self.params
+        masses = ", ".join(f"{m:g}" for m in (p.main_body.mass, p.link1.mass, p.link2.mass, p.end_effector.mass))
+        geometry = "aligned geometry" if self.aligned_geometry else "general geometry"
+        return f"Robot({self.backend}, masses [{masses}] kg, {geometry})"
+
     @cached_property
     def aligned_geometry(self) -> bool:
         """Whether the parameters have the paper's aligned geometry (``derive.closed_loop.ALIGNED_GEOMETRY``).

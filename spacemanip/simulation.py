@@ -305,7 +305,10 @@ def _drive(loop: ClosedLoop, controller: Controller, h_s: float, events: list, b
         m = Measurement(t, x[:10].copy(), x[10:19].copy(), average[:3].copy(), average[3:].copy())
         cmd = controller_command(controller, t, m)
         events.extend(Event(t, kind, detail) for kind, detail in cmd.events)
-        if cmd.phase != phase:
+        if k == 0 and cmd.phase != phase:  # the controller's own first label names the start
+            phases = [cmd.phase, *(p for p in phases if p != cmd.phase)]
+            phase = cmd.phase
+        elif cmd.phase != phase:
             events.append(Event(t, "phase", f"{phase} → {cmd.phase}"))
             phase = cmd.phase
             if phase not in phases:

@@ -13,7 +13,7 @@ from functools import cache
 import numpy as np
 
 from spacemanip.backend import library
-from spacemanip.layout import EVENT_KINDS, FAILURES, RECORDS, SIM_STRUCT, STATUS
+from spacemanip.layout import EVENT_KINDS, FAILURES, RECORD_FLAGS, RECORDS, SIM_STRUCT, STATUS
 
 __all__ = ["DONE", "EVENTS_FULL", "NEED_COMMAND", "ClosedLoop", "DriverError"]
 
@@ -84,7 +84,7 @@ class ClosedLoop:
         self._keep = [np.ascontiguousarray(a, dtype=float) for a in (p, surface, control)]
         for name, columns in RECORDS:  # every row is written (or the run raises)
             setattr(self, name, np.empty((n, columns)))
-        self.rec_flags = np.empty((n, 2), dtype=np.int64)
+        self.rec_flags = np.empty((n, len(RECORD_FLAGS)), dtype=np.int64)
         self.event_t = np.zeros(max_events)
         self.event_kind = np.zeros(max_events, dtype=np.int64)
         self.event_detail = np.zeros(max_events, dtype=np.int64)
