@@ -89,6 +89,7 @@ STATUS = (
     ("BAD_COMMAND", -3, "controller command is not finite"),
     ("EVENTS_FULL", -4, "event buffer full"),
     ("EVAL_FAILED", -5, "evaluation of a generated function failed"),
+    ("INTERRUPTED", -6, "interrupted"),
 )
 #: Where a run stops meaning anything: |z| beyond this (m/s, rad/s), or the foot deeper than this (m).
 LIMITS = (("diverged_speed", 1e3), ("too_deep", 0.05))
@@ -136,6 +137,7 @@ SIM_STRUCT = (
     ("limits", "double", 5),
     # the run's state
     *((name, "long long", 1) for name in ("k", "resume", "saturated", "phase", "n_events", "pending")),
+    ("interrupt", "volatile long long", 1),  # set from another thread (Ctrl-C): the run stops at the next sample
     ("x", "double", NX),  # the end of the pending substep
     ("fric", "double", NFRIC),
     ("cstate", "double", size(CSTATE_LAYOUT)),

@@ -84,6 +84,15 @@ class Specs:
 
 
 SPEC_KEYS = {f for f in Specs.__dataclass_fields__}
+#: Upper bounds of the specs whose size is a cost or a physical limit, and why.
+SPEC_BOUNDS = {"stiffness_points": 50, "sensor_delay": 100, "gm_db": 60.0, "pm_deg": 90.0, "attitude_damping": 5.0}
+SPEC_REASONS = {
+    "stiffness_points": "each point is a nonlinear run and a linearization, ~0.5 s",
+    "sensor_delay": "samples: 0.1 s at 1 kHz is past any force sensor",
+    "gm_db": "no loop here reaches more",
+    "pm_deg": "a phase margin past 90° is not a requirement",
+    "attitude_damping": "ζ: an overdamped PD is not faster",
+}
 
 
 def parse_specs(
@@ -106,13 +115,16 @@ def parse_specs(
             raise ValueError(
                 f"--spec {key}: unknown (known: {', '.join(sorted(SPEC_KEYS - {'stiffness', 'restitutions'}))})"
             )
-        kind = type(getattr(Specs(), key))
-        try:
-            v = kind(value)
-        except (TypeError, ValueError):
-            raise ValueError(f"--spec {key}: expected a number, got {value!r}") from None
-        if not (isinstance(v, (int, float)) and math.isfinite(v)) or v < 0 or (v == 0 and key != "sensor_delay"):
-            raise ValueError(f"--spec {key}: must be > 0, got {value!r}")
+        whole = isinstance(getattr(Specs(), key), int)
+        if isinstance(value, bool) or not isinstance(value, int if whole else (int, float)):
+            kind = "a whole number" if whole else "a number"
+            raise ValueError(f"--spec {key}: expected {kind}, got {type(value).__name__} {value!r}")
+        v = int(value) if whole else float(value)
+        low = 2 if key == "stiffness_points" else 0
+        if not math.isfinite(v) or v < low or (v == 0 and key != "sensor_delay"):
+            raise ValueError(f"--spec {key}: must be {'>= ' + str(low) if low else '> 0'}, got {value!r}")
+        if key in SPEC_BOUNDS and v > SPEC_BOUNDS[key]:
+            raise ValueError(f"--spec {key}: must be <= {SPEC_BOUNDS[key]:g} ({SPEC_REASONS[key]}), got {value!r}")
         values[key] = v
     if stiffness is not None:
         lo, hi = stiffness

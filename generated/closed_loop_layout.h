@@ -17,7 +17,7 @@
 #define DIVERGED_SPEED 1000.0
 #define TOO_DEEP 0.05
 
-enum { SM_DONE = 0, SM_NEED_COMMAND = 1, SM_DIVERGED = -1, SM_TOO_DEEP = -2, SM_BAD_COMMAND = -3, SM_EVENTS_FULL = -4, SM_EVAL_FAILED = -5 };
+enum { SM_DONE = 0, SM_NEED_COMMAND = 1, SM_DIVERGED = -1, SM_TOO_DEEP = -2, SM_BAD_COMMAND = -3, SM_EVENTS_FULL = -4, SM_EVAL_FAILED = -5, SM_INTERRUPTED = -6 };
 enum { EV_TOUCHDOWN = 0, EV_LIFTOFF = 1, EV_SLIP = 2, EV_STICK = 3, EV_PHASE = 4, EV_END_STOP = 5, EV_END_STOP_LEFT = 6, EV_EXHAUSTED = 7 };
 
 typedef struct {
@@ -38,6 +38,7 @@ typedef struct {
   long long phase;
   long long n_events;
   long long pending;
+  volatile long long interrupt;
   double x[22];
   double fric[40];
   double cstate[12];

@@ -7,6 +7,9 @@ Two interchangeable back ends with the same numbers:
   microsecond of overhead per call instead of CasADi's ~20 µs);
 - ``serialized``: the serialized CasADi functions, used where no C compiler
   exists (one warning says so).
+
+Longer than most modules: the build and its cache, and the two back ends
+that share one calling convention, are kept side by side.
 """
 
 from __future__ import annotations
@@ -85,8 +88,11 @@ def parameter_layout() -> list[tuple[str, int]]:
 
 
 def cache_dir() -> Path:
-    """Where compiled libraries live: ``$SPACEMANIP_CACHE`` or ``~/.cache/spacemanip``."""
-    return Path(os.environ.get("SPACEMANIP_CACHE", Path.home() / ".cache" / "spacemanip"))
+    """Where compiled libraries live: ``$SPACEMANIP_CACHE``, else ``$XDG_CACHE_HOME/spacemanip`` or ``~/.cache/…``."""
+    if os.environ.get("SPACEMANIP_CACHE"):
+        return Path(os.environ["SPACEMANIP_CACHE"])
+    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    return Path(base) / "spacemanip"
 
 
 def compiler() -> str | None:
@@ -107,6 +113,10 @@ def _cpu_model() -> str:
     return ""
 
 
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
 @cache
 def compiled_library() -> Path:
     """Build ``generated/`` into a shared library once; return its path.
@@ -122,19 +132,30 @@ def compiled_library() -> Path:
     key = b"".join(f.read_bytes() for f in (*sources, *headers)) + " ".join(CFLAGS).encode() + host.encode()
     digest = hashlib.sha256(key).hexdigest()[:16]
     target = cache_dir() / digest / f"{lib}.so"
-    if target.exists():
+    stamp = target.with_suffix(".so.sha256")  # the library's own hash, written after it: a torn one is rebuilt
+    if target.exists() and stamp.exists() and stamp.read_text().strip() == _sha256(target):
         return target
     cc = compiler()
     if cc is None:
         raise RuntimeError("no C compiler found (tried $CC, cc, gcc)")
-    target.parent.mkdir(parents=True, exist_ok=True)
+    for folder in (cache_dir(), target.parent):
+        if folder.exists() and not folder.is_dir():
+            raise RuntimeError(f"cache: {folder} is not a folder (set SPACEMANIP_CACHE or XDG_CACHE_HOME elsewhere)")
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise RuntimeError(f"cache: cannot create {target.parent} ({exc.strerror}); set SPACEMANIP_CACHE") from None
     print(f"spacemanip: compiling the generated model, once per version and machine, into {target}", file=sys.stderr)
     fd, tmp = tempfile.mkstemp(suffix=".so", dir=target.parent)
     os.close(fd)
     try:
         command = [cc, *CFLAGS, f"-I{GENERATED}", *map(str, sources), "-o", tmp, "-lm"]
         subprocess.run(command, check=True, capture_output=True, text=True)
+        digest_so = _sha256(Path(tmp))
         os.replace(tmp, target)
+        stamp_tmp = stamp.with_name(stamp.name + f".{os.getpid()}")
+        stamp_tmp.write_text(digest_so + "\n")
+        os.replace(stamp_tmp, stamp)
     except subprocess.CalledProcessError as exc:
         raise RuntimeError(f"compiling {src} failed:\n{exc.stderr}") from None
     finally:
@@ -209,6 +230,8 @@ class GeneratedFunction:
         sizes = {a.shape[0] for a, b in checked if b}
         if len(sizes) > 1:
             raise ValueError(f"{self.name}: batched inputs have different numbers of states {sorted(sizes)}")
+        if sizes == {0}:  # an empty batch: empty outputs of the right shapes
+            return tuple(np.zeros((0, *((r,) if c == 1 else (r, c)))) for _, (r, c) in self.outputs)
         flat = self._full(tuple(a for a, _ in checked))
         shared = self._full(tuple(not b for _, b in checked))
         shared = [True if n in self.pinned else s for (n, _), s in zip(self.signature, shared)]

@@ -163,9 +163,16 @@ def controller_command(controller: Controller, t: float, m: Measurement) -> Comm
     m
         Its measurement.
     """
-    cmd: Command = controller.update(t, m)
-    raw = np.asarray(cmd.u, dtype=float)
-    if raw.shape != (5,) or not np.all(np.isfinite(raw)):
+    cmd = controller.update(t, m)
+    if not isinstance(cmd, Command):
+        raise TypeError(f"{type(controller).__name__}.update must return a Command, got {type(cmd).__name__}")
+    try:
+        raw = np.asarray(cmd.u, dtype=float)
+    except (TypeError, ValueError):
+        raise TypeError(f"Command.u at t={t:.4f} s: expected 5 numbers [τ0 (3), τ1, f2], got {cmd.u!r}") from None
+    if raw.shape != (5,):
+        raise ValueError(f"Command.u at t={t:.4f} s: expected 5 numbers [τ0 (3), τ1, f2], got shape {raw.shape}")
+    if not np.all(np.isfinite(raw)):
         raise SimulationDiverged(f"controller command at t={t:.4f} s is not 5 finite numbers: {raw}")
     return cmd
 

@@ -11,6 +11,7 @@ list of checks per section of the file, each check naming its bound.
 from __future__ import annotations
 
 import math
+import numbers
 import tomllib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
@@ -31,7 +32,7 @@ DEFAULT_PARAMS = "paper.toml"
 
 
 def _number(name: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
         raise ValueError(f"{name}: expected a number, got {type(value).__name__} {value!r}")
     x = float(value)
     if not math.isfinite(x):
@@ -40,6 +41,8 @@ def _number(name: str, value: Any) -> float:
 
 
 def _numbers(name: str, value: Any, size: int) -> tuple[float, ...]:
+    if isinstance(value, np.ndarray) and value.ndim == 1:
+        value = value.tolist()
     if not isinstance(value, (list, tuple)) or len(value) != size:
         raise ValueError(f"{name}: expected a list of {size} numbers, got {value!r}")
     return tuple(_number(f"{name}[{i}]", v) for i, v in enumerate(value))
@@ -342,8 +345,18 @@ class Params:
 def read_toml(path: str | Path) -> dict[str, Any]:
     """A user's TOML file; a syntax error becomes a ``ValueError`` naming the file."""
     path = Path(path)
+    if path.is_dir():
+        raise ValueError(f"{path}: is a folder, not a TOML file")
     try:
-        return tomllib.loads(path.read_text(encoding="utf-8"))
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ValueError(f"{path}: no such file") from None
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+    except OSError as exc:
+        raise ValueError(f"{path}: cannot be read ({exc.strerror})") from None
+    try:
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ValueError(f"{path}: not valid TOML ({exc})") from None
 

@@ -8,6 +8,8 @@ evaluated in one call into compiled code.
 
 from __future__ import annotations
 
+import math
+import threading
 from functools import cached_property
 
 import numpy as np
@@ -20,6 +22,32 @@ __all__ = ["Robot"]
 NQ, NZ, NU = 10, 9, 5
 _ZEROS = {6: np.zeros(6)}  # read-only default wrench / constraint acceleration
 _ZEROS[6].flags.writeable = False
+
+
+_NONE: dict = {}
+QUATERNION_TOLERANCE = 1e-6  # |‖q‖ − 1| a state's base quaternion may be off: the integrators renormalize it
+
+
+def _check_quaternion(q) -> None:
+    """Refuse a configuration whose base quaternion is not unit (a rotation of determinant ‖q‖⁴ otherwise)."""
+    if len(q) == NQ:
+        n2 = float(q[3] * q[3] + q[4] * q[4] + q[5] * q[5] + q[6] * q[6])
+        if not abs(n2 - 1.0) <= 2 * QUATERNION_TOLERANCE:  # ‖q‖² − 1 ≈ 2 (‖q‖ − 1); NaN fails too
+            norm = math.sqrt(n2) if n2 >= 0 else n2
+            raise ValueError(
+                f"q[3:7]: the base quaternion must have norm 1 (within {QUATERNION_TOLERANCE:g}), got {norm:.9g}"
+            )
+
+
+def _check_quaternions(q: np.ndarray) -> None:
+    if q.ndim == 2 and q.shape[1] == NQ and len(q):
+        n = np.linalg.norm(q[:, 3:7], axis=1)
+        bad = ~(np.abs(n - 1.0) <= QUATERNION_TOLERANCE)
+        if bad.any():
+            i = int(np.argmax(bad))
+            raise ValueError(
+                f"q[{i}, 3:7]: the base quaternion must have norm 1 (within {QUATERNION_TOLERANCE:g}), got {n[i]:.9g}"
+            )
 
 
 def _is_batch(q: np.ndarray) -> bool:
@@ -50,7 +78,7 @@ class Robot:
         self.params = params if params is not None else load_params()
         self.backend = resolve_backend(backend)
         self.p = self.params.vector(parameter_layout())
-        self._functions: dict[str, GeneratedFunction] = {}
+        self._local = threading.local()  # each thread its own function objects: they own their work buffers
 
     def __repr__(self) -> str:
         p = self.params
@@ -67,17 +95,31 @@ class Robot:
         return all(self.p[i] == v for i, v in manifest()["aligned_geometry"])
 
     def function(self, name: str) -> GeneratedFunction:
-        """The generated function ``name`` (loaded once)."""
-        f = self._functions.get(name)
+        """The generated function ``name``, loaded once per thread.
+
+        A function object owns its input, output and work buffers, so each
+        thread gets its own: a :class:`Robot` is safe to share between threads.
+
+        Parameters
+        ----------
+        name
+            As ``generated/MANIFEST.json`` lists it.
+        """
+        functions = self._local.__dict__.setdefault("functions", {})
+        f = functions.get(name)
         if f is None:
             has_p = any(n == "p" for n, _ in manifest()["functions"][name]["inputs"])
-            f = load_function(name, self.backend, {"p": self.p} if has_p else None)
-            self._functions[name] = f
+            f = functions[name] = load_function(name, self.backend, {"p": self.p} if has_p else None)
         return f
 
     def _eval(self, name: str, *args: np.ndarray) -> tuple[np.ndarray, ...]:
-        f = self._functions.get(name) or self.function(name)
-        return f.batch(*args) if _is_batch(args[0]) else f(*args)
+        f = self._local.__dict__.get("functions", _NONE).get(name) or self.function(name)
+        q = args[0]
+        if _is_batch(q):
+            _check_quaternions(np.asarray(q))
+            return f.batch(*args)
+        _check_quaternion(q)
+        return f(*args)
 
     def _zeros_like_batch(self, q: np.ndarray, size: int) -> np.ndarray:
         return np.zeros((len(q), size)) if _is_batch(q) else _ZEROS[size]

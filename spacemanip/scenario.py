@@ -21,6 +21,7 @@ from spacemanip.params import SCHEMA, Params, _number, load_params, nonnegative,
 __all__ = ["Rates", "Scenario", "scenario_keys"]
 
 CONTACT_MODELS = ("compliant", "rigid")
+MAX_STIFFNESS = 1e9  # N/m: a bound on surface.stiffness past any real ground
 
 
 @dataclass(frozen=True)
@@ -105,11 +106,17 @@ class Scenario:
                     if not isinstance(value, dict):
                         raise ValueError(f"{key}: expected a table of values, got {value!r}")
                     robot.update({f"{key}.{k}": v for k, v in value.items()})
-                elif isinstance(value, dict) and isinstance(raw.get(key), dict):
-                    overrides = {**{f"{key}.{k}": v for k, v in value.items()}, **overrides}
                 else:
                     overrides = {key: value, **overrides}
-        for key, value in overrides.items():
+        flat: dict[str, Any] = {}
+        for key, value in overrides.items():  # a whole section as a table: surface={...}, main_body={...}
+            if "." not in key and (key in SCHEMA or isinstance(raw.get(key), dict)):
+                if not isinstance(value, dict):
+                    raise ValueError(f"{key}: expected a table of values, got {value!r}")
+                flat.update({f"{key}.{k}": v for k, v in value.items()})
+            else:
+                flat[key] = value
+        for key, value in flat.items():
             head, _, tail = key.partition(".")
             if head in SCHEMA:
                 robot[key] = value
@@ -232,6 +239,12 @@ def _validate(raw: dict[str, Any], params: Params) -> Scenario:
     restitution = _number("surface.restitution", s["restitution"])
     if not 0.0 < restitution <= 1.0:
         raise ValueError(f"surface.restitution: must be in (0, 1], got {restitution}")
+    stiffness = positive("surface.stiffness", s["stiffness"])
+    if stiffness > MAX_STIFFNESS:
+        raise ValueError(
+            f"surface.stiffness: must be <= {MAX_STIFFNESS:.0e} N/m (rock is ~1e6–1e8 under a 5 cm foot; stiffer "
+            f"needs thousands of substeps per sample), got {stiffness:g}"
+        )
     surface = Surface(
         inclination=math.radians(incl_deg),
         height=_number("surface.height", s["height"]),

@@ -30,16 +30,32 @@ from spacemanip.control import (
     initial_cstate,
     load_gains,
 )
-from spacemanip.layout import CONTROL_LAYOUT, EXHAUSTED, FRIC, JOINT_STOPS, N_RIM, NFRIC, PHASES, size
-from spacemanip.native import EVENTS_FULL, NEED_COMMAND, ClosedLoop, DriverError
+from spacemanip.layout import (
+    CONTROL_LAYOUT,
+    EXHAUSTED,
+    FRIC,
+    JOINT_STOPS,
+    N_RIM,
+    NFRIC,
+    PHASES,
+    RECORD_FLAGS,
+    RECORDS,
+    size,
+)
+from spacemanip.native import EVENTS_FULL, NEED_COMMAND, ClosedLoop, DriverError, interrupt_all
 from spacemanip.progress import progress_bar
 from spacemanip.results import Event, Result, SimulationDiverged, result_from_records, stop_detail, travel_event
 from spacemanip.robot import Robot
 from spacemanip.scenario import Scenario
 
-__all__ = ["Result", "SimulationDiverged", "simulate", "simulate_batch", "substeps_for"]
+__all__ = ["Result", "SimulationDiverged", "check_run", "simulate", "simulate_batch", "substeps_for"]
 
 INITIAL_EVENTS = 4096  # room in the compiled loop's event log; a run that fills it runs again with more
+RECORD_BYTES = 8 * (sum(n for _, n in RECORDS) + len(RECORD_FLAGS))  # per sample
+MAX_RECORD_BYTES = 4 * 2**30  # a run's records: 4 GiB, a sixth of this 24 GiB machine (13.8 simulated hours at 1 kHz)
+SUBSTEP_SECONDS = 1.5e-6  # one RK4 substep of the compiled loop, measured 0.8–1.5 µs here: the slow end
+MAX_PREDICTED_SECONDS = 3600.0  # a run predicted to take longer than an hour is refused
+MAX_SUBSTEPS = 1e6  # per sample: past it the step count itself overflows any sensible budget
 
 
 def substeps_for(scenario: Scenario, robot: Robot, period: float) -> int:
@@ -63,7 +79,46 @@ def substeps_for(scenario: Scenario, robot: Robot, period: float) -> int:
     for _, section, _, _, iz in JOINT_STOPS:
         stiffness = getattr(robot.params, section).stop_stiffness
         omega = max(omega, math.sqrt(stiffness * inverse_inertia[iz]))
-    return max(1, math.ceil(period * 1.5 * omega / 0.3))
+    n = period * 1.5 * omega / 0.3
+    if not n <= MAX_SUBSTEPS:
+        raise ValueError(
+            f"end_effector.mass: the stiffest mode rings at {omega:.3g} rad/s, {n:.3g} substeps per sample "
+            f"(at most {MAX_SUBSTEPS:g}): raise end_effector.mass or lower surface.stiffness or stop_stiffness"
+        )
+    return max(1, math.ceil(n))
+
+
+def check_run(scenario: Scenario, duration: float, robot: Robot) -> int:
+    """Refuse a run too big to be sensible before it starts; return its substeps per sample.
+
+    A run records every sample (``RECORD_BYTES`` each): past ``MAX_RECORD_BYTES``
+    it is refused with its size.  Its cost is about ``SUBSTEP_SECONDS`` per RK4
+    substep: past ``MAX_PREDICTED_SECONDS`` it is refused with its predicted time.
+    Both name the keys that change them.
+
+    Parameters
+    ----------
+    scenario, duration, robot
+        The case, its simulated time (s) and its robot.
+    """
+    if not (math.isfinite(duration) and duration > 0):
+        raise ValueError(f"duration: must be a finite number > 0 s, got {duration}")
+    samples = duration * scenario.rates.force_sensor
+    size = samples * RECORD_BYTES
+    if size > MAX_RECORD_BYTES:
+        raise ValueError(
+            f"duration: {duration:g} s at rates.force_sensor = {scenario.rates.force_sensor:g} Hz records "
+            f"{size / 2**30:.3g} GiB (budget {MAX_RECORD_BYTES / 2**30:g} GiB): shorten push_duration or duration"
+        )
+    n_sub = substeps_for(scenario, robot, 1.0 / scenario.rates.force_sensor)
+    predicted = samples * n_sub * SUBSTEP_SECONDS
+    if predicted > MAX_PREDICTED_SECONDS:
+        raise ValueError(
+            f"surface.stiffness: {n_sub} RK4 substeps per sample for {duration:g} s would take ~{predicted:.3g} s "
+            f"(budget {MAX_PREDICTED_SECONDS:g} s): lower surface.stiffness or the stops' stop_stiffness, raise "
+            "end_effector.mass, or shorten duration"
+        )
+    return n_sub
 
 
 def simulate(
@@ -104,14 +159,17 @@ def simulate(
         When the state becomes non-finite or leaves any physical range.
     """
     scenario = scenario if scenario is not None else Scenario.paper()
+    if not isinstance(scenario, Scenario):
+        raise TypeError(f"scenario: expected a Scenario (e.g. Scenario.paper()), got {type(scenario).__name__}")
     if isinstance(gains, str) or hasattr(gains, "__fspath__"):
         gains = load_gains(gains)
+    if gains is not None and not isinstance(gains, Gains):
+        raise TypeError(f"gains: expected Gains, a path to a gains TOML file or None, got {type(gains).__name__}")
     if controller is None:
         gains = gains if gains is not None else load_gains()
     robot = robot if robot is not None else Robot(scenario.params)
     duration = scenario.duration if duration is None else float(duration)
-    if not duration > 0:
-        raise ValueError(f"duration: must be > 0, got {duration}")
+    check_run(scenario, duration, robot)
     if scenario.contact_model == "rigid":
         from spacemanip.control import paper_controller
         from spacemanip.rigid_contact import simulate_rigid
@@ -173,13 +231,20 @@ def simulate_batch(
                 raise SimulationDiverged(f"scenario {i}: {exc}") from None
             return exc
 
-    with ThreadPoolExecutor(max_workers=workers or os.cpu_count() or 1) as pool:
+    pool = ThreadPoolExecutor(max_workers=workers or os.cpu_count() or 1)
+    try:
         with progress_bar(len(scenarios), "runs", progress) as bar:
             out = []
             for r in pool.map(run, range(len(scenarios))):
                 out.append(r)
                 bar.update(1)
             return out
+    except KeyboardInterrupt:
+        pool.shutdown(wait=False, cancel_futures=True)
+        interrupt_all()  # the runs in the threads stop at their next sample
+        raise
+    finally:
+        pool.shutdown(wait=True)
 
 
 def _simulate_compliant(
@@ -208,7 +273,7 @@ def _simulate_compliant(
         initial_cstate(q0),  # the joints hold their initial position during the approach
         n_samples,
         scenario.rates.samples_per(ctrl_rate),
-        substeps_for(scenario, robot, h_s),
+        check_run(scenario, duration, robot),
         h_s,
     )
     max_events = INITIAL_EVENTS

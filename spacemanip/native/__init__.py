@@ -8,6 +8,8 @@ in different threads proceed in parallel (:func:`spacemanip.simulation.simulate_
 from __future__ import annotations
 
 import ctypes
+import threading
+import weakref
 from functools import cache
 
 import numpy as np
@@ -15,10 +17,13 @@ import numpy as np
 from spacemanip.backend import library
 from spacemanip.layout import EVENT_KINDS, FAILURES, RECORD_FLAGS, RECORDS, SIM_STRUCT, STATUS
 
-__all__ = ["DONE", "EVENTS_FULL", "NEED_COMMAND", "ClosedLoop", "DriverError"]
+__all__ = ["DONE", "EVENTS_FULL", "INTERRUPTED", "NEED_COMMAND", "ClosedLoop", "DriverError", "interrupt_all"]
 
-DONE, NEED_COMMAND, EVENTS_FULL = STATUS["DONE"], STATUS["NEED_COMMAND"], STATUS["EVENTS_FULL"]
-_CTYPES = {"long long": ctypes.c_longlong, "double": ctypes.c_double}
+DONE, NEED_COMMAND, EVENTS_FULL, INTERRUPTED = (
+    STATUS[k] for k in ("DONE", "NEED_COMMAND", "EVENTS_FULL", "INTERRUPTED")
+)
+_ACTIVE: weakref.WeakSet = weakref.WeakSet()  # the runs in progress, for interrupt_all
+_CTYPES = {"long long": ctypes.c_longlong, "volatile long long": ctypes.c_longlong, "double": ctypes.c_double}
 
 
 class Sim(ctypes.Structure):
@@ -112,13 +117,41 @@ class ClosedLoop:
         self._check(self.lib.sm_start(ctypes.byref(s)))
 
     def _check(self, rc: int) -> int:
+        if rc == INTERRUPTED:
+            raise KeyboardInterrupt
         if rc < 0:
             raise DriverError(rc, self.sim)
         return rc
 
     def run(self) -> int:
-        """Advance to the end (``DONE``) or, with a Python controller, to its next sample (``NEED_COMMAND``)."""
-        return self._check(self.lib.sm_run(ctypes.byref(self.sim)))
+        """Advance to the end (``DONE``) or, with a Python controller, to its next sample (``NEED_COMMAND``).
+
+        Ctrl-C stops it within a sample: on the main thread a whole run goes
+        to a helper thread, so that Python sees the interrupt while C runs,
+        and sets the driver's ``interrupt`` flag (then ``KeyboardInterrupt``);
+        other threads' runs stop when :func:`interrupt_all` sets theirs.
+        """
+        _ACTIVE.add(self)
+        try:
+            if self.sim.external or threading.current_thread() is not threading.main_thread():
+                return self._check(self.lib.sm_run(ctypes.byref(self.sim)))
+            box: list[int] = []
+            worker = threading.Thread(target=lambda: box.append(self.lib.sm_run(ctypes.byref(self.sim))), daemon=True)
+            worker.start()
+            try:
+                while worker.is_alive():
+                    worker.join(0.05)
+            except KeyboardInterrupt:
+                self.sim.interrupt = 1
+                worker.join()
+                raise
+            return self._check(box[0])
+        finally:
+            _ACTIVE.discard(self)
+
+    def interrupt(self) -> None:
+        """Ask the driver to stop at its next sample (from any thread)."""
+        self.sim.interrupt = 1
 
     def resume(self, raw: np.ndarray, phase: int) -> int:
         """Hand the Python controller's command (before saturation) to the driver and run on."""
@@ -135,6 +168,12 @@ class ClosedLoop:
             (float(t), EVENT_KINDS[k], int(d))
             for t, k, d in zip(self.event_t[:n], self.event_kind[:n], self.event_detail[:n])
         ]
+
+
+def interrupt_all() -> None:
+    """Stop every run in progress at its next sample (a batch's threads, on Ctrl-C)."""
+    for loop in list(_ACTIVE):
+        loop.interrupt()
 
 
 class DriverError(RuntimeError):

@@ -211,6 +211,7 @@ int sm_run(sm_sim *s) {
     const int control_sample = k % s->per_ctrl == 0 && k < s->n_samples;
     const int fused = control_sample && !s->external;
     int i, rc;
+    if (s->interrupt) return SM_INTERRUPTED; /* checked once a sample: at most a sample's substeps late */
     if (s->resume) {
       s->resume = 0;
       if ((rc = apply_command(s, s->raw, t))) return rc;
