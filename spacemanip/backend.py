@@ -23,6 +23,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import threading
 import warnings
 from functools import cache
 from itertools import pairwise
@@ -169,11 +170,23 @@ class GeneratedFunction:
 
     Vectors are passed and returned as 1-D arrays, matrices as 2-D.  Inputs
     named in ``pinned`` are bound once (the parameter vector) and left out of
-    the calls.  Not safe to call from several threads at once: each instance
-    owns its buffers.
+    the calls.  Safe to share between threads: an instance owns its buffers,
+    so a call from another thread than its creator's goes to that thread's
+    own copy (made on its first call).
+
+    Parameters
+    ----------
+    name
+        The generated function's name.
+    pinned
+        Inputs bound once (the parameters).
     """
 
     def __init__(self, name: str, pinned: dict[str, np.ndarray] | None = None):
+        self._pinned_given = pinned
+        self._thread = threading.get_ident()
+        self._copies: dict[int, GeneratedFunction] = {}
+        self._copy_lock = threading.Lock()
         sig = manifest()["functions"][name]
         self.name = name
         self.signature: list[tuple[str, Shape]] = [(n, tuple(s)) for n, s in sig["inputs"]]
@@ -191,6 +204,20 @@ class GeneratedFunction:
 
     def _shape(self, name: str) -> Shape:
         return dict(self.signature)[name]
+
+    def _mine(self) -> GeneratedFunction:
+        """This object in its creator's thread, else this thread's own copy of it."""
+        thread = threading.get_ident()
+        if thread == self._thread:
+            return self
+        copy = self._copies.get(thread)
+        if copy is None:
+            with self._copy_lock:
+                copy = self._copies.setdefault(thread, self._copy())
+        return copy
+
+    def _copy(self) -> GeneratedFunction:
+        raise NotImplementedError
 
     def _column_major(self, name: str, shape: Shape, a: np.ndarray, batch: bool) -> tuple[np.ndarray, bool]:
         """Check ``a`` against ``shape``; return it in CasADi's column-major layout and whether it is batched."""
@@ -215,6 +242,8 @@ class GeneratedFunction:
 
     def __call__(self, *args: np.ndarray) -> tuple[np.ndarray, ...]:
         """Evaluate at one point; returns one array per output (NaN in gives NaN out)."""
+        if threading.get_ident() != self._thread:
+            return self._mine()(*args)
         self._arity(args)
         flat = [
             self._column_major(n, s, np.asarray(a, dtype=float), batch=False)[0] for (n, s), a in zip(self.inputs, args)
@@ -223,6 +252,8 @@ class GeneratedFunction:
 
     def batch(self, *args: np.ndarray) -> tuple[np.ndarray, ...]:
         """Evaluate at many points: inputs of shape (n, ...), or unbatched ones shared by all."""
+        if threading.get_ident() != self._thread:
+            return self._mine().batch(*args)
         self._arity(args)
         checked = [
             self._column_major(n, s, np.asarray(a, dtype=float), batch=True) for (n, s), a in zip(self.inputs, args)
@@ -272,6 +303,7 @@ class CompiledFunction(GeneratedFunction):
 
     def __init__(self, name: str, library: ctypes.CDLL, pinned: dict[str, np.ndarray] | None = None):
         super().__init__(name, pinned)
+        self._library = library
         self._f = getattr(library, name)
         self._f.restype = ctypes.c_int
         self._batch = getattr(library, f"{name}_batch")
@@ -306,9 +338,14 @@ class CompiledFunction(GeneratedFunction):
         addresses += (self._w.ctypes.data,)
         self._ptrs = (*(ctypes.c_void_p(a) for a in addresses), ctypes.c_int(0))
 
+    def _copy(self) -> GeneratedFunction:
+        return CompiledFunction(self.name, self._library, self._pinned_given)
+
     def __call__(self, *args: np.ndarray) -> tuple[np.ndarray, ...]:
         """Evaluate at one point; returns one array per output (NaN in gives NaN out)."""
         # The hot path of per-step Python loops: one copy in, one copy out.
+        if threading.get_ident() != self._thread:
+            return self._mine()(*args)
         try:
             fast = [a.shape for a in args] == self._want
         except AttributeError:
@@ -357,6 +394,9 @@ class SerializedFunction(GeneratedFunction):
         # Its own copy: a CasADi function's numeric evaluation is not shared between instances (threads).
         self._f = ca.Function.deserialize((GENERATED / f"{name}.casadi").read_text(encoding="utf-8"))
         self._maps: dict[int, ca.Function] = {}
+
+    def _copy(self) -> GeneratedFunction:
+        return SerializedFunction(self.name, self._pinned_given)
 
     def _evaluate(self, flat: list[np.ndarray]) -> tuple[np.ndarray, ...]:
         res = self._f.call([ca.DM(a.reshape(-1)) for a in flat])

@@ -191,6 +191,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"spacemanip {args.command}: interrupted; nothing written", file=sys.stderr)
         return 130
+    except RuntimeError as exc:  # the machine: no compiler, a cache that cannot be used, a failed build
+        print(f"spacemanip {args.command}: {exc}", file=sys.stderr)
+        return 2
     return 2
 
 

@@ -9,7 +9,6 @@ evaluated in one call into compiled code.
 from __future__ import annotations
 
 import math
-import threading
 from functools import cached_property
 
 import numpy as np
@@ -24,7 +23,6 @@ _ZEROS = {6: np.zeros(6)}  # read-only default wrench / constraint acceleration
 _ZEROS[6].flags.writeable = False
 
 
-_NONE: dict = {}
 QUATERNION_TOLERANCE = 1e-6  # |‖q‖ − 1| a state's base quaternion may be off: the integrators renormalize it
 
 
@@ -78,7 +76,7 @@ class Robot:
         self.params = params if params is not None else load_params()
         self.backend = resolve_backend(backend)
         self.p = self.params.vector(parameter_layout())
-        self._local = threading.local()  # each thread its own function objects: they own their work buffers
+        self._functions: dict[str, GeneratedFunction] = {}
 
     def __repr__(self) -> str:
         p = self.params
@@ -95,25 +93,24 @@ class Robot:
         return all(self.p[i] == v for i, v in manifest()["aligned_geometry"])
 
     def function(self, name: str) -> GeneratedFunction:
-        """The generated function ``name``, loaded once per thread.
+        """The generated function ``name``, loaded once.
 
-        A function object owns its input, output and work buffers, so each
-        thread gets its own: a :class:`Robot` is safe to share between threads.
+        Safe to share between threads, and so is the :class:`Robot`: a
+        generated function gives each thread its own buffers.
 
         Parameters
         ----------
         name
             As ``generated/MANIFEST.json`` lists it.
         """
-        functions = self._local.__dict__.setdefault("functions", {})
-        f = functions.get(name)
+        f = self._functions.get(name)
         if f is None:
             has_p = any(n == "p" for n, _ in manifest()["functions"][name]["inputs"])
-            f = functions[name] = load_function(name, self.backend, {"p": self.p} if has_p else None)
+            f = self._functions.setdefault(name, load_function(name, self.backend, {"p": self.p} if has_p else None))
         return f
 
     def _eval(self, name: str, *args: np.ndarray) -> tuple[np.ndarray, ...]:
-        f = self._local.__dict__.get("functions", _NONE).get(name) or self.function(name)
+        f = self._functions.get(name) or self.function(name)
         q = args[0]
         if _is_batch(q):
             _check_quaternions(np.asarray(q))
