@@ -32,13 +32,15 @@ demo: $(STAMP)  ## the paper's Section 4 case: metrics, verdict, plots and data 
 tune: $(STAMP)  ## design the gains over 1e2–1e6 N/m and write the defaults that simulate uses
 	$(VENV)/bin/spacemanip tune --gains spacemanip/data/gains.toml --out spacemanip/data/gains.toml --json out/tune/report.json --plots out/tune
 
-wheel-check: $(STAMP)  ## build the wheel, install it in a fresh venv, run the paper's case from an empty folder
-	rm -rf build/wheel-check && mkdir -p build/wheel-check/run
+wheel-check: $(STAMP)  ## build the wheel, install it in a fresh venv, run the paper's case from an empty temporary folder
+	rm -rf build/wheel-check && mkdir -p build/wheel-check
 	$(PY) -m pip wheel --quiet --no-deps . -w build/wheel-check
 	$(PYTHON) -m venv build/wheel-check/venv
 	build/wheel-check/venv/bin/pip install --quiet build/wheel-check/spacemanip-*.whl
-	cd build/wheel-check/run && ../venv/bin/spacemanip simulate --quiet --out paper
-	cd build/wheel-check/run && ../venv/bin/python -c "import importlib.util as u, sys; bad = [m for m in ('derive', 'generated', 'sympy') if u.find_spec(m)]; sys.exit(f'installed beside the wheel: {bad}' if bad else 0)"
+	run=$$(mktemp -d) && cd $$run && $(CURDIR)/build/wheel-check/venv/bin/spacemanip simulate --quiet --out paper \
+	  && $(CURDIR)/build/wheel-check/venv/bin/python -c "import importlib.util as u, sys; \
+	  bad = [m for m in ('derive', 'generated', 'sympy') if u.find_spec(m)]; \
+	  sys.exit(f'installed beside the wheel: {bad}' if bad else 0)" && ls paper && rm -rf $$run
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

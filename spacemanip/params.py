@@ -134,15 +134,21 @@ class MainBody:
 
 
 @dataclass(frozen=True)
-class Link1:
-    """Body 1: the upper link, on the rotary joint."""
+class EndStops:
+    """A joint's two end stops (``derive/end_stops.py``): Hunt–Crossley spring-dampers past its travel.
 
-    mass: float
-    inertia: Vector
-    com: Vector
-    joint_axis: Vector
-    angle_limits: Range
-    torque_limit: float
+    Parameters
+    ----------
+    stop_stiffness
+        N/m or N m/rad.
+    stop_restitution
+        Of an impact at ``stop_speed``.
+    stop_speed
+        m/s or rad/s.
+    stop_give
+        How far past its travel the joint may go before the verdict fails (m or rad).
+    """
+
     stop_stiffness: float
     stop_restitution: float
     stop_speed: float
@@ -155,7 +161,19 @@ class Link1:
 
 
 @dataclass(frozen=True)
-class Link2:
+class Link1(EndStops):
+    """Body 1: the upper link, on the rotary joint."""
+
+    mass: float
+    inertia: Vector
+    com: Vector
+    joint_axis: Vector
+    angle_limits: Range
+    torque_limit: float
+
+
+@dataclass(frozen=True)
+class Link2(EndStops):
     """Body 2: the lower link, on the linear joint."""
 
     mass: float
@@ -165,15 +183,6 @@ class Link2:
     hinge_position: Vector
     stroke: Range
     force_limit: float
-    stop_stiffness: float
-    stop_restitution: float
-    stop_speed: float
-    stop_give: float
-
-    @property
-    def stop_damping(self) -> float:
-        """Hunt–Crossley λ of the end stops, from their restitution at ``stop_speed``."""
-        return hunt_crossley_lambda(self.stop_stiffness, self.stop_restitution, self.stop_speed)
 
 
 @dataclass(frozen=True)
@@ -188,7 +197,7 @@ class EndEffector:
 
 
 @dataclass(frozen=True)
-class Compliance:
+class Compliance(EndStops):
     """The passive compliance mechanism: a torsional spring-damper hinge."""
 
     axis: Vector
@@ -196,15 +205,6 @@ class Compliance:
     damping: float
     rest_angle: float
     angle_limits: Range
-    stop_stiffness: float
-    stop_restitution: float
-    stop_speed: float
-    stop_give: float
-
-    @property
-    def stop_damping(self) -> float:
-        """Hunt–Crossley λ of the end stops, from their restitution at ``stop_speed``."""
-        return hunt_crossley_lambda(self.stop_stiffness, self.stop_restitution, self.stop_speed)
 
 
 def restitution(name: str, value: Any) -> float:
