@@ -145,6 +145,45 @@ def _tune(args: argparse.Namespace) -> int:
     return 0 if d.passed else 1
 
 
+def _campaign(args: argparse.Namespace) -> int:
+    from spacemanip.campaign import load_campaign, rerun, run_campaign, write_report
+
+    if args.action == "run":
+        try:
+            campaign = load_campaign(args.file, runs=args.runs, seed=args.seed)
+            results = Path(args.out) if args.out else Path("out") / "campaigns" / Path(args.file).stem
+        except ValueError as exc:
+            print(f"spacemanip campaign run: {exc}", file=sys.stderr)
+            return 2
+        try:
+            store = run_campaign(campaign, results, workers=args.workers, scheduler=args.scheduler)
+        except ValueError as exc:
+            print(f"spacemanip campaign run: {exc}", file=sys.stderr)
+            return 2
+        df = store.runs()
+        print(f"{len(df)} runs, {int(df['passed'].sum())} passed: {results / 'runs.parquet'}")
+        return 0
+    if args.action == "rerun":
+        try:
+            result = rerun(args.results, args.run, args.out)
+        except (ValueError, FileNotFoundError) as exc:
+            print(f"spacemanip campaign rerun: {exc}", file=sys.stderr)
+            return 2
+        from spacemanip.metrics import format_metrics
+
+        print(format_metrics(result.metrics))
+        if args.out:
+            print(f"wrote {args.out}")
+        return 0 if result.metrics.get("passed") else 1
+    try:
+        report = write_report(args.results)
+    except FileNotFoundError as exc:
+        print(f"spacemanip campaign report: {exc}", file=sys.stderr)
+        return 2
+    print(f"wrote {report}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``spacemanip`` console script.
 
@@ -182,14 +221,36 @@ def main(argv: list[str] | None = None) -> int:
     tune.add_argument("--out", help="write the gains TOML here")
     tune.add_argument("--json", help="write the full report (open loops and margins) here")
     tune.add_argument("--plots", help="folder for the Bode and Nyquist plots")
+    camp = sub.add_parser("campaign", help="robustness campaigns: run, rerun one run, report")
+    actions = camp.add_subparsers(dest="action", required=True)
+    run = actions.add_parser("run", help="run a campaign file (resumes a results folder that holds it)")
+    run.add_argument("file", help="the campaign's TOML file (see campaigns/)")
+    run.add_argument("--runs", type=int, help="runs (overrides the file's)")
+    run.add_argument("--seed", type=int, help="seed (overrides the file's)")
+    run.add_argument("--out", help="results folder (default out/campaigns/<file name>)")
+    run.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
+    run.add_argument("--scheduler", help="a Dask scheduler's address, or local:N for a LocalCluster of N workers")
+    again = actions.add_parser("rerun", help="run one run of a campaign again, with its full time series")
+    again.add_argument("results", help="the campaign's results folder")
+    again.add_argument("--run", type=int, required=True, help="the run's id")
+    again.add_argument("--out", help="folder for its time series, record and plots")
+    rep = actions.add_parser("report", help="write report.md and its plots into RESULTS/report")
+    rep.add_argument("results", help="the campaign's results folder")
     args = ap.parse_args(argv)
     try:
+        if args.command == "campaign":
+            return _campaign(args)
         if args.command == "simulate":
             return _simulate(args)
         if args.command == "tune":
             return _tune(args)
     except KeyboardInterrupt:
-        print(f"spacemanip {args.command}: interrupted; nothing written", file=sys.stderr)
+        done = (
+            "the finished runs are stored; the same command resumes"
+            if args.command == "campaign"
+            else "nothing written"
+        )
+        print(f"spacemanip {args.command}: interrupted; {done}", file=sys.stderr)
         return 130
     except RuntimeError as exc:  # the machine: no compiler, a cache that cannot be used, a failed build
         print(f"spacemanip {args.command}: {exc}", file=sys.stderr)

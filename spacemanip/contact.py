@@ -30,8 +30,11 @@ __all__ = ["FrictionState", "Surface", "hunt_crossley_beta", "hunt_crossley_lamb
 class Surface:
     """An inclined plane: the asteroid's surface near the sampling site.
 
-    The plane is tilted by ``inclination`` (rad) about the inertial y axis: its
-    outward normal is ``(sin α, 0, cos α)`` and its fall line ``(cos α, 0, −sin α)``.
+    The plane is tilted by ``inclination`` α (rad) towards the direction
+    ``azimuth`` β (rad from the inertial x axis, about z): its outward normal is
+    ``(sin α cos β, sin α sin β, cos α)`` and its fall line
+    ``(cos α cos β, cos α sin β, −sin α)``.  β = 0 tilts it about the y axis,
+    in the arm's plane (the paper's case); β = 90° tilts it across.
 
     Parameters
     ----------
@@ -50,6 +53,8 @@ class Surface:
         makes restitution fall with speed).
     tangential_stiffness
         Stiffness of the stuck contact along the surface, N/m (of the whole foot).
+    azimuth
+        The direction the slope falls towards, rad about the inertial z axis.
     """
 
     inclination: float
@@ -59,21 +64,24 @@ class Surface:
     friction: float
     reference_speed: float
     tangential_stiffness: float
+    azimuth: float = 0.0
 
     @property
     def normal(self) -> np.ndarray:
         """Outward unit normal, inertial."""
-        return np.array([math.sin(self.inclination), 0.0, math.cos(self.inclination)])
+        a, b = self.inclination, self.azimuth
+        return np.array([math.sin(a) * math.cos(b), math.sin(a) * math.sin(b), math.cos(a)])
 
     @property
     def fall_line(self) -> np.ndarray:
         """Unit tangent pointing downhill, inertial."""
-        return np.array([math.cos(self.inclination), 0.0, -math.sin(self.inclination)])
+        a, b = self.inclination, self.azimuth
+        return np.array([math.cos(a) * math.cos(b), math.cos(a) * math.sin(b), -math.sin(a)])
 
     @property
     def lateral(self) -> np.ndarray:
-        """Unit tangent across the slope (completes the right-handed frame)."""
-        return np.array([0.0, 1.0, 0.0])
+        """Unit tangent across the slope (fall line, lateral, normal: a right-handed frame)."""
+        return np.cross(self.normal, self.fall_line)
 
     @property
     def frame(self) -> np.ndarray:

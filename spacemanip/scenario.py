@@ -212,6 +212,7 @@ class Scenario:
         d = asdict(self)
         d.pop("params")
         d["surface"]["inclination_deg"] = math.degrees(d["surface"].pop("inclination"))
+        d["surface"]["azimuth_deg"] = math.degrees(d["surface"].pop("azimuth"))
         d["surface"]["tangential_stiffness_ratio"] = self.surface.tangential_stiffness / self.surface.stiffness
         del d["surface"]["tangential_stiffness"]
         d["params"] = self.params.to_toml_dict()
@@ -247,6 +248,7 @@ def _validate(raw: dict[str, Any], params: Params) -> Scenario:
         )
     surface = Surface(
         inclination=math.radians(incl_deg),
+        azimuth=math.radians(_number("surface.azimuth_deg", s["azimuth_deg"])),
         height=_number("surface.height", s["height"]),
         stiffness=positive("surface.stiffness", s["stiffness"]),
         restitution=restitution,

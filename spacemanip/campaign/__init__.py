@@ -1,0 +1,45 @@
+"""Robustness campaigns: seeded Monte Carlo over the unknown surface and the robot (issue: campaigns).
+
+:func:`load_campaign` reads a campaign file (:mod:`spacemanip.campaign.design`),
+:func:`run_campaign` runs it on local processes or a Dask cluster into a
+results folder (:mod:`spacemanip.campaign.store`), :func:`write_report` says
+what drives failure, :func:`rerun` reproduces one run with its time series.
+"""
+
+from spacemanip.campaign.design import Campaign, Dispersion, load_campaign
+from spacemanip.campaign.report import write_report
+from spacemanip.campaign.runner import run_campaign
+from spacemanip.campaign.store import Store
+
+__all__ = ["Campaign", "Dispersion", "Store", "load_campaign", "rerun", "run_campaign", "write_report"]
+
+
+def rerun(results, run: int, out=None):
+    """Run ``run`` of the campaign in ``results`` again: the same inputs, the same numbers, its full time series.
+
+    Parameters
+    ----------
+    results
+        A campaign's results folder.
+    run
+        The run's index (its ``run`` column).
+    out
+        A folder to save the run in (time series, record, Fig. 3 and 4), or None.
+    """
+    import json
+    from pathlib import Path
+
+    import spacemanip
+
+    folder = Path(results)
+    held = json.loads((folder / "campaign.json").read_text(encoding="utf-8"))
+    gains = folder / "gains.toml"
+    campaign = load_campaign(
+        folder / "campaign.toml", runs=held["runs"], seed=held["seed"], gains=gains if gains.exists() else None
+    )
+    result = spacemanip.simulate(
+        campaign.scenario(run), spacemanip.load_gains(campaign.gains), duration=campaign.duration
+    )
+    if out is not None:
+        result.save(out)
+    return result

@@ -1,0 +1,325 @@
+"""A campaign file: the base scenario, the gains, the size, the seed and a dispersion per dotted key.
+
+.. code-block:: toml
+
+    [campaign]
+    runs = 2000
+    seed = 20261214
+    design = "random"            # or "sobol": a Saltelli design (SALib), uniform and log-uniform keys only
+    retain_worst = 20            # full time series kept for the failed runs and the 20 worst by:
+    retain_metric = "peak_force"
+
+    [base]                       # dotted overrides, as `spacemanip simulate --set` takes them
+    "surface.inclination_deg" = 10.0
+
+    [dispersions]
+    "surface.stiffness" = { dist = "loguniform", low = 1e2, high = 1e6 }
+    "surface.restitution" = { dist = "uniform", low = 0.1, high = 0.9 }
+    "main_body.mass" = { dist = "normal", mean = 328.0, std = 10.0 }   # redrawn where the key refuses it
+    "contact_model" = { dist = "choice", values = ["compliant"] }
+    "desired_force" = { dist = "fixed", value = 3.0 }
+
+Run *i*'s inputs are a pure function of (seed, *i*): its generator is
+``numpy.random.SeedSequence(seed).spawn(runs)[i]`` (a Sobol design is one
+deterministic table), whatever the number or order of the workers.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from spacemanip.params import read_toml
+from spacemanip.scenario import Scenario
+
+__all__ = ["Campaign", "Dispersion", "load_campaign"]
+
+DISTRIBUTIONS = {
+    "uniform": ("low", "high"),
+    "loguniform": ("low", "high"),
+    "normal": ("mean", "std"),
+    "choice": ("values",),
+    "fixed": ("value",),
+}
+CAMPAIGN_KEYS = {"runs", "seed", "design", "gains", "duration", "retain_worst", "retain_metric", "name"}
+REDRAWS = 100  # a truncated normal draw that the key refuses this many times in a row is an error
+
+
+@dataclass(frozen=True)
+class Dispersion:
+    """How one dotted key varies from run to run.
+
+    Parameters
+    ----------
+    key
+        A dotted key of :meth:`spacemanip.Scenario.paper` (scenario or robot parameter).
+    dist
+        ``uniform``, ``loguniform``, ``normal``, ``choice`` or ``fixed``.
+    args
+        Its arguments (``low``/``high``, ``mean``/``std`` with optional ``low``/``high``, ``values``, ``value``);
+        numbers, or lists for a vector key (one entry per component).
+    """
+
+    key: str
+    dist: str
+    args: dict[str, Any]
+
+    def draw(self, rng: np.random.Generator) -> Any:
+        """One value for this run (before the key's own check)."""
+        a = self.args
+        if self.dist == "fixed":
+            return a["value"]
+        if self.dist == "choice":
+            return a["values"][int(rng.integers(len(a["values"])))]
+        if self.dist == "uniform":
+            return _shaped(rng.uniform(np.asarray(a["low"], float), np.asarray(a["high"], float)))
+        if self.dist == "loguniform":
+            lo, hi = np.log(np.asarray(a["low"], float)), np.log(np.asarray(a["high"], float))
+            return _shaped(np.exp(rng.uniform(lo, hi)))
+        return _shaped(rng.normal(np.asarray(a["mean"], float), np.asarray(a["std"], float)))
+
+    def within(self, value: Any) -> bool:
+        """Whether a normal draw lies inside its own ``low``/``high`` (when given)."""
+        v = np.asarray(value, float)
+        return bool(np.all(v >= self.args.get("low", -np.inf)) and np.all(v <= self.args.get("high", np.inf)))
+
+    def from_unit(self, u: np.ndarray) -> Any:
+        """The value at ``u`` ∈ [0, 1) of the design's unit cube (uniform and log-uniform only)."""
+        lo, hi = np.asarray(self.args["low"], float), np.asarray(self.args["high"], float)
+        if self.dist == "loguniform":
+            return _shaped(np.exp(np.log(lo) + u * (np.log(hi) - np.log(lo))))
+        return _shaped(lo + u * (hi - lo))
+
+    @property
+    def width(self) -> int:
+        """Components of the key (1 for a scalar)."""
+        for name in ("low", "mean", "value"):
+            if name in self.args and isinstance(self.args[name], list):
+                return len(self.args[name])
+        return 1
+
+
+def _shaped(v: np.ndarray) -> Any:
+    return float(v) if np.ndim(v) == 0 else [float(x) for x in v]
+
+
+@dataclass(frozen=True)
+class Campaign:
+    """A campaign: what varies, how many runs, from which seed.
+
+    Parameters
+    ----------
+    text
+        The campaign file as written (kept with the results).
+    base
+        Dotted overrides every run shares.
+    dispersions
+        One per varied key, sorted by key (the order the draws are made in).
+    runs, seed
+        The size and the seed.
+    design
+        ``"random"`` or ``"sobol"``.
+    gains
+        A gains file, or None for ``data/gains.toml``.
+    duration
+        Simulated time per run (the scenario's own when None), s.
+    retain_worst, retain_metric
+        Full time series are kept for the failed runs and the ``retain_worst`` worst by ``retain_metric``.
+    """
+
+    text: str
+    base: dict[str, Any]
+    dispersions: tuple[Dispersion, ...]
+    runs: int
+    seed: int
+    design: str = "random"
+    gains: str | None = None
+    duration: float | None = None
+    retain_worst: int = 10
+    retain_metric: str = "peak_force"
+
+    def inputs(self, i: int) -> dict[str, Any]:
+        """Run ``i``'s dispersed inputs (dotted key → value): a pure function of (seed, i)."""
+        if not 0 <= i < self.runs:
+            raise ValueError(f"--run: must be in 0..{self.runs - 1}, got {i}")
+        if self.design == "sobol":
+            row, out = self._sobol_table()[i], {}
+            col = 0
+            for d in self.dispersions:
+                out[d.key] = d.from_unit(row[col : col + d.width] if d.width > 1 else row[col])
+                col += d.width
+            return out
+        rng = np.random.default_rng(np.random.SeedSequence(self.seed).spawn(self.runs)[i])
+        out = {}
+        for d in self.dispersions:
+            value = d.draw(rng)
+            if d.dist == "normal":  # truncated: redrawn outside its low/high and what the key accepts
+                for _ in range(REDRAWS):
+                    if d.within(value) and _accepted(self.base, d.key, value):
+                        break
+                    value = d.draw(rng)
+                else:
+                    raise ValueError(f"{d.key}: {REDRAWS} draws in a row outside the key's valid range")
+            out[d.key] = value
+        return out
+
+    def scenario(self, i: int) -> Scenario:
+        """Run ``i``'s scenario."""
+        return Scenario.paper(**{**self.base, **self.inputs(i)})
+
+    def run_seed(self, i: int) -> int:
+        """A 64-bit integer naming run ``i``'s random stream (recorded with its row)."""
+        return int(np.random.SeedSequence(self.seed).spawn(self.runs)[i].generate_state(1, np.uint64)[0])
+
+    def problem(self) -> dict[str, Any]:
+        """The SALib problem of a Sobol design: one variable per scalar component, on the unit cube."""
+        names = []
+        for d in self.dispersions:
+            names += [d.key] if d.width == 1 else [f"{d.key}[{j}]" for j in range(d.width)]
+        return {"num_vars": len(names), "names": names, "bounds": [[0.0, 1.0]] * len(names)}
+
+    def _sobol_table(self) -> np.ndarray:
+        table = getattr(self, "_table", None)
+        if table is None:
+            from SALib.sample import sobol as saltelli
+
+            problem = self.problem()
+            base = self.runs // (problem["num_vars"] + 2)
+            table = saltelli.sample(problem, base, calc_second_order=False, seed=self.seed % 2**32)
+            object.__setattr__(self, "_table", table)
+        return table
+
+
+def load_campaign(
+    path: str | Path, runs: int | None = None, seed: int | None = None, gains: str | Path | None = None
+) -> Campaign:
+    """Read and check a campaign file; ``runs`` and ``seed`` override the file's.
+
+    Every key, distribution and range is checked before any run: an unknown
+    key, an unknown distribution, or a range the key refuses (restitution
+    above 1, a negative stiffness) is a ``ValueError`` naming the key.
+
+    Parameters
+    ----------
+    path
+        The campaign's TOML file.
+    runs, seed
+        Overrides of the file's ``[campaign]`` values.
+    gains
+        A gains file in place of the file's ``campaign.gains`` (a results folder keeps its own copy).
+    """
+    path = Path(path)
+    raw = read_toml(path)
+    unknown = set(raw) - {"campaign", "base", "dispersions"}
+    if unknown:
+        raise ValueError(f"{sorted(unknown)[0]}: unknown section (known: campaign, base, dispersions)")
+    head = dict(raw.get("campaign", {}))
+    bad = set(head) - CAMPAIGN_KEYS
+    if bad:
+        raise ValueError(f"campaign.{sorted(bad)[0]}: unknown key (known: {', '.join(sorted(CAMPAIGN_KEYS))})")
+    if runs is not None:
+        head["runs"] = runs
+    if seed is not None:
+        head["seed"] = seed
+    n = _whole("campaign.runs", head.get("runs", 100), 1)
+    s = _whole("campaign.seed", head.get("seed", 0), 0)
+    design = head.get("design", "random")
+    if design not in ("random", "sobol"):
+        raise ValueError(f"campaign.design: must be 'random' or 'sobol', got {design!r}")
+    base = dict(raw.get("base", {}))
+    Scenario.paper(**base)  # the base alone must be a valid scenario
+    dispersions = []
+    for key, spec in sorted(raw.get("dispersions", {}).items()):
+        dispersions.append(_dispersion(key, spec, base))
+    if design == "sobol":
+        for d in dispersions:
+            if d.dist not in ("uniform", "loguniform"):
+                raise ValueError(f"{d.key}: a Sobol design takes uniform or loguniform keys only, got {d.dist}")
+        if not dispersions:
+            raise ValueError("campaign.design: a Sobol design needs at least one dispersed key")
+        # Saltelli's design: N (a power of 2) × (D + 2) runs for D inputs; the largest that fits in runs.
+        width = sum(d.width for d in dispersions) + 2
+        if n < 2 * width:
+            raise ValueError(f"campaign.runs: a Sobol design over these keys needs at least {2 * width} runs, got {n}")
+        n = 2 ** int(math.log2(n // width)) * width
+    worst = _whole("campaign.retain_worst", head.get("retain_worst", 10), 0)
+    duration = head.get("duration")
+    if duration is not None and not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
+        raise ValueError(f"campaign.duration: must be a finite number > 0 s, got {duration!r}")
+    gains = str(gains) if gains is not None else head.get("gains")
+    if gains is not None:
+        gains = str((path.parent / gains).resolve()) if not Path(gains).is_absolute() else gains
+        from spacemanip.gains import load_gains
+
+        load_gains(gains)
+    return Campaign(
+        text=path.read_text(encoding="utf-8"),
+        base=base,
+        dispersions=tuple(dispersions),
+        runs=n,
+        seed=s,
+        design=design,
+        gains=gains,
+        duration=float(duration) if duration is not None else None,
+        retain_worst=worst,
+        retain_metric=str(head.get("retain_metric", "peak_force")),
+    )
+
+
+def _accepted(base: dict[str, Any], key: str, value: Any) -> bool:
+    try:
+        Scenario.paper(**{**base, key: value})
+    except ValueError:
+        return False
+    return True
+
+
+def _whole(name: str, value: Any, low: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < low:
+        raise ValueError(f"{name}: expected a whole number >= {low}, got {value!r}")
+    return value
+
+
+def _dispersion(key: str, spec: Any, base: dict[str, Any]) -> Dispersion:
+    if not isinstance(spec, dict) or "dist" not in spec:
+        raise ValueError(f"{key}: expected a table with dist = one of {', '.join(DISTRIBUTIONS)}, got {spec!r}")
+    dist = spec["dist"]
+    if dist not in DISTRIBUTIONS:
+        raise ValueError(f"{key}: unknown dispersion {dist!r} (known: {', '.join(DISTRIBUTIONS)})")
+    args = {k: v for k, v in spec.items() if k != "dist"}
+    need = set(DISTRIBUTIONS[dist])
+    allowed = need | ({"low", "high"} if dist == "normal" else set())
+    if need - set(args) or set(args) - allowed:
+        raise ValueError(
+            f"{key}: a {dist} dispersion takes {', '.join(sorted(allowed))}, got {', '.join(sorted(args))}"
+        )
+    d = Dispersion(key, dist, args)
+
+    def accepted(value: Any, what: str) -> None:
+        try:
+            Scenario.paper(**{**base, key: value})
+        except ValueError as exc:
+            raise ValueError(f"{key}: its {what} {value!r} is refused: {exc}") from None
+
+    if dist in ("uniform", "loguniform"):
+        lo, hi = np.asarray(args["low"], float), np.asarray(args["high"], float)
+        if lo.shape != hi.shape or np.any(~(lo <= hi)) or (dist == "loguniform" and np.any(lo <= 0)):
+            raise ValueError(f"{key}: expected low <= high{' and both > 0' if dist == 'loguniform' else ''}")
+        accepted(args["low"], "low")
+        accepted(args["high"], "high")
+    elif dist == "normal":
+        if np.any(~(np.asarray(args["std"], float) >= 0)):
+            raise ValueError(f"{key}: std must be >= 0, got {args['std']!r}")
+        accepted(args["mean"], "mean")
+    elif dist == "choice":
+        if not isinstance(args["values"], list) or not args["values"]:
+            raise ValueError(f"{key}: values must be a non-empty list")
+        for v in args["values"]:
+            accepted(v, "value")
+    else:
+        accepted(args["value"], "value")
+    return d

@@ -1,0 +1,199 @@
+"""What a campaign says: the pass rate with its confidence interval, what fails, the worst runs, what drives it.
+
+``write_report(results)`` writes ``report.md`` and its PNGs into
+``RESULTS/report/``: the pass rate with its 95 % Wilson interval, failures
+per verdict entry, the worst runs per metric (their ids ready for
+``spacemanip campaign rerun``), the sensitivity of each failure and metric to
+each dispersed input (Sobol indices by SALib for a Sobol design, Spearman
+rank correlations otherwise), pass/fail over the two most influential
+inputs, histograms of the metrics and the stiffness × restitution map.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+__all__ = ["METRICS", "sensitivity", "wilson_interval", "write_report"]
+
+#: The metrics a report looks at, each with its unit and the direction that is worse.
+METRICS = {
+    "peak_force": "N",
+    "settling_time": "s",
+    "slip_distance": "m",
+    "contact_point_travel": "m",
+    "max_attitude_error_deg": "deg",
+}
+
+
+def wilson_interval(passed: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
+    """The Wilson score interval of a proportion ``passed / n`` (95 % for the default ``z``).
+
+    Parameters
+    ----------
+    passed, n
+        Successes and trials.
+    z
+        The normal quantile of the confidence level.
+    """
+    if n == 0:
+        return 0.0, 1.0
+    p = passed / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def _inputs(df: pd.DataFrame) -> list[str]:
+    return [
+        c for c in df.columns if c.startswith("in.") and pd.api.types.is_numeric_dtype(df[c]) and df[c].nunique() > 1
+    ]
+
+
+def sensitivity(df: pd.DataFrame, targets: list[str]) -> pd.DataFrame:
+    """Spearman rank correlation of each dispersed input (rows) with each target (columns: metrics, failures).
+
+    Parameters
+    ----------
+    df
+        The campaign's rows.
+    targets
+        Columns to correlate with (booleans count as 0/1).
+    """
+    from scipy.stats import spearmanr
+
+    out = pd.DataFrame(index=_inputs(df), columns=targets, dtype=float)
+    for t in targets:
+        y = df[t].astype(float)
+        ok = np.isfinite(y)
+        for x in out.index:
+            if ok.sum() > 2 and y[ok].nunique() > 1:
+                out.loc[x, t] = spearmanr(df.loc[ok, x], y[ok]).statistic
+    return out
+
+
+def write_report(results: str | Path) -> Path:
+    """Write ``report.md`` and its plots into ``results/report``; return the Markdown file.
+
+    Parameters
+    ----------
+    results
+        A campaign's results folder (after ``spacemanip campaign run``).
+    """
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    folder = Path(results)
+    df = pd.read_parquet(folder / "runs.parquet")
+    held = json.loads((folder / "campaign.json").read_text(encoding="utf-8"))
+    out = folder / "report"
+    out.mkdir(exist_ok=True)
+    n, passed = len(df), int(df["passed"].sum())
+    lo, hi = wilson_interval(passed, n)
+    verdicts = [c for c in df.columns if c.startswith("verdict.")]
+    lines = [
+        f"# Campaign report: {n} runs, seed {held['seed']}",
+        "",
+        f"**Pass rate {100 * passed / max(n, 1):.2f} %** ({passed} of {n}); 95 % Wilson interval "
+        f"[{100 * lo:.2f} %, {100 * hi:.2f} %].",
+        "",
+        "## Failures per verdict entry",
+        "",
+        "| entry | failed | of runs |",
+        "|---|---|---|",
+    ]
+    for v in verdicts:
+        failed = int((df[v] == False).sum())  # noqa: E712 (a missing entry, NaN, is not a failure of it)
+        lines.append(f"| {v.removeprefix('verdict.')} | {failed} | {100 * failed / max(n, 1):.1f} % |")
+    errors = df[df["failure"].str.contains(":", regex=False)]
+    lines += ["", f"Runs that raised (recorded, the campaign went on): {len(errors)}.", ""]
+    lines += ["## Worst runs per metric (rerun with `spacemanip campaign rerun RESULTS --run ID`)", ""]
+    for metric, unit in METRICS.items():
+        if metric in df:
+            worst = df.loc[np.isfinite(df[metric].astype(float))].sort_values(metric, ascending=False).head(5)
+            shown = ", ".join(f"{int(r.run)} ({r[metric]:.4g} {unit})" for _, r in worst.iterrows())
+            lines.append(f"- {metric}: {shown}")
+    targets = [m for m in METRICS if m in df] + ["passed"] + verdicts
+    sens = sensitivity(df, targets)
+    lines += ["", "## What drives each metric and failure", ""]
+    lines += _sobol_section(folder, df)
+    lines += ["Spearman rank correlation of each dispersed input with each metric and verdict entry:", ""]
+    lines.append("| input | " + " | ".join(t.removeprefix("verdict.") for t in targets) + " |")
+    lines.append("|---|" + "---|" * len(targets))
+    for x in sens.index:
+        lines.append(f"| {x.removeprefix('in.')} | " + " | ".join(f"{v:+.2f}" for v in sens.loc[x]) + " |")
+    lines.append("")
+    if len(sens.index):
+        top = sens["passed"].abs().sort_values(ascending=False).index[:2]
+        if len(top) == 2:
+            fig, ax = plt.subplots(figsize=(6, 5))
+            for ok, style in ((True, "g."), (False, "rx")):
+                sel = df["passed"] == ok
+                ax.plot(df.loc[sel, top[0]], df.loc[sel, top[1]], style, label="pass" if ok else "fail")
+            ax.set_xlabel(top[0].removeprefix("in."))
+            ax.set_ylabel(top[1].removeprefix("in."))
+            if "stiffness" in top[0]:
+                ax.set_xscale("log")
+            ax.legend()
+            ax.set_title("pass / fail over the two most influential inputs")
+            fig.savefig(out / "pass_fail.png", dpi=110)
+            plt.close(fig)
+            lines += ["![pass/fail](pass_fail.png)", ""]
+    fig, axes = plt.subplots(2, 2, figsize=(9, 7))
+    for ax, metric in zip(axes.flat, ("peak_force", "settling_time", "slip_distance", "max_attitude_error_deg")):
+        if metric in df:
+            values = df[metric].astype(float)
+            ax.hist(values[np.isfinite(values)], bins=40)
+        ax.set_title(f"{metric} [{METRICS[metric]}]")
+    fig.tight_layout()
+    fig.savefig(out / "histograms.png", dpi=110)
+    plt.close(fig)
+    lines += ["![histograms](histograms.png)", ""]
+    k, e = "in.surface.stiffness", "in.surface.restitution"
+    if k in df and e in df:
+        fig, ax = plt.subplots(figsize=(6, 5))
+        for ok, style in ((True, "g."), (False, "rx")):
+            sel = df["passed"] == ok
+            ax.plot(df.loc[sel, k], df.loc[sel, e], style, label="pass" if ok else "fail")
+        ax.set_xscale("log")
+        ax.set_xlabel("surface stiffness [N/m]")
+        ax.set_ylabel("restitution")
+        ax.legend()
+        ax.set_title("the envelope: stiffness × restitution")
+        fig.savefig(out / "envelope.png", dpi=110)
+        plt.close(fig)
+        lines += ["![envelope](envelope.png)", ""]
+    report = out / "report.md"
+    report.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return report
+
+
+def _sobol_section(folder: Path, df: pd.DataFrame) -> list[str]:
+    from SALib.analyze import sobol
+
+    from spacemanip.campaign.design import load_campaign
+
+    held = json.loads((folder / "campaign.json").read_text(encoding="utf-8"))
+    gains = folder / "gains.toml"
+    campaign = load_campaign(folder / "campaign.toml", held["runs"], held["seed"], gains if gains.exists() else None)
+    if campaign.design != "sobol":
+        return []
+    problem = campaign.problem()
+    rows = len(campaign._sobol_table())
+    lines = ["First-order and total Sobol indices (SALib, Saltelli design):", ""]
+    lines.append("| input | target | S1 | ST |")
+    lines.append("|---|---|---|---|")
+    for target in ("passed", "peak_force"):
+        y = df.sort_values("run")[target].astype(float).to_numpy()[:rows]
+        if len(y) < rows or not np.all(np.isfinite(y)) or np.ptp(y) == 0:
+            continue
+        s = sobol.analyze(problem, y, calc_second_order=False, seed=campaign.seed % 2**32)
+        for name, s1, st in zip(problem["names"], s["S1"], s["ST"]):
+            lines.append(f"| {name} | {target} | {s1:+.3f} | {st:.3f} |")
+    return [*lines, ""]

@@ -1,0 +1,210 @@
+"""Robustness campaigns: checked files, reproducible runs, resumable stores, local and Dask alike, a report."""
+
+from __future__ import annotations
+
+import math
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from spacemanip.campaign import load_campaign, rerun, run_campaign, write_report
+from spacemanip.campaign.report import wilson_interval
+from spacemanip.cli import main
+
+SMALL = """
+[campaign]
+runs = 12
+seed = 7
+retain_worst = 2
+
+[dispersions]
+"surface.stiffness" = { dist = "loguniform", low = 1e3, high = 1e5 }
+"surface.restitution" = { dist = "uniform", low = 0.3, high = 0.9 }
+"main_body.mass" = { dist = "normal", mean = 328.0, std = 30.0, low = 300.0 }
+"link2.inertia" = { dist = "uniform", low = [0.03, 0.03, 0.004], high = [0.035, 0.035, 0.0042] }
+"contact_model" = { dist = "choice", values = ["compliant"] }
+"""
+
+
+@pytest.fixture(scope="module")
+def small(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("campaign")
+    path = folder / "small.toml"
+    path.write_text(SMALL)
+    return path
+
+
+@pytest.fixture(scope="module")
+def serial(small, tmp_path_factory):
+    out = tmp_path_factory.mktemp("serial") / "results"
+    run_campaign(load_campaign(small), out, workers=1, progress=False)
+    return out
+
+
+def _rows(folder: Path) -> pd.DataFrame:
+    return pd.read_parquet(Path(folder) / "runs.parquet").sort_values("run").reset_index(drop=True)
+
+
+@pytest.mark.parametrize(
+    ("dispersion", "message"),
+    [
+        ('"surface.wetness" = { dist = "uniform", low = 0, high = 1 }', "surface.wetness: unknown key"),
+        (
+            '"surface.restitution" = { dist = "uniform", low = 0.5, high = 1.2 }',
+            "surface.restitution: its high 1.2 is refused",
+        ),
+        (
+            '"surface.stiffness" = { dist = "uniform", low = -1e3, high = 1e5 }',
+            "surface.stiffness: its low -1000.0 is refused",
+        ),
+        ('"surface.stiffness" = { dist = "gamma", shape = 2 }', "surface.stiffness: unknown dispersion 'gamma'"),
+        (
+            '"surface.stiffness" = { dist = "uniform", low = 1e3 }',
+            "surface.stiffness: a uniform dispersion takes high, low",
+        ),
+        ('"desired_force" = { dist = "choice", values = [3.0, 50.0] }', "desired_force: its value 50.0 is refused"),
+    ],
+)
+def test_a_bad_campaign_file_is_refused_before_any_run(dispersion, message, tmp_path, capsys):
+    path = tmp_path / "bad.toml"
+    path.write_text(f"[campaign]\nruns = 4\n\n[dispersions]\n{dispersion}\n")
+    out = tmp_path / "results"
+    assert main(["campaign", "run", str(path), "--out", str(out)]) == 2
+    assert message in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_a_run_is_a_pure_function_of_the_seed_and_its_index(small):
+    c = load_campaign(small)
+    assert c.inputs(5) == c.inputs(5) == load_campaign(small).inputs(5)
+    assert c.inputs(5) != c.inputs(6)
+    assert load_campaign(small, seed=8).inputs(5) != c.inputs(5)
+    # The normal draw is truncated at its low (and at what the key accepts): no run below 300 kg.
+    assert all(c.inputs(i)["main_body.mass"] >= 300.0 for i in range(c.runs))
+
+
+def test_local_workers_give_the_rows_of_one(small, serial, tmp_path):
+    run_campaign(load_campaign(small), tmp_path / "two", workers=2, progress=False)
+    pd.testing.assert_frame_equal(_rows(serial), _rows(tmp_path / "two"))
+
+
+def test_a_dask_local_cluster_gives_the_same_rows(small, serial, tmp_path):
+    pytest.importorskip("distributed")
+    run_campaign(load_campaign(small), tmp_path / "dask", scheduler="local:2", progress=False)
+    pd.testing.assert_frame_equal(_rows(serial), _rows(tmp_path / "dask"))
+
+
+def test_a_stopped_campaign_resumes_where_it_stopped(small, serial, tmp_path):
+    import shutil
+
+    out = tmp_path / "resumed"
+    shutil.copytree(serial, out)
+    parts = sorted((out / "chunks").glob("part-*.parquet"))
+    parts[0].unlink()  # as if it had been killed before that chunk finished
+    (out / "runs.parquet").unlink()
+    from spacemanip.campaign.store import Store
+
+    store = Store.open(out, load_campaign(small))
+    assert len(store.done()) < 12
+    run_campaign(load_campaign(small), out, workers=1, progress=False)
+    pd.testing.assert_frame_equal(_rows(serial), _rows(out))
+
+
+def test_rows_hold_inputs_metrics_verdicts_and_the_metadata(serial, small):
+    import pyarrow.parquet as pq
+
+    df = _rows(serial)
+    assert list(df["run"]) == list(range(12))
+    assert {
+        "in.surface.stiffness",
+        "in.link2.inertia[2]",
+        "peak_force",
+        "verdict.no_shock",
+        "passed",
+        "failure",
+    } <= set(df.columns)
+    assert df["seed"].nunique() == 12
+    meta = pq.read_schema(serial / "runs.parquet").metadata
+    assert meta[b"spacemanip.campaign"].decode() == small.read_text()
+    assert b"generated_sha256" in meta[b"spacemanip.identity"]
+    retained = pd.read_parquet(serial / "retained.parquet")
+    raised = df["failure"].str.contains(":", regex=False)  # recorded with its reason, no time series to keep
+    assert raised.any() and df.loc[raised, "failure"].str.contains("link2.inertia").all()
+    worst = set(df.sort_values("peak_force", ascending=False)["run"].head(2)) | set(
+        df.loc[~df["passed"] & ~raised, "run"]
+    )
+    assert set(retained["run"]) == worst
+
+
+def test_rerun_reproduces_a_run_bit_for_bit(serial, tmp_path):
+    df = _rows(serial)
+    i = int(df.dropna(subset=["peak_force"]).sort_values("peak_force")["run"].iloc[-1])
+    result = rerun(serial, i, tmp_path / "again")
+    row = df[df["run"] == i].iloc[0]
+    for key in ("peak_force", "settling_time", "max_attitude_error_deg", "base_drift"):
+        assert result.metrics[key] == row[key] or (math.isinf(row[key]) and math.isinf(result.metrics[key]))
+    assert (tmp_path / "again" / "timeseries.csv").exists() and (tmp_path / "again" / "force.png").exists()
+
+
+def test_wilson_interval_limits():
+    lo, hi = wilson_interval(0, 10)
+    z2 = 1.959963984540054**2
+    assert lo == 0.0 and hi == pytest.approx(z2 / (10 + z2), rel=1e-12)  # the closed form for no success
+    lo, hi = wilson_interval(50, 100)
+    assert 0.5 - lo == pytest.approx(hi - 0.5, rel=1e-12)  # symmetric about one half
+    lo, hi = wilson_interval(900_000, 1_000_000)
+    wald = 1.959963984540054 * math.sqrt(0.9 * 0.1 / 1e6)
+    assert hi - lo == pytest.approx(2 * wald, rel=1e-3)  # the normal approximation for large n
+
+
+def test_the_report_says_what_drives_failure(serial):
+    report = write_report(serial)
+    text = report.read_text()
+    assert "95 % Wilson interval" in text and "Spearman rank correlation" in text
+    assert (report.parent / "histograms.png").exists() and (report.parent / "envelope.png").exists()
+
+
+def test_a_sobol_design_gets_sobol_indices(tmp_path):
+    pytest.importorskip("SALib")
+    path = tmp_path / "sobol.toml"
+    path.write_text(
+        '[campaign]\nruns = 16\nseed = 3\ndesign = "sobol"\nretain_worst = 0\n\n[dispersions]\n'
+        '"surface.stiffness" = { dist = "loguniform", low = 1e3, high = 1e5 }\n'
+        '"desired_force" = { dist = "uniform", low = 2.0, high = 4.0 }\n'
+    )
+    c = load_campaign(path)
+    assert c.runs == 16  # N = 4 base samples × (2 inputs + 2)
+    run_campaign(c, tmp_path / "results", workers=1, progress=False)
+    text = write_report(tmp_path / "results").read_text()
+    assert "Sobol indices" in text and "| desired_force | peak_force |" in text
+
+
+def test_ctrl_c_stops_a_campaign_and_leaves_it_resumable(tmp_path):
+    path = tmp_path / "long.toml"
+    path.write_text(SMALL.replace("runs = 12", "runs = 400"))
+    out = tmp_path / "results"
+    p = subprocess.Popen(
+        [sys.executable, "-m", "spacemanip.cli", "campaign", "run", str(path), "--out", str(out), "--workers", "2"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    deadline = time.monotonic() + 60
+    while not list((out / "chunks").glob("part-*.parquet")) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    t0 = time.monotonic()
+    p.send_signal(signal.SIGINT)
+    p.communicate(timeout=20)
+    assert p.returncode == 130 and time.monotonic() - t0 < 1.0 + 0.5  # the margin: process teardown on 2 cores
+    from spacemanip.campaign.store import Store
+
+    done = Store.open(out, load_campaign(path)).done()
+    assert 0 < len(done) < 400
+    rows = Store(out, load_campaign(path)).runs()
+    assert len(rows) == len(done) and np.array_equal(np.sort(rows["run"]), np.sort(list(done)))
