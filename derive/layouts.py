@@ -146,6 +146,9 @@ SIM_STRUCT = (
     ("x_start", "double", NX),  # the pending substep's start (accepted)
     ("gap_start", "double", 1),  # and the lowest rim point's gap there
     *((name, "double", 6) for name in ("reading", "wrench", "sensor_sum", "average", "foot")),
+    ("sensor_std", "double", 6),  # the force sensor's white noise: std of each of [force (3), torque (3)]
+    ("sensor_bias", "double", 6),  # and its bias
+    ("noise_seed", "long long", 1),  # the noise is a pure function of (noise_seed, sample, component)
     ("stop_depth", "double", len(JOINT_STOPS)),  # each joint's depth past its travel, now
     ("stop_peak", "double", len(JOINT_STOPS)),  # and the most of the run
     *((name, "double", 1) for name in ("gap", "peak", "fail_t", "fail_value")),

@@ -51,6 +51,9 @@ typedef struct {
   double sensor_sum[6];
   double average[6];
   double foot[6];
+  double sensor_std[6];
+  double sensor_bias[6];
+  long long noise_seed;
   double stop_depth[3];
   double stop_peak[3];
   double gap;

@@ -42,6 +42,7 @@ from scipy.spatial.transform import Rotation
 from spacemanip.contact import rim_offsets
 from spacemanip.control import Controller, Measurement, actuator_limits, controller_command
 from spacemanip.layout import DIVERGED_SPEED, JOINT_STOPS, N_RIM, TOO_DEEP
+from spacemanip.native import sensor_offset
 from spacemanip.progress import progress_bar
 from spacemanip.results import Event, Result, SimulationDiverged, result_from_records, stop_detail
 from spacemanip.robot import Robot
@@ -562,7 +563,7 @@ def simulate_rigid(scenario: Scenario, controller: Controller, duration: float, 
             rec.add(t, x, u, saturated, wrench[:3], fs, phase)
             if k == n_samples:
                 break
-            sensor_sum += reading
+            sensor_sum += reading + sensor_offset(scenario.sensor, k)
             if k % per_ctrl == 0:
                 avg = sensor_sum / (1 if k == 0 else per_ctrl)
                 sensor_sum[:] = 0.0

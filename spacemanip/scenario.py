@@ -16,7 +16,17 @@ from typing import Any
 import numpy as np
 
 from spacemanip.contact import Surface, rim_offsets
-from spacemanip.params import SCHEMA, Params, _number, load_params, nonnegative, positive, read_default, read_toml
+from spacemanip.params import (
+    SCHEMA,
+    Params,
+    _number,
+    load_params,
+    nonnegative,
+    positive,
+    read_default,
+    read_toml,
+    vector,
+)
 
 __all__ = ["Rates", "Scenario", "scenario_keys"]
 
@@ -51,6 +61,37 @@ class Rates:
 
 
 @dataclass(frozen=True)
+class Sensor:
+    """The force sensor's errors: white Gaussian noise and a bias, per component of [force (3), torque (3)].
+
+    Parameters
+    ----------
+    force_noise, torque_noise
+        Standard deviations per component and sample, N and N m.
+    force_bias, torque_bias
+        Constant offsets in the sensor's (end-effector) frame.
+    noise_seed
+        The noise is a pure function of (``noise_seed``, sample, component).
+    """
+
+    force_noise: float = 0.0
+    torque_noise: float = 0.0
+    force_bias: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    torque_bias: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    noise_seed: int = 0
+
+    @property
+    def std(self) -> np.ndarray:
+        """The noise's standard deviation per component of [force, torque]."""
+        return np.array([self.force_noise] * 3 + [self.torque_noise] * 3)
+
+    @property
+    def bias(self) -> np.ndarray:
+        """The bias per component of [force, torque]."""
+        return np.array([*self.force_bias, *self.torque_bias])
+
+
+@dataclass(frozen=True)
 class Scenario:
     """One closed-loop run: robot, surface, approach, push and release.
 
@@ -70,6 +111,12 @@ class Scenario:
         M.
     touchdown_force
         N: the reading that starts force control.
+    approach_angle, approach_azimuth
+        The approach's direction: rad off the normal, and towards which side (rad about it, from the fall line).
+    initial_attitude, initial_rate
+        The main body's attitude error (rotation vector, rad) and angular velocity (rad/s, base frame) at t = 0.
+    sensor
+        The force sensor's noise and bias.
     """
 
     params: Params
@@ -84,6 +131,11 @@ class Scenario:
     initial_gap: float
     initial_extension: float
     touchdown_force: float
+    approach_angle: float = 0.0  # rad off the surface normal
+    approach_azimuth: float = 0.0  # rad about the normal, from the fall line
+    initial_attitude: tuple[float, float, float] = (0.0, 0.0, 0.0)  # rotation vector, rad
+    initial_rate: tuple[float, float, float] = (0.0, 0.0, 0.0)  # rad/s, base frame
+    sensor: Sensor = Sensor()
 
     @classmethod
     def paper(cls, config: str | Path | None = None, **overrides: Any) -> Scenario:
@@ -148,7 +200,7 @@ class Scenario:
     @property
     def duration(self) -> float:
         """Approach time at constant speed, then push, release and the time after."""
-        approach = self.initial_gap / self.approach_speed
+        approach = self.initial_gap / (self.approach_speed * math.cos(self.approach_angle))
         return approach + self.push_duration + self.release_duration + self.after_release
 
     def initial_state(self, robot: Any) -> tuple[np.ndarray, np.ndarray]:
@@ -156,13 +208,20 @@ class Scenario:
 
         ``robot`` is a :class:`spacemanip.Robot` for ``self.params``.
         """
+        from scipy.spatial.transform import Rotation
+
         q = robot.rest_configuration.copy()
         q[8] = self.initial_extension
+        x, y, z_, w = Rotation.from_rotvec(self.initial_attitude).as_quat()
+        q[3:7] = w, x, y, z_
         pos, R3 = robot.ee_pose(q)
         gaps = self.surface.gap(pos + rim_offsets(self.params) @ R3.T)
         q[0:3] += self.surface.normal * (self.initial_gap - gaps.min())
+        s, a, b = self.surface, self.approach_angle, self.approach_azimuth
+        sideways = math.cos(b) * s.fall_line + math.sin(b) * s.lateral
         z = np.zeros(9)
-        z[0:3] = -self.approach_speed * self.surface.normal
+        z[0:3] = self.approach_speed * (-math.cos(a) * s.normal + math.sin(a) * sideways)
+        z[4:7] = self.initial_rate
         return q, z
 
     @property
@@ -215,6 +274,11 @@ class Scenario:
         d["surface"]["azimuth_deg"] = math.degrees(d["surface"].pop("azimuth"))
         d["surface"]["tangential_stiffness_ratio"] = self.surface.tangential_stiffness / self.surface.stiffness
         del d["surface"]["tangential_stiffness"]
+        for key in ("approach_angle", "approach_azimuth"):
+            d[f"{key}_deg"] = math.degrees(d.pop(key))
+        for key in ("initial_attitude", "initial_rate"):
+            d[f"{key}_deg"] = [math.degrees(x) for x in d.pop(key)]
+        d["sensor"] = {k: list(v) if isinstance(v, tuple) else v for k, v in d["sensor"].items()}
         d["params"] = self.params.to_toml_dict()
         return d
 
@@ -279,6 +343,30 @@ def _validate(raw: dict[str, Any], params: Params) -> Scenario:
     touchdown = positive("touchdown_force", raw["touchdown_force"])
     if touchdown >= force:
         raise ValueError(f"touchdown_force: must be < desired_force ({force} N), got {touchdown}")
+    angle = _number("approach_angle_deg", raw["approach_angle_deg"])
+    if not 0.0 <= angle <= 60.0:
+        raise ValueError(
+            f"approach_angle_deg: must be within [0, 60]° off the normal (an approach, not a graze), got {angle}"
+        )
+    attitude = vector("initial_attitude_deg", raw["initial_attitude_deg"])
+    if math.sqrt(sum(x * x for x in attitude)) > 30.0:
+        raise ValueError(
+            f"initial_attitude_deg: must be at most 30° from level (a craft under attitude control), got {attitude}"
+        )
+    rate = vector("initial_rate_deg", raw["initial_rate_deg"])
+    if math.sqrt(sum(x * x for x in rate)) > 10.0:
+        raise ValueError(f"initial_rate_deg: must be at most 10 deg/s (a craft under attitude control), got {rate}")
+    sn = raw["sensor"]
+    seed = sn["noise_seed"]
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**63:
+        raise ValueError(f"sensor.noise_seed: expected a whole number in [0, 2^63), got {seed!r}")
+    sensor = Sensor(
+        force_noise=nonnegative("sensor.force_noise", sn["force_noise"]),
+        torque_noise=nonnegative("sensor.torque_noise", sn["torque_noise"]),
+        force_bias=vector("sensor.force_bias", sn["force_bias"]),
+        torque_bias=vector("sensor.torque_bias", sn["torque_bias"]),
+        noise_seed=seed,
+    )
     return Scenario(
         params=params,
         surface=surface,
@@ -292,4 +380,9 @@ def _validate(raw: dict[str, Any], params: Params) -> Scenario:
         initial_gap=positive("initial_gap", raw["initial_gap"]),
         initial_extension=extension,
         touchdown_force=touchdown,
+        approach_angle=math.radians(angle),
+        approach_azimuth=math.radians(_number("approach_azimuth_deg", raw["approach_azimuth_deg"])),
+        initial_attitude=tuple(math.radians(x) for x in attitude),
+        initial_rate=tuple(math.radians(x) for x in rate),
+        sensor=sensor,
     )

@@ -280,7 +280,11 @@ def _simulate_compliant(
     with progress_bar(n_samples, "samples", progress) as bar:
         while True:
             loop = ClosedLoop(
-                *inputs, external=controller is not None, aligned=robot.aligned_geometry, max_events=max_events
+                *inputs,
+                external=controller is not None,
+                aligned=robot.aligned_geometry,
+                max_events=max_events,
+                sensor=scenario.sensor,
             )
             py_events: list[Event] = []
             phases = list(PHASES)

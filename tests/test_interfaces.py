@@ -61,3 +61,32 @@ def test_progress_bars_stay_out_of_logs(capsys):
     simulate(Scenario.paper(), duration=0.2, progress=True)
     simulate(Scenario.paper(contact_model="rigid"), duration=0.05, progress=True)
     assert capsys.readouterr().err == ""
+
+
+def test_the_sensor_noise_is_seeded_white_and_gaussian_with_its_bias():
+    """The C driver's counter-based generator: the same (seed, sample) the same numbers, the stated moments."""
+    from spacemanip.native import sensor_offset
+    from spacemanip.scenario import Sensor
+
+    sensor = Sensor(force_noise=0.2, torque_noise=0.01, force_bias=(0.1, 0.0, -0.3), noise_seed=42)
+    draws = np.array([sensor_offset(sensor, k) for k in range(20_000)])
+    assert np.array_equal(draws[123], sensor_offset(sensor, 123))  # any order: a pure function of (seed, k)
+    n = len(draws)
+    assert np.allclose(draws.mean(axis=0), sensor.bias, atol=4 * sensor.std.max() / np.sqrt(n))
+    assert np.allclose(draws.std(axis=0), sensor.std, rtol=0.03)
+    lag = np.corrcoef(draws[:-1, 0], draws[1:, 0])[0, 1]
+    assert abs(lag) < 4 / np.sqrt(n)  # white: no correlation from one sample to the next
+    other = Sensor(force_noise=0.2, noise_seed=43)
+    assert not np.allclose(sensor_offset(other, 5)[:3], sensor_offset(sensor, 5)[:3] - sensor.bias[:3])
+
+
+def test_a_noisy_run_is_a_pure_function_of_its_seed_on_both_controller_paths():
+    from spacemanip.control import paper_controller
+
+    s = Scenario.paper(**{"sensor.force_noise": 0.02, "sensor.noise_seed": 9, "approach_angle_deg": 5.0})
+    a, b = simulate(s), simulate(s, controller=paper_controller())
+    assert np.max(np.abs(a.q - b.q)) <= 1e-9 * np.max(np.abs(a.q))
+    again = simulate(s)
+    assert np.array_equal(a.q, again.q)
+    other = simulate(Scenario.paper(**{"sensor.force_noise": 0.02, "sensor.noise_seed": 10, "approach_angle_deg": 5.0}))
+    assert not np.array_equal(a.q, other.q)

@@ -168,8 +168,9 @@ class Campaign:
         return out
 
     def scenario(self, i: int) -> Scenario:
-        """Run ``i``'s scenario."""
-        return Scenario.paper(**{**self.base, **self.inputs(i)})
+        """Run ``i``'s scenario; its sensor noise is seeded by the run's own seed (unless the file sets it)."""
+        noise = {"sensor.noise_seed": self.run_seed(i) % 2**63}
+        return Scenario.paper(**{**noise, **self.base, **self.inputs(i)})
 
     def run_seed(self, i: int) -> int:
         """A 64-bit integer naming run ``i``'s random stream (recorded with its row)."""

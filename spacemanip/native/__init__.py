@@ -17,7 +17,16 @@ import numpy as np
 from spacemanip.backend import library
 from spacemanip.layout import EVENT_KINDS, FAILURES, RECORD_FLAGS, RECORDS, SIM_STRUCT, STATUS
 
-__all__ = ["DONE", "EVENTS_FULL", "INTERRUPTED", "NEED_COMMAND", "ClosedLoop", "DriverError", "interrupt_all"]
+__all__ = [
+    "DONE",
+    "EVENTS_FULL",
+    "INTERRUPTED",
+    "NEED_COMMAND",
+    "ClosedLoop",
+    "DriverError",
+    "interrupt_all",
+    "sensor_offset",
+]
 
 DONE, NEED_COMMAND, EVENTS_FULL, INTERRUPTED = (
     STATUS[k] for k in ("DONE", "NEED_COMMAND", "EVENTS_FULL", "INTERRUPTED")
@@ -65,6 +74,8 @@ class ClosedLoop:
         Run the functions specialized to the aligned geometry (:attr:`spacemanip.Robot.aligned_geometry`).
     max_events
         Room in the event log.
+    sensor
+        The force sensor's errors (:class:`spacemanip.scenario.Sensor`; none when None).
     """
 
     def __init__(
@@ -83,6 +94,7 @@ class ClosedLoop:
         external: bool,
         aligned: bool = False,
         max_events: int = 4096,
+        sensor=None,
     ):
         self.lib = _checked_library()
         n = n_samples + 1
@@ -113,6 +125,8 @@ class ClosedLoop:
         for name in (*(r for r, _ in RECORDS), "rec_flags", "event_t", "event_kind", "event_detail"):
             setattr(s, name, getattr(self, name).ctypes.data)
         s.iw, s.w = self.iw.ctypes.data, self.w.ctypes.data
+        if sensor is not None:
+            s.sensor_std[:], s.sensor_bias[:], s.noise_seed = sensor.std, sensor.bias, sensor.noise_seed
         self.sim = s
         self._check(self.lib.sm_start(ctypes.byref(s)))
 
@@ -168,6 +182,28 @@ class ClosedLoop:
             (float(t), EVENT_KINDS[k], int(d))
             for t, k, d in zip(self.event_t[:n], self.event_kind[:n], self.event_detail[:n])
         ]
+
+
+def sensor_offset(sensor, k: int) -> np.ndarray:
+    """The force sensor's error at sample ``k``: bias + noise, from the C driver's counter-based generator.
+
+    Parameters
+    ----------
+    sensor
+        A :class:`spacemanip.scenario.Sensor`.
+    k
+        The sample.
+    """
+    lib = _checked_library()
+    out, std, bias = np.zeros(6), np.ascontiguousarray(sensor.std), np.ascontiguousarray(sensor.bias)
+    lib.sm_sensor_offset(
+        ctypes.c_longlong(sensor.noise_seed),
+        ctypes.c_longlong(k),
+        std.ctypes.data_as(ctypes.c_void_p),
+        bias.ctypes.data_as(ctypes.c_void_p),
+        out.ctypes.data_as(ctypes.c_void_p),
+    )
+    return out
 
 
 def interrupt_all() -> None:

@@ -20,6 +20,32 @@
 
 long long sm_struct_size(void) { return (long long)sizeof(sm_sim); }
 
+/* A counter-based generator (splitmix64's finalizer): the same numbers for the same (seed, counter), in any order. */
+static unsigned long long mix(unsigned long long z) {
+  z += 0x9e3779b97f4a7c15ULL;
+  z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
+  z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
+  return z ^ (z >> 31);
+}
+
+static double uniform01(long long seed, unsigned long long counter) { /* in (0, 1] */
+  return ((double)(mix((unsigned long long)seed ^ mix(counter)) >> 11) + 1.0) * 0x1.0p-53;
+}
+
+/* The force sensor's error at sample k: bias + white Gaussian noise (Box-Muller), per component of
+ * [force (3), torque (3)].  Exported: the rigid model's Python loop draws the same numbers. */
+void sm_sensor_offset(long long seed, long long k, const double *std, const double *bias, double *out) {
+  int j;
+  for (j = 0; j < 6; ++j) {
+    double n = 0.0;
+    if (std[j] != 0.0) {
+      const unsigned long long c = 12ULL * (unsigned long long)k + 2ULL * (unsigned long long)j;
+      n = sqrt(-2.0 * log(uniform01(seed, c))) * cos(6.283185307179586 * uniform01(seed, c + 1));
+    }
+    out[j] = bias[j] + std[j] * n;
+  }
+}
+
 typedef int (*work_size_fn)(casadi_int *, casadi_int *, casadi_int *, casadi_int *);
 
 /* Work vector sizes for any of the functions used here. */
@@ -218,6 +244,11 @@ int sm_run(sm_sim *s) {
       if ((rc = begin_substep(s, h, NULL))) return rc;
     } else {
       if ((rc = check_state(s, t))) return rc;
+      {  /* the sensor's error at this sample enters the sum the controller averages */
+        double offset[6];
+        sm_sensor_offset(s->noise_seed, k, s->sensor_std, s->sensor_bias, offset);
+        for (i = 0; i < 6; ++i) s->sensor_sum[i] += offset[i];
+      }
       if ((rc = accept(s, t, h, fused, &a))) return rc;
       if (-s->gap > TOO_DEEP) {
         s->fail_t = t;
