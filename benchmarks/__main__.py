@@ -13,6 +13,7 @@
    ``lambdify`` + ``numpy.linalg.solve``; per call and batched.
 4. ``make derive``'s time.
 5. ``import spacemanip``'s time, beside importing it with the derivation (as it was before).
+6. The campaign runner: runs per minute on local processes and on a Dask ``LocalCluster``, 1 and all cores.
 Then the targets of the speed issue.
 
 Times are medians of repeated runs where a run is short, single runs where it is long.
@@ -189,6 +190,38 @@ def bench_batch(args, rows_out: list[str]) -> dict[str, float]:
     return out
 
 
+def bench_campaign(args, rows_out: list[str]) -> dict[str, float]:
+    """Runs per minute of the default case through the campaign runner: local processes, then a Dask LocalCluster."""
+    from spacemanip.campaign import load_campaign, run_campaign
+
+    out: dict[str, float] = {}
+    cores = os.cpu_count() or 1
+    with tempfile.TemporaryDirectory() as scratch:
+        path = Path(scratch) / "default.toml"
+        path.write_text(f"[campaign]\nruns = {args.runs}\nseed = 1\nretain_worst = 0\n")
+        campaign = load_campaign(path)
+        rows_out.append(f"6. campaign runner: {args.runs} runs of the default paper case, results to Parquet")
+        rows_out.append(f"{'execution':<28} {'wall':>9} {'runs/min':>10} {'×':>6}")
+        plans = [(f"local, {w} worker(s)", {"workers": w}) for w in sorted({1, cores})]
+        try:
+            import distributed  # noqa: F401
+
+            plans += [(f"Dask LocalCluster, {w} worker(s)", {"scheduler": f"local:{w}"}) for w in sorted({1, cores})]
+        except ImportError:
+            rows_out.append("  (dask's distributed not installed: no Dask rows)")
+        base = {}
+        for label, how in plans:
+            t0 = time.perf_counter()
+            run_campaign(campaign, Path(scratch) / label.replace(" ", "_"), progress=False, **how)
+            wall = time.perf_counter() - t0
+            rate = 60 * args.runs / wall
+            kind = label.split(",")[0]
+            base.setdefault(kind, rate)
+            out[label] = rate
+            rows_out.append(f"{label:<28} {wall:>7.2f} s {rate:>10.0f} {rate / base[kind]:>6.2f}")
+    return out
+
+
 def bench_derive(rows_out: list[str]) -> float:
     """``make derive``'s work (``python -m derive``) into a scratch folder, timed as a whole process."""
     with tempfile.TemporaryDirectory() as scratch:
@@ -251,6 +284,8 @@ def main(argv: list[str] | None = None) -> int:
     lines.append("")
     bench_import(args, lines)
     lines.append("")
+    campaign = bench_campaign(args, lines)
+    lines.append("")
     lines.append("targets (issue: speed):")
     lines.append(
         f"  real-time factor ≥ 300 on one core: {loop['rtf']:.0f}  {'met' if loop['rtf'] >= 300 else 'MISSED'}"
@@ -266,6 +301,11 @@ def main(argv: list[str] | None = None) -> int:
     best = batch[batch["cores"]]
     lines.append(f"  ≥ 1000 runs/min on {batch['cores']} cores: {best:.0f}  {'met' if best >= 1000 else 'MISSED'}")
     lines.append(f"  make derive ≤ 60 s: {derive_s:.1f} s  {'met' if derive_s <= 60 else 'MISSED'}")
+    local = max(v for k, v in campaign.items() if k.startswith("local"))
+    lines.append(
+        f"  ≥ 5000 runs/min on {batch['cores']} cores through the campaign runner (issue: campaigns): {local:.0f}  "
+        f"{'met' if local >= 5000 else 'MISSED'}"
+    )
     print("\n".join(lines))
     return 0
 

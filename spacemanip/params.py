@@ -10,6 +10,8 @@ list of checks per section of the file, each check naming its bound.
 
 from __future__ import annotations
 
+import copy
+import functools
 import math
 import numbers
 import tomllib
@@ -362,7 +364,12 @@ def read_toml(path: str | Path) -> dict[str, Any]:
 
 
 def read_default(name: str) -> dict[str, Any]:
-    """One of the TOML files shipped in ``spacemanip/data``."""
+    """One of the TOML files shipped in ``spacemanip/data`` (a fresh copy: the caller may change it)."""
+    return copy.deepcopy(_read_default_once(name))
+
+
+@functools.cache
+def _read_default_once(name: str) -> dict[str, Any]:
     return tomllib.loads(resources.files("spacemanip.data").joinpath(name).read_text(encoding="utf-8"))
 
 

@@ -169,13 +169,13 @@ def simulate(
         gains = gains if gains is not None else load_gains()
     robot = robot if robot is not None else Robot(scenario.params)
     duration = scenario.duration if duration is None else float(duration)
-    check_run(scenario, duration, robot)
+    n_sub = check_run(scenario, duration, robot)
     if scenario.contact_model == "rigid":
         from spacemanip.control import paper_controller
         from spacemanip.rigid_contact import simulate_rigid
 
         return simulate_rigid(scenario, controller or paper_controller(gains), duration, robot, progress)
-    return _simulate_compliant(scenario, gains, controller, duration, robot, progress)
+    return _simulate_compliant(scenario, gains, controller, duration, robot, progress, n_sub)
 
 
 def simulate_batch(
@@ -254,6 +254,7 @@ def _simulate_compliant(
     duration: float,
     robot: Robot,
     progress: bool,
+    n_sub: int,
 ) -> Result:
     q0, z0 = scenario.initial_state(robot)
     ctrl_rate = scenario.rates.manipulator
@@ -273,7 +274,7 @@ def _simulate_compliant(
         initial_cstate(q0),  # the joints hold their initial position during the approach
         n_samples,
         scenario.rates.samples_per(ctrl_rate),
-        check_run(scenario, duration, robot),
+        n_sub,
         h_s,
     )
     max_events = INITIAL_EVENTS

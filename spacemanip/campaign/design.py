@@ -153,7 +153,7 @@ class Campaign:
                 out[d.key] = d.from_unit(row[col : col + d.width] if d.width > 1 else row[col])
                 col += d.width
             return out
-        rng = np.random.default_rng(np.random.SeedSequence(self.seed).spawn(self.runs)[i])
+        rng = np.random.default_rng(self._stream(i))
         out = {}
         for d in self.dispersions:
             value = d.draw(rng)
@@ -174,7 +174,11 @@ class Campaign:
 
     def run_seed(self, i: int) -> int:
         """A 64-bit integer naming run ``i``'s random stream (recorded with its row)."""
-        return int(np.random.SeedSequence(self.seed).spawn(self.runs)[i].generate_state(1, np.uint64)[0])
+        return int(self._stream(i).generate_state(1, np.uint64)[0])
+
+    def _stream(self, i: int) -> np.random.SeedSequence:
+        """``SeedSequence(seed).spawn(runs)[i]``, made directly: the same stream, at no cost in ``runs``."""
+        return np.random.SeedSequence(self.seed, spawn_key=(i,))
 
     def problem(self) -> dict[str, Any]:
         """The SALib problem of a Sobol design: one variable per scalar component, on the unit cube."""
