@@ -132,18 +132,8 @@ def write_report(results: str | Path) -> Path:
     if len(sens.index):
         top = sens["passed"].abs().sort_values(ascending=False).index[:2]
         if len(top) == 2:
-            fig, ax = plt.subplots(figsize=(6, 5))
-            for ok, style in ((True, "g."), (False, "rx")):
-                sel = df["passed"] == ok
-                ax.plot(df.loc[sel, top[0]], df.loc[sel, top[1]], style, label="pass" if ok else "fail")
-            ax.set_xlabel(top[0].removeprefix("in."))
-            ax.set_ylabel(top[1].removeprefix("in."))
-            if "stiffness" in top[0]:
-                ax.set_xscale("log")
-            ax.legend()
-            ax.set_title("pass / fail over the two most influential inputs")
-            fig.savefig(out / "pass_fail.png", dpi=110)
-            plt.close(fig)
+            labels = (top[0].removeprefix("in."), top[1].removeprefix("in."))
+            _pass_fail(df, top, labels, "pass / fail over the two most influential inputs", out / "pass_fail.png")
             lines += ["![pass/fail](pass_fail.png)", ""]
     fig, axes = plt.subplots(2, 2, figsize=(9, 7))
     for ax, metric in zip(axes.flat, ("peak_force", "settling_time", "slip_distance", "max_attitude_error_deg")):
@@ -157,21 +147,30 @@ def write_report(results: str | Path) -> Path:
     lines += ["![histograms](histograms.png)", ""]
     k, e = "in.surface.stiffness", "in.surface.restitution"
     if k in df and e in df:
-        fig, ax = plt.subplots(figsize=(6, 5))
-        for ok, style in ((True, "g."), (False, "rx")):
-            sel = df["passed"] == ok
-            ax.plot(df.loc[sel, k], df.loc[sel, e], style, label="pass" if ok else "fail")
-        ax.set_xscale("log")
-        ax.set_xlabel("surface stiffness [N/m]")
-        ax.set_ylabel("restitution")
-        ax.legend()
-        ax.set_title("the envelope: stiffness × restitution")
-        fig.savefig(out / "envelope.png", dpi=110)
-        plt.close(fig)
+        labels = ("surface stiffness [N/m]", "restitution")
+        _pass_fail(df, (k, e), labels, "the envelope: stiffness × restitution", out / "envelope.png")
         lines += ["![envelope](envelope.png)", ""]
     report = out / "report.md"
     report.write_text("\n".join(lines) + "\n", encoding="utf-8")
     return report
+
+
+def _pass_fail(df: pd.DataFrame, columns, labels, title: str, path: Path) -> None:
+    """Runs that passed and failed over two inputs (a stiffness on a log axis)."""
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 5))
+    for ok, style in ((True, "g."), (False, "rx")):
+        sel = df["passed"] == ok
+        ax.plot(df.loc[sel, columns[0]], df.loc[sel, columns[1]], style, label="pass" if ok else "fail")
+    if "stiffness" in columns[0]:
+        ax.set_xscale("log")
+    ax.set_xlabel(labels[0])
+    ax.set_ylabel(labels[1])
+    ax.legend()
+    ax.set_title(title)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
 
 def _sobol_section(folder: Path, df: pd.DataFrame) -> list[str]:
