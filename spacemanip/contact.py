@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import cache
+from functools import cache, cached_property
 from typing import Any
 
 import numpy as np
@@ -66,29 +66,29 @@ class Surface:
     tangential_stiffness: float
     azimuth: float = 0.0
 
-    @property
+    @cached_property
     def normal(self) -> np.ndarray:
         """Outward unit normal, inertial."""
         a, b = self.inclination, self.azimuth
         return np.array([math.sin(a) * math.cos(b), math.sin(a) * math.sin(b), math.cos(a)])
 
-    @property
+    @cached_property
     def fall_line(self) -> np.ndarray:
         """Unit tangent pointing downhill, inertial."""
         a, b = self.inclination, self.azimuth
         return np.array([math.cos(a) * math.cos(b), math.cos(a) * math.sin(b), -math.sin(a)])
 
-    @property
+    @cached_property
     def lateral(self) -> np.ndarray:
         """Unit tangent across the slope (fall line, lateral, normal: a right-handed frame)."""
         return np.cross(self.normal, self.fall_line)
 
-    @property
+    @cached_property
     def frame(self) -> np.ndarray:
         """Rows: fall line, lateral, normal (inertial components)."""
         return np.stack([self.fall_line, self.lateral, self.normal])
 
-    @property
+    @cached_property
     def origin(self) -> np.ndarray:
         return np.array([0.0, 0.0, self.height])
 

@@ -12,11 +12,12 @@ stop by more than the stop's give.
 from __future__ import annotations
 
 import math
+from functools import cache
 from typing import Any
 
 import numpy as np
 
-from spacemanip.backend import load_function
+from spacemanip.backend import GeneratedFunction, load_function
 from spacemanip.layout import JOINT_STOPS
 
 __all__ = ["evaluate", "format_metrics", "travel"]
@@ -29,9 +30,14 @@ SLIP_LIMIT = 1e-3
 ATTITUDE_LIMIT_DEG = 0.5
 
 
+@cache
+def _attitude_error() -> GeneratedFunction:
+    return load_function("attitude_error")  # safe to share: each thread gets its own buffers
+
+
 def _attitude_error_deg(quat: np.ndarray) -> np.ndarray:
     """The size of the attitude error the controller feeds back (the generated ``attitude_error``), degrees."""
-    theta = load_function("attitude_error").batch(quat)[0]
+    theta = _attitude_error().batch(quat)[0]
     return np.degrees(np.linalg.norm(theta, axis=1))
 
 

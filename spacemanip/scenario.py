@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
+from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -182,7 +183,7 @@ class Scenario:
                 if key not in raw or isinstance(raw[key], dict):
                     raise ValueError(f"{key}: unknown key (known: {', '.join(scenario_keys())})")
                 raw[key] = value
-        return _validate(raw, load_params(**robot))
+        return _validate(raw, _params(robot))
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> Scenario:
@@ -281,6 +282,23 @@ class Scenario:
         d["sensor"] = {k: list(v) if isinstance(v, tuple) else v for k, v in d["sensor"].items()}
         d["params"] = self.params.to_toml_dict()
         return d
+
+
+def _params(robot: dict[str, Any]) -> Params:
+    """``load_params(**robot)``, remembered: a campaign that varies no robot key validates the robot once."""
+    try:
+        return _params_of(tuple(sorted((k, _frozen(v)) for k, v in robot.items())))
+    except TypeError:  # an unhashable value: checked, and refused or accepted, the long way
+        return load_params(**robot)
+
+
+def _frozen(value: Any) -> Any:
+    return tuple(_frozen(v) for v in value) if isinstance(value, (list, tuple)) else value
+
+
+@lru_cache(maxsize=256)
+def _params_of(items: tuple[tuple[str, Any], ...]) -> Params:
+    return load_params(**dict(items))
 
 
 def scenario_keys() -> list[str]:

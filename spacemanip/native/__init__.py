@@ -8,6 +8,7 @@ in different threads proceed in parallel (:func:`spacemanip.simulation.simulate_
 from __future__ import annotations
 
 import ctypes
+import signal
 import threading
 import weakref
 from functools import cache
@@ -143,11 +144,13 @@ class ClosedLoop:
         Ctrl-C stops it within a sample: on the main thread a whole run goes
         to a helper thread, so that Python sees the interrupt while C runs,
         and sets the driver's ``interrupt`` flag (then ``KeyboardInterrupt``);
-        other threads' runs stop when :func:`interrupt_all` sets theirs.
+        other threads' runs stop when :func:`interrupt_all` sets theirs.  A
+        process that ignores Ctrl-C (a campaign's worker) runs it directly.
         """
         _ACTIVE.add(self)
         try:
-            if self.sim.external or threading.current_thread() is not threading.main_thread():
+            interruptible = signal.getsignal(signal.SIGINT) is signal.default_int_handler
+            if self.sim.external or not interruptible or threading.current_thread() is not threading.main_thread():
                 return self._check(self.lib.sm_run(ctypes.byref(self.sim)))
             box: list[int] = []
             worker = threading.Thread(target=lambda: box.append(self.lib.sm_run(ctypes.byref(self.sim))), daemon=True)
