@@ -191,34 +191,48 @@ def bench_batch(args, rows_out: list[str]) -> dict[str, float]:
 
 
 def bench_campaign(args, rows_out: list[str]) -> dict[str, float]:
-    """Runs per minute of the default case through the campaign runner: local processes, then a Dask LocalCluster."""
+    """Runs per minute of the default case through the campaign runner: local processes, then a Dask cluster.
+
+    The Dask cluster is started (and its workers warmed by a first small campaign) before the clock starts, as a
+    lab's running cluster would be; the local pool is started inside the timing, as ``campaign run`` does.
+    """
     from spacemanip.campaign import load_campaign, run_campaign
 
     out: dict[str, float] = {}
     cores = os.cpu_count() or 1
     with tempfile.TemporaryDirectory() as scratch:
-        path = Path(scratch) / "default.toml"
-        path.write_text(f"[campaign]\nruns = {args.runs}\nseed = 1\nretain_worst = 0\n")
-        campaign = load_campaign(path)
-        rows_out.append(f"6. campaign runner: {args.runs} runs of the default paper case, results to Parquet")
-        rows_out.append(f"{'execution':<28} {'wall':>9} {'runs/min':>10} {'×':>6}")
-        plans = [(f"local, {w} worker(s)", {"workers": w}) for w in sorted({1, cores})]
-        try:
-            import distributed  # noqa: F401
 
-            plans += [(f"Dask LocalCluster, {w} worker(s)", {"scheduler": f"local:{w}"}) for w in sorted({1, cores})]
-        except ImportError:
-            rows_out.append("  (dask's distributed not installed: no Dask rows)")
-        base = {}
-        for label, how in plans:
+        def campaign_of(runs: int, seed: int):
+            path = Path(scratch) / f"default-{runs}-{seed}.toml"
+            path.write_text(f"[campaign]\nruns = {runs}\nseed = {seed}\nretain_worst = 0\n")
+            return load_campaign(path)
+
+        campaign = campaign_of(args.campaign_runs, 1)
+        rows_out.append(f"6. campaign runner: {args.campaign_runs} runs of the default paper case, results to Parquet")
+        rows_out.append(f"{'execution':<30} {'wall':>9} {'runs/min':>10} {'×':>6}")
+        base: dict[str, float] = {}
+
+        def timed(label: str, **how) -> None:
             t0 = time.perf_counter()
-            run_campaign(campaign, Path(scratch) / label.replace(" ", "_"), progress=False, **how)
-            wall = time.perf_counter() - t0
-            rate = 60 * args.runs / wall
+            run_campaign(campaign, Path(scratch) / label.replace(" ", "_").replace(",", ""), progress=False, **how)
+            rate = 60 * args.campaign_runs / (time.perf_counter() - t0)
             kind = label.split(",")[0]
             base.setdefault(kind, rate)
             out[label] = rate
-            rows_out.append(f"{label:<28} {wall:>7.2f} s {rate:>10.0f} {rate / base[kind]:>6.2f}")
+            rows_out.append(f"{label:<30} {60 * args.campaign_runs / rate:>7.2f} s {rate:>10.0f} {rate / base[kind]:>6.2f}")
+
+        for w in sorted({1, cores}):
+            timed(f"local, {w} worker(s)", workers=w)
+        try:
+            from distributed import LocalCluster
+        except ImportError:
+            rows_out.append("  (dask's distributed not installed: no Dask rows)")
+            return out
+        for w in sorted({1, cores}):
+            with LocalCluster(n_workers=w, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+                address = cluster.scheduler_address
+                run_campaign(campaign_of(4 * w, 2), Path(scratch) / f"warm-{w}", scheduler=address, progress=False)
+                timed(f"Dask LocalCluster, {w} worker(s)", scheduler=address)
     return out
 
 
@@ -262,6 +276,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--repeat", type=int, default=5, help="repeats per short measurement (median)")
     ap.add_argument("--push", type=float, default=30.0, help="push duration of the closed-loop case, s")
     ap.add_argument("--runs", type=int, default=200, help="runs in the batch measurement")
+    ap.add_argument("--campaign-runs", type=int, default=600, help="runs in the campaign runner's measurement")
     ap.add_argument("--naive-push", type=float, default=None, help="a shorter push for the naive baseline, s")
     ap.add_argument("--no-baseline", action="store_true", help="skip the sympy baselines (~15 s build, ~2 min run)")
     args = ap.parse_args(argv)
