@@ -219,7 +219,8 @@ def bench_campaign(args, rows_out: list[str]) -> dict[str, float]:
             kind = label.split(",")[0]
             base.setdefault(kind, rate)
             out[label] = rate
-            rows_out.append(f"{label:<30} {60 * args.campaign_runs / rate:>7.2f} s {rate:>10.0f} {rate / base[kind]:>6.2f}")
+            wall = 60 * args.campaign_runs / rate
+            rows_out.append(f"{label:<30} {wall:>7.2f} s {rate:>10.0f} {rate / base[kind]:>6.2f}")
 
         for w in sorted({1, cores}):
             timed(f"local, {w} worker(s)", workers=w)
