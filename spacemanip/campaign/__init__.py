@@ -9,7 +9,7 @@ what drives failure, :func:`rerun` reproduces one run with its time series.
 from spacemanip.campaign.design import Campaign, Dispersion, load_campaign
 from spacemanip.campaign.report import write_report
 from spacemanip.campaign.runner import run_campaign
-from spacemanip.campaign.store import Store
+from spacemanip.campaign.store import Store, saved_campaign
 
 __all__ = ["Campaign", "Dispersion", "Store", "load_campaign", "rerun", "run_campaign", "write_report"]
 
@@ -26,20 +26,7 @@ def rerun(results, run: int, out=None):
     out
         A folder to save the run in (time series, record, Fig. 3 and 4), or None.
     """
-    import json
-    from pathlib import Path
-
-    import spacemanip
-
-    folder = Path(results)
-    held = json.loads((folder / "campaign.json").read_text(encoding="utf-8"))
-    gains = folder / "gains.toml"
-    campaign = load_campaign(
-        folder / "campaign.toml", runs=held["runs"], seed=held["seed"], gains=gains if gains.exists() else None
-    )
-    result = spacemanip.simulate(
-        campaign.scenario(run), spacemanip.load_gains(campaign.gains), duration=campaign.duration
-    )
+    result = saved_campaign(results).simulate(run)
     if out is not None:
         result.save(out)
     return result

@@ -172,6 +172,28 @@ class Campaign:
         noise = {"sensor.noise_seed": self.run_seed(i) % 2**63}
         return Scenario.paper(**{**noise, **self.base, **self.inputs(i)})
 
+    def simulate(self, i: int, robots: dict | None = None, gains=None):
+        """Run ``i``: :func:`spacemanip.simulate` of its scenario with the campaign's gains and duration.
+
+        Parameters
+        ----------
+        i
+            The run's index.
+        robots
+            Robots by parameter set, to reuse and to add to (a worker's cache); none kept when None.
+        gains
+            The campaign's gains, loaded already (loaded from ``self.gains`` when None).
+        """
+        from spacemanip.gains import load_gains
+        from spacemanip.robot import Robot
+        from spacemanip.simulation import simulate
+
+        scenario = self.scenario(i)
+        robots = {} if robots is None else robots
+        robot = robots.get(scenario.params) or robots.setdefault(scenario.params, Robot(scenario.params))
+        gains = gains if gains is not None else load_gains(self.gains)
+        return simulate(scenario, gains, duration=self.duration, robot=robot)
+
     def run_seed(self, i: int) -> int:
         """A 64-bit integer naming run ``i``'s random stream (recorded with its row)."""
         return int(self._stream(i).generate_state(1, np.uint64)[0])

@@ -176,11 +176,9 @@ def _pass_fail(df: pd.DataFrame, columns, labels, title: str, path: Path) -> Non
 def _sobol_section(folder: Path, df: pd.DataFrame) -> list[str]:
     from SALib.analyze import sobol
 
-    from spacemanip.campaign.design import load_campaign
+    from spacemanip.campaign.store import saved_campaign
 
-    held = json.loads((folder / "campaign.json").read_text(encoding="utf-8"))
-    gains = folder / "gains.toml"
-    campaign = load_campaign(folder / "campaign.toml", held["runs"], held["seed"], gains if gains.exists() else None)
+    campaign = saved_campaign(folder)
     if campaign.design != "sobol":
         return []
     problem = campaign.problem()

@@ -83,7 +83,6 @@ def run_chunk(campaign: Campaign, runs: list[int], keep_failed: bool = True) -> 
     keep_failed
         Return the full time series (a DataFrame) of each failed run.
     """
-    from spacemanip import Robot, simulate
     from spacemanip.gains import load_gains
     from spacemanip.results import SimulationDiverged
 
@@ -92,9 +91,7 @@ def run_chunk(campaign: Campaign, runs: list[int], keep_failed: bool = True) -> 
     for i in runs:
         inputs = campaign.inputs(i)
         try:
-            scenario = campaign.scenario(i)
-            robot = _ROBOTS.get(scenario.params) or _ROBOTS.setdefault(scenario.params, Robot(scenario.params))
-            result = simulate(scenario, gains, duration=campaign.duration, robot=robot)
+            result = campaign.simulate(i, _ROBOTS, gains)
             rows.append(row_of(campaign, i, inputs, result.metrics, ""))
             if keep_failed and not result.metrics.get("passed"):
                 series[i] = result.to_dataframe()

@@ -24,7 +24,7 @@ import pandas as pd
 
 from spacemanip.campaign.design import Campaign
 
-__all__ = ["Store"]
+__all__ = ["Store", "saved_campaign"]
 
 
 class Store:
@@ -131,18 +131,11 @@ class Store:
             worst = list(df.sort_values(metric, ascending=False)["run"].head(self.campaign.retain_worst))
         have = {int(p.stem.split("-")[1]) for p in (self.folder / "series").glob("run-*.parquet")}
         missing = [int(i) for i in worst if int(i) not in have]
-        if missing:  # the worst that passed: a run is a pure function of (seed, i), so run it again for its series
-            import spacemanip
-
-            for i in missing:
-                result = spacemanip.simulate(
-                    self.campaign.scenario(i),
-                    spacemanip.load_gains(self.campaign.gains),
-                    duration=self.campaign.duration,
-                )
-                _write_whole(
-                    self.folder / "series" / f"run-{i:07d}.parquet", _parquet(result.to_dataframe().reset_index())
-                )
+        for (
+            i
+        ) in missing:  # the worst that passed: a run is a pure function of (seed, i), so run it again for its series
+            result = self.campaign.simulate(i)
+            _write_whole(self.folder / "series" / f"run-{i:07d}.parquet", _parquet(result.to_dataframe().reset_index()))
         keep = sorted(set(int(i) for i in df.loc[~df["passed"], "run"]) | set(int(i) for i in worst))
         frames = []
         for i in keep:
@@ -151,6 +144,22 @@ class Store:
                 frames.append(pd.read_parquet(path).assign(run=i))
         if frames:
             _write_whole(self.folder / "retained.parquet", _parquet(pd.concat(frames, ignore_index=True)))
+
+
+def saved_campaign(folder: str | Path) -> Campaign:
+    """The campaign a results folder holds, as it was run (its size, seed and gains).
+
+    Parameters
+    ----------
+    folder
+        A campaign's results folder.
+    """
+    from spacemanip.campaign.design import load_campaign
+
+    folder = Path(folder)
+    held = json.loads((folder / "campaign.json").read_text(encoding="utf-8"))
+    gains = folder / "gains.toml"
+    return load_campaign(folder / "campaign.toml", held["runs"], held["seed"], gains if gains.exists() else None)
 
 
 def _identity(campaign: Campaign) -> dict[str, Any]:
