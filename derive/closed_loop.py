@@ -160,24 +160,27 @@ def attitude_error(quat: ca.SX) -> ca.SX:
     return ca.if_else(s < 1e-12, 2 * v, 2 * ca.atan2(s, w) * v / ca.fmax(s, 1e-300))
 
 
-def travel_left(x, v, travel, margin, g):
+def travel_left(x, v, g: dict[str, ca.SX]) -> ca.SX:
     """Travel left to the rotary and the linear joint once the release has run, less the margin (2).
 
-    ``x, v``: [θ1, d] and their rates; ``travel``: [θ1 lo, θ1 hi, d lo, d hi].
+    ``x, v``: [θ1, d] and their rates; ``g``: the ``control`` vector's named slices (its
+    ``travel`` [θ1 lo, θ1 hi, d lo, d hi], ``travel_margin``, ``release_duration``, ``release_travel``).
     A joint moving towards an end at ``v`` covers ``|v| T_release`` while
     the force ramps down, and the ramp's push adds ``release_travel`` to the
     linear joint's extension (the base keeps accelerating away), so the push
     must end that much before the end, plus a fixed margin for the hold's
     transient.  Negative: the push must end now.
     """
+    travel = g["travel"]
     lo, hi = ca.vertcat(travel[0], travel[2]), ca.vertcat(travel[1], travel[3] - g["release_travel"])
     run = g["release_duration"]
-    return ca.fmin(hi - x - ca.fmax(v, 0) * run, x - lo - ca.fmax(-v, 0) * run) - margin
+    return ca.fmin(hi - x - ca.fmax(v, 0) * run, x - lo - ca.fmax(-v, 0) * run) - g["travel_margin"]
 
 
-def retract_target(d, travel, margin):
+def retract_target(d, g: dict[str, ca.SX]) -> ca.SX:
     """Where the linear joint holds after the release: ``RETRACT_STROKE`` back, kept a margin inside the stroke."""
-    return ca.fmin(ca.fmax(d - RETRACT_STROKE, travel[2] + margin[1]), travel[3] - margin[1])
+    travel, margin = g["travel"], g["travel_margin"][1]
+    return ca.fmin(ca.fmax(d - RETRACT_STROKE, travel[2] + margin), travel[3] - margin)
 
 
 def paper_control(
@@ -213,7 +216,7 @@ def paper_control(
     phase = ca.if_else(lands, 1, phase)
     t_push = t - td
     # The travel: the push ends early when a joint would reach its end during the release.
-    left = travel_left(ca.vertcat(q[7], q[8]), ca.vertcat(z[7], z[3]), g["travel"], g["travel_margin"], g)
+    left = travel_left(ca.vertcat(q[7], q[8]), ca.vertcat(z[7], z[3]), g)
     ends = ca.logic_and(phase == 1, ca.logic_or(left[0] < 0, left[1] < 0))
     exhausted = ca.if_else(ends, ca.if_else(left[1] < 0, 2, 1), c["exhausted"])
     push_length = ca.if_else(ends, t_push, push_length)
@@ -222,7 +225,7 @@ def paper_control(
     phase = ca.if_else(ca.logic_and(forcing, t_push > push_length), 2, phase)
     retracts = ca.logic_and(forcing, t_push > push_length + g["release_duration"])
     phase = ca.if_else(retracts, 3, phase)
-    hold = ca.if_else(retracts, ca.vertcat(q[7], retract_target(q[8], g["travel"], g["travel_margin"])), c["hold"])
+    hold = ca.if_else(retracts, ca.vertcat(q[7], retract_target(q[8], g)), c["hold"])
     integral = ca.if_else(retracts, ca.DM.zeros(2), c["integral"])
 
     ramp = ca.fmax(0, 1 - (t_push - push_length) / g["release_duration"])
