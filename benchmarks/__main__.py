@@ -322,6 +322,17 @@ def main(argv: list[str] | None = None) -> int:
         f"  ≥ 5000 runs/min on {batch['cores']} cores through the campaign runner (issue: campaigns): {local:.0f}  "
         f"{'met' if local >= 5000 else 'MISSED'}"
     )
+    # The same compiled loop on threads (row 2) is this machine's own 1 → 2 scaling, measured in this run:
+    # a shared or busy host gives less than 2 with no scheduler in the way.
+    own = batch[batch["cores"]] / batch[1]
+    for kind in ("local", "Dask LocalCluster"):
+        rates = [v for k, v in campaign.items() if k.startswith(kind)]
+        if len(rates) == 2:
+            up = rates[1] / rates[0]
+            lines.append(
+                f"  ≥ 1.8× from 1 to {batch['cores']} workers, {kind}: {up:.2f}×  {'met' if up >= 1.8 else 'MISSED'}"
+                f"  (this machine's own scaling, row 2: {own:.2f}×; {up / own:.0%} of it)"
+            )
     print("\n".join(lines))
     return 0
 
