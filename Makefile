@@ -29,8 +29,8 @@ bench: $(STAMP)  ## speed, side by side with baselines, as ratios
 demo: $(STAMP)  ## the paper's Section 4 case: metrics, verdict, plots and data in out/paper
 	$(VENV)/bin/spacemanip simulate --out out/paper
 
-tune: $(STAMP)  ## design the gains over 1e2–1e6 N/m and write the defaults that simulate uses
-	$(VENV)/bin/spacemanip tune --gains spacemanip/data/gains.toml --out spacemanip/data/gains.toml --json out/tune/report.json --plots out/tune
+tune: $(STAMP)  ## design the gains over 1e2–1e6 N/m and write the defaults that simulate uses (exit 1, a failed verdict, is reported, not an error of make)
+	$(VENV)/bin/spacemanip tune --gains spacemanip/data/gains.toml --out spacemanip/data/gains.toml --json out/tune/report.json --plots out/tune; test $$? -le 1
 
 wheel-check: $(STAMP)  ## build the wheel, install it in a fresh venv, run the paper's case from an empty temporary folder
 	rm -rf build/wheel-check && mkdir -p build/wheel-check

@@ -81,6 +81,10 @@ def gains_toml(d: Design) -> str:
     lines += [
         "[report]",
         f"passed = {'true' if d.passed else 'false'}",
+        f"linear_passed = {'true' if not d.failures else 'false'}",
+        f"nonlinear_passed = {'true' if not d.nonlinear_failures else 'false'}",
+        f"nonlinear_surfaces_passed = {sum(bool(p.nonlinear and p.nonlinear['passed']) for p in d.points)}",
+        f"surfaces = {len(d.points)}",
         f"worst_force_gm_db = {worst_f:.3f}",
         f"worst_force_pm_deg = {min(p.force.pm_deg for p in d.points):.3f}",
         f"worst_attitude_gm_db = {worst_a:.3f}",

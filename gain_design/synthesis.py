@@ -4,7 +4,11 @@ The force PI is chosen from its bandwidth (the slow pole ``Ki/(1+Kp)`` of
 Eq. 11's loop) and the proportional gain that maximizes the worst margin over
 the stiffness grid and the rigid limit (Eq. 11's ``P = z⁻¹``); the attitude
 PD from a natural frequency and damping on Eq. (14).  Every requirement is
-checked at every grid point on the exact linearization.
+checked at every grid point on the exact linearization, and then the
+nonlinear closed loop (the compiled simulation, the paper's scenario on that
+surface) runs at every grid point for the verdict: the linear margins say the
+loops are stable near the operating point, the verdict says whether the
+landing, the push and the release meet the paper's promise.
 
 Longer than most modules: the design, its checks and the report's text and
 JSON live together, so that what is printed and what is saved say the same.
@@ -153,6 +157,8 @@ class GridPoint:
         The loops themselves.
     travel_left
         Rotary (rad) and linear (m) travel left at the operating point.
+    nonlinear
+        The nonlinear run's verdict on this surface (:func:`nonlinear_check`), or None when not run.
     """
 
     stiffness: float
@@ -162,6 +168,7 @@ class GridPoint:
     force_loop: ct.StateSpace = field(repr=False)
     attitude_loop: ct.StateSpace = field(repr=False)
     travel_left: tuple[float, float] = (math.inf, math.inf)  # rotary (rad), linear (m) at the operating point
+    nonlinear: dict[str, Any] | None = None
 
 
 @dataclass
@@ -181,7 +188,9 @@ class Design:
     offset
         What a pure PD leaves under the push torque.
     failures
-        Every requirement missed.
+        Every linear requirement missed.
+    nonlinear_failures
+        Every grid point whose nonlinear run fails the verdict.
     """
 
     gains: Gains
@@ -191,10 +200,12 @@ class Design:
     hierarchy: dict[str, Any]
     offset: dict[str, Any]
     failures: list[str]
+    nonlinear_failures: list[str] = field(default_factory=list)
 
     @property
     def passed(self) -> bool:
-        return not self.failures
+        """Both checks: the linear margins and the nonlinear verdict at every grid point."""
+        return not self.failures and not self.nonlinear_failures
 
 
 def _min_margin_score(m: Margins, specs: Specs, dt: float) -> float:
@@ -203,7 +214,14 @@ def _min_margin_score(m: Margins, specs: Specs, dt: float) -> float:
     return min(m.gm_db / specs.gm_db, m.pm_deg / specs.pm_deg, m.delay_margin_s / (specs.delay_margin_samples * dt))
 
 
-def design(scenario: Scenario, base: Gains, specs: Specs, choose: bool = True, progress: bool = False) -> Design:
+def design(
+    scenario: Scenario,
+    base: Gains,
+    specs: Specs,
+    choose: bool = True,
+    progress: bool = False,
+    nonlinear: bool = True,
+) -> Design:
     """Choose the gains (``choose``) or only check ``base``, over the specs' stiffness grid.
 
     Parameters
@@ -218,6 +236,8 @@ def design(scenario: Scenario, base: Gains, specs: Specs, choose: bool = True, p
         Choose the gains (else only check ``base``).
     progress
         Show a progress bar over the grid (tqdm, on a terminal).
+    nonlinear
+        Run the nonlinear verdict at every grid point with the chosen gains (:func:`nonlinear_check`).
     """
     dt_f = 1.0 / scenario.rates.manipulator
     dt_a = 1.0 / scenario.rates.attitude
@@ -303,7 +323,71 @@ def design(scenario: Scenario, base: Gains, specs: Specs, choose: bool = True, p
             f"hierarchy: force bandwidth {force_bw:.3g} rad/s > sensor rate/10 = {sensor_rad / 10:.3g} rad/s"
         )
     offset = _pd_offset(op, gains, inertia, dt_a, w_min_att)
-    return Design(gains, specs, points, paper, hierarchy, offset, failures)
+    nonlinear_failures = []
+    if nonlinear:
+        checks = nonlinear_check(scenario, gains, [(p.stiffness, p.restitution) for p in points], progress)
+        for pt, check in zip(points, checks, strict=True):
+            pt.nonlinear = check
+            if not check["passed"]:
+                nonlinear_failures.append(
+                    f"nonlinear verdict at k = {pt.stiffness:.3g} N/m, e = {pt.restitution:g}: "
+                    f"{', '.join(check['failed'])} (peak {check['peak_force']:.3g} N, settles "
+                    f"{check['settling_time']:.3g} s, slip {1e3 * check['slip']:.3g} mm)"
+                )
+    return Design(gains, specs, points, paper, hierarchy, offset, failures, nonlinear_failures)
+
+
+def nonlinear_check(
+    scenario: Scenario, gains: Gains, surfaces: list[tuple[float, float]], progress: bool = False
+) -> list[dict[str, Any]]:
+    """The verdict of the nonlinear closed loop (the compiled simulation) on each surface (stiffness, restitution).
+
+    Each run is ``scenario`` with only the surface's stiffness (and the
+    tangential stiffness in the same ratio) and restitution changed.  A run
+    that diverges fails, with its reason.
+
+    Parameters
+    ----------
+    scenario
+        The case.
+    gains
+        The gains to check.
+    surfaces
+        (N/m, restitution) per run.
+    progress
+        Show a progress bar (tqdm, on a terminal).
+    """
+    from spacemanip.simulation import simulate_batch
+
+    ratio = scenario.surface.tangential_stiffness / scenario.surface.stiffness
+    cases = [
+        replace(scenario, surface=replace(scenario.surface, stiffness=k, tangential_stiffness=ratio * k, restitution=e))
+        for k, e in surfaces
+    ]
+    out = []
+    for r in simulate_batch(cases, gains, errors="keep", progress=progress):
+        if isinstance(r, Exception):
+            out.append(
+                {
+                    "passed": False,
+                    "failed": [f"diverged: {r}"],
+                    "peak_force": math.nan,
+                    "settling_time": math.nan,
+                    "slip": math.nan,
+                }
+            )
+            continue
+        m = r.metrics
+        out.append(
+            {
+                "passed": bool(m["passed"]),
+                "failed": [k for k, ok in m["verdict"].items() if not ok],
+                "peak_force": float(m["peak_force"]),
+                "settling_time": float(m.get("settling_time", math.inf)),
+                "slip": float(max(m.get("slip_distance", math.inf), m.get("contact_point_travel", math.inf))),
+            }
+        )
+    return out
 
 
 def travel_left(op) -> tuple[float, float]:
@@ -403,6 +487,7 @@ def report_dict(d: Design) -> dict[str, Any]:
         "specs": {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.specs.__dict__.items()},
         "passed": d.passed,
         "failures": d.failures,
+        "nonlinear_failures": d.nonlinear_failures,
         "hierarchy": d.hierarchy,
         "pd_offset": d.offset,
         "paper_models": {k: mdict(m) for k, m in d.paper.items()},
@@ -413,6 +498,7 @@ def report_dict(d: Design) -> dict[str, Any]:
                 "force": {**mdict(p.force), "open_loop": system(p.force_loop)},
                 "attitude": {**mdict(p.attitude), "open_loop": system(p.attitude_loop)},
                 "travel_left": {"rotary_deg": math.degrees(p.travel_left[0]), "linear_m": p.travel_left[1]},
+                "nonlinear": None if p.nonlinear is None else {k: _jsonable(v) for k, v in p.nonlinear.items()},
             }
             for p in d.points
         ],
@@ -422,6 +508,10 @@ def report_dict(d: Design) -> dict[str, Any]:
 
 def _finite(x: float) -> float | None:
     return float(x) if np.isfinite(x) else None
+
+
+def _jsonable(v: Any) -> Any:
+    return _finite(v) if isinstance(v, float) else v
 
 
 def format_report(d: Design) -> str:
@@ -475,7 +565,25 @@ def format_report(d: Design) -> str:
         f"(remedy: {d.offset['remedy']}; a PID instead, Ki = {d.offset['pid_ki']:.3g}, "
         f"takes the phase margin from {d.offset['pd_pm_deg']:.1f}° to {d.offset['pid_pm_deg']:.1f}°)",
         "",
+    ]
+    if any(p.nonlinear is not None for p in d.points):
+        lines += [
+            "nonlinear verdict (the compiled closed loop, the paper's scenario on each grid surface, these gains):",
+            f"{'k [N/m]':>9} {'e':>4} | {'peak N':>7} {'settle s':>9} {'slip mm':>8} | verdict",
+        ]
+        for p in d.points:
+            c = p.nonlinear
+            verdict = "PASS" if c["passed"] else "FAIL: " + ", ".join(c["failed"])
+            lines.append(
+                f"{p.stiffness:>9.3g} {p.restitution:>4.2g} | {c['peak_force']:>7.3g} {c['settling_time']:>9.3g} "
+                f"{1e3 * c['slip']:>8.3g} | {verdict}"
+            )
+        n_pass = sum(p.nonlinear["passed"] for p in d.points)
+        lines.append(f"  {n_pass} of {len(d.points)} grid surfaces pass the nonlinear verdict")
+    lines += [
+        f"linear margins: {'PASS' if not d.failures else 'FAIL'}; "
+        f"nonlinear verdict: {'PASS' if not d.nonlinear_failures else 'FAIL'}",
         "verdict: " + ("PASS" if d.passed else "FAIL"),
     ]
-    lines += [f"  - {f}" for f in d.failures]
+    lines += [f"  - {f}" for f in d.failures + d.nonlinear_failures]
     return "\n".join(lines)

@@ -37,7 +37,15 @@ def test_default_gains_pass_the_check_and_the_report_lets_anyone_recompute(tmp_p
     # The operating points push with every joint well inside its travel: no stop is near the linearization.
     assert data["travel_notes"] == []
     assert all(p["travel_left"]["linear_m"] > 0.01 and p["travel_left"]["rotary_deg"] > 2 for p in data["grid"])
-    assert "the stops play no part in these loops" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "the stops play no part in these loops" in out
+    # The nonlinear verdict ran at each grid point, beside the margins, and passed there.
+    assert "linear margins: PASS; nonlinear verdict: PASS" in out
+    assert data["nonlinear_failures"] == []
+    for point in data["grid"]:
+        nl = point["nonlinear"]
+        assert nl["passed"] is True and nl["failed"] == []
+        assert nl["peak_force"] <= 1.3 * 3.0 and nl["settling_time"] <= 2.0 and nl["slip"] <= 1e-3
     for point in data["grid"]:
         for loop in ("force", "attitude"):
             entry = point[loop]
@@ -61,3 +69,12 @@ def test_the_report_says_when_an_operating_point_is_within_a_stops_margin():
     d = Design(load_gains(), Specs(), [near, far], {}, {}, {}, [])
     (note,) = travel_notes(d)
     assert note.startswith("k = 1e+06 N/m, e = 0.3: the linear joint is 0.004 m from its stop")
+
+
+def test_check_fails_when_the_nonlinear_verdict_fails_though_the_margins_hold(capsys):
+    """On rock the linear loops keep their margins, but the foot's flat landing shocks past 1.3 F_d: exit 1."""
+    args = ["tune", "--check", "--stiffness", "3e5:1e6", "--spec", "stiffness_points=2", "--restitution", "0.3"]
+    assert main(args) == 1
+    out = capsys.readouterr().out
+    assert "linear margins: PASS; nonlinear verdict: FAIL" in out
+    assert "nonlinear verdict at k = 1e+06 N/m, e = 0.3: no_shock" in out
