@@ -14,6 +14,8 @@
 4. ``make derive``'s time.
 5. ``import spacemanip``'s time, beside importing it with the derivation (as it was before).
 6. The campaign runner: runs per minute on local processes and on a Dask ``LocalCluster``, 1 and all cores.
+7. Operations per sample of every loop function (``generated/MANIFEST.json``'s instruction counts), so that a
+   change that costs speed shows in review.
 Then the targets of the speed issue.
 
 Times are medians of repeated runs where a run is short, single runs where it is long.
@@ -38,6 +40,7 @@ sys.path.insert(0, str(ROOT))
 from spacemanip import Robot, Scenario, simulate, simulate_batch  # noqa: E402
 from spacemanip.backend import manifest  # noqa: E402
 from spacemanip.control import paper_controller  # noqa: E402
+from spacemanip.simulation import check_run  # noqa: E402
 
 
 def median_time(fn: Callable[[], object], repeat: int, number: int) -> float:
@@ -237,6 +240,43 @@ def bench_campaign(args, rows_out: list[str]) -> dict[str, float]:
     return out
 
 
+def bench_operations(rows_out: list[str]) -> None:
+    """Each closed-loop function's operations per call and per 1 ms sample of the paper's case.
+
+    A sample of the compiled path is one ``closed_loop_period`` call (contact update, controller, first RK4
+    substep) and ``n_sub - 1`` more substeps, each ending in a contact update; a Python controller's sample is
+    a ``contact_update`` and ``n_sub`` substeps.  The bisection at a touchdown or lift-off is left out (rare).
+    """
+    s = Scenario.paper()
+    robot = Robot(s.params)
+    n_sub = check_run(s, s.duration, robot)
+    functions = manifest()["functions"]
+    suffix = "_aligned" if robot.aligned_geometry else ""
+    calls = {  # per sample: compiled path, Python-controller path
+        "closed_loop_period": (1, 0),
+        "closed_loop_substep": (n_sub - 1, n_sub),
+        "contact_update": (n_sub - 1, n_sub),
+        "paper_control": (0, 1),
+    }
+    rows_out.append(
+        f"7. operations per sample (generated/MANIFEST.json), the paper's case: {n_sub} RK4 substep(s) per 1 ms sample"
+    )
+    rows_out.append(f"{'function':<28} {'general':>9} {'aligned':>9} {'calls/sample':>13} {'ops/sample':>11}")
+    totals = [0, 0]
+    for name, per in calls.items():
+        ops = functions[name + suffix]["instructions"]
+        for i, n in enumerate(per):
+            totals[i] += n * ops
+        rows_out.append(
+            f"{name:<28} {functions[name]['instructions']:>9,} {functions[name + '_aligned']['instructions']:>9,} "
+            f"{per[0]:>6} / {per[1]:<6} {per[0] * ops:>11,}"
+        )
+    rows_out.append(
+        f"{'per sample (' + ('aligned' if suffix else 'general') + ')':<28} {'':>9} {'':>9} {'':>13} {totals[0]:>11,}"
+        f"   (per-sample path with PaperController: {totals[1]:,})"
+    )
+
+
 def bench_derive(rows_out: list[str]) -> float:
     """``make derive``'s work (``python -m derive``) into a scratch folder, timed as a whole process."""
     with tempfile.TemporaryDirectory() as scratch:
@@ -301,6 +341,8 @@ def main(argv: list[str] | None = None) -> int:
     bench_import(args, lines)
     lines.append("")
     campaign = bench_campaign(args, lines)
+    lines.append("")
+    bench_operations(lines)
     lines.append("")
     lines.append("targets (issue: speed):")
     lines.append(

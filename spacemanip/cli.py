@@ -176,7 +176,7 @@ def _campaign(args: argparse.Namespace) -> int:
             print(f"wrote {args.out}")
         return 0 if result.metrics.get("passed") else 1
     try:
-        report = write_report(args.results)
+        report = write_report(args.results, against=args.against)
     except FileNotFoundError as exc:
         print(f"spacemanip campaign report: {exc}", file=sys.stderr)
         return 2
@@ -236,6 +236,7 @@ def main(argv: list[str] | None = None) -> int:
     again.add_argument("--out", help="folder for its time series, record and plots")
     rep = actions.add_parser("report", help="write report.md and its plots into RESULTS/report")
     rep.add_argument("results", help="the campaign's results folder")
+    rep.add_argument("--against", help="a baseline campaign's results folder, put side by side with this one")
     args = ap.parse_args(argv)
     try:
         if args.command == "campaign":

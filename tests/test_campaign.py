@@ -14,7 +14,7 @@ import pandas as pd
 import pytest
 
 from spacemanip.campaign import load_campaign, rerun, run_campaign, write_report
-from spacemanip.campaign.report import wilson_interval
+from spacemanip.campaign.report import compare, wilson_interval
 from spacemanip.cli import main
 
 SMALL = """
@@ -208,3 +208,25 @@ def test_ctrl_c_stops_a_campaign_and_leaves_it_resumable(tmp_path):
     assert 0 < len(done) < 400
     rows = Store(out, load_campaign(path)).runs()
     assert len(rows) == len(done) and np.array_equal(np.sort(rows["run"]), np.sort(list(done)))
+
+
+def test_report_puts_a_baseline_side_by_side_and_names_the_runs_that_changed(small, serial, tmp_path, capsys):
+    """The same dispersions on a slippery steep base: the paired runs that broke are named, the rates side by side."""
+    text = small.read_text().replace("[dispersions]", '[base]\n"surface.friction" = 0.05\n\n[dispersions]')
+    changed = tmp_path / "slippery.toml"
+    changed.write_text(text)
+    run_campaign(load_campaign(changed), tmp_path / "slippery", workers=1, progress=False)
+    assert main(["campaign", "report", str(tmp_path / "slippery"), "--against", str(serial)]) == 0
+    report = (tmp_path / "slippery" / "report" / "report.md").read_text()
+    a, b = pd.read_parquet(serial / "runs.parquet"), pd.read_parquet(tmp_path / "slippery" / "runs.parquet")
+    broke = sorted(set(a.loc[a["passed"], "run"]) - set(b.loc[b["passed"], "run"]))
+    fixed = sorted(set(b.loc[b["passed"], "run"]) - set(a.loc[a["passed"], "run"]))
+    assert broke, "the slippery base should break runs that passed"
+    assert f"Both drew the same inputs for 12 runs (same seed and dispersions): {len(fixed)} failed" in report
+    assert f"- broken: {', '.join(map(str, broke))}" in report
+    failed = [int((df["verdict.no_slip"] == False).sum()) for df in (a, b)]  # noqa: E712 (None: not judged)
+    assert f"| failed no_slip | {failed[0]} | {failed[1]} |" in report
+    # Another seed draws other inputs: the two are compared as populations only.
+    other = tmp_path / "other-seed"
+    run_campaign(load_campaign(small, runs=4, seed=8), other, workers=1, progress=False)
+    assert "compared as populations only" in "\n".join(compare(serial, other))

@@ -7,6 +7,10 @@ per verdict entry, the worst runs per metric (their ids ready for
 each dispersed input (Sobol indices by SALib for a Sobol design, Spearman
 rank correlations otherwise), pass/fail over the two most influential
 inputs, histograms of the metrics and the stiffness × restitution map.
+``write_report(results, against=BASELINE)`` adds the two campaigns side by
+side (pass rates with their intervals, failures per entry, the worst peak
+force, slip and settling) and, when both drew the same inputs, the runs that
+changed from pass to fail and back.
 """
 
 from __future__ import annotations
@@ -18,7 +22,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-__all__ = ["METRICS", "sensitivity", "wilson_interval", "write_report"]
+__all__ = ["METRICS", "compare", "sensitivity", "wilson_interval", "write_report"]
 
 #: The metrics a report looks at, each with its unit and the direction that is worse.
 METRICS = {
@@ -76,13 +80,15 @@ def sensitivity(df: pd.DataFrame, targets: list[str]) -> pd.DataFrame:
     return out
 
 
-def write_report(results: str | Path) -> Path:
+def write_report(results: str | Path, against: str | Path | None = None) -> Path:
     """Write ``report.md`` and its plots into ``results/report``; return the Markdown file.
 
     Parameters
     ----------
     results
         A campaign's results folder (after ``spacemanip campaign run``).
+    against
+        Another campaign's results folder (a baseline) to put side by side (:func:`compare`).
     """
     import matplotlib
 
@@ -111,6 +117,8 @@ def write_report(results: str | Path) -> Path:
     for v in verdicts:
         failed = int((df[v] == False).sum())  # noqa: E712 (a missing entry, NaN, is not a failure of it)
         lines.append(f"| {v.removeprefix('verdict.')} | {failed} | {100 * failed / max(n, 1):.1f} % |")
+    if against is not None:
+        lines += ["", *compare(against, folder)]
     errors = df[df["failure"].str.contains(":", regex=False)]
     lines += ["", f"Runs that raised (recorded, the campaign went on): {len(errors)}.", ""]
     lines += ["## Worst runs per metric (rerun with `spacemanip campaign rerun RESULTS --run ID`)", ""]
@@ -153,6 +161,72 @@ def write_report(results: str | Path) -> Path:
     report = out / "report.md"
     report.write_text("\n".join(lines) + "\n", encoding="utf-8")
     return report
+
+
+def compare(baseline: str | Path, results: str | Path) -> list[str]:
+    """Markdown lines: two campaigns side by side, and the runs that changed when both drew the same inputs.
+
+    Parameters
+    ----------
+    baseline, results
+        Two campaigns' results folders: the baseline first.
+    """
+    folders = (Path(baseline), Path(results))
+    frames = [pd.read_parquet(f / "runs.parquet") for f in folders]
+    names = [f.name for f in folders]
+
+    def worst(df: pd.DataFrame, column: str) -> str:
+        if column not in df:
+            return "—"
+        values = df[column].astype(float)
+        values = values[np.isfinite(values)]
+        return f"{values.max():.4g} (run {int(df.loc[values.idxmax(), 'run'])})" if len(values) else "—"
+
+    for df in frames:
+        df["slip"] = np.fmax(df.get("slip_distance", np.nan), df.get("contact_point_travel", np.nan))
+    lines = [
+        f"## Side by side: {names[0]} (baseline) and {names[1]}",
+        "",
+        f"| | {names[0]} | {names[1]} |",
+        "|---|---|---|",
+    ]
+    row = []
+    for df in frames:
+        n, passed = len(df), int(df["passed"].sum())
+        lo, hi = wilson_interval(passed, n)
+        row.append(f"{100 * passed / max(n, 1):.2f} % of {n} [{100 * lo:.2f}, {100 * hi:.2f}] %")
+    lines.append(f"| pass rate [95 % Wilson] | {row[0]} | {row[1]} |")
+    for column, label in (
+        ("peak_force", "worst peak force, N"),
+        ("slip", "worst slip, m"),
+        ("settling_time", "worst settling, s"),
+    ):
+        lines.append(f"| {label} | {worst(frames[0], column)} | {worst(frames[1], column)} |")
+    verdicts = sorted({c for df in frames for c in df.columns if c.startswith("verdict.")})
+    for v in verdicts:
+        cells = [f"{int((df[v] == False).sum())}" if v in df else "—" for df in frames]  # noqa: E712
+        lines.append(f"| failed {v.removeprefix('verdict.')} | {cells[0]} | {cells[1]} |")
+    inputs = [c for c in frames[0].columns if c.startswith("in.")]
+    both = frames[0].merge(frames[1], on="run", suffixes=("_a", "_b"))
+    same = (
+        bool(len(both))
+        and set(inputs) == {c for c in frames[1].columns if c.startswith("in.")}
+        and all(np.array_equal(both[f"{c}_a"].to_numpy(), both[f"{c}_b"].to_numpy()) for c in inputs)
+    )
+    lines.append("")
+    if same:
+        fixed = both.loc[~both["passed_a"] & both["passed_b"], "run"].astype(int).tolist()
+        broke = both.loc[both["passed_a"] & ~both["passed_b"], "run"].astype(int).tolist()
+        lines += [
+            f"Both drew the same inputs for {len(both)} runs (same seed and dispersions): "
+            f"{len(fixed)} failed in the baseline and pass here, {len(broke)} passed there and fail here.",
+            "",
+            f"- fixed: {', '.join(map(str, fixed[:20]))}{' …' if len(fixed) > 20 else ''}",
+            f"- broken: {', '.join(map(str, broke[:20]))}{' …' if len(broke) > 20 else ''}",
+        ]
+    else:
+        lines.append("The two drew different inputs (seed, size or dispersions differ): compared as populations only.")
+    return [*lines, ""]
 
 
 def _pass_fail(df: pd.DataFrame, columns, labels, title: str, path: Path) -> None:
