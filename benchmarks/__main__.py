@@ -275,6 +275,12 @@ def bench_operations(rows_out: list[str]) -> None:
         f"{'per sample (' + ('aligned' if suffix else 'general') + ')':<28} {'':>9} {'':>9} {'':>13} {totals[0]:>11,}"
         f"   (per-sample path with PaperController: {totals[1]:,})"
     )
+    name = "closed_loop_derivative"
+    rows_out.append(
+        f"{name:<28} {functions[name]['instructions']:>9,} {functions[name + '_aligned']['instructions']:>9,} "
+        f"{'4 / substep':>13} {'(inside)':>11}   an RK4 stage, foot touching; clear of the surface it skips the "
+        "contact"
+    )
 
 
 def bench_derive(rows_out: list[str]) -> float:

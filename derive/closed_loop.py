@@ -11,6 +11,12 @@ The contact is computed in the surface's frame (normal, fall line, lateral):
 a rim point is ``(gap, x1, x2)``, its anchor ``(a1, a2)``, and the foot's
 wrench is summed there, which costs about half of doing it in 3D per point.
 
+The loop's functions are SX inside and MX outside: an RK4 substep is four
+calls of one ``closed_loop_derivative`` (whose contact part runs only when
+the foot can touch), and a control period is one SX head (update,
+controller, saturation) and that substep.  Calls keep a sample's code small
+enough for the instruction cache; inlined, the four stages ran 1.3× slower.
+
 Every law is written for SX, branch-free (``if_else``), so that the same
 expression is the simulation's, the Python controller's (``paper_control``,
 evaluated by :class:`spacemanip.control.PaperController`) and the
@@ -40,6 +46,7 @@ from derive.to_casadi import named_function, unpack
 
 TOUCHING, SLIPPING, SLID = (offsets(FRIC_LAYOUT)[k] for k in ("touching", "slipping", "slid"))
 RETRACT_STROKE = 0.03  # m the linear joint pulls back after the release
+CLEAR_MARGIN = 1e-9  # m of clearance under which the contact's forces are computed (zero or not)
 
 
 def _norm(v: ca.SX) -> ca.SX:
@@ -309,53 +316,102 @@ def _closed_loop_functions(fns: dict[str, ca.Function], geometry: Callable, suff
     surface = ca.SX.sym("surface", size(SURFACE_LAYOUT))
     control = ca.SX.sym("control", size(CONTROL_LAYOUT))
     cstate = ca.SX.sym("cstate", size(CSTATE_LAYOUT))
-    h = ca.SX.sym("h")
     t = ca.SX.sym("t")
     s = unpack(SURFACE_LAYOUT, surface)
-
-    def substep(x0: ca.SX, fric_: ca.SX, u_: ca.SX) -> ca.SX:
-        def derivative(xs: ca.SX) -> ca.SX:
-            q, z = xs[:10], xs[10:19]
-            wrench = contact_wrench(q, z, fric_, p, s, ee_pose, ee_jacobian)
-            return ca.vertcat(fns["qdot"](q, z), fns["forward_dynamics"](q, z, u_, wrench, p), wrench[:3])
-
-        return rk4(derivative, x0, h)
-
-    # The contact update at x: the stick/slip state, the wrench and the sensor's reading of it.
-    pts, _, _, pos, R3 = rim_state(x[:10], x[10:19], p, s, ee_pose, ee_jacobian)
-    fric_next = friction_update(pts, fric, s)
-    wrench = contact_wrench(x[:10], x[10:19], fric_next, p, s, ee_pose, ee_jacobian)
-    sensed = ca.vertcat(R3.T @ wrench[:3], R3.T @ wrench[3:])
-    update = [("fric_next", fric_next), ("wrench", wrench), ("reading", sensed), ("min_gap", min_gap(pts))]
-    update.append(("foot", ca.vertcat(pos, R3[:, 2])))  # recorded: the contact point and the sole's normal
-    update.append(("stop_depth", fns["end_stops"](x[:10], x[10:19], p)[3]))  # each joint's depth past its travel
-
-    # A control period: the update, the controller on the averaged reading, the actuators' saturation and
-    # the first substep.  One call shares the kinematics and contact forces at x among the three.
-    sensor_sum, scale = ca.SX.sym("sensor_sum", 6), ca.SX.sym("scale")
-    cs_next, u_raw = paper_control(
-        cstate, t, x[:10], x[10:19], (sensor_sum + sensed) * scale, control, p, ee_pose, ee_jacobian, rotation
-    )
-    g = unpack(CONTROL_LAYOUT, control)
-    limits = ca.vertcat(g["base_torque_limit"] * ca.DM.ones(3), g["limits"])
-    u_sat = ca.fmin(ca.fmax(u_raw, -limits), limits)
 
     def F(name, ins, outs):
         return named_function(name + suffix, ins, outs)
 
     Ix, Ifr, Ip, Is = ("x", x), ("fric", fric), ("p", p_in), ("surface", surface)
-    Ich = [("control", control), ("h", h)]
+    q, z = x[:10], x[10:19]
+    wrench = contact_wrench(q, z, fric, p, s, ee_pose, ee_jacobian)
+    contact = F("contact_forces", [Ix, Ifr, Ip, Is], [("wrench_Q", ca.vertcat(wrench, ee_jacobian(q, p).T @ wrench))])
+    clearance = ca.dot(s["normal"], ee_pose(q, p)[0]) - s["offset"] - s["radius"]
+    clearance = F("foot_clearance", [Ix, Ip, Is], [("clearance", clearance)])
+    wrench_q = ca.SX.sym("wrench_Q", 15)
+    zdot = fns["generalized_forward_dynamics"](q, z, u, wrench_q[6:], p)
+    dynamics = F(
+        "free_derivative",
+        [Ix, ("u", u), ("wrench_Q", wrench_q), Ip],
+        [("xdot", ca.vertcat(fns["qdot"](q, z), zdot, wrench_q[:3]))],
+    )
+    derivative = _derivative(clearance, contact, dynamics, suffix)
+    substep = _substep(derivative, suffix)
+
+    # The contact update at x: the stick/slip state, the wrench and the sensor's reading of it.
+    pts, _, _, pos, R3 = rim_state(q, z, p, s, ee_pose, ee_jacobian)
+    fric_next = friction_update(pts, fric, s)
+    wrench = contact_wrench(q, z, fric_next, p, s, ee_pose, ee_jacobian)
+    sensed = ca.vertcat(R3.T @ wrench[:3], R3.T @ wrench[3:])
+    update = [("fric_next", fric_next), ("wrench", wrench), ("reading", sensed), ("min_gap", min_gap(pts))]
+    update.append(("foot", ca.vertcat(pos, R3[:, 2])))  # recorded: the contact point and the sole's normal
+    update.append(("stop_depth", fns["end_stops"](q, z, p)[3]))  # each joint's depth past its travel
+
+    # A control period: the update, the controller on the averaged reading, the actuators' saturation (one
+    # function: they share the kinematics and contact forces at x), then the first substep.
+    sensor_sum, scale = ca.SX.sym("sensor_sum", 6), ca.SX.sym("scale")
+    cs_next, u_raw = paper_control(
+        cstate, t, q, z, (sensor_sum + sensed) * scale, control, p, ee_pose, ee_jacobian, rotation
+    )
+    g = unpack(CONTROL_LAYOUT, control)
+    limits = ca.vertcat(g["base_torque_limit"] * ca.DM.ones(3), g["limits"])
+    u_sat = ca.fmin(ca.fmax(u_raw, -limits), limits)
+    period_ins = [Ix, Ifr, ("cstate", cstate), ("sensor_sum", sensor_sum), ("scale", scale), ("t", t), Ip, Is]
+    period_ins += [("control", control)]
+    period_outs = [*update, ("cstate_next", cs_next), ("u_raw", u_raw)]
+    head = F("closed_loop_period_head", period_ins, [*period_outs, ("u", u_sat)])
+
     # The controller alone, for a Python-side caller and the linearization (which opens loops by ``loop``).
     q_in, z_in, reading, loop = ca.SX.sym("q", 10), ca.SX.sym("z", 9), ca.SX.sym("reading", 6), ca.SX.sym("loop", 4)
     cs_alone, u_alone = paper_control(cstate, t, q_in, z_in, reading, control, p, ee_pose, ee_jacobian, rotation, loop)
     controller = [("cstate", cstate), ("t", t), ("q", q_in), ("z", z_in), ("reading", reading), ("control", control)]
     return [
         F("paper_control", [*controller, Ip, ("loop", loop)], [("cstate_next", cs_alone), ("u_raw", u_alone)]),
-        F("closed_loop_substep", [Ix, Ifr, ("u", u), Ip, Is, ("h", h)], [("x_next", substep(x, fric, u))]),
+        derivative,
+        substep,
         F("contact_update", [Ix, Ifr, Ip, Is], update),
-        F(
-            "closed_loop_period",
-            [Ix, Ifr, ("cstate", cstate), ("sensor_sum", sensor_sum), ("scale", scale), ("t", t), Ip, Is, *Ich],
-            [*update, ("cstate_next", cs_next), ("u_raw", u_raw), ("x_next", substep(x, fric_next, u_sat))],
-        ),
+        _period(head, substep, [n for n, _ in period_ins], [n for n, _ in period_outs], suffix),
     ]
+
+
+def _derivative(clearance: ca.Function, contact: ca.Function, dynamics: ca.Function, suffix: str) -> ca.Function:
+    """``closed_loop_derivative``: the state's rate, the contact's forces evaluated only when the foot can touch.
+
+    Every rim point lies within the sole's radius of its centre, so a centre
+    higher than the radius (plus :data:`CLEAR_MARGIN`, far above the rotation's round-off) over the
+    surface means no point touches: the surface's wrench is exactly zero and
+    its computation (half of a stage's operations) is skipped.
+    """
+    x, fric, u = ca.MX.sym("x", NX), ca.MX.sym("fric", NFRIC), ca.MX.sym("u", 5)
+    p, surface = ca.MX.sym("p", contact.size1_in(2)), ca.MX.sym("surface", contact.size1_in(3))
+    clear = clearance(x, p, surface) > CLEAR_MARGIN
+    wrench_q = ca.if_else(clear, ca.MX.zeros(15), contact(x, fric, p, surface), True)
+    xdot = dynamics(x, u, wrench_q, p)
+    names = ["x", "fric", "u", "p", "surface"]
+    return ca.Function("closed_loop_derivative" + suffix, [x, fric, u, p, surface], [xdot], names, ["xdot"])
+
+
+def _substep(derivative: ca.Function, suffix: str) -> ca.Function:
+    """``closed_loop_substep``: RK4 over four calls of one generated derivative.
+
+    Calls, not the four stages inlined: the generated code of one stage is a
+    quarter of the size, and the loop runs out of the instruction cache when
+    a sample's code does not fit in it (measured: 1.3× faster per substep).
+    """
+    x, fric, u = ca.MX.sym("x", NX), ca.MX.sym("fric", NFRIC), ca.MX.sym("u", 5)
+    p, surface = ca.MX.sym("p", derivative.size1_in(3)), ca.MX.sym("surface", derivative.size1_in(4))
+    h = ca.MX.sym("h")
+    x_next = rk4(lambda xs: derivative(xs, fric, u, p, surface), x, h)
+    names = ["x", "fric", "u", "p", "surface", "h"]
+    return ca.Function("closed_loop_substep" + suffix, [x, fric, u, p, surface, h], [x_next], names, ["x_next"])
+
+
+def _period(head: ca.Function, substep: ca.Function, ins: list[str], outs: list[str], suffix: str) -> ca.Function:
+    """``closed_loop_period``: the head (update, controller, saturation) and the first substep, one call."""
+    args = [ca.MX.sym(n, head.sparsity_in(i)) for i, n in enumerate(ins)]
+    h = ca.MX.sym("h")
+    a = dict(zip(ins, args))
+    *results, u_sat = head(*args)
+    fric_next = results[0]
+    x_next = substep(a["x"], fric_next, u_sat, a["p"], a["surface"], h)
+    return ca.Function("closed_loop_period" + suffix, [*args, h], [*results, x_next], [*ins, "h"], [*outs, "x_next"])

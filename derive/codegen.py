@@ -28,6 +28,35 @@ DERIVE_DIR = Path(__file__).resolve().parent
 LIBRARY = "spacemanip_model"
 
 
+def factor_attitude(M, h, Jee, R0, total_mass, q, z) -> tuple[ca.SX, ca.SX, ca.SX]:
+    """``M``, ``h`` and ``Jee`` with the base's attitude factored out: the same values, about 40 % fewer operations.
+
+    The base's attitude ``R0`` only turns its translational velocity ``ṙ``
+    (inertial) into the base frame, where every body's velocity is built
+    (frame invariance).  So with ``M°, h°, J°`` evaluated at a level base
+    (quaternion (1, 0, 0, 0), and ``ṙ`` = 0, on which ``h`` does not depend):
+    ``M = [[m I, R0 M°_rx], [·ᵀ, M°_xx]]``, ``h = [R0 h°_r; h°_x]`` and
+    ``Jee = [[I, R0 J°_vx], [0, R0 J°_ωx]]`` (``x``: the other six
+    velocities), with ``m`` the total mass.  Left to the expressions, ``Σ mᵢ
+    Rᵢ Rᵢᵀ`` alone costs 278 operations to come out as ``m I``.  Only the
+    upper triangle of ``M`` is computed; the lower one mirrors it.
+    """
+    level = ca.vertcat(q[0:3], ca.DM([1.0, 0.0, 0.0, 0.0]), q[7:])
+    M_lvl, J_lvl = (ca.substitute(e, q, level) for e in (M, Jee))
+    h_lvl = ca.substitute(h, ca.vertcat(q, z), ca.vertcat(level, ca.DM.zeros(3), z[3:]))
+    M_rx = R0 @ M_lvl[0:3, 3:]
+    M_out = ca.SX.zeros(9, 9)
+    for i in range(9):
+        for j in range(i, 9):
+            if j >= 3:
+                M_out[i, j] = M_out[j, i] = M_rx[i, j - 3] if i < 3 else M_lvl[i, j]
+            elif i == j:
+                M_out[i, i] = total_mass
+    h_out = ca.vertcat(R0 @ h_lvl[0:3], h_lvl[3:])
+    J_out = ca.blockcat([[ca.SX.eye(3), R0 @ J_lvl[0:3, 3:]], [ca.SX(3, 3), R0 @ J_lvl[3:6, 3:]]])
+    return M_out, h_out, J_out
+
+
 def cholesky_solve(M: ca.SX, B: ca.SX) -> ca.SX:
     """Solve ``M X = B`` for symmetric positive definite ``M`` (never ``M⁻¹`` symbolically)."""
     R = ca.chol(M)  # upper triangular, M = Rᵀ R
@@ -76,13 +105,6 @@ def build_functions(m: Model, d: Dynamics) -> list[ca.Function]:
     leaves.update(zip(s.p, ca.vertsplit(p)))
     sx = SympyToSX(leaves)
 
-    M_full = sx(m.mass_matrix)
-    # Mirror the upper triangle: the lower one is the same sums in other orders, computed twice.
-    M = ca.SX(9, 9)
-    for i in range(9):
-        for j in range(i, 9):
-            M[i, j] = M_full[i, j]
-            M[j, i] = M_full[i, j]
     qd = sx(m.qdot)
 
     def rate_of(e: ca.SX) -> ca.SX:
@@ -91,7 +113,9 @@ def build_functions(m: Model, d: Dynamics) -> list[ca.Function]:
     V = {i: sx(v) for i, v in m.body_velocity.items()}
     W = {i: sx(w) for i, w in m.body_rate.items()}
     h = bias(V, W, {i: sx(x) for i, x in d.mass.items()}, {i: sx(x) for i, x in d.inertia.items()}, z, rate_of)
-    Jee = sx(m.ee_jacobian)
+    R0 = sx(m.body_rotation[0])
+    total_mass = sum(sx(x) for x in d.mass.values())
+    M, h, Jee = factor_attitude(sx(m.mass_matrix), h, sx(m.ee_jacobian), R0, total_mass, q, z)
     Jdz = rate_of(Jee @ z)
     Q_stops, U_stops, stop_power, stop_depth = end_stops(q, z, unpack(PARAMETER_LAYOUT, p))
     Q = sx(d.generalized_force) + Q_stops
@@ -99,7 +123,11 @@ def build_functions(m: Model, d: Dynamics) -> list[ca.Function]:
     U_spring = sx(d.spring_energy) + U_stops
     rot3 = sx(m.body_rotation[3])
 
-    zdot = cholesky_solve(M, Q - h + Jee.T @ f_ee)
+    def accelerations(Q_ext: ca.SX) -> ca.SX:
+        return cholesky_solve(M, Q - h + Q_ext)
+
+    Q_ext = ca.SX.sym("Q_ext", 9)
+    zdot = accelerations(Jee.T @ f_ee)
 
     # Constrained dynamics: M ż = Q − h + Jeeᵀ λ, Jee ż + J̇ee z = a_ref.
     Y = cholesky_solve(M, ca.horzcat(Jee.T, Q - h))
@@ -127,6 +155,8 @@ def build_functions(m: Model, d: Dynamics) -> list[ca.Function]:
         F("generalized_momentum", [Iq, Iz, Ip], [("L", M @ z)]),
         F("generalized_force", [Iq, Iz, Iu, ("f_ee", f_ee), Ip], [("Q", Q + Jee.T @ f_ee)]),
         F("forward_dynamics", [Iq, Iz, Iu, ("f_ee", f_ee), Ip], [("zdot", zdot)]),
+        # The same with the external force already generalized (Jeeᵀ f_ee, by whoever had Jee at hand).
+        F("generalized_forward_dynamics", [Iq, Iz, Iu, ("Q_ext", Q_ext), Ip], [("zdot", accelerations(Q_ext))]),
         F("constrained_dynamics", [Iq, Iz, Iu, ("a_ref", a_ref), Ip], [("zdot", zdot_c), ("lam", lam_frame3)]),
         F("qdot", [Iq, Iz], [("qdot", qd)]),
         F("system_momentum", [Iq, Iz, Ip], [("P", sx(d.linear_momentum)), ("H", sx(d.angular_momentum))]),
@@ -140,7 +170,7 @@ def build_functions(m: Model, d: Dynamics) -> list[ca.Function]:
         F("ee_pose", [Iq, Ip], [("position", sx(m.contact_position)), ("rotation", rot3)]),
         F("ee_jacobian", [Iq, Ip], [("J", Jee)]),
         F("ee_bias_acceleration", [Iq, Iz, Ip], [("Jdot_z", Jdz)]),
-        F("base_rotation", [Iq, Ip], [("A", sx(m.body_rotation[0]))]),  # A_{-1,0}: base-frame to inertial
+        F("base_rotation", [Iq, Ip], [("A", R0)]),  # A_{-1,0}: base-frame to inertial
         F("attitude_error", [("quat", quat)], [("theta", attitude_error(quat))]),
         F("force_loop_reduction", [Iq, Iz, ("zdot", zd), Ip], [("K44", K44), ("h1", h1), ("J", J_rot)]),
         F("attitude_loop_reduction", [Iq, Iz, ("zdot", zd), Ip], [("K33", K33), ("h2", h2), ("push_map", push_map)]),
@@ -158,14 +188,15 @@ def batch_wrapper(f: ca.Function) -> str:
     """C source of ``<name>_batch``: one call evaluates ``f`` at ``n`` states.
 
     Argument and result ``k`` of state ``j`` start at ``arg[k] + j*arg_stride[k]``;
-    a stride of 0 shares an input (the parameters) across the batch.
+    a stride of 0 shares an input (the parameters) across the batch.  ``a`` and ``r`` are
+    ``sz_arg``/``sz_res`` long: an MX function's nested calls use the room past its own arguments.
     """
     name = f.name()
     return f"""
 CASADI_SYMBOL_EXPORT int {name}_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride,
     casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w) {{
-  const casadi_real* a[{f.n_in()}];
-  casadi_real* r[{f.n_out()}];
+  const casadi_real* a[{f.sz_arg()}];
+  casadi_real* r[{f.sz_res()}];
   casadi_int j, k;
   for (j = 0; j < n; ++j) {{
     for (k = 0; k < {f.n_in()}; ++k) a[k] = arg[k] + j * arg_stride[k];
@@ -175,6 +206,11 @@ CASADI_SYMBOL_EXPORT int {name}_batch(casadi_int n, const casadi_real** arg, con
   return 0;
 }}
 """
+
+
+def operations(f: ca.Function) -> int:
+    """Scalar operations per call: an MX function's calls of generated functions counted at their size."""
+    return int((f.expand() if f.is_a("MXFunction") else f).n_instructions())
 
 
 def derive_sha256() -> str:
@@ -228,7 +264,9 @@ def write_generated(out_dir: Path) -> dict:
             )
     for f in functions:
         (tmp / f"{f.name()}.casadi").write_text(f.serialize(), encoding="utf-8")
-    (tmp / "closed_loop_layout.h").write_text(layouts.c_header(), encoding="utf-8")
+    loop = [f for f in functions if f.name().startswith(("closed_loop_", "contact_update"))]
+    header = layouts.c_header(max(f.sz_arg() for f in loop), max(f.sz_res() for f in loop))
+    (tmp / "closed_loop_layout.h").write_text(header, encoding="utf-8")
 
     files = sorted(p.name for p in tmp.iterdir())
     manifest = {
@@ -246,7 +284,7 @@ def write_generated(out_dir: Path) -> dict:
             f.name(): {
                 "inputs": [[n, list(sh)] for n, sh in signature(f).inputs],
                 "outputs": [[n, list(sh)] for n, sh in signature(f).outputs],
-                "instructions": int(f.n_instructions()),
+                "instructions": operations(f),
             }
             for f in functions
         },

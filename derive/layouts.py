@@ -188,8 +188,12 @@ def manifest_entry() -> dict:
     }
 
 
-def c_header() -> str:
-    """``closed_loop_layout.h``: the driver's constants, codes and struct."""
+def c_header(sz_arg: int, sz_res: int) -> str:
+    """``closed_loop_layout.h``: the driver's constants, codes and struct.
+
+    ``sz_arg``, ``sz_res``: the most argument and result pointers a loop function takes, its nested calls'
+    included (CasADi's ``sz_arg``/``sz_res``): the driver's ``arg``/``res`` arrays are that long.
+    """
     fric = offsets(FRIC_LAYOUT)
     cstate = offsets(CSTATE_LAYOUT)
     lines = [
@@ -209,6 +213,8 @@ def c_header() -> str:
         f"#define CS_EXHAUSTED {cstate['exhausted']}",
         f"#define NSTOPS {len(JOINT_STOPS)}",
         f"#define BISECTIONS {BISECTIONS}",
+        f"#define SZ_ARG {sz_arg}",
+        f"#define SZ_RES {sz_res}",
         *(f"#define {name.upper()} {value!r}" for name, value in LIMITS),
         "",
         "enum { " + ", ".join(f"SM_{name} = {code}" for name, code, _ in STATUS) + " };",

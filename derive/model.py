@@ -30,13 +30,20 @@ def tilde(x: sp.Matrix) -> sp.Matrix:
 
 
 def quaternion_to_rotation(quat: sp.Matrix) -> sp.Matrix:
-    """Rotation from base-frame to inertial components for a unit quaternion (w, x, y, z)."""
+    """Rotation from base-frame to inertial components of the quaternion (w, x, y, z), unit or not.
+
+    It is the rotation of ``q/|q|``: orthonormal off the unit sphere too, where an
+    integrator's stages leave the quaternion, so that the kinetic energy, the
+    momenta and the attitude-factored mass matrix (``m I`` for the base's
+    translation) describe one and the same rigid motion at every state.
+    """
     w, x, y, z = quat
+    s = 2 / (w**2 + x**2 + y**2 + z**2)
     return sp.Matrix(
         [
-            [1 - 2 * (y**2 + z**2), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x**2 + z**2), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x**2 + y**2)],
+            [1 - s * (y**2 + z**2), s * (x * y - w * z), s * (x * z + w * y)],
+            [s * (x * y + w * z), 1 - s * (x**2 + z**2), s * (y * z - w * x)],
+            [s * (x * z - w * y), s * (y * z + w * x), 1 - s * (x**2 + y**2)],
         ]
     )
 

@@ -14,6 +14,8 @@
 #define CS_EXHAUSTED 11
 #define NSTOPS 3
 #define BISECTIONS 24
+#define SZ_ARG 34
+#define SZ_RES 18
 #define DIVERGED_SPEED 1000.0
 #define TOO_DEEP 0.05
 

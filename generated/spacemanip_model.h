@@ -107,6 +107,24 @@ int forward_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_i
 #define forward_dynamics_SZ_RES 1
 #define forward_dynamics_SZ_IW 0
 #define forward_dynamics_SZ_W 0
+int generalized_forward_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int generalized_forward_dynamics_checkout(void);
+void generalized_forward_dynamics_release(int mem);
+void generalized_forward_dynamics_incref(void);
+void generalized_forward_dynamics_decref(void);
+casadi_int generalized_forward_dynamics_n_in(void);
+casadi_int generalized_forward_dynamics_n_out(void);
+casadi_real generalized_forward_dynamics_default_in(casadi_int i);
+const char* generalized_forward_dynamics_name_in(casadi_int i);
+const char* generalized_forward_dynamics_name_out(casadi_int i);
+const casadi_int* generalized_forward_dynamics_sparsity_in(casadi_int i);
+const casadi_int* generalized_forward_dynamics_sparsity_out(casadi_int i);
+int generalized_forward_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int generalized_forward_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define generalized_forward_dynamics_SZ_ARG 5
+#define generalized_forward_dynamics_SZ_RES 1
+#define generalized_forward_dynamics_SZ_IW 0
+#define generalized_forward_dynamics_SZ_W 0
 int constrained_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int constrained_dynamics_checkout(void);
 void constrained_dynamics_release(int mem);
@@ -359,6 +377,24 @@ int paper_control_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int 
 #define paper_control_SZ_RES 2
 #define paper_control_SZ_IW 0
 #define paper_control_SZ_W 0
+int closed_loop_derivative(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int closed_loop_derivative_checkout(void);
+void closed_loop_derivative_release(int mem);
+void closed_loop_derivative_incref(void);
+void closed_loop_derivative_decref(void);
+casadi_int closed_loop_derivative_n_in(void);
+casadi_int closed_loop_derivative_n_out(void);
+casadi_real closed_loop_derivative_default_in(casadi_int i);
+const char* closed_loop_derivative_name_in(casadi_int i);
+const char* closed_loop_derivative_name_out(casadi_int i);
+const casadi_int* closed_loop_derivative_sparsity_in(casadi_int i);
+const casadi_int* closed_loop_derivative_sparsity_out(casadi_int i);
+int closed_loop_derivative_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int closed_loop_derivative_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define closed_loop_derivative_SZ_ARG 18
+#define closed_loop_derivative_SZ_RES 4
+#define closed_loop_derivative_SZ_IW 0
+#define closed_loop_derivative_SZ_W 303
 int closed_loop_substep(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int closed_loop_substep_checkout(void);
 void closed_loop_substep_release(int mem);
@@ -373,10 +409,10 @@ const casadi_int* closed_loop_substep_sparsity_in(casadi_int i);
 const casadi_int* closed_loop_substep_sparsity_out(casadi_int i);
 int closed_loop_substep_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int closed_loop_substep_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define closed_loop_substep_SZ_ARG 6
-#define closed_loop_substep_SZ_RES 1
+#define closed_loop_substep_SZ_ARG 24
+#define closed_loop_substep_SZ_RES 5
 #define closed_loop_substep_SZ_IW 0
-#define closed_loop_substep_SZ_W 0
+#define closed_loop_substep_SZ_W 560
 int contact_update(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int contact_update_checkout(void);
 void contact_update_release(int mem);
@@ -409,10 +445,10 @@ const casadi_int* closed_loop_period_sparsity_in(casadi_int i);
 const casadi_int* closed_loop_period_sparsity_out(casadi_int i);
 int closed_loop_period_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int closed_loop_period_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define closed_loop_period_SZ_ARG 10
-#define closed_loop_period_SZ_RES 9
+#define closed_loop_period_SZ_ARG 34
+#define closed_loop_period_SZ_RES 18
 #define closed_loop_period_SZ_IW 0
-#define closed_loop_period_SZ_W 0
+#define closed_loop_period_SZ_W 788
 int paper_control_aligned(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_control_aligned_checkout(void);
 void paper_control_aligned_release(int mem);
@@ -431,6 +467,24 @@ int paper_control_aligned_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, cas
 #define paper_control_aligned_SZ_RES 2
 #define paper_control_aligned_SZ_IW 0
 #define paper_control_aligned_SZ_W 0
+int closed_loop_derivative_aligned(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int closed_loop_derivative_aligned_checkout(void);
+void closed_loop_derivative_aligned_release(int mem);
+void closed_loop_derivative_aligned_incref(void);
+void closed_loop_derivative_aligned_decref(void);
+casadi_int closed_loop_derivative_aligned_n_in(void);
+casadi_int closed_loop_derivative_aligned_n_out(void);
+casadi_real closed_loop_derivative_aligned_default_in(casadi_int i);
+const char* closed_loop_derivative_aligned_name_in(casadi_int i);
+const char* closed_loop_derivative_aligned_name_out(casadi_int i);
+const casadi_int* closed_loop_derivative_aligned_sparsity_in(casadi_int i);
+const casadi_int* closed_loop_derivative_aligned_sparsity_out(casadi_int i);
+int closed_loop_derivative_aligned_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int closed_loop_derivative_aligned_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define closed_loop_derivative_aligned_SZ_ARG 18
+#define closed_loop_derivative_aligned_SZ_RES 4
+#define closed_loop_derivative_aligned_SZ_IW 0
+#define closed_loop_derivative_aligned_SZ_W 297
 int closed_loop_substep_aligned(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int closed_loop_substep_aligned_checkout(void);
 void closed_loop_substep_aligned_release(int mem);
@@ -445,10 +499,10 @@ const casadi_int* closed_loop_substep_aligned_sparsity_in(casadi_int i);
 const casadi_int* closed_loop_substep_aligned_sparsity_out(casadi_int i);
 int closed_loop_substep_aligned_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int closed_loop_substep_aligned_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define closed_loop_substep_aligned_SZ_ARG 6
-#define closed_loop_substep_aligned_SZ_RES 1
+#define closed_loop_substep_aligned_SZ_ARG 24
+#define closed_loop_substep_aligned_SZ_RES 5
 #define closed_loop_substep_aligned_SZ_IW 0
-#define closed_loop_substep_aligned_SZ_W 0
+#define closed_loop_substep_aligned_SZ_W 554
 int contact_update_aligned(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int contact_update_aligned_checkout(void);
 void contact_update_aligned_release(int mem);
@@ -481,10 +535,10 @@ const casadi_int* closed_loop_period_aligned_sparsity_in(casadi_int i);
 const casadi_int* closed_loop_period_aligned_sparsity_out(casadi_int i);
 int closed_loop_period_aligned_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int closed_loop_period_aligned_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define closed_loop_period_aligned_SZ_ARG 10
-#define closed_loop_period_aligned_SZ_RES 9
+#define closed_loop_period_aligned_SZ_ARG 34
+#define closed_loop_period_aligned_SZ_RES 18
 #define closed_loop_period_aligned_SZ_IW 0
-#define closed_loop_period_aligned_SZ_W 0
+#define closed_loop_period_aligned_SZ_W 782
 void spacemanip_model_casadi_version(int* major, int* minor, int* patch);
 int spacemanip_model_casadi_int_size(void);
 int spacemanip_model_casadi_real_size(void);
@@ -496,6 +550,7 @@ int bias_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stri
 int generalized_momentum_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int generalized_force_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int forward_dynamics_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
+int generalized_forward_dynamics_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int constrained_dynamics_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int qdot_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int system_momentum_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
@@ -510,10 +565,12 @@ int attitude_error_batch(casadi_int n, const casadi_real** arg, const casadi_int
 int force_loop_reduction_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int attitude_loop_reduction_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int paper_control_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
+int closed_loop_derivative_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int closed_loop_substep_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int contact_update_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int closed_loop_period_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int paper_control_aligned_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
+int closed_loop_derivative_aligned_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int closed_loop_substep_aligned_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int contact_update_aligned_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int closed_loop_period_aligned_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);

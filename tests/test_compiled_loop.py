@@ -4,9 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
 from spacemanip import Robot, simulate_batch
+from spacemanip.backend import load_function
+from spacemanip.contact import surface_vector
 from spacemanip.control import load_gains, paper_controller
+from spacemanip.layout import NFRIC, SURFACE_LAYOUT, offsets
 from spacemanip.scenario import Scenario
 from spacemanip.simulation import SimulationDiverged, simulate
 
@@ -119,3 +123,39 @@ def test_a_full_event_log_is_grown_not_lost(monkeypatch):
     small = simulate(s)
     assert len(normal.events) > 8
     assert [(e.t, e.kind, e.detail) for e in small.events] == [(e.t, e.kind, e.detail) for e in normal.events]
+
+
+@pytest.mark.parametrize("aligned", [True, False])
+def test_the_contact_is_skipped_only_where_no_rim_point_can_touch(aligned):
+    """An RK4 stage computes the surface's forces only when the sole's centre is within its radius of the plane.
+
+    Feet tilted at random are put just into (1 nm to 0.1 mm) and just out of the surface: touching, a stage's
+    force is the contact update's (fresh contacts, at rest: normal springs only); clear, it is exactly zero.
+    """
+    robot = Robot(Scenario.paper().params)
+    suffix = "_aligned" if aligned else ""
+    derivative = load_function("closed_loop_derivative" + suffix, pinned={"p": robot.p})
+    update = load_function("contact_update" + suffix, pinned={"p": robot.p})
+    surface = surface_vector(Scenario.paper().surface, robot.params)
+    offset = offsets(SURFACE_LAYOUT)["offset"]
+    rng = np.random.default_rng(5)
+    fric, u = np.zeros(NFRIC), np.zeros(5)
+    for depth in (1e-9, 1e-6, 1e-4, -1e-9, -1e-6, -1e-4):
+        for _ in range(5):
+            q = robot.rest_configuration.copy()
+            q[3:7] = Rotation.from_rotvec(rng.normal(scale=0.3, size=3)).as_quat(scalar_first=True)
+            q[9] = rng.uniform(-0.5, 0.5)
+            x = np.concatenate([q, np.zeros(12)])
+            s = surface.copy()
+            s[offset] = 0.0
+            lowest = update(x, fric, s)[3].item()  # the lowest rim point's height over the plane through the origin
+            s[offset] = lowest + depth
+            _, wrench, _, gap, *_ = update(x, fric, s)
+            force = derivative(x, fric, u, s)[0][19:22]
+            assert gap.item() == pytest.approx(-depth, abs=1e-15)
+            if depth > 0:
+                assert np.linalg.norm(wrench[:3]) > 0
+                # atol: a depth is a difference of heights ~0.5 m, good to ~1e-16 m; × 8 points × 1e4 N/m
+                np.testing.assert_allclose(force, wrench[:3], rtol=1e-12, atol=1e-11)
+            else:
+                assert np.all(force == 0.0) and np.all(wrench == 0.0)

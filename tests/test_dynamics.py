@@ -13,6 +13,7 @@ from scipy.integrate import solve_ivp
 from scipy.spatial.transform import Rotation
 
 from spacemanip import Robot, load_params
+from spacemanip.backend import load_function
 from tests.conftest import random_state, tilted_params
 
 RNG_SEED = 20261213
@@ -214,3 +215,26 @@ def test_reductions_of_equations_10_and_13(robot):
         pos, _ = robot.ee_pose(q)
         C0 = _base_rotation(q)
         assert np.allclose(push_map @ F, C0.T @ np.cross(pos - q[0:3], F), rtol=1e-10, atol=1e-12)
+
+
+def test_a_quaternion_off_the_unit_sphere_is_the_rotation_of_its_direction(robot, tilted):
+    """RK4's stages leave the unit sphere; the generated model reads ``c q`` as ``q``, so M (with its base block
+    m I), h, T and the momenta stay one consistent rigid motion there.  Identities: ~1e-13 relative.
+
+    The generated functions are called directly: :class:`Robot` refuses a quaternion that is not unit.
+    """
+    rng = np.random.default_rng(RNG_SEED + 7)
+    for r in (robot, tilted):
+        fn = {n: load_function(n, pinned={"p": r.p}) for n in ("mass_matrix", "bias", "kinetic_energy")}
+        fn["momentum"] = load_function("system_momentum", pinned={"p": r.p})
+        total = sum(getattr(r.params, b).mass for b in ("main_body", "link1", "link2", "end_effector"))
+        for scale in (0.97, 1.0 + 1e-6, 1.05):
+            q, z = random_state(rng)
+            off = q.copy()
+            off[3:7] *= scale
+            M = fn["mass_matrix"](off)[0]
+            assert rel(M, fn["mass_matrix"](q)[0]) < 1e-13
+            assert rel(fn["bias"](off, z)[0], fn["bias"](q, z)[0]) < 1e-12
+            assert rel(fn["momentum"](off, z)[1], fn["momentum"](q, z)[1]) < 1e-12
+            assert fn["kinetic_energy"](off, z)[0].item() == pytest.approx(0.5 * z @ M @ z, rel=1e-12)
+            assert np.allclose(M[0:3, 0:3], total * np.eye(3), rtol=1e-14, atol=0)

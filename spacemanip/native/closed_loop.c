@@ -66,8 +66,8 @@ void sm_work_size(long long *n_iw, long long *n_w) {
 
 /* The general functions, or those of the aligned geometry (derive/closed_loop.py's ALIGNED_GEOMETRY). */
 static int substep(sm_sim *s, const double *x, const double *fric, double h, double *x_out) {
-  const double *arg[6] = {x, fric, s->u, s->p, s->surface, &h};
-  double *res[1] = {x_out};
+  const double *arg[SZ_ARG] = {x, fric, s->u, s->p, s->surface, &h};
+  double *res[SZ_RES] = {x_out};
   return (s->aligned ? closed_loop_substep_aligned : closed_loop_substep)(arg, res, s->iw, s->w, 0);
 }
 
@@ -83,13 +83,13 @@ static int update(sm_sim *s, const double *x, const double *fric, int with_contr
                   accepted *out) {
   if (with_control) {
     const double scale = average_weight(s);
-    const double *arg[10] = {x, fric, s->cstate, s->sensor_sum, &scale, &t, s->p, s->surface, s->control, &h};
-    double *res[9] = {out->fric,       out->wrench, out->reading, &out->gap,   out->foot,
+    const double *arg[SZ_ARG] = {x, fric, s->cstate, s->sensor_sum, &scale, &t, s->p, s->surface, s->control, &h};
+    double *res[SZ_RES] = {out->fric,       out->wrench, out->reading, &out->gap,   out->foot,
                       out->stop_depth, out->cstate, out->raw,     out->x_next};
     return (s->aligned ? closed_loop_period_aligned : closed_loop_period)(arg, res, s->iw, s->w, 0);
   } else {
-    const double *arg[4] = {x, fric, s->p, s->surface};
-    double *res[6] = {out->fric, out->wrench, out->reading, &out->gap, out->foot, out->stop_depth};
+    const double *arg[SZ_ARG] = {x, fric, s->p, s->surface};
+    double *res[SZ_RES] = {out->fric, out->wrench, out->reading, &out->gap, out->foot, out->stop_depth};
     return (s->aligned ? contact_update_aligned : contact_update)(arg, res, s->iw, s->w, 0);
   }
 }
