@@ -8,7 +8,8 @@
    from Python each period) and a naive baseline (``benchmarks/naive.py``:
    sympy Kane + ``lambdify`` + ``solve_ivp``); wall time, real-time factor,
    ratios and how far each trajectory is from the compiled one.
-2. Batches: runs per minute of the default paper case, on 1 and on all cores.
+2. Batches: runs per minute of the default paper case, on 1 and on all cores; and the same runs in plain
+   processes, the machine's own scaling that rows 2 and 6 are read against.
 3. The dynamics alone: compiled C (ctypes), serialized CasADi, sympy Kane
    ``lambdify`` + ``numpy.linalg.solve``; per call and batched.
 4. ``make derive``'s time.
@@ -24,6 +25,7 @@ Times are medians of repeated runs where a run is short, single runs where it is
 from __future__ import annotations
 
 import argparse
+import multiprocessing
 import os
 import subprocess
 import sys
@@ -37,6 +39,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from benchmarks.plain import plain_runs  # noqa: E402
 from spacemanip import Robot, Scenario, simulate, simulate_batch  # noqa: E402
 from spacemanip.backend import manifest  # noqa: E402
 from spacemanip.control import paper_controller  # noqa: E402
@@ -190,14 +193,25 @@ def bench_batch(args, rows_out: list[str]) -> dict[str, float]:
         out[workers] = 60 * args.runs / wall
         rows_out.append(f"{workers:<10} {wall:>7.2f} s {out[workers]:>10.0f} {out[workers] / out[1]:>6.2f}")
     out["cores"] = cores
+    # The machine's own 1 → all-core scaling: the same runs in plain processes, nothing shared but the hardware.
+    with multiprocessing.get_context("spawn").Pool(cores) as pool:
+        pool.map(plain_runs, [1] * cores)  # started and warm before the clock
+        one = pool.apply(plain_runs, (args.runs // 2,))
+        every = max(pool.map(plain_runs, [args.runs // 2] * cores))
+    out["own"] = cores * one / every
+    rows_out.append(
+        f"plain processes: {args.runs // 2} runs in 1, then in each of {cores} at once: ×{out['own']:.2f}"
+        " (this machine's own scaling)"
+    )
     return out
 
 
 def bench_campaign(args, rows_out: list[str]) -> dict[str, float]:
     """Runs per minute of the default case through the campaign runner: local processes, then a Dask cluster.
 
-    The Dask cluster is started (and its workers warmed by a first small campaign) before the clock starts, as a
-    lab's running cluster would be; the local pool is started inside the timing, as ``campaign run`` does.
+    The Dask cluster is started (and each of its workers warmed by a run and a first small campaign) before the
+    clock starts, as a lab's running cluster would be; the local pool is started inside the timing, as
+    ``campaign run`` does.
     """
     from spacemanip.campaign import load_campaign, run_campaign
 
@@ -228,13 +242,17 @@ def bench_campaign(args, rows_out: list[str]) -> dict[str, float]:
         for w in sorted({1, cores}):
             timed(f"local, {w} worker(s)", workers=w)
         try:
-            from distributed import LocalCluster
+            from distributed import Client
         except ImportError:
             rows_out.append("  (dask's distributed not installed: no Dask rows)")
             return out
+        from spacemanip.campaign.runner import local_cluster
+
         for w in sorted({1, cores}):
-            with LocalCluster(n_workers=w, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+            with local_cluster(w) as cluster:  # the cluster ``--scheduler local:N`` starts
                 address = cluster.scheduler_address
+                with Client(address) as client:
+                    client.run(plain_runs, 1)  # every worker, not only the one a small warm-up chunk lands on
                 run_campaign(campaign_of(4 * w, 2), Path(scratch) / f"warm-{w}", scheduler=address, progress=False)
                 timed(f"Dask LocalCluster, {w} worker(s)", scheduler=address)
     return out
@@ -370,16 +388,16 @@ def main(argv: list[str] | None = None) -> int:
         f"  ≥ 5000 runs/min on {batch['cores']} cores through the campaign runner (issue: campaigns): {local:.0f}  "
         f"{'met' if local >= 5000 else 'MISSED'}"
     )
-    # The same compiled loop on threads (row 2) is this machine's own 1 → 2 scaling, measured in this run:
-    # a shared or busy host gives less than 2 with no scheduler in the way.
-    own = batch[batch["cores"]] / batch[1]
+    # Row 2's plain processes are this machine's own 1 → 2 scaling, measured in this run: a shared or busy
+    # host gives less than 2 with no scheduler in the way.
+    own = batch["own"]
     for kind in ("local", "Dask LocalCluster"):
         rates = [v for k, v in campaign.items() if k.startswith(kind)]
         if len(rates) == 2:
             up = rates[1] / rates[0]
             lines.append(
                 f"  ≥ 1.8× from 1 to {batch['cores']} workers, {kind}: {up:.2f}×  {'met' if up >= 1.8 else 'MISSED'}"
-                f"  (this machine's own scaling, row 2: {own:.2f}×; {up / own:.0%} of it)"
+                f"  (this machine's own scaling, row 2's plain processes: {own:.2f}×; {up / own:.0%} of it)"
             )
     print("\n".join(lines))
     return 0

@@ -23,7 +23,7 @@ from spacemanip.campaign.design import Campaign
 from spacemanip.campaign.store import Store
 from spacemanip.progress import progress_bar
 
-__all__ = ["row_of", "run_campaign", "run_chunk"]
+__all__ = ["local_cluster", "row_of", "run_campaign", "run_chunk"]
 
 CHUNK = 20  # runs per task: large enough to hide the scheduling, small enough to resume close to where it stopped
 _ROBOTS: dict = {}  # per worker process: one Robot per parameter set
@@ -171,9 +171,31 @@ def _run_chunk_of(task: tuple[Campaign, list[int]]) -> tuple[list[dict], dict[in
     return run_chunk(*task)
 
 
+# Dask's own diagnostics wake every process many times a second (a statistical profiler every 10 ms, the event
+# loop's tick every 20 ms, the memory monitor every 100 ms): over runs that are compiled code they learn nothing,
+# and each wake-up on a core evicts the loop's code from its instruction cache.
+QUIET_DASK = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.system-monitor.gil.enabled": False,
+    "distributed.admin.system-monitor.interval": "2s",
+    "distributed.admin.tick.interval": "1s",
+    "distributed.worker.memory.monitor-interval": "1s",
+}
+
+
+def local_cluster(workers: int):
+    """A Dask ``LocalCluster`` for campaigns: one single-threaded worker process per core asked for, diagnostics
+    quiet (:data:`QUIET_DASK`)."""
+    import dask
+    from distributed import LocalCluster
+
+    with dask.config.set(QUIET_DASK):
+        return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
+
+
 def _run_dask(campaign: Campaign, todo: list[int], scheduler: str, take) -> None:
     try:
-        from distributed import Client, LocalCluster, as_completed
+        from distributed import Client, as_completed
     except ImportError:
         raise ValueError("--scheduler: needs dask's distributed (pip install 'dask[distributed]')") from None
     cluster = None
@@ -181,7 +203,7 @@ def _run_dask(campaign: Campaign, todo: list[int], scheduler: str, take) -> None
         n = scheduler.removeprefix("local:")
         if not n.isdigit() or int(n) < 1:
             raise ValueError(f"--scheduler: expected local:N with N >= 1 workers, got {scheduler!r}")
-        cluster = LocalCluster(n_workers=int(n), threads_per_worker=1, processes=True, dashboard_address=None)
+        cluster = local_cluster(int(n))
         client = Client(cluster)
     else:
         client = Client(scheduler)
