@@ -4,7 +4,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: setup derive derive-check test bench lint demo tune wheel-check clean
+.PHONY: setup derive derive-check test bench lint demo tune plant example wheel-check clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -31,6 +31,15 @@ demo: $(STAMP)  ## the paper's Section 4 case: metrics, verdict, plots and data 
 
 tune: $(STAMP)  ## design the gains over 1e2–1e6 N/m and write the defaults that simulate uses (exit 1, a failed verdict, is reported, not an error of make)
 	$(VENV)/bin/spacemanip tune --gains spacemanip/data/gains.toml --out spacemanip/data/gains.toml --json out/tune/report.json --plots out/tune; test $$? -le 1
+
+plant: $(STAMP)  ## the plant as C (sm_plant.h): build/plant/libspacemanip_plant.{a,so} and its headers
+	$(PY) -m spacemanip.hil.build --out build/plant --case build/plant/paper_case.txt
+
+example: plant  ## the paper's case from C alone (examples/paper_case): build/example/trajectory.csv
+	mkdir -p build/example
+	$${CC:-cc} -O2 -Ibuild/plant examples/paper_case/main.c build/plant/libspacemanip_plant.a -lm -o build/example/paper_case
+	build/example/paper_case build/plant/paper_case.txt build/example/trajectory.csv
+	@echo "example: build/example/trajectory.csv"
 
 wheel-check: $(STAMP)  ## build the wheel, install it in a fresh venv, run the paper's case from an empty temporary folder
 	rm -rf build/wheel-check && mkdir -p build/wheel-check

@@ -361,6 +361,13 @@ def _closed_loop_functions(fns: dict[str, ca.Function], geometry: Callable, suff
     period_outs = [*update, ("cstate_next", cs_next), ("u_raw", u_raw)]
     head = F("closed_loop_period_head", period_ins, [*period_outs, ("u", u_sat)])
 
+    # The simulator table (the paper's Section 5): the plant driven by the measured wrench instead of the contact.
+    reading = ca.SX.sym("reading", 6)  # the force sensor's: on the end effector at its contact point, foot frame
+    _, R3 = ee_pose(q, p)
+    measured = ca.vertcat(R3 @ reading[:3], R3 @ reading[3:])
+    table_xdot = ca.vertcat(fns["qdot"](q, z), fns["forward_dynamics"](q, z, u, measured, p), measured[:3])
+    table = F("table_derivative", [Ix, ("u", u), ("reading", reading), Ip], [("xdot", table_xdot)])
+
     # The controller alone, for a Python-side caller and the linearization (which opens loops by ``loop``).
     q_in, z_in, reading, loop = ca.SX.sym("q", 10), ca.SX.sym("z", 9), ca.SX.sym("reading", 6), ca.SX.sym("loop", 4)
     cs_alone, u_alone = paper_control(cstate, t, q_in, z_in, reading, control, p, ee_pose, ee_jacobian, rotation, loop)
@@ -371,6 +378,7 @@ def _closed_loop_functions(fns: dict[str, ca.Function], geometry: Callable, suff
         substep,
         F("contact_update", [Ix, Ifr, Ip, Is], update),
         _period(head, substep, [n for n, _ in period_ins], [n for n, _ in period_outs], suffix),
+        _table_substep(table, suffix),
     ]
 
 
@@ -404,6 +412,15 @@ def _substep(derivative: ca.Function, suffix: str) -> ca.Function:
     x_next = rk4(lambda xs: derivative(xs, fric, u, p, surface), x, h)
     names = ["x", "fric", "u", "p", "surface", "h"]
     return ca.Function("closed_loop_substep" + suffix, [x, fric, u, p, surface, h], [x_next], names, ["x_next"])
+
+
+def _table_substep(derivative: ca.Function, suffix: str) -> ca.Function:
+    """``table_substep``: one RK4 substep of the simulator table's plant, the sensor's reading held over it."""
+    x, u, reading = ca.MX.sym("x", NX), ca.MX.sym("u", 5), ca.MX.sym("reading", 6)
+    p, h = ca.MX.sym("p", derivative.size1_in(3)), ca.MX.sym("h")
+    x_next = rk4(lambda xs: derivative(xs, u, reading, p), x, h)
+    names = ["x", "u", "reading", "p", "h"]
+    return ca.Function("table_substep" + suffix, [x, u, reading, p, h], [x_next], names, ["x_next"])
 
 
 def _period(head: ca.Function, substep: ca.Function, ins: list[str], outs: list[str], suffix: str) -> ca.Function:

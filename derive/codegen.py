@@ -264,7 +264,7 @@ def write_generated(out_dir: Path) -> dict:
             )
     for f in functions:
         (tmp / f"{f.name()}.casadi").write_text(f.serialize(), encoding="utf-8")
-    loop = [f for f in functions if f.name().startswith(("closed_loop_", "contact_update"))]
+    loop = [f for f in functions if f.name().startswith(("closed_loop_", "contact_update", "table_"))]
     header = layouts.c_header(max(f.sz_arg() for f in loop), max(f.sz_res() for f in loop))
     (tmp / "closed_loop_layout.h").write_text(header, encoding="utf-8")
 

@@ -449,6 +449,24 @@ int closed_loop_period_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi
 #define closed_loop_period_SZ_RES 18
 #define closed_loop_period_SZ_IW 0
 #define closed_loop_period_SZ_W 788
+int table_substep(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int table_substep_checkout(void);
+void table_substep_release(int mem);
+void table_substep_incref(void);
+void table_substep_decref(void);
+casadi_int table_substep_n_in(void);
+casadi_int table_substep_n_out(void);
+casadi_real table_substep_default_in(casadi_int i);
+const char* table_substep_name_in(casadi_int i);
+const char* table_substep_name_out(casadi_int i);
+const casadi_int* table_substep_sparsity_in(casadi_int i);
+const casadi_int* table_substep_sparsity_out(casadi_int i);
+int table_substep_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int table_substep_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define table_substep_SZ_ARG 9
+#define table_substep_SZ_RES 2
+#define table_substep_SZ_IW 0
+#define table_substep_SZ_W 398
 int paper_control_aligned(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_control_aligned_checkout(void);
 void paper_control_aligned_release(int mem);
@@ -539,6 +557,24 @@ int closed_loop_period_aligned_work_bytes(casadi_int *sz_arg, casadi_int* sz_res
 #define closed_loop_period_aligned_SZ_RES 18
 #define closed_loop_period_aligned_SZ_IW 0
 #define closed_loop_period_aligned_SZ_W 782
+int table_substep_aligned(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int table_substep_aligned_checkout(void);
+void table_substep_aligned_release(int mem);
+void table_substep_aligned_incref(void);
+void table_substep_aligned_decref(void);
+casadi_int table_substep_aligned_n_in(void);
+casadi_int table_substep_aligned_n_out(void);
+casadi_real table_substep_aligned_default_in(casadi_int i);
+const char* table_substep_aligned_name_in(casadi_int i);
+const char* table_substep_aligned_name_out(casadi_int i);
+const casadi_int* table_substep_aligned_sparsity_in(casadi_int i);
+const casadi_int* table_substep_aligned_sparsity_out(casadi_int i);
+int table_substep_aligned_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int table_substep_aligned_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define table_substep_aligned_SZ_ARG 9
+#define table_substep_aligned_SZ_RES 2
+#define table_substep_aligned_SZ_IW 0
+#define table_substep_aligned_SZ_W 254
 void spacemanip_model_casadi_version(int* major, int* minor, int* patch);
 int spacemanip_model_casadi_int_size(void);
 int spacemanip_model_casadi_real_size(void);
@@ -569,8 +605,10 @@ int closed_loop_derivative_batch(casadi_int n, const casadi_real** arg, const ca
 int closed_loop_substep_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int contact_update_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int closed_loop_period_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
+int table_substep_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int paper_control_aligned_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int closed_loop_derivative_aligned_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int closed_loop_substep_aligned_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int contact_update_aligned_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int closed_loop_period_aligned_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
+int table_substep_aligned_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);

@@ -59,7 +59,8 @@ def _generated_dir() -> Path:
 
 GENERATED = _generated_dir()
 # Hand-written C compiled with the generated sources: the closed loop's horizon driver.
-NATIVE_SOURCES = (Path(__file__).resolve().parent / "native" / "closed_loop.c",)
+NATIVE = Path(__file__).resolve().parent / "native"
+NATIVE_SOURCES = (NATIVE / "closed_loop.c",)
 # IEEE semantics kept (no -ffast-math); -march=native is safe because the cache key includes the host.
 CFLAGS = (
     "-O3",
@@ -128,7 +129,7 @@ def compiled_library() -> Path:
     lib = manifest()["library"]
     src = GENERATED / f"{lib}.c"
     sources = [src, *NATIVE_SOURCES]
-    headers = sorted(GENERATED.glob("*.h"))
+    headers = [*sorted(GENERATED.glob("*.h")), *sorted(NATIVE.glob("*.h"))]
     host = " ".join(platform.uname()) + _cpu_model()
     key = b"".join(f.read_bytes() for f in (*sources, *headers)) + " ".join(CFLAGS).encode() + host.encode()
     digest = hashlib.sha256(key).hexdigest()[:16]

@@ -184,8 +184,13 @@ QUIET_DASK = {
 
 
 def local_cluster(workers: int):
-    """A Dask ``LocalCluster`` for campaigns: one single-threaded worker process per core asked for, diagnostics
-    quiet (:data:`QUIET_DASK`)."""
+    """A Dask ``LocalCluster`` for campaigns, its diagnostics quiet (:data:`QUIET_DASK`).
+
+    Parameters
+    ----------
+    workers
+        Worker processes, one thread each.
+    """
     import dask
     from distributed import LocalCluster
 

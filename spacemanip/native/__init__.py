@@ -51,7 +51,9 @@ def _checked_library() -> ctypes.CDLL:
     lib = library()
     if lib.sm_struct_size() != ctypes.sizeof(Sim):
         raise RuntimeError("closed_loop.c's sm_sim differs from generated/MANIFEST.json's: run 'make derive'")
-    lib.sm_run.argtypes = lib.sm_start.argtypes = [ctypes.POINTER(Sim)]
+    lib.sm_run.argtypes = lib.sm_start.argtypes = lib.sm_plant_start.argtypes = [ctypes.POINTER(Sim)]
+    lib.sm_plant_step.argtypes = [ctypes.POINTER(Sim), ctypes.c_void_p]
+    lib.sm_table_step.argtypes = [ctypes.POINTER(Sim), ctypes.c_void_p, ctypes.c_void_p]
     return lib
 
 
@@ -165,6 +167,20 @@ class ClosedLoop:
             return self._check(box[0])
         finally:
             _ACTIVE.discard(self)
+
+    def plant_start(self) -> None:
+        """The plant alone (``sm_plant.h``): start at the initial state (the contact update there)."""
+        self._check(self.lib.sm_plant_start(ctypes.byref(self.sim)))
+
+    def plant_step(self, command: np.ndarray) -> None:
+        """One sensor period of the full plant with ``command`` [τ0 (3), τ1, f2] held (saturated)."""
+        u = np.ascontiguousarray(command, dtype=float)
+        self._check(self.lib.sm_plant_step(ctypes.byref(self.sim), u.ctypes.data))
+
+    def table_step(self, command: np.ndarray, reading: np.ndarray) -> None:
+        """One sensor period of the simulator table: ``command`` and the sensor's ``reading`` (foot frame) held."""
+        u, w = (np.ascontiguousarray(a, dtype=float) for a in (command, reading))
+        self._check(self.lib.sm_table_step(ctypes.byref(self.sim), u.ctypes.data, w.ctypes.data))
 
     def interrupt(self) -> None:
         """Ask the driver to stop at its next sample (from any thread)."""

@@ -16,7 +16,7 @@
 #include <math.h>
 #include <string.h>
 
-#include "closed_loop_layout.h" /* NX, NRIM, …, the status and event codes, sm_sim: written by make derive */
+#include "sm_plant.h" /* the plant's API; closed_loop_layout.h: NX, NRIM, …, codes, sm_sim (make derive) */
 
 long long sm_struct_size(void) { return (long long)sizeof(sm_sim); }
 
@@ -52,7 +52,8 @@ typedef int (*work_size_fn)(casadi_int *, casadi_int *, casadi_int *, casadi_int
 void sm_work_size(long long *n_iw, long long *n_w) {
   static const work_size_fn sizes[] = {closed_loop_substep_work,         contact_update_work,
                                        closed_loop_period_work,          closed_loop_substep_aligned_work,
-                                       contact_update_aligned_work,      closed_loop_period_aligned_work};
+                                       contact_update_aligned_work,      closed_loop_period_aligned_work,
+                                       table_substep_work,               table_substep_aligned_work};
   casadi_int a, r, iw, w;
   size_t i;
   *n_iw = 0;
@@ -226,6 +227,28 @@ static int check_state(sm_sim *s, double t) {
   return 0;
 }
 
+/* The substeps of sample k after its first (begun already), each accepted; then k + 1. */
+static int finish_period(sm_sim *s, double t, double h, accepted *a) {
+  int i, rc;
+  for (i = 1; i < s->n_sub; ++i) {
+    if ((rc = accept(s, t + i * h, h, 0, a)) || (rc = begin_substep(s, h, NULL))) return rc;
+  }
+  s->k++;
+  return 0;
+}
+
+/* Sample k's start: the state checked, the pending substep accepted (with the controller when fused). */
+static int settle(sm_sim *s, double t, double h, int fused, accepted *a) {
+  int rc;
+  if ((rc = check_state(s, t)) || (rc = accept(s, t, h, fused, a))) return rc;
+  if (-s->gap > TOO_DEEP) {
+    s->fail_t = t;
+    s->fail_value = -s->gap;
+    return SM_TOO_DEEP;
+  }
+  return 0;
+}
+
 /* Run samples s->k .. n_samples.  Returns SM_DONE, SM_NEED_COMMAND (external controller: the averaged
  * reading is in s->average; put the command in s->raw, set s->resume = 1 and call again) or an error. */
 int sm_run(sm_sim *s) {
@@ -243,18 +266,12 @@ int sm_run(sm_sim *s) {
       if ((rc = apply_command(s, s->raw, t))) return rc;
       if ((rc = begin_substep(s, h, NULL))) return rc;
     } else {
-      if ((rc = check_state(s, t))) return rc;
       {  /* the sensor's error at this sample enters the sum the controller averages */
         double offset[6];
         sm_sensor_offset(s->noise_seed, k, s->sensor_std, s->sensor_bias, offset);
         for (i = 0; i < 6; ++i) s->sensor_sum[i] += offset[i];
       }
-      if ((rc = accept(s, t, h, fused, &a))) return rc;
-      if (-s->gap > TOO_DEEP) {
-        s->fail_t = t;
-        s->fail_value = -s->gap;
-        return SM_TOO_DEEP;
-      }
+      if ((rc = settle(s, t, h, fused, &a))) return rc;
       record(s, k);
       if (k == s->n_samples) return SM_DONE;
       if (control_sample) {
@@ -277,9 +294,39 @@ int sm_run(sm_sim *s) {
         if ((rc = begin_substep(s, h, NULL))) return rc;
       }
     }
-    for (i = 1; i < s->n_sub; ++i) {
-      if ((rc = accept(s, t + i * h, h, 0, &a)) || (rc = begin_substep(s, h, NULL))) return rc;
-    }
-    s->k = k + 1;
+    if ((rc = finish_period(s, t, h, &a))) return rc;
   }
+}
+
+/* ---- The plant alone (sm_plant.h): the same steps, driven by a caller's commands, one sensor period a call. */
+
+int sm_plant_start(sm_sim *s) {
+  accepted a;
+  sm_start(s);
+  return settle(s, 0.0, s->h_s / (double)s->n_sub, 0, &a);
+}
+
+int sm_plant_step(sm_sim *s, const double *command) {
+  const double h = s->h_s / (double)s->n_sub, t = (double)s->k * s->h_s;
+  accepted a;
+  int rc;
+  if ((rc = apply_command(s, command, t)) || (rc = begin_substep(s, h, NULL)) || (rc = finish_period(s, t, h, &a)))
+    return rc;
+  return settle(s, (double)s->k * s->h_s, h, 0, &a);
+}
+
+int sm_table_step(sm_sim *s, const double *command, const double *reading) {
+  const double h = s->h_s / (double)s->n_sub, t = (double)s->k * s->h_s;
+  double x_next[NX];
+  int i, rc;
+  if ((rc = apply_command(s, command, t))) return rc;
+  for (i = 0; i < s->n_sub; ++i) {
+    const double *arg[SZ_ARG] = {s->x, s->u, reading, s->p, &h};
+    double *res[SZ_RES] = {x_next};
+    if ((s->aligned ? table_substep_aligned : table_substep)(arg, res, s->iw, s->w, 0)) return SM_EVAL_FAILED;
+    memcpy(s->x, x_next, sizeof x_next);
+  }
+  s->k++;
+  memcpy(s->reading, reading, sizeof s->reading);
+  return check_state(s, (double)s->k * s->h_s);
 }

@@ -1,0 +1,112 @@
+"""``make plant``: the plant as C libraries, and the paper's case as a file a C program reads.
+
+``python -m spacemanip.hil.build --out DIR [--case FILE]`` compiles ``generated/`` and the driver
+(``spacemanip/native/closed_loop.c``, whose plant API ``sm_plant.h`` declares) into
+``DIR/libspacemanip_plant.a`` and ``.so`` with the headers beside them, using the compiler and flags of the
+run time's own build (:data:`spacemanip.backend.CFLAGS`), so that a C program linked with them computes what
+:func:`spacemanip.simulate` computes.  ``--case`` also writes the paper's case (:func:`write_case`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from spacemanip.backend import CFLAGS, GENERATED, NATIVE, NATIVE_SOURCES, compiler, manifest
+from spacemanip.contact import surface_vector
+from spacemanip.control import actuator_limits, control_vector, initial_cstate
+from spacemanip.gains import Gains, load_gains
+from spacemanip.robot import Robot
+from spacemanip.scenario import Scenario
+from spacemanip.simulation import substeps_for
+
+__all__ = ["build_plant", "write_case"]
+
+LIBRARY = "spacemanip_plant"
+HEADERS = ("sm_plant.h", "closed_loop_layout.h", "spacemanip_model.h")
+
+
+def build_plant(out: Path) -> tuple[Path, Path]:
+    """Compile the plant into ``out/lib<LIBRARY>.a`` and ``.so`` (and copy its headers there); return both.
+
+    Parameters
+    ----------
+    out
+        The folder (created).
+    """
+    cc = compiler()
+    if cc is None:
+        raise RuntimeError("no C compiler found (tried $CC, cc, gcc)")
+    out.mkdir(parents=True, exist_ok=True)
+    flags = [f for f in CFLAGS if f != "-shared"]
+    sources = [GENERATED / f"{manifest()['library']}.c", *NATIVE_SOURCES]
+    objects = []
+    for src in sources:
+        obj = out / f"{src.stem}.o"
+        subprocess.run([cc, *flags, f"-I{GENERATED}", "-c", str(src), "-o", str(obj)], check=True)
+        objects.append(str(obj))
+    static, shared = out / f"lib{LIBRARY}.a", out / f"lib{LIBRARY}.so"
+    static.unlink(missing_ok=True)
+    subprocess.run(["ar", "rcs", str(static), *objects], check=True)
+    subprocess.run([cc, *flags, "-shared", *objects, "-o", str(shared), "-lm"], check=True)
+    for name in HEADERS:
+        shutil.copyfile(NATIVE / name if (NATIVE / name).exists() else GENERATED / name, out / name)
+    return static, shared
+
+
+def write_case(path: Path, scenario: Scenario | None = None, gains: Gains | None = None) -> None:
+    """Write a case as ``name count values…`` lines: what a C program needs to run it with the paper's controller.
+
+    Lines: ``n_samples``, ``per_ctrl``, ``n_sub``, ``aligned``, ``h_s``, ``p``, ``surface``, ``control``,
+    ``limits``, ``x0``, ``cstate0``; values printed to round-trip exactly (17 significant digits).
+
+    Parameters
+    ----------
+    path
+        The file.
+    scenario, gains
+        The case (the paper's when None) and its gains (the defaults when None).
+    """
+    scenario = scenario if scenario is not None else Scenario.paper()
+    gains = gains if gains is not None else load_gains()
+    robot = Robot(scenario.params)
+    h_s = 1.0 / scenario.rates.force_sensor
+    q0, z0 = scenario.initial_state(robot)
+    entries = {
+        "n_samples": [int(np.floor(scenario.duration / h_s + 1e-9))],
+        "per_ctrl": [scenario.rates.samples_per(scenario.rates.manipulator)],
+        "n_sub": [substeps_for(scenario, robot, h_s)],
+        "aligned": [int(robot.aligned_geometry)],
+        "h_s": [h_s],
+        "p": robot.p,
+        "surface": surface_vector(scenario.surface, robot.params),
+        "control": control_vector(scenario, robot, gains),
+        "limits": actuator_limits(robot.params),
+        "x0": np.concatenate([q0, z0, np.zeros(3)]),
+        "cstate0": initial_cstate(q0),
+    }
+    lines = [f"{name} {len(v)} " + " ".join(repr(float(a)) for a in v) for name, v in entries.items()]
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Build the plant libraries (and write the paper's case)."""
+    ap = argparse.ArgumentParser(prog="python -m spacemanip.hil.build", description=__doc__)
+    ap.add_argument("--out", type=Path, required=True, help="folder for the libraries and headers")
+    ap.add_argument("--case", type=Path, help="also write the paper's case to this file")
+    args = ap.parse_args(argv)
+    static, shared = build_plant(args.out)
+    print(f"plant: {static} and {shared}")
+    if args.case:
+        write_case(args.case)
+        print(f"case: {args.case}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

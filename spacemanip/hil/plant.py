@@ -1,0 +1,122 @@
+"""The plant alone, one force-sensor period a call (``sm_plant.h``): full robot or simulator table.
+
+The same C as :func:`spacemanip.simulate` runs (``spacemanip/native/closed_loop.c``), without its
+controller and records: a caller (a test bench, an FMU's master, a real-time loop) supplies the actuator
+commands, and in table mode the force sensor's reading, period by period.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from spacemanip.contact import surface_vector
+from spacemanip.control import actuator_limits, initial_cstate
+from spacemanip.layout import CONTROL_LAYOUT, NFRIC, size
+from spacemanip.native import ClosedLoop
+from spacemanip.robot import Robot
+from spacemanip.scenario import Scenario
+from spacemanip.simulation import substeps_for
+
+__all__ = ["MODES", "Plant", "plant"]
+
+MODES = ("full", "table")
+
+
+class Plant:
+    """A plant in its current state; :meth:`step` advances it one sensor period.
+
+    Parameters
+    ----------
+    loop
+        The driver's state (a :class:`spacemanip.native.ClosedLoop`), started.
+    mode
+        ``"full"`` (commands in, the contact computed) or ``"table"`` (commands and a measured reading in).
+    period
+        The sensor period, s.
+    """
+
+    def __init__(self, loop: ClosedLoop, mode: str, period: float):
+        self._loop, self.mode, self.period = loop, mode, period
+
+    def step(self, command: np.ndarray, reading: np.ndarray | None = None) -> None:
+        """Advance one period with ``command`` [τ0 (3, base frame), τ1, f2] held (and, in table mode, ``reading``).
+
+        Raises :class:`spacemanip.native.DriverError` when the plant fails (diverges, sinks, a non-finite command).
+        """
+        if self.mode == "table":
+            if reading is None:
+                raise TypeError("reading: the simulator table is driven by the force sensor's reading (6)")
+            self._loop.table_step(command, reading)
+        else:
+            if reading is not None:
+                raise TypeError("reading: the full plant computes its own contact; pass only the command")
+            self._loop.plant_step(command)
+
+    @property
+    def t(self) -> float:
+        """Time of the current state, s."""
+        return self._loop.sim.k * self.period
+
+    @property
+    def x(self) -> np.ndarray:
+        """The state ``[q (10), z (9), impulse (3)]`` (a copy)."""
+        return np.array(self._loop.sim.x)
+
+    @property
+    def reading(self) -> np.ndarray:
+        """The force sensor's reading now (foot frame; in table mode, the last one given)."""
+        return np.array(self._loop.sim.reading)
+
+    @property
+    def wrench(self) -> np.ndarray:
+        """The surface's wrench on the end effector at its contact point, inertial (full mode)."""
+        return np.array(self._loop.sim.wrench)
+
+    @property
+    def gap(self) -> float:
+        """The lowest rim point's height over the surface, m (negative: in contact; full mode)."""
+        return float(self._loop.sim.gap)
+
+    @property
+    def events(self) -> list[tuple[float, str, int]]:
+        """(time, kind, detail) of the plant's events so far."""
+        return self._loop.events
+
+
+def plant(scenario: Scenario | None = None, robot: Robot | None = None, mode: str = "full") -> Plant:
+    """The plant of ``scenario`` (the paper's case when None) at its initial state.
+
+    Parameters
+    ----------
+    scenario
+        The case: robot parameters, surface, approach, rates.
+    robot
+        Its robot (built from ``scenario.params`` when None).
+    mode
+        ``"full"``: the whole plant driven by actuator commands; ``"table"``: the simulator table of the
+        paper's Section 5, the main body and the arm driven by a measured end-effector wrench.
+    """
+    if mode not in MODES:
+        raise ValueError(f"mode: must be one of {', '.join(MODES)}, got {mode!r}")
+    scenario = scenario if scenario is not None else Scenario.paper()
+    robot = robot if robot is not None else Robot(scenario.params)
+    period = 1.0 / scenario.rates.force_sensor
+    q0, z0 = scenario.initial_state(robot)
+    loop = ClosedLoop(
+        robot.p,
+        surface_vector(scenario.surface, robot.params),
+        np.zeros(size(CONTROL_LAYOUT)),
+        actuator_limits(robot.params),
+        np.concatenate([q0, z0, np.zeros(3)]),
+        np.zeros(NFRIC),
+        initial_cstate(q0),
+        0,
+        1,
+        substeps_for(scenario, robot, period),
+        period,
+        external=True,
+        aligned=robot.aligned_geometry,
+    )
+    if mode == "full":
+        loop.plant_start()
+    return Plant(loop, mode, period)

@@ -1,0 +1,50 @@
+/* The plant of spacemanip's closed loop as plain C: the free-floating manipulator, its compliant contact with
+ * the surface, the compliance hinge and the joints' end stops, stepped one force-sensor period at a time.
+ *
+ * Built from generated/ (CasADi's C output: no CasADi or Python at run time) and closed_loop.c by
+ * `make plant` into build/plant/libspacemanip_plant.{a,so}.  The layouts are generated/closed_loop_layout.h's
+ * and generated/MANIFEST.json's ("closed_loop"); in short:
+ *
+ *   state x (NX = 22)   [q (10): r (3, inertial), base quaternion (w, x, y, z), θ1, d, φ;
+ *                        z (9): ṙ (3, inertial), ḋ, ω0 (3, base frame), θ̇1, φ̇;
+ *                        the surface's impulse on the robot (3, inertial)]
+ *   command (5)         [τ0 (3, base frame, N m), τ1 (N m), f2 (N)]; saturated at sm_sim.limits
+ *   reading (6)         the force sensor: force and moment on the end effector at its contact point, foot frame
+ *   wrench (6)          the same, inertial
+ *   p                   the robot's parameters, MANIFEST.json's "parameters" order
+ *   surface             SURFACE_LAYOUT: normal (3), fall line (3), lateral (3), offset, stiffness, damping,
+ *                       friction, tangential stiffness, tangential damping, sole radius
+ *
+ * Set in an sm_sim before sm_plant_start: n_sub (RK4 substeps per period), aligned (1 when p has the paper's
+ * aligned geometry, MANIFEST.json's "aligned_geometry"), h_s (the period, s), p, surface, limits, x, fric
+ * (zeros: nothing touching), max_events with event_t/event_kind/event_detail (room for the event log), iw
+ * and w (work vectors of sm_work_size's sizes); sensor_std, sensor_bias and the records are the horizon
+ * driver's (sm_run) and unused here.  After each call: x, wrench, reading, gap (the lowest rim point's
+ * height), foot (contact point, sole normal), stop_depth, k (periods done) and the events.
+ *
+ * Two modes:
+ *   full robot        sm_plant_step: the whole plant, driven by actuator commands;
+ *   simulator table   sm_table_step: the plant driven by a measured wrench instead of the contact (the
+ *                     paper's Section 5): x's base pose x[0..6] and twist x[10..12], x[14..16] are what the
+ *                     table must reproduce.
+ * Each returns 0 or a negative SM_* code (SM_DIVERGED, SM_TOO_DEEP, SM_BAD_COMMAND, SM_EVENTS_FULL,
+ * SM_EVAL_FAILED) with fail_t and fail_value set.
+ */
+#ifndef SM_PLANT_H
+#define SM_PLANT_H
+
+#include "closed_loop_layout.h"
+
+/* The largest integer and real work vectors any plant function needs (allocate iw, w of these sizes). */
+void sm_work_size(long long *n_iw, long long *n_w);
+
+/* Start at s->x: the contact update there (wrench, reading, gap); k = 0, no events. */
+int sm_plant_start(sm_sim *s);
+
+/* One period: command held (saturated), n_sub RK4 substeps, touchdowns and lift-offs located in them. */
+int sm_plant_step(sm_sim *s, const double *command);
+
+/* One period of the simulator table: command and the sensor's reading held, no contact model. */
+int sm_table_step(sm_sim *s, const double *command, const double *reading);
+
+#endif
