@@ -4,7 +4,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: setup derive derive-check test bench lint demo tune plant example wheel-check clean
+.PHONY: setup derive derive-check test bench lint demo tune plant example fmu wheel-check clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -40,6 +40,9 @@ example: plant  ## the paper's case from C alone (examples/paper_case): build/ex
 	$${CC:-cc} -O2 -Ibuild/plant examples/paper_case/main.c build/plant/libspacemanip_plant.a -lm -o build/example/paper_case
 	build/example/paper_case build/plant/paper_case.txt build/example/trajectory.csv
 	@echo "example: build/example/trajectory.csv"
+
+fmu: $(STAMP)  ## an FMI 2.0 co-simulation FMU of the plant: build/fmu/spacemanip_plant.fmu
+	$(PY) -m spacemanip.hil.fmu --out build/fmu
 
 wheel-check: $(STAMP)  ## build the wheel, install it in a fresh venv, run the paper's case from an empty temporary folder
 	rm -rf build/wheel-check && mkdir -p build/wheel-check

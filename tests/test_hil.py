@@ -95,3 +95,101 @@ def test_the_paper_case_from_c_alone_is_simulates(tmp_path):
     assert np.abs(np.stack([push[:, 2], push[:, 0]], axis=1) - r.force).max() < 1e-9
     assert np.abs(d[:, 4:7] - r.base_position).max() < 1e-9
     assert np.abs(d[:, 7:10] - r.ee_position).max() < 1e-9
+
+
+@pytest.fixture(scope="module")
+def fmu_path(tmp_path_factory):
+    if compiler() is None:
+        pytest.skip("needs a C compiler")
+    pytest.importorskip("fmpy")
+    from spacemanip.hil.fmu import build_fmu
+
+    return build_fmu(tmp_path_factory.mktemp("fmu"))
+
+
+class _Fmu:
+    """An instance of the plant's FMU through fmpy (an independent importer), by variable names."""
+
+    def __init__(self, path, table: bool = False):
+        from fmpy import extract, read_model_description
+        from fmpy.fmi2 import FMU2Slave
+
+        md = read_model_description(path)
+        self.vr = {v.name: v.valueReference for v in md.modelVariables if v.type == "Real"}
+        names = list(self.vr)
+        self.blocks = {
+            key: [self.vr[n] for n in names if n.startswith(prefix)]
+            for key, prefix in [("x", ("q.", "z.", "impulse.")), ("reading", "reading."), ("command", "command.")]
+        }
+        self.blocks["measured"] = [self.vr[n] for n in names if n.startswith("measured.")]
+        self.fmu = FMU2Slave(
+            guid=md.guid, unzipDirectory=extract(path), modelIdentifier=md.coSimulation.modelIdentifier
+        )
+        self.fmu.instantiate()
+        self.fmu.setupExperiment(startTime=0.0)
+        self.fmu.enterInitializationMode()
+        if table:
+            self.fmu.setInteger([1], [1])
+        self.fmu.exitInitializationMode()
+
+    def get(self, block):
+        return np.array(self.fmu.getReal(self.blocks[block]))
+
+    def set(self, block, values):
+        self.fmu.setReal(self.blocks[block], [float(v) for v in values])
+
+
+def test_the_fmu_validates_and_co_simulates_the_paper_case_with_the_python_controller(fmu_path):
+    """fmpy finds nothing wrong in the FMU; stepped by fmpy at 1 kHz with the Python PaperController closing the
+    loop, it gives simulate()'s trajectory (1e-6 relative asked; ~1e-13 seen: the FMU is built without the
+    host's FMA instructions, the rest is the same C)."""
+    from fmpy.validation import validate_fmu
+
+    from spacemanip import Robot
+    from spacemanip.control import Measurement, controller_command, paper_controller
+
+    assert validate_fmu(str(fmu_path)) == []
+    s = Scenario.paper()
+    robot = Robot(s.params)
+    controller = paper_controller()
+    controller.reset(robot, s, s.initial_state(robot)[0])
+    f = _Fmu(fmu_path)
+    h, n = 1e-3, round(s.duration / 1e-3)
+    xs = []
+    for k in range(n + 1):
+        x, reading = f.get("x"), f.get("reading")
+        xs.append(x)
+        if k < n:
+            command = controller_command(
+                controller, k * h, Measurement(k * h, x[:10], x[10:19], reading[:3], reading[3:])
+            )
+            f.set("command", command.u)
+            f.fmu.doStep(k * h, h)
+    xs = np.array(xs)
+    r = simulate(s)
+    for got, want in ((xs[:, :10], r.q), (xs[:, 10:19], r.z), (xs[:, 19:], r.contact_impulse)):
+        assert np.abs(got - want).max() <= 1e-6 * np.abs(want).max()
+    from fmpy.fmi1 import FMICallException
+
+    with pytest.raises(FMICallException):  # a step that is not a whole number of periods is refused
+        f.fmu.doStep(n * h, 0.5 * h)
+
+
+def test_the_fmu_in_table_mode_moves_the_base_as_the_full_plant(fmu_path):
+    """Two instances side by side for 2 s: the full plant, and the table fed its sensor readings (trapezoid)."""
+    s = Scenario.paper()
+    r = simulate(s, duration=2.0)
+    full, table = _Fmu(fmu_path), _Fmu(fmu_path, table=True)
+    before = full.get("reading")
+    worst = 0.0
+    for k in range(len(r.t) - 1):
+        for f in (full, table):
+            f.set("command", r.commands[k + 1])
+        full.fmu.doStep(k * 1e-3, 1e-3)
+        after = full.get("reading")
+        table.set("measured", 0.5 * (before + after))
+        table.fmu.doStep(k * 1e-3, 1e-3)
+        before = after
+        worst = max(worst, np.abs(table.get("x")[:3] - full.get("x")[:3]).max())
+    assert np.abs(full.get("x")[:10] - r.q[-1]).max() < 1e-12
+    assert worst < 3e-5
