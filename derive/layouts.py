@@ -156,6 +156,12 @@ SIM_STRUCT = (
     ("rec_flags", "long long *", 1),
     ("event_t", "double *", 1),
     *((name, "long long *", 1) for name in ("event_kind", "event_detail")),
+    # Real time (spacemanip hil): each sample starts at its absolute deadline rt_t0 + k h_s (CLOCK_MONOTONIC, ns);
+    # recorded per sample: how late it woke, and the compute time from its wake-up to the next sample's.
+    ("realtime", "long long", 1),
+    ("rt_t0", "double", 1),
+    ("rt_wake", "double", 1),
+    *((name, "double *", 1) for name in ("rec_late", "rec_compute")),
     ("iw", "casadi_int *", 1),  # work vectors of the generated functions
     ("w", "double *", 1),
 )

@@ -71,6 +71,11 @@ typedef struct {
   double * event_t;
   long long * event_kind;
   long long * event_detail;
+  long long realtime;
+  double rt_t0;
+  double rt_wake;
+  double * rec_late;
+  double * rec_compute;
   casadi_int * iw;
   double * w;
 } sm_sim;

@@ -2,8 +2,10 @@
 
 ``spacemanip simulate [--config FILE.toml] [--set key=value ...] [--gains FILE] [--out FOLDER]``
 runs a scenario (the paper's Section 4 case by default), prints its metrics
-and the verdict, and writes plots and data.  Exit status: 0 when the verdict
-passes, 1 when it fails, 2 on bad input (refused before anything runs).
+and the verdict, and writes plots and data.  ``spacemanip hil`` takes the same
+options and runs the case in real time (the paper's Section 5), with its
+timing.  Exit status: 0 when the verdict passes, 1 when it fails, 2 on bad
+input (refused before anything runs).
 """
 
 from __future__ import annotations
@@ -37,15 +39,18 @@ def parse_assignment(text: str) -> tuple[str, Any]:
     return key.strip(), parsed
 
 
-def _simulate(args: argparse.Namespace) -> int:
+def _case(args: argparse.Namespace, command: str):
+    """The scenario, gains, output folder and robot that ``simulate``/``hil`` were asked for; None when refused.
+
+    Every input is checked here, before anything runs or is written.
+    """
     from spacemanip.gains import check_travel_margins, load_gains
-    from spacemanip.metrics import format_metrics
     from spacemanip.results import check_output_folder
     from spacemanip.robot import Robot
     from spacemanip.scenario import Scenario
-    from spacemanip.simulation import SimulationDiverged, check_run, simulate
+    from spacemanip.simulation import check_run
 
-    try:  # every input is checked here, before anything runs or is written
+    try:
         overrides = dict(parse_assignment(s) for s in args.set)
         scenario = Scenario.paper(args.config, **overrides)
         gains = load_gains(args.gains) if args.gains else load_gains()
@@ -56,30 +61,73 @@ def _simulate(args: argparse.Namespace) -> int:
         robot = Robot(scenario.params)
         check_run(scenario, scenario.duration if args.duration is None else args.duration, robot)
     except ValueError as exc:
-        print(f"spacemanip simulate: {exc}", file=sys.stderr)
-        return 2
+        print(f"spacemanip {command}: {exc}", file=sys.stderr)
+        return None
     longest = scenario.longest_push
     if scenario.push_duration > longest:
         print(
-            f"spacemanip simulate: warning: push_duration {scenario.push_duration:g} s exceeds the longest push the "
+            f"spacemanip {command}: warning: push_duration {scenario.push_duration:g} s exceeds the longest push the "
             f"linear joint's stroke allows ({longest:.3g} s, from momentum): the push will end early "
             "(stroke exhausted) and the verdict fail",
             file=sys.stderr,
         )
+    return scenario, gains, out, robot
+
+
+def _simulate(args: argparse.Namespace) -> int:
+    from spacemanip.metrics import format_metrics
+    from spacemanip.simulation import SimulationDiverged, simulate
+
+    case = _case(args, "simulate")
+    if case is None:
+        return 2
+    scenario, gains, out, robot = case
     try:
         result = simulate(scenario, gains=gains, duration=args.duration, robot=robot, progress=not args.quiet)
     except SimulationDiverged as exc:
         print(f"spacemanip simulate: the simulation diverged: {exc}", file=sys.stderr)
         return 1
     print(format_metrics(result.metrics))
+    return _save(result, out, "simulate")
+
+
+def _save(result, out, command: str, extra=None) -> int:
+    """Write ``result`` (and ``extra``: name → figure) into ``out``; the exit status by its verdict."""
     if out is not None:
         try:
             written = result.save(out)
+            for name, fig in (extra or {}).items():
+                fig.savefig(out / name, dpi=120)
+                written.append(out / name)
         except (ValueError, FileExistsError, OSError) as exc:
-            print(f"spacemanip simulate: --out: {exc}", file=sys.stderr)
+            print(f"spacemanip {command}: --out: {exc}", file=sys.stderr)
             return 2
         print(f"wrote {', '.join(str(p) for p in sorted(written))}")
     return 0 if result.metrics.get("passed") else 1
+
+
+def _hil(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from spacemanip.hil.realtime import plot_against_offline, run_realtime, timing_of
+    from spacemanip.metrics import format_metrics
+    from spacemanip.simulation import SimulationDiverged, simulate
+
+    case = _case(args, "hil")
+    if case is None:
+        return 2
+    scenario, gains, out, robot = case
+    try:
+        result = run_realtime(scenario, gains, args.duration, progress=not args.quiet)
+        offline = simulate(scenario, gains=gains, duration=args.duration, robot=robot)
+    except SimulationDiverged as exc:
+        print(f"spacemanip hil: the simulation diverged: {exc}", file=sys.stderr)
+        return 1
+    print(format_metrics(result.metrics))
+    print(timing_of(result).summary())
+    same = all(np.array_equal(getattr(result, k), getattr(offline, k)) for k in ("q", "z", "force"))
+    print(f"  trajectory            {'the offline run' if same else 'DIFFERS from the offline run'}, bit for bit")
+    return _save(result, out, "hil", {"realtime_vs_offline.png": plot_against_offline(result, offline)})
 
 
 def _check_output_file(name: str | None, option: str, folder: bool = False) -> None:
@@ -207,6 +255,9 @@ def main(argv: list[str] | None = None) -> int:
     sim.add_argument("--duration", type=float, help="simulated time, s (default: the scenario's)")
     sim.add_argument("--out", help="folder for timeseries.csv, run.json and the plots")
     sim.add_argument("--quiet", action="store_true", help="no progress line")
+    hil = sub.add_parser("hil", help="run a scenario in real time (plant and controller paced by the wall clock)")
+    for action in sim._actions[1:]:  # the same options as simulate (every one but --help)
+        hil._add_action(action)
     tune = sub.add_parser("tune", help="choose the PI/PD gains and report stability margins over the surface grid")
     tune.add_argument("--config", type=Path, help="TOML file of scenario keys and robot parameter sections")
     tune.add_argument("--stiffness", default="1e2:1e6", help="surface stiffness range LOW:HIGH, N/m (default 1e2:1e6)")
@@ -243,6 +294,8 @@ def main(argv: list[str] | None = None) -> int:
             return _campaign(args)
         if args.command == "simulate":
             return _simulate(args)
+        if args.command == "hil":
+            return _hil(args)
         if args.command == "tune":
             return _tune(args)
     except KeyboardInterrupt:

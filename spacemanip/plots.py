@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["plot_result"]
+__all__ = ["plot_result", "plot_timing"]
 
 
 def plot_result(result, show: bool = False):
@@ -60,3 +60,33 @@ def plot_result(result, show: bool = False):
     if show:
         plt.show()
     return fig3, fig4
+
+
+def plot_timing(result):
+    """The real-time loop's timing (``result.timing``): histograms of each sample's lateness and compute time.
+
+    Parameters
+    ----------
+    result
+        A run of :func:`spacemanip.hil.run_realtime`.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    period = 1.0 / result.scenario.rates.force_sensor
+    fig, ax = plt.subplots(1, 2, figsize=(10, 4))
+    for panel, key, title in zip(ax, ("late", "compute"), ("start after its deadline", "compute time per period")):
+        us = result.timing[key][np.isfinite(result.timing[key])] * 1e6
+        panel.hist(us, bins=100, log=True, color="C0" if key == "late" else "C1")
+        panel.axvline(np.percentile(us, 99), color="k", ls=":", lw=0.8, label="99th percentile")
+        if key == "compute":
+            panel.axvline(period * 1e6, color="r", ls="--", lw=0.8, label=f"period {period * 1e3:g} ms")
+        panel.set_xlabel(f"{title} [µs]")
+        panel.set_ylabel("samples")
+        panel.legend(fontsize=8)
+        panel.grid(alpha=0.3)
+    fig.suptitle(f"real-time loop: {len(result.t)} samples at {1 / period:g} Hz")
+    fig.tight_layout()
+    return fig

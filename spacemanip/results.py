@@ -140,6 +140,8 @@ class Result:
         The contact at the end.
     metrics
         Metrics and verdict.
+    timing
+        A real-time run's (``spacemanip hil``): per sample, how late it started and its compute time, s.
     """
 
     scenario: Scenario
@@ -163,6 +165,7 @@ class Result:
     stop_peak: np.ndarray  # [θ1, d, φ]: the most each joint went past its travel (between samples too), ≥ 0
     final_contact_state: Any = None  # the contact's state at the end (anchors, modes): to restart or linearize
     metrics: dict[str, Any] = field(default_factory=dict)
+    timing: dict[str, np.ndarray] | None = None  # a real-time run's: per sample "late" and "compute", s
 
     def __repr__(self) -> str:
         verdict = "PASS" if self.metrics.get("passed") else "FAIL"
@@ -232,7 +235,7 @@ class Result:
         folder = check_output_folder(folder)
         with folder_writer(folder) as scratch:
             self._write(scratch)
-        return sorted(folder / name for name in RUN_FILES)
+        return sorted(folder / name for name in (*RUN_FILES, *(TIMING_FILES if self.timing is not None else ())))
 
     def _write(self, scratch: Path) -> None:
         self.to_dataframe().to_csv(scratch / "timeseries.csv", float_format="%.17g")
@@ -250,6 +253,16 @@ class Result:
         figs = self.plot()
         for fig, name in zip(figs, ("force.png", "positions.png")):
             fig.savefig(scratch / name, dpi=120)
+            plt.close(fig)
+        if self.timing is not None:
+            import pandas as pd
+
+            from spacemanip.plots import plot_timing
+
+            timing = {"t": self.t, "late_s": self.timing["late"], "compute_s": self.timing["compute"]}
+            pd.DataFrame(timing).to_csv(scratch / "timing.csv", index=False, float_format="%.9g")
+            fig = plot_timing(self)
+            fig.savefig(scratch / "timing.png", dpi=120)
             plt.close(fig)
 
     @classmethod
@@ -285,6 +298,7 @@ class Result:
 
 
 RUN_FILES = ("force.png", "positions.png", "run.json", "timeseries.csv")  # what a saved run holds
+TIMING_FILES = ("timing.csv", "timing.png")  # and a real-time run's besides
 
 
 def check_output_folder(folder: str | Path) -> Path:

@@ -255,6 +255,7 @@ def _simulate_compliant(
     robot: Robot,
     progress: bool,
     n_sub: int,
+    realtime: bool = False,
 ) -> Result:
     q0, z0 = scenario.initial_state(robot)
     ctrl_rate = scenario.rates.manipulator
@@ -286,6 +287,7 @@ def _simulate_compliant(
                 aligned=robot.aligned_geometry,
                 max_events=max_events,
                 sensor=scenario.sensor,
+                realtime=realtime,
             )
             py_events: list[Event] = []
             phases = list(PHASES)
@@ -325,6 +327,8 @@ def _simulate_compliant(
         stop_peak=np.array(loop.sim.stop_peak),
     )
     result.final_contact_state = _friction_state(np.array(loop.sim.fric), scenario)
+    if realtime:
+        result.timing = {"late": loop.rec_late, "compute": loop.rec_compute}
     from spacemanip.metrics import evaluate
 
     result.metrics = evaluate(result)

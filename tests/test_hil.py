@@ -193,3 +193,35 @@ def test_the_fmu_in_table_mode_moves_the_base_as_the_full_plant(fmu_path):
         worst = max(worst, np.abs(table.get("x")[:3] - full.get("x")[:3]).max())
     assert np.abs(full.get("x")[:10] - r.q[-1]).max() < 1e-12
     assert worst < 3e-5
+
+
+def test_a_real_time_run_is_the_offline_run_paced_by_the_clock():
+    """Paced by absolute deadlines, the loop computes what it computes offline, bit for bit, and takes at least
+    the simulated time of wall time; every sample's lateness and compute time are recorded."""
+    import time
+
+    from spacemanip.hil.realtime import run_realtime, timing_of
+
+    t0 = time.perf_counter()
+    r = run_realtime(duration=0.3)
+    wall = time.perf_counter() - t0
+    offline = simulate(Scenario.paper(), duration=0.3)
+    assert wall >= 0.3
+    assert np.array_equal(r.q, offline.q) and np.array_equal(r.force, offline.force)
+    assert np.all(np.isfinite(r.timing["late"])) and np.all(np.isfinite(r.timing["compute"]))
+    assert r.timing["late"].min() > -1e-6  # never before its deadline
+    t = timing_of(r)
+    assert t.samples == 301 and t.late[0] <= t.late[1] <= t.late[2] and 0 < t.compute[0] < t.period
+    with pytest.raises(ValueError, match="real-time"):
+        timing_of(offline)
+
+
+def test_spacemanip_hil_writes_the_run_its_timing_and_the_offline_comparison(tmp_path):
+    from spacemanip.cli import main
+
+    assert main(["hil", "--duration", "0.2", "--quiet", "--out", str(tmp_path / "rt")]) in (0, 1)
+    names = {p.name for p in (tmp_path / "rt").iterdir()}
+    assert {"timing.csv", "timing.png", "realtime_vs_offline.png", "timeseries.csv", "run.json"} <= names
+    timing = np.loadtxt(tmp_path / "rt" / "timing.csv", delimiter=",", skiprows=1)
+    assert timing.shape == (201, 3)
+    assert main(["hil", "--duration", "-1"]) == 2

@@ -79,6 +79,9 @@ class ClosedLoop:
         Room in the event log.
     sensor
         The force sensor's errors (:class:`spacemanip.scenario.Sensor`; none when None).
+    realtime
+        Pace the samples by the wall clock (absolute deadlines every ``h_s``) and record, per sample,
+        how late it started (``rec_late``) and its compute time up to the next sample (``rec_compute``), s.
     """
 
     def __init__(
@@ -98,6 +101,7 @@ class ClosedLoop:
         aligned: bool = False,
         max_events: int = 4096,
         sensor=None,
+        realtime: bool = False,
     ):
         self.lib = _checked_library()
         n = n_samples + 1
@@ -128,6 +132,9 @@ class ClosedLoop:
         for name in (*(r for r, _ in RECORDS), "rec_flags", "event_t", "event_kind", "event_detail"):
             setattr(s, name, getattr(self, name).ctypes.data)
         s.iw, s.w = self.iw.ctypes.data, self.w.ctypes.data
+        if realtime:
+            self.rec_late, self.rec_compute = np.full(n, np.nan), np.full(n, np.nan)
+            s.realtime, s.rec_late, s.rec_compute = 1, self.rec_late.ctypes.data, self.rec_compute.ctypes.data
         if sensor is not None:
             s.sensor_std[:], s.sensor_bias[:], s.noise_seed = sensor.std, sensor.bias, sensor.noise_seed
         self.sim = s

@@ -13,8 +13,13 @@
  * Not generated: it is written by hand and compiled with generated/ by
  * spacemanip/backend.py.
  */
+#include <errno.h>
 #include <math.h>
 #include <string.h>
+#include <time.h>
+#ifdef __linux__
+#include <sys/prctl.h>
+#endif
 
 #include "sm_plant.h" /* the plant's API; closed_loop_layout.h: NX, NRIM, …, codes, sm_sim (make derive) */
 
@@ -249,6 +254,32 @@ static int settle(sm_sim *s, double t, double h, int fused, accepted *a) {
   return 0;
 }
 
+static double monotonic_ns(void) {
+  struct timespec now;
+  clock_gettime(CLOCK_MONOTONIC, &now);
+  return 1e9 * (double)now.tv_sec + (double)now.tv_nsec;
+}
+
+/* Real time: close the last sample's compute time, sleep to sample k's absolute deadline, record the lateness. */
+static void pace(sm_sim *s, long long k) {
+  double deadline, now = monotonic_ns();
+  struct timespec at;
+  if (s->rt_t0 == 0.0) {
+    s->rt_t0 = now;
+#ifdef __linux__
+    prctl(PR_SET_TIMERSLACK, 1UL); /* wake at the deadline, not up to 50 µs after it (the default slack) */
+#endif
+  }
+  if (k > 0) s->rec_compute[k - 1] = 1e-9 * (now - s->rt_wake);
+  deadline = s->rt_t0 + 1e9 * (double)k * s->h_s;
+  at.tv_sec = (time_t)(deadline / 1e9);
+  at.tv_nsec = (long)(deadline - 1e9 * (double)at.tv_sec);
+  while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &at, NULL) == EINTR) {
+  }
+  s->rt_wake = monotonic_ns();
+  s->rec_late[k] = 1e-9 * (s->rt_wake - deadline);
+}
+
 /* Run samples s->k .. n_samples.  Returns SM_DONE, SM_NEED_COMMAND (external controller: the averaged
  * reading is in s->average; put the command in s->raw, set s->resume = 1 and call again) or an error. */
 int sm_run(sm_sim *s) {
@@ -266,6 +297,7 @@ int sm_run(sm_sim *s) {
       if ((rc = apply_command(s, s->raw, t))) return rc;
       if ((rc = begin_substep(s, h, NULL))) return rc;
     } else {
+      if (s->realtime) pace(s, k);
       {  /* the sensor's error at this sample enters the sum the controller averages */
         double offset[6];
         sm_sensor_offset(s->noise_seed, k, s->sensor_std, s->sensor_bias, offset);
@@ -273,7 +305,10 @@ int sm_run(sm_sim *s) {
       }
       if ((rc = settle(s, t, h, fused, &a))) return rc;
       record(s, k);
-      if (k == s->n_samples) return SM_DONE;
+      if (k == s->n_samples) {
+        if (s->realtime) s->rec_compute[k] = 1e-9 * (monotonic_ns() - s->rt_wake);
+        return SM_DONE;
+      }
       if (control_sample) {
         const double scale = average_weight(s);
         for (i = 0; i < 6; ++i) s->average[i] = (s->sensor_sum[i] + s->reading[i]) * scale;
