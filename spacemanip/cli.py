@@ -117,6 +117,31 @@ def _hil(args: argparse.Namespace) -> int:
     if case is None:
         return 2
     scenario, gains, out, robot = case
+    if args.connect is not None:
+        from spacemanip.hil.udp import run_controller
+
+        sent = run_controller(args.connect, scenario, gains)
+        print(f"controller: {sent} commands sent; the plant said BYE")
+        return 0
+    if args.plant_only:
+        from spacemanip.hil.udp import serve_plant
+
+        try:
+            run = serve_plant(
+                args.port,
+                scenario,
+                gains,
+                args.duration,
+                latency=args.latency_ms / 1e3,
+                ready=lambda port: print(f"plant: serving on udp://127.0.0.1:{port}", flush=True),
+            )
+        except (ValueError, TimeoutError) as exc:
+            print(f"spacemanip hil: {exc}", file=sys.stderr)
+            return 2
+        print(format_metrics(run.result.metrics))
+        wd = "never" if run.watchdog_t is None else f"at t = {run.watchdog_t:.3f} s"
+        print(f"wire: {run.held} samples held the last command, {run.refused} packets refused, watchdog {wd}")
+        return _save(run.result, out, "hil")
     try:
         result = run_realtime(scenario, gains, args.duration, progress=not args.quiet)
         offline = simulate(scenario, gains=gains, duration=args.duration, robot=robot)
@@ -258,6 +283,10 @@ def main(argv: list[str] | None = None) -> int:
     hil = sub.add_parser("hil", help="run a scenario in real time (plant and controller paced by the wall clock)")
     for action in sim._actions[1:]:  # the same options as simulate (every one but --help)
         hil._add_action(action)
+    hil.add_argument("--plant-only", action="store_true", help="serve the plant over UDP on 127.0.0.1 (lockstep)")
+    hil.add_argument("--port", type=int, default=0, help="with --plant-only: the UDP port (default: any free one)")
+    hil.add_argument("--latency-ms", type=float, default=0.0, help="with --plant-only: delay the commands, ms")
+    hil.add_argument("--connect", type=int, metavar="PORT", help="be the controller of a plant served on PORT")
     tune = sub.add_parser("tune", help="choose the PI/PD gains and report stability margins over the surface grid")
     tune.add_argument("--config", type=Path, help="TOML file of scenario keys and robot parameter sections")
     tune.add_argument("--stiffness", default="1e2:1e6", help="surface stiffness range LOW:HIGH, N/m (default 1e2:1e6)")

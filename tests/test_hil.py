@@ -225,3 +225,99 @@ def test_spacemanip_hil_writes_the_run_its_timing_and_the_offline_comparison(tmp
     timing = np.loadtxt(tmp_path / "rt" / "timing.csv", delimiter=",", skiprows=1)
     assert timing.shape == (201, 3)
     assert main(["hil", "--duration", "-1"]) == 2
+
+
+def test_served_over_udp_at_zero_latency_the_run_is_the_offline_one():
+    """Lockstep over the loopback address, the Python controller in this process: simulate()'s run to round-off
+    (the same C plant; the controller's arithmetic in numpy rather than generated C differs by ulps, as between
+    simulate's two paths: 1e-9 relative asked, ~1e-12 seen)."""
+    from spacemanip.hil.latency import served_run
+
+    run = served_run(0.0, sample_timeout=1.0)  # nothing is lost on loopback: no hiccup may count as a loss
+    r = simulate(Scenario.paper())
+    assert run.held == 0 and run.refused == 0 and run.watchdog_t is None
+    for name in ("q", "z", "force"):
+        got, want = getattr(run.result, name), getattr(r, name)
+        assert np.abs(got - want).max() <= 1e-9 * np.abs(want).max(), name
+    assert run.result.metrics["passed"]
+
+
+def test_latency_below_the_delay_margin_holds_as_predicted_and_above_it_does_not():
+    """The force loop's delay margin at the paper's surface is PM / ω_c = 90° / 8.34 rad/s ≈ 188 ms (the tune
+    report's).  10 ms: the push is that of no latency; 100 ms: PM 42°, a 23 % overshoot predicted (24 % seen;
+    within 5 points asked); 200 ms, past the margin: the loop goes unstable and the verdict fails."""
+    from spacemanip.hil.latency import latency_study
+
+    rows = {round(r["latency"] * 1e3): r for r in latency_study([0.0, 0.01, 0.1, 0.2], 90.0, 8.34)}
+    assert all(rows[ms]["passed"] for ms in (0, 10, 100)) and not rows[200]["passed"]
+    assert abs(rows[10]["peak"] - rows[0]["peak"]) < 0.02
+    assert abs(rows[100]["overshoot"] - rows[100]["predicted_overshoot"]) < 0.05
+    assert rows[200]["predicted_stable"] is False and rows[200]["overshoot"] > 1.0
+
+
+def test_faults_on_the_wire_are_refused_held_counted_and_end_in_the_watchdog():
+    """A controller that loses every 50th command, answers sample 800 too late, sends a malformed and an
+    old-version packet, then goes silent at 3 s: each lost or late command holds the last one (counted), the
+    bad packets and the late answer are refused (counted), and 0.1 s after the last command the watchdog
+    ramps the force to zero and retracts the linear joint.  Bounded: the run ends within 30 s of wall time."""
+    import socket
+    import struct
+    import threading
+    import time
+
+    from spacemanip import Robot
+    from spacemanip.control import Measurement, controller_command, paper_controller
+    from spacemanip.hil import udp
+
+    s = Scenario.paper()
+    robot = Robot(s.params)
+    controller = paper_controller()
+    controller.reset(robot, s, s.initial_state(robot)[0])
+    box, bound = {}, threading.Event()
+    server = threading.Thread(
+        target=lambda: box.setdefault(
+            "run", udp.serve_plant(0, ready=lambda p: (box.setdefault("port", p), bound.set()))
+        )
+    )
+    t0 = time.perf_counter()
+    server.start()
+    bound.wait()
+    plant_at = ("127.0.0.1", box["port"])
+    lost = 0
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        sock.settimeout(5.0)
+        sock.sendto(udp.pack(udp.HELLO, 0, 0.0), plant_at)
+        while True:
+            data = sock.recv(4096)
+            kind, k, t, values = udp.unpack(data)
+            if kind == udp.BYE:
+                break
+            x, reading = np.array(values[: udp.NX]), np.array(values[udp.NX :])
+            u = controller_command(controller, t, Measurement(t, x[:10], x[10:19], reading[:3], reading[3:])).u
+            if t >= 3.0:
+                continue  # gone silent
+            if k == 100:
+                sock.sendto(b"not a packet", plant_at)
+                sock.sendto(struct.pack("<4sHHqd", b"SMHP", 0, udp.COMMAND, k, t) + struct.pack("<5d", *u), plant_at)
+            if k % 50 == 49:
+                lost += 1
+                continue
+            if k == 800:
+                time.sleep(0.05)  # past the plant's 20 ms: it holds, then refuses this answer as late
+            sock.sendto(udp.pack(udp.COMMAND, k, t, u), plant_at)
+    server.join()
+    run = box["run"]
+    assert time.perf_counter() - t0 < 30
+    # Held: each lost command, the 100 silent samples before the watchdog, and the one or two samples the late
+    # answer spans (how many depends on when the plant's timeout and the client's sleep end); a loaded machine's
+    # stall past 20 ms in this client adds one more each (room for three).
+    assert lost + 100 + 1 <= run.held <= lost + 100 + 5
+    assert 3 <= run.refused <= 7  # the two bad packets and the late answers
+    assert any("version 0" in why for why in run.refusals) and any("while waiting" in why for why in run.refusals)
+    assert run.watchdog_t == pytest.approx(3.0 + 0.1, abs=2e-3)
+    assert any(e.kind == "watchdog" for e in run.result.events)
+    r = run.result
+    after = r.t >= run.watchdog_t + s.release_duration + 0.3
+    assert np.abs(r.force[after, 0]).max() < 0.05  # the push ramped down and the foot left the surface
+    d_at = r.joints[np.searchsorted(r.t, run.watchdog_t), 1]
+    assert r.joints[-1, 1] < d_at - 0.02  # retracted
