@@ -321,3 +321,42 @@ def test_faults_on_the_wire_are_refused_held_counted_and_end_in_the_watchdog():
     assert np.abs(r.force[after, 0]).max() < 0.05  # the push ramped down and the foot left the surface
     d_at = r.joints[np.searchsorted(r.t, run.watchdog_t), 1]
     assert r.joints[-1, 1] < d_at - 0.02  # retracted
+
+
+def test_a_controller_that_leaves_hands_over_to_the_watchdog_at_once():
+    """A controller's BYE at 2 s: the plant's watchdog takes over at that sample, no timeout waited."""
+    import socket
+    import threading
+
+    from spacemanip import Robot
+    from spacemanip.control import Measurement, controller_command, paper_controller
+    from spacemanip.hil import udp
+
+    s = Scenario.paper()
+    robot = Robot(s.params)
+    controller = paper_controller()
+    controller.reset(robot, s, s.initial_state(robot)[0])
+    box, bound = {}, threading.Event()
+    server = threading.Thread(
+        target=lambda: box.setdefault(
+            "run", udp.serve_plant(0, ready=lambda p: (box.setdefault("port", p), bound.set()))
+        )
+    )
+    server.start()
+    bound.wait()
+    plant_at = ("127.0.0.1", box["port"])
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        sock.settimeout(5.0)
+        sock.sendto(udp.pack(udp.HELLO, 0, 0.0), plant_at)
+        while True:
+            _, k, t, values = udp.unpack(sock.recv(4096))
+            if t >= 2.0:
+                sock.sendto(udp.pack(udp.BYE, k, t), plant_at)
+                break
+            x, reading = np.array(values[: udp.NX]), np.array(values[udp.NX :])
+            u = controller_command(controller, t, Measurement(t, x[:10], x[10:19], reading[:3], reading[3:])).u
+            sock.sendto(udp.pack(udp.COMMAND, k, t, u), plant_at)
+    server.join()
+    run = box["run"]
+    assert run.watchdog_t == pytest.approx(2.0, abs=1e-9) and run.held == 0
+    assert any(e.kind == "watchdog" and "left" in e.detail for e in run.result.events)

@@ -8,7 +8,8 @@ bytes   type    field
 0–3     4 s     magic ``b"SMHP"``
 4–5     u16     protocol version
 6–7     u16     kind: 1 HELLO (controller → plant), 2 STATE (plant → controller),
-                3 COMMAND (controller → plant), 4 BYE (plant → controller: the run is over)
+                3 COMMAND (controller → plant), 4 BYE (plant → controller: the run is over;
+                controller → plant: it leaves, and the watchdog takes over at once)
 8–15    i64     sample index k
 16–23   f64     time t = k h, s
 24–     f64 ×n  STATE: x (22: q, z, impulse) and the force sensor's reading (6, foot frame);
@@ -173,13 +174,12 @@ def serve_plant(
             if fallback is None:
                 sock.sendto(pack(STATE, k, t, (*p.x, *p.reading)), peer)
                 got = _await_command(sock, k, sample_timeout, run)
-                if got is not None:
+                if isinstance(got, np.ndarray):
                     commands[k], last_heard = got, t
-                elif t - last_heard >= watchdog:
+                elif got == "bye" or t - last_heard >= watchdog:
+                    why = "the controller left" if got == "bye" else f"no command for {t - last_heard:.3g} s"
                     run.watchdog_t = t
-                    rec.events.append(
-                        Event(t, "watchdog", f"no command for {t - last_heard:.3g} s: ramp down, retract")
-                    )
+                    rec.events.append(Event(t, "watchdog", f"{why}: ramp down, retract"))
                     fallback = _Fallback(t, last, p.x, gains, scenario.release_duration, robot)
             if fallback is not None:
                 u = fallback(t, p.x)
@@ -216,7 +216,8 @@ def _await_hello(sock: socket.socket, timeout: float, run: SilRun):
     raise TimeoutError(f"no controller said HELLO within {timeout:g} s")
 
 
-def _await_command(sock: socket.socket, k: int, timeout: float, run: SilRun) -> np.ndarray | None:
+def _await_command(sock: socket.socket, k: int, timeout: float, run: SilRun) -> np.ndarray | str | None:
+    """Sample ``k``'s command; ``"bye"`` when the controller leaves; None when none came in ``timeout``."""
     end = time.monotonic() + timeout
     while (left := end - time.monotonic()) > 0:
         sock.settimeout(left)
@@ -229,6 +230,8 @@ def _await_command(sock: socket.socket, k: int, timeout: float, run: SilRun) -> 
         except ValueError as exc:
             _refuse(run, str(exc))
             continue
+        if kind == BYE:
+            return "bye"
         if kind != COMMAND or seq != k:
             _refuse(run, f"kind {kind} for sample {seq} while waiting for sample {k}'s command")
             continue
