@@ -377,6 +377,10 @@ def main(argv: list[str] | None = None) -> int:
         f"    bound: one generated call per 1 ms sample, {ops:,} operations (4 RK4 stages of the 9-DOF dynamics"
         f" and the 8-point contact); {loop['per_sample'] * 1e6:.2f} µs per sample, all included"
     )
+    lines.append(
+        f"  real-time factor ≥ 1000 on one core (issue: speed, second stage): {loop['rtf']:.0f}  "
+        f"{'met' if loop['rtf'] >= 1000 else 'MISSED'}"
+    )
     if "naive_ratio" in loop:
         r = loop["naive_ratio"]
         lines.append(f"  ≥ 100× faster than the naive baseline: {r:.0f}×  {'met' if r >= 100 else 'MISSED'}")
@@ -387,6 +391,10 @@ def main(argv: list[str] | None = None) -> int:
     lines.append(
         f"  ≥ 5000 runs/min on {batch['cores']} cores through the campaign runner (issue: campaigns): {local:.0f}  "
         f"{'met' if local >= 5000 else 'MISSED'}"
+    )
+    lines.append(
+        f"  ≥ 10,000 runs/min on {batch['cores']} cores (issue: speed, second stage): {local:.0f}  "
+        f"{'met' if local >= 10_000 else 'MISSED'}"
     )
     # Row 2's plain processes are this machine's own 1 → 2 scaling, measured in this run: a shared or busy
     # host gives less than 2 with no scheduler in the way.
