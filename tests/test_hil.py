@@ -255,15 +255,13 @@ def test_latency_below_the_delay_margin_holds_as_predicted_and_above_it_does_not
     assert rows[200]["predicted_stable"] is False and rows[200]["overshoot"] > 1.0
 
 
-def test_faults_on_the_wire_are_refused_held_counted_and_end_in_the_watchdog():
-    """A controller that loses every 50th command, answers sample 800 too late, sends a malformed and an
-    old-version packet, then goes silent at 3 s: each lost or late command holds the last one (counted), the
-    bad packets and the late answer are refused (counted), and 0.1 s after the last command the watchdog
-    ramps the force to zero and retracts the linear joint.  Bounded: the run ends within 30 s of wall time."""
+def _with_plant(client):
+    """Serve the paper's case in a thread; ``client(sock, plant_at, command_for)`` plays its controller.
+
+    ``command_for(t, values)`` is the Python PaperController's command for a STATE packet's payload.
+    """
     import socket
-    import struct
     import threading
-    import time
 
     from spacemanip import Robot
     from spacemanip.control import Measurement, controller_command, paper_controller
@@ -273,27 +271,47 @@ def test_faults_on_the_wire_are_refused_held_counted_and_end_in_the_watchdog():
     robot = Robot(s.params)
     controller = paper_controller()
     controller.reset(robot, s, s.initial_state(robot)[0])
+
+    def command_for(t, values):
+        x, reading = np.array(values[: udp.NX]), np.array(values[udp.NX :])
+        return controller_command(controller, t, Measurement(t, x[:10], x[10:19], reading[:3], reading[3:])).u
+
     box, bound = {}, threading.Event()
     server = threading.Thread(
         target=lambda: box.setdefault(
             "run", udp.serve_plant(0, ready=lambda p: (box.setdefault("port", p), bound.set()))
         )
     )
-    t0 = time.perf_counter()
     server.start()
     bound.wait()
     plant_at = ("127.0.0.1", box["port"])
-    lost = 0
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
         sock.settimeout(5.0)
         sock.sendto(udp.pack(udp.HELLO, 0, 0.0), plant_at)
+        client(sock, plant_at, command_for)
+    server.join()
+    return box["run"]
+
+
+def test_faults_on_the_wire_are_refused_held_counted_and_end_in_the_watchdog():
+    """A controller that loses every 50th command, answers sample 800 too late, sends a malformed and an
+    old-version packet, then goes silent at 3 s: each lost or late command holds the last one (counted), the
+    bad packets and the late answer are refused (counted), and 0.1 s after the last command the watchdog
+    ramps the force to zero and retracts the linear joint.  Bounded: the run ends within 30 s of wall time."""
+    import struct
+    import time
+
+    from spacemanip.hil import udp
+
+    lost = 0
+
+    def client(sock, plant_at, command_for):
+        nonlocal lost
         while True:
-            data = sock.recv(4096)
-            kind, k, t, values = udp.unpack(data)
+            kind, k, t, values = udp.unpack(sock.recv(4096))
             if kind == udp.BYE:
-                break
-            x, reading = np.array(values[: udp.NX]), np.array(values[udp.NX :])
-            u = controller_command(controller, t, Measurement(t, x[:10], x[10:19], reading[:3], reading[3:])).u
+                return
+            u = command_for(t, values)
             if t >= 3.0:
                 continue  # gone silent
             if k == 100:
@@ -305,8 +323,10 @@ def test_faults_on_the_wire_are_refused_held_counted_and_end_in_the_watchdog():
             if k == 800:
                 time.sleep(0.05)  # past the plant's 20 ms: it holds, then refuses this answer as late
             sock.sendto(udp.pack(udp.COMMAND, k, t, u), plant_at)
-    server.join()
-    run = box["run"]
+
+    t0 = time.perf_counter()
+    run = _with_plant(client)
+    s = Scenario.paper()
     assert time.perf_counter() - t0 < 30
     # Held: each lost command, the 100 silent samples before the watchdog, and the one or two samples the late
     # answer spans (how many depends on when the plant's timeout and the client's sleep end); a loaded machine's
@@ -325,38 +345,16 @@ def test_faults_on_the_wire_are_refused_held_counted_and_end_in_the_watchdog():
 
 def test_a_controller_that_leaves_hands_over_to_the_watchdog_at_once():
     """A controller's BYE at 2 s: the plant's watchdog takes over at that sample, no timeout waited."""
-    import socket
-    import threading
-
-    from spacemanip import Robot
-    from spacemanip.control import Measurement, controller_command, paper_controller
     from spacemanip.hil import udp
 
-    s = Scenario.paper()
-    robot = Robot(s.params)
-    controller = paper_controller()
-    controller.reset(robot, s, s.initial_state(robot)[0])
-    box, bound = {}, threading.Event()
-    server = threading.Thread(
-        target=lambda: box.setdefault(
-            "run", udp.serve_plant(0, ready=lambda p: (box.setdefault("port", p), bound.set()))
-        )
-    )
-    server.start()
-    bound.wait()
-    plant_at = ("127.0.0.1", box["port"])
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
-        sock.settimeout(5.0)
-        sock.sendto(udp.pack(udp.HELLO, 0, 0.0), plant_at)
+    def client(sock, plant_at, command_for):
         while True:
             _, k, t, values = udp.unpack(sock.recv(4096))
             if t >= 2.0:
                 sock.sendto(udp.pack(udp.BYE, k, t), plant_at)
-                break
-            x, reading = np.array(values[: udp.NX]), np.array(values[udp.NX :])
-            u = controller_command(controller, t, Measurement(t, x[:10], x[10:19], reading[:3], reading[3:])).u
-            sock.sendto(udp.pack(udp.COMMAND, k, t, u), plant_at)
-    server.join()
-    run = box["run"]
+                return
+            sock.sendto(udp.pack(udp.COMMAND, k, t, command_for(t, values)), plant_at)
+
+    run = _with_plant(client)
     assert run.watchdog_t == pytest.approx(2.0, abs=1e-9) and run.held == 0
     assert any(e.kind == "watchdog" and "left" in e.detail for e in run.result.events)

@@ -197,39 +197,34 @@ def serve_plant(
     return run
 
 
-def _await_hello(sock: socket.socket, timeout: float, run: SilRun):
+def _packets(sock: socket.socket, timeout: float, run: SilRun):
+    """``(kind, k, values, sender)`` of each well-formed packet that comes within ``timeout``; the rest refused."""
     end = time.monotonic() + timeout
     while (left := end - time.monotonic()) > 0:
         sock.settimeout(left)
         try:
-            data, peer = sock.recvfrom(4096)
+            data, sender = sock.recvfrom(4096)
         except TimeoutError:
-            break
+            return
         try:
-            kind, *_ = unpack(data)
+            kind, k, _, values = unpack(data)
         except ValueError as exc:
             _refuse(run, str(exc))
             continue
+        yield kind, k, values, sender
+
+
+def _await_hello(sock: socket.socket, timeout: float, run: SilRun):
+    for kind, _, _, sender in _packets(sock, timeout, run):
         if kind == HELLO:
-            return peer
+            return sender
         _refuse(run, f"kind {kind} before HELLO")
     raise TimeoutError(f"no controller said HELLO within {timeout:g} s")
 
 
 def _await_command(sock: socket.socket, k: int, timeout: float, run: SilRun) -> np.ndarray | str | None:
     """Sample ``k``'s command; ``"bye"`` when the controller leaves; None when none came in ``timeout``."""
-    end = time.monotonic() + timeout
-    while (left := end - time.monotonic()) > 0:
-        sock.settimeout(left)
-        try:
-            data, _ = sock.recvfrom(4096)
-        except TimeoutError:
-            return None
-        try:
-            kind, seq, _, values = unpack(data)
-        except ValueError as exc:
-            _refuse(run, str(exc))
-            continue
+    for kind, seq, values, _ in _packets(sock, timeout, run):
         if kind == BYE:
             return "bye"
         if kind != COMMAND or seq != k:
