@@ -73,6 +73,10 @@ def test_the_plant_refuses_a_wrong_mode_or_input():
         plant().step(np.zeros(5), np.zeros(6))
     with pytest.raises(TypeError, match="reading"):
         plant(mode="table").step(np.zeros(5))
+    with pytest.raises(ValueError, match="command: expected 5"):
+        plant().step(np.zeros(4))
+    with pytest.raises(ValueError, match="reading: expected 6"):
+        plant(mode="table").step(np.zeros(5), np.zeros(3))
     with pytest.raises(DriverError, match="command"):
         plant().step(np.array([0.0, 0.0, 0.0, np.nan, 0.0]))
 

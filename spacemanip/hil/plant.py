@@ -11,7 +11,7 @@ import numpy as np
 
 from spacemanip.contact import surface_vector
 from spacemanip.control import actuator_limits, initial_cstate
-from spacemanip.layout import CONTROL_LAYOUT, NFRIC, size
+from spacemanip.layout import CONTROL_LAYOUT, FRIC, N_RIM, NFRIC, size
 from spacemanip.native import ClosedLoop
 from spacemanip.robot import Robot
 from spacemanip.scenario import Scenario
@@ -76,6 +76,32 @@ class Plant:
     def gap(self) -> float:
         """The lowest rim point's height over the surface, m (negative: in contact; full mode)."""
         return float(self._loop.sim.gap)
+
+    @property
+    def foot(self) -> np.ndarray:
+        """The contact point and the sole's normal, inertial (full mode)."""
+        return np.array(self._loop.sim.foot)
+
+    @property
+    def contact(self) -> tuple[int, bool, float]:
+        """Rim points touching, whether any slips, and the most any has slid so far, m (full mode)."""
+        fric = np.array(self._loop.sim.fric)
+        touching, slipping = (fric[FRIC[k] : FRIC[k] + N_RIM] for k in ("touching", "slipping"))
+        return (
+            round(float(touching.sum())),
+            bool(np.any(slipping > 0.5)),
+            float(fric[FRIC["slid"] : FRIC["slid"] + N_RIM].max()),
+        )
+
+    @property
+    def saturated(self) -> bool:
+        """Whether the last command was clipped at an actuator's limit."""
+        return bool(self._loop.sim.saturated)
+
+    @property
+    def stop_peak(self) -> np.ndarray:
+        """The most each joint [θ1, d, φ] has gone past its travel so far, m or rad."""
+        return np.array(self._loop.sim.stop_peak)
 
     @property
     def events(self) -> list[tuple[float, str, int]]:

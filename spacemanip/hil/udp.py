@@ -37,7 +37,7 @@ import numpy as np
 from spacemanip.control import Measurement, controller_command, paper_controller
 from spacemanip.gains import Gains, load_gains
 from spacemanip.hil.plant import plant
-from spacemanip.layout import FRIC, N_RIM, NX
+from spacemanip.layout import NX
 from spacemanip.metrics import evaluate
 from spacemanip.results import Event, Result, result_from_records
 from spacemanip.robot import Robot
@@ -272,13 +272,9 @@ class _Records:
         self.events: list[Event] = []
 
     def take(self, k: int, p, u: np.ndarray) -> None:
-        sim = p._loop.sim
-        self.x[k], self.u[k], self.force[k], self.foot[k] = p.x, u, p.wrench[:3], np.array(sim.foot)
-        fric = np.array(sim.fric)
-        touching = fric[FRIC["touching"] : FRIC["touching"] + N_RIM]
-        slipping = fric[FRIC["slipping"] : FRIC["slipping"] + N_RIM]
-        self.fric[k] = touching.sum(), float(np.any(slipping > 0.5)), fric[FRIC["slid"] : FRIC["slid"] + N_RIM].max()
-        self.saturated[k] = bool(sim.saturated)
+        self.x[k], self.u[k], self.force[k], self.foot[k] = p.x, u, p.wrench[:3], p.foot
+        self.fric[k] = p.contact
+        self.saturated[k] = p.saturated
 
     def result(self, scenario, gains, robot, p, h) -> Result:
         from spacemanip.simulation import _events
@@ -302,7 +298,7 @@ class _Records:
             events=events,
             peak=float(max(0.0, (self.force @ normal).max())),
             foot=self.foot,
-            stop_peak=np.array(p._loop.sim.stop_peak),
+            stop_peak=p.stop_peak,
         )
         result.metrics = evaluate(result)
         return result

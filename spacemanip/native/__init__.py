@@ -181,12 +181,12 @@ class ClosedLoop:
 
     def plant_step(self, command: np.ndarray) -> None:
         """One sensor period of the full plant with ``command`` [τ0 (3), τ1, f2] held (saturated)."""
-        u = np.ascontiguousarray(command, dtype=float)
+        u = _vector(command, 5, "command")
         self._check(self.lib.sm_plant_step(ctypes.byref(self.sim), u.ctypes.data))
 
     def table_step(self, command: np.ndarray, reading: np.ndarray) -> None:
         """One sensor period of the simulator table: ``command`` and the sensor's ``reading`` (foot frame) held."""
-        u, w = (np.ascontiguousarray(a, dtype=float) for a in (command, reading))
+        u, w = _vector(command, 5, "command"), _vector(reading, 6, "reading")
         self._check(self.lib.sm_table_step(ctypes.byref(self.sim), u.ctypes.data, w.ctypes.data))
 
     def interrupt(self) -> None:
@@ -208,6 +208,14 @@ class ClosedLoop:
             (float(t), EVENT_KINDS[k], int(d))
             for t, k, d in zip(self.event_t[:n], self.event_kind[:n], self.event_detail[:n])
         ]
+
+
+def _vector(a, n: int, name: str) -> np.ndarray:
+    """``a`` as n contiguous doubles (what the C side reads), or a ValueError naming it."""
+    v = np.ascontiguousarray(a, dtype=float)
+    if v.shape != (n,):
+        raise ValueError(f"{name}: expected {n} numbers, got shape {v.shape}")
+    return v
 
 
 def sensor_offset(sensor, k: int) -> np.ndarray:
