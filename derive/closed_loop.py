@@ -37,6 +37,7 @@ from derive.layouts import (
     LOOP_LAYOUT,
     NFRIC,
     NX,
+    RETRACT_STROKE,
     SURFACE_LAYOUT,
     offsets,
     rim_angles,
@@ -45,7 +46,6 @@ from derive.layouts import (
 from derive.to_casadi import named_function, unpack
 
 TOUCHING, SLIPPING, SLID = (offsets(FRIC_LAYOUT)[k] for k in ("touching", "slipping", "slid"))
-RETRACT_STROKE = 0.03  # m the linear joint pulls back after the release
 CLEAR_MARGIN = 1e-9  # m of clearance under which the contact's forces are computed (zero or not)
 
 

@@ -93,6 +93,8 @@ STATUS = (
 )
 #: Where a run stops meaning anything: |z| beyond this (m/s, rad/s), or the foot deeper than this (m).
 LIMITS = (("diverged_speed", 1e3), ("too_deep", 0.05))
+#: m the linear joint pulls back after a release (the paper controller's retract, and the plant watchdog's).
+RETRACT_STROKE = 0.03
 BISECTIONS = 24  # a touchdown or lift-off is located inside its substep to 2^-24 of it
 
 #: The records the driver writes, one row per sample: (name, columns).
@@ -188,6 +190,7 @@ def manifest_entry() -> dict:
         "event_kinds": list(EVENT_KINDS),
         "status": [[name, code, message] for name, code, message in STATUS],
         "limits": dict(LIMITS),
+        "retract_stroke": RETRACT_STROKE,
         "records": pairs(RECORDS),
         "record_flags": list(RECORD_FLAGS),
         "sim_struct": [list(f) for f in SIM_STRUCT],

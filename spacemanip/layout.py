@@ -27,6 +27,7 @@ __all__ = [
     "PHASES",
     "RECORDS",
     "RECORD_FLAGS",
+    "RETRACT_STROKE",
     "RIM_ANGLES",
     "SIM_STRUCT",
     "STATE_LAYOUT",
@@ -80,4 +81,5 @@ STATUS: dict[str, int] = {name: code for name, code, _ in _L["status"]}
 FAILURES: dict[int, str] = {code: message for _, code, message in _L["status"] if code < 0}
 DIVERGED_SPEED: float = _L["limits"]["diverged_speed"]
 TOO_DEEP: float = _L["limits"]["too_deep"]
+RETRACT_STROKE: float = _L["retract_stroke"]  # m the linear joint pulls back after a release
 SIM_STRUCT: tuple[tuple[str, str, int], ...] = tuple(tuple(f) for f in _L["sim_struct"])

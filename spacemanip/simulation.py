@@ -7,6 +7,11 @@ many compliant cases on threads.  In the compliant loop the plant is
 integrated with fixed-step RK4 substeps inside each force-sensor period, the
 controller's command held between its samples (zero-order hold); touchdown
 and lift-off are located inside their substep (bisection to 2⁻²⁴ of it).
+
+Longer than most modules: it is the one home of what a compliant run needs
+before the C driver takes it (the run's checks, :func:`loop_inputs`, shared
+with the plant library, the FMU and the C example) and after (the records
+made a :class:`Result`), so that none of them assembles a case again.
 """
 
 from __future__ import annotations
@@ -16,6 +21,7 @@ import os
 import threading
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -48,7 +54,16 @@ from spacemanip.results import Event, Result, SimulationDiverged, result_from_re
 from spacemanip.robot import Robot
 from spacemanip.scenario import Scenario
 
-__all__ = ["Result", "SimulationDiverged", "check_run", "simulate", "simulate_batch", "substeps_for"]
+__all__ = [
+    "LoopInputs",
+    "Result",
+    "SimulationDiverged",
+    "check_run",
+    "loop_inputs",
+    "simulate",
+    "simulate_batch",
+    "substeps_for",
+]
 
 INITIAL_EVENTS = 4096  # room in the compiled loop's event log; a run that fills it runs again with more
 RECORD_BYTES = 8 * (sum(n for _, n in RECORDS) + len(RECORD_FLAGS))  # per sample
@@ -247,6 +262,79 @@ def simulate_batch(
         pool.shutdown(wait=True)
 
 
+@dataclass(frozen=True)
+class LoopInputs:
+    """What the C driver needs of a case, in :class:`spacemanip.native.ClosedLoop`'s order.
+
+    Parameters
+    ----------
+    p, surface, control, limits
+        The robot's parameters, the surface's vector, the controller's (zeros for a caller's own controller), the
+        actuators' limits.
+    x0, fric0, cstate0
+        The initial plant state ``[q, z, 0 (3)]``, contact state (nothing touching), paper controller state.
+    n_samples, per_ctrl, n_sub, h_s
+        Sensor samples, sensor samples per control sample, RK4 substeps per sample, the sensor period (s).
+    """
+
+    p: np.ndarray
+    surface: np.ndarray
+    control: np.ndarray
+    limits: np.ndarray
+    x0: np.ndarray
+    fric0: np.ndarray
+    cstate0: np.ndarray
+    n_samples: int
+    per_ctrl: int
+    n_sub: int
+    h_s: float
+
+    def args(self) -> tuple:
+        """The fields in order, uncopied: :class:`~spacemanip.native.ClosedLoop`'s positional arguments."""
+        return tuple(getattr(self, f.name) for f in fields(self))
+
+
+def loop_inputs(
+    scenario: Scenario,
+    robot: Robot,
+    gains: Gains | None,
+    duration: float | None = None,
+    ctrl_rate: float | None = None,
+    n_sub: int | None = None,
+) -> LoopInputs:
+    """The driver's inputs for ``scenario``: the one place they are assembled (simulation, plant, FMU, C case).
+
+    Parameters
+    ----------
+    scenario, robot
+        The case and its robot.
+    gains
+        The paper controller's gains (None: a caller's own controller, the ``control`` vector is zeros).
+    duration
+        Simulated time, s (the scenario's when None).
+    ctrl_rate
+        The controller's rate, Hz (the manipulator's when None).
+    n_sub
+        RK4 substeps per sample (:func:`substeps_for` when None).
+    """
+    q0, z0 = scenario.initial_state(robot)
+    h_s = 1.0 / scenario.rates.force_sensor
+    duration = scenario.duration if duration is None else duration
+    return LoopInputs(
+        p=robot.p,
+        surface=surface_vector(scenario.surface, robot.params),
+        control=control_vector(scenario, robot, gains) if gains is not None else np.zeros(size(CONTROL_LAYOUT)),
+        limits=actuator_limits(robot.params),
+        x0=np.concatenate([q0, z0, np.zeros(3)]),
+        fric0=np.zeros(NFRIC),
+        cstate0=initial_cstate(q0),  # the joints hold their initial position during the approach
+        n_samples=math.floor(duration / h_s + 1e-9),
+        per_ctrl=scenario.rates.samples_per(ctrl_rate or scenario.rates.manipulator),
+        n_sub=substeps_for(scenario, robot, h_s) if n_sub is None else n_sub,
+        h_s=h_s,
+    )
+
+
 def _simulate_compliant(
     scenario: Scenario,
     gains: Gains | None,
@@ -257,27 +345,14 @@ def _simulate_compliant(
     n_sub: int,
     realtime: bool = False,
 ) -> Result:
-    q0, z0 = scenario.initial_state(robot)
+    q0 = scenario.initial_state(robot)[0]
     ctrl_rate = scenario.rates.manipulator
     if controller is not None:
         controller.reset(robot, scenario, q0)
         ctrl_rate = getattr(controller, "rate", ctrl_rate)
         gains = getattr(controller, "gains", None)
-    h_s = 1.0 / scenario.rates.force_sensor
-    n_samples = math.floor(duration / h_s + 1e-9)
-    inputs = (
-        robot.p,
-        surface_vector(scenario.surface, robot.params),
-        control_vector(scenario, robot, gains) if controller is None else np.zeros(size(CONTROL_LAYOUT)),
-        actuator_limits(robot.params),
-        np.concatenate([q0, z0, np.zeros(3)]),
-        np.zeros(NFRIC),
-        initial_cstate(q0),  # the joints hold their initial position during the approach
-        n_samples,
-        scenario.rates.samples_per(ctrl_rate),
-        n_sub,
-        h_s,
-    )
+    case = loop_inputs(scenario, robot, gains if controller is None else None, duration, ctrl_rate, n_sub)
+    h_s, n_samples, inputs = case.h_s, case.n_samples, case.args()
     max_events = INITIAL_EVENTS
     with progress_bar(n_samples, "samples", progress) as bar:
         while True:

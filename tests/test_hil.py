@@ -265,11 +265,11 @@ def _with_plant(client):
     ``command_for(t, values)`` is the Python PaperController's command for a STATE packet's payload.
     """
     import socket
-    import threading
 
     from spacemanip import Robot
     from spacemanip.control import Measurement, controller_command, paper_controller
     from spacemanip.hil import udp
+    from spacemanip.hil.latency import served_run
 
     s = Scenario.paper()
     robot = Robot(s.params)
@@ -280,21 +280,14 @@ def _with_plant(client):
         x, reading = np.array(values[: udp.NX]), np.array(values[udp.NX :])
         return controller_command(controller, t, Measurement(t, x[:10], x[10:19], reading[:3], reading[3:])).u
 
-    box, bound = {}, threading.Event()
-    server = threading.Thread(
-        target=lambda: box.setdefault(
-            "run", udp.serve_plant(0, ready=lambda p: (box.setdefault("port", p), bound.set()))
-        )
-    )
-    server.start()
-    bound.wait()
-    plant_at = ("127.0.0.1", box["port"])
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
-        sock.settimeout(5.0)
-        sock.sendto(udp.pack(udp.HELLO, 0, 0.0), plant_at)
-        client(sock, plant_at, command_for)
-    server.join()
-    return box["run"]
+    def play(port):
+        plant_at = ("127.0.0.1", port)
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+            sock.settimeout(5.0)
+            sock.sendto(udp.pack(udp.HELLO, 0, 0.0), plant_at)
+            client(sock, plant_at, command_for)
+
+    return served_run(0.0, controller=play)
 
 
 def test_faults_on_the_wire_are_refused_held_counted_and_end_in_the_watchdog():

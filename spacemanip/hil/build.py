@@ -15,15 +15,11 @@ import subprocess
 import sys
 from pathlib import Path
 
-import numpy as np
-
 from spacemanip.backend import CFLAGS, GENERATED, NATIVE, NATIVE_SOURCES, compiler, manifest
-from spacemanip.contact import surface_vector
-from spacemanip.control import actuator_limits, control_vector, initial_cstate
 from spacemanip.gains import Gains, load_gains
 from spacemanip.robot import Robot
 from spacemanip.scenario import Scenario
-from spacemanip.simulation import substeps_for
+from spacemanip.simulation import loop_inputs
 
 __all__ = ["build_plant", "write_case"]
 
@@ -75,20 +71,19 @@ def write_case(path: Path, scenario: Scenario | None = None, gains: Gains | None
     scenario = scenario if scenario is not None else Scenario.paper()
     gains = gains if gains is not None else load_gains()
     robot = Robot(scenario.params)
-    h_s = 1.0 / scenario.rates.force_sensor
-    q0, z0 = scenario.initial_state(robot)
+    c = loop_inputs(scenario, robot, gains)
     entries = {
-        "n_samples": [int(np.floor(scenario.duration / h_s + 1e-9))],
-        "per_ctrl": [scenario.rates.samples_per(scenario.rates.manipulator)],
-        "n_sub": [substeps_for(scenario, robot, h_s)],
+        "n_samples": [c.n_samples],
+        "per_ctrl": [c.per_ctrl],
+        "n_sub": [c.n_sub],
         "aligned": [int(robot.aligned_geometry)],
-        "h_s": [h_s],
-        "p": robot.p,
-        "surface": surface_vector(scenario.surface, robot.params),
-        "control": control_vector(scenario, robot, gains),
-        "limits": actuator_limits(robot.params),
-        "x0": np.concatenate([q0, z0, np.zeros(3)]),
-        "cstate0": initial_cstate(q0),
+        "h_s": [c.h_s],
+        "p": c.p,
+        "surface": c.surface,
+        "control": c.control,
+        "limits": c.limits,
+        "x0": c.x0,
+        "cstate0": c.cstate0,
     }
     lines = [f"{name} {len(v)} " + " ".join(repr(float(a)) for a in v) for name, v in entries.items()]
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")

@@ -28,12 +28,10 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 
 from spacemanip.backend import CFLAGS, GENERATED, NATIVE, NATIVE_SOURCES, compiler, manifest, parameter_layout
-from spacemanip.contact import surface_vector
-from spacemanip.control import actuator_limits
 from spacemanip.layout import NX, SURFACE_LAYOUT
 from spacemanip.robot import Robot
 from spacemanip.scenario import Scenario
-from spacemanip.simulation import substeps_for
+from spacemanip.simulation import loop_inputs
 
 __all__ = ["build_fmu", "variables"]
 
@@ -58,30 +56,29 @@ def variables(scenario: Scenario | None = None) -> list[dict]:
         Whose numbers the start values are (the paper's case when None).
     """
     scenario = scenario if scenario is not None else Scenario.paper()
-    robot = Robot(scenario.params)
-    q0, z0 = scenario.initial_state(robot)
+    case = loop_inputs(scenario, Robot(scenario.params), None)
     m = manifest()
     state = [f"q.{n}" for n in m["coordinates"]] + [f"z.{n}" for n in m["velocities"]]
     state += [f"impulse.{a}" for a in AXES]
     wrench = [f"{kind}_{a}" for kind in ("force", "torque") for a in AXES]
     blocks = [
-        ("p", "parameter", _names("", parameter_layout()), robot.p, "the robot (paper.toml)"),
+        ("p", "parameter", _names("", parameter_layout()), case.p, "the robot (paper.toml)"),
         (
             "surface",
             "parameter",
             _names("surface.", SURFACE_LAYOUT),
-            surface_vector(scenario.surface, robot.params),
+            case.surface,
             "the contact law's surface",
         ),
         (
             "limits",
             "parameter",
             [f"limits.{n}" for n in m["inputs"]],
-            actuator_limits(robot.params),
+            case.limits,
             "actuator limit, |u|",
         ),
-        ("x0", "parameter", [f"start.{n}" for n in state], np.concatenate([q0, z0, np.zeros(3)]), "initial state"),
-        ("h_s", "parameter", ["h_s"], [1.0 / scenario.rates.force_sensor], "period of a step, s"),
+        ("x0", "parameter", [f"start.{n}" for n in state], case.x0, "initial state"),
+        ("h_s", "parameter", ["h_s"], [case.h_s], "period of a step, s"),
         ("command", "input", [f"command.{n}" for n in m["inputs"]], np.zeros(5), "actuator command"),
         (
             "reading_in",
@@ -202,7 +199,7 @@ def build_fmu(out: Path, scenario: Scenario | None = None) -> Path:
         raise RuntimeError("no C compiler found (tried $CC, cc, gcc)")
     scenario = scenario if scenario is not None else Scenario.paper()
     reals = variables(scenario)
-    n_sub = substeps_for(scenario, Robot(scenario.params), 1.0 / scenario.rates.force_sensor)
+    n_sub = loop_inputs(scenario, Robot(scenario.params), None).n_sub
     sources = [GENERATED / f"{manifest()['library']}.c", *NATIVE_SOURCES, NATIVE / "fmu.c"]
     digest = hashlib.sha256(b"".join(p.read_bytes() for p in sources))
     digest.update(repr([(v["name"], v["start"]) for v in reals]).encode())

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import threading
+from collections.abc import Callable
 
 import numpy as np
 
@@ -20,8 +21,14 @@ from spacemanip.scenario import Scenario
 __all__ = ["latency_study", "plot_latency_study", "predicted", "served_run"]
 
 
-def served_run(latency: float, scenario: Scenario | None = None, gains: Gains | None = None, **plant) -> SilRun:
-    """One run over the loopback address: the plant served in a thread, the Python controller in this one.
+def served_run(
+    latency: float,
+    scenario: Scenario | None = None,
+    gains: Gains | None = None,
+    controller: Callable[[int], object] | None = None,
+    **plant,
+) -> SilRun:
+    """One run over the loopback address: the plant served in a thread, its controller in this one.
 
     Parameters
     ----------
@@ -29,6 +36,9 @@ def served_run(latency: float, scenario: Scenario | None = None, gains: Gains | 
         Injected delay, s.
     scenario, gains
         The case and its gains.
+    controller
+        Called with the plant's port, it plays the controller to the plant's BYE (the Python
+        ``PaperController``, :func:`spacemanip.hil.udp.run_controller`, when None).
     **plant
         More of :func:`spacemanip.hil.udp.serve_plant`'s options.
     """
@@ -49,7 +59,7 @@ def served_run(latency: float, scenario: Scenario | None = None, gains: Gains | 
     thread.start()
     bound.wait()
     if "error" not in box:
-        run_controller(port[0], scenario, gains)
+        (controller or (lambda p: run_controller(p, scenario, gains)))(port[0])
     thread.join()
     if "error" in box:
         raise box["error"]

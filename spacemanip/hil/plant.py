@@ -7,15 +7,15 @@ commands, and in table mode the force sensor's reading, period by period.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
-from spacemanip.contact import surface_vector
-from spacemanip.control import actuator_limits, initial_cstate
-from spacemanip.layout import CONTROL_LAYOUT, FRIC, N_RIM, NFRIC, size
+from spacemanip.layout import FRIC, N_RIM
 from spacemanip.native import ClosedLoop
 from spacemanip.robot import Robot
 from spacemanip.scenario import Scenario
-from spacemanip.simulation import substeps_for
+from spacemanip.simulation import loop_inputs
 
 __all__ = ["MODES", "Plant", "plant"]
 
@@ -126,23 +126,8 @@ def plant(scenario: Scenario | None = None, robot: Robot | None = None, mode: st
         raise ValueError(f"mode: must be one of {', '.join(MODES)}, got {mode!r}")
     scenario = scenario if scenario is not None else Scenario.paper()
     robot = robot if robot is not None else Robot(scenario.params)
-    period = 1.0 / scenario.rates.force_sensor
-    q0, z0 = scenario.initial_state(robot)
-    loop = ClosedLoop(
-        robot.p,
-        surface_vector(scenario.surface, robot.params),
-        np.zeros(size(CONTROL_LAYOUT)),
-        actuator_limits(robot.params),
-        np.concatenate([q0, z0, np.zeros(3)]),
-        np.zeros(NFRIC),
-        initial_cstate(q0),
-        0,
-        1,
-        substeps_for(scenario, robot, period),
-        period,
-        external=True,
-        aligned=robot.aligned_geometry,
-    )
+    case = replace(loop_inputs(scenario, robot, None), n_samples=0, per_ctrl=1)  # the caller is the controller
+    loop = ClosedLoop(*case.args(), external=True, aligned=robot.aligned_geometry)
     if mode == "full":
         loop.plant_start()
-    return Plant(loop, mode, period)
+    return Plant(loop, mode, case.h_s)

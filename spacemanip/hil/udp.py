@@ -37,7 +37,7 @@ import numpy as np
 from spacemanip.control import Measurement, controller_command, paper_controller
 from spacemanip.gains import Gains, load_gains
 from spacemanip.hil.plant import plant
-from spacemanip.layout import NX
+from spacemanip.layout import NX, RETRACT_STROKE
 from spacemanip.metrics import evaluate
 from spacemanip.results import Event, Result, result_from_records
 from spacemanip.robot import Robot
@@ -51,7 +51,6 @@ HELLO, STATE, COMMAND, BYE = 1, 2, 3, 4
 HEADER = struct.Struct("<4sHHqd")
 PAYLOAD = {HELLO: struct.Struct("<"), STATE: struct.Struct(f"<{NX + 6}d"), COMMAND: struct.Struct("<5d")}
 PAYLOAD[BYE] = PAYLOAD[HELLO]
-RETRACT = 0.03  # m the watchdog pulls the linear joint back once the command has ramped down
 
 
 def pack(kind: int, k: int, t: float, values=()) -> bytes:
@@ -249,8 +248,11 @@ class _Fallback:
 
     def __init__(self, t0, last, x, gains: Gains, ramp: float, robot: Robot):
         self.t0, self.last, self.ramp, self.g = t0, np.array(last), ramp, gains
+        # The paper controller's retract target (derive/closed_loop.py's retract_target): the stroke back, its
+        # travel margin inside the ends.
         lo, hi = robot.params.link2.stroke
-        self.hold = np.array([x[7], np.clip(x[8] - RETRACT, lo + 0.01, hi - 0.01)])
+        margin = gains.travel_linear_margin
+        self.hold = np.array([x[7], min(max(x[8] - RETRACT_STROKE, lo + margin), hi - margin)])
 
     def __call__(self, t: float, x: np.ndarray) -> np.ndarray:
         s = (t - self.t0) / self.ramp
