@@ -42,8 +42,9 @@ sys.path.insert(0, str(ROOT))
 from benchmarks.plain import plain_runs  # noqa: E402
 from spacemanip import Robot, Scenario, simulate, simulate_batch  # noqa: E402
 from spacemanip.backend import manifest  # noqa: E402
-from spacemanip.control import paper_controller  # noqa: E402
-from spacemanip.simulation import check_run  # noqa: E402
+from spacemanip.control import load_gains, paper_controller  # noqa: E402
+from spacemanip.native import lanes  # noqa: E402
+from spacemanip.simulation import _simulate_compliant, check_run, simulate_many  # noqa: E402
 
 
 def median_time(fn: Callable[[], object], repeat: int, number: int) -> float:
@@ -146,9 +147,16 @@ def bench_closed_loop(args, rows_out: list[str]) -> dict[str, float]:
     py = simulate(s, controller=paper_controller(), robot=robot)
     t_python = time.perf_counter() - t0
     rows = [("compiled (generated period, C driver)", t_compiled, s.duration, "reference")]
+    width = lanes()
+    t0 = time.perf_counter()
+    grouped = simulate_many([s] * width, [load_gains()] * width, {s.params: robot})
+    t_lanes = (time.perf_counter() - t0) / width
+    dl = np.abs(grouped[-1].q - ref.q).max() / np.abs(ref.q).max()
+    rows.append((f"SIMD lanes ({width} runs per call), per run", t_lanes, s.duration, f"|Δq|/|q| {dl:.1e}"))
     dq = np.abs(py.q - ref.q).max() / np.abs(ref.q).max()
     rows.append(("Python controller (per-period path)", t_python, s.duration, f"|Δq|/|q| {dq:.1e}"))
     out = {"rtf": s.duration / t_compiled, "compiled": t_compiled, "per_sample": t_compiled / len(ref.t)}
+    out["rtf_lanes"] = s.duration / t_lanes
     if args.kane is not None:
         from benchmarks.naive import run_naive
 
@@ -174,7 +182,26 @@ def bench_closed_loop(args, rows_out: list[str]) -> dict[str, float]:
             f"{label:<40} {simulated:>7.1f} s {wall:>8.3f} s {simulated / wall:>12.1f} "
             f"{(wall / simulated) / per_s:>9.1f}  {agree}"
         )
+    out.update(accuracy(robot))
+    rows_out.append(
+        f"accuracy, the default case (the golden trajectory's) against 10× finer RK4 substeps: force "
+        f"{out['force_error']:.1e} N, end effector {out['ee_error']:.1e} m, main body {out['base_error']:.1e} m "
+        "(bounds 1e-3 N, 1e-6 m)"
+    )
     return out
+
+
+def accuracy(robot: Robot) -> dict[str, float]:
+    """The default case's largest differences from the same case at 10 RK4 substeps per sample."""
+    s = Scenario.paper()
+    gains = load_gains()
+    coarse = simulate(s, gains, robot=robot)
+    fine = _simulate_compliant(s, gains, None, s.duration, robot, False, 10 * check_run(s, s.duration, robot))
+    return {
+        "force_error": float(np.abs(coarse.force - fine.force).max()),
+        "ee_error": float(np.abs(coarse.ee_position - fine.ee_position).max()),
+        "base_error": float(np.abs(coarse.base_position - fine.base_position).max()),
+    }
 
 
 def bench_batch(args, rows_out: list[str]) -> dict[str, float]:
@@ -185,6 +212,11 @@ def bench_batch(args, rows_out: list[str]) -> dict[str, float]:
     cores = os.cpu_count() or 1
     rows_out.append(f"2. batch: {args.runs} runs of the default paper case ({s.duration:g} s simulated each)")
     rows_out.append(f"{'workers':<10} {'wall':>9} {'runs/min':>10} {'×':>6}")
+    t0 = time.perf_counter()
+    robot = Robot(s.params)
+    for _ in range(args.runs // 4):
+        simulate(s, robot=robot)
+    out["one_by_one"] = 60 * (args.runs // 4) / (time.perf_counter() - t0)
     for workers in sorted({1, cores}):
         t0 = time.perf_counter()
         results = simulate_batch([s] * args.runs, workers=workers)
@@ -192,6 +224,10 @@ def bench_batch(args, rows_out: list[str]) -> dict[str, float]:
         assert all(r.metrics["passed"] for r in results)
         out[workers] = 60 * args.runs / wall
         rows_out.append(f"{workers:<10} {wall:>7.2f} s {out[workers]:>10.0f} {out[workers] / out[1]:>6.2f}")
+    rows_out.append(
+        f"baseline: simulate() one run at a time, 1 worker, {args.runs // 4} runs: {out['one_by_one']:.0f} runs/min; "
+        f"the batch's SIMD lanes on 1 worker: ×{out[1] / out['one_by_one']:.2f}"
+    )
     out["cores"] = cores
     # The machine's own 1 → all-core scaling: the same runs in plain processes, nothing shared but the hardware.
     with multiprocessing.get_context("spawn").Pool(cores) as pool:
@@ -299,6 +335,11 @@ def bench_operations(rows_out: list[str]) -> None:
         f"{'4 / substep':>13} {'(inside)':>11}   an RK4 stage, foot touching; clear of the surface it skips the "
         "contact"
     )
+    lane_ops = functions["closed_loop_period_lanes_aligned"]["instructions"]
+    rows_out.append(
+        f"{'closed_loop_period_lanes':<28} {'':>9} {lane_ops:>9,} {'1 / lanes':>13} {lane_ops:>11,}   "
+        f"per lane: one SIMD instruction for {lanes()} runs (the contact in every stage)"
+    )
 
 
 def bench_derive(rows_out: list[str]) -> float:
@@ -379,7 +420,13 @@ def main(argv: list[str] | None = None) -> int:
     )
     lines.append(
         f"  real-time factor ≥ 1000 on one core (issue: speed, second stage): {loop['rtf']:.0f}  "
-        f"{'met' if loop['rtf'] >= 1000 else 'MISSED'}"
+        f"{'met' if loop['rtf'] >= 1000 else 'MISSED'}  (per run in SIMD lanes, {lanes()} at once on the core: "
+        f"{loop['rtf_lanes']:.0f})"
+    )
+    fine = loop["force_error"] <= 1e-3 and max(loop["ee_error"], loop["base_error"]) <= 1e-6
+    lines.append(
+        f"  accuracy against 10× finer steps, force ≤ 1e-3 N and positions ≤ 1e-6 m: {loop['force_error']:.1e} N, "
+        f"{max(loop['ee_error'], loop['base_error']):.1e} m  {'met' if fine else 'MISSED'}"
     )
     if "naive_ratio" in loop:
         r = loop["naive_ratio"]
@@ -393,8 +440,8 @@ def main(argv: list[str] | None = None) -> int:
         f"{'met' if local >= 5000 else 'MISSED'}"
     )
     lines.append(
-        f"  ≥ 10,000 runs/min on {batch['cores']} cores (issue: speed, second stage): {local:.0f}  "
-        f"{'met' if local >= 10_000 else 'MISSED'}"
+        f"  ≥ 10,000 runs/min on {batch['cores']} cores (issue: speed, second stage), campaign runner: {local:.0f}  "
+        f"{'met' if local >= 10_000 else 'MISSED'}; simulate_batch: {best:.0f}  {'met' if best >= 10_000 else 'MISSED'}"
     )
     # Row 2's plain processes are this machine's own 1 → 2 scaling, measured in this run: a shared or busy
     # host gives less than 2 with no scheduler in the way.

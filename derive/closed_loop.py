@@ -148,9 +148,12 @@ def min_gap(points: list[ca.SX]) -> ca.SX:
     return out
 
 
-def rk4(derivative: Callable[[ca.SX], ca.SX], x: ca.SX, h: ca.SX) -> ca.SX:
-    """One classical RK4 step; the base quaternion renormalized after it (RK4 keeps it unit only to its error)."""
-    k1 = derivative(x)
+def rk4(derivative: Callable[[ca.SX], ca.SX], x: ca.SX, h: ca.SX, k1: ca.SX | None = None) -> ca.SX:
+    """One classical RK4 step; the base quaternion renormalized after it (RK4 keeps it unit only to its error).
+
+    ``k1``: the rate at ``x`` when the caller has it already.
+    """
+    k1 = derivative(x) if k1 is None else k1
     k2 = derivative(x + 0.5 * h * k1)
     k3 = derivative(x + 0.5 * h * k2)
     k4 = derivative(x + h * k3)
@@ -322,21 +325,30 @@ def _closed_loop_functions(fns: dict[str, ca.Function], geometry: Callable, suff
     def F(name, ins, outs):
         return named_function(name + suffix, ins, outs)
 
-    Ix, Ifr, Ip, Is = ("x", x), ("fric", fric), ("p", p_in), ("surface", surface)
+    Ix, Ifr, Ip, Is, Iu = ("x", x), ("fric", fric), ("p", p_in), ("surface", surface), ("u", u)
     q, z = x[:10], x[10:19]
-    wrench = contact_wrench(q, z, fric, p, s, ee_pose, ee_jacobian)
-    contact = F("contact_forces", [Ix, Ifr, Ip, Is], [("wrench_Q", ca.vertcat(wrench, ee_jacobian(q, p).T @ wrench))])
+
+    def xdot(wrench: ca.SX) -> ca.SX:  # the state's rate under the surface's wrench on the end effector
+        q_ext = ee_jacobian(q, p).T @ wrench
+        return ca.vertcat(fns["qdot"](q, z), fns["generalized_forward_dynamics"](q, z, u, q_ext, p), wrench[:3])
+
+    # One SX function per stage kind, so that the kinematics (and their sines) are shared by the contact
+    # and the dynamics; the free one for a foot clear of the surface, the loaded one for a wrench known already.
+    touching = F(
+        "touching_derivative",
+        [Ix, Ifr, Iu, Ip, Is],
+        [("xdot", xdot(contact_wrench(q, z, fric, p, s, ee_pose, ee_jacobian)))],
+    )
+    free = ca.vertcat(
+        fns["qdot"](q, z), fns["generalized_forward_dynamics"](q, z, u, ca.SX.zeros(9), p), ca.SX.zeros(3)
+    )
+    free = F("free_derivative", [Ix, Iu, Ip], [("xdot", free)])
+    wrench_in = ca.SX.sym("wrench", 6)
+    loaded = F("loaded_derivative", [Ix, Iu, ("wrench", wrench_in), Ip], [("xdot", xdot(wrench_in))])
     clearance = ca.dot(s["normal"], ee_pose(q, p)[0]) - s["offset"] - s["radius"]
     clearance = F("foot_clearance", [Ix, Ip, Is], [("clearance", clearance)])
-    wrench_q = ca.SX.sym("wrench_Q", 15)
-    zdot = fns["generalized_forward_dynamics"](q, z, u, wrench_q[6:], p)
-    dynamics = F(
-        "free_derivative",
-        [Ix, ("u", u), ("wrench_Q", wrench_q), Ip],
-        [("xdot", ca.vertcat(fns["qdot"](q, z), zdot, wrench_q[:3]))],
-    )
-    derivative = _derivative(clearance, contact, dynamics, suffix)
-    substep = _substep(derivative, suffix)
+    derivative = _derivative(clearance, touching, free, suffix)
+    substep = _substep(derivative, loaded, suffix)
 
     # The contact update at x: the stick/slip state, the wrench and the sensor's reading of it.
     pts, _, _, pos, R3 = rim_state(q, z, p, s, ee_pose, ee_jacobian)
@@ -347,19 +359,20 @@ def _closed_loop_functions(fns: dict[str, ca.Function], geometry: Callable, suff
     update.append(("foot", ca.vertcat(pos, R3[:, 2])))  # recorded: the contact point and the sole's normal
     update.append(("stop_depth", fns["end_stops"](q, z, p)[3]))  # each joint's depth past its travel
 
-    # A control period: the update, the controller on the averaged reading, the actuators' saturation (one
-    # function: they share the kinematics and contact forces at x), then the first substep.
-    sensor_sum, scale = ca.SX.sym("sensor_sum", 6), ca.SX.sym("scale")
+    update_fn = F("contact_update", [Ix, Ifr, Ip, Is], update)
+
+    # A control period: the update, the controller on the averaged reading, the actuators' saturation, then the
+    # first substep.  The update is the plant's own function (sm_plant_step's), so that both paths agree exactly.
+    sensor_sum, scale, sensed_in = ca.SX.sym("sensor_sum", 6), ca.SX.sym("scale"), ca.SX.sym("reading", 6)
     cs_next, u_raw = paper_control(
-        cstate, t, q, z, (sensor_sum + sensed) * scale, control, p, ee_pose, ee_jacobian, rotation
+        cstate, t, q, z, (sensor_sum + sensed_in) * scale, control, p, ee_pose, ee_jacobian, rotation
     )
     g = unpack(CONTROL_LAYOUT, control)
     limits = ca.vertcat(g["base_torque_limit"] * ca.DM.ones(3), g["limits"])
     u_sat = ca.fmin(ca.fmax(u_raw, -limits), limits)
-    period_ins = [Ix, Ifr, ("cstate", cstate), ("sensor_sum", sensor_sum), ("scale", scale), ("t", t), Ip, Is]
-    period_ins += [("control", control)]
-    period_outs = [*update, ("cstate_next", cs_next), ("u_raw", u_raw)]
-    head = F("closed_loop_period_head", period_ins, [*period_outs, ("u", u_sat)])
+    head_ins = [Ix, ("cstate", cstate), ("sensor_sum", sensor_sum), ("scale", scale), ("t", t), Ip]
+    head_ins += [("control", control), ("reading", sensed_in)]
+    head = F("closed_loop_period_head", head_ins, [("cstate_next", cs_next), ("u_raw", u_raw), ("u", u_sat)])
 
     # The simulator table (the paper's Section 5): the plant driven by the measured wrench instead of the contact.
     reading = ca.SX.sym("reading", 6)  # the force sensor's: on the end effector at its contact point, foot frame
@@ -372,17 +385,22 @@ def _closed_loop_functions(fns: dict[str, ca.Function], geometry: Callable, suff
     q_in, z_in, reading, loop = ca.SX.sym("q", 10), ca.SX.sym("z", 9), ca.SX.sym("reading", 6), ca.SX.sym("loop", 4)
     cs_alone, u_alone = paper_control(cstate, t, q_in, z_in, reading, control, p, ee_pose, ee_jacobian, rotation, loop)
     controller = [("cstate", cstate), ("t", t), ("q", q_in), ("z", z_in), ("reading", reading), ("control", control)]
+
+    def inline_substep(x0, fric0, u0, p0, surface0, h0, wrench0):  # closed_loop_substep as SX, for the lanes
+        return rk4(lambda xs: touching(xs, fric0, u0, p0, surface0), x0, h0, loaded(x0, u0, wrench0, p0))
+
     return [
         F("paper_control", [*controller, Ip, ("loop", loop)], [("cstate_next", cs_alone), ("u_raw", u_alone)]),
         derivative,
         substep,
-        F("contact_update", [Ix, Ifr, Ip, Is], update),
-        _period(head, substep, [n for n, _ in period_ins], [n for n, _ in period_outs], suffix),
+        update_fn,
+        _period(update_fn, head, substep, suffix),
+        *([_period(update_fn, head, inline_substep, suffix, lanes=True)] if suffix == "_aligned" else []),
         _table_substep(table, suffix),
     ]
 
 
-def _derivative(clearance: ca.Function, contact: ca.Function, dynamics: ca.Function, suffix: str) -> ca.Function:
+def _derivative(clearance: ca.Function, touching: ca.Function, free: ca.Function, suffix: str) -> ca.Function:
     """``closed_loop_derivative``: the state's rate, the contact's forces evaluated only when the foot can touch.
 
     Every rim point lies within the sole's radius of its centre, so a centre
@@ -391,27 +409,29 @@ def _derivative(clearance: ca.Function, contact: ca.Function, dynamics: ca.Funct
     its computation (half of a stage's operations) is skipped.
     """
     x, fric, u = ca.MX.sym("x", NX), ca.MX.sym("fric", NFRIC), ca.MX.sym("u", 5)
-    p, surface = ca.MX.sym("p", contact.size1_in(2)), ca.MX.sym("surface", contact.size1_in(3))
+    p, surface = ca.MX.sym("p", touching.size1_in(3)), ca.MX.sym("surface", touching.size1_in(4))
     clear = clearance(x, p, surface) > CLEAR_MARGIN
-    wrench_q = ca.if_else(clear, ca.MX.zeros(15), contact(x, fric, p, surface), True)
-    xdot = dynamics(x, u, wrench_q, p)
+    xdot = ca.if_else(clear, free(x, u, p), touching(x, fric, u, p, surface), True)
     names = ["x", "fric", "u", "p", "surface"]
     return ca.Function("closed_loop_derivative" + suffix, [x, fric, u, p, surface], [xdot], names, ["xdot"])
 
 
-def _substep(derivative: ca.Function, suffix: str) -> ca.Function:
-    """``closed_loop_substep``: RK4 over four calls of one generated derivative.
+def _substep(derivative: ca.Function, loaded: ca.Function, suffix: str) -> ca.Function:
+    """``closed_loop_substep``: RK4 over calls of one generated derivative, its first stage under a known wrench.
 
-    Calls, not the four stages inlined: the generated code of one stage is a
-    quarter of the size, and the loop runs out of the instruction cache when
-    a sample's code does not fit in it (measured: 1.3× faster per substep).
+    ``wrench`` is the surface's wrench at the substep's start, which the
+    contact update there has computed already: the first stage reuses it
+    (``loaded``) instead of evaluating the contact again.  Calls, not the
+    four stages inlined: the generated code of one stage is a quarter of
+    the size, and the loop runs out of the instruction cache when a
+    sample's code does not fit in it (measured: 1.3× faster per substep).
     """
     x, fric, u = ca.MX.sym("x", NX), ca.MX.sym("fric", NFRIC), ca.MX.sym("u", 5)
     p, surface = ca.MX.sym("p", derivative.size1_in(3)), ca.MX.sym("surface", derivative.size1_in(4))
-    h = ca.MX.sym("h")
-    x_next = rk4(lambda xs: derivative(xs, fric, u, p, surface), x, h)
-    names = ["x", "fric", "u", "p", "surface", "h"]
-    return ca.Function("closed_loop_substep" + suffix, [x, fric, u, p, surface, h], [x_next], names, ["x_next"])
+    h, wrench = ca.MX.sym("h"), ca.MX.sym("wrench", 6)
+    x_next = rk4(lambda xs: derivative(xs, fric, u, p, surface), x, h, loaded(x, u, wrench, p))
+    names = ["x", "fric", "u", "p", "surface", "h", "wrench"]
+    return ca.Function("closed_loop_substep" + suffix, [x, fric, u, p, surface, h, wrench], [x_next], names, ["x_next"])
 
 
 def _table_substep(derivative: ca.Function, suffix: str) -> ca.Function:
@@ -423,12 +443,31 @@ def _table_substep(derivative: ca.Function, suffix: str) -> ca.Function:
     return ca.Function("table_substep" + suffix, [x, u, reading, p, h], [x_next], names, ["x_next"])
 
 
-def _period(head: ca.Function, substep: ca.Function, ins: list[str], outs: list[str], suffix: str) -> ca.Function:
-    """``closed_loop_period``: the head (update, controller, saturation) and the first substep, one call."""
-    args = [ca.MX.sym(n, head.sparsity_in(i)) for i, n in enumerate(ins)]
-    h = ca.MX.sym("h")
-    a = dict(zip(ins, args))
-    *results, u_sat = head(*args)
-    fric_next = results[0]
-    x_next = substep(a["x"], fric_next, u_sat, a["p"], a["surface"], h)
-    return ca.Function("closed_loop_period" + suffix, [*args, h], [*results, x_next], [*ins, "h"], [*outs, "x_next"])
+def _period(update: ca.Function, head: ca.Function, substep: Callable, suffix: str, lanes: bool = False) -> ca.Function:
+    """``closed_loop_period``: the contact update, the head (controller, saturation) and the first substep, one call.
+
+    With ``lanes``, ``closed_loop_period_lanes``: the same as one SX function,
+    for :mod:`derive.lanes`.  Lanes run one instruction stream, so the
+    contact is not skipped when the foot is clear: its forces are exactly
+    zero there, and the result is the short-circuited period's to rounding.
+    """
+    sym = ca.SX.sym if lanes else ca.MX.sym
+    x, fric, cstate = sym("x", NX), sym("fric", NFRIC), sym("cstate", head.size1_in(1))
+    sensor_sum, scale, t = sym("sensor_sum", 6), sym("scale"), sym("t")
+    p, surface, control, h = (
+        sym("p", update.size1_in(2)),
+        sym("surface", update.size1_in(3)),
+        sym("control", head.size1_in(6)),
+        sym("h"),
+    )
+    fric_next, wrench, reading, gap, foot, stop_depth = update(x, fric, p, surface)
+    cstate_next, u_raw, u_sat = head(x, cstate, sensor_sum, scale, t, p, control, reading)
+    x_next = substep(x, fric_next, u_sat, p, surface, h, wrench)
+    ins = [("x", x), ("fric", fric), ("cstate", cstate), ("sensor_sum", sensor_sum), ("scale", scale), ("t", t)]
+    ins += [("p", p), ("surface", surface), ("control", control), ("h", h)]
+    outs = [("fric_next", fric_next), ("wrench", wrench), ("reading", reading), ("min_gap", gap), ("foot", foot)]
+    outs += [("stop_depth", stop_depth), ("cstate_next", cstate_next), ("u_raw", u_raw), ("x_next", x_next)]
+    if lanes:
+        return named_function("closed_loop_period_lanes" + suffix, ins, outs)
+    names_in, names_out = [n for n, _ in ins], [n for n, _ in outs]
+    return ca.Function("closed_loop_period" + suffix, [v for _, v in ins], [v for _, v in outs], names_in, names_out)

@@ -20,6 +20,7 @@ from derive import layouts
 from derive.closed_loop import aligned_entries, attitude_error, build_closed_loop
 from derive.dynamics import Dynamics, bias, build_dynamics
 from derive.end_stops import end_stops
+from derive.lanes import lanes_file
 from derive.model import Model, build_model
 from derive.symbols import COORDINATES, INPUTS, PARAMETER_LAYOUT, VELOCITIES
 from derive.to_casadi import SympyToSX, named_function, unpack
@@ -57,22 +58,49 @@ def factor_attitude(M, h, Jee, R0, total_mass, q, z) -> tuple[ca.SX, ca.SX, ca.S
     return M_out, h_out, J_out
 
 
+def _reciprocal(d: ca.SX) -> ca.SX:
+    """``1/d`` that CasADi keeps as a factor: it rewrites ``a * (1/d)`` into ``a / d``, not ``a * (2/(2d))``.
+
+    Doubling is exact and so is the quotient's rounding: the value is ``1/d`` to the bit.
+    """
+    return 2.0 / (2.0 * d)
+
+
 def cholesky_solve(M: ca.SX, B: ca.SX) -> ca.SX:
-    """Solve ``M X = B`` for symmetric positive definite ``M`` (never ``M⁻¹`` symbolically)."""
-    R = ca.chol(M)  # upper triangular, M = Rᵀ R
+    """Solve ``M X = B`` for symmetric positive definite ``M`` by ``M = L D Lᵀ`` (never ``M⁻¹`` symbolically).
+
+    The square-root-free form with each pivot inverted once: n divisions in
+    all, against the n² of a Cholesky that divides by its diagonal at every
+    entry and every solve (a division costs several multiplications, and
+    far more across SIMD lanes).
+    """
     n = M.shape[0]
+    L = [[None] * n for _ in range(n)]
+    LD = [[None] * n for _ in range(n)]  # L[i][k] D[k]
+    inv = [None] * n
+    for j in range(n):
+        d = M[j, j]
+        for k in range(j):
+            d = d - LD[j][k] * L[j][k]
+        inv[j] = _reciprocal(d)
+        for i in range(j + 1, n):
+            acc = M[i, j]
+            for k in range(j):
+                acc = acc - LD[i][k] * L[j][k]
+            LD[i][j] = acc
+            L[i][j] = acc * inv[j]
     Y = ca.SX(n, B.shape[1])
     for i in range(n):
         acc = B[i, :]
         for k in range(i):
-            acc = acc - R[k, i] * Y[k, :]
-        Y[i, :] = acc / R[i, i]
+            acc = acc - L[i][k] * Y[k, :]
+        Y[i, :] = acc
     X = ca.SX(n, B.shape[1])
     for i in reversed(range(n)):
-        acc = Y[i, :]
+        acc = Y[i, :] * inv[i]
         for k in range(i + 1, n):
-            acc = acc - R[i, k] * X[k, :]
-        X[i, :] = acc / R[i, i]
+            acc = acc - L[k][i] * X[k, :]
+        X[i, :] = acc
     return X
 
 
@@ -209,8 +237,25 @@ CASADI_SYMBOL_EXPORT int {name}_batch(casadi_int n, const casadi_real** arg, con
 
 
 def operations(f: ca.Function) -> int:
-    """Scalar operations per call: an MX function's calls of generated functions counted at their size."""
-    return int((f.expand() if f.is_a("MXFunction") else f).n_instructions())
+    """Scalar operations per call, as the generated code runs them.
+
+    An SX function: its instructions.  An MX function: each elementwise
+    operation at its number of entries, each call of a generated function at
+    that function's operations, and a short-circuited ``if_else`` (a
+    ``Switch``) at its largest case: the contact's, where the foot touches.
+    """
+    if f.class_name() == "Switch":
+        return max(operations(g) for g in f.find_functions(1))
+    if not f.is_a("MXFunction"):
+        return int(f.n_instructions())
+    skip = (ca.OP_INPUT, ca.OP_OUTPUT, ca.OP_PARAMETER, ca.OP_CONST)
+    total = 0
+    for k in range(f.n_instructions()):
+        if f.instruction_id(k) in skip:
+            continue
+        node = f.instruction_MX(k)
+        total += operations(node.which_function()) if node.is_call() else int(node.nnz())
+    return total
 
 
 def derive_sha256() -> str:
@@ -243,6 +288,8 @@ def write_generated(out_dir: Path) -> dict:
             f.unlink()
     tmp.mkdir(parents=True, exist_ok=True)
 
+    lanes = [f for f in functions if f.name().startswith("closed_loop_period_lanes")]
+    functions = [f for f in functions if f not in lanes]
     cg = ca.CodeGenerator(f"{LIBRARY}.c", {"with_header": True, "casadi_real": "double", "casadi_int": "long long int"})
     for f in functions:
         cg.add(f)
@@ -264,6 +311,7 @@ def write_generated(out_dir: Path) -> dict:
             )
     for f in functions:
         (tmp / f"{f.name()}.casadi").write_text(f.serialize(), encoding="utf-8")
+    (tmp / f"{LIBRARY}_lanes.c").write_text(lanes_file(lanes), encoding="utf-8")
     loop = [f for f in functions if f.name().startswith(("closed_loop_", "contact_update", "table_"))]
     header = layouts.c_header(max(f.sz_arg() for f in loop), max(f.sz_res() for f in loop))
     (tmp / "closed_loop_layout.h").write_text(header, encoding="utf-8")
@@ -286,7 +334,7 @@ def write_generated(out_dir: Path) -> dict:
                 "outputs": [[n, list(sh)] for n, sh in signature(f).outputs],
                 "instructions": operations(f),
             }
-            for f in functions
+            for f in functions + lanes
         },
         "files": {name: hashlib.sha256((tmp / name).read_bytes()).hexdigest() for name in files},
     }

@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 
 from derive.end_stops import JOINT_STOPS
+from derive.lanes import LANES
 
 N_RIM = 8  # points on the foot's rim: with 4, the centre line lands at once and the load jumps (1.27 F_d at 1e5 N/m)
 
@@ -234,6 +235,9 @@ def c_header(sz_arg: int, sz_res: int) -> str:
         "typedef struct {",
         *(f"  {ctype} {name}{f'[{n}]' if n > 1 else ''};" for name, ctype, n in SIM_STRUCT),
         "} sm_sim;",
+        "",
+        f"#define SM_LANES {LANES} /* runs per call of the period over lanes (derive/lanes.py) */",
+        "int closed_loop_period_lanes_aligned_lanes(const double **arg, double **res);",
         "",
         "#endif",
         "",

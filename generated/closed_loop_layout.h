@@ -14,8 +14,8 @@
 #define CS_EXHAUSTED 11
 #define NSTOPS 3
 #define BISECTIONS 24
-#define SZ_ARG 34
-#define SZ_RES 18
+#define SZ_ARG 38
+#define SZ_RES 15
 #define DIVERGED_SPEED 1000.0
 #define TOO_DEEP 0.05
 
@@ -79,5 +79,8 @@ typedef struct {
   casadi_int * iw;
   double * w;
 } sm_sim;
+
+#define SM_LANES 8 /* runs per call of the period over lanes (derive/lanes.py) */
+int closed_loop_period_lanes_aligned_lanes(const double **arg, double **res);
 
 #endif

@@ -391,10 +391,10 @@ const casadi_int* closed_loop_derivative_sparsity_in(casadi_int i);
 const casadi_int* closed_loop_derivative_sparsity_out(casadi_int i);
 int closed_loop_derivative_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int closed_loop_derivative_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define closed_loop_derivative_SZ_ARG 18
+#define closed_loop_derivative_SZ_ARG 21
 #define closed_loop_derivative_SZ_RES 4
 #define closed_loop_derivative_SZ_IW 0
-#define closed_loop_derivative_SZ_W 303
+#define closed_loop_derivative_SZ_W 503
 int closed_loop_substep(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int closed_loop_substep_checkout(void);
 void closed_loop_substep_release(int mem);
@@ -409,10 +409,10 @@ const casadi_int* closed_loop_substep_sparsity_in(casadi_int i);
 const casadi_int* closed_loop_substep_sparsity_out(casadi_int i);
 int closed_loop_substep_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int closed_loop_substep_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define closed_loop_substep_SZ_ARG 24
+#define closed_loop_substep_SZ_ARG 28
 #define closed_loop_substep_SZ_RES 5
 #define closed_loop_substep_SZ_IW 0
-#define closed_loop_substep_SZ_W 560
+#define closed_loop_substep_SZ_W 766
 int contact_update(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int contact_update_checkout(void);
 void contact_update_release(int mem);
@@ -445,10 +445,10 @@ const casadi_int* closed_loop_period_sparsity_in(casadi_int i);
 const casadi_int* closed_loop_period_sparsity_out(casadi_int i);
 int closed_loop_period_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int closed_loop_period_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define closed_loop_period_SZ_ARG 34
-#define closed_loop_period_SZ_RES 18
+#define closed_loop_period_SZ_ARG 38
+#define closed_loop_period_SZ_RES 15
 #define closed_loop_period_SZ_IW 0
-#define closed_loop_period_SZ_W 788
+#define closed_loop_period_SZ_W 988
 int table_substep(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int table_substep_checkout(void);
 void table_substep_release(int mem);
@@ -466,7 +466,7 @@ int table_substep_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int 
 #define table_substep_SZ_ARG 9
 #define table_substep_SZ_RES 2
 #define table_substep_SZ_IW 0
-#define table_substep_SZ_W 398
+#define table_substep_SZ_W 395
 int paper_control_aligned(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_control_aligned_checkout(void);
 void paper_control_aligned_release(int mem);
@@ -499,10 +499,10 @@ const casadi_int* closed_loop_derivative_aligned_sparsity_in(casadi_int i);
 const casadi_int* closed_loop_derivative_aligned_sparsity_out(casadi_int i);
 int closed_loop_derivative_aligned_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int closed_loop_derivative_aligned_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define closed_loop_derivative_aligned_SZ_ARG 18
+#define closed_loop_derivative_aligned_SZ_ARG 21
 #define closed_loop_derivative_aligned_SZ_RES 4
 #define closed_loop_derivative_aligned_SZ_IW 0
-#define closed_loop_derivative_aligned_SZ_W 297
+#define closed_loop_derivative_aligned_SZ_W 370
 int closed_loop_substep_aligned(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int closed_loop_substep_aligned_checkout(void);
 void closed_loop_substep_aligned_release(int mem);
@@ -517,10 +517,10 @@ const casadi_int* closed_loop_substep_aligned_sparsity_in(casadi_int i);
 const casadi_int* closed_loop_substep_aligned_sparsity_out(casadi_int i);
 int closed_loop_substep_aligned_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int closed_loop_substep_aligned_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define closed_loop_substep_aligned_SZ_ARG 24
+#define closed_loop_substep_aligned_SZ_ARG 28
 #define closed_loop_substep_aligned_SZ_RES 5
 #define closed_loop_substep_aligned_SZ_IW 0
-#define closed_loop_substep_aligned_SZ_W 554
+#define closed_loop_substep_aligned_SZ_W 633
 int contact_update_aligned(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int contact_update_aligned_checkout(void);
 void contact_update_aligned_release(int mem);
@@ -553,10 +553,10 @@ const casadi_int* closed_loop_period_aligned_sparsity_in(casadi_int i);
 const casadi_int* closed_loop_period_aligned_sparsity_out(casadi_int i);
 int closed_loop_period_aligned_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int closed_loop_period_aligned_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define closed_loop_period_aligned_SZ_ARG 34
-#define closed_loop_period_aligned_SZ_RES 18
+#define closed_loop_period_aligned_SZ_ARG 38
+#define closed_loop_period_aligned_SZ_RES 15
 #define closed_loop_period_aligned_SZ_IW 0
-#define closed_loop_period_aligned_SZ_W 782
+#define closed_loop_period_aligned_SZ_W 855
 int table_substep_aligned(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int table_substep_aligned_checkout(void);
 void table_substep_aligned_release(int mem);
@@ -574,7 +574,7 @@ int table_substep_aligned_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, cas
 #define table_substep_aligned_SZ_ARG 9
 #define table_substep_aligned_SZ_RES 2
 #define table_substep_aligned_SZ_IW 0
-#define table_substep_aligned_SZ_W 254
+#define table_substep_aligned_SZ_W 248
 void spacemanip_model_casadi_version(int* major, int* minor, int* patch);
 int spacemanip_model_casadi_int_size(void);
 int spacemanip_model_casadi_real_size(void);

@@ -40,6 +40,7 @@ __all__ = [
     "casadi_function",
     "compiled_library",
     "compiler",
+    "generated_sources",
     "library",
     "load_function",
     "manifest",
@@ -119,6 +120,12 @@ def _sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
+def generated_sources() -> list[Path]:
+    """The generated C files the driver is compiled with: the model's functions and their lanes form."""
+    lib = manifest()["library"]
+    return [GENERATED / f"{lib}.c", GENERATED / f"{lib}_lanes.c"]
+
+
 @cache
 def compiled_library() -> Path:
     """Build ``generated/`` into a shared library once; return its path.
@@ -128,7 +135,7 @@ def compiled_library() -> Path:
     """
     lib = manifest()["library"]
     src = GENERATED / f"{lib}.c"
-    sources = [src, *NATIVE_SOURCES]
+    sources = [*generated_sources(), *NATIVE_SOURCES]
     headers = [*sorted(GENERATED.glob("*.h")), *sorted(NATIVE.glob("*.h"))]
     host = " ".join(platform.uname()) + _cpu_model()
     key = b"".join(f.read_bytes() for f in (*sources, *headers)) + " ".join(CFLAGS).encode() + host.encode()

@@ -2,8 +2,9 @@
 
 :func:`simulate` dispatches to the compiled compliant loop (the generated
 functions driven by ``spacemanip/native/closed_loop.c``) or to the rigid
-model's loop (:mod:`spacemanip.rigid_contact`); :func:`simulate_batch` runs
-many compliant cases on threads.  In the compliant loop the plant is
+model's loop (:mod:`spacemanip.rigid_contact`); :func:`simulate_many` runs
+many compliant cases in SIMD lanes of the compiled period, and
+:func:`simulate_batch` those groups on threads.  In the compliant loop the plant is
 integrated with fixed-step RK4 substeps inside each force-sensor period, the
 controller's command held between its samples (zero-order hold); touchdown
 and lift-off are located inside their substep (bisection to 2⁻²⁴ of it).
@@ -48,7 +49,7 @@ from spacemanip.layout import (
     RECORDS,
     size,
 )
-from spacemanip.native import EVENTS_FULL, NEED_COMMAND, ClosedLoop, DriverError, interrupt_all
+from spacemanip.native import EVENTS_FULL, NEED_COMMAND, ClosedLoop, DriverError, interrupt_all, lanes
 from spacemanip.progress import progress_bar
 from spacemanip.results import Event, Result, SimulationDiverged, result_from_records, stop_detail, travel_event
 from spacemanip.robot import Robot
@@ -62,6 +63,7 @@ __all__ = [
     "loop_inputs",
     "simulate",
     "simulate_batch",
+    "simulate_many",
     "substeps_for",
 ]
 
@@ -203,9 +205,10 @@ def simulate_batch(
 ) -> list[Result | SimulationDiverged]:
     """Run many scenarios with the paper's controller at once; one result per scenario, in the order given.
 
-    Each run is :func:`simulate`'s compiled path; ``ctypes`` releases the GIL
-    while the C loop runs, so ``workers`` threads (one per core by default)
-    run in parallel.  Robots are built once per thread and parameter set.
+    Runs go :func:`~spacemanip.native.lanes` at a time through
+    :func:`simulate_many` (SIMD lanes of the compiled period); ``ctypes``
+    releases the GIL while C runs, so ``workers`` threads (one per core by
+    default) run in parallel.  Robots are built once per thread and parameter set.
 
     Parameters
     ----------
@@ -234,25 +237,26 @@ def simulate_batch(
         one = gains if isinstance(gains, Gains) else load_gains(gains)
         per_run = [one] * len(scenarios)
     local = threading.local()
+    width = lanes()
 
-    def run(i: int) -> Result | SimulationDiverged:
+    def run(start: int) -> list[Result | SimulationDiverged]:
         robots = local.__dict__.setdefault("robots", {})
-        params = scenarios[i].params
-        robot = robots.get(params) or robots.setdefault(params, Robot(params))
-        try:
-            return simulate(scenarios[i], per_run[i], duration=duration, robot=robot)
-        except SimulationDiverged as exc:
-            if errors == "raise":
-                raise SimulationDiverged(f"scenario {i}: {exc}") from None
-            return exc
+        group = range(start, min(start + width, len(scenarios)))
+        done = simulate_many([scenarios[i] for i in group], [per_run[i] for i in group], robots, duration)
+        for i, r in zip(group, done):
+            if isinstance(r, SimulationDiverged) and errors == "raise":
+                raise SimulationDiverged(f"scenario {i}: {r}") from None
+            if isinstance(r, Exception) and not isinstance(r, SimulationDiverged):
+                raise r
+        return done
 
     pool = ThreadPoolExecutor(max_workers=workers or os.cpu_count() or 1)
     try:
         with progress_bar(len(scenarios), "runs", progress) as bar:
             out = []
-            for r in pool.map(run, range(len(scenarios))):
-                out.append(r)
-                bar.update(1)
+            for group in pool.map(run, range(0, len(scenarios), width)):
+                out.extend(group)
+                bar.update(len(group))
             return out
     except KeyboardInterrupt:
         pool.shutdown(wait=False, cancel_futures=True)
@@ -380,6 +384,20 @@ def _simulate_compliant(
             if controller is not None:
                 controller.reset(robot, scenario, q0)
         bar.update(n_samples - bar.n)
+    return _result_of(loop, scenario, gains, robot, phases, py_events, realtime)
+
+
+def _result_of(
+    loop: ClosedLoop,
+    scenario: Scenario,
+    gains: Gains | None,
+    robot: Robot,
+    phases: list[str],
+    py_events: list[Event],
+    realtime: bool = False,
+) -> Result:
+    """The :class:`Result` of a finished run from its driver's records, with its metrics."""
+    n_samples, h_s = loop.sim.n_samples, loop.sim.h_s
     events = _events(loop.events, phases)
     events = sorted(events + py_events, key=lambda e: e.t)  # stable: at a tie the driver's come first
     x, fric = loop.rec_x, loop.rec_fric
@@ -408,6 +426,73 @@ def _simulate_compliant(
 
     result.metrics = evaluate(result)
     return result
+
+
+def simulate_many(
+    scenarios: Sequence[Scenario],
+    gains: Sequence[Gains],
+    robots: dict | None = None,
+    duration: float | None = None,
+) -> list[Result | Exception]:
+    """Run scenarios with the paper's controller, those that can :func:`~spacemanip.native.lanes` at a time.
+
+    The compiled period runs over SIMD lanes for every compliant run with
+    the aligned geometry, one RK4 substep and one control sample per sensor
+    sample (the paper's case and its campaigns); any other run is
+    :func:`simulate`'s.  Trajectories are :func:`simulate`'s to rounding
+    (1e-13 m here): the lanes compute the contact in every RK4 stage, where
+    the scalar path skips it while the foot is clear (it is exactly zero).
+
+    Parameters
+    ----------
+    scenarios
+        The cases.
+    gains
+        One set per scenario.
+    robots
+        Robots by parameter set, to reuse and to add to; none kept when None.
+    duration
+        Simulated time of every run (each scenario's own when None).
+
+    Returns
+    -------
+    list
+        Per scenario its :class:`Result`, or the :class:`SimulationDiverged`, ``ValueError`` or
+        ``TypeError`` it ended with (a run refused or diverged never stops the others).
+    """
+    from spacemanip.native import run_lanes
+
+    robots = {} if robots is None else robots
+    out: list[Result | Exception | None] = [None] * len(scenarios)
+    queued: list[tuple[int, ClosedLoop, Robot]] = []
+    for i, (scenario, g) in enumerate(zip(scenarios, gains)):
+        robot = robots.get(scenario.params) or robots.setdefault(scenario.params, Robot(scenario.params))
+        try:
+            run_for = scenario.duration if duration is None else float(duration)
+            n_sub = check_run(scenario, run_for, robot)
+            if scenario.contact_model == "compliant" and robot.aligned_geometry and n_sub == 1:
+                case = loop_inputs(scenario, robot, g, run_for, scenario.rates.manipulator, n_sub)
+                if case.per_ctrl == 1:
+                    loop = ClosedLoop(*case.args(), external=False, aligned=True, sensor=scenario.sensor)
+                    queued.append((i, loop, robot))
+                    continue
+            out[i] = simulate(scenario, g, duration=duration, robot=robot)
+        except (SimulationDiverged, ValueError, TypeError) as exc:
+            out[i] = exc
+    outcomes = run_lanes([loop for _, loop, _ in queued])
+    for (i, loop, robot), outcome in zip(queued, outcomes):
+        if isinstance(outcome, KeyboardInterrupt):
+            raise KeyboardInterrupt
+        if isinstance(outcome, DriverError) and outcome.code == EVENTS_FULL:  # a chatter: the scalar path's retry
+            try:
+                out[i] = simulate(scenarios[i], gains[i], duration=duration, robot=robot)
+            except SimulationDiverged as exc:
+                out[i] = exc
+        elif isinstance(outcome, DriverError):
+            out[i] = SimulationDiverged(str(outcome))
+        else:
+            out[i] = _result_of(loop, scenarios[i], gains[i], robot, list(PHASES), [])
+    return out
 
 
 def _friction_state(f: np.ndarray, scenario: Scenario) -> FrictionState:

@@ -25,9 +25,9 @@ def _close(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.max(np.abs(a - b)) / np.max(np.abs(a)))
 
 
-def _assert_same_run(a, b):
+def _assert_same_run(a, b, rel=REL):
     for name in ("q", "z", "force", "commands", "ee_position", "contact_impulse"):
-        assert _close(getattr(a, name), getattr(b, name)) < REL, name
+        assert _close(getattr(a, name), getattr(b, name)) < rel, name
     assert np.array_equal(a.phase, b.phase) and np.array_equal(a.contacts, b.contacts)
     assert [(e.kind, e.detail) for e in a.events] == [(e.kind, e.detail) for e in b.events]
     assert np.allclose([e.t for e in a.events], [e.t for e in b.events], rtol=0, atol=1e-12)
@@ -80,13 +80,16 @@ def test_the_aligned_specialization_is_the_general_model():
 
 
 def test_a_batch_returns_each_scenarios_own_run_in_order():
+    """Each run of a batch is its scenario's :func:`simulate` run, to rounding where it ran in SIMD lanes.
+
+    The 3e4 N/m case needs two substeps per sample and runs alone; the others share a group of lanes.
+    """
     stiffnesses = [1e3, 1e4, 3e4, 1e3]
     scenarios = [Scenario.paper(**{"surface.stiffness": k}) for k in stiffnesses]
     batch = simulate_batch(scenarios, workers=2)
     assert [r.scenario.surface.stiffness for r in batch] == stiffnesses
     for r, s in zip(batch, scenarios):
-        alone = simulate(s)
-        assert np.array_equal(r.q, alone.q) and np.array_equal(r.force, alone.force)
+        _assert_same_run(r, simulate(s))
     assert np.array_equal(batch[0].q, batch[3].q)
     assert not np.allclose(batch[1].force, batch[2].force)
 
@@ -104,6 +107,38 @@ def test_a_batch_takes_one_gain_set_per_scenario_and_keeps_failures_in_place():
     assert out[0].t[-1] == pytest.approx(1.0) and isinstance(out[1], SimulationDiverged)
     with pytest.raises(SimulationDiverged, match="scenario 1: foot too deep"):
         simulate_batch([s, soft], duration=1.0)
+
+
+def test_runs_in_simd_lanes_are_their_scalar_runs():
+    """A group of lanes whose runs differ in length, surface, sensor noise and outcome: each is its own run.
+
+    The lanes compute the contact in every RK4 stage (exactly zero clear of the surface) where the scalar
+    path skips it, so they agree to rounding, with the same events; a run that sinks stops alone, with
+    :func:`simulate`'s error, and one that cannot run in lanes (three substeps) runs on its own.  Rounding:
+    1e-13 of each signal in most runs; a touchdown is located by bisecting the rim's gap to 2⁻²⁴ of a
+    substep, so the gap's rounding can move it by that much, and a run that lands again and again
+    (e = 0.1, 27 events) shows it as 1e-8 of a signal.  1e-7 bounds that, far below anything physical.
+    """
+    from spacemanip.native import lanes
+    from spacemanip.simulation import simulate_many
+
+    scenarios = [
+        Scenario.paper(),
+        Scenario.paper(push_duration=2.0),  # ends 3 s earlier than its neighbours
+        Scenario.paper(**{"surface.friction": 0.3, "surface.inclination_deg": 15.0}),
+        Scenario.paper(**{"sensor.force_noise": 0.05, "sensor.noise_seed": 7}),
+        Scenario.paper(**{"surface.stiffness": 1.0, "approach_speed": 0.1}),  # sinks 5 cm at ~0.6 s
+        Scenario.paper(**{"surface.stiffness": 1e5}),  # three substeps per sample: not a lane
+        *[Scenario.paper(**{"surface.restitution": e}) for e in (0.1, 0.5, 0.9)],  # past one group of lanes
+    ]
+    assert len(scenarios) > lanes()
+    gains = load_gains()
+    runs = simulate_many(scenarios, [gains] * len(scenarios))
+    for i, (run, s) in enumerate(zip(runs, scenarios)):
+        if i == 4:
+            assert isinstance(run, SimulationDiverged) and "foot too deep" in str(run)
+            continue
+        _assert_same_run(run, simulate(s, gains), rel=1e-7)
 
 
 def test_the_compiled_path_stops_with_a_clear_error_when_the_foot_sinks():

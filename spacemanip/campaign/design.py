@@ -194,6 +194,27 @@ class Campaign:
         gains = gains if gains is not None else load_gains(self.gains)
         return simulate(scenario, gains, duration=self.duration, robot=robot)
 
+    def simulate_many(self, runs: list[int], robots: dict | None = None, gains=None) -> list:
+        """Run ``runs`` together (:func:`spacemanip.simulation.simulate_many`: SIMD lanes where they fit).
+
+        Returns per run its ``Result`` or the exception it ended with.  Arguments as :meth:`simulate`'s.
+        """
+        from spacemanip.gains import load_gains
+        from spacemanip.simulation import simulate_many
+
+        gains = gains if gains is not None else load_gains(self.gains)
+        out: list = [None] * len(runs)
+        made = []  # (place, scenario) of the runs whose scenario could be made
+        for j, i in enumerate(runs):
+            try:
+                made.append((j, self.scenario(i)))
+            except (ValueError, TypeError) as exc:
+                out[j] = exc
+        done = simulate_many([sc for _, sc in made], [gains] * len(made), robots, self.duration)
+        for (j, _), result in zip(made, done):
+            out[j] = result
+        return out
+
     def run_seed(self, i: int) -> int:
         """A 64-bit integer naming run ``i``'s random stream (recorded with its row)."""
         return int(self._stream(i).generate_state(1, np.uint64)[0])

@@ -25,7 +25,7 @@ from spacemanip.progress import progress_bar
 
 __all__ = ["local_cluster", "row_of", "run_campaign", "run_chunk"]
 
-CHUNK = 20  # runs per task: large enough to hide the scheduling, small enough to resume close to where it stopped
+CHUNK = 32  # runs per task: whole groups of SIMD lanes, the scheduling hidden, a resume close to where it stopped
 _ROBOTS: dict = {}  # per worker process: one Robot per parameter set
 
 
@@ -88,15 +88,15 @@ def run_chunk(campaign: Campaign, runs: list[int], keep_failed: bool = True) -> 
 
     gains = load_gains(campaign.gains)
     rows, series = [], {}
-    for i in runs:
+    results = campaign.simulate_many(runs, _ROBOTS, gains)
+    for i, result in zip(runs, results):
         inputs = campaign.inputs(i)
-        try:
-            result = campaign.simulate(i, _ROBOTS, gains)
-            rows.append(row_of(campaign, i, inputs, result.metrics, ""))
-            if keep_failed and not result.metrics.get("passed"):
-                series[i] = result.to_dataframe()
-        except (SimulationDiverged, ValueError, TypeError) as exc:  # recorded, never stops the campaign
-            rows.append(row_of(campaign, i, inputs, None, f"{type(exc).__name__}: {exc}"))
+        if isinstance(result, (SimulationDiverged, ValueError, TypeError)):  # recorded, never stops the campaign
+            rows.append(row_of(campaign, i, inputs, None, f"{type(result).__name__}: {result}"))
+            continue
+        rows.append(row_of(campaign, i, inputs, result.metrics, ""))
+        if keep_failed and not result.metrics.get("passed"):
+            series[i] = result.to_dataframe()
     return rows, series
 
 

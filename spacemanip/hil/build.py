@@ -15,7 +15,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from spacemanip.backend import CFLAGS, GENERATED, NATIVE, NATIVE_SOURCES, compiler, manifest
+from spacemanip.backend import CFLAGS, GENERATED, NATIVE, NATIVE_SOURCES, compiler, generated_sources
 from spacemanip.gains import Gains, load_gains
 from spacemanip.robot import Robot
 from spacemanip.scenario import Scenario
@@ -40,7 +40,7 @@ def build_plant(out: Path) -> tuple[Path, Path]:
         raise RuntimeError("no C compiler found (tried $CC, cc, gcc)")
     out.mkdir(parents=True, exist_ok=True)
     flags = [f for f in CFLAGS if f != "-shared"]
-    sources = [GENERATED / f"{manifest()['library']}.c", *NATIVE_SOURCES]
+    sources = [*generated_sources(), *NATIVE_SOURCES]
     objects = []
     for src in sources:
         obj = out / f"{src.stem}.o"

@@ -27,7 +27,16 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-from spacemanip.backend import CFLAGS, GENERATED, NATIVE, NATIVE_SOURCES, compiler, manifest, parameter_layout
+from spacemanip.backend import (
+    CFLAGS,
+    GENERATED,
+    NATIVE,
+    NATIVE_SOURCES,
+    compiler,
+    generated_sources,
+    manifest,
+    parameter_layout,
+)
 from spacemanip.layout import NX, SURFACE_LAYOUT
 from spacemanip.robot import Robot
 from spacemanip.scenario import Scenario
@@ -200,7 +209,7 @@ def build_fmu(out: Path, scenario: Scenario | None = None) -> Path:
     scenario = scenario if scenario is not None else Scenario.paper()
     reals = variables(scenario)
     n_sub = loop_inputs(scenario, Robot(scenario.params), None).n_sub
-    sources = [GENERATED / f"{manifest()['library']}.c", *NATIVE_SOURCES, NATIVE / "fmu.c"]
+    sources = [*generated_sources(), *NATIVE_SOURCES, NATIVE / "fmu.c"]
     digest = hashlib.sha256(b"".join(p.read_bytes() for p in sources))
     digest.update(repr([(v["name"], v["start"]) for v in reals]).encode())
     guid = "{" + digest.hexdigest()[:32] + "}"

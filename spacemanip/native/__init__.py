@@ -2,7 +2,9 @@
 
 :class:`ClosedLoop` owns one run's buffers: records, events and the generated
 functions' work vectors.  ``ctypes`` releases the GIL during the call, so runs
-in different threads proceed in parallel (:func:`spacemanip.simulation.simulate_batch`).
+in different threads proceed in parallel (:func:`spacemanip.simulation.simulate_batch`);
+:func:`run_lanes` runs several in one thread, their control periods in one
+SIMD call of the generated ``closed_loop_period_lanes`` (``derive/lanes.py``).
 """
 
 from __future__ import annotations
@@ -26,6 +28,8 @@ __all__ = [
     "ClosedLoop",
     "DriverError",
     "interrupt_all",
+    "lanes",
+    "run_lanes",
     "sensor_offset",
 ]
 
@@ -54,6 +58,14 @@ def _checked_library() -> ctypes.CDLL:
     lib.sm_run.argtypes = lib.sm_start.argtypes = lib.sm_plant_start.argtypes = [ctypes.POINTER(Sim)]
     lib.sm_plant_step.argtypes = [ctypes.POINTER(Sim), ctypes.c_void_p]
     lib.sm_table_step.argtypes = [ctypes.POINTER(Sim), ctypes.c_void_p, ctypes.c_void_p]
+    lib.sm_run_lanes.argtypes = [
+        ctypes.c_void_p,
+        ctypes.c_int,
+        ctypes.c_int,
+        ctypes.c_int,
+        ctypes.c_int,
+        ctypes.c_void_p,
+    ]
     return lib
 
 
@@ -175,6 +187,13 @@ class ClosedLoop:
         finally:
             _ACTIVE.discard(self)
 
+    @property
+    def lane_ready(self) -> bool:
+        """Whether :func:`run_lanes` takes this run (the paper's controller, aligned geometry, one substep and
+        one control sample per sensor sample, not paced in real time)."""
+        s = self.sim
+        return not s.external and bool(s.aligned) and s.n_sub == 1 and s.per_ctrl == 1 and not s.realtime
+
     def plant_start(self) -> None:
         """The plant alone (``sm_plant.h``): start at the initial state (the contact update there)."""
         self._check(self.lib.sm_plant_start(ctypes.byref(self.sim)))
@@ -208,6 +227,49 @@ class ClosedLoop:
             (float(t), EVENT_KINDS[k], int(d))
             for t, k, d in zip(self.event_t[:n], self.event_kind[:n], self.event_detail[:n])
         ]
+
+
+def lanes() -> int:
+    """Runs per call of the period over SIMD lanes (``SM_LANES``)."""
+    return int(_checked_library().sm_lanes())
+
+
+def run_lanes(loops: list[ClosedLoop]) -> list[int | Exception]:
+    """Run ``loops`` to their ends, :func:`lanes` at a time in one instruction stream; each one's outcome.
+
+    A run's outcome is ``DONE`` or the :class:`DriverError` (``KeyboardInterrupt`` for an interrupt) that
+    :meth:`ClosedLoop.run` would raise.  Every run must be :attr:`ClosedLoop.lane_ready`.  The trajectories
+    are those of :meth:`ClosedLoop.run` to rounding: the lanes compute the contact in every RK4 stage
+    (exactly zero when the foot is clear) where the scalar path skips it.
+
+    Parameters
+    ----------
+    loops
+        The runs, started (as :class:`ClosedLoop` leaves them).
+    """
+    lib, width = _checked_library(), lanes()
+    bad = [i for i, loop in enumerate(loops) if not loop.lane_ready]
+    if bad:
+        raise ValueError(f"loops: run {bad[0]} cannot run in lanes (see ClosedLoop.lane_ready)")
+    out: list[int | Exception] = []
+    for start in range(0, len(loops), width):
+        group = loops[start : start + width]
+        sims = (ctypes.c_void_p * len(group))(*(ctypes.addressof(loop.sim) for loop in group))
+        status = (ctypes.c_int * len(group))()
+        p, surface, control = group[0]._keep
+        for loop in group:
+            _ACTIVE.add(loop)
+        try:
+            lib.sm_run_lanes(sims, len(group), p.size, surface.size, control.size, status)
+        finally:
+            for loop in group:
+                _ACTIVE.discard(loop)
+        for loop, rc in zip(group, status):
+            if rc == INTERRUPTED:
+                out.append(KeyboardInterrupt())
+            else:
+                out.append(DriverError(rc, loop.sim) if rc < 0 else rc)
+    return out
 
 
 def _vector(a, n: int, name: str) -> np.ndarray:

@@ -15,6 +15,7 @@
  */
 #include <errno.h>
 #include <math.h>
+#include <stdlib.h>
 #include <string.h>
 #include <time.h>
 #ifdef __linux__
@@ -71,8 +72,9 @@ void sm_work_size(long long *n_iw, long long *n_w) {
 }
 
 /* The general functions, or those of the aligned geometry (derive/closed_loop.py's ALIGNED_GEOMETRY). */
-static int substep(sm_sim *s, const double *x, const double *fric, double h, double *x_out) {
-  const double *arg[SZ_ARG] = {x, fric, s->u, s->p, s->surface, &h};
+/* wrench: the surface's wrench at (x, fric), from the contact update there (the first RK4 stage reuses it). */
+static int substep(sm_sim *s, const double *x, const double *fric, const double *wrench, double h, double *x_out) {
+  const double *arg[SZ_ARG] = {x, fric, s->u, s->p, s->surface, &h, wrench};
   double *res[SZ_RES] = {x_out};
   return (s->aligned ? closed_loop_substep_aligned : closed_loop_substep)(arg, res, s->iw, s->w, 0);
 }
@@ -156,24 +158,25 @@ static int apply_command(sm_sim *s, const double *raw, double t) {
   return 0;
 }
 
-/* Accept the end of the pending substep (time t): the contact update there, after redoing the substep split
- * at a touchdown or lift-off inside it; the stick/slip events; the peak force. */
-static int accept(sm_sim *s, double t, double h, int with_control, accepted *a) {
+/* Accept the end of the pending substep (time t) from its contact update there (in a): after redoing the
+ * substep split at a touchdown or lift-off inside it; the stick/slip events; the peak force. */
+static int accept_updated(sm_sim *s, double t, double h, int with_control, accepted *a) {
   int i, rc;
-  if (update(s, s->x, s->fric, with_control, t, h, a)) return SM_EVAL_FAILED;
   if (s->pending && (a->gap < 0.0) != (s->gap_start < 0.0)) {
     const int was = s->gap_start < 0.0;
     double lo = 0.0, hi = 1.0, xe[NX];
     for (i = 0; i < BISECTIONS; ++i) {
       double mid = 0.5 * (lo + hi);
-      if (substep(s, s->x_start, s->fric, mid * h, xe) || update(s, xe, s->fric, 0, t, h, a)) return SM_EVAL_FAILED;
+      if (substep(s, s->x_start, s->fric, s->wrench, mid * h, xe) || update(s, xe, s->fric, 0, t, h, a))
+        return SM_EVAL_FAILED;
       if ((a->gap < 0.0) == was) lo = mid; else hi = mid;
     }
-    if (substep(s, s->x_start, s->fric, hi * h, xe) || update(s, xe, s->fric, 0, t, h, a)) return SM_EVAL_FAILED;
+    if (substep(s, s->x_start, s->fric, s->wrench, hi * h, xe) || update(s, xe, s->fric, 0, t, h, a))
+      return SM_EVAL_FAILED;
     if ((rc = event(s, t - h + hi * h, was ? EV_LIFTOFF : EV_TOUCHDOWN, 0))) return rc;
     memcpy(s->fric, a->fric, sizeof a->fric);
     if (hi < 1.0) {
-      if (substep(s, xe, s->fric, (1.0 - hi) * h, s->x)) return SM_EVAL_FAILED;
+      if (substep(s, xe, s->fric, a->wrench, (1.0 - hi) * h, s->x)) return SM_EVAL_FAILED;
     } else {
       memcpy(s->x, xe, sizeof xe);
     }
@@ -207,6 +210,11 @@ static int accept(sm_sim *s, double t, double h, int with_control, accepted *a) 
   return 0;
 }
 
+static int accept(sm_sim *s, double t, double h, int with_control, accepted *a) {
+  if (update(s, s->x, s->fric, with_control, t, h, a)) return SM_EVAL_FAILED;
+  return accept_updated(s, t, h, with_control, a);
+}
+
 /* Start a substep from the accepted s->x: its end becomes the pending state. */
 static int begin_substep(sm_sim *s, double h, const double *x_next) {
   memcpy(s->x_start, s->x, sizeof s->x);
@@ -216,7 +224,7 @@ static int begin_substep(sm_sim *s, double h, const double *x_next) {
     memcpy(s->x, x_next, sizeof s->x);
     return 0;
   }
-  return substep(s, s->x_start, s->fric, h, s->x) ? SM_EVAL_FAILED : 0;
+  return substep(s, s->x_start, s->fric, s->wrench, h, s->x) ? SM_EVAL_FAILED : 0;
 }
 
 static int check_state(sm_sim *s, double t) {
@@ -243,15 +251,22 @@ static int finish_period(sm_sim *s, double t, double h, accepted *a) {
 }
 
 /* Sample k's start: the state checked, the pending substep accepted (with the controller when fused). */
-static int settle(sm_sim *s, double t, double h, int fused, accepted *a) {
+static int settle_updated(sm_sim *s, double t, double h, int fused, accepted *a) {
   int rc;
-  if ((rc = check_state(s, t)) || (rc = accept(s, t, h, fused, a))) return rc;
+  if ((rc = accept_updated(s, t, h, fused, a))) return rc;
   if (-s->gap > TOO_DEEP) {
     s->fail_t = t;
     s->fail_value = -s->gap;
     return SM_TOO_DEEP;
   }
   return 0;
+}
+
+static int settle(sm_sim *s, double t, double h, int fused, accepted *a) {
+  int rc;
+  if ((rc = check_state(s, t))) return rc;
+  if (update(s, s->x, s->fric, fused, t, h, a)) return SM_EVAL_FAILED;
+  return settle_updated(s, t, h, fused, a);
 }
 
 static double monotonic_ns(void) {
@@ -280,6 +295,50 @@ static void pace(sm_sim *s, long long k) {
   s->rec_late[k] = 1e-9 * (s->rt_wake - deadline);
 }
 
+enum { GO_ON = 100 }; /* a sample's steps: carry on (not a status) */
+
+/* Sample k's start: paced in real time, the sensor's error at k added to the sum the controller averages. */
+static void sample_start(sm_sim *s, long long k) {
+  double offset[6];
+  int i;
+  if (s->realtime) pace(s, k);
+  sm_sensor_offset(s->noise_seed, k, s->sensor_std, s->sensor_bias, offset);
+  for (i = 0; i < 6; ++i) s->sensor_sum[i] += offset[i];
+}
+
+/* Sample k after its start is settled (a): record; at a control sample the averaged reading and, with the
+ * paper's controller, its command; the first substep begun.  GO_ON, SM_DONE, SM_NEED_COMMAND or an error. */
+static int sample_end(sm_sim *s, long long k, double t, double h, int control_sample, const accepted *a) {
+  int i, rc;
+  record(s, k);
+  if (k == s->n_samples) {
+    if (s->realtime) s->rec_compute[k] = 1e-9 * (monotonic_ns() - s->rt_wake);
+    return SM_DONE;
+  }
+  if (!control_sample) {
+    for (i = 0; i < 6; ++i) s->sensor_sum[i] += s->reading[i];
+    return (rc = begin_substep(s, h, NULL)) ? rc : GO_ON;
+  }
+  {
+    const double scale = average_weight(s);
+    for (i = 0; i < 6; ++i) s->average[i] = (s->sensor_sum[i] + s->reading[i]) * scale;
+  }
+  memset(s->sensor_sum, 0, sizeof s->sensor_sum);
+  if (s->external) return SM_NEED_COMMAND;
+  if (s->cstate[CS_EXHAUSTED] == 0.0 && a->cstate[CS_EXHAUSTED] != 0.0 &&
+      (rc = event(s, t, EV_EXHAUSTED, (long long)a->cstate[CS_EXHAUSTED])))
+    return rc;
+  memcpy(s->cstate, a->cstate, sizeof a->cstate);
+  if ((rc = apply_command(s, a->raw, t))) return rc;
+  if ((long long)s->cstate[CS_PHASE] != s->phase) {
+    s->phase = (long long)s->cstate[CS_PHASE];
+    if ((rc = event(s, t, EV_PHASE, s->phase))) return rc;
+  }
+  return (rc = begin_substep(s, h, a->x_next)) ? rc : GO_ON;
+}
+
+static int control_sample_at(const sm_sim *s, long long k) { return k % s->per_ctrl == 0 && k < s->n_samples; }
+
 /* Run samples s->k .. n_samples.  Returns SM_DONE, SM_NEED_COMMAND (external controller: the averaged
  * reading is in s->average; put the command in s->raw, set s->resume = 1 and call again) or an error. */
 int sm_run(sm_sim *s) {
@@ -288,49 +347,116 @@ int sm_run(sm_sim *s) {
   for (;;) {
     const long long k = s->k;
     const double t = (double)k * s->h_s;
-    const int control_sample = k % s->per_ctrl == 0 && k < s->n_samples;
-    const int fused = control_sample && !s->external;
-    int i, rc;
+    const int control_sample = control_sample_at(s, k);
+    int rc;
     if (s->interrupt) return SM_INTERRUPTED; /* checked once a sample: at most a sample's substeps late */
     if (s->resume) {
       s->resume = 0;
-      if ((rc = apply_command(s, s->raw, t))) return rc;
-      if ((rc = begin_substep(s, h, NULL))) return rc;
+      if ((rc = apply_command(s, s->raw, t)) || (rc = begin_substep(s, h, NULL))) return rc;
     } else {
-      if (s->realtime) pace(s, k);
-      {  /* the sensor's error at this sample enters the sum the controller averages */
-        double offset[6];
-        sm_sensor_offset(s->noise_seed, k, s->sensor_std, s->sensor_bias, offset);
-        for (i = 0; i < 6; ++i) s->sensor_sum[i] += offset[i];
-      }
-      if ((rc = settle(s, t, h, fused, &a))) return rc;
-      record(s, k);
-      if (k == s->n_samples) {
-        if (s->realtime) s->rec_compute[k] = 1e-9 * (monotonic_ns() - s->rt_wake);
-        return SM_DONE;
-      }
-      if (control_sample) {
-        const double scale = average_weight(s);
-        for (i = 0; i < 6; ++i) s->average[i] = (s->sensor_sum[i] + s->reading[i]) * scale;
-        memset(s->sensor_sum, 0, sizeof s->sensor_sum);
-        if (s->external) return SM_NEED_COMMAND;
-        if (s->cstate[CS_EXHAUSTED] == 0.0 && a.cstate[CS_EXHAUSTED] != 0.0 &&
-            (rc = event(s, t, EV_EXHAUSTED, (long long)a.cstate[CS_EXHAUSTED])))
-          return rc;
-        memcpy(s->cstate, a.cstate, sizeof a.cstate);
-        if ((rc = apply_command(s, a.raw, t))) return rc;
-        if ((long long)s->cstate[CS_PHASE] != s->phase) {
-          s->phase = (long long)s->cstate[CS_PHASE];
-          if ((rc = event(s, t, EV_PHASE, s->phase))) return rc;
-        }
-        if ((rc = begin_substep(s, h, a.x_next))) return rc;
-      } else {
-        for (i = 0; i < 6; ++i) s->sensor_sum[i] += s->reading[i];
-        if ((rc = begin_substep(s, h, NULL))) return rc;
-      }
+      sample_start(s, k);
+      if ((rc = settle(s, t, h, control_sample && !s->external, &a))) return rc;
+      if ((rc = sample_end(s, k, t, h, control_sample, &a)) != GO_ON) return rc;
     }
     if ((rc = finish_period(s, t, h, &a))) return rc;
   }
+}
+
+/* ---- Runs over SIMD lanes: the paper's controller's period of SM_LANES runs in one call of the generated
+ * closed_loop_period_lanes_aligned_lanes (derive/lanes.py), every other step per run as in sm_run. */
+
+int sm_lanes(void) { return SM_LANES; }
+
+/* Whether sm_run_lanes can take s: the paper's controller, aligned geometry, one substep and one control
+ * sample per sensor sample, no real-time pacing (else sm_run). */
+static int lane_ready(const sm_sim *s) {
+  return !s->external && s->aligned && s->n_sub == 1 && s->per_ctrl == 1 && !s->realtime && !s->resume;
+}
+
+/* The period's arguments, lane-interleaved: element j of argument i for lane l at in[i][j * SM_LANES + l]. */
+#define LANE_ARGS 10
+static const int lane_in[LANE_ARGS] = {NX, NFRIC, NCS, 6, 1, 1, -1, -1, -1, 1}; /* -1: p, surface, control */
+static const int lane_out[9] = {NFRIC, 6, 6, 1, 6, NSTOPS, NCS, 5, NX};
+
+static void lane_put(double *dst, int l, const double *src, int n) {
+  int j;
+  for (j = 0; j < n; ++j) dst[j * SM_LANES + l] = src[j];
+}
+
+static void lane_get(double *dst, const double *src, int l, int n) {
+  int j;
+  for (j = 0; j < n; ++j) dst[j] = src[j * SM_LANES + l];
+}
+
+/* Run up to SM_LANES runs to their ends together; status[i] is each one's (SM_DONE or an error), as sm_run
+ * returns it.  n_p, n_surface, n_control: the lengths of p, surface and control. */
+int sm_run_lanes(sm_sim **sims, int n, int n_p, int n_surface, int n_control, int *status) {
+  static const int NONE = -1000;
+  double *in[LANE_ARGS], *out[9], scale, t;
+  int sizes[LANE_ARGS], i, l, active = 0, rc;
+  accepted a;
+  if (n < 1 || n > SM_LANES) return SM_EVAL_FAILED;
+  for (i = 0; i < LANE_ARGS; ++i) sizes[i] = lane_in[i] > 0 ? lane_in[i] : (i == 6 ? n_p : i == 7 ? n_surface : n_control);
+  for (i = 0; i < LANE_ARGS; ++i) in[i] = calloc((size_t)sizes[i] * SM_LANES, sizeof(double));
+  for (i = 0; i < 9; ++i) out[i] = calloc((size_t)lane_out[i] * SM_LANES, sizeof(double));
+  for (l = 0; l < SM_LANES; ++l) { /* idle lanes compute a copy of lane 0: finite, and never read */
+    sm_sim *s = sims[l < n ? l : 0];
+    lane_put(in[6], l, s->p, n_p);
+    lane_put(in[7], l, s->surface, n_surface);
+    lane_put(in[8], l, s->control, n_control);
+    lane_put(in[9], l, &s->h_s, 1);
+  }
+  for (l = 0; l < n; ++l) {
+    status[l] = lane_ready(sims[l]) ? NONE : SM_EVAL_FAILED;
+    active += status[l] == NONE;
+  }
+  while (active > 0) {
+    for (l = 0; l < n; ++l) { /* each run's sample start, its period's inputs into its lane */
+      sm_sim *s = sims[l];
+      if (status[l] != NONE) continue;
+      t = (double)s->k * s->h_s;
+      if (s->interrupt) rc = SM_INTERRUPTED;
+      else if (s->k == s->n_samples) { /* the last sample, without the controller: the run ends (SM_DONE) */
+        sample_start(s, s->k);
+        rc = settle(s, t, s->h_s, 0, &a);
+        if (rc == 0) rc = sample_end(s, s->k, t, s->h_s, 0, &a);
+      } else if ((rc = check_state(s, t)) == 0) {
+        rc = GO_ON;
+      }
+      if (rc != GO_ON) {
+        status[l] = rc;
+        active--;
+        continue;
+      }
+      sample_start(s, s->k);
+      scale = average_weight(s);
+      lane_put(in[0], l, s->x, NX);
+      lane_put(in[1], l, s->fric, NFRIC);
+      lane_put(in[2], l, s->cstate, NCS);
+      lane_put(in[3], l, s->sensor_sum, 6);
+      lane_put(in[4], l, &scale, 1);
+      lane_put(in[5], l, &t, 1);
+    }
+    if (active == 0) break;
+    closed_loop_period_lanes_aligned_lanes((const double **)in, out);
+    for (l = 0; l < n; ++l) { /* each run's accept, record, command and substep from its lane */
+      sm_sim *s = sims[l];
+      double *fields[9] = {a.fric, a.wrench, a.reading, &a.gap, a.foot, a.stop_depth, a.cstate, a.raw, a.x_next};
+      if (status[l] != NONE) continue;
+      t = (double)s->k * s->h_s;
+      for (i = 0; i < 9; ++i) lane_get(fields[i], out[i], l, lane_out[i]);
+      rc = settle_updated(s, t, s->h_s, 1, &a);
+      if (rc == 0) rc = sample_end(s, s->k, t, s->h_s, 1, &a);
+      if (rc == GO_ON) rc = finish_period(s, t, s->h_s, &a);
+      if (rc != 0) {
+        status[l] = rc;
+        active--;
+      }
+    }
+  }
+  for (i = 0; i < LANE_ARGS; ++i) free(in[i]);
+  for (i = 0; i < 9; ++i) free(out[i]);
+  return 0;
 }
 
 /* ---- The plant alone (sm_plant.h): the same steps, driven by a caller's commands, one sensor period a call. */
