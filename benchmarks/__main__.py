@@ -25,6 +25,7 @@ Times are medians of repeated runs where a run is short, single runs where it is
 from __future__ import annotations
 
 import argparse
+import gc
 import multiprocessing
 import os
 import subprocess
@@ -393,6 +394,7 @@ def main(argv: list[str] | None = None) -> int:
         t0 = time.perf_counter()
         kane = build_kane_model(Robot().params)
         args.kane = (kane, time.perf_counter() - t0)
+        gc.freeze()  # the sympy model's millions of objects out of the collector's sweeps, which every row pays for
 
     lines: list[str] = [f"spacemanip benchmark ({os.cpu_count()} cores); × = time relative to the compiled path", ""]
     loop = bench_closed_loop(args, lines)

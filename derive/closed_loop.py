@@ -395,9 +395,28 @@ def _closed_loop_functions(fns: dict[str, ca.Function], geometry: Callable, suff
         substep,
         update_fn,
         _period(update_fn, head, substep, suffix),
-        *([_period(update_fn, head, inline_substep, suffix, lanes=True)] if suffix == "_aligned" else []),
+        *(_lanes(update_fn, head, inline_substep) if suffix == "_aligned" else []),
         _table_substep(table, suffix),
     ]
+
+
+def _lanes(update: ca.Function, head: ca.Function, inline_substep: Callable) -> list[ca.Function]:
+    """The loop's functions as SX for :mod:`derive.lanes` (aligned geometry): a period, a substep, an update.
+
+    A run with several substeps per sample takes the first in the period and each further one as an
+    update and a substep, as ``sm_run`` does.
+    """
+    x, fric, u = ca.SX.sym("x", NX), ca.SX.sym("fric", NFRIC), ca.SX.sym("u", 5)
+    p, surface = ca.SX.sym("p", update.size1_in(2)), ca.SX.sym("surface", update.size1_in(3))
+    h, wrench = ca.SX.sym("h"), ca.SX.sym("wrench", 6)
+    ins = [("x", x), ("fric", fric), ("u", u), ("p", p), ("surface", surface), ("h", h), ("wrench", wrench)]
+    substep = named_function(
+        "closed_loop_substep_lanes_aligned", ins, [("x_next", inline_substep(x, fric, u, p, surface, h, wrench))]
+    )
+    outs = [update.name_out(i) for i in range(update.n_out())]
+    update_ins = [("x", x), ("fric", fric), ("p", p), ("surface", surface)]
+    contact = named_function("contact_update_lanes_aligned", update_ins, list(zip(outs, update(x, fric, p, surface))))
+    return [_period(update, head, inline_substep, "_aligned", lanes=True), substep, contact]
 
 
 def _derivative(clearance: ca.Function, touching: ca.Function, free: ca.Function, suffix: str) -> ca.Function:

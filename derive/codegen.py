@@ -288,7 +288,7 @@ def write_generated(out_dir: Path) -> dict:
             f.unlink()
     tmp.mkdir(parents=True, exist_ok=True)
 
-    lanes = [f for f in functions if f.name().startswith("closed_loop_period_lanes")]
+    lanes = [f for f in functions if "_lanes" in f.name()]
     functions = [f for f in functions if f not in lanes]
     cg = ca.CodeGenerator(f"{LIBRARY}.c", {"with_header": True, "casadi_real": "double", "casadi_int": "long long int"})
     for f in functions:

@@ -84,11 +84,11 @@ def lanes_source(f: ca.Function, name: str | None = None) -> str:
     f
         An SX function with dense inputs and outputs.
     name
-        The C function's name (``<f.name()>_lanes`` when None).
+        The C function's name (``f``'s when None).
     """
     if not f.is_a("SXFunction"):
         raise TypeError(f"lanes_source: {f.name()} is not an SX function (expand it first)")
-    name = name or f.name() + "_lanes"
+    name = name or f.name()
     pairs = _sine_cosine_pairs(f)
     body, temps = [], []
     for k in range(f.n_instructions()):

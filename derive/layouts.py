@@ -237,7 +237,10 @@ def c_header(sz_arg: int, sz_res: int) -> str:
         "} sm_sim;",
         "",
         f"#define SM_LANES {LANES} /* runs per call of the period over lanes (derive/lanes.py) */",
-        "int closed_loop_period_lanes_aligned_lanes(const double **arg, double **res);",
+        *(
+            f"int {name}_lanes_aligned(const double **arg, double **res);"
+            for name in ("closed_loop_period", "closed_loop_substep", "contact_update")
+        ),
         "",
         "#endif",
         "",

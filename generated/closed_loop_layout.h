@@ -81,6 +81,8 @@ typedef struct {
 } sm_sim;
 
 #define SM_LANES 8 /* runs per call of the period over lanes (derive/lanes.py) */
-int closed_loop_period_lanes_aligned_lanes(const double **arg, double **res);
+int closed_loop_period_lanes_aligned(const double **arg, double **res);
+int closed_loop_substep_lanes_aligned(const double **arg, double **res);
+int contact_update_lanes_aligned(const double **arg, double **res);
 
 #endif

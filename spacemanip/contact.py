@@ -18,7 +18,6 @@ from functools import cache, cached_property
 from typing import Any
 
 import numpy as np
-from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
 from spacemanip.layout import N_RIM, RIM_ANGLES, SURFACE_LAYOUT
@@ -103,37 +102,31 @@ class Surface:
 
 
 @cache
-def _restitution_of(beta: float) -> float:
-    """Restitution of ``x'' + β x x' + x = 0`` (the Hunt–Crossley impact in its own units), force ≥ 0."""
-
-    def rhs(_t, y):
-        x, v = y
-        force = max(x * (1.0 + beta * v), 0.0) if x > 0 else 0.0
-        return [v, -force]
-
-    def leaves(_t, y):
-        return y[0]
-
-    leaves.terminal, leaves.direction = True, -1
-    sol = solve_ivp(rhs, (0.0, 20.0), [1e-12, 1.0], events=leaves, rtol=1e-11, atol=1e-13, max_step=0.01)
-    return float(-sol.y_events[0][0][1])
-
-
-@cache
 def hunt_crossley_beta(restitution: float) -> float:
-    """The dimensionless damping β = λ v / k that gives ``restitution`` (exact, by root finding).
+    """The dimensionless damping β = λ v / k that gives ``restitution``, from the impact's first integral.
 
     In units ``t·√(k/m)`` and ``δ·√(k/m)/v``, the Hunt–Crossley impact of any
-    mass is ``x'' + β x x' + x = 0``: restitution depends on β alone.
+    mass is ``x'' + β x x' + x = 0`` from ``x = 0, x' = 1``: restitution
+    depends on β alone.  With ``v = x'`` as a function of ``x``,
+    ``v dv / (1 + β v) = −x dx`` integrates to ``β v − ln(1 + β v) + β² x²/2``
+    = const, and the foot leaves (``x = 0`` again) at ``v = −e``:
+    ``β − ln(1 + β) = −β e − ln(1 − β e)``.  In ``y = β e`` ∈ (0, 1) the
+    difference of the two sides goes from negative (near 0) to +∞ (at 1), and
+    ``1 + β v`` stays positive throughout (the surface never pulls), so the
+    one root is found by bracketing to machine precision.
     """
     if not 0.0 < restitution <= 1.0:
         raise ValueError(f"restitution: must be in (0, 1], got {restitution}")
     if restitution == 1.0:
         return 0.0
-    hi = 1.0
-    while _restitution_of(hi) > restitution:
-        hi *= 2.0
-    return brentq(lambda b: _restitution_of(b) - restitution, 0.0, hi, xtol=1e-12, rtol=1e-10)
+    e = restitution
+
+    def gap(y: float) -> float:  # leaving side − entering side of the first integral, at β = y / e
+        b = y / e
+        return (-y - math.log1p(-y)) - (b - math.log1p(b))
+
+    y = brentq(gap, 1e-6, 1.0 - 1e-16, xtol=1e-15, rtol=4 * np.finfo(float).eps)
+    return y / e
 
 
 def hunt_crossley_lambda(stiffness: float, restitution: float, impact_speed: float) -> float:

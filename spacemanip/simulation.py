@@ -436,10 +436,10 @@ def simulate_many(
 ) -> list[Result | Exception]:
     """Run scenarios with the paper's controller, those that can :func:`~spacemanip.native.lanes` at a time.
 
-    The compiled period runs over SIMD lanes for every compliant run with
-    the aligned geometry, one RK4 substep and one control sample per sensor
-    sample (the paper's case and its campaigns); any other run is
-    :func:`simulate`'s.  Trajectories are :func:`simulate`'s to rounding
+    The compiled loop runs over SIMD lanes for every compliant run with the
+    aligned geometry and one control sample per sensor sample (the paper's
+    case and its campaigns), runs with as many RK4 substeps per sample
+    together; any other run is :func:`simulate`'s.  Trajectories are :func:`simulate`'s to rounding
     (1e-13 m here): the lanes compute the contact in every RK4 stage, where
     the scalar path skips it while the foot is clear (it is exactly zero).
 
@@ -470,7 +470,7 @@ def simulate_many(
         try:
             run_for = scenario.duration if duration is None else float(duration)
             n_sub = check_run(scenario, run_for, robot)
-            if scenario.contact_model == "compliant" and robot.aligned_geometry and n_sub == 1:
+            if scenario.contact_model == "compliant" and robot.aligned_geometry:
                 case = loop_inputs(scenario, robot, g, run_for, scenario.rates.manipulator, n_sub)
                 if case.per_ctrl == 1:
                     loop = ClosedLoop(*case.args(), external=False, aligned=True, sensor=scenario.sensor)

@@ -114,10 +114,10 @@ def test_runs_in_simd_lanes_are_their_scalar_runs():
 
     The lanes compute the contact in every RK4 stage (exactly zero clear of the surface) where the scalar
     path skips it, so they agree to rounding, with the same events; a run that sinks stops alone, with
-    :func:`simulate`'s error, and one that cannot run in lanes (three substeps) runs on its own.  Rounding:
-    1e-13 of each signal in most runs; a touchdown is located by bisecting the rim's gap to 2⁻²⁴ of a
-    substep, so the gap's rounding can move it by that much, and a run that lands again and again
-    (e = 0.1, 27 events) shows it as 1e-8 of a signal.  1e-7 bounds that, far below anything physical.
+    :func:`simulate`'s error; runs with three substeps per sample share a group; one with two sensor
+    samples per control sample cannot run in lanes and runs on its own.  Measured: 1e-13 of each signal
+    in most runs, 1e-8 in one whose foot lands again and again (e = 0.1, 27 events: each landing is
+    located by a bisection that rounding can tip by one step); 1e-7 bounds that, far below anything physical.
     """
     from spacemanip.native import lanes
     from spacemanip.simulation import simulate_many
@@ -128,7 +128,9 @@ def test_runs_in_simd_lanes_are_their_scalar_runs():
         Scenario.paper(**{"surface.friction": 0.3, "surface.inclination_deg": 15.0}),
         Scenario.paper(**{"sensor.force_noise": 0.05, "sensor.noise_seed": 7}),
         Scenario.paper(**{"surface.stiffness": 1.0, "approach_speed": 0.1}),  # sinks 5 cm at ~0.6 s
-        Scenario.paper(**{"surface.stiffness": 1e5}),  # three substeps per sample: not a lane
+        Scenario.paper(**{"surface.stiffness": 1e5}),  # three substeps per sample: a group of their own
+        Scenario.paper(**{"surface.stiffness": 1e5, "surface.restitution": 0.8}),
+        Scenario.paper(**{"rates.force_sensor": 2000.0}),  # two sensor samples per control sample: not a lane
         *[Scenario.paper(**{"surface.restitution": e}) for e in (0.1, 0.5, 0.9)],  # past one group of lanes
     ]
     assert len(scenarios) > lanes()

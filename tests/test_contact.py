@@ -11,7 +11,7 @@ from scipy.integrate import solve_ivp
 
 from derive import closed_loop
 from derive.closed_loop import SURFACE_LAYOUT
-from spacemanip.contact import Surface, hunt_crossley_lambda
+from spacemanip.contact import Surface, hunt_crossley_beta, hunt_crossley_lambda
 
 
 def surface(incl_deg=0.0, k=1e4, e=0.3, mu=0.5, v_ref=0.01):
@@ -124,3 +124,23 @@ def test_a_block_slides_above_the_friction_angle_at_coulomb_acceleration():
     a = g * (math.sin(math.radians(incl)) - mu * math.cos(math.radians(incl)))
     assert slipping
     assert travel == pytest.approx(0.5 * a * 2.0**2, rel=0.05)
+
+
+@pytest.mark.parametrize("e", [0.05, 0.1, 0.3, 0.5, 0.7, 0.9, 0.99])
+def test_the_first_integral_gives_the_impact_s_own_restitution(e):
+    """β from the first integral of ``x'' + β x x' + x = 0`` against integrating that impact (DOP853).
+
+    The integration's own error is ~1e-12 at these tolerances; 1e-9 leaves room and would catch a
+    wrong integral (a sign or a factor changes e by percent).
+    """
+    beta = hunt_crossley_beta(e)
+
+    def rhs(_t, y):
+        return [y[1], -max(y[0] * (1.0 + beta * y[1]), 0.0) if y[0] > 0 else 0.0]
+
+    def leaves(_t, y):
+        return y[0]
+
+    leaves.terminal, leaves.direction = True, -1
+    sol = solve_ivp(rhs, (0.0, 20.0), [0.0, 1.0], events=leaves, method="DOP853", rtol=1e-12, atol=1e-14, max_step=0.01)
+    assert -sol.y_events[0][0][1] == pytest.approx(e, abs=1e-9)

@@ -173,7 +173,10 @@ class Campaign:
         return Scenario.paper(**{**noise, **self.base, **self.inputs(i)})
 
     def simulate(self, i: int, robots: dict | None = None, gains=None):
-        """Run ``i``: :func:`spacemanip.simulate` of its scenario with the campaign's gains and duration.
+        """Run ``i`` as the campaign ran it (:meth:`simulate_many` of it alone): the same numbers, bit for bit.
+
+        A lane's arithmetic does not depend on the other lanes, so a run alone in its group of SIMD lanes
+        is the run it was in any group.
 
         Parameters
         ----------
@@ -183,16 +186,16 @@ class Campaign:
             Robots by parameter set, to reuse and to add to (a worker's cache); none kept when None.
         gains
             The campaign's gains, loaded already (loaded from ``self.gains`` when None).
-        """
-        from spacemanip.gains import load_gains
-        from spacemanip.robot import Robot
-        from spacemanip.simulation import simulate
 
-        scenario = self.scenario(i)
-        robots = {} if robots is None else robots
-        robot = robots.get(scenario.params) or robots.setdefault(scenario.params, Robot(scenario.params))
-        gains = gains if gains is not None else load_gains(self.gains)
-        return simulate(scenario, gains, duration=self.duration, robot=robot)
+        Raises
+        ------
+        SimulationDiverged, ValueError, TypeError
+            What the run ended with, when it did not finish.
+        """
+        (result,) = self.simulate_many([i], robots, gains)
+        if isinstance(result, Exception):
+            raise result
+        return result
 
     def simulate_many(self, runs: list[int], robots: dict | None = None, gains=None) -> list:
         """Run ``runs`` together (:func:`spacemanip.simulation.simulate_many`: SIMD lanes where they fit).

@@ -189,10 +189,10 @@ class ClosedLoop:
 
     @property
     def lane_ready(self) -> bool:
-        """Whether :func:`run_lanes` takes this run (the paper's controller, aligned geometry, one substep and
-        one control sample per sensor sample, not paced in real time)."""
+        """Whether :func:`run_lanes` takes this run (the paper's controller, aligned geometry, one control sample
+        per sensor sample, not paced in real time)."""
         s = self.sim
-        return not s.external and bool(s.aligned) and s.n_sub == 1 and s.per_ctrl == 1 and not s.realtime
+        return not s.external and bool(s.aligned) and s.per_ctrl == 1 and not s.realtime
 
     def plant_start(self) -> None:
         """The plant alone (``sm_plant.h``): start at the initial state (the contact update there)."""
@@ -237,6 +237,8 @@ def lanes() -> int:
 def run_lanes(loops: list[ClosedLoop]) -> list[int | Exception]:
     """Run ``loops`` to their ends, :func:`lanes` at a time in one instruction stream; each one's outcome.
 
+    Runs are grouped by their substeps per sample (a group shares one sequence of calls).
+
     A run's outcome is ``DONE`` or the :class:`DriverError` (``KeyboardInterrupt`` for an interrupt) that
     :meth:`ClosedLoop.run` would raise.  Every run must be :attr:`ClosedLoop.lane_ready`.  The trajectories
     are those of :meth:`ClosedLoop.run` to rounding: the lanes compute the contact in every RK4 stage
@@ -251,9 +253,18 @@ def run_lanes(loops: list[ClosedLoop]) -> list[int | Exception]:
     bad = [i for i, loop in enumerate(loops) if not loop.lane_ready]
     if bad:
         raise ValueError(f"loops: run {bad[0]} cannot run in lanes (see ClosedLoop.lane_ready)")
-    out: list[int | Exception] = []
-    for start in range(0, len(loops), width):
-        group = loops[start : start + width]
+    out: list[int | Exception | None] = [None] * len(loops)
+    order = sorted(range(len(loops)), key=lambda i: loops[i].sim.n_sub)
+    groups, current = [], []
+    for i in order:
+        if current and (len(current) == width or loops[current[0]].sim.n_sub != loops[i].sim.n_sub):
+            groups.append(current)
+            current = []
+        current.append(i)
+    if current:
+        groups.append(current)
+    for members in groups:
+        group = [loops[i] for i in members]
         sims = (ctypes.c_void_p * len(group))(*(ctypes.addressof(loop.sim) for loop in group))
         status = (ctypes.c_int * len(group))()
         p, surface, control = group[0]._keep
@@ -264,11 +275,8 @@ def run_lanes(loops: list[ClosedLoop]) -> list[int | Exception]:
         finally:
             for loop in group:
                 _ACTIVE.discard(loop)
-        for loop, rc in zip(group, status):
-            if rc == INTERRUPTED:
-                out.append(KeyboardInterrupt())
-            else:
-                out.append(DriverError(rc, loop.sim) if rc < 0 else rc)
+        for i, loop, rc in zip(members, group, status):
+            out[i] = KeyboardInterrupt() if rc == INTERRUPTED else DriverError(rc, loop.sim) if rc < 0 else rc
     return out
 
 

@@ -362,100 +362,182 @@ int sm_run(sm_sim *s) {
   }
 }
 
-/* ---- Runs over SIMD lanes: the paper's controller's period of SM_LANES runs in one call of the generated
- * closed_loop_period_lanes_aligned_lanes (derive/lanes.py), every other step per run as in sm_run. */
+/* ---- Runs over SIMD lanes: SM_LANES runs' periods, substeps and contact updates each in one call of the
+ * generated *_lanes_aligned functions (derive/lanes.py); every other step per run, as sm_run does it. */
 
 int sm_lanes(void) { return SM_LANES; }
 
-/* Whether sm_run_lanes can take s: the paper's controller, aligned geometry, one substep and one control
- * sample per sensor sample, no real-time pacing (else sm_run). */
+/* Whether sm_run_lanes can take s: the paper's controller, aligned geometry, a control sample at each sensor
+ * sample, no real-time pacing (else sm_run). */
 static int lane_ready(const sm_sim *s) {
-  return !s->external && s->aligned && s->n_sub == 1 && s->per_ctrl == 1 && !s->realtime && !s->resume;
+  return !s->external && s->aligned && s->per_ctrl == 1 && !s->realtime && !s->resume;
 }
 
-/* The period's arguments, lane-interleaved: element j of argument i for lane l at in[i][j * SM_LANES + l]. */
-#define LANE_ARGS 10
-static const int lane_in[LANE_ARGS] = {NX, NFRIC, NCS, 6, 1, 1, -1, -1, -1, 1}; /* -1: p, surface, control */
-static const int lane_out[9] = {NFRIC, 6, 6, 1, 6, NSTOPS, NCS, 5, NX};
+/* One argument or result of a lanes function: element j for lane l at v[j * SM_LANES + l]. */
+typedef struct {
+  double *v;
+  int n;
+} lane_vec;
 
-static void lane_put(double *dst, int l, const double *src, int n) {
+static lane_vec lane_alloc(int n) {
+  lane_vec out = {calloc((size_t)n * SM_LANES, sizeof(double)), n};
+  return out;
+}
+
+static void lane_put(lane_vec dst, int l, const double *src) {
   int j;
-  for (j = 0; j < n; ++j) dst[j * SM_LANES + l] = src[j];
+  for (j = 0; j < dst.n; ++j) dst.v[j * SM_LANES + l] = src[j];
 }
 
-static void lane_get(double *dst, const double *src, int l, int n) {
+static void lane_get(double *dst, lane_vec src, int l) {
   int j;
-  for (j = 0; j < n; ++j) dst[j] = src[j * SM_LANES + l];
+  for (j = 0; j < src.n; ++j) dst[j] = src.v[j * SM_LANES + l];
 }
 
-/* Run up to SM_LANES runs to their ends together; status[i] is each one's (SM_DONE or an error), as sm_run
- * returns it.  n_p, n_surface, n_control: the lengths of p, surface and control. */
+typedef struct { /* the lanes functions' arguments and results, by name */
+  lane_vec x, fric, cstate, sum, scale, t, p, surface, control, h, u, wrench;
+  lane_vec o_fric, o_wrench, o_reading, o_gap, o_foot, o_stop, o_cstate, o_raw, o_x;
+} lane_io;
+
+static void lane_scatter_update(accepted *a, const lane_io *io, int l) {
+  lane_get(a->fric, io->o_fric, l);
+  lane_get(a->wrench, io->o_wrench, l);
+  lane_get(a->reading, io->o_reading, l);
+  lane_get(&a->gap, io->o_gap, l);
+  lane_get(a->foot, io->o_foot, l);
+  lane_get(a->stop_depth, io->o_stop, l);
+}
+
+/* Run up to SM_LANES runs, all with the same substeps per sample, to their ends together; status[i] is each
+ * one's outcome as sm_run returns it (SM_DONE or an error).  n_p, n_surface, n_control: the lengths of p,
+ * surface and control. */
 int sm_run_lanes(sm_sim **sims, int n, int n_p, int n_surface, int n_control, int *status) {
-  static const int NONE = -1000;
-  double *in[LANE_ARGS], *out[9], scale, t;
-  int sizes[LANE_ARGS], i, l, active = 0, rc;
+  enum { RUNNING = -1000 };
+  lane_io io;
+  lane_vec *all[21];
   accepted a;
+  int i, l, active = 0, rc, n_sub;
   if (n < 1 || n > SM_LANES) return SM_EVAL_FAILED;
-  for (i = 0; i < LANE_ARGS; ++i) sizes[i] = lane_in[i] > 0 ? lane_in[i] : (i == 6 ? n_p : i == 7 ? n_surface : n_control);
-  for (i = 0; i < LANE_ARGS; ++i) in[i] = calloc((size_t)sizes[i] * SM_LANES, sizeof(double));
-  for (i = 0; i < 9; ++i) out[i] = calloc((size_t)lane_out[i] * SM_LANES, sizeof(double));
+  n_sub = (int)sims[0]->n_sub;
+  io.x = lane_alloc(NX), io.fric = lane_alloc(NFRIC), io.cstate = lane_alloc(NCS), io.sum = lane_alloc(6);
+  io.scale = lane_alloc(1), io.t = lane_alloc(1), io.p = lane_alloc(n_p), io.surface = lane_alloc(n_surface);
+  io.control = lane_alloc(n_control), io.h = lane_alloc(1), io.u = lane_alloc(5), io.wrench = lane_alloc(6);
+  io.o_fric = lane_alloc(NFRIC), io.o_wrench = lane_alloc(6), io.o_reading = lane_alloc(6), io.o_gap = lane_alloc(1);
+  io.o_foot = lane_alloc(6), io.o_stop = lane_alloc(NSTOPS), io.o_cstate = lane_alloc(NCS), io.o_raw = lane_alloc(5);
+  io.o_x = lane_alloc(NX);
+  {
+    lane_vec *list[21] = {&io.x,      &io.fric,    &io.cstate,    &io.sum,    &io.scale,  &io.t,     &io.p,
+                          &io.surface, &io.control, &io.h,         &io.u,      &io.wrench, &io.o_fric, &io.o_wrench,
+                          &io.o_reading, &io.o_gap, &io.o_foot,   &io.o_stop, &io.o_cstate, &io.o_raw, &io.o_x};
+    memcpy(all, list, sizeof list);
+  }
   for (l = 0; l < SM_LANES; ++l) { /* idle lanes compute a copy of lane 0: finite, and never read */
     sm_sim *s = sims[l < n ? l : 0];
-    lane_put(in[6], l, s->p, n_p);
-    lane_put(in[7], l, s->surface, n_surface);
-    lane_put(in[8], l, s->control, n_control);
-    lane_put(in[9], l, &s->h_s, 1);
+    const double h = s->h_s / (double)s->n_sub;
+    lane_put(io.p, l, s->p);
+    lane_put(io.surface, l, s->surface);
+    lane_put(io.control, l, s->control);
+    lane_put(io.h, l, &h);
+    lane_put(io.x, l, s->x);
+    lane_put(io.fric, l, s->fric);
   }
   for (l = 0; l < n; ++l) {
-    status[l] = lane_ready(sims[l]) ? NONE : SM_EVAL_FAILED;
-    active += status[l] == NONE;
+    status[l] = lane_ready(sims[l]) && sims[l]->n_sub == n_sub ? RUNNING : SM_EVAL_FAILED;
+    active += status[l] == RUNNING;
   }
+#define LANE_STOP(rc_)  \
+  do {                  \
+    status[l] = (rc_);  \
+    active--;           \
+  } while (0)
   while (active > 0) {
-    for (l = 0; l < n; ++l) { /* each run's sample start, its period's inputs into its lane */
+    for (l = 0; l < n; ++l) { /* each run's sample start; its period's inputs into its lane */
       sm_sim *s = sims[l];
-      if (status[l] != NONE) continue;
-      t = (double)s->k * s->h_s;
-      if (s->interrupt) rc = SM_INTERRUPTED;
-      else if (s->k == s->n_samples) { /* the last sample, without the controller: the run ends (SM_DONE) */
-        sample_start(s, s->k);
-        rc = settle(s, t, s->h_s, 0, &a);
-        if (rc == 0) rc = sample_end(s, s->k, t, s->h_s, 0, &a);
-      } else if ((rc = check_state(s, t)) == 0) {
-        rc = GO_ON;
+      const double t = (double)s->k * s->h_s, h = s->h_s / (double)s->n_sub, scale = average_weight(s);
+      if (status[l] != RUNNING) continue;
+      if (s->interrupt) {
+        LANE_STOP(SM_INTERRUPTED);
+        continue;
       }
-      if (rc != GO_ON) {
-        status[l] = rc;
-        active--;
+      if (s->k == s->n_samples) { /* the last sample, without the controller: the run ends (SM_DONE) */
+        sample_start(s, s->k);
+        if ((rc = settle(s, t, h, 0, &a)) == 0) rc = sample_end(s, s->k, t, h, 0, &a);
+        LANE_STOP(rc);
+        continue;
+      }
+      if ((rc = check_state(s, t))) {
+        LANE_STOP(rc);
         continue;
       }
       sample_start(s, s->k);
-      scale = average_weight(s);
-      lane_put(in[0], l, s->x, NX);
-      lane_put(in[1], l, s->fric, NFRIC);
-      lane_put(in[2], l, s->cstate, NCS);
-      lane_put(in[3], l, s->sensor_sum, 6);
-      lane_put(in[4], l, &scale, 1);
-      lane_put(in[5], l, &t, 1);
+      lane_put(io.x, l, s->x);
+      lane_put(io.fric, l, s->fric);
+      lane_put(io.cstate, l, s->cstate);
+      lane_put(io.sum, l, s->sensor_sum);
+      lane_put(io.scale, l, &scale);
+      lane_put(io.t, l, &t);
     }
     if (active == 0) break;
-    closed_loop_period_lanes_aligned_lanes((const double **)in, out);
-    for (l = 0; l < n; ++l) { /* each run's accept, record, command and substep from its lane */
-      sm_sim *s = sims[l];
-      double *fields[9] = {a.fric, a.wrench, a.reading, &a.gap, a.foot, a.stop_depth, a.cstate, a.raw, a.x_next};
-      if (status[l] != NONE) continue;
-      t = (double)s->k * s->h_s;
-      for (i = 0; i < 9; ++i) lane_get(fields[i], out[i], l, lane_out[i]);
-      rc = settle_updated(s, t, s->h_s, 1, &a);
-      if (rc == 0) rc = sample_end(s, s->k, t, s->h_s, 1, &a);
-      if (rc == GO_ON) rc = finish_period(s, t, s->h_s, &a);
-      if (rc != 0) {
-        status[l] = rc;
-        active--;
-      }
+    {
+      const double *arg[] = {io.x.v, io.fric.v, io.cstate.v, io.sum.v, io.scale.v, io.t.v, io.p.v, io.surface.v,
+                             io.control.v, io.h.v};
+      double *res[] = {io.o_fric.v, io.o_wrench.v, io.o_reading.v, io.o_gap.v, io.o_foot.v, io.o_stop.v,
+                       io.o_cstate.v, io.o_raw.v, io.o_x.v};
+      closed_loop_period_lanes_aligned(arg, res);
     }
+    for (l = 0; l < n; ++l) { /* each run's accept, record, command and first substep from its lane */
+      sm_sim *s = sims[l];
+      const double t = (double)s->k * s->h_s, h = s->h_s / (double)s->n_sub;
+      if (status[l] != RUNNING) continue;
+      lane_scatter_update(&a, &io, l);
+      lane_get(a.cstate, io.o_cstate, l);
+      lane_get(a.raw, io.o_raw, l);
+      lane_get(a.x_next, io.o_x, l);
+      if ((rc = settle_updated(s, t, h, 1, &a)) == 0) rc = sample_end(s, s->k, t, h, 1, &a);
+      if (rc != GO_ON) LANE_STOP(rc);
+    }
+    for (i = 1; i < n_sub; ++i) { /* the sample's further substeps: a contact update, then a substep */
+      for (l = 0; l < n; ++l)
+        if (status[l] == RUNNING) {
+          lane_put(io.x, l, sims[l]->x);
+          lane_put(io.fric, l, sims[l]->fric);
+        }
+      {
+        const double *arg[] = {io.x.v, io.fric.v, io.p.v, io.surface.v};
+        double *res[] = {io.o_fric.v, io.o_wrench.v, io.o_reading.v, io.o_gap.v, io.o_foot.v, io.o_stop.v};
+        contact_update_lanes_aligned(arg, res);
+      }
+      for (l = 0; l < n; ++l) {
+        sm_sim *s = sims[l];
+        const double h = s->h_s / (double)s->n_sub, t = (double)s->k * s->h_s + i * h;
+        if (status[l] != RUNNING) continue;
+        lane_scatter_update(&a, &io, l);
+        if ((rc = accept_updated(s, t, h, 0, &a))) {
+          LANE_STOP(rc);
+          continue;
+        }
+        lane_put(io.x, l, s->x);
+        lane_put(io.fric, l, s->fric);
+        lane_put(io.u, l, s->u);
+        lane_put(io.wrench, l, s->wrench);
+      }
+      {
+        const double *arg[] = {io.x.v, io.fric.v, io.u.v, io.p.v, io.surface.v, io.h.v, io.wrench.v};
+        double *res[] = {io.o_x.v};
+        closed_loop_substep_lanes_aligned(arg, res);
+      }
+      for (l = 0; l < n; ++l)
+        if (status[l] == RUNNING) {
+          double x_next[NX];
+          lane_get(x_next, io.o_x, l);
+          begin_substep(sims[l], sims[l]->h_s / (double)sims[l]->n_sub, x_next);
+        }
+    }
+    for (l = 0; l < n; ++l)
+      if (status[l] == RUNNING) sims[l]->k++;
   }
-  for (i = 0; i < LANE_ARGS; ++i) free(in[i]);
-  for (i = 0; i < 9; ++i) free(out[i]);
+#undef LANE_STOP
+  for (i = 0; i < 21; ++i) free(all[i]->v);
   return 0;
 }
 
