@@ -239,23 +239,25 @@ def simulate_batch(
     local = threading.local()
     width = lanes()
 
-    def run(start: int) -> list[Result | SimulationDiverged]:
+    def run(start: int):  # in a worker thread: mostly C, the GIL released
         robots = local.__dict__.setdefault("robots", {})
         group = range(start, min(start + width, len(scenarios)))
-        done = simulate_many([scenarios[i] for i in group], [per_run[i] for i in group], robots, duration)
-        for i, r in zip(group, done):
-            if isinstance(r, SimulationDiverged) and errors == "raise":
-                raise SimulationDiverged(f"scenario {i}: {r}") from None
-            if isinstance(r, Exception) and not isinstance(r, SimulationDiverged):
-                raise r
-        return done
+        return group, _run_many([scenarios[i] for i in group], [per_run[i] for i in group], robots, duration)
 
     pool = ThreadPoolExecutor(max_workers=workers or os.cpu_count() or 1)
     try:
         with progress_bar(len(scenarios), "runs", progress) as bar:
             out = []
-            for group in pool.map(run, range(0, len(scenarios), width)):
-                out.extend(group)
+            for group, ran in pool.map(run, range(0, len(scenarios), width)):
+                # Each group's Results are made here, one thread at a time, while the workers run the next
+                # groups' C: the Python part of a run is a third of it, and threads that share the GIL for it
+                # run slower than one.
+                for i, r in zip(group, _finish_many(*ran)):
+                    if isinstance(r, SimulationDiverged) and errors == "raise":
+                        raise SimulationDiverged(f"scenario {i}: {r}") from None
+                    if isinstance(r, Exception) and not isinstance(r, SimulationDiverged):
+                        raise r
+                    out.append(r)
                 bar.update(len(group))
             return out
     except KeyboardInterrupt:
@@ -460,6 +462,11 @@ def simulate_many(
         Per scenario its :class:`Result`, or the :class:`SimulationDiverged`, ``ValueError`` or
         ``TypeError`` it ended with (a run refused or diverged never stops the others).
     """
+    return _finish_many(*_run_many(scenarios, gains, robots, duration))
+
+
+def _run_many(scenarios, gains, robots, duration):
+    """:func:`simulate_many`'s simulations: the lanes' runs finished in C, the others' whole (C and Python)."""
     from spacemanip.native import run_lanes
 
     robots = {} if robots is None else robots
@@ -480,6 +487,11 @@ def simulate_many(
         except (SimulationDiverged, ValueError, TypeError) as exc:
             out[i] = exc
     outcomes = run_lanes([loop for _, loop, _ in queued])
+    return scenarios, gains, duration, out, queued, outcomes
+
+
+def _finish_many(scenarios, gains, duration, out, queued, outcomes) -> list[Result | Exception]:
+    """:func:`simulate_many`'s results from :func:`_run_many`'s records (Python only)."""
     for (i, loop, robot), outcome in zip(queued, outcomes):
         if isinstance(outcome, KeyboardInterrupt):
             raise KeyboardInterrupt
