@@ -466,12 +466,15 @@ def simulate_many(
 
 
 def _run_many(scenarios, gains, robots, duration):
-    """:func:`simulate_many`'s simulations: the lanes' runs finished in C, the others' whole (C and Python)."""
+    """:func:`simulate_many`'s simulations: the lanes' runs finished in C, the others' whole (C and Python).
+
+    A run whose event log fills (a stick/slip chatter) runs again in lanes with room for eight times as many.
+    """
     from spacemanip.native import run_lanes
 
     robots = {} if robots is None else robots
     out: list[Result | Exception | None] = [None] * len(scenarios)
-    queued: list[tuple[int, ClosedLoop, Robot]] = []
+    cases: dict[int, tuple[LoopInputs, Robot]] = {}
     for i, (scenario, g) in enumerate(zip(scenarios, gains)):
         robot = robots.get(scenario.params) or robots.setdefault(scenario.params, Robot(scenario.params))
         try:
@@ -480,27 +483,33 @@ def _run_many(scenarios, gains, robots, duration):
             if scenario.contact_model == "compliant" and robot.aligned_geometry:
                 case = loop_inputs(scenario, robot, g, run_for, scenario.rates.manipulator, n_sub)
                 if case.per_ctrl == 1:
-                    loop = ClosedLoop(*case.args(), external=False, aligned=True, sensor=scenario.sensor)
-                    queued.append((i, loop, robot))
+                    cases[i] = (case, robot)
                     continue
             out[i] = simulate(scenario, g, duration=duration, robot=robot)
         except (SimulationDiverged, ValueError, TypeError) as exc:
             out[i] = exc
-    outcomes = run_lanes([loop for _, loop, _ in queued])
-    return scenarios, gains, duration, out, queued, outcomes
+    finished, max_events = [], INITIAL_EVENTS
+    while cases:
+        loops = {
+            i: ClosedLoop(*case.args(), external=False, aligned=True, max_events=max_events, sensor=scenarios[i].sensor)
+            for i, (case, _) in cases.items()
+        }
+        again = {}
+        for i, outcome in zip(loops, run_lanes(list(loops.values()))):
+            if isinstance(outcome, DriverError) and outcome.code == EVENTS_FULL:
+                again[i] = cases[i]
+            else:
+                finished.append((i, loops[i], cases[i][1], outcome))
+        cases, max_events = again, 8 * max_events
+    return scenarios, gains, out, finished
 
 
-def _finish_many(scenarios, gains, duration, out, queued, outcomes) -> list[Result | Exception]:
+def _finish_many(scenarios, gains, out, finished) -> list[Result | Exception]:
     """:func:`simulate_many`'s results from :func:`_run_many`'s records (Python only)."""
-    for (i, loop, robot), outcome in zip(queued, outcomes):
+    for i, loop, robot, outcome in finished:
         if isinstance(outcome, KeyboardInterrupt):
             raise KeyboardInterrupt
-        if isinstance(outcome, DriverError) and outcome.code == EVENTS_FULL:  # a chatter: the scalar path's retry
-            try:
-                out[i] = simulate(scenarios[i], gains[i], duration=duration, robot=robot)
-            except SimulationDiverged as exc:
-                out[i] = exc
-        elif isinstance(outcome, DriverError):
+        if isinstance(outcome, DriverError):
             out[i] = SimulationDiverged(str(outcome))
         else:
             out[i] = _result_of(loop, scenarios[i], gains[i], robot, list(PHASES), [])

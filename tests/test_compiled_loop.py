@@ -155,11 +155,14 @@ def test_a_full_event_log_is_grown_not_lost(monkeypatch):
     import spacemanip.simulation as simulation
 
     s = Scenario.paper()
-    normal = simulate(s)
+    normal, in_lanes = simulate(s), simulation.simulate_many([s], [load_gains()])[0]
     monkeypatch.setattr(simulation, "INITIAL_EVENTS", 2)
-    small = simulate(s)
+    small, small_in_lanes = simulate(s), simulation.simulate_many([s], [load_gains()])[0]
     assert len(normal.events) > 8
     assert [(e.t, e.kind, e.detail) for e in small.events] == [(e.t, e.kind, e.detail) for e in normal.events]
+    assert [(e.t, e.kind, e.detail) for e in small_in_lanes.events] == [
+        (e.t, e.kind, e.detail) for e in in_lanes.events
+    ]
 
 
 @pytest.mark.parametrize("aligned", [True, False])
