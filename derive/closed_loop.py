@@ -11,11 +11,18 @@ The contact is computed in the surface's frame (normal, fall line, lateral):
 a rim point is ``(gap, x1, x2)``, its anchor ``(a1, a2)``, and the foot's
 wrench is summed there, which costs about half of doing it in 3D per point.
 
-The loop's functions are SX inside and MX outside: an RK4 substep is four
-calls of one ``closed_loop_derivative`` (whose contact part runs only when
-the foot can touch), and a control period is one SX head (update,
-controller, saturation) and that substep.  Calls keep a sample's code small
-enough for the instruction cache; inlined, the four stages ran 1.3× slower.
+The loop's functions are SX inside and MX outside: an RK4 substep is a
+first stage under the wrench its contact update computed (``loaded_derivative``)
+and three calls of ``closed_loop_derivative`` (``touching_derivative``, or
+``free_derivative`` when the foot cannot touch), and a control period is the
+contact update, the controller's head (controller, saturation) and that
+substep.  Calls keep a sample's code small enough for the instruction cache;
+the period inlined into one SX function ran 1.15× slower.  The same loop as
+SX functions (``*_lanes_aligned``) is what :mod:`derive.lanes` prints over
+SIMD lanes.
+
+Longer than the other derive modules: it is the one home of the contact law,
+the controller and every loop function built from them.
 
 Every law is written for SX, branch-free (``if_else``), so that the same
 expression is the simulation's, the Python controller's (``paper_control``,

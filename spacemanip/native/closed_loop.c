@@ -8,7 +8,10 @@
  * averaged reading back and resumes with its command, using contact_update and
  * closed_loop_substep.  A substep in which the lowest rim point crosses the
  * surface is redone, split at the crossing located by bisection to 2^-24 of
- * the substep.  Both paths of spacemanip.simulation.simulate() run this code.
+ * the substep.  Both paths of spacemanip.simulation.simulate() run this code;
+ * sm_run_lanes runs up to SM_LANES runs at once, their periods, substeps and
+ * contact updates in one call each of the generated *_lanes_aligned functions
+ * (derive/lanes.py) and everything else per run through the same steps.
  *
  * Not generated: it is written by hand and compiled with generated/ by
  * spacemanip/backend.py.
