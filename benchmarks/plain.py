@@ -4,15 +4,20 @@ from __future__ import annotations
 
 import time
 
-from spacemanip import Robot, Scenario, simulate
+from spacemanip import Robot, Scenario
+from spacemanip.control import load_gains
+from spacemanip.native import lanes
+from spacemanip.simulation import simulate_many
 
 
 def plain_runs(n: int) -> float:
-    """Wall time of ``n`` runs of the default case in this process."""
+    """Wall time of ``n`` runs of the default case in this process, in groups of SIMD lanes as the runner does."""
     s = Scenario.paper()
-    robot = Robot(s.params)
-    simulate(s, robot=robot)
+    robots = {s.params: Robot(s.params)}
+    width, gains = lanes(), load_gains()
+    simulate_many([s], [gains], robots)
     t0 = time.perf_counter()
-    for _ in range(n):
-        simulate(s, robot=robot)
+    for start in range(0, n, width):
+        k = min(width, n - start)
+        simulate_many([s] * k, [gains] * k, robots)
     return time.perf_counter() - t0
