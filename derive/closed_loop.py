@@ -346,10 +346,7 @@ def _closed_loop_functions(fns: dict[str, ca.Function], geometry: Callable, suff
         [Ix, Ifr, Iu, Ip, Is],
         [("xdot", xdot(contact_wrench(q, z, fric, p, s, ee_pose, ee_jacobian)))],
     )
-    free = ca.vertcat(
-        fns["qdot"](q, z), fns["generalized_forward_dynamics"](q, z, u, ca.SX.zeros(9), p), ca.SX.zeros(3)
-    )
-    free = F("free_derivative", [Ix, Iu, Ip], [("xdot", free)])
+    free = F("free_derivative", [Ix, Iu, Ip], [("xdot", xdot(ca.SX.zeros(6)))])  # SX folds the zero wrench
     wrench_in = ca.SX.sym("wrench", 6)
     loaded = F("loaded_derivative", [Ix, Iu, ("wrench", wrench_in), Ip], [("xdot", xdot(wrench_in))])
     clearance = ca.dot(s["normal"], ee_pose(q, p)[0]) - s["offset"] - s["radius"]

@@ -313,7 +313,7 @@ def write_generated(out_dir: Path) -> dict:
         (tmp / f"{f.name()}.casadi").write_text(f.serialize(), encoding="utf-8")
     (tmp / f"{LIBRARY}_lanes.c").write_text(lanes_file(lanes), encoding="utf-8")
     loop = [f for f in functions if f.name().startswith(("closed_loop_", "contact_update", "table_"))]
-    header = layouts.c_header(max(f.sz_arg() for f in loop), max(f.sz_res() for f in loop))
+    header = layouts.c_header(max(f.sz_arg() for f in loop), max(f.sz_res() for f in loop), [f.name() for f in lanes])
     (tmp / "closed_loop_layout.h").write_text(header, encoding="utf-8")
 
     files = sorted(p.name for p in tmp.iterdir())

@@ -198,11 +198,12 @@ def manifest_entry() -> dict:
     }
 
 
-def c_header(sz_arg: int, sz_res: int) -> str:
+def c_header(sz_arg: int, sz_res: int, lanes: list[str]) -> str:
     """``closed_loop_layout.h``: the driver's constants, codes and struct.
 
     ``sz_arg``, ``sz_res``: the most argument and result pointers a loop function takes, its nested calls'
     included (CasADi's ``sz_arg``/``sz_res``): the driver's ``arg``/``res`` arrays are that long.
+    ``lanes``: the functions :mod:`derive.lanes` prints, declared for the driver.
     """
     fric = offsets(FRIC_LAYOUT)
     cstate = offsets(CSTATE_LAYOUT)
@@ -237,10 +238,7 @@ def c_header(sz_arg: int, sz_res: int) -> str:
         "} sm_sim;",
         "",
         f"#define SM_LANES {LANES} /* runs per call of the period over lanes (derive/lanes.py) */",
-        *(
-            f"int {name}_lanes_aligned(const double **arg, double **res);"
-            for name in ("closed_loop_period", "closed_loop_substep", "contact_update")
-        ),
+        *(f"int {name}(const double **arg, double **res);" for name in lanes),
         "",
         "#endif",
         "",

@@ -475,25 +475,31 @@ def _run_many(scenarios, gains, robots, duration):
     robots = {} if robots is None else robots
     out: list[Result | Exception | None] = [None] * len(scenarios)
     cases: dict[int, tuple[LoopInputs, Robot]] = {}
+    loops: dict[int, ClosedLoop] = {}
+    max_events = INITIAL_EVENTS
+
+    def loop_of(i: int, case: LoopInputs, robot: Robot) -> ClosedLoop:
+        aligned = robot.aligned_geometry
+        return ClosedLoop(
+            *case.args(), external=False, aligned=aligned, max_events=max_events, sensor=scenarios[i].sensor
+        )
+
     for i, (scenario, g) in enumerate(zip(scenarios, gains)):
         robot = robots.get(scenario.params) or robots.setdefault(scenario.params, Robot(scenario.params))
         try:
             run_for = scenario.duration if duration is None else float(duration)
             n_sub = check_run(scenario, run_for, robot)
-            if scenario.contact_model == "compliant" and robot.aligned_geometry:
+            if scenario.contact_model == "compliant":
                 case = loop_inputs(scenario, robot, g, run_for, scenario.rates.manipulator, n_sub)
-                if case.per_ctrl == 1:
-                    cases[i] = (case, robot)
+                loop = loop_of(i, case, robot)
+                if loop.lane_ready:  # the one rule of what runs in lanes
+                    cases[i], loops[i] = (case, robot), loop
                     continue
             out[i] = simulate(scenario, g, duration=duration, robot=robot)
         except (SimulationDiverged, ValueError, TypeError) as exc:
             out[i] = exc
-    finished, max_events = [], INITIAL_EVENTS
+    finished = []
     while cases:
-        loops = {
-            i: ClosedLoop(*case.args(), external=False, aligned=True, max_events=max_events, sensor=scenarios[i].sensor)
-            for i, (case, _) in cases.items()
-        }
         again = {}
         for i, outcome in zip(loops, run_lanes(list(loops.values()))):
             if isinstance(outcome, DriverError) and outcome.code == EVENTS_FULL:
@@ -501,6 +507,7 @@ def _run_many(scenarios, gains, robots, duration):
             else:
                 finished.append((i, loops[i], cases[i][1], outcome))
         cases, max_events = again, 8 * max_events
+        loops = {i: loop_of(i, case, robot) for i, (case, robot) in cases.items()}
     return scenarios, gains, out, finished
 
 

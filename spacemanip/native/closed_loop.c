@@ -382,8 +382,10 @@ typedef struct {
   int n;
 } lane_vec;
 
-static lane_vec lane_alloc(int n) {
-  lane_vec out = {calloc((size_t)n * SM_LANES, sizeof(double)), n};
+/* The next n elements of the block at *cursor, for every lane. */
+static lane_vec lane_take(double **cursor, int n) {
+  lane_vec out = {*cursor, n};
+  *cursor += (size_t)n * SM_LANES;
   return out;
 }
 
@@ -417,22 +419,29 @@ static void lane_scatter_update(accepted *a, const lane_io *io, int l) {
 int sm_run_lanes(sm_sim **sims, int n, int n_p, int n_surface, int n_control, int *status) {
   enum { RUNNING = -1000 };
   lane_io io;
-  lane_vec *all[21];
   accepted a;
   int i, l, active = 0, rc, n_sub;
+  double *block, *cursor;
+  size_t total;
   if (n < 1 || n > SM_LANES) return SM_EVAL_FAILED;
   n_sub = (int)sims[0]->n_sub;
-  io.x = lane_alloc(NX), io.fric = lane_alloc(NFRIC), io.cstate = lane_alloc(NCS), io.sum = lane_alloc(6);
-  io.scale = lane_alloc(1), io.t = lane_alloc(1), io.p = lane_alloc(n_p), io.surface = lane_alloc(n_surface);
-  io.control = lane_alloc(n_control), io.h = lane_alloc(1), io.u = lane_alloc(5), io.wrench = lane_alloc(6);
-  io.o_fric = lane_alloc(NFRIC), io.o_wrench = lane_alloc(6), io.o_reading = lane_alloc(6), io.o_gap = lane_alloc(1);
-  io.o_foot = lane_alloc(6), io.o_stop = lane_alloc(NSTOPS), io.o_cstate = lane_alloc(NCS), io.o_raw = lane_alloc(5);
-  io.o_x = lane_alloc(NX);
-  {
-    lane_vec *list[21] = {&io.x,      &io.fric,    &io.cstate,    &io.sum,    &io.scale,  &io.t,     &io.p,
-                          &io.surface, &io.control, &io.h,         &io.u,      &io.wrench, &io.o_fric, &io.o_wrench,
-                          &io.o_reading, &io.o_gap, &io.o_foot,   &io.o_stop, &io.o_cstate, &io.o_raw, &io.o_x};
-    memcpy(all, list, sizeof list);
+  /* every argument and result in one block, in the order they are taken below */
+  total = (size_t)(NX + NFRIC + NCS + 6 + 1 + 1 + n_p + n_surface + n_control + 1 + 5 + 6) +
+          (size_t)(NFRIC + 6 + 6 + 1 + 6 + NSTOPS + NCS + 5 + NX);
+  block = calloc(total * SM_LANES, sizeof(double));
+  if (block == NULL) return SM_EVAL_FAILED;
+  cursor = block;
+  io.x = lane_take(&cursor, NX), io.fric = lane_take(&cursor, NFRIC), io.cstate = lane_take(&cursor, NCS);
+  io.sum = lane_take(&cursor, 6), io.scale = lane_take(&cursor, 1), io.t = lane_take(&cursor, 1);
+  io.p = lane_take(&cursor, n_p), io.surface = lane_take(&cursor, n_surface);
+  io.control = lane_take(&cursor, n_control), io.h = lane_take(&cursor, 1), io.u = lane_take(&cursor, 5);
+  io.wrench = lane_take(&cursor, 6), io.o_fric = lane_take(&cursor, NFRIC), io.o_wrench = lane_take(&cursor, 6);
+  io.o_reading = lane_take(&cursor, 6), io.o_gap = lane_take(&cursor, 1), io.o_foot = lane_take(&cursor, 6);
+  io.o_stop = lane_take(&cursor, NSTOPS), io.o_cstate = lane_take(&cursor, NCS), io.o_raw = lane_take(&cursor, 5);
+  io.o_x = lane_take(&cursor, NX);
+  if (cursor != block + total * SM_LANES) { /* the sum above and the takes disagree: a bug, not a run's failure */
+    free(block);
+    return SM_EVAL_FAILED;
   }
   for (l = 0; l < SM_LANES; ++l) { /* idle lanes compute a copy of lane 0: finite, and never read */
     sm_sim *s = sims[l < n ? l : 0];
@@ -540,7 +549,7 @@ int sm_run_lanes(sm_sim **sims, int n, int n_p, int n_surface, int n_control, in
       if (status[l] == RUNNING) sims[l]->k++;
   }
 #undef LANE_STOP
-  for (i = 0; i < 21; ++i) free(all[i]->v);
+  free(block);
   return 0;
 }
 
