@@ -22,7 +22,15 @@ from scipy.optimize import brentq
 
 from spacemanip.layout import N_RIM, RIM_ANGLES, SURFACE_LAYOUT
 
-__all__ = ["FrictionState", "Surface", "hunt_crossley_beta", "hunt_crossley_lambda", "rim_offsets", "surface_vector"]
+__all__ = [
+    "FrictionState",
+    "Surface",
+    "foot_contact",
+    "hunt_crossley_beta",
+    "hunt_crossley_lambda",
+    "rim_offsets",
+    "surface_vector",
+]
 
 
 @dataclass(frozen=True)
@@ -156,12 +164,39 @@ def rim_offsets(params: Any) -> np.ndarray:
     return np.array([[a * c, a * s, 0.0] for c, s in RIM_ANGLES])
 
 
+def foot_contact(surface: Surface, params: Any) -> tuple[float, float]:
+    """The stiffness (N/m) and restitution of the ground with the foot's sole pad in series.
+
+    Compliances in series add: ``1/k = 1/k_g + C_p``.  Under one force the
+    ground stores the share ``c = (1/k_g) / (1/k)`` of the contact's elastic
+    energy and the pad the rest; each returns its share times its own ``e²``,
+    so ``e² = c e_g² + (1 − c) e_p²``.  The two act as one Hunt–Crossley
+    contact with these (a massless pad: its own mass is a few grams against
+    the foot's 0.5 kg).  With no pad (``C_p = 0``) it is the ground's own.
+
+    Parameters
+    ----------
+    surface
+        The ground.
+    params
+        The robot's parameters (``end_effector.sole_compliance``, ``sole_restitution``).
+    """
+    foot = params.end_effector
+    if foot.sole_compliance == 0.0:
+        return surface.stiffness, surface.restitution
+    k = 1.0 / (1.0 / surface.stiffness + foot.sole_compliance)
+    c = k / surface.stiffness
+    return k, math.sqrt(c * surface.restitution**2 + (1.0 - c) * foot.sole_restitution**2)
+
+
 def surface_vector(surface: Surface, params: Any) -> np.ndarray:
     """The generated functions' ``surface`` input (``SURFACE_LAYOUT``).
 
     The surface's stiffnesses belong to the whole foot and are shared by its
-    rim points; the tangential spring is critically damped for the foot's
-    mass per point.
+    rim points; the normal law is the ground's in series with the sole pad
+    (:func:`foot_contact`), the tangential one the ground's alone (the pad is
+    a spring-loaded sole plate on a guide, stiff across it); the tangential
+    spring is critically damped for the foot's mass per point.
 
     Parameters
     ----------
@@ -172,13 +207,14 @@ def surface_vector(surface: Surface, params: Any) -> np.ndarray:
     """
     m_pt = params.end_effector.mass / N_RIM
     kt = surface.tangential_stiffness / N_RIM
+    k, e = foot_contact(surface, params)
     values = {
         "normal": surface.normal,
         "fall_line": surface.fall_line,
         "lateral": surface.lateral,
         "offset": float(surface.origin @ surface.normal),
-        "stiffness": surface.stiffness / N_RIM,
-        "damping": surface.damping_coefficient / N_RIM,
+        "stiffness": k / N_RIM,
+        "damping": hunt_crossley_lambda(k, e, surface.reference_speed) / N_RIM,
         "friction": surface.friction,
         "tangential_stiffness": kt,
         "tangential_damping": 2.0 * math.sqrt(kt * m_pt),

@@ -189,13 +189,19 @@ class Link2(EndStops):
 
 @dataclass(frozen=True)
 class EndEffector:
-    """Body 3: the end effector, on the passive compliance hinge."""
+    """Body 3: the end effector, on the passive compliance hinge.
+
+    ``sole_compliance`` (m/N) is a pad under the sole, in series with the
+    ground (0: the paper's rigid sole); ``sole_restitution`` is the pad's own.
+    """
 
     mass: float
     inertia: Vector
     com: Vector
     contact_point: Vector
     foot_half_length: float
+    sole_compliance: float
+    sole_restitution: float
 
 
 @dataclass(frozen=True)
@@ -281,6 +287,8 @@ SCHEMA: dict[str, tuple[type, dict[str, Check]]] = {
             "com": vector,
             "contact_point": vector,
             "foot_half_length": positive,
+            "sole_compliance": nonnegative,
+            "sole_restitution": restitution,
         },
     ),
     "compliance": (

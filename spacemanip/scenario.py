@@ -348,6 +348,11 @@ def _validate(raw: dict[str, Any], params: Params) -> Scenario:
     model = raw["contact_model"]
     if model not in CONTACT_MODELS:
         raise ValueError(f"contact_model: must be one of {', '.join(CONTACT_MODELS)}, got {model!r}")
+    if model == "rigid" and params.end_effector.sole_compliance > 0.0:
+        raise ValueError(
+            "end_effector.sole_compliance: must be 0 with contact_model = 'rigid' (its constraints hold the sole "
+            f"itself on the surface, so a pad has no place in it), got {params.end_effector.sole_compliance}"
+        )
     force = positive("desired_force", raw["desired_force"])
     if force > params.link2.force_limit:
         raise ValueError(f"desired_force: must be <= link2.force_limit ({params.link2.force_limit} N), got {force}")

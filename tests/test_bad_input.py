@@ -87,6 +87,12 @@ CLI = [
     (["simulate", "--set", "rates.attitude=300"], 2, "rates.manipulator: must be a whole multiple of"),
     (["simulate", "--set", "touchdown_force=5"], 2, "touchdown_force: must be < desired_force"),
     (["simulate", "--set", "contact_model=magnetic"], 2, "contact_model: must be one of"),
+    (
+        ["simulate", "--set", "contact_model=rigid", "--set", "end_effector.sole_compliance=5e-5"],
+        2,
+        "end_effector.sole_compliance: must be 0 with contact_model = 'rigid'",
+    ),
+    (["simulate", "--set", "end_effector.sole_compliance=-1e-5"], 2, "end_effector.sole_compliance: must be >= 0"),
     (["simulate", "--gains", "{badgain}"], 2, "force.normal_kp: must be >= 0"),
     (["simulate", "--set", "novalue"], 2, "expected key=value"),
 ]

@@ -230,3 +230,26 @@ def test_report_puts_a_baseline_side_by_side_and_names_the_runs_that_changed(sma
     other = tmp_path / "other-seed"
     run_campaign(load_campaign(small, runs=4, seed=8), other, workers=1, progress=False)
     assert "compared as populations only" in "\n".join(compare(serial, other))
+
+
+def test_a_campaign_that_extends_another_changes_only_what_it_sets(small, tmp_path):
+    """Same inputs run for run, its base on top; the results folder keeps both files, so a rerun reads them."""
+    child = small.parent / "padded.toml"
+    child.write_text('[campaign]\nextends = "small.toml"\nruns = 3\n\n[base]\n"end_effector.sole_compliance" = 5e-5\n')
+    parent, c = load_campaign(small), load_campaign(child)
+    assert c.runs == 3 and c.seed == parent.seed and c.retain_worst == parent.retain_worst
+    assert [c.inputs(i) for i in range(3)] == [parent.inputs(i) for i in range(3)]
+    assert c.scenario(0).params.end_effector.sole_compliance == 5e-5
+    out = tmp_path / "padded"
+    run_campaign(c, out, workers=1, progress=False)
+    assert (out / "small.toml").read_text() == SMALL
+    row = _rows(out).iloc[1]
+    assert rerun(out, 1).metrics["peak_force"] == row["peak_force"]
+    with pytest.raises(ValueError, match=r"campaign\.extends: padded\.toml extends another file"):
+        chain = small.parent / "chain.toml"
+        chain.write_text('[campaign]\nextends = "padded.toml"\n')
+        load_campaign(chain)
+    with pytest.raises(ValueError, match=r"campaign\.extends: expected the name of another campaign file"):
+        away = small.parent / "away.toml"
+        away.write_text('[campaign]\nextends = "../small.toml"\n')
+        load_campaign(away)

@@ -12,6 +12,7 @@ from scipy.integrate import solve_ivp
 from derive import closed_loop
 from derive.closed_loop import SURFACE_LAYOUT
 from spacemanip.contact import Surface, hunt_crossley_beta, hunt_crossley_lambda
+from spacemanip.layout import N_RIM
 
 
 def surface(incl_deg=0.0, k=1e4, e=0.3, mu=0.5, v_ref=0.01):
@@ -144,3 +145,67 @@ def test_the_first_integral_gives_the_impact_s_own_restitution(e):
     leaves.terminal, leaves.direction = True, -1
     sol = solve_ivp(rhs, (0.0, 20.0), [0.0, 1.0], events=leaves, method="DOP853", rtol=1e-12, atol=1e-14, max_step=0.01)
     assert -sol.y_events[0][0][1] == pytest.approx(e, abs=1e-9)
+
+
+def _impact(force, mass: float, v: float, extra: list[float] | None = None) -> tuple[float, float]:
+    """Restitution and peak force of ``mass`` hitting at ``v``; ``force(y)`` → (force, rates of the extra states)."""
+
+    def rhs(_t, y):
+        f, extra_rates = force(y)
+        return [y[1], -f / mass, *extra_rates]
+
+    def leaves(_t, y):
+        return y[0]
+
+    leaves.terminal, leaves.direction = True, -1
+    y0 = [1e-9, v, *(extra or [])]
+    sol = solve_ivp(rhs, (0.0, 10.0), y0, method="Radau", events=leaves, rtol=1e-10, atol=1e-14, max_step=1e-4)
+    peak = max(force(y)[0] for y in sol.y.T)
+    return -sol.y_events[0][0][1] / v, peak
+
+
+@pytest.mark.parametrize("k_ground", [1e2, 1e4, 1e6])
+@pytest.mark.parametrize("e_ground", [0.1, 0.9])
+@pytest.mark.parametrize("v", [0.005, 0.02])
+def test_a_sole_pad_in_series_is_the_two_element_contact_it_stands_for(k_ground, e_ground, v):
+    """The pad and the ground as two Hunt–Crossley elements in series, integrated with the split between them.
+
+    The foot's rim mass (0.536 kg) hits at the envelope's slowest and fastest
+    approach.  The one contact of :func:`foot_contact` carries the same
+    static force per deflection exactly (compliances add); its impact peak is
+    within −5 % / +20 % of the two-element one (it errs high, on the side of
+    the verdict's ``no_shock``) and its restitution within 0.12: the energy
+    split is exact at rest, not at speed.  Those bounds are the worst over
+    this grid of a finer sweep (1e2–1e6 N/m, e 0.1–0.9, 5–20 mm/s).
+    """
+    from spacemanip import load_params
+    from spacemanip.contact import foot_contact, surface_vector
+
+    params = load_params(**{"end_effector.sole_compliance": 5e-5})
+    mass, kp, ep, v_ref = 0.536, 2e4, params.end_effector.sole_restitution, 0.01
+    ground = surface(k=k_ground, e=e_ground, v_ref=v_ref)
+    lg, lp = hunt_crossley_lambda(k_ground, e_ground, v_ref), hunt_crossley_lambda(kp, ep, v_ref)
+
+    def two_elements(y):  # y = [δ, δ̇, s]: the ground's part s, the pad's δ − s; one force through both
+        d = y[0] - y[2]
+        s_rate = (kp * d + lp * d * y[1] - k_ground * y[2]) / (lp * d + lg * y[2])
+        return k_ground * y[2] + lg * y[2] * s_rate, [s_rate]
+
+    k, e = foot_contact(ground, params)
+    lam = hunt_crossley_lambda(k, e, v_ref)
+    e_two, peak_two = _impact(two_elements, mass, v, [1e-9 * kp / (k_ground + kp)])
+    e_one, peak_one = _impact(lambda y: (max(k * y[0] + lam * y[0] * y[1], 0.0), []), mass, v)
+
+    assert 1.0 / k == pytest.approx(1.0 / k_ground + 1.0 / kp, rel=1e-12)
+    per_point = closed_loop.unpack(SURFACE_LAYOUT, ca.DM(surface_vector(ground, params)))
+    assert float(per_point["stiffness"]) * N_RIM == pytest.approx(k, rel=1e-12)
+    assert -0.05 <= peak_one / peak_two - 1.0 <= 0.20
+    assert abs(e_one - e_two) <= 0.12
+
+
+def test_no_pad_is_the_ground_itself():
+    from spacemanip import load_params
+    from spacemanip.contact import foot_contact
+
+    ground = surface(k=3e4, e=0.4)
+    assert foot_contact(ground, load_params()) == (3e4, 0.4)

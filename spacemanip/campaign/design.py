@@ -9,6 +9,9 @@
     retain_worst = 20            # full time series kept for the failed runs and the 20 worst by:
     retain_metric = "peak_force"
 
+    # extends = "paper_envelope.toml"   # a campaign file beside this one: its keys, base and dispersions,
+    #                                     # this file's own on top (one level)
+
     [base]                       # dotted overrides, as `spacemanip simulate --set` takes them
     "surface.inclination_deg" = 10.0
 
@@ -115,6 +118,8 @@ class Campaign:
     ----------
     text
         The campaign file as written (kept with the results).
+    extends
+        The file it extends (``campaign.extends``): its name and text, kept beside it; or None.
     base
         Dotted overrides every run shares.
     dispersions
@@ -141,6 +146,7 @@ class Campaign:
     duration: float | None = None
     retain_worst: int = 10
     retain_metric: str = "peak_force"
+    extends: tuple[str, str] | None = None
 
     def inputs(self, i: int) -> dict[str, Any]:
         """Run ``i``'s dispersed inputs (dotted key → value): a pure function of (seed, i)."""
@@ -264,14 +270,21 @@ def load_campaign(
         A gains file in place of the file's ``campaign.gains`` (a results folder keeps its own copy).
     """
     path = Path(path)
-    raw = read_toml(path)
-    unknown = set(raw) - {"campaign", "base", "dispersions"}
-    if unknown:
-        raise ValueError(f"{sorted(unknown)[0]}: unknown section (known: campaign, base, dispersions)")
+    raw = _sections(path)
     head = dict(raw.get("campaign", {}))
-    bad = set(head) - CAMPAIGN_KEYS
-    if bad:
-        raise ValueError(f"campaign.{sorted(bad)[0]}: unknown key (known: {', '.join(sorted(CAMPAIGN_KEYS))})")
+    extends = head.pop("extends", None)
+    if extends is not None:
+        # A bare name: the results folder keeps the file under it, beside its own campaign.toml and gains.toml.
+        if not isinstance(extends, str) or Path(extends).name != extends or extends in ("campaign.toml", "gains.toml"):
+            raise ValueError(
+                f"campaign.extends: expected the name of another campaign file beside this one, got {extends!r}"
+            )
+        parent = _sections(path.parent / extends)
+        if "extends" in parent.get("campaign", {}):
+            raise ValueError(f"campaign.extends: {extends} extends another file; one level only")
+        head = {**parent.get("campaign", {}), **head}
+        for section in ("base", "dispersions"):
+            raw[section] = {**parent.get(section, {}), **raw.get(section, {})}
     if runs is not None:
         head["runs"] = runs
     if seed is not None:
@@ -309,6 +322,7 @@ def load_campaign(
         load_gains(gains)
     return Campaign(
         text=path.read_text(encoding="utf-8"),
+        extends=(extends, (path.parent / extends).read_text(encoding="utf-8")) if extends is not None else None,
         base=base,
         dispersions=tuple(dispersions),
         runs=n,
@@ -319,6 +333,18 @@ def load_campaign(
         retain_worst=worst,
         retain_metric=str(head.get("retain_metric", "peak_force")),
     )
+
+
+def _sections(path: Path) -> dict[str, Any]:
+    """A campaign file's tables, its sections and its ``[campaign]`` keys checked."""
+    raw = read_toml(path)
+    unknown = set(raw) - {"campaign", "base", "dispersions"}
+    if unknown:
+        raise ValueError(f"{sorted(unknown)[0]}: unknown section (known: campaign, base, dispersions)")
+    bad = set(raw.get("campaign", {})) - CAMPAIGN_KEYS - {"extends"}
+    if bad:
+        raise ValueError(f"campaign.{sorted(bad)[0]}: unknown key (known: {', '.join(sorted(CAMPAIGN_KEYS))})")
+    return raw
 
 
 def _accepted(base: dict[str, Any], key: str, value: Any) -> bool:

@@ -4,6 +4,7 @@
 
     RESULTS/
       campaign.toml     the campaign file as run;  campaign.json: its size, seed, package and generated/ hash
+      <extends>.toml    the file it extends, if it does (campaign.extends)
       chunks/           part-NNNNNNN.parquet, one per finished chunk (written whole: scratch, then renamed)
       series/           run-NNNNNNN.parquet: the full time series of each failed run
       runs.parquet      one row per run, the metadata (campaign, version, generated/ hash, gains) in its schema
@@ -68,6 +69,8 @@ class Store:
         (folder / "chunks").mkdir(parents=True, exist_ok=True)
         (folder / "series").mkdir(exist_ok=True)
         _write_whole(folder / "campaign.toml", campaign.text.encode())
+        if campaign.extends is not None:  # the file it extends, beside it as campaign.extends names it
+            _write_whole(folder / campaign.extends[0], campaign.extends[1].encode())
         if campaign.gains is not None:  # the gains as run, kept with the results for a rerun
             _write_whole(folder / "gains.toml", Path(campaign.gains).read_bytes())
         _write_whole(stamp, json.dumps({**identity, **_provenance()}, indent=1).encode())
@@ -163,7 +166,8 @@ def saved_campaign(folder: str | Path) -> Campaign:
 
 
 def _identity(campaign: Campaign) -> dict[str, Any]:
-    return {"text": campaign.text, "runs": campaign.runs, "seed": campaign.seed}
+    extends = campaign.extends[1] if campaign.extends is not None else None
+    return {"text": campaign.text, "extends": extends, "runs": campaign.runs, "seed": campaign.seed}
 
 
 def _provenance() -> dict[str, Any]:
