@@ -16,11 +16,12 @@ from functools import cache
 from typing import Any
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from spacemanip.backend import GeneratedFunction, load_function
 from spacemanip.layout import JOINT_STOPS
 
-__all__ = ["evaluate", "format_metrics", "travel"]
+__all__ = ["across_the_arm", "evaluate", "format_metrics", "travel"]
 
 EARLY_END = ("stroke exhausted", "travel exhausted")  # the controller's events that end a push early
 SETTLE_BAND = 0.05
@@ -63,6 +64,34 @@ def travel(result) -> tuple[dict[str, Any], bool]:
     return m, bool(within)
 
 
+def across_the_arm(result) -> dict[str, Any]:
+    """What the slope across the arm's plane demands of friction, whatever the controller (a physical bound).
+
+    The arm moves the foot only in its plane (the rotary joint turns about
+    its axis ``y``, the linear joint slides in that plane); with the main
+    body's attitude held (Eq. 12) the foot and the base cannot part along
+    ``y``, so while the foot sticks no body of the robot accelerates along
+    it and the surface's force ``N n + T`` has no ``y`` component.  The least
+    tangential force that does that is ``|T| = N tan β`` with ``sin β = n·y``:
+    the push needs friction ``μ ≥ tan β`` across the arm's plane, and the
+    ground's tangential spring ``k_t`` (of the whole foot) gives under it by
+    ``F_d tan β / k_t``.  Either beyond the verdict (``μ``, or ``SLIP_LIMIT``)
+    fails ``no_slip`` with any law that holds the attitude.
+    """
+    s = result.scenario
+    base = Rotation.from_quat(np.roll(result.q[0, 3:7], -1)).as_matrix()  # (w, x, y, z) → scipy's (x, y, z, w)
+    across = base @ np.array(s.params.link1.joint_axis)
+    sin_b = min(abs(float(across @ s.surface.normal)), 1.0)
+    ratio = sin_b / math.sqrt(1.0 - sin_b * sin_b) if sin_b < 1.0 else math.inf
+    creep = s.desired_force * ratio / s.surface.tangential_stiffness
+    return {
+        "slope_across_arm_deg": math.degrees(math.asin(sin_b)),
+        "friction_needed_across": ratio,
+        "creep_across": creep,
+        "slip_beyond_the_arm": bool(ratio > s.surface.friction or creep > SLIP_LIMIT),
+    }
+
+
 def evaluate(result) -> dict[str, Any]:
     """All metrics of ``result`` (a :class:`spacemanip.simulation.Result`) and the verdict."""
     s = result.scenario
@@ -81,6 +110,7 @@ def evaluate(result) -> dict[str, Any]:
     m["base_velocity_change"] = float(np.linalg.norm(result.z[-1, 0:3] - result.z[0, 0:3]))
     joints, within_travel = travel(result)
     m.update(joints)
+    m.update(across_the_arm(result))
     early = [e for e in result.events if e.kind in EARLY_END]
     m["push_end_reason"] = f"{early[0].kind} ({early[0].detail})" if early else "planned"
     m["push_ended_early_at"] = early[0].t if early else None
@@ -160,6 +190,8 @@ def format_metrics(metrics: dict[str, Any]) -> str:
         "push_end": "s",
         "flat_time": "s",
         "force_rms_error_after_settling": "N",
+        "creep_across": "m",
+        "slope_across_arm_deg": "deg",
     }
     for k, v in metrics.items():
         if k in ("verdict", "passed"):

@@ -47,6 +47,27 @@ def test_the_compliance_turns_the_foot_flat_onto_the_slope(paper_run):
     assert paper_run.metrics["flat_time"] is not None
 
 
+def test_a_slope_across_the_arm_needs_the_friction_the_bound_says():
+    """Across the arm's plane the push needs ``T = N tan β`` of friction whatever the law (``across_the_arm``).
+
+    On rock tilted 10° across the arm, the tangential force while pushing is
+    at least ``N tan 10°`` and within 3 % of it (the main body's attitude,
+    held to 0.02°, lets the arm's root sway a little); with μ below tan β the
+    foot slides, as the bound flags.
+    """
+    s = {"surface.azimuth_deg": 90.0, "surface.stiffness": 1e5}
+    r = simulate(Scenario.paper(**s))
+    pushing = (r.phase == "push") & (r.t > r.metrics["touchdown_time"] + 2.0)
+    tangential = np.hypot(r.force[pushing, 1], r.force_lateral[pushing])
+    ratio = r.metrics["friction_needed_across"]
+    assert ratio == pytest.approx(np.tan(np.radians(10.0)), rel=1e-9)
+    bound = ratio * r.force[pushing, 0]
+    assert np.all(tangential >= 0.999 * bound) and np.all(tangential <= 1.03 * bound)
+    assert r.metrics["passed"] and not r.metrics["slip_beyond_the_arm"]
+    slides = simulate(Scenario.paper(**s, **{"surface.friction": 0.9 * ratio}))
+    assert slides.metrics["slip_beyond_the_arm"] and not slides.metrics["verdict"]["no_slip"]
+
+
 def test_touchdown_is_an_event_at_the_analytic_time():
     """5 mm at 1 cm/s with nothing pushing: touchdown at 0.5 s, whatever the sensor rate."""
     times = []

@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-__all__ = ["METRICS", "compare", "sensitivity", "wilson_interval", "write_report"]
+__all__ = ["METRICS", "beyond_the_arm", "compare", "sensitivity", "wilson_interval", "write_report"]
 
 #: The metrics a report looks at, each with its unit and the direction that is worse.
 METRICS = {
@@ -117,6 +117,7 @@ def write_report(results: str | Path, against: str | Path | None = None) -> Path
     for v in verdicts:
         failed = int((df[v] == False).sum())  # noqa: E712 (a missing entry, NaN, is not a failure of it)
         lines.append(f"| {v.removeprefix('verdict.')} | {failed} | {100 * failed / max(n, 1):.1f} % |")
+    lines += ["", *beyond_the_arm(df)]
     if against is not None:
         lines += ["", *compare(against, folder)]
     errors = df[df["failure"].str.contains(":", regex=False)]
@@ -161,6 +162,44 @@ def write_report(results: str | Path, against: str | Path | None = None) -> Path
     report = out / "report.md"
     report.write_text("\n".join(lines) + "\n", encoding="utf-8")
     return report
+
+
+def beyond_the_arm(df: pd.DataFrame) -> list[str]:
+    """Markdown lines: the runs whose slope across the arm's plane no law that holds the attitude can push on.
+
+    Their ``no_slip`` fails by physics (:func:`spacemanip.metrics.across_the_arm`):
+    the friction needed across, ``tan β``, above μ, or the ground's give
+    under it above the verdict's 1 mm.  The rest of the failures are what a
+    controller or a mechanism can still win.
+
+    Parameters
+    ----------
+    df
+        The campaign's rows.
+    """
+    if "slip_beyond_the_arm" not in df:
+        return []
+    beyond = df["slip_beyond_the_arm"].fillna(False).astype(bool)
+    cone = beyond & (df["friction_needed_across"] > df.get("in.surface.friction", np.inf))
+    rest = df[~beyond]
+    n, failed = len(df), int((~df["passed"]).sum())
+    explained = int((beyond & ~df["passed"]).sum())
+    passed_rest = int(rest["passed"].sum())
+    lo, hi = wilson_interval(passed_rest, len(rest))
+    return [
+        "## Failures by physics: a slope across the arm's plane",
+        "",
+        "The arm moves the foot only in its plane, so with the attitude held the surface must give "
+        "`N tan β` along it (β the slope across the plane): the push needs μ ≥ tan β, and the ground "
+        "gives `F_d tan β / k_t` under it.",
+        "",
+        f"- runs beyond it: {int(beyond.sum())} of {n} ({100 * beyond.sum() / max(n, 1):.1f} %): "
+        f"{int(cone.sum())} need more friction than the surface has, the others give more than 1 mm; "
+        f"{explained} of them fail (they are {100 * explained / max(failed, 1):.1f} % of the {failed} failures)",
+        f"- the other {len(rest)} runs: {100 * passed_rest / max(len(rest), 1):.2f} % pass "
+        f"[{100 * lo:.2f} %, {100 * hi:.2f} %]; their failures are the controller's and the mechanism's to win",
+        "",
+    ]
 
 
 def compare(baseline: str | Path, results: str | Path) -> list[str]:
