@@ -75,8 +75,15 @@ def across_the_arm(result) -> dict[str, Any]:
     tangential force that does that is ``|T| = N tan β`` with ``sin β = n·y``:
     the push needs friction ``μ ≥ tan β`` across the arm's plane, and the
     ground's tangential spring ``k_t`` (of the whole foot) gives under it by
-    ``F_d tan β / k_t``.  Either beyond the verdict (``μ``, or ``SLIP_LIMIT``)
-    fails ``no_slip`` with any law that holds the attitude.
+    ``F_d tan β / k_t``.  Beyond ``μ`` the foot slides with any law that
+    holds the attitude; beyond ``SLIP_LIMIT`` it moves more than the verdict
+    allows, which the verdict sees when the give comes after its reference
+    (the first sample with the most rim points down), as it mostly does.
+
+    Parameters
+    ----------
+    result
+        A run (its scenario and its initial attitude).
     """
     s = result.scenario
     base = Rotation.from_quat(np.roll(result.q[0, 3:7], -1)).as_matrix()  # (w, x, y, z) → scipy's (x, y, z, w)

@@ -3,7 +3,8 @@
 ``Scenario.paper(**overrides)`` takes dotted keys: scenario keys
 (``"desired_force"``, ``"surface.stiffness"``, ``"surface.inclination_deg"``,
 ``"rates.attitude"``, …) and robot parameters (``"main_body.mass"``, …).
-Everything is validated before anything runs.
+Everything is validated before anything runs; the checks of every key with
+its bound live here, beside the keys, which makes the module longer than most.
 """
 
 from __future__ import annotations
@@ -113,7 +114,11 @@ class Scenario:
     touchdown_force
         N: the reading that starts force control.
     approach_angle, approach_azimuth
-        The approach's direction: rad off the normal, and towards which side (rad about it, from the fall line).
+        The approach's direction: rad off its axis, and towards which side (rad about it, from the fall line
+        along the normal, from the main body's x axis along the arm).
+    approach_along
+        The axis the approach follows: ``"normal"`` (the surface's, the paper's case) or ``"arm"`` (the linear
+        joint's, where the sampler points: a descent that needs no knowledge of the slope).
     initial_attitude, initial_rate
         The main body's attitude error (rotation vector, rad) and angular velocity (rad/s, base frame) at t = 0.
     sensor
@@ -132,8 +137,9 @@ class Scenario:
     initial_gap: float
     initial_extension: float
     touchdown_force: float
-    approach_angle: float = 0.0  # rad off the surface normal
-    approach_azimuth: float = 0.0  # rad about the normal, from the fall line
+    approach_angle: float = 0.0  # rad off the approach's axis
+    approach_azimuth: float = 0.0  # rad about that axis
+    approach_along: str = "normal"  # or "arm"
     initial_attitude: tuple[float, float, float] = (0.0, 0.0, 0.0)  # rotation vector, rad
     initial_rate: tuple[float, float, float] = (0.0, 0.0, 0.0)  # rad/s, base frame
     sensor: Sensor = Sensor()
@@ -201,11 +207,32 @@ class Scenario:
     @property
     def duration(self) -> float:
         """Approach time at constant speed, then push, release and the time after."""
-        approach = self.initial_gap / (self.approach_speed * math.cos(self.approach_angle))
-        return approach + self.push_duration + self.release_duration + self.after_release
+        closing = -float(self.approach_velocity @ self.surface.normal)  # the rate the gap closes at
+        return self.initial_gap / closing + self.push_duration + self.release_duration + self.after_release
+
+    @property
+    def approach_velocity(self) -> np.ndarray:
+        """The main body's velocity at t = 0 (inertial): ``approach_speed`` along the approach's axis, tilted.
+
+        The axis is the surface's inward normal, or the arm's (the linear
+        joint's axis, turned by the initial attitude, towards the surface).
+        """
+        from scipy.spatial.transform import Rotation
+
+        s, a, b = self.surface, self.approach_angle, self.approach_azimuth
+        if self.approach_along == "normal":
+            axis, first, second = -s.normal, s.fall_line, s.lateral
+        else:
+            base = Rotation.from_rotvec(self.initial_attitude).as_matrix()
+            axis = base @ np.array(self.params.link2.joint_axis)
+            across = base[:, 0] if abs(base[:, 0] @ axis) < 0.9 else base[:, 1]  # the paper's: the base's x
+            first = across - (across @ axis) * axis
+            first /= np.linalg.norm(first)
+            second = np.cross(axis, first)
+        return self.approach_speed * (math.cos(a) * axis + math.sin(a) * (math.cos(b) * first + math.sin(b) * second))
 
     def initial_state(self, robot: Any) -> tuple[np.ndarray, np.ndarray]:
-        """q and z at t = 0: the base level, moving at the approach speed along −n, the foot ``initial_gap`` above.
+        """q and z at t = 0: the base level, moving at :attr:`approach_velocity`, the foot ``initial_gap`` above.
 
         ``robot`` is a :class:`spacemanip.Robot` for ``self.params``.
         """
@@ -218,10 +245,8 @@ class Scenario:
         pos, R3 = robot.ee_pose(q)
         gaps = self.surface.gap(pos + rim_offsets(self.params) @ R3.T)
         q[0:3] += self.surface.normal * (self.initial_gap - gaps.min())
-        s, a, b = self.surface, self.approach_angle, self.approach_azimuth
-        sideways = math.cos(b) * s.fall_line + math.sin(b) * s.lateral
         z = np.zeros(9)
-        z[0:3] = self.approach_speed * (-math.cos(a) * s.normal + math.sin(a) * sideways)
+        z[0:3] = self.approach_velocity
         z[4:7] = self.initial_rate
         return q, z
 
@@ -366,10 +391,14 @@ def _validate(raw: dict[str, Any], params: Params) -> Scenario:
     touchdown = positive("touchdown_force", raw["touchdown_force"])
     if touchdown >= force:
         raise ValueError(f"touchdown_force: must be < desired_force ({force} N), got {touchdown}")
+    along = raw["approach_along"]
+    if along not in ("normal", "arm"):
+        raise ValueError(f"approach_along: must be 'normal' or 'arm', got {along!r}")
     angle = _number("approach_angle_deg", raw["approach_angle_deg"])
     if not 0.0 <= angle <= 60.0:
         raise ValueError(
-            f"approach_angle_deg: must be within [0, 60]° off the normal (an approach, not a graze), got {angle}"
+            f"approach_angle_deg: must be within [0, 60]° off the {along}'s axis (an approach, not a graze), "
+            f"got {angle}"
         )
     attitude = vector("initial_attitude_deg", raw["initial_attitude_deg"])
     if math.sqrt(sum(x * x for x in attitude)) > 30.0:
@@ -390,7 +419,7 @@ def _validate(raw: dict[str, Any], params: Params) -> Scenario:
         torque_bias=vector("sensor.torque_bias", sn["torque_bias"]),
         noise_seed=seed,
     )
-    return Scenario(
+    scenario = Scenario(
         params=params,
         surface=surface,
         rates=rates,
@@ -405,7 +434,16 @@ def _validate(raw: dict[str, Any], params: Params) -> Scenario:
         touchdown_force=touchdown,
         approach_angle=math.radians(angle),
         approach_azimuth=math.radians(_number("approach_azimuth_deg", raw["approach_azimuth_deg"])),
+        approach_along=along,
         initial_attitude=tuple(math.radians(x) for x in attitude),
         initial_rate=tuple(math.radians(x) for x in rate),
         sensor=sensor,
     )
+    closing = -float(scenario.approach_velocity @ surface.normal) / speed
+    if closing < 0.5:  # the same graze as 60° off the normal, whatever the axis
+        off = math.degrees(math.acos(max(-1.0, min(1.0, closing))))
+        raise ValueError(
+            f"approach_along: the approach runs {off:.1f}° off the surface's normal (approach_angle_deg "
+            f"{angle}° off the {along}'s axis, on a {incl_deg}° slope); it must be within 60°"
+        )
+    return scenario

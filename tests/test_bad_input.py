@@ -87,6 +87,7 @@ CLI = [
     (["simulate", "--set", "rates.attitude=300"], 2, "rates.manipulator: must be a whole multiple of"),
     (["simulate", "--set", "touchdown_force=5"], 2, "touchdown_force: must be < desired_force"),
     (["simulate", "--set", "contact_model=magnetic"], 2, "contact_model: must be one of"),
+    (["simulate", "--set", "approach_along=sideways"], 2, "approach_along: must be 'normal' or 'arm'"),
     (
         ["simulate", "--set", "contact_model=rigid", "--set", "end_effector.sole_compliance=5e-5"],
         2,

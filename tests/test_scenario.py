@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 
+from spacemanip import Robot
 from spacemanip.scenario import Scenario
 
 
@@ -48,3 +50,19 @@ def test_top_level_api():
 
     assert spacemanip.Scenario is Scenario
     assert callable(spacemanip.simulate) and callable(spacemanip.load_gains)
+
+
+def test_an_approach_along_the_arm_brings_no_velocity_across_it():
+    """Along the arm (the linear joint's axis) the main body arrives with nothing across the arm's plane."""
+    s = Scenario.paper(approach_along="arm", **{"surface.azimuth_deg": 90.0})
+    robot = Robot(s.params)
+    _, z = s.initial_state(robot)
+    arm = np.array(s.params.link2.joint_axis)  # the base starts level: base and inertial frames agree
+    assert np.allclose(z[0:3], s.approach_speed * arm, atol=1e-15)
+    assert z[0:3] @ np.array(s.params.link1.joint_axis) == 0.0  # across the arm's plane
+    closing = s.approach_speed * np.cos(np.radians(10.0))
+    assert s.duration == pytest.approx(s.initial_gap / closing + 7.0, rel=1e-12)
+    normal = Scenario.paper(**{"surface.azimuth_deg": 90.0})
+    assert np.allclose(normal.approach_velocity, -normal.approach_speed * normal.surface.normal, atol=1e-18)
+    with pytest.raises(ValueError, match=r"approach_along: the approach runs 70\.0° off the surface's normal"):
+        Scenario.paper(approach_along="arm", approach_angle_deg=60.0, approach_azimuth_deg=0.0)

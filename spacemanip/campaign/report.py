@@ -169,8 +169,10 @@ def beyond_the_arm(df: pd.DataFrame) -> list[str]:
 
     Their ``no_slip`` fails by physics (:func:`spacemanip.metrics.across_the_arm`):
     the friction needed across, ``tan β``, above μ, or the ground's give
-    under it above the verdict's 1 mm.  The rest of the failures are what a
-    controller or a mechanism can still win.
+    under it above the verdict's 1 mm (which the verdict misses when the foot
+    gives before its reference sample: the lines count the flagged runs that
+    fail).  The rest of the failures are what a controller or a mechanism can
+    still win.
 
     Parameters
     ----------
