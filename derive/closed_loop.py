@@ -255,11 +255,6 @@ def paper_control(
     v_c = J_ee @ z
     v_n = ca.dot(normal, v_c) * normal
     w_inertial = tangent * w[0] - normal * w[1] - g["normal_damping"] * v_n - g["tangential_damping"] * (v_c - v_n)
-    # Hybrid force/position: along the sole the contact point is also held where it touched down, so a foot
-    # whose sole the ground has not turned parallel to itself (soft ground) is not chased along it.
-    anchor = ca.if_else(lands, pos, c["anchor"])
-    travel = pos - anchor
-    w_inertial -= g["tangential_hold"] * (travel - ca.dot(normal, travel) * normal)
     force_joint = ca.horzcat(J_ee[:, 7], J_ee[:, 3]).T @ w_inertial  # contact-point velocity per (θ̇1, ḋ): Eq. (9)
     saturated = ca.logic_or(ca.fabs(force_joint[0]) > g["limits"][0], ca.fabs(force_joint[1]) > g["limits"][1])
     forcing = ca.logic_or(phase == 1, phase == 2)
@@ -275,7 +270,7 @@ def paper_control(
     moment = ca.cross(pos - q[0:3], force_on_ee) + R3 @ reading[3:6]
     tau -= g["attitude_push_feedforward"] * (base_rotation(q, p).T @ moment)
     tau0 = ca.if_else(ca.fmod(c["count"], g["attitude_every"]) == 0, tau, c["tau0"])
-    cstate_next = ca.vertcat(phase, td, hold, integral, tau0, c["count"] + 1, push_length, exhausted, anchor)
+    cstate_next = ca.vertcat(phase, td, hold, integral, tau0, c["count"] + 1, push_length, exhausted)
     return cstate_next, ca.vertcat(tau0, joint)
 
 

@@ -41,7 +41,6 @@ CONTROL_LAYOUT = (
     ("tangential_ki", 1),
     ("normal_damping", 1),
     ("tangential_damping", 1),
-    ("tangential_hold", 1),  # N/m on the contact point's travel along the sole since touchdown
     ("hold_linear_kp", 1),
     ("hold_linear_kd", 1),
     ("hold_rotary_kp", 1),
@@ -70,7 +69,6 @@ CSTATE_LAYOUT = (
     ("count", 1),  # manipulator samples so far
     ("push_length", 1),  # s the push lasts: push_duration, or shorter when the travel ran out
     ("exhausted", 1),  # why the push ended early: an index in EXHAUSTED
-    ("anchor", 3),  # where the contact point touched down (inertial), for the tangential hold
 )
 #: Arguments by which the linearization opens one loop of the controller: a command injected, a law left out.
 LOOP_LAYOUT = (

@@ -44,7 +44,6 @@ REASONS = {
     "tangential_ki": "N/(N s) (kept as given)",
     "normal_damping": "N s/m on the contact point's velocity: the loop needs damping, Ki < b (1+Kp)/m (kept as given)",
     "tangential_damping": "N s/m along the surface (kept as given)",
-    "tangential_hold": "N/m holding the foot where it touched, along the sole: 0 is the paper's law (kept as given)",
     "linear_kp": "N/m: soft joint hold before touchdown (kept as given)",
     "linear_kd": "N s/m (kept as given)",
     "rotary_kp": "N m/rad (kept as given)",

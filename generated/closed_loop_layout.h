@@ -9,7 +9,7 @@
 #define TOUCHING 16
 #define SLIPPING 24
 #define SLID 32
-#define NCS 15
+#define NCS 12
 #define CS_PHASE 0
 #define CS_EXHAUSTED 11
 #define NSTOPS 3
@@ -43,7 +43,7 @@ typedef struct {
   volatile long long interrupt;
   double x[22];
   double fric[40];
-  double cstate[15];
+  double cstate[12];
   double u[5];
   double raw[5];
   double x_start[22];

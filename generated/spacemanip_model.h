@@ -448,7 +448,7 @@ int closed_loop_period_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi
 #define closed_loop_period_SZ_ARG 38
 #define closed_loop_period_SZ_RES 15
 #define closed_loop_period_SZ_IW 0
-#define closed_loop_period_SZ_W 991
+#define closed_loop_period_SZ_W 988
 int table_substep(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int table_substep_checkout(void);
 void table_substep_release(int mem);
@@ -556,7 +556,7 @@ int closed_loop_period_aligned_work_bytes(casadi_int *sz_arg, casadi_int* sz_res
 #define closed_loop_period_aligned_SZ_ARG 38
 #define closed_loop_period_aligned_SZ_RES 15
 #define closed_loop_period_aligned_SZ_IW 0
-#define closed_loop_period_aligned_SZ_W 858
+#define closed_loop_period_aligned_SZ_W 855
 int table_substep_aligned(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int table_substep_aligned_checkout(void);
 void table_substep_aligned_release(int mem);

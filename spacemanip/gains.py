@@ -27,8 +27,6 @@ class Gains:
         The force PI of Eqs. (8)–(9), normal and along the surface.
     normal_damping, tangential_damping
         Damping of the contact point's velocity, N s/m.
-    tangential_hold
-        N/m holding the contact point where it touched down, along the sole (0: the paper's force law alone).
     hold_linear_kp, hold_linear_kd, hold_rotary_kp, hold_rotary_kd
         The joints' hold outside force control.
     attitude_kp, attitude_kd
@@ -54,7 +52,6 @@ class Gains:
     attitude_push_feedforward: bool = True
     travel_rotary_margin: float = math.radians(2.0)  # rad
     travel_linear_margin: float = 0.01  # m
-    tangential_hold: float = 0.0  # N/m
 
     def to_toml_dict(self) -> dict[str, dict[str, Any]]:
         d = asdict(self)
@@ -68,7 +65,6 @@ class Gains:
                     "tangential_ki",
                     "normal_damping",
                     "tangential_damping",
-                    "tangential_hold",
                 )
             },
             "hold": {k.removeprefix("hold_"): d[k] for k in d if k.startswith("hold_")},
@@ -85,15 +81,7 @@ class Gains:
 
 
 _GAIN_KEYS = {
-    "force": (
-        "normal_kp",
-        "normal_ki",
-        "tangential_kp",
-        "tangential_ki",
-        "normal_damping",
-        "tangential_damping",
-        "tangential_hold",
-    ),
+    "force": ("normal_kp", "normal_ki", "tangential_kp", "tangential_ki", "normal_damping", "tangential_damping"),
     "hold": ("linear_kp", "linear_kd", "rotary_kp", "rotary_kd"),
     "attitude": ("kp", "kd", "push_feedforward"),
     "travel": ("rotary_margin_deg", "linear_margin"),

@@ -148,8 +148,9 @@ def evaluate(result) -> dict[str, Any]:
     m["force_rms_error_after_settling"] = float(np.sqrt(np.mean((fn[tail] - fd) ** 2)))
     after = t >= t0
     m["slip_distance"] = float(result.slid[window].max()) if window.any() else 0.0
-    # The foot's centre along the surface while it is flat (all rim points touching) and pushing.
-    flat = window & (result.contacts == result.contacts.max())
+    # The foot's centre along the surface while it lies flattest (the most rim points touching) and pushes: the
+    # push's own flattest, since a foot the hinge turns flat only during the release has not moved for that.
+    flat = window & (result.contacts == result.contacts[window].max()) if window.any() else window
     if flat.any():
         fall, lateral = s.surface.fall_line, s.surface.lateral
         p = result.ee_position[flat]
