@@ -257,20 +257,25 @@ class Scenario:
         Once the foot is down, the surface's push ``F_d`` is the only force on
         the robot along the normal.  Link 2 and the foot stay on the surface;
         the main body and link 1 (``m_b``) approach at ``v_a`` and are pushed
-        back: ``x_b(t) = −v_a t + F_d t² / (2 m_b)``, then the release ramp
-        ``F_d (1 − τ/T_r)``.  The linear joint takes the part along its axis,
-        ``d(t) = d_0 + cos α · x_b(t)`` (``α`` between the arm and the normal),
-        and must stay inside ``link2.stroke`` through the push and the
+        back along the normal at ``F_d / m_b``, then under the release ramp
+        ``F_d (1 − τ/T_r)``.  The linear joint takes the part along its axis:
+        ``d(t) = d_0 − v_e t + cos α F_d t² / (2 m_b)`` with ``v_e`` the
+        approach velocity's part along the arm (``v_a cos α`` along the
+        normal, ``v_a`` along the arm) and ``α`` between the arm and the
+        normal, and must stay inside ``link2.stroke`` through the push and the
         release.  Returns ``inf`` when no push length reaches an end.  The
         controller ends the push a little earlier (its travel margin); the
         rotary joint and the impact at touchdown are left out.
         """
         p = self.params
         m_b = p.main_body.mass + p.link1.mass
-        axis = np.array(p.link2.joint_axis)  # in the base frame, which starts level
+        from scipy.spatial.transform import Rotation
+
+        axis = Rotation.from_rotvec(self.initial_attitude).as_matrix() @ np.array(p.link2.joint_axis)
         cos_a = abs(float(axis @ self.surface.normal))
         lo, hi = p.link2.stroke
-        d0, v, a, t_r = self.initial_extension, self.approach_speed, self.desired_force / m_b, self.release_duration
+        d0, t_r = self.initial_extension, self.release_duration
+        v, a = float(self.approach_velocity @ axis), cos_a * self.desired_force / m_b  # both along the arm
 
         def inside(push: float) -> bool:
             t = np.linspace(0.0, push, 400)
@@ -278,7 +283,7 @@ class Scenario:
             x_end, v_end = x[-1], -v + a * push
             tau = np.linspace(0.0, t_r, 100)
             x_rel = x_end + v_end * tau + a * (tau**2 / 2 - tau**3 / (6 * t_r))
-            d = d0 + cos_a * np.concatenate([x, x_rel])
+            d = d0 + np.concatenate([x, x_rel])
             return bool(d.min() >= lo and d.max() <= hi)
 
         if not inside(0.0):
