@@ -2,8 +2,10 @@
 
 The verdict's limits (issue "The paper's closed loop"): the normal force within
 ±5 % of F_d no later than 2 s after touchdown and until the push ends; peak
-force ≤ 1.3 F_d; the contact point moves ≤ 1 mm along the surface after
-touchdown; the base attitude within 0.5° of its command.  And two that a run must
+force ≤ 1.3 F_d; no rim point slides more than 1 mm after touchdown, and the
+foot's centre moves ≤ 1 mm along the surface from the push's flattest
+sample on (the hinge turning the foot flat moves it legitimately before);
+the base attitude within 0.5° of its command.  And two that a run must
 meet to mean anything: the push lasted the ``push_duration`` asked for (not
 ended early because a joint's travel ran out), and no joint went past its end
 stop by more than the stop's give.
