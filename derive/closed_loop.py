@@ -246,7 +246,9 @@ def paper_control(
     integral = ca.if_else(retracts, ca.DM.zeros(2), c["integral"])
 
     ramp = ca.fmax(0, 1 - (t_push - push_length) / g["release_duration"])
-    fd = g["desired_force"] * ca.if_else(t_push <= push_length, 1, ramp)
+    # The reference rises from touchdown over push_rise (0: the paper's step, F_d from the landing sample on).
+    rise = ca.if_else(g["push_rise"] > 0, ca.fmin(1, t_push / ca.fmax(g["push_rise"], 1e-9)), 1)
+    fd = g["desired_force"] * ca.if_else(t_push <= push_length, rise, ramp)
     error = ca.vertcat(ft, fn - fd)
     w = -ca.vertcat(g["tangential_kp"], g["normal_kp"]) * error
     w -= ca.vertcat(g["tangential_ki"], g["normal_ki"]) * integral

@@ -52,6 +52,7 @@ CONTROL_LAYOUT = (
     ("touchdown_force", 1),
     ("push_duration", 1),
     ("release_duration", 1),
+    ("push_rise", 1),  # s the push's reference takes to rise from touchdown (0: a step)
     ("period", 1),  # the manipulator's period, s
     ("attitude_every", 1),  # manipulator periods per attitude period
     ("limits", 2),  # |τ1|, |f2| of the actuators

@@ -103,9 +103,11 @@ def operating_point(scenario: Scenario, gains: Gains, after_touchdown: float = 3
     scenario, gains
         The case and the gains to run it with.
     after_touchdown
-        S into the push.
+        S into the push, after its reference has risen.
     """
-    probe = simulate(scenario, gains=gains, duration=scenario.initial_gap / scenario.approach_speed + after_touchdown)
+    # A push whose reference rises takes that much longer to reach its operating point.
+    duration = scenario.approach_time + after_touchdown + scenario.push_rise
+    probe = simulate(scenario, gains=gains, duration=duration)
     st = probe.final_contact_state
     if not np.all(st.touching):
         raise ValueError("the foot is not flat on the surface at the operating point; push longer before linearizing")

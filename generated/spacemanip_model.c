@@ -187,7 +187,7 @@ static const casadi_int casadi_s8[3] = {3, 3, 1};
 static const casadi_int casadi_s9[3] = {6, 9, 1};
 static const casadi_int casadi_s10[3] = {4, 1, 1};
 static const casadi_int casadi_s11[3] = {12, 1, 1};
-static const casadi_int casadi_s12[3] = {29, 1, 1};
+static const casadi_int casadi_s12[3] = {30, 1, 1};
 static const casadi_int casadi_s13[3] = {22, 1, 1};
 static const casadi_int casadi_s14[3] = {40, 1, 1};
 static const casadi_int casadi_s15[3] = {16, 1, 1};
@@ -31642,7 +31642,7 @@ CASADI_SYMBOL_EXPORT int attitude_loop_reduction_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* paper_control:(cstate[12],t,q[10],z[9],reading[6],control[29],p[58],loop[4])->(cstate_next[12],u_raw[5]) */
+/* paper_control:(cstate[12],t,q[10],z[9],reading[6],control[30],p[58],loop[4])->(cstate_next[12],u_raw[5]) */
 static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -31655,7 +31655,7 @@ static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw
   casadi_real a096, a097, a098, a099, a100, a101, a102, a103, a104, a105, a106, a107;
   casadi_real a108, a109, a110, a111, a112, a113, a114, a115, a116, a117, a118, a119;
   casadi_real a120, a121, a122, a123, a124, a125, a126, a127, a128, a129, a130, a131;
-  casadi_real a132, a133, a134, a135, a136, a137, a138, a139;
+  casadi_real a132, a133, a134, a135, a136, a137, a138, a139, a140, a141;
   a000=arg[0]? arg[0][0] : 0;
   a001=0.;
   a002=(a000==a001);
@@ -31897,25 +31897,25 @@ static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a000=(a005?a000:0);
   a003=(a003+a000);
   a000=(a003==a004);
-  a041=arg[5]? arg[5][23] : 0;
+  a041=arg[5]? arg[5][24] : 0;
   a041=(a041-a012);
   a025=arg[3]? arg[3][7] : 0;
   a076=casadi_fmax(a025,a001);
   a077=arg[5]? arg[5][16] : 0;
   a076=(a076*a077);
   a041=(a041-a076);
-  a076=arg[5]? arg[5][22] : 0;
+  a076=arg[5]? arg[5][23] : 0;
   a076=(a012-a076);
   a078=(-a025);
   a078=casadi_fmax(a078,a001);
   a078=(a078*a077);
   a076=(a076-a078);
   a041=casadi_fmin(a041,a076);
-  a076=arg[5]? arg[5][26] : 0;
+  a076=arg[5]? arg[5][27] : 0;
   a041=(a041-a076);
   a041=(a041<a001);
-  a076=arg[5]? arg[5][25] : 0;
-  a078=arg[5]? arg[5][28] : 0;
+  a076=arg[5]? arg[5][26] : 0;
+  a078=arg[5]? arg[5][29] : 0;
   a078=(a076-a078);
   a079=arg[2]? arg[2][8] : 0;
   a078=(a078-a079);
@@ -31923,14 +31923,14 @@ static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a081=casadi_fmax(a080,a001);
   a081=(a081*a077);
   a078=(a078-a081);
-  a081=arg[5]? arg[5][24] : 0;
+  a081=arg[5]? arg[5][25] : 0;
   a082=(a079-a081);
   a083=(-a080);
   a083=casadi_fmax(a083,a001);
   a083=(a083*a077);
   a082=(a082-a083);
   a078=casadi_fmin(a078,a082);
-  a082=arg[5]? arg[5][27] : 0;
+  a082=arg[5]? arg[5][28] : 0;
   a078=(a078-a082);
   a078=(a078<a001);
   a041=(a041||a078);
@@ -31991,7 +31991,7 @@ static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a088=(a005==a004);
   a005=(a005==a030);
   a088=(a088||a005);
-  a005=arg[5]? arg[5][19] : 0;
+  a005=arg[5]? arg[5][20] : 0;
   a076=(a006*a046);
   a082=(a059*a018);
   a082=(a076+a082);
@@ -32193,7 +32193,17 @@ static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a136=arg[5]? arg[5][0] : 0;
   a137=arg[5]? arg[5][13] : 0;
   a138=(a084<=a086);
-  a139=(a138?a004:0);
+  a139=arg[5]? arg[5][17] : 0;
+  a140=(a001<a139);
+  a141=1.0000000000000001e-09;
+  a139=casadi_fmax(a139,a141);
+  a139=(a084/a139);
+  a139=casadi_fmin(a004,a139);
+  a139=(a140?a139:0);
+  a140=(!a140);
+  a140=(a140?a004:0);
+  a139=(a139+a140);
+  a139=(a138?a139:0);
   a138=(!a138);
   a084=(a084-a086);
   a084=(a084/a077);
@@ -32622,7 +32632,7 @@ static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a108=(a108+a104);
   a104=casadi_fabs(a108);
   a005=(a005<a104);
-  a104=arg[5]? arg[5][20] : 0;
+  a104=arg[5]? arg[5][21] : 0;
   a095=(a095*a132);
   a007=(a007*a136);
   a095=(a095+a007);
@@ -32634,7 +32644,7 @@ static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a005=(!a005);
   a005=(a088&&a005);
   a133=(a087?a133:0);
-  a104=arg[5]? arg[5][17] : 0;
+  a104=arg[5]? arg[5][18] : 0;
   a131=(a131*a104);
   a131=(a133-a131);
   a131=(a005?a131:0);
@@ -32650,7 +32660,7 @@ static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a005=(a005+a137);
   if (res[0]!=0) res[0][5]=a005;
   a005=arg[0]? arg[0][9] : 0;
-  a137=arg[5]? arg[5][18] : 0;
+  a137=arg[5]? arg[5][19] : 0;
   a137=fmod(a005,a137);
   a137=(a137==a001);
   a087=arg[5]? arg[5][10] : 0;
@@ -47720,7 +47730,7 @@ CASADI_SYMBOL_EXPORT int contact_update_work_bytes(casadi_int *sz_arg, casadi_in
   return 0;
 }
 
-/* closed_loop_period_head:(x[22],cstate[12],sensor_sum[6],scale,t,p[58],control[29],reading[6])->(cstate_next[12],u_raw[5],u[5]) */
+/* closed_loop_period_head:(x[22],cstate[12],sensor_sum[6],scale,t,p[58],control[30],reading[6])->(cstate_next[12],u_raw[5],u[5]) */
 static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -47733,7 +47743,7 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   casadi_real a096, a097, a098, a099, a100, a101, a102, a103, a104, a105, a106, a107;
   casadi_real a108, a109, a110, a111, a112, a113, a114, a115, a116, a117, a118, a119;
   casadi_real a120, a121, a122, a123, a124, a125, a126, a127, a128, a129, a130, a131;
-  casadi_real a132, a133, a134, a135, a136, a137, a138, a139;
+  casadi_real a132, a133, a134, a135, a136, a137, a138, a139, a140;
   a000=arg[1]? arg[1][0] : 0;
   a001=0.;
   a002=(a000==a001);
@@ -47985,25 +47995,25 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a000=(a005?a000:0);
   a003=(a003+a000);
   a000=(a003==a004);
-  a041=arg[6]? arg[6][23] : 0;
+  a041=arg[6]? arg[6][24] : 0;
   a041=(a041-a012);
   a025=arg[0]? arg[0][17] : 0;
   a077=casadi_fmax(a025,a001);
   a078=arg[6]? arg[6][16] : 0;
   a077=(a077*a078);
   a041=(a041-a077);
-  a077=arg[6]? arg[6][22] : 0;
+  a077=arg[6]? arg[6][23] : 0;
   a077=(a012-a077);
   a079=(-a025);
   a079=casadi_fmax(a079,a001);
   a079=(a079*a078);
   a077=(a077-a079);
   a041=casadi_fmin(a041,a077);
-  a077=arg[6]? arg[6][26] : 0;
+  a077=arg[6]? arg[6][27] : 0;
   a041=(a041-a077);
   a041=(a041<a001);
-  a077=arg[6]? arg[6][25] : 0;
-  a079=arg[6]? arg[6][28] : 0;
+  a077=arg[6]? arg[6][26] : 0;
+  a079=arg[6]? arg[6][29] : 0;
   a079=(a077-a079);
   a080=arg[0]? arg[0][8] : 0;
   a079=(a079-a080);
@@ -48011,14 +48021,14 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a082=casadi_fmax(a081,a001);
   a082=(a082*a078);
   a079=(a079-a082);
-  a082=arg[6]? arg[6][24] : 0;
+  a082=arg[6]? arg[6][25] : 0;
   a083=(a080-a082);
   a084=(-a081);
   a084=casadi_fmax(a084,a001);
   a084=(a084*a078);
   a083=(a083-a084);
   a079=casadi_fmin(a079,a083);
-  a083=arg[6]? arg[6][27] : 0;
+  a083=arg[6]? arg[6][28] : 0;
   a079=(a079-a083);
   a079=(a079<a001);
   a041=(a041||a079);
@@ -48079,7 +48089,7 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a089=(a005==a004);
   a005=(a005==a030);
   a089=(a089||a005);
-  a005=arg[6]? arg[6][19] : 0;
+  a005=arg[6]? arg[6][20] : 0;
   a077=(a006*a046);
   a083=(a059*a018);
   a083=(a077+a083);
@@ -48278,7 +48288,17 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a135=arg[6]? arg[6][0] : 0;
   a136=arg[6]? arg[6][13] : 0;
   a137=(a085<=a087);
-  a138=(a137?a004:0);
+  a138=arg[6]? arg[6][17] : 0;
+  a139=(a001<a138);
+  a140=1.0000000000000001e-09;
+  a138=casadi_fmax(a138,a140);
+  a138=(a085/a138);
+  a138=casadi_fmin(a004,a138);
+  a138=(a139?a138:0);
+  a139=(!a139);
+  a139=(a139?a004:0);
+  a138=(a138+a139);
+  a138=(a137?a138:0);
   a137=(!a137);
   a085=(a085-a087);
   a085=(a085/a078);
@@ -48705,7 +48725,7 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a109=(a109+a105);
   a105=casadi_fabs(a109);
   a105=(a005<a105);
-  a009=arg[6]? arg[6][20] : 0;
+  a009=arg[6]? arg[6][21] : 0;
   a096=(a096*a133);
   a007=(a007*a137);
   a096=(a096+a007);
@@ -48717,7 +48737,7 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a105=(!a105);
   a105=(a089&&a105);
   a134=(a088?a134:0);
-  a085=arg[6]? arg[6][17] : 0;
+  a085=arg[6]? arg[6][18] : 0;
   a132=(a132*a085);
   a132=(a134-a132);
   a132=(a105?a132:0);
@@ -48733,7 +48753,7 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a105=(a105+a104);
   if (res[0]!=0) res[0][5]=a105;
   a105=arg[1]? arg[1][9] : 0;
-  a104=arg[6]? arg[6][18] : 0;
+  a104=arg[6]? arg[6][19] : 0;
   a104=fmod(a105,a104);
   a104=(a104==a001);
   a088=arg[6]? arg[6][10] : 0;
@@ -48990,7 +49010,7 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a000=(a000?a096:0);
   a089=(a089+a000);
   if (res[1]!=0) res[1][4]=a089;
-  a000=arg[6]? arg[6][21] : 0;
+  a000=arg[6]? arg[6][22] : 0;
   a096=(-a000);
   a138=casadi_fmax(a138,a096);
   a138=casadi_fmin(a138,a000);
@@ -49012,7 +49032,7 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   return 0;
 }
 
-/* closed_loop_period:(x[22],fric[40],cstate[12],sensor_sum[6],scale,t,p[58],surface[16],control[29],h)->(fric_next[40],wrench[6],reading[6],min_gap,foot[6],stop_depth[3],cstate_next[12],u_raw[5],x_next[22]) */
+/* closed_loop_period:(x[22],fric[40],cstate[12],sensor_sum[6],scale,t,p[58],surface[16],control[30],h)->(fric_next[40],wrench[6],reading[6],min_gap,foot[6],stop_depth[3],cstate_next[12],u_raw[5],x_next[22]) */
 static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+9, *w04=w+883, *w05=w+923, *w06=w+929, w07, *w08=w+935, *w09=w+941, w11, *w13=w+944, *w14=w+956, *w15=w+961, *w16=w+966;
   const casadi_real **arg1=arg+10, *wr00, *wr01, *wr02, *wr03, *wr10, *wr12;
@@ -53250,7 +53270,7 @@ CASADI_SYMBOL_EXPORT int table_substep_work_bytes(casadi_int *sz_arg, casadi_int
   return 0;
 }
 
-/* paper_control_aligned:(cstate[12],t,q[10],z[9],reading[6],control[29],p[58],loop[4])->(cstate_next[12],u_raw[5]) */
+/* paper_control_aligned:(cstate[12],t,q[10],z[9],reading[6],control[30],p[58],loop[4])->(cstate_next[12],u_raw[5]) */
 static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -53382,25 +53402,25 @@ static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a00=(a19?a00:0);
   a03=(a03+a00);
   a00=(a03==a04);
-  a29=arg[5]? arg[5][23] : 0;
+  a29=arg[5]? arg[5][24] : 0;
   a29=(a29-a07);
   a38=arg[3]? arg[3][7] : 0;
   a44=casadi_fmax(a38,a01);
   a22=arg[5]? arg[5][16] : 0;
   a44=(a44*a22);
   a29=(a29-a44);
-  a44=arg[5]? arg[5][22] : 0;
+  a44=arg[5]? arg[5][23] : 0;
   a44=(a07-a44);
   a32=(-a38);
   a32=casadi_fmax(a32,a01);
   a32=(a32*a22);
   a44=(a44-a32);
   a29=casadi_fmin(a29,a44);
-  a44=arg[5]? arg[5][26] : 0;
+  a44=arg[5]? arg[5][27] : 0;
   a29=(a29-a44);
   a29=(a29<a01);
-  a44=arg[5]? arg[5][25] : 0;
-  a32=arg[5]? arg[5][28] : 0;
+  a44=arg[5]? arg[5][26] : 0;
+  a32=arg[5]? arg[5][29] : 0;
   a32=(a44-a32);
   a47=arg[2]? arg[2][8] : 0;
   a32=(a32-a47);
@@ -53408,14 +53428,14 @@ static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a49=casadi_fmax(a48,a01);
   a49=(a49*a22);
   a32=(a32-a49);
-  a49=arg[5]? arg[5][24] : 0;
+  a49=arg[5]? arg[5][25] : 0;
   a50=(a47-a49);
   a51=(-a48);
   a51=casadi_fmax(a51,a01);
   a51=(a51*a22);
   a50=(a50-a51);
   a32=casadi_fmin(a32,a50);
-  a50=arg[5]? arg[5][27] : 0;
+  a50=arg[5]? arg[5][28] : 0;
   a32=(a32-a50);
   a32=(a32<a01);
   a29=(a29||a32);
@@ -53476,7 +53496,7 @@ static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a56=(a19==a04);
   a19=(a19==a20);
   a56=(a56||a19);
-  a19=arg[5]? arg[5][19] : 0;
+  a19=arg[5]? arg[5][20] : 0;
   a44=(a06*a26);
   a50=(a05*a08);
   a50=(a44+a50);
@@ -53520,7 +53540,17 @@ static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a69=arg[5]? arg[5][0] : 0;
   a70=arg[5]? arg[5][13] : 0;
   a71=(a52<=a54);
-  a72=(a71?a04:0);
+  a72=arg[5]? arg[5][17] : 0;
+  a73=(a01<a72);
+  a74=1.0000000000000001e-09;
+  a72=casadi_fmax(a72,a74);
+  a72=(a52/a72);
+  a72=casadi_fmin(a04,a72);
+  a72=(a73?a72:0);
+  a73=(!a73);
+  a73=(a73?a04:0);
+  a72=(a72+a73);
+  a72=(a71?a72:0);
   a71=(!a71);
   a52=(a52-a54);
   a52=(a52/a22);
@@ -53694,7 +53724,7 @@ static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a62=(a62+a29);
   a29=casadi_fabs(a62);
   a19=(a19<a29);
-  a29=arg[5]? arg[5][20] : 0;
+  a29=arg[5]? arg[5][21] : 0;
   a71=(a71*a65);
   a74=(a74*a69);
   a71=(a71+a74);
@@ -53706,7 +53736,7 @@ static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a19=(!a19);
   a19=(a56&&a19);
   a66=(a55?a66:0);
-  a29=arg[5]? arg[5][17] : 0;
+  a29=arg[5]? arg[5][18] : 0;
   a64=(a64*a29);
   a64=(a66-a64);
   a64=(a19?a64:0);
@@ -53722,7 +53752,7 @@ static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a19=(a19+a70);
   if (res[0]!=0) res[0][5]=a19;
   a19=arg[0]? arg[0][9] : 0;
-  a70=arg[5]? arg[5][18] : 0;
+  a70=arg[5]? arg[5][19] : 0;
   a70=fmod(a19,a70);
   a70=(a70==a01);
   a55=arg[5]? arg[5][10] : 0;
@@ -60913,7 +60943,7 @@ CASADI_SYMBOL_EXPORT int contact_update_aligned_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* closed_loop_period_head_aligned:(x[22],cstate[12],sensor_sum[6],scale,t,p[58],control[29],reading[6])->(cstate_next[12],u_raw[5],u[5]) */
+/* closed_loop_period_head_aligned:(x[22],cstate[12],sensor_sum[6],scale,t,p[58],control[30],reading[6])->(cstate_next[12],u_raw[5],u[5]) */
 static int casadi_f46(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -61055,25 +61085,25 @@ static int casadi_f46(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a00=(a19?a00:0);
   a03=(a03+a00);
   a00=(a03==a04);
-  a29=arg[6]? arg[6][23] : 0;
+  a29=arg[6]? arg[6][24] : 0;
   a29=(a29-a07);
   a39=arg[0]? arg[0][17] : 0;
   a45=casadi_fmax(a39,a01);
   a22=arg[6]? arg[6][16] : 0;
   a45=(a45*a22);
   a29=(a29-a45);
-  a45=arg[6]? arg[6][22] : 0;
+  a45=arg[6]? arg[6][23] : 0;
   a45=(a07-a45);
   a33=(-a39);
   a33=casadi_fmax(a33,a01);
   a33=(a33*a22);
   a45=(a45-a33);
   a29=casadi_fmin(a29,a45);
-  a45=arg[6]? arg[6][26] : 0;
+  a45=arg[6]? arg[6][27] : 0;
   a29=(a29-a45);
   a29=(a29<a01);
-  a45=arg[6]? arg[6][25] : 0;
-  a33=arg[6]? arg[6][28] : 0;
+  a45=arg[6]? arg[6][26] : 0;
+  a33=arg[6]? arg[6][29] : 0;
   a33=(a45-a33);
   a48=arg[0]? arg[0][8] : 0;
   a33=(a33-a48);
@@ -61081,14 +61111,14 @@ static int casadi_f46(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a50=casadi_fmax(a49,a01);
   a50=(a50*a22);
   a33=(a33-a50);
-  a50=arg[6]? arg[6][24] : 0;
+  a50=arg[6]? arg[6][25] : 0;
   a51=(a48-a50);
   a52=(-a49);
   a52=casadi_fmax(a52,a01);
   a52=(a52*a22);
   a51=(a51-a52);
   a33=casadi_fmin(a33,a51);
-  a51=arg[6]? arg[6][27] : 0;
+  a51=arg[6]? arg[6][28] : 0;
   a33=(a33-a51);
   a33=(a33<a01);
   a29=(a29||a33);
@@ -61149,7 +61179,7 @@ static int casadi_f46(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a57=(a19==a04);
   a19=(a19==a20);
   a57=(a57||a19);
-  a19=arg[6]? arg[6][19] : 0;
+  a19=arg[6]? arg[6][20] : 0;
   a45=(a06*a26);
   a51=(a05*a08);
   a51=(a45+a51);
@@ -61190,7 +61220,17 @@ static int casadi_f46(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a68=arg[6]? arg[6][0] : 0;
   a69=arg[6]? arg[6][13] : 0;
   a70=(a53<=a55);
-  a71=(a70?a04:0);
+  a71=arg[6]? arg[6][17] : 0;
+  a72=(a01<a71);
+  a73=1.0000000000000001e-09;
+  a71=casadi_fmax(a71,a73);
+  a71=(a53/a71);
+  a71=casadi_fmin(a04,a71);
+  a71=(a72?a71:0);
+  a72=(!a72);
+  a72=(a72?a04:0);
+  a71=(a71+a72);
+  a71=(a70?a71:0);
   a70=(!a70);
   a53=(a53-a55);
   a53=(a53/a22);
@@ -61362,7 +61402,7 @@ static int casadi_f46(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a63=(a63+a29);
   a29=casadi_fabs(a63);
   a29=(a19<a29);
-  a61=arg[6]? arg[6][20] : 0;
+  a61=arg[6]? arg[6][21] : 0;
   a22=(a22*a66);
   a75=(a75*a70);
   a22=(a22+a75);
@@ -61374,7 +61414,7 @@ static int casadi_f46(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a29=(!a29);
   a29=(a57&&a29);
   a67=(a56?a67:0);
-  a53=arg[6]? arg[6][17] : 0;
+  a53=arg[6]? arg[6][18] : 0;
   a65=(a65*a53);
   a65=(a67-a65);
   a65=(a29?a65:0);
@@ -61390,7 +61430,7 @@ static int casadi_f46(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a29=(a29+a62);
   if (res[0]!=0) res[0][5]=a29;
   a29=arg[1]? arg[1][9] : 0;
-  a62=arg[6]? arg[6][18] : 0;
+  a62=arg[6]? arg[6][19] : 0;
   a62=fmod(a29,a62);
   a62=(a62==a01);
   a56=arg[6]? arg[6][10] : 0;
@@ -61595,7 +61635,7 @@ static int casadi_f46(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a00=(a00?a22:0);
   a57=(a57+a00);
   if (res[1]!=0) res[1][4]=a57;
-  a00=arg[6]? arg[6][21] : 0;
+  a00=arg[6]? arg[6][22] : 0;
   a22=(-a00);
   a71=casadi_fmax(a71,a22);
   a71=casadi_fmin(a71,a00);
@@ -61617,7 +61657,7 @@ static int casadi_f46(const casadi_real** arg, casadi_real** res, casadi_int* iw
   return 0;
 }
 
-/* closed_loop_period_aligned:(x[22],fric[40],cstate[12],sensor_sum[6],scale,t,p[58],surface[16],control[29],h)->(fric_next[40],wrench[6],reading[6],min_gap,foot[6],stop_depth[3],cstate_next[12],u_raw[5],x_next[22]) */
+/* closed_loop_period_aligned:(x[22],fric[40],cstate[12],sensor_sum[6],scale,t,p[58],surface[16],control[30],h)->(fric_next[40],wrench[6],reading[6],min_gap,foot[6],stop_depth[3],cstate_next[12],u_raw[5],x_next[22]) */
 static int casadi_f45(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+9, *w04=w+750, *w05=w+790, *w06=w+796, w07, *w08=w+802, *w09=w+808, w11, *w13=w+811, *w14=w+823, *w15=w+828, *w16=w+833;
   const casadi_real **arg1=arg+10, *wr00, *wr01, *wr02, *wr03, *wr10, *wr12;

@@ -22,9 +22,9 @@ static inline sm_v sm_fmax(sm_v a, sm_v b) { return sm_select((a > b) | (b != b)
 static inline sm_v sm_fmin(sm_v a, sm_v b) { return sm_select((a < b) | (b != b), a, b); }
 static inline sm_v sm_fabs(sm_v a) { return sm_bits(sm_mask(a) & ~sm_mask(sm_bc(-0.0))); }
 
-/* closed_loop_period_lanes_aligned over SM_LANES lanes: 9439 operations, each one vector instruction or a per-lane call. */
+/* closed_loop_period_lanes_aligned over SM_LANES lanes: 9449 operations, each one vector instruction or a per-lane call. */
 int closed_loop_period_lanes_aligned(const double **arg, double **res) {
-  sm_v w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11, w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22, w23, w24, w25, w26, w27, w28, w29, w30, w31, w32, w33, w34, w35, w36, w37, w38, w39, w40, w41, w42, w43, w44, w45, w46, w47, w48, w49, w50, w51, w52, w53, w54, w55, w56, w57, w58, w59, w60, w61, w62, w63, w64, w65, w66, w67, w68, w69, w70, w71, w72, w73, w74, w75, w76, w77, w78, w79, w80, w81, w82, w83, w84, w85, w86, w87, w88, w89, w90, w91, w92, w93, w94, w95, w96, w97, w98, w99, w100, w101, w102, w103, w104, w105, w106, w107, w108, w109, w110, w111, w112, w113, w114, w115, w116, w117, w118, w119, w120, w121, w122, w123, w124, w125, w126, w127, w128, w129, w130, w131, w132, w133, w134, w135, w136, w137, w138, w139, w140, w141, w142, w143, w144, w145, w146, w147, w148, w149, w150, w151, w152, w153, w154, w155, w156, w157, w158, w159, w160, w161, w162, w163, w164, w165, w166, w167, w168, w169, w170, w171, w172, w173, w174, w175, w176, w177, w178, w179, w180, w181, w182, w183, w184, w185, w186, w187, w188, w189, w190, w191, w192, w193, w194, w195, w196, w197, w198, w199, w200, w201, w202, w203, w204, w205, w206, w207, w208, w209, w210, w211, w212, w213, w214, w215, w216, w217, w218, w219, w220, w221, w222, w223, w224, w225, w226, w227, w228, w229, w230, w231, w232, w233, w234, w235, w236, w237, w238, w239, w240, w241, w242, w243, w244, w245, w246, w247, w248, w249, w250, w251, w252, w253, w254, w255, w256, w257, w258, w259, w260, w261, w262, w263, w264, w265, w266, w267, w268, w269, w270, w271, w272, w273, w274, w275, w276, w277, w278, w279, w280, w281, w282, w283, w284, w285, w286, w287, w288, w289, w290, w291, w292, w293, w294, w295, w296, w297, w298, w299, w300, w301, w302, w303, w304, w305, w306, w307, w308, w309, w310, w311, w312, w313, w314, p39, p29, p3084, p3074, p5147, p5137, p7369, p7359, t, u;
+  sm_v w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11, w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22, w23, w24, w25, w26, w27, w28, w29, w30, w31, w32, w33, w34, w35, w36, w37, w38, w39, w40, w41, w42, w43, w44, w45, w46, w47, w48, w49, w50, w51, w52, w53, w54, w55, w56, w57, w58, w59, w60, w61, w62, w63, w64, w65, w66, w67, w68, w69, w70, w71, w72, w73, w74, w75, w76, w77, w78, w79, w80, w81, w82, w83, w84, w85, w86, w87, w88, w89, w90, w91, w92, w93, w94, w95, w96, w97, w98, w99, w100, w101, w102, w103, w104, w105, w106, w107, w108, w109, w110, w111, w112, w113, w114, w115, w116, w117, w118, w119, w120, w121, w122, w123, w124, w125, w126, w127, w128, w129, w130, w131, w132, w133, w134, w135, w136, w137, w138, w139, w140, w141, w142, w143, w144, w145, w146, w147, w148, w149, w150, w151, w152, w153, w154, w155, w156, w157, w158, w159, w160, w161, w162, w163, w164, w165, w166, w167, w168, w169, w170, w171, w172, w173, w174, w175, w176, w177, w178, w179, w180, w181, w182, w183, w184, w185, w186, w187, w188, w189, w190, w191, w192, w193, w194, w195, w196, w197, w198, w199, w200, w201, w202, w203, w204, w205, w206, w207, w208, w209, w210, w211, w212, w213, w214, w215, w216, w217, w218, w219, w220, w221, w222, w223, w224, w225, w226, w227, w228, w229, w230, w231, w232, w233, w234, w235, w236, w237, w238, w239, w240, w241, w242, w243, w244, w245, w246, w247, w248, w249, w250, w251, w252, w253, w254, w255, w256, w257, w258, w259, w260, w261, w262, w263, w264, w265, w266, w267, w268, w269, w270, w271, w272, w273, w274, w275, w276, w277, w278, w279, w280, w281, w282, w283, w284, w285, w286, w287, w288, w289, w290, w291, w292, w293, w294, w295, w296, w297, w298, w299, w300, w301, w302, w303, w304, w305, w306, w307, w308, w309, w310, w311, w312, w313, w314, p39, p29, p3094, p3084, p5157, p5147, p7379, p7369, t, u;
   int l;
   (void)l;
   (void)t;
@@ -1612,37 +1612,37 @@ int closed_loop_period_lanes_aligned(const double **arg, double **res) {
   w67 = sm_bits(sm_mask(w67) & (w11 != 0));
   w144 = w144 + w67;
   w67 = sm_truth(w144 == w3);
-  w111 = sm_load(arg[8] + 23 * SM_LANES);
+  w111 = sm_load(arg[8] + 24 * SM_LANES);
   w111 = w111 - w18;
   w90 = sm_fmax(w159, w57);
   w131 = sm_load(arg[8] + 16 * SM_LANES);
   w90 = w90 * w131;
   w111 = w111 - w90;
-  w90 = sm_load(arg[8] + 22 * SM_LANES);
+  w90 = sm_load(arg[8] + 23 * SM_LANES);
   w90 = w18 - w90;
   w120 = -w159;
   w120 = sm_fmax(w120, w57);
   w120 = w120 * w131;
   w90 = w90 - w120;
   w111 = sm_fmin(w111, w90);
-  w90 = sm_load(arg[8] + 26 * SM_LANES);
+  w90 = sm_load(arg[8] + 27 * SM_LANES);
   w111 = w111 - w90;
   w111 = sm_truth(w111 < w57);
-  w90 = sm_load(arg[8] + 25 * SM_LANES);
-  w120 = sm_load(arg[8] + 28 * SM_LANES);
+  w90 = sm_load(arg[8] + 26 * SM_LANES);
+  w120 = sm_load(arg[8] + 29 * SM_LANES);
   w120 = w90 - w120;
   w120 = w120 - w35;
   w109 = sm_fmax(w118, w57);
   w109 = w109 * w131;
   w120 = w120 - w109;
-  w109 = sm_load(arg[8] + 24 * SM_LANES);
+  w109 = sm_load(arg[8] + 25 * SM_LANES);
   w97 = w35 - w109;
   w139 = -w118;
   w139 = sm_fmax(w139, w57);
   w139 = w139 * w131;
   w97 = w97 - w139;
   w120 = sm_fmin(w120, w97);
-  w97 = sm_load(arg[8] + 27 * SM_LANES);
+  w97 = sm_load(arg[8] + 28 * SM_LANES);
   w120 = w120 - w97;
   w120 = sm_truth(w120 < w57);
   w111 = sm_truth((w111 != 0) | (w120 != 0));
@@ -1703,7 +1703,7 @@ int closed_loop_period_lanes_aligned(const double **arg, double **res) {
   w182 = sm_truth(w11 == w3);
   w11 = sm_truth(w11 == w21);
   w182 = sm_truth((w182 != 0) | (w11 != 0));
-  w11 = sm_load(arg[8] + 19 * SM_LANES);
+  w11 = sm_load(arg[8] + 20 * SM_LANES);
   w90 = sm_load(arg[8] + 2 * SM_LANES);
   w97 = w122 * w31;
   w109 = w63 * w49;
@@ -1720,7 +1720,17 @@ int closed_loop_period_lanes_aligned(const double **arg, double **res) {
   w111 = sm_load(arg[8] + 0 * SM_LANES);
   w176 = sm_load(arg[8] + 13 * SM_LANES);
   w190 = sm_truth(w128 <= w106);
-  w192 = sm_bits(sm_mask(w3) & (w190 != 0));
+  w192 = sm_load(arg[8] + 17 * SM_LANES);
+  w189 = sm_truth(w57 < w192);
+  w184 = sm_bc(1e-09);
+  w192 = sm_fmax(w192, w184);
+  w192 = w128 / w192;
+  w192 = sm_fmin(w3, w192);
+  w192 = sm_bits(sm_mask(w192) & (w189 != 0));
+  w189 = sm_truth(w189 == 0);
+  w189 = sm_bits(sm_mask(w3) & (w189 != 0));
+  w192 = w192 + w189;
+  w192 = sm_bits(sm_mask(w192) & (w190 != 0));
   w190 = sm_truth(w190 == 0);
   w128 = w128 - w106;
   w128 = w128 / w131;
@@ -1776,7 +1786,7 @@ int closed_loop_period_lanes_aligned(const double **arg, double **res) {
   w130 = w130 + w131;
   w131 = sm_fabs(w130);
   w131 = sm_truth(w11 < w131);
-  w145 = sm_load(arg[8] + 20 * SM_LANES);
+  w145 = sm_load(arg[8] + 21 * SM_LANES);
   w109 = w141 * w109;
   w128 = w168 * w128;
   w109 = w109 + w128;
@@ -1788,7 +1798,7 @@ int closed_loop_period_lanes_aligned(const double **arg, double **res) {
   w131 = sm_truth(w131 == 0);
   w131 = sm_truth((w182 != 0) & (w131 != 0));
   w144 = sm_bits(sm_mask(w144) & (w186 != 0));
-  w90 = sm_load(arg[8] + 17 * SM_LANES);
+  w90 = sm_load(arg[8] + 18 * SM_LANES);
   w97 = w97 * w90;
   w97 = w144 - w97;
   w97 = sm_bits(sm_mask(w97) & (w131 != 0));
@@ -1804,7 +1814,7 @@ int closed_loop_period_lanes_aligned(const double **arg, double **res) {
   w131 = w131 + w128;
   if (res[6]) sm_store(res[6] + 5 * SM_LANES, w131);
   w131 = sm_load(arg[2] + 9 * SM_LANES);
-  w128 = sm_load(arg[8] + 18 * SM_LANES);
+  w128 = sm_load(arg[8] + 19 * SM_LANES);
   for (l = 0; l < SM_LANES; ++l) t[l] = fmod(w131[l], w128[l]); w128 = t;
   w128 = sm_truth(w128 == w57);
   w186 = sm_load(arg[8] + 10 * SM_LANES);
@@ -2290,7 +2300,7 @@ int closed_loop_period_lanes_aligned(const double **arg, double **res) {
   w113 = w141 * w5;
   w122 = w122 + w113;
   w113 = w122 * w201;
-  w206 = sm_load(arg[8] + 21 * SM_LANES);
+  w206 = sm_load(arg[8] + 22 * SM_LANES);
   w207 = -w206;
   w176 = sm_fmax(w176, w207);
   w176 = sm_fmin(w176, w206);
@@ -3048,7 +3058,7 @@ int closed_loop_period_lanes_aligned(const double **arg, double **res) {
   w72 = w1 + w72;
   w76 = w80 * w165;
   w76 = w4 + w76;
-  for (l = 0; l < SM_LANES; ++l) { t[l] = sin(w76[l]); u[l] = cos(w76[l]); } p3084 = t; w123 = u;
+  for (l = 0; l < SM_LANES; ++l) { t[l] = sin(w76[l]); u[l] = cos(w76[l]); } p3094 = t; w123 = u;
   w203 = w3 - w123;
   w203 = w3 - w203;
   w201 = sm_bc(-0.5);
@@ -3100,10 +3110,10 @@ int closed_loop_period_lanes_aligned(const double **arg, double **res) {
   w112 = w3 + w112;
   w17 = w80 * w159;
   w17 = w18 + w17;
-  for (l = 0; l < SM_LANES; ++l) { t[l] = sin(w17[l]); u[l] = cos(w17[l]); } w60 = t; p3074 = u;
+  for (l = 0; l < SM_LANES; ++l) { t[l] = sin(w17[l]); u[l] = cos(w17[l]); } w60 = t; p3084 = u;
   w129 = w112 * w60;
   w96 = w21 / w144;
-  w13 = p3074;
+  w13 = p3084;
   w30 = w3 - w13;
   w30 = w3 - w30;
   w22 = w96 * w30;
@@ -3113,7 +3123,7 @@ int closed_loop_period_lanes_aligned(const double **arg, double **res) {
   w210 = w22 * w229;
   w129 = w129 + w210;
   w210 = w203 * w129;
-  w204 = p3084;
+  w204 = p3094;
   w66 = w30 * w112;
   w43 = w96 * w229;
   w162 = w43 * w60;
@@ -5112,7 +5122,7 @@ int closed_loop_period_lanes_aligned(const double **arg, double **res) {
   w163 = w1 + w163;
   w184 = w80 * w73;
   w184 = w4 + w184;
-  for (l = 0; l < SM_LANES; ++l) { t[l] = sin(w184[l]); u[l] = cos(w184[l]); } p5147 = t; w215 = u;
+  for (l = 0; l < SM_LANES; ++l) { t[l] = sin(w184[l]); u[l] = cos(w184[l]); } p5157 = t; w215 = u;
   w180 = w3 - w215;
   w180 = w3 - w180;
   w178 = w201 * w113;
@@ -5163,10 +5173,10 @@ int closed_loop_period_lanes_aligned(const double **arg, double **res) {
   w156 = w3 + w156;
   w230 = w80 * w207;
   w230 = w18 + w230;
-  for (l = 0; l < SM_LANES; ++l) { t[l] = sin(w230[l]); u[l] = cos(w230[l]); } w244 = t; p5137 = u;
+  for (l = 0; l < SM_LANES; ++l) { t[l] = sin(w230[l]); u[l] = cos(w230[l]); } w244 = t; p5147 = u;
   w22 = w156 * w244;
   w123 = w21 / w270;
-  w238 = p5137;
+  w238 = p5147;
   w169 = w3 - w238;
   w169 = w3 - w169;
   w280 = w123 * w169;
@@ -5176,7 +5186,7 @@ int closed_loop_period_lanes_aligned(const double **arg, double **res) {
   w112 = w280 * w172;
   w22 = w22 + w112;
   w112 = w180 * w22;
-  w63 = p5147;
+  w63 = p5157;
   w16 = w169 * w156;
   w196 = w123 * w172;
   w6 = w196 * w244;
@@ -7369,7 +7379,7 @@ int closed_loop_period_lanes_aligned(const double **arg, double **res) {
   w1 = w1 + w100;
   w277 = w67 * w277;
   w4 = w4 + w277;
-  for (l = 0; l < SM_LANES; ++l) { t[l] = sin(w4[l]); u[l] = cos(w4[l]); } p7369 = t; w277 = u;
+  for (l = 0; l < SM_LANES; ++l) { t[l] = sin(w4[l]); u[l] = cos(w4[l]); } p7379 = t; w277 = u;
   w100 = w3 - w277;
   w100 = w3 - w100;
   w268 = w8 * w8;
@@ -7385,10 +7395,10 @@ int closed_loop_period_lanes_aligned(const double **arg, double **res) {
   w12 = w3 + w12;
   w171 = w67 * w171;
   w18 = w18 + w171;
-  for (l = 0; l < SM_LANES; ++l) { t[l] = sin(w18[l]); u[l] = cos(w18[l]); } w171 = t; p7359 = u;
+  for (l = 0; l < SM_LANES; ++l) { t[l] = sin(w18[l]); u[l] = cos(w18[l]); } w171 = t; p7369 = u;
   w10 = w12 * w171;
   w27 = w21 / w268;
-  w52 = p7359;
+  w52 = p7369;
   w40 = w3 - w52;
   w40 = w3 - w40;
   w282 = w27 * w40;
@@ -7398,7 +7408,7 @@ int closed_loop_period_lanes_aligned(const double **arg, double **res) {
   w88 = w282 * w119;
   w10 = w10 + w88;
   w88 = w100 * w10;
-  w48 = p7369;
+  w48 = p7379;
   w178 = w40 * w12;
   w234 = w27 * w119;
   w202 = w234 * w171;

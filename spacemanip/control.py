@@ -123,6 +123,7 @@ def control_vector(scenario: Any, robot: Robot, gains: Gains) -> np.ndarray:
         travel=[*p.link1.angle_limits, *p.link2.stroke],
         travel_margin=[gains.travel_rotary_margin, gains.travel_linear_margin],
         release_travel=release_travel(scenario),
+        push_rise=scenario.push_rise,
     )
     return np.hstack([np.atleast_1d(values[name]) for name, _ in CONTROL_LAYOUT])
 

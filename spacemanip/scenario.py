@@ -109,6 +109,9 @@ class Scenario:
         M/s, N.
     push_duration, release_duration, after_release
         S.
+    push_rise
+        S the push's force reference takes to rise linearly from touchdown to ``desired_force`` (0: the paper's
+        step).
     initial_gap, initial_extension
         M.
     touchdown_force
@@ -140,6 +143,7 @@ class Scenario:
     approach_angle: float = 0.0  # rad off the approach's axis
     approach_azimuth: float = 0.0  # rad about that axis
     approach_along: str = "normal"  # or "arm"
+    push_rise: float = 0.0  # s
     initial_attitude: tuple[float, float, float] = (0.0, 0.0, 0.0)  # rotation vector, rad
     initial_rate: tuple[float, float, float] = (0.0, 0.0, 0.0)  # rad/s, base frame
     sensor: Sensor = Sensor()
@@ -207,8 +211,12 @@ class Scenario:
     @property
     def duration(self) -> float:
         """Approach time at constant speed, then push, release and the time after."""
-        closing = -float(self.approach_velocity @ self.surface.normal)  # the rate the gap closes at
-        return self.initial_gap / closing + self.push_duration + self.release_duration + self.after_release
+        return self.approach_time + self.push_duration + self.release_duration + self.after_release
+
+    @property
+    def approach_time(self) -> float:
+        """S from the start to touchdown at the approach velocity: ``initial_gap`` over the rate it closes at."""
+        return self.initial_gap / -float(self.approach_velocity @ self.surface.normal)
 
     @property
     def approach_velocity(self) -> np.ndarray:
@@ -396,6 +404,10 @@ def _validate(raw: dict[str, Any], params: Params) -> Scenario:
     touchdown = positive("touchdown_force", raw["touchdown_force"])
     if touchdown >= force:
         raise ValueError(f"touchdown_force: must be < desired_force ({force} N), got {touchdown}")
+    push = positive("push_duration", raw["push_duration"])
+    rise = nonnegative("push_rise", raw["push_rise"])
+    if rise >= push:
+        raise ValueError(f"push_rise: must be < push_duration ({push} s), got {rise}")
     along = raw["approach_along"]
     if along not in ("normal", "arm"):
         raise ValueError(f"approach_along: must be 'normal' or 'arm', got {along!r}")
@@ -431,7 +443,8 @@ def _validate(raw: dict[str, Any], params: Params) -> Scenario:
         contact_model=model,
         approach_speed=speed,
         desired_force=force,
-        push_duration=positive("push_duration", raw["push_duration"]),
+        push_duration=push,
+        push_rise=rise,
         release_duration=positive("release_duration", raw["release_duration"]),
         after_release=nonnegative("after_release", raw["after_release"]),
         initial_gap=positive("initial_gap", raw["initial_gap"]),

@@ -88,6 +88,8 @@ CLI = [
     (["simulate", "--set", "touchdown_force=5"], 2, "touchdown_force: must be < desired_force"),
     (["simulate", "--set", "contact_model=magnetic"], 2, "contact_model: must be one of"),
     (["simulate", "--set", "approach_along=sideways"], 2, "approach_along: must be 'normal' or 'arm'"),
+    (["simulate", "--set", "push_rise=5"], 2, "push_rise: must be < push_duration (5.0 s)"),
+    (["simulate", "--set", "push_rise=-1"], 2, "push_rise: must be >= 0"),
     (
         ["simulate", "--set", "contact_model=rigid", "--set", "end_effector.sole_compliance=5e-5"],
         2,

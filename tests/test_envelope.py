@@ -1,7 +1,8 @@
 """The envelope's corners, flown as ``campaigns/envelope_improved.toml`` flies them (issue: robust over the surface).
 
-The improved configuration: a sole pad (1e-4 m/N), the approach along the arm,
-and no tangential force integral (``campaigns/improved_gains.toml``).  Each corner
+The improved configuration: a sole pad (1e-4 m/N), the approach along the arm
+with the arm 7 cm out, the push's reference rising over 1.5 s, and no
+tangential force integral (``campaigns/improved_gains.toml``).  Each corner
 that still fails is marked with the physics that fails it (strict: a corner
 that starts to pass fails the test, so the list stays true).
 """
@@ -16,12 +17,10 @@ from spacemanip import Scenario, simulate
 from spacemanip.control import load_gains
 
 CAMPAIGNS = Path(__file__).parent.parent / "campaigns"
-IMPROVED = {"end_effector.sole_compliance": 1e-4, "approach_along": "arm"}
+IMPROVED = {"end_effector.sole_compliance": 1e-4, "approach_along": "arm", "push_rise": 1.5, "initial_extension": 0.07}
 
 SOFT_STEEP = "1e2 N/m at 20°: the ground turns the sole too weakly (k r²/2 = 0.125 N m/rad, the hinge 0.2): it slides"
-SPRINGY_SOFT = (
-    "1e2 N/m at e = 0.9 and 20°: the force loop overshoots to 4.0 N on the springy ground, the foot gives 6 mm"
-)
+SPRINGY_SOFT = "1e2 N/m at e = 0.9 and 20°: the sole, as weakly turned, gives 3.6 mm along the ground"
 ACROSS = "20° across the arm: the one-axis hinge cannot lay the foot flat, it rests on its edge and sways"
 CORNERS = [
     pytest.param(k, e, incl, az, marks=pytest.mark.xfail(strict=True, reason=why) if why else ())
@@ -62,7 +61,25 @@ def test_without_the_tangential_integral_the_foot_no_longer_slides_on_soft_groun
     3e2 N/m).
     """
     for k in (1e2, 3e2):
-        s = Scenario.paper(**IMPROVED, **{"surface.stiffness": k, "surface.inclination_deg": 10.0})
+        step = {**IMPROVED, "push_rise": 0.0, "initial_extension": 0.05}  # the integral's part alone
+        s = Scenario.paper(**step, **{"surface.stiffness": k, "surface.inclination_deg": 10.0})
         chased, held = (simulate(s, gains=g).metrics for g in (load_gains(), improved))
         moved = [max(m["slip_distance"], m["contact_point_travel"]) for m in (chased, held)]
         assert held["slip_distance"] == 0.0 < chased["slip_distance"] and moved[1] < 0.6 * moved[0]
+
+
+def test_a_reference_that_rises_takes_the_overshoot_out_of_springy_soft_ground(improved):
+    """A step of F_d on 1e2 N/m at e = 0.9 overshoots to 3.65 N (past 1.2 F_d); rising over 1.5 s, 3.13 N.
+
+    On 1e4 N/m the force follows the ramp: 0.75 s into it, F_d/2 less what a loop of 8 rad/s lags by
+    (at most 0.3 s of ramp, 0.6 N).
+    """
+    springy = {"surface.stiffness": 1e2, "surface.restitution": 0.9, "surface.inclination_deg": 0.0}
+    step, ramp = (
+        simulate(Scenario.paper(**{**IMPROVED, "push_rise": rise}, **springy), gains=improved).metrics
+        for rise in (0.0, 1.5)
+    )
+    assert step["peak_force"] > 1.2 * 3.0 and ramp["peak_force"] < 1.05 * 3.0 and ramp["passed"]
+    r = simulate(Scenario.paper(**IMPROVED), gains=improved)
+    i = r.t.searchsorted(r.metrics["touchdown_time"] + 0.75)
+    assert 1.5 - 0.6 <= r.force[i, 0] <= 1.5 + 0.05
