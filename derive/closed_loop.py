@@ -210,7 +210,8 @@ def paper_control(
     ``w = −Kp (Fs − Fd) − Ki ∫(Fs − Fd) − B v_c`` in the foot's
     tangential/normal frame (Eq. 8 is its linear-joint row); attitude: Eq. (12)
     with Eq. (13)'s push moment fed forward, every ``attitude_every`` samples.
-    Phases: approach (hold), push from touchdown, release (the force ramps
+    Phases: approach (hold), push from touchdown (its reference Fd rising
+    over ``push_rise``, a step when 0), release (the force ramps
     down) after ``push_duration`` or as soon as a joint's travel would run
     out (:func:`travel_left`), retract.  ``loop`` (``LOOP_LAYOUT``; none: the
     closed loop) injects a command and leaves out a law, for the linearization.

@@ -189,6 +189,7 @@ class PaperController:
       ``w`` also carries ``−B v_c``, damping of the contact point's inertial
       velocity (a PI on a mass against a spring needs damping; on the joint
       rates it would fight the base as it recedes and leave a force error).
+      Fd rises linearly over ``scenario.push_rise`` from touchdown (0: a step).
     - Release (after ``push_duration``): Fd ramps to zero over ``release_duration``.
       The push ends early, with a ``stroke exhausted`` (or ``travel exhausted``)
       event, when the linear (or rotary) joint would otherwise come within its
