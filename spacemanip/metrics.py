@@ -97,6 +97,7 @@ def across_the_arm(result) -> dict[str, Any]:
         "slope_across_arm_deg": math.degrees(math.asin(sin_b)),
         "friction_needed_across": ratio,
         "creep_across": creep,
+        "friction_short_across": bool(ratio > s.surface.friction),
         "slip_beyond_the_arm": bool(ratio > s.surface.friction or creep > SLIP_LIMIT),
     }
 

@@ -219,19 +219,24 @@ class Scenario:
         return self.initial_gap / -float(self.approach_velocity @ self.surface.normal)
 
     @property
+    def initial_base_rotation(self) -> np.ndarray:
+        """The main body's attitude at t = 0 (``initial_attitude``) as a rotation matrix, base to inertial."""
+        from scipy.spatial.transform import Rotation
+
+        return Rotation.from_rotvec(self.initial_attitude).as_matrix()
+
+    @property
     def approach_velocity(self) -> np.ndarray:
         """The main body's velocity at t = 0 (inertial): ``approach_speed`` along the approach's axis, tilted.
 
         The axis is the surface's inward normal, or the arm's (the linear
         joint's axis, turned by the initial attitude, towards the surface).
         """
-        from scipy.spatial.transform import Rotation
-
         s, a, b = self.surface, self.approach_angle, self.approach_azimuth
         if self.approach_along == "normal":
             axis, first, second = -s.normal, s.fall_line, s.lateral
         else:
-            base = Rotation.from_rotvec(self.initial_attitude).as_matrix()
+            base = self.initial_base_rotation
             axis = base @ np.array(self.params.link2.joint_axis)
             across = base[:, 0] if abs(base[:, 0] @ axis) < 0.9 else base[:, 1]  # the paper's: the base's x
             first = across - (across @ axis) * axis
@@ -277,9 +282,7 @@ class Scenario:
         """
         p = self.params
         m_b = p.main_body.mass + p.link1.mass
-        from scipy.spatial.transform import Rotation
-
-        axis = Rotation.from_rotvec(self.initial_attitude).as_matrix() @ np.array(p.link2.joint_axis)
+        axis = self.initial_base_rotation @ np.array(p.link2.joint_axis)
         cos_a = abs(float(axis @ self.surface.normal))
         lo, hi = p.link2.stroke
         d0, t_r = self.initial_extension, self.release_duration

@@ -182,7 +182,8 @@ def test_a_sole_pad_in_series_is_the_two_element_contact_it_stands_for(k_ground,
     from spacemanip.contact import foot_contact, surface_vector
 
     params = load_params(**{"end_effector.sole_compliance": 5e-5})
-    mass, kp, ep, v_ref = 0.536, 2e4, params.end_effector.sole_restitution, 0.01
+    pad = params.end_effector
+    mass, kp, ep, v_ref = 0.536, 1.0 / pad.sole_compliance, pad.sole_restitution, 0.01
     ground = surface(k=k_ground, e=e_ground, v_ref=v_ref)
     lg, lp = hunt_crossley_lambda(k_ground, e_ground, v_ref), hunt_crossley_lambda(kp, ep, v_ref)
 

@@ -14,10 +14,11 @@ from pathlib import Path
 import pytest
 
 from spacemanip import Scenario, simulate
+from spacemanip.campaign import load_campaign
 from spacemanip.control import load_gains
 
-CAMPAIGNS = Path(__file__).parent.parent / "campaigns"
-IMPROVED = {"end_effector.sole_compliance": 1e-4, "approach_along": "arm", "push_rise": 1.5, "initial_extension": 0.07}
+CAMPAIGN = load_campaign(Path(__file__).parent.parent / "campaigns" / "envelope_improved.toml")
+IMPROVED = CAMPAIGN.base  # the file's own: what the corners fly is what the campaign flies
 
 SOFT_STEEP = "1e2 N/m at 20°: the ground turns the sole too weakly (k r²/2 = 0.125 N m/rad, the hinge 0.2): it slides"
 SPRINGY_SOFT = "1e2 N/m at e = 0.9 and 20°: the sole, as weakly turned, gives 3.6 mm along the ground"
@@ -41,7 +42,7 @@ CORNERS = [
 
 @pytest.fixture(scope="module")
 def improved():
-    return load_gains(CAMPAIGNS / "improved_gains.toml")
+    return load_gains(CAMPAIGN.gains)
 
 
 @pytest.mark.parametrize(("k", "e", "incl", "az"), CORNERS)

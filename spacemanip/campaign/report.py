@@ -182,7 +182,8 @@ def beyond_the_arm(df: pd.DataFrame) -> list[str]:
     if "slip_beyond_the_arm" not in df:
         return []
     beyond = df["slip_beyond_the_arm"].fillna(False).astype(bool)
-    cone = beyond & (df["friction_needed_across"] > df.get("in.surface.friction", np.inf))
+    short = df["friction_short_across"] if "friction_short_across" in df else pd.Series(False, index=df.index)
+    cone = beyond & short.fillna(False).astype(bool)  # a folder written before the flag counts none
     rest = df[~beyond]
     n, failed = len(df), int((~df["passed"]).sum())
     explained = int((beyond & ~df["passed"]).sum())
