@@ -50,6 +50,7 @@ from derive.layouts import (
     rim_angles,
     size,
 )
+from derive.rigid import build_rigid
 from derive.to_casadi import named_function, unpack
 
 TOUCHING, SLIPPING, SLID = (offsets(FRIC_LAYOUT)[k] for k in ("touching", "slipping", "slid"))
@@ -307,16 +308,22 @@ def aligned_entries(layout) -> list[tuple[int, float]]:
 def build_closed_loop(fns: dict[str, ca.Function], layout) -> list[ca.Function]:
     """The closed loop's functions, built on the model's ee_pose, ee_jacobian, qdot and forward_dynamics.
 
-    Each comes twice: for any geometry, and ``<name>_aligned`` for the
-    :data:`ALIGNED_GEOMETRY` (which ignores the entries of ``p`` it fixes).
+    The compliant contact's (here) and the rigid one's (:func:`derive.rigid.build_rigid`).  Each comes
+    twice: for any geometry, and ``<name>_aligned`` for the :data:`ALIGNED_GEOMETRY` (which ignores the
+    entries of ``p`` it fixes).
     """
-    general = _closed_loop_functions(fns, lambda p: p, "")
     fixed = dict(aligned_entries(layout))
+
+    def general(p: ca.SX) -> ca.SX:
+        return p
 
     def aligned(p: ca.SX) -> ca.SX:
         return ca.vertcat(*[ca.SX(fixed[i]) if i in fixed else p[i] for i in range(p.numel())])
 
-    return general + _closed_loop_functions(fns, aligned, "_aligned")
+    out = []
+    for geometry, suffix in ((general, ""), (aligned, "_aligned")):
+        out += _closed_loop_functions(fns, geometry, suffix) + build_rigid(fns, geometry, suffix, rk4)
+    return out
 
 
 def _closed_loop_functions(fns: dict[str, ca.Function], geometry: Callable, suffix: str) -> list[ca.Function]:

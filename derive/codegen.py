@@ -21,6 +21,7 @@ from derive.closed_loop import aligned_entries, attitude_error, build_closed_loo
 from derive.dynamics import Dynamics, bias, build_dynamics
 from derive.end_stops import end_stops
 from derive.lanes import lanes_file
+from derive.linear_algebra import cholesky_solve
 from derive.model import Model, build_model
 from derive.symbols import COORDINATES, INPUTS, PARAMETER_LAYOUT, VELOCITIES
 from derive.to_casadi import SympyToSX, named_function, unpack
@@ -56,52 +57,6 @@ def factor_attitude(M, h, Jee, R0, total_mass, q, z) -> tuple[ca.SX, ca.SX, ca.S
     h_out = ca.vertcat(R0 @ h_lvl[0:3], h_lvl[3:])
     J_out = ca.blockcat([[ca.SX.eye(3), R0 @ J_lvl[0:3, 3:]], [ca.SX(3, 3), R0 @ J_lvl[3:6, 3:]]])
     return M_out, h_out, J_out
-
-
-def _reciprocal(d: ca.SX) -> ca.SX:
-    """``1/d`` that CasADi keeps as a factor: it rewrites ``a * (1/d)`` into ``a / d``, not ``a * (2/(2d))``.
-
-    Doubling is exact and so is the quotient's rounding: the value is ``1/d`` to the bit.
-    """
-    return 2.0 / (2.0 * d)
-
-
-def cholesky_solve(M: ca.SX, B: ca.SX) -> ca.SX:
-    """Solve ``M X = B`` for symmetric positive definite ``M`` by ``M = L D Lᵀ`` (never ``M⁻¹`` symbolically).
-
-    The square-root-free form with each pivot inverted once: n divisions in
-    all, against the n² of a Cholesky that divides by its diagonal at every
-    entry and every solve (a division costs several multiplications, and
-    far more across SIMD lanes).
-    """
-    n = M.shape[0]
-    L = [[None] * n for _ in range(n)]
-    LD = [[None] * n for _ in range(n)]  # L[i][k] D[k]
-    inv = [None] * n
-    for j in range(n):
-        d = M[j, j]
-        for k in range(j):
-            d = d - LD[j][k] * L[j][k]
-        inv[j] = _reciprocal(d)
-        for i in range(j + 1, n):
-            acc = M[i, j]
-            for k in range(j):
-                acc = acc - LD[i][k] * L[j][k]
-            LD[i][j] = acc
-            L[i][j] = acc * inv[j]
-    Y = ca.SX(n, B.shape[1])
-    for i in range(n):
-        acc = B[i, :]
-        for k in range(i):
-            acc = acc - L[i][k] * Y[k, :]
-        Y[i, :] = acc
-    X = ca.SX(n, B.shape[1])
-    for i in reversed(range(n)):
-        acc = Y[i, :] * inv[i]
-        for k in range(i + 1, n):
-            acc = acc - L[k][i] * X[k, :]
-        X[i, :] = acc
-    return X
 
 
 @dataclass(frozen=True)
@@ -312,7 +267,11 @@ def write_generated(out_dir: Path) -> dict:
     for f in functions:
         (tmp / f"{f.name()}.casadi").write_text(f.serialize(), encoding="utf-8")
     (tmp / f"{LIBRARY}_lanes.c").write_text(lanes_file(lanes), encoding="utf-8")
-    loop = [f for f in functions if f.name().startswith(("closed_loop_", "contact_update", "table_"))]
+    loop = [
+        f
+        for f in functions
+        if f.name().startswith(("closed_loop_", "contact_update", "table_", "rigid_", "paper_control"))
+    ]
     header = layouts.c_header(max(f.sz_arg() for f in loop), max(f.sz_res() for f in loop), [f.name() for f in lanes])
     (tmp / "closed_loop_layout.h").write_text(header, encoding="utf-8")
 

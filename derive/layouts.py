@@ -79,9 +79,49 @@ LOOP_LAYOUT = (
 PHASES = ("approach", "push", "release", "retract")
 EXHAUSTED = ("", "rotary", "linear")  # why a push ended early, by the code in cstate's "exhausted"
 
+#: The rigid contact's mode as the C driver hands it to ``derive/rigid.py``'s functions: which constraint rows hold.
+RIGID_MODE_LAYOUT = (
+    ("point", 3),  # the contact point, end-effector frame: a rim point (edge), the sole's centre (flat, free)
+    ("rows", 9),  # the linear rows' directions T, row-major: I holds the point, [n; 0; 0] lets it slide
+    ("forces", 9),  # the directions their multipliers push along, row-major: T, or n − μ s for a sliding normal
+    ("active", 9),  # 0/1 per row: linear (3), angular (3), the stops of JOINT_STOPS (3)
+    ("anchor", 3),  # where the contact point is held, inertial
+    ("anchor_rotation", 9),  # the flat foot's held orientation, row-major
+    ("stop_target", 3),  # the end each held stop holds its joint at
+)
+#: The rigid model's constants for the C driver: the rim points (end-effector frame), the surface's restitution,
+#: and per joint of JOINT_STOPS its stops' restitution and the speed under which a stop impact is plastic.
+RIGID_LAYOUT = (
+    ("rim", 3 * N_RIM),  # row i: rim point i
+    ("restitution", 1),
+    ("travel", 2 * len(JOINT_STOPS)),  # [lo, hi] per joint
+    ("stop_restitution", len(JOINT_STOPS)),
+    ("stop_plastic", len(JOINT_STOPS)),
+)
+RIGID_MODES = ("free", "edge", "flat")  # the foot's contact: none, one rim point, the sole
+#: The rigid model's thresholds (m/s; impacts per step).
+RIGID_THRESHOLDS = (
+    ("stick_speed", 1e-6),  # a sliding contact slower than this sticks again
+    ("bounce_speed", 5e-3),  # slower impacts are plastic; else a foot pushed at 3 N re-bounces every step (Zeno)
+    ("events_per_step", 8),  # impacts located inside one step at most; a later one waits for the next step
+)
+BOUNCED = 256  # added to an event's detail: the impact bounced (rigid touchdowns and stop impacts)
+
 #: The driver's event log: kind by code; the detail is a rim point, a phase, 2 j + (1 at the upper end) for
-#: the stop of JOINT_STOPS[j], or an EXHAUSTED code.
-EVENT_KINDS = ("touchdown", "lift-off", "slip", "stick", "phase", "end stop", "end stop left", "exhausted")
+#: the stop of JOINT_STOPS[j], an EXHAUSTED code, or (rigid slip, stick, lift-off) an index in RIGID_MODES; the
+#: value is a rigid impact's impulse (N s) or a stop impact's speed.
+EVENT_KINDS = (
+    "touchdown",
+    "lift-off",
+    "slip",
+    "stick",
+    "phase",
+    "end stop",
+    "end stop left",
+    "exhausted",
+    "flat",  # rigid: the sole lands flat
+    "tip",  # rigid: a flat foot tips onto a rim point (detail)
+)
 #: The driver's return codes: 0 done, 1 a Python controller's turn, negative a failure.
 STATUS = (
     ("DONE", 0, "done"),
@@ -160,6 +200,15 @@ SIM_STRUCT = (
     ("rec_flags", "long long *", 1),
     ("event_t", "double *", 1),
     *((name, "long long *", 1) for name in ("event_kind", "event_detail")),
+    ("event_value", "double *", 1),
+    # The rigid model (rigid_loop.c): its constants (RIGID_LAYOUT) and the foot's contact mode.
+    ("rigid", "const double *", 1),
+    *((name, "long long", 1) for name in ("contact_mode", "contact_point", "sliding")),
+    ("held", "long long", len(JOINT_STOPS)),  # per joint: +1 held at its upper stop, −1 at its lower, 0 free
+    ("anchor", "double", 3),
+    ("anchor_rotation", "double", 9),
+    ("slide_direction", "double", 3),
+    ("slid_total", "double", 1),
     # Real time (spacemanip hil): each sample starts at its absolute deadline rt_t0 + k h_s (CLOCK_MONOTONIC, ns);
     # recorded per sample: how late it woke, and the compute time from its wake-up to the next sample's.
     ("realtime", "long long", 1),
@@ -190,6 +239,11 @@ def manifest_entry() -> dict:
         "exhausted": list(EXHAUSTED),
         "joint_stops": [list(j) for j in JOINT_STOPS],
         "event_kinds": list(EVENT_KINDS),
+        "rigid_mode": pairs(RIGID_MODE_LAYOUT),
+        "rigid": pairs(RIGID_LAYOUT),
+        "rigid_modes": list(RIGID_MODES),
+        "rigid_thresholds": dict(RIGID_THRESHOLDS),
+        "bounced": BOUNCED,
         "status": [[name, code, message] for name, code, message in STATUS],
         "limits": dict(LIMITS),
         "retract_stroke": RETRACT_STROKE,
@@ -225,11 +279,20 @@ def c_header(sz_arg: int, sz_res: int, lanes: list[str]) -> str:
         f"#define CS_EXHAUSTED {cstate['exhausted']}",
         f"#define NSTOPS {len(JOINT_STOPS)}",
         f"#define BISECTIONS {BISECTIONS}",
+        f"#define NMODE {size(RIGID_MODE_LAYOUT)}",
+        *(f"#define MODE_{name.upper()} {i}" for name, i in offsets(RIGID_MODE_LAYOUT).items()),
+        *(f"#define RIGID_{name.upper()} {i}" for name, i in offsets(RIGID_LAYOUT).items()),
+        *(f"#define SURFACE_{name.upper()} {i}" for name, i in offsets(SURFACE_LAYOUT).items()),
+        "#define STOP_COORDINATES {" + ", ".join(str(j[3]) for j in JOINT_STOPS) + "}",
+        "#define STOP_RATES {" + ", ".join(str(j[4]) for j in JOINT_STOPS) + "}",
+        *(f"#define {name.upper()} {value!r}" for name, value in RIGID_THRESHOLDS),
+        f"#define BOUNCED {BOUNCED}",
         f"#define SZ_ARG {sz_arg}",
         f"#define SZ_RES {sz_res}",
         *(f"#define {name.upper()} {value!r}" for name, value in LIMITS),
         "",
         "enum { " + ", ".join(f"SM_{name} = {code}" for name, code, _ in STATUS) + " };",
+        "enum { " + ", ".join(f"MODE_{name.upper()}_CONTACT = {i}" for i, name in enumerate(RIGID_MODES)) + " };",
         "enum { "
         + ", ".join(f"EV_{kind.upper().replace(' ', '_').replace('-', '')} = {i}" for i, kind in enumerate(EVENT_KINDS))
         + " };",

@@ -14,13 +14,43 @@
 #define CS_EXHAUSTED 11
 #define NSTOPS 3
 #define BISECTIONS 24
+#define NMODE 45
+#define MODE_POINT 0
+#define MODE_ROWS 3
+#define MODE_FORCES 12
+#define MODE_ACTIVE 21
+#define MODE_ANCHOR 30
+#define MODE_ANCHOR_ROTATION 33
+#define MODE_STOP_TARGET 42
+#define RIGID_RIM 0
+#define RIGID_RESTITUTION 24
+#define RIGID_TRAVEL 25
+#define RIGID_STOP_RESTITUTION 31
+#define RIGID_STOP_PLASTIC 34
+#define SURFACE_NORMAL 0
+#define SURFACE_FALL_LINE 3
+#define SURFACE_LATERAL 6
+#define SURFACE_OFFSET 9
+#define SURFACE_STIFFNESS 10
+#define SURFACE_DAMPING 11
+#define SURFACE_FRICTION 12
+#define SURFACE_TANGENTIAL_STIFFNESS 13
+#define SURFACE_TANGENTIAL_DAMPING 14
+#define SURFACE_RADIUS 15
+#define STOP_COORDINATES {7, 8, 9}
+#define STOP_RATES {7, 3, 8}
+#define STICK_SPEED 1e-06
+#define BOUNCE_SPEED 0.005
+#define EVENTS_PER_STEP 8
+#define BOUNCED 256
 #define SZ_ARG 38
 #define SZ_RES 15
 #define DIVERGED_SPEED 1000.0
 #define TOO_DEEP 0.05
 
 enum { SM_DONE = 0, SM_NEED_COMMAND = 1, SM_DIVERGED = -1, SM_TOO_DEEP = -2, SM_BAD_COMMAND = -3, SM_EVENTS_FULL = -4, SM_EVAL_FAILED = -5, SM_INTERRUPTED = -6 };
-enum { EV_TOUCHDOWN = 0, EV_LIFTOFF = 1, EV_SLIP = 2, EV_STICK = 3, EV_PHASE = 4, EV_END_STOP = 5, EV_END_STOP_LEFT = 6, EV_EXHAUSTED = 7 };
+enum { MODE_FREE_CONTACT = 0, MODE_EDGE_CONTACT = 1, MODE_FLAT_CONTACT = 2 };
+enum { EV_TOUCHDOWN = 0, EV_LIFTOFF = 1, EV_SLIP = 2, EV_STICK = 3, EV_PHASE = 4, EV_END_STOP = 5, EV_END_STOP_LEFT = 6, EV_EXHAUSTED = 7, EV_FLAT = 8, EV_TIP = 9 };
 
 typedef struct {
   long long n_samples;
@@ -71,6 +101,16 @@ typedef struct {
   double * event_t;
   long long * event_kind;
   long long * event_detail;
+  double * event_value;
+  const double * rigid;
+  long long contact_mode;
+  long long contact_point;
+  long long sliding;
+  long long held[3];
+  double anchor[3];
+  double anchor_rotation[9];
+  double slide_direction[3];
+  double slid_total;
   long long realtime;
   double rt_t0;
   double rt_wake;

@@ -467,6 +467,78 @@ int table_substep_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int 
 #define table_substep_SZ_RES 2
 #define table_substep_SZ_IW 0
 #define table_substep_SZ_W 395
+int rigid_derivative(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int rigid_derivative_checkout(void);
+void rigid_derivative_release(int mem);
+void rigid_derivative_incref(void);
+void rigid_derivative_decref(void);
+casadi_int rigid_derivative_n_in(void);
+casadi_int rigid_derivative_n_out(void);
+casadi_real rigid_derivative_default_in(casadi_int i);
+const char* rigid_derivative_name_in(casadi_int i);
+const char* rigid_derivative_name_out(casadi_int i);
+const casadi_int* rigid_derivative_sparsity_in(casadi_int i);
+const casadi_int* rigid_derivative_sparsity_out(casadi_int i);
+int rigid_derivative_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int rigid_derivative_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define rigid_derivative_SZ_ARG 4
+#define rigid_derivative_SZ_RES 3
+#define rigid_derivative_SZ_IW 0
+#define rigid_derivative_SZ_W 0
+int rigid_step(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int rigid_step_checkout(void);
+void rigid_step_release(int mem);
+void rigid_step_incref(void);
+void rigid_step_decref(void);
+casadi_int rigid_step_n_in(void);
+casadi_int rigid_step_n_out(void);
+casadi_real rigid_step_default_in(casadi_int i);
+const char* rigid_step_name_in(casadi_int i);
+const char* rigid_step_name_out(casadi_int i);
+const casadi_int* rigid_step_sparsity_in(casadi_int i);
+const casadi_int* rigid_step_sparsity_out(casadi_int i);
+int rigid_step_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int rigid_step_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define rigid_step_SZ_ARG 9
+#define rigid_step_SZ_RES 4
+#define rigid_step_SZ_IW 0
+#define rigid_step_SZ_W 548
+int rigid_impact(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int rigid_impact_checkout(void);
+void rigid_impact_release(int mem);
+void rigid_impact_incref(void);
+void rigid_impact_decref(void);
+casadi_int rigid_impact_n_in(void);
+casadi_int rigid_impact_n_out(void);
+casadi_real rigid_impact_default_in(casadi_int i);
+const char* rigid_impact_name_in(casadi_int i);
+const char* rigid_impact_name_out(casadi_int i);
+const casadi_int* rigid_impact_sparsity_in(casadi_int i);
+const casadi_int* rigid_impact_sparsity_out(casadi_int i);
+int rigid_impact_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int rigid_impact_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define rigid_impact_SZ_ARG 5
+#define rigid_impact_SZ_RES 3
+#define rigid_impact_SZ_IW 0
+#define rigid_impact_SZ_W 0
+int rigid_kinematics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int rigid_kinematics_checkout(void);
+void rigid_kinematics_release(int mem);
+void rigid_kinematics_incref(void);
+void rigid_kinematics_decref(void);
+casadi_int rigid_kinematics_n_in(void);
+casadi_int rigid_kinematics_n_out(void);
+casadi_real rigid_kinematics_default_in(casadi_int i);
+const char* rigid_kinematics_name_in(casadi_int i);
+const char* rigid_kinematics_name_out(casadi_int i);
+const casadi_int* rigid_kinematics_sparsity_in(casadi_int i);
+const casadi_int* rigid_kinematics_sparsity_out(casadi_int i);
+int rigid_kinematics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int rigid_kinematics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define rigid_kinematics_SZ_ARG 4
+#define rigid_kinematics_SZ_RES 4
+#define rigid_kinematics_SZ_IW 0
+#define rigid_kinematics_SZ_W 0
 int paper_control_aligned(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_control_aligned_checkout(void);
 void paper_control_aligned_release(int mem);
@@ -575,6 +647,78 @@ int table_substep_aligned_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, cas
 #define table_substep_aligned_SZ_RES 2
 #define table_substep_aligned_SZ_IW 0
 #define table_substep_aligned_SZ_W 248
+int rigid_derivative_aligned(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int rigid_derivative_aligned_checkout(void);
+void rigid_derivative_aligned_release(int mem);
+void rigid_derivative_aligned_incref(void);
+void rigid_derivative_aligned_decref(void);
+casadi_int rigid_derivative_aligned_n_in(void);
+casadi_int rigid_derivative_aligned_n_out(void);
+casadi_real rigid_derivative_aligned_default_in(casadi_int i);
+const char* rigid_derivative_aligned_name_in(casadi_int i);
+const char* rigid_derivative_aligned_name_out(casadi_int i);
+const casadi_int* rigid_derivative_aligned_sparsity_in(casadi_int i);
+const casadi_int* rigid_derivative_aligned_sparsity_out(casadi_int i);
+int rigid_derivative_aligned_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int rigid_derivative_aligned_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define rigid_derivative_aligned_SZ_ARG 4
+#define rigid_derivative_aligned_SZ_RES 3
+#define rigid_derivative_aligned_SZ_IW 0
+#define rigid_derivative_aligned_SZ_W 0
+int rigid_step_aligned(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int rigid_step_aligned_checkout(void);
+void rigid_step_aligned_release(int mem);
+void rigid_step_aligned_incref(void);
+void rigid_step_aligned_decref(void);
+casadi_int rigid_step_aligned_n_in(void);
+casadi_int rigid_step_aligned_n_out(void);
+casadi_real rigid_step_aligned_default_in(casadi_int i);
+const char* rigid_step_aligned_name_in(casadi_int i);
+const char* rigid_step_aligned_name_out(casadi_int i);
+const casadi_int* rigid_step_aligned_sparsity_in(casadi_int i);
+const casadi_int* rigid_step_aligned_sparsity_out(casadi_int i);
+int rigid_step_aligned_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int rigid_step_aligned_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define rigid_step_aligned_SZ_ARG 9
+#define rigid_step_aligned_SZ_RES 4
+#define rigid_step_aligned_SZ_IW 0
+#define rigid_step_aligned_SZ_W 369
+int rigid_impact_aligned(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int rigid_impact_aligned_checkout(void);
+void rigid_impact_aligned_release(int mem);
+void rigid_impact_aligned_incref(void);
+void rigid_impact_aligned_decref(void);
+casadi_int rigid_impact_aligned_n_in(void);
+casadi_int rigid_impact_aligned_n_out(void);
+casadi_real rigid_impact_aligned_default_in(casadi_int i);
+const char* rigid_impact_aligned_name_in(casadi_int i);
+const char* rigid_impact_aligned_name_out(casadi_int i);
+const casadi_int* rigid_impact_aligned_sparsity_in(casadi_int i);
+const casadi_int* rigid_impact_aligned_sparsity_out(casadi_int i);
+int rigid_impact_aligned_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int rigid_impact_aligned_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define rigid_impact_aligned_SZ_ARG 5
+#define rigid_impact_aligned_SZ_RES 3
+#define rigid_impact_aligned_SZ_IW 0
+#define rigid_impact_aligned_SZ_W 0
+int rigid_kinematics_aligned(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int rigid_kinematics_aligned_checkout(void);
+void rigid_kinematics_aligned_release(int mem);
+void rigid_kinematics_aligned_incref(void);
+void rigid_kinematics_aligned_decref(void);
+casadi_int rigid_kinematics_aligned_n_in(void);
+casadi_int rigid_kinematics_aligned_n_out(void);
+casadi_real rigid_kinematics_aligned_default_in(casadi_int i);
+const char* rigid_kinematics_aligned_name_in(casadi_int i);
+const char* rigid_kinematics_aligned_name_out(casadi_int i);
+const casadi_int* rigid_kinematics_aligned_sparsity_in(casadi_int i);
+const casadi_int* rigid_kinematics_aligned_sparsity_out(casadi_int i);
+int rigid_kinematics_aligned_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int rigid_kinematics_aligned_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define rigid_kinematics_aligned_SZ_ARG 4
+#define rigid_kinematics_aligned_SZ_RES 4
+#define rigid_kinematics_aligned_SZ_IW 0
+#define rigid_kinematics_aligned_SZ_W 0
 void spacemanip_model_casadi_version(int* major, int* minor, int* patch);
 int spacemanip_model_casadi_int_size(void);
 int spacemanip_model_casadi_real_size(void);
@@ -606,9 +750,17 @@ int closed_loop_substep_batch(casadi_int n, const casadi_real** arg, const casad
 int contact_update_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int closed_loop_period_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int table_substep_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
+int rigid_derivative_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
+int rigid_step_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
+int rigid_impact_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
+int rigid_kinematics_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int paper_control_aligned_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int closed_loop_derivative_aligned_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int closed_loop_substep_aligned_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int contact_update_aligned_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int closed_loop_period_aligned_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int table_substep_aligned_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
+int rigid_derivative_aligned_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
+int rigid_step_aligned_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
+int rigid_impact_aligned_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
+int rigid_kinematics_aligned_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);

@@ -1,0 +1,182 @@
+"""The rigid contact as CasADi functions: the constrained dynamics of Eqs. (3)–(7) in every contact mode, its impacts.
+
+The foot is held by kinematic constraints whose multipliers are the contact's
+wrench.  One function covers every mode because a mode is data, the
+``RIGID_MODE_LAYOUT`` vector the C driver (``spacemanip/native/rigid_loop.c``)
+sets from its mode logic:
+
+- linear rows ``T (v + ω × r)`` on the velocity of the contact point ``r``
+  (a rim point on an edge, the sole's centre when flat): ``T = I`` holds it,
+  ``T = [n; 0; 0]`` keeps it on the surface while it slides;
+- angular rows ``ω`` (a flat foot's orientation held);
+- one row per joint held at an end stop, ``ż_j``.
+
+Rows switched off by ``active`` get a unit diagonal and a zero right-hand
+side, so their multiplier is exactly zero and the system keeps its size
+(free flight is the same function with no row on).  The multipliers push
+along ``forces``: ``D = T`` except a sliding normal, ``n − μ s``, which
+makes the system unsymmetric; it is solved by an LU factorization without
+pivoting (a pivot vanishes only where Coulomb friction has no solution, the
+Painlevé paradox).  Every constraint is drift-stabilized (Baumgarte,
+:data:`BAUMGARTE`).  With the paper's six rows the solve is that of
+``constrained_dynamics`` (``derive/codegen.py``), which the tests compare.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+
+from derive.end_stops import JOINT_STOPS
+from derive.layouts import N_RIM, NX, RIGID_MODE_LAYOUT, SURFACE_LAYOUT, size
+from derive.linear_algebra import cholesky_solve, lu_solve
+from derive.to_casadi import named_function, unpack
+
+BAUMGARTE = 50.0  # rad/s: constraint drift decays in ~20 ms, ω_b h = 0.05 at 1 kHz
+N_ROWS = 6 + len(JOINT_STOPS)
+
+
+def _matrix3(v: ca.SX) -> ca.SX:
+    """A 3×3 matrix from 9 entries, row-major (the C driver's order)."""
+    return ca.vertcat(*[ca.horzcat(v[3 * i], v[3 * i + 1], v[3 * i + 2]) for i in range(3)])
+
+
+def _rotation_error(E: ca.SX) -> ca.SX:
+    """The small-angle rotation vector of ``E`` (its skew part), the flat foot's orientation error."""
+    return 0.5 * ca.vertcat(E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1])
+
+
+def constraint_rows(x, mode, p, fns: dict[str, ca.Function]) -> dict[str, ca.SX]:
+    """The mode's rows on ``ż`` (``C``, ``D``, 9×9), their velocities, acceleration biases and position errors.
+
+    Also the kinematics the wrench needs: the contact point's offset ``r``
+    (inertial) and the rows' mask.
+    """
+    q, z = x[:10], x[10:19]
+    m = unpack(RIGID_MODE_LAYOUT, mode)
+    pos, R3 = fns["ee_pose"](q, p)
+    J = fns["ee_jacobian"](q, p)
+    Jb = fns["ee_bias_acceleration"](q, z, p)
+    twist = J @ z
+    omega = twist[3:]
+    r = R3 @ m["point"]
+    T, D = _matrix3(m["rows"]), _matrix3(m["forces"])
+    # The point's velocity v + ω × r as rows on ż: J_v − [r]× J_ω.
+    J_point = J[:3, :] - ca.skew(r) @ J[3:, :]
+    E = ca.SX.zeros(len(JOINT_STOPS), 9)
+    stop_velocity, stop_error = [], []
+    for j, (_, _, _, iq, iz) in enumerate(JOINT_STOPS):
+        E[j, iz] = 1
+        stop_velocity.append(z[iz])
+        stop_error.append(q[iq] - m["stop_target"][j])
+    point_velocity = twist[:3] + ca.cross(omega, r)
+    point_bias = Jb[:3] + ca.cross(Jb[3:], r) + ca.cross(omega, ca.cross(omega, r))
+    return {
+        "C": ca.vertcat(T @ J_point, J[3:, :], E),
+        "D": ca.vertcat(D @ J_point, J[3:, :], E),
+        "velocity": ca.vertcat(T @ point_velocity, omega, *stop_velocity),
+        "bias": ca.vertcat(T @ point_bias, Jb[3:], ca.SX.zeros(len(JOINT_STOPS))),
+        "error": ca.vertcat(
+            T @ (pos + r - m["anchor"]), _rotation_error(R3 @ _matrix3(m["anchor_rotation"]).T), *stop_error
+        ),
+        "active": m["active"],
+        "forces": D,
+        "r": r,
+    }
+
+
+def _masked(A: ca.SX, active: ca.SX) -> ca.SX:
+    """``A`` on the active rows and columns, the identity on the others (their unknowns exactly zero)."""
+    n = A.shape[0]
+    out = ca.SX(n, n)
+    for i in range(n):
+        for j in range(n):
+            out[i, j] = active[i] * active[j] * A[i, j]
+        out[i, i] += 1 - active[i]
+    return out
+
+
+def rigid_derivative(x, u, mode, p, fns: dict[str, ca.Function]) -> tuple[ca.SX, ca.SX, ca.SX]:
+    """ẋ under the mode's constraints, the contact's wrench (inertial, at the contact point) and the stops' forces.
+
+    ``M ż = Q − h + Dᵀ λ`` with ``C ż = −2 ω_b C z − ω_b² e − C̈``'s bias: one
+    solve of ``M`` for the rows and the free acceleration, then the rows'
+    system ``C M⁻¹ Dᵀ λ = rhs − C M⁻¹ (Q − h)``.
+    """
+    q, z = x[:10], x[10:19]
+    rows = constraint_rows(x, mode, p, fns)
+    active = rows["active"]
+    C = ca.diag(active) @ rows["C"]
+    D = ca.diag(active) @ rows["D"]
+    M = fns["mass_matrix"](q, p)
+    free = fns["generalized_force"](q, z, u, ca.SX.zeros(6), p) - fns["bias"](q, z, p)
+    Y = cholesky_solve(M, ca.horzcat(D.T, free))
+    rhs = -2.0 * BAUMGARTE * rows["velocity"] - BAUMGARTE**2 * rows["error"] - rows["bias"]
+    lam = lu_solve(_masked(C @ Y[:, :N_ROWS], active), active * (rhs - C @ Y[:, N_ROWS]))
+    zdot = Y[:, N_ROWS] + Y[:, :N_ROWS] @ lam
+    force = rows["forces"].T @ lam[:3]
+    wrench = ca.vertcat(force, ca.cross(rows["r"], force) + lam[3:6])
+    return ca.vertcat(fns["qdot"](q, z), zdot, force), wrench, lam[6:]
+
+
+def rigid_impact(x, mode, target, keep, p, fns: dict[str, ca.Function]) -> tuple[ca.SX, ca.SX, ca.SX]:
+    """The impulse that brings the mode's rows to ``target`` velocities: ``C M⁻¹ Cᵀ Λ = target − C z``.
+
+    A row with ``keep`` = 1 keeps its velocity instead (right-hand side 0): a
+    contact that carries on through a joint's stop impact.
+
+    Returns ``Λ`` (the rows' impulses), ``M⁻¹ Cᵀ`` (so that the driver can
+    apply a ``Λ`` it has limited to the friction cone: ``Δz = M⁻¹ Cᵀ Λ``) and
+    the rows' velocities before the impact.
+    """
+    q, z = x[:10], x[10:19]
+    rows = constraint_rows(x, mode, p, fns)
+    active = rows["active"]
+    C = ca.diag(active) @ rows["C"]
+    response = cholesky_solve(fns["mass_matrix"](q, p), C.T)
+    velocity = C @ z
+    impulse = lu_solve(_masked(C @ response, active), active * (1 - keep) * (target - velocity))
+    return impulse, response, velocity
+
+
+def build_rigid(fns: dict[str, ca.Function], geometry, suffix: str, rk4) -> list[ca.Function]:
+    """``rigid_derivative``, ``rigid_step`` (one RK4 step over its calls), ``rigid_impact`` and ``rigid_kinematics``.
+
+    ``geometry`` maps the parameter vector (the aligned geometry's fixed
+    entries, or none), ``rk4`` is the closed loop's integrator.
+    """
+    x, u = ca.SX.sym("x", NX), ca.SX.sym("u", 5)
+    mode, target = ca.SX.sym("mode", size(RIGID_MODE_LAYOUT)), ca.SX.sym("target", N_ROWS)
+    keep = ca.SX.sym("keep", N_ROWS)
+    p_in = ca.SX.sym("p", fns["ee_pose"].size1_in(1))
+    surface = ca.SX.sym("surface", size(SURFACE_LAYOUT))
+    p = geometry(p_in)
+    Ix, Iu, Im, Ip = ("x", x), ("u", u), ("mode", mode), ("p", p_in)
+    xdot, wrench, stop_force = rigid_derivative(x, u, mode, p, fns)
+    derivative = named_function(
+        "rigid_derivative" + suffix,
+        [Ix, Iu, Im, Ip],
+        [("xdot", xdot), ("wrench", wrench), ("stop_force", stop_force)],
+    )
+    impulse, response, velocity = rigid_impact(x, mode, target, keep, p, fns)
+    impact = named_function(
+        "rigid_impact" + suffix,
+        [Ix, Im, ("target", target), ("keep", keep), Ip],
+        [("impulse", impulse), ("response", response), ("velocity", velocity)],
+    )
+    # The geometry the mode logic reads: each rim point's gap, the contact point, the foot's rotation, its twist.
+    s = unpack(SURFACE_LAYOUT, surface)
+    q, z = x[:10], x[10:19]
+    pos, R3 = fns["ee_pose"](q, p)
+    rim = ca.SX.sym("rim", 3, N_RIM)
+    gaps = ca.vertcat(*[ca.dot(s["normal"], pos + R3 @ rim[:, i]) - s["offset"] for i in range(rim.shape[1])])
+    R_rows = ca.vertcat(*[R3[i, j] for i in range(3) for j in range(3)])
+    kinematics = named_function(
+        "rigid_kinematics" + suffix,
+        [Ix, ("rim", rim), Ip, ("surface", surface)],
+        [("gaps", gaps), ("position", pos), ("rotation", R_rows), ("twist", fns["ee_jacobian"](q, p) @ z)],
+    )
+    xm, um, mm = ca.MX.sym("x", NX), ca.MX.sym("u", 5), ca.MX.sym("mode", size(RIGID_MODE_LAYOUT))
+    pm, hm = ca.MX.sym("p", p_in.numel()), ca.MX.sym("h")
+    x_next = rk4(lambda xs: derivative(xs, um, mm, pm)[0], xm, hm)
+    step = ca.Function("rigid_step" + suffix, [xm, um, mm, pm, hm], [x_next], ["x", "u", "mode", "p", "h"], ["x_next"])
+    return [derivative, step, impact, kinematics]
