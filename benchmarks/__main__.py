@@ -7,7 +7,8 @@
    from C), the Python-controller path (the same plant, the controller called
    from Python each period) and a naive baseline (``benchmarks/naive.py``:
    sympy Kane + ``lambdify`` + ``solve_ivp``); wall time, real-time factor,
-   ratios and how far each trajectory is from the compiled one.
+   ratios and how far each trajectory is from the compiled one; and the same case with rigid contact
+   (``rigid_loop.c``), against the compliant loop.
 2. Batches: runs per minute of the default paper case, on 1 and on all cores; and the same runs in plain
    processes, the machine's own scaling that rows 2 and 6 are read against.
 3. The dynamics alone: compiled C (ctypes), serialized CasADi, sympy Kane
@@ -45,7 +46,7 @@ from spacemanip import Robot, Scenario, simulate, simulate_batch  # noqa: E402
 from spacemanip.backend import manifest  # noqa: E402
 from spacemanip.control import load_gains, paper_controller  # noqa: E402
 from spacemanip.native import lanes  # noqa: E402
-from spacemanip.simulation import _simulate_compliant, check_run, simulate_many  # noqa: E402
+from spacemanip.simulation import _simulate_compiled, check_run, simulate_many  # noqa: E402
 
 
 def median_time(fn: Callable[[], object], repeat: int, number: int) -> float:
@@ -156,7 +157,16 @@ def bench_closed_loop(args, rows_out: list[str]) -> dict[str, float]:
     rows.append((f"SIMD lanes ({width} runs per call), per run", t_lanes, s.duration, f"|Δq|/|q| {dl:.1e}"))
     dq = np.abs(py.q - ref.q).max() / np.abs(ref.q).max()
     rows.append(("Python controller (per-period path)", t_python, s.duration, f"|Δq|/|q| {dq:.1e}"))
+    rigid_case = Scenario.paper(push_duration=args.push, contact_model="rigid")
+    runs = []
+    for _ in range(args.repeat):
+        t0 = time.perf_counter()
+        rigid = simulate(rigid_case, robot=robot)
+        runs.append(time.perf_counter() - t0)
+    t_rigid = float(np.median(runs))
+    rows.append(("rigid contact (compiled, rigid_loop.c)", t_rigid, s.duration, f"{len(rigid.events)} events"))
     out = {"rtf": s.duration / t_compiled, "compiled": t_compiled, "per_sample": t_compiled / len(ref.t)}
+    out["rigid_ratio"] = t_rigid / t_compiled
     out["rtf_lanes"] = s.duration / t_lanes
     if args.kane is not None:
         from benchmarks.naive import run_naive
@@ -197,7 +207,7 @@ def accuracy(robot: Robot) -> dict[str, float]:
     s = Scenario.paper()
     gains = load_gains()
     coarse = simulate(s, gains, robot=robot)
-    fine = _simulate_compliant(s, gains, None, s.duration, robot, False, 10 * check_run(s, s.duration, robot))
+    fine = _simulate_compiled(s, gains, None, s.duration, robot, False, 10 * check_run(s, s.duration, robot))
     return {
         "force_error": float(np.abs(coarse.force - fine.force).max()),
         "ee_error": float(np.abs(coarse.ee_position - fine.ee_position).max()),
@@ -316,6 +326,7 @@ def bench_operations(rows_out: list[str]) -> None:
         "contact_update": (n_sub - 1, n_sub),
         "paper_control": (0, 1),
     }
+    rigid_calls = {"rigid_step": 1, "rigid_derivative": 1, "rigid_kinematics": 1, "paper_control": 1}
     rows_out.append(
         f"7. operations per sample (generated/MANIFEST.json), the paper's case: {n_sub} RK4 substep(s) per 1 ms sample"
     )
@@ -338,6 +349,18 @@ def bench_operations(rows_out: list[str]) -> None:
         f"{name:<28} {functions[name]['instructions']:>9,} {functions[name + '_aligned']['instructions']:>9,} "
         f"{'4 / substep':>13} {'(inside)':>11}   an RK4 stage, foot touching; clear of the surface it skips the "
         "contact"
+    )
+    rigid_total = 0
+    for name, n in rigid_calls.items():
+        ops = functions[name + suffix]["instructions"]
+        rigid_total += n * ops
+        rows_out.append(
+            f"{name:<28} {functions[name]['instructions']:>9,} {functions[name + '_aligned']['instructions']:>9,} "
+            f"{n:>6} {'(rigid)':<6} {n * ops:>11,}"
+        )
+    rows_out.append(
+        f"{'per sample, rigid contact':<28} {'':>9} {'':>9} {'':>13} {rigid_total:>11,}   (a step, the transition's "
+        "multipliers, the foot's geometry, the controller; impacts and their bisection left out)"
     )
     lane_ops = functions["closed_loop_period_lanes_aligned"]["instructions"]
     rows_out.append(
@@ -427,6 +450,11 @@ def main(argv: list[str] | None = None) -> int:
         f"  real-time factor ≥ 1000 on one core (issue: speed, second stage): {loop['rtf']:.0f}  "
         f"{'met' if loop['rtf'] >= 1000 else 'MISSED'}  (per run in SIMD lanes, {lanes()} at once on the core: "
         f"{loop['rtf_lanes']:.0f})"
+    )
+    ratio = loop["rigid_ratio"]
+    lines.append(
+        f"  rigid contact compiled, within 3× of the compliant loop's time (issue: speed, second stage): "
+        f"{ratio:.2f}×  {'met' if ratio <= 3 else 'MISSED'}"
     )
     fine = loop["force_error"] <= 1e-3 and max(loop["ee_error"], loop["base_error"]) <= 1e-6
     lines.append(

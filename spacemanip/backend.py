@@ -59,9 +59,9 @@ def _generated_dir() -> Path:
 
 
 GENERATED = _generated_dir()
-# Hand-written C compiled with the generated sources: the closed loop's horizon driver.
+# Hand-written C compiled with the generated sources: the horizon drivers of the compliant and the rigid loop.
 NATIVE = Path(__file__).resolve().parent / "native"
-NATIVE_SOURCES = (NATIVE / "closed_loop.c",)
+NATIVE_SOURCES = (NATIVE / "closed_loop.c", NATIVE / "rigid_loop.c")
 # IEEE semantics kept (no -ffast-math); -march=native is safe because the cache key includes the host.
 CFLAGS = (
     "-O3",

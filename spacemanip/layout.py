@@ -10,6 +10,7 @@ from __future__ import annotations
 from spacemanip.backend import manifest
 
 __all__ = [
+    "BOUNCED",
     "CONTROL_LAYOUT",
     "CSTATE",
     "CSTATE_LAYOUT",
@@ -28,6 +29,11 @@ __all__ = [
     "RECORDS",
     "RECORD_FLAGS",
     "RETRACT_STROKE",
+    "RIGID",
+    "RIGID_LAYOUT",
+    "RIGID_MODES",
+    "RIGID_MODE_LAYOUT",
+    "RIGID_THRESHOLDS",
     "RIM_ANGLES",
     "SIM_STRUCT",
     "STATE_LAYOUT",
@@ -83,3 +89,9 @@ DIVERGED_SPEED: float = _L["limits"]["diverged_speed"]
 TOO_DEEP: float = _L["limits"]["too_deep"]
 RETRACT_STROKE: float = _L["retract_stroke"]  # m the linear joint pulls back after a release
 SIM_STRUCT: tuple[tuple[str, str, int], ...] = tuple(tuple(f) for f in _L["sim_struct"])
+RIGID_MODE_LAYOUT = _pairs("rigid_mode")  # the constraint rows a rigid contact mode holds (derive/rigid.py)
+RIGID_LAYOUT = _pairs("rigid")  # the rigid driver's constants (rim points, restitutions, travel)
+RIGID = offsets(RIGID_LAYOUT)
+RIGID_MODES: tuple[str, ...] = tuple(_L["rigid_modes"])  # the foot's contact modes, by the driver's code
+RIGID_THRESHOLDS: dict[str, float] = dict(_L["rigid_thresholds"])
+BOUNCED: int = _L["bounced"]  # added to an event's detail when its impact bounced

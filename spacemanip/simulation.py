@@ -1,8 +1,8 @@
 """Closed-loop simulation of Section 4: the plant, the contact and a multi-rate controller.
 
-:func:`simulate` dispatches to the compiled compliant loop (the generated
-functions driven by ``spacemanip/native/closed_loop.c``) or to the rigid
-model's loop (:mod:`spacemanip.rigid_contact`); :func:`simulate_many` runs
+:func:`simulate` runs the compiled loop: the compliant contact's generated
+functions driven by ``spacemanip/native/closed_loop.c``, or the rigid
+model's by ``rigid_loop.c`` (:mod:`spacemanip.rigid_contact`); :func:`simulate_many` runs
 many compliant cases in SIMD lanes of the compiled period, and
 :func:`simulate_batch` those groups on threads.  In the compliant loop the plant is
 integrated with fixed-step RK4 substeps inside each force-sensor period, the
@@ -52,6 +52,7 @@ from spacemanip.layout import (
 from spacemanip.native import EVENTS_FULL, NEED_COMMAND, ClosedLoop, DriverError, interrupt_all, lanes
 from spacemanip.progress import progress_bar
 from spacemanip.results import Event, Result, SimulationDiverged, result_from_records, stop_detail, travel_event
+from spacemanip.rigid_contact import rigid_event, rigid_state, rigid_vector
 from spacemanip.robot import Robot
 from spacemanip.scenario import Scenario
 
@@ -187,12 +188,7 @@ def simulate(
     robot = robot if robot is not None else Robot(scenario.params)
     duration = scenario.duration if duration is None else float(duration)
     n_sub = check_run(scenario, duration, robot)
-    if scenario.contact_model == "rigid":
-        from spacemanip.control import paper_controller
-        from spacemanip.rigid_contact import simulate_rigid
-
-        return simulate_rigid(scenario, controller or paper_controller(gains), duration, robot, progress)
-    return _simulate_compliant(scenario, gains, controller, duration, robot, progress, n_sub)
+    return _simulate_compiled(scenario, gains, controller, duration, robot, progress, n_sub)
 
 
 def simulate_batch(
@@ -341,7 +337,7 @@ def loop_inputs(
     )
 
 
-def _simulate_compliant(
+def _simulate_compiled(
     scenario: Scenario,
     gains: Gains | None,
     controller: Controller | None,
@@ -359,6 +355,7 @@ def _simulate_compliant(
         gains = getattr(controller, "gains", None)
     case = loop_inputs(scenario, robot, gains if controller is None else None, duration, ctrl_rate, n_sub)
     h_s, n_samples, inputs = case.h_s, case.n_samples, case.args()
+    rigid = rigid_vector(robot, scenario.surface.restitution) if scenario.contact_model == "rigid" else None
     max_events = INITIAL_EVENTS
     with progress_bar(n_samples, "samples", progress) as bar:
         while True:
@@ -369,6 +366,7 @@ def _simulate_compliant(
                 max_events=max_events,
                 sensor=scenario.sensor,
                 realtime=realtime,
+                rigid=rigid,
             )
             py_events: list[Event] = []
             phases = list(PHASES)
@@ -400,7 +398,7 @@ def _result_of(
 ) -> Result:
     """The :class:`Result` of a finished run from its driver's records, with its metrics."""
     n_samples, h_s = loop.sim.n_samples, loop.sim.h_s
-    events = _events(loop.events, phases)
+    events = _events(loop.events, phases, loop.event_values if loop.rigid else None)
     events = sorted(events + py_events, key=lambda e: e.t)  # stable: at a tie the driver's come first
     x, fric = loop.rec_x, loop.rec_fric
     result = result_from_records(
@@ -419,9 +417,12 @@ def _result_of(
         events=events,
         peak=loop.sim.peak,
         foot=loop.rec_foot,
-        stop_peak=np.array(loop.sim.stop_peak),
+        stop_peak=None if loop.rigid else np.array(loop.sim.stop_peak),  # rigid: the stops hold to the drift
     )
-    result.final_contact_state = _friction_state(np.array(loop.sim.fric), scenario)
+    if loop.rigid:
+        result.final_contact_state = rigid_state(loop.sim)
+    else:
+        result.final_contact_state = _friction_state(np.array(loop.sim.fric), scenario)
     if realtime:
         result.timing = {"late": loop.rec_late, "compute": loop.rec_compute}
     from spacemanip.metrics import evaluate
@@ -532,11 +533,17 @@ def _friction_state(f: np.ndarray, scenario: Scenario) -> FrictionState:
     return FrictionState(anchors, f[T : T + n] > 0.5, f[S : S + n] > 0.5, f[L : L + n].copy())
 
 
-def _events(logged: list[tuple[float, str, int]], phases: list[str]) -> list[Event]:
-    """The driver's event log as :class:`Event` objects (a phase event logs the new phase's index)."""
+def _events(logged: list[tuple[float, str, int]], phases: list[str], rigid_values=None) -> list[Event]:
+    """The driver's event log as :class:`Event` objects (a phase event logs the new phase's index).
+
+    ``rigid_values``: the rigid driver's event values (its contact and stop events read with them), or None.
+    """
     out, current = [], 0
-    for t, kind, detail in logged:
-        if kind == "phase":
+    for i, (t, kind, detail) in enumerate(logged):
+        rigid = rigid_event(t, kind, detail, rigid_values[i]) if rigid_values is not None else None
+        if rigid is not None:
+            out.append(rigid)
+        elif kind == "phase":
             out.append(Event(t, "phase", f"{phases[current]} → {phases[detail]}"))
             current = detail
         elif kind in ("slip", "stick"):

@@ -18,11 +18,11 @@ from scipy.integrate import solve_ivp
 
 from spacemanip import Robot, load_params
 from spacemanip.cli import main
-from spacemanip.contact import rim_offsets
 from spacemanip.control import paper_controller
-from spacemanip.rigid_contact import RigidPlant, RigidState, advance_rigid
+from spacemanip.native import ClosedLoop
+from spacemanip.rigid_contact import rigid_vector
 from spacemanip.scenario import Scenario
-from spacemanip.simulation import simulate
+from spacemanip.simulation import loop_inputs, simulate
 
 # (joint, its coordinate in q, its rate in z, the parameter section, the actuator input in u or None)
 JOINTS = [("rotary", 7, 7, "link1", 3), ("linear", 8, 3, "link2", 4), ("hinge", 9, 8, "compliance", None)]
@@ -233,54 +233,56 @@ def test_a_python_controller_that_drives_into_the_stop_is_stopped_by_it():
 
 # ------------------------------------------------------------------ the rigid model's stops
 @pytest.fixture(scope="module")
-def far_plant():
-    """The rigid plant with the surface 100 m away: free flight with impulsive stops."""
-    s = Scenario.paper(**{"surface.height": -100.0})
-    robot = Robot(s.params)
-    return robot, RigidPlant(robot, s.surface, rim_offsets(s.params), s.surface.restitution)
+def far_case():
+    """The rigid model with the surface 100 m away: free flight with impulsive stops."""
+    s = Scenario.paper(contact_model="rigid", **{"surface.height": -100.0})
+    return s, Robot(s.params)
 
 
-def test_rigid_stop_impact_reverses_the_joint_with_restitution_and_keeps_momentum(far_plant):
-    robot, plant = far_plant
+def _rigid_plant(s: Scenario, robot: Robot, q0, z0) -> ClosedLoop:
+    """The compiled rigid plant started at (q0, z0), stepped by :meth:`ClosedLoop.plant_step`."""
+    case = loop_inputs(s, robot, None, duration=1.0)
+    args = list(case.args())
+    args[4] = np.concatenate([q0, z0, np.zeros(3)])  # x0
+    return ClosedLoop(*args, external=True, aligned=robot.aligned_geometry, rigid=rigid_vector(robot, 0.5))
+
+
+def test_rigid_stop_impact_reverses_the_joint_with_restitution_and_keeps_momentum(far_case):
+    s, robot = far_case
     q0, z0 = _start(robot, "linear", 0.002, 0.05)
-    x = np.concatenate([q0, z0, np.zeros(3)])
-    st = RigidState(len(plant.rim))
-    events: list = []
+    plant = _rigid_plant(s, robot, q0, z0)
     P0, H0 = robot.system_momentum(q0, z0)
-    h = 1e-3
     rates = []
-    for k in range(100):
-        x, st = advance_rigid(plant, x, np.zeros(5), st, h, k * h, events)
+    for _ in range(100):
+        plant.plant_step(np.zeros(5))
+        x = np.array(plant.sim.x)
         rates.append(x[13])
         P, H = robot.system_momentum(x[:10], x[10:19])
         assert np.linalg.norm(P - P0) / np.linalg.norm(P0) < 1e-9
         assert np.linalg.norm(H - H0) / np.linalg.norm(H0) < 1e-9
-    hits = [e for e in events if e.kind == "end stop"]
-    assert len(hits) == 1 and hits[0].detail.startswith("linear joint, upper end") and "bounced" in hits[0].detail
-    assert hits[0].t == pytest.approx(0.002 / 0.05, rel=0.02)  # free flight: ḋ stays ≈ constant before it
+    hits = [(t, kind, detail) for t, kind, detail in plant.events if kind == "end stop"]
+    assert len(hits) == 1 and hits[0][2] == 2 * 1 + 1 + 256  # the linear joint's upper end, bounced (BOUNCED)
+    assert hits[0][0] == pytest.approx(0.002 / 0.05, rel=0.02)  # free flight: ḋ stays ≈ constant before it
     e = robot.params.link2.stop_restitution
     v_in = robot.params.link2.stop_speed
     assert min(rates) == pytest.approx(-e * v_in, rel=0.01)  # reversed by the impulse, exactly e up to the drift
     assert x[8] <= robot.params.link2.stroke[1]
 
 
-def test_rigid_stop_holds_a_driven_joint_and_lets_it_go_when_the_drive_reverses(far_plant):
-    robot, plant = far_plant
+def test_rigid_stop_holds_a_driven_joint_and_lets_it_go_when_the_drive_reverses(far_case):
+    s, robot = far_case
     q0, z0 = _start(robot, "linear", 1e-6, 0.0)  # 5 N over 1 µm: it arrives at 1.7 mm/s, a plastic impact
-    x = np.concatenate([q0, z0, np.zeros(3)])
-    st = RigidState(len(plant.rim))
-    events: list = []
-    h = 1e-3
+    plant = _rigid_plant(s, robot, q0, z0)
+    hi = robot.params.link2.stroke[1]
     for k in range(300):
-        f2 = 5.0 if k < 200 else -5.0
-        x, st = advance_rigid(plant, x, np.array([0, 0, 0, 0, f2]), st, h, k * h, events)
-        hi = robot.params.link2.stroke[1]
+        plant.plant_step(np.array([0, 0, 0, 0, 5.0 if k < 200 else -5.0]))
+        x = np.array(plant.sim.x)
         if 20 < k < 200:
-            assert st.stops == ((1, 1),)  # held (a slow, plastic impact)
+            assert tuple(plant.sim.held) == (0, 1, 0)  # held (a slow, plastic impact)
             assert abs(x[8] - hi) < 1e-9 and abs(x[13]) < 1e-6
-    assert [e.kind for e in events] == ["end stop", "end stop left"]
-    assert events[1].t == pytest.approx(0.2, abs=2e-3)
-    assert st.stops == () and x[8] < hi
+    assert [kind for _, kind, _ in plant.events] == ["end stop", "end stop left"]
+    assert plant.events[1][0] == pytest.approx(0.2, abs=2e-3)
+    assert tuple(plant.sim.held) == (0, 0, 0) and x[8] < hi
 
 
 def test_longest_push_follows_the_momentum_balance():

@@ -199,7 +199,8 @@ def test_the_fmu_in_table_mode_moves_the_base_as_the_full_plant(fmu_path):
     assert worst < 3e-5
 
 
-def test_a_real_time_run_is_the_offline_run_paced_by_the_clock():
+@pytest.mark.parametrize("contact_model", ["compliant", "rigid"])
+def test_a_real_time_run_is_the_offline_run_paced_by_the_clock(contact_model):
     """Paced by absolute deadlines, the loop computes what it computes offline, bit for bit, and takes at least
     the simulated time of wall time; every sample's lateness and compute time are recorded."""
     import time
@@ -207,9 +208,9 @@ def test_a_real_time_run_is_the_offline_run_paced_by_the_clock():
     from spacemanip.hil.realtime import run_realtime, timing_of
 
     t0 = time.perf_counter()
-    r = run_realtime(duration=0.3)
+    r = run_realtime(Scenario.paper(contact_model=contact_model), duration=0.3)
     wall = time.perf_counter() - t0
-    offline = simulate(Scenario.paper(), duration=0.3)
+    offline = simulate(Scenario.paper(contact_model=contact_model), duration=0.3)
     assert wall >= 0.3
     assert np.array_equal(r.q, offline.q) and np.array_equal(r.force, offline.force)
     assert np.all(np.isfinite(r.timing["late"])) and np.all(np.isfinite(r.timing["compute"]))

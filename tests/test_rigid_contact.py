@@ -1,15 +1,69 @@
-"""The rigid contact model: the paper's constraint multipliers, impacts, and the verdict it can reach."""
+"""The rigid contact model: the paper's constraint multipliers, impacts, and the verdict it can reach.
+
+The model is compiled (``derive/rigid.py``, ``spacemanip/native/rigid_loop.c``).
+It replaced a Python loop (``spacemanip/rigid_contact.py`` up to commit
+a5c37e5) whose runs of five cases are ``golden/rigid_python_loop.npz``:
+every 25th state (every one for ``stop``) and every event.  The compiled
+loop reproduces them to 1.5e-12 (the two sides' linear algebra rounds
+differently: numpy's pivoted LU against the generated LDLᵀ and LU), so the
+states are held to 1e-9 and the events to their kind, detail and time
+within 1e-9 s.
+"""
 
 from __future__ import annotations
+
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from spacemanip import Robot
 from spacemanip.contact import rim_offsets
-from spacemanip.rigid_contact import RigidPlant, RigidState
+from spacemanip.control import Command
+from spacemanip.layout import RIGID_MODE_LAYOUT, offsets, size
 from spacemanip.scenario import Scenario
 from spacemanip.simulation import simulate
+
+GOLDEN = Path(__file__).parent / "golden" / "rigid_python_loop.npz"
+
+
+class _ExtendThenRetract:
+    """5 N out on the linear joint for 0.2 s, then 5 N back: into its upper stop and away from it."""
+
+    rate = 1000.0
+
+    def reset(self, robot, scenario, q0):
+        pass
+
+    def update(self, t, m):
+        return Command(np.array([0.0, 0.0, 0.0, 0.0, 5.0 if t < 0.2 else -5.0]), phase="push")
+
+
+#: The golden cases: scenario settings, controller (None: the paper's), duration (s).
+GOLDEN_CASES = {
+    "paper": ({}, None, 7.5),  # touchdown bounces, edge slips and sticks, flat, tips, lift-off
+    "bounce": ({"surface.restitution": 0.8}, None, 3.0),  # a chatter of bounces at 0.6 s
+    "slide": ({"surface.friction": 0.05, "surface.inclination_deg": 15.0}, None, 4.0),  # sliding; stop bounces
+    "stroke": ({"push_duration": 60.0}, None, 9.5),  # the push ends early, the stroke exhausted
+    "stop": ({"initial_gap": 1.0, "initial_extension": 0.2495}, _ExtendThenRetract, 0.4),  # bounces, held, let go
+}
+
+
+@pytest.mark.parametrize("name", GOLDEN_CASES)
+def test_compiled_rigid_loop_reproduces_the_python_loop(name):
+    settings, controller, duration = GOLDEN_CASES[name]
+    g = np.load(GOLDEN)
+    r = simulate(
+        Scenario.paper(contact_model="rigid", **settings),
+        controller=controller() if controller else None,
+        duration=duration,
+    )
+    x = np.column_stack([r.q, r.z, r.contact_impulse])[:: int(g[f"{name}_every"])]
+    assert x.shape == g[f"{name}_x"].shape
+    assert np.abs(x - g[f"{name}_x"]).max() < 1e-9
+    events = [(e.kind, e.detail) for e in r.events]
+    assert events == list(zip(g[f"{name}_event_kind"], g[f"{name}_event_detail"]))
+    assert np.abs(np.array([e.t for e in r.events]) - g[f"{name}_event_t"]).max(initial=0.0) < 1e-9
 
 
 @pytest.fixture(scope="module")
@@ -50,24 +104,81 @@ def test_rigid_impulses_are_the_change_of_momentum(rigid_run):
         )
 
 
-def test_flat_contact_uses_the_generated_constrained_dynamics():
-    """The paper's 6-row constraint solved by the generated function equals the general KKT solve."""
-    s = Scenario.paper(contact_model="rigid")
+def _mode(point=(0.0, 0.0, 0.0), rows=None, forces=None, active=(), anchor=(0.0, 0.0, 0.0), rotation=None):
+    """A RIGID_MODE_LAYOUT vector: ``active`` lists the rows held (0-2 linear, 3-5 angular, 6-8 the stops).
+
+    ``rows``, ``forces`` and ``rotation`` default to the identity (a stuck point, a level foot).
+    """
+    rows, forces, rotation = (np.eye(3) if m is None else m for m in (rows, forces, rotation))
+    v, o = np.zeros(size(RIGID_MODE_LAYOUT)), offsets(RIGID_MODE_LAYOUT)
+    v[o["point"] : o["point"] + 3] = point
+    v[o["rows"] : o["rows"] + 9] = np.asarray(rows).ravel()
+    v[o["forces"] : o["forces"] + 9] = np.asarray(forces).ravel()
+    v[[o["active"] + i for i in active]] = 1.0
+    v[o["anchor"] : o["anchor"] + 3] = anchor
+    v[o["anchor_rotation"] : o["anchor_rotation"] + 9] = np.asarray(rotation).ravel()
+    return v
+
+
+@pytest.fixture(scope="module")
+def moving():
+    """The paper's robot on a 10° slope, its arm out and every rate perturbed, under a mixed command."""
+    s = Scenario.paper(contact_model="rigid", **{"surface.inclination_deg": 10.0})
     robot = Robot(s.params)
-    plant = RigidPlant(robot, s.surface, rim_offsets(s.params), s.surface.restitution)
     q, z = s.initial_state(robot)
-    rng = np.random.default_rng(3)
-    z = z + 0.01 * rng.normal(size=9)
+    q = q.copy()
+    q[8] = 0.1
+    z = z + 0.01 * np.random.default_rng(3).normal(size=9)
+    return s, robot, q, z, np.array([0.1, -0.2, 0.05, 0.3, 2.0])
+
+
+def test_flat_mode_is_the_papers_constrained_dynamics(moving):
+    """The paper's 6-row constraint: the general masked solve equals ``constrained_dynamics`` of Eqs. (3)–(7)."""
+    _, robot, q, z, u = moving
+    pos, R3 = robot.ee_pose(q)
+    anchor = pos + 1e-4
     x = np.concatenate([q, z, np.zeros(3)])
-    u = np.array([0.1, -0.2, 0.05, 0.3, 2.0])
-    st = RigidState(len(plant.rim), mode="flat")
-    pos, _ = robot.ee_pose(q)
-    st.anchor = pos
-    zdot, wrench = plant.solve(x, u, st)
+    xdot, wrench, stop_force = robot.function("rigid_derivative")(x, u, _mode(active=range(6), anchor=anchor))
     J = robot.ee_jacobian(q)
     twist = J @ z
-    _, _, _, err = plant._rows(st, *robot.ee_pose(q), twist)
-    a = -2 * 50.0 * twist - 50.0**2 * err
-    zdot2, wrench2 = plant.kkt(q, z, u, J, J, a - robot.ee_bias_acceleration(q, z))
-    assert np.allclose(zdot, zdot2, rtol=1e-8, atol=1e-10)
-    assert np.allclose(wrench, wrench2, rtol=1e-8, atol=1e-10)
+    err = np.concatenate([pos - anchor, np.zeros(3)])
+    a_ref = -2 * 50.0 * twist - 50.0**2 * err  # Baumgarte at ω_b = 50 rad/s
+    zdot, lam = robot.constrained_dynamics(q, z, u, a_ref)
+    assert np.allclose(xdot[10:19], zdot, rtol=1e-10, atol=1e-12)
+    assert np.allclose(wrench, np.concatenate([R3 @ lam[:3], R3 @ lam[3:]]), rtol=1e-10, atol=1e-10)
+    assert np.array_equal(stop_force, np.zeros(3))
+
+
+def test_free_mode_is_the_forward_dynamics_and_rows_off_are_exactly_zero(moving):
+    _, robot, q, z, u = moving
+    x = np.concatenate([q, z, np.zeros(3)])
+    xdot, wrench, stop_force = robot.function("rigid_derivative")(x, u, _mode())
+    assert np.allclose(xdot[10:19], robot.forward_dynamics(q, z, u), rtol=1e-12, atol=1e-14)
+    assert not wrench.any() and not stop_force.any()
+
+
+def test_a_sliding_edge_pushes_mu_times_its_normal_against_the_slip(moving):
+    """Coulomb: the tangential force of a sliding rim point is μ λn, opposite its slip, whatever the command."""
+    s, robot, q, z, u = moving
+    n, mu = s.surface.normal, s.surface.friction
+    rim = rim_offsets(s.params)[2]
+    pos, R3 = robot.ee_pose(q)
+    slip = np.cross(n, [0.0, 1.0, 0.0])
+    slip /= np.linalg.norm(slip)
+    p = pos + R3 @ rim
+    rows, forces = np.zeros((3, 3)), np.zeros((3, 3))
+    rows[0], forces[0] = n, n - mu * slip
+    mode = _mode(point=rim, rows=rows, forces=forces, active=[0], anchor=p - s.surface.gap(p) * n)
+    x = np.concatenate([q, z, np.zeros(3)])
+    xdot, wrench, _ = robot.function("rigid_derivative")(x, u, mode)
+    fn = wrench[:3] @ n
+    assert np.allclose(wrench[:3] - fn * n, -mu * fn * slip, rtol=1e-12, atol=1e-12)
+    assert np.allclose(wrench[3:], np.cross(R3 @ rim, wrench[:3]), rtol=1e-12, atol=1e-12)  # applied at the rim
+    # and the constraint holds: the point's normal acceleration is the Baumgarte law's
+    J, Jb = robot.ee_jacobian(q), robot.ee_bias_acceleration(q, z)
+    r = R3 @ rim
+    twist, accel = J @ z, J @ xdot[10:19] + Jb
+    omega = twist[3:]
+    a_point = accel[:3] + np.cross(accel[3:], r) + np.cross(omega, np.cross(omega, r))
+    v_point = twist[:3] + np.cross(omega, r)
+    assert a_point @ n == pytest.approx(-2 * 50.0 * (v_point @ n) - 50.0**2 * s.surface.gap(p), rel=1e-9)

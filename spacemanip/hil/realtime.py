@@ -16,7 +16,7 @@ from spacemanip.gains import Gains, load_gains
 from spacemanip.results import Result
 from spacemanip.robot import Robot
 from spacemanip.scenario import Scenario
-from spacemanip.simulation import _simulate_compliant, check_run
+from spacemanip.simulation import _simulate_compiled, check_run
 
 __all__ = ["Timing", "plot_against_offline", "run_realtime", "timing_of"]
 
@@ -98,13 +98,11 @@ def run_realtime(
         Show a progress bar.
     """
     scenario = scenario if scenario is not None else Scenario.paper()
-    if scenario.contact_model != "compliant":
-        raise ValueError("contact_model: the real-time loop runs the compliant plant")
     gains = gains if gains is not None else load_gains()
     robot = Robot(scenario.params)
     duration = scenario.duration if duration is None else float(duration)
     n_sub = check_run(scenario, duration, robot)
-    return _simulate_compliant(scenario, gains, None, duration, robot, progress, n_sub, realtime=True)
+    return _simulate_compiled(scenario, gains, None, duration, robot, progress, n_sub, realtime=True)
 
 
 def plot_against_offline(realtime: Result, offline: Result):

@@ -1,4 +1,4 @@
-"""The C driver of the compliant closed loop (``closed_loop.c``) and its ``ctypes`` mirror.
+"""The C drivers of the closed loop (``closed_loop.c``: compliant; ``rigid_loop.c``: rigid) and their ``ctypes`` mirror.
 
 :class:`ClosedLoop` owns one run's buffers: records, events and the generated
 functions' work vectors.  ``ctypes`` releases the GIL during the call, so runs
@@ -56,7 +56,8 @@ def _checked_library() -> ctypes.CDLL:
     if lib.sm_struct_size() != ctypes.sizeof(Sim):
         raise RuntimeError("closed_loop.c's sm_sim differs from generated/MANIFEST.json's: run 'make derive'")
     lib.sm_run.argtypes = lib.sm_start.argtypes = lib.sm_plant_start.argtypes = [ctypes.POINTER(Sim)]
-    lib.sm_plant_step.argtypes = [ctypes.POINTER(Sim), ctypes.c_void_p]
+    lib.sm_rigid_run.argtypes = lib.sm_rigid_start.argtypes = [ctypes.POINTER(Sim)]
+    lib.sm_plant_step.argtypes = lib.sm_rigid_step.argtypes = [ctypes.POINTER(Sim), ctypes.c_void_p]
     lib.sm_table_step.argtypes = [ctypes.POINTER(Sim), ctypes.c_void_p, ctypes.c_void_p]
     lib.sm_run_lanes.argtypes = [
         ctypes.c_void_p,
@@ -94,6 +95,10 @@ class ClosedLoop:
     realtime
         Pace the samples by the wall clock (absolute deadlines every ``h_s``) and record, per sample,
         how late it started (``rec_late``) and its compute time up to the next sample (``rec_compute``), s.
+    rigid
+        The rigid model's constants (``RIGID_LAYOUT``, :func:`spacemanip.rigid_contact.rigid_vector`): the run is
+        the rigid driver's (``rigid_loop.c``, one step per sensor sample; ``fric0`` and ``n_sub`` unused), else
+        the compliant one's.
     """
 
     def __init__(
@@ -114,16 +119,19 @@ class ClosedLoop:
         max_events: int = 4096,
         sensor=None,
         realtime: bool = False,
+        rigid: np.ndarray | None = None,
     ):
         self.lib = _checked_library()
         n = n_samples + 1
         self._keep = [np.ascontiguousarray(a, dtype=float) for a in (p, surface, control)]
+        self.rigid = rigid is not None
         for name, columns in RECORDS:  # every row is written (or the run raises)
             setattr(self, name, np.empty((n, columns)))
         self.rec_flags = np.empty((n, len(RECORD_FLAGS)), dtype=np.int64)
         self.event_t = np.zeros(max_events)
         self.event_kind = np.zeros(max_events, dtype=np.int64)
         self.event_detail = np.zeros(max_events, dtype=np.int64)
+        self.event_value = np.zeros(max_events)
         n_iw, n_w = ctypes.c_longlong(), ctypes.c_longlong()
         self.lib.sm_work_size(ctypes.byref(n_iw), ctypes.byref(n_w))
         self.iw = np.zeros(max(n_iw.value, 1), dtype=np.int64)
@@ -141,7 +149,7 @@ class ClosedLoop:
         s.p, s.surface, s.control = (a.ctypes.data for a in self._keep)
         s.limits[:] = np.asarray(limits, dtype=float)
         s.x[:], s.fric[:], s.cstate[:] = x0, fric0, cstate0
-        for name in (*(r for r, _ in RECORDS), "rec_flags", "event_t", "event_kind", "event_detail"):
+        for name in (*(r for r, _ in RECORDS), "rec_flags", "event_t", "event_kind", "event_detail", "event_value"):
             setattr(s, name, getattr(self, name).ctypes.data)
         s.iw, s.w = self.iw.ctypes.data, self.w.ctypes.data
         if realtime:
@@ -149,8 +157,11 @@ class ClosedLoop:
             s.realtime, s.rec_late, s.rec_compute = 1, self.rec_late.ctypes.data, self.rec_compute.ctypes.data
         if sensor is not None:
             s.sensor_std[:], s.sensor_bias[:], s.noise_seed = sensor.std, sensor.bias, sensor.noise_seed
+        if self.rigid:
+            self._keep.append(np.ascontiguousarray(rigid, dtype=float))
+            s.rigid = self._keep[-1].ctypes.data
         self.sim = s
-        self._check(self.lib.sm_start(ctypes.byref(s)))
+        self._check((self.lib.sm_rigid_start if self.rigid else self.lib.sm_start)(ctypes.byref(s)))
 
     def _check(self, rc: int) -> int:
         if rc == INTERRUPTED:
@@ -169,12 +180,13 @@ class ClosedLoop:
         process that ignores Ctrl-C (a campaign's worker) runs it directly.
         """
         _ACTIVE.add(self)
+        run = self.lib.sm_rigid_run if self.rigid else self.lib.sm_run
         try:
             interruptible = signal.getsignal(signal.SIGINT) is signal.default_int_handler
             if self.sim.external or not interruptible or threading.current_thread() is not threading.main_thread():
-                return self._check(self.lib.sm_run(ctypes.byref(self.sim)))
+                return self._check(run(ctypes.byref(self.sim)))
             box: list[int] = []
-            worker = threading.Thread(target=lambda: box.append(self.lib.sm_run(ctypes.byref(self.sim))), daemon=True)
+            worker = threading.Thread(target=lambda: box.append(run(ctypes.byref(self.sim))), daemon=True)
             worker.start()
             try:
                 while worker.is_alive():
@@ -192,16 +204,21 @@ class ClosedLoop:
         """Whether :func:`run_lanes` takes this run (the paper's controller, aligned geometry, one control sample
         per sensor sample, not paced in real time)."""
         s = self.sim
-        return not s.external and bool(s.aligned) and s.per_ctrl == 1 and not s.realtime
+        return not self.rigid and not s.external and bool(s.aligned) and s.per_ctrl == 1 and not s.realtime
 
     def plant_start(self) -> None:
         """The plant alone (``sm_plant.h``): start at the initial state (the contact update there)."""
         self._check(self.lib.sm_plant_start(ctypes.byref(self.sim)))
 
     def plant_step(self, command: np.ndarray) -> None:
-        """One sensor period of the full plant with ``command`` [τ0 (3), τ1, f2] held (saturated)."""
+        """One sensor period of the full plant with ``command`` [τ0 (3), τ1, f2] held (saturated).
+
+        A rigid run's plant starts where :class:`ClosedLoop` left it (``sm_rigid_start``: no
+        contact, no stop held); a compliant one's after :meth:`plant_start`.
+        """
         u = _vector(command, 5, "command")
-        self._check(self.lib.sm_plant_step(ctypes.byref(self.sim), u.ctypes.data))
+        step = self.lib.sm_rigid_step if self.rigid else self.lib.sm_plant_step
+        self._check(step(ctypes.byref(self.sim), u.ctypes.data))
 
     def table_step(self, command: np.ndarray, reading: np.ndarray) -> None:
         """One sensor period of the simulator table: ``command`` and the sensor's ``reading`` (foot frame) held."""
@@ -227,6 +244,11 @@ class ClosedLoop:
             (float(t), EVENT_KINDS[k], int(d))
             for t, k, d in zip(self.event_t[:n], self.event_kind[:n], self.event_detail[:n])
         ]
+
+    @property
+    def event_values(self) -> np.ndarray:
+        """Each event's value, in order: a rigid impact's impulse (N s) or a stop impact's speed, else 0."""
+        return self.event_value[: self.sim.n_events].copy()
 
 
 def lanes() -> int:

@@ -25,7 +25,7 @@
 #include <sys/prctl.h>
 #endif
 
-#include "sm_plant.h" /* the plant's API; closed_loop_layout.h: NX, NRIM, …, codes, sm_sim (make derive) */
+#include "sm_driver.h" /* the plant's API and the steps the rigid driver shares; closed_loop_layout.h (make derive) */
 
 long long sm_struct_size(void) { return (long long)sizeof(sm_sim); }
 
@@ -42,7 +42,7 @@ static double uniform01(long long seed, unsigned long long counter) { /* in (0, 
 }
 
 /* The force sensor's error at sample k: bias + white Gaussian noise (Box-Muller), per component of
- * [force (3), torque (3)].  Exported: the rigid model's Python loop draws the same numbers. */
+ * [force (3), torque (3)].  Shared with rigid_loop.c and exported (spacemanip.native.sensor_offset). */
 void sm_sensor_offset(long long seed, long long k, const double *std, const double *bias, double *out) {
   int j;
   for (j = 0; j < 6; ++j) {
@@ -62,7 +62,12 @@ void sm_work_size(long long *n_iw, long long *n_w) {
   static const work_size_fn sizes[] = {closed_loop_substep_work,         contact_update_work,
                                        closed_loop_period_work,          closed_loop_substep_aligned_work,
                                        contact_update_aligned_work,      closed_loop_period_aligned_work,
-                                       table_substep_work,               table_substep_aligned_work};
+                                       table_substep_work,               table_substep_aligned_work,
+                                       rigid_step_work,                  rigid_step_aligned_work,
+                                       rigid_derivative_work,            rigid_derivative_aligned_work,
+                                       rigid_impact_work,                rigid_impact_aligned_work,
+                                       rigid_kinematics_work,            rigid_kinematics_aligned_work,
+                                       paper_control_work};
   casadi_int a, r, iw, w;
   size_t i;
   *n_iw = 0;
@@ -105,14 +110,17 @@ static int update(sm_sim *s, const double *x, const double *fric, int with_contr
   }
 }
 
-static int event(sm_sim *s, double t, long long kind, long long detail) {
+int sm_event_value(sm_sim *s, double t, long long kind, long long detail, double value) {
   if (s->n_events >= s->max_events) return SM_EVENTS_FULL;
   s->event_t[s->n_events] = t;
   s->event_kind[s->n_events] = kind;
   s->event_detail[s->n_events] = detail;
+  if (s->event_value) s->event_value[s->n_events] = value; /* optional: a plant caller may leave it NULL */
   s->n_events++;
   return 0;
 }
+
+static int event(sm_sim *s, double t, long long kind, long long detail) { return sm_event_value(s, t, kind, detail, 0.0); }
 
 int sm_start(sm_sim *s) {
   s->k = 0;
@@ -145,7 +153,7 @@ static void record(sm_sim *s, long long k) {
   s->rec_flags[2 * k + 1] = s->phase;
 }
 
-static int apply_command(sm_sim *s, const double *raw, double t) {
+int sm_apply_command(sm_sim *s, const double *raw, double t) {
   int i;
   s->saturated = 0;
   for (i = 0; i < 5; ++i) {
@@ -230,7 +238,7 @@ static int begin_substep(sm_sim *s, double h, const double *x_next) {
   return substep(s, s->x_start, s->fric, s->wrench, h, s->x) ? SM_EVAL_FAILED : 0;
 }
 
-static int check_state(sm_sim *s, double t) {
+int sm_check_state(sm_sim *s, double t) {
   double zmax = 0.0;
   int finite = 1, i;
   for (i = 0; i < NX; ++i) finite &= isfinite(s->x[i]);
@@ -267,7 +275,7 @@ static int settle_updated(sm_sim *s, double t, double h, int fused, accepted *a)
 
 static int settle(sm_sim *s, double t, double h, int fused, accepted *a) {
   int rc;
-  if ((rc = check_state(s, t))) return rc;
+  if ((rc = sm_check_state(s, t))) return rc;
   if (update(s, s->x, s->fric, fused, t, h, a)) return SM_EVAL_FAILED;
   return settle_updated(s, t, h, fused, a);
 }
@@ -298,10 +306,14 @@ static void pace(sm_sim *s, long long k) {
   s->rec_late[k] = 1e-9 * (s->rt_wake - deadline);
 }
 
+void sm_run_done(sm_sim *s, long long k) {
+  if (s->realtime) s->rec_compute[k] = 1e-9 * (monotonic_ns() - s->rt_wake);
+}
+
 enum { GO_ON = 100 }; /* a sample's steps: carry on (not a status) */
 
 /* Sample k's start: paced in real time, the sensor's error at k added to the sum the controller averages. */
-static void sample_start(sm_sim *s, long long k) {
+void sm_sample_start(sm_sim *s, long long k) {
   double offset[6];
   int i;
   if (s->realtime) pace(s, k);
@@ -315,7 +327,7 @@ static int sample_end(sm_sim *s, long long k, double t, double h, int control_sa
   int i, rc;
   record(s, k);
   if (k == s->n_samples) {
-    if (s->realtime) s->rec_compute[k] = 1e-9 * (monotonic_ns() - s->rt_wake);
+    sm_run_done(s, k);
     return SM_DONE;
   }
   if (!control_sample) {
@@ -332,7 +344,7 @@ static int sample_end(sm_sim *s, long long k, double t, double h, int control_sa
       (rc = event(s, t, EV_EXHAUSTED, (long long)a->cstate[CS_EXHAUSTED])))
     return rc;
   memcpy(s->cstate, a->cstate, sizeof a->cstate);
-  if ((rc = apply_command(s, a->raw, t))) return rc;
+  if ((rc = sm_apply_command(s, a->raw, t))) return rc;
   if ((long long)s->cstate[CS_PHASE] != s->phase) {
     s->phase = (long long)s->cstate[CS_PHASE];
     if ((rc = event(s, t, EV_PHASE, s->phase))) return rc;
@@ -355,9 +367,9 @@ int sm_run(sm_sim *s) {
     if (s->interrupt) return SM_INTERRUPTED; /* checked once a sample: at most a sample's substeps late */
     if (s->resume) {
       s->resume = 0;
-      if ((rc = apply_command(s, s->raw, t)) || (rc = begin_substep(s, h, NULL))) return rc;
+      if ((rc = sm_apply_command(s, s->raw, t)) || (rc = begin_substep(s, h, NULL))) return rc;
     } else {
-      sample_start(s, k);
+      sm_sample_start(s, k);
       if ((rc = settle(s, t, h, control_sample && !s->external, &a))) return rc;
       if ((rc = sample_end(s, k, t, h, control_sample, &a)) != GO_ON) return rc;
     }
@@ -472,16 +484,16 @@ int sm_run_lanes(sm_sim **sims, int n, int n_p, int n_surface, int n_control, in
         continue;
       }
       if (s->k == s->n_samples) { /* the last sample, without the controller: the run ends (SM_DONE) */
-        sample_start(s, s->k);
+        sm_sample_start(s, s->k);
         if ((rc = settle(s, t, h, 0, &a)) == 0) rc = sample_end(s, s->k, t, h, 0, &a);
         LANE_STOP(rc);
         continue;
       }
-      if ((rc = check_state(s, t))) {
+      if ((rc = sm_check_state(s, t))) {
         LANE_STOP(rc);
         continue;
       }
-      sample_start(s, s->k);
+      sm_sample_start(s, s->k);
       lane_put(io.x, l, s->x);
       lane_put(io.fric, l, s->fric);
       lane_put(io.cstate, l, s->cstate);
@@ -565,7 +577,7 @@ int sm_plant_step(sm_sim *s, const double *command) {
   const double h = s->h_s / (double)s->n_sub, t = (double)s->k * s->h_s;
   accepted a;
   int rc;
-  if ((rc = apply_command(s, command, t)) || (rc = begin_substep(s, h, NULL)) || (rc = finish_period(s, t, h, &a)))
+  if ((rc = sm_apply_command(s, command, t)) || (rc = begin_substep(s, h, NULL)) || (rc = finish_period(s, t, h, &a)))
     return rc;
   return settle(s, (double)s->k * s->h_s, h, 0, &a);
 }
@@ -574,7 +586,7 @@ int sm_table_step(sm_sim *s, const double *command, const double *reading) {
   const double h = s->h_s / (double)s->n_sub, t = (double)s->k * s->h_s;
   double x_next[NX];
   int i, rc;
-  if ((rc = apply_command(s, command, t))) return rc;
+  if ((rc = sm_apply_command(s, command, t))) return rc;
   for (i = 0; i < s->n_sub; ++i) {
     const double *arg[SZ_ARG] = {s->x, s->u, reading, s->p, &h};
     double *res[SZ_RES] = {x_next};
@@ -583,5 +595,5 @@ int sm_table_step(sm_sim *s, const double *command, const double *reading) {
   }
   s->k++;
   memcpy(s->reading, reading, sizeof s->reading);
-  return check_state(s, (double)s->k * s->h_s);
+  return sm_check_state(s, (double)s->k * s->h_s);
 }

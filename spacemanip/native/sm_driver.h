@@ -1,0 +1,25 @@
+/* The steps the horizon drivers share (closed_loop.c: the compliant loop; rigid_loop.c: the rigid one).
+ * Internal to the library: the plant's public API is sm_plant.h. */
+#ifndef SM_DRIVER_H
+#define SM_DRIVER_H
+
+#include "sm_plant.h"
+
+/* Log an event (its value: a rigid impact's impulse or a stop impact's speed); SM_EVENTS_FULL when full. */
+int sm_event_value(sm_sim *s, double t, long long kind, long long detail, double value);
+/* Saturate a controller's raw command into s->u (s->saturated); SM_BAD_COMMAND when not finite. */
+int sm_apply_command(sm_sim *s, const double *raw, double t);
+/* SM_DIVERGED when s->x is not finite or its rates exceed DIVERGED_SPEED. */
+int sm_check_state(sm_sim *s, double t);
+/* Sample k's start: paced in real time, the sensor's error at k added to s->sensor_sum. */
+void sm_sample_start(sm_sim *s, long long k);
+/* The last sample k recorded: in real time, its compute time closed. */
+void sm_run_done(sm_sim *s, long long k);
+
+/* The rigid model's run, as sm_run: SM_DONE, SM_NEED_COMMAND (external controller) or an error. */
+int sm_rigid_run(sm_sim *s);
+/* The rigid plant alone: start at s->x (no contact, no stop held), then one sensor period per command. */
+int sm_rigid_start(sm_sim *s);
+int sm_rigid_step(sm_sim *s, const double *command);
+
+#endif
