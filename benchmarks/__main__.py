@@ -157,16 +157,20 @@ def bench_closed_loop(args, rows_out: list[str]) -> dict[str, float]:
     rows.append((f"SIMD lanes ({width} runs per call), per run", t_lanes, s.duration, f"|Δq|/|q| {dl:.1e}"))
     dq = np.abs(py.q - ref.q).max() / np.abs(ref.q).max()
     rows.append(("Python controller (per-period path)", t_python, s.duration, f"|Δq|/|q| {dq:.1e}"))
+    # The rigid model against the compliant loop: runs in pairs, each pair's ratio, so that the VM's drifting
+    # speed (up to 2x over minutes) falls out of the ratio.
     rigid_case = Scenario.paper(push_duration=args.push, contact_model="rigid")
-    runs = []
+    pairs = []
     for _ in range(args.repeat):
         t0 = time.perf_counter()
         rigid = simulate(rigid_case, robot=robot)
-        runs.append(time.perf_counter() - t0)
-    t_rigid = float(np.median(runs))
+        t1 = time.perf_counter()
+        simulate(s, robot=robot)
+        pairs.append((t1 - t0, time.perf_counter() - t1))
+    t_rigid = float(np.median([a for a, _ in pairs]))
     rows.append(("rigid contact (compiled, rigid_loop.c)", t_rigid, s.duration, f"{len(rigid.events)} events"))
     out = {"rtf": s.duration / t_compiled, "compiled": t_compiled, "per_sample": t_compiled / len(ref.t)}
-    out["rigid_ratio"] = t_rigid / t_compiled
+    out["rigid_ratio"] = float(np.median([a / b for a, b in pairs]))
     out["rtf_lanes"] = s.duration / t_lanes
     if args.kane is not None:
         from benchmarks.naive import run_naive
@@ -326,7 +330,8 @@ def bench_operations(rows_out: list[str]) -> None:
         "contact_update": (n_sub - 1, n_sub),
         "paper_control": (0, 1),
     }
-    rigid_calls = {"rigid_step": 1, "rigid_derivative": 1, "rigid_kinematics": 1, "paper_control": 1}
+    # a rigid sample with no joint at a stop: a step, the transition's multipliers, the foot's geometry, the controller
+    rigid_calls = {"rigid_no_stops_step": 1, "rigid_no_stops_derivative": 1, "rigid_kinematics": 1, "paper_control": 1}
     rows_out.append(
         f"7. operations per sample (generated/MANIFEST.json), the paper's case: {n_sub} RK4 substep(s) per 1 ms sample"
     )
@@ -359,8 +364,8 @@ def bench_operations(rows_out: list[str]) -> None:
             f"{n:>6} {'(rigid)':<6} {n * ops:>11,}"
         )
     rows_out.append(
-        f"{'per sample, rigid contact':<28} {'':>9} {'':>9} {'':>13} {rigid_total:>11,}   (a step, the transition's "
-        "multipliers, the foot's geometry, the controller; impacts and their bisection left out)"
+        f"{'per sample, rigid contact':<28} {'':>9} {'':>9} {'':>13} {rigid_total:>11,}   (no joint at a stop; "
+        "impacts and their bisection left out)"
     )
     lane_ops = functions["closed_loop_period_lanes_aligned"]["instructions"]
     rows_out.append(
@@ -454,7 +459,7 @@ def main(argv: list[str] | None = None) -> int:
     ratio = loop["rigid_ratio"]
     lines.append(
         f"  rigid contact compiled, within 3× of the compliant loop's time (issue: speed, second stage): "
-        f"{ratio:.2f}×  {'met' if ratio <= 3 else 'MISSED'}"
+        f"{ratio:.2f}× (median of {args.repeat} pairs)  {'met' if ratio <= 3 else 'MISSED'}"
     )
     fine = loop["force_error"] <= 1e-3 and max(loop["ee_error"], loop["base_error"]) <= 1e-6
     lines.append(

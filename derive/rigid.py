@@ -45,8 +45,8 @@ def _rotation_error(E: ca.SX) -> ca.SX:
     return 0.5 * ca.vertcat(E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1])
 
 
-def constraint_rows(x, mode, p, fns: dict[str, ca.Function]) -> dict[str, ca.SX]:
-    """The mode's rows on ``ż`` (``C``, ``D``, 9×9), their velocities, acceleration biases and position errors.
+def constraint_rows(x, mode, p, fns: dict[str, ca.Function], stops: bool = True) -> dict[str, ca.SX]:
+    """The mode's rows on ``ż`` (``C``, ``D``: 9×9, or 6×9 without the stops' rows), their velocities, biases, errors.
 
     Also the kinematics the wrench needs: the contact point's offset ``r``
     (inertial) and the rows' mask.
@@ -62,9 +62,10 @@ def constraint_rows(x, mode, p, fns: dict[str, ca.Function]) -> dict[str, ca.SX]
     T, D = _matrix3(m["rows"]), _matrix3(m["forces"])
     # The point's velocity v + ω × r as rows on ż: J_v − [r]× J_ω.
     J_point = J[:3, :] - ca.skew(r) @ J[3:, :]
-    E = ca.SX.zeros(len(JOINT_STOPS), 9)
+    held = JOINT_STOPS if stops else ()
+    E = ca.SX.zeros(len(held), 9)
     stop_velocity, stop_error = [], []
-    for j, (_, _, _, iq, iz) in enumerate(JOINT_STOPS):
+    for j, (_, _, _, iq, iz) in enumerate(held):
         E[j, iz] = 1
         stop_velocity.append(z[iz])
         stop_error.append(q[iq] - m["stop_target"][j])
@@ -74,11 +75,11 @@ def constraint_rows(x, mode, p, fns: dict[str, ca.Function]) -> dict[str, ca.SX]
         "C": ca.vertcat(T @ J_point, J[3:, :], E),
         "D": ca.vertcat(D @ J_point, J[3:, :], E),
         "velocity": ca.vertcat(T @ point_velocity, omega, *stop_velocity),
-        "bias": ca.vertcat(T @ point_bias, Jb[3:], ca.SX.zeros(len(JOINT_STOPS))),
+        "bias": ca.vertcat(T @ point_bias, Jb[3:], ca.SX.zeros(len(held))),
         "error": ca.vertcat(
             T @ (pos + r - m["anchor"]), _rotation_error(R3 @ _matrix3(m["anchor_rotation"]).T), *stop_error
         ),
-        "active": m["active"],
+        "active": m["active"][: 6 + len(held)],
         "forces": D,
         "r": r,
     }
@@ -95,15 +96,18 @@ def _masked(A: ca.SX, active: ca.SX) -> ca.SX:
     return out
 
 
-def rigid_derivative(x, u, mode, p, fns: dict[str, ca.Function]) -> tuple[ca.SX, ca.SX, ca.SX]:
+def rigid_derivative(x, u, mode, p, fns: dict[str, ca.Function], stops: bool = True) -> tuple[ca.SX, ca.SX, ca.SX]:
     """ẋ under the mode's constraints, the contact's wrench (inertial, at the contact point) and the stops' forces.
 
     ``M ż = Q − h + Dᵀ λ`` with ``C ż = −2 ω_b C z − ω_b² e − C̈``'s bias: one
     solve of ``M`` for the rows and the free acceleration, then the rows'
-    system ``C M⁻¹ Dᵀ λ = rhs − C M⁻¹ (Q − h)``.
+    system ``C M⁻¹ Dᵀ λ = rhs − C M⁻¹ (Q − h)``.  Without ``stops`` the
+    stops' rows are left out (their forces zero): 22 % fewer operations for
+    the usual case, no joint at a stop.
     """
     q, z = x[:10], x[10:19]
-    rows = constraint_rows(x, mode, p, fns)
+    rows = constraint_rows(x, mode, p, fns, stops)
+    n = rows["C"].shape[0]
     active = rows["active"]
     C = ca.diag(active) @ rows["C"]
     D = ca.diag(active) @ rows["D"]
@@ -111,11 +115,12 @@ def rigid_derivative(x, u, mode, p, fns: dict[str, ca.Function]) -> tuple[ca.SX,
     free = fns["generalized_force"](q, z, u, ca.SX.zeros(6), p) - fns["bias"](q, z, p)
     Y = cholesky_solve(M, ca.horzcat(D.T, free))
     rhs = -2.0 * BAUMGARTE * rows["velocity"] - BAUMGARTE**2 * rows["error"] - rows["bias"]
-    lam = lu_solve(_masked(C @ Y[:, :N_ROWS], active), active * (rhs - C @ Y[:, N_ROWS]))
-    zdot = Y[:, N_ROWS] + Y[:, :N_ROWS] @ lam
+    lam = lu_solve(_masked(C @ Y[:, :n], active), active * (rhs - C @ Y[:, n]))
+    zdot = Y[:, n] + Y[:, :n] @ lam
     force = rows["forces"].T @ lam[:3]
     wrench = ca.vertcat(force, ca.cross(rows["r"], force) + lam[3:6])
-    return ca.vertcat(fns["qdot"](q, z), zdot, force), wrench, lam[6:]
+    stop_force = lam[6:] if stops else ca.SX.zeros(len(JOINT_STOPS))
+    return ca.vertcat(fns["qdot"](q, z), zdot, force), wrench, stop_force
 
 
 def rigid_impact(x, mode, target, keep, p, fns: dict[str, ca.Function]) -> tuple[ca.SX, ca.SX, ca.SX]:
@@ -141,8 +146,10 @@ def rigid_impact(x, mode, target, keep, p, fns: dict[str, ca.Function]) -> tuple
 def build_rigid(fns: dict[str, ca.Function], geometry, suffix: str, rk4) -> list[ca.Function]:
     """``rigid_derivative``, ``rigid_step`` (one RK4 step over its calls), ``rigid_impact`` and ``rigid_kinematics``.
 
-    ``geometry`` maps the parameter vector (the aligned geometry's fixed
-    entries, or none), ``rk4`` is the closed loop's integrator.
+    The derivative and the step come twice: with the stops' rows, and
+    without (``rigid_no_stops_*``, which the driver calls while no stop
+    holds a joint).  ``geometry`` maps the parameter vector (the aligned
+    geometry's fixed entries, or none), ``rk4`` is the closed loop's integrator.
     """
     x, u = ca.SX.sym("x", NX), ca.SX.sym("u", 5)
     mode, target = ca.SX.sym("mode", size(RIGID_MODE_LAYOUT)), ca.SX.sym("target", N_ROWS)
@@ -151,12 +158,20 @@ def build_rigid(fns: dict[str, ca.Function], geometry, suffix: str, rk4) -> list
     surface = ca.SX.sym("surface", size(SURFACE_LAYOUT))
     p = geometry(p_in)
     Ix, Iu, Im, Ip = ("x", x), ("u", u), ("mode", mode), ("p", p_in)
-    xdot, wrench, stop_force = rigid_derivative(x, u, mode, p, fns)
-    derivative = named_function(
-        "rigid_derivative" + suffix,
-        [Ix, Iu, Im, Ip],
-        [("xdot", xdot), ("wrench", wrench), ("stop_force", stop_force)],
-    )
+    derivatives, steps = [], []
+    xm, um, mm = ca.MX.sym("x", NX), ca.MX.sym("u", 5), ca.MX.sym("mode", size(RIGID_MODE_LAYOUT))
+    pm, hm = ca.MX.sym("p", p_in.numel()), ca.MX.sym("h")
+    for stops, name in ((True, "rigid"), (False, "rigid_no_stops")):
+        xdot, wrench, stop_force = rigid_derivative(x, u, mode, p, fns, stops)
+        derivative = named_function(
+            f"{name}_derivative{suffix}",
+            [Ix, Iu, Im, Ip],
+            [("xdot", xdot), ("wrench", wrench), ("stop_force", stop_force)],
+        )
+        x_next = rk4(lambda xs, f=derivative: f(xs, um, mm, pm)[0], xm, hm)
+        names = ["x", "u", "mode", "p", "h"]
+        steps.append(ca.Function(f"{name}_step{suffix}", [xm, um, mm, pm, hm], [x_next], names, ["x_next"]))
+        derivatives.append(derivative)
     impulse, response, velocity = rigid_impact(x, mode, target, keep, p, fns)
     impact = named_function(
         "rigid_impact" + suffix,
@@ -175,8 +190,4 @@ def build_rigid(fns: dict[str, ca.Function], geometry, suffix: str, rk4) -> list
         [Ix, ("rim", rim), Ip, ("surface", surface)],
         [("gaps", gaps), ("position", pos), ("rotation", R_rows), ("twist", fns["ee_jacobian"](q, p) @ z)],
     )
-    xm, um, mm = ca.MX.sym("x", NX), ca.MX.sym("u", 5), ca.MX.sym("mode", size(RIGID_MODE_LAYOUT))
-    pm, hm = ca.MX.sym("p", p_in.numel()), ca.MX.sym("h")
-    x_next = rk4(lambda xs: derivative(xs, um, mm, pm)[0], xm, hm)
-    step = ca.Function("rigid_step" + suffix, [xm, um, mm, pm, hm], [x_next], ["x", "u", "mode", "p", "h"], ["x_next"])
-    return [derivative, step, impact, kinematics]
+    return [*derivatives, *steps, impact, kinematics]

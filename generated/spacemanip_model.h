@@ -485,6 +485,24 @@ int rigid_derivative_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_i
 #define rigid_derivative_SZ_RES 3
 #define rigid_derivative_SZ_IW 0
 #define rigid_derivative_SZ_W 0
+int rigid_no_stops_derivative(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int rigid_no_stops_derivative_checkout(void);
+void rigid_no_stops_derivative_release(int mem);
+void rigid_no_stops_derivative_incref(void);
+void rigid_no_stops_derivative_decref(void);
+casadi_int rigid_no_stops_derivative_n_in(void);
+casadi_int rigid_no_stops_derivative_n_out(void);
+casadi_real rigid_no_stops_derivative_default_in(casadi_int i);
+const char* rigid_no_stops_derivative_name_in(casadi_int i);
+const char* rigid_no_stops_derivative_name_out(casadi_int i);
+const casadi_int* rigid_no_stops_derivative_sparsity_in(casadi_int i);
+const casadi_int* rigid_no_stops_derivative_sparsity_out(casadi_int i);
+int rigid_no_stops_derivative_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int rigid_no_stops_derivative_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define rigid_no_stops_derivative_SZ_ARG 4
+#define rigid_no_stops_derivative_SZ_RES 3
+#define rigid_no_stops_derivative_SZ_IW 0
+#define rigid_no_stops_derivative_SZ_W 0
 int rigid_step(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int rigid_step_checkout(void);
 void rigid_step_release(int mem);
@@ -503,6 +521,24 @@ int rigid_step_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz
 #define rigid_step_SZ_RES 4
 #define rigid_step_SZ_IW 0
 #define rigid_step_SZ_W 548
+int rigid_no_stops_step(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int rigid_no_stops_step_checkout(void);
+void rigid_no_stops_step_release(int mem);
+void rigid_no_stops_step_incref(void);
+void rigid_no_stops_step_decref(void);
+casadi_int rigid_no_stops_step_n_in(void);
+casadi_int rigid_no_stops_step_n_out(void);
+casadi_real rigid_no_stops_step_default_in(casadi_int i);
+const char* rigid_no_stops_step_name_in(casadi_int i);
+const char* rigid_no_stops_step_name_out(casadi_int i);
+const casadi_int* rigid_no_stops_step_sparsity_in(casadi_int i);
+const casadi_int* rigid_no_stops_step_sparsity_out(casadi_int i);
+int rigid_no_stops_step_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int rigid_no_stops_step_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define rigid_no_stops_step_SZ_ARG 9
+#define rigid_no_stops_step_SZ_RES 4
+#define rigid_no_stops_step_SZ_IW 0
+#define rigid_no_stops_step_SZ_W 548
 int rigid_impact(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int rigid_impact_checkout(void);
 void rigid_impact_release(int mem);
@@ -665,6 +701,24 @@ int rigid_derivative_aligned_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, 
 #define rigid_derivative_aligned_SZ_RES 3
 #define rigid_derivative_aligned_SZ_IW 0
 #define rigid_derivative_aligned_SZ_W 0
+int rigid_no_stops_derivative_aligned(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int rigid_no_stops_derivative_aligned_checkout(void);
+void rigid_no_stops_derivative_aligned_release(int mem);
+void rigid_no_stops_derivative_aligned_incref(void);
+void rigid_no_stops_derivative_aligned_decref(void);
+casadi_int rigid_no_stops_derivative_aligned_n_in(void);
+casadi_int rigid_no_stops_derivative_aligned_n_out(void);
+casadi_real rigid_no_stops_derivative_aligned_default_in(casadi_int i);
+const char* rigid_no_stops_derivative_aligned_name_in(casadi_int i);
+const char* rigid_no_stops_derivative_aligned_name_out(casadi_int i);
+const casadi_int* rigid_no_stops_derivative_aligned_sparsity_in(casadi_int i);
+const casadi_int* rigid_no_stops_derivative_aligned_sparsity_out(casadi_int i);
+int rigid_no_stops_derivative_aligned_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int rigid_no_stops_derivative_aligned_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define rigid_no_stops_derivative_aligned_SZ_ARG 4
+#define rigid_no_stops_derivative_aligned_SZ_RES 3
+#define rigid_no_stops_derivative_aligned_SZ_IW 0
+#define rigid_no_stops_derivative_aligned_SZ_W 0
 int rigid_step_aligned(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int rigid_step_aligned_checkout(void);
 void rigid_step_aligned_release(int mem);
@@ -683,6 +737,24 @@ int rigid_step_aligned_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi
 #define rigid_step_aligned_SZ_RES 4
 #define rigid_step_aligned_SZ_IW 0
 #define rigid_step_aligned_SZ_W 369
+int rigid_no_stops_step_aligned(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int rigid_no_stops_step_aligned_checkout(void);
+void rigid_no_stops_step_aligned_release(int mem);
+void rigid_no_stops_step_aligned_incref(void);
+void rigid_no_stops_step_aligned_decref(void);
+casadi_int rigid_no_stops_step_aligned_n_in(void);
+casadi_int rigid_no_stops_step_aligned_n_out(void);
+casadi_real rigid_no_stops_step_aligned_default_in(casadi_int i);
+const char* rigid_no_stops_step_aligned_name_in(casadi_int i);
+const char* rigid_no_stops_step_aligned_name_out(casadi_int i);
+const casadi_int* rigid_no_stops_step_aligned_sparsity_in(casadi_int i);
+const casadi_int* rigid_no_stops_step_aligned_sparsity_out(casadi_int i);
+int rigid_no_stops_step_aligned_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int rigid_no_stops_step_aligned_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define rigid_no_stops_step_aligned_SZ_ARG 9
+#define rigid_no_stops_step_aligned_SZ_RES 4
+#define rigid_no_stops_step_aligned_SZ_IW 0
+#define rigid_no_stops_step_aligned_SZ_W 356
 int rigid_impact_aligned(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int rigid_impact_aligned_checkout(void);
 void rigid_impact_aligned_release(int mem);
@@ -751,7 +823,9 @@ int contact_update_batch(casadi_int n, const casadi_real** arg, const casadi_int
 int closed_loop_period_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int table_substep_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int rigid_derivative_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
+int rigid_no_stops_derivative_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int rigid_step_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
+int rigid_no_stops_step_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int rigid_impact_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int rigid_kinematics_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int paper_control_aligned_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
@@ -761,6 +835,8 @@ int contact_update_aligned_batch(casadi_int n, const casadi_real** arg, const ca
 int closed_loop_period_aligned_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int table_substep_aligned_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int rigid_derivative_aligned_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
+int rigid_no_stops_derivative_aligned_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int rigid_step_aligned_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
+int rigid_no_stops_step_aligned_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int rigid_impact_aligned_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int rigid_kinematics_aligned_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);

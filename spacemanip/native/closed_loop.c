@@ -64,10 +64,11 @@ void sm_work_size(long long *n_iw, long long *n_w) {
                                        contact_update_aligned_work,      closed_loop_period_aligned_work,
                                        table_substep_work,               table_substep_aligned_work,
                                        rigid_step_work,                  rigid_step_aligned_work,
+                                       rigid_no_stops_step_work,       rigid_no_stops_step_aligned_work,
                                        rigid_derivative_work,            rigid_derivative_aligned_work,
                                        rigid_impact_work,                rigid_impact_aligned_work,
                                        rigid_kinematics_work,            rigid_kinematics_aligned_work,
-                                       paper_control_work};
+                                       paper_control_work,               paper_control_aligned_work};
   casadi_int a, r, iw, w;
   size_t i;
   *n_iw = 0;

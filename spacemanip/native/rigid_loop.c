@@ -83,16 +83,30 @@ static void mode_vector(const sm_sim *s, double *m) {
   memcpy(m + MODE_ANCHOR_ROTATION, s->anchor_rotation, sizeof s->anchor_rotation);
 }
 
+typedef int (*generated_fn)(const casadi_real **, casadi_real **, casadi_int *, casadi_real *, int);
+
+/* Whether the mode holds a joint at a stop: then the functions with the stops' rows, else those without. */
+static int holds_a_stop(const double *mode) {
+  int i;
+  for (i = 0; i < NSTOPS; ++i)
+    if (mode[MODE_ACTIVE + 6 + i] != 0.0) return 1;
+  return 0;
+}
+
 static int derivative(sm_sim *s, const double *x, const double *mode, rates *r) {
+  static const generated_fn fn[2][2] = {{rigid_no_stops_derivative, rigid_no_stops_derivative_aligned},
+                                        {rigid_derivative, rigid_derivative_aligned}};
   const double *arg[SZ_ARG] = {x, s->u, mode, s->p};
   double *res[SZ_RES] = {r->xdot, r->wrench, r->stop_force};
-  return (s->aligned ? rigid_derivative_aligned : rigid_derivative)(arg, res, s->iw, s->w, 0) ? SM_EVAL_FAILED : 0;
+  return fn[holds_a_stop(mode)][s->aligned != 0](arg, res, s->iw, s->w, 0) ? SM_EVAL_FAILED : 0;
 }
 
 static int step(sm_sim *s, const double *x, const double *mode, double h, double *out) {
+  static const generated_fn fn[2][2] = {{rigid_no_stops_step, rigid_no_stops_step_aligned},
+                                        {rigid_step, rigid_step_aligned}};
   const double *arg[SZ_ARG] = {x, s->u, mode, s->p, &h};
   double *res[SZ_RES] = {out};
-  return (s->aligned ? rigid_step_aligned : rigid_step)(arg, res, s->iw, s->w, 0) ? SM_EVAL_FAILED : 0;
+  return fn[holds_a_stop(mode)][s->aligned != 0](arg, res, s->iw, s->w, 0) ? SM_EVAL_FAILED : 0;
 }
 
 /* The impulse of the rows of `mode` to `target` (rows with keep = 1 keep their velocity), applied to x's rates
@@ -462,23 +476,18 @@ static void record(sm_sim *s, long long k) {
 }
 
 int sm_rigid_start(sm_sim *s) {
-  double mode[NMODE], zero[3] = {0.0, 0.0, 0.0};
+  double mode[NMODE], impulse_now[3];
   foot_geometry g;
   rates r;
   int rc;
-  s->k = 0;
-  s->resume = 0;
-  s->n_events = 0;
-  s->peak = 0.0;
+  sm_start(s);
   s->slid_total = 0.0;
-  memset(s->sensor_sum, 0, sizeof s->sensor_sum);
   memset(s->held, 0, sizeof s->held);
-  memset(s->stop_peak, 0, sizeof s->stop_peak);
   clear_contact(s);
   mode_vector(s, mode);
   if ((rc = geometry(s, s->x, &g)) || (rc = derivative(s, s->x, mode, &r))) return rc;
-  memcpy(zero, s->x + 19, sizeof zero); /* the reading's mean force is 0 before the first period */
-  return sense(s, &g, &r, zero, 0.0);
+  memcpy(impulse_now, s->x + 19, sizeof impulse_now); /* the reading's mean force is 0 before the first period */
+  return sense(s, &g, &r, impulse_now, 0.0);
 }
 
 int sm_rigid_step(sm_sim *s, const double *command) {
@@ -518,7 +527,7 @@ int sm_rigid_run(sm_sim *s) {
         {
           const double *arg[SZ_ARG] = {s->cstate, &t, s->x, s->x + 10, s->average, s->control, s->p, loop};
           double *res[SZ_RES] = {cstate, raw};
-          if (paper_control(arg, res, s->iw, s->w, 0)) return SM_EVAL_FAILED;
+          if ((s->aligned ? paper_control_aligned : paper_control)(arg, res, s->iw, s->w, 0)) return SM_EVAL_FAILED;
         }
         if (s->cstate[CS_EXHAUSTED] == 0.0 && cstate[CS_EXHAUSTED] != 0.0 &&
             (rc = sm_event_value(s, t, EV_EXHAUSTED, (long long)cstate[CS_EXHAUSTED], 0.0)))

@@ -5,6 +5,8 @@
 
 #include "sm_plant.h"
 
+/* A run's start: no sample done, no event, sums and peaks zero. */
+int sm_start(sm_sim *s);
 /* Log an event (its value: a rigid impact's impulse or a stop impact's speed); SM_EVENTS_FULL when full. */
 int sm_event_value(sm_sim *s, double t, long long kind, long long detail, double value);
 /* Saturate a controller's raw command into s->u (s->saturated); SM_BAD_COMMAND when not finite. */
