@@ -356,7 +356,9 @@ def _simulate_compiled(
     case = loop_inputs(scenario, robot, gains if controller is None else None, duration, ctrl_rate, n_sub)
     h_s, n_samples, inputs = case.h_s, case.n_samples, case.args()
     rigid = rigid_vector(robot, scenario.surface.restitution) if scenario.contact_model == "rigid" else None
-    max_events = INITIAL_EVENTS
+    # A rigid foot on a slope across the arm chatters between flat and tipped, two events a sample: room for
+    # that from the start (2.6 MB for a 32.5 s run), not a second run.
+    max_events = INITIAL_EVENTS if rigid is None else max(INITIAL_EVENTS, 2 * n_samples + 64)
     with progress_bar(n_samples, "samples", progress) as bar:
         while True:
             loop = ClosedLoop(

@@ -250,21 +250,36 @@ static int contact_crossed(const sm_sim *s, const foot_geometry *g) {
   return 0;
 }
 
-/* The fraction of a step of h from x at which the crossing (contact, or else a stop) first shows. */
-static int locate(sm_sim *s, const double *x, const double *mode, double h, int contact, double *frac) {
-  double lo = 0.0, hi = 1.0, y[NX];
+/* Whether a step of h from x ends past the crossing (a contact, or else a stop). */
+static int crossed_after(sm_sim *s, const double *x, const double *mode, double h, int contact, int *crossed) {
+  double y[NX];
   foot_geometry g;
-  int i, rc, side;
+  int rc, side;
+  if ((rc = step(s, x, mode, h, y))) return rc;
+  if (!contact) {
+    *crossed = stop_crossed(s, y, &side) >= 0;
+    return 0;
+  }
+  if ((rc = geometry(s, y, &g))) return rc;
+  *crossed = contact_crossed(s, &g);
+  return 0;
+}
+
+/* The fraction of a step of h from x at which the crossing first shows: bisection to 2^-BISECTIONS.  A crossing
+ * already there at the first 2^-BISECTIONS of the step (a foot that tips and lands flat again at once) is
+ * where bisection ends too, found in one step instead of BISECTIONS. */
+static int locate(sm_sim *s, const double *x, const double *mode, double h, int contact, double *frac) {
+  const double first = ldexp(1.0, -BISECTIONS);
+  double lo = 0.0, hi = 1.0;
+  int i, rc, crossed;
+  if ((rc = crossed_after(s, x, mode, first * h, contact, &crossed))) return rc;
+  if (crossed) {
+    *frac = first;
+    return 0;
+  }
   for (i = 0; i < BISECTIONS; ++i) {
     const double mid = 0.5 * (lo + hi);
-    int crossed;
-    if ((rc = step(s, x, mode, mid * h, y))) return rc;
-    if (contact) {
-      if ((rc = geometry(s, y, &g))) return rc;
-      crossed = contact_crossed(s, &g);
-    } else {
-      crossed = stop_crossed(s, y, &side) >= 0;
-    }
+    if ((rc = crossed_after(s, x, mode, mid * h, contact, &crossed))) return rc;
     if (crossed) hi = mid; else lo = mid;
   }
   *frac = hi;
