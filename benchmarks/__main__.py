@@ -367,6 +367,15 @@ def bench_operations(rows_out: list[str]) -> None:
         f"{'per sample, rigid contact':<28} {'':>9} {'':>9} {'':>13} {rigid_total:>11,}   (no joint at a stop; "
         "impacts and their bisection left out)"
     )
+    for name, when in (
+        ("rigid_step", "instead, while a stop holds a joint"),
+        ("rigid_derivative", "instead, while a stop holds a joint"),
+        ("rigid_impact", "per impact, with a step per bisection"),
+    ):
+        rows_out.append(
+            f"{name:<28} {functions[name]['instructions']:>9,} {functions[name + '_aligned']['instructions']:>9,} "
+            f"{'':>13} {'':>11}   {when}"
+        )
     lane_ops = functions["closed_loop_period_lanes_aligned"]["instructions"]
     rows_out.append(
         f"{'closed_loop_period_lanes':<28} {'':>9} {lane_ops:>9,} {'1 / lanes':>13} {lane_ops:>11,}   "

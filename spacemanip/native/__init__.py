@@ -207,14 +207,15 @@ class ClosedLoop:
         return not self.rigid and not s.external and bool(s.aligned) and s.per_ctrl == 1 and not s.realtime
 
     def plant_start(self) -> None:
-        """The plant alone (``sm_plant.h``): start at the initial state (the contact update there)."""
-        self._check(self.lib.sm_plant_start(ctypes.byref(self.sim)))
+        """The plant alone (``sm_plant.h``): start at the initial state (its contact update; rigid: no contact)."""
+        start = self.lib.sm_rigid_start if self.rigid else self.lib.sm_plant_start
+        self._check(start(ctypes.byref(self.sim)))
 
     def plant_step(self, command: np.ndarray) -> None:
         """One sensor period of the full plant with ``command`` [τ0 (3), τ1, f2] held (saturated).
 
-        A rigid run's plant starts where :class:`ClosedLoop` left it (``sm_rigid_start``: no
-        contact, no stop held); a compliant one's after :meth:`plant_start`.
+        A rigid plant starts where :class:`ClosedLoop` left it (``sm_rigid_start``: no contact, no
+        stop held), or again at :meth:`plant_start`; a compliant one after :meth:`plant_start`.
         """
         u = _vector(command, 5, "command")
         step = self.lib.sm_rigid_step if self.rigid else self.lib.sm_plant_step
