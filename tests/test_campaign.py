@@ -253,3 +253,22 @@ def test_a_campaign_that_extends_another_changes_only_what_it_sets(small, tmp_pa
         away = small.parent / "away.toml"
         away.write_text('[campaign]\nextends = "../small.toml"\n')
         load_campaign(away)
+
+
+def test_a_campaign_runs_the_rigid_model_beside_the_compliant_one(tmp_path):
+    """Compiled, the rigid model runs in campaigns: its touchdown is an impulse, so it never passes no_shock."""
+    path = tmp_path / "both.toml"
+    path.write_text(
+        "[campaign]\nruns = 6\nseed = 11\nretain_worst = 0\n\n[dispersions]\n"
+        '"contact_model" = { dist = "choice", values = ["compliant", "rigid"] }\n'
+        '"surface.friction" = { dist = "uniform", low = 0.4, high = 0.55 }\n'
+    )
+    out = tmp_path / "results"
+    run_campaign(load_campaign(path), out, workers=1, progress=False)
+    df = _rows(out)
+    rigid = df[df["in.contact_model"] == "rigid"]
+    assert 0 < len(rigid) < len(df)
+    assert not rigid["verdict.no_shock"].any()
+    assert (rigid["peak_force"] > 1.3 * rigid["desired_force"]).all()  # the impulse's mean over its 1 ms sample
+    i = int(rigid["run"].iloc[0])
+    assert rerun(out, i, tmp_path / "again").metrics["peak_force"] == rigid["peak_force"].iloc[0]

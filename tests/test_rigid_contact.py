@@ -104,6 +104,26 @@ def test_rigid_impulses_are_the_change_of_momentum(rigid_run):
         )
 
 
+def test_a_stop_impact_while_the_foot_is_held_goes_into_the_surface():
+    """At μ = 0.65 the linear joint bounces off its lower stop (4.67 s) with the sole held flat: the foot stays
+    put, so the surface takes the impulse that turns the base back (~6 N s, 330 kg at 2 cm/s).  It counts in
+    the surface's impulse, so momentum still balances (the Python loop had left it out: a 6 N s gap)."""
+    s = Scenario.paper(contact_model="rigid", **{"surface.friction": 0.653})
+    robot = Robot(s.params)
+    r = simulate(s, robot=robot)
+    stop = next(e for e in r.events if e.kind == "end stop")
+    assert stop.detail.startswith("linear joint, lower end") and "bounced" in stop.detail
+    i = int(stop.t * 1000)  # the sample the impact falls in
+    assert r.contacts[i] == r.contacts[i + 1] == 8  # flat through it
+    P0, _ = robot.system_momentum(r.q[0], r.z[0])
+    P, _ = robot.system_momentum(r.q, r.z)
+    jump = np.linalg.norm(r.contact_impulse[i + 1] - r.contact_impulse[i])
+    assert 3.0 < jump < 10.0
+    # RK4 keeps P − impulse to its local error (P is not linear in the state): 7e-7 of the largest impulse
+    # measured; left out, the stop's share would be 0.7 of it.
+    assert np.abs(P - P0 - r.contact_impulse).max() < 1e-5 * np.abs(r.contact_impulse).max()
+
+
 def _mode(point=(0.0, 0.0, 0.0), rows=None, forces=None, active=(), anchor=(0.0, 0.0, 0.0), rotation=None):
     """A RIGID_MODE_LAYOUT vector: ``active`` lists the rows held (0-2 linear, 3-5 angular, 6-8 the stops).
 
