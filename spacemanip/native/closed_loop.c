@@ -121,7 +121,9 @@ int sm_event_value(sm_sim *s, double t, long long kind, long long detail, double
   return 0;
 }
 
-static int event(sm_sim *s, double t, long long kind, long long detail) { return sm_event_value(s, t, kind, detail, 0.0); }
+static int event(sm_sim *s, double t, long long kind, long long detail) {
+  return sm_event_value(s, t, kind, detail, 0.0);
+}
 
 int sm_start(sm_sim *s) {
   s->k = 0;

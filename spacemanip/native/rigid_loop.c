@@ -61,7 +61,8 @@ static void mode_vector(const sm_sim *s, double *m) {
   int i;
   memset(m, 0, NMODE * sizeof(double));
   if (s->contact_mode != MODE_FREE_CONTACT) {
-    if (s->contact_mode == MODE_EDGE_CONTACT) memcpy(m + MODE_POINT, rim_point(s, s->contact_point), 3 * sizeof(double));
+    if (s->contact_mode == MODE_EDGE_CONTACT)
+      memcpy(m + MODE_POINT, rim_point(s, s->contact_point), 3 * sizeof(double));
     if (s->sliding) {
       for (i = 0; i < 3; ++i) {
         m[MODE_ROWS + i] = n[i];
@@ -286,12 +287,13 @@ static int locate(sm_sim *s, const double *x, const double *mode, double h, int 
   return 0;
 }
 
-/* The contact point's velocity along the surface at geometry g (the rim point's on an edge, the sole's centre's). */
-static void contact_point(const sm_sim *s, const foot_geometry *g, double *p, double *vt) {
+/* The contact point p of a mode (the rim point on an edge, the sole's centre) and its velocity along the surface vt. */
+static void contact_point(const sm_sim *s, long long mode, long long point, const foot_geometry *g, double *p,
+                          double *vt) {
   const double *n = s->surface + SURFACE_NORMAL;
   double r[3] = {0.0, 0.0, 0.0}, w_r[3], vn;
   int i;
-  if (s->contact_mode == MODE_EDGE_CONTACT) rotate(g->R, rim_point(s, s->contact_point), r);
+  if (mode == MODE_EDGE_CONTACT) rotate(g->R, rim_point(s, point), r);
   cross3(g->twist + 3, r, w_r);
   for (i = 0; i < 3; ++i) {
     p[i] = g->pos[i] + r[i];
@@ -328,7 +330,7 @@ static int transition(sm_sim *s, const double *x, const foot_geometry *g, double
     clear_contact(s);
     return sm_event_value(s, t, EV_LIFTOFF, kind, 0.0);
   }
-  contact_point(s, g, p, vt);
+  contact_point(s, s->contact_mode, s->contact_point, g, p, vt);
   if (s->contact_mode == MODE_FLAT_CONTACT) {
     const double *m = r->wrench + 3, mn = dot3(m, n), *rim0 = rim_point(s, 0);
     double tilt[3], towards[3];
@@ -379,7 +381,7 @@ static int advance(sm_sim *s, double t, foot_geometry *g, rates *r, double *used
   if (was_sliding) { /* where the sliding point starts, for the path it slides */
     foot_geometry g0;
     if ((rc = geometry(s, x, &g0))) return rc;
-    contact_point(s, &g0, start_p, start_vt);
+    contact_point(s, s->contact_mode, s->contact_point, &g0, start_p, start_vt);
   }
   {
     const long long start_mode = s->contact_mode, start_point = s->contact_point;
@@ -415,19 +417,17 @@ static int advance(sm_sim *s, double t, foot_geometry *g, rates *r, double *used
     if (done >= 1.0 || e == EVENTS_PER_STEP) {
       if (done < 1.0) {
         mode_vector(s, mode);
-        if ((rc = step(s, x, mode, (1.0 - done) * h, x))) return rc;
+        if ((rc = step(s, x, mode, (1.0 - done) * h, trial))) return rc; /* into trial: no aliased arguments */
+      } else {
+        memcpy(trial, x, sizeof x);
       }
-      memcpy(trial, x, sizeof x);
       if ((rc = geometry(s, trial, g))) return rc;
     }
     memcpy(s->x, trial, sizeof trial);
     if (was_sliding) { /* the path the contact point slid, along the surface, in the mode the step began in */
-      const long long mode_now = s->contact_mode, point_now = s->contact_point;
       double p[3], vt[3], d[3], dn;
       int i;
-      s->contact_mode = start_mode, s->contact_point = start_point;
-      contact_point(s, g, p, vt);
-      s->contact_mode = mode_now, s->contact_point = point_now;
+      contact_point(s, start_mode, start_point, g, p, vt);
       for (i = 0; i < 3; ++i) d[i] = p[i] - start_p[i];
       dn = dot3(d, s->surface + SURFACE_NORMAL);
       for (i = 0; i < 3; ++i) d[i] -= dn * s->surface[SURFACE_NORMAL + i];
