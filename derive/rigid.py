@@ -99,9 +99,10 @@ def _masked(A: ca.SX, active: ca.SX) -> ca.SX:
 def rigid_derivative(x, u, mode, p, fns: dict[str, ca.Function], stops: bool = True) -> tuple[ca.SX, ca.SX, ca.SX]:
     """ẋ under the mode's constraints, the contact's wrench (inertial, at the contact point) and the stops' forces.
 
-    ``M ż = Q − h + Dᵀ λ`` with ``C ż = −2 ω_b C z − ω_b² e − C̈``'s bias: one
-    solve of ``M`` for the rows and the free acceleration, then the rows'
-    system ``C M⁻¹ Dᵀ λ = rhs − C M⁻¹ (Q − h)``.  Without ``stops`` the
+    ``M ż = Q − h + Dᵀ λ`` with ``C ż = −2 ω_b C z − ω_b² e − b`` (``e`` the
+    rows' position errors, ``b = Ċ z`` their acceleration bias): one solve of
+    ``M`` for the rows and the free acceleration, then the rows' system
+    ``C M⁻¹ Dᵀ λ = rhs − C M⁻¹ (Q − h)``.  Without ``stops`` the
     stops' rows are left out (their forces zero): 22 % fewer operations for
     the usual case, no joint at a stop.
     """
