@@ -53,15 +53,17 @@ def travel(result) -> tuple[dict[str, Any], bool]:
     """
     m: dict[str, Any] = {}
     within = True
-    for j, (name, section, limits, iq, _) in enumerate(JOINT_STOPS):
+    coordinates = result.q[:, [iq for *_, iq, _ in JOINT_STOPS]]  # one pass over the run, not one per reduction
+    lows, highs = coordinates.min(axis=0, initial=np.inf), coordinates.max(axis=0, initial=-np.inf)
+    for j, (name, section, limits, _, _) in enumerate(JOINT_STOPS):
         joint = getattr(result.scenario.params, section)
         lo, hi = getattr(joint, limits)
-        x = result.q[:, iq]
-        depth = max(float(result.stop_peak[j]), lo - float(x.min()), float(x.max()) - hi, 0.0)
+        x_min, x_max = float(lows[j]), float(highs[j])
+        depth = max(float(result.stop_peak[j]), lo - x_min, x_max - hi, 0.0)
         within &= depth <= joint.stop_give
         scale, unit = (1.0, "") if name == "linear" else (math.degrees(1.0), "_deg")
-        m[f"{name}_travel_used{unit}"] = [scale * float(x.min()), scale * float(x.max())]
-        m[f"{name}_travel_left{unit}"] = scale * min(float(x.min()) - lo, hi - float(x.max()))
+        m[f"{name}_travel_used{unit}"] = [scale * x_min, scale * x_max]
+        m[f"{name}_travel_left{unit}"] = scale * min(x_min - lo, hi - x_max)
         m[f"{name}_past_stop{unit}"] = scale * depth
     return m, bool(within)
 
