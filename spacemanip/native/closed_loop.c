@@ -313,6 +313,20 @@ void sm_run_done(sm_sim *s, long long k) {
   if (s->realtime) s->rec_compute[k] = 1e-9 * (monotonic_ns() - s->rt_wake);
 }
 
+int sm_take_command(sm_sim *s, double t, const double *cstate, const double *raw) {
+  int rc;
+  if (s->cstate[CS_EXHAUSTED] == 0.0 && cstate[CS_EXHAUSTED] != 0.0 &&
+      (rc = event(s, t, EV_EXHAUSTED, (long long)cstate[CS_EXHAUSTED])))
+    return rc;
+  memcpy(s->cstate, cstate, NCS * sizeof(double));
+  if ((rc = sm_apply_command(s, raw, t))) return rc;
+  if ((long long)s->cstate[CS_PHASE] != s->phase) {
+    s->phase = (long long)s->cstate[CS_PHASE];
+    if ((rc = event(s, t, EV_PHASE, s->phase))) return rc;
+  }
+  return 0;
+}
+
 enum { GO_ON = 100 }; /* a sample's steps: carry on (not a status) */
 
 /* Sample k's start: paced in real time, the sensor's error at k added to the sum the controller averages. */
@@ -343,15 +357,7 @@ static int sample_end(sm_sim *s, long long k, double t, double h, int control_sa
   }
   memset(s->sensor_sum, 0, sizeof s->sensor_sum);
   if (s->external) return SM_NEED_COMMAND;
-  if (s->cstate[CS_EXHAUSTED] == 0.0 && a->cstate[CS_EXHAUSTED] != 0.0 &&
-      (rc = event(s, t, EV_EXHAUSTED, (long long)a->cstate[CS_EXHAUSTED])))
-    return rc;
-  memcpy(s->cstate, a->cstate, sizeof a->cstate);
-  if ((rc = sm_apply_command(s, a->raw, t))) return rc;
-  if ((long long)s->cstate[CS_PHASE] != s->phase) {
-    s->phase = (long long)s->cstate[CS_PHASE];
-    if ((rc = event(s, t, EV_PHASE, s->phase))) return rc;
-  }
+  if ((rc = sm_take_command(s, t, a->cstate, a->raw))) return rc;
   return (rc = begin_substep(s, h, a->x_next)) ? rc : GO_ON;
 }
 

@@ -110,8 +110,8 @@ static int step(sm_sim *s, const double *x, const double *mode, double h, double
   return fn[holds_a_stop(mode)][s->aligned != 0](arg, res, s->iw, s->w, 0) ? SM_EVAL_FAILED : 0;
 }
 
-/* The impulse of the rows of `mode` to `target` (rows with keep = 1 keep their velocity), applied to x's rates
- * after `limit` (the friction cone of an edge impact, or none); the rows' impulses out in `impulse`. */
+/* The impulse of the rows of `mode` to `target` (rows with keep = 1 keep their velocity), capped to the friction
+ * cone when `cone` (an edge impact), applied to x's rates and surface impulse; the rows' impulses out in `impulse`. */
 static int impact(sm_sim *s, double *x, const double *mode, const double *target, const double *keep, int cone,
                   double *impulse) {
   double response[9 * (6 + NSTOPS)], velocity[6 + NSTOPS];
@@ -137,9 +137,10 @@ static int impact(sm_sim *s, double *x, const double *mode, const double *target
 }
 
 /* Where a contact point at p is held: its foot on the surface (p less its gap along the normal). */
-static void on_surface(const sm_sim *s, const double *p, double gap, double *anchor) {
+static void on_surface(const sm_sim *s, const double *p, double *anchor) {
+  const double *n = s->surface + SURFACE_NORMAL, gap = dot3(n, p) - s->surface[SURFACE_OFFSET];
   int i;
-  for (i = 0; i < 3; ++i) anchor[i] = p[i] - gap * s->surface[SURFACE_NORMAL + i];
+  for (i = 0; i < 3; ++i) anchor[i] = p[i] - gap * n[i];
 }
 
 static void clear_contact(sm_sim *s) {
@@ -178,7 +179,7 @@ static int contact_impact(sm_sim *s, double *x, int flat, long long point, doubl
     double p[3];
     rotate(g.R, rim_point(s, point), p);
     for (i = 0; i < 3; ++i) p[i] += g.pos[i];
-    on_surface(s, p, g.gaps[point], s->anchor);
+    on_surface(s, p, s->anchor);
     if ((rc = sm_event_value(s, t, EV_TOUCHDOWN, point + (e > 0.0 ? BOUNCED : 0), sqrt(dot3(impulse, impulse)))))
       return rc;
     if (e > 0.0) clear_contact(s); /* it bounces */
@@ -186,10 +187,10 @@ static int contact_impact(sm_sim *s, double *x, int flat, long long point, doubl
   }
   {
     /* Hold the sole exactly on the surface: the orientation at the impact turned by its tilt (Rodrigues). */
-    const double sole[3] = {g.R[2], g.R[5], g.R[8]}, gap = dot3(n, g.pos) - s->surface[SURFACE_OFFSET];
+    const double sole[3] = {g.R[2], g.R[5], g.R[8]};
     double axis[3], sn, K[9], Q[9];
     int a, b, c;
-    on_surface(s, g.pos, gap, s->anchor);
+    on_surface(s, g.pos, s->anchor);
     cross3(sole, n, axis);
     sn = sqrt(dot3(axis, axis));
     memcpy(s->anchor_rotation, g.R, sizeof g.R);
@@ -348,7 +349,7 @@ static int transition(sm_sim *s, const double *x, const foot_geometry *g, double
       clear_contact(s);
       s->contact_mode = MODE_EDGE_CONTACT;
       s->contact_point = j;
-      on_surface(s, w, g->gaps[j], s->anchor);
+      on_surface(s, w, s->anchor);
       return sm_event_value(s, t, EV_TIP, j, 0.0);
     }
   }
@@ -362,7 +363,7 @@ static int transition(sm_sim *s, const double *x, const foot_geometry *g, double
   if (s->sliding) {
     if (speed < STICK_SPEED || dot3(vt, s->slide_direction) < 0.0) {
       s->sliding = 0;
-      on_surface(s, p, dot3(n, p) - s->surface[SURFACE_OFFSET], s->anchor);
+      on_surface(s, p, s->anchor);
       return sm_event_value(s, t, EV_STICK, kind, 0.0);
     }
     for (i = 0; i < 3; ++i) s->slide_direction[i] = vt[i] / speed;
@@ -544,15 +545,7 @@ int sm_rigid_run(sm_sim *s) {
           double *res[SZ_RES] = {cstate, raw};
           if ((s->aligned ? paper_control_aligned : paper_control)(arg, res, s->iw, s->w, 0)) return SM_EVAL_FAILED;
         }
-        if (s->cstate[CS_EXHAUSTED] == 0.0 && cstate[CS_EXHAUSTED] != 0.0 &&
-            (rc = sm_event_value(s, t, EV_EXHAUSTED, (long long)cstate[CS_EXHAUSTED], 0.0)))
-          return rc;
-        memcpy(s->cstate, cstate, sizeof cstate);
-        if ((rc = sm_apply_command(s, raw, t))) return rc;
-        if ((long long)s->cstate[CS_PHASE] != s->phase) {
-          s->phase = (long long)s->cstate[CS_PHASE];
-          if ((rc = sm_event_value(s, t, EV_PHASE, s->phase, 0.0))) return rc;
-        }
+        if ((rc = sm_take_command(s, t, cstate, raw))) return rc;
       }
     }
     if ((rc = period(s, t))) return rc;

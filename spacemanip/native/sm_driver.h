@@ -11,6 +11,9 @@ int sm_start(sm_sim *s);
 int sm_event_value(sm_sim *s, double t, long long kind, long long detail, double value);
 /* Saturate a controller's raw command into s->u (s->saturated); SM_BAD_COMMAND when not finite. */
 int sm_apply_command(sm_sim *s, const double *raw, double t);
+/* The paper controller's sample: its next state (an exhausted travel and a new phase logged) and its raw command
+ * applied. */
+int sm_take_command(sm_sim *s, double t, const double *cstate, const double *raw);
 /* SM_DIVERGED when s->x is not finite or its rates exceed DIVERGED_SPEED. */
 int sm_check_state(sm_sim *s, double t);
 /* Sample k's start: paced in real time, the sensor's error at k added to s->sensor_sum. */
