@@ -41,7 +41,8 @@ def rigid_vector(robot: Robot, restitution: float) -> np.ndarray:
         Of the surface's impacts.
     """
     v = np.zeros(size(RIGID_LAYOUT))
-    v[RIGID["rim"] : RIGID["rim"] + 3 * len(rim_offsets(robot.params))] = rim_offsets(robot.params).ravel()
+    rim = rim_offsets(robot.params).ravel()
+    v[RIGID["rim"] : RIGID["rim"] + rim.size] = rim
     v[RIGID["restitution"]] = restitution
     for j, (_, section, travel, _, _) in enumerate(JOINT_STOPS):
         joint = getattr(robot.params, section)
