@@ -18,6 +18,8 @@
 6. The campaign runner: runs per minute on local processes and on a Dask ``LocalCluster``, 1 and all cores.
 7. Operations per sample of every loop function (``generated/MANIFEST.json``'s instruction counts), so that a
    change that costs speed shows in review.
+8. Where a sample's time goes: each generated function timed in C (``benchmarks/stage_costs.py``), and the
+   real-time factor's ceilings that leaves.
 Then the targets of the speed issue.
 
 Times are medians of repeated runs where a run is short, single runs where it is long.
@@ -42,6 +44,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from benchmarks.plain import plain_runs  # noqa: E402
+from benchmarks.stage_costs import bench_stage_costs, timed_simulate  # noqa: E402
 from spacemanip import Robot, Scenario, simulate, simulate_batch  # noqa: E402
 from spacemanip.backend import manifest  # noqa: E402
 from spacemanip.control import load_gains, paper_controller  # noqa: E402
@@ -139,16 +142,18 @@ def bench_closed_loop(args, rows_out: list[str]) -> dict[str, float]:
     s = Scenario.paper(push_duration=args.push)
     robot = Robot(s.params)
     simulate(s, robot=robot, duration=0.1)  # warm: the library is built and loaded
-    runs = []
-    for _ in range(args.repeat):
-        t0 = time.perf_counter()
-        ref = simulate(s, robot=robot)
-        runs.append(time.perf_counter() - t0)
+    runs, alone = [], []
+    for _ in range(args.repeat):  # each call with its C loop's share, for row 8's split of a sample
+        whole, loop = timed_simulate(s, robot)
+        runs.append(whole)
+        alone.append(loop)
+    ref = simulate(s, robot=robot)
     t_compiled = float(np.median(runs))
     t0 = time.perf_counter()
     py = simulate(s, controller=paper_controller(), robot=robot)
     t_python = time.perf_counter() - t0
     rows = [("compiled (generated period, C driver)", t_compiled, s.duration, "reference")]
+    rows.append(("  its C loop alone (no result assembled)", float(np.median(alone)), s.duration, "the same run"))
     width = lanes()
     t0 = time.perf_counter()
     grouped = simulate_many([s] * width, [load_gains()] * width, {s.params: robot})
@@ -170,6 +175,9 @@ def bench_closed_loop(args, rows_out: list[str]) -> dict[str, float]:
     t_rigid = float(np.median([a for a, _ in pairs]))
     rows.append(("rigid contact (compiled, rigid_loop.c)", t_rigid, s.duration, f"{len(rigid.events)} events"))
     out = {"rtf": s.duration / t_compiled, "compiled": t_compiled, "per_sample": t_compiled / len(ref.t)}
+    out["loop_alone"] = min(alone) / len(ref.t)
+    out["python"] = min(a - b for a, b in zip(runs, alone)) / len(ref.t)
+    out["pushing"] = float(np.mean(ref.contacts > 0))
     out["rigid_ratio"] = float(np.median([a / b for a, b in pairs]))
     out["rtf_lanes"] = s.duration / t_lanes
     if args.kane is not None:
@@ -203,12 +211,18 @@ def bench_closed_loop(args, rows_out: list[str]) -> dict[str, float]:
         f"{out['force_error']:.1e} N, end effector {out['ee_error']:.1e} m, main body {out['base_error']:.1e} m "
         "(bounds 1e-3 N, 1e-6 m)"
     )
+    flat = accuracy(robot, **{"surface.inclination_deg": 0.0})
+    rows_out.append(
+        f"  the same on a level surface, where all rim points land at once and the foot need not turn flat: "
+        f"{flat['force_error']:.1e} N, {max(flat['ee_error'], flat['base_error']):.1e} m (the error above is the "
+        "foot's turn onto the slope: its hinge damping, c/I ≈ 500 1/s, and the rim points' springs)"
+    )
     return out
 
 
-def accuracy(robot: Robot) -> dict[str, float]:
-    """The default case's largest differences from the same case at 10 RK4 substeps per sample."""
-    s = Scenario.paper()
+def accuracy(robot: Robot, **overrides) -> dict[str, float]:
+    """The default case's (with ``overrides``) largest differences from the same case at 10 RK4 substeps a sample."""
+    s = Scenario.paper(**overrides)
     gains = load_gains()
     coarse = simulate(s, gains, robot=robot)
     fine = _simulate_compiled(s, gains, None, s.duration, robot, False, 10 * check_run(s, s.duration, robot))
@@ -451,6 +465,8 @@ def main(argv: list[str] | None = None) -> int:
     lines.append("")
     bench_operations(lines)
     lines.append("")
+    ceilings = bench_stage_costs(lines, Scenario.paper(push_duration=args.push), Robot(), loop)
+    lines.append("")
     lines.append("targets (issue: speed):")
     lines.append(
         f"  real-time factor ≥ 300 on one core: {loop['rtf']:.0f}  {'met' if loop['rtf'] >= 300 else 'MISSED'}"
@@ -465,6 +481,14 @@ def main(argv: list[str] | None = None) -> int:
         f"{'met' if loop['rtf'] >= 1000 else 'MISSED'}  (per run in SIMD lanes, {lanes()} at once on the core: "
         f"{loop['rtf_lanes']:.0f})"
     )
+    if ceilings:
+        lines.append(
+            f"    the C loop alone (no result assembled): {ceilings['rtf_loop']:.0f}; ceilings (row 8), the generated "
+            f"code alone: {ceilings['rtf_generated']:.0f}, and with the contact free in every RK4 stage as well: "
+            f"{ceilings['rtf_bare']:.0f}: four evaluations of the 9-DOF dynamics a sample "
+            f"({ceilings['dynamics']:.0f} ns each), the contact update and the controller do not fit in 1 µs; "
+            f"with the dynamics free instead: {ceilings['rtf_no_dynamics']:.0f}, all included"
+        )
     ratio = loop["rigid_ratio"]
     lines.append(
         f"  rigid contact compiled, within 3× of the compliant loop's time (issue: speed, second stage): "
