@@ -49,21 +49,58 @@ GOLDEN_CASES = {
 }
 
 
+def _golden_run(name: str):
+    settings, controller, duration = GOLDEN_CASES[name]
+    s = Scenario.paper(contact_model="rigid", **settings)
+    return s, simulate(s, controller=controller() if controller else None, duration=duration)
+
+
+def _rim_gaps(s: Scenario, robot: Robot, q: np.ndarray) -> np.ndarray:
+    """Each rim point's height over the surface at each sample (negative: into it)."""
+    pos, R3 = robot.ee_pose(q)
+    points = pos[:, None, :] + np.einsum("nij,kj->nki", R3, rim_offsets(s.params))
+    return s.surface.gap(points.reshape(-1, 3)).reshape(len(q), -1)
+
+
 @pytest.mark.parametrize("name", GOLDEN_CASES)
 def test_compiled_rigid_loop_reproduces_the_python_loop(name):
-    settings, controller, duration = GOLDEN_CASES[name]
+    """Up to the Python loop's first edge impact outside the friction cone, where it capped the sticking impulse.
+
+    There the compiled loop takes the sliding impulse that meets the normal target instead (the capped one left
+    the point moving into the surface: 0.23 mm deep in the paper's case).  So the runs are the same event for
+    event, state for state, up to that impact: the same time, kind and rim point, another impulse.  The
+    ``stop`` case has none and is the Python loop's throughout.
+    """
     g = np.load(GOLDEN)
-    r = simulate(
-        Scenario.paper(contact_model="rigid", **settings),
-        controller=controller() if controller else None,
-        duration=duration,
-    )
-    x = np.column_stack([r.q, r.z, r.contact_impulse])[:: int(g[f"{name}_every"])]
+    _, r = _golden_run(name)
+    every = int(g[f"{name}_every"])
+    new = [(e.t, e.kind, e.detail) for e in r.events]
+    old = list(zip(g[f"{name}_event_t"], g[f"{name}_event_kind"], g[f"{name}_event_detail"]))
+    same = [abs(a[0] - b[0]) < 1e-9 and a[1:] == b[1:] for a, b in zip(new, old)]
+    k = same.index(False) if False in same else None
+    if k is None:
+        assert len(new) == len(old)
+        until = np.inf
+    else:
+        (t_new, kind_new, detail_new), (t_old, kind_old, detail_old) = new[k], old[k]
+        assert kind_new == kind_old == "touchdown" and abs(t_new - t_old) < 1e-9
+        assert detail_new.split(", impulse")[0] == detail_old.split(", impulse")[0]  # the same rim point
+        assert detail_new != detail_old  # another impulse
+        until = t_new
+    x = np.column_stack([r.q, r.z, r.contact_impulse])[::every]
     assert x.shape == g[f"{name}_x"].shape
-    assert np.abs(x - g[f"{name}_x"]).max() < 1e-9
-    events = [(e.kind, e.detail) for e in r.events]
-    assert events == list(zip(g[f"{name}_event_kind"], g[f"{name}_event_detail"]))
-    assert np.abs(np.array([e.t for e in r.events]) - g[f"{name}_event_t"]).max(initial=0.0) < 1e-9
+    before = r.t[::every] < until
+    assert before.sum() >= 20  # half a second of the run at least: the touchdown and its first bounces
+    assert np.abs(x[before] - g[f"{name}_x"][before]).max() < 1e-9
+    assert name != "stop" or k is None
+
+
+@pytest.mark.parametrize("name", GOLDEN_CASES)
+def test_no_rim_point_goes_into_the_surface(name):
+    """A rigid surface: every rim point stays on or above it, to the impacts' location (2^-24 of a step at a few
+    cm/s, ~1e-12 m) and the held rows' Baumgarte drift; measured 5e-12 m.  The capped impacts had left 2.3e-4 m."""
+    s, r = _golden_run(name)
+    assert _rim_gaps(s, Robot(s.params), r.q).min() > -1e-9
 
 
 @pytest.fixture(scope="module")
@@ -105,10 +142,14 @@ def test_rigid_impulses_are_the_change_of_momentum(rigid_run):
 
 
 def test_a_stop_impact_while_the_foot_is_held_goes_into_the_surface():
-    """At μ = 0.65 the linear joint bounces off its lower stop (4.67 s) with the sole held flat: the foot stays
-    put, so the surface takes the impulse that turns the base back (~6 N s, 330 kg at 2 cm/s).  It counts in
-    the surface's impulse, so momentum still balances (the Python loop had left it out: a 6 N s gap)."""
-    s = Scenario.paper(contact_model="rigid", **{"surface.friction": 0.653})
+    """A level surface and 5 mm of stroke out: the travel ends the push at once, the sole lands flat and the
+    base, still coming at 1.9 cm/s, runs the linear joint into its lower stop (0.505 s) with the sole held.  The
+    foot stays put, so the surface takes the impulse that turns the base back (9.4 N s: 330 kg from 1.9 cm/s
+    towards it to 0.9 cm/s away).  It counts in the surface's impulse, so momentum still balances (the Python
+    loop had left it out)."""
+    s = Scenario.paper(
+        contact_model="rigid", **{"surface.inclination_deg": 0.0, "approach_speed": 0.02, "initial_extension": 0.005}
+    )
     robot = Robot(s.params)
     r = simulate(s, robot=robot)
     stop = next(e for e in r.events if e.kind == "end stop")
@@ -118,10 +159,47 @@ def test_a_stop_impact_while_the_foot_is_held_goes_into_the_surface():
     P0, _ = robot.system_momentum(r.q[0], r.z[0])
     P, _ = robot.system_momentum(r.q, r.z)
     jump = np.linalg.norm(r.contact_impulse[i + 1] - r.contact_impulse[i])
-    assert 3.0 < jump < 10.0
-    # RK4 keeps P − impulse to its local error (P is not linear in the state): 7e-7 of the largest impulse
-    # measured; left out, the stop's share would be 0.7 of it.
+    assert 7.0 < jump < 12.0
+    # RK4 keeps P − impulse to its local error (P is not linear in the state): 6e-10 of the largest impulse
+    # measured; left out, the stop's share would be most of it.
+    assert np.abs(P - P0 - r.contact_impulse).max() < 1e-6 * np.abs(r.contact_impulse).max()
+
+
+@pytest.mark.parametrize(
+    "settings",
+    [
+        {"surface.azimuth_deg": 45.0},  # bounced 8 times a step and sank 5 cm (too deep at 1.48 s)
+        {"surface.azimuth_deg": 20.0, "surface.inclination_deg": 20.0},  # 390 rad/s at 0.687 s
+        {"surface.azimuth_deg": 45.0, "surface.friction": 1.0},
+    ],
+)
+def test_an_oblique_slope_keeps_the_rigid_run_physical(settings):
+    """A slope oblique to the arm: the foot lands on its edge and slides across.  Friction there nears
+    Painlevé's paradox (the sliding normal compliance n W (n − μ s) dips to 8 % of n W n, the normal force
+    to 135 N), which whole RK4 steps integrated into 400 rad/s and a momentum balance off by 1.6 %; and
+    bounces without end inside one step had driven a foot 5 cm into the ground.  Now momentum balances to
+    RK4's error, the rates stay those of the arm, no rim point goes deeper than the sole's flat-and-tipped
+    chatter's drift (a known limit, 0.13 mm measured)."""
+    s = Scenario.paper(contact_model="rigid", **settings)
+    robot = Robot(s.params)
+    r = simulate(s, robot=robot)
+    P0, _ = robot.system_momentum(r.q[0], r.z[0])
+    P, _ = robot.system_momentum(r.q, r.z)
     assert np.abs(P - P0 - r.contact_impulse).max() < 1e-5 * np.abs(r.contact_impulse).max()
+    assert np.abs(r.joint_rates).max() < 2.0
+    assert _rim_gaps(s, robot, r.q).min() > -2e-4
+
+
+def test_a_sliding_contact_at_painleves_paradox_stops_the_run_with_its_reason():
+    """At μ = 1.5 on the oblique slope the sliding compliance reaches zero (−9e-4 of n W n at 0.553 s): no
+    force is consistent with sliding and the rigid model has no answer; it says so instead of diverging (it
+    reached 1e40 m/s)."""
+    from spacemanip.results import SimulationDiverged
+
+    s = Scenario.paper(contact_model="rigid", **{"surface.azimuth_deg": 45.0, "surface.friction": 1.5})
+    with pytest.raises(SimulationDiverged, match="Painlevé") as err:
+        simulate(s)
+    assert "t=0.5530 s" in str(err.value)
 
 
 def _mode(point=(0.0, 0.0, 0.0), rows=None, forces=None, active=(), anchor=(0.0, 0.0, 0.0), rotation=None):

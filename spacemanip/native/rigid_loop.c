@@ -24,6 +24,11 @@
 
 #include "sm_driver.h"
 
+/* Painlevé's paradox near (sliding_ratio): within NEAR of zero a step goes in PIECES, within STOP the run stops. */
+#define PAINLEVE_NEAR 0.2
+#define PAINLEVE_STOP 0.01
+#define PIECES 16
+
 static const int stop_q[NSTOPS] = STOP_COORDINATES, stop_z[NSTOPS] = STOP_RATES;
 
 typedef struct { /* the foot's geometry at a state */
@@ -110,23 +115,57 @@ static int step(sm_sim *s, const double *x, const double *mode, double h, double
   return fn[holds_a_stop(mode)][s->aligned != 0](arg, res, s->iw, s->w, 0) ? SM_EVAL_FAILED : 0;
 }
 
-/* The impulse of the rows of `mode` to `target` (rows with keep = 1 keep their velocity), capped to the friction
- * cone when `cone` (an edge impact), applied to x's rates and surface impulse; the rows' impulses out in `impulse`. */
+/* W, the contact point's inverse inertia (3x3, row-major: the change of its velocity per unit impulse on it), the
+ * mode's other rows keeping their velocities: the inverse of the impulses of three unit velocity changes. */
+static int point_compliance(sm_sim *s, const double *x, const double *stuck_mode, double *W) {
+  double target[6 + NSTOPS], keep[6 + NSTOPS], impulse[6 + NSTOPS], response[9 * (6 + NSTOPS)];
+  double velocity[6 + NSTOPS], L[9], det;
+  const double *arg[SZ_ARG] = {x, stuck_mode, target, keep, s->p};
+  double *res[SZ_RES] = {impulse, response, velocity};
+  int i, k;
+  for (i = 0; i < 6 + NSTOPS; ++i) keep[i] = i >= 3, target[i] = 0.0;
+  if ((s->aligned ? rigid_impact_aligned : rigid_impact)(arg, res, s->iw, s->w, 0)) return SM_EVAL_FAILED;
+  for (k = 0; k < 3; ++k) {
+    for (i = 0; i < 3; ++i) target[i] = velocity[i] + (i == k);
+    if ((s->aligned ? rigid_impact_aligned : rigid_impact)(arg, res, s->iw, s->w, 0)) return SM_EVAL_FAILED;
+    for (i = 0; i < 3; ++i) L[3 * i + k] = impulse[i];
+  }
+  det = L[0] * (L[4] * L[8] - L[5] * L[7]) - L[1] * (L[3] * L[8] - L[5] * L[6]) + L[2] * (L[3] * L[7] - L[4] * L[6]);
+  W[0] = (L[4] * L[8] - L[5] * L[7]) / det, W[1] = (L[2] * L[7] - L[1] * L[8]) / det;
+  W[2] = (L[1] * L[5] - L[2] * L[4]) / det, W[3] = (L[5] * L[6] - L[3] * L[8]) / det;
+  W[4] = (L[0] * L[8] - L[2] * L[6]) / det, W[5] = (L[2] * L[3] - L[0] * L[5]) / det;
+  W[6] = (L[3] * L[7] - L[4] * L[6]) / det, W[7] = (L[1] * L[6] - L[0] * L[7]) / det;
+  W[8] = (L[0] * L[4] - L[1] * L[3]) / det;
+  return 0;
+}
+
+/* The impulse of the rows of `mode` to `target` (rows with keep = 1 keep their velocity), in the friction cone
+ * when `cone` (an edge impact), applied to x's rates and surface impulse; the rows' impulses out in `impulse`. */
 static int impact(sm_sim *s, double *x, const double *mode, const double *target, const double *keep, int cone,
                   double *impulse) {
   double response[9 * (6 + NSTOPS)], velocity[6 + NSTOPS];
   const double *arg[SZ_ARG] = {x, mode, target, keep, s->p};
   double *res[SZ_RES] = {impulse, response, velocity};
-  int i, j;
+  int i, j, rc;
   if ((s->aligned ? rigid_impact_aligned : rigid_impact)(arg, res, s->iw, s->w, 0)) return SM_EVAL_FAILED;
-  if (cone) { /* outside the cone the point slides during the impact: the tangential impulse capped at mu ln */
+  if (cone) { /* outside the cone the point slides during the impact: mu ln along the sticking impulse's own way */
     const double *n = s->surface + SURFACE_NORMAL, mu = s->surface[SURFACE_FRICTION];
     const double ln = dot3(impulse, n);
-    double lt[3], norm;
+    double lt[3], norm, d[3], W[9], Wd[3], sliding_ln;
     for (i = 0; i < 3; ++i) lt[i] = impulse[i] - ln * n[i];
     norm = sqrt(dot3(lt, lt));
-    if (norm > mu * ln)
+    if (norm > mu * ln && !holds_a_stop(mode)) {
+      /* The normal impulse still meets the normal target: n W (n + mu t) ln = n (target - v), W the point's
+       * inverse inertia.  (The sticking impulse merely capped would leave the point moving into the surface.)
+       * With a joint held at a stop its row shares the impulse: then the capped one, as before. */
+      for (i = 0; i < 3; ++i) d[i] = n[i] + mu * lt[i] / norm;
+      if ((rc = point_compliance(s, x, mode, W))) return rc;
+      for (i = 0; i < 3; ++i) Wd[i] = W[3 * i] * d[0] + W[3 * i + 1] * d[1] + W[3 * i + 2] * d[2];
+      sliding_ln = (dot3(n, target) - dot3(n, velocity)) / dot3(n, Wd);
+      for (i = 0; i < 3; ++i) impulse[i] = sliding_ln * d[i];
+    } else if (norm > mu * ln) {
       for (i = 0; i < 3; ++i) impulse[i] = ln * n[i] + lt[i] * (mu * ln / norm);
+    }
   }
   for (i = 0; i < 9; ++i)
     for (j = 0; j < 6 + NSTOPS; ++j) x[10 + i] += response[i + 9 * j] * impulse[j];
@@ -154,8 +193,9 @@ static void clear_contact(sm_sim *s) {
   for (i = 0; i < 3; ++i) s->anchor_rotation[4 * i] = 1.0;
 }
 
-/* A new contact at x (time t): rim point `point` on the surface (edge) or the sole (flat). */
-static int contact_impact(sm_sim *s, double *x, int flat, long long point, double t) {
+/* A new contact at x (time t): rim point `point` on the surface (edge) or the sole (flat); `plastic`: no bounce,
+ * whatever the speed. */
+static int contact_impact(sm_sim *s, double *x, int flat, long long point, double t, int plastic) {
   const double *n = s->surface + SURFACE_NORMAL;
   double mode[NMODE], target[6 + NSTOPS] = {0}, keep[6 + NSTOPS] = {0}, impulse[6 + NSTOPS], e = 0.0;
   foot_geometry g;
@@ -170,7 +210,7 @@ static int contact_impact(sm_sim *s, double *x, int flat, long long point, doubl
     cross3(g.twist + 3, r, w_r);
     for (i = 0; i < 3; ++i) v[i] = g.twist[i] + w_r[i];
     vn = dot3(v, n);
-    e = -vn > BOUNCE_SPEED ? s->rigid[RIGID_RESTITUTION] : 0.0;
+    e = -vn > BOUNCE_SPEED && !plastic ? s->rigid[RIGID_RESTITUTION] : 0.0;
     for (i = 0; i < 3; ++i) target[i] = -e * vn * n[i];
   }
   mode_vector(s, mode);
@@ -304,6 +344,26 @@ static void contact_point(const sm_sim *s, long long mode, long long point, cons
   for (i = 0; i < 3; ++i) vt[i] -= vn * n[i];
 }
 
+/* A sliding contact's normal compliance along its force, over the frictionless one: n W (n - mu s) / n W n, W the
+ * point's inverse inertia (infinite when nothing slides).  Friction that leaves little of it is Painlevé's
+ * paradox near: the sliding normal force grows as its inverse, and at zero no force is consistent with sliding. */
+static int sliding_ratio(sm_sim *s, const double *x, double *ratio) {
+  const double *n = s->surface + SURFACE_NORMAL, mu = s->surface[SURFACE_FRICTION];
+  double W[9], mode[NMODE], Wn[3], along = 0.0, d_n;
+  int i, rc;
+  *ratio = INFINITY;
+  if (!s->sliding || s->contact_mode == MODE_FREE_CONTACT) return 0;
+  s->sliding = 0; /* the stuck mode: the point held on all three rows */
+  mode_vector(s, mode);
+  s->sliding = 1;
+  if ((rc = point_compliance(s, x, mode, W))) return rc;
+  for (i = 0; i < 3; ++i) Wn[i] = W[3 * i] * n[0] + W[3 * i + 1] * n[1] + W[3 * i + 2] * n[2];
+  d_n = dot3(n, Wn);
+  for (i = 0; i < 3; ++i) along += s->slide_direction[i] * Wn[i]; /* s W n: W is symmetric */
+  *ratio = (d_n - mu * along) / d_n;
+  return 0;
+}
+
 /* After a step, at x (time t) with its geometry g: stops let go, lift-off, tip, slip or stick, from the
  * multipliers.  r: the rates at x under `mode`, the mode vector the multipliers came from. */
 static int transition(sm_sim *s, const double *x, const foot_geometry *g, double t, rates *r, double *mode) {
@@ -377,7 +437,7 @@ static int advance(sm_sim *s, double t, foot_geometry *g, rates *r, double *used
   const double h = s->h_s;
   double x[NX], trial[NX], mode[NMODE], start_p[3], start_vt[3], done = 0.0;
   const int was_sliding = s->sliding && s->contact_mode != MODE_FREE_CONTACT;
-  int e, rc, side, joint;
+  int rc, side, joint;
   memcpy(x, s->x, sizeof x);
   if (was_sliding) { /* where the sliding point starts, for the path it slides */
     foot_geometry g0;
@@ -386,18 +446,35 @@ static int advance(sm_sim *s, double t, foot_geometry *g, rates *r, double *used
   }
   {
     const long long start_mode = s->contact_mode, start_point = s->contact_point;
-    for (e = 0; e < EVENTS_PER_STEP; ++e) {
+    int impacts = 0, pieces = 0, finish = 0;
+    for (;;) {
       const double rest = (1.0 - done) * h;
-      double frac_contact = 2.0, frac_stop = 2.0, frac, t_event;
+      double piece = rest, frac_contact = 2.0, frac_stop = 2.0, frac, t_event, ratio;
       mode_vector(s, mode);
-      if ((rc = step(s, x, mode, rest, trial)) || (rc = geometry(s, trial, g))) return rc;
-      if (contact_crossed(s, g) && (rc = locate(s, x, mode, rest, 1, &frac_contact))) return rc;
-      if (stop_crossed(s, trial, &side) >= 0 && (rc = locate(s, x, mode, rest, 0, &frac_stop))) return rc;
-      if (frac_contact > 1.0 && frac_stop > 1.0) break;
+      /* Near Painlevé's paradox the sliding normal force grows as the ratio's inverse: pieces of the step follow
+       * it (a whole RK4 step across it blew the rates up to 400 rad/s), and within PAINLEVE_STOP of zero the run
+       * stops.  A ratio well below zero has a consistent answer: the normal force would pull, the foot lifts off. */
+      if ((rc = sliding_ratio(s, x, &ratio))) return rc;
+      if (fabs(ratio) < PAINLEVE_STOP) { /* the rigid model has no answer (the compliant contact has one) */
+        s->fail_t = t + done * h;
+        s->fail_value = ratio;
+        return SM_PAINLEVE;
+      }
+      if (fabs(ratio) < PAINLEVE_NEAR && pieces < 4 * PIECES && rest > 1.5 * h / PIECES) piece = h / PIECES;
+      if ((rc = step(s, x, mode, piece, trial)) || (rc = geometry(s, trial, g))) return rc;
+      if (contact_crossed(s, g) && (rc = locate(s, x, mode, piece, 1, &frac_contact))) return rc;
+      if (stop_crossed(s, trial, &side) >= 0 && (rc = locate(s, x, mode, piece, 0, &frac_stop))) return rc;
+      if (frac_contact > 1.0 && frac_stop > 1.0) {
+        if (piece == rest) break; /* the step's end: trial, g its geometry */
+        memcpy(x, trial, sizeof x);
+        done += piece / h;
+        ++pieces;
+        continue;
+      }
       frac = frac_contact <= frac_stop ? frac_contact : frac_stop; /* a tie: the contact first */
-      if ((rc = step(s, x, mode, frac * rest, trial))) return rc;
+      if ((rc = step(s, x, mode, frac * piece, trial))) return rc;
       memcpy(x, trial, sizeof x);
-      t_event = t + done * h + frac * rest;
+      t_event = t + done * h + frac * piece;
       if (frac_contact <= frac_stop) {
         foot_geometry ge;
         long long lowest = 0;
@@ -405,17 +482,24 @@ static int advance(sm_sim *s, double t, foot_geometry *g, rates *r, double *used
         if ((rc = geometry(s, x, &ge))) return rc;
         for (i = 1; i < NRIM; ++i)
           if (ge.gaps[i] < ge.gaps[lowest]) lowest = i;
-        rc = contact_impact(s, x, s->contact_mode != MODE_FREE_CONTACT, lowest, t_event);
+        /* The step's last impact is plastic: a foot that bounces again and again inside one step is pressed
+         * onto the surface (bounces without end in finite time, as a ball dropped with e < 1), and what follows
+         * the last impact is integrated in its mode, not into the surface. */
+        rc = contact_impact(s, x, s->contact_mode != MODE_FREE_CONTACT, lowest, t_event,
+                            impacts + 1 == EVENTS_PER_STEP);
       } else {
         joint = stop_crossed(s, x, &side);
         rc = stop_impact(s, x, joint, side, t_event);
       }
       if (rc) return rc;
-      done += frac * (1.0 - done);
-      if (done >= 1.0) break;
+      done += frac * piece / h;
+      if (++impacts == EVENTS_PER_STEP || done >= 1.0) {
+        finish = 1;
+        break;
+      }
     }
-    /* the step's end: the last trial when no impact was left in it (g is its geometry), else what remains */
-    if (done >= 1.0 || e == EVENTS_PER_STEP) {
+    /* the step's end after an impact: what remains of it (g its geometry) */
+    if (finish) {
       if (done < 1.0) {
         mode_vector(s, mode);
         if ((rc = step(s, x, mode, (1.0 - done) * h, trial))) return rc; /* into trial: no aliased arguments */
