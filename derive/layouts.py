@@ -132,7 +132,7 @@ STATUS = (
     ("EVENTS_FULL", -4, "event buffer full"),
     ("EVAL_FAILED", -5, "evaluation of a generated function failed"),
     ("INTERRUPTED", -6, "interrupted"),
-    # rigid: friction cancels a sliding contact's normal compliance (n W (n − μ s) within 1 % of zero of n W n)
+    # rigid: a jam, friction all but cancelling a sliding contact's normal compliance (n W (n − μ s) < 1 % of n W n)
     ("PAINLEVE", -7, "rigid contact: sliding with no consistent force (Painlevé's paradox; the compliant one has)"),
 )
 #: Where a run stops meaning anything: |z| beyond this (m/s, rad/s), or the foot deeper than this (m).

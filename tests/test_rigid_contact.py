@@ -165,21 +165,35 @@ def test_a_stop_impact_while_the_foot_is_held_goes_into_the_surface():
     assert np.abs(P - P0 - r.contact_impulse).max() < 1e-6 * np.abs(r.contact_impulse).max()
 
 
+#: The envelope's unknown surface (campaigns/paper_envelope.toml), run 50 of its first 200 with rigid contact.
+JAM = {
+    "approach_speed": 0.010303,
+    "surface.azimuth_deg": 23.59019,
+    "surface.friction": 0.544439,
+    "surface.inclination_deg": 5.67561,
+    "surface.restitution": 0.463339,
+    "surface.stiffness": 74446.674081,
+}
+
+
 @pytest.mark.parametrize(
     "settings",
     [
         {"surface.azimuth_deg": 45.0},  # bounced 8 times a step and sank 5 cm (too deep at 1.48 s)
         {"surface.azimuth_deg": 20.0, "surface.inclination_deg": 20.0},  # 390 rad/s at 0.687 s
-        {"surface.azimuth_deg": 45.0, "surface.friction": 1.0},
+        {"surface.azimuth_deg": 45.0, "surface.friction": 1.5},  # sliding with no consistent force: 1e40 m/s
     ],
 )
 def test_an_oblique_slope_keeps_the_rigid_run_physical(settings):
-    """A slope oblique to the arm: the foot lands on its edge and slides across.  Friction there nears
-    Painlevé's paradox (the sliding normal compliance n W (n − μ s) dips to 8 % of n W n, the normal force
-    to 135 N), which whole RK4 steps integrated into 400 rad/s and a momentum balance off by 1.6 %; and
-    bounces without end inside one step had driven a foot 5 cm into the ground.  Now momentum balances to
-    RK4's error, the rates stay those of the arm, no rim point goes deeper than the sole's flat-and-tipped
-    chatter's drift (a known limit, 0.13 mm measured)."""
+    """A slope oblique to the arm: the foot lands on its edge and slides across, near Painlevé's paradox.
+
+    The sliding normal compliance ``n W (n − μ s)`` dips towards zero (to 8 % of ``n W n`` at 45°, the normal
+    force to 135 N) or below it (−0.11: no sliding force keeps the point on the surface).  Whole RK4 steps had
+    integrated that into 400 rad/s, momentum off by 1.6 %, a state of 1e40; and bounces without end inside one
+    step had driven a foot 5 cm into the ground.  Now the steps near it go in pieces and a slide with no
+    consistent force lets go: momentum balances to RK4's error, the rates stay the arm's, and no rim point goes
+    deeper than the flat-and-tipped chatter's drift (a known limit, 0.13 mm measured).
+    """
     s = Scenario.paper(contact_model="rigid", **settings)
     robot = Robot(s.params)
     r = simulate(s, robot=robot)
@@ -190,16 +204,16 @@ def test_an_oblique_slope_keeps_the_rigid_run_physical(settings):
     assert _rim_gaps(s, robot, r.q).min() > -2e-4
 
 
-def test_a_sliding_contact_at_painleves_paradox_stops_the_run_with_its_reason():
-    """At μ = 1.5 on the oblique slope the sliding compliance reaches zero (−9e-4 of n W n at 0.553 s): no
-    force is consistent with sliding and the rigid model has no answer; it says so instead of diverging (it
-    reached 1e40 m/s)."""
+def test_a_jammed_slide_stops_the_run_with_its_reason():
+    """A jam: the sliding compliance falls to 7e-4 of the frictionless one (0.626 s), the push grows without
+    bound, and the impulse that would stop the point lies outside the friction cone.  The rigid model has no
+    answer; it says so, with the time and the ratio, instead of integrating the push (3 of the envelope's first
+    200 rigid runs)."""
     from spacemanip.results import SimulationDiverged
 
-    s = Scenario.paper(contact_model="rigid", **{"surface.azimuth_deg": 45.0, "surface.friction": 1.5})
     with pytest.raises(SimulationDiverged, match="Painlevé") as err:
-        simulate(s)
-    assert "t=0.5530 s" in str(err.value)
+        simulate(Scenario.paper(contact_model="rigid", **JAM))
+    assert "t=0.6260 s" in str(err.value)
 
 
 def _mode(point=(0.0, 0.0, 0.0), rows=None, forces=None, active=(), anchor=(0.0, 0.0, 0.0), rotation=None):

@@ -24,7 +24,8 @@
 
 #include "sm_driver.h"
 
-/* Painlevé's paradox near (sliding_ratio): within NEAR of zero a step goes in PIECES, within STOP the run stops. */
+/* Painlevé's paradox near (sliding_ratio): under NEAR a step goes in PIECES, under STOP (and above zero) the run
+ * stops. */
 #define PAINLEVE_NEAR 0.2
 #define PAINLEVE_STOP 0.01
 #define PIECES 16
@@ -451,16 +452,27 @@ static int advance(sm_sim *s, double t, foot_geometry *g, rates *r, double *used
       const double rest = (1.0 - done) * h;
       double piece = rest, frac_contact = 2.0, frac_stop = 2.0, frac, t_event, ratio;
       mode_vector(s, mode);
-      /* Near Painlevé's paradox the sliding normal force grows as the ratio's inverse: pieces of the step follow
-       * it (a whole RK4 step across it blew the rates up to 400 rad/s), and within PAINLEVE_STOP of zero the run
-       * stops.  A ratio well below zero has a consistent answer: the normal force would pull, the foot lifts off. */
+      /* Near Painlevé's paradox (a sliding contact's ratio near or below zero) the sliding normal force grows as
+       * the ratio's inverse: under PAINLEVE_NEAR pieces of the step follow it (whole RK4 steps across it blew the
+       * rates up to 400 rad/s); under PAINLEVE_STOP it is a jam; below zero the contact lets go. */
       if ((rc = sliding_ratio(s, x, &ratio))) return rc;
-      if (fabs(ratio) < PAINLEVE_STOP) { /* the rigid model has no answer (the compliant contact has one) */
+      if (ratio < 0.0) {
+        /* No sliding force is consistent with the point staying on the surface: either the push would feed
+         * itself (it sank the point ever faster) or it would pull.  The point leaves; should it come straight
+         * back, that is an impact (an impulse), how a rigid jam resolves. */
+        const long long kind = s->contact_mode;
+        clear_contact(s);
+        if ((rc = sm_event_value(s, t + done * h, EV_LIFTOFF, kind, 0.0))) return rc;
+        continue;
+      }
+      if (ratio < PAINLEVE_STOP) {
+        /* A jam: the push grows without bound.  Stopping the point would take an impulse outside the friction
+         * cone in every case measured, so the rigid model has no answer here (the compliant contact has one). */
         s->fail_t = t + done * h;
         s->fail_value = ratio;
         return SM_PAINLEVE;
       }
-      if (fabs(ratio) < PAINLEVE_NEAR && pieces < 4 * PIECES && rest > 1.5 * h / PIECES) piece = h / PIECES;
+      if (ratio < PAINLEVE_NEAR && pieces < 4 * PIECES && rest > 1.5 * h / PIECES) piece = h / PIECES;
       if ((rc = step(s, x, mode, piece, trial)) || (rc = geometry(s, trial, g))) return rc;
       if (contact_crossed(s, g) && (rc = locate(s, x, mode, piece, 1, &frac_contact))) return rc;
       if (stop_crossed(s, trial, &side) >= 0 && (rc = locate(s, x, mode, piece, 0, &frac_stop))) return rc;
