@@ -486,8 +486,7 @@ def main(argv: list[str] | None = None) -> int:
             f"    the C loop alone (no result assembled): {ceilings['rtf_loop']:.0f}; ceilings (row 8), the generated "
             f"code alone: {ceilings['rtf_generated']:.0f}, and with the contact free in every RK4 stage as well: "
             f"{ceilings['rtf_bare']:.0f}: four evaluations of the 9-DOF dynamics a sample "
-            f"({ceilings['dynamics']:.0f} ns each), the contact update and the controller do not fit in 1 µs; "
-            f"with the dynamics free instead: {ceilings['rtf_no_dynamics']:.0f}, all included"
+            f"({ceilings['dynamics']:.0f} ns each), the contact update and the controller do not fit in 1 µs"
         )
     ratio = loop["rigid_ratio"]
     lines.append(

@@ -133,16 +133,9 @@ def bench_stage_costs(rows_out: list[str], scenario: Scenario, robot: Robot, loo
         f"ceilings, the generated code alone (no driver, no Python): real-time factor {1e6 / generated:.0f}; with the "
         f"contact free in every RK4 stage as well ({bare:.0f} ns a sample): {1e6 / bare:.0f}"
     )
-    # And the other way round: whatever formulation of the dynamics, a sample still costs everything else.
-    rest = alone + python - 4 * dynamics
-    rows_out.append(
-        f"  and with the dynamics free in all four stages instead, all included: {rest:.0f} ns a sample (real-time "
-        f"factor {1e6 / rest:.0f}): the contact, its update, the controller, the driver and Python take that alone"
-    )
     return {
         "rtf_loop": 1e6 / alone,
         "rtf_generated": 1e6 / generated,
         "rtf_bare": 1e6 / bare,
-        "rtf_no_dynamics": 1e6 / rest,
         "dynamics": dynamics,
     }
