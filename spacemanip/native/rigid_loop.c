@@ -48,7 +48,7 @@ static void cross3(const double *a, const double *b, double *out) {
   out[2] = a[0] * b[1] - a[1] * b[0];
 }
 
-static void rotate(const double *R, const double *v, double *out) { /* R v, R row-major */
+static void rotate(const double *R, const double *v, double *out) { /* R v, R (3x3) row-major */
   int i;
   for (i = 0; i < 3; ++i) out[i] = R[3 * i] * v[0] + R[3 * i + 1] * v[1] + R[3 * i + 2] * v[2];
 }
@@ -161,7 +161,7 @@ static int impact(sm_sim *s, double *x, const double *mode, const double *target
        * With a joint held at a stop its row shares the impulse: then the capped one, as before. */
       for (i = 0; i < 3; ++i) d[i] = n[i] + mu * lt[i] / norm;
       if ((rc = point_compliance(s, x, mode, W))) return rc;
-      for (i = 0; i < 3; ++i) Wd[i] = W[3 * i] * d[0] + W[3 * i + 1] * d[1] + W[3 * i + 2] * d[2];
+      rotate(W, d, Wd);
       sliding_ln = (dot3(n, target) - dot3(n, velocity)) / dot3(n, Wd);
       for (i = 0; i < 3; ++i) impulse[i] = sliding_ln * d[i];
     } else if (norm > mu * ln) {
@@ -358,7 +358,7 @@ static int sliding_ratio(sm_sim *s, const double *x, double *ratio) {
   mode_vector(s, mode);
   s->sliding = 1;
   if ((rc = point_compliance(s, x, mode, W))) return rc;
-  for (i = 0; i < 3; ++i) Wn[i] = W[3 * i] * n[0] + W[3 * i + 1] * n[1] + W[3 * i + 2] * n[2];
+  rotate(W, n, Wn);
   d_n = dot3(n, Wn);
   for (i = 0; i < 3; ++i) along += s->slide_direction[i] * Wn[i]; /* s W n: W is symmetric */
   *ratio = (d_n - mu * along) / d_n;
