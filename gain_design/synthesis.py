@@ -34,6 +34,7 @@ from gain_design.loops import (
     plant,
 )
 from spacemanip.gains import Gains
+from spacemanip.metrics import failed_entries
 from spacemanip.progress import progress_bar
 from spacemanip.scenario import Scenario
 
@@ -381,7 +382,7 @@ def nonlinear_check(
         out.append(
             {
                 "passed": bool(m["passed"]),
-                "failed": [k for k, ok in m["verdict"].items() if not ok],
+                "failed": failed_entries(m["verdict"]),
                 "peak_force": float(m["peak_force"]),
                 "settling_time": float(m.get("settling_time", math.inf)),
                 "slip": float(max(m.get("slip_distance", math.inf), m.get("contact_point_travel", math.inf))),

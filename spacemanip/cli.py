@@ -87,7 +87,7 @@ def _simulate(args: argparse.Namespace) -> int:
     except SimulationDiverged as exc:
         print(f"spacemanip simulate: the simulation diverged: {exc}", file=sys.stderr)
         return 1
-    print(format_metrics(result.metrics))
+    print(format_metrics(result.metrics, everything=args.all))
     return _save(result, out, "simulate")
 
 
@@ -138,7 +138,7 @@ def _hil(args: argparse.Namespace) -> int:
         except (ValueError, TimeoutError) as exc:
             print(f"spacemanip hil: {exc}", file=sys.stderr)
             return 2
-        print(format_metrics(run.result.metrics))
+        print(format_metrics(run.result.metrics, everything=args.all))
         wd = "never" if run.watchdog_t is None else f"at t = {run.watchdog_t:.3f} s"
         print(f"wire: {run.held} samples held the last command, {run.refused} packets refused, watchdog {wd}")
         return _save(run.result, out, "hil")
@@ -148,7 +148,7 @@ def _hil(args: argparse.Namespace) -> int:
     except SimulationDiverged as exc:
         print(f"spacemanip hil: the simulation diverged: {exc}", file=sys.stderr)
         return 1
-    print(format_metrics(result.metrics))
+    print(format_metrics(result.metrics, everything=args.all))
     print(timing_of(result).summary())
     same = all(np.array_equal(getattr(result, k), getattr(offline, k)) for k in ("q", "z", "force"))
     print(f"  trajectory            {'the offline run' if same else 'DIFFERS from the offline run'}, bit for bit")
@@ -244,7 +244,7 @@ def _campaign(args: argparse.Namespace) -> int:
             return 2
         from spacemanip.metrics import format_metrics
 
-        print(format_metrics(result.metrics))
+        print(format_metrics(result.metrics, everything=args.all))
         if args.out:
             print(f"wrote {args.out}")
         return 0 if result.metrics.get("passed") else 1
@@ -257,6 +257,53 @@ def _campaign(args: argparse.Namespace) -> int:
     return 0
 
 
+def _keys(args: argparse.Namespace) -> int:
+    from spacemanip.keys import format_keys, key_reference
+
+    try:
+        print(format_keys(key_reference(args.section)))
+    except ValueError as exc:
+        print(f"spacemanip {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+# Two examples per subcommand, shown under its --help.
+_EXAMPLES = {
+    "simulate": """examples:
+  spacemanip simulate --out out/paper                    the paper's Section 4 case, plots and data in out/paper
+  spacemanip simulate --set surface.stiffness=1e3 --set desired_force=5 --set surface.inclination_deg=20
+every key, its unit, default and bound: spacemanip keys (files: spacemanip/data/scenario.toml, paper.toml)""",
+    "hil": """examples:
+  spacemanip hil --out out/hil                           real time, with timing.csv and the offline run beside it
+  spacemanip hil --plant-only --port 47011 &  spacemanip hil --connect 47011   the plant and a controller over UDP""",
+    "tune": """examples:
+  spacemanip tune --check                                the default gains' margins and nonlinear verdict
+  spacemanip tune --stiffness 1e3:1e5 --spec gm_db=8 --out my_gains.toml --plots out/tune""",
+    "campaign": """examples:
+  spacemanip campaign run paper_envelope --runs 40 --out out/envelope   a packaged campaign, by name
+  spacemanip campaign report out/envelope                out/envelope/report/report.md and its plots""",
+    "run": """examples:
+  spacemanip campaign run paper_envelope --runs 40 --out out/envelope   a packaged campaign (spacemanip keys: its keys)
+  spacemanip campaign run my_campaign.toml --scheduler tcp://HOST:8786 a file of your own, on a Dask cluster""",
+    "rerun": """examples:
+  spacemanip campaign rerun out/envelope --run 17 --out out/run17   one run again, bit for bit, with Fig. 3/4
+  spacemanip campaign rerun out/envelope --run 3 --all               every metric of run 3""",
+    "report": """examples:
+  spacemanip campaign report out/envelope
+  spacemanip campaign report out/improved --against out/envelope     two campaigns side by side""",
+    "keys": """examples:
+  spacemanip keys                                        every scenario, robot and gain key
+  spacemanip keys surface                                the surface's keys only (groups: scenario, robot, gains)""",
+}
+
+
+def _parser(sub, name: str, help: str):
+    return sub.add_parser(
+        name, help=help, description=help, epilog=_EXAMPLES[name], formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``spacemanip`` console script.
 
@@ -265,29 +312,33 @@ def main(argv: list[str] | None = None) -> int:
     argv
         The arguments (``sys.argv[1:]`` when None).
     """
+    from importlib.metadata import version
+
     ap = argparse.ArgumentParser(prog="spacemanip", description="Force control of a free-floating space manipulator.")
+    ap.add_argument("--version", action="version", version=f"%(prog)s {version('spacemanip')}")
     sub = ap.add_subparsers(dest="command", required=True)
-    sim = sub.add_parser("simulate", help="run a closed-loop scenario (default: the paper's Section 4 case)")
+    sim = _parser(sub, "simulate", "run a closed-loop scenario (default: the paper's Section 4 case)")
     sim.add_argument("--config", type=Path, help="TOML file of scenario keys and robot parameter sections")
     sim.add_argument(
         "--set",
         action="append",
         default=[],
         metavar="KEY=VALUE",
-        help="override a dotted key, e.g. surface.stiffness=1e5 or main_body.mass=300",
+        help="override a dotted key, e.g. surface.stiffness=1e5 or main_body.mass=300 (every key: spacemanip keys)",
     )
     sim.add_argument("--gains", type=Path, help="gains TOML file (default: the designed gains of data/gains.toml)")
     sim.add_argument("--duration", type=float, help="simulated time, s (default: the scenario's)")
     sim.add_argument("--out", help="folder for timeseries.csv, run.json and the plots")
     sim.add_argument("--quiet", action="store_true", help="no progress line")
-    hil = sub.add_parser("hil", help="run a scenario in real time (plant and controller paced by the wall clock)")
+    sim.add_argument("--all", action="store_true", help="print every metric, not only those that matter")
+    hil = _parser(sub, "hil", "run a scenario in real time (plant and controller paced by the wall clock)")
     for action in sim._actions[1:]:  # the same options as simulate (every one but --help)
         hil._add_action(action)
     hil.add_argument("--plant-only", action="store_true", help="serve the plant over UDP on 127.0.0.1 (lockstep)")
     hil.add_argument("--port", type=int, default=0, help="with --plant-only: the UDP port (default: any free one)")
     hil.add_argument("--latency-ms", type=float, default=0.0, help="with --plant-only: delay the commands, ms")
     hil.add_argument("--connect", type=int, metavar="PORT", help="be the controller of a plant served on PORT")
-    tune = sub.add_parser("tune", help="choose the PI/PD gains and report stability margins over the surface grid")
+    tune = _parser(sub, "tune", "choose the PI/PD gains and report stability margins over the surface grid")
     tune.add_argument("--config", type=Path, help="TOML file of scenario keys and robot parameter sections")
     tune.add_argument("--stiffness", default="1e2:1e6", help="surface stiffness range LOW:HIGH, N/m (default 1e2:1e6)")
     tune.add_argument(
@@ -301,24 +352,29 @@ def main(argv: list[str] | None = None) -> int:
     tune.add_argument("--out", help="write the gains TOML here")
     tune.add_argument("--json", help="write the full report (open loops and margins) here")
     tune.add_argument("--plots", help="folder for the Bode and Nyquist plots")
-    camp = sub.add_parser("campaign", help="robustness campaigns: run, rerun one run, report")
+    camp = _parser(sub, "campaign", "robustness campaigns: run, rerun one run, report")
     actions = camp.add_subparsers(dest="action", required=True)
-    run = actions.add_parser("run", help="run a campaign file (resumes a results folder that holds it)")
-    run.add_argument("file", help="the campaign's TOML file (see campaigns/)")
+    run = _parser(actions, "run", "run a campaign file (resumes a results folder that holds it)")
+    run.add_argument("file", help="a packaged campaign's name (paper_envelope, mass_properties, ...) or a TOML file")
     run.add_argument("--runs", type=int, help="runs (overrides the file's)")
     run.add_argument("--seed", type=int, help="seed (overrides the file's)")
     run.add_argument("--out", help="results folder (default out/campaigns/<file name>)")
     run.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
     run.add_argument("--scheduler", help="a Dask scheduler's address, or local:N for a LocalCluster of N workers")
-    again = actions.add_parser("rerun", help="run one run of a campaign again, with its full time series")
+    again = _parser(actions, "rerun", "run one run of a campaign again, with its full time series")
     again.add_argument("results", help="the campaign's results folder")
     again.add_argument("--run", type=int, required=True, help="the run's id")
     again.add_argument("--out", help="folder for its time series, record and plots")
-    rep = actions.add_parser("report", help="write report.md and its plots into RESULTS/report")
+    again.add_argument("--all", action="store_true", help="print every metric, not only those that matter")
+    rep = _parser(actions, "report", "write report.md and its plots into RESULTS/report")
     rep.add_argument("results", help="the campaign's results folder")
     rep.add_argument("--against", help="a baseline campaign's results folder, put side by side with this one")
+    keys = _parser(sub, "keys", "list every scenario, robot and gain key: unit, default, bound and reason")
+    keys.add_argument("section", nargs="?", help="a group (scenario, robot, gains) or a section (surface, link2, ...)")
     args = ap.parse_args(argv)
     try:
+        if args.command == "keys":
+            return _keys(args)
         if args.command == "campaign":
             return _campaign(args)
         if args.command == "simulate":

@@ -23,7 +23,7 @@ from scipy.spatial.transform import Rotation
 from spacemanip.backend import GeneratedFunction, load_function
 from spacemanip.layout import JOINT_STOPS
 
-__all__ = ["across_the_arm", "evaluate", "format_metrics", "travel"]
+__all__ = ["across_the_arm", "evaluate", "failed_entries", "format_metrics", "travel"]
 
 EARLY_END = ("stroke exhausted", "travel exhausted")  # the controller's events that end a push early
 SETTLE_BAND = 0.05
@@ -31,6 +31,20 @@ SETTLE_LIMIT = 2.0
 SHOCK_LIMIT = 1.3
 SLIP_LIMIT = 1e-3
 ATTITUDE_LIMIT_DEG = 0.5
+OVERALL = "overall"  # the verdict's last entry: every other entry passed (``metrics["passed"]``)
+# What a reader of one run looks at first, in this order (``format_metrics``; the rest behind ``--all``).
+HEADLINE = (
+    "desired_force",
+    "peak_force",
+    "touchdown_time",
+    "settling_time",
+    "steady_error",
+    "slip_distance",
+    "contact_point_travel",
+    "max_attitude_error_deg",
+    "push_end_reason",
+    "linear_travel_left",
+)
 
 
 @cache
@@ -127,16 +141,12 @@ def evaluate(result) -> dict[str, Any]:
     m["push_end_reason"] = f"{early[0].kind} ({early[0].detail})" if early else "planned"
     m["push_ended_early_at"] = early[0].t if early else None
     if not touch:
-        m["verdict"] = {"touchdown": False, "within_travel": within_travel}
-        m["passed"] = False
-        return m
+        return _judged(m, {"touchdown": False, "within_travel": within_travel})
     t0 = touch[0]
     # The push starts at the controller's first "push" sample; a controller that labels no phase pushes from touchdown.
     push = result.phase == "push" if np.any(result.phase != "") else t >= t0
     if not push.any():  # the travel ran out at touchdown, or the controller never pushed
-        m["verdict"] = {"touchdown": True, "push_completed": False, "within_travel": within_travel}
-        m["passed"] = False
-        return m
+        return _judged(m, {"touchdown": True, "push_completed": False, "within_travel": within_travel})
     push_start = t[np.argmax(push)]
     push_end = early[0].t if early else push_start + s.push_duration
     window = (t >= t0) & (t <= push_end)
@@ -177,14 +187,55 @@ def evaluate(result) -> dict[str, Any]:
         "no_slip": max(m["slip_distance"], m["contact_point_travel"]) <= SLIP_LIMIT,
         "attitude_within_0.5deg": m["max_attitude_error_deg"] <= ATTITUDE_LIMIT_DEG,
     }
-    m["verdict"] = verdict
+    return _judged(m, verdict)
+
+
+def _judged(m: dict[str, Any], verdict: dict[str, bool]) -> dict[str, Any]:
+    """``m`` with its verdict: the entries, then ``overall`` (all of them), also kept as ``m["passed"]``."""
     m["passed"] = all(verdict.values())
+    m["verdict"] = {**verdict, OVERALL: m["passed"]}
     return m
 
 
-def format_metrics(metrics: dict[str, Any]) -> str:
-    """A two-column table of the metrics and the verdict."""
-    rows = []
+def failed_entries(verdict: dict[str, bool]) -> list[str]:
+    """The verdict's entries that failed, ``overall`` left out (it fails whenever one of them does).
+
+    Parameters
+    ----------
+    verdict
+        ``metrics["verdict"]``.
+
+    Examples
+    --------
+    >>> failed_entries({"no_shock": False, "no_slip": True, "overall": False})
+    ['no_shock']
+    """
+    return [k for k, ok in verdict.items() if not ok and k != OVERALL]
+
+
+def format_metrics(metrics: dict[str, Any], everything: bool = False) -> str:
+    """The verdict (its entries, ``overall`` last), then the metrics that matter, then the rest if ``everything``.
+
+    Parameters
+    ----------
+    metrics
+        :func:`evaluate`'s dictionary (``Result.metrics``).
+    everything
+        Also list every other metric (the CLI's ``--all``); otherwise one line says how many are left out.
+
+    Examples
+    --------
+    >>> m = {"peak_force": 3.08, "desired_force": 3.0, "base_drift": 0.07,
+    ...      "verdict": {"no_shock": True, "overall": True}, "passed": True}
+    >>> print(format_metrics(m))
+    verdict:
+      no_shock                                 PASS
+      overall                                  PASS
+    metrics:
+      desired_force                            3 N
+      peak_force                               3.08 N
+      (1 more with --all)
+    """
     units = {
         "peak_force": "N",
         "desired_force": "N",
@@ -206,18 +257,23 @@ def format_metrics(metrics: dict[str, Any]) -> str:
         "creep_across": "m",
         "slope_across_arm_deg": "deg",
     }
-    for k, v in metrics.items():
-        if k in ("verdict", "passed"):
-            continue
+
+    def row(k: str, v: Any) -> str:
         if isinstance(v, float):
             text = f"{v:.4g}"
         elif isinstance(v, list):
             text = "[" + ", ".join(f"{x:.4g}" for x in v) + "]"
         else:
             text = str(v)
-        rows.append(f"  {k:<40} {text} {units.get(k, '')}".rstrip())
-    rows.append("verdict:")
-    for k, ok in metrics.get("verdict", {}).items():
-        rows.append(f"  {k:<40} {'PASS' if ok else 'FAIL'}")
-    rows.append(f"  {'overall':<40} {'PASS' if metrics.get('passed') else 'FAIL'}")
+        return f"  {k:<40} {text} {units.get(k, '')}".rstrip()
+
+    rows = ["verdict:"]
+    rows += [f"  {k:<40} {'PASS' if ok else 'FAIL'}" for k, ok in metrics.get("verdict", {}).items()]
+    rows.append("metrics:")
+    rows += [row(k, metrics[k]) for k in HEADLINE if k in metrics]
+    rest = [k for k in metrics if k not in HEADLINE and k not in ("verdict", "passed")]
+    if everything:
+        rows += [row(k, metrics[k]) for k in rest]
+    elif rest:
+        rows.append(f"  ({len(rest)} more with --all)")
     return "\n".join(rows)

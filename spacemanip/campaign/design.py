@@ -36,6 +36,7 @@ from typing import Any
 
 import numpy as np
 
+from spacemanip.campaign.shipped import campaign_path
 from spacemanip.params import read_toml
 from spacemanip.scenario import Scenario
 
@@ -263,13 +264,13 @@ def load_campaign(
     Parameters
     ----------
     path
-        The campaign's TOML file.
+        The campaign's TOML file, or the name of a packaged one (:func:`campaign_path`).
     runs, seed
         Overrides of the file's ``[campaign]`` values.
     gains
         A gains file in place of the file's ``campaign.gains`` (a results folder keeps its own copy).
     """
-    path = Path(path)
+    path = campaign_path(path)
     raw = _sections(path)
     head = dict(raw.get("campaign", {}))
     extends = head.pop("extends", None)

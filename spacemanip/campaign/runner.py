@@ -21,6 +21,7 @@ import numpy as np
 
 from spacemanip.campaign.design import Campaign
 from spacemanip.campaign.store import Store
+from spacemanip.metrics import OVERALL, failed_entries
 from spacemanip.progress import progress_bar
 
 __all__ = ["local_cluster", "row_of", "run_campaign", "run_chunk"]
@@ -63,10 +64,11 @@ def row_of(campaign: Campaign, i: int, inputs: dict[str, Any], metrics: dict[str
             row[key] = value
         else:
             row[key] = math.nan if value is None else float(value)
+    failed = failed_entries(verdict)
     for key, ok in verdict.items():
-        row[f"verdict.{key}"] = bool(ok)
+        if key != OVERALL:  # the row's "passed" column
+            row[f"verdict.{key}"] = bool(ok)
     row["passed"] = bool((metrics or {}).get("passed", False))
-    failed = [k for k, ok in verdict.items() if not ok]
     row["failure"] = error or ", ".join(failed)
     return row
 
