@@ -4,7 +4,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: setup derive derive-check test bench lint demo tune plant example fmu wheel-check clean
+.PHONY: setup docs derive derive-check test bench lint demo tune plant example fmu wheel-check clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -13,6 +13,15 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 setup: $(STAMP)  ## create .venv and install the package with its test tools
+
+DOCS_STAMP := $(VENV)/.docs-installed
+$(DOCS_STAMP): $(STAMP)
+	$(PY) -m pip install --quiet -e '.[test,docs]'
+	touch $(DOCS_STAMP)
+
+docs: $(DOCS_STAMP)  ## the documentation site (Sphinx, gallery run from examples/), warnings as errors: build/docs/html
+	$(VENV)/bin/sphinx-build -W --keep-going -b html -j 1 docs build/docs/html
+	@echo "docs: build/docs/html/index.html"
 
 derive: $(STAMP)  ## regenerate generated/ from derive/ (deterministic)
 	PYTHONHASHSEED=0 $(PY) -m derive
@@ -23,8 +32,8 @@ derive-check: $(STAMP)  ## fail when generated/ is not what derive/ produces now
 test: $(STAMP)  ## the test suite
 	$(PY) -m pytest -q
 
-bench: $(STAMP)  ## speed, side by side with baselines, as ratios
-	$(PY) -m benchmarks
+bench: $(STAMP)  ## speed, side by side with baselines, as ratios; also docs/performance/bench.md
+	$(PY) -m benchmarks --markdown docs/performance/bench.md
 
 demo: $(STAMP)  ## the paper's Section 4 case: metrics, verdict, plots and data in out/paper
 	$(VENV)/bin/spacemanip simulate --out out/paper

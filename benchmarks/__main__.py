@@ -440,6 +440,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--campaign-runs", type=int, default=600, help="runs in the campaign runner's measurement")
     ap.add_argument("--naive-push", type=float, default=None, help="a shorter push for the naive baseline, s")
     ap.add_argument("--no-baseline", action="store_true", help="skip the sympy baselines (~15 s build, ~2 min run)")
+    ap.add_argument("--markdown", type=Path, help="also write the table as Markdown here (the docs' performance page)")
     args = ap.parse_args(argv)
     args.kane = None
     if not args.no_baseline:
@@ -525,7 +526,34 @@ def main(argv: list[str] | None = None) -> int:
                 f"  (this machine's own scaling, row 2's plain processes: {own:.2f}×; {up / own:.0%} of it)"
             )
     print("\n".join(lines))
+    if args.markdown is not None:
+        write_markdown(args.markdown, lines, argv if argv is not None else sys.argv[1:])
     return 0
+
+
+def write_markdown(path: Path, lines: list[str], argv: list[str]) -> None:
+    """The table as printed, under a header that says when, where and how it was measured (the docs include it).
+
+    Parameters
+    ----------
+    path
+        The Markdown file.
+    lines
+        The table's lines.
+    argv
+        The arguments the benchmark ran with.
+    """
+    import platform
+
+    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True)
+    head = [
+        f"Measured {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())} on {os.cpu_count()} cores "
+        f"({platform.processor() or platform.machine()}, Python {platform.python_version()}), commit "
+        f"`{commit.stdout.strip() or 'unknown'}`, `python -m benchmarks {' '.join(argv)}`.",
+        "",
+    ]
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text("\n".join([*head, "```text", *lines, "```", ""]), encoding="utf-8")
 
 
 if __name__ == "__main__":

@@ -18,7 +18,7 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
-__all__ = ["main", "parse_assignment"]
+__all__ = ["build_parser", "main", "parse_assignment"]
 
 
 def parse_assignment(text: str) -> tuple[str, Any]:
@@ -304,14 +304,8 @@ def _parser(sub, name: str, help: str):
     )
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Entry point of the ``spacemanip`` console script.
-
-    Parameters
-    ----------
-    argv
-        The arguments (``sys.argv[1:]`` when None).
-    """
+def build_parser() -> argparse.ArgumentParser:
+    """The command line's parser: every subcommand, its options and its examples (what ``--help`` shows)."""
     from importlib.metadata import version
 
     ap = argparse.ArgumentParser(prog="spacemanip", description="Force control of a free-floating space manipulator.")
@@ -371,7 +365,18 @@ def main(argv: list[str] | None = None) -> int:
     rep.add_argument("--against", help="a baseline campaign's results folder, put side by side with this one")
     keys = _parser(sub, "keys", "list every scenario, robot and gain key: unit, default, bound and reason")
     keys.add_argument("section", nargs="?", help="a group (scenario, robot, gains) or a section (surface, link2, ...)")
-    args = ap.parse_args(argv)
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``spacemanip`` console script.
+
+    Parameters
+    ----------
+    argv
+        The arguments (``sys.argv[1:]`` when None).
+    """
+    args = build_parser().parse_args(argv)
     try:
         if args.command == "keys":
             return _keys(args)

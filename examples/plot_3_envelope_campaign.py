@@ -1,0 +1,44 @@
+"""
+An envelope campaign and its report
+===================================
+
+``campaigns/paper_envelope.toml`` (shipped with the package, found by its
+name) draws the unknown surface: stiffness 1e2–1e6 N/m, restitution,
+friction, a slope up to 20° in any direction and approach speeds of
+0.5–2 cm/s.  The campaign file asks for 2,000 runs; this page runs a small
+number of them so the documentation builds in a minute, so its pass rate has
+a wide interval.  ``spacemanip campaign run paper_envelope`` runs them all
+(about a minute on 2 cores).
+"""
+
+import os
+import tempfile
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+
+from spacemanip.campaign import load_campaign, run_campaign, write_report
+
+SHORT = os.environ.get("SPACEMANIP_EXAMPLES_SHORT") == "1"
+RUNS = 6 if SHORT else 120
+
+campaign = load_campaign("paper_envelope", runs=RUNS)
+folder = Path(tempfile.mkdtemp(prefix="spacemanip-envelope-"))
+store = run_campaign(campaign, folder / "results", progress=False)
+runs = store.runs()
+print(f"{len(runs)} runs, {int(runs['passed'].sum())} passed")
+
+# %%
+# The report (``spacemanip campaign report``): the pass rate with its 95 %
+# Wilson interval, the failures per verdict entry, the worst runs with their
+# ids, the rank correlations of the inputs with the metrics.
+report = write_report(folder / "results")
+print(report.read_text(encoding="utf-8"))
+
+# %%
+# The report's plots, as it wrote them.
+for png in sorted(report.parent.glob("*.png")):
+    fig, ax = plt.subplots(figsize=(8, 6))
+    ax.imshow(plt.imread(png))
+    ax.set_axis_off()
+    ax.set_title(png.name)
