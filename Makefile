@@ -53,15 +53,19 @@ example: plant  ## the paper's case from C alone (examples/paper_case): build/ex
 fmu: $(STAMP)  ## an FMI 2.0 co-simulation FMU of the plant: build/fmu/spacemanip_plant.fmu
 	$(PY) -m spacemanip.hil.fmu --out build/fmu
 
-wheel-check: $(STAMP)  ## build the wheel, install it in a fresh venv, run the paper's case from an empty temporary folder
+wheel-check: $(STAMP)  ## build the wheel, install it in a fresh venv, run the paper's case and a shipped campaign from an empty folder
 	rm -rf build/wheel-check && mkdir -p build/wheel-check
 	$(PY) -m pip wheel --quiet --no-deps . -w build/wheel-check
 	$(PYTHON) -m venv build/wheel-check/venv
 	build/wheel-check/venv/bin/pip install --quiet build/wheel-check/spacemanip-*.whl
 	run=$$(mktemp -d) && cd $$run && $(CURDIR)/build/wheel-check/venv/bin/spacemanip simulate --quiet --out paper \
+	  && $(CURDIR)/build/wheel-check/venv/bin/spacemanip --version \
+	  && $(CURDIR)/build/wheel-check/venv/bin/spacemanip keys surface > /dev/null \
+	  && $(CURDIR)/build/wheel-check/venv/bin/spacemanip campaign run paper_envelope --runs 4 --workers 1 --out envelope \
+	  && $(CURDIR)/build/wheel-check/venv/bin/spacemanip campaign report envelope \
 	  && $(CURDIR)/build/wheel-check/venv/bin/python -c "import importlib.util as u, sys; \
 	  bad = [m for m in ('derive', 'generated', 'sympy') if u.find_spec(m)]; \
-	  sys.exit(f'installed beside the wheel: {bad}' if bad else 0)" && ls paper && rm -rf $$run
+	  sys.exit(f'installed beside the wheel: {bad}' if bad else 0)" && ls paper envelope/report && rm -rf $$run
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

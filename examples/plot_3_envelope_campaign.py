@@ -42,3 +42,16 @@ for png in sorted(report.parent.glob("*.png")):
     ax.imshow(plt.imread(png))
     ax.set_axis_off()
     ax.set_title(png.name)
+
+# %%
+# The same draws flown with what the envelope's study found to help
+# (``campaigns/envelope_improved.toml``: a sole pad, the approach along the
+# arm, no tangential force integral, a rising reference), side by side with
+# the paper's configuration (``spacemanip campaign report RESULTS --against
+# BASELINE``): pass rates with their intervals, failures per entry, and the
+# runs that changed.
+improved = load_campaign("envelope_improved", runs=RUNS)
+run_campaign(improved, folder / "improved", progress=False)
+side_by_side = write_report(folder / "improved", against=folder / "results")
+text = side_by_side.read_text(encoding="utf-8")
+print(text[text.index("## Side by side") :])

@@ -252,7 +252,14 @@ class PaperController:
 
 
 def paper_controller(gains: Gains | None = None) -> PaperController:
-    """The paper's controller with ``gains`` (the defaults of ``data/gains.toml`` when None)."""
+    """The paper's controller with ``gains`` (the defaults of ``data/gains.toml`` when None).
+
+    Examples
+    --------
+    >>> from spacemanip import paper_controller
+    >>> paper_controller().rate  # Hz: the manipulator's control rate
+    1000.0
+    """
     return PaperController(gains=gains if gains is not None else load_gains())
 
 

@@ -99,6 +99,12 @@ def load_gains(path: str | Path | None = None, **overrides: Any) -> Gains:
         A user's gains TOML (some keys).
     overrides
         Dotted keys, e.g. ``force.normal_kp``.
+
+    Examples
+    --------
+    >>> from spacemanip import load_gains
+    >>> load_gains(**{"force.normal_kp": 0.1}).normal_kp
+    0.1
     """
     updates = _dotted(read_toml(path)) if path is not None else {}
     updates.update(overrides)

@@ -64,6 +64,13 @@ def travel(result) -> tuple[dict[str, Any], bool]:
     Linear in m, rotary and hinge in degrees.  "Left" is negative past an end;
     the depth past a stop also counts the excursions between samples that the
     compiled loop saw (``result.stop_peak``).
+
+    Examples
+    --------
+    >>> from spacemanip import simulate
+    >>> used, within = travel(simulate(duration=1.0))
+    >>> within, round(used["linear_travel_left"], 3)  # m to the nearer end of the stroke
+    (True, 0.049)
     """
     m: dict[str, Any] = {}
     within = True
@@ -102,6 +109,13 @@ def across_the_arm(result) -> dict[str, Any]:
     ----------
     result
         A run (its scenario and its initial attitude).
+
+    Examples
+    --------
+    >>> from spacemanip import Scenario, simulate
+    >>> a = across_the_arm(simulate(Scenario.paper(**{"surface.azimuth_deg": 90.0}), duration=0.05))
+    >>> round(a["slope_across_arm_deg"], 1), round(a["friction_needed_across"], 3), a["slip_beyond_the_arm"]
+    (10.0, 0.176, False)
     """
     s = result.scenario
     base = Rotation.from_quat(np.roll(result.q[0, 3:7], -1)).as_matrix()  # (w, x, y, z) → scipy's (x, y, z, w)
@@ -119,7 +133,15 @@ def across_the_arm(result) -> dict[str, Any]:
 
 
 def evaluate(result) -> dict[str, Any]:
-    """All metrics of ``result`` (a :class:`spacemanip.simulation.Result`) and the verdict."""
+    """All metrics of ``result`` (a :class:`spacemanip.simulation.Result`) and the verdict.
+
+    Examples
+    --------
+    >>> from spacemanip import simulate
+    >>> m = evaluate(simulate(duration=1.0))  # what simulate() stores as result.metrics
+    >>> m["passed"], failed_entries(m["verdict"])
+    (False, ['push_completed'])
+    """
     s = result.scenario
     t = result.t
     fn = result.force[:, 0]

@@ -457,6 +457,16 @@ def load_params(path: str | Path | None = None, **overrides: Any) -> Params:
     ------
     ValueError
         Naming the field and the bound, before anything is computed.
+
+    Examples
+    --------
+    >>> from spacemanip import load_params
+    >>> load_params(**{"main_body.mass": 300.0}).main_body.mass
+    300.0
+    >>> load_params(**{"main_body.mass": -1.0})
+    Traceback (most recent call last):
+    ...
+    ValueError: main_body.mass: must be > 0, got -1.0
     """
     raw = _read_default()
     if path is not None:

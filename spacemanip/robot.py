@@ -70,6 +70,18 @@ class Robot:
     ``z = [ṙ (3, inertial), ḋ, ω0 (3, base frame), θ̇1, φ̇]`` (Eq. 1) and
     ``u = [τ0 (3, base frame), τ1, f2]``.  τ0 is an external torque on the
     base (thrusters; wheel momentum is not modelled).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from spacemanip import Robot
+    >>> robot = Robot()
+    >>> q, z = robot.rest_configuration, np.zeros(9)
+    >>> zdot = robot.forward_dynamics(q, z, np.array([0, 0, 0, 0.1, 2.0]))  # τ1 = 0.1 N m, f2 = 2 N
+    >>> round(float(zdot[3]), 4)  # the linear joint's acceleration, m/s²
+    0.6013
+    >>> robot.mass_matrix(np.tile(q, (4, 1))).shape  # any method takes a batch
+    (4, 9, 9)
     """
 
     def __init__(self, params: Params | None = None, backend: str = "auto"):

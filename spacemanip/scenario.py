@@ -126,6 +126,13 @@ class Scenario:
         The main body's attitude error (rotation vector, rad) and angular velocity (rad/s, base frame) at t = 0.
     sensor
         The force sensor's noise and bias.
+
+    Examples
+    --------
+    >>> from spacemanip import Scenario
+    >>> s = Scenario.paper(**{"surface.stiffness": 1e5})
+    >>> s.surface.stiffness, s.duration, round(s.longest_push, 2)  # N/m, s, s
+    (100000.0, 7.5, 6.89)
     """
 
     params: Params

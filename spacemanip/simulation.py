@@ -89,6 +89,14 @@ def substeps_for(scenario: Scenario, robot: Robot, period: float) -> int:
         The case and its robot.
     period
         The sensor period, s.
+
+    Examples
+    --------
+    >>> from spacemanip import Robot, Scenario
+    >>> substeps_for(Scenario.paper(), Robot(), 1e-3)  # the paper's ground, 1e4 N/m, at 1 kHz
+    1
+    >>> substeps_for(Scenario.paper(**{"surface.stiffness": 1e6}), Robot(), 1e-3)  # rock
+    8
     """
     k = max(scenario.surface.stiffness, scenario.surface.tangential_stiffness)
     omega = math.sqrt(k / robot.params.end_effector.mass)
@@ -118,6 +126,16 @@ def check_run(scenario: Scenario, duration: float, robot: Robot) -> int:
     ----------
     scenario, duration, robot
         The case, its simulated time (s) and its robot.
+
+    Examples
+    --------
+    >>> from spacemanip import Robot, Scenario
+    >>> check_run(Scenario.paper(), 7.5, Robot())  # substeps per sample
+    1
+    >>> check_run(Scenario.paper(), 1e9, Robot())
+    Traceback (most recent call last):
+    ...
+    ValueError: duration: 1e+09 s at rates.force_sensor = 1000 Hz records 3.05e+05 GiB (budget 4 GiB): ...
     """
     if not (math.isfinite(duration) and duration > 0):
         raise ValueError(f"duration: must be a finite number > 0 s, got {duration}")
@@ -175,6 +193,15 @@ def simulate(
     ------
     SimulationDiverged
         When the state becomes non-finite or leaves any physical range.
+
+    Examples
+    --------
+    >>> from spacemanip import Scenario, simulate
+    >>> result = simulate(Scenario.paper(), duration=1.0)  # 1 s: touched down, the push not done
+    >>> result.metrics["touchdown_time"], result.metrics["verdict"]["overall"]
+    (0.5, False)
+    >>> [k for k, ok in result.verdict.items() if not ok]
+    ['push_completed', 'overall']
     """
     scenario = scenario if scenario is not None else Scenario.paper()
     if not isinstance(scenario, Scenario):
@@ -221,6 +248,13 @@ def simulate_batch(
         ``"keep"``: its :class:`SimulationDiverged` takes its place in the list.
     progress
         Show a progress bar (tqdm) on a terminal.
+
+    Examples
+    --------
+    >>> from spacemanip import Scenario, simulate_batch
+    >>> runs = simulate_batch([Scenario.paper(**{"surface.stiffness": k}) for k in (1e3, 1e5)], duration=1.0)
+    >>> [f"{r.scenario.surface.stiffness:g} N/m: {r.metrics['peak_force']:.2f} N" for r in runs]
+    ['1000 N/m: 3.00 N', '100000 N/m: 2.91 N']
     """
     scenarios = list(scenarios)
     if errors not in ("raise", "keep"):
@@ -318,6 +352,13 @@ def loop_inputs(
         The controller's rate, Hz (the manipulator's when None).
     n_sub
         RK4 substeps per sample (:func:`substeps_for` when None).
+
+    Examples
+    --------
+    >>> from spacemanip import Robot, Scenario, load_gains
+    >>> case = loop_inputs(Scenario.paper(), Robot(), load_gains())
+    >>> len(case.args()), case.x0.shape  # the driver's positional arguments; the state [q, z, impulse]
+    (11, (22,))
     """
     q0, z0 = scenario.initial_state(robot)
     h_s = 1.0 / scenario.rates.force_sensor
@@ -464,6 +505,14 @@ def simulate_many(
     list
         Per scenario its :class:`Result`, or the :class:`SimulationDiverged`, ``ValueError`` or
         ``TypeError`` it ended with (a run refused or diverged never stops the others).
+
+    Examples
+    --------
+    >>> from spacemanip import Scenario, load_gains
+    >>> runs = simulate_many([Scenario.paper(**{"surface.restitution": e}) for e in (0.2, 0.8)], [load_gains()] * 2,
+    ...                      duration=1.0)
+    >>> [type(r).__name__ for r in runs]
+    ['Result', 'Result']
     """
     return _finish_many(*_run_many(scenarios, gains, robots, duration))
 

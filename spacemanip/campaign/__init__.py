@@ -25,6 +25,16 @@ def rerun(results, run: int, out=None):
         The run's index (its ``run`` column).
     out
         A folder to save the run in (time series, record, Fig. 3 and 4), or None.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from spacemanip.campaign import load_campaign, rerun, run_campaign
+    >>> folder = tempfile.mkdtemp()
+    >>> store = run_campaign(load_campaign("paper_envelope", runs=2), folder, workers=1, progress=False)
+    >>> again = rerun(folder, 1)
+    >>> bool(again.metrics["passed"]) == bool(store.runs().set_index("run").loc[1, "passed"])
+    True
     """
     result = saved_campaign(results).simulate(run)
     if out is not None:

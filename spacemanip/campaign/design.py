@@ -269,6 +269,12 @@ def load_campaign(
         Overrides of the file's ``[campaign]`` values.
     gains
         A gains file in place of the file's ``campaign.gains`` (a results folder keeps its own copy).
+
+    Examples
+    --------
+    >>> c = load_campaign("paper_envelope", runs=10)  # a shipped campaign, by name
+    >>> c.runs, [d.key for d in c.dispersions][:2]
+    (10, ['approach_speed', 'surface.azimuth_deg'])
     """
     path = campaign_path(path)
     raw = _sections(path)

@@ -89,6 +89,16 @@ def write_report(results: str | Path, against: str | Path | None = None) -> Path
         A campaign's results folder (after ``spacemanip campaign run``).
     against
         Another campaign's results folder (a baseline) to put side by side (:func:`compare`).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from spacemanip.campaign import load_campaign, run_campaign, write_report
+    >>> folder = tempfile.mkdtemp()
+    >>> _ = run_campaign(load_campaign("paper_envelope", runs=3), folder, workers=1, progress=False)
+    >>> report = write_report(folder)
+    >>> report.name, report.read_text().splitlines()[0]
+    ('report.md', '# Campaign report: 3 runs, seed 20261214')
     """
     import matplotlib
 

@@ -124,6 +124,14 @@ def run_campaign(
         A Dask scheduler's address, or ``local:N`` to start a ``LocalCluster`` of N workers.
     progress
         Show a progress bar with the pass rate so far (tqdm, on a terminal).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from spacemanip.campaign import load_campaign, run_campaign
+    >>> store = run_campaign(load_campaign("paper_envelope", runs=3), tempfile.mkdtemp(), workers=1, progress=False)
+    >>> list(store.runs()["run"])
+    [0, 1, 2]
     """
     store = Store.open(results, campaign)
     todo = [i for i in range(campaign.runs) if i not in store.done()]
