@@ -24,7 +24,7 @@ RUNS = 6 if SHORT else 120
 
 campaign = load_campaign("paper_envelope", runs=RUNS)
 folder = Path(tempfile.mkdtemp(prefix="spacemanip-envelope-"))
-store = run_campaign(campaign, folder / "results", progress=False)
+store = run_campaign(campaign, folder / "paper", progress=False)
 runs = store.runs()
 print(f"{len(runs)} runs, {int(runs['passed'].sum())} passed")
 
@@ -32,7 +32,7 @@ print(f"{len(runs)} runs, {int(runs['passed'].sum())} passed")
 # The report (``spacemanip campaign report``): the pass rate with its 95 %
 # Wilson interval, the failures per verdict entry, the worst runs with their
 # ids, the rank correlations of the inputs with the metrics.
-report = write_report(folder / "results")
+report = write_report(folder / "paper")
 print(report.read_text(encoding="utf-8"))
 
 # %%
@@ -52,6 +52,7 @@ for png in sorted(report.parent.glob("*.png")):
 # runs that changed.
 improved = load_campaign("envelope_improved", runs=RUNS)
 run_campaign(improved, folder / "improved", progress=False)
-side_by_side = write_report(folder / "improved", against=folder / "results")
+side_by_side = write_report(folder / "improved", against=folder / "paper")
 text = side_by_side.read_text(encoding="utf-8")
-print(text[text.index("## Side by side") :])
+section = text[text.index("## Side by side") :]
+print(section[: section.find("\n## ", 4)] if "\n## " in section[4:] else section)
