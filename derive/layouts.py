@@ -134,6 +134,8 @@ STATUS = (
     ("INTERRUPTED", -6, "interrupted"),
     # rigid: a jam, friction all but cancelling a sliding contact's normal compliance (n W (n − μ s) < 1 % of n W n)
     ("PAINLEVE", -7, "rigid contact: sliding with no consistent force (Painlevé's paradox; the compliant one has)"),
+    # a caller's setup the driver refuses before any division or index uses it (Python checks it first)
+    ("BAD_SETUP", -8, "setup out of range (per_ctrl or n_sub < 1, n_samples or max_events < 0, h_s not > 0)"),
 )
 #: Where a run stops meaning anything: |z| beyond this (m/s, rad/s), or the foot deeper than this (m).
 LIMITS = (("diverged_speed", 1e3), ("too_deep", 0.05))

@@ -14,6 +14,8 @@ import copy
 import functools
 import math
 import numbers
+import os
+import stat
 import tomllib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
@@ -25,7 +27,7 @@ import numpy as np
 
 from spacemanip.contact import hunt_crossley_lambda
 
-__all__ = ["Params", "field_names", "load_params", "params_from_dict"]
+__all__ = ["Params", "bound_of", "check_bound", "field_names", "load_params", "params_from_dict", "read_toml"]
 
 Vector = tuple[float, float, float]
 Range = tuple[float, float]
@@ -122,6 +124,59 @@ def interval_deg(name: str, value: Any) -> Range:
 
 
 Check = Callable[[str, Any], Any]
+
+BOUNDS = "bounds.toml"
+
+
+@functools.cache
+def _bounds() -> dict[str, dict[str, Any]]:
+    """``data/bounds.toml`` flat: ``"paper:main_body.mass"`` → its ``min``, ``max``, ``unit`` and ``why``."""
+    out: dict[str, dict[str, Any]] = {}
+    for file, tables in _read_default_once(BOUNDS).items():
+        for key, entry in tables.items():
+            if "why" in entry:  # a bound of a key at the file's top level
+                out[f"{file}:{key}"] = entry
+            else:
+                out.update({f"{file}:{key}.{k}": b for k, b in entry.items()})
+    return out
+
+
+def bound_of(file: str, name: str) -> dict[str, Any] | None:
+    """The physical bound of ``name`` (a dotted key of ``file``: "paper", "scenario" or "gains"), or None.
+
+    Parameters
+    ----------
+    file, name
+        Which data file and which of its keys, e.g. ``("scenario", "surface.height")``.
+    """
+    return _bounds().get(f"{file}:{name}")
+
+
+def check_bound(file: str, name: str, value: Any) -> None:
+    """Refuse ``value`` (a number, or each number of a vector, in the file's units) outside its key's bound.
+
+    The bounds and their reasons live in ``data/bounds.toml``; this runs after the key's own structural
+    check, so the value is known to be a finite number or a list of them.
+
+    Parameters
+    ----------
+    file, name
+        Which data file and which of its keys.
+    value
+        The value as the file gives it.
+    """
+    bound = bound_of(file, name)
+    if bound is None:
+        return
+    lo, hi = bound["min"], bound["max"]
+    items = list(value) if isinstance(value, (list, tuple, np.ndarray)) else [value]
+    for i, x in enumerate(items):
+        if isinstance(x, (bool, np.bool_)) or not isinstance(x, numbers.Real):
+            continue  # a type error is its own check's to name
+        if not lo <= x <= hi:
+            where = f"{name}[{i}]" if len(items) > 1 or isinstance(value, (list, tuple, np.ndarray)) else name
+            unit = f" {bound['unit']}" if bound["unit"] else ""
+            raise ValueError(f"{where}: must be within [{lo:g}, {hi:g}]{unit} ({bound['why']}), got {x:g}")
 
 
 @dataclass(frozen=True)
@@ -352,23 +407,58 @@ class Params:
         return out
 
 
+MAX_TOML_BYTES = 1 << 20  # a parameter, gains or campaign file is a few kB; a MiB is far past any real one
+
+
 def read_toml(path: str | Path) -> dict[str, Any]:
-    """A user's TOML file; a syntax error becomes a ``ValueError`` naming the file."""
+    """A user's TOML file, or a ``ValueError`` naming the file and what is wrong with it.
+
+    The one reader of every user file (parameters, scenarios, gains, campaigns): it refuses what is not a
+    regular file (a folder, a FIFO that would block, a device such as ``/dev/zero`` that never ends) and a
+    file larger than ``MAX_TOML_BYTES``, before reading it; a syntax error names the line.
+
+    Parameters
+    ----------
+    path
+        The file.
+    """
     path = Path(path)
-    if path.is_dir():
-        raise ValueError(f"{path}: is a folder, not a TOML file")
     try:
-        text = path.read_text(encoding="utf-8")
+        # O_NONBLOCK: opening a FIFO does not wait for a writer; fstat of what was opened, not of the name,
+        # so nothing can be swapped in between the check and the read.
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
     except FileNotFoundError:
         raise ValueError(f"{path}: no such file") from None
-    except UnicodeDecodeError as exc:
-        raise ValueError(f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
     except OSError as exc:
         raise ValueError(f"{path}: cannot be read ({exc.strerror})") from None
+    try:
+        info = os.fstat(fd)
+        if stat.S_ISDIR(info.st_mode):
+            raise ValueError(f"{path}: is a folder, not a TOML file")
+        if not stat.S_ISREG(info.st_mode):
+            raise ValueError(f"{path}: not a regular file (a FIFO, a device or a socket), not a TOML file")
+        if info.st_size > MAX_TOML_BYTES:
+            raise ValueError(
+                f"{path}: {info.st_size} bytes, larger than a TOML file of settings can be ({MAX_TOML_BYTES} bytes)"
+            )
+        with os.fdopen(os.dup(fd), "rb") as f:
+            data = f.read(MAX_TOML_BYTES + 1)
+    except OSError as exc:
+        raise ValueError(f"{path}: cannot be read ({exc.strerror})") from None
+    finally:
+        os.close(fd)
+    if len(data) > MAX_TOML_BYTES:  # it grew after the check
+        raise ValueError(f"{path}: larger than a TOML file of settings can be ({MAX_TOML_BYTES} bytes)")
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ValueError(f"{path}: not valid TOML ({exc})") from None
+    except RecursionError:
+        raise ValueError(f"{path}: not valid TOML (nested too deeply)") from None
 
 
 def read_default(name: str) -> dict[str, Any]:
@@ -418,6 +508,7 @@ def params_from_dict(raw: Mapping[str, Any]) -> Params:
             if key not in table:
                 raise ValueError(f"{section}.{key}: missing")
             values[_field_name(key)] = check(f"{section}.{key}", table[key])
+            check_bound("paper", f"{section}.{key}", table[key])
         sections[section] = cls(**values)
     unknown = set(raw) - set(SCHEMA)
     if unknown:

@@ -10,6 +10,7 @@ its bound live here, beside the keys, which makes the module longer than most.
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import asdict, dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -22,6 +23,8 @@ from spacemanip.params import (
     SCHEMA,
     Params,
     _number,
+    bound_of,
+    check_bound,
     load_params,
     nonnegative,
     positive,
@@ -54,11 +57,32 @@ class Rates:
         """Force-sensor samples per manipulator period, manipulator periods per attitude period."""
         return round(self.force_sensor / self.manipulator), round(self.manipulator / self.attitude)
 
-    def samples_per(self, rate: float) -> int:
-        """Force-sensor samples per period of a controller running at ``rate`` Hz (which must divide it)."""
+    def samples_per(self, rate: float, name: str = "controller rate") -> int:
+        """Force-sensor samples per period of a controller running at ``rate`` Hz (which must divide it).
+
+        The count reaches the C driver as its period (``k % per_ctrl``): ``rate`` must be a finite number
+        between ``rates.manipulator``'s lowest bound and the force sensor's rate, so the count is ≥ 1 and
+        small, never one that wraps to 0.
+
+        Parameters
+        ----------
+        rate
+            Hz.
+        name
+            How an error names it (e.g. ``"controller.rate"``).
+        """
+        if isinstance(rate, (bool, np.bool_)) or not isinstance(rate, numbers.Real):
+            raise TypeError(f"{name}: expected a number of Hz, got {type(rate).__name__} {rate!r}")
+        rate = float(rate)
+        lowest = bound_of("scenario", "rates.manipulator")["min"]
+        if not (math.isfinite(rate) and lowest <= rate <= self.force_sensor):
+            raise ValueError(
+                f"{name}: must be a finite number within [{lowest:g}, {self.force_sensor:g}] Hz (at most the force "
+                f"sensor's rates.force_sensor, which it must divide), got {rate}"
+            )
         ratio = self.force_sensor / rate
-        if abs(ratio - round(ratio)) > 1e-9 or ratio < 1:
-            raise ValueError(f"controller rate {rate} Hz must divide the force sensor's {self.force_sensor} Hz")
+        if abs(ratio - round(ratio)) > 1e-9:
+            raise ValueError(f"{name}: {rate} Hz must divide the force sensor's {self.force_sensor} Hz")
         return round(ratio)
 
 
@@ -460,6 +484,12 @@ def _validate(raw: dict[str, Any], params: Params) -> Scenario:
         initial_rate=tuple(math.radians(x) for x in rate),
         sensor=sensor,
     )
+    for key, value in raw.items():  # data/bounds.toml's physical bounds, once each key's own check has passed
+        if isinstance(value, dict):
+            for k, v in value.items():
+                check_bound("scenario", f"{key}.{k}", v)
+        else:
+            check_bound("scenario", key, value)
     closing = -float(scenario.approach_velocity @ surface.normal) / speed
     if closing < 0.5:  # the same graze as 60° off the normal, whatever the axis
         off = math.degrees(math.acos(max(-1.0, min(1.0, closing))))

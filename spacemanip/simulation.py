@@ -331,7 +331,7 @@ def loop_inputs(
         fric0=np.zeros(NFRIC),
         cstate0=initial_cstate(q0),  # the joints hold their initial position during the approach
         n_samples=math.floor(duration / h_s + 1e-9),
-        per_ctrl=scenario.rates.samples_per(ctrl_rate or scenario.rates.manipulator),
+        per_ctrl=scenario.rates.samples_per(scenario.rates.manipulator if ctrl_rate is None else ctrl_rate),
         n_sub=substeps_for(scenario, robot, h_s) if n_sub is None else n_sub,
         h_s=h_s,
     )
@@ -352,6 +352,7 @@ def _simulate_compiled(
     if controller is not None:
         controller.reset(robot, scenario, q0)
         ctrl_rate = getattr(controller, "rate", ctrl_rate)
+        scenario.rates.samples_per(ctrl_rate, "controller.rate")  # refused here, by name, before the C driver
         gains = getattr(controller, "gains", None)
     case = loop_inputs(scenario, robot, gains if controller is None else None, duration, ctrl_rate, n_sub)
     h_s, n_samples, inputs = case.h_s, case.n_samples, case.args()

@@ -43,9 +43,9 @@ CLI = [
     (["simulate", "--duration", "nan"], 2, "--duration: must be a finite number > 0 s"),
     (["simulate", "--duration", "-1"], 2, "--duration: must be a finite number > 0 s"),
     (["simulate", "--duration", "1e20"], 2, "GiB (budget 4 GiB): shorten push_duration or duration"),
-    (["simulate", "--set", "push_duration=1e6"], 2, "GiB (budget 4 GiB): shorten push_duration or duration"),
+    (["simulate", "--set", "push_duration=5e4"], 2, "GiB (budget 4 GiB): shorten push_duration or duration"),
     (["simulate", "--set", "surface.stiffness=1e12"], 2, "surface.stiffness: must be <= 1e+09 N/m"),
-    (["simulate", "--set", "end_effector.mass=1e-300"], 2, "end_effector.mass: the stiffest mode rings at"),
+    (["simulate", "--set", "end_effector.mass=1e-300"], 2, "end_effector.mass: must be within [0.001, 100] kg"),
     # where the results go
     (["simulate", "--out", "{file}"], 2, "--out: {file} is a file, not a folder"),
     (["simulate", "--out", "{file}/run"], 2, "is a file, so"),

@@ -56,7 +56,7 @@ def test_the_compiled_and_the_python_controller_paths_give_the_same_trajectory(o
     ("overrides", "kinds"),
     [
         ({"push_duration": 60.0}, {"stroke exhausted"}),  # the stroke ends the push early
-        ({"main_body.mass": 1e30}, {"stroke exhausted", "end stop"}),  # an immovable base drives d into its stop
+        ({"main_body.mass": 1e6}, {"stroke exhausted", "end stop"}),  # an immovable base drives d into its stop
     ],
 )
 def test_both_paths_agree_when_the_travel_runs_out(overrides, kinds):

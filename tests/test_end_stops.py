@@ -195,12 +195,12 @@ def test_a_run_that_cannot_start_inside_the_travel_is_refused(setting, message, 
 
 
 def test_the_stops_hold_an_immovable_base_with_the_verdict_reading_them():
-    """A base of 1e30 kg keeps coming at 1 cm/s: the stroke runs out at its lower end and the hold cannot stop it.
+    """A base of 1e6 kg keeps coming at 1 cm/s: the stroke runs out at its lower end and the hold cannot stop it.
 
     The foot is then pinned between surface and base; the lower stop carries
     the load (its depth bounded by its stiffness), and the verdict says how far.
     """
-    r = simulate(Scenario.paper(**{"main_body.mass": 1e30}))
+    r = simulate(Scenario.paper(**{"main_body.mass": 1e6}))
     m = r.metrics
     assert any(e.kind == "end stop" and e.detail == "linear joint, lower end" for e in r.events)
     depth = m["linear_past_stop"]

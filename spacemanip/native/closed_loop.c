@@ -125,7 +125,15 @@ static int event(sm_sim *s, double t, long long kind, long long detail) {
   return sm_event_value(s, t, kind, detail, 0.0);
 }
 
+/* The run's counts and period, checked before any division (k % per_ctrl, h_s / n_sub) or index uses them: a
+ * caller's bad setup is SM_BAD_SETUP, never a SIGFPE or a write past the records. */
+int sm_setup_ok(const sm_sim *s) {
+  return s->per_ctrl >= 1 && s->n_sub >= 1 && s->n_samples >= 0 && s->max_events >= 0 && s->h_s > 0.0 &&
+         isfinite(s->h_s);
+}
+
 int sm_start(sm_sim *s) {
+  if (!sm_setup_ok(s)) return SM_BAD_SETUP;
   s->k = 0;
   s->resume = 0;
   s->pending = 0;
@@ -366,8 +374,9 @@ static int control_sample_at(const sm_sim *s, long long k) { return k % s->per_c
 /* Run samples s->k .. n_samples.  Returns SM_DONE, SM_NEED_COMMAND (external controller: the averaged
  * reading is in s->average; put the command in s->raw, set s->resume = 1 and call again) or an error. */
 int sm_run(sm_sim *s) {
-  const double h = s->h_s / (double)s->n_sub;
+  const double h = s->n_sub >= 1 ? s->h_s / (double)s->n_sub : 0.0;
   accepted a;
+  if (!sm_setup_ok(s)) return SM_BAD_SETUP;
   for (;;) {
     const long long k = s->k;
     const double t = (double)k * s->h_s;
@@ -445,6 +454,8 @@ int sm_run_lanes(sm_sim **sims, int n, int n_p, int n_surface, int n_control, in
   double *block, *cursor;
   size_t total;
   if (n < 1 || n > SM_LANES) return SM_EVAL_FAILED;
+  for (i = 0; i < n; ++i)
+    if (!sm_setup_ok(sims[i]) || sims[i]->n_sub != sims[0]->n_sub) return SM_BAD_SETUP;
   n_sub = (int)sims[0]->n_sub;
   /* every argument and result in one block, in the order they are taken below */
   total = (size_t)(NX + NFRIC + NCS + 6 + 1 + 1 + n_p + n_surface + n_control + 1 + 5 + 6) +
@@ -578,23 +589,26 @@ int sm_run_lanes(sm_sim **sims, int n, int n_p, int n_surface, int n_control, in
 
 int sm_plant_start(sm_sim *s) {
   accepted a;
-  sm_start(s);
+  int rc;
+  if ((rc = sm_start(s))) return rc;
   return settle(s, 0.0, s->h_s / (double)s->n_sub, 0, &a);
 }
 
 int sm_plant_step(sm_sim *s, const double *command) {
-  const double h = s->h_s / (double)s->n_sub, t = (double)s->k * s->h_s;
+  const double h = s->n_sub >= 1 ? s->h_s / (double)s->n_sub : 0.0, t = (double)s->k * s->h_s;
   accepted a;
   int rc;
+  if (!sm_setup_ok(s)) return SM_BAD_SETUP;
   if ((rc = sm_apply_command(s, command, t)) || (rc = begin_substep(s, h, NULL)) || (rc = finish_period(s, t, h, &a)))
     return rc;
   return settle(s, (double)s->k * s->h_s, h, 0, &a);
 }
 
 int sm_table_step(sm_sim *s, const double *command, const double *reading) {
-  const double h = s->h_s / (double)s->n_sub, t = (double)s->k * s->h_s;
+  const double h = s->n_sub >= 1 ? s->h_s / (double)s->n_sub : 0.0, t = (double)s->k * s->h_s;
   double x_next[NX];
   int i, rc;
+  if (!sm_setup_ok(s)) return SM_BAD_SETUP;
   if ((rc = sm_apply_command(s, command, t))) return rc;
   for (i = 0; i < s->n_sub; ++i) {
     const double *arg[SZ_ARG] = {s->x, s->u, reading, s->p, &h};

@@ -592,7 +592,7 @@ int sm_rigid_start(sm_sim *s) {
   foot_geometry g;
   rates r;
   int rc;
-  sm_start(s);
+  if ((rc = sm_start(s))) return rc;
   s->slid_total = 0.0;
   memset(s->held, 0, sizeof s->held);
   clear_contact(s);
@@ -605,6 +605,7 @@ int sm_rigid_start(sm_sim *s) {
 int sm_rigid_step(sm_sim *s, const double *command) {
   const double t = (double)s->k * s->h_s;
   int rc;
+  if (!sm_setup_ok(s)) return SM_BAD_SETUP;
   if ((rc = sm_apply_command(s, command, t)) || (rc = period(s, t))) return rc;
   s->k++;
   return 0;
@@ -613,6 +614,7 @@ int sm_rigid_step(sm_sim *s, const double *command) {
 /* Samples s->k .. n_samples, as sm_run: the controller at its samples (the generated paper_control, or the caller's:
  * SM_NEED_COMMAND with the averaged reading in s->average; put the command in s->raw, set resume, call again). */
 int sm_rigid_run(sm_sim *s) {
+  if (!sm_setup_ok(s)) return SM_BAD_SETUP; /* k % per_ctrl below */
   for (;;) {
     const long long k = s->k;
     const double t = (double)k * s->h_s;

@@ -5,7 +5,9 @@
 
 #include "sm_plant.h"
 
-/* A run's start: no sample done, no event, sums and peaks zero. */
+/* Whether the run's counts and period are usable (per_ctrl, n_sub >= 1; n_samples, max_events >= 0; h_s > 0). */
+int sm_setup_ok(const sm_sim *s);
+/* A run's start: no sample done, no event, sums and peaks zero; SM_BAD_SETUP when !sm_setup_ok. */
 int sm_start(sm_sim *s);
 /* Log an event (its value: a rigid impact's impulse or a stop impact's speed); SM_EVENTS_FULL when full. */
 int sm_event_value(sm_sim *s, double t, long long kind, long long detail, double value);
