@@ -57,6 +57,8 @@ def _case(args: argparse.Namespace, command: str):
         check_travel_margins(gains, scenario.params)
         if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
             raise ValueError(f"--duration: must be a finite number > 0 s, got {args.duration}")
+        if command == "hil":
+            _check_hil_options(args)
         out = check_output_folder(args.out) if args.out is not None else None
         robot = Robot(scenario.params)
         check_run(scenario, scenario.duration if args.duration is None else args.duration, robot)
@@ -72,6 +74,21 @@ def _case(args: argparse.Namespace, command: str):
             file=sys.stderr,
         )
     return scenario, gains, out, robot
+
+
+def _check_hil_options(args: argparse.Namespace) -> None:
+    """``hil``'s own options, in range before anything runs: ports, the injected latency, one mode at a time."""
+    from spacemanip.hil.udp import MAX_LATENCY, check_port
+
+    if args.connect is not None and args.plant_only:
+        raise ValueError("--connect and --plant-only: one process is the plant, the other its controller")
+    check_port(args.port, "--port", free=True)
+    if args.connect is not None:
+        check_port(args.connect, "--connect", free=False)
+    if not (math.isfinite(args.latency_ms) and 0.0 <= args.latency_ms <= MAX_LATENCY * 1e3):
+        raise ValueError(f"--latency-ms: must be within [0, {MAX_LATENCY * 1e3:g}] ms, got {args.latency_ms}")
+    if not (math.isfinite(args.wait) and 0.0 < args.wait <= 3600.0):
+        raise ValueError(f"--wait: must be within (0, 3600] s, got {args.wait}")
 
 
 def _simulate(args: argparse.Namespace) -> int:
@@ -120,8 +137,16 @@ def _hil(args: argparse.Namespace) -> int:
     if args.connect is not None:
         from spacemanip.hil.udp import run_controller
 
-        sent = run_controller(args.connect, scenario, gains)
-        print(f"controller: {sent} commands sent; the plant said BYE")
+        try:
+            ran = run_controller(args.connect, scenario, gains, timeout=args.wait)
+        except (ValueError, TimeoutError) as exc:
+            print(f"spacemanip hil: {exc}", file=sys.stderr)
+            return 2
+        why = ", ".join(f"{n} {reason}" for reason, n in sorted(ran.by_reason.items()))
+        print(
+            f"controller: {ran.sent} commands sent; {ran.refused} packets refused{f' ({why})' if why else ''}; "
+            "the plant said BYE"
+        )
         return 0
     if args.plant_only:
         from spacemanip.hil.udp import serve_plant
@@ -133,6 +158,7 @@ def _hil(args: argparse.Namespace) -> int:
                 gains,
                 args.duration,
                 latency=args.latency_ms / 1e3,
+                connect_timeout=args.wait,
                 ready=lambda port: print(f"plant: serving on udp://127.0.0.1:{port}", flush=True),
             )
         except (ValueError, TimeoutError) as exc:
@@ -140,7 +166,11 @@ def _hil(args: argparse.Namespace) -> int:
             return 2
         print(format_metrics(run.result.metrics))
         wd = "never" if run.watchdog_t is None else f"at t = {run.watchdog_t:.3f} s"
-        print(f"wire: {run.held} samples held the last command, {run.refused} packets refused, watchdog {wd}")
+        why = ", ".join(f"{n} {reason}" for reason, n in sorted(run.by_reason.items()))
+        print(
+            f"wire: {run.held} samples held the last command, {run.refused} packets refused"
+            f"{f' ({why})' if why else ''}, watchdog {wd}"
+        )
         return _save(run.result, out, "hil")
     try:
         result = run_realtime(scenario, gains, args.duration, progress=not args.quiet)
@@ -287,6 +317,9 @@ def main(argv: list[str] | None = None) -> int:
     hil.add_argument("--port", type=int, default=0, help="with --plant-only: the UDP port (default: any free one)")
     hil.add_argument("--latency-ms", type=float, default=0.0, help="with --plant-only: delay the commands, ms")
     hil.add_argument("--connect", type=int, metavar="PORT", help="be the controller of a plant served on PORT")
+    hil.add_argument(
+        "--wait", type=float, default=10.0, help="s to wait for the other side (the controller's HELLO, the plant's)"
+    )
     tune = sub.add_parser("tune", help="choose the PI/PD gains and report stability margins over the surface grid")
     tune.add_argument("--config", type=Path, help="TOML file of scenario keys and robot parameter sections")
     tune.add_argument("--stiffness", default="1e2:1e6", help="surface stiffness range LOW:HIGH, N/m (default 1e2:1e6)")
@@ -319,14 +352,7 @@ def main(argv: list[str] | None = None) -> int:
     rep.add_argument("--against", help="a baseline campaign's results folder, put side by side with this one")
     args = ap.parse_args(argv)
     try:
-        if args.command == "campaign":
-            return _campaign(args)
-        if args.command == "simulate":
-            return _simulate(args)
-        if args.command == "hil":
-            return _hil(args)
-        if args.command == "tune":
-            return _tune(args)
+        return _dispatch(args)
     except KeyboardInterrupt:
         done = (
             "the finished runs are stored; the same command resumes"
@@ -338,6 +364,40 @@ def main(argv: list[str] | None = None) -> int:
     except RuntimeError as exc:  # the machine: no compiler, a cache that cannot be used, a failed build
         print(f"spacemanip {args.command}: {exc}", file=sys.stderr)
         return 2
+    except (ValueError, TypeError, OSError, MemoryError) as exc:
+        # The last resort for an input error a command did not catch itself: one line, exit 2.  These are what
+        # the project raises for bad input (a message naming the key) and what the OS says of a bad path.
+        if os.environ.get("SPACEMANIP_TRACEBACK"):
+            raise
+        print(f"spacemanip {args.command}: {_one_line(exc)}", file=sys.stderr)
+        return 2
+    except Exception as exc:
+        # Anything else is a bug of spacemanip's, not the user's input: still one line (no traceback for a user),
+        # but named as a bug, with exit 3 and the way to see the traceback.
+        if os.environ.get("SPACEMANIP_TRACEBACK"):
+            raise
+        print(
+            f"spacemanip {args.command}: internal error ({type(exc).__name__}: {_one_line(exc)}): a bug of "
+            "spacemanip's, not of the input; run again with SPACEMANIP_TRACEBACK=1 for the traceback and report it",
+            file=sys.stderr,
+        )
+        return 3
+
+
+def _one_line(exc: BaseException) -> str:
+    text = " ".join(str(exc).split()) or type(exc).__name__
+    return text if len(text) <= 400 else text[:400] + " …"
+
+
+def _dispatch(args: argparse.Namespace) -> int:
+    if args.command == "campaign":
+        return _campaign(args)
+    if args.command == "simulate":
+        return _simulate(args)
+    if args.command == "hil":
+        return _hil(args)
+    if args.command == "tune":
+        return _tune(args)
     return 2
 
 

@@ -38,7 +38,10 @@ DEFAULT_PARAMS = "paper.toml"
 def _number(name: str, value: Any) -> float:
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
         raise ValueError(f"{name}: expected a number, got {type(value).__name__} {value!r}")
-    x = float(value)
+    try:
+        x = float(value)
+    except OverflowError:  # a whole number of hundreds of digits: no float holds it
+        raise ValueError(f"{name}: must be finite, got a whole number of {len(str(value))} digits") from None
     if not math.isfinite(x):
         raise ValueError(f"{name}: must be finite, got {x}")
     return x

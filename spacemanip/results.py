@@ -3,11 +3,17 @@
 :class:`Result` is what :func:`spacemanip.simulate` returns.  ``save`` writes
 ``timeseries.csv`` (every signal, 17 significant digits, so a load gives the
 same numbers), ``run.json`` (scenario, parameters, gains, metrics, events) and
-the paper's figures; :meth:`Result.load` reads them back.
+the paper's figures; :meth:`Result.load` reads them back, and refuses a series that is not the one the
+record was saved with (its size and SHA-256 are kept in ``run.json``).
+
+Longer than most modules: it is the one home of a run's record, both ways (the columns, the save, the checked
+load), so that nothing else reads or writes a run's files.
 """
 
 from __future__ import annotations
 
+import hashlib
+import io
 import json
 import math
 from dataclasses import dataclass, field
@@ -142,6 +148,8 @@ class Result:
         Metrics and verdict.
     timing
         A real-time run's (``spacemanip hil``): per sample, how late it started and its compute time, s.
+    wire
+        A run served over UDP (``spacemanip hil --plant-only``): packets sent, accepted, refused by reason.
     """
 
     scenario: Scenario
@@ -166,6 +174,7 @@ class Result:
     final_contact_state: Any = None  # the contact's state at the end (anchors, modes): to restart or linearize
     metrics: dict[str, Any] = field(default_factory=dict)
     timing: dict[str, np.ndarray] | None = None  # a real-time run's: per sample "late" and "compute", s
+    wire: dict[str, Any] | None = None  # a run served over UDP: the wire's statistics (spacemanip.hil.udp)
 
     def __repr__(self) -> str:
         verdict = "PASS" if self.metrics.get("passed") else "FAIL"
@@ -239,6 +248,7 @@ class Result:
 
     def _write(self, scratch: Path) -> None:
         self.to_dataframe().to_csv(scratch / "timeseries.csv", float_format="%.17g")
+        series = (scratch / "timeseries.csv").read_bytes()
         record = {
             "scenario": self.scenario.to_dict(),
             "gains": self.gains.to_toml_dict() if self.gains is not None else None,
@@ -246,7 +256,11 @@ class Result:
             "events": [{"t": e.t, "kind": e.kind, "detail": e.detail} for e in self.events],
             "peak_force": self.peak_force,
             "stop_peak": list(self.stop_peak),
+            # what Result.load checks before it believes the series belongs to this record
+            "timeseries": {"rows": len(self.t), "bytes": len(series), "sha256": hashlib.sha256(series).hexdigest()},
         }
+        if self.wire is not None:
+            record["wire"] = self.wire
         (scratch / "run.json").write_text(json.dumps(_jsonable(record), indent=2) + "\n", encoding="utf-8")
         import matplotlib.pyplot as plt
 
@@ -267,12 +281,48 @@ class Result:
 
     @classmethod
     def load(cls, folder: str | Path) -> Result:
-        """A run written by :meth:`save`: time series, scenario, parameters, gains, metrics and events."""
+        """A run written by :meth:`save`: time series, scenario, parameters, gains, metrics and events.
+
+        ``timeseries.csv`` is refused unless its size and SHA-256 are those ``run.json`` recorded (a truncated
+        or edited series, or another run's, is never paired with this record); a record saved before the hash
+        was kept is loaded unchecked.
+
+        Parameters
+        ----------
+        folder
+            The run's folder.
+
+        Raises
+        ------
+        FileNotFoundError
+            When ``run.json`` or ``timeseries.csv`` is missing.
+        ValueError
+            When either is damaged, or the series is not the one the record was saved with.
+        """
         import pandas as pd
 
         folder = Path(folder)
-        record = json.loads((folder / "run.json").read_text(encoding="utf-8"))
-        df = pd.read_csv(folder / "timeseries.csv", index_col="t", keep_default_na=False)
+        record = _read_record(folder / "run.json")
+        series = (folder / "timeseries.csv").read_bytes()
+        kept = record.get("timeseries")
+        if isinstance(kept, dict):
+            digest = hashlib.sha256(series).hexdigest()
+            if len(series) != kept.get("bytes") or digest != kept.get("sha256"):
+                raise ValueError(
+                    f"{folder / 'timeseries.csv'}: {len(series)} bytes, SHA-256 {digest[:12]}…; run.json recorded "
+                    f"{kept.get('bytes')} bytes, {str(kept.get('sha256'))[:12]}…: the series was truncated, edited or "
+                    "is another run's"
+                )
+        try:
+            df = pd.read_csv(io.BytesIO(series), index_col="t", keep_default_na=False)
+            if isinstance(kept, dict) and len(df) != kept.get("rows"):
+                raise ValueError(f"{len(df)} rows, run.json recorded {kept.get('rows')}")
+            return cls._from_record(record, df)
+        except (KeyError, TypeError, ValueError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
+            raise ValueError(f"{folder}: not a run saved by Result.save ({type(exc).__name__}: {exc})") from None
+
+    @classmethod
+    def _from_record(cls, record: dict, df) -> Result:
         arrays = {attr: df[list(names)].to_numpy(dtype=float) for attr, names, _ in _VECTORS}
         kinds = {"contacts": int, "slipping": bool, "saturated": bool, "phase": str}
         scalars = {attr: df[attr].to_numpy(dtype=kinds.get(attr, float)) for attr, _ in _SCALARS}
@@ -288,6 +338,7 @@ class Result:
             peak_force=float(record["peak_force"]),
             stop_peak=np.array(record["stop_peak"], dtype=float),
             metrics=metrics,
+            wire=record.get("wire"),
         )
 
     def plot(self, show: bool = False):
@@ -299,6 +350,20 @@ class Result:
 
 RUN_FILES = ("force.png", "positions.png", "run.json", "timeseries.csv")  # what a saved run holds
 TIMING_FILES = ("timing.csv", "timing.png")  # and a real-time run's besides
+HIL_FILES = ("realtime_vs_offline.png",)  # and the one `spacemanip hil` adds beside them
+
+
+def _read_record(path: Path) -> dict:
+    """A run's ``run.json``: ``FileNotFoundError`` when missing, ``ValueError`` when it is not a run's record."""
+    try:
+        record = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"{path}: not a run's record ({exc})") from None
+    if not isinstance(record, dict):
+        raise ValueError(f"{path}: not a run's record (a JSON {type(record).__name__}, not an object)")
+    return record
 
 
 def check_output_folder(folder: str | Path) -> Path:
@@ -309,7 +374,7 @@ def check_output_folder(folder: str | Path) -> Path:
     folder
         The ``--out`` folder: new, or one that holds a previous run's files only.
     """
-    return _check_folder(folder, RUN_FILES)
+    return _check_folder(folder, (*RUN_FILES, *TIMING_FILES, *HIL_FILES))
 
 
 def _jsonable(x):

@@ -28,17 +28,21 @@ QUATERNION_TOLERANCE = 1e-6  # |‖q‖ − 1| a state's base quaternion may be 
 
 def _check_quaternion(q) -> None:
     """Refuse a configuration whose base quaternion is not unit (a rotation of determinant ‖q‖⁴ otherwise)."""
-    if len(q) == NQ:
-        n2 = float(q[3] * q[3] + q[4] * q[4] + q[5] * q[5] + q[6] * q[6])
-        if not abs(n2 - 1.0) <= 2 * QUATERNION_TOLERANCE:  # ‖q‖² − 1 ≈ 2 (‖q‖ − 1); NaN fails too
-            norm = math.sqrt(n2) if n2 >= 0 else n2
-            raise ValueError(
-                f"q[3:7]: the base quaternion must have norm 1 (within {QUATERNION_TOLERANCE:g}), got {norm:.9g}"
-            )
+    shape = getattr(q, "shape", None)
+    if (np.shape(q) if shape is None else shape) != (NQ,):
+        raise ValueError(f"q: expected {NQ} coordinates [r (3), quaternion (4), θ1, d, φ], got shape {np.shape(q)}")
+    n2 = float(q[3] * q[3] + q[4] * q[4] + q[5] * q[5] + q[6] * q[6])
+    if not abs(n2 - 1.0) <= 2 * QUATERNION_TOLERANCE:  # ‖q‖² − 1 ≈ 2 (‖q‖ − 1); NaN fails too
+        norm = math.sqrt(n2) if n2 >= 0 else n2
+        raise ValueError(
+            f"q[3:7]: the base quaternion must have norm 1 (within {QUATERNION_TOLERANCE:g}), got {norm:.9g}"
+        )
 
 
 def _check_quaternions(q: np.ndarray) -> None:
-    if q.ndim == 2 and q.shape[1] == NQ and len(q):
+    if q.shape[1] != NQ:  # a (10, 1) column is not ten configurations of one coordinate: refused, not skipped
+        raise ValueError(f"q: expected a batch of shape (n, {NQ}), got {q.shape}")
+    if len(q):
         n = np.linalg.norm(q[:, 3:7], axis=1)
         bad = ~(np.abs(n - 1.0) <= QUATERNION_TOLERANCE)
         if bad.any():

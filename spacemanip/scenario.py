@@ -73,7 +73,10 @@ class Rates:
         """
         if isinstance(rate, (bool, np.bool_)) or not isinstance(rate, numbers.Real):
             raise TypeError(f"{name}: expected a number of Hz, got {type(rate).__name__} {rate!r}")
-        rate = float(rate)
+        try:
+            rate = float(rate)
+        except OverflowError:  # a whole number too large for a float: as out of range as infinity
+            rate = math.inf
         lowest = bound_of("scenario", "rates.manipulator")["min"]
         if not (math.isfinite(rate) and lowest <= rate <= self.force_sensor):
             raise ValueError(

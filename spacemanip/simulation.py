@@ -466,6 +466,12 @@ def simulate_many(
         Per scenario its :class:`Result`, or the :class:`SimulationDiverged`, ``ValueError`` or
         ``TypeError`` it ended with (a run refused or diverged never stops the others).
     """
+    scenarios, gains = list(scenarios), list(gains)
+    if len(gains) != len(scenarios):  # zip would leave the runs past the shorter list None, without a word
+        raise ValueError(f"gains: {len(gains)} sets for {len(scenarios)} scenarios (one set per scenario)")
+    for i, g in enumerate(gains):
+        if not isinstance(g, Gains):
+            raise TypeError(f"gains[{i}]: expected Gains (e.g. load_gains()), got {type(g).__name__}")
     return _finish_many(*_run_many(scenarios, gains, robots, duration))
 
 

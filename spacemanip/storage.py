@@ -10,13 +10,16 @@ folders and locks of writers that were killed are removed by the next one.
 from __future__ import annotations
 
 import os
+import secrets
 import shutil
-import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
 __all__ = ["check_output_folder", "folder_writer"]
+
+NAME_MAX = 255  # bytes of one name on Linux's file systems (ext4, xfs, btrfs, tmpfs)
+SCRATCH_SUFFIX = 32  # what ".<name>.<pid>.<8 hex>" and ".<name>.lock" add to a folder's name, with room
 
 
 def check_output_folder(folder: str | Path, owned: tuple[str, ...]) -> Path:
@@ -37,6 +40,23 @@ def check_output_folder(folder: str | Path, owned: tuple[str, ...]) -> Path:
     if str(folder).strip() == "":
         raise ValueError("--out: expected a folder name, got an empty string")
     folder = Path(folder).expanduser().absolute()
+    longest = NAME_MAX - SCRATCH_SUFFIX
+    if len(os.fsencode(folder.name)) > longest:
+        raise ValueError(
+            f"--out: the folder's name is {len(os.fsencode(folder.name))} bytes, longer than {longest} (the file "
+            f"system's {NAME_MAX} less room for the save's scratch and lock names beside it)"
+        )
+    try:
+        os.lstat(folder)
+    except (FileNotFoundError, NotADirectoryError):  # new, or under a file: said below
+        pass
+    except OSError as exc:  # a name too long for the file system, a component that is not a folder, ...
+        raise ValueError(f"--out: {_shown(folder)} cannot be a folder ({exc.strerror})") from None
+    if folder.is_symlink():  # a save renames a new folder over the name: the link itself would be replaced
+        raise ValueError(
+            f"--out: {folder} is a symbolic link (to {os.readlink(folder)}); a save replaces the folder whole and "
+            "would replace the link: name the folder itself"
+        )
     if folder.exists() and not folder.is_dir():
         raise ValueError(f"--out: {folder} is a file, not a folder")
     if folder.exists():
@@ -91,6 +111,25 @@ def _remove_stale_scratch(folder: Path) -> None:
             shutil.rmtree(scratch, ignore_errors=True)
 
 
+def _shown(path: Path) -> str:
+    """A path as an error shows it: a name of thousands of characters cut to its two ends."""
+    text = str(path)
+    return text if len(text) <= 120 else f"{text[:60]}…{text[-40:]}"
+
+
+def _fresh_folder(parent: Path, prefix: str) -> Path:
+    """A new empty folder ``parent/prefix<random>``, made with mode 0o777 less the umask (as ``mkdir`` makes
+    any folder; ``tempfile.mkdtemp``'s 0o700 would leave a saved run readable by its owner only)."""
+    for _ in range(100):
+        path = parent / f"{prefix}{secrets.token_hex(4)}"
+        try:
+            os.mkdir(path, 0o777)
+            return path
+        except FileExistsError:
+            continue
+    raise FileExistsError(f"{parent}: no fresh name for a scratch folder {prefix}*")
+
+
 def _pid_in(text: str) -> int | None:
     return int(text) if text.isdigit() else None
 
@@ -117,11 +156,11 @@ def folder_writer(folder: Path) -> Iterator[Path]:
     folder.parent.mkdir(parents=True, exist_ok=True)
     with _save_lock(folder):
         _remove_stale_scratch(folder)
-        scratch = Path(tempfile.mkdtemp(prefix=f".{folder.name}.{os.getpid()}.", dir=folder.parent))
+        scratch = _fresh_folder(folder.parent, f".{folder.name}.{os.getpid()}.")
         try:
             yield scratch
             if folder.exists():
-                old = Path(tempfile.mkdtemp(prefix=f".{folder.name}.{os.getpid()}.", dir=folder.parent))
+                old = _fresh_folder(folder.parent, f".{folder.name}.{os.getpid()}.")
                 os.rmdir(old)
                 os.rename(folder, old)
                 os.rename(scratch, folder)

@@ -260,6 +260,9 @@ def test_latency_below_the_delay_margin_holds_as_predicted_and_above_it_does_not
     assert rows[200]["predicted_stable"] is False and rows[200]["overshoot"] > 1.0
 
 
+SESSION = 0x5EED_0F_A_7E57  # the session these hand-written controllers say HELLO with
+
+
 def _with_plant(client):
     """Serve the paper's case in a thread; ``client(sock, plant_at, command_for)`` plays its controller.
 
@@ -285,7 +288,7 @@ def _with_plant(client):
         plant_at = ("127.0.0.1", port)
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
             sock.settimeout(5.0)
-            sock.sendto(udp.pack(udp.HELLO, 0, 0.0), plant_at)
+            sock.sendto(udp.pack(udp.HELLO, 0, 0.0, session=SESSION), plant_at)
             client(sock, plant_at, command_for)
 
     return served_run(0.0, controller=play)
@@ -306,7 +309,7 @@ def test_faults_on_the_wire_are_refused_held_counted_and_end_in_the_watchdog():
     def client(sock, plant_at, command_for):
         nonlocal lost
         while True:
-            kind, k, t, values = udp.unpack(sock.recv(4096))
+            kind, _, k, t, values = udp.unpack(sock.recv(4096))
             if kind == udp.BYE:
                 return
             u = command_for(t, values)
@@ -314,13 +317,14 @@ def test_faults_on_the_wire_are_refused_held_counted_and_end_in_the_watchdog():
                 continue  # gone silent
             if k == 100:
                 sock.sendto(b"not a packet", plant_at)
-                sock.sendto(struct.pack("<4sHHqd", b"SMHP", 0, udp.COMMAND, k, t) + struct.pack("<5d", *u), plant_at)
+                old = struct.pack("<4sHHQqd", b"SMHP", 0, udp.COMMAND, SESSION, k, t) + struct.pack("<5d", *u)
+                sock.sendto(old, plant_at)
             if k % 50 == 49:
                 lost += 1
                 continue
             if k == 800:
                 time.sleep(0.05)  # past the plant's 20 ms: it holds, then refuses this answer as late
-            sock.sendto(udp.pack(udp.COMMAND, k, t, u), plant_at)
+            sock.sendto(udp.pack(udp.COMMAND, k, t, u, SESSION), plant_at)
 
     t0 = time.perf_counter()
     run = _with_plant(client)
@@ -347,11 +351,11 @@ def test_a_controller_that_leaves_hands_over_to_the_watchdog_at_once():
 
     def client(sock, plant_at, command_for):
         while True:
-            _, k, t, values = udp.unpack(sock.recv(4096))
+            _, _, k, t, values = udp.unpack(sock.recv(4096))
             if t >= 2.0:
-                sock.sendto(udp.pack(udp.BYE, k, t), plant_at)
+                sock.sendto(udp.pack(udp.BYE, k, t, session=SESSION), plant_at)
                 return
-            sock.sendto(udp.pack(udp.COMMAND, k, t, command_for(t, values)), plant_at)
+            sock.sendto(udp.pack(udp.COMMAND, k, t, command_for(t, values), SESSION), plant_at)
 
     run = _with_plant(client)
     assert run.watchdog_t == pytest.approx(2.0, abs=1e-9) and run.held == 0

@@ -6,27 +6,40 @@ The packet format (version :data:`VERSION`, little-endian), one datagram each:
 bytes   type    field
 ======  ======  ==============================================================================
 0–3     4 s     magic ``b"SMHP"``
-4–5     u16     protocol version
+4–5     u16     protocol version (2; version 1 had no session field)
 6–7     u16     kind: 1 HELLO (controller → plant), 2 STATE (plant → controller),
                 3 COMMAND (controller → plant), 4 BYE (plant → controller: the run is over;
                 controller → plant: it leaves, and the watchdog takes over at once)
-8–15    i64     sample index k
-16–23   f64     time t = k h, s
-24–     f64 ×n  STATE: x (22: q, z, impulse) and the force sensor's reading (6, foot frame);
+8–15    u64     session: drawn at random (nonzero) by the controller for its run, sent in its HELLO;
+                every later packet of either side carries it
+16–23   i64     sample index k
+24–31   f64     time t = k h, s
+32–     f64 ×n  STATE: x (22: q, z, impulse) and the force sensor's reading (6, foot frame);
                 COMMAND: u (5: τ0 (3, base frame), τ1, f2); HELLO, BYE: nothing
 ======  ======  ==============================================================================
 
-The plant (:func:`serve_plant`) runs in lockstep: it sends sample k's STATE and waits for COMMAND k, at
-most ``sample_timeout`` s.  A packet that is malformed, of another version or kind, or not for sample k is
-refused and counted.  A sample whose command is late or lost holds the last one (counted); when none has
-come for ``watchdog`` s, the plant's watchdog takes over (an event): it ramps the actuators' command to zero
-over ``release`` s and then holds the joints with the linear joint retracted, to the end of the run.
-``latency`` injects a delay line: the command applied at sample k is the one computed at k − latency/h
-(nothing before it has arrived: zero).
+A session, as a DDS participant keeps one: the plant (:func:`serve_plant`) takes the first well-formed
+HELLO with a nonzero session as its controller, and from then on accepts COMMAND and BYE only from that
+address and port, carrying that session; anything else is refused and counted by reason (a HELLO from
+another socket, a foreign sender, a wrong session, a stale sample, a malformed packet, a non-finite command).
+The controller (:func:`run_controller`) likewise reads only STATE and BYE from the plant's address carrying its
+session, for a sample after the last one it answered; it counts what it refuses and runs on.
+
+The plant runs in lockstep: it sends sample k's STATE and waits for COMMAND k, at most ``sample_timeout`` s.
+A sample whose command is late or lost holds the last one (counted); when none has come for ``watchdog`` s,
+the plant's watchdog takes over (an event): it ramps the actuators' command to zero over ``release`` s and
+then holds the joints with the linear joint retracted, to the end of the run.  ``latency`` injects a delay
+line: the command applied at sample k is the one computed at k − latency/h (nothing before it has arrived:
+zero).  The wire's statistics (:meth:`SilRun.wire`) are saved with the run in its ``run.json``.
+
+Longer than most modules: it holds the protocol and both of its ends (the plant's session, watchdog and
+records; the controller's), so that the packet format and its checks have one home.
 """
 
 from __future__ import annotations
 
+import math
+import secrets
 import socket
 import struct
 import time
@@ -43,17 +56,20 @@ from spacemanip.results import Event, Result, result_from_records
 from spacemanip.robot import Robot
 from spacemanip.scenario import Scenario
 
-__all__ = ["VERSION", "SilRun", "run_controller", "serve_plant"]
+__all__ = ["VERSION", "ControllerRun", "SilRun", "WireCounts", "check_port", "run_controller", "serve_plant"]
 
-VERSION = 1
+VERSION = 2
 MAGIC = b"SMHP"
 HELLO, STATE, COMMAND, BYE = 1, 2, 3, 4
-HEADER = struct.Struct("<4sHHqd")
+KINDS = {HELLO: "HELLO", STATE: "STATE", COMMAND: "COMMAND", BYE: "BYE"}
+HEADER = struct.Struct("<4sHHQqd")
 PAYLOAD = {HELLO: struct.Struct("<"), STATE: struct.Struct(f"<{NX + 6}d"), COMMAND: struct.Struct("<5d")}
 PAYLOAD[BYE] = PAYLOAD[HELLO]
+MAX_LATENCY = 1.0  # s: five times the paper's force loop's delay margin (188 ms); past it nothing is learnt
+KEPT_REASONS = 100  # the first refusals' reasons kept (the counts keep counting)
 
 
-def pack(kind: int, k: int, t: float, values=()) -> bytes:
+def pack(kind: int, k: int, t: float, values=(), session: int = 0) -> bytes:
     """One packet.
 
     Parameters
@@ -64,12 +80,14 @@ def pack(kind: int, k: int, t: float, values=()) -> bytes:
         The sample and its time.
     values
         The payload's numbers.
+    session
+        The run's session number (the controller's draw, nonzero).
     """
-    return HEADER.pack(MAGIC, VERSION, kind, k, t) + PAYLOAD[kind].pack(*values)
+    return HEADER.pack(MAGIC, VERSION, kind, session, k, t) + PAYLOAD[kind].pack(*values)
 
 
-def unpack(data: bytes) -> tuple[int, int, float, tuple[float, ...]]:
-    """``(kind, k, t, payload)`` of a packet; ``ValueError`` naming what is wrong with a malformed one.
+def unpack(data: bytes) -> tuple[int, int, int, float, tuple[float, ...]]:
+    """``(kind, session, k, t, payload)`` of a packet; ``ValueError`` naming what is wrong with a malformed one.
 
     Parameters
     ----------
@@ -78,18 +96,69 @@ def unpack(data: bytes) -> tuple[int, int, float, tuple[float, ...]]:
     """
     if len(data) < HEADER.size:
         raise ValueError(f"{len(data)} bytes: shorter than the {HEADER.size}-byte header")
-    magic, version, kind, k, t = HEADER.unpack_from(data)
+    magic, version, kind, session, k, t = HEADER.unpack_from(data)
     if magic != MAGIC:
         raise ValueError(f"magic {magic!r}, not {MAGIC!r}")
     if version != VERSION:
         raise ValueError(f"protocol version {version}, not {VERSION}")
     if kind not in PAYLOAD or len(data) != HEADER.size + PAYLOAD[kind].size:
         raise ValueError(f"kind {kind} with {len(data) - HEADER.size} payload bytes")
-    return kind, k, t, PAYLOAD[kind].unpack_from(data, HEADER.size)
+    return kind, session, k, t, PAYLOAD[kind].unpack_from(data, HEADER.size)
+
+
+def check_port(port, option: str, free: bool) -> int:
+    """A UDP port number, or a ``ValueError`` naming ``option`` and the range.
+
+    Parameters
+    ----------
+    port
+        The number.
+    option
+        How an error names it (``--port``, ``--connect``).
+    free
+        Whether 0 (any free port, the plant's choice) is allowed.
+    """
+    lo = 0 if free else 1
+    if isinstance(port, bool) or not isinstance(port, int) or not lo <= port <= 65535:
+        what = "0 (any free one) to 65535" if free else "1 to 65535"
+        raise ValueError(f"{option}: a UDP port is a whole number from {what}, got {port!r}")
+    return port
 
 
 @dataclass
-class SilRun:
+class WireCounts:
+    """What one side refused on the wire: the count, per reason, and the first reasons in words.
+
+    Parameters
+    ----------
+    refused
+        Packets refused.
+    by_reason
+        Their count per reason (``malformed``, ``foreign sender``, ``wrong session``, ``stale``, ...).
+    refusals
+        The first :data:`KEPT_REASONS` reasons, in words.
+    """
+
+    refused: int = 0
+    by_reason: dict[str, int] = field(default_factory=dict)
+    refusals: list[str] = field(default_factory=list)
+
+    def refuse(self, reason: str, why: str) -> None:
+        """Count a refused packet under ``reason``, keeping ``why`` among the first ones.
+
+        Parameters
+        ----------
+        reason, why
+            Its category and its description.
+        """
+        self.refused += 1
+        self.by_reason[reason] = self.by_reason.get(reason, 0) + 1
+        if len(self.refusals) < KEPT_REASONS:
+            self.refusals.append(why)
+
+
+@dataclass
+class SilRun(WireCounts):
     """A run served over UDP: its :class:`Result` and what happened on the wire.
 
     Parameters
@@ -98,22 +167,62 @@ class SilRun:
         The run (metrics and verdict as :func:`spacemanip.simulate` gives them).
     held
         Samples that held the last command (theirs was late or lost).
-    refused
-        Packets refused: malformed, of another version or kind, or for another sample.
     watchdog_t
         When the watchdog took over (None: it never did).
     latency
         The injected delay, s.
-    refusals
-        Why the first hundred refused packets were refused.
+    refused, by_reason, refusals
+        What the plant refused (see :class:`WireCounts`).
+    session
+        The session its controller drew (0 before a HELLO).
+    controller
+        ``"address:port"`` of the controller that said HELLO.
+    states, commands
+        STATE packets sent and COMMAND packets accepted.
     """
 
-    result: Result
+    result: Result | None = None
     held: int = 0
-    refused: int = 0
     watchdog_t: float | None = None
     latency: float = 0.0
-    refusals: list[str] = field(default_factory=list)
+    session: int = 0
+    controller: str = ""
+    states: int = 0
+    commands: int = 0
+
+    def wire(self) -> dict:
+        """The wire's statistics, as ``run.json`` keeps them under ``"wire"``."""
+        return {
+            "protocol": VERSION,
+            "session": f"{self.session:016x}",
+            "controller": self.controller,
+            "states_sent": self.states,
+            "commands_accepted": self.commands,
+            "held": self.held,
+            "refused": self.refused,
+            "refused_by_reason": dict(sorted(self.by_reason.items())),
+            "first_refusals": self.refusals[:20],
+            "watchdog_t": self.watchdog_t,
+            "latency_s": self.latency,
+        }
+
+
+@dataclass
+class ControllerRun(WireCounts):
+    """The controller's side of a served run: commands sent and what it refused (see :class:`WireCounts`).
+
+    Parameters
+    ----------
+    refused, by_reason, refusals
+        What the controller refused (see :class:`WireCounts`).
+    sent
+        COMMAND packets sent.
+    session
+        The session it drew.
+    """
+
+    sent: int = 0
+    session: int = 0
 
 
 def serve_plant(
@@ -136,7 +245,7 @@ def serve_plant(
     scenario, gains, duration
         The case, the gains the watchdog's joint hold uses, the simulated time.
     latency
-        Injected delay of the commands, s (a whole number of samples).
+        Injected delay of the commands, s (a whole number of samples, at most :data:`MAX_LATENCY`).
     sample_timeout
         How long a sample waits for its command before holding the last one, s.
     watchdog
@@ -145,19 +254,32 @@ def serve_plant(
         How long to wait for the controller's HELLO, s.
     ready
         Called with the bound port once the plant listens.
+
+    Raises
+    ------
+    ValueError
+        A port out of range or in use, a latency out of range; before anything runs.
+    TimeoutError
+        No controller said HELLO within ``connect_timeout``.
     """
+    check_port(port, "--port", free=True)
     scenario = scenario if scenario is not None else Scenario.paper()
     gains = gains if gains is not None else load_gains()
-    robot = Robot(scenario.params)
     h = 1.0 / scenario.rates.force_sensor
-    n = int(np.floor((scenario.duration if duration is None else duration) / h + 1e-9))
+    if not (isinstance(latency, (int, float)) and math.isfinite(latency) and 0.0 <= latency <= MAX_LATENCY):
+        raise ValueError(f"latency: must be within [0, {MAX_LATENCY * 1e3:g}] ms, got {latency!r} s")
     delay = round(latency / h)
-    if abs(delay * h - latency) > 1e-9 or delay < 0:
+    if abs(delay * h - latency) > 1e-9:
         raise ValueError(f"latency: must be a whole number of {h * 1e3:g} ms samples >= 0, got {latency}")
-    p = plant(scenario, robot)
-    run = SilRun(result=None, latency=latency)  # type: ignore[arg-type]
+    robot = Robot(scenario.params)
+    n = int(np.floor((scenario.duration if duration is None else duration) / h + 1e-9))
+    run = SilRun(latency=latency)
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
-        sock.bind(("127.0.0.1", port))
+        try:
+            sock.bind(("127.0.0.1", port))
+        except OSError as exc:
+            raise ValueError(f"--port {port}: cannot serve on udp://127.0.0.1:{port} ({exc.strerror})") from None
+        p = plant(scenario, robot)
         if ready is not None:
             ready(sock.getsockname()[1])
         peer = _await_hello(sock, connect_timeout, run)
@@ -171,10 +293,12 @@ def serve_plant(
             if k == n:
                 break
             if fallback is None:
-                sock.sendto(pack(STATE, k, t, (*p.x, *p.reading)), peer)
-                got = _await_command(sock, k, sample_timeout, run)
+                sock.sendto(pack(STATE, k, t, (*p.x, *p.reading), run.session), peer)
+                run.states += 1
+                got = _await_command(sock, k, sample_timeout, run, peer)
                 if isinstance(got, np.ndarray):
                     commands[k], last_heard = got, t
+                    run.commands += 1
                 elif got == "bye" or t - last_heard >= watchdog:
                     why = "the controller left" if got == "bye" else f"no command for {t - last_heard:.3g} s"
                     run.watchdog_t = t
@@ -191,13 +315,14 @@ def serve_plant(
                 u = last
             last = u
             p.step(u)
-        sock.sendto(pack(BYE, n, n * h), peer)
+        sock.sendto(pack(BYE, n, n * h, (), run.session), peer)
     run.result = rec.result(scenario, gains, robot, p, h)
+    run.result.wire = run.wire()
     return run
 
 
-def _packets(sock: socket.socket, timeout: float, run: SilRun):
-    """``(kind, k, values, sender)`` of each well-formed packet that comes within ``timeout``; the rest refused."""
+def _packets(sock: socket.socket, timeout: float, counts: WireCounts):
+    """``(kind, session, k, values, sender)`` of each well-formed packet within ``timeout``; the rest refused."""
     end = time.monotonic() + timeout
     while (left := end - time.monotonic()) > 0:
         sock.settimeout(left)
@@ -205,42 +330,60 @@ def _packets(sock: socket.socket, timeout: float, run: SilRun):
             data, sender = sock.recvfrom(4096)
         except TimeoutError:
             return
-        try:
-            kind, k, _, values = unpack(data)
-        except ValueError as exc:
-            _refuse(run, str(exc))
+        except ConnectionRefusedError:  # an ICMP "port unreachable" for a packet sent earlier: the peer is gone
+            yield None, 0, 0, (), None
             continue
-        yield kind, k, values, sender
+        try:
+            kind, session, k, _, values = unpack(data)
+        except ValueError as exc:
+            counts.refuse("malformed", f"from {_address(sender)}: {exc}")
+            continue
+        yield kind, session, k, values, sender
+
+
+def _address(sender) -> str:
+    return f"{sender[0]}:{sender[1]}"
 
 
 def _await_hello(sock: socket.socket, timeout: float, run: SilRun):
-    for kind, _, _, sender in _packets(sock, timeout, run):
-        if kind == HELLO:
+    for kind, session, _, _, sender in _packets(sock, timeout, run):
+        if kind is None:
+            continue
+        if kind != HELLO:
+            run.refuse("before hello", f"{KINDS[kind]} from {_address(sender)} before any HELLO")
+        elif session == 0:
+            run.refuse("no session", f"HELLO from {_address(sender)} with session 0 (a session is drawn, nonzero)")
+        else:
+            run.session, run.controller = session, _address(sender)
             return sender
-        _refuse(run, f"kind {kind} before HELLO")
     raise TimeoutError(f"no controller said HELLO within {timeout:g} s")
 
 
-def _await_command(sock: socket.socket, k: int, timeout: float, run: SilRun) -> np.ndarray | str | None:
-    """Sample ``k``'s command; ``"bye"`` when the controller leaves; None when none came in ``timeout``."""
-    for kind, seq, values, _ in _packets(sock, timeout, run):
+def _await_command(sock: socket.socket, k: int, timeout: float, run: SilRun, peer) -> np.ndarray | str | None:
+    """Sample ``k``'s command from ``peer`` in ``run``'s session; ``"bye"`` when it leaves; None when none came."""
+    for kind, session, seq, values, sender in _packets(sock, timeout, run):
+        if kind is None:
+            continue  # the controller's socket closed under a STATE: its silence is the watchdog's to judge
+        if sender != peer:
+            reason = "hello from another" if kind == HELLO else "foreign sender"
+            run.refuse(reason, f"{KINDS[kind]} from {_address(sender)}, not the controller at {run.controller}")
+            continue
+        if session != run.session:
+            run.refuse("wrong session", f"{KINDS[kind]} with session {session:016x}, not {run.session:016x}")
+            continue
+        if kind == HELLO:
+            continue  # the controller's HELLO said again (it resends until the first STATE): harmless
         if kind == BYE:
             return "bye"
         if kind != COMMAND or seq != k:
-            _refuse(run, f"kind {kind} for sample {seq} while waiting for sample {k}'s command")
+            run.refuse("stale", f"{KINDS[kind]} for sample {seq} while waiting for sample {k}'s command")
             continue
         u = np.array(values)
         if not np.all(np.isfinite(u)):
-            _refuse(run, f"sample {k}: a command that is not finite")
+            run.refuse("not finite", f"sample {k}: a command that is not finite")
             continue
         return u
     return None
-
-
-def _refuse(run: SilRun, why: str) -> None:
-    run.refused += 1
-    if len(run.refusals) < 100:  # the first hundred reasons are kept; the count keeps counting
-        run.refusals.append(why)
 
 
 class _Fallback:
@@ -312,9 +455,13 @@ def run_controller(
     gains: Gains | None = None,
     timeout: float = 10.0,
     stop_after: float | None = None,
-) -> int:
-    """Close the loop of a plant served on ``127.0.0.1:port`` with the Python ``PaperController``; return the
-    commands sent.
+    hello_every: float = 0.2,
+) -> ControllerRun:
+    """Close the loop of a plant served on ``127.0.0.1:port`` with the Python ``PaperController``.
+
+    It draws a session, says HELLO (again every ``hello_every`` s until the first STATE: the plant may start
+    after it), then answers each STATE of its session from the plant's address with a COMMAND; packets that
+    are malformed, foreign, of another session or stale are refused and counted, never fatal.
 
     Parameters
     ----------
@@ -326,23 +473,63 @@ def run_controller(
         How long to wait for a state, s.
     stop_after
         Stop answering (a controller that goes away) at this time, s; None: to the plant's BYE.
+    hello_every
+        S between HELLOs until the plant answers.
+
+    Raises
+    ------
+    ValueError
+        A port out of range.
+    TimeoutError
+        No state of its session came from the plant within ``timeout`` s.
     """
+    check_port(port, "--connect", free=False)
     scenario = scenario if scenario is not None else Scenario.paper()
     robot = Robot(scenario.params)
     controller = paper_controller(gains if gains is not None else load_gains())
     controller.reset(robot, scenario, scenario.initial_state(robot)[0])
-    sent = 0
+    run = ControllerRun(session=secrets.randbits(64) or 1)
+    plant_address = ("127.0.0.1", port)
+    answered = -1  # the last sample answered
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
-        sock.settimeout(timeout)
-        plant_address = ("127.0.0.1", port)
-        sock.sendto(pack(HELLO, 0, 0.0), plant_address)
+        hello = pack(HELLO, 0, 0.0, (), run.session)
+        sock.sendto(hello, plant_address)
+        heard = time.monotonic()
         while True:
-            kind, k, t, values = unpack(sock.recvfrom(4096)[0])
+            wait = hello_every if answered < 0 else timeout
+            got = next(_packets(sock, wait, run), False)
+            if got is False or got[0] is None:  # nothing in time, or the port unreachable (no plant there yet)
+                if time.monotonic() - heard >= timeout:
+                    state = "the plant's state" if answered >= 0 else "a plant"
+                    raise TimeoutError(
+                        f"--connect {port}: no answer from {state} on udp://127.0.0.1:{port} within {timeout:g} s "
+                        "(is `spacemanip hil --plant-only` serving there?)"
+                    )
+                if answered < 0:
+                    time.sleep(0.0 if got is False else min(hello_every, 0.05))
+                    sock.sendto(hello, plant_address)
+                continue
+            kind, session, k, values, sender = got
+            if sender != plant_address:
+                run.refuse("foreign sender", f"{KINDS[kind]} from {_address(sender)}, not the plant")
+                continue
+            if session != run.session:
+                run.refuse("wrong session", f"{KINDS[kind]} with session {session:016x}, not {run.session:016x}")
+                continue
             if kind == BYE:
-                return sent
+                return run
+            if kind != STATE or k <= answered:
+                run.refuse("stale", f"{KINDS[kind]} for sample {k} after sample {answered}")
+                continue
+            heard = time.monotonic()
+            t = k * (1.0 / scenario.rates.force_sensor)  # the plant's t = k h, to the bit
             if stop_after is not None and t >= stop_after:
-                return sent
+                return run
             x, reading = np.array(values[:NX]), np.array(values[NX:])
+            if not (np.all(np.isfinite(x)) and np.all(np.isfinite(reading))):
+                run.refuse("not finite", f"STATE {k}: a state or reading that is not finite")
+                continue
             m = Measurement(t, x[:10], x[10:19], reading[:3], reading[3:])
-            sock.sendto(pack(COMMAND, k, t, controller_command(controller, t, m).u), plant_address)
-            sent += 1
+            sock.sendto(pack(COMMAND, k, t, controller_command(controller, t, m).u, run.session), plant_address)
+            answered = k
+            run.sent += 1

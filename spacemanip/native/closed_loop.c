@@ -125,12 +125,14 @@ static int event(sm_sim *s, double t, long long kind, long long detail) {
   return sm_event_value(s, t, kind, detail, 0.0);
 }
 
-/* The run's counts and period, checked before any division (k % per_ctrl, h_s / n_sub) or index uses them: a
- * caller's bad setup is SM_BAD_SETUP, never a SIGFPE or a write past the records. */
+/* The plant's counts and period, checked before any division (h_s / n_sub) or index uses them: a caller's bad
+ * setup is SM_BAD_SETUP, never a SIGFPE or a write past the records.  A horizon run (sm_run, sm_rigid_run)
+ * also needs per_ctrl >= 1 (k % per_ctrl): sm_horizon_ok. */
 int sm_setup_ok(const sm_sim *s) {
-  return s->per_ctrl >= 1 && s->n_sub >= 1 && s->n_samples >= 0 && s->max_events >= 0 && s->h_s > 0.0 &&
-         isfinite(s->h_s);
+  return s->n_sub >= 1 && s->n_samples >= 0 && s->max_events >= 0 && s->h_s > 0.0 && isfinite(s->h_s);
 }
+
+int sm_horizon_ok(const sm_sim *s) { return sm_setup_ok(s) && s->per_ctrl >= 1; }
 
 int sm_start(sm_sim *s) {
   if (!sm_setup_ok(s)) return SM_BAD_SETUP;
@@ -376,7 +378,7 @@ static int control_sample_at(const sm_sim *s, long long k) { return k % s->per_c
 int sm_run(sm_sim *s) {
   const double h = s->n_sub >= 1 ? s->h_s / (double)s->n_sub : 0.0;
   accepted a;
-  if (!sm_setup_ok(s)) return SM_BAD_SETUP;
+  if (!sm_horizon_ok(s)) return SM_BAD_SETUP;
   for (;;) {
     const long long k = s->k;
     const double t = (double)k * s->h_s;
@@ -455,7 +457,7 @@ int sm_run_lanes(sm_sim **sims, int n, int n_p, int n_surface, int n_control, in
   size_t total;
   if (n < 1 || n > SM_LANES) return SM_EVAL_FAILED;
   for (i = 0; i < n; ++i)
-    if (!sm_setup_ok(sims[i]) || sims[i]->n_sub != sims[0]->n_sub) return SM_BAD_SETUP;
+    if (!sm_horizon_ok(sims[i]) || sims[i]->n_sub != sims[0]->n_sub) return SM_BAD_SETUP;
   n_sub = (int)sims[0]->n_sub;
   /* every argument and result in one block, in the order they are taken below */
   total = (size_t)(NX + NFRIC + NCS + 6 + 1 + 1 + n_p + n_surface + n_control + 1 + 5 + 6) +

@@ -614,7 +614,7 @@ int sm_rigid_step(sm_sim *s, const double *command) {
 /* Samples s->k .. n_samples, as sm_run: the controller at its samples (the generated paper_control, or the caller's:
  * SM_NEED_COMMAND with the averaged reading in s->average; put the command in s->raw, set resume, call again). */
 int sm_rigid_run(sm_sim *s) {
-  if (!sm_setup_ok(s)) return SM_BAD_SETUP; /* k % per_ctrl below */
+  if (!sm_horizon_ok(s)) return SM_BAD_SETUP; /* k % per_ctrl below */
   for (;;) {
     const long long k = s->k;
     const double t = (double)k * s->h_s;

@@ -5,8 +5,10 @@
 
 #include "sm_plant.h"
 
-/* Whether the run's counts and period are usable (per_ctrl, n_sub >= 1; n_samples, max_events >= 0; h_s > 0). */
+/* Whether the plant's counts and period are usable (n_sub >= 1; n_samples, max_events >= 0; h_s > 0), and a
+ * horizon run's besides (per_ctrl >= 1). */
 int sm_setup_ok(const sm_sim *s);
+int sm_horizon_ok(const sm_sim *s);
 /* A run's start: no sample done, no event, sums and peaks zero; SM_BAD_SETUP when !sm_setup_ok. */
 int sm_start(sm_sim *s);
 /* Log an event (its value: a rigid impact's impulse or a stop impact's speed); SM_EVENTS_FULL when full. */

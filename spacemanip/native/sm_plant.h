@@ -28,7 +28,8 @@
  *                     paper's Section 5): x's base pose x[0..6] and twist x[10..12], x[14..16] are what the
  *                     table must reproduce.
  * Each returns 0 or a negative SM_* code (SM_DIVERGED, SM_TOO_DEEP, SM_BAD_COMMAND, SM_EVENTS_FULL,
- * SM_EVAL_FAILED) with fail_t and fail_value set.
+ * SM_EVAL_FAILED) with fail_t and fail_value set, or SM_BAD_SETUP before any step when n_sub < 1, h_s is not
+ * a finite number > 0, or n_samples or max_events is negative.
  */
 #ifndef SM_PLANT_H
 #define SM_PLANT_H
