@@ -53,7 +53,7 @@ from spacemanip.hil.plant import plant
 from spacemanip.layout import NX, RETRACT_STROKE
 from spacemanip.metrics import evaluate
 from spacemanip.results import Event, Result, result_from_records
-from spacemanip.robot import Robot
+from spacemanip.robot import QUATERNION_TOLERANCE, Robot
 from spacemanip.scenario import Scenario
 
 __all__ = ["VERSION", "ControllerRun", "SilRun", "WireCounts", "check_port", "run_controller", "serve_plant"]
@@ -528,6 +528,10 @@ def run_controller(
             x, reading = np.array(values[:NX]), np.array(values[NX:])
             if not (np.all(np.isfinite(x)) and np.all(np.isfinite(reading))):
                 run.refuse("not finite", f"STATE {k}: a state or reading that is not finite")
+                continue
+            norm = float(np.linalg.norm(x[3:7]))
+            if not abs(norm - 1.0) <= QUATERNION_TOLERANCE:  # no plant's state: its attitude is not a rotation
+                run.refuse("not a state", f"STATE {k}: a base quaternion of norm {norm:.9g}, not 1")
                 continue
             m = Measurement(t, x[:10], x[10:19], reading[:3], reading[3:])
             sock.sendto(pack(COMMAND, k, t, controller_command(controller, t, m).u, run.session), plant_address)
