@@ -42,7 +42,7 @@ def _default(key: str):
     for name in ("scenario.toml", "paper.toml"):
         raw = read_default(name)
         if head in raw:
-            return raw[head][tail] if tail else raw[head]
+            return raw[head].get(tail) if tail else raw[head]
     return None
 
 
