@@ -372,7 +372,7 @@ def loop_inputs(
         fric0=np.zeros(NFRIC),
         cstate0=initial_cstate(q0),  # the joints hold their initial position during the approach
         n_samples=math.floor(duration / h_s + 1e-9),
-        per_ctrl=scenario.rates.samples_per(ctrl_rate or scenario.rates.manipulator),
+        per_ctrl=scenario.rates.samples_per(scenario.rates.manipulator if ctrl_rate is None else ctrl_rate),
         n_sub=substeps_for(scenario, robot, h_s) if n_sub is None else n_sub,
         h_s=h_s,
     )
@@ -393,6 +393,7 @@ def _simulate_compiled(
     if controller is not None:
         controller.reset(robot, scenario, q0)
         ctrl_rate = getattr(controller, "rate", ctrl_rate)
+        scenario.rates.samples_per(ctrl_rate, "controller.rate")  # refused here, by name, before the C driver
         gains = getattr(controller, "gains", None)
     case = loop_inputs(scenario, robot, gains if controller is None else None, duration, ctrl_rate, n_sub)
     h_s, n_samples, inputs = case.h_s, case.n_samples, case.args()
@@ -514,6 +515,12 @@ def simulate_many(
     >>> [type(r).__name__ for r in runs]
     ['Result', 'Result']
     """
+    scenarios, gains = list(scenarios), list(gains)
+    if len(gains) != len(scenarios):  # zip would leave the runs past the shorter list None, without a word
+        raise ValueError(f"gains: {len(gains)} sets for {len(scenarios)} scenarios (one set per scenario)")
+    for i, g in enumerate(gains):
+        if not isinstance(g, Gains):
+            raise TypeError(f"gains[{i}]: expected Gains (e.g. load_gains()), got {type(g).__name__}")
     return _finish_many(*_run_many(scenarios, gains, robots, duration))
 
 
