@@ -220,41 +220,41 @@ def _tune(args: argparse.Namespace) -> int:
 
 def _campaign(args: argparse.Namespace) -> int:
     from spacemanip.campaign import load_campaign, rerun, run_campaign, write_report
+    from spacemanip.results import SimulationDiverged
 
-    if args.action == "run":
-        try:
+    try:
+        if args.action == "run":
+            if args.workers is not None and not 1 <= args.workers <= 256:
+                raise ValueError(f"--workers: expected 1 to 256 processes, got {args.workers}")
             campaign = load_campaign(args.file, runs=args.runs, seed=args.seed)
             results = Path(args.out) if args.out else Path("out") / "campaigns" / Path(args.file).stem
-        except ValueError as exc:
-            print(f"spacemanip campaign run: {exc}", file=sys.stderr)
-            return 2
-        try:
             store = run_campaign(campaign, results, workers=args.workers, scheduler=args.scheduler)
-        except ValueError as exc:
-            print(f"spacemanip campaign run: {exc}", file=sys.stderr)
-            return 2
-        df = store.runs()
-        print(f"{len(df)} runs, {int(df['passed'].sum())} passed: {results / 'runs.parquet'}")
-        return 0
-    if args.action == "rerun":
-        try:
+            n, passed = store.summary()
+            print(f"{n} runs, {passed} passed: {results / 'runs.parquet'}")
+            return 0
+        if args.action == "rerun":
             result = rerun(args.results, args.run, args.out)
-        except (ValueError, FileNotFoundError) as exc:
-            print(f"spacemanip campaign rerun: {exc}", file=sys.stderr)
-            return 2
-        from spacemanip.metrics import format_metrics
-
-        print(format_metrics(result.metrics))
-        if args.out:
-            print(f"wrote {args.out}")
-        return 0 if result.metrics.get("passed") else 1
-    try:
-        report = write_report(args.results, against=args.against)
-    except FileNotFoundError as exc:
-        print(f"spacemanip campaign report: {exc}", file=sys.stderr)
+        else:
+            report = write_report(args.results, against=args.against)
+    except (ValueError, FileNotFoundError) as exc:
+        print(f"spacemanip campaign {args.action}: {exc}", file=sys.stderr)
         return 2
-    print(f"wrote {report}")
-    return 0
+    except SimulationDiverged as exc:  # rerun of a run that diverged: its row records it too
+        print(f"spacemanip campaign rerun: run {args.run} diverged: {exc}", file=sys.stderr)
+        return 1
+    if args.action == "report":
+        print(f"wrote {report}")
+        return 0
+    from spacemanip.metrics import format_metrics
+
+    print(format_metrics(result.metrics))
+    if result.reproduced:
+        print(f"run {args.run}: its stored seed and inputs are the campaign's; its row reproduced bit for bit")
+    else:
+        print(f"run {args.run}: NOT reproduced bit for bit: " + "; ".join(result.differences[:5]))
+    if args.out:
+        print(f"wrote {args.out}")
+    return 0 if result.metrics.get("passed") and result.reproduced else 1
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 import signal
 import subprocess
@@ -43,7 +44,7 @@ def small(tmp_path_factory):
 @pytest.fixture(scope="module")
 def serial(small, tmp_path_factory):
     out = tmp_path_factory.mktemp("serial") / "results"
-    run_campaign(load_campaign(small), out, workers=1, progress=False)
+    run_campaign(load_campaign(small), out, workers=1, progress=False, task=5)  # three chunks: 5, 5 and 2 runs
     return out
 
 
@@ -90,6 +91,7 @@ def test_a_run_is_a_pure_function_of_the_seed_and_its_index(small):
 
 
 def test_local_workers_give_the_rows_of_one(small, serial, tmp_path):
+    """Two processes and one task of 12 (lanes filled otherwise than in three tasks): the same rows, bit for bit."""
     run_campaign(load_campaign(small), tmp_path / "two", workers=2, progress=False)
     pd.testing.assert_frame_equal(_rows(serial), _rows(tmp_path / "two"))
 
@@ -111,7 +113,7 @@ def test_a_stopped_campaign_resumes_where_it_stopped(small, serial, tmp_path):
     from spacemanip.campaign.store import Store
 
     store = Store.open(out, load_campaign(small))
-    assert len(store.done()) < 12
+    assert store.task == 5 and store.done_tasks == {5, 10}
     run_campaign(load_campaign(small), out, workers=1, progress=False)
     pd.testing.assert_frame_equal(_rows(serial), _rows(out))
 
@@ -133,19 +135,26 @@ def test_rows_hold_inputs_metrics_verdicts_and_the_metadata(serial, small):
     meta = pq.read_schema(serial / "runs.parquet").metadata
     assert meta[b"spacemanip.campaign"].decode() == small.read_text()
     assert b"generated_sha256" in meta[b"spacemanip.identity"]
-    retained = pd.read_parquet(serial / "retained.parquet")
     raised = df["failure"].str.contains(":", regex=False)  # recorded with its reason, no time series to keep
     assert raised.any() and df.loc[raised, "failure"].str.contains("link2.inertia").all()
-    worst = set(df.sort_values("peak_force", ascending=False)["run"].head(2)) | set(
-        df.loc[~df["passed"] & ~raised, "run"]
-    )
-    assert set(retained["run"]) == worst
+    # Kept: the 2 worst by each of the five default metrics (NaN never), the first 3 failures of each entry.
+    worst = set()
+    for m in ("peak_force", "settling_time", "slip_distance", "contact_point_travel", "max_attitude_error_deg"):
+        worst |= set(df.dropna(subset=[m]).sort_values([m, "run"], ascending=[False, True])["run"].head(2))
+    for v in (c for c in df.columns if c.startswith("verdict.")):
+        worst |= set(df.loc[df[v] == False, "run"].head(3))  # noqa: E712 (None: not judged)
+    retained = json.loads((serial / "retained.json").read_text())
+    assert {int(i) for i in retained} == worst
+    assert {int(p.stem.split("-")[1]) for p in (serial / "series").glob("run-*.parquet")} == worst
+    one = pd.read_parquet(serial / "series" / f"run-{min(worst):07d}.parquet")
+    assert one["t"].dtype == np.float64 and one["force_normal"].dtype == np.float32
 
 
 def test_rerun_reproduces_a_run_bit_for_bit(serial, tmp_path):
     df = _rows(serial)
     i = int(df.dropna(subset=["peak_force"]).sort_values("peak_force")["run"].iloc[-1])
     result = rerun(serial, i, tmp_path / "again")
+    assert result.reproduced and result.differences == []
     row = df[df["run"] == i].iloc[0]
     for key in ("peak_force", "settling_time", "max_attitude_error_deg", "base_drift"):
         assert result.metrics[key] == row[key] or (math.isinf(row[key]) and math.isinf(result.metrics[key]))
@@ -187,7 +196,7 @@ def test_a_sobol_design_gets_sobol_indices(tmp_path):
 
 def test_ctrl_c_stops_a_campaign_and_leaves_it_resumable(tmp_path):
     path = tmp_path / "long.toml"
-    path.write_text(SMALL.replace("runs = 12", "runs = 400"))
+    path.write_text(SMALL.replace("runs = 12", "runs = 600"))  # three tasks of 256, 256 and 88 runs
     out = tmp_path / "results"
     p = subprocess.Popen(
         [sys.executable, "-m", "spacemanip.cli", "campaign", "run", str(path), "--out", str(out), "--workers", "2"],
@@ -204,10 +213,11 @@ def test_ctrl_c_stops_a_campaign_and_leaves_it_resumable(tmp_path):
     assert p.returncode == 130 and time.monotonic() - t0 < 1.0 + 0.5  # the margin: process teardown on 2 cores
     from spacemanip.campaign.store import Store
 
-    done = Store.open(out, load_campaign(path)).done()
-    assert 0 < len(done) < 400
-    rows = Store(out, load_campaign(path)).runs()
-    assert len(rows) == len(done) and np.array_equal(np.sort(rows["run"]), np.sort(list(done)))
+    store = Store.open(out, load_campaign(path))
+    assert 0 < len(store.done_tasks) < 3
+    rows = store.runs()
+    done = [i for first in store.done_tasks for i in range(first, min(first + 256, 600))]
+    assert np.array_equal(np.sort(rows["run"]), np.sort(done))
 
 
 def test_report_puts_a_baseline_side_by_side_and_names_the_runs_that_changed(small, serial, tmp_path, capsys):

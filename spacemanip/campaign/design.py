@@ -6,8 +6,9 @@
     runs = 2000
     seed = 20261214
     design = "random"            # or "sobol": a Saltelli design (SALib), uniform and log-uniform keys only
-    retain_worst = 20            # full time series kept for the failed runs and the 20 worst by:
-    retain_metric = "peak_force"
+    retain_worst = 5             # the time series kept: the 5 worst runs by each retain_metric
+    retain_metric = ["peak_force", "settling_time"]   # (default: RETAIN_METRICS, the report's five)
+    retain_failures = 3          # and the first 3 runs (lowest index) that fail each verdict entry
 
     # extends = "paper_envelope.toml"   # a campaign file beside this one: its keys, base and dispersions,
     #                                     # this file's own on top (one level)
@@ -25,6 +26,16 @@
 Run *i*'s inputs are a pure function of (seed, *i*): its generator is
 ``numpy.random.SeedSequence(seed).spawn(runs)[i]`` (a Sobol design is one
 deterministic table), whatever the number or order of the workers.
+
+A file is checked whole before anything is written: every key and table,
+every dispersion's arguments (finite numbers, ``low <= high``), one draw of
+each against its key, and the base scenario and run 0's, the extreme
+values of each dispersion included, through :func:`spacemanip.simulation.check_run`
+(the duration and memory ``simulate`` would refuse).
+
+Longer than most modules: it is the one home of what a campaign file may
+say and of every check of it, so that nothing is refused after its results
+folder exists.
 """
 
 from __future__ import annotations
@@ -48,8 +59,40 @@ DISTRIBUTIONS = {
     "choice": ("values",),
     "fixed": ("value",),
 }
-CAMPAIGN_KEYS = {"runs", "seed", "design", "gains", "duration", "retain_worst", "retain_metric", "name"}
+CAMPAIGN_KEYS = {
+    "runs",
+    "seed",
+    "design",
+    "gains",
+    "duration",
+    "retain_worst",
+    "retain_metric",
+    "retain_failures",
+    "name",
+}
 REDRAWS = 100  # a truncated normal draw that the key refuses this many times in a row is an error
+#: The most runs a campaign may ask for: its rows (about 1 KB each in memory, 70 columns) stay under ~1 GB for the
+#: report, its chunk files under 4,000; a larger study is several campaigns with their own seeds.
+MAX_RUNS = 1_000_000
+MAX_SEED = 2**63 - 1
+#: Metrics a campaign can keep the worst runs' time series by (numbers in every finished run's metrics; larger is
+#: worse).  The default ``retain_metric`` is the first five, the ones the report ranks.
+RETAIN_METRICS = (
+    "peak_force",
+    "settling_time",
+    "slip_distance",
+    "contact_point_travel",
+    "max_attitude_error_deg",
+    "overshoot",
+    "steady_error",
+    "force_rms_error_after_settling",
+    "base_drift",
+    "base_velocity_change",
+    "saturation_time",
+    "max_attitude_error_after_touchdown_deg",
+)
+DEFAULT_RETAIN_WORST = 5
+DEFAULT_RETAIN_FAILURES = 3
 
 
 @dataclass(frozen=True)
@@ -132,8 +175,11 @@ class Campaign:
         A gains file, or None for ``data/gains.toml``.
     duration
         Simulated time per run (the scenario's own when None), s.
-    retain_worst, retain_metric
-        Full time series are kept for the failed runs and the ``retain_worst`` worst by ``retain_metric``.
+    retain_worst, retain_metric, retain_failures
+        Time series kept: the ``retain_worst`` worst runs by each metric of ``retain_metric``, and the first
+        ``retain_failures`` runs (by index) that fail each verdict entry.
+    gains_text
+        The gains file's content (None for ``data/gains.toml``): what the runs use, wherever they run.
     """
 
     text: str
@@ -144,9 +190,19 @@ class Campaign:
     design: str = "random"
     gains: str | None = None
     duration: float | None = None
-    retain_worst: int = 10
-    retain_metric: str = "peak_force"
+    retain_worst: int = DEFAULT_RETAIN_WORST
+    retain_metric: tuple[str, ...] = RETAIN_METRICS[:5]
     extends: tuple[str, str] | None = None
+    retain_failures: int = DEFAULT_RETAIN_FAILURES
+    gains_text: str | None = None
+
+    def load_gains(self):
+        """The campaign's gains (:class:`spacemanip.control.Gains`) from :attr:`gains_text`, not from a path."""
+        import tomllib
+
+        from spacemanip.gains import gains_from_toml_dict, load_gains
+
+        return gains_from_toml_dict(tomllib.loads(self.gains_text)) if self.gains_text is not None else load_gains()
 
     def inputs(self, i: int) -> dict[str, Any]:
         """Run ``i``'s dispersed inputs (dotted key → value): a pure function of (seed, i)."""
@@ -173,10 +229,13 @@ class Campaign:
             out[d.key] = value
         return out
 
-    def scenario(self, i: int) -> Scenario:
-        """Run ``i``'s scenario; its sensor noise is seeded by the run's own seed (unless the file sets it)."""
+    def scenario(self, i: int, inputs: dict[str, Any] | None = None) -> Scenario:
+        """Run ``i``'s scenario; its sensor noise is seeded by the run's own seed (unless the file sets it).
+
+        ``inputs``: :meth:`inputs` of ``i`` when the caller has them already (drawn when None).
+        """
         noise = {"sensor.noise_seed": self.run_seed(i) % 2**63}
-        return Scenario.paper(**{**noise, **self.base, **self.inputs(i)})
+        return Scenario.paper(**{**noise, **self.base, **(self.inputs(i) if inputs is None else inputs)})
 
     def simulate(self, i: int, robots: dict | None = None, gains=None):
         """Run ``i`` as the campaign ran it (:meth:`simulate_many` of it alone): the same numbers, bit for bit.
@@ -208,10 +267,9 @@ class Campaign:
 
         Returns per run its ``Result`` or the exception it ended with.  Arguments as :meth:`simulate`'s.
         """
-        from spacemanip.gains import load_gains
         from spacemanip.simulation import simulate_many
 
-        gains = gains if gains is not None else load_gains(self.gains)
+        gains = gains if gains is not None else self.load_gains()
         out: list = [None] * len(runs)
         made = []  # (place, scenario) of the runs whose scenario could be made
         for j, i in enumerate(runs):
@@ -254,11 +312,14 @@ class Campaign:
 def load_campaign(
     path: str | Path, runs: int | None = None, seed: int | None = None, gains: str | Path | None = None
 ) -> Campaign:
-    """Read and check a campaign file; ``runs`` and ``seed`` override the file's.
+    """Read and check a campaign file whole; ``runs`` and ``seed`` override the file's.
 
-    Every key, distribution and range is checked before any run: an unknown
-    key, an unknown distribution, or a range the key refuses (restitution
-    above 1, a negative stiffness) is a ``ValueError`` naming the key.
+    Every key, distribution and range is checked before any run (module
+    docstring): an unknown key, an unknown distribution, a bound that is not a
+    finite number, crossed bounds, a draw or a range the key refuses
+    (restitution above 1, a fraction on a whole-number key), a run that
+    ``simulate`` would refuse for its duration or memory: a ``ValueError``
+    naming the key and the bound.
 
     Parameters
     ----------
@@ -269,10 +330,12 @@ def load_campaign(
     gains
         A gains file in place of the file's ``campaign.gains`` (a results folder keeps its own copy).
     """
-    path = Path(path)
+    path = Path(path).absolute()  # a relative folder and its absolute path name the same files
     raw = _sections(path)
+    text = path.read_text(encoding="utf-8")
     head = dict(raw.get("campaign", {}))
     extends = head.pop("extends", None)
+    extended = None
     if extends is not None:
         # A bare name: the results folder keeps the file under it, beside its own campaign.toml and gains.toml.
         if not isinstance(extends, str) or Path(extends).name != extends or extends in ("campaign.toml", "gains.toml"):
@@ -282,6 +345,7 @@ def load_campaign(
         parent = _sections(path.parent / extends)
         if "extends" in parent.get("campaign", {}):
             raise ValueError(f"campaign.extends: {extends} extends another file; one level only")
+        extended = (extends, (path.parent / extends).read_text(encoding="utf-8"))
         head = {**parent.get("campaign", {}), **head}
         for section in ("base", "dispersions"):
             raw[section] = {**parent.get(section, {}), **raw.get(section, {})}
@@ -289,13 +353,16 @@ def load_campaign(
         head["runs"] = runs
     if seed is not None:
         head["seed"] = seed
-    n = _whole("campaign.runs", head.get("runs", 100), 1)
-    s = _whole("campaign.seed", head.get("seed", 0), 0)
+    n = _whole("campaign.runs", head.get("runs", 100), 1, MAX_RUNS)
+    s = _whole("campaign.seed", head.get("seed", 0), 0, MAX_SEED)
     design = head.get("design", "random")
     if design not in ("random", "sobol"):
         raise ValueError(f"campaign.design: must be 'random' or 'sobol', got {design!r}")
+    name = head.get("name")
+    if name is not None and not isinstance(name, str):
+        raise ValueError(f"campaign.name: expected a string, got {name!r}")
     base = dict(raw.get("base", {}))
-    Scenario.paper(**base)  # the base alone must be a valid scenario
+    _scenario_of(base, "base")  # the base alone must be a valid scenario
     dispersions = []
     for key, spec in sorted(raw.get("dispersions", {}).items()):
         dispersions.append(_dispersion(key, spec, base))
@@ -310,19 +377,32 @@ def load_campaign(
         if n < 2 * width:
             raise ValueError(f"campaign.runs: a Sobol design over these keys needs at least {2 * width} runs, got {n}")
         n = 2 ** int(math.log2(n // width)) * width
-    worst = _whole("campaign.retain_worst", head.get("retain_worst", 10), 0)
+    worst = _whole("campaign.retain_worst", head.get("retain_worst", DEFAULT_RETAIN_WORST), 0, 1000)
+    failures = _whole("campaign.retain_failures", head.get("retain_failures", DEFAULT_RETAIN_FAILURES), 0, 1000)
+    metric = head.get("retain_metric", list(RETAIN_METRICS[:5]))
+    metrics = [metric] if isinstance(metric, str) else metric
+    if not isinstance(metrics, list) or not metrics or not all(isinstance(m, str) for m in metrics):
+        raise ValueError(f"campaign.retain_metric: expected a metric's name or a list of them, got {metric!r}")
+    for m in metrics:
+        if m not in RETAIN_METRICS:
+            raise ValueError(f"campaign.retain_metric: unknown metric {m!r} (known: {', '.join(RETAIN_METRICS)})")
     duration = head.get("duration")
-    if duration is not None and not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
+    number = isinstance(duration, (int, float)) and not isinstance(duration, bool)
+    if duration is not None and not (number and math.isfinite(duration) and duration > 0):
         raise ValueError(f"campaign.duration: must be a finite number > 0 s, got {duration!r}")
     gains = str(gains) if gains is not None else head.get("gains")
+    gains_text = None
     if gains is not None:
-        gains = str((path.parent / gains).resolve()) if not Path(gains).is_absolute() else gains
+        if not isinstance(gains, str):
+            raise ValueError(f"campaign.gains: expected the path of a gains file, got {gains!r}")
+        gains = str(path.parent / gains) if not Path(gains).is_absolute() else gains
         from spacemanip.gains import load_gains
 
-        load_gains(gains)
-    return Campaign(
-        text=path.read_text(encoding="utf-8"),
-        extends=(extends, (path.parent / extends).read_text(encoding="utf-8")) if extends is not None else None,
+        load_gains(gains)  # checked (and read through read_toml) before its text is kept
+        gains_text = Path(gains).read_text(encoding="utf-8")
+    campaign = Campaign(
+        text=text,
+        extends=extended,
         base=base,
         dispersions=tuple(dispersions),
         runs=n,
@@ -331,8 +411,61 @@ def load_campaign(
         gains=gains,
         duration=float(duration) if duration is not None else None,
         retain_worst=worst,
-        retain_metric=str(head.get("retain_metric", "peak_force")),
+        retain_metric=tuple(dict.fromkeys(metrics)),
+        retain_failures=failures,
+        gains_text=gains_text,
     )
+    _check_runs(campaign)
+    return campaign
+
+
+def _check_runs(campaign: Campaign) -> None:
+    """Refuse a campaign whose base, run 0 or any dispersion's extreme ``simulate`` would refuse (size, time).
+
+    The extremes are each dispersion's bounds (a normal's mean ± 4 std, inside its own bounds) with the other
+    keys at the base's values: the stiffest surface and the longest push are where the budget is crossed.
+    """
+    from spacemanip.robot import Robot
+    from spacemanip.simulation import check_run
+
+    robots: dict = {}
+    cases = [("the base scenario", campaign.base)]
+    for d in campaign.dispersions:
+        for what, value in _extremes(d):
+            cases.append((f"{d.key} at its {what} {value!r}", {**campaign.base, d.key: value}))
+    if campaign.runs and campaign.design == "random":
+        cases.append(("run 0", {**campaign.base, **campaign.inputs(0)}))
+    for what, overrides in cases:
+        try:
+            scenario = _scenario_of(overrides, what)
+            robot = robots.get(scenario.params) or robots.setdefault(scenario.params, Robot(scenario.params))
+            check_run(scenario, campaign.duration or scenario.duration, robot)
+        except ValueError as exc:
+            raise ValueError(f"{exc} ({what}; campaign.duration = {campaign.duration})") from None
+
+
+def _extremes(d: Dispersion) -> list[tuple[str, Any]]:
+    a = d.args
+    if d.dist in ("uniform", "loguniform"):
+        return [("low", a["low"]), ("high", a["high"])]
+    if d.dist == "normal":
+        lo = np.maximum(np.asarray(a["mean"], float) - 4 * np.asarray(a["std"], float), a.get("low", -np.inf))
+        hi = np.minimum(np.asarray(a["mean"], float) + 4 * np.asarray(a["std"], float), a.get("high", np.inf))
+        out = []
+        for what, v in (("mean - 4 std", lo), ("mean + 4 std", hi)):
+            if _accepted({}, d.key, _shaped(v)):  # an extreme the key refuses is never drawn (redrawn)
+                out.append((what, _shaped(v)))
+        return out
+    if d.dist == "choice":
+        return [("value", v) for v in a["values"]]
+    return [("value", a["value"])]
+
+
+def _scenario_of(overrides: dict[str, Any], what: str) -> Scenario:
+    try:
+        return Scenario.paper(**overrides)
+    except TypeError as exc:  # a value of a type no key takes
+        raise ValueError(f"{what}: {exc}") from None
 
 
 def _sections(path: Path) -> dict[str, Any]:
@@ -341,6 +474,9 @@ def _sections(path: Path) -> dict[str, Any]:
     unknown = set(raw) - {"campaign", "base", "dispersions"}
     if unknown:
         raise ValueError(f"{sorted(unknown)[0]}: unknown section (known: campaign, base, dispersions)")
+    for section in ("campaign", "base", "dispersions"):
+        if section in raw and not isinstance(raw[section], dict):
+            raise ValueError(f"{section}: expected a table [{section}], got {raw[section]!r}")
     bad = set(raw.get("campaign", {})) - CAMPAIGN_KEYS - {"extends"}
     if bad:
         raise ValueError(f"campaign.{sorted(bad)[0]}: unknown key (known: {', '.join(sorted(CAMPAIGN_KEYS))})")
@@ -350,22 +486,30 @@ def _sections(path: Path) -> dict[str, Any]:
 def _accepted(base: dict[str, Any], key: str, value: Any) -> bool:
     try:
         Scenario.paper(**{**base, key: value})
-    except ValueError:
+    except (ValueError, TypeError):
         return False
     return True
 
 
-def _whole(name: str, value: Any, low: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or value < low:
-        raise ValueError(f"{name}: expected a whole number >= {low}, got {value!r}")
+def _whole(name: str, value: Any, low: int, high: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+        raise ValueError(f"{name}: expected a whole number in [{low}, {high:,}], got {value!r}")
     return value
+
+
+def _numbers(key: str, name: str, value: Any) -> None:
+    """A dispersion's numeric argument: a finite number or a non-empty list of them."""
+    items = value if isinstance(value, list) and value else [value]
+    for v in items:
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise ValueError(f"{key}: {name} must be a finite number (or a list of them), got {value!r}")
 
 
 def _dispersion(key: str, spec: Any, base: dict[str, Any]) -> Dispersion:
     if not isinstance(spec, dict) or "dist" not in spec:
         raise ValueError(f"{key}: expected a table with dist = one of {', '.join(DISTRIBUTIONS)}, got {spec!r}")
     dist = spec["dist"]
-    if dist not in DISTRIBUTIONS:
+    if not isinstance(dist, str) or dist not in DISTRIBUTIONS:
         raise ValueError(f"{key}: unknown dispersion {dist!r} (known: {', '.join(DISTRIBUTIONS)})")
     args = {k: v for k, v in spec.items() if k != "dist"}
     need = set(DISTRIBUTIONS[dist])
@@ -374,23 +518,34 @@ def _dispersion(key: str, spec: Any, base: dict[str, Any]) -> Dispersion:
         raise ValueError(
             f"{key}: a {dist} dispersion takes {', '.join(sorted(allowed))}, got {', '.join(sorted(args))}"
         )
+    for name in ("low", "high", "mean", "std"):
+        if name in args:
+            _numbers(key, name, args[name])
+    shapes = {np.shape(args[name]) for name in ("low", "high", "mean", "std") if name in args}
+    if len(shapes) > 1:
+        raise ValueError(f"{key}: its arguments differ in length ({', '.join(str(s) for s in sorted(shapes))})")
     d = Dispersion(key, dist, args)
 
     def accepted(value: Any, what: str) -> None:
         try:
             Scenario.paper(**{**base, key: value})
-        except ValueError as exc:
+        except (ValueError, TypeError) as exc:
             raise ValueError(f"{key}: its {what} {value!r} is refused: {exc}") from None
 
     if dist in ("uniform", "loguniform"):
         lo, hi = np.asarray(args["low"], float), np.asarray(args["high"], float)
-        if lo.shape != hi.shape or np.any(~(lo <= hi)) or (dist == "loguniform" and np.any(lo <= 0)):
-            raise ValueError(f"{key}: expected low <= high{' and both > 0' if dist == 'loguniform' else ''}")
+        if np.any(lo > hi):
+            raise ValueError(f"{key}: low {args['low']!r} is above high {args['high']!r}")
+        if dist == "loguniform" and np.any(lo <= 0):
+            raise ValueError(f"{key}: a loguniform dispersion needs low > 0, got {args['low']!r}")
         accepted(args["low"], "low")
         accepted(args["high"], "high")
     elif dist == "normal":
-        if np.any(~(np.asarray(args["std"], float) >= 0)):
+        if np.any(np.asarray(args["std"], float) < 0):
             raise ValueError(f"{key}: std must be >= 0, got {args['std']!r}")
+        crossed = "low" in args and "high" in args and np.any(np.asarray(args["low"], float) > args["high"])
+        if crossed:
+            raise ValueError(f"{key}: low {args['low']!r} is above high {args['high']!r}")
         accepted(args["mean"], "mean")
     elif dist == "choice":
         if not isinstance(args["values"], list) or not args["values"]:
@@ -399,4 +554,18 @@ def _dispersion(key: str, spec: Any, base: dict[str, Any]) -> Dispersion:
             accepted(v, "value")
     else:
         accepted(args["value"], "value")
+    if dist in ("uniform", "loguniform", "normal"):  # one draw, as a run draws it: a whole-number key refuses it
+        rng = np.random.default_rng(0)
+        value = d.draw(rng)
+        for _ in range(REDRAWS if dist == "normal" else 0):  # truncated as a run truncates it
+            if d.within(value) and _accepted(base, key, value):
+                break
+            value = d.draw(rng)
+        try:
+            Scenario.paper(**{**base, key: value})
+        except (ValueError, TypeError) as exc:
+            raise ValueError(
+                f"{key}: a {dist} draw ({value!r}) is refused: {exc}"
+                + ('; a whole-number key takes dist = "choice" or "fixed"' if "whole number" in str(exc) else "")
+            ) from None
     return d

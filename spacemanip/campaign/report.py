@@ -52,6 +52,54 @@ def wilson_interval(passed: int, n: int, z: float = 1.959963984540054) -> tuple[
     return max(0.0, centre - half), min(1.0, centre + half)
 
 
+def read_rows(folder: Path, runs: int | None = None) -> pd.DataFrame:
+    """A results folder's ``runs.parquet``, checked: readable, one row per run, every run in ``0..runs-1``.
+
+    Parameters
+    ----------
+    folder
+        The results folder.
+    runs
+        The campaign's size (unchecked when None).
+    """
+    path = folder / "runs.parquet"
+    if not path.is_file():
+        raise ValueError(f"{path}: missing (the campaign has not finished a task: run it, or resume it)")
+    try:
+        df = pd.read_parquet(path)
+    except Exception as exc:  # pyarrow's errors for a damaged file have no common base
+        raise ValueError(
+            f"{path}: damaged ({type(exc).__name__}); `campaign run` the same command merges it again"
+        ) from None
+    missing = [c for c in ("run", "passed", "failure") if c not in df]
+    if missing:
+        raise ValueError(f"{path}: has no {missing[0]} column: not a campaign's rows")
+    run = df["run"]
+    if run.duplicated().any():
+        raise ValueError(f"{path}: run {int(run[run.duplicated()].iloc[0])} appears twice")
+    if runs is not None and len(run) and not (run.min() >= 0 and run.max() < runs):
+        raise ValueError(f"{path}: holds runs outside 0..{runs - 1}: not this campaign's rows")
+    return df
+
+
+def _retained_section(folder: Path) -> list[str]:
+    """Markdown lines: the runs whose series are kept, and any that are missing (``retained.json``)."""
+    path = folder / "retained.json"
+    try:
+        record = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError):
+        return ["No retained.json: the campaign's series were not written (resume it)."]
+    missing = [int(i) for i, r in record.items() if not (folder / "series" / f"run-{int(i):07d}.parquet").exists()]
+    lines = [
+        f"Time series kept (`series/`, zstd, float32): {len(record) - len(missing)} runs "
+        f"(the worst by each retained metric, the first failures per verdict entry; `retained.json` says why)."
+    ]
+    if missing:
+        shown = ", ".join(map(str, missing[:20])) + (" …" if len(missing) > 20 else "")
+        lines.append(f"Missing series: runs {shown} (resume the campaign to make them again, or `campaign rerun`).")
+    return lines
+
+
 def _inputs(df: pd.DataFrame) -> list[str]:
     return [
         c for c in df.columns if c.startswith("in.") and pd.api.types.is_numeric_dtype(df[c]) and df[c].nunique() > 1
@@ -95,17 +143,27 @@ def write_report(results: str | Path, against: str | Path | None = None) -> Path
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
-    folder = Path(results)
-    df = pd.read_parquet(folder / "runs.parquet")
-    held = json.loads((folder / "campaign.json").read_text(encoding="utf-8"))
+    from spacemanip.campaign.store import saved_campaign
+
+    folder = Path(results).absolute()
+    campaign = saved_campaign(folder)  # a damaged or edited folder: a ValueError naming what
+    df = read_rows(folder, campaign.runs)
+    if against is not None:
+        baseline = saved_campaign(against)
+        read_rows(Path(against).absolute(), baseline.runs)
     out = folder / "report"
     out.mkdir(exist_ok=True)
     n, passed = len(df), int(df["passed"].sum())
     lo, hi = wilson_interval(passed, n)
     verdicts = [c for c in df.columns if c.startswith("verdict.")]
     lines = [
-        f"# Campaign report: {n} runs, seed {held['seed']}",
+        f"# Campaign report: {n} runs, seed {campaign.seed}",
         "",
+        *(
+            [f"Only {n} of the campaign's {campaign.runs} runs are done: resume it for the rest.", ""]
+            if n < campaign.runs
+            else []
+        ),
         f"**Pass rate {100 * passed / max(n, 1):.2f} %** ({passed} of {n}); 95 % Wilson interval "
         f"[{100 * lo:.2f} %, {100 * hi:.2f} %].",
         "",
@@ -130,8 +188,9 @@ def write_report(results: str | Path, against: str | Path | None = None) -> Path
             lines.append(f"- {metric}: {shown}")
     targets = [m for m in METRICS if m in df] + ["passed"] + verdicts
     sens = sensitivity(df, targets)
+    lines += ["", *_retained_section(folder)]
     lines += ["", "## What drives each metric and failure", ""]
-    lines += _sobol_section(folder, df)
+    lines += _sobol_section(campaign, df)
     lines += ["Spearman rank correlation of each dispersed input with each metric and verdict entry:", ""]
     lines.append("| input | " + " | ".join(t.removeprefix("verdict.") for t in targets) + " |")
     lines.append("|---|" + "---|" * len(targets))
@@ -213,8 +272,8 @@ def compare(baseline: str | Path, results: str | Path) -> list[str]:
     baseline, results
         Two campaigns' results folders: the baseline first.
     """
-    folders = (Path(baseline), Path(results))
-    frames = [pd.read_parquet(f / "runs.parquet") for f in folders]
+    folders = (Path(baseline).absolute(), Path(results).absolute())
+    frames = [read_rows(f) for f in folders]
     names = [f.name for f in folders]
 
     def worst(df: pd.DataFrame, column: str) -> str:
@@ -289,12 +348,9 @@ def _pass_fail(df: pd.DataFrame, columns, labels, title: str, path: Path) -> Non
     plt.close(fig)
 
 
-def _sobol_section(folder: Path, df: pd.DataFrame) -> list[str]:
+def _sobol_section(campaign, df: pd.DataFrame) -> list[str]:
     from SALib.analyze import sobol
 
-    from spacemanip.campaign.store import saved_campaign
-
-    campaign = saved_campaign(folder)
     if campaign.design != "sobol":
         return []
     problem = campaign.problem()

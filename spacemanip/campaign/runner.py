@@ -1,10 +1,20 @@
-"""Running a campaign: chunks of runs on local worker processes or a Dask cluster, stored as they finish.
+"""Running a campaign: tasks of runs on local worker processes or a Dask cluster, each reduced to rows as it ends.
 
 A run is :func:`spacemanip.simulate` of the campaign's scenario *i*; its row
 holds the dispersed inputs, every metric and verdict entry, the failure
-reason and the run's seed.  Chunks are written to the results folder as
-they complete (``spacemanip.campaign.store``), so a campaign killed or
-interrupted restarts with the same command and skips what is done.
+reason and the run's seed.  A task is a fixed range of run indices
+(:data:`TASK` of them, :func:`task_ranges`); a worker draws its runs, sorts
+them by their RK4 substeps per sample so that each group of SIMD lanes is
+full, runs one group at a time and reduces each run to its row before the
+next group starts: a worker holds :func:`~spacemanip.native.lanes` runs'
+records at most, whatever the campaign's size.  The parent writes each task's
+rows as one chunk file (``spacemanip.campaign.store``) and keeps no rows; a
+campaign killed or interrupted restarts with the same command and runs the
+tasks whose chunk is not there.
+
+The time series of the runs the campaign keeps (the worst per metric, the
+first failures per verdict entry) are made at the end by running those runs
+again: a run is a pure function of (seed, index), bit for bit.
 """
 
 from __future__ import annotations
@@ -13,20 +23,26 @@ import math
 import multiprocessing
 import os
 import signal
-from collections.abc import Iterator
+import socket
+from collections.abc import Callable, Iterable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
+from urllib.parse import urlsplit
 
 import numpy as np
 
 from spacemanip.campaign.design import Campaign
-from spacemanip.campaign.store import Store
+from spacemanip.campaign.store import TASK, Store, series_bytes, task_ranges
 from spacemanip.progress import progress_bar
 
-__all__ = ["local_cluster", "row_of", "run_campaign", "run_chunk"]
+__all__ = ["TASK", "local_cluster", "row_of", "run_campaign", "run_task", "task_ranges"]
 
-CHUNK = 32  # runs per task: whole groups of SIMD lanes, the scheduling hidden, a resume close to where it stopped
+SCHEDULER_TIMEOUT = 5.0  # s to connect to a Dask scheduler before the campaign is refused
+WORKERS_TIMEOUT = 60.0  # s for a scheduler with no workers to get one
+PROGRESS_EVERY = 5.0  # s between progress lines in a log (a terminal gets the bar)
 _ROBOTS: dict = {}  # per worker process: one Robot per parameter set
+_GAINS: dict = {}  # per worker process: the campaign's gains by their text
 
 
 def row_of(campaign: Campaign, i: int, inputs: dict[str, Any], metrics: dict[str, Any] | None, error: str) -> dict:
@@ -71,44 +87,87 @@ def row_of(campaign: Campaign, i: int, inputs: dict[str, Any], metrics: dict[str
     return row
 
 
-def run_chunk(campaign: Campaign, runs: list[int], keep_failed: bool = True) -> tuple[list[dict], dict[int, Any]]:
-    """Simulate ``runs`` of ``campaign``; return their rows and the time series of the failed ones.
+def _gains_of(campaign: Campaign):
+    key = campaign.gains_text
+    if key not in _GAINS:
+        _GAINS.clear()
+        _GAINS[key] = campaign.load_gains()
+    return _GAINS[key]
+
+
+def run_task(campaign: Campaign, first: int, end: int) -> list[dict]:
+    """Rows of runs ``first`` to ``end - 1``, in order; the runs grouped by substeps into full SIMD lanes.
+
+    A run that is refused or diverges gets its row with the reason; it never stops the others.
 
     Parameters
     ----------
     campaign
         The campaign.
-    runs
-        The indices of the runs.
-    keep_failed
-        Return the full time series (a DataFrame) of each failed run.
+    first, end
+        The range of run indices.
     """
-    from spacemanip.gains import load_gains
+    from spacemanip.native import lanes
+    from spacemanip.results import SimulationDiverged
+    from spacemanip.robot import Robot
+    from spacemanip.simulation import check_run, simulate_many
+
+    gains = _gains_of(campaign)
+    rows: dict[int, dict] = {}
+    drawn: dict[int, dict[str, Any]] = {}
+    ready: list[tuple[int, int, Any]] = []  # (substeps per sample, run, scenario)
+    for i in range(first, end):
+        try:
+            drawn[i] = campaign.inputs(i)
+            scenario = campaign.scenario(i, drawn[i])
+            robot = _ROBOTS.get(scenario.params) or _ROBOTS.setdefault(scenario.params, Robot(scenario.params))
+            ready.append((check_run(scenario, campaign.duration or scenario.duration, robot), i, scenario))
+        except (ValueError, TypeError) as exc:
+            rows[i] = row_of(campaign, i, drawn.get(i, {}), None, f"{type(exc).__name__}: {exc}")
+    ready.sort(key=lambda entry: entry[0])  # stable: by substeps, then by index
+    width = lanes()
+    for k in range(0, len(ready), width):
+        group = ready[k : k + width]
+        results = simulate_many([sc for _, _, sc in group], [gains] * len(group), _ROBOTS, campaign.duration)
+        for (_, i, _), result in zip(group, results):
+            if isinstance(result, (SimulationDiverged, ValueError, TypeError)):  # recorded, never stops the campaign
+                rows[i] = row_of(campaign, i, drawn[i], None, f"{type(result).__name__}: {result}")
+            else:
+                rows[i] = row_of(campaign, i, drawn[i], result.metrics, "")
+        del results  # the group's records go before the next group's are made
+    return [rows[i] for i in range(first, end)]
+
+
+def run_series(campaign: Campaign, i: int) -> tuple[int, bytes | str]:
+    """Run ``i`` again for its time series: its Parquet bytes (:func:`~spacemanip.campaign.store.series_bytes`),
+    or why it has none (it was refused or diverged)."""
     from spacemanip.results import SimulationDiverged
 
-    gains = load_gains(campaign.gains)
-    rows, series = [], {}
-    results = campaign.simulate_many(runs, _ROBOTS, gains)
-    for i, result in zip(runs, results):
-        inputs = campaign.inputs(i)
-        if isinstance(result, (SimulationDiverged, ValueError, TypeError)):  # recorded, never stops the campaign
-            rows.append(row_of(campaign, i, inputs, None, f"{type(result).__name__}: {result}"))
-            continue
-        rows.append(row_of(campaign, i, inputs, result.metrics, ""))
-        if keep_failed and not result.metrics.get("passed"):
-            series[i] = result.to_dataframe()
-    return rows, series
+    try:
+        result = campaign.simulate(i, _ROBOTS, _gains_of(campaign))
+    except (SimulationDiverged, ValueError, TypeError) as exc:
+        return i, f"{type(exc).__name__}: {exc}"
+    return i, series_bytes(result)
 
 
-def _chunks(todo: list[int]) -> Iterator[list[int]]:
-    for k in range(0, len(todo), CHUNK):
-        yield todo[k : k + CHUNK]
+def _run_task_of(task: tuple[Campaign, int, int]) -> tuple[int, int, list[dict]]:
+    campaign, first, end = task
+    return first, end, run_task(campaign, first, end)
+
+
+def _run_series_of(task: tuple[Campaign, int]) -> tuple[int, bytes | str]:
+    return run_series(*task)
 
 
 def run_campaign(
-    campaign: Campaign, results: str | Path, workers: int | None = None, scheduler: str | None = None, progress=True
+    campaign: Campaign,
+    results: str | Path,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    progress=True,
+    task: int = TASK,
 ) -> Store:
-    """Run every run of ``campaign`` not yet in ``results``; return the store, merged.
+    """Run every task of ``campaign`` not yet in ``results``, merge, keep the retained runs' series; the store.
 
     Parameters
     ----------
@@ -119,56 +178,106 @@ def run_campaign(
     workers
         Local worker processes (all cores when None); ignored with ``scheduler``.
     scheduler
-        A Dask scheduler's address, or ``local:N`` to start a ``LocalCluster`` of N workers.
+        A Dask scheduler's address (``tcp://HOST:PORT``), or ``local:N`` to start a ``LocalCluster`` of N workers.
     progress
-        Show a progress bar with the pass rate so far (tqdm, on a terminal).
+        Show progress: a tqdm bar with the pass rate on a terminal, a line every few seconds otherwise.
+    task
+        Runs per task and chunk for a new folder (a resumed one keeps its own).
     """
-    store = Store.open(results, campaign)
-    todo = [i for i in range(campaign.runs) if i not in store.done()]
-    passed = total = 0
-    with progress_bar(len(todo), "runs", progress) as bar:
-
-        def take(rows: list[dict], series: dict[int, Any]) -> None:
-            nonlocal passed, total
-            store.add(rows, series)
-            passed += sum(r["passed"] for r in rows)
-            total += len(rows)
-            bar.update(len(rows))
-            bar.set_postfix_str(f"pass {100 * passed / max(total, 1):.1f} %")
-
-        if scheduler:
-            _run_dask(campaign, todo, scheduler, take)
-        else:
-            _run_local(campaign, todo, workers or os.cpu_count() or 1, take)
-    store.merge()
+    if scheduler is not None:
+        check_scheduler_address(scheduler)
+    store = Store.open(results, campaign, task)  # checks every chunk there: what is done is read once
+    todo = [r for r in task_ranges(campaign.runs, store.task) if r[0] not in store.done_tasks]
+    remaining = sum(end - first for first, end in todo)
+    with _executor(campaign, workers, scheduler, remaining) as run_all:
+        passed = total = 0
+        with progress_bar(remaining, "runs", progress, every=PROGRESS_EVERY) as bar:
+            for first, end, rows in run_all(_run_task_of, [(campaign, a, b) for a, b in todo]):
+                store.add(first, end, rows)
+                passed += sum(r["passed"] for r in rows)
+                total += len(rows)
+                bar.update(len(rows))
+                bar.set_postfix_str(f"pass {100 * passed / max(total, 1):.1f} %")
+        store.merge()
+        wanted = store.missing_series()
+        if wanted:
+            with progress_bar(len(wanted), "series", progress, every=PROGRESS_EVERY) as bar:
+                for i, data in run_all(_run_series_of, [(campaign, i) for i in wanted]):
+                    store.add_series(i, data)
+                    bar.update(1)
+        store.write_retained()
     return store
 
 
-def _run_local(campaign: Campaign, todo: list[int], workers: int, take) -> None:
-    if workers == 1:
-        for chunk in _chunks(todo):
-            take(*run_chunk(campaign, chunk))
+def check_scheduler_address(scheduler: str) -> None:
+    """Refuse a ``--scheduler`` that is neither ``local:N`` nor a scheduler's address, or that nobody answers at.
+
+    A TCP address is tried first (a connection in :data:`SCHEDULER_TIMEOUT` s): a port with no scheduler is one
+    line at once, not Dask's retries for half a minute.
+    """
+    if scheduler.startswith("local:"):
+        n = scheduler.removeprefix("local:")
+        if not n.isdigit() or not 1 <= int(n) <= 256:
+            raise ValueError(f"--scheduler: expected local:N with 1 <= N <= 256 workers, got {scheduler!r}")
         return
-    pool = multiprocessing.Pool(workers, initializer=_ignore_sigint)
+    address = scheduler if "://" in scheduler else f"tcp://{scheduler}"
     try:
-        for rows, series in pool.imap_unordered(_run_chunk_of, ((campaign, c) for c in _chunks(todo))):
-            take(rows, series)
+        parts = urlsplit(address)
+        host, port = parts.hostname, parts.port
+    except ValueError as exc:
+        raise ValueError(f"--scheduler: expected tcp://HOST:PORT or local:N, got {scheduler!r} ({exc})") from None
+    if parts.scheme not in ("tcp", "tls") or not host or port is None:
+        raise ValueError(f"--scheduler: expected tcp://HOST:PORT (or tls://) or local:N, got {scheduler!r}")
+    try:
+        socket.create_connection((host, port), timeout=SCHEDULER_TIMEOUT).close()
+    except OSError as exc:
+        reason = exc.strerror or type(exc).__name__
+        raise ValueError(f"--scheduler: no Dask scheduler answers at {address} ({reason})") from None
+
+
+@contextmanager
+def _executor(
+    campaign: Campaign, workers: int | None, scheduler: str | None, remaining: int
+) -> Iterator[Callable[[Callable, list], Iterable]]:
+    """A function that runs tasks and yields their results as they finish: in this process, a pool or Dask."""
+    if scheduler is not None:
+        with _dask(scheduler) as run_all:
+            yield run_all
+        return
+    workers = workers or os.cpu_count() or 1
+    if workers == 1:
+        yield lambda fn, tasks: map(fn, tasks)
+        return
+    pool = None
+
+    def run_all(fn, tasks):
+        nonlocal pool
+        if len(tasks) == 1:  # one task: no pool to start for it
+            yield fn(tasks[0])
+            return
+        if pool is None:
+            pool = multiprocessing.get_context("spawn" if os.name != "posix" else "fork").Pool(
+                workers, initializer=_ignore_sigint
+            )
+        yield from pool.imap_unordered(fn, tasks)
+
+    try:
+        yield run_all
     except BaseException:
-        pool.terminate()  # Ctrl-C (or a failure): the workers stop now; the chunks stored so far stay whole
+        if pool is not None:
+            pool.terminate()  # Ctrl-C (or a failure): the workers stop now; the chunks stored so far stay whole
         raise
     else:
-        pool.close()
+        if pool is not None:
+            pool.close()
     finally:
-        pool.join()
+        if pool is not None:
+            pool.join()
 
 
 def _ignore_sigint() -> None:
     """In a worker: Ctrl-C is the parent's to handle (it terminates the pool)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
-def _run_chunk_of(task: tuple[Campaign, list[int]]) -> tuple[list[dict], dict[int, Any]]:
-    return run_chunk(*task)
 
 
 # Dask's own diagnostics wake every process many times a second (a statistical profiler every 10 ms, the event
@@ -198,24 +307,37 @@ def local_cluster(workers: int):
         return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
 
 
-def _run_dask(campaign: Campaign, todo: list[int], scheduler: str, take) -> None:
+@contextmanager
+def _dask(scheduler: str) -> Iterator[Callable[[Callable, list], Iterable]]:
+    """Tasks on a Dask cluster: each submitted once, yielded as it ends; a lost worker's tasks are redone by Dask."""
     try:
         from distributed import Client, as_completed
     except ImportError:
         raise ValueError("--scheduler: needs dask's distributed (pip install 'dask[distributed]')") from None
     cluster = None
     if scheduler.startswith("local:"):
-        n = scheduler.removeprefix("local:")
-        if not n.isdigit() or int(n) < 1:
-            raise ValueError(f"--scheduler: expected local:N with N >= 1 workers, got {scheduler!r}")
-        cluster = local_cluster(int(n))
+        cluster = local_cluster(int(scheduler.removeprefix("local:")))
         client = Client(cluster)
     else:
-        client = Client(scheduler)
+        try:
+            client = Client(scheduler, timeout=f"{SCHEDULER_TIMEOUT}s")
+        except (OSError, TimeoutError) as exc:
+            raise ValueError(f"--scheduler: no Dask scheduler answers at {scheduler} ({exc})") from None
     try:
-        futures = client.map(run_chunk, [campaign] * math.ceil(len(todo) / CHUNK), list(_chunks(todo)), pure=False)
-        for f in as_completed(futures):
-            take(*f.result())
+        try:
+            client.wait_for_workers(1, timeout=WORKERS_TIMEOUT)
+        except TimeoutError:
+            raise ValueError(f"--scheduler: {scheduler} has no workers after {WORKERS_TIMEOUT:g} s") from None
+
+        def run_all(fn, tasks):
+            # Tasks by value (a campaign is a few KB): futures are dropped as their results are taken, so the
+            # scheduler holds only the unfinished ones.
+            futures = client.map(fn, tasks, pure=False)
+            for future in as_completed(futures):
+                yield future.result()
+                future.release()
+
+        yield run_all
     finally:
         client.close()
         if cluster is not None:

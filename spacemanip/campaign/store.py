@@ -1,31 +1,85 @@
-"""A campaign's results folder: Parquet chunks written as runs finish, merged into one file per campaign.
+"""A campaign's results folder: one Parquet chunk per finished task, merged into one file; the retained series.
 
 ::
 
     RESULTS/
-      campaign.toml     the campaign file as run;  campaign.json: its size, seed, package and generated/ hash
+      campaign.toml     the campaign file as run;  campaign.json: its identity (below) and the task size
       <extends>.toml    the file it extends, if it does (campaign.extends)
-      chunks/           part-NNNNNNN.parquet, one per finished chunk (written whole: scratch, then renamed)
-      series/           run-NNNNNNN.parquet: the full time series of each failed run
-      runs.parquet      one row per run, the metadata (campaign, version, generated/ hash, gains) in its schema
-      retained.parquet  the time series kept: the failed runs and the N worst by the retention metric
+      gains.toml        the gains file as run, if the campaign names one
+      chunks/           part-FIRST-END.parquet: the rows of runs FIRST..END-1, one task (written whole)
+      runs.parquet      one row per run, by run; the campaign, its identity and gains in the schema's metadata
+      series/           run-NNNNNNN.parquet: the time series of each retained run (zstd, float32 but t)
+      retained.json     which runs are retained and why (the worst by each metric, the first failures per entry)
 
-A campaign that stops (killed, Ctrl-C) leaves only whole chunks; the same
-command resumes it and skips the runs they hold.
+A folder's identity is the campaign file (and the file it extends), the
+gains file's content, the size, the seed, the ``generated/`` hash and the
+package's version: a resume with any of them changed is refused, naming it.
+A stopped campaign leaves only whole chunks; each one is checked when the
+folder is opened (its name one of the campaign's tasks, its rows exactly that
+task's runs, their seeds the campaign's, its inputs the campaign's keys), so
+a duplicated, foreign or damaged chunk is refused, not merged.
+
+Disk: a row is about 0.5 KB in Parquet; a retained run's series about
+0.6 MB per simulated 10 s at 1 kHz (zstd, float32: a relative rounding of at
+most 2⁻²⁴ ≈ 6e-8 of each value; ``t`` stays float64).  The bit-for-bit
+series of any run is ``spacemanip campaign rerun``'s.
 """
 
 from __future__ import annotations
 
+import io
 import json
 import os
+import re
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pandas as pd
 
 from spacemanip.campaign.design import Campaign
 
-__all__ = ["Store", "saved_campaign"]
+__all__ = ["TASK", "Store", "identity", "saved_campaign", "series_bytes", "task_ranges"]
+
+TASK = 256  # runs per task and chunk: enough to fill the lanes of every substep count, a resume close to its stop
+CHUNK_NAME = re.compile(r"part-(\d{7,})-(\d{7,})\.parquet")
+SERIES_NAME = re.compile(r"run-(\d{7,})\.parquet")
+#: What a folder's identity holds, and how a refusal names each part.
+IDENTITY = {
+    "text": "the campaign file",
+    "extends": "the campaign file it extends",
+    "gains": "the gains file's content",
+    "runs": "the number of runs",
+    "seed": "the seed",
+    "generated_sha256": "the generated/ hash (make derive)",
+    "version": "the spacemanip version",
+}
+
+
+def task_ranges(runs: int, task: int = TASK) -> list[tuple[int, int]]:
+    """The campaign's tasks: ``[first, end)`` ranges of ``task`` runs (the last one shorter), in order."""
+    return [(a, min(a + task, runs)) for a in range(0, runs, task)]
+
+
+def identity(campaign: Campaign) -> dict[str, Any]:
+    """What a results folder of ``campaign`` must hold to be resumed (:data:`IDENTITY`)."""
+    from spacemanip import __version__
+    from spacemanip.backend import manifest
+
+    return {
+        "text": campaign.text,
+        "extends": campaign.extends[1] if campaign.extends is not None else None,
+        "gains": campaign.gains_text,
+        "runs": campaign.runs,
+        "seed": campaign.seed,
+        "generated_sha256": manifest()["derive_sha256"],
+        "version": __version__,
+    }
+
+
+def differences(held: dict[str, Any], now: dict[str, Any]) -> list[str]:
+    """The parts of two identities that differ, named (:data:`IDENTITY`)."""
+    return [label for key, label in IDENTITY.items() if held.get(key) != now.get(key)]
 
 
 class Store:
@@ -37,14 +91,20 @@ class Store:
         The results folder.
     campaign
         The campaign it holds.
+    task
+        Runs per chunk (fixed when the folder is created).
+    done_tasks
+        The first run of each chunk present, checked.
     """
 
-    def __init__(self, folder: Path, campaign: Campaign):
-        self.folder, self.campaign = folder, campaign
+    def __init__(self, folder: Path, campaign: Campaign, task: int, done_tasks: set[int] | None = None):
+        self.folder, self.campaign, self.task = folder, campaign, task
+        self.done_tasks = done_tasks if done_tasks is not None else set()
+        self._added = False
 
     @classmethod
-    def open(cls, folder: str | Path, campaign: Campaign) -> Store:
-        """Create ``folder`` for ``campaign``, or open it to resume; refuse one that holds another campaign.
+    def open(cls, folder: str | Path, campaign: Campaign, task: int | None = None) -> Store:
+        """Create ``folder`` for ``campaign``, or open it to resume (checked); refuse one that holds another campaign.
 
         Parameters
         ----------
@@ -52,55 +112,124 @@ class Store:
             The results folder.
         campaign
             The campaign to run there.
+        task
+            Runs per chunk of a new folder (:data:`~spacemanip.campaign.store.TASK` when None).
         """
-        folder = Path(folder)
+        task = TASK if task is None else task
+        if isinstance(task, bool) or not isinstance(task, int) or not 1 <= task <= 100_000:
+            raise ValueError(f"task: expected 1 to 100,000 runs per chunk, got {task!r}")
+
+        folder = Path(folder).absolute()
         if folder.exists() and not folder.is_dir():
             raise ValueError(f"--out: {folder} is a file, not a folder")
-        identity = _identity(campaign)
+        now = identity(campaign)
         stamp = folder / "campaign.json"
         if stamp.exists():
-            held = json.loads(stamp.read_text(encoding="utf-8"))
-            if {k: held.get(k) for k in identity} != identity:
+            held = _read_stamp(folder)
+            changed = differences(held, now)
+            if changed:
                 raise ValueError(
-                    f"--out: {folder} holds another campaign (other file, size or seed): choose a new folder"
+                    f"--out: {folder} holds a campaign run with another {', '.join(changed)}: a resume would mix "
+                    "rows of both; choose a new folder (or restore what changed)"
                 )
-        elif folder.exists() and any(folder.iterdir()):
+            if not isinstance(held.get("task"), int) or held["task"] < 1:
+                raise ValueError(f"{folder}/campaign.json: no task size: written by an older version; a new folder")
+            store = cls(folder, campaign, held["task"])
+            store.done_tasks = store.check_chunks()
+            return store
+        if folder.exists() and any(folder.iterdir()):
             raise ValueError(f"--out: {folder} holds other files; choose a new folder")
         (folder / "chunks").mkdir(parents=True, exist_ok=True)
         (folder / "series").mkdir(exist_ok=True)
         _write_whole(folder / "campaign.toml", campaign.text.encode())
         if campaign.extends is not None:  # the file it extends, beside it as campaign.extends names it
             _write_whole(folder / campaign.extends[0], campaign.extends[1].encode())
-        if campaign.gains is not None:  # the gains as run, kept with the results for a rerun
-            _write_whole(folder / "gains.toml", Path(campaign.gains).read_bytes())
-        _write_whole(stamp, json.dumps({**identity, **_provenance()}, indent=1).encode())
-        return cls(folder, campaign)
+        if campaign.gains_text is not None:  # the gains as run, kept with the results for a rerun
+            _write_whole(folder / "gains.toml", campaign.gains_text.encode())
+        _write_whole(stamp, json.dumps({**now, "task": task}, indent=1).encode())  # last: the folder is whole
+        return cls(folder, campaign, task)
 
-    def done(self) -> set[int]:
-        """The runs already stored."""
-        out: set[int] = set()
-        for part in (self.folder / "chunks").glob("part-*.parquet"):
-            out.update(int(i) for i in pd.read_parquet(part, columns=["run"])["run"])
+    def expected_inputs(self) -> set[str]:
+        """The input columns every row has."""
+        out = set()
+        for d in self.campaign.dispersions:
+            out |= {f"in.{d.key}"} if d.width == 1 else {f"in.{d.key}[{j}]" for j in range(d.width)}
         return out
 
-    def add(self, rows: list[dict], series: dict[int, Any]) -> None:
-        """Store a finished chunk: its rows, and the time series of its failed runs (each file written whole).
+    def check_chunks(self) -> set[int]:
+        """Check every chunk file; the first runs of the tasks they hold.
+
+        Each chunk is read once (its ``run`` and ``seed`` columns and its schema): its name must be one of the
+        campaign's tasks, its rows exactly that task's runs in order, each seed the one the campaign draws for
+        the run and its input columns the campaign's.  Scratch files a killed run left are removed.
+        """
+        import pyarrow.parquet as pq
+
+        tasks = dict(task_ranges(self.campaign.runs, self.task))
+        want = self.expected_inputs()
+        done = set()
+        for path in sorted((self.folder / "chunks").iterdir()):
+            if path.name.startswith("."):  # a scratch file a killed process left: never a chunk
+                path.unlink(missing_ok=True)
+                continue
+            m = CHUNK_NAME.fullmatch(path.name)
+            where = f"{self.folder.name}/chunks/{path.name}"
+            if m is None or tasks.get(int(m[1])) != int(m[2]):
+                raise ValueError(
+                    f"{where}: not a chunk of this campaign (its tasks are part-FIRST-END of "
+                    f"{self.task} runs): remove it to resume"
+                )
+            first, end = int(m[1]), int(m[2])
+            try:
+                table = pq.read_table(path, columns=["run", "seed"])
+                names = set(pq.read_schema(path).names)
+            except Exception as exc:  # pyarrow's errors for a truncated or foreign file have no common base
+                raise ValueError(f"{where}: damaged ({type(exc).__name__}: {exc}): remove it to run it again") from None
+            runs = table.column("run").to_numpy()
+            if not np.array_equal(runs, np.arange(first, end)):
+                raise ValueError(f"{where}: holds runs other than {first}..{end - 1} (duplicated or missing rows)")
+            seeds = table.column("seed").to_pylist()
+            for i, seed in zip(range(first, end), seeds):
+                if seed != str(self.campaign.run_seed(i)):
+                    raise ValueError(f"{where}: run {i}'s seed {seed} is not this campaign's: a foreign row")
+            inputs = {c for c in names if c.startswith("in.")}
+            if inputs and inputs != want:  # a chunk whose runs all raised before their draw has none
+                raise ValueError(f"{where}: its inputs {sorted(inputs)} are not this campaign's {sorted(want)}")
+            done.add(first)
+        return done
+
+    def add(self, first: int, end: int, rows: list[dict]) -> None:
+        """Store a finished task's rows as its chunk (written whole).
 
         Parameters
         ----------
+        first, end
+            The task's range of runs.
         rows
-            One per run.
-        series
-            Run → its time series (a DataFrame).
+            One per run, in order.
         """
-        for i, df in series.items():
-            _write_whole(self.folder / "series" / f"run-{i:07d}.parquet", _parquet(df.reset_index()))
-        first = min(r["run"] for r in rows)
-        _write_whole(self.folder / "chunks" / f"part-{first:07d}.parquet", _parquet_rows(rows))
+        if [r["run"] for r in rows] != list(range(first, end)):
+            raise RuntimeError(f"task {first}..{end - 1}: its rows are not its runs")  # a bug, never an input
+        _write_whole(self.folder / "chunks" / f"part-{first:07d}-{end:07d}.parquet", _parquet_rows(rows))
+        self.done_tasks.add(first)
+        self._added = True
+
+    def summary(self) -> tuple[int, int]:
+        """Runs stored and runs passed (``runs.parquet``'s ``passed`` column)."""
+        import pyarrow.parquet as pq
+
+        target = self.folder / "runs.parquet"
+        if not target.exists():
+            return 0, 0
+        passed = pq.read_table(target, columns=["passed"]).column("passed").to_numpy(zero_copy_only=False)
+        return len(passed), int(passed.sum())
 
     def runs(self) -> pd.DataFrame:
-        """Every stored row, by run."""
-        parts = sorted((self.folder / "chunks").glob("part-*.parquet"))
+        """Every stored row, by run (``runs.parquet``, or the chunks before it is merged)."""
+        merged = self.folder / "runs.parquet"
+        if merged.exists() and not self._added:
+            return pd.read_parquet(merged)
+        parts = sorted(p for p in (self.folder / "chunks").glob("part-*.parquet"))
         if not parts:
             return pd.DataFrame({"run": []})
         return (
@@ -108,94 +237,169 @@ class Store:
         )
 
     def merge(self) -> None:
-        """Write ``runs.parquet`` (with the metadata) and ``retained.parquet`` (failed and worst runs' series)."""
+        """Write ``runs.parquet``: the chunks in order, one at a time (constant memory), with the metadata.
+
+        A resume that added nothing and finds ``runs.parquet`` holding every chunk's rows leaves it as it is.
+        """
         import pyarrow as pa
         import pyarrow.parquet as pq
 
-        from spacemanip.gains import load_gains
-
-        df = self.runs()
-        table = pa.Table.from_pandas(df, preserve_index=False)
+        target = self.folder / "runs.parquet"
+        parts = sorted(
+            (self.folder / "chunks").glob("part-*.parquet"), key=lambda p: int(CHUNK_NAME.fullmatch(p.name)[1])
+        )
+        expected = sum(int(CHUNK_NAME.fullmatch(p.name)[2]) - int(CHUNK_NAME.fullmatch(p.name)[1]) for p in parts)
+        if not self._added and target.exists():
+            try:
+                if pq.read_metadata(target).num_rows == expected:
+                    return
+            except Exception:  # a damaged runs.parquet: written again below
+                pass
+        if not parts:
+            return
+        schema = pa.unify_schemas([pq.read_schema(p) for p in parts], promote_options="permissive")
+        names = sorted(schema.names, key=_column_order)
+        schema = pa.schema([schema.field(n) for n in names])
         meta = {
-            **(table.schema.metadata or {}),
             b"spacemanip.campaign": self.campaign.text.encode(),
-            b"spacemanip.identity": json.dumps({**_identity(self.campaign), **_provenance()}).encode(),
-            b"spacemanip.gains": json.dumps(load_gains(self.campaign.gains).to_toml_dict()).encode(),
+            b"spacemanip.identity": json.dumps(identity(self.campaign)).encode(),
+            b"spacemanip.gains": json.dumps(self.campaign.load_gains().to_toml_dict()).encode(),
         }
+        schema = schema.with_metadata(meta)
         tmp = self.folder / f".runs.parquet.{os.getpid()}"
-        pq.write_table(table.replace_schema_metadata(meta), tmp)
-        os.replace(tmp, self.folder / "runs.parquet")
-        self._retain(df)
+        with pq.ParquetWriter(tmp, schema, compression="zstd") as writer:
+            for p in parts:
+                table = pq.read_table(p)
+                columns = [
+                    table.column(f.name).cast(f.type) if f.name in table.column_names else pa.nulls(len(table), f.type)
+                    for f in schema
+                ]
+                writer.write_table(pa.Table.from_arrays(columns, schema=schema))
+        os.replace(tmp, target)
+        self._added = False
 
-    def _retain(self, df: pd.DataFrame) -> None:
-        metric = self.campaign.retain_metric
-        worst = []
-        if metric in df and self.campaign.retain_worst:
-            worst = list(df.sort_values(metric, ascending=False)["run"].head(self.campaign.retain_worst))
-        have = {int(p.stem.split("-")[1]) for p in (self.folder / "series").glob("run-*.parquet")}
-        missing = [int(i) for i in worst if int(i) not in have]
-        for (
-            i
-        ) in missing:  # the worst that passed: a run is a pure function of (seed, i), so run it again for its series
-            result = self.campaign.simulate(i)
-            _write_whole(self.folder / "series" / f"run-{i:07d}.parquet", _parquet(result.to_dataframe().reset_index()))
-        keep = sorted(set(int(i) for i in df.loc[~df["passed"], "run"]) | set(int(i) for i in worst))
-        frames = []
-        for i in keep:
-            path = self.folder / "series" / f"run-{i:07d}.parquet"
-            if path.exists():
-                frames.append(pd.read_parquet(path).assign(run=i))
-        if frames:
-            _write_whole(self.folder / "retained.parquet", _parquet(pd.concat(frames, ignore_index=True)))
+    def retained(self) -> dict[int, list[str]]:
+        """The runs whose series the campaign keeps, and why: the ``retain_worst`` worst by each
+        ``retain_metric`` (larger is worse, ties to the lower run; NaN never), the first ``retain_failures`` runs
+        failing each verdict entry.  A function of the rows alone, whatever order they finished in."""
+        import pyarrow.parquet as pq
+
+        c = self.campaign
+        target = self.folder / "runs.parquet"
+        if not target.exists():
+            return {}
+        names = pq.read_schema(target).names
+        wanted = ["run", *[m for m in c.retain_metric if m in names], *[n for n in names if n.startswith("verdict.")]]
+        df = pd.read_parquet(target, columns=wanted)
+        why: dict[int, list[str]] = {}
+        for m in c.retain_metric:
+            if m not in df or not c.retain_worst:
+                continue
+            values = df[m].astype(float)
+            ranked = df.loc[values.notna(), ["run"]].assign(v=values).sort_values(["v", "run"], ascending=[False, True])
+            for k, i in enumerate(ranked["run"].head(c.retain_worst)):
+                why.setdefault(int(i), []).append(f"worst {m} #{k + 1}")
+        for v in (n for n in df.columns if n.startswith("verdict.")):
+            if not c.retain_failures:
+                break
+            failed = df.loc[df[v] == False, "run"].head(c.retain_failures)  # noqa: E712 (NaN: no such entry)
+            for k, i in enumerate(failed):
+                why.setdefault(int(i), []).append(f"failure {k + 1} of {v.removeprefix('verdict.')}")
+        return dict(sorted(why.items()))
+
+    def series_path(self, i: int) -> Path:
+        """Where run ``i``'s retained series is."""
+        return self.folder / "series" / f"run-{i:07d}.parquet"
+
+    def missing_series(self) -> list[int]:
+        """The retained runs with no series file (to make, or to report)."""
+        return [i for i in self.retained() if not self.series_path(i).exists()]
+
+    def add_series(self, i: int, data: bytes | str) -> None:
+        """Store run ``i``'s series (Parquet bytes), or note why it has none (it raised)."""
+        if isinstance(data, bytes):
+            _write_whole(self.series_path(i), data)
+
+    def write_retained(self) -> None:
+        """Write ``retained.json`` (run → why, and whether its series is there); remove series no longer retained."""
+        why = self.retained()
+        for path in (self.folder / "series").glob("run-*.parquet"):
+            m = SERIES_NAME.fullmatch(path.name)
+            if m is None or int(m[1]) not in why:
+                path.unlink()
+        record = {str(i): {"why": w, "series": self.series_path(i).exists()} for i, w in why.items()}
+        _write_whole(self.folder / "retained.json", json.dumps(record, indent=1).encode())
+
+
+def _read_stamp(folder: Path) -> dict[str, Any]:
+    try:
+        held = json.loads((folder / "campaign.json").read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"{folder}/campaign.json: damaged ({exc}); not a campaign's results folder") from None
+    if not isinstance(held, dict) or not isinstance(held.get("runs"), int) or not isinstance(held.get("seed"), int):
+        raise ValueError(f"{folder}/campaign.json: damaged (no runs or seed); not a campaign's results folder")
+    return held
 
 
 def saved_campaign(folder: str | Path) -> Campaign:
-    """The campaign a results folder holds, as it was run (its size, seed and gains).
+    """The campaign a results folder holds, as it was run (its size, seed and gains), checked against its record.
 
     Parameters
     ----------
     folder
-        A campaign's results folder.
+        A campaign's results folder (relative or absolute: the same).
     """
     from spacemanip.campaign.design import load_campaign
 
-    folder = Path(folder)
-    held = json.loads((folder / "campaign.json").read_text(encoding="utf-8"))
+    folder = Path(folder).absolute()
+    if not (folder / "campaign.json").is_file():
+        raise ValueError(f"{folder}: not a campaign's results folder (no campaign.json)")
+    held = _read_stamp(folder)
     gains = folder / "gains.toml"
-    return load_campaign(folder / "campaign.toml", held["runs"], held["seed"], gains if gains.exists() else None)
+    campaign = load_campaign(folder / "campaign.toml", held["runs"], held["seed"], gains if gains.exists() else None)
+    changed = [d for d in differences(held, identity(campaign)) if "generated" not in d and "version" not in d]
+    if changed:
+        raise ValueError(
+            f"{folder}: its {', '.join(changed)} differ from campaign.json's record: the folder was edited"
+        )
+    return campaign
 
 
-def _identity(campaign: Campaign) -> dict[str, Any]:
-    extends = campaign.extends[1] if campaign.extends is not None else None
-    return {"text": campaign.text, "extends": extends, "runs": campaign.runs, "seed": campaign.seed}
-
-
-def _provenance() -> dict[str, Any]:
-    from spacemanip import __version__
-    from spacemanip.backend import manifest
-
-    return {"version": __version__, "generated_sha256": manifest()["derive_sha256"]}
-
-
-def _parquet(df: pd.DataFrame) -> bytes:
-    import io
-
+def series_bytes(result) -> bytes:
+    """A run's time series as Parquet (zstd): float32 columns but ``t`` (relative rounding ≤ 2⁻²⁴), small ints."""
+    df = result.to_dataframe().reset_index()
+    for name in df.columns:
+        if name != "t" and df[name].dtype == np.float64:
+            df[name] = df[name].astype(np.float32)
+        elif df[name].dtype.kind == "i":
+            df[name] = df[name].astype(np.int8 if df[name].abs().max() < 128 else np.int32)
+    df["phase"] = df["phase"].astype("category")
     buf = io.BytesIO()
-    df.to_parquet(buf, index=False)
+    df.to_parquet(buf, index=False, compression="zstd")
     return buf.getvalue()
 
 
-def _parquet_rows(rows: list[dict]) -> bytes:
-    """Rows (dicts; a key a row lacks is null there) as Parquet, straight through Arrow: a fifth of pandas' time,
-    which the process that collects a cluster's chunks spends once per chunk."""
-    import io
+def _column_order(name: str) -> tuple[int, str]:
+    """``run`` and ``seed`` first, then the inputs, the metrics, the verdict entries, ``passed`` and ``failure``."""
+    if name in ("run", "seed"):
+        return (0, "" if name == "run" else "1")
+    if name.startswith("in."):
+        return (1, name)
+    if name.startswith("verdict."):
+        return (3, name)
+    if name in ("passed", "failure"):
+        return (4, name)
+    return (2, name)
 
+
+def _parquet_rows(rows: list[dict]) -> bytes:
+    """Rows (dicts; a key a row lacks is null there) as Parquet (zstd), straight through Arrow."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
     keys = list(dict.fromkeys(k for r in rows for k in r))
     buf = io.BytesIO()
-    pq.write_table(pa.table({k: [r.get(k) for r in rows] for k in keys}), buf)
+    pq.write_table(pa.table({k: [r.get(k) for r in rows] for k in keys}), buf, compression="zstd")
     return buf.getvalue()
 
 
