@@ -56,6 +56,13 @@ def reproduce(results: str | Path, run: int):
     Returns ``(result, differences)``: ``differences`` is empty when the row is reproduced bit for bit, else one
     line per column that differs (stored and now).
 
+    Parameters
+    ----------
+    results
+        A campaign's results folder (relative or absolute).
+    run
+        The run's index.
+
     Raises
     ------
     ValueError

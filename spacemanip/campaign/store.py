@@ -366,7 +366,13 @@ def saved_campaign(folder: str | Path) -> Campaign:
 
 
 def series_bytes(result) -> bytes:
-    """A run's time series as Parquet (zstd): float32 columns but ``t`` (relative rounding ≤ 2⁻²⁴), small ints."""
+    """A run's time series as Parquet (zstd): float32 columns but ``t`` (relative rounding ≤ 2⁻²⁴), small ints.
+
+    Parameters
+    ----------
+    result
+        The run (:class:`spacemanip.results.Result`).
+    """
     df = result.to_dataframe().reset_index()
     for name in df.columns:
         if name != "t" and df[name].dtype == np.float64:
