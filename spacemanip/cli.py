@@ -228,7 +228,8 @@ def _campaign(args: argparse.Namespace) -> int:
                 raise ValueError(f"--workers: expected 1 to 256 processes, got {args.workers}")
             campaign = load_campaign(args.file, runs=args.runs, seed=args.seed)
             results = Path(args.out) if args.out else Path("out") / "campaigns" / Path(args.file).stem
-            store = run_campaign(campaign, results, workers=args.workers, scheduler=args.scheduler)
+            task = {} if args.task is None else {"task": args.task}
+            store = run_campaign(campaign, results, workers=args.workers, scheduler=args.scheduler, **task)
             n, passed = store.summary()
             print(f"{n} runs, {passed} passed: {results / 'runs.parquet'}")
             return 0
@@ -310,6 +311,7 @@ def main(argv: list[str] | None = None) -> int:
     run.add_argument("--out", help="results folder (default out/campaigns/<file name>)")
     run.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
     run.add_argument("--scheduler", help="a Dask scheduler's address, or local:N for a LocalCluster of N workers")
+    run.add_argument("--task", type=int, help="runs per task and chunk file of a new folder (default 1024)")
     again = actions.add_parser("rerun", help="run one run of a campaign again, with its full time series")
     again.add_argument("results", help="the campaign's results folder")
     again.add_argument("--run", type=int, required=True, help="the run's id")

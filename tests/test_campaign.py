@@ -196,10 +196,23 @@ def test_a_sobol_design_gets_sobol_indices(tmp_path):
 
 def test_ctrl_c_stops_a_campaign_and_leaves_it_resumable(tmp_path):
     path = tmp_path / "long.toml"
-    path.write_text(SMALL.replace("runs = 12", "runs = 600"))  # three tasks of 256, 256 and 88 runs
+    path.write_text(SMALL.replace("runs = 12", "runs = 600"))  # six tasks of 100 runs
     out = tmp_path / "results"
     p = subprocess.Popen(
-        [sys.executable, "-m", "spacemanip.cli", "campaign", "run", str(path), "--out", str(out), "--workers", "2"],
+        [
+            sys.executable,
+            "-m",
+            "spacemanip.cli",
+            "campaign",
+            "run",
+            str(path),
+            "--out",
+            str(out),
+            "--workers",
+            "2",
+            "--task",
+            "100",
+        ],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -214,9 +227,9 @@ def test_ctrl_c_stops_a_campaign_and_leaves_it_resumable(tmp_path):
     from spacemanip.campaign.store import Store
 
     store = Store.open(out, load_campaign(path))
-    assert 0 < len(store.done_tasks) < 3
+    assert 0 < len(store.done_tasks) < 6
     rows = store.runs()
-    done = [i for first in store.done_tasks for i in range(first, min(first + 256, 600))]
+    done = [i for first in store.done_tasks for i in range(first, first + 100)]
     assert np.array_equal(np.sort(rows["run"]), np.sort(done))
 
 

@@ -41,7 +41,7 @@ from spacemanip.campaign.design import Campaign
 
 __all__ = ["TASK", "Store", "identity", "saved_campaign", "series_bytes", "task_ranges"]
 
-TASK = 256  # runs per task and chunk: enough to fill the lanes of every substep count, a resume close to its stop
+TASK = 1024  # runs per task and chunk: lanes of every substep count filled (256: 27 % empty, 1024: 7 % on the envelope)
 CHUNK_NAME = re.compile(r"part-(\d{7,})-(\d{7,})\.parquet")
 SERIES_NAME = re.compile(r"run-(\d{7,})\.parquet")
 #: What a folder's identity holds, and how a refusal names each part.
