@@ -431,7 +431,7 @@ def _check_runs(campaign: Campaign) -> None:
     robots: dict = {}
     cases = [("the base scenario", campaign.base)]
     for d in campaign.dispersions:
-        for what, value in _extremes(d):
+        for what, value in extremes(d):
             cases.append((f"{d.key} at its {what} {value!r}", {**campaign.base, d.key: value}))
     if campaign.runs and campaign.design == "random":
         cases.append(("run 0", {**campaign.base, **campaign.inputs(0)}))
@@ -444,7 +444,15 @@ def _check_runs(campaign: Campaign) -> None:
             raise ValueError(f"{exc} ({what}; campaign.duration = {campaign.duration})") from None
 
 
-def _extremes(d: Dispersion) -> list[tuple[str, Any]]:
+def extremes(d: Dispersion) -> list[tuple[str, Any]]:
+    """A dispersion's extreme values, named: its bounds, a normal's mean ± 4 std (where the key takes them), every
+    choice, the fixed value.
+
+    Parameters
+    ----------
+    d
+        The dispersion.
+    """
     a = d.args
     if d.dist in ("uniform", "loguniform"):
         return [("low", a["low"]), ("high", a["high"])]

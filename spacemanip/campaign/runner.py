@@ -35,12 +35,18 @@ import numpy as np
 from spacemanip.campaign.design import Campaign
 from spacemanip.campaign.store import TASK, Store, series_bytes, task_ranges
 from spacemanip.progress import progress_bar
+from spacemanip.scenario import Scenario
 
-__all__ = ["TASK", "local_cluster", "row_of", "run_campaign", "run_task", "task_ranges"]
+__all__ = ["TASK", "local_cluster", "memory_bound", "row_of", "run_campaign", "run_task", "task_ranges"]
 
 SCHEDULER_TIMEOUT = 5.0  # s to connect to a Dask scheduler before the campaign is refused
 WORKERS_TIMEOUT = 60.0  # s for a scheduler with no workers to get one
 PROGRESS_EVERY = 5.0  # s between progress lines in a log (a terminal gets the bar)
+#: A campaign's resident memory (:func:`memory_bound`): each process's own (Python, numpy, pandas, pyarrow,
+#: scipy, the compiled model: 200–250 MB measured), and per worker the runs of one group of SIMD lanes at once,
+#: each sample's records (``RECORD_BYTES``) with its Result and the metrics' temporaries (3× measured room).
+PROCESS_BYTES = 400 * 2**20
+SAMPLE_BYTES = 3 * 328 + 400
 _ROBOTS: dict = {}  # per worker process: one Robot per parameter set
 _GAINS: dict = {}  # per worker process: the campaign's gains by their text
 
@@ -93,6 +99,31 @@ def _gains_of(campaign: Campaign):
         _GAINS.clear()
         _GAINS[key] = campaign.load_gains()
     return _GAINS[key]
+
+
+def memory_bound(campaign: Campaign, workers: int) -> int:
+    """The most resident memory ``campaign`` takes on ``workers`` worker processes and its parent, bytes.
+
+    It does not grow with the number of runs: a worker holds one group of SIMD lanes' runs at a time, the parent
+    one task's rows, the merge one chunk.  (The report reads every row: about 1 KB each.)
+
+    Parameters
+    ----------
+    campaign
+        The campaign (its longest run sets the per-worker part).
+    workers
+        Worker processes.
+    """
+    from spacemanip.campaign.design import extremes
+    from spacemanip.native import lanes
+
+    # The longest run: the base's or a dispersion's extreme (the slowest approach), 10 % on top for the others'.
+    cases = [Scenario.paper(**campaign.base)]
+    for d in campaign.dispersions:
+        cases += [Scenario.paper(**{**campaign.base, d.key: v}) for _, v in extremes(d)]
+    rate = max(c.rates.force_sensor for c in cases)
+    samples = rate * (campaign.duration or 1.1 * max(c.duration for c in cases))
+    return (workers + 1) * PROCESS_BYTES + workers * lanes() * math.ceil(samples) * SAMPLE_BYTES
 
 
 def run_task(campaign: Campaign, first: int, end: int) -> list[dict]:
@@ -252,6 +283,8 @@ def _executor(
 
     def run_all(fn, tasks):
         nonlocal pool
+        if not tasks:
+            return
         if len(tasks) == 1:  # one task: no pool to start for it
             yield fn(tasks[0])
             return

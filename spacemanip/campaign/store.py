@@ -328,7 +328,10 @@ class Store:
             if m is None or int(m[1]) not in why:
                 path.unlink()
         record = {str(i): {"why": w, "series": self.series_path(i).exists()} for i, w in why.items()}
-        _write_whole(self.folder / "retained.json", json.dumps(record, indent=1).encode())
+        data = json.dumps(record, indent=1).encode()
+        target = self.folder / "retained.json"
+        if not target.exists() or target.read_bytes() != data:
+            _write_whole(target, data)
 
 
 def _read_stamp(folder: Path) -> dict[str, Any]:
