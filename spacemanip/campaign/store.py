@@ -46,13 +46,13 @@ CHUNK_NAME = re.compile(r"part-(\d{7,})-(\d{7,})\.parquet")
 SERIES_NAME = re.compile(r"run-(\d{7,})\.parquet")
 #: What a folder's identity holds, and how a refusal names each part.
 IDENTITY = {
-    "text": "the campaign file",
-    "extends": "the campaign file it extends",
-    "gains": "the gains file's content",
-    "runs": "the number of runs",
-    "seed": "the seed",
-    "generated_sha256": "the generated/ hash (make derive)",
-    "version": "the spacemanip version",
+    "text": "campaign file",
+    "extends": "campaign file it extends",
+    "gains": "gains file content",
+    "runs": "number of runs",
+    "seed": "seed",
+    "generated_sha256": "generated/ hash (make derive)",
+    "version": "spacemanip version",
 }
 
 
@@ -129,8 +129,8 @@ class Store:
             changed = differences(held, now)
             if changed:
                 raise ValueError(
-                    f"--out: {folder} holds a campaign run with another {', '.join(changed)}: a resume would mix "
-                    "rows of both; choose a new folder (or restore what changed)"
+                    f"--out: {folder} holds this campaign run with a different {', '.join(changed)}: a resume would "
+                    "mix rows of both; choose a new folder (or restore what changed)"
                 )
             if not isinstance(held.get("task"), int) or held["task"] < 1:
                 raise ValueError(f"{folder}/campaign.json: no task size: written by an older version; a new folder")
