@@ -331,9 +331,8 @@ def campaign_files(draw) -> str:
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(text=campaign_files())
 def test_any_campaign_file_is_a_result_or_a_clear_refusal(text, tmp_path):
-    import tomllib
-
     import tempfile
+    import tomllib
 
     folder = Path(tempfile.mkdtemp(dir=tmp_path))
     path = folder / "c.toml"
