@@ -169,16 +169,24 @@ def run_task(campaign: Campaign, first: int, end: int) -> list[dict]:
     return [rows[i] for i in range(first, end)]
 
 
-def run_series(campaign: Campaign, i: int) -> tuple[int, bytes | str]:
-    """Run ``i`` again for its time series: its Parquet bytes (:func:`~spacemanip.campaign.store.series_bytes`),
-    or why it has none (it was refused or diverged)."""
-    from spacemanip.results import SimulationDiverged
+def run_series(campaign: Campaign, runs: list[int]) -> list[tuple[int, bytes | str]]:
+    """Run ``runs`` again, together in SIMD lanes, for their time series: per run its Parquet bytes
+    (:func:`~spacemanip.campaign.store.series_bytes`), or why it has none (it was refused or diverged).
 
-    try:
-        result = campaign.simulate(i, _ROBOTS, _gains_of(campaign))
-    except (SimulationDiverged, ValueError, TypeError) as exc:
-        return i, f"{type(exc).__name__}: {exc}"
-    return i, series_bytes(result)
+    Parameters
+    ----------
+    campaign
+        The campaign.
+    runs
+        The runs' indices (a lane group's worth: a run alone costs a whole group).
+    """
+    out = []
+    for i, result in zip(runs, campaign.simulate_many(runs, _ROBOTS, _gains_of(campaign))):
+        if isinstance(result, Exception):
+            out.append((i, f"{type(result).__name__}: {result}"))
+        else:
+            out.append((i, series_bytes(result)))
+    return out
 
 
 def _run_task_of(task: tuple[Campaign, int, int]) -> tuple[int, int, list[dict]]:
@@ -186,7 +194,7 @@ def _run_task_of(task: tuple[Campaign, int, int]) -> tuple[int, int, list[dict]]
     return first, end, run_task(campaign, first, end)
 
 
-def _run_series_of(task: tuple[Campaign, int]) -> tuple[int, bytes | str]:
+def _run_series_of(task: tuple[Campaign, list[int]]) -> list[tuple[int, bytes | str]]:
     return run_series(*task)
 
 
@@ -232,10 +240,15 @@ def run_campaign(
         store.merge()
         wanted = store.missing_series()
         if wanted:
+            from spacemanip.native import lanes
+
+            width = lanes()
+            groups = [(campaign, wanted[k : k + width]) for k in range(0, len(wanted), width)]
             with progress_bar(len(wanted), "series", progress, every=PROGRESS_EVERY) as bar:
-                for i, data in run_all(_run_series_of, [(campaign, i) for i in wanted]):
-                    store.add_series(i, data)
-                    bar.update(1)
+                for done in run_all(_run_series_of, groups):
+                    for i, data in done:
+                        store.add_series(i, data)
+                    bar.update(len(done))
         store.write_retained()
     return store
 
