@@ -4,8 +4,9 @@
 runs a scenario (the paper's Section 4 case by default), prints its metrics
 and the verdict, and writes plots and data.  ``spacemanip hil`` takes the same
 options and runs the case in real time (the paper's Section 5), with its
-timing.  Exit status: 0 when the verdict passes, 1 when it fails, 2 on bad
-input (refused before anything runs).
+timing; ``spacemanip animate RUN`` writes a saved run's 3D replay.  Exit
+status: 0 when the verdict passes, 1 when it fails, 2 on bad input (refused
+before anything runs).
 """
 
 from __future__ import annotations
@@ -237,6 +238,9 @@ def _campaign(args: argparse.Namespace) -> int:
         print(f"{len(df)} runs, {int(df['passed'].sum())} passed: {results / 'runs.parquet'}")
         return 0
     if args.action == "rerun":
+        if args.animate and not args.out:
+            print("spacemanip campaign rerun: --animate needs --out (the folder the replay goes into)", file=sys.stderr)
+            return 2
         try:
             result = rerun(args.results, args.run, args.out)
         except (ValueError, FileNotFoundError) as exc:
@@ -247,6 +251,8 @@ def _campaign(args: argparse.Namespace) -> int:
         print(format_metrics(result.metrics))
         if args.out:
             print(f"wrote {args.out}")
+            if args.animate:
+                print(f"wrote {result.animate(Path(args.out) / 'replay.html', title=f'campaign run {args.run}')}")
         return 0 if result.metrics.get("passed") else 1
     try:
         report = write_report(args.results, against=args.against)
@@ -254,6 +260,38 @@ def _campaign(args: argparse.Namespace) -> int:
         print(f"spacemanip campaign report: {exc}", file=sys.stderr)
         return 2
     print(f"wrote {report}")
+    return 0
+
+
+def _animate(args: argparse.Namespace) -> int:
+    from spacemanip.replay.video import ffmpeg_executable
+    from spacemanip.results import Result
+
+    folder = Path(args.run)
+    try:
+        if not (folder / "run.json").is_file() or not (folder / "timeseries.csv").is_file():
+            raise ValueError(f"{folder} is not a run's folder (no run.json and timeseries.csv; see simulate --out)")
+        out = Path(args.out) if args.out else folder / "replay.html"
+        if out.suffix.lower() != ".html":
+            raise ValueError(f"--out: {out.name} must end in .html")
+        _check_output_file(str(out), "--out")
+        video = None
+        if args.video is not None:
+            video = Path(args.video) if args.video else folder / ("replay.mp4" if ffmpeg_executable() else "replay.gif")
+            if video.suffix.lower() not in (".mp4", ".gif"):
+                raise ValueError(f"--video: {video.name} must end in .mp4 or .gif")
+            _check_output_file(str(video), "--video")
+        result = Result.load(folder)
+    except (ValueError, KeyError, OSError) as exc:
+        print(f"spacemanip animate: {exc}", file=sys.stderr)
+        return 2
+    try:
+        print(f"wrote {result.animate(out)}")
+        if video is not None:
+            print(f"wrote {result.animate(video)}")
+    except (ValueError, OSError) as exc:
+        print(f"spacemanip animate: {exc}", file=sys.stderr)
+        return 2
     return 0
 
 
@@ -314,9 +352,20 @@ def main(argv: list[str] | None = None) -> int:
     again.add_argument("results", help="the campaign's results folder")
     again.add_argument("--run", type=int, required=True, help="the run's id")
     again.add_argument("--out", help="folder for its time series, record and plots")
+    again.add_argument("--animate", action="store_true", help="with --out: write its 3D replay, replay.html, there")
     rep = actions.add_parser("report", help="write report.md and its plots into RESULTS/report")
     rep.add_argument("results", help="the campaign's results folder")
     rep.add_argument("--against", help="a baseline campaign's results folder, put side by side with this one")
+    anim = sub.add_parser("animate", help="write a saved run's 3D replay: one HTML file that opens with no server")
+    anim.add_argument("run", help="a run's folder (simulate --out, hil --out, campaign rerun --out)")
+    anim.add_argument("--out", help="the HTML file (default RUN/replay.html)")
+    anim.add_argument(
+        "--video",
+        nargs="?",
+        const="",
+        metavar="FILE",
+        help="also a video for slides: FILE.mp4 (needs imageio-ffmpeg) or FILE.gif (default RUN/replay.mp4 or .gif)",
+    )
     args = ap.parse_args(argv)
     try:
         if args.command == "campaign":
@@ -327,6 +376,8 @@ def main(argv: list[str] | None = None) -> int:
             return _hil(args)
         if args.command == "tune":
             return _tune(args)
+        if args.command == "animate":
+            return _animate(args)
     except KeyboardInterrupt:
         done = (
             "the finished runs are stored; the same command resumes"

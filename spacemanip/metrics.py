@@ -23,7 +23,7 @@ from scipy.spatial.transform import Rotation
 from spacemanip.backend import GeneratedFunction, load_function
 from spacemanip.layout import JOINT_STOPS
 
-__all__ = ["across_the_arm", "evaluate", "format_metrics", "travel"]
+__all__ = ["across_the_arm", "attitude_error_deg", "evaluate", "format_metrics", "travel"]
 
 EARLY_END = ("stroke exhausted", "travel exhausted")  # the controller's events that end a push early
 SETTLE_BAND = 0.05
@@ -38,8 +38,14 @@ def _attitude_error() -> GeneratedFunction:
     return load_function("attitude_error")  # safe to share: each thread gets its own buffers
 
 
-def _attitude_error_deg(quat: np.ndarray) -> np.ndarray:
-    """The size of the attitude error the controller feeds back (the generated ``attitude_error``), degrees."""
+def attitude_error_deg(quat: np.ndarray) -> np.ndarray:
+    """The size of the attitude error the controller feeds back (the generated ``attitude_error``), degrees.
+
+    Parameters
+    ----------
+    quat
+        Base quaternions (w, x, y, z), shape (n, 4).
+    """
     theta = _attitude_error().batch(quat)[0]
     return np.degrees(np.linalg.norm(theta, axis=1))
 
@@ -114,7 +120,7 @@ def evaluate(result) -> dict[str, Any]:
     # The peak between samples, or a sample's mean force (how a rigid contact's impact impulse shows).
     m: dict[str, Any] = {"desired_force": fd, "peak_force": max(result.peak_force, float(fn.max(initial=0.0)))}
     m["touchdown_time"] = touch[0] if touch else None
-    attitude_error = _attitude_error_deg(result.base_attitude)
+    attitude_error = attitude_error_deg(result.base_attitude)
     m["max_attitude_error_deg"] = float(attitude_error.max())
     dt = t[1] - t[0] if len(t) > 1 else 0.0
     m["saturation_time"] = float(result.saturated.sum() * dt)

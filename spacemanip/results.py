@@ -250,9 +250,9 @@ class Result:
         (scratch / "run.json").write_text(json.dumps(_jsonable(record), indent=2) + "\n", encoding="utf-8")
         import matplotlib.pyplot as plt
 
-        figs = self.plot()
-        for fig, name in zip(figs, ("force.png", "positions.png")):
-            fig.savefig(scratch / name, dpi=120)
+        figs = (*self.plot(), self.plot("dashboard"))
+        for fig, name in zip(figs, ("force.png", "positions.png", "dashboard.png")):
+            fig.savefig(scratch / name, dpi=120 if name != "dashboard.png" else 90)
             plt.close(fig)
         if self.timing is not None:
             import pandas as pd
@@ -290,14 +290,43 @@ class Result:
             metrics=metrics,
         )
 
-    def plot(self, show: bool = False):
-        """Figures 3 and 4 of the paper for this run; returns the two matplotlib figures."""
-        from spacemanip.plots import plot_result
+    def plot(self, kind: str = "paper", show: bool = False):
+        """The run's figures: ``"paper"``, Figs. 3 and 4 (two figures); ``"dashboard"``, every signal by its bound.
 
-        return plot_result(self, show=show)
+        Parameters
+        ----------
+        kind
+            ``"paper"`` or ``"dashboard"``.
+        show
+            Show the figures (else draw off screen).
+        """
+        from spacemanip.plots import plot_dashboard, plot_result
+
+        if kind == "paper":
+            return plot_result(self, show=show)
+        if kind == "dashboard":
+            return plot_dashboard(self, show=show)
+        raise ValueError(f"plot: kind must be 'paper' or 'dashboard', got {kind!r}")
+
+    def animate(self, path: str | Path, title: str = "") -> Path:
+        """Write the 3D replay of this run: an ``.html`` page (three.js, self-contained), or an ``.mp4``/``.gif``.
+
+        Parameters
+        ----------
+        path
+            The file; ``.html`` for the page, ``.mp4`` or ``.gif`` for a video.
+        title
+            The page's heading (default: the scenario in a line).
+        """
+        from spacemanip.replay import write_replay, write_video
+
+        if Path(path).suffix.lower() in (".mp4", ".gif"):
+            return write_video(self, path)
+        return write_replay(self, path, title)
 
 
-RUN_FILES = ("force.png", "positions.png", "run.json", "timeseries.csv")  # what a saved run holds
+RUN_FILES = ("dashboard.png", "force.png", "positions.png", "run.json", "timeseries.csv")  # what a saved run holds
+REPLAY_FILES = ("replay.html", "replay.mp4", "replay.gif")  # what `spacemanip animate` adds to a run's folder
 TIMING_FILES = ("timing.csv", "timing.png")  # and a real-time run's besides
 
 
@@ -309,7 +338,7 @@ def check_output_folder(folder: str | Path) -> Path:
     folder
         The ``--out`` folder: new, or one that holds a previous run's files only.
     """
-    return _check_folder(folder, RUN_FILES)
+    return _check_folder(folder, (*RUN_FILES, *REPLAY_FILES))
 
 
 def _jsonable(x):
