@@ -320,8 +320,11 @@ class Result:
         """
         from spacemanip.replay import write_replay, write_video
 
-        if Path(path).suffix.lower() in (".mp4", ".gif"):
+        suffix = Path(path).suffix.lower()
+        if suffix in (".mp4", ".gif"):
             return write_video(self, path)
+        if suffix != ".html":
+            raise ValueError(f"animate: {Path(path).name} must end in .html, .mp4 or .gif")
         return write_replay(self, path, title)
 
 

@@ -314,4 +314,5 @@ def test_save_is_whole_or_not_at_all(tmp_path):
     (tmp_path / ".run.lock").write_text(str(pid))
     r.save(run)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
-    assert sorted(p.name for p in run.iterdir()) == ["dashboard.png", "force.png", "positions.png", "run.json", "timeseries.csv"]
+    files = ["dashboard.png", "force.png", "positions.png", "run.json", "timeseries.csv"]
+    assert sorted(p.name for p in run.iterdir()) == files

@@ -144,7 +144,7 @@ def write_report(results: str | Path, against: str | Path | None = None) -> Path
             labels = (top[0].removeprefix("in."), top[1].removeprefix("in."))
             _pass_fail(df, top, labels, "pass / fail over the two most influential inputs", out / "pass_fail.png")
             lines += ["![pass/fail](pass_fail.png)", ""]
-    fig, axes = plt.subplots(2, 2, figsize=(9, 7))
+    fig, axes = plt.subplots(2, 2, figsize=(9, 7))  # no legends: each panel's title names its one histogram
     for ax, metric in zip(axes.flat, ("peak_force", "settling_time", "slip_distance", "max_attitude_error_deg")):
         if metric in df:
             values = df[metric].astype(float)
@@ -275,18 +275,27 @@ def _pass_fail(df: pd.DataFrame, columns, labels, title: str, path: Path) -> Non
     """Runs that passed and failed over two inputs (a stiffness on a log axis)."""
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(6, 5))
+    fig = _pass_fail_figure(df, columns, labels, title)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _pass_fail_figure(df: pd.DataFrame, columns, labels, title: str):
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 5), layout="constrained")
     for ok, style in ((True, "g."), (False, "rx")):
         sel = df["passed"] == ok
-        ax.plot(df.loc[sel, columns[0]], df.loc[sel, columns[1]], style, label="pass" if ok else "fail")
+        name = f"{'pass' if ok else 'fail'} ({int(sel.sum())})"
+        ax.plot(df.loc[sel, columns[0]], df.loc[sel, columns[1]], style, label=name)
     if "stiffness" in columns[0]:
         ax.set_xscale("log")
     ax.set_xlabel(labels[0])
     ax.set_ylabel(labels[1])
-    ax.legend()
+    # Outside the axes: a legend inside covers points wherever the envelope puts them.
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, frameon=False)
     ax.set_title(title)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    return fig
 
 
 def _sobol_section(folder: Path, df: pd.DataFrame) -> list[str]:

@@ -165,7 +165,7 @@ def _frames(t: np.ndarray) -> np.ndarray:
     """Indices of the samples the replay keeps: at most FRAME_RATE per simulated second, the last one included."""
     if len(t) < 2:
         return np.arange(len(t))
-    step = max(1, round((1.0 / FRAME_RATE) / max(float(np.median(np.diff(t))), 1e-12)))
+    step = max(1, math.ceil((1.0 / FRAME_RATE) / max(float(np.median(np.diff(t))), 1e-12) - 1e-9))
     keep = np.arange(0, len(t), step)
     return keep if keep[-1] == len(t) - 1 else np.append(keep, len(t) - 1)
 
