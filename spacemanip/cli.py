@@ -4,8 +4,9 @@
 runs a scenario (the paper's Section 4 case by default), prints its metrics
 and the verdict, and writes plots and data.  ``spacemanip hil`` takes the same
 options and runs the case in real time (the paper's Section 5), with its
-timing.  Exit status: 0 when the verdict passes, 1 when it fails, 2 on bad
-input (refused before anything runs).
+timing; ``spacemanip animate RUN`` writes a saved run's 3D replay.  Exit
+status: 0 when the verdict passes, 1 when it fails, 2 on bad input (refused
+before anything runs).
 """
 
 from __future__ import annotations
@@ -264,6 +265,8 @@ def _campaign(args: argparse.Namespace) -> int:
             print(f"{n} runs, {passed} passed: {results / 'runs.parquet'}")
             return 0
         if args.action == "rerun":
+            if args.animate and not args.out:
+                raise ValueError("--animate needs --out (the folder the replay goes into)")
             result = rerun(args.results, args.run, args.out)
         else:
             report = write_report(args.results, against=args.against)
@@ -285,6 +288,8 @@ def _campaign(args: argparse.Namespace) -> int:
         print(f"run {args.run}: NOT reproduced bit for bit: " + "; ".join(result.differences[:5]))
     if args.out:
         print(f"wrote {args.out}")
+        if args.animate:
+            print(f"wrote {result.animate(Path(args.out) / 'replay.html', title=f'campaign run {args.run}')}")
     return 0 if result.metrics.get("passed") and result.reproduced else 1
 
 
@@ -295,6 +300,38 @@ def _keys(args: argparse.Namespace) -> int:
         print(format_keys(key_reference(args.section)))
     except ValueError as exc:
         print(f"spacemanip {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+def _animate(args: argparse.Namespace) -> int:
+    from spacemanip.replay.video import ffmpeg_executable
+    from spacemanip.results import Result
+
+    folder = Path(args.run)
+    try:
+        if not (folder / "run.json").is_file() or not (folder / "timeseries.csv").is_file():
+            raise ValueError(f"{folder} is not a run's folder (no run.json and timeseries.csv; see simulate --out)")
+        out = Path(args.out) if args.out else folder / "replay.html"
+        if out.suffix.lower() != ".html":
+            raise ValueError(f"--out: {out.name} must end in .html")
+        _check_output_file(str(out), "--out")
+        video = None
+        if args.video is not None:
+            video = Path(args.video) if args.video else folder / ("replay.mp4" if ffmpeg_executable() else "replay.gif")
+            if video.suffix.lower() not in (".mp4", ".gif"):
+                raise ValueError(f"--video: {video.name} must end in .mp4 or .gif")
+            _check_output_file(str(video), "--video")
+        result = Result.load(folder)
+    except (ValueError, KeyError, OSError) as exc:
+        print(f"spacemanip animate: {exc}", file=sys.stderr)
+        return 2
+    try:
+        print(f"wrote {result.animate(out)}")
+        if video is not None:
+            print(f"wrote {result.animate(video)}")
+    except (ValueError, OSError) as exc:
+        print(f"spacemanip animate: {exc}", file=sys.stderr)
         return 2
     return 0
 
@@ -323,6 +360,9 @@ every key, its unit, default and bound: spacemanip keys (files: spacemanip/data/
     "report": """examples:
   spacemanip campaign report out/envelope
   spacemanip campaign report out/improved --against out/envelope     two campaigns side by side""",
+    "animate": """examples:
+  spacemanip animate out/paper                           out/paper/replay.html: open it in any browser, no server
+  spacemanip animate out/paper --video out/paper/replay.mp4   a video for slides (MP4, or GIF with no ffmpeg)""",
     "keys": """examples:
   spacemanip keys                                        every scenario, robot and gain key
   spacemanip keys surface                                the surface's keys only (groups: scenario, robot, gains)""",
@@ -394,10 +434,21 @@ def build_parser() -> argparse.ArgumentParser:
     again.add_argument("results", help="the campaign's results folder")
     again.add_argument("--run", type=int, required=True, help="the run's id")
     again.add_argument("--out", help="folder for its time series, record and plots")
+    again.add_argument("--animate", action="store_true", help="with --out: write its 3D replay, replay.html, there")
     again.add_argument("--all", action="store_true", help="print every metric, not only those that matter")
     rep = _parser(actions, "report", "write report.md and its plots into RESULTS/report")
     rep.add_argument("results", help="the campaign's results folder")
     rep.add_argument("--against", help="a baseline campaign's results folder, put side by side with this one")
+    anim = _parser(sub, "animate", "write a saved run's 3D replay: one HTML file that opens with no server")
+    anim.add_argument("run", help="a run's folder (simulate --out, hil --out, campaign rerun --out)")
+    anim.add_argument("--out", help="the HTML file (default RUN/replay.html)")
+    anim.add_argument(
+        "--video",
+        nargs="?",
+        const="",
+        metavar="FILE",
+        help="also a video for slides: FILE.mp4 (needs imageio-ffmpeg) or FILE.gif (default RUN/replay.mp4 or .gif)",
+    )
     keys = _parser(sub, "keys", "list every scenario, robot and gain key: unit, default, bound and reason")
     keys.add_argument("section", nargs="?", help="a group (scenario, robot, gains) or a section (surface, link2, ...)")
     return ap
@@ -453,6 +504,8 @@ def _one_line(exc: BaseException) -> str:
 def _dispatch(args: argparse.Namespace) -> int:
     if args.command == "keys":
         return _keys(args)
+    if args.command == "animate":
+        return _animate(args)
     if args.command == "campaign":
         return _campaign(args)
     if args.command == "simulate":

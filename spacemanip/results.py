@@ -264,9 +264,9 @@ class Result:
         (scratch / "run.json").write_text(json.dumps(_jsonable(record), indent=2) + "\n", encoding="utf-8")
         import matplotlib.pyplot as plt
 
-        figs = self.plot()
-        for fig, name in zip(figs, ("force.png", "positions.png")):
-            fig.savefig(scratch / name, dpi=120)
+        figs = (*self.plot(), self.plot("dashboard"))
+        for fig, name in zip(figs, ("force.png", "positions.png", "dashboard.png")):
+            fig.savefig(scratch / name, dpi=120 if name != "dashboard.png" else 90)
             plt.close(fig)
         if self.timing is not None:
             import pandas as pd
@@ -341,14 +341,46 @@ class Result:
             wire=record.get("wire"),
         )
 
-    def plot(self, show: bool = False):
-        """Figures 3 and 4 of the paper for this run; returns the two matplotlib figures."""
-        from spacemanip.plots import plot_result
+    def plot(self, kind: str = "paper", show: bool = False):
+        """The run's figures: ``"paper"``, Figs. 3 and 4 (two figures); ``"dashboard"``, every signal by its bound.
 
-        return plot_result(self, show=show)
+        Parameters
+        ----------
+        kind
+            ``"paper"`` or ``"dashboard"``.
+        show
+            Show the figures (else draw off screen).
+        """
+        from spacemanip.plots import plot_dashboard, plot_result
+
+        if kind == "paper":
+            return plot_result(self, show=show)
+        if kind == "dashboard":
+            return plot_dashboard(self, show=show)
+        raise ValueError(f"plot: kind must be 'paper' or 'dashboard', got {kind!r}")
+
+    def animate(self, path: str | Path, title: str = "") -> Path:
+        """Write the 3D replay of this run: an ``.html`` page (three.js, self-contained), or an ``.mp4``/``.gif``.
+
+        Parameters
+        ----------
+        path
+            The file; ``.html`` for the page, ``.mp4`` or ``.gif`` for a video.
+        title
+            The page's heading (default: the scenario in a line).
+        """
+        from spacemanip.replay import write_replay, write_video
+
+        suffix = Path(path).suffix.lower()
+        if suffix in (".mp4", ".gif"):
+            return write_video(self, path)
+        if suffix != ".html":
+            raise ValueError(f"animate: {Path(path).name} must end in .html, .mp4 or .gif")
+        return write_replay(self, path, title)
 
 
-RUN_FILES = ("force.png", "positions.png", "run.json", "timeseries.csv")  # what a saved run holds
+RUN_FILES = ("dashboard.png", "force.png", "positions.png", "run.json", "timeseries.csv")  # what a saved run holds
+REPLAY_FILES = ("replay.html", "replay.mp4", "replay.gif")  # what `spacemanip animate` adds to a run's folder
 TIMING_FILES = ("timing.csv", "timing.png")  # and a real-time run's besides
 HIL_FILES = ("realtime_vs_offline.png",)  # and the one `spacemanip hil` adds beside them
 
@@ -374,7 +406,7 @@ def check_output_folder(folder: str | Path) -> Path:
     folder
         The ``--out`` folder: new, or one that holds a previous run's files only.
     """
-    return _check_folder(folder, (*RUN_FILES, *TIMING_FILES, *HIL_FILES))
+    return _check_folder(folder, (*RUN_FILES, *TIMING_FILES, *HIL_FILES, *REPLAY_FILES))
 
 
 def _jsonable(x):
