@@ -88,6 +88,7 @@ RIGID_MODE_LAYOUT = (
     ("anchor", 3),  # where the contact point is held, inertial
     ("anchor_rotation", 9),  # the flat foot's held orientation, row-major
     ("stop_target", 3),  # the end each held stop holds its joint at
+    ("angular", 9),  # the angular rows' axes A (rows A ω), row-major: I (flat), [a; n; l] (line: a and n held)
 )
 #: The rigid model's constants for the C driver: the rim points (end-effector frame), the surface's restitution,
 #: and per joint of JOINT_STOPS its stops' restitution and the speed under which a stop impact is plastic.
@@ -98,7 +99,7 @@ RIGID_LAYOUT = (
     ("stop_restitution", len(JOINT_STOPS)),
     ("stop_plastic", len(JOINT_STOPS)),
 )
-RIGID_MODES = ("free", "edge", "flat")  # the foot's contact: none, one rim point, the sole
+RIGID_MODES = ("free", "edge", "flat", "line")  # the foot's contact: none, one rim point, the sole, two rim points
 #: The rigid model's thresholds (m/s; impacts per step).
 RIGID_THRESHOLDS = (
     ("stick_speed", 1e-6),  # a sliding contact slower than this sticks again
@@ -205,12 +206,13 @@ SIM_STRUCT = (
     ("event_value", "double *", 1),
     # The rigid model (rigid_loop.c): its constants (RIGID_LAYOUT) and the foot's contact mode.
     ("rigid", "const double *", 1),
-    *((name, "long long", 1) for name in ("contact_mode", "contact_point", "sliding")),
+    *((name, "long long", 1) for name in ("contact_mode", "contact_point", "contact_other", "sliding")),
     ("held", "long long", len(JOINT_STOPS)),  # per joint: +1 held at its upper stop, −1 at its lower, 0 free
     ("anchor", "double", 3),
     ("anchor_rotation", "double", 9),
     ("slide_direction", "double", 3),
     ("slid_total", "double", 1),
+    ("time_steps", "long long", 1),  # steps taken by the rim's time-stepping complementarity (Painlevé's paradox)
     # Real time (spacemanip hil): each sample starts at its absolute deadline rt_t0 + k h_s (CLOCK_MONOTONIC, ns);
     # recorded per sample: how late it woke, and the compute time from its wake-up to the next sample's.
     ("realtime", "long long", 1),

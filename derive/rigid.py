@@ -8,7 +8,9 @@ sets from its mode logic:
 - linear rows ``T (v + ω × r)`` on the velocity of the contact point ``r``
   (a rim point on an edge, the sole's centre when flat): ``T = I`` holds it,
   ``T = [n; 0; 0]`` keeps it on the surface while it slides;
-- angular rows ``ω`` (a flat foot's orientation held);
+- angular rows ``A ω`` about the axes ``A``: ``A = I`` holds a flat foot's
+  orientation; a sole on one edge (a line through two rim points, ``l``
+  along it) holds ``a = l × n`` and ``n`` and turns freely about ``l``;
 - one row per joint held at an end stop, ``ż_j``.
 
 Rows switched off by ``active`` get a unit diagonal and a zero right-hand
@@ -59,7 +61,7 @@ def constraint_rows(x, mode, p, fns: dict[str, ca.Function], stops: bool = True)
     twist = J @ z
     omega = twist[3:]
     r = R3 @ m["point"]
-    T, D = _matrix3(m["rows"]), _matrix3(m["forces"])
+    T, D, A = _matrix3(m["rows"]), _matrix3(m["forces"]), _matrix3(m["angular"])
     # The point's velocity v + ω × r as rows on ż: J_v − [r]× J_ω.
     J_point = J[:3, :] - ca.skew(r) @ J[3:, :]
     held = JOINT_STOPS if stops else ()
@@ -72,15 +74,16 @@ def constraint_rows(x, mode, p, fns: dict[str, ca.Function], stops: bool = True)
     point_velocity = twist[:3] + ca.cross(omega, r)
     point_bias = Jb[:3] + ca.cross(Jb[3:], r) + ca.cross(omega, ca.cross(omega, r))
     return {
-        "C": ca.vertcat(T @ J_point, J[3:, :], E),
-        "D": ca.vertcat(D @ J_point, J[3:, :], E),
-        "velocity": ca.vertcat(T @ point_velocity, omega, *stop_velocity),
-        "bias": ca.vertcat(T @ point_bias, Jb[3:], ca.SX.zeros(len(held))),
+        "C": ca.vertcat(T @ J_point, A @ J[3:, :], E),
+        "D": ca.vertcat(D @ J_point, A @ J[3:, :], E),
+        "velocity": ca.vertcat(T @ point_velocity, A @ omega, *stop_velocity),
+        "bias": ca.vertcat(T @ point_bias, A @ Jb[3:], ca.SX.zeros(len(held))),
         "error": ca.vertcat(
-            T @ (pos + r - m["anchor"]), _rotation_error(R3 @ _matrix3(m["anchor_rotation"]).T), *stop_error
+            T @ (pos + r - m["anchor"]), A @ _rotation_error(R3 @ _matrix3(m["anchor_rotation"]).T), *stop_error
         ),
         "active": m["active"][: 6 + len(held)],
         "forces": D,
+        "angular": A,
         "r": r,
     }
 
@@ -119,7 +122,7 @@ def rigid_derivative(x, u, mode, p, fns: dict[str, ca.Function], stops: bool = T
     lam = lu_solve(_masked(C @ Y[:, :n], active), active * (rhs - C @ Y[:, n]))
     zdot = Y[:, n] + Y[:, :n] @ lam
     force = rows["forces"].T @ lam[:3]
-    wrench = ca.vertcat(force, ca.cross(rows["r"], force) + lam[3:6])
+    wrench = ca.vertcat(force, ca.cross(rows["r"], force) + rows["angular"].T @ lam[3:6])
     stop_force = lam[6:] if stops else ca.SX.zeros(len(JOINT_STOPS))
     return ca.vertcat(fns["qdot"](q, z), zdot, force), wrench, stop_force
 
@@ -145,7 +148,7 @@ def rigid_impact(x, mode, target, keep, p, fns: dict[str, ca.Function]) -> tuple
 
 
 def build_rigid(fns: dict[str, ca.Function], geometry, suffix: str, rk4) -> list[ca.Function]:
-    """``rigid_derivative``, ``rigid_step`` (one RK4 step over its calls), ``rigid_impact`` and ``rigid_kinematics``.
+    """``rigid_derivative``, ``rigid_step`` (an RK4 step), ``rigid_impact``, ``rigid_kinematics``, ``rigid_rim``.
 
     The derivative and the step come twice: with the stops' rows, and
     without (``rigid_no_stops_*``, which the driver calls while no stop
@@ -191,4 +194,13 @@ def build_rigid(fns: dict[str, ca.Function], geometry, suffix: str, rk4) -> list
         [Ix, ("rim", rim), Ip, ("surface", surface)],
         [("gaps", gaps), ("position", pos), ("rotation", R_rows), ("twist", fns["ee_jacobian"](q, p) @ z)],
     )
-    return [*derivatives, *steps, impact, kinematics]
+    # Every rim point's velocity rows J_i (v + ω × r_i on ż, inertial) and M⁻¹ J_iᵀ: the Delassus blocks
+    # J_i M⁻¹ J_jᵀ of the driver's impulse solve over the rim (a multi-point impact, a time step at the paradox).
+    J = fns["ee_jacobian"](q, p)
+    J_rim = ca.vertcat(*[J[:3, :] - ca.skew(R3 @ rim[:, i]) @ J[3:, :] for i in range(rim.shape[1])])
+    rim_rows = named_function(
+        "rigid_rim" + suffix,
+        [Ix, ("rim", rim), Ip],
+        [("rows", J_rim), ("response", cholesky_solve(fns["mass_matrix"](q, p), J_rim.T))],
+    )
+    return [*derivatives, *steps, impact, kinematics, rim_rows]

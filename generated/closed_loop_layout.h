@@ -14,7 +14,7 @@
 #define CS_EXHAUSTED 11
 #define NSTOPS 3
 #define BISECTIONS 24
-#define NMODE 45
+#define NMODE 54
 #define MODE_POINT 0
 #define MODE_ROWS 3
 #define MODE_FORCES 12
@@ -22,6 +22,7 @@
 #define MODE_ANCHOR 30
 #define MODE_ANCHOR_ROTATION 33
 #define MODE_STOP_TARGET 42
+#define MODE_ANGULAR 45
 #define RIGID_RIM 0
 #define RIGID_RESTITUTION 24
 #define RIGID_TRAVEL 25
@@ -49,7 +50,7 @@
 #define TOO_DEEP 0.05
 
 enum { SM_DONE = 0, SM_NEED_COMMAND = 1, SM_DIVERGED = -1, SM_TOO_DEEP = -2, SM_BAD_COMMAND = -3, SM_EVENTS_FULL = -4, SM_EVAL_FAILED = -5, SM_INTERRUPTED = -6, SM_PAINLEVE = -7 };
-enum { MODE_FREE_CONTACT = 0, MODE_EDGE_CONTACT = 1, MODE_FLAT_CONTACT = 2 };
+enum { MODE_FREE_CONTACT = 0, MODE_EDGE_CONTACT = 1, MODE_FLAT_CONTACT = 2, MODE_LINE_CONTACT = 3 };
 enum { EV_TOUCHDOWN = 0, EV_LIFTOFF = 1, EV_SLIP = 2, EV_STICK = 3, EV_PHASE = 4, EV_END_STOP = 5, EV_END_STOP_LEFT = 6, EV_EXHAUSTED = 7, EV_FLAT = 8, EV_TIP = 9 };
 
 typedef struct {
@@ -105,12 +106,14 @@ typedef struct {
   const double * rigid;
   long long contact_mode;
   long long contact_point;
+  long long contact_other;
   long long sliding;
   long long held[3];
   double anchor[3];
   double anchor_rotation[9];
   double slide_direction[3];
   double slid_total;
+  long long time_steps;
   long long realtime;
   double rt_t0;
   double rt_wake;

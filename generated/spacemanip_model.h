@@ -520,7 +520,7 @@ int rigid_step_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz
 #define rigid_step_SZ_ARG 9
 #define rigid_step_SZ_RES 4
 #define rigid_step_SZ_IW 0
-#define rigid_step_SZ_W 548
+#define rigid_step_SZ_W 549
 int rigid_no_stops_step(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int rigid_no_stops_step_checkout(void);
 void rigid_no_stops_step_release(int mem);
@@ -538,7 +538,7 @@ int rigid_no_stops_step_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casad
 #define rigid_no_stops_step_SZ_ARG 9
 #define rigid_no_stops_step_SZ_RES 4
 #define rigid_no_stops_step_SZ_IW 0
-#define rigid_no_stops_step_SZ_W 548
+#define rigid_no_stops_step_SZ_W 549
 int rigid_impact(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int rigid_impact_checkout(void);
 void rigid_impact_release(int mem);
@@ -575,6 +575,24 @@ int rigid_kinematics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_i
 #define rigid_kinematics_SZ_RES 4
 #define rigid_kinematics_SZ_IW 0
 #define rigid_kinematics_SZ_W 0
+int rigid_rim(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int rigid_rim_checkout(void);
+void rigid_rim_release(int mem);
+void rigid_rim_incref(void);
+void rigid_rim_decref(void);
+casadi_int rigid_rim_n_in(void);
+casadi_int rigid_rim_n_out(void);
+casadi_real rigid_rim_default_in(casadi_int i);
+const char* rigid_rim_name_in(casadi_int i);
+const char* rigid_rim_name_out(casadi_int i);
+const casadi_int* rigid_rim_sparsity_in(casadi_int i);
+const casadi_int* rigid_rim_sparsity_out(casadi_int i);
+int rigid_rim_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int rigid_rim_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define rigid_rim_SZ_ARG 3
+#define rigid_rim_SZ_RES 2
+#define rigid_rim_SZ_IW 0
+#define rigid_rim_SZ_W 0
 int paper_control_aligned(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_control_aligned_checkout(void);
 void paper_control_aligned_release(int mem);
@@ -736,7 +754,7 @@ int rigid_step_aligned_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi
 #define rigid_step_aligned_SZ_ARG 9
 #define rigid_step_aligned_SZ_RES 4
 #define rigid_step_aligned_SZ_IW 0
-#define rigid_step_aligned_SZ_W 369
+#define rigid_step_aligned_SZ_W 378
 int rigid_no_stops_step_aligned(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int rigid_no_stops_step_aligned_checkout(void);
 void rigid_no_stops_step_aligned_release(int mem);
@@ -754,7 +772,7 @@ int rigid_no_stops_step_aligned_work_bytes(casadi_int *sz_arg, casadi_int* sz_re
 #define rigid_no_stops_step_aligned_SZ_ARG 9
 #define rigid_no_stops_step_aligned_SZ_RES 4
 #define rigid_no_stops_step_aligned_SZ_IW 0
-#define rigid_no_stops_step_aligned_SZ_W 356
+#define rigid_no_stops_step_aligned_SZ_W 357
 int rigid_impact_aligned(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int rigid_impact_aligned_checkout(void);
 void rigid_impact_aligned_release(int mem);
@@ -791,6 +809,24 @@ int rigid_kinematics_aligned_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, 
 #define rigid_kinematics_aligned_SZ_RES 4
 #define rigid_kinematics_aligned_SZ_IW 0
 #define rigid_kinematics_aligned_SZ_W 0
+int rigid_rim_aligned(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int rigid_rim_aligned_checkout(void);
+void rigid_rim_aligned_release(int mem);
+void rigid_rim_aligned_incref(void);
+void rigid_rim_aligned_decref(void);
+casadi_int rigid_rim_aligned_n_in(void);
+casadi_int rigid_rim_aligned_n_out(void);
+casadi_real rigid_rim_aligned_default_in(casadi_int i);
+const char* rigid_rim_aligned_name_in(casadi_int i);
+const char* rigid_rim_aligned_name_out(casadi_int i);
+const casadi_int* rigid_rim_aligned_sparsity_in(casadi_int i);
+const casadi_int* rigid_rim_aligned_sparsity_out(casadi_int i);
+int rigid_rim_aligned_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int rigid_rim_aligned_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define rigid_rim_aligned_SZ_ARG 3
+#define rigid_rim_aligned_SZ_RES 2
+#define rigid_rim_aligned_SZ_IW 0
+#define rigid_rim_aligned_SZ_W 0
 void spacemanip_model_casadi_version(int* major, int* minor, int* patch);
 int spacemanip_model_casadi_int_size(void);
 int spacemanip_model_casadi_real_size(void);
@@ -828,6 +864,7 @@ int rigid_step_batch(casadi_int n, const casadi_real** arg, const casadi_int* ar
 int rigid_no_stops_step_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int rigid_impact_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int rigid_kinematics_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
+int rigid_rim_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int paper_control_aligned_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int closed_loop_derivative_aligned_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int closed_loop_substep_aligned_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
@@ -840,3 +877,4 @@ int rigid_step_aligned_batch(casadi_int n, const casadi_real** arg, const casadi
 int rigid_no_stops_step_aligned_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int rigid_impact_aligned_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
 int rigid_kinematics_aligned_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);
+int rigid_rim_aligned_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);

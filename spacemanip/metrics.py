@@ -31,6 +31,8 @@ SETTLE_LIMIT = 2.0
 SHOCK_LIMIT = 1.3
 SLIP_LIMIT = 1e-3
 ATTITUDE_LIMIT_DEG = 0.5
+PENETRATION_LIMIT = 1e-6  # m: a rigid surface's rim points stay on or above it (issue 26)
+PULL_TOLERANCE = 1e-6  # N: a sample's mean normal force below −this pulls (the impulse's round-off is ~1e-12 N)
 
 
 @cache
@@ -104,6 +106,29 @@ def across_the_arm(result) -> dict[str, Any]:
     }
 
 
+def rigid_contact_checks(result) -> dict[str, Any]:
+    """Complementarity of a run, checked from its records alone (not the driver's modes).
+
+    ``min_normal_force``: the least of :attr:`~spacemanip.results.Result.normal_force`
+    (N, negative: the surface pulled); ``pulling_samples``: how many samples pulled; ``max_penetration``: the
+    deepest any rim point went below the surface (m, 0 if none), from ``q`` and the rim's geometry.  A rigid
+    surface only pushes and is not entered; a compliant one is entered by its own spring's compression.
+    """
+    from spacemanip.contact import rim_offsets
+    from spacemanip.robot import Robot
+
+    s = result.scenario
+    fn = result.normal_force
+    pos, R3 = Robot(s.params).ee_pose(result.q)
+    points = pos[:, None, :] + np.einsum("nij,kj->nki", R3, rim_offsets(s.params))
+    depth = -float(s.surface.gap(points.reshape(-1, 3)).min(initial=np.inf))
+    return {
+        "min_normal_force": float(fn.min(initial=0.0)),
+        "pulling_samples": int((fn < -PULL_TOLERANCE).sum()),
+        "max_penetration": max(depth, 0.0),
+    }
+
+
 def evaluate(result) -> dict[str, Any]:
     """All metrics of ``result`` (a :class:`spacemanip.simulation.Result`) and the verdict."""
     s = result.scenario
@@ -123,6 +148,7 @@ def evaluate(result) -> dict[str, Any]:
     joints, within_travel = travel(result)
     m.update(joints)
     m.update(across_the_arm(result))
+    m.update(rigid_contact_checks(result))
     early = [e for e in result.events if e.kind in EARLY_END]
     m["push_end_reason"] = f"{early[0].kind} ({early[0].detail})" if early else "planned"
     m["push_ended_early_at"] = early[0].t if early else None
@@ -177,6 +203,9 @@ def evaluate(result) -> dict[str, Any]:
         "no_slip": max(m["slip_distance"], m["contact_point_travel"]) <= SLIP_LIMIT,
         "attitude_within_0.5deg": m["max_attitude_error_deg"] <= ATTITUDE_LIMIT_DEG,
     }
+    if s.contact_model == "rigid":  # complementarity: the surface never pulls and is never entered
+        verdict["no_pull"] = m["pulling_samples"] == 0
+        verdict["no_penetration"] = m["max_penetration"] <= PENETRATION_LIMIT
     m["verdict"] = verdict
     m["passed"] = all(verdict.values())
     return m
@@ -205,6 +234,8 @@ def format_metrics(metrics: dict[str, Any]) -> str:
         "force_rms_error_after_settling": "N",
         "creep_across": "m",
         "slope_across_arm_deg": "deg",
+        "min_normal_force": "N",
+        "max_penetration": "m",
     }
     for k, v in metrics.items():
         if k in ("verdict", "passed"):

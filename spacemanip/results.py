@@ -192,6 +192,16 @@ class Result:
         return self.z[:, [7, 3, 8]]
 
     @property
+    def normal_force(self) -> np.ndarray:
+        """The surface's mean normal force on the foot over each sample's period, N, signed (negative: it pulls).
+
+        From ``contact_impulse`` (impacts included) along the surface's normal; 0 at the first sample.
+        """
+        dJ = np.diff(self.contact_impulse, axis=0, prepend=self.contact_impulse[:1])
+        dt = self.t[1] - self.t[0] if len(self.t) > 1 else 1.0
+        return dJ @ self.scenario.surface.normal / dt
+
+    @property
     def verdict(self) -> dict[str, bool]:
         return self.metrics.get("verdict", {})
 

@@ -6,9 +6,14 @@ constraint) driven by ``spacemanip/native/rigid_loop.c`` (the modes, impacts,
 their location in the step and the transitions; its header describes
 them).  This module gives the driver its constants and reads its run back.
 
-Modes of the foot (a disc of radius ``foot_half_length``): ``free``;
-``edge``, one rim point held or sliding; ``flat``, the paper's constraint,
-contact point and orientation held (λr, λθ), or sliding.  A joint reaching
+Modes of the foot (a disc of radius ``foot_half_length``, its rim ``N_RIM``
+points): ``free``; ``edge``, one rim point held or sliding; ``line``, the
+sole on one side of its rim polygon (two rim points), the line's middle held
+or sliding and the foot free to turn about the line only; ``flat``, the
+paper's constraint, contact point and orientation held (λr, λθ), or sliding.
+Every multiplier only pushes: where one would pull (a normal force, a line's
+end, a sole's centre of pressure outside its polygon, a stop) the contact lets
+go of it in that sample, at the sign change (``docs/guide/rigid_contact.md``).  A joint reaching
 an end stop is an impact with the stop's restitution (``stop_restitution``);
 one slower than a tenth of ``stop_speed`` is plastic and the stop then holds
 the joint until its multiplier would pull.
@@ -21,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from spacemanip.contact import rim_offsets
-from spacemanip.layout import BOUNCED, JOINT_STOPS, RIGID, RIGID_LAYOUT, RIGID_MODES, size
+from spacemanip.layout import BOUNCED, JOINT_STOPS, N_RIM, RIGID, RIGID_LAYOUT, RIGID_MODES, size
 from spacemanip.results import Event, stop_detail
 from spacemanip.robot import Robot
 
@@ -59,9 +64,11 @@ class RigidState:
     Parameters
     ----------
     mode
-        ``free``, ``edge`` or ``flat``.
+        ``free``, ``edge``, ``flat`` or ``line``.
     point
-        The rim point of an edge contact (−1 otherwise).
+        The rim point of an edge contact, a line's first (−1 otherwise).
+    other
+        A line's other rim point (−1 otherwise).
     sliding
         Whether the contact slides.
     anchor, anchor_rotation
@@ -74,6 +81,7 @@ class RigidState:
 
     mode: str
     point: int
+    other: int
     sliding: bool
     anchor: np.ndarray
     anchor_rotation: np.ndarray
@@ -86,6 +94,7 @@ def rigid_state(sim) -> RigidState:
     return RigidState(
         mode=RIGID_MODES[sim.contact_mode],
         point=int(sim.contact_point),
+        other=int(sim.contact_other),
         sliding=bool(sim.sliding),
         anchor=np.array(sim.anchor),
         anchor_rotation=np.array(sim.anchor_rotation).reshape(3, 3),
@@ -112,6 +121,8 @@ def rigid_event(t: float, kind: str, detail: int, value: float) -> Event | None:
         return Event(t, kind, RIGID_MODES[detail])
     if kind == "flat":
         return Event(t, kind, "sole on the surface")
+    if kind == "tip" and detail >= N_RIM:  # a sole onto one side of its rim polygon
+        return Event(t, kind, f"onto rim points {detail // N_RIM - 1} and {detail % N_RIM}")
     if kind == "tip":
         return Event(t, kind, f"onto rim point {detail}")
     if kind == "end stop":

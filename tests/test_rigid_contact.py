@@ -69,7 +69,7 @@ def test_compiled_rigid_loop_reproduces_the_python_loop(name):
     There the compiled loop takes the sliding impulse that meets the normal target instead (the capped one left
     the point moving into the surface: 0.23 mm deep in the paper's case).  So the runs are the same event for
     event, state for state, up to that impact: the same time, kind and rim point, another impulse.  The
-    ``stop`` case has none and is the Python loop's throughout.
+    ``stop`` case has none and is the Python loop's up to its last event, the stop let go one sample earlier.
     """
     g = np.load(GOLDEN)
     _, r = _golden_run(name)
@@ -81,6 +81,12 @@ def test_compiled_rigid_loop_reproduces_the_python_loop(name):
     if k is None:
         assert len(new) == len(old)
         until = np.inf
+    elif name == "stop":
+        # Complementarity at the sample's start, with the command just applied: the stop whose multiplier the
+        # retract's command turns to pull lets go in the sample where it would pull (0.200 s), not one later.
+        (t_new, kind_new, _), (t_old, kind_old, _) = new[k], old[k]
+        assert kind_new == kind_old == "end stop left" and abs(t_old - t_new - 1e-3) < 1e-9
+        until = t_new
     else:
         (t_new, kind_new, detail_new), (t_old, kind_old, detail_old) = new[k], old[k]
         assert kind_new == kind_old == "touchdown" and abs(t_new - t_old) < 1e-9
@@ -92,15 +98,19 @@ def test_compiled_rigid_loop_reproduces_the_python_loop(name):
     before = r.t[::every] < until
     assert before.sum() >= 20  # half a second of the run at least: the touchdown and its first bounces
     assert np.abs(x[before] - g[f"{name}_x"][before]).max() < 1e-9
-    assert name != "stop" or k is None
+    assert name != "stop" or k == len(old) - 1
 
 
 @pytest.mark.parametrize("name", GOLDEN_CASES)
 def test_no_rim_point_goes_into_the_surface(name):
     """A rigid surface: every rim point stays on or above it, to the impacts' location (2^-24 of a step at a few
-    cm/s, ~1e-12 m) and the held rows' Baumgarte drift; measured 5e-12 m.  The capped impacts had left 2.3e-4 m."""
+    cm/s, ~1e-12 m) and the held rows' Baumgarte drift; measured 5e-12 m (the stroke case 3.5e-9 m, the bounce
+    case 6.5e-9 m: a line's far end, held by its angular row's drift).  The capped impacts had left 2.3e-4 m."""
     s, r = _golden_run(name)
-    assert _rim_gaps(s, Robot(s.params), r.q).min() > -1e-9
+    assert _rim_gaps(s, Robot(s.params), r.q).min() > -1e-8
+    assert r.metrics["max_penetration"] == pytest.approx(max(-_rim_gaps(s, Robot(s.params), r.q).min(), 0.0))
+    assert r.metrics["pulling_samples"] == 0
+    assert r.verdict.get("no_pull", True) and r.verdict.get("no_penetration", True)  # (no verdict without touchdown)
 
 
 @pytest.fixture(scope="module")
@@ -141,28 +151,43 @@ def test_rigid_impulses_are_the_change_of_momentum(rigid_run):
         )
 
 
-def test_a_stop_impact_while_the_foot_is_held_goes_into_the_surface():
-    """A level surface and 5 mm of stroke out: the travel ends the push at once, the sole lands flat and the
-    base, still coming at 1.9 cm/s, runs the linear joint into its lower stop (0.505 s) with the sole held.  The
-    foot stays put, so the surface takes the impulse that turns the base back (9.4 N s: 330 kg from 1.9 cm/s
-    towards it to 0.9 cm/s away).  It counts in the surface's impulse, so momentum still balances (the Python
-    loop had left it out)."""
+@pytest.mark.parametrize(
+    ("inclination", "azimuth", "into_surface"),
+    [(0.0, 0.0, True), (10.0, 90.0, True), (20.0, 45.0, False)],
+)
+def test_a_stop_impact_while_the_foot_is_held_never_pulls(inclination, azimuth, into_surface):
+    """5 mm of stroke out: the travel ends the push at once and the base, still coming at ~1.9 cm/s, runs the
+    linear joint into its lower stop (~0.5 s) with the foot held on an edge.  Where the stop's impulse pushes the
+    foot into the surface (level; 10° across the arm) the surface takes it (~9 N s: 330 kg turned from 1.9 cm/s
+    towards it to 0.9 cm/s away); on 20° at 45° the surface's share would pull (−48 N s before issue 26), so the
+    foot lets go instead and the surface takes only what pushes.  Momentum balances (the surface's impulse
+    counts the share), no sample pulls and no rim point goes in."""
     s = Scenario.paper(
-        contact_model="rigid", **{"surface.inclination_deg": 0.0, "approach_speed": 0.02, "initial_extension": 0.005}
+        contact_model="rigid",
+        **{
+            "surface.inclination_deg": inclination,
+            "surface.azimuth_deg": azimuth,
+            "approach_speed": 0.02,
+            "initial_extension": 0.005,
+        },
     )
     robot = Robot(s.params)
     r = simulate(s, robot=robot)
     stop = next(e for e in r.events if e.kind == "end stop")
     assert stop.detail.startswith("linear joint, lower end") and "bounced" in stop.detail
     i = int(stop.t * 1000)  # the sample the impact falls in
-    assert r.contacts[i] == r.contacts[i + 1] == 8  # flat through it
+    assert r.contacts[i] >= 1  # the foot held when the stop hits
     P0, _ = robot.system_momentum(r.q[0], r.z[0])
     P, _ = robot.system_momentum(r.q, r.z)
     jump = np.linalg.norm(r.contact_impulse[i + 1] - r.contact_impulse[i])
-    assert 7.0 < jump < 12.0
-    # RK4 keeps P − impulse to its local error (P is not linear in the state): 6e-10 of the largest impulse
-    # measured; left out, the stop's share would be most of it.
+    assert (7.0 < jump < 12.0) if into_surface else (jump < 0.5)
+    # RK4 keeps P − impulse to its local error (P is not linear in the state): 5e-15 to 4e-8 of the largest
+    # impulse measured; left out, the stop's share would be most of it.
     assert np.abs(P - P0 - r.contact_impulse).max() < 1e-6 * np.abs(r.contact_impulse).max()
+    assert r.normal_force.min() >= -1e-6
+    # Where the foot lets go, its edge comes back and slides at 20° across: 4.9e-6 m deep measured, a known
+    # limit (docs/guide/rigid_contact.md); the others 1e-9 m.
+    assert r.metrics["max_penetration"] <= (1e-6 if into_surface else 1e-5)
 
 
 #: The envelope's unknown surface (campaigns/paper_envelope.toml), run 50 of its first 200 with rigid contact.
@@ -204,24 +229,30 @@ def test_an_oblique_slope_keeps_the_rigid_run_physical(settings):
     assert _rim_gaps(s, robot, r.q).min() > -2e-4
 
 
-def test_a_jammed_slide_stops_the_run_with_its_reason():
-    """A jam: the sliding compliance falls to 7e-4 of the frictionless one (0.626 s), the push grows without
-    bound, and the impulse that would stop the point lies outside the friction cone.  The rigid model has no
-    answer; it says so, with the time and the ratio, instead of integrating the push (3 of the envelope's first
-    200 rigid runs)."""
-    from spacemanip.results import SimulationDiverged
+def test_a_slide_that_jammed_runs_to_its_end():
+    """A jam before issue 26: the sliding compliance falls to 7e-4 of the frictionless one (0.626 s), the push
+    grows without bound and the event-driven model has no consistent force (the run stopped with Painlevé's
+    reason).  Now those steps are time steps of the rim's complementarity (Stewart–Trinkle / Anitescu–Potra),
+    and the run ends: physical (momentum to the surface's impulse, the arm's rates), no pull, no penetration."""
+    s = Scenario.paper(contact_model="rigid", **JAM)
+    robot = Robot(s.params)
+    r = simulate(s, robot=robot)
+    assert r.t[-1] >= s.duration - 1e-3
+    P0, _ = robot.system_momentum(r.q[0], r.z[0])
+    P, _ = robot.system_momentum(r.q, r.z)
+    assert np.abs(P - P0 - r.contact_impulse).max() < 1e-6 * np.abs(r.contact_impulse).max()
+    assert np.abs(r.joint_rates).max() < 20.0
+    assert r.metrics["pulling_samples"] == 0 and r.metrics["max_penetration"] <= 1e-6
 
-    with pytest.raises(SimulationDiverged, match="Painlevé") as err:
-        simulate(Scenario.paper(contact_model="rigid", **JAM))
-    assert "t=0.6260 s" in str(err.value)
 
-
-def _mode(point=(0.0, 0.0, 0.0), rows=None, forces=None, active=(), anchor=(0.0, 0.0, 0.0), rotation=None):
+def _mode(
+    point=(0.0, 0.0, 0.0), rows=None, forces=None, active=(), anchor=(0.0, 0.0, 0.0), rotation=None, angular=None
+):
     """A RIGID_MODE_LAYOUT vector: ``active`` lists the rows held (0-2 linear, 3-5 angular, 6-8 the stops).
 
-    ``rows``, ``forces`` and ``rotation`` default to the identity (a stuck point, a level foot).
+    ``rows``, ``forces``, ``rotation`` and ``angular`` default to the identity (a stuck point, a level foot).
     """
-    rows, forces, rotation = (np.eye(3) if m is None else m for m in (rows, forces, rotation))
+    rows, forces, rotation, angular = (np.eye(3) if m is None else m for m in (rows, forces, rotation, angular))
     v, o = np.zeros(size(RIGID_MODE_LAYOUT)), offsets(RIGID_MODE_LAYOUT)
     v[o["point"] : o["point"] + 3] = point
     v[o["rows"] : o["rows"] + 9] = np.asarray(rows).ravel()
@@ -229,6 +260,7 @@ def _mode(point=(0.0, 0.0, 0.0), rows=None, forces=None, active=(), anchor=(0.0,
     v[[o["active"] + i for i in active]] = 1.0
     v[o["anchor"] : o["anchor"] + 3] = anchor
     v[o["anchor_rotation"] : o["anchor_rotation"] + 9] = np.asarray(rotation).ravel()
+    v[o["angular"] : o["angular"] + 9] = np.asarray(angular).ravel()
     return v
 
 

@@ -68,6 +68,7 @@ void sm_work_size(long long *n_iw, long long *n_w) {
                                        rigid_derivative_work,            rigid_derivative_aligned_work,
                                        rigid_impact_work,                rigid_impact_aligned_work,
                                        rigid_kinematics_work,            rigid_kinematics_aligned_work,
+                                       rigid_rim_work,                   rigid_rim_aligned_work,
                                        paper_control_work,               paper_control_aligned_work};
   casadi_int a, r, iw, w;
   size_t i;

@@ -24,11 +24,19 @@
 
 #include "sm_driver.h"
 
-/* Painlevé's paradox near (sliding_ratio): under NEAR a step goes in PIECES, under STOP (and above zero) the run
- * stops. */
+/* Painlevé's paradox near (sliding_ratio): under NEAR a step goes in PIECES, under STOP the step is the rim's time
+ * step (time_step). */
 #define PAINLEVE_NEAR 0.2
 #define PAINLEVE_STOP 0.01
 #define PIECES 16
+/* A multiplier's sign change inside a step is located to 2^-RELEASE_BISECTIONS of it (1.5e-8 s at 1 kHz). */
+#define RELEASE_BISECTIONS 16
+/* A rim point the mode does not hold is a new contact deeper than this (m) and going in: one that an impact left
+ * at the surface with its velocity leaving (its impulse zero) is not one again. */
+#define CROSSING_DEPTH 0.0
+/* Rim points this near the surface (m) take part in an impact with the one that lands: a foot that lands on two
+ * at once. */
+#define AT_THE_SURFACE 1e-9
 
 static const int stop_q[NSTOPS] = STOP_COORDINATES, stop_z[NSTOPS] = STOP_RATES;
 
@@ -55,6 +63,30 @@ static void rotate(const double *R, const double *v, double *out) { /* R v, R (3
 
 static const double *rim_point(const sm_sim *s, long long i) { return s->rigid + RIGID_RIM + 3 * i; }
 
+/* The contact point of a mode in the foot's frame: the rim point of an edge, the middle of a line's two, the
+ * sole's centre. */
+static void mode_point(const sm_sim *s, long long mode, long long a, long long b, double *out) {
+  int i;
+  for (i = 0; i < 3; ++i)
+    out[i] = mode == MODE_EDGE_CONTACT   ? rim_point(s, a)[i]
+             : mode == MODE_LINE_CONTACT ? 0.5 * (rim_point(s, a)[i] + rim_point(s, b)[i])
+                                         : 0.0;
+}
+
+/* A line contact's axes (inertial): l along it from its first rim point to its other, in the held orientation,
+ * and a = l x n, about which the line's two normal forces differ (the moment the angular row a carries). */
+static void line_axes(const sm_sim *s, const double *R, long long a, long long b, double *l, double *ax) {
+  double d[3], norm;
+  int i;
+  for (i = 0; i < 3; ++i) d[i] = rim_point(s, b)[i] - rim_point(s, a)[i];
+  rotate(R, d, l);
+  norm = sqrt(dot3(l, l));
+  for (i = 0; i < 3; ++i) l[i] /= norm;
+  cross3(l, s->surface + SURFACE_NORMAL, ax);
+  norm = sqrt(dot3(ax, ax));
+  for (i = 0; i < 3; ++i) ax[i] /= norm;
+}
+
 static int geometry(sm_sim *s, const double *x, foot_geometry *g) {
   const double *arg[SZ_ARG] = {x, s->rigid + RIGID_RIM, s->p, s->surface};
   double *res[SZ_RES] = {g->gaps, g->pos, g->R, g->twist};
@@ -67,8 +99,7 @@ static void mode_vector(const sm_sim *s, double *m) {
   int i;
   memset(m, 0, NMODE * sizeof(double));
   if (s->contact_mode != MODE_FREE_CONTACT) {
-    if (s->contact_mode == MODE_EDGE_CONTACT)
-      memcpy(m + MODE_POINT, rim_point(s, s->contact_point), 3 * sizeof(double));
+    mode_point(s, s->contact_mode, s->contact_point, s->contact_other, m + MODE_POINT);
     if (s->sliding) {
       for (i = 0; i < 3; ++i) {
         m[MODE_ROWS + i] = n[i];
@@ -79,7 +110,17 @@ static void mode_vector(const sm_sim *s, double *m) {
       for (i = 0; i < 3; ++i) m[MODE_ROWS + 4 * i] = m[MODE_FORCES + 4 * i] = m[MODE_ACTIVE + i] = 1.0;
     }
     if (s->contact_mode == MODE_FLAT_CONTACT)
-      for (i = 3; i < 6; ++i) m[MODE_ACTIVE + i] = 1.0;
+      for (i = 0; i < 3; ++i) m[MODE_ACTIVE + 3 + i] = m[MODE_ANGULAR + 4 * i] = 1.0;
+    if (s->contact_mode == MODE_LINE_CONTACT) { /* rows a and n held (no tipping, no turning), free about l */
+      double l[3], ax[3];
+      line_axes(s, s->anchor_rotation, s->contact_point, s->contact_other, l, ax);
+      for (i = 0; i < 3; ++i) {
+        m[MODE_ANGULAR + i] = ax[i];
+        m[MODE_ANGULAR + 3 + i] = n[i];
+        m[MODE_ANGULAR + 6 + i] = l[i];
+      }
+      m[MODE_ACTIVE + 3] = m[MODE_ACTIVE + 4] = 1.0;
+    }
   }
   for (i = 0; i < NSTOPS; ++i)
     if (s->held[i]) {
@@ -186,7 +227,7 @@ static void on_surface(const sm_sim *s, const double *p, double *anchor) {
 static void clear_contact(sm_sim *s) {
   int i;
   s->contact_mode = MODE_FREE_CONTACT;
-  s->contact_point = -1;
+  s->contact_point = s->contact_other = -1;
   s->sliding = 0;
   memset(s->anchor, 0, sizeof s->anchor);
   memset(s->slide_direction, 0, sizeof s->slide_direction);
@@ -194,78 +235,376 @@ static void clear_contact(sm_sim *s) {
   for (i = 0; i < 3; ++i) s->anchor_rotation[4 * i] = 1.0;
 }
 
-/* A new contact at x (time t): rim point `point` on the surface (edge) or the sole (flat); `plastic`: no bounce,
- * whatever the speed. */
-static int contact_impact(sm_sim *s, double *x, int flat, long long point, double t, int plastic) {
-  const double *n = s->surface + SURFACE_NORMAL;
-  double mode[NMODE], target[6 + NSTOPS] = {0}, keep[6 + NSTOPS] = {0}, impulse[6 + NSTOPS], e = 0.0;
-  foot_geometry g;
-  int i, rc;
-  if ((rc = geometry(s, x, &g))) return rc;
-  clear_contact(s);
-  s->contact_mode = flat ? MODE_FLAT_CONTACT : MODE_EDGE_CONTACT;
-  s->contact_point = flat ? -1 : point;
-  if (!flat) {
-    double r[3], w_r[3], v[3], vn;
-    rotate(g.R, rim_point(s, point), r);
-    cross3(g.twist + 3, r, w_r);
-    for (i = 0; i < 3; ++i) v[i] = g.twist[i] + w_r[i];
-    vn = dot3(v, n);
-    e = -vn > BOUNCE_SPEED && !plastic ? s->rigid[RIGID_RESTITUTION] : 0.0;
-    for (i = 0; i < 3; ++i) target[i] = -e * vn * n[i];
-  }
-  mode_vector(s, mode);
-  if ((rc = impact(s, x, mode, target, keep, !flat, impulse))) return rc;
-  if (!flat) {
-    double p[3];
-    rotate(g.R, rim_point(s, point), p);
-    for (i = 0; i < 3; ++i) p[i] += g.pos[i];
-    on_surface(s, p, s->anchor);
-    if ((rc = sm_event_value(s, t, EV_TOUCHDOWN, point + (e > 0.0 ? BOUNCED : 0), sqrt(dot3(impulse, impulse)))))
-      return rc;
-    if (e > 0.0) clear_contact(s); /* it bounces */
-    return 0;
-  }
+/* Q R (row-major) into out, Q the rotation that turns the unit vector `from` onto the unit vector `to` (Rodrigues):
+ * how a new contact's held orientation lies exactly on the surface. */
+static void turn_onto(const double *R, const double *from, const double *to, double *out) {
+  double axis[3], K[9], Q[9], sn;
+  int i, a, b, c;
+  cross3(from, to, axis);
+  sn = sqrt(dot3(axis, axis));
+  memcpy(out, R, 9 * sizeof(double));
+  if (sn <= 1e-15) return;
   {
-    /* Hold the sole exactly on the surface: the orientation at the impact turned by its tilt (Rodrigues). */
-    const double sole[3] = {g.R[2], g.R[5], g.R[8]};
-    double axis[3], sn, K[9], Q[9];
-    int a, b, c;
-    on_surface(s, g.pos, s->anchor);
-    cross3(sole, n, axis);
-    sn = sqrt(dot3(axis, axis));
-    memcpy(s->anchor_rotation, g.R, sizeof g.R);
-    if (sn > 1e-15) {
-      const double angle = atan2(sn, dot3(sole, n)), co = cos(angle), si = sin(angle);
-      for (i = 0; i < 3; ++i) axis[i] /= sn;
-      K[0] = 0, K[1] = -axis[2], K[2] = axis[1], K[3] = axis[2], K[4] = 0, K[5] = -axis[0];
-      K[6] = -axis[1], K[7] = axis[0], K[8] = 0;
-      for (a = 0; a < 3; ++a)
-        for (b = 0; b < 3; ++b) Q[3 * a + b] = (a == b ? co : 0.0) + (1.0 - co) * axis[a] * axis[b] + si * K[3 * a + b];
-      for (a = 0; a < 3; ++a)
-        for (b = 0; b < 3; ++b) {
-          double acc = 0.0;
-          for (c = 0; c < 3; ++c) acc += Q[3 * a + c] * g.R[3 * c + b];
-          s->anchor_rotation[3 * a + b] = acc;
-        }
+    const double angle = atan2(sn, dot3(from, to)), co = cos(angle), si = sin(angle);
+    for (i = 0; i < 3; ++i) axis[i] /= sn;
+    K[0] = 0, K[1] = -axis[2], K[2] = axis[1], K[3] = axis[2], K[4] = 0, K[5] = -axis[0];
+    K[6] = -axis[1], K[7] = axis[0], K[8] = 0;
+    for (a = 0; a < 3; ++a)
+      for (b = 0; b < 3; ++b) Q[3 * a + b] = (a == b ? co : 0.0) + (1.0 - co) * axis[a] * axis[b] + si * K[3 * a + b];
+    for (a = 0; a < 3; ++a)
+      for (b = 0; b < 3; ++b) {
+        double acc = 0.0;
+        for (c = 0; c < 3; ++c) acc += Q[3 * a + c] * R[3 * c + b];
+        out[3 * a + b] = acc;
+      }
+  }
+}
+
+/* Enter a contact mode at the geometry g: rim point a (edge), rim points a and b (line) or the sole (flat), held
+ * where it is, projected onto the surface (the anchor; a flat sole's or a line's orientation turned to lie on it).
+ * The sliding state is kept: a sliding sole that tips onto a line slides on it. */
+static void enter_mode(sm_sim *s, const foot_geometry *g, long long mode, long long a, long long b) {
+  const double *n = s->surface + SURFACE_NORMAL;
+  double foot[3], p[3];
+  const long long sliding = s->sliding;
+  double slide[3];
+  memcpy(slide, s->slide_direction, sizeof slide);
+  clear_contact(s);
+  if (mode == MODE_FREE_CONTACT) return;
+  s->contact_mode = mode;
+  s->contact_point = mode == MODE_FLAT_CONTACT ? -1 : a;
+  s->contact_other = mode == MODE_LINE_CONTACT ? b : -1;
+  s->sliding = sliding;
+  memcpy(s->slide_direction, slide, sizeof slide);
+  mode_point(s, mode, a, b, foot);
+  rotate(g->R, foot, p);
+  for (int i = 0; i < 3; ++i) p[i] += g->pos[i];
+  on_surface(s, p, s->anchor);
+  if (mode == MODE_FLAT_CONTACT) {
+    const double sole[3] = {g->R[2], g->R[5], g->R[8]};
+    turn_onto(g->R, sole, n, s->anchor_rotation);
+  } else if (mode == MODE_LINE_CONTACT) {
+    double d[3], l[3], in_plane[3], ln, norm;
+    for (int i = 0; i < 3; ++i) d[i] = rim_point(s, b)[i] - rim_point(s, a)[i];
+    rotate(g->R, d, l);
+    norm = sqrt(dot3(l, l));
+    ln = dot3(l, n) / norm;
+    for (int i = 0; i < 3; ++i) l[i] /= norm, in_plane[i] = l[i] - ln * n[i];
+    norm = sqrt(dot3(in_plane, in_plane));
+    for (int i = 0; i < 3; ++i) in_plane[i] /= norm;
+    turn_onto(g->R, l, in_plane, s->anchor_rotation);
+  } else {
+    memcpy(s->anchor_rotation, g->R, sizeof g->R);
+  }
+}
+
+/* What the contact's wrench w (force, then moment about the foot's origin, inertial; or an impulse) asks of the
+ * mode at geometry g, by complementarity (a rim point only pushes):
+ *   KEEP       every point the mode holds pushes;
+ *   LET_GO     the normal force pulls: the foot leaves;
+ *   ONTO_EDGE  a line whose one end pulls turns about its other (*a);
+ *   ONTO_LINE  a flat sole whose centre of pressure lies outside its rim polygon turns about the polygon's side
+ *              (*a, *b) the centre of pressure lies furthest beyond. */
+enum { KEEP = 0, LET_GO, ONTO_EDGE, ONTO_LINE };
+
+static int release_wanted(const sm_sim *s, const foot_geometry *g, const double *w, long long *a, long long *b) {
+  const double *n = s->surface + SURFACE_NORMAL, fn = dot3(w, n);
+  int i;
+  if (s->contact_mode == MODE_FREE_CONTACT) return KEEP;
+  if (fn < 0.0) return LET_GO;
+  if (s->contact_mode == MODE_LINE_CONTACT) {
+    double rA[3], rB[3], rM[3], l[3], ax[3], m[3], rf[3], L, ma;
+    rotate(g->R, rim_point(s, s->contact_point), rA);
+    rotate(g->R, rim_point(s, s->contact_other), rB);
+    for (i = 0; i < 3; ++i) rM[i] = 0.5 * (rA[i] + rB[i]), l[i] = rB[i] - rA[i];
+    L = sqrt(dot3(l, l));
+    line_axes(s, g->R, s->contact_point, s->contact_other, l, ax);
+    cross3(rM, w, rf);
+    for (i = 0; i < 3; ++i) m[i] = w[3 + i] - rf[i]; /* about the line's middle */
+    ma = dot3(m, ax); /* = (L / 2)(f_other - f_first) */
+    if (0.5 * fn - ma / L < 0.0) {
+      *a = s->contact_other;
+      return ONTO_EDGE;
+    }
+    if (0.5 * fn + ma / L < 0.0) {
+      *a = s->contact_point;
+      return ONTO_EDGE;
     }
   }
-  return sm_event_value(s, t, EV_FLAT, 0, sqrt(dot3(impulse, impulse)));
+  if (s->contact_mode == MODE_FLAT_CONTACT) {
+    /* The centre of pressure c = n x m_t / fn (m_t the moment's part along the surface); beyond a side of the
+     * polygon when c . e > d, e the side's outward unit normal and d its distance from the centre. */
+    const double mn = dot3(w + 3, n);
+    double mt[3], nm[3], best = 0.0;
+    long long k_best = -1;
+    for (i = 0; i < 3; ++i) mt[i] = w[3 + i] - mn * n[i];
+    cross3(n, mt, nm);
+    for (long long k = 0; k < NRIM; ++k) {
+      double side[3], e[3], d;
+      for (i = 0; i < 3; ++i) side[i] = rim_point(s, k)[i] + rim_point(s, (k + 1) % NRIM)[i];
+      rotate(g->R, side, e);
+      d = 0.5 * sqrt(dot3(e, e));
+      for (i = 0; i < 3; ++i) e[i] /= 2.0 * d;
+      if (dot3(nm, e) - d * fn > best) best = dot3(nm, e) - d * fn, k_best = k;
+    }
+    if (k_best >= 0) {
+      *a = k_best;
+      *b = (k_best + 1) % NRIM;
+      return ONTO_LINE;
+    }
+  }
+  return KEEP;
+}
+
+/* Apply what release_wanted asked for, at time t, and log it. */
+static int release(sm_sim *s, const foot_geometry *g, int code, long long a, long long b, double t) {
+  const long long kind = s->contact_mode;
+  if (code == LET_GO) {
+    clear_contact(s);
+    return sm_event_value(s, t, EV_LIFTOFF, kind, 0.0);
+  }
+  enter_mode(s, g, code == ONTO_LINE ? MODE_LINE_CONTACT : MODE_EDGE_CONTACT, a, b);
+  return sm_event_value(s, t, EV_TIP, code == ONTO_LINE ? NRIM * (1 + a) + b : a, 0.0);
+}
+
+/* The contact rows' impulses `lam` (or multipliers) of `mode` as a wrench on the foot: force, moment about the
+ * foot's origin (inertial), as rigid_derivative makes its wrench. */
+static void row_wrench(const foot_geometry *g, const double *mode, const double *lam, double *w) {
+  double r[3], rf[3];
+  int i, j;
+  for (i = 0; i < 3; ++i) {
+    w[i] = w[3 + i] = 0.0;
+    for (j = 0; j < 3; ++j) {
+      w[i] += mode[MODE_ROWS + 3 * j + i] * lam[j];
+      w[3 + i] += mode[MODE_ANGULAR + 3 * j + i] * lam[3 + j];
+    }
+  }
+  rotate(g->R, mode + MODE_POINT, r);
+  cross3(r, w, rf);
+  for (i = 0; i < 3; ++i) w[3 + i] += rf[i];
+}
+
+/* The impulse solve over the rim points (velocity-level complementarity, Moreau's impact law and the
+ * Stewart-Trinkle / Anitescu-Potra time step; projected Gauss-Seidel, each point's Coulomb cone, as ODE's and
+ * Bullet's solvers do).  `in`: the points that take part; v0: their velocities before (3 per point, inertial);
+ * lower: the least normal velocity each may have after.  Out: each point's impulse P (3 per point), the normal
+ * part >= 0, the tangential within mu P_n, and complementarity: P_n > 0 only where the normal velocity after is
+ * `lower`, the tangential at the cone's edge only where the point still slides (maximal dissipation).  W is the
+ * Delassus operator J M^-1 J^T from rigid_rim's rows. */
+#define RIM_ITERATIONS 400
+
+typedef struct {
+  double rows[3 * NRIM * 9], response[9 * 3 * NRIM];
+} rim_rows;
+
+static int rim_jacobian(sm_sim *s, const double *x, rim_rows *rr) {
+  const double *arg[SZ_ARG] = {x, s->rigid + RIGID_RIM, s->p};
+  double *res[SZ_RES] = {rr->rows, rr->response};
+  return (s->aligned ? rigid_rim_aligned : rigid_rim)(arg, res, s->iw, s->w, 0) ? SM_EVAL_FAILED : 0;
+}
+
+static void rim_solve(const sm_sim *s, const rim_rows *rr, const int *in, const double *v0, const double *lower,
+                      double *P) {
+  const double *n = s->surface + SURFACE_NORMAL, *t1 = s->surface + SURFACE_FALL_LINE,
+               *t2 = s->surface + SURFACE_LATERAL, mu = s->surface[SURFACE_FRICTION];
+  static const int N3 = 3 * NRIM;
+  double W[3 * NRIM][3 * NRIM], v[3 * NRIM];
+  int i, j, k, a, it;
+  for (a = 0; a < N3; ++a)
+    for (j = 0; j < N3; ++j) {
+      double acc = 0.0;
+      for (k = 0; k < 9; ++k) acc += rr->rows[a + N3 * k] * rr->response[k + 9 * j];
+      W[a][j] = acc;
+    }
+  memset(P, 0, N3 * sizeof(double));
+  memcpy(v, v0, N3 * sizeof(double));
+  for (it = 0; it < RIM_ITERATIONS; ++it) {
+    double change = 0.0, scale = 1e-300;
+    for (i = 0; i < NRIM; ++i) {
+      double Wn[3], Wt1[3], Wt2[3], dP[3], pn, pn_new, vn, wnn, A[4], det, vt1, vt2, q1, q2, c1, c2, norm;
+      if (!in[i]) continue;
+      for (a = 0; a < 3; ++a) { /* W_ii along n, t1, t2 */
+        Wn[a] = Wt1[a] = Wt2[a] = 0.0;
+        for (k = 0; k < 3; ++k) {
+          Wn[a] += W[3 * i + a][3 * i + k] * n[k];
+          Wt1[a] += W[3 * i + a][3 * i + k] * t1[k];
+          Wt2[a] += W[3 * i + a][3 * i + k] * t2[k];
+        }
+      }
+      /* the normal: to its least velocity, never pulling */
+      pn = dot3(P + 3 * i, n);
+      vn = dot3(v + 3 * i, n);
+      wnn = dot3(n, Wn);
+      pn_new = pn + (lower[i] - vn) / wnn;
+      if (pn_new < 0.0) pn_new = 0.0;
+      /* the tangential: to rest, within mu pn_new */
+      c1 = dot3(P + 3 * i, t1), c2 = dot3(P + 3 * i, t2);
+      for (a = 0; a < 3; ++a) dP[a] = (pn_new - pn) * n[a];
+      vt1 = dot3(v + 3 * i, t1) + dot3(t1, Wn) * (pn_new - pn);
+      vt2 = dot3(v + 3 * i, t2) + dot3(t2, Wn) * (pn_new - pn);
+      A[0] = dot3(t1, Wt1), A[1] = dot3(t1, Wt2), A[2] = dot3(t2, Wt1), A[3] = dot3(t2, Wt2);
+      det = A[0] * A[3] - A[1] * A[2];
+      q1 = c1 - (A[3] * vt1 - A[1] * vt2) / det;
+      q2 = c2 - (-A[2] * vt1 + A[0] * vt2) / det;
+      norm = sqrt(q1 * q1 + q2 * q2);
+      if (norm > mu * pn_new) q1 *= mu * pn_new / norm, q2 *= mu * pn_new / norm;
+      for (a = 0; a < 3; ++a) dP[a] += (q1 - c1) * t1[a] + (q2 - c2) * t2[a];
+      for (a = 0; a < 3; ++a) P[3 * i + a] += dP[a];
+      for (j = 0; j < N3; ++j)
+        v[j] += W[j][3 * i] * dP[0] + W[j][3 * i + 1] * dP[1] + W[j][3 * i + 2] * dP[2];
+      change += fabs(dP[0]) + fabs(dP[1]) + fabs(dP[2]);
+      scale += fabs(P[3 * i]) + fabs(P[3 * i + 1]) + fabs(P[3 * i + 2]);
+    }
+    if (change <= 1e-13 * scale) break;
+  }
+}
+
+/* Each rim point's velocity (3 per point, inertial) under the rates z: rows z. */
+static void rim_velocities(const rim_rows *rr, const double *z, double *v) {
+  int a, k;
+  for (a = 0; a < 3 * NRIM; ++a) {
+    v[a] = 0.0;
+    for (k = 0; k < 9; ++k) v[a] += rr->rows[a + 3 * NRIM * k] * z[k];
+  }
+}
+
+/* The rim's impulses P applied to x: its rates (M^-1 J^T P) and its surface impulse (sum of P). */
+static void apply_rim_impulse(const rim_rows *rr, const double *P, double *x) {
+  int i, j;
+  for (i = 0; i < 9; ++i)
+    for (j = 0; j < 3 * NRIM; ++j) x[10 + i] += rr->response[i + 9 * j] * P[j];
+  for (j = 0; j < 3 * NRIM; ++j) x[19 + j % 3] += P[j];
+}
+
+/* The contact mode the rim's impulse P leaves (the geometry g; v: the points' velocities after): the points that
+ * push (or lie under the surface) and are at rest along the normal (a bouncing point has left): none free, one an edge, two a line, three or
+ * more the sole flat; sliding where the mode's point still moves along the surface. */
+static void mode_from_impulse(sm_sim *s, const foot_geometry *g, const int *in, const double *P, const double *v) {
+  const double *n = s->surface + SURFACE_NORMAL;
+  long long held[NRIM], count = 0, i;
+  double p[3], vt[3], speed, foot[3], r[3], w_r[3], vn;
+  for (i = 0; i < NRIM; ++i)
+    if (in[i] && (dot3(P + 3 * i, n) > 0.0 || g->gaps[i] <= AT_THE_SURFACE) && dot3(v + 3 * i, n) < STICK_SPEED)
+      held[count++] = i;
+  s->sliding = 0;
+  enter_mode(s, g, count == 0 ? MODE_FREE_CONTACT : count == 1 ? MODE_EDGE_CONTACT : count == 2 ? MODE_LINE_CONTACT : MODE_FLAT_CONTACT,
+             count ? held[0] : -1, count > 1 ? held[1] : -1);
+  if (!count) return;
+  /* the mode point's velocity along the surface after the impulse: the mean of its points' (the sole's centre's
+   * for a flat foot is the mean of the rim's) */
+  mode_point(s, s->contact_mode, s->contact_point, s->contact_other, foot);
+  (void)p, (void)r, (void)w_r;
+  memset(vt, 0, sizeof vt);
+  {
+    long long m = s->contact_mode == MODE_FLAT_CONTACT ? NRIM : count, k;
+    for (k = 0; k < m; ++k) {
+      const long long j = s->contact_mode == MODE_FLAT_CONTACT ? k : held[k];
+      for (i = 0; i < 3; ++i) vt[i] += v[3 * j + i] / (double)m;
+    }
+  }
+  vn = dot3(vt, n);
+  for (i = 0; i < 3; ++i) vt[i] -= vn * n[i];
+  speed = sqrt(dot3(vt, vt));
+  if (speed > STICK_SPEED) {
+    s->sliding = 1;
+    for (i = 0; i < 3; ++i) s->slide_direction[i] = vt[i] / speed;
+  }
+}
+
+/* A new contact at x (time t) of rim point `point`: the rim's impulse (rim_solve) over it, the points the mode
+ * holds and any other at the surface (within 1e-9 m: a foot that lands on two at once); restitution for a point
+ * that lands alone from free (plastic under BOUNCE_SPEED or when `plastic`), plastic otherwise.  The mode after
+ * is the points that push and rest. */
+static int contact_impact(sm_sim *s, double *x, long long point, double t, int plastic) {
+  const double *n = s->surface + SURFACE_NORMAL;
+  double v0[3 * NRIM], v[3 * NRIM], lower[NRIM] = {0}, P[3 * NRIM], total[3] = {0.0, 0.0, 0.0};
+  int in[NRIM], i, rc, count = 0, bounced = 0;
+  long long held[NRIM], nheld = 0, mode_before = s->contact_mode;
+  foot_geometry g;
+  rim_rows rr;
+  if ((rc = geometry(s, x, &g)) || (rc = rim_jacobian(s, x, &rr))) return rc;
+  rim_velocities(&rr, x + 10, v0);
+  for (i = 0; i < NRIM; ++i) {
+    in[i] = i == point || g.gaps[i] <= AT_THE_SURFACE || s->contact_mode == MODE_FLAT_CONTACT || i == s->contact_point ||
+            i == s->contact_other;
+    count += in[i];
+  }
+  if (count == 1 && s->contact_mode == MODE_FREE_CONTACT && !plastic && -dot3(v0 + 3 * point, n) > BOUNCE_SPEED)
+    lower[point] = -s->rigid[RIGID_RESTITUTION] * dot3(v0 + 3 * point, n);
+  rim_solve(s, &rr, in, v0, lower, P);
+  apply_rim_impulse(&rr, P, x);
+  rim_velocities(&rr, x + 10, v);
+  mode_from_impulse(s, &g, in, P, v);
+  for (i = 0; i < 3 * NRIM; ++i) total[i % 3] += P[i];
+  if (s->contact_mode == MODE_FREE_CONTACT && dot3(P + 3 * point, n) > 0.0) bounced = BOUNCED;
+  for (i = 0; i < NRIM; ++i) if (in[i] && dot3(P + 3 * i, n) > 0.0) held[nheld++] = i;
+  (void)mode_before;
+  return sm_event_value(s, t, s->contact_mode == MODE_FLAT_CONTACT ? EV_FLAT : EV_TOUCHDOWN,
+                        s->contact_mode == MODE_LINE_CONTACT ? NRIM * (1 + s->contact_point) + s->contact_other
+                                                             : point + bounced,
+                        sqrt(dot3(total, total)));
+}
+
+/* A time step of hp from x into out where the event-driven model has no consistent sliding force (Painlevé's
+ * paradox: the sliding compliance n W (n - mu s) at or below PAINLEVE_STOP of n W n): the Stewart-Trinkle /
+ * Anitescu-Potra step.  The rim's impulse P (rim_solve, each point's friction cone) is applied at the step's start
+ * and the step then taken free of the contact (the stops held), P such that every point near the surface ends
+ * on or above it, and one that would have gone into it ends at rest on it or leaving: n v >= max(0, n v_free -
+ * gap_free / hp) (v_free, gap_free: after the step with no impulse; v: the Delassus prediction v_free + W P).
+ * The momentum changes by the surface's impulse P exactly; the mode after is the points P holds. */
+static int time_step(sm_sim *s, const double *x, double hp, double *out) {
+  const double *n = s->surface + SURFACE_NORMAL;
+  double x_free[NX], xs[NX], mode[NMODE], v_free[3 * NRIM], v[3 * NRIM], lower[NRIM], P[3 * NRIM];
+  foot_geometry gf, ge;
+  rim_rows rr;
+  int in[NRIM], i, rc;
+  clear_contact(s);
+  mode_vector(s, mode);
+  if ((rc = step(s, x, mode, hp, x_free)) || (rc = geometry(s, x_free, &gf)) || (rc = rim_jacobian(s, x, &rr)))
+    return rc;
+  rim_velocities(&rr, x_free + 10, v_free);
+  for (i = 0; i < NRIM; ++i) {
+    const double vn = dot3(v_free + 3 * i, n);
+    in[i] = gf.gaps[i] < TOO_DEEP;
+    lower[i] = vn - gf.gaps[i] / hp;
+    if (gf.gaps[i] <= 0.0 && lower[i] < 0.0) lower[i] = 0.0;
+  }
+  rim_solve(s, &rr, in, v_free, lower, P);
+  memcpy(xs, x, sizeof xs);
+  apply_rim_impulse(&rr, P, xs);
+  if ((rc = step(s, xs, mode, hp, out)) || (rc = geometry(s, out, &ge)) || (rc = rim_jacobian(s, out, &rr)))
+    return rc;
+  rim_velocities(&rr, out + 10, v);
+  mode_from_impulse(s, &ge, in, P, v);
+  return 0;
 }
 
 /* Joint `joint` at x past its `side` end (+1 upper): the impulse that reverses its rate with the stop's
- * restitution, the contact's rows and the stops already held keeping their velocities. */
+ * restitution, the contact's rows and the stops already held keeping their velocities.  The contact's share must
+ * push (complementarity at the impulse level): where it would pull, the contact lets go of what pulls (the foot
+ * leaves, a line turns about its end, a sole onto its side) and the impact is solved again. */
 static int stop_impact(sm_sim *s, double *x, int joint, int side, double t) {
-  double mode[NMODE], target[6 + NSTOPS] = {0}, keep[6 + NSTOPS], impulse[6 + NSTOPS];
+  double mode[NMODE], target[6 + NSTOPS] = {0}, keep[6 + NSTOPS], impulse[6 + NSTOPS], x0[NX], w[6];
   const double v = x[10 + stop_z[joint]];
   const int bounces = fabs(v) > s->rigid[RIGID_STOP_PLASTIC + joint];
-  int i, rc;
+  foot_geometry g;
+  long long a, b;
+  int i, rc, tries;
   for (i = 0; i < 6; ++i) keep[i] = 1.0;
   for (i = 6; i < 6 + NSTOPS; ++i) keep[i] = 0.0; /* a held stop's target is rest */
+  if ((rc = geometry(s, x, &g))) return rc;
+  memcpy(x0, x, sizeof x0);
   s->held[joint] = side;
-  mode_vector(s, mode);
   target[6 + joint] = bounces ? -s->rigid[RIGID_STOP_RESTITUTION + joint] * v : 0.0;
-  if ((rc = impact(s, x, mode, target, keep, 0, impulse))) return rc;
+  for (tries = 0;; ++tries) {
+    int code;
+    mode_vector(s, mode);
+    if ((rc = impact(s, x, mode, target, keep, 0, impulse))) return rc;
+    row_wrench(&g, mode, impulse, w);
+    if ((code = release_wanted(s, &g, w, &a, &b)) == KEEP || tries == 3) break; /* free at the 3rd at most */
+    memcpy(x, x0, sizeof x0);
+    if ((rc = release(s, &g, code, a, b, t))) return rc;
+  }
   if (bounces) s->held[joint] = 0;
   return sm_event_value(s, t, EV_END_STOP, 2 * joint + (side > 0) + (bounces ? BOUNCED : 0), fabs(v));
 }
@@ -283,15 +622,24 @@ static int stop_crossed(const sm_sim *s, const double *x, int *side) {
   return -1;
 }
 
-/* Whether the geometry g shows a new contact for the current mode: any rim point under the surface when free,
- * another than the one on it on an edge; a flat foot makes none. */
-static int contact_crossed(const sm_sim *s, const foot_geometry *g) {
-  int i;
-  if (s->contact_mode == MODE_FLAT_CONTACT) return 0;
+/* The lowest rim point under the surface (deeper than CROSSING_DEPTH) and going into it that the mode does not
+ * hold (-1 if none): any when free, another than
+ * the edge's or the line's points; a flat foot holds them all. */
+static long long new_contact(const sm_sim *s, const foot_geometry *g) {
+  long long i, lowest = -1;
+  if (s->contact_mode == MODE_FLAT_CONTACT) return -1;
   for (i = 0; i < NRIM; ++i)
-    if (i != s->contact_point && g->gaps[i] < 0.0) return 1;
-  return 0;
+    if (i != s->contact_point && i != s->contact_other && g->gaps[i] < -CROSSING_DEPTH &&
+        (lowest < 0 || g->gaps[i] < g->gaps[lowest])) {
+      double r[3], w_r[3];
+      rotate(g->R, rim_point(s, i), r);
+      cross3(g->twist + 3, r, w_r);
+      if (dot3(g->twist, s->surface + SURFACE_NORMAL) + dot3(w_r, s->surface + SURFACE_NORMAL) < 0.0) lowest = i;
+    }
+  return lowest;
 }
+
+static int contact_crossed(const sm_sim *s, const foot_geometry *g) { return new_contact(s, g) >= 0; }
 
 /* Whether a step of h from x ends past the crossing (a contact, or else a stop). */
 static int crossed_after(sm_sim *s, const double *x, const double *mode, double h, int contact, int *crossed) {
@@ -330,12 +678,13 @@ static int locate(sm_sim *s, const double *x, const double *mode, double h, int 
 }
 
 /* The contact point p of a mode (the rim point on an edge, the sole's centre) and its velocity along the surface vt. */
-static void contact_point(const sm_sim *s, long long mode, long long point, const foot_geometry *g, double *p,
-                          double *vt) {
+static void contact_point(const sm_sim *s, long long mode, long long point, long long other, const foot_geometry *g,
+                          double *p, double *vt) {
   const double *n = s->surface + SURFACE_NORMAL;
-  double r[3] = {0.0, 0.0, 0.0}, w_r[3], vn;
+  double foot[3], r[3], w_r[3], vn;
   int i;
-  if (mode == MODE_EDGE_CONTACT) rotate(g->R, rim_point(s, point), r);
+  mode_point(s, mode, point, other, foot);
+  rotate(g->R, foot, r);
   cross3(g->twist + 3, r, w_r);
   for (i = 0; i < 3; ++i) {
     p[i] = g->pos[i] + r[i];
@@ -365,70 +714,100 @@ static int sliding_ratio(sm_sim *s, const double *x, double *ratio) {
   return 0;
 }
 
-/* After a step, at x (time t) with its geometry g: stops let go, lift-off, tip, slip or stick, from the
+/* Whether the rates r at geometry g (under the driver's mode) break complementarity: a held stop or a contact
+ * point whose multiplier would pull. */
+static int pulls(const sm_sim *s, const foot_geometry *g, const rates *r) {
+  long long a, b;
+  int i;
+  for (i = 0; i < NSTOPS; ++i)
+    if (s->held[i] && (double)s->held[i] * r->stop_force[i] > 0.0) return 1;
+  return release_wanted(s, g, r->wrench, &a, &b) != KEEP;
+}
+
+/* Complementarity at x (time t, geometry g): stops and contact points whose multipliers would pull let go, one
+ * at a time, each change solved again (a sole onto a line, a line onto an edge, the foot off), until every
+ * multiplier held pushes.  r: the rates at x under `mode`, the mode vector the multipliers came from. */
+static int settle(sm_sim *s, const double *x, const foot_geometry *g, double t, rates *r, double *mode) {
+  int changes, i, rc;
+  for (changes = 0;; ++changes) {
+    int released = 0, code;
+    long long a, b;
+    mode_vector(s, mode);
+    if ((rc = derivative(s, x, mode, r))) return rc;
+    if (changes == 2 * NSTOPS + 4) return 0; /* each change lets go of something: at most this many */
+    for (i = 0; i < NSTOPS; ++i)
+      if (s->held[i] && (double)s->held[i] * r->stop_force[i] > 0.0) { /* a stop only pushes */
+        if ((rc = sm_event_value(s, t, EV_END_STOP_LEFT, 2 * i + (s->held[i] > 0), 0.0))) return rc;
+        s->held[i] = 0;
+        released = 1;
+      }
+    if (released) continue;
+    if ((code = release_wanted(s, g, r->wrench, &a, &b)) == KEEP) return 0;
+    if ((rc = release(s, g, code, a, b, t))) return rc;
+  }
+}
+
+/* After a step, at x (time t) with its geometry g: complementarity (settle), then slip or stick, from the
  * multipliers.  r: the rates at x under `mode`, the mode vector the multipliers came from. */
 static int transition(sm_sim *s, const double *x, const foot_geometry *g, double t, rates *r, double *mode) {
   const double *n = s->surface + SURFACE_NORMAL, mu = s->surface[SURFACE_FRICTION];
   double f[3], ft[3], fn, p[3], vt[3], speed, ft_norm;
-  long long kind = (long long)s->contact_mode;
-  int i, rc, released = 0;
-  mode_vector(s, mode);
-  if ((rc = derivative(s, x, mode, r))) return rc;
-  for (i = 0; i < NSTOPS; ++i)
-    if (s->held[i] && (double)s->held[i] * r->stop_force[i] > 0.0) { /* a stop only pushes */
-      if ((rc = sm_event_value(s, t, EV_END_STOP_LEFT, 2 * i + (s->held[i] > 0), 0.0))) return rc;
-      s->held[i] = 0;
-      released = 1;
-    }
-  if (released) {
-    mode_vector(s, mode);
-    if ((rc = derivative(s, x, mode, r))) return rc;
-  }
+  int i, rc;
+  if ((rc = settle(s, x, g, t, r, mode))) return rc;
   if (s->contact_mode == MODE_FREE_CONTACT) return 0;
   memcpy(f, r->wrench, sizeof f);
   fn = dot3(f, n);
   for (i = 0; i < 3; ++i) ft[i] = f[i] - fn * n[i];
-  if (fn < 0.0) {
-    clear_contact(s);
-    return sm_event_value(s, t, EV_LIFTOFF, kind, 0.0);
-  }
-  contact_point(s, s->contact_mode, s->contact_point, g, p, vt);
-  if (s->contact_mode == MODE_FLAT_CONTACT) {
-    const double *m = r->wrench + 3, mn = dot3(m, n), *rim0 = rim_point(s, 0);
-    double tilt[3], towards[3];
-    for (i = 0; i < 3; ++i) tilt[i] = m[i] - mn * n[i];
-    if (sqrt(dot3(tilt, tilt)) > sqrt(dot3(rim0, rim0)) * fn) {
-      double best = -INFINITY, w[3];
-      long long j = 0;
-      cross3(n, tilt, towards);
-      for (i = 0; i < NRIM; ++i) {
-        rotate(g->R, rim_point(s, i), w);
-        if (dot3(w, towards) > best) best = dot3(w, towards), j = i;
-      }
-      rotate(g->R, rim_point(s, j), w);
-      for (i = 0; i < 3; ++i) w[i] += g->pos[i];
-      clear_contact(s);
-      s->contact_mode = MODE_EDGE_CONTACT;
-      s->contact_point = j;
-      on_surface(s, w, s->anchor);
-      return sm_event_value(s, t, EV_TIP, j, 0.0);
-    }
-  }
+  contact_point(s, s->contact_mode, s->contact_point, s->contact_other, g, p, vt);
   speed = sqrt(dot3(vt, vt));
   ft_norm = sqrt(dot3(ft, ft));
   if (!s->sliding && ft_norm > mu * fn) {
     s->sliding = 1;
     for (i = 0; i < 3; ++i) s->slide_direction[i] = speed > 1e-12 ? vt[i] / speed : -ft[i] / ft_norm;
-    return sm_event_value(s, t, EV_SLIP, kind, 0.0);
+    return sm_event_value(s, t, EV_SLIP, s->contact_mode, 0.0);
   }
   if (s->sliding) {
     if (speed < STICK_SPEED || dot3(vt, s->slide_direction) < 0.0) {
       s->sliding = 0;
       on_surface(s, p, s->anchor);
-      return sm_event_value(s, t, EV_STICK, kind, 0.0);
+      return sm_event_value(s, t, EV_STICK, s->contact_mode, 0.0);
     }
     for (i = 0; i < 3; ++i) s->slide_direction[i] = vt[i] / speed;
   }
+  return 0;
+}
+
+/* Whether anything is held whose multiplier could pull: a contact or a stop. */
+static int holds_anything(const sm_sim *s) {
+  int i;
+  if (s->contact_mode != MODE_FREE_CONTACT) return 1;
+  for (i = 0; i < NSTOPS; ++i)
+    if (s->held[i]) return 1;
+  return 0;
+}
+
+/* Whether a multiplier pulls after a step of h from x under `mode` (pulls). */
+static int pulls_after(sm_sim *s, const double *x, const double *mode, double h, int *pulling) {
+  double y[NX];
+  foot_geometry g;
+  rates r;
+  int rc;
+  if ((rc = step(s, x, mode, h, y)) || (rc = geometry(s, y, &g)) || (rc = derivative(s, y, mode, &r))) return rc;
+  *pulling = pulls(s, &g, &r);
+  return 0;
+}
+
+/* The fraction of a step of h from x (whose end pulls) at which a multiplier first pulls: bisection to
+ * 2^-RELEASE_BISECTIONS of the step, so that the force a sample averages is the pushing one to that. */
+static int locate_release(sm_sim *s, const double *x, const double *mode, double h, double *frac) {
+  double lo = 0.0, hi = 1.0;
+  int i, rc, pulling;
+  for (i = 0; i < RELEASE_BISECTIONS; ++i) {
+    const double mid = 0.5 * (lo + hi);
+    if ((rc = pulls_after(s, x, mode, mid * h, &pulling))) return rc;
+    if (pulling) hi = mid; else lo = mid;
+  }
+  *frac = hi;
   return 0;
 }
 
@@ -437,45 +816,64 @@ static int transition(sm_sim *s, const double *x, const foot_geometry *g, double
 static int advance(sm_sim *s, double t, foot_geometry *g, rates *r, double *used) {
   const double h = s->h_s;
   double x[NX], trial[NX], mode[NMODE], start_p[3], start_vt[3], done = 0.0;
-  const int was_sliding = s->sliding && s->contact_mode != MODE_FREE_CONTACT;
-  int rc, side, joint;
+  int was_sliding, rc, side, joint;
   memcpy(x, s->x, sizeof x);
+  if (holds_anything(s)) { /* the new command may make a multiplier pull: complementarity before the step */
+    foot_geometry g0;
+    rates r0;
+    if ((rc = geometry(s, x, &g0)) || (rc = settle(s, x, &g0, t, &r0, mode))) return rc;
+  }
+  was_sliding = s->sliding && s->contact_mode != MODE_FREE_CONTACT;
   if (was_sliding) { /* where the sliding point starts, for the path it slides */
     foot_geometry g0;
     if ((rc = geometry(s, x, &g0))) return rc;
-    contact_point(s, s->contact_mode, s->contact_point, &g0, start_p, start_vt);
+    contact_point(s, s->contact_mode, s->contact_point, s->contact_other, &g0, start_p, start_vt);
   }
   {
-    const long long start_mode = s->contact_mode, start_point = s->contact_point;
+    const long long start_mode = s->contact_mode, start_point = s->contact_point, start_other = s->contact_other;
     int impacts = 0, pieces = 0, finish = 0;
     for (;;) {
       const double rest = (1.0 - done) * h;
-      double piece = rest, frac_contact = 2.0, frac_stop = 2.0, frac, t_event, ratio;
+      double piece = rest, frac_contact = 2.0, frac_stop = 2.0, frac_release = 2.0, frac, t_event, ratio;
       mode_vector(s, mode);
       /* Near Painlevé's paradox (a sliding contact's ratio near or below zero) the sliding normal force grows as
        * the ratio's inverse: under PAINLEVE_NEAR pieces of the step follow it (whole RK4 steps across it blew the
-       * rates up to 400 rad/s); under PAINLEVE_STOP it is a jam; below zero the contact lets go. */
+       * rates up to 400 rad/s); under PAINLEVE_STOP (or below zero) the event-driven model has no answer. */
       if ((rc = sliding_ratio(s, x, &ratio))) return rc;
-      if (ratio < 0.0) {
-        /* No sliding force is consistent with the point staying on the surface: either the push would feed
-         * itself (it sank the point ever faster) or it would pull.  The point leaves; should it come straight
-         * back, that is an impact (an impulse), how a rigid jam resolves. */
-        const long long kind = s->contact_mode;
-        clear_contact(s);
-        if ((rc = sm_event_value(s, t + done * h, EV_LIFTOFF, kind, 0.0))) return rc;
-        continue;
-      }
       if (ratio < PAINLEVE_STOP) {
-        /* A jam: the push grows without bound.  Stopping the point would take an impulse outside the friction
-         * cone in every case measured, so the rigid model has no answer here (the compliant contact has one). */
-        s->fail_t = t + done * h;
-        s->fail_value = ratio;
-        return SM_PAINLEVE;
+        /* At or past the paradox (no consistent sliding force, or one growing without bound): the rest of the
+         * step is a time step of the rim's complementarity (time_step), which has an answer there. */
+        if (pieces < 4 * PIECES && rest > 1.5 * h / PIECES) piece = h / PIECES; /* its error O(piece^2) */
+        if ((rc = time_step(s, x, piece, trial)) || (rc = geometry(s, trial, g))) return rc;
+        ++s->time_steps;
+        if (piece == rest) break;
+        memcpy(x, trial, sizeof x);
+        done += piece / h;
+        ++pieces;
+        continue;
       }
       if (ratio < PAINLEVE_NEAR && pieces < 4 * PIECES && rest > 1.5 * h / PIECES) piece = h / PIECES;
       if ((rc = step(s, x, mode, piece, trial)) || (rc = geometry(s, trial, g))) return rc;
       if (contact_crossed(s, g) && (rc = locate(s, x, mode, piece, 1, &frac_contact))) return rc;
       if (stop_crossed(s, trial, &side) >= 0 && (rc = locate(s, x, mode, piece, 0, &frac_stop))) return rc;
+      if (frac_contact > 1.0 && frac_stop > 1.0 && holds_anything(s)) {
+        rates rt;
+        if ((rc = derivative(s, trial, mode, &rt))) return rc;
+        if (pulls(s, g, &rt) && (rc = locate_release(s, x, mode, piece, &frac_release))) return rc;
+      }
+      if (frac_release <= 1.0) { /* a multiplier turns to pull inside the piece: let go there */
+        foot_geometry ge;
+        rates re;
+        if ((rc = step(s, x, mode, frac_release * piece, trial)) || (rc = geometry(s, trial, &ge))) return rc;
+        memcpy(x, trial, sizeof x);
+        done += frac_release * piece / h;
+        if ((rc = settle(s, x, &ge, t + done * h, &re, mode))) return rc;
+        if (++impacts == EVENTS_PER_STEP || done >= 1.0) {
+          finish = 1;
+          break;
+        }
+        continue;
+      }
       if (frac_contact > 1.0 && frac_stop > 1.0) {
         if (piece == rest) break; /* the step's end: trial, g its geometry */
         memcpy(x, trial, sizeof x);
@@ -489,16 +887,13 @@ static int advance(sm_sim *s, double t, foot_geometry *g, rates *r, double *used
       t_event = t + done * h + frac * piece;
       if (frac_contact <= frac_stop) {
         foot_geometry ge;
-        long long lowest = 0;
-        int i;
+        long long lowest;
         if ((rc = geometry(s, x, &ge))) return rc;
-        for (i = 1; i < NRIM; ++i)
-          if (ge.gaps[i] < ge.gaps[lowest]) lowest = i;
+        lowest = new_contact(s, &ge);
         /* The step's last impact is plastic: a foot that bounces again and again inside one step is pressed
          * onto the surface (bounces without end in finite time, as a ball dropped with e < 1), and what follows
          * the last impact is integrated in its mode, not into the surface. */
-        rc = contact_impact(s, x, s->contact_mode != MODE_FREE_CONTACT, lowest, t_event,
-                            impacts + 1 == EVENTS_PER_STEP);
+        rc = lowest < 0 ? 0 : contact_impact(s, x, lowest, t_event, impacts + 1 == EVENTS_PER_STEP);
       } else {
         joint = stop_crossed(s, x, &side);
         rc = stop_impact(s, x, joint, side, t_event);
@@ -524,7 +919,7 @@ static int advance(sm_sim *s, double t, foot_geometry *g, rates *r, double *used
     if (was_sliding) { /* the path the contact point slid, along the surface, in the mode the step began in */
       double p[3], vt[3], d[3], dn;
       int i;
-      contact_point(s, start_mode, start_point, g, p, vt);
+      contact_point(s, start_mode, start_point, start_other, g, p, vt);
       for (i = 0; i < 3; ++i) d[i] = p[i] - start_p[i];
       dn = dot3(d, s->surface + SURFACE_NORMAL);
       for (i = 0; i < 3; ++i) d[i] -= dn * s->surface[SURFACE_NORMAL + i];
@@ -575,7 +970,9 @@ static int period(sm_sim *s, double t) {
 }
 
 static void record(sm_sim *s, long long k) {
-  const long long touching = s->contact_mode == MODE_FLAT_CONTACT ? NRIM : s->contact_mode == MODE_EDGE_CONTACT;
+  const long long touching = s->contact_mode == MODE_FLAT_CONTACT   ? NRIM
+                             : s->contact_mode == MODE_LINE_CONTACT ? 2
+                                                                    : s->contact_mode == MODE_EDGE_CONTACT;
   memcpy(s->rec_x + NX * k, s->x, sizeof s->x);
   memcpy(s->rec_u + 5 * k, s->u, sizeof s->u);
   memcpy(s->rec_force + 3 * k, s->wrench, 3 * sizeof(double));
@@ -594,6 +991,7 @@ int sm_rigid_start(sm_sim *s) {
   int rc;
   sm_start(s);
   s->slid_total = 0.0;
+  s->time_steps = 0;
   memset(s->held, 0, sizeof s->held);
   clear_contact(s);
   mode_vector(s, mode);
