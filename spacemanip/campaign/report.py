@@ -118,6 +118,7 @@ def write_report(results: str | Path, against: str | Path | None = None) -> Path
         failed = int((df[v] == False).sum())  # noqa: E712 (a missing entry, NaN, is not a failure of it)
         lines.append(f"| {v.removeprefix('verdict.')} | {failed} | {100 * failed / max(n, 1):.1f} % |")
     lines += ["", *beyond_the_arm(df)]
+    lines += ["", *complementarity(df)]
     if against is not None:
         lines += ["", *compare(against, folder)]
     errors = df[df["failure"].str.contains(":", regex=False)]
@@ -162,6 +163,29 @@ def write_report(results: str | Path, against: str | Path | None = None) -> Path
     report = out / "report.md"
     report.write_text("\n".join(lines) + "\n", encoding="utf-8")
     return report
+
+
+def complementarity(df: pd.DataFrame) -> list[str]:
+    """Whether the surface ever pulled or was entered (issue 26), counted from the rows' metrics.
+
+    ``pulling_samples`` and ``max_penetration`` (m) are every run's (:func:`spacemanip.metrics.rigid_contact_checks`);
+    a rigid surface is not entered by more than 1e-6 m, a compliant one is by its spring's compression.
+    """
+    if "pulling_samples" not in df:
+        return []
+    ran = df[np.isfinite(df["pulling_samples"].astype(float))]
+    # The rigid runs: the verdict judges their depth (a compliant run's has no such entry).
+    rigid = ran["verdict.no_penetration"].notna() if "verdict.no_penetration" in ran else ran["run"] < 0
+    pulled = int((ran["pulling_samples"] > 0).sum())
+    deep = int((ran.loc[rigid, "max_penetration"] > 1e-6).sum()) if rigid.any() else 0
+    stopped = int(df["failure"].str.contains(":", regex=False).sum()) if "failure" in df else 0
+    return [
+        "## Complementarity (the surface only pushes)",
+        "",
+        f"- runs with a pulling sample: {pulled} of {len(ran)}",
+        f"- rigid runs deeper than 1e-6 m into the surface: {deep} of {int(rigid.sum())}",
+        f"- runs stopped with a reason: {stopped} of {len(df)}",
+    ]
 
 
 def beyond_the_arm(df: pd.DataFrame) -> list[str]:
