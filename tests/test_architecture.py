@@ -77,12 +77,30 @@ def test_the_run_time_never_imports_the_derivation():
     assert out.stdout.strip() == "[]"
 
 
+BUDGET = 420  # lines a module may have before it must say why, here
+CEILING = 700  # lines no module may have, whatever its reason
+# The modules over the budget, each with its reason: the test reads this list, not the modules' own prose.
+LONGER = {
+    "spacemanip.cli": "every subcommand's options, examples and exit codes in one parser, the top floor",
+    "spacemanip.params": "the robot's schema: one dataclass and one list of checks per section, each naming its bound",
+    "spacemanip.simulation": "what a compliant run needs before the C driver takes it and the Result after",
+    "spacemanip.backend": "the build, its cache and the two back ends that share one calling convention",
+    "spacemanip.results": "a run's record both ways (columns, save, checked load): nothing else touches its files",
+    "spacemanip.scenario": "every scenario key's check with its bound, beside the keys",
+    "spacemanip.campaign.design": "what a campaign file may say and every check of it, before its folder exists",
+    "spacemanip.hil.udp": "the protocol and both of its ends, so the packet format and its checks have one home",
+    "gain_design.synthesis": "the design, its checks and the report's text and JSON, so printed and saved agree",
+}
+
+
 def test_modules_stay_small_or_say_why():
-    for name, path in _modules().items():
-        lines = path.read_text(encoding="utf-8").count("\n")
-        if lines > 420:
-            doc = ast.get_docstring(ast.parse(path.read_text(encoding="utf-8"))) or ""
-            assert "longer" in doc.lower(), f"{name} has {lines} lines and its docstring does not say why"
+    sizes = {name: path.read_text(encoding="utf-8").count("\n") for name, path in _modules().items()}
+    over = {name for name, lines in sizes.items() if lines > BUDGET}
+    unlisted = {name: sizes[name] for name in over - LONGER.keys()}
+    assert not unlisted, f"over {BUDGET} lines with no reason in LONGER: {unlisted}"
+    stale = sorted(LONGER.keys() - over)
+    assert not stale, f"listed in LONGER but within the budget now (take them off): {stale}"
+    assert all(sizes[name] <= CEILING for name in over), {n: sizes[n] for n in over if sizes[n] > CEILING}
 
 
 def _public_api():
