@@ -62,6 +62,7 @@ __all__ = [
     "SimulationDiverged",
     "check_run",
     "loop_inputs",
+    "record_budget",
     "simulate",
     "simulate_batch",
     "simulate_many",
@@ -70,10 +71,25 @@ __all__ = [
 
 INITIAL_EVENTS = 4096  # room in the compiled loop's event log; a run that fills it runs again with more
 RECORD_BYTES = 8 * (sum(n for _, n in RECORDS) + len(RECORD_FLAGS))  # per sample
-MAX_RECORD_BYTES = 4 * 2**30  # a run's records: 4 GiB, a sixth of this 24 GiB machine (13.8 simulated hours at 1 kHz)
+RECORD_SHARE = 6  # a run's records may take a sixth of the machine's memory (4 GiB of 24: 13.8 hours at 1 kHz)
 SUBSTEP_SECONDS = 1.5e-6  # one RK4 substep of the compiled loop, measured 0.8–1.5 µs here: the slow end
 MAX_PREDICTED_SECONDS = 3600.0  # a run predicted to take longer than an hour is refused
 MAX_SUBSTEPS = 1e6  # per sample: past it the step count itself overflows any sensible budget
+
+
+def record_budget() -> int:
+    """Bytes a run's records may take on the machine this runs on: a sixth of its physical memory.
+
+    Examples
+    --------
+    >>> record_budget() > 0
+    True
+    """
+    try:
+        memory = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):  # a platform that does not say: assume a 4 GiB machine
+        memory = 4 * 2**30
+    return memory // RECORD_SHARE
 
 
 def substeps_for(scenario: Scenario, robot: Robot, period: float) -> int:
@@ -117,8 +133,8 @@ def substeps_for(scenario: Scenario, robot: Robot, period: float) -> int:
 def check_run(scenario: Scenario, duration: float, robot: Robot) -> int:
     """Refuse a run too big to be sensible before it starts; return its substeps per sample.
 
-    A run records every sample (``RECORD_BYTES`` each): past ``MAX_RECORD_BYTES``
-    it is refused with its size.  Its cost is about ``SUBSTEP_SECONDS`` per RK4
+    A run records every sample (``RECORD_BYTES`` each): past :func:`record_budget`
+    (a sixth of this machine's memory) it is refused with its size.  Its cost is about ``SUBSTEP_SECONDS`` per RK4
     substep: past ``MAX_PREDICTED_SECONDS`` it is refused with its predicted time.
     Both name the keys that change them.
 
@@ -135,16 +151,18 @@ def check_run(scenario: Scenario, duration: float, robot: Robot) -> int:
     >>> check_run(Scenario.paper(), 1e9, Robot())
     Traceback (most recent call last):
     ...
-    ValueError: duration: 1e+09 s at rates.force_sensor = 1000 Hz records 3.05e+05 GiB (budget 4 GiB): ...
+    ValueError: duration: 1e+09 s at rates.force_sensor = 1000 Hz records 3.05e+05 GiB (budget ...
     """
     if not (math.isfinite(duration) and duration > 0):
         raise ValueError(f"duration: must be a finite number > 0 s, got {duration}")
     samples = duration * scenario.rates.force_sensor
     size = samples * RECORD_BYTES
-    if size > MAX_RECORD_BYTES:
+    budget = record_budget()
+    if size > budget:
         raise ValueError(
             f"duration: {duration:g} s at rates.force_sensor = {scenario.rates.force_sensor:g} Hz records "
-            f"{size / 2**30:.3g} GiB (budget {MAX_RECORD_BYTES / 2**30:g} GiB): shorten push_duration or duration"
+            f"{size / 2**30:.3g} GiB (budget {budget / 2**30:.3g} GiB, a sixth of this machine's "
+            f"{RECORD_SHARE * budget / 2**30:.3g} GiB of memory): shorten push_duration or duration"
         )
     n_sub = substeps_for(scenario, robot, 1.0 / scenario.rates.force_sensor)
     predicted = samples * n_sub * SUBSTEP_SECONDS

@@ -89,7 +89,7 @@ RUN_CASES = [
     ("!" + HEAD + "seed = -4\n", "campaign.seed: expected a whole number"),
     ("!" + HEAD.replace("duration = 0.5", "duration = -1.0"), "campaign.duration: must be a finite number > 0 s"),
     ("!" + HEAD.replace("duration = 0.5", 'duration = "long"'), "campaign.duration: must be a finite number"),
-    ("!" + HEAD.replace("duration = 0.5", "duration = 2e7"), "GiB (budget 4 GiB)"),
+    ("!" + HEAD.replace("duration = 0.5", "duration = 2e7"), "GiB (budget "),
     ("!" + HEAD + 'design = "grid"\n', "campaign.design: must be 'random' or 'sobol'"),
     ("!" + HEAD + "colour = 1\n", "campaign.colour: unknown key"),
     ("!" + HEAD + 'gains = "nowhere.toml"\n', "no such file"),
