@@ -37,7 +37,8 @@ extensions = [
     "sphinx_gallery.gen_gallery",
 ]
 source_suffix = {".md": "markdown", ".rst": "restructuredtext"}
-exclude_patterns = ["_build", "_autogen/*.md", "auto_examples/*.ipynb", "auto_examples/*.py", "**.zip"]
+# Included by other pages, not pages themselves: the generated tables and the committed bench table.
+exclude_patterns = ["_build", "_autogen/*.md", "performance/*.md", "auto_examples/*.ipynb", "auto_examples/*.py"]
 myst_enable_extensions = ["dollarmath", "amsmath", "colon_fence"]
 myst_heading_anchors = 3
 
