@@ -13,7 +13,24 @@ from spacemanip.cli import main
 from spacemanip.keys import key_reference
 from spacemanip.scenario import Scenario
 
-SUBCOMMANDS = [["simulate"], ["hil"], ["tune"], ["keys"], ["campaign"], ["campaign", "run"], ["campaign", "rerun"]]
+
+def _subcommands(parser=None, prefix=()) -> list[list[str]]:
+    """Every subcommand of the parser, nested ones too (``campaign run``), as the words that name it."""
+    import argparse
+
+    from spacemanip.cli import build_parser
+
+    parser = parser or build_parser()
+    out = []
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for name, sub in action.choices.items():
+                out.append([*prefix, name])
+                out += _subcommands(sub, (*prefix, name))
+    return out
+
+
+SUBCOMMANDS = _subcommands()
 
 
 def test_version_is_the_installed_distributions(capsys):
