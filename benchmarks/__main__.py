@@ -15,7 +15,8 @@
    ``lambdify`` + ``numpy.linalg.solve``; per call and batched.
 4. ``make derive``'s time.
 5. ``import spacemanip``'s time, beside importing it with the derivation (as it was before).
-6. The campaign runner: runs per minute on local processes and on a Dask ``LocalCluster``, 1 and all cores.
+6. The campaign runner: runs per minute on local processes and on a Dask ``LocalCluster``, 1 and all cores, and
+   ``campaigns/paper_envelope.toml`` end to end on all cores (100,000-row figures: ``benchmarks/campaign_scale.py``).
 7. Operations per sample of every loop function (``generated/MANIFEST.json``'s instruction counts), so that a
    change that costs speed shows in review.
 8. Where a sample's time goes: each generated function timed in C (``benchmarks/stage_costs.py``), and the
@@ -309,6 +310,7 @@ def bench_campaign(args, rows_out: list[str]) -> dict[str, float]:
 
         for w in sorted({1, cores}):
             timed(f"local, {w} worker(s)", workers=w)
+        out.update(bench_envelope(args, rows_out, scratch, out[f"local, {cores} worker(s)"]))
         try:
             from distributed import Client
         except ImportError:
@@ -324,6 +326,39 @@ def bench_campaign(args, rows_out: list[str]) -> dict[str, float]:
                 run_campaign(campaign_of(4 * w, 2), Path(scratch) / f"warm-{w}", scheduler=address, progress=False)
                 timed(f"Dask LocalCluster, {w} worker(s)", scheduler=address)
     return out
+
+
+def bench_envelope(args, rows_out: list[str], scratch: str, default_rate: float) -> dict[str, float]:
+    """Row 6's envelope line: ``campaigns/paper_envelope.toml`` end to end on all cores, beside the default case.
+
+    From ``run_campaign`` to its merged ``runs.parquet`` and retained series, the local pool started inside the
+    timing as ``campaign run`` starts it; the CPU time of the parent and its workers beside the wall time, which
+    on a shared host says how much of the machine the row had.
+    """
+    import resource
+
+    from spacemanip.campaign import load_campaign, run_campaign
+
+    cores = os.cpu_count() or 1
+    path = ROOT / "campaigns" / "paper_envelope.toml"
+    campaign = load_campaign(path, runs=args.envelope_runs)
+
+    def cpu() -> float:
+        return sum(
+            u.ru_utime + u.ru_stime
+            for u in (resource.getrusage(who) for who in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN))
+        )
+
+    c0, t0 = cpu(), time.perf_counter()
+    run_campaign(campaign, Path(scratch) / "envelope", workers=cores, progress=False)
+    wall, used = time.perf_counter() - t0, cpu() - c0
+    rate = 60 * campaign.runs / wall
+    rows_out.append(
+        f"{'envelope, ' + str(cores) + ' worker(s)':<30} {wall:>7.2f} s {rate:>10.0f} {rate / default_rate:>6.2f}"
+        f"  ({campaign.runs} runs of campaigns/paper_envelope.toml, × against the default case; CPU {used:.1f} s,"
+        f" {used / (cores * wall):.0%} of {cores} cores)"
+    )
+    return {"envelope": rate}
 
 
 def bench_operations(rows_out: list[str]) -> None:
@@ -438,6 +473,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--push", type=float, default=30.0, help="push duration of the closed-loop case, s")
     ap.add_argument("--runs", type=int, default=200, help="runs in the batch measurement")
     ap.add_argument("--campaign-runs", type=int, default=600, help="runs in the campaign runner's measurement")
+    ap.add_argument("--envelope-runs", type=int, default=2000, help="runs of campaigns/paper_envelope.toml in row 6")
     ap.add_argument("--naive-push", type=float, default=None, help="a shorter push for the naive baseline, s")
     ap.add_argument("--no-baseline", action="store_true", help="skip the sympy baselines (~15 s build, ~2 min run)")
     args = ap.parse_args(argv)
@@ -505,6 +541,11 @@ def main(argv: list[str] | None = None) -> int:
     lines.append(f"  ≥ 1000 runs/min on {batch['cores']} cores: {best:.0f}  {'met' if best >= 1000 else 'MISSED'}")
     lines.append(f"  make derive ≤ 60 s: {derive_s:.1f} s  {'met' if derive_s <= 60 else 'MISSED'}")
     local = max(v for k, v in campaign.items() if k.startswith("local"))
+    envelope = campaign["envelope"]
+    lines.append(
+        f"  ≥ 10,000 runs/min on {batch['cores']} cores for campaigns/paper_envelope.toml end to end (issue: campaigns "
+        f"at scale): {envelope:.0f}  {'met' if envelope >= 10_000 else 'MISSED'}"
+    )
     lines.append(
         f"  ≥ 5000 runs/min on {batch['cores']} cores through the campaign runner (issue: campaigns): {local:.0f}  "
         f"{'met' if local >= 5000 else 'MISSED'}"
