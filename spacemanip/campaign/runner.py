@@ -228,7 +228,7 @@ def run_campaign(
     store = Store.open(results, campaign, task)  # checks every chunk there: what is done is read once
     todo = [r for r in task_ranges(campaign.runs, store.task) if r[0] not in store.done_tasks]
     remaining = sum(end - first for first, end in todo)
-    with _executor(campaign, workers, scheduler, remaining) as run_all:
+    with _executor(workers, scheduler) as run_all:
         passed = total = 0
         with progress_bar(remaining, "runs", progress, every=PROGRESS_EVERY) as bar:
             for first, end, rows in run_all(_run_task_of, [(campaign, a, b) for a, b in todo]):
@@ -280,9 +280,7 @@ def check_scheduler_address(scheduler: str) -> None:
 
 
 @contextmanager
-def _executor(
-    campaign: Campaign, workers: int | None, scheduler: str | None, remaining: int
-) -> Iterator[Callable[[Callable, list], Iterable]]:
+def _executor(workers: int | None, scheduler: str | None) -> Iterator[Callable[[Callable, list], Iterable]]:
     """A function that runs tasks and yields their results as they finish: in this process, a pool or Dask."""
     if scheduler is not None:
         with _dask(scheduler) as run_all:
@@ -302,9 +300,7 @@ def _executor(
             yield fn(tasks[0])
             return
         if pool is None:
-            pool = multiprocessing.get_context("spawn" if os.name != "posix" else "fork").Pool(
-                workers, initializer=_ignore_sigint
-            )
+            pool = multiprocessing.Pool(workers, initializer=_ignore_sigint)
         yield from pool.imap_unordered(fn, tasks)
 
     try:
