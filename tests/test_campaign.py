@@ -91,7 +91,7 @@ def test_a_run_is_a_pure_function_of_the_seed_and_its_index(small):
 
 
 def test_local_workers_give_the_rows_of_one(small, serial, tmp_path):
-    """Two processes and one task of 12 (lanes filled otherwise than in three tasks): the same rows, bit for bit."""
+    """Two processes and two tasks of 6 (lanes filled otherwise than in three tasks): the same rows, bit for bit."""
     run_campaign(load_campaign(small), tmp_path / "two", workers=2, progress=False)
     pd.testing.assert_frame_equal(_rows(serial), _rows(tmp_path / "two"))
 

@@ -41,6 +41,7 @@ __all__ = ["TASK", "local_cluster", "memory_bound", "row_of", "run_campaign", "r
 
 SCHEDULER_TIMEOUT = 5.0  # s to connect to a Dask scheduler before the campaign is refused
 WORKERS_TIMEOUT = 60.0  # s for a scheduler with no workers to get one
+DASK_WORKERS = 4  # a cluster's workers as the task size assumes them (unknown before connecting): tasks ≤ runs / 4
 PROGRESS_EVERY = 5.0  # s between progress lines in a log (a terminal gets the bar)
 #: A campaign's resident memory (:func:`memory_bound`): each process's own (Python, numpy, pandas, pyarrow,
 #: scipy, the compiled model: 200–250 MB measured), and per worker the runs of one group of SIMD lanes at once,
@@ -99,6 +100,20 @@ def _gains_of(campaign: Campaign):
         _GAINS.clear()
         _GAINS[key] = campaign.load_gains()
     return _GAINS[key]
+
+
+def task_size(runs: int, workers: int) -> int:
+    """Runs per task for a new folder: :data:`TASK`, or fewer so that every worker gets one (never under 64,
+    where the lanes of each substep count would run mostly empty).
+
+    Parameters
+    ----------
+    runs
+        The campaign's size.
+    workers
+        The worker processes it will run on.
+    """
+    return max(min(TASK, math.ceil(runs / max(workers, 1))), min(64, runs))
 
 
 def memory_bound(campaign: Campaign, workers: int) -> int:
@@ -204,7 +219,7 @@ def run_campaign(
     workers: int | None = None,
     scheduler: str | None = None,
     progress=True,
-    task: int = TASK,
+    task: int | None = None,
 ) -> Store:
     """Run every task of ``campaign`` not yet in ``results``, merge, keep the retained runs' series; the store.
 
@@ -221,10 +236,12 @@ def run_campaign(
     progress
         Show progress: a tqdm bar with the pass rate on a terminal, a line every few seconds otherwise.
     task
-        Runs per task and chunk for a new folder (a resumed one keeps its own).
+        Runs per task and chunk for a new folder (a resumed one keeps its own); None: :func:`task_size`.
     """
     if scheduler is not None:
         check_scheduler_address(scheduler)
+    if task is None:
+        task = task_size(campaign.runs, DASK_WORKERS if scheduler else workers or os.cpu_count() or 1)
     store = Store.open(results, campaign, task)  # checks every chunk there: what is done is read once
     todo = [r for r in task_ranges(campaign.runs, store.task) if r[0] not in store.done_tasks]
     remaining = sum(end - first for first, end in todo)
