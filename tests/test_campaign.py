@@ -161,6 +161,20 @@ def test_rerun_reproduces_a_run_bit_for_bit(serial, tmp_path):
     assert (tmp_path / "again" / "timeseries.csv").exists() and (tmp_path / "again" / "force.png").exists()
 
 
+def test_a_retained_series_is_the_run_rounded_to_float32(serial):
+    """series/ keeps float32: each value within half a float32 ulp (2⁻²⁴ relative) of the run's own float64."""
+    path = sorted((serial / "series").glob("run-*.parquet"))[0]
+    kept = pd.read_parquet(path)
+    full = rerun(serial, int(path.stem.split("-")[1])).to_dataframe().reset_index()
+    assert list(kept.columns) == list(full.columns) and np.array_equal(kept["t"], full["t"])
+    for name in full.columns:
+        if full[name].dtype == np.float64 and name != "t":
+            a, b = kept[name].to_numpy(np.float64), full[name].to_numpy()
+            assert np.all(np.abs(a - b) <= 2.0**-24 * np.abs(b) + 1e-45), name  # 1e-45: float32's least subnormal
+        else:
+            assert np.array_equal(kept[name].astype(full[name].dtype), full[name]), name
+
+
 def test_wilson_interval_limits():
     lo, hi = wilson_interval(0, 10)
     z2 = 1.959963984540054**2
