@@ -136,6 +136,11 @@ def _damage(folder: Path, how: str) -> None:
         (folder / "campaign.json").unlink()
     elif how == "campaign.json garbage":
         (folder / "campaign.json").write_text("{ not json")
+    elif how == "campaign.json a FIFO":
+        import os
+
+        (folder / "campaign.json").unlink()
+        os.mkfifo(folder / "campaign.json")  # read as a file, it would wait for a writer for ever
     elif how == "runs.parquet truncated":
         data = (folder / "runs.parquet").read_bytes()
         (folder / "runs.parquet").write_bytes(data[: len(data) // 2])
@@ -160,6 +165,7 @@ def _damage(folder: Path, how: str) -> None:
 REPORT_CASES = [
     ("no campaign.json", "not a campaign's results folder (no campaign.json)"),
     ("campaign.json garbage", "campaign.json: damaged"),
+    ("campaign.json a FIFO", "campaign.json: not a regular file"),
     ("runs.parquet truncated", "runs.parquet: damaged"),
     ("runs.parquet missing", "runs.parquet: missing"),
     ("campaign.toml edited", "differ from campaign.json's record: the folder was edited"),

@@ -84,14 +84,19 @@ def read_rows(folder: Path, runs: int | None = None) -> pd.DataFrame:
 
 def _retained_section(folder: Path) -> list[str]:
     """Markdown lines: the runs whose series are kept, and any that are missing (``retained.json``)."""
+    from spacemanip.campaign.store import read_record
+
     path = folder / "retained.json"
     try:
-        record = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, json.JSONDecodeError):
+        record = read_record(path)
+        if not isinstance(record, dict):
+            raise ValueError("not a table of runs")
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, ValueError):
         return ["No retained.json: the campaign's series were not written (resume it)."]
-    missing = [int(i) for i, r in record.items() if not (folder / "series" / f"run-{int(i):07d}.parquet").exists()]
+    runs = [int(i) for i in record if str(i).isdigit()]
+    missing = [i for i in runs if not (folder / "series" / f"run-{i:07d}.parquet").is_file()]
     lines = [
-        f"Time series kept (`series/`, zstd, float32): {len(record) - len(missing)} runs "
+        f"Time series kept (`series/`, zstd, float32): {len(runs) - len(missing)} runs "
         f"(the worst by each retained metric, the first failures per verdict entry; `retained.json` says why)."
     ]
     if missing:

@@ -124,7 +124,7 @@ class Store:
             raise ValueError(f"--out: {folder} is a file, not a folder")
         now = identity(campaign)
         stamp = folder / "campaign.json"
-        if stamp.exists():
+        if stamp.exists() or stamp.is_symlink():
             held = _read_stamp(folder)
             changed = differences(held, now)
             if changed:
@@ -180,6 +180,8 @@ class Store:
                     f"{self.task} runs): remove it to resume"
                 )
             first, end = int(m[1]), int(m[2])
+            if not path.is_file():
+                raise ValueError(f"{where}: not a regular file: remove it to resume")
             try:
                 table = pq.read_table(path, columns=["run", "seed"])
                 names = set(pq.read_schema(path).names)
@@ -330,14 +332,33 @@ class Store:
         record = {str(i): {"why": w, "series": self.series_path(i).exists()} for i, w in why.items()}
         data = json.dumps(record, indent=1).encode()
         target = self.folder / "retained.json"
-        if not target.exists() or target.read_bytes() != data:
+        if not target.is_file() or target.stat().st_size != len(data) or target.read_bytes() != data:
             _write_whole(target, data)
+
+
+STAMP_BYTES = 16 * 2**20  # a campaign.json or retained.json larger than this is not one the runner wrote
+
+
+def read_record(path: Path) -> Any:
+    """A JSON record of the folder (``campaign.json``, ``retained.json``): a regular file under
+    :data:`STAMP_BYTES` (never a FIFO or a device, which would hang or never end), parsed.
+
+    Parameters
+    ----------
+    path
+        The file.
+    """
+    if not path.is_file():
+        raise ValueError(f"{path}: not a regular file")
+    if path.stat().st_size > STAMP_BYTES:
+        raise ValueError(f"{path}: {path.stat().st_size:,} bytes, more than a record ({STAMP_BYTES:,})")
+    return json.loads(path.read_text(encoding="utf-8"))
 
 
 def _read_stamp(folder: Path) -> dict[str, Any]:
     try:
-        held = json.loads((folder / "campaign.json").read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        held = read_record(folder / "campaign.json")
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, ValueError) as exc:
         raise ValueError(f"{folder}/campaign.json: damaged ({exc}); not a campaign's results folder") from None
     if not isinstance(held, dict) or not isinstance(held.get("runs"), int) or not isinstance(held.get("seed"), int):
         raise ValueError(f"{folder}/campaign.json: damaged (no runs or seed); not a campaign's results folder")
