@@ -376,7 +376,7 @@ def saved_campaign(folder: str | Path) -> Campaign:
     from spacemanip.campaign.design import load_campaign
 
     folder = Path(folder).absolute()
-    if not (folder / "campaign.json").is_file():
+    if not (folder / "campaign.json").exists():
         raise ValueError(f"{folder}: not a campaign's results folder (no campaign.json)")
     held = _read_stamp(folder)
     gains = folder / "gains.toml"
