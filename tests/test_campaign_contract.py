@@ -355,3 +355,34 @@ def test_any_campaign_file_is_a_result_or_a_clear_refusal(text, tmp_path):
     else:
         assert code == 0, err
         assert pq.read_metadata(out / "runs.parquet").num_rows == tomllib.loads(text)["campaign"]["runs"]
+
+
+def test_a_scheduler_address_where_something_else_listens_is_refused_in_one_line(tmp_path):
+    """A TCP server that is not Dask's (it answers in HTTP): one line, exit 2, no folder, in bounded time."""
+    import socket
+    import threading
+
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen(4)
+
+    def answer() -> None:
+        while True:
+            try:
+                conn, _ = server.accept()
+                conn.sendall(b"HTTP/1.0 200 OK\r\n\r\nhello")
+            except OSError:
+                return
+
+    threading.Thread(target=answer, daemon=True).start()
+    path = tmp_path / "c.toml"
+    path.write_text(HEAD)
+    out = tmp_path / "results"
+    address = f"tcp://127.0.0.1:{server.getsockname()[1]}"
+    t0 = time.monotonic()
+    try:
+        code, err = _cli(["campaign", "run", str(path), "--out", str(out), "--scheduler", address])
+    finally:
+        server.close()
+    assert code == 2 and f"--scheduler: no Dask scheduler answers at {address}" in err and err.count("\n") == 1, err
+    assert not out.exists() and time.monotonic() - t0 < 60

@@ -242,10 +242,11 @@ def run_campaign(
         check_scheduler_address(scheduler)
     if task is None:
         task = task_size(campaign.runs, DASK_WORKERS if scheduler else workers or os.cpu_count() or 1)
-    store = Store.open(results, campaign, task)  # checks every chunk there: what is done is read once
-    todo = [r for r in task_ranges(campaign.runs, store.task) if r[0] not in store.done_tasks]
-    remaining = sum(end - first for first, end in todo)
+    # A cluster is connected to first: a scheduler that does not answer, or is not one, leaves no folder behind.
     with _executor(workers, scheduler) as run_all:
+        store = Store.open(results, campaign, task)  # checks every chunk there: what is done is read once
+        todo = [r for r in task_ranges(campaign.runs, store.task) if r[0] not in store.done_tasks]
+        remaining = sum(end - first for first, end in todo)
         passed = total = 0
         with progress_bar(remaining, "runs", progress, every=PROGRESS_EVERY) as bar:
             for first, end, rows in run_all(_run_task_of, [(campaign, a, b) for a, b in todo]):
@@ -380,8 +381,9 @@ def _dask(scheduler: str) -> Iterator[Callable[[Callable, list], Iterable]]:
     else:
         try:
             client = Client(scheduler, timeout=f"{SCHEDULER_TIMEOUT}s")
-        except (OSError, TimeoutError) as exc:
-            raise ValueError(f"--scheduler: no Dask scheduler answers at {scheduler} ({exc})") from None
+        except Exception as exc:  # whatever listens there and is not a scheduler makes Dask raise anything
+            reason = f"{type(exc).__name__}: {exc}"[:200]
+            raise ValueError(f"--scheduler: no Dask scheduler answers at {scheduler} ({reason})") from None
     try:
         try:
             client.wait_for_workers(1, timeout=WORKERS_TIMEOUT)

@@ -23,6 +23,9 @@ Disk: a row is about 0.5 KB in Parquet; a retained run's series about
 0.6 MB per simulated 10 s at 1 kHz (zstd, float32: a relative rounding of at
 most 2⁻²⁴ ≈ 6e-8 of each value; ``t`` stays float64).  The bit-for-bit
 series of any run is ``spacemanip campaign rerun``'s.
+
+Longer than most modules: the folder's layout, what writes it and what
+checks it on load are one home, so that what is checked is what was written.
 """
 
 from __future__ import annotations
