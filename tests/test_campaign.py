@@ -91,7 +91,7 @@ def test_a_run_is_a_pure_function_of_the_seed_and_its_index(small):
 
 
 def test_local_workers_give_the_rows_of_one(small, serial, tmp_path):
-    """Two processes and one task of 12 (lanes filled otherwise than in three tasks): the same rows, bit for bit."""
+    """Two processes and two tasks of 6 (lanes filled otherwise than in three tasks): the same rows, bit for bit."""
     run_campaign(load_campaign(small), tmp_path / "two", workers=2, progress=False)
     pd.testing.assert_frame_equal(_rows(serial), _rows(tmp_path / "two"))
 
@@ -159,6 +159,20 @@ def test_rerun_reproduces_a_run_bit_for_bit(serial, tmp_path):
     for key in ("peak_force", "settling_time", "max_attitude_error_deg", "base_drift"):
         assert result.metrics[key] == row[key] or (math.isinf(row[key]) and math.isinf(result.metrics[key]))
     assert (tmp_path / "again" / "timeseries.csv").exists() and (tmp_path / "again" / "force.png").exists()
+
+
+def test_a_retained_series_is_the_run_rounded_to_float32(serial):
+    """series/ keeps float32: each value within half a float32 ulp (2⁻²⁴ relative) of the run's own float64."""
+    path = sorted((serial / "series").glob("run-*.parquet"))[0]
+    kept = pd.read_parquet(path)
+    full = rerun(serial, int(path.stem.split("-")[1])).to_dataframe().reset_index()
+    assert list(kept.columns) == list(full.columns) and np.array_equal(kept["t"], full["t"])
+    for name in full.columns:
+        if full[name].dtype == np.float64 and name != "t":
+            a, b = kept[name].to_numpy(np.float64), full[name].to_numpy()
+            assert np.all(np.abs(a - b) <= 2.0**-24 * np.abs(b) + 1e-45), name  # 1e-45: float32's least subnormal
+        else:
+            assert np.array_equal(kept[name].astype(full[name].dtype), full[name]), name
 
 
 def test_wilson_interval_limits():

@@ -42,6 +42,7 @@ __all__ = ["TASK", "local_cluster", "memory_bound", "row_of", "run_campaign", "r
 
 SCHEDULER_TIMEOUT = 5.0  # s to connect to a Dask scheduler before the campaign is refused
 WORKERS_TIMEOUT = 60.0  # s for a scheduler with no workers to get one
+DASK_WORKERS = 4  # a cluster's workers as the task size assumes them (unknown before connecting): tasks ≤ runs / 4
 PROGRESS_EVERY = 5.0  # s between progress lines in a log (a terminal gets the bar)
 #: A campaign's resident memory (:func:`memory_bound`): each process's own (Python, numpy, pandas, pyarrow,
 #: scipy, the compiled model: 200–250 MB measured), and per worker the runs of one group of SIMD lanes at once,
@@ -101,6 +102,20 @@ def _gains_of(campaign: Campaign):
         _GAINS.clear()
         _GAINS[key] = campaign.load_gains()
     return _GAINS[key]
+
+
+def task_size(runs: int, workers: int) -> int:
+    """Runs per task for a new folder: :data:`TASK`, or fewer so that every worker gets one (never under 64,
+    where the lanes of each substep count would run mostly empty).
+
+    Parameters
+    ----------
+    runs
+        The campaign's size.
+    workers
+        The worker processes it will run on.
+    """
+    return max(min(TASK, math.ceil(runs / max(workers, 1))), min(64, runs))
 
 
 def memory_bound(campaign: Campaign, workers: int) -> int:
@@ -206,7 +221,7 @@ def run_campaign(
     workers: int | None = None,
     scheduler: str | None = None,
     progress=True,
-    task: int = TASK,
+    task: int | None = None,
 ) -> Store:
     """Run every task of ``campaign`` not yet in ``results``, merge, keep the retained runs' series; the store.
 
@@ -223,7 +238,7 @@ def run_campaign(
     progress
         Show progress: a tqdm bar with the pass rate on a terminal, a line every few seconds otherwise.
     task
-        Runs per task and chunk for a new folder (a resumed one keeps its own).
+        Runs per task and chunk for a new folder (a resumed one keeps its own); None: :func:`task_size`.
 
     Examples
     --------
@@ -235,10 +250,13 @@ def run_campaign(
     """
     if scheduler is not None:
         check_scheduler_address(scheduler)
-    store = Store.open(results, campaign, task)  # checks every chunk there: what is done is read once
-    todo = [r for r in task_ranges(campaign.runs, store.task) if r[0] not in store.done_tasks]
-    remaining = sum(end - first for first, end in todo)
-    with _executor(campaign, workers, scheduler, remaining) as run_all:
+    if task is None:
+        task = task_size(campaign.runs, DASK_WORKERS if scheduler else workers or os.cpu_count() or 1)
+    # A cluster is connected to first: a scheduler that does not answer, or is not one, leaves no folder behind.
+    with _executor(workers, scheduler) as run_all:
+        store = Store.open(results, campaign, task)  # checks every chunk there: what is done is read once
+        todo = [r for r in task_ranges(campaign.runs, store.task) if r[0] not in store.done_tasks]
+        remaining = sum(end - first for first, end in todo)
         passed = total = 0
         with progress_bar(remaining, "runs", progress, every=PROGRESS_EVERY) as bar:
             for first, end, rows in run_all(_run_task_of, [(campaign, a, b) for a, b in todo]):
@@ -290,9 +308,7 @@ def check_scheduler_address(scheduler: str) -> None:
 
 
 @contextmanager
-def _executor(
-    campaign: Campaign, workers: int | None, scheduler: str | None, remaining: int
-) -> Iterator[Callable[[Callable, list], Iterable]]:
+def _executor(workers: int | None, scheduler: str | None) -> Iterator[Callable[[Callable, list], Iterable]]:
     """A function that runs tasks and yields their results as they finish: in this process, a pool or Dask."""
     if scheduler is not None:
         with _dask(scheduler) as run_all:
@@ -312,9 +328,7 @@ def _executor(
             yield fn(tasks[0])
             return
         if pool is None:
-            pool = multiprocessing.get_context("spawn" if os.name != "posix" else "fork").Pool(
-                workers, initializer=_ignore_sigint
-            )
+            pool = multiprocessing.Pool(workers, initializer=_ignore_sigint)
         yield from pool.imap_unordered(fn, tasks)
 
     try:
@@ -377,8 +391,9 @@ def _dask(scheduler: str) -> Iterator[Callable[[Callable, list], Iterable]]:
     else:
         try:
             client = Client(scheduler, timeout=f"{SCHEDULER_TIMEOUT}s")
-        except (OSError, TimeoutError) as exc:
-            raise ValueError(f"--scheduler: no Dask scheduler answers at {scheduler} ({exc})") from None
+        except Exception as exc:  # whatever listens there and is not a scheduler makes Dask raise anything
+            reason = f"{type(exc).__name__}: {exc}"[:200]
+            raise ValueError(f"--scheduler: no Dask scheduler answers at {scheduler} ({reason})") from None
     try:
         try:
             client.wait_for_workers(1, timeout=WORKERS_TIMEOUT)
