@@ -212,7 +212,7 @@ def format_keys(keys: list[Key]) -> str:
     >>> print(format_keys(key_reference("rates")[:1]))
     scenario (spacemanip/data/scenario.toml; set with --set KEY=VALUE or --config FILE)
       rates.force_sensor = 1000 Hz
-          bound:  must be > 0
+          bound:  must be > 0...
           reason: Section 3: the fastest of the three time scales
     """
     lines: list[str] = []

@@ -70,6 +70,16 @@ def reproduce(results: str | Path, run: int):
         is not stored.
     SimulationDiverged
         When the run ends so (its row says so too).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from spacemanip.campaign import load_campaign, run_campaign
+    >>> folder = tempfile.mkdtemp()
+    >>> _ = run_campaign(load_campaign("paper_envelope", runs=2), folder, workers=1, progress=False)
+    >>> result, differences = reproduce(folder, 1)
+    >>> differences  # the stored row, bit for bit
+    []
     """
     campaign = saved_campaign(results)
     if not 0 <= run < campaign.runs:
@@ -111,6 +121,16 @@ def rerun(results: str | Path, run: int, out: str | Path | None = None):
         The run's index (its ``run`` column).
     out
         A folder to save the run in (time series, record, Fig. 3 and 4), or None.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from spacemanip.campaign import load_campaign, run_campaign
+    >>> folder = tempfile.mkdtemp()
+    >>> store = run_campaign(load_campaign("paper_envelope", runs=2), folder, workers=1, progress=False)
+    >>> again = rerun(folder, 1)
+    >>> again.reproduced, bool(again.metrics["passed"]) == bool(store.runs().set_index("run").loc[1, "passed"])
+    (True, True)
     """
     result, diffs = reproduce(results, run)
     result.differences = diffs

@@ -375,6 +375,16 @@ def saved_campaign(folder: str | Path) -> Campaign:
     ----------
     folder
         A campaign's results folder (relative or absolute: the same).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from spacemanip.campaign import load_campaign, run_campaign
+    >>> folder = tempfile.mkdtemp()
+    >>> _ = run_campaign(load_campaign("paper_envelope", runs=2, seed=7), folder, workers=1, progress=False)
+    >>> c = saved_campaign(folder)
+    >>> c.runs, c.seed
+    (2, 7)
     """
     from spacemanip.campaign.design import load_campaign
 
