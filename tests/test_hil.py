@@ -360,3 +360,61 @@ def test_a_controller_that_leaves_hands_over_to_the_watchdog_at_once():
     run = _with_plant(client)
     assert run.watchdog_t == pytest.approx(2.0, abs=1e-9) and run.held == 0
     assert any(e.kind == "watchdog" and "left" in e.detail for e in run.result.events)
+
+
+# ------------------------------------------------------------------ the FMU's parameters
+@pytest.mark.parametrize(
+    ("name", "value", "message"),
+    [
+        ("main_body.mass", 1e12, "main_body.mass: must be within [10, 1e+06]"),
+        ("main_body.mass", 0.0, "main_body.mass: must be within [10, 1e+06]"),
+        ("end_effector.mass", -1.0, "end_effector.mass: must be within [0.001, 100]"),
+        ("surface.stiffness", 1e15, "surface.stiffness: must be within"),
+        ("surface.friction", 3.0, "surface.friction: must be within [0, 2]"),
+        ("link1.angle_limits[2]", 10.0, "link1.angle_limits[2]: must be within [-3.14159, 3.14159]"),
+        ("h_s", 0.0, "h_s: must be within [0.0001, 0.01]"),
+        ("start.z.vx", 1e6, "start.z.vx: must be within [-1000, 1000]"),
+    ],
+)
+def test_the_fmu_refuses_a_parameter_outside_its_bound_naming_it(fmu_path, name, value, message):
+    """Each parameter has its physical bound as modelDescription.xml's min and max (the paper's case inside);
+    fmi2SetReal refuses a value outside it and logs the variable and the bound (issue 27)."""
+    fmu = fmu_path
+    from ctypes import byref
+
+    from fmpy import extract, read_model_description
+    from fmpy.fmi1 import FMICallException
+    from fmpy.fmi2 import (
+        FMU2Slave,
+        calloc,
+        fmi2CallbackAllocateMemoryTYPE,
+        fmi2CallbackFreeMemoryTYPE,
+        fmi2CallbackFunctions,
+        fmi2CallbackLoggerTYPE,
+        free,
+    )
+    from fmpy.logging import addLoggerProxy
+
+    md = read_model_description(fmu)
+    real = {v.name: v for v in md.modelVariables if v.type == "Real"}
+    assert float(real[name].min) <= float(real[name].start) <= float(real[name].max)  # the paper's case inside
+    logged = []
+
+    def logger(env, instance, status, category, text):
+        logged.append(text.decode())
+
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger = fmi2CallbackLoggerTYPE(logger)
+    callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+    callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+    addLoggerProxy(byref(callbacks))  # fmpy's: formats the FMU's printf-style message
+    f = FMU2Slave(guid=md.guid, unzipDirectory=extract(fmu), modelIdentifier=md.coSimulation.modelIdentifier)
+    f.instantiate(loggingOn=True, callbacks=callbacks)
+    f.setupExperiment(startTime=0.0)
+    f.enterInitializationMode()
+    with pytest.raises(FMICallException):
+        f.setReal([real[name].valueReference], [value])
+    assert any(message in m for m in logged), logged
+    f.exitInitializationMode()  # refused, the value never taken: the paper's case still starts
+    f.terminate()
+    f.freeInstance()

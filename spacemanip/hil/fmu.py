@@ -11,13 +11,18 @@ Variables (modelDescription.xml, structured names; each block's value references
 - outputs: the state (``q.x``… ``z.phi_dot``, ``impulse.x``…), the surface's wrench (inertial), the sensor's
   reading (foot frame), ``gap`` and the foot (contact point, sole normal).
 
-Start values are the paper's case.  A communication step is a whole number of periods.
+Start values are the paper's case.  A communication step is a whole number of periods.  Every parameter has
+the ``min`` and ``max`` of its physical bound (``data/bounds.toml``, in the FMU's SI units and radians; the
+surface's and the stops' damping derived from them), and ``fmi2SetReal`` refuses a value outside them, naming
+the variable and the bound, as ``fmi2SetInteger`` refuses ``n_sub`` outside [1, 10⁶].
 """
 
 from __future__ import annotations
 
 import argparse
 import hashlib
+import math
+import re
 import subprocess
 import sys
 import tempfile
@@ -37,7 +42,9 @@ from spacemanip.backend import (
     manifest,
     parameter_layout,
 )
-from spacemanip.layout import NX, SURFACE_LAYOUT
+from spacemanip.contact import hunt_crossley_lambda
+from spacemanip.layout import DIVERGED_SPEED, N_RIM, NX, SURFACE_LAYOUT
+from spacemanip.params import bound_of
 from spacemanip.robot import Robot
 from spacemanip.scenario import Scenario
 from spacemanip.simulation import loop_inputs
@@ -47,6 +54,7 @@ __all__ = ["build_fmu", "variables"]
 MODEL = "spacemanip_plant"
 MAX_EVENTS = 100_000
 AXES = ("x", "y", "z")
+MAX_N_SUB = 1_000_000  # RK4 substeps per period: spacemanip.simulation.MAX_SUBSTEPS
 
 
 def _names(prefix: str, layout) -> list[str]:
@@ -119,9 +127,80 @@ def variables(scenario: Scenario | None = None) -> list[dict]:
         assert start is None or len(start) == len(names), block
         for i, name in enumerate(names):
             value = None if start is None else float(start[i])
-            out.append({"name": name, "causality": causality, "block": block, "start": value, "description": text})
+            lo, hi = _parameter_bound(name) if causality == "parameter" else (None, None)
+            out.append(
+                {
+                    "name": name,
+                    "causality": causality,
+                    "block": block,
+                    "start": value,
+                    "description": text,
+                    "min": lo,
+                    "max": hi,
+                }
+            )
     assert sum(v["block"] == "x" for v in out) == NX
     return out
+
+
+def _bound(file: str, key: str) -> tuple[float, float]:
+    b = bound_of(file, key)
+    if b is None:  # a key in degrees in the file, in radians here
+        b = bound_of(file, f"{key}_deg")
+        return math.radians(b["min"]), math.radians(b["max"])
+    return float(b["min"]), float(b["max"])
+
+
+def _parameter_bound(name: str) -> tuple[float, float]:
+    """The physical bound of one FMU parameter, SI units and radians: ``data/bounds.toml``'s, or derived from it."""
+    key = re.sub(r"\[\d+\]$", "", name)
+    section, _, field = key.partition(".")
+    if section in ("main_body", "link1", "link2", "end_effector", "compliance"):
+        if field == "stop_damping":  # Hunt–Crossley λ: none (e = 1) up to the stiffest, deadest, slowest stop
+            k_hi = _bound("paper", f"{section}.stop_stiffness")[1]
+            e_lo = _bound("paper", f"{section}.stop_restitution")[0]
+            v_lo = _bound("paper", f"{section}.stop_speed")[0]
+            return 0.0, hunt_crossley_lambda(k_hi, e_lo, v_lo)
+        return _bound("paper", key)
+    if section == "surface":  # the contact law's numbers per rim point (spacemanip.contact.surface_vector)
+        k_lo, k_hi = _bound("scenario", "surface.stiffness")
+        pad = _bound("paper", "end_effector.sole_compliance")[1]
+        ratio_lo, ratio_hi = _bound("scenario", "surface.tangential_stiffness_ratio")
+        m_lo, m_hi = _bound("paper", "end_effector.mass")
+        e_lo = _bound("scenario", "surface.restitution")[0]
+        v_lo = _bound("scenario", "surface.reference_speed")[0]
+        return {
+            "normal": (-1.0, 1.0),
+            "fall_line": (-1.0, 1.0),
+            "lateral": (-1.0, 1.0),
+            "offset": _bound("scenario", "surface.height"),
+            "stiffness": (1.0 / (1.0 / k_lo + pad) / N_RIM, k_hi / N_RIM),
+            "damping": (0.0, hunt_crossley_lambda(k_hi, e_lo, v_lo) / N_RIM),
+            "friction": _bound("scenario", "surface.friction"),
+            "tangential_stiffness": (ratio_lo * k_lo / N_RIM, ratio_hi * k_hi / N_RIM),
+            "tangential_damping": (
+                2.0 * math.sqrt(ratio_lo * k_lo / N_RIM * m_lo / N_RIM),
+                2.0 * math.sqrt(ratio_hi * k_hi / N_RIM * m_hi / N_RIM),
+            ),
+            "radius": _bound("paper", "end_effector.foot_half_length"),
+        }[field]
+    if section == "limits":
+        which = {"f2": "link2.force_limit", "tau1": "link1.torque_limit"}.get(field, "main_body.torque_limit")
+        return _bound("paper", which)
+    if section == "start":  # the initial state: where the plant means anything (the driver's own limits)
+        if field.startswith("q.q"):  # a quaternion's components
+            return -1.0, 1.0
+        if field.startswith("z."):
+            return -DIVERGED_SPEED, DIVERGED_SPEED
+        if field in ("q.theta1", "q.phi"):
+            return -math.pi, math.pi
+        if field.startswith("impulse."):
+            return -1e6, 1e6  # N s: a 10 kN push for 100 s
+        return -2e3, 2e3  # m: within reach of a surface at most a kilometre from the origin
+    if key == "h_s":
+        lo, hi = _bound("scenario", "rates.force_sensor")
+        return 1.0 / hi, 1.0 / lo
+    raise KeyError(f"{name}: a parameter with no bound")
 
 
 def _layout_header(reals: list[dict], n_sub: int, guid: str) -> str:
@@ -137,6 +216,10 @@ def _layout_header(reals: list[dict], n_sub: int, guid: str) -> str:
         f"#define FMU_MAX_EVENTS {MAX_EVENTS}",
         *(f"#define FMU_VR_{block.upper()} {vr}" for block, vr in first.items()),
         "#define FMU_REAL_START {" + ", ".join(repr(v["start"] or 0.0) for v in reals) + "}",
+        "#define FMU_REAL_MIN {" + ", ".join("-HUGE_VAL" if v["min"] is None else repr(v["min"]) for v in reals) + "}",
+        "#define FMU_REAL_MAX {" + ", ".join("HUGE_VAL" if v["max"] is None else repr(v["max"]) for v in reals) + "}",
+        "#define FMU_REAL_NAME {" + ", ".join(f'"{v["name"]}"' for v in reals) + "}",
+        f"#define FMU_N_SUB_MAX {MAX_N_SUB}",
         "#define FMU_ALIGNED_INDEX {" + ", ".join(str(i) for i, _ in aligned) + "}",
         "#define FMU_ALIGNED_VALUE {" + ", ".join(repr(float(x)) for _, x in aligned) + "}",
     ]
@@ -148,7 +231,8 @@ def _model_description(reals: list[dict], n_sub: int, guid: str, stop: float) ->
     rows, outputs = [], []
     for vr, v in enumerate(reals):
         if v["causality"] == "parameter":
-            kind = f'causality="parameter" variability="fixed" initial="exact"><Real start="{v["start"]!r}"/>'
+            bounds = f'min="{v["min"]!r}" max="{v["max"]!r}" '
+            kind = f'causality="parameter" variability="fixed" initial="exact"><Real {bounds}start="{v["start"]!r}"/>'
         elif v["causality"] == "input":
             kind = f'causality="input" variability="continuous"><Real start="{v["start"]!r}"/>'
         else:
@@ -159,12 +243,15 @@ def _model_description(reals: list[dict], n_sub: int, guid: str, stop: float) ->
         )
         if v["causality"] == "output":
             outputs.append(len(rows))
-    for vr, (name, start, text) in enumerate(
-        [("n_sub", n_sub, "RK4 substeps per period"), ("table", 0, "1: the simulator table (measured wrench in)")]
+    for vr, (name, start, text, bounds) in enumerate(
+        [
+            ("n_sub", n_sub, "RK4 substeps per period", f'min="1" max="{MAX_N_SUB}" '),
+            ("table", 0, "1: the simulator table (measured wrench in)", 'min="0" max="1" '),
+        ]
     ):
         rows.append(
             f'    <ScalarVariable name="{name}" valueReference="{vr}" description="{text}" causality="parameter" '
-            f'variability="fixed" initial="exact"><Integer start="{start}"/></ScalarVariable>'
+            f'variability="fixed" initial="exact"><Integer {bounds}start="{start}"/></ScalarVariable>'
         )
     unknowns = "\n".join(f'      <Unknown index="{i}"/>' for i in outputs)
     return f"""<?xml version="1.0" encoding="UTF-8"?>

@@ -187,6 +187,8 @@ fmi2Status fmi2GetReal(fmi2Component c_, const fmi2ValueReference vr[], size_t n
 }
 
 fmi2Status fmi2SetReal(fmi2Component c_, const fmi2ValueReference vr[], size_t n, const fmi2Real value[]) {
+  static const double lo[FMU_N_REAL] = FMU_REAL_MIN, hi[FMU_N_REAL] = FMU_REAL_MAX;
+  static const char *const names[FMU_N_REAL] = FMU_REAL_NAME;
   instance *c = c_;
   size_t i;
   for (i = 0; i < n; ++i) {
@@ -196,6 +198,13 @@ fmi2Status fmi2SetReal(fmi2Component c_, const fmi2ValueReference vr[], size_t n
     }
     if (!isfinite(value[i])) {
       say(c, fmi2Error, "a Real must be finite");
+      return fmi2Error;
+    }
+    if (!(value[i] >= lo[vr[i]] && value[i] <= hi[vr[i]])) { /* a parameter's physical bound (data/bounds.toml) */
+      char msg[256];
+      snprintf(msg, sizeof msg, "%s: must be within [%g, %g] (modelDescription.xml's min and max), got %g",
+               names[vr[i]], lo[vr[i]], hi[vr[i]], value[i]);
+      say(c, fmi2Error, msg);
       return fmi2Error;
     }
     c->real[vr[i]] = value[i];
@@ -218,6 +227,13 @@ fmi2Status fmi2SetInteger(fmi2Component c_, const fmi2ValueReference vr[], size_
   size_t i;
   for (i = 0; i < n; ++i) {
     if (vr[i] > 1 || c->initialized) return fmi2Error;
+    if (vr[i] == 0 && (value[i] < 1 || value[i] > FMU_N_SUB_MAX)) { /* every division by n_sub stays defined */
+      char msg[128];
+      snprintf(msg, sizeof msg, "n_sub: must be within [1, %d] (modelDescription.xml's min and max), got %d",
+               FMU_N_SUB_MAX, (int)value[i]);
+      say(c, fmi2Error, msg);
+      return fmi2Error;
+    }
     if (vr[i] == 0) c->n_sub = value[i];
     else c->table = value[i] != 0;
   }
