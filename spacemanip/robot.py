@@ -28,9 +28,8 @@ QUATERNION_TOLERANCE = 1e-6  # |‖q‖ − 1| a state's base quaternion may be 
 
 def _check_quaternion(q) -> None:
     """Refuse a configuration whose base quaternion is not unit (a rotation of determinant ‖q‖⁴ otherwise)."""
-    shape = getattr(q, "shape", None)
-    if (np.shape(q) if shape is None else shape) != (NQ,):
-        raise ValueError(f"q: expected {NQ} coordinates [r (3), quaternion (4), θ1, d, φ], got shape {np.shape(q)}")
+    if len(q) != NQ:
+        return  # the generated function's own check names the shape
     n2 = float(q[3] * q[3] + q[4] * q[4] + q[5] * q[5] + q[6] * q[6])
     if not abs(n2 - 1.0) <= 2 * QUATERNION_TOLERANCE:  # ‖q‖² − 1 ≈ 2 (‖q‖ − 1); NaN fails too
         norm = math.sqrt(n2) if n2 >= 0 else n2
@@ -40,9 +39,9 @@ def _check_quaternion(q) -> None:
 
 
 def _check_quaternions(q: np.ndarray) -> None:
-    if q.shape[1] != NQ:  # a (10, 1) column is not ten configurations of one coordinate: refused, not skipped
-        raise ValueError(f"q: expected a batch of shape (n, {NQ}), got {q.shape}")
-    if len(q):
+    if q.shape == (NQ, 1):  # one configuration as a column (the generated functions take it): checked, not skipped
+        _check_quaternion(q[:, 0])
+    elif q.shape[1] == NQ and len(q):  # any other shape: the generated function's own check names it
         n = np.linalg.norm(q[:, 3:7], axis=1)
         bad = ~(np.abs(n - 1.0) <= QUATERNION_TOLERANCE)
         if bad.any():

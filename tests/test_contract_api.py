@@ -49,6 +49,12 @@ def _q(shape):
     return np.tile(q, (3, 1)) if shape == "batch" else q.reshape(shape)
 
 
+def _bad(shape):
+    q = Robot().rest_configuration.copy()
+    q[3] = 2.0  # a quaternion of norm 2
+    return q.reshape(shape)
+
+
 def _closed_port() -> int:
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     s.bind(("127.0.0.1", 0))
@@ -80,11 +86,11 @@ API = [
     (lambda: simulate_many([S], [G, G]), ValueError, "gains: 2 sets for 1 scenarios"),
     (lambda: simulate_many([S], ["gains.toml"]), TypeError, "gains[0]: expected Gains"),
     (lambda: simulate_many([S], []), ValueError, "gains: 0 sets for 1 scenarios"),
-    # configurations of the wrong shape are refused, not skipped
-    (lambda: Robot().ee_pose(_q((10, 1))), ValueError, "q: expected a batch of shape (n, 10), got (10, 1)"),
-    (lambda: Robot().mass_matrix(_q((2, 5))), ValueError, "q: expected a batch of shape (n, 10), got (2, 5)"),
-    (lambda: Robot().mass_matrix(_q((1, 10, 1))), ValueError, "q: expected 10 coordinates"),
-    (lambda: Robot().mass_matrix(np.zeros(9)), ValueError, "q: expected 10 coordinates"),
+    # a configuration as a (10, 1) column is checked, not skipped; other shapes are named
+    (lambda: Robot().ee_pose(_bad((10, 1))), ValueError, "q[3:7]: the base quaternion must have norm 1"),
+    (lambda: Robot().mass_matrix(_bad((10, 1))), ValueError, "q[3:7]: the base quaternion must have norm 1"),
+    (lambda: Robot().mass_matrix(_q((2, 5))), ValueError, "mass_matrix: q must have shape (10,) or (n, 10), got"),
+    (lambda: Robot().mass_matrix(np.zeros(9)), ValueError, "mass_matrix: q must have shape (10,), got (9,)"),
     # physical bounds through every loader
     (lambda: Scenario.paper(**{"surface.height": 1e12}), ValueError, "surface.height: must be within [-1000, 1000]"),
     (lambda: Scenario.paper(**{"rates.attitude": 1e-300}), ValueError, "rates.attitude: must be within [0.1"),
