@@ -425,6 +425,8 @@ def read_toml(path: str | Path) -> dict[str, Any]:
     path
         The file.
     """
+    if not isinstance(path, (str, os.PathLike)):
+        raise TypeError(f"path: expected a file name, got {type(path).__name__} {path!r}")
     path = Path(path)
     try:
         # O_NONBLOCK: opening a FIFO does not wait for a writer; fstat of what was opened, not of the name,

@@ -185,8 +185,15 @@ def simulate(
         raise TypeError(f"gains: expected Gains, a path to a gains TOML file or None, got {type(gains).__name__}")
     if controller is None:
         gains = gains if gains is not None else load_gains()
+    elif not all(callable(getattr(controller, name, None)) for name in ("reset", "update")):
+        raise TypeError(
+            f"controller: expected an object with rate, reset(robot, scenario, q0) and update(t, m) "
+            f"(spacemanip.control.Controller), got {type(controller).__name__}"
+        )
+    if robot is not None and not isinstance(robot, Robot):
+        raise TypeError(f"robot: expected a Robot for the scenario's parameters or None, got {type(robot).__name__}")
     robot = robot if robot is not None else Robot(scenario.params)
-    duration = scenario.duration if duration is None else float(duration)
+    duration = scenario.duration if duration is None else _seconds(duration)
     n_sub = check_run(scenario, duration, robot)
     return _simulate_compiled(scenario, gains, controller, duration, robot, progress, n_sub)
 
@@ -222,7 +229,9 @@ def simulate_batch(
     progress
         Show a progress bar (tqdm) on a terminal.
     """
-    scenarios = list(scenarios)
+    scenarios = _scenarios(scenarios)
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
+        raise ValueError(f"workers: must be a whole number >= 1 or None, got {workers!r}")
     if errors not in ("raise", "keep"):
         raise ValueError(f"errors: must be 'raise' or 'keep', got {errors!r}")
     if isinstance(gains, (list, tuple)):
@@ -466,7 +475,7 @@ def simulate_many(
         Per scenario its :class:`Result`, or the :class:`SimulationDiverged`, ``ValueError`` or
         ``TypeError`` it ended with (a run refused or diverged never stops the others).
     """
-    scenarios, gains = list(scenarios), list(gains)
+    scenarios, gains = _scenarios(scenarios), list(gains)
     if len(gains) != len(scenarios):  # zip would leave the runs past the shorter list None, without a word
         raise ValueError(f"gains: {len(gains)} sets for {len(scenarios)} scenarios (one set per scenario)")
     for i, g in enumerate(gains):
@@ -497,7 +506,7 @@ def _run_many(scenarios, gains, robots, duration):
     for i, (scenario, g) in enumerate(zip(scenarios, gains)):
         robot = robots.get(scenario.params) or robots.setdefault(scenario.params, Robot(scenario.params))
         try:
-            run_for = scenario.duration if duration is None else float(duration)
+            run_for = scenario.duration if duration is None else _seconds(duration)
             n_sub = check_run(scenario, run_for, robot)
             if scenario.contact_model == "compliant":
                 case = loop_inputs(scenario, robot, g, run_for, scenario.rates.manipulator, n_sub)
@@ -531,6 +540,25 @@ def _finish_many(scenarios, gains, out, finished) -> list[Result | Exception]:
         else:
             out[i] = _result_of(loop, scenarios[i], gains[i], robot, list(PHASES), [])
     return out
+
+
+def _scenarios(scenarios) -> list[Scenario]:
+    """``scenarios`` as a list, each a :class:`Scenario` (a TypeError naming the first that is not)."""
+    out = list(scenarios)
+    for i, s in enumerate(out):
+        if not isinstance(s, Scenario):
+            raise TypeError(f"scenarios[{i}]: expected a Scenario (e.g. Scenario.paper()), got {type(s).__name__}")
+    return out
+
+
+def _seconds(duration) -> float:
+    """A duration given as a number of seconds (a string or a boolean is not one)."""
+    if isinstance(duration, (bool, np.bool_)) or not isinstance(duration, (int, float, np.integer, np.floating)):
+        raise TypeError(f"duration: expected a number of seconds, got {type(duration).__name__} {duration!r}")
+    try:
+        return float(duration)
+    except OverflowError:
+        return math.inf  # refused by check_run as not finite
 
 
 def _friction_state(f: np.ndarray, scenario: Scenario) -> FrictionState:

@@ -17,8 +17,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from spacemanip import Robot, Scenario, load_gains, load_params, simulate
+from spacemanip import Robot, Scenario, load_gains, load_params, simulate, simulate_batch
 from spacemanip.control import paper_controller
+from spacemanip.hil.plant import plant
 from spacemanip.hil.udp import run_controller, serve_plant
 from spacemanip.native import DriverError
 from spacemanip.params import bound_of, field_names, read_default, read_toml
@@ -86,6 +87,22 @@ API = [
     (lambda: simulate_many([S], [G, G]), ValueError, "gains: 2 sets for 1 scenarios"),
     (lambda: simulate_many([S], ["gains.toml"]), TypeError, "gains[0]: expected Gains"),
     (lambda: simulate_many([S], []), ValueError, "gains: 0 sets for 1 scenarios"),
+    # the API's arguments: of the type they claim, named
+    (
+        lambda: simulate_batch(["paper"]),
+        TypeError,
+        "scenarios[0]: expected a Scenario (e.g. Scenario.paper()), got str",
+    ),
+    (lambda: simulate_batch([S, 3]), TypeError, "scenarios[1]: expected a Scenario"),
+    (lambda: simulate_many(["paper"], [G]), TypeError, "scenarios[0]: expected a Scenario"),
+    (lambda: simulate_batch([S], workers=0), ValueError, "workers: must be a whole number >= 1 or None, got 0"),
+    (lambda: simulate(duration="1"), TypeError, "duration: expected a number of seconds, got str '1'"),
+    (lambda: simulate(duration=True), TypeError, "duration: expected a number of seconds, got bool"),
+    (lambda: simulate(robot="r"), TypeError, "robot: expected a Robot for the scenario's parameters or None, got str"),
+    (lambda: simulate(controller=object(), duration=0.1), TypeError, "controller: expected an object with rate"),
+    (lambda: plant("paper"), TypeError, "scenario: expected a Scenario (e.g. Scenario.paper()), got str"),
+    (lambda: load_params(3), TypeError, "path: expected a file name, got int 3"),
+    (lambda: load_gains(3.5), TypeError, "path: expected a file name, got float 3.5"),
     # a configuration as a (10, 1) column is checked, not skipped; other shapes are named
     (lambda: Robot().ee_pose(_bad((10, 1))), ValueError, "q[3:7]: the base quaternion must have norm 1"),
     (lambda: Robot().mass_matrix(_bad((10, 1))), ValueError, "q[3:7]: the base quaternion must have norm 1"),

@@ -125,6 +125,8 @@ def plant(scenario: Scenario | None = None, robot: Robot | None = None, mode: st
     if mode not in MODES:
         raise ValueError(f"mode: must be one of {', '.join(MODES)}, got {mode!r}")
     scenario = scenario if scenario is not None else Scenario.paper()
+    if not isinstance(scenario, Scenario):
+        raise TypeError(f"scenario: expected a Scenario (e.g. Scenario.paper()), got {type(scenario).__name__}")
     robot = robot if robot is not None else Robot(scenario.params)
     case = replace(loop_inputs(scenario, robot, None), n_samples=0, per_ctrl=1)  # the caller is the controller
     loop = ClosedLoop(*case.args(), external=True, aligned=robot.aligned_geometry)
