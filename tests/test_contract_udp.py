@@ -203,3 +203,30 @@ def test_the_served_run_is_still_the_offline_one(clean):
         got, want = getattr(clean.result, name), getattr(r, name)
         assert np.abs(got - want).max() <= 1e-9 * np.abs(want).max(), name
     assert clean.refused == 0 and clean.held == 0
+
+
+def test_hil_plant_only_saves_the_wire_with_its_run(tmp_path):
+    """The command line's two processes: the plant's ``--out`` holds the session's statistics in run.json."""
+    import subprocess
+    import sys
+
+    out = tmp_path / "served"
+    cli = [sys.executable, "-m", "spacemanip.cli", "hil", "--quiet", "--duration", "0.3"]
+    plant_side = subprocess.Popen(
+        [*cli, "--plant-only", "--wait", "60", "--out", str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        line = plant_side.stdout.readline()  # "plant: serving on udp://127.0.0.1:PORT"
+        port = line.strip().rsplit(":", 1)[1]
+        controller = subprocess.run([*cli, "--connect", port], capture_output=True, text=True, timeout=120)
+        rest, err = plant_side.communicate(timeout=120)
+    finally:
+        plant_side.kill()
+    assert controller.returncode == 0 and "300 commands sent; 0 packets refused" in controller.stdout
+    assert plant_side.returncode in (0, 1), err  # the verdict of a 0.3 s run: it has not touched down yet
+    assert "0 packets refused, watchdog never" in rest
+    wire = json.loads((out / "run.json").read_text())["wire"]
+    assert wire["commands_accepted"] == 300 and wire["refused"] == 0 and len(wire["session"]) == 16
