@@ -5,7 +5,8 @@ runs a scenario (the paper's Section 4 case by default), prints its metrics
 and the verdict, and writes plots and data.  ``spacemanip hil`` takes the same
 options and runs the case in real time (the paper's Section 5), with its
 timing.  Exit status: 0 when the verdict passes, 1 when it fails, 2 on bad
-input (refused before anything runs).
+input (refused before anything runs), 3 on an internal error (a bug, said in
+one line; ``SPACEMANIP_TRACEBACK=1`` shows its traceback).
 """
 
 from __future__ import annotations
