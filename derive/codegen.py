@@ -28,6 +28,8 @@ from derive.to_casadi import SympyToSX, named_function, unpack
 
 DERIVE_DIR = Path(__file__).resolve().parent
 LIBRARY = "spacemanip_model"
+# The model's C files: the compiler's cost grows faster than a file's size, and two cores build two at once.
+TRANSLATION_UNITS = 4
 
 
 def factor_attitude(M, h, Jee, R0, total_mass, q, z) -> tuple[ca.SX, ca.SX, ca.SX]:
@@ -213,6 +215,86 @@ def operations(f: ca.Function) -> int:
     return total
 
 
+def translation_units(functions: list[ca.Function], parts: int = TRANSLATION_UNITS) -> list[list[ca.Function]]:
+    """``functions`` dealt into ``parts`` groups of about equal operations, for C files that compile in parallel.
+
+    Functions that call a common function (an MX function's SX pieces) stay
+    in one group, so that no piece is compiled twice; the groups are filled
+    largest first, each into the lightest so far, and keep the functions'
+    order inside (the same input gives the same files).
+    """
+    names = {f.name(): f for f in functions}
+    owner: dict[str, str] = {}
+
+    def root(name: str) -> str:
+        while owner.get(name, name) != name:
+            name = owner[name]
+        return name
+
+    for f in functions:
+        for g in f.find_functions():
+            a, b = root(f.name()), root(g.name())
+            if a != b:
+                owner[max(a, b)] = min(a, b)
+    groups: dict[str, list[str]] = {}
+    for f in functions:
+        groups.setdefault(root(f.name()), []).append(f.name())
+    cost = {r: sum(operations(names[n]) for n in members) for r, members in groups.items()}
+    bins: list[list[str]] = [[] for _ in range(parts)]
+    load = [0] * parts
+    for r in sorted(groups, key=lambda r: (-cost[r], r)):
+        i = load.index(min(load))
+        bins[i] += groups[r]
+        load[i] += cost[r]
+    order = {f.name(): k for k, f in enumerate(functions)}
+    return [[names[n] for n in sorted(b, key=order.__getitem__)] for b in bins if b]
+
+
+def write_translation_units(folder: Path, parts: list[list[ca.Function]]) -> list[str]:
+    """Write each group of functions as ``<LIBRARY>_<i>.c`` and ``.h``, and ``<LIBRARY>.h`` including them all.
+
+    Each C file is CasADi's code for its group (its internal symbols carry
+    the file's name as their prefix, so the files link together) with the
+    batch wrappers of its functions appended; returns the C files' names.
+    """
+    options = {"with_header": True, "casadi_real": "double", "casadi_int": "long long int"}
+    names = []
+    cwd = os.getcwd()
+    try:
+        os.chdir(folder)
+        for i, group in enumerate(parts):
+            cg = ca.CodeGenerator(f"{LIBRARY}_{i}.c", options)
+            for f in group:
+                cg.add(f)
+            cg.generate()
+            names.append(f"{LIBRARY}_{i}.c")
+    finally:
+        os.chdir(cwd)
+    batch_decl = (
+        "int {}_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, "
+        "casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);\n"
+    )
+    for name, group in zip(names, parts):
+        with open(folder / name, "a", encoding="utf-8") as src:
+            src.write("\n/* Batch evaluation, written by derive/codegen.py. */\n")
+            for f in group:
+                src.write(batch_wrapper(f))
+    guard = f"{LIBRARY.upper()}_H"
+    umbrella = [
+        f"/* Written by derive/codegen.py (make derive): the generated functions, in {len(names)} C files that",
+        "   compile in parallel, and their batch forms. Do not edit. */",
+        f"#ifndef {guard}",
+        f"#define {guard}",
+        *(f'#include "{n[:-2]}.h"' for n in names),
+        "",
+        *(batch_decl.format(f.name()).rstrip("\n") for group in parts for f in group),
+        f"#endif /* {guard} */",
+        "",
+    ]
+    (folder / f"{LIBRARY}.h").write_text("\n".join(umbrella), encoding="utf-8")
+    return names
+
+
 def derive_sha256() -> str:
     """Hash of ``derive/``'s Python sources, in a fixed order."""
     digest = hashlib.sha256()
@@ -245,25 +327,8 @@ def write_generated(out_dir: Path) -> dict:
 
     lanes = [f for f in functions if "_lanes" in f.name()]
     functions = [f for f in functions if f not in lanes]
-    cg = ca.CodeGenerator(f"{LIBRARY}.c", {"with_header": True, "casadi_real": "double", "casadi_int": "long long int"})
-    for f in functions:
-        cg.add(f)
-    cwd = os.getcwd()
-    try:
-        os.chdir(tmp)
-        cg.generate()
-    finally:
-        os.chdir(cwd)
-    with open(tmp / f"{LIBRARY}.c", "a", encoding="utf-8") as src:
-        src.write("\n/* Batch evaluation, written by derive/codegen.py. */\n")
-        for f in functions:
-            src.write(batch_wrapper(f))
-    with open(tmp / f"{LIBRARY}.h", "a", encoding="utf-8") as hdr:
-        for f in functions:
-            hdr.write(
-                f"int {f.name()}_batch(casadi_int n, const casadi_real** arg, const casadi_int* arg_stride, "
-                "casadi_real** res, const casadi_int* res_stride, casadi_int* iw, casadi_real* w);\n"
-            )
+    parts = translation_units(functions)
+    sources = write_translation_units(tmp, parts)
     for f in functions:
         (tmp / f"{f.name()}.casadi").write_text(f.serialize(), encoding="utf-8")
     (tmp / f"{LIBRARY}_lanes.c").write_text(lanes_file(lanes), encoding="utf-8")
@@ -279,6 +344,9 @@ def write_generated(out_dir: Path) -> dict:
     manifest = {
         "derive_sha256": derive_sha256(),
         "library": LIBRARY,
+        # The C files the model compiles from, each its own translation unit (compiled in parallel), and their header.
+        "sources": [*sources, f"{LIBRARY}_lanes.c"],
+        "headers": sorted(p.name for p in tmp.glob(f"{LIBRARY}*.h")),
         "casadi_version": ca.__version__,
         "sympy_version": sp.__version__,
         "coordinates": list(COORDINATES),

@@ -18,11 +18,7 @@ import ctypes
 import hashlib
 import json
 import os
-import platform
-import shutil
-import subprocess
 import sys
-import tempfile
 import threading
 import warnings
 from functools import cache
@@ -31,6 +27,16 @@ from pathlib import Path
 
 import casadi as ca
 import numpy as np
+
+from spacemanip.library_build import (
+    CFLAGS,
+    PORTABLE_CFLAGS,
+    answers_known_call,
+    build_key,
+    build_library,
+    compiler,
+    library_sources,
+)
 
 __all__ = [
     "CompiledFunction",
@@ -46,6 +52,7 @@ __all__ = [
     "manifest",
     "parameter_layout",
     "resolve_backend",
+    "shipped_library",
 ]
 
 
@@ -62,16 +69,7 @@ GENERATED = _generated_dir()
 # Hand-written C compiled with the generated sources: the horizon drivers of the compliant and the rigid loop.
 NATIVE = Path(__file__).resolve().parent / "native"
 NATIVE_SOURCES = (NATIVE / "closed_loop.c", NATIVE / "rigid_loop.c")
-# IEEE semantics kept (no -ffast-math); -march=native is safe because the cache key includes the host.
-CFLAGS = (
-    "-O3",
-    "-march=native",
-    "-fno-math-errno",
-    "-fno-trapping-math",
-    "-fno-semantic-interposition",
-    "-fPIC",
-    "-shared",
-)
+SHIPPED = Path(__file__).resolve().parent / "compiled"  # where a platform wheel's own build of the library lies
 
 Shape = tuple[int, int]
 
@@ -98,52 +96,62 @@ def cache_dir() -> Path:
     return Path(base) / "spacemanip"
 
 
-def compiler() -> str | None:
-    """The C compiler to use (``$CC``, ``cc`` or ``gcc``), or None when there is none."""
-    for name in (os.environ.get("CC"), "cc", "gcc"):
-        if name and shutil.which(name):
-            return name
-    return None
-
-
-def _cpu_model() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith(("model name", "flags")):
-                return line
-    except OSError:
-        pass
-    return ""
-
-
 def _sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
 def generated_sources() -> list[Path]:
     """The generated C files the driver is compiled with: the model's functions and their lanes form."""
+    return library_sources(GENERATED, NATIVE)[0][: -len(NATIVE_SOURCES)]
+
+
+def shipped_library() -> Path | None:
+    """The library a platform wheel carries (built at install from these very sources), or None.
+
+    ``setup.py`` compiles it with :data:`PORTABLE_CFLAGS` into
+    ``spacemanip/compiled/`` and writes beside it the key of its sources;
+    it is used only while that key is still the sources' (an edited
+    checkout falls back to the cache).
+    """
     lib = manifest()["library"]
-    return [GENERATED / f"{lib}.c", GENERATED / f"{lib}_lanes.c"]
+    path = SHIPPED / f"{lib}.so"
+    key = SHIPPED / f"{lib}.key"
+    if not (path.is_file() and key.is_file()):
+        return None
+    sources, headers = library_sources(GENERATED, NATIVE)
+    if key.read_text(encoding="utf-8").strip() != build_key(sources, headers, PORTABLE_CFLAGS, host=False):
+        return None
+    return path
+
+
+def _cache_target() -> Path:
+    lib = manifest()["library"]
+    sources, headers = library_sources(GENERATED, NATIVE)
+    return cache_dir() / build_key(sources, headers, CFLAGS) / f"{lib}.so"
 
 
 @cache
 def compiled_library() -> Path:
-    """Build ``generated/`` into a shared library once; return its path.
+    """The compiled model: the wheel's own library when it matches the sources, else the cache's (built once).
 
-    The build goes to a temporary name and is renamed into place, so processes
-    that start together never load a half-written library.
+    The cache's library is built in parallel, with a line of progress per
+    file, into a scratch name and renamed into place only once it loaded and
+    answered a known call; its stamp (the library's own hash) is written
+    after it, so a torn or foreign file is rebuilt, never loaded.
     """
-    lib = manifest()["library"]
-    src = GENERATED / f"{lib}.c"
-    sources = [*generated_sources(), *NATIVE_SOURCES]
-    headers = [*sorted(GENERATED.glob("*.h")), *sorted(NATIVE.glob("*.h"))]
-    host = " ".join(platform.uname()) + _cpu_model()
-    key = b"".join(f.read_bytes() for f in (*sources, *headers)) + " ".join(CFLAGS).encode() + host.encode()
-    digest = hashlib.sha256(key).hexdigest()[:16]
-    target = cache_dir() / digest / f"{lib}.so"
-    stamp = target.with_suffix(".so.sha256")  # the library's own hash, written after it: a torn one is rebuilt
+    shipped = shipped_library()
+    if shipped is not None:
+        return shipped
+    target = _cache_target()
+    stamp = target.with_suffix(".so.sha256")
     if target.exists() and stamp.exists() and stamp.read_text().strip() == _sha256(target):
         return target
+    return _build_into_cache(target)
+
+
+def _build_into_cache(target: Path) -> Path:
+    """Build the library into ``target`` (the cache) and stamp it."""
+    stamp = target.with_suffix(".so.sha256")
     cc = compiler()
     if cc is None:
         raise RuntimeError("no C compiler found (tried $CC, cc, gcc)")
@@ -154,22 +162,12 @@ def compiled_library() -> Path:
         target.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise RuntimeError(f"cache: cannot create {target.parent} ({exc.strerror}); set SPACEMANIP_CACHE") from None
+    sources, _ = library_sources(GENERATED, NATIVE)
     print(f"spacemanip: compiling the generated model, once per version and machine, into {target}", file=sys.stderr)
-    fd, tmp = tempfile.mkstemp(suffix=".so", dir=target.parent)
-    os.close(fd)
-    try:
-        command = [cc, *CFLAGS, f"-I{GENERATED}", *map(str, sources), "-o", tmp, "-lm"]
-        subprocess.run(command, check=True, capture_output=True, text=True)
-        digest_so = _sha256(Path(tmp))
-        os.replace(tmp, target)
-        stamp_tmp = stamp.with_name(stamp.name + f".{os.getpid()}")
-        stamp_tmp.write_text(digest_so + "\n")
-        os.replace(stamp_tmp, stamp)
-    except subprocess.CalledProcessError as exc:
-        raise RuntimeError(f"compiling {src} failed:\n{exc.stderr}") from None
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+    build_library(sources, [GENERATED, NATIVE], target, CFLAGS, cc=cc)
+    stamp_tmp = stamp.with_name(stamp.name + f".{os.getpid()}")
+    stamp_tmp.write_text(_sha256(target) + "\n")
+    os.replace(stamp_tmp, stamp)
     return target
 
 
@@ -436,8 +434,25 @@ def casadi_function(name: str) -> ca.Function:
 
 @cache
 def library() -> ctypes.CDLL:
-    """The compiled library (generated functions and the closed-loop driver), loaded once."""
-    return ctypes.CDLL(str(compiled_library()))
+    """The compiled library (generated functions and the closed-loop driver), loaded once.
+
+    A cached library that does not load or answer the known call (a disk
+    fault, a compiler that wrote garbage before this check existed) is
+    removed and built again, once; a second failure is an error that names
+    the compiler.
+    """
+    path = compiled_library()
+    why = answers_known_call(path)
+    if why is None:
+        return ctypes.CDLL(str(path))
+    if path.parent == SHIPPED:
+        raise RuntimeError(f"the library this installation ships, {path}, is not usable: {why}; reinstall spacemanip")
+    print(f"spacemanip: the cached library {path} is not usable ({why}): building it again", file=sys.stderr)
+    for stale in (path, path.with_suffix(".so.sha256")):
+        stale.unlink(missing_ok=True)
+    compiled_library.cache_clear()
+    path = _build_into_cache(_cache_target())  # checked before it is stamped: a failure raises, naming the compiler
+    return ctypes.CDLL(str(path))
 
 
 _warned = False

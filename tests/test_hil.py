@@ -86,6 +86,8 @@ def test_the_paper_case_from_c_alone_is_simulates(tmp_path):
     """examples/paper_case: the static plant library and the generated controller, no Python; its force and
     positions are simulate()'s to round-off (1e-9 N and m asked; ~1e-12 N seen)."""
     static, _ = build_plant(tmp_path / "plant")
+    built = static.stat().st_mtime_ns
+    assert build_plant(tmp_path / "plant")[0].stat().st_mtime_ns == built  # unchanged sources: nothing rebuilt
     write_case(tmp_path / "case.txt")
     exe = tmp_path / "paper_case"
     cc = compiler()

@@ -3,7 +3,7 @@
 ``python -m spacemanip.hil.build --out DIR [--case FILE]`` compiles ``generated/`` and the driver
 (``spacemanip/native/closed_loop.c``, whose plant API ``sm_plant.h`` declares) into
 ``DIR/libspacemanip_plant.a`` and ``.so`` with the headers beside them, using the compiler and flags of the
-run time's own build (:data:`spacemanip.backend.CFLAGS`), so that a C program linked with them computes what
+run time's own build (:data:`spacemanip.library_build.CFLAGS`), so that a C program linked with them computes what
 :func:`spacemanip.simulate` computes.  ``--case`` also writes the paper's case (:func:`write_case`).
 """
 
@@ -15,8 +15,9 @@ import subprocess
 import sys
 from pathlib import Path
 
-from spacemanip.backend import CFLAGS, GENERATED, NATIVE, NATIVE_SOURCES, compiler, generated_sources
+from spacemanip.backend import GENERATED, NATIVE, manifest
 from spacemanip.gains import Gains, load_gains
+from spacemanip.library_build import CFLAGS, build_key, compile_objects, compiler, library_sources
 from spacemanip.robot import Robot
 from spacemanip.scenario import Scenario
 from spacemanip.simulation import loop_inputs
@@ -24,11 +25,15 @@ from spacemanip.simulation import loop_inputs
 __all__ = ["build_plant", "write_case"]
 
 LIBRARY = "spacemanip_plant"
-HEADERS = ("sm_plant.h", "closed_loop_layout.h", "spacemanip_model.h")
+OWN_HEADERS = ("sm_plant.h",)  # beside the generated headers (closed_loop_layout.h, the model's)
 
 
 def build_plant(out: Path) -> tuple[Path, Path]:
     """Compile the plant into ``out/lib<LIBRARY>.a`` and ``.so`` (and copy its headers there); return both.
+
+    The C files compile in parallel; when ``out`` already holds the build of
+    the same sources, headers and flags (its ``.build-key``), nothing is
+    rebuilt.
 
     Parameters
     ----------
@@ -39,19 +44,22 @@ def build_plant(out: Path) -> tuple[Path, Path]:
     if cc is None:
         raise RuntimeError("no C compiler found (tried $CC, cc, gcc)")
     out.mkdir(parents=True, exist_ok=True)
-    flags = [f for f in CFLAGS if f != "-shared"]
-    sources = [*generated_sources(), *NATIVE_SOURCES]
-    objects = []
-    for src in sources:
-        obj = out / f"{src.stem}.o"
-        subprocess.run([cc, *flags, f"-I{GENERATED}", "-c", str(src), "-o", str(obj)], check=True)
-        objects.append(str(obj))
+    sources, headers = library_sources(GENERATED, NATIVE)
     static, shared = out / f"lib{LIBRARY}.a", out / f"lib{LIBRARY}.so"
+    names = [*OWN_HEADERS, "closed_loop_layout.h", *manifest()["headers"]]
+    stamp = out / ".build-key"
+    key = build_key(sources, headers, CFLAGS) + " " + cc
+    if static.exists() and shared.exists() and stamp.exists() and stamp.read_text().strip() == key:
+        if all((out / n).exists() for n in names):
+            return static, shared
+    stamp.unlink(missing_ok=True)
+    objects = [str(o) for o in compile_objects(sources, [GENERATED, NATIVE], out, CFLAGS, cc)]
     static.unlink(missing_ok=True)
     subprocess.run(["ar", "rcs", str(static), *objects], check=True)
-    subprocess.run([cc, *flags, "-shared", *objects, "-o", str(shared), "-lm"], check=True)
-    for name in HEADERS:
+    subprocess.run([cc, *CFLAGS, "-shared", *objects, "-o", str(shared), "-lm"], check=True)
+    for name in names:
         shutil.copyfile(NATIVE / name if (NATIVE / name).exists() else GENERATED / name, out / name)
+    stamp.write_text(key + "\n")
     return static, shared
 
 

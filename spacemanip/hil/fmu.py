@@ -28,10 +28,10 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 
 from spacemanip.backend import (
-    CFLAGS,
     GENERATED,
     NATIVE,
     NATIVE_SOURCES,
+    PORTABLE_CFLAGS,
     compiler,
     generated_sources,
     manifest,
@@ -224,7 +224,7 @@ def build_fmu(out: Path, scenario: Scenario | None = None) -> Path:
         )
         binary = root / "binaries" / "linux64" / f"{MODEL}.so"
         binary.parent.mkdir(parents=True)
-        flags = [f for f in CFLAGS if f != "-march=native"]  # an FMU travels: no host-only instructions
+        flags = [*PORTABLE_CFLAGS, "-shared"]  # an FMU travels: no host-only instructions
         flags.append("-Wno-stringop-overflow")  # GCC 12's false positive on CasADi's casadi_copy, once inlined
         command = [cc, *flags, f"-I{root}", f"-I{headers}", f"-I{GENERATED}", f"-I{NATIVE}", *map(str, sources)]
         subprocess.run([*command, "-o", str(binary), "-lm"], check=True)
