@@ -32,27 +32,31 @@ demo: $(STAMP)  ## the paper's Section 4 case: metrics, verdict, plots and data 
 tune: $(STAMP)  ## design the gains over 1e2–1e6 N/m and write the defaults that simulate uses (exit 1, a failed verdict, is reported, not an error of make)
 	$(VENV)/bin/spacemanip tune --gains spacemanip/data/gains.toml --out spacemanip/data/gains.toml --json out/tune/report.json --plots out/tune; test $$? -le 1
 
-plant: $(STAMP)  ## the plant as C (sm_plant.h): build/plant/libspacemanip_plant.{a,so} and its headers
+plant: $(STAMP)  ## the plant as C (sm_plant.h): build/plant/libspacemanip_plant.{a,so} and its headers (rebuilt only when its sources change)
 	$(PY) -m spacemanip.hil.build --out build/plant --case build/plant/paper_case.txt
 
-example: plant  ## the paper's case from C alone (examples/paper_case): build/example/trajectory.csv
-	mkdir -p build/example
-	$${CC:-cc} -O2 -Ibuild/plant examples/paper_case/main.c build/plant/libspacemanip_plant.a -lm -o build/example/paper_case
+example: plant build/example/paper_case  ## the paper's case from C alone (examples/paper_case): build/example/trajectory.csv
 	build/example/paper_case build/plant/paper_case.txt build/example/trajectory.csv
+
+build/example/paper_case: examples/paper_case/main.c build/plant/libspacemanip_plant.a
+	mkdir -p build/example
+	$${CC:-cc} -O2 -Ibuild/plant examples/paper_case/main.c build/plant/libspacemanip_plant.a -lm -o $@
 	@echo "example: build/example/trajectory.csv"
 
 fmu: $(STAMP)  ## an FMI 2.0 co-simulation FMU of the plant: build/fmu/spacemanip_plant.fmu
 	$(PY) -m spacemanip.hil.fmu --out build/fmu
 
-wheel-check: $(STAMP)  ## build the wheel, install it in a fresh venv, run the paper's case from an empty temporary folder
+wheel-check: $(STAMP)  ## build the (platform) wheel, install it in a fresh venv, run the paper's case from an empty folder with its own compiled model (no cache)
 	rm -rf build/wheel-check && mkdir -p build/wheel-check
 	$(PY) -m pip wheel --quiet --no-deps . -w build/wheel-check
 	$(PYTHON) -m venv build/wheel-check/venv
 	build/wheel-check/venv/bin/pip install --quiet build/wheel-check/spacemanip-*.whl
-	run=$$(mktemp -d) && cd $$run && $(CURDIR)/build/wheel-check/venv/bin/spacemanip simulate --quiet --out paper \
+	run=$$(mktemp -d) && cd $$run && SPACEMANIP_CACHE=$$run/cache $(CURDIR)/build/wheel-check/venv/bin/spacemanip simulate --quiet --out paper \
 	  && $(CURDIR)/build/wheel-check/venv/bin/python -c "import importlib.util as u, sys; \
 	  bad = [m for m in ('derive', 'generated', 'sympy') if u.find_spec(m)]; \
-	  sys.exit(f'installed beside the wheel: {bad}' if bad else 0)" && ls paper && rm -rf $$run
+	  sys.exit(f'installed beside the wheel: {bad}' if bad else 0)" && ls paper \
+	  && { test ! -e $$run/cache || { echo "wheel-check: the wheel's own library was not used (it compiled into the cache)"; exit 1; }; } \
+	  && rm -rf $$run
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

@@ -20,6 +20,8 @@
    change that costs speed shows in review.
 8. Where a sample's time goes: each generated function timed in C (``benchmarks/stage_costs.py``), and the
    real-time factor's ceilings that leaves.
+9. First use: the first ``spacemanip simulate`` from a fresh wheel install and from a fresh cache
+   (``benchmarks/first_use.py``).
 Then the targets of the speed issue.
 
 Times are medians of repeated runs where a run is short, single runs where it is long.
@@ -43,6 +45,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from benchmarks.first_use import bench_first_use  # noqa: E402
 from benchmarks.plain import plain_runs  # noqa: E402
 from benchmarks.stage_costs import bench_stage_costs, timed_simulate  # noqa: E402
 from spacemanip import Robot, Scenario, simulate, simulate_batch  # noqa: E402
@@ -467,6 +470,8 @@ def main(argv: list[str] | None = None) -> int:
     lines.append("")
     ceilings = bench_stage_costs(lines, Scenario.paper(push_duration=args.push), Robot(), loop)
     lines.append("")
+    first = bench_first_use(lines)
+    lines.append("")
     lines.append("targets (issue: speed):")
     lines.append(
         f"  real-time factor ≥ 300 on one core: {loop['rtf']:.0f}  {'met' if loop['rtf'] >= 300 else 'MISSED'}"
@@ -504,6 +509,10 @@ def main(argv: list[str] | None = None) -> int:
     best = batch[batch["cores"]]
     lines.append(f"  ≥ 1000 runs/min on {batch['cores']} cores: {best:.0f}  {'met' if best >= 1000 else 'MISSED'}")
     lines.append(f"  make derive ≤ 60 s: {derive_s:.1f} s  {'met' if derive_s <= 60 else 'MISSED'}")
+    lines.append(
+        f"  first simulate from a fresh wheel install ≤ 5 s (issue: see it move): {first['wheel']:.1f} s  "
+        f"{'met' if first['wheel'] <= 5 else 'MISSED'}"
+    )
     local = max(v for k, v in campaign.items() if k.startswith("local"))
     lines.append(
         f"  ≥ 5000 runs/min on {batch['cores']} cores through the campaign runner (issue: campaigns): {local:.0f}  "

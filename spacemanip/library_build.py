@@ -37,7 +37,17 @@ __all__ = [
 ]
 
 # IEEE semantics kept (no -ffast-math); -march=native is safe in the cache because its key includes the host.
-CFLAGS = ("-O3", "-march=native", "-fno-math-errno", "-fno-trapping-math", "-fno-semantic-interposition", "-fPIC")
+# -Wno-psabi: GCC notes that passing an 8-lane vector by value changes the ABI where AVX-512 is off; the lanes'
+# vectors only pass between static functions of one file, never across an interface, so the note is noise.
+CFLAGS = (
+    "-O3",
+    "-march=native",
+    "-fno-math-errno",
+    "-fno-trapping-math",
+    "-fno-semantic-interposition",
+    "-fPIC",
+    "-Wno-psabi",
+)
 # A wheel travels to other machines of its platform: the same flags without host-only instructions.
 PORTABLE_CFLAGS = tuple(f for f in CFLAGS if f != "-march=native")
 

@@ -3,7 +3,9 @@
 :class:`Result` is what :func:`spacemanip.simulate` returns.  ``save`` writes
 ``timeseries.csv`` (every signal, 17 significant digits, so a load gives the
 same numbers), ``run.json`` (scenario, parameters, gains, metrics, events) and
-the paper's figures; :meth:`Result.load` reads them back.
+the paper's figures and the dashboard; :meth:`Result.load` reads them back.
+Longer than most modules: the columns, the save and the load stay beside the
+class they describe, with its figures' and its replay's entry points.
 """
 
 from __future__ import annotations
