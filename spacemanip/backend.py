@@ -140,8 +140,11 @@ def compiled_library() -> Path:
     after it, so a torn or foreign file is rebuilt, never loaded.
     """
     shipped = shipped_library()
-    if shipped is not None:
-        return shipped
+    return shipped if shipped is not None else _cached_library()
+
+
+def _cached_library() -> Path:
+    """The cache's library: the stamped one, else built now."""
     target = _cache_target()
     stamp = target.with_suffix(".so.sha256")
     if target.exists() and stamp.exists() and stamp.read_text().strip() == _sha256(target):
@@ -436,17 +439,22 @@ def casadi_function(name: str) -> ca.Function:
 def library() -> ctypes.CDLL:
     """The compiled library (generated functions and the closed-loop driver), loaded once.
 
-    A cached library that does not load or answer the known call (a disk
-    fault, a compiler that wrote garbage before this check existed) is
-    removed and built again, once; a second failure is an error that names
-    the compiler.
+    A shipped library that does not load or answer the known call gives way
+    to the cache's.  A cached one that does not (a disk fault, a compiler
+    that wrote garbage before this check existed) is removed and built
+    again, once; a second failure is an error that names the compiler.
     """
     path = compiled_library()
     why = answers_known_call(path)
     if why is None:
         return ctypes.CDLL(str(path))
     if path.parent == SHIPPED:
-        raise RuntimeError(f"the library this installation ships, {path}, is not usable: {why}; reinstall spacemanip")
+        note = f"spacemanip: the library this installation ships, {path}, is not usable ({why}): using the cache's"
+        print(note, file=sys.stderr)
+        path = _cached_library()
+        why = answers_known_call(path)
+        if why is None:
+            return ctypes.CDLL(str(path))
     print(f"spacemanip: the cached library {path} is not usable ({why}): building it again", file=sys.stderr)
     for stale in (path, path.with_suffix(".so.sha256")):
         stale.unlink(missing_ok=True)

@@ -93,3 +93,23 @@ def test_a_wheels_library_is_used_only_for_its_own_sources(tmp_path, monkeypatch
     assert backend.shipped_library() is None
     # The key is the sources' and the flags', not the machine's (a wheel travels), unlike the cache's.
     assert build_key(sources, headers, PORTABLE_CFLAGS, host=False) != build_key(sources, headers, PORTABLE_CFLAGS)
+
+
+@pytest.mark.skipif(backend.compiler() is None, reason="needs a C compiler")
+def test_a_shipped_library_that_does_not_load_gives_way_to_the_cache(tmp_path, monkeypatch, capsys):
+    sources, headers = library_sources(backend.GENERATED, backend.NATIVE)
+    lib = backend.manifest()["library"]
+    cached = backend._cached_library()  # the suite's own, already built
+    (tmp_path / f"{lib}.so").write_bytes(b"a wheel's library, damaged on disk")
+    (tmp_path / f"{lib}.key").write_text(build_key(sources, headers, PORTABLE_CFLAGS, host=False) + "\n")
+    monkeypatch.setattr(backend, "SHIPPED", tmp_path)
+    backend.compiled_library.cache_clear()
+    try:
+        assert backend.compiled_library() == tmp_path / f"{lib}.so"
+        loaded = backend.library.__wrapped__()  # not the process's loaded one: a fresh look
+        assert loaded._name == str(cached)
+        assert "is not usable (it does not load" in capsys.readouterr().err
+    finally:
+        monkeypatch.undo()
+        backend.compiled_library.cache_clear()
+    assert backend.compiled_library() == cached
