@@ -3,11 +3,11 @@
 :class:`Result` is what :func:`spacemanip.simulate` returns.  ``save`` writes
 ``timeseries.csv`` (every signal, 17 significant digits, so a load gives the
 same numbers), ``run.json`` (scenario, parameters, gains, metrics, events) and
-the paper's figures; :meth:`Result.load` reads them back, and refuses a series that is not the one the
+the paper's figures and the dashboard; :meth:`Result.load` reads them back, and refuses a series that is not the one the
 record was saved with (its size and SHA-256 are kept in ``run.json``).
 
-Longer than most modules: it is the one home of a run's record, both ways (the columns, the save, the checked
-load), so that nothing else reads or writes a run's files.
+It is the one home of a run's record, both ways (the columns, the save, the checked load), so that nothing
+else reads or writes a run's files; its figures' and its replay's entry points stay beside it.
 """
 
 from __future__ import annotations
