@@ -61,6 +61,13 @@ def attitude_error_deg(quat: np.ndarray) -> np.ndarray:
     ----------
     quat
         Base quaternions (w, x, y, z), shape (n, 4).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> half = np.radians(0.25)  # a quarter of a degree about the base's y axis
+    >>> attitude_error_deg(np.array([[1.0, 0.0, 0.0, 0.0], [np.cos(half), 0.0, np.sin(half), 0.0]])).round(6)
+    array([0. , 0.5])
     """
     theta = _attitude_error().batch(quat)[0]
     return np.degrees(np.linalg.norm(theta, axis=1))
