@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from spacemanip.metrics import ATTITUDE_LIMIT_DEG, SETTLE_BAND, SHOCK_LIMIT
+from spacemanip.metrics import ATTITUDE_LIMIT_DEG, SETTLE_BAND, SHOCK_LIMIT, failed_entries
 
 __all__ = ["dashboard_series", "mark_phases", "phase_spans", "plot_dashboard", "plot_result", "plot_timing"]
 
@@ -211,7 +211,7 @@ def plot_dashboard(result: Any, robot: Any = None, show: bool = False):
     s, t = result.scenario, result.t
     fig, axes = plt.subplots(4, 2, figsize=(15, 11), sharex=True, layout="constrained")
     verdict = "PASS" if result.metrics.get("passed") else "FAIL"
-    failed = [k for k, ok in result.verdict.items() if not ok]
+    failed = failed_entries(result.verdict)
     because = f" ({', '.join(failed)})" if failed else ""
     fig.suptitle(
         f"{s.contact_model} contact, {np.degrees(s.surface.inclination):.0f}° slope, "
