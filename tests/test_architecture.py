@@ -87,6 +87,7 @@ LONGER = {
     "spacemanip.backend": "the build, its cache and the two back ends that share one calling convention",
     "spacemanip.results": "a run's record both ways (columns, save, checked load): nothing else touches its files",
     "spacemanip.scenario": "every scenario key's check with its bound, beside the keys",
+    "spacemanip.campaign.store": "a results folder's record: its identity, the chunks checked on load, merge, series",
     "spacemanip.campaign.design": "what a campaign file may say and every check of it, before its folder exists",
     "spacemanip.hil.udp": "the protocol and both of its ends, so the packet format and its checks have one home",
     "gain_design.synthesis": "the design, its checks and the report's text and JSON, so printed and saved agree",
