@@ -77,6 +77,8 @@ class RigidState:
         M slid in all.
     stops
         Per joint of ``JOINT_STOPS``: +1 held at its upper stop, −1 at its lower, 0 free.
+    time_steps
+        Pieces of steps the run took as time steps of the rim's complementarity (at Painlevé's paradox).
     """
 
     mode: str
@@ -87,6 +89,7 @@ class RigidState:
     anchor_rotation: np.ndarray
     slid: float
     stops: tuple[int, ...]
+    time_steps: int = 0
 
 
 def rigid_state(sim) -> RigidState:
@@ -100,6 +103,7 @@ def rigid_state(sim) -> RigidState:
         anchor_rotation=np.array(sim.anchor_rotation).reshape(3, 3),
         slid=float(sim.slid_total),
         stops=tuple(int(h) for h in sim.held),
+        time_steps=int(sim.time_steps),
     )
 
 

@@ -29,6 +29,8 @@
 #define PAINLEVE_NEAR 0.2
 #define PAINLEVE_STOP 0.01
 #define PIECES 16
+/* Mode changes inside one step from which its rest goes in time steps (time_step): the modes chatter. */
+#define CHATTER 3
 /* A multiplier's sign change inside a step is located to 2^-RELEASE_BISECTIONS of it (1.5e-8 s at 1 kHz). */
 #define RELEASE_BISECTIONS 16
 /* A rim point the mode does not hold is a new contact deeper than this (m) and going in: one that an impact left
@@ -403,10 +405,63 @@ static int rim_jacobian(sm_sim *s, const double *x, rim_rows *rr) {
   return (s->aligned ? rigid_rim_aligned : rigid_rim)(arg, res, s->iw, s->w, 0) ? SM_EVAL_FAILED : 0;
 }
 
+/* One rim point's impulse P, exactly (the local solve of the projected Gauss-Seidel, as Siconos' and Bullet's
+ * per-contact solvers): W its 3x3 inverse inertia (row-major), u its velocity before (the other points' impulses
+ * in), `lower` the least normal velocity after.  None if u already leaves fast enough; else sticking (after:
+ * lower n) if that impulse lies in the cone; else sliding, P = P_n (n + mu d) with d opposite the slip after
+ * (maximal dissipation, found by fixed point from the sticking impulse's direction).  Where no sliding impulse
+ * meets the normal target (n W (n + mu d) <= 0: Painlevé's paradox in an impact), the frictionless one. */
+static void point_solve(const double *W, const double *u, double lower, const double *n, double mu, double *P) {
+  double rhs[3], inv[9], det, pn, pt[3], ptn, d[3], Wd[3];
+  int i, it;
+  if (dot3(u, n) >= lower) {
+    P[0] = P[1] = P[2] = 0.0;
+    return;
+  }
+  for (i = 0; i < 3; ++i) rhs[i] = lower * n[i] - u[i];
+  det = W[0] * (W[4] * W[8] - W[5] * W[7]) - W[1] * (W[3] * W[8] - W[5] * W[6]) + W[2] * (W[3] * W[7] - W[4] * W[6]);
+  inv[0] = (W[4] * W[8] - W[5] * W[7]) / det, inv[1] = (W[2] * W[7] - W[1] * W[8]) / det;
+  inv[2] = (W[1] * W[5] - W[2] * W[4]) / det, inv[3] = (W[5] * W[6] - W[3] * W[8]) / det;
+  inv[4] = (W[0] * W[8] - W[2] * W[6]) / det, inv[5] = (W[2] * W[3] - W[0] * W[5]) / det;
+  inv[6] = (W[3] * W[7] - W[4] * W[6]) / det, inv[7] = (W[1] * W[6] - W[0] * W[7]) / det;
+  inv[8] = (W[0] * W[4] - W[1] * W[3]) / det;
+  rotate(inv, rhs, P);
+  pn = dot3(P, n);
+  for (i = 0; i < 3; ++i) pt[i] = P[i] - pn * n[i];
+  ptn = sqrt(dot3(pt, pt));
+  if (pn >= 0.0 && ptn <= mu * pn) return;
+  if (ptn > 0.0)
+    for (i = 0; i < 3; ++i) d[i] = pt[i] / ptn;
+  else
+    d[0] = d[1] = d[2] = 0.0;
+  for (it = 0; it < 20; ++it) {
+    double f[3], Wf[3], after[3], an, at[3], atn, den, next[3], nn;
+    for (i = 0; i < 3; ++i) f[i] = n[i] + mu * d[i];
+    rotate(W, f, Wf);
+    den = dot3(n, Wf);
+    if (den <= 0.0) break;
+    pn = (lower - dot3(u, n)) / den;
+    for (i = 0; i < 3; ++i) P[i] = pn * f[i], after[i] = u[i] + pn * Wf[i];
+    an = dot3(after, n);
+    for (i = 0; i < 3; ++i) at[i] = after[i] - an * n[i];
+    atn = sqrt(dot3(at, at));
+    if (atn <= 1e-15) return;
+    for (i = 0; i < 3; ++i) next[i] = 0.5 * (d[i] - at[i] / atn); /* damped: the slip's direction settles */
+    nn = sqrt(dot3(next, next));
+    if (nn <= 1e-15) return;
+    for (i = 0; i < 3; ++i) next[i] /= nn;
+    if (fabs(next[0] - d[0]) + fabs(next[1] - d[1]) + fabs(next[2] - d[2]) < 1e-12) return;
+    memcpy(d, next, sizeof d);
+  }
+  if (it == 20) return; /* not settled to 1e-12 in 20: its last sliding impulse */
+  rotate(W, n, Wd);
+  pn = (lower - dot3(u, n)) / dot3(n, Wd);
+  for (i = 0; i < 3; ++i) P[i] = pn * n[i];
+}
+
 static void rim_solve(const sm_sim *s, const rim_rows *rr, const int *in, const double *v0, const double *lower,
                       double *P) {
-  const double *n = s->surface + SURFACE_NORMAL, *t1 = s->surface + SURFACE_FALL_LINE,
-               *t2 = s->surface + SURFACE_LATERAL, mu = s->surface[SURFACE_FRICTION];
+  const double *n = s->surface + SURFACE_NORMAL, mu = s->surface[SURFACE_FRICTION];
   static const int N3 = 3 * NRIM;
   double W[3 * NRIM][3 * NRIM], v[3 * NRIM];
   int i, j, k, a, it;
@@ -421,39 +476,20 @@ static void rim_solve(const sm_sim *s, const rim_rows *rr, const int *in, const 
   for (it = 0; it < RIM_ITERATIONS; ++it) {
     double change = 0.0, scale = 1e-300;
     for (i = 0; i < NRIM; ++i) {
-      double Wn[3], Wt1[3], Wt2[3], dP[3], pn, pn_new, vn, wnn, A[4], det, vt1, vt2, q1, q2, c1, c2, norm;
+      double Wii[9], u[3], Pi[3], dP[3];
       if (!in[i]) continue;
-      for (a = 0; a < 3; ++a) { /* W_ii along n, t1, t2 */
-        Wn[a] = Wt1[a] = Wt2[a] = 0.0;
+      for (a = 0; a < 3; ++a) {
+        u[a] = v[3 * i + a];
         for (k = 0; k < 3; ++k) {
-          Wn[a] += W[3 * i + a][3 * i + k] * n[k];
-          Wt1[a] += W[3 * i + a][3 * i + k] * t1[k];
-          Wt2[a] += W[3 * i + a][3 * i + k] * t2[k];
+          Wii[3 * a + k] = W[3 * i + a][3 * i + k];
+          u[a] -= W[3 * i + a][3 * i + k] * P[3 * i + k];
         }
       }
-      /* the normal: to its least velocity, never pulling */
-      pn = dot3(P + 3 * i, n);
-      vn = dot3(v + 3 * i, n);
-      wnn = dot3(n, Wn);
-      pn_new = pn + (lower[i] - vn) / wnn;
-      if (pn_new < 0.0) pn_new = 0.0;
-      /* the tangential: to rest, within mu pn_new */
-      c1 = dot3(P + 3 * i, t1), c2 = dot3(P + 3 * i, t2);
-      for (a = 0; a < 3; ++a) dP[a] = (pn_new - pn) * n[a];
-      vt1 = dot3(v + 3 * i, t1) + dot3(t1, Wn) * (pn_new - pn);
-      vt2 = dot3(v + 3 * i, t2) + dot3(t2, Wn) * (pn_new - pn);
-      A[0] = dot3(t1, Wt1), A[1] = dot3(t1, Wt2), A[2] = dot3(t2, Wt1), A[3] = dot3(t2, Wt2);
-      det = A[0] * A[3] - A[1] * A[2];
-      q1 = c1 - (A[3] * vt1 - A[1] * vt2) / det;
-      q2 = c2 - (-A[2] * vt1 + A[0] * vt2) / det;
-      norm = sqrt(q1 * q1 + q2 * q2);
-      if (norm > mu * pn_new) q1 *= mu * pn_new / norm, q2 *= mu * pn_new / norm;
-      for (a = 0; a < 3; ++a) dP[a] += (q1 - c1) * t1[a] + (q2 - c2) * t2[a];
-      for (a = 0; a < 3; ++a) P[3 * i + a] += dP[a];
-      for (j = 0; j < N3; ++j)
-        v[j] += W[j][3 * i] * dP[0] + W[j][3 * i + 1] * dP[1] + W[j][3 * i + 2] * dP[2];
+      point_solve(Wii, u, lower[i], n, mu, Pi);
+      for (a = 0; a < 3; ++a) dP[a] = Pi[a] - P[3 * i + a], P[3 * i + a] = Pi[a];
+      for (j = 0; j < N3; ++j) v[j] += W[j][3 * i] * dP[0] + W[j][3 * i + 1] * dP[1] + W[j][3 * i + 2] * dP[2];
       change += fabs(dP[0]) + fabs(dP[1]) + fabs(dP[2]);
-      scale += fabs(P[3 * i]) + fabs(P[3 * i + 1]) + fabs(P[3 * i + 2]);
+      scale += fabs(Pi[0]) + fabs(Pi[1]) + fabs(Pi[2]);
     }
     if (change <= 1e-13 * scale) break;
   }
@@ -512,8 +548,8 @@ static void mode_from_impulse(sm_sim *s, const foot_geometry *g, const int *in, 
 }
 
 /* A new contact at x (time t) of rim point `point`: the rim's impulse (rim_solve) over it, the points the mode
- * holds and any other at the surface (within 1e-9 m: a foot that lands on two at once); restitution for a point
- * that lands alone from free (plastic under BOUNCE_SPEED or when `plastic`), plastic otherwise.  The mode after
+ * holds and any other at the surface (within 1e-9 m: a foot that lands on two at once), plastic; then for a point
+ * that lands alone from free Poisson's restitution (none under BOUNCE_SPEED or when `plastic`).  The mode after
  * is the points that push and rest. */
 static int contact_impact(sm_sim *s, double *x, long long point, double t, int plastic) {
   const double *n = s->surface + SURFACE_NORMAL;
@@ -529,9 +565,14 @@ static int contact_impact(sm_sim *s, double *x, long long point, double t, int p
             i == s->contact_other;
     count += in[i];
   }
-  if (count == 1 && s->contact_mode == MODE_FREE_CONTACT && !plastic && -dot3(v0 + 3 * point, n) > BOUNCE_SPEED)
-    lower[point] = -s->rigid[RIGID_RESTITUTION] * dot3(v0 + 3 * point, n);
   rim_solve(s, &rr, in, v0, lower, P);
+  if (count == 1 && s->contact_mode == MODE_FREE_CONTACT && !plastic && -dot3(v0 + 3 * point, n) > BOUNCE_SPEED) {
+    /* Poisson's restitution: the restitution phase gives back e times the compression's whole impulse, so the
+     * kinetic energy never grows (it changes by (e^2 - 1)/2 P.W.P, or less while sliding).  Newton's law on the
+     * normal velocity with Coulomb friction can add energy (Kane's paradox): 25 deg at 60 deg, mu = 0.6 bounced
+     * higher and higher (0.13, 0.23, 0.32, 0.43 N s). */
+    for (i = 0; i < 3 * NRIM; ++i) P[i] *= 1.0 + s->rigid[RIGID_RESTITUTION];
+  }
   apply_rim_impulse(&rr, P, x);
   rim_velocities(&rr, x + 10, v);
   mode_from_impulse(s, &g, in, P, v);
@@ -840,9 +881,11 @@ static int advance(sm_sim *s, double t, foot_geometry *g, rates *r, double *used
        * the ratio's inverse: under PAINLEVE_NEAR pieces of the step follow it (whole RK4 steps across it blew the
        * rates up to 400 rad/s); under PAINLEVE_STOP (or below zero) the event-driven model has no answer. */
       if ((rc = sliding_ratio(s, x, &ratio))) return rc;
-      if (ratio < PAINLEVE_STOP) {
-        /* At or past the paradox (no consistent sliding force, or one growing without bound): the rest of the
-         * step is a time step of the rim's complementarity (time_step), which has an answer there. */
+      if (ratio < PAINLEVE_STOP || impacts >= CHATTER) {
+        /* At or past the paradox (no consistent sliding force, or one growing without bound), or where the modes
+         * chatter (a point that lands at no impulse and lets go at once: the acceleration-level problem has no
+         * consistent mode): the rest of the step is time steps of the rim's complementarity (time_step), which
+         * have an answer there. */
         if (pieces < 4 * PIECES && rest > 1.5 * h / PIECES) piece = h / PIECES; /* its error O(piece^2) */
         if ((rc = time_step(s, x, piece, trial)) || (rc = geometry(s, trial, g))) return rc;
         ++s->time_steps;
