@@ -182,13 +182,11 @@ def test_a_stop_impact_while_the_foot_is_held_never_pulls(inclination, azimuth, 
     P, _ = robot.system_momentum(r.q, r.z)
     jump = np.linalg.norm(r.contact_impulse[i + 1] - r.contact_impulse[i])
     assert (7.0 < jump < 12.0) if into_surface else (jump < 0.5)
-    # RK4 keeps P − impulse to its local error (P is not linear in the state): 5e-15 to 4e-8 of the largest
+    # RK4 keeps P − impulse to its local error (P is not linear in the state): 1e-13 to 5e-8 of the largest
     # impulse measured; left out, the stop's share would be most of it.
     assert np.abs(P - P0 - r.contact_impulse).max() < 1e-6 * np.abs(r.contact_impulse).max()
     assert r.normal_force.min() >= -1e-6
-    # Where the foot lets go, its edge comes back and slides at 20° across: 4.9e-6 m deep measured, a known
-    # limit (docs/guide/rigid_contact.md); the others 1e-9 m.
-    assert r.metrics["max_penetration"] <= (1e-6 if into_surface else 1e-5)
+    assert r.metrics["max_penetration"] <= 1e-6  # measured 1.2e-9 m at most
 
 
 #: The envelope's unknown surface (campaigns/paper_envelope.toml), run 50 of its first 200 with rigid contact.

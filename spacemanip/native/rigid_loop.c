@@ -29,6 +29,10 @@
 #define PAINLEVE_NEAR 0.2
 #define PAINLEVE_STOP 0.01
 #define PIECES 16
+/* Over this rotary or hinge rate (rad/s) a step goes in PIECES: RK4's error in the momentum, which it does not
+ * hold exactly (P is not linear in the state), was 1.4e-6 N s a step at 2.5 rad/s (1e-6 of the surface's
+ * impulse the bound). */
+#define FAST_RATE 1.0
 /* Mode changes inside one step from which its rest goes in time steps (time_step): the modes chatter. */
 #define CHATTER 3
 /* A multiplier's sign change inside a step is located to 2^-RELEASE_BISECTIONS of it (1.5e-8 s at 1 kHz). */
@@ -895,7 +899,9 @@ static int advance(sm_sim *s, double t, foot_geometry *g, rates *r, double *used
         ++pieces;
         continue;
       }
-      if (ratio < PAINLEVE_NEAR && pieces < 4 * PIECES && rest > 1.5 * h / PIECES) piece = h / PIECES;
+      if ((ratio < PAINLEVE_NEAR || fabs(x[17]) > FAST_RATE || fabs(x[18]) > FAST_RATE) && pieces < 4 * PIECES &&
+          rest > 1.5 * h / PIECES)
+        piece = h / PIECES;
       if ((rc = step(s, x, mode, piece, trial)) || (rc = geometry(s, trial, g))) return rc;
       if (contact_crossed(s, g) && (rc = locate(s, x, mode, piece, 1, &frac_contact))) return rc;
       if (stop_crossed(s, trial, &side) >= 0 && (rc = locate(s, x, mode, piece, 0, &frac_stop))) return rc;
