@@ -189,6 +189,37 @@ def test_a_stop_impact_while_the_foot_is_held_never_pulls(inclination, azimuth, 
     assert r.metrics["max_penetration"] <= 1e-6  # measured 1.2e-9 m at most
 
 
+#: Issue 26's slopes (inclination °, azimuth °, μ): before it, the last four pulled (1,073-1,974 samples, up to
+#: −138 N s) and went 3.6e-5 to 3.0e-4 m into the surface; 10° at 0° with μ = 0.05 pulled in one stop impact.
+ISSUE_SLOPES = [(10, 0, 0.5), (10, 90, 0.5), (5, 30, 0.1), (15, 135, 0.3), (20, 45, 0.5), (20, 20, 0.5), (25, 60, 0.6)]
+
+
+@pytest.mark.parametrize(("inclination", "azimuth", "friction"), ISSUE_SLOPES)
+def test_the_rigid_surface_never_pulls_and_is_never_entered(inclination, azimuth, friction):
+    """Complementarity on every slope, checked from the records alone (``contact_impulse``, ``q`` and the rim's
+    geometry), not from the driver's modes: no sample's mean normal force pulls, no rim point goes 1e-6 m in
+    (measured 3.7e-7 m at most), momentum is the surface's impulse, and the push's mean normal force is the
+    compliant model's on the same slope within 5 % (measured −0.5 % to +3.3 %: the same controller holding the
+    same F_d, the contacts' dynamics apart)."""
+    settings = {"surface.inclination_deg": inclination, "surface.azimuth_deg": azimuth, "surface.friction": friction}
+    s = Scenario.paper(contact_model="rigid", **settings)
+    robot = Robot(s.params)
+    r = simulate(s, robot=robot)
+    normal = np.diff(r.contact_impulse, axis=0) @ s.surface.normal / (r.t[1] - r.t[0])
+    assert normal.min() >= -1e-6 and r.metrics["pulling_samples"] == 0 and r.verdict["no_pull"]
+    depth = -_rim_gaps(s, robot, r.q).min()
+    assert depth <= 1e-6 and r.metrics["max_penetration"] == pytest.approx(max(depth, 0.0))
+    P0, _ = robot.system_momentum(r.q[0], r.z[0])
+    P, _ = robot.system_momentum(r.q, r.z)
+    assert np.abs(P - P0 - r.contact_impulse).max() < 1e-6 * np.abs(r.contact_impulse).max()
+    c = simulate(Scenario.paper(**settings), robot=robot)
+    means = []
+    for run in (r, c):
+        push = (run.t >= run.metrics["push_start"]) & (run.t <= run.metrics["push_end"])
+        means.append(run.normal_force[push].mean())
+    assert means[0] == pytest.approx(means[1], rel=0.05)
+
+
 #: The envelope's unknown surface (campaigns/paper_envelope.toml), run 50 of its first 200 with rigid contact.
 JAM = {
     "approach_speed": 0.010303,

@@ -27,7 +27,7 @@
 /* Painlevé's paradox near (sliding_ratio): under NEAR a step goes in PIECES, under STOP the step is the rim's time
  * step (time_step). */
 #define PAINLEVE_NEAR 0.2
-#define PAINLEVE_STOP 0.01
+#define PAINLEVE_STOP 0.1 /* 0.01 left RK4 steps whose push grows as 1/ratio: momentum off by 1.5e-6 (25 at 60) */
 #define PIECES 16
 /* Over this rotary or hinge rate (rad/s) a step goes in PIECES: RK4's error in the momentum, which it does not
  * hold exactly (P is not linear in the state), was 1.4e-6 N s a step at 2.5 rad/s (1e-6 of the surface's
