@@ -497,6 +497,24 @@ static void rim_solve(const sm_sim *s, const rim_rows *rr, const int *in, const 
     }
     if (change <= 1e-13 * scale) break;
   }
+  /* Where the sweeps did not settle (friction coupling two points into a cycle), a point may still go in: the
+   * normal impulses alone, a convex problem Gauss-Seidel always settles, bring every one to its least velocity. */
+  for (it = 0; it < RIM_ITERATIONS; ++it) {
+    double worst = 0.0;
+    for (i = 0; i < NRIM; ++i) {
+      double Wn[3], pn, vn, dpn;
+      if (!in[i] || (vn = dot3(v + 3 * i, n)) >= lower[i] - 1e-12) continue;
+      for (a = 0; a < 3; ++a) Wn[a] = W[3 * i + a][3 * i] * n[0] + W[3 * i + a][3 * i + 1] * n[1] + W[3 * i + a][3 * i + 2] * n[2];
+      pn = dot3(P + 3 * i, n);
+      dpn = (lower[i] - vn) / dot3(n, Wn);
+      if (pn + dpn < 0.0) dpn = -pn;
+      for (a = 0; a < 3; ++a) P[3 * i + a] += dpn * n[a];
+      for (j = 0; j < N3; ++j)
+        v[j] += (W[j][3 * i] * n[0] + W[j][3 * i + 1] * n[1] + W[j][3 * i + 2] * n[2]) * dpn;
+      if (lower[i] - vn > worst) worst = lower[i] - vn;
+    }
+    if (worst <= 1e-12) break;
+  }
 }
 
 /* Each rim point's velocity (3 per point, inertial) under the rates z: rows z. */
@@ -620,6 +638,22 @@ static int time_step(sm_sim *s, const double *x, double hp, double *out) {
   if ((rc = step(s, xs, mode, hp, out)) || (rc = geometry(s, out, &ge)) || (rc = rim_jacobian(s, out, &rr)))
     return rc;
   rim_velocities(&rr, out + 10, v);
+  {
+    /* The points it holds end at rest, not still going in (at 6e-5 m/s, the mode's rows would then have let
+     * them 1e-6 m in): a plastic impulse on them at the step's end, the same solve. */
+    double P2[3 * NRIM], zero[NRIM] = {0};
+    int held[NRIM], any = 0;
+    for (i = 0; i < NRIM; ++i) {
+      held[i] = in[i] && (dot3(P + 3 * i, n) > 0.0 || ge.gaps[i] <= AT_THE_SURFACE);
+      any |= held[i] && dot3(v + 3 * i, n) < 0.0;
+    }
+    if (any) {
+      rim_solve(s, &rr, held, v, zero, P2);
+      apply_rim_impulse(&rr, P2, out);
+      rim_velocities(&rr, out + 10, v);
+      for (i = 0; i < 3 * NRIM; ++i) P[i] += P2[i];
+    }
+  }
   mode_from_impulse(s, &ge, in, P, v);
   return 0;
 }
