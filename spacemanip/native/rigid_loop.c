@@ -6,14 +6,20 @@
  *   free   no contact;
  *   edge   one rim point on the surface, held (it can still pivot about it, which is how the compliance turns
  *          the foot flat) or sliding with Coulomb friction mu lambda_n against its slip;
+ *   line   two rim points (a side of the rim polygon): the middle held or sliding, the rotations about a = l x n
+ *          and n held, the foot free to turn about the line l;
  *   flat   the sole on the surface: the paper's constraint, contact point and orientation held (lambda_r,
  *          lambda_theta), or sliding with the normal and the rotations held.
- * A joint at an end stop adds a row q_j = its end.  A new contact is an impact: restitution on the normal (plastic
- * under BOUNCE_SPEED), plastic along the surface within the friction cone.  A joint reaching its stop is an impact
- * with the stop's restitution in which the contact keeps its velocity; a slow one (under stop_plastic) is plastic
- * and the stop holds the joint until its multiplier would pull.  Contact is left when the normal multiplier would
- * pull; a flat foot tips onto its edge when the moment it must carry exceeds lambda_n * radius; a stuck contact
- * slides when |lambda_t| > mu lambda_n, and sticks again under STICK_SPEED or when its slip reverses.
+ * A joint at an end stop adds a row q_j = its end.  Complementarity holds at every sample: a multiplier that
+ * would pull lets go (settle: at the sample's start with its command, at the sign change inside a step, in a stop
+ * impact's share), the foot off, a line onto its end, a sole whose centre of pressure leaves its polygon onto that
+ * side, a stop.  A new contact is an impulse solve over the rim points (rim_solve: projected Gauss-Seidel, each
+ * point's Coulomb cone), Poisson's restitution for a point landing alone; the mode after is the points that push.
+ * A joint reaching its stop is an impact with the stop's restitution in which the contact keeps its velocity; a
+ * slow one (under stop_plastic) is plastic and the stop holds the joint until its multiplier would pull.  A stuck
+ * contact slides when |lambda_t| > mu lambda_n, and sticks again under STICK_SPEED or when its slip reverses.
+ * Where the event-driven model has no consistent answer (Painlevé's paradox, chattering modes) the step goes in
+ * time steps of the rim's complementarity (time_step, Stewart-Trinkle / Anitescu-Potra).
  *
  * One step per force-sensor sample, split at each impact inside it (located by bisection to 2^-24 of the rest of
  * the step, at most EVENTS_PER_STEP a step).  The sensor reads the mean force over its sample (an impact is an
@@ -187,34 +193,16 @@ static int point_compliance(sm_sim *s, const double *x, const double *stuck_mode
   return 0;
 }
 
-/* The impulse of the rows of `mode` to `target` (rows with keep = 1 keep their velocity), in the friction cone
- * when `cone` (an edge impact), applied to x's rates and surface impulse; the rows' impulses out in `impulse`. */
-static int impact(sm_sim *s, double *x, const double *mode, const double *target, const double *keep, int cone,
+/* The impulse of the rows of `mode` to `target` (rows with keep = 1 keep their velocity), applied to x's rates
+ * and surface impulse; the rows' impulses out in `impulse` (a stop impact: its joint's row, the contact's and the
+ * other stops' keeping their velocities). */
+static int impact(sm_sim *s, double *x, const double *mode, const double *target, const double *keep,
                   double *impulse) {
   double response[9 * (6 + NSTOPS)], velocity[6 + NSTOPS];
   const double *arg[SZ_ARG] = {x, mode, target, keep, s->p};
   double *res[SZ_RES] = {impulse, response, velocity};
-  int i, j, rc;
+  int i, j;
   if ((s->aligned ? rigid_impact_aligned : rigid_impact)(arg, res, s->iw, s->w, 0)) return SM_EVAL_FAILED;
-  if (cone) { /* outside the cone the point slides during the impact: mu ln along the sticking impulse's own way */
-    const double *n = s->surface + SURFACE_NORMAL, mu = s->surface[SURFACE_FRICTION];
-    const double ln = dot3(impulse, n);
-    double lt[3], norm, d[3], W[9], Wd[3], sliding_ln;
-    for (i = 0; i < 3; ++i) lt[i] = impulse[i] - ln * n[i];
-    norm = sqrt(dot3(lt, lt));
-    if (norm > mu * ln && !holds_a_stop(mode)) {
-      /* The normal impulse still meets the normal target: n W (n + mu t) ln = n (target - v), W the point's
-       * inverse inertia.  (The sticking impulse merely capped would leave the point moving into the surface.)
-       * With a joint held at a stop its row shares the impulse: then the capped one, as before. */
-      for (i = 0; i < 3; ++i) d[i] = n[i] + mu * lt[i] / norm;
-      if ((rc = point_compliance(s, x, mode, W))) return rc;
-      rotate(W, d, Wd);
-      sliding_ln = (dot3(n, target) - dot3(n, velocity)) / dot3(n, Wd);
-      for (i = 0; i < 3; ++i) impulse[i] = sliding_ln * d[i];
-    } else if (norm > mu * ln) {
-      for (i = 0; i < 3; ++i) impulse[i] = ln * n[i] + lt[i] * (mu * ln / norm);
-    }
-  }
   for (i = 0; i < 9; ++i)
     for (j = 0; j < 6 + NSTOPS; ++j) x[10 + i] += response[i + 9 * j] * impulse[j];
   /* The contact's impulse on the robot (T^T times the linear rows' impulses) counts in x's surface impulse. */
@@ -540,7 +528,7 @@ static void apply_rim_impulse(const rim_rows *rr, const double *P, double *x) {
 static void mode_from_impulse(sm_sim *s, const foot_geometry *g, const int *in, const double *P, const double *v) {
   const double *n = s->surface + SURFACE_NORMAL;
   long long held[NRIM], count = 0, i;
-  double p[3], vt[3], speed, foot[3], r[3], w_r[3], vn;
+  double vt[3], speed, vn;
   for (i = 0; i < NRIM; ++i)
     if (in[i] && (dot3(P + 3 * i, n) > 0.0 || g->gaps[i] <= AT_THE_SURFACE) && dot3(v + 3 * i, n) < STICK_SPEED)
       held[count++] = i;
@@ -550,8 +538,6 @@ static void mode_from_impulse(sm_sim *s, const foot_geometry *g, const int *in, 
   if (!count) return;
   /* the mode point's velocity along the surface after the impulse: the mean of its points' (the sole's centre's
    * for a flat foot is the mean of the rim's) */
-  mode_point(s, s->contact_mode, s->contact_point, s->contact_other, foot);
-  (void)p, (void)r, (void)w_r;
   memset(vt, 0, sizeof vt);
   {
     long long m = s->contact_mode == MODE_FLAT_CONTACT ? NRIM : count, k;
@@ -577,7 +563,6 @@ static int contact_impact(sm_sim *s, double *x, long long point, double t, int p
   const double *n = s->surface + SURFACE_NORMAL;
   double v0[3 * NRIM], v[3 * NRIM], lower[NRIM] = {0}, P[3 * NRIM], total[3] = {0.0, 0.0, 0.0};
   int in[NRIM], i, rc, count = 0, bounced = 0;
-  long long held[NRIM], nheld = 0, mode_before = s->contact_mode;
   foot_geometry g;
   rim_rows rr;
   if ((rc = geometry(s, x, &g)) || (rc = rim_jacobian(s, x, &rr))) return rc;
@@ -600,8 +585,6 @@ static int contact_impact(sm_sim *s, double *x, long long point, double t, int p
   mode_from_impulse(s, &g, in, P, v);
   for (i = 0; i < 3 * NRIM; ++i) total[i % 3] += P[i];
   if (s->contact_mode == MODE_FREE_CONTACT && dot3(P + 3 * point, n) > 0.0) bounced = BOUNCED;
-  for (i = 0; i < NRIM; ++i) if (in[i] && dot3(P + 3 * i, n) > 0.0) held[nheld++] = i;
-  (void)mode_before;
   return sm_event_value(s, t, s->contact_mode == MODE_FLAT_CONTACT ? EV_FLAT : EV_TOUCHDOWN,
                         s->contact_mode == MODE_LINE_CONTACT ? NRIM * (1 + s->contact_point) + s->contact_other
                                                              : point + bounced,
@@ -678,7 +661,7 @@ static int stop_impact(sm_sim *s, double *x, int joint, int side, double t) {
   for (tries = 0;; ++tries) {
     int code;
     mode_vector(s, mode);
-    if ((rc = impact(s, x, mode, target, keep, 0, impulse))) return rc;
+    if ((rc = impact(s, x, mode, target, keep, impulse))) return rc;
     row_wrench(&g, mode, impulse, w);
     if ((code = release_wanted(s, &g, w, &a, &b)) == KEEP || tries == 3) break; /* free at the 3rd at most */
     memcpy(x, x0, sizeof x0);
