@@ -220,6 +220,23 @@ def test_the_rigid_surface_never_pulls_and_is_never_entered(inclination, azimuth
     assert means[0] == pytest.approx(means[1], rel=0.05)
 
 
+def test_a_sole_on_an_oblique_slope_rests_on_its_edge_without_chatter():
+    """15° at 135°, μ = 0.3: the sole comes to rest along one side of its rim polygon, two rim points (the line
+    mode), and stays there.  Without that mode it chattered between flat and tipped onto one point: 6,843 events
+    in the run, and 3.6e-5 m into the surface; now 39 (measured), none a tip, and the line holds most of the
+    push."""
+    s = Scenario.paper(
+        contact_model="rigid",
+        **{"surface.inclination_deg": 15.0, "surface.azimuth_deg": 135.0, "surface.friction": 0.3},
+    )
+    r = simulate(s)
+    push = (r.t >= r.metrics["push_start"]) & (r.t <= r.metrics["push_end"])
+    assert np.mean(r.contacts[push] == 2) > 0.5  # measured 0.65: the line, after the edge has slid into place
+    assert len(r.events) < 100 and not any(e.kind in ("tip", "flat") for e in r.events)
+    assert r.final_contact_state.time_steps == 0  # the event-driven model is exact here
+    assert r.metrics["max_penetration"] <= 1e-6 and r.metrics["pulling_samples"] == 0
+
+
 #: The envelope's unknown surface (campaigns/paper_envelope.toml), run 50 of its first 200 with rigid contact.
 JAM = {
     "approach_speed": 0.010303,
