@@ -120,8 +120,9 @@ def rigid_contact_checks(result) -> dict[str, Any]:
     s = result.scenario
     fn = result.normal_force
     pos, R3 = Robot(s.params).ee_pose(result.q)
-    points = pos[:, None, :] + np.einsum("nij,kj->nki", R3, rim_offsets(s.params))
-    depth = -float(s.surface.gap(points.reshape(-1, 3)).min(initial=np.inf))
+    # Rim point k's gap n·(pos + R r_k − origin) = gap(pos) + (Rᵀ n)·r_k: one product, not a point cloud.
+    gaps = s.surface.gap(pos)[:, None] + (s.surface.normal @ R3) @ rim_offsets(s.params).T
+    depth = -float(gaps.min(initial=np.inf))
     return {
         "min_normal_force": float(fn.min(initial=0.0)),
         "pulling_samples": int((fn < -PULL_TOLERANCE).sum()),
