@@ -839,6 +839,15 @@ static int transition(sm_sim *s, const double *x, const foot_geometry *g, double
   return 0;
 }
 
+/* Whether a step from x to y under a contact made the surface's impulse pull: its mean normal force negative. */
+static int pulled(const sm_sim *s, const double *x, const double *y) {
+  double d[3];
+  int i;
+  if (s->contact_mode == MODE_FREE_CONTACT) return 0;
+  for (i = 0; i < 3; ++i) d[i] = y[19 + i] - x[19 + i];
+  return dot3(d, s->surface + SURFACE_NORMAL) < 0.0;
+}
+
 /* Whether anything is held whose multiplier could pull: a contact or a stop. */
 static int holds_anything(const sm_sim *s) {
   int i;
@@ -893,7 +902,7 @@ static int advance(sm_sim *s, double t, foot_geometry *g, rates *r, double *used
   }
   {
     const long long start_mode = s->contact_mode, start_point = s->contact_point, start_other = s->contact_other;
-    int impacts = 0, pieces = 0, finish = 0;
+    int impacts = 0, pieces = 0, finish = 0, stiff = 0;
     for (;;) {
       const double rest = (1.0 - done) * h;
       double piece = rest, frac_contact = 2.0, frac_stop = 2.0, frac_release = 2.0, frac, t_event, ratio;
@@ -902,7 +911,7 @@ static int advance(sm_sim *s, double t, foot_geometry *g, rates *r, double *used
        * the ratio's inverse: under PAINLEVE_NEAR pieces of the step follow it (whole RK4 steps across it blew the
        * rates up to 400 rad/s); under PAINLEVE_STOP (or below zero) the event-driven model has no answer. */
       if ((rc = sliding_ratio(s, x, &ratio))) return rc;
-      if (ratio < PAINLEVE_STOP || impacts >= CHATTER) {
+      if (ratio < PAINLEVE_STOP || impacts >= CHATTER || stiff) {
         /* At or past the paradox (no consistent sliding force, or one growing without bound), or where the modes
          * chatter (a point that lands at no impulse and lets go at once: the acceleration-level problem has no
          * consistent mode): the rest of the step is time steps of the rim's complementarity (time_step), which
@@ -920,6 +929,10 @@ static int advance(sm_sim *s, double t, foot_geometry *g, rates *r, double *used
           rest > 1.5 * h / PIECES)
         piece = h / PIECES;
       if ((rc = step(s, x, mode, piece, trial)) || (rc = geometry(s, trial, g))) return rc;
+      if (pulled(s, x, trial)) { /* RK4 across a push this stiff is no answer (a jam developing): time steps are */
+        stiff = 1;
+        continue;
+      }
       if (contact_crossed(s, g) && (rc = locate(s, x, mode, piece, 1, &frac_contact))) return rc;
       if (stop_crossed(s, trial, &side) >= 0 && (rc = locate(s, x, mode, piece, 0, &frac_stop))) return rc;
       if (frac_contact > 1.0 && frac_stop > 1.0 && holds_anything(s)) {
@@ -976,6 +989,13 @@ static int advance(sm_sim *s, double t, foot_geometry *g, rates *r, double *used
       if (done < 1.0) {
         mode_vector(s, mode);
         if ((rc = step(s, x, mode, (1.0 - done) * h, trial))) return rc; /* into trial: no aliased arguments */
+        while (pulled(s, x, trial) && done < 1.0) { /* as above: the rest in time steps */
+          const double piece = (1.0 - done) * h > 1.5 * h / PIECES ? h / PIECES : (1.0 - done) * h;
+          if ((rc = time_step(s, x, piece, trial))) return rc;
+          ++s->time_steps;
+          memcpy(x, trial, sizeof x);
+          done += piece / h;
+        }
       } else {
         memcpy(trial, x, sizeof x);
       }
