@@ -882,6 +882,30 @@ static int locate_release(sm_sim *s, const double *x, const double *mode, double
   return 0;
 }
 
+/* Whether a sliding contact's slip has turned against its direction at geometry g (Coulomb: it stuck on the way). */
+static int slip_reversed(const sm_sim *s, const foot_geometry *g) {
+  double p[3], vt[3];
+  if (!s->sliding || s->contact_mode == MODE_FREE_CONTACT) return 0;
+  contact_point(s, s->contact_mode, s->contact_point, s->contact_other, g, p, vt);
+  return dot3(vt, s->slide_direction) < 0.0;
+}
+
+/* The fraction of a step of h from x (at whose end the slip has reversed) at which it reverses: bisection to
+ * 2^-RELEASE_BISECTIONS.  Sliding on across it, friction pushes the point the other way for the rest of the step
+ * (RK4 across that: momentum 5e-6 N s off a step). */
+static int locate_reversal(sm_sim *s, const double *x, const double *mode, double h, double *frac) {
+  double lo = 0.0, hi = 1.0, y[NX];
+  foot_geometry g;
+  int i, rc;
+  for (i = 0; i < RELEASE_BISECTIONS; ++i) {
+    const double mid = 0.5 * (lo + hi);
+    if ((rc = step(s, x, mode, mid * h, y)) || (rc = geometry(s, y, &g))) return rc;
+    if (slip_reversed(s, &g)) hi = mid; else lo = mid;
+  }
+  *frac = hi;
+  return 0;
+}
+
 /* One sensor period from s->x under s->u, split at each impact in it; then the transition at its end.
  * g: the geometry at the end; r: the rates there under the mode vector `used`. */
 static int advance(sm_sim *s, double t, foot_geometry *g, rates *r, double *used) {
@@ -939,6 +963,26 @@ static int advance(sm_sim *s, double t, foot_geometry *g, rates *r, double *used
         rates rt;
         if ((rc = derivative(s, trial, mode, &rt))) return rc;
         if (pulls(s, g, &rt) && (rc = locate_release(s, x, mode, piece, &frac_release))) return rc;
+      }
+      if (frac_contact > 1.0 && frac_stop > 1.0 && frac_release > 1.0 && slip_reversed(s, g)) {
+        /* the slip stops inside the piece: stick there (the rest of the step stuck, or sliding again when the
+         * friction cone cannot hold it: the transition at the step's end) */
+        double frac_stick;
+        foot_geometry ge;
+        double p[3], vt[3];
+        if ((rc = locate_reversal(s, x, mode, piece, &frac_stick))) return rc;
+        if ((rc = step(s, x, mode, frac_stick * piece, trial)) || (rc = geometry(s, trial, &ge))) return rc;
+        memcpy(x, trial, sizeof x);
+        done += frac_stick * piece / h;
+        s->sliding = 0;
+        contact_point(s, s->contact_mode, s->contact_point, s->contact_other, &ge, p, vt);
+        on_surface(s, p, s->anchor);
+        if ((rc = sm_event_value(s, t + done * h, EV_STICK, s->contact_mode, 0.0))) return rc;
+        if (++impacts == EVENTS_PER_STEP || done >= 1.0) {
+          finish = 1;
+          break;
+        }
+        continue;
       }
       if (frac_release <= 1.0) { /* a multiplier turns to pull inside the piece: let go there */
         foot_geometry ge;
