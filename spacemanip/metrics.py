@@ -130,6 +130,13 @@ def rigid_contact_checks(result) -> dict[str, Any]:
     }
 
 
+def _complementarity(scenario, m: dict[str, Any]) -> dict[str, bool]:
+    """The verdict's complementarity entries: a rigid surface never pulls and is never entered (none otherwise)."""
+    if scenario.contact_model != "rigid":
+        return {}
+    return {"no_pull": m["pulling_samples"] == 0, "no_penetration": m["max_penetration"] <= PENETRATION_LIMIT}
+
+
 def evaluate(result) -> dict[str, Any]:
     """All metrics of ``result`` (a :class:`spacemanip.simulation.Result`) and the verdict."""
     s = result.scenario
@@ -154,7 +161,7 @@ def evaluate(result) -> dict[str, Any]:
     m["push_end_reason"] = f"{early[0].kind} ({early[0].detail})" if early else "planned"
     m["push_ended_early_at"] = early[0].t if early else None
     if not touch:
-        m["verdict"] = {"touchdown": False, "within_travel": within_travel}
+        m["verdict"] = {"touchdown": False, "within_travel": within_travel, **_complementarity(s, m)}
         m["passed"] = False
         return m
     t0 = touch[0]
@@ -162,6 +169,7 @@ def evaluate(result) -> dict[str, Any]:
     push = result.phase == "push" if np.any(result.phase != "") else t >= t0
     if not push.any():  # the travel ran out at touchdown, or the controller never pushed
         m["verdict"] = {"touchdown": True, "push_completed": False, "within_travel": within_travel}
+        m["verdict"].update(_complementarity(s, m))
         m["passed"] = False
         return m
     push_start = t[np.argmax(push)]
@@ -204,9 +212,7 @@ def evaluate(result) -> dict[str, Any]:
         "no_slip": max(m["slip_distance"], m["contact_point_travel"]) <= SLIP_LIMIT,
         "attitude_within_0.5deg": m["max_attitude_error_deg"] <= ATTITUDE_LIMIT_DEG,
     }
-    if s.contact_model == "rigid":  # complementarity: the surface never pulls and is never entered
-        verdict["no_pull"] = m["pulling_samples"] == 0
-        verdict["no_penetration"] = m["max_penetration"] <= PENETRATION_LIMIT
+    verdict.update(_complementarity(s, m))
     m["verdict"] = verdict
     m["passed"] = all(verdict.values())
     return m

@@ -127,6 +127,32 @@ def test_rigid_case_settles_without_slip_and_holds_attitude(rigid_run):
     assert m["flat_time"] is not None and abs(m["ee_tilt_final_deg"]) < 1e-6  # held flat by λθ
 
 
+def test_a_run_that_pulls_or_enters_the_surface_fails_the_verdict(rigid_run):
+    """The verdict reads the records: a sample whose impulse pulls (−0.01 N s more in one sample: −7 N) fails
+    ``no_pull``, a sample with the robot 2e-6 m further into the surface fails ``no_penetration``; the run as
+    simulated passes both."""
+    import copy
+
+    from spacemanip.metrics import evaluate
+
+    assert rigid_run.verdict["no_pull"] and rigid_run.verdict["no_penetration"]
+    n = rigid_run.scenario.surface.normal
+    pulled = copy.copy(rigid_run)
+    pulled.contact_impulse = rigid_run.contact_impulse.copy()
+    pulled.contact_impulse[3000:] -= 0.01 * n
+    m = evaluate(pulled)
+    assert m["pulling_samples"] == 1
+    assert m["min_normal_force"] == pytest.approx(rigid_run.normal_force[3000] - 10.0, abs=1e-6)
+    assert not m["verdict"]["no_pull"] and m["verdict"]["no_penetration"] and not m["passed"]
+    entered = copy.copy(rigid_run)
+    entered.q = rigid_run.q.copy()
+    k = int(np.argmax(rigid_run.contacts == 8))  # a sample with the sole flat on the surface
+    entered.q[k, :3] -= 2e-6 * n
+    m = evaluate(entered)
+    assert m["max_penetration"] == pytest.approx(2e-6, rel=0.01)
+    assert not m["verdict"]["no_penetration"] and m["verdict"]["no_pull"] and not m["passed"]
+
+
 def test_rigid_touchdown_is_an_impulse_so_no_shock_is_out_of_reach(rigid_run):
     """At 1 cm/s a rigid surface stops the foot in an instant: the impulse, not a force, is the shock.
 
