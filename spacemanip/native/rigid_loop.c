@@ -391,10 +391,45 @@ typedef struct {
   double rows[3 * NRIM * 9], response[9 * 3 * NRIM];
 } rim_rows;
 
+/* The rim's rows at x and their response M^-1 J^T, with the joints a stop holds kept at their rates: the response
+ * less its part along the held rows, M^-1 E^T (E M^-1 E^T)^-1 E M^-1 J^T (E: the held joints' rows, M^-1 E^T from
+ * rigid_impact's response of a mode that holds only them).  Without it an impact with a joint at its stop moved
+ * the light arm with the impulse meant for the whole robot (31 rad/s after a 5.5 N s touchdown). */
 static int rim_jacobian(sm_sim *s, const double *x, rim_rows *rr) {
   const double *arg[SZ_ARG] = {x, s->rigid + RIGID_RIM, s->p};
   double *res[SZ_RES] = {rr->rows, rr->response};
-  return (s->aligned ? rigid_rim_aligned : rigid_rim)(arg, res, s->iw, s->w, 0) ? SM_EVAL_FAILED : 0;
+  double mode[NMODE], target[6 + NSTOPS] = {0}, keep[6 + NSTOPS] = {0}, impulse[6 + NSTOPS];
+  double response[9 * (6 + NSTOPS)], velocity[6 + NSTOPS], A[NSTOPS][NSTOPS + 3 * NRIM];
+  int held[NSTOPS], count = 0, i, j, k, c;
+  if ((s->aligned ? rigid_rim_aligned : rigid_rim)(arg, res, s->iw, s->w, 0)) return SM_EVAL_FAILED;
+  for (i = 0; i < NSTOPS; ++i)
+    if (s->held[i]) held[count++] = i;
+  if (!count) return 0;
+  {
+    const double *iarg[SZ_ARG] = {x, mode, target, keep, s->p};
+    double *ires[SZ_RES] = {impulse, response, velocity};
+    memset(mode, 0, sizeof mode);
+    for (i = 0; i < count; ++i) mode[MODE_ACTIVE + 6 + held[i]] = 1.0;
+    if ((s->aligned ? rigid_impact_aligned : rigid_impact)(iarg, ires, s->iw, s->w, 0)) return SM_EVAL_FAILED;
+  }
+  /* [E M^-1 E^T | E M^-1 J^T], reduced (Gauss-Jordan, E M^-1 E^T positive definite): (E M^-1 E^T)^-1 E M^-1 J^T */
+  for (i = 0; i < count; ++i) {
+    for (j = 0; j < count; ++j) A[i][j] = response[stop_z[held[i]] + 9 * (6 + held[j])];
+    for (c = 0; c < 3 * NRIM; ++c) A[i][count + c] = rr->response[stop_z[held[i]] + 9 * c];
+  }
+  for (i = 0; i < count; ++i) {
+    const double pivot = A[i][i];
+    for (c = 0; c < count + 3 * NRIM; ++c) A[i][c] /= pivot;
+    for (k = 0; k < count; ++k)
+      if (k != i) {
+        const double f = A[k][i];
+        for (c = 0; c < count + 3 * NRIM; ++c) A[k][c] -= f * A[i][c];
+      }
+  }
+  for (c = 0; c < 3 * NRIM; ++c)
+    for (k = 0; k < 9; ++k)
+      for (i = 0; i < count; ++i) rr->response[k + 9 * c] -= response[k + 9 * (6 + held[i])] * A[i][count + c];
+  return 0;
 }
 
 /* One rim point's impulse P, exactly (the local solve of the projected Gauss-Seidel, as Siconos' and Bullet's
@@ -402,7 +437,8 @@ static int rim_jacobian(sm_sim *s, const double *x, rim_rows *rr) {
  * in), `lower` the least normal velocity after.  None if u already leaves fast enough; else sticking (after:
  * lower n) if that impulse lies in the cone; else sliding, P = P_n (n + mu d) with d opposite the slip after
  * (maximal dissipation, found by fixed point from the sticking impulse's direction).  Where no sliding impulse
- * meets the normal target (n W (n + mu d) <= 0: Painlevé's paradox in an impact), the frictionless one. */
+ * meets the normal target, or one would leave more energy than none (n W (n + mu d) <= 0 or near it: Painlevé's
+ * paradox in an impact), the frictionless one. */
 static void point_solve(const double *W, const double *u, double lower, const double *n, double mu, double *P) {
   double rhs[3], inv[9], det, pn, pt[3], ptn, d[3], Wd[3];
   int i, it;
@@ -426,29 +462,44 @@ static void point_solve(const double *W, const double *u, double lower, const do
     for (i = 0; i < 3; ++i) d[i] = pt[i] / ptn;
   else
     d[0] = d[1] = d[2] = 0.0;
-  for (it = 0; it < 20; ++it) {
-    double f[3], Wf[3], after[3], an, at[3], atn, den, next[3], nn;
-    for (i = 0; i < 3; ++i) f[i] = n[i] + mu * d[i];
-    rotate(W, f, Wf);
-    den = dot3(n, Wf);
-    if (den <= 0.0) break;
-    pn = (lower - dot3(u, n)) / den;
-    for (i = 0; i < 3; ++i) P[i] = pn * f[i], after[i] = u[i] + pn * Wf[i];
-    an = dot3(after, n);
-    for (i = 0; i < 3; ++i) at[i] = after[i] - an * n[i];
-    atn = sqrt(dot3(at, at));
-    if (atn <= 1e-15) return;
-    for (i = 0; i < 3; ++i) next[i] = 0.5 * (d[i] - at[i] / atn); /* damped: the slip's direction settles */
-    nn = sqrt(dot3(next, next));
-    if (nn <= 1e-15) return;
-    for (i = 0; i < 3; ++i) next[i] /= nn;
-    if (fabs(next[0] - d[0]) + fabs(next[1] - d[1]) + fabs(next[2] - d[2]) < 1e-12) return;
-    memcpy(d, next, sizeof d);
+  {
+    int sliding = 0; /* a sliding impulse found (settled, or the last of 20) */
+    double Pf[3], WP[3];
+    for (it = 0; it < 20; ++it) {
+      double f[3], Wf[3], after[3], an, at[3], atn, den, next[3], nn;
+      for (i = 0; i < 3; ++i) f[i] = n[i] + mu * d[i];
+      rotate(W, f, Wf);
+      den = dot3(n, Wf);
+      if (den <= 0.0) break;
+      pn = (lower - dot3(u, n)) / den;
+      for (i = 0; i < 3; ++i) P[i] = pn * f[i], after[i] = u[i] + pn * Wf[i];
+      sliding = 1;
+      an = dot3(after, n);
+      for (i = 0; i < 3; ++i) at[i] = after[i] - an * n[i];
+      atn = sqrt(dot3(at, at));
+      if (atn <= 1e-15) break;
+      for (i = 0; i < 3; ++i) next[i] = 0.5 * (d[i] - at[i] / atn); /* damped: the slip's direction settles */
+      nn = sqrt(dot3(next, next));
+      if (nn <= 1e-15) break;
+      for (i = 0; i < 3; ++i) next[i] /= nn;
+      if (fabs(next[0] - d[0]) + fabs(next[1] - d[1]) + fabs(next[2] - d[2]) < 1e-12) break;
+      memcpy(d, next, sizeof d);
+    }
+    /* Friction only takes energy: a sliding impulse that leaves more kinetic energy than the frictionless one
+     * (n W (n + mu d) near zero, Painlevé's paradox in an impact: a normal impulse without bound) gives way to
+     * it.  The change of energy of an impulse P is P.u + P.W.P / 2. */
+    rotate(W, n, Wd);
+    pn = (lower - dot3(u, n)) / dot3(n, Wd);
+    for (i = 0; i < 3; ++i) Pf[i] = pn * n[i];
+    if (sliding) {
+      double e_slide, e_free;
+      rotate(W, P, WP);
+      e_slide = dot3(P, u) + 0.5 * dot3(P, WP);
+      e_free = pn * dot3(n, u) + 0.5 * pn * pn * dot3(n, Wd);
+      if (e_slide <= e_free + 1e-15 * fabs(e_free)) return;
+    }
+    memcpy(P, Pf, sizeof Pf);
   }
-  if (it == 20) return; /* not settled to 1e-12 in 20: its last sliding impulse */
-  rotate(W, n, Wd);
-  pn = (lower - dot3(u, n)) / dot3(n, Wd);
-  for (i = 0; i < 3; ++i) P[i] = pn * n[i];
 }
 
 static void rim_solve(const sm_sim *s, const rim_rows *rr, const int *in, const double *v0, const double *lower,
