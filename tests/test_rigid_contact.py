@@ -105,10 +105,10 @@ def test_compiled_rigid_loop_reproduces_the_python_loop(name):
 def test_no_rim_point_goes_into_the_surface(name):
     """A rigid surface: every rim point stays on or above it, to the impacts' location (2^-24 of a step at a few
     cm/s, ~1e-12 m), the held rows' Baumgarte drift and the time steps where the modes chatter (their error
-    O(h²)): measured 6e-8 m at most (paper, stroke), the issue's bound 1e-6 m.  The capped impacts had left
+    O(h²)): measured 4.7e-12 m at most (slide), the issue's bound 1e-6 m.  The capped impacts had left
     2.3e-4 m."""
     s, r = _golden_run(name)
-    assert _rim_gaps(s, Robot(s.params), r.q).min() > -1e-6
+    assert _rim_gaps(s, Robot(s.params), r.q).min() > -1e-9
     assert r.metrics["max_penetration"] == pytest.approx(max(-_rim_gaps(s, Robot(s.params), r.q).min(), 0.0))
     assert r.metrics["pulling_samples"] == 0
     assert r.verdict.get("no_pull", True) and r.verdict.get("no_penetration", True)  # (no verdict without touchdown)
