@@ -208,11 +208,11 @@ def test_a_stop_impact_while_the_foot_is_held_never_pulls(inclination, azimuth, 
     P, _ = robot.system_momentum(r.q, r.z)
     jump = np.linalg.norm(r.contact_impulse[i + 1] - r.contact_impulse[i])
     assert (7.0 < jump < 12.0) if into_surface else (jump < 0.5)
-    # RK4 keeps P − impulse to its local error (P is not linear in the state): 1e-13 to 5e-8 of the largest
+    # RK4 keeps P − impulse to its local error (P is not linear in the state): 1e-13 to 1e-8 of the largest
     # impulse measured; left out, the stop's share would be most of it.
     assert np.abs(P - P0 - r.contact_impulse).max() < 1e-6 * np.abs(r.contact_impulse).max()
     assert r.normal_force.min() >= -1e-6
-    assert r.metrics["max_penetration"] <= 1e-6  # measured 1.2e-9 m at most
+    assert r.metrics["max_penetration"] <= 1e-6  # measured 2.1e-10 m at most
 
 
 #: Issue 26's slopes (inclination °, azimuth °, μ): before it, the last four pulled (1,073-1,974 samples, up to
