@@ -161,13 +161,21 @@ def rigid_contact_checks(result) -> dict[str, Any]:
     s = result.scenario
     fn = result.normal_force
     pos, R3 = Robot(s.params).ee_pose(result.q)
-    points = pos[:, None, :] + np.einsum("nij,kj->nki", R3, rim_offsets(s.params))
-    depth = -float(s.surface.gap(points.reshape(-1, 3)).min(initial=np.inf))
+    # Rim point k's gap n·(pos + R r_k − origin) = gap(pos) + (Rᵀ n)·r_k: one product, not a point cloud.
+    gaps = s.surface.gap(pos)[:, None] + (s.surface.normal @ R3) @ rim_offsets(s.params).T
+    depth = -float(gaps.min(initial=np.inf))
     return {
         "min_normal_force": float(fn.min(initial=0.0)),
         "pulling_samples": int((fn < -PULL_TOLERANCE).sum()),
         "max_penetration": max(depth, 0.0),
     }
+
+
+def _complementarity(scenario, m: dict[str, Any]) -> dict[str, bool]:
+    """The verdict's complementarity entries: a rigid surface never pulls and is never entered (none otherwise)."""
+    if scenario.contact_model != "rigid":
+        return {}
+    return {"no_pull": m["pulling_samples"] == 0, "no_penetration": m["max_penetration"] <= PENETRATION_LIMIT}
 
 
 def evaluate(result) -> dict[str, Any]:
@@ -202,12 +210,13 @@ def evaluate(result) -> dict[str, Any]:
     m["push_end_reason"] = f"{early[0].kind} ({early[0].detail})" if early else "planned"
     m["push_ended_early_at"] = early[0].t if early else None
     if not touch:
-        return _judged(m, {"touchdown": False, "within_travel": within_travel})
+        return _judged(m, {"touchdown": False, "within_travel": within_travel, **_complementarity(s, m)})
     t0 = touch[0]
     # The push starts at the controller's first "push" sample; a controller that labels no phase pushes from touchdown.
     push = result.phase == "push" if np.any(result.phase != "") else t >= t0
     if not push.any():  # the travel ran out at touchdown, or the controller never pushed
-        return _judged(m, {"touchdown": True, "push_completed": False, "within_travel": within_travel})
+        verdict = {"touchdown": True, "push_completed": False, "within_travel": within_travel}
+        return _judged(m, {**verdict, **_complementarity(s, m)})
     push_start = t[np.argmax(push)]
     push_end = early[0].t if early else push_start + s.push_duration
     window = (t >= t0) & (t <= push_end)
@@ -248,9 +257,7 @@ def evaluate(result) -> dict[str, Any]:
         "no_slip": max(m["slip_distance"], m["contact_point_travel"]) <= SLIP_LIMIT,
         "attitude_within_0.5deg": m["max_attitude_error_deg"] <= ATTITUDE_LIMIT_DEG,
     }
-    if s.contact_model == "rigid":  # complementarity: the surface never pulls and is never entered
-        verdict["no_pull"] = m["pulling_samples"] == 0
-        verdict["no_penetration"] = m["max_penetration"] <= PENETRATION_LIMIT
+    verdict.update(_complementarity(s, m))
     return _judged(m, verdict)
 
 

@@ -104,10 +104,11 @@ def test_compiled_rigid_loop_reproduces_the_python_loop(name):
 @pytest.mark.parametrize("name", GOLDEN_CASES)
 def test_no_rim_point_goes_into_the_surface(name):
     """A rigid surface: every rim point stays on or above it, to the impacts' location (2^-24 of a step at a few
-    cm/s, ~1e-12 m) and the held rows' Baumgarte drift; measured 5e-12 m (the stroke case 3.5e-9 m, the bounce
-    case 6.5e-9 m: a line's far end, held by its angular row's drift).  The capped impacts had left 2.3e-4 m."""
+    cm/s, ~1e-12 m), the held rows' Baumgarte drift and the time steps where the modes chatter (their error
+    O(h²)): measured 4.7e-12 m at most (slide), the issue's bound 1e-6 m.  The capped impacts had left
+    2.3e-4 m."""
     s, r = _golden_run(name)
-    assert _rim_gaps(s, Robot(s.params), r.q).min() > -1e-8
+    assert _rim_gaps(s, Robot(s.params), r.q).min() > -1e-9
     assert r.metrics["max_penetration"] == pytest.approx(max(-_rim_gaps(s, Robot(s.params), r.q).min(), 0.0))
     assert r.metrics["pulling_samples"] == 0
     assert r.verdict.get("no_pull", True) and r.verdict.get("no_penetration", True)  # (no verdict without touchdown)
@@ -124,6 +125,32 @@ def test_rigid_case_settles_without_slip_and_holds_attitude(rigid_run):
     assert v["push_completed"] and v["settles_within_2s"] and v["no_slip"] and v["attitude_within_0.5deg"], m
     assert m["steady_error"] < 0.01
     assert m["flat_time"] is not None and abs(m["ee_tilt_final_deg"]) < 1e-6  # held flat by λθ
+
+
+def test_a_run_that_pulls_or_enters_the_surface_fails_the_verdict(rigid_run):
+    """The verdict reads the records: a sample whose impulse pulls (−0.01 N s more in one sample: −7 N) fails
+    ``no_pull``, a sample with the robot 2e-6 m further into the surface fails ``no_penetration``; the run as
+    simulated passes both."""
+    import copy
+
+    from spacemanip.metrics import evaluate
+
+    assert rigid_run.verdict["no_pull"] and rigid_run.verdict["no_penetration"]
+    n = rigid_run.scenario.surface.normal
+    pulled = copy.copy(rigid_run)
+    pulled.contact_impulse = rigid_run.contact_impulse.copy()
+    pulled.contact_impulse[3000:] -= 0.01 * n
+    m = evaluate(pulled)
+    assert m["pulling_samples"] == 1
+    assert m["min_normal_force"] == pytest.approx(rigid_run.normal_force[3000] - 10.0, abs=1e-6)
+    assert not m["verdict"]["no_pull"] and m["verdict"]["no_penetration"] and not m["passed"]
+    entered = copy.copy(rigid_run)
+    entered.q = rigid_run.q.copy()
+    k = int(np.argmax(rigid_run.contacts == 8))  # a sample with the sole flat on the surface
+    entered.q[k, :3] -= 2e-6 * n
+    m = evaluate(entered)
+    assert m["max_penetration"] == pytest.approx(2e-6, rel=0.01)
+    assert not m["verdict"]["no_penetration"] and m["verdict"]["no_pull"] and not m["passed"]
 
 
 def test_rigid_touchdown_is_an_impulse_so_no_shock_is_out_of_reach(rigid_run):
@@ -181,13 +208,58 @@ def test_a_stop_impact_while_the_foot_is_held_never_pulls(inclination, azimuth, 
     P, _ = robot.system_momentum(r.q, r.z)
     jump = np.linalg.norm(r.contact_impulse[i + 1] - r.contact_impulse[i])
     assert (7.0 < jump < 12.0) if into_surface else (jump < 0.5)
-    # RK4 keeps P − impulse to its local error (P is not linear in the state): 5e-15 to 4e-8 of the largest
+    # RK4 keeps P − impulse to its local error (P is not linear in the state): 1e-13 to 1e-8 of the largest
     # impulse measured; left out, the stop's share would be most of it.
     assert np.abs(P - P0 - r.contact_impulse).max() < 1e-6 * np.abs(r.contact_impulse).max()
     assert r.normal_force.min() >= -1e-6
-    # Where the foot lets go, its edge comes back and slides at 20° across: 4.9e-6 m deep measured, a known
-    # limit (docs/guide/rigid_contact.md); the others 1e-9 m.
-    assert r.metrics["max_penetration"] <= (1e-6 if into_surface else 1e-5)
+    assert r.metrics["max_penetration"] <= 1e-6  # measured 2.1e-10 m at most
+
+
+#: Issue 26's slopes (inclination °, azimuth °, μ): before it, the last four pulled (1,073-1,974 samples, up to
+#: −138 N s) and went 3.6e-5 to 3.0e-4 m into the surface; 10° at 0° with μ = 0.05 pulled in one stop impact.
+ISSUE_SLOPES = [(10, 0, 0.5), (10, 90, 0.5), (5, 30, 0.1), (15, 135, 0.3), (20, 45, 0.5), (20, 20, 0.5), (25, 60, 0.6)]
+
+
+@pytest.mark.parametrize(("inclination", "azimuth", "friction"), ISSUE_SLOPES)
+def test_the_rigid_surface_never_pulls_and_is_never_entered(inclination, azimuth, friction):
+    """Complementarity on every slope, checked from the records alone (``contact_impulse``, ``q`` and the rim's
+    geometry), not from the driver's modes: no sample's mean normal force pulls, no rim point goes 1e-6 m in
+    (measured 3.7e-7 m at most), momentum is the surface's impulse, and the push's mean normal force is the
+    compliant model's on the same slope within 5 % (measured −0.5 % to +3.3 %: the same controller holding the
+    same F_d, the contacts' dynamics apart)."""
+    settings = {"surface.inclination_deg": inclination, "surface.azimuth_deg": azimuth, "surface.friction": friction}
+    s = Scenario.paper(contact_model="rigid", **settings)
+    robot = Robot(s.params)
+    r = simulate(s, robot=robot)
+    normal = np.diff(r.contact_impulse, axis=0) @ s.surface.normal / (r.t[1] - r.t[0])
+    assert normal.min() >= -1e-6 and r.metrics["pulling_samples"] == 0 and r.verdict["no_pull"]
+    depth = -_rim_gaps(s, robot, r.q).min()
+    assert depth <= 1e-6 and r.metrics["max_penetration"] == pytest.approx(max(depth, 0.0))
+    P0, _ = robot.system_momentum(r.q[0], r.z[0])
+    P, _ = robot.system_momentum(r.q, r.z)
+    assert np.abs(P - P0 - r.contact_impulse).max() < 1e-6 * np.abs(r.contact_impulse).max()
+    c = simulate(Scenario.paper(**settings), robot=robot)
+    means = []
+    for run in (r, c):
+        push = (run.t >= run.metrics["push_start"]) & (run.t <= run.metrics["push_end"])
+        means.append(run.normal_force[push].mean())
+    assert means[0] == pytest.approx(means[1], rel=0.05)
+
+
+def test_a_sole_on_an_oblique_slope_rests_on_its_edge_without_chatter():
+    """5° at 30°, μ = 0.1: the sole comes to rest along one side of its rim polygon, two rim points (the line
+    mode), and stays there.  Without that mode it chattered between flat and tipped onto one point: 10,311
+    events in the run; now 388 (measured; mostly the edge's slip and stick before it settles), 4 tips, and the
+    line holds most of the push."""
+    s = Scenario.paper(
+        contact_model="rigid",
+        **{"surface.inclination_deg": 5.0, "surface.azimuth_deg": 30.0, "surface.friction": 0.1},
+    )
+    r = simulate(s)
+    push = (r.t >= r.metrics["push_start"]) & (r.t <= r.metrics["push_end"])
+    assert np.mean(r.contacts[push] == 2) > 0.7
+    assert len(r.events) < 1000 and sum(e.kind in ("tip", "flat") for e in r.events) <= 10
+    assert r.metrics["max_penetration"] <= 1e-6 and r.metrics["pulling_samples"] == 0
 
 
 #: The envelope's unknown surface (campaigns/paper_envelope.toml), run 50 of its first 200 with rigid contact.

@@ -6,14 +6,20 @@
  *   free   no contact;
  *   edge   one rim point on the surface, held (it can still pivot about it, which is how the compliance turns
  *          the foot flat) or sliding with Coulomb friction mu lambda_n against its slip;
+ *   line   two rim points (a side of the rim polygon): the middle held or sliding, the rotations about a = l x n
+ *          and n held, the foot free to turn about the line l;
  *   flat   the sole on the surface: the paper's constraint, contact point and orientation held (lambda_r,
  *          lambda_theta), or sliding with the normal and the rotations held.
- * A joint at an end stop adds a row q_j = its end.  A new contact is an impact: restitution on the normal (plastic
- * under BOUNCE_SPEED), plastic along the surface within the friction cone.  A joint reaching its stop is an impact
- * with the stop's restitution in which the contact keeps its velocity; a slow one (under stop_plastic) is plastic
- * and the stop holds the joint until its multiplier would pull.  Contact is left when the normal multiplier would
- * pull; a flat foot tips onto its edge when the moment it must carry exceeds lambda_n * radius; a stuck contact
- * slides when |lambda_t| > mu lambda_n, and sticks again under STICK_SPEED or when its slip reverses.
+ * A joint at an end stop adds a row q_j = its end.  Complementarity holds at every sample: a multiplier that
+ * would pull lets go (settle: at the sample's start with its command, at the sign change inside a step, in a stop
+ * impact's share), the foot off, a line onto its end, a sole whose centre of pressure leaves its polygon onto that
+ * side, a stop.  A new contact is an impulse solve over the rim points (rim_solve: projected Gauss-Seidel, each
+ * point's Coulomb cone), Poisson's restitution for a point landing alone; the mode after is the points that push.
+ * A joint reaching its stop is an impact with the stop's restitution in which the contact keeps its velocity; a
+ * slow one (under stop_plastic) is plastic and the stop holds the joint until its multiplier would pull.  A stuck
+ * contact slides when |lambda_t| > mu lambda_n, and sticks again under STICK_SPEED or when its slip reverses.
+ * Where the event-driven model has no consistent answer (Painlevé's paradox, chattering modes) the step goes in
+ * time steps of the rim's complementarity (time_step, Stewart-Trinkle / Anitescu-Potra).
  *
  * One step per force-sensor sample, split at each impact inside it (located by bisection to 2^-24 of the rest of
  * the step, at most EVENTS_PER_STEP a step).  The sensor reads the mean force over its sample (an impact is an
@@ -27,8 +33,14 @@
 /* Painlevé's paradox near (sliding_ratio): under NEAR a step goes in PIECES, under STOP the step is the rim's time
  * step (time_step). */
 #define PAINLEVE_NEAR 0.2
-#define PAINLEVE_STOP 0.01
+#define PAINLEVE_STOP 0.1 /* 0.01 left RK4 steps whose push grows as 1/ratio: momentum off by 1.5e-6 (25 at 60) */
 #define PIECES 16
+/* Over this rotary or hinge rate (rad/s) a step goes in PIECES: RK4's error in the momentum, which it does not
+ * hold exactly (P is not linear in the state), was 1.4e-6 N s a step at 2.5 rad/s (1e-6 of the surface's
+ * impulse the bound). */
+#define FAST_RATE 1.0
+/* Mode changes inside one step from which its rest goes in time steps (time_step): the modes chatter. */
+#define CHATTER 3
 /* A multiplier's sign change inside a step is located to 2^-RELEASE_BISECTIONS of it (1.5e-8 s at 1 kHz). */
 #define RELEASE_BISECTIONS 16
 /* A rim point the mode does not hold is a new contact deeper than this (m) and going in: one that an impact left
@@ -181,34 +193,16 @@ static int point_compliance(sm_sim *s, const double *x, const double *stuck_mode
   return 0;
 }
 
-/* The impulse of the rows of `mode` to `target` (rows with keep = 1 keep their velocity), in the friction cone
- * when `cone` (an edge impact), applied to x's rates and surface impulse; the rows' impulses out in `impulse`. */
-static int impact(sm_sim *s, double *x, const double *mode, const double *target, const double *keep, int cone,
+/* The impulse of the rows of `mode` to `target` (rows with keep = 1 keep their velocity), applied to x's rates
+ * and surface impulse; the rows' impulses out in `impulse` (a stop impact: its joint's row, the contact's and the
+ * other stops' keeping their velocities). */
+static int impact(sm_sim *s, double *x, const double *mode, const double *target, const double *keep,
                   double *impulse) {
   double response[9 * (6 + NSTOPS)], velocity[6 + NSTOPS];
   const double *arg[SZ_ARG] = {x, mode, target, keep, s->p};
   double *res[SZ_RES] = {impulse, response, velocity};
-  int i, j, rc;
+  int i, j;
   if ((s->aligned ? rigid_impact_aligned : rigid_impact)(arg, res, s->iw, s->w, 0)) return SM_EVAL_FAILED;
-  if (cone) { /* outside the cone the point slides during the impact: mu ln along the sticking impulse's own way */
-    const double *n = s->surface + SURFACE_NORMAL, mu = s->surface[SURFACE_FRICTION];
-    const double ln = dot3(impulse, n);
-    double lt[3], norm, d[3], W[9], Wd[3], sliding_ln;
-    for (i = 0; i < 3; ++i) lt[i] = impulse[i] - ln * n[i];
-    norm = sqrt(dot3(lt, lt));
-    if (norm > mu * ln && !holds_a_stop(mode)) {
-      /* The normal impulse still meets the normal target: n W (n + mu t) ln = n (target - v), W the point's
-       * inverse inertia.  (The sticking impulse merely capped would leave the point moving into the surface.)
-       * With a joint held at a stop its row shares the impulse: then the capped one, as before. */
-      for (i = 0; i < 3; ++i) d[i] = n[i] + mu * lt[i] / norm;
-      if ((rc = point_compliance(s, x, mode, W))) return rc;
-      rotate(W, d, Wd);
-      sliding_ln = (dot3(n, target) - dot3(n, velocity)) / dot3(n, Wd);
-      for (i = 0; i < 3; ++i) impulse[i] = sliding_ln * d[i];
-    } else if (norm > mu * ln) {
-      for (i = 0; i < 3; ++i) impulse[i] = ln * n[i] + lt[i] * (mu * ln / norm);
-    }
-  }
   for (i = 0; i < 9; ++i)
     for (j = 0; j < 6 + NSTOPS; ++j) x[10 + i] += response[i + 9 * j] * impulse[j];
   /* The contact's impulse on the robot (T^T times the linear rows' impulses) counts in x's surface impulse. */
@@ -397,16 +391,120 @@ typedef struct {
   double rows[3 * NRIM * 9], response[9 * 3 * NRIM];
 } rim_rows;
 
+/* The rim's rows at x and their response M^-1 J^T, with the joints a stop holds kept at their rates: the response
+ * less its part along the held rows, M^-1 E^T (E M^-1 E^T)^-1 E M^-1 J^T (E: the held joints' rows, M^-1 E^T from
+ * rigid_impact's response of a mode that holds only them).  Without it an impact with a joint at its stop moved
+ * the light arm with the impulse meant for the whole robot (31 rad/s after a 5.5 N s touchdown). */
 static int rim_jacobian(sm_sim *s, const double *x, rim_rows *rr) {
   const double *arg[SZ_ARG] = {x, s->rigid + RIGID_RIM, s->p};
   double *res[SZ_RES] = {rr->rows, rr->response};
-  return (s->aligned ? rigid_rim_aligned : rigid_rim)(arg, res, s->iw, s->w, 0) ? SM_EVAL_FAILED : 0;
+  double mode[NMODE], target[6 + NSTOPS] = {0}, keep[6 + NSTOPS] = {0}, impulse[6 + NSTOPS];
+  double response[9 * (6 + NSTOPS)], velocity[6 + NSTOPS], A[NSTOPS][NSTOPS + 3 * NRIM];
+  int held[NSTOPS], count = 0, i, j, k, c;
+  if ((s->aligned ? rigid_rim_aligned : rigid_rim)(arg, res, s->iw, s->w, 0)) return SM_EVAL_FAILED;
+  for (i = 0; i < NSTOPS; ++i)
+    if (s->held[i]) held[count++] = i;
+  if (!count) return 0;
+  {
+    const double *iarg[SZ_ARG] = {x, mode, target, keep, s->p};
+    double *ires[SZ_RES] = {impulse, response, velocity};
+    memset(mode, 0, sizeof mode);
+    for (i = 0; i < count; ++i) mode[MODE_ACTIVE + 6 + held[i]] = 1.0;
+    if ((s->aligned ? rigid_impact_aligned : rigid_impact)(iarg, ires, s->iw, s->w, 0)) return SM_EVAL_FAILED;
+  }
+  /* [E M^-1 E^T | E M^-1 J^T], reduced (Gauss-Jordan, E M^-1 E^T positive definite): (E M^-1 E^T)^-1 E M^-1 J^T */
+  for (i = 0; i < count; ++i) {
+    for (j = 0; j < count; ++j) A[i][j] = response[stop_z[held[i]] + 9 * (6 + held[j])];
+    for (c = 0; c < 3 * NRIM; ++c) A[i][count + c] = rr->response[stop_z[held[i]] + 9 * c];
+  }
+  for (i = 0; i < count; ++i) {
+    const double pivot = A[i][i];
+    for (c = 0; c < count + 3 * NRIM; ++c) A[i][c] /= pivot;
+    for (k = 0; k < count; ++k)
+      if (k != i) {
+        const double f = A[k][i];
+        for (c = 0; c < count + 3 * NRIM; ++c) A[k][c] -= f * A[i][c];
+      }
+  }
+  for (c = 0; c < 3 * NRIM; ++c)
+    for (k = 0; k < 9; ++k)
+      for (i = 0; i < count; ++i) rr->response[k + 9 * c] -= response[k + 9 * (6 + held[i])] * A[i][count + c];
+  return 0;
+}
+
+/* One rim point's impulse P, exactly (the local solve of the projected Gauss-Seidel, as Siconos' and Bullet's
+ * per-contact solvers): W its 3x3 inverse inertia (row-major), u its velocity before (the other points' impulses
+ * in), `lower` the least normal velocity after.  None if u already leaves fast enough; else sticking (after:
+ * lower n) if that impulse lies in the cone; else sliding, P = P_n (n + mu d) with d opposite the slip after
+ * (maximal dissipation, found by fixed point from the sticking impulse's direction).  Where no sliding impulse
+ * meets the normal target, or one would leave more energy than none (n W (n + mu d) <= 0 or near it: Painlevé's
+ * paradox in an impact), the frictionless one. */
+static void point_solve(const double *W, const double *u, double lower, const double *n, double mu, double *P) {
+  double rhs[3], inv[9], det, pn, pt[3], ptn, d[3], Wd[3];
+  int i, it;
+  if (dot3(u, n) >= lower) {
+    P[0] = P[1] = P[2] = 0.0;
+    return;
+  }
+  for (i = 0; i < 3; ++i) rhs[i] = lower * n[i] - u[i];
+  det = W[0] * (W[4] * W[8] - W[5] * W[7]) - W[1] * (W[3] * W[8] - W[5] * W[6]) + W[2] * (W[3] * W[7] - W[4] * W[6]);
+  inv[0] = (W[4] * W[8] - W[5] * W[7]) / det, inv[1] = (W[2] * W[7] - W[1] * W[8]) / det;
+  inv[2] = (W[1] * W[5] - W[2] * W[4]) / det, inv[3] = (W[5] * W[6] - W[3] * W[8]) / det;
+  inv[4] = (W[0] * W[8] - W[2] * W[6]) / det, inv[5] = (W[2] * W[3] - W[0] * W[5]) / det;
+  inv[6] = (W[3] * W[7] - W[4] * W[6]) / det, inv[7] = (W[1] * W[6] - W[0] * W[7]) / det;
+  inv[8] = (W[0] * W[4] - W[1] * W[3]) / det;
+  rotate(inv, rhs, P);
+  pn = dot3(P, n);
+  for (i = 0; i < 3; ++i) pt[i] = P[i] - pn * n[i];
+  ptn = sqrt(dot3(pt, pt));
+  if (pn >= 0.0 && ptn <= mu * pn) return;
+  if (ptn > 0.0)
+    for (i = 0; i < 3; ++i) d[i] = pt[i] / ptn;
+  else
+    d[0] = d[1] = d[2] = 0.0;
+  {
+    int sliding = 0; /* a sliding impulse found (settled, or the last of 20) */
+    double Pf[3], WP[3];
+    for (it = 0; it < 20; ++it) {
+      double f[3], Wf[3], after[3], an, at[3], atn, den, next[3], nn;
+      for (i = 0; i < 3; ++i) f[i] = n[i] + mu * d[i];
+      rotate(W, f, Wf);
+      den = dot3(n, Wf);
+      if (den <= 0.0) break;
+      pn = (lower - dot3(u, n)) / den;
+      for (i = 0; i < 3; ++i) P[i] = pn * f[i], after[i] = u[i] + pn * Wf[i];
+      sliding = 1;
+      an = dot3(after, n);
+      for (i = 0; i < 3; ++i) at[i] = after[i] - an * n[i];
+      atn = sqrt(dot3(at, at));
+      if (atn <= 1e-15) break;
+      for (i = 0; i < 3; ++i) next[i] = 0.5 * (d[i] - at[i] / atn); /* damped: the slip's direction settles */
+      nn = sqrt(dot3(next, next));
+      if (nn <= 1e-15) break;
+      for (i = 0; i < 3; ++i) next[i] /= nn;
+      if (fabs(next[0] - d[0]) + fabs(next[1] - d[1]) + fabs(next[2] - d[2]) < 1e-12) break;
+      memcpy(d, next, sizeof d);
+    }
+    /* Friction only takes energy: a sliding impulse that leaves more kinetic energy than the frictionless one
+     * (n W (n + mu d) near zero, Painlevé's paradox in an impact: a normal impulse without bound) gives way to
+     * it.  The change of energy of an impulse P is P.u + P.W.P / 2. */
+    rotate(W, n, Wd);
+    pn = (lower - dot3(u, n)) / dot3(n, Wd);
+    for (i = 0; i < 3; ++i) Pf[i] = pn * n[i];
+    if (sliding) {
+      double e_slide, e_free;
+      rotate(W, P, WP);
+      e_slide = dot3(P, u) + 0.5 * dot3(P, WP);
+      e_free = pn * dot3(n, u) + 0.5 * pn * pn * dot3(n, Wd);
+      if (e_slide <= e_free + 1e-15 * fabs(e_free)) return;
+    }
+    memcpy(P, Pf, sizeof Pf);
+  }
 }
 
 static void rim_solve(const sm_sim *s, const rim_rows *rr, const int *in, const double *v0, const double *lower,
                       double *P) {
-  const double *n = s->surface + SURFACE_NORMAL, *t1 = s->surface + SURFACE_FALL_LINE,
-               *t2 = s->surface + SURFACE_LATERAL, mu = s->surface[SURFACE_FRICTION];
+  const double *n = s->surface + SURFACE_NORMAL, mu = s->surface[SURFACE_FRICTION];
   static const int N3 = 3 * NRIM;
   double W[3 * NRIM][3 * NRIM], v[3 * NRIM];
   int i, j, k, a, it;
@@ -421,41 +519,40 @@ static void rim_solve(const sm_sim *s, const rim_rows *rr, const int *in, const 
   for (it = 0; it < RIM_ITERATIONS; ++it) {
     double change = 0.0, scale = 1e-300;
     for (i = 0; i < NRIM; ++i) {
-      double Wn[3], Wt1[3], Wt2[3], dP[3], pn, pn_new, vn, wnn, A[4], det, vt1, vt2, q1, q2, c1, c2, norm;
+      double Wii[9], u[3], Pi[3], dP[3];
       if (!in[i]) continue;
-      for (a = 0; a < 3; ++a) { /* W_ii along n, t1, t2 */
-        Wn[a] = Wt1[a] = Wt2[a] = 0.0;
+      for (a = 0; a < 3; ++a) {
+        u[a] = v[3 * i + a];
         for (k = 0; k < 3; ++k) {
-          Wn[a] += W[3 * i + a][3 * i + k] * n[k];
-          Wt1[a] += W[3 * i + a][3 * i + k] * t1[k];
-          Wt2[a] += W[3 * i + a][3 * i + k] * t2[k];
+          Wii[3 * a + k] = W[3 * i + a][3 * i + k];
+          u[a] -= W[3 * i + a][3 * i + k] * P[3 * i + k];
         }
       }
-      /* the normal: to its least velocity, never pulling */
-      pn = dot3(P + 3 * i, n);
-      vn = dot3(v + 3 * i, n);
-      wnn = dot3(n, Wn);
-      pn_new = pn + (lower[i] - vn) / wnn;
-      if (pn_new < 0.0) pn_new = 0.0;
-      /* the tangential: to rest, within mu pn_new */
-      c1 = dot3(P + 3 * i, t1), c2 = dot3(P + 3 * i, t2);
-      for (a = 0; a < 3; ++a) dP[a] = (pn_new - pn) * n[a];
-      vt1 = dot3(v + 3 * i, t1) + dot3(t1, Wn) * (pn_new - pn);
-      vt2 = dot3(v + 3 * i, t2) + dot3(t2, Wn) * (pn_new - pn);
-      A[0] = dot3(t1, Wt1), A[1] = dot3(t1, Wt2), A[2] = dot3(t2, Wt1), A[3] = dot3(t2, Wt2);
-      det = A[0] * A[3] - A[1] * A[2];
-      q1 = c1 - (A[3] * vt1 - A[1] * vt2) / det;
-      q2 = c2 - (-A[2] * vt1 + A[0] * vt2) / det;
-      norm = sqrt(q1 * q1 + q2 * q2);
-      if (norm > mu * pn_new) q1 *= mu * pn_new / norm, q2 *= mu * pn_new / norm;
-      for (a = 0; a < 3; ++a) dP[a] += (q1 - c1) * t1[a] + (q2 - c2) * t2[a];
-      for (a = 0; a < 3; ++a) P[3 * i + a] += dP[a];
-      for (j = 0; j < N3; ++j)
-        v[j] += W[j][3 * i] * dP[0] + W[j][3 * i + 1] * dP[1] + W[j][3 * i + 2] * dP[2];
+      point_solve(Wii, u, lower[i], n, mu, Pi);
+      for (a = 0; a < 3; ++a) dP[a] = Pi[a] - P[3 * i + a], P[3 * i + a] = Pi[a];
+      for (j = 0; j < N3; ++j) v[j] += W[j][3 * i] * dP[0] + W[j][3 * i + 1] * dP[1] + W[j][3 * i + 2] * dP[2];
       change += fabs(dP[0]) + fabs(dP[1]) + fabs(dP[2]);
-      scale += fabs(P[3 * i]) + fabs(P[3 * i + 1]) + fabs(P[3 * i + 2]);
+      scale += fabs(Pi[0]) + fabs(Pi[1]) + fabs(Pi[2]);
     }
     if (change <= 1e-13 * scale) break;
+  }
+  /* Where the sweeps did not settle (friction coupling two points into a cycle), a point may still go in: the
+   * normal impulses alone, a convex problem Gauss-Seidel always settles, bring every one to its least velocity. */
+  for (it = 0; it < RIM_ITERATIONS; ++it) {
+    double worst = 0.0;
+    for (i = 0; i < NRIM; ++i) {
+      double Wn[3], pn, vn, dpn;
+      if (!in[i] || (vn = dot3(v + 3 * i, n)) >= lower[i] - 1e-12) continue;
+      for (a = 0; a < 3; ++a) Wn[a] = W[3 * i + a][3 * i] * n[0] + W[3 * i + a][3 * i + 1] * n[1] + W[3 * i + a][3 * i + 2] * n[2];
+      pn = dot3(P + 3 * i, n);
+      dpn = (lower[i] - vn) / dot3(n, Wn);
+      if (pn + dpn < 0.0) dpn = -pn;
+      for (a = 0; a < 3; ++a) P[3 * i + a] += dpn * n[a];
+      for (j = 0; j < N3; ++j)
+        v[j] += (W[j][3 * i] * n[0] + W[j][3 * i + 1] * n[1] + W[j][3 * i + 2] * n[2]) * dpn;
+      if (lower[i] - vn > worst) worst = lower[i] - vn;
+    }
+    if (worst <= 1e-12) break;
   }
 }
 
@@ -482,7 +579,7 @@ static void apply_rim_impulse(const rim_rows *rr, const double *P, double *x) {
 static void mode_from_impulse(sm_sim *s, const foot_geometry *g, const int *in, const double *P, const double *v) {
   const double *n = s->surface + SURFACE_NORMAL;
   long long held[NRIM], count = 0, i;
-  double p[3], vt[3], speed, foot[3], r[3], w_r[3], vn;
+  double vt[3], speed, vn;
   for (i = 0; i < NRIM; ++i)
     if (in[i] && (dot3(P + 3 * i, n) > 0.0 || g->gaps[i] <= AT_THE_SURFACE) && dot3(v + 3 * i, n) < STICK_SPEED)
       held[count++] = i;
@@ -492,8 +589,6 @@ static void mode_from_impulse(sm_sim *s, const foot_geometry *g, const int *in, 
   if (!count) return;
   /* the mode point's velocity along the surface after the impulse: the mean of its points' (the sole's centre's
    * for a flat foot is the mean of the rim's) */
-  mode_point(s, s->contact_mode, s->contact_point, s->contact_other, foot);
-  (void)p, (void)r, (void)w_r;
   memset(vt, 0, sizeof vt);
   {
     long long m = s->contact_mode == MODE_FLAT_CONTACT ? NRIM : count, k;
@@ -512,14 +607,13 @@ static void mode_from_impulse(sm_sim *s, const foot_geometry *g, const int *in, 
 }
 
 /* A new contact at x (time t) of rim point `point`: the rim's impulse (rim_solve) over it, the points the mode
- * holds and any other at the surface (within 1e-9 m: a foot that lands on two at once); restitution for a point
- * that lands alone from free (plastic under BOUNCE_SPEED or when `plastic`), plastic otherwise.  The mode after
+ * holds and any other at the surface (within 1e-9 m: a foot that lands on two at once), plastic; then for a point
+ * that lands alone from free Poisson's restitution (none under BOUNCE_SPEED or when `plastic`).  The mode after
  * is the points that push and rest. */
 static int contact_impact(sm_sim *s, double *x, long long point, double t, int plastic) {
   const double *n = s->surface + SURFACE_NORMAL;
   double v0[3 * NRIM], v[3 * NRIM], lower[NRIM] = {0}, P[3 * NRIM], total[3] = {0.0, 0.0, 0.0};
   int in[NRIM], i, rc, count = 0, bounced = 0;
-  long long held[NRIM], nheld = 0, mode_before = s->contact_mode;
   foot_geometry g;
   rim_rows rr;
   if ((rc = geometry(s, x, &g)) || (rc = rim_jacobian(s, x, &rr))) return rc;
@@ -529,16 +623,19 @@ static int contact_impact(sm_sim *s, double *x, long long point, double t, int p
             i == s->contact_other;
     count += in[i];
   }
-  if (count == 1 && s->contact_mode == MODE_FREE_CONTACT && !plastic && -dot3(v0 + 3 * point, n) > BOUNCE_SPEED)
-    lower[point] = -s->rigid[RIGID_RESTITUTION] * dot3(v0 + 3 * point, n);
   rim_solve(s, &rr, in, v0, lower, P);
+  if (count == 1 && s->contact_mode == MODE_FREE_CONTACT && !plastic && -dot3(v0 + 3 * point, n) > BOUNCE_SPEED) {
+    /* Poisson's restitution: the restitution phase gives back e times the compression's whole impulse, so the
+     * kinetic energy never grows (it changes by (e^2 - 1)/2 P.W.P, or less while sliding).  Newton's law on the
+     * normal velocity with Coulomb friction can add energy (Kane's paradox): 25 deg at 60 deg, mu = 0.6 bounced
+     * higher and higher (0.13, 0.23, 0.32, 0.43 N s). */
+    for (i = 0; i < 3 * NRIM; ++i) P[i] *= 1.0 + s->rigid[RIGID_RESTITUTION];
+  }
   apply_rim_impulse(&rr, P, x);
   rim_velocities(&rr, x + 10, v);
   mode_from_impulse(s, &g, in, P, v);
   for (i = 0; i < 3 * NRIM; ++i) total[i % 3] += P[i];
   if (s->contact_mode == MODE_FREE_CONTACT && dot3(P + 3 * point, n) > 0.0) bounced = BOUNCED;
-  for (i = 0; i < NRIM; ++i) if (in[i] && dot3(P + 3 * i, n) > 0.0) held[nheld++] = i;
-  (void)mode_before;
   return sm_event_value(s, t, s->contact_mode == MODE_FLAT_CONTACT ? EV_FLAT : EV_TOUCHDOWN,
                         s->contact_mode == MODE_LINE_CONTACT ? NRIM * (1 + s->contact_point) + s->contact_other
                                                              : point + bounced,
@@ -575,6 +672,22 @@ static int time_step(sm_sim *s, const double *x, double hp, double *out) {
   if ((rc = step(s, xs, mode, hp, out)) || (rc = geometry(s, out, &ge)) || (rc = rim_jacobian(s, out, &rr)))
     return rc;
   rim_velocities(&rr, out + 10, v);
+  {
+    /* The points it holds end at rest, not still going in (at 6e-5 m/s, the mode's rows would then have let
+     * them 1e-6 m in): a plastic impulse on them at the step's end, the same solve. */
+    double P2[3 * NRIM], zero[NRIM] = {0};
+    int held[NRIM], any = 0;
+    for (i = 0; i < NRIM; ++i) {
+      held[i] = in[i] && (dot3(P + 3 * i, n) > 0.0 || ge.gaps[i] <= AT_THE_SURFACE);
+      any |= held[i] && dot3(v + 3 * i, n) < 0.0;
+    }
+    if (any) {
+      rim_solve(s, &rr, held, v, zero, P2);
+      apply_rim_impulse(&rr, P2, out);
+      rim_velocities(&rr, out + 10, v);
+      for (i = 0; i < 3 * NRIM; ++i) P[i] += P2[i];
+    }
+  }
   mode_from_impulse(s, &ge, in, P, v);
   return 0;
 }
@@ -599,7 +712,7 @@ static int stop_impact(sm_sim *s, double *x, int joint, int side, double t) {
   for (tries = 0;; ++tries) {
     int code;
     mode_vector(s, mode);
-    if ((rc = impact(s, x, mode, target, keep, 0, impulse))) return rc;
+    if ((rc = impact(s, x, mode, target, keep, impulse))) return rc;
     row_wrench(&g, mode, impulse, w);
     if ((code = release_wanted(s, &g, w, &a, &b)) == KEEP || tries == 3) break; /* free at the 3rd at most */
     memcpy(x, x0, sizeof x0);
@@ -777,6 +890,15 @@ static int transition(sm_sim *s, const double *x, const foot_geometry *g, double
   return 0;
 }
 
+/* Whether a step from x to y under a contact made the surface's impulse pull: its mean normal force negative. */
+static int pulled(const sm_sim *s, const double *x, const double *y) {
+  double d[3];
+  int i;
+  if (s->contact_mode == MODE_FREE_CONTACT) return 0;
+  for (i = 0; i < 3; ++i) d[i] = y[19 + i] - x[19 + i];
+  return dot3(d, s->surface + SURFACE_NORMAL) < 0.0;
+}
+
 /* Whether anything is held whose multiplier could pull: a contact or a stop. */
 static int holds_anything(const sm_sim *s) {
   int i;
@@ -811,6 +933,30 @@ static int locate_release(sm_sim *s, const double *x, const double *mode, double
   return 0;
 }
 
+/* Whether a sliding contact's slip has turned against its direction at geometry g (Coulomb: it stuck on the way). */
+static int slip_reversed(const sm_sim *s, const foot_geometry *g) {
+  double p[3], vt[3];
+  if (!s->sliding || s->contact_mode == MODE_FREE_CONTACT) return 0;
+  contact_point(s, s->contact_mode, s->contact_point, s->contact_other, g, p, vt);
+  return dot3(vt, s->slide_direction) < 0.0;
+}
+
+/* The fraction of a step of h from x (at whose end the slip has reversed) at which it reverses: bisection to
+ * 2^-RELEASE_BISECTIONS.  Sliding on across it, friction pushes the point the other way for the rest of the step
+ * (RK4 across that: momentum 5e-6 N s off a step). */
+static int locate_reversal(sm_sim *s, const double *x, const double *mode, double h, double *frac) {
+  double lo = 0.0, hi = 1.0, y[NX];
+  foot_geometry g;
+  int i, rc;
+  for (i = 0; i < RELEASE_BISECTIONS; ++i) {
+    const double mid = 0.5 * (lo + hi);
+    if ((rc = step(s, x, mode, mid * h, y)) || (rc = geometry(s, y, &g))) return rc;
+    if (slip_reversed(s, &g)) hi = mid; else lo = mid;
+  }
+  *frac = hi;
+  return 0;
+}
+
 /* One sensor period from s->x under s->u, split at each impact in it; then the transition at its end.
  * g: the geometry at the end; r: the rates there under the mode vector `used`. */
 static int advance(sm_sim *s, double t, foot_geometry *g, rates *r, double *used) {
@@ -831,7 +977,7 @@ static int advance(sm_sim *s, double t, foot_geometry *g, rates *r, double *used
   }
   {
     const long long start_mode = s->contact_mode, start_point = s->contact_point, start_other = s->contact_other;
-    int impacts = 0, pieces = 0, finish = 0;
+    int impacts = 0, pieces = 0, finish = 0, stiff = 0;
     for (;;) {
       const double rest = (1.0 - done) * h;
       double piece = rest, frac_contact = 2.0, frac_stop = 2.0, frac_release = 2.0, frac, t_event, ratio;
@@ -840,9 +986,11 @@ static int advance(sm_sim *s, double t, foot_geometry *g, rates *r, double *used
        * the ratio's inverse: under PAINLEVE_NEAR pieces of the step follow it (whole RK4 steps across it blew the
        * rates up to 400 rad/s); under PAINLEVE_STOP (or below zero) the event-driven model has no answer. */
       if ((rc = sliding_ratio(s, x, &ratio))) return rc;
-      if (ratio < PAINLEVE_STOP) {
-        /* At or past the paradox (no consistent sliding force, or one growing without bound): the rest of the
-         * step is a time step of the rim's complementarity (time_step), which has an answer there. */
+      if (ratio < PAINLEVE_STOP || impacts >= CHATTER || stiff) {
+        /* At or past the paradox (no consistent sliding force, or one growing without bound), or where the modes
+         * chatter (a point that lands at no impulse and lets go at once: the acceleration-level problem has no
+         * consistent mode): the rest of the step is time steps of the rim's complementarity (time_step), which
+         * have an answer there. */
         if (pieces < 4 * PIECES && rest > 1.5 * h / PIECES) piece = h / PIECES; /* its error O(piece^2) */
         if ((rc = time_step(s, x, piece, trial)) || (rc = geometry(s, trial, g))) return rc;
         ++s->time_steps;
@@ -852,14 +1000,40 @@ static int advance(sm_sim *s, double t, foot_geometry *g, rates *r, double *used
         ++pieces;
         continue;
       }
-      if (ratio < PAINLEVE_NEAR && pieces < 4 * PIECES && rest > 1.5 * h / PIECES) piece = h / PIECES;
+      if ((ratio < PAINLEVE_NEAR || fabs(x[17]) > FAST_RATE || fabs(x[18]) > FAST_RATE) && pieces < 4 * PIECES &&
+          rest > 1.5 * h / PIECES)
+        piece = h / PIECES;
       if ((rc = step(s, x, mode, piece, trial)) || (rc = geometry(s, trial, g))) return rc;
+      if (pulled(s, x, trial)) { /* RK4 across a push this stiff is no answer (a jam developing): time steps are */
+        stiff = 1;
+        continue;
+      }
       if (contact_crossed(s, g) && (rc = locate(s, x, mode, piece, 1, &frac_contact))) return rc;
       if (stop_crossed(s, trial, &side) >= 0 && (rc = locate(s, x, mode, piece, 0, &frac_stop))) return rc;
       if (frac_contact > 1.0 && frac_stop > 1.0 && holds_anything(s)) {
         rates rt;
         if ((rc = derivative(s, trial, mode, &rt))) return rc;
         if (pulls(s, g, &rt) && (rc = locate_release(s, x, mode, piece, &frac_release))) return rc;
+      }
+      if (frac_contact > 1.0 && frac_stop > 1.0 && frac_release > 1.0 && slip_reversed(s, g)) {
+        /* the slip stops inside the piece: stick there (the rest of the step stuck, or sliding again when the
+         * friction cone cannot hold it: the transition at the step's end) */
+        double frac_stick;
+        foot_geometry ge;
+        double p[3], vt[3];
+        if ((rc = locate_reversal(s, x, mode, piece, &frac_stick))) return rc;
+        if ((rc = step(s, x, mode, frac_stick * piece, trial)) || (rc = geometry(s, trial, &ge))) return rc;
+        memcpy(x, trial, sizeof x);
+        done += frac_stick * piece / h;
+        s->sliding = 0;
+        contact_point(s, s->contact_mode, s->contact_point, s->contact_other, &ge, p, vt);
+        on_surface(s, p, s->anchor);
+        if ((rc = sm_event_value(s, t + done * h, EV_STICK, s->contact_mode, 0.0))) return rc;
+        if (++impacts == EVENTS_PER_STEP || done >= 1.0) {
+          finish = 1;
+          break;
+        }
+        continue;
       }
       if (frac_release <= 1.0) { /* a multiplier turns to pull inside the piece: let go there */
         foot_geometry ge;
@@ -910,6 +1084,13 @@ static int advance(sm_sim *s, double t, foot_geometry *g, rates *r, double *used
       if (done < 1.0) {
         mode_vector(s, mode);
         if ((rc = step(s, x, mode, (1.0 - done) * h, trial))) return rc; /* into trial: no aliased arguments */
+        while (pulled(s, x, trial) && done < 1.0) { /* as above: the rest in time steps */
+          const double piece = (1.0 - done) * h > 1.5 * h / PIECES ? h / PIECES : (1.0 - done) * h;
+          if ((rc = time_step(s, x, piece, trial))) return rc;
+          ++s->time_steps;
+          memcpy(x, trial, sizeof x);
+          done += piece / h;
+        }
       } else {
         memcpy(trial, x, sizeof x);
       }
