@@ -14,7 +14,7 @@ stop by more than the stop's give.
 from __future__ import annotations
 
 import math
-from functools import cache
+from functools import cache, lru_cache
 from typing import Any
 
 import numpy as np
@@ -156,11 +156,10 @@ def rigid_contact_checks(result) -> dict[str, Any]:
     surface only pushes and is not entered; a compliant one is entered by its own spring's compression.
     """
     from spacemanip.contact import rim_offsets
-    from spacemanip.robot import Robot
 
     s = result.scenario
     fn = result.normal_force
-    pos, R3 = Robot(s.params).ee_pose(result.q)
+    pos, R3 = _robot_of(s.params).ee_pose(result.q)
     # Rim point k's gap n·(pos + R r_k − origin) = gap(pos) + (Rᵀ n)·r_k: one product, not a point cloud.
     gaps = s.surface.gap(pos)[:, None] + (s.surface.normal @ R3) @ rim_offsets(s.params).T
     depth = -float(gaps.min(initial=np.inf))
@@ -169,6 +168,14 @@ def rigid_contact_checks(result) -> dict[str, Any]:
         "pulling_samples": int((fn < -PULL_TOLERANCE).sum()),
         "max_penetration": max(depth, 0.0),
     }
+
+
+@lru_cache(maxsize=8)
+def _robot_of(params):
+    # A campaign evaluates thousands of runs of a few parameter sets: a Robot's functions are loaded once per set.
+    from spacemanip.robot import Robot
+
+    return Robot(params)
 
 
 def _complementarity(scenario, m: dict[str, Any]) -> dict[str, bool]:
