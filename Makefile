@@ -29,8 +29,8 @@ derive: $(STAMP)  ## regenerate generated/ from derive/ (deterministic)
 derive-check: $(STAMP)  ## fail when generated/ is not what derive/ produces now
 	PYTHONHASHSEED=0 $(PY) -m derive --check
 
-test: $(STAMP)  ## the test suite
-	$(PY) -m pytest -q
+test: $(STAMP)  ## the test suite, a file per worker process on up to 4 cores (pytest-xdist)
+	$(PY) -m pytest -q -n auto --maxprocesses=4 --dist loadfile
 
 bench: $(STAMP)  ## speed, side by side with baselines, as ratios; also docs/performance/bench.md
 	$(PY) -m benchmarks --markdown docs/performance/bench.md
