@@ -159,10 +159,16 @@ def rigid_contact_checks(result) -> dict[str, Any]:
 
     s = result.scenario
     fn = result.normal_force
-    pos, R3 = _robot_of(s.params).ee_pose(result.q)
-    # Rim point k's gap n·(pos + R r_k − origin) = gap(pos) + (Rᵀ n)·r_k: one product, not a point cloud.
-    gaps = s.surface.gap(pos)[:, None] + (s.surface.normal @ R3) @ rim_offsets(s.params).T
-    depth = -float(gaps.min(initial=np.inf))
+    rim = rim_offsets(s.params)
+    # Every rim point is one sole radius from the sole's centre: a sample whose centre is farther than that
+    # from the surface has its whole rim above it, and needs no pose (most of a run is free flight).
+    near = np.flatnonzero(s.surface.gap(result.ee_position) < s.params.end_effector.foot_half_length * (1 + 1e-9))
+    depth = 0.0
+    if near.size:
+        pos, R3 = _robot_of(s.params).ee_pose(result.q[near])
+        # Rim point k's gap n·(pos + R r_k − origin) = gap(pos) + (Rᵀ n)·r_k: one product, not a point cloud.
+        gaps = s.surface.gap(pos)[:, None] + (s.surface.normal @ R3) @ rim.T
+        depth = -float(gaps.min())
     return {
         "min_normal_force": float(fn.min(initial=0.0)),
         "pulling_samples": int((fn < -PULL_TOLERANCE).sum()),
