@@ -53,7 +53,7 @@ from spacemanip import Robot, Scenario, simulate, simulate_batch  # noqa: E402
 from spacemanip.backend import manifest  # noqa: E402
 from spacemanip.control import load_gains, paper_controller  # noqa: E402
 from spacemanip.native import lanes  # noqa: E402
-from spacemanip.simulation import _simulate_compiled, check_run, simulate_many  # noqa: E402
+from spacemanip.simulation import check_run, simulate_many  # noqa: E402
 
 
 def median_time(fn: Callable[[], object], repeat: int, number: int) -> float:
@@ -229,7 +229,7 @@ def accuracy(robot: Robot, **overrides) -> dict[str, float]:
     s = Scenario.paper(**overrides)
     gains = load_gains()
     coarse = simulate(s, gains, robot=robot)
-    fine = _simulate_compiled(s, gains, None, s.duration, robot, False, 10 * check_run(s, s.duration, robot))
+    fine = simulate(s, gains, duration=s.duration, robot=robot, substeps=10 * check_run(s, s.duration, robot))
     return {
         "force_error": float(np.abs(coarse.force - fine.force).max()),
         "ee_error": float(np.abs(coarse.ee_position - fine.ee_position).max()),

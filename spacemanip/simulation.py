@@ -37,9 +37,9 @@ from spacemanip.control import (
     initial_cstate,
     load_gains,
 )
+from spacemanip.events import events_from_log
 from spacemanip.layout import (
     CONTROL_LAYOUT,
-    EXHAUSTED,
     FRIC,
     JOINT_STOPS,
     N_RIM,
@@ -51,8 +51,8 @@ from spacemanip.layout import (
 )
 from spacemanip.native import EVENTS_FULL, NEED_COMMAND, ClosedLoop, DriverError, interrupt_all, lanes
 from spacemanip.progress import progress_bar
-from spacemanip.results import Event, Result, SimulationDiverged, result_from_records, stop_detail, travel_event
-from spacemanip.rigid_contact import rigid_event, rigid_state, rigid_vector
+from spacemanip.results import Event, Result, SimulationDiverged, result_from_records
+from spacemanip.rigid_contact import rigid_state, rigid_vector
 from spacemanip.robot import Robot
 from spacemanip.scenario import Scenario
 
@@ -182,6 +182,8 @@ def simulate(
     duration: float | None = None,
     robot: Robot | None = None,
     progress: bool = False,
+    realtime: bool = False,
+    substeps: int | None = None,
 ) -> Result:
     """Run a closed-loop simulation.
 
@@ -206,6 +208,13 @@ def simulate(
         A :class:`Robot` for ``scenario.params`` to reuse (built when None).
     progress
         Show a progress bar (tqdm) on a terminal.
+    realtime
+        Pace the compiled loop to the wall clock, one sensor sample per sensor period (the paper's Section 5
+        simulator table; :func:`spacemanip.hil.realtime.run_realtime` adds the timing record).  The paper's
+        controller only.
+    substeps
+        RK4 substeps per sensor sample in place of the stiffest mode's count (:func:`check_run`): a finer
+        reference run, never a coarser one.
 
     Raises
     ------
@@ -240,7 +249,15 @@ def simulate(
     robot = robot if robot is not None else Robot(scenario.params)
     duration = scenario.duration if duration is None else _seconds(duration)
     n_sub = check_run(scenario, duration, robot)
-    return _simulate_compiled(scenario, gains, controller, duration, robot, progress, n_sub)
+    if realtime and controller is not None:
+        raise ValueError("realtime: paces the paper's compiled controller only; a Python controller runs offline")
+    if substeps is not None:
+        if isinstance(substeps, bool) or not isinstance(substeps, int) or not n_sub <= substeps <= MAX_SUBSTEPS:
+            raise ValueError(
+                f"substeps: expected a whole number from the case's own {n_sub} to {MAX_SUBSTEPS:g}, got {substeps!r}"
+            )
+        n_sub = substeps
+    return _simulate_compiled(scenario, gains, controller, duration, robot, progress, n_sub, realtime=bool(realtime))
 
 
 def simulate_batch(
@@ -469,7 +486,7 @@ def _result_of(
 ) -> Result:
     """The :class:`Result` of a finished run from its driver's records, with its metrics."""
     n_samples, h_s = loop.sim.n_samples, loop.sim.h_s
-    events = _events(loop.events, phases, loop.event_values if loop.rigid else None)
+    events = events_from_log(loop.events, phases, loop.event_values if loop.rigid else None)
     events = sorted(events + py_events, key=lambda e: e.t)  # stable: at a tie the driver's come first
     x, fric = loop.rec_x, loop.rec_fric
     result = result_from_records(
@@ -635,30 +652,6 @@ def _friction_state(f: np.ndarray, scenario: Scenario) -> FrictionState:
     anchors = (s.origin @ s.normal) * s.normal + along[:, :1] * s.fall_line + along[:, 1:] * s.lateral
     T, S, L = FRIC["touching"], FRIC["slipping"], FRIC["slid"]
     return FrictionState(anchors, f[T : T + n] > 0.5, f[S : S + n] > 0.5, f[L : L + n].copy())
-
-
-def _events(logged: list[tuple[float, str, int]], phases: list[str], rigid_values=None) -> list[Event]:
-    """The driver's event log as :class:`Event` objects (a phase event logs the new phase's index).
-
-    ``rigid_values``: the rigid driver's event values (its contact and stop events read with them), or None.
-    """
-    out, current = [], 0
-    for i, (t, kind, detail) in enumerate(logged):
-        rigid = rigid_event(t, kind, detail, rigid_values[i]) if rigid_values is not None else None
-        if rigid is not None:
-            out.append(rigid)
-        elif kind == "phase":
-            out.append(Event(t, "phase", f"{phases[current]} → {phases[detail]}"))
-            current = detail
-        elif kind in ("slip", "stick"):
-            out.append(Event(t, kind, f"rim point {detail}"))
-        elif kind in ("end stop", "end stop left"):
-            out.append(Event(t, kind, stop_detail(detail // 2, bool(detail % 2))))
-        elif kind == "exhausted":
-            out.append(Event(t, *travel_event(EXHAUSTED[detail])))
-        else:
-            out.append(Event(t, kind))
-    return out
 
 
 def _drive(loop: ClosedLoop, controller: Controller, h_s: float, events: list, bar) -> list[str]:

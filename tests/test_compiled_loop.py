@@ -199,3 +199,25 @@ def test_the_contact_is_skipped_only_where_no_rim_point_can_touch(aligned):
                 np.testing.assert_allclose(force, wrench[:3], rtol=1e-12, atol=1e-11)
             else:
                 assert np.all(force == 0.0) and np.all(wrench == 0.0)
+
+
+def test_finer_substeps_converge_on_the_same_run_and_coarser_ones_are_refused():
+    """RK4's error falls as h⁴: a run at 4× the substeps agrees with the default one within the bench's bound.
+
+    The bound is the accuracy ``make bench`` states for the default case against 10× finer substeps
+    (1e-3 N on the force, 1e-6 m on the end effector); over the first 2 s (touchdown and the foot's turn onto
+    the slope, where that error builds) the difference is well inside it.
+    """
+    from spacemanip import simulate
+    from spacemanip.simulation import check_run
+
+    s, robot = Scenario.paper(), Robot()
+    n = check_run(s, 2.0, robot)
+    coarse = simulate(s, duration=2.0, robot=robot)
+    fine = simulate(s, duration=2.0, robot=robot, substeps=4 * n)
+    assert np.abs(fine.force - coarse.force).max() < 1e-3
+    assert np.abs(fine.q[:, :3] - coarse.q[:, :3]).max() < 1e-6
+    with pytest.raises(ValueError, match="substeps: expected a whole number from the case's own"):
+        simulate(s, duration=0.1, robot=robot, substeps=n - 1 if n > 1 else 0)
+    with pytest.raises(ValueError, match="realtime: paces the paper's compiled controller only"):
+        simulate(s, duration=0.1, robot=robot, controller=paper_controller(load_gains()), realtime=True)

@@ -14,9 +14,8 @@ import numpy as np
 
 from spacemanip.gains import Gains, load_gains
 from spacemanip.results import Result
-from spacemanip.robot import Robot
 from spacemanip.scenario import Scenario
-from spacemanip.simulation import _simulate_compiled, check_run
+from spacemanip.simulation import simulate
 
 __all__ = ["Timing", "plot_against_offline", "run_realtime", "timing_of"]
 
@@ -99,10 +98,7 @@ def run_realtime(
     """
     scenario = scenario if scenario is not None else Scenario.paper()
     gains = gains if gains is not None else load_gains()
-    robot = Robot(scenario.params)
-    duration = scenario.duration if duration is None else float(duration)
-    n_sub = check_run(scenario, duration, robot)
-    return _simulate_compiled(scenario, gains, None, duration, robot, progress, n_sub, realtime=True)
+    return simulate(scenario, gains, duration=duration, progress=progress, realtime=True)
 
 
 def plot_against_offline(realtime: Result, offline: Result):

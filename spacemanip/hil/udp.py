@@ -48,6 +48,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from spacemanip.control import Measurement, controller_command, paper_controller
+from spacemanip.events import events_from_log
 from spacemanip.gains import Gains, load_gains
 from spacemanip.hil.plant import plant
 from spacemanip.layout import NX, RETRACT_STROKE
@@ -422,10 +423,8 @@ class _Records:
         self.saturated[k] = p.saturated
 
     def result(self, scenario, gains, robot, p, h) -> Result:
-        from spacemanip.simulation import _events
-
         n = len(self.x)
-        events = sorted(_events(p.events, [""]) + self.events, key=lambda e: e.t)
+        events = sorted(events_from_log(p.events, [""]) + self.events, key=lambda e: e.t)
         normal = np.asarray(scenario.surface.normal)
         result = result_from_records(
             scenario,
