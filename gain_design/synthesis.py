@@ -59,7 +59,7 @@ class Specs:
     Parameters
     ----------
     force_bandwidth
-        Rad/s, the force PI's slow pole.
+        In rad/s: the force PI's slow pole.
     attitude_frequency, attitude_damping
         The attitude PD's ωn (rad/s) and ζ.
     gm_db, pm_deg, delay_margin_samples

@@ -147,7 +147,7 @@ def hunt_crossley_lambda(stiffness: float, restitution: float, impact_speed: flo
     restitution
         E at ``impact_speed``.
     impact_speed
-        M/s.
+        The speed where the restitution holds, m/s.
     """
     return hunt_crossley_beta(restitution) * stiffness / impact_speed
 

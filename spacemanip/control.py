@@ -160,7 +160,7 @@ def controller_command(controller: Controller, t: float, m: Measurement) -> Comm
     controller
         Any :class:`Controller`.
     t
-        S.
+        Time, s.
     m
         Its measurement.
     """
@@ -282,7 +282,7 @@ class ForceHoldController:
     kp_hold, kd_hold
         The hold's PD, N/m and N s/m.
     rate
-        Hz.
+        The controller's rate, Hz.
     """
 
     kp_force: float = 0.5  # N/N on the force error

@@ -12,7 +12,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
-from spacemanip.params import _number, check_bound, nonnegative, read_default, read_toml
+from spacemanip.params import check_bound, finite_number, nonnegative, read_default, read_toml
 
 __all__ = ["Gains", "check_travel_margins", "gains_from_toml_dict", "load_gains"]
 
@@ -152,7 +152,7 @@ def _gains(updates: dict[str, Any]) -> Gains:
                 values["attitude_push_feedforward"] = v
                 continue
             field_name = key if section == "force" else f"{section}_{key}"
-            value = nonnegative(name, _number(name, v))
+            value = nonnegative(name, finite_number(name, v))
             check_bound("gains", name, v)
             if key.endswith("_deg"):  # degrees in the file, radians inside
                 field_name, value = field_name.removesuffix("_deg"), math.radians(value)

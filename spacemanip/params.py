@@ -35,7 +35,8 @@ Range = tuple[float, float]
 DEFAULT_PARAMS = "paper.toml"
 
 
-def _number(name: str, value: Any) -> float:
+def finite_number(name: str, value: Any) -> float:
+    """A finite real number (not a bool, not a string), as a float; ``name`` is what the refusal names."""
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
         raise ValueError(f"{name}: expected a number, got {type(value).__name__} {value!r}")
     try:
@@ -52,12 +53,12 @@ def _numbers(name: str, value: Any, size: int) -> tuple[float, ...]:
         value = value.tolist()
     if not isinstance(value, (list, tuple)) or len(value) != size:
         raise ValueError(f"{name}: expected a list of {size} numbers, got {value!r}")
-    return tuple(_number(f"{name}[{i}]", v) for i, v in enumerate(value))
+    return tuple(finite_number(f"{name}[{i}]", v) for i, v in enumerate(value))
 
 
 def positive(name: str, value: Any) -> float:
     """A finite number > 0."""
-    x = _number(name, value)
+    x = finite_number(name, value)
     if x <= 0.0:
         raise ValueError(f"{name}: must be > 0, got {x}")
     return x
@@ -65,7 +66,7 @@ def positive(name: str, value: Any) -> float:
 
 def nonnegative(name: str, value: Any) -> float:
     """A finite number ≥ 0."""
-    x = _number(name, value)
+    x = finite_number(name, value)
     if x < 0.0:
         raise ValueError(f"{name}: must be >= 0, got {x}")
     return x
@@ -117,7 +118,7 @@ def interval(name: str, value: Any) -> Range:
 
 def angle_deg(name: str, value: Any) -> float:
     """An angle given in degrees, returned in radians."""
-    return math.radians(_number(name, value))
+    return math.radians(finite_number(name, value))
 
 
 def interval_deg(name: str, value: Any) -> Range:
@@ -275,7 +276,7 @@ class Compliance(EndStops):
 
 def restitution(name: str, value: Any) -> float:
     """A coefficient of restitution in (0, 1]."""
-    x = _number(name, value)
+    x = finite_number(name, value)
     if not 0.0 < x <= 1.0:
         raise ValueError(f"{name}: must be in (0, 1], got {x}")
     return x

@@ -50,7 +50,7 @@ class Event:
     Parameters
     ----------
     t
-        S.
+        Time, s.
     kind
         What happened.
     detail

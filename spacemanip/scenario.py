@@ -22,9 +22,9 @@ from spacemanip.contact import Surface, rim_offsets
 from spacemanip.params import (
     SCHEMA,
     Params,
-    _number,
     bound_of,
     check_bound,
+    finite_number,
     load_params,
     nonnegative,
     positive,
@@ -46,7 +46,7 @@ class Rates:
     Parameters
     ----------
     force_sensor, manipulator, attitude
-        Hz.
+        Rates, Hz.
     """
 
     force_sensor: float
@@ -133,14 +133,14 @@ class Scenario:
     contact_model
         ``"compliant"`` or ``"rigid"``.
     approach_speed, desired_force
-        M/s, N.
+        The approach speed (m/s) and the push (N).
     push_duration, release_duration, after_release
-        S.
+        Durations, s.
     push_rise
         S the push's force reference takes to rise linearly from touchdown to ``desired_force`` (0: the paper's
         step).
     initial_gap, initial_extension
-        M.
+        Lengths, m.
     touchdown_force
         N: the reading that starts force control.
     approach_angle, approach_azimuth
@@ -388,13 +388,13 @@ def scenario_keys() -> list[str]:
 def _validate(raw: dict[str, Any], params: Params) -> Scenario:
     s = raw["surface"]
     hinge = max(abs(a) for a in params.compliance.angle_limits)
-    incl_deg = _number("surface.inclination_deg", s["inclination_deg"])
+    incl_deg = finite_number("surface.inclination_deg", s["inclination_deg"])
     if not abs(math.radians(incl_deg)) < hinge:
         raise ValueError(
             f"surface.inclination_deg: must be within ±{math.degrees(hinge):.0f}° (the compliance hinge's travel, "
             f"compliance.angle_limits_deg), got {incl_deg}"
         )
-    restitution = _number("surface.restitution", s["restitution"])
+    restitution = finite_number("surface.restitution", s["restitution"])
     if not 0.0 < restitution <= 1.0:
         raise ValueError(f"surface.restitution: must be in (0, 1], got {restitution}")
     stiffness = positive("surface.stiffness", s["stiffness"])
@@ -405,8 +405,8 @@ def _validate(raw: dict[str, Any], params: Params) -> Scenario:
         )
     surface = Surface(
         inclination=math.radians(incl_deg),
-        azimuth=math.radians(_number("surface.azimuth_deg", s["azimuth_deg"])),
-        height=_number("surface.height", s["height"]),
+        azimuth=math.radians(finite_number("surface.azimuth_deg", s["azimuth_deg"])),
+        height=finite_number("surface.height", s["height"]),
         stiffness=positive("surface.stiffness", s["stiffness"]),
         restitution=restitution,
         friction=nonnegative("surface.friction", s["friction"]),
@@ -434,7 +434,7 @@ def _validate(raw: dict[str, Any], params: Params) -> Scenario:
     speed = positive("approach_speed", raw["approach_speed"])
     if speed > 0.1:
         raise ValueError(f"approach_speed: must be <= 0.1 m/s (a sampling approach, not a crash), got {speed}")
-    extension = _number("initial_extension", raw["initial_extension"])
+    extension = finite_number("initial_extension", raw["initial_extension"])
     lo, hi = params.link2.stroke
     if not lo <= extension <= hi:
         raise ValueError(f"initial_extension: must be within link2.stroke [{lo}, {hi}] m, got {extension}")
@@ -448,7 +448,7 @@ def _validate(raw: dict[str, Any], params: Params) -> Scenario:
     along = raw["approach_along"]
     if along not in ("normal", "arm"):
         raise ValueError(f"approach_along: must be 'normal' or 'arm', got {along!r}")
-    angle = _number("approach_angle_deg", raw["approach_angle_deg"])
+    angle = finite_number("approach_angle_deg", raw["approach_angle_deg"])
     if not 0.0 <= angle <= 60.0:
         raise ValueError(
             f"approach_angle_deg: must be within [0, 60]° off the {along}'s axis (an approach, not a graze), "
@@ -488,7 +488,7 @@ def _validate(raw: dict[str, Any], params: Params) -> Scenario:
         initial_extension=extension,
         touchdown_force=touchdown,
         approach_angle=math.radians(angle),
-        approach_azimuth=math.radians(_number("approach_azimuth_deg", raw["approach_azimuth_deg"])),
+        approach_azimuth=math.radians(finite_number("approach_azimuth_deg", raw["approach_azimuth_deg"])),
         approach_along=along,
         initial_attitude=tuple(math.radians(x) for x in attitude),
         initial_rate=tuple(math.radians(x) for x in rate),

@@ -149,3 +149,42 @@ def test_every_public_module_puts_its_all_right_after_the_imports():
         assert isinstance(first, ast.Assign) and any(getattr(t, "id", "") == "__all__" for t in first.targets), (
             f"{name}: __all__ must come right after the imports"
         )
+
+
+def _is_private(name: str) -> bool:
+    return name.startswith("_") and not name.startswith("__")
+
+
+def _private_names(tree: ast.Module) -> set[str]:
+    """A module's own private names: its top-level functions, classes and assignments, its classes' methods."""
+    names = set()
+    for node in tree.body:
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+            names.add(node.name)
+        if isinstance(node, ast.ClassDef):
+            names.update(n.name for n in node.body if isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef)))
+        if isinstance(node, (ast.Assign, ast.AnnAssign)):
+            targets = node.targets if isinstance(node, ast.Assign) else [node.target]
+            names.update(t.id for t in targets if isinstance(t, ast.Name))
+    return {n for n in names if _is_private(n)}
+
+
+def test_no_private_name_is_used_outside_its_module():
+    """A leading underscore means "this module's own": no other module (benchmarks included) imports or calls it."""
+    modules = _modules()
+    trees = {name: ast.parse(path.read_text(encoding="utf-8")) for name, path in modules.items()}
+    owners: dict[str, set[str]] = {}
+    for name, tree in trees.items():
+        for private in _private_names(tree):
+            owners.setdefault(private, set()).add(name)
+    users = {**trees, **{f"benchmarks.{p.stem}": ast.parse(p.read_text()) for p in (ROOT / "benchmarks").glob("*.py")}}
+    crossing = []
+    for name, tree in users.items():
+        own = _private_names(tree)
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom) and node.module in modules and node.level == 0:
+                crossing += [f"{name} imports {node.module}.{a.name}" for a in node.names if _is_private(a.name)]
+            elif isinstance(node, ast.Attribute) and node.attr in owners and node.attr not in own:
+                if not (isinstance(node.value, ast.Name) and node.value.id in ("self", "cls")):
+                    crossing.append(f"{name} uses {node.attr} of {sorted(owners[node.attr])}")
+    assert not crossing, crossing

@@ -210,7 +210,7 @@ class Campaign:
         if not 0 <= i < self.runs:
             raise ValueError(f"--run: must be in 0..{self.runs - 1}, got {i}")
         if self.design == "sobol":
-            row, out = self._sobol_table()[i], {}
+            row, out = self.sobol_table()[i], {}
             col = 0
             for d in self.dispersions:
                 out[d.key] = d.from_unit(row[col : col + d.width] if d.width > 1 else row[col])
@@ -298,7 +298,8 @@ class Campaign:
             names += [d.key] if d.width == 1 else [f"{d.key}[{j}]" for j in range(d.width)]
         return {"num_vars": len(names), "names": names, "bounds": [[0.0, 1.0]] * len(names)}
 
-    def _sobol_table(self) -> np.ndarray:
+    def sobol_table(self) -> np.ndarray:
+        """Saltelli's design of a Sobol campaign: one row of the dispersed keys' unit values per run (made once)."""
         table = getattr(self, "_table", None)
         if table is None:
             from SALib.sample import sobol as saltelli

@@ -402,7 +402,7 @@ def _sobol_section(campaign, df: pd.DataFrame) -> list[str]:
     if campaign.design != "sobol":
         return []
     problem = campaign.problem()
-    rows = len(campaign._sobol_table())
+    rows = len(campaign.sobol_table())
     lines = ["First-order and total Sobol indices (SALib, Saltelli design):", ""]
     lines.append("| input | target | S1 | ST |")
     lines.append("|---|---|---|---|")

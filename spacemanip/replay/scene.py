@@ -37,7 +37,7 @@ def solid_from_inertia(mass: float, inertia: tuple[float, float, float]) -> dict
     Parameters
     ----------
     mass
-        Kg.
+        The body's mass, kg.
     inertia
         Principal moments about the body's x, y, z axes, kg m².
     """
