@@ -14,7 +14,7 @@ stop by more than the stop's give.
 from __future__ import annotations
 
 import math
-from functools import cache, lru_cache
+from functools import cache
 from typing import Any
 
 import numpy as np
@@ -147,15 +147,17 @@ def across_the_arm(result) -> dict[str, Any]:
     }
 
 
-def rigid_contact_checks(result) -> dict[str, Any]:
+def rigid_contact_checks(result, robot=None) -> dict[str, Any]:
     """Complementarity of a run, checked from its records alone (not the driver's modes).
 
     ``min_normal_force``: the least of :attr:`~spacemanip.results.Result.normal_force`
     (N, negative: the surface pulled); ``pulling_samples``: how many samples pulled; ``max_penetration``: the
     deepest any rim point went below the surface (m, 0 if none), from ``q`` and the rim's geometry.  A rigid
     surface only pushes and is not entered; a compliant one is entered by its own spring's compression.
+    ``robot``: the run's :class:`~spacemanip.robot.Robot`, made from its parameters when None.
     """
     from spacemanip.contact import rim_offsets
+    from spacemanip.robot import Robot
 
     s = result.scenario
     fn = result.normal_force
@@ -165,7 +167,7 @@ def rigid_contact_checks(result) -> dict[str, Any]:
     near = np.flatnonzero(s.surface.gap(result.ee_position) < s.params.end_effector.foot_half_length * (1 + 1e-9))
     depth = 0.0
     if near.size:
-        pos, R3 = _robot_of(s.params).ee_pose(result.q[near])
+        pos, R3 = (robot if robot is not None else Robot(s.params)).ee_pose(result.q[near])
         # Rim point k's gap n·(pos + R r_k − origin) = gap(pos) + (Rᵀ n)·r_k: one product, not a point cloud.
         gaps = s.surface.gap(pos)[:, None] + (s.surface.normal @ R3) @ rim.T
         depth = -float(gaps.min())
@@ -176,14 +178,6 @@ def rigid_contact_checks(result) -> dict[str, Any]:
     }
 
 
-@lru_cache(maxsize=8)
-def _robot_of(params):
-    # A campaign evaluates thousands of runs of a few parameter sets: a Robot's functions are loaded once per set.
-    from spacemanip.robot import Robot
-
-    return Robot(params)
-
-
 def _complementarity(scenario, m: dict[str, Any]) -> dict[str, bool]:
     """The verdict's complementarity entries: a rigid surface never pulls and is never entered (none otherwise)."""
     if scenario.contact_model != "rigid":
@@ -191,8 +185,11 @@ def _complementarity(scenario, m: dict[str, Any]) -> dict[str, bool]:
     return {"no_pull": m["pulling_samples"] == 0, "no_penetration": m["max_penetration"] <= PENETRATION_LIMIT}
 
 
-def evaluate(result) -> dict[str, Any]:
+def evaluate(result, robot=None) -> dict[str, Any]:
     """All metrics of ``result`` (a :class:`spacemanip.simulation.Result`) and the verdict.
+
+    ``robot`` is the run's :class:`~spacemanip.robot.Robot` when the caller has it (a campaign's thousands of
+    runs then load its functions once); None makes one from the run's parameters.
 
     Examples
     --------
@@ -218,7 +215,7 @@ def evaluate(result) -> dict[str, Any]:
     joints, within_travel = travel(result)
     m.update(joints)
     m.update(across_the_arm(result))
-    m.update(rigid_contact_checks(result))
+    m.update(rigid_contact_checks(result, robot))
     early = [e for e in result.events if e.kind in EARLY_END]
     m["push_end_reason"] = f"{early[0].kind} ({early[0].detail})" if early else "planned"
     m["push_ended_early_at"] = early[0].t if early else None

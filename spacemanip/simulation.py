@@ -515,7 +515,7 @@ def _result_of(
         result.timing = {"late": loop.rec_late, "compute": loop.rec_compute}
     from spacemanip.metrics import evaluate
 
-    result.metrics = evaluate(result)
+    result.metrics = evaluate(result, robot)
     return result
 
 

@@ -444,7 +444,7 @@ class _Records:
             foot=self.foot,
             stop_peak=p.stop_peak,
         )
-        result.metrics = evaluate(result)
+        result.metrics = evaluate(result, robot)
         return result
 
 
