@@ -34,7 +34,6 @@ from gain_design.loops import (
     plant,
 )
 from spacemanip.gains import Gains
-from spacemanip.metrics import failed_entries
 from spacemanip.progress import progress_bar
 from spacemanip.scenario import Scenario
 
@@ -381,8 +380,8 @@ def nonlinear_check(
         m = r.metrics
         out.append(
             {
-                "passed": bool(m["passed"]),
-                "failed": failed_entries(m["verdict"]),
+                "passed": r.verdict.passed,
+                "failed": r.verdict.failed,
                 "peak_force": float(m["peak_force"]),
                 "settling_time": float(m.get("settling_time", math.inf)),
                 "slip": float(max(m.get("slip_distance", math.inf), m.get("contact_point_travel", math.inf))),

@@ -42,15 +42,15 @@ def parse_assignment(text: str) -> tuple[str, Any]:
 
 
 def _case(args: argparse.Namespace, command: str):
-    """The scenario, gains, output folder and robot that ``simulate``/``hil`` were asked for; None when refused.
+    """The prepared case (:func:`spacemanip.case.prepare`) and output folder ``simulate``/``hil`` were asked for;
+    None when refused.
 
-    Every input is checked here, before anything runs or is written.
+    Every input is checked here, before anything runs or is written, and only here: the case is then run as is.
     """
+    from spacemanip.case import prepare
     from spacemanip.gains import check_travel_margins, load_gains
     from spacemanip.results import check_output_folder
-    from spacemanip.robot import Robot
     from spacemanip.scenario import Scenario
-    from spacemanip.simulation import check_run
 
     try:
         overrides = dict(parse_assignment(s) for s in args.set)
@@ -62,8 +62,7 @@ def _case(args: argparse.Namespace, command: str):
         if command == "hil":
             _check_hil_options(args)
         out = check_output_folder(args.out) if args.out is not None else None
-        robot = Robot(scenario.params)
-        check_run(scenario, scenario.duration if args.duration is None else args.duration, robot)
+        case = prepare(scenario, gains, args.duration)
     except ValueError as exc:
         print(f"spacemanip {command}: {exc}", file=sys.stderr)
         return None
@@ -75,7 +74,7 @@ def _case(args: argparse.Namespace, command: str):
             "(stroke exhausted) and the verdict fail",
             file=sys.stderr,
         )
-    return scenario, gains, out, robot
+    return case, out
 
 
 def _check_hil_options(args: argparse.Namespace) -> None:
@@ -97,16 +96,16 @@ def _simulate(args: argparse.Namespace) -> int:
     from spacemanip.metrics import format_metrics
     from spacemanip.simulation import SimulationDiverged, simulate
 
-    case = _case(args, "simulate")
-    if case is None:
+    asked = _case(args, "simulate")
+    if asked is None:
         return 2
-    scenario, gains, out, robot = case
+    case, out = asked
     try:
-        result = simulate(scenario, gains=gains, duration=args.duration, robot=robot, progress=not args.quiet)
+        result = simulate(case, progress=not args.quiet)
     except SimulationDiverged as exc:
         print(f"spacemanip simulate: the simulation diverged: {exc}", file=sys.stderr)
         return 1
-    print(format_metrics(result.metrics, everything=args.all))
+    print(format_metrics(result.metrics, result.verdict, everything=args.all))
     return _save(result, out, "simulate")
 
 
@@ -122,7 +121,7 @@ def _save(result, out, command: str, extra=None) -> int:
             print(f"spacemanip {command}: --out: {exc}", file=sys.stderr)
             return 2
         print(f"wrote {', '.join(str(p) for p in sorted(written))}")
-    return 0 if result.metrics.get("passed") else 1
+    return 0 if result.verdict.passed else 1
 
 
 def _hil(args: argparse.Namespace) -> int:
@@ -132,15 +131,15 @@ def _hil(args: argparse.Namespace) -> int:
     from spacemanip.metrics import format_metrics
     from spacemanip.simulation import SimulationDiverged, simulate
 
-    case = _case(args, "hil")
-    if case is None:
+    asked = _case(args, "hil")
+    if asked is None:
         return 2
-    scenario, gains, out, robot = case
+    case, out = asked
     if args.connect is not None:
         from spacemanip.hil.udp import run_controller
 
         try:
-            ran = run_controller(args.connect, scenario, gains, timeout=args.wait)
+            ran = run_controller(args.connect, case.scenario, case.gains, timeout=args.wait)
         except (ValueError, TimeoutError) as exc:
             print(f"spacemanip hil: {exc}", file=sys.stderr)
             return 2
@@ -156,9 +155,7 @@ def _hil(args: argparse.Namespace) -> int:
         try:
             run = serve_plant(
                 args.port,
-                scenario,
-                gains,
-                args.duration,
+                case,
                 latency=args.latency_ms / 1e3,
                 connect_timeout=args.wait,
                 ready=lambda port: print(f"plant: serving on udp://127.0.0.1:{port}", flush=True),
@@ -166,7 +163,7 @@ def _hil(args: argparse.Namespace) -> int:
         except (ValueError, TimeoutError) as exc:
             print(f"spacemanip hil: {exc}", file=sys.stderr)
             return 2
-        print(format_metrics(run.result.metrics, everything=args.all))
+        print(format_metrics(run.result.metrics, run.result.verdict, everything=args.all))
         wd = "never" if run.watchdog_t is None else f"at t = {run.watchdog_t:.3f} s"
         why = ", ".join(f"{n} {reason}" for reason, n in sorted(run.by_reason.items()))
         print(
@@ -175,12 +172,12 @@ def _hil(args: argparse.Namespace) -> int:
         )
         return _save(run.result, out, "hil")
     try:
-        result = run_realtime(scenario, gains, args.duration, progress=not args.quiet)
-        offline = simulate(scenario, gains=gains, duration=args.duration, robot=robot)
+        result = run_realtime(case, progress=not args.quiet)
+        offline = simulate(case)
     except SimulationDiverged as exc:
         print(f"spacemanip hil: the simulation diverged: {exc}", file=sys.stderr)
         return 1
-    print(format_metrics(result.metrics, everything=args.all))
+    print(format_metrics(result.metrics, result.verdict, everything=args.all))
     print(timing_of(result).summary())
     same = all(np.array_equal(getattr(result, k), getattr(offline, k)) for k in ("q", "z", "force"))
     print(f"  trajectory            {'the offline run' if same else 'DIFFERS from the offline run'}, bit for bit")
@@ -282,7 +279,7 @@ def _campaign(args: argparse.Namespace) -> int:
         return 0
     from spacemanip.metrics import format_metrics
 
-    print(format_metrics(result.metrics, everything=args.all))
+    print(format_metrics(result.metrics, result.verdict, everything=args.all))
     if result.reproduced:
         print(f"run {args.run}: its stored seed and inputs are the campaign's; its row reproduced bit for bit")
     else:
@@ -291,7 +288,7 @@ def _campaign(args: argparse.Namespace) -> int:
         print(f"wrote {args.out}")
         if args.animate:
             print(f"wrote {result.animate(Path(args.out) / 'replay.html', title=f'campaign run {args.run}')}")
-    return 0 if result.metrics.get("passed") and result.reproduced else 1
+    return 0 if result.verdict.passed and result.reproduced else 1
 
 
 def _keys(args: argparse.Namespace) -> int:

@@ -20,12 +20,13 @@ from typing import Any
 import numpy as np
 from scipy.optimize import brentq
 
-from spacemanip.layout import N_RIM, RIM_ANGLES, SURFACE_LAYOUT
+from spacemanip.layout import FRIC, N_RIM, RIM_ANGLES, SURFACE_LAYOUT
 
 __all__ = [
     "FrictionState",
     "Surface",
     "foot_contact",
+    "friction_state_of",
     "hunt_crossley_beta",
     "hunt_crossley_lambda",
     "rim_offsets",
@@ -241,3 +242,22 @@ class FrictionState:
     touching: np.ndarray  # (n,) bool
     slipping: np.ndarray  # (n,) bool
     slid: np.ndarray  # (n,) path length slid so far, m
+
+
+def friction_state_of(vector: np.ndarray, surface: Surface) -> FrictionState:
+    """The C driver's contact vector (``fric``, :data:`~spacemanip.layout.FRIC`) as a :class:`FrictionState`.
+
+    The driver keeps each anchor as its two coordinates along the surface; here they are inertial points again.
+
+    Parameters
+    ----------
+    vector
+        The driver's ``fric`` at the end of a run.
+    surface
+        The run's surface.
+    """
+    n, s, f = N_RIM, surface, vector
+    along = f[FRIC["anchor"] : FRIC["anchor"] + 2 * n].reshape(n, 2)
+    anchors = (s.origin @ s.normal) * s.normal + along[:, :1] * s.fall_line + along[:, 1:] * s.lateral
+    T, S, L = FRIC["touching"], FRIC["slipping"], FRIC["slid"]
+    return FrictionState(anchors, f[T : T + n] > 0.5, f[S : S + n] > 0.5, f[L : L + n].copy())

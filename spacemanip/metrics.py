@@ -1,14 +1,7 @@
-"""Metrics of a closed-loop run and the paper's verdict: the desired force, no shock, no slip.
+"""Metrics of a closed-loop run: the push's force, settling, slip, attitude, travel, complementarity.
 
-The verdict's limits (issue "The paper's closed loop"): the normal force within
-±5 % of F_d no later than 2 s after touchdown and until the push ends; peak
-force ≤ 1.3 F_d; no rim point slides more than 1 mm after touchdown, and the
-foot's centre moves ≤ 1 mm along the surface from the push's flattest
-sample on (the hinge turning the foot flat moves it legitimately before);
-the base attitude within 0.5° of its command.  And two that a run must
-meet to mean anything: the push lasted the ``push_duration`` asked for (not
-ended early because a joint's travel ran out), and no joint went past its end
-stop by more than the stop's give.
+:func:`evaluate` measures a run and judges it: the verdict's entries and their limits are
+:mod:`spacemanip.verdict`'s (its :data:`~spacemanip.verdict.RULES`), read from these metrics.
 """
 
 from __future__ import annotations
@@ -22,16 +15,12 @@ from scipy.spatial.transform import Rotation
 
 from spacemanip.backend import GeneratedFunction, load_function
 from spacemanip.layout import JOINT_STOPS
+from spacemanip.verdict import SLIP_LIMIT, Verdict, judge
 
-__all__ = ["across_the_arm", "attitude_error_deg", "evaluate", "failed_entries", "format_metrics", "travel"]
+__all__ = ["across_the_arm", "attitude_error_deg", "evaluate", "format_metrics", "travel"]
 
 EARLY_END = ("stroke exhausted", "travel exhausted")  # the controller's events that end a push early
-SETTLE_BAND = 0.05
-SETTLE_LIMIT = 2.0
-SHOCK_LIMIT = 1.3
-SLIP_LIMIT = 1e-3
-ATTITUDE_LIMIT_DEG = 0.5
-OVERALL = "overall"  # the verdict's last entry: every other entry passed (``metrics["passed"]``)
+SETTLE_BAND = 0.05  # the band around F_d the settling time is measured to (its limit: verdict.SETTLE_LIMIT)
 # What a reader of one run looks at first, in this order (``format_metrics``; the rest behind ``--all``).
 HEADLINE = (
     "desired_force",
@@ -45,7 +34,6 @@ HEADLINE = (
     "push_end_reason",
     "linear_travel_left",
 )
-PENETRATION_LIMIT = 1e-6  # m: a rigid surface's rim points stay on or above it (issue 26)
 PULL_TOLERANCE = 1e-6  # N: a sample's mean normal force below −this pulls (the impulse's round-off is ~1e-12 N)
 
 
@@ -73,22 +61,23 @@ def attitude_error_deg(quat: np.ndarray) -> np.ndarray:
     return np.degrees(np.linalg.norm(theta, axis=1))
 
 
-def travel(result) -> tuple[dict[str, Any], bool]:
-    """Each joint's travel used, the travel left at its closest and how far past a stop it went; within the give?
+def travel(result) -> tuple[dict[str, Any], float]:
+    """Each joint's travel used, the travel left at its closest, how far past a stop it went; the worst share of a give.
 
     Linear in m, rotary and hinge in degrees.  "Left" is negative past an end;
     the depth past a stop also counts the excursions between samples that the
-    compiled loop saw (``result.stop_peak``).
+    compiled loop saw (``result.stop_peak``).  The share: the deepest depth past a stop as a share of that
+    stop's give (``stop_give``), ≤ 1 exactly when every joint is within its give.
 
     Examples
     --------
     >>> from spacemanip import simulate
-    >>> used, within = travel(simulate(duration=1.0))
-    >>> within, round(used["linear_travel_left"], 3)  # m to the nearer end of the stroke
-    (True, 0.049)
+    >>> used, share = travel(simulate(duration=1.0))
+    >>> share, round(used["linear_travel_left"], 3)  # within every give; m to the nearer end of the stroke
+    (0.0, 0.049)
     """
     m: dict[str, Any] = {}
-    within = True
+    share = 0.0
     coordinates = result.q[:, [iq for *_, iq, _ in JOINT_STOPS]]  # one pass over the run, not one per reduction
     lows, highs = coordinates.min(axis=0, initial=np.inf), coordinates.max(axis=0, initial=-np.inf)
     for j, (name, section, limits, _, _) in enumerate(JOINT_STOPS):
@@ -96,12 +85,12 @@ def travel(result) -> tuple[dict[str, Any], bool]:
         lo, hi = getattr(joint, limits)
         x_min, x_max = float(lows[j]), float(highs[j])
         depth = max(float(result.stop_peak[j]), lo - x_min, x_max - hi, 0.0)
-        within &= depth <= joint.stop_give
+        share = max(share, depth / joint.stop_give)  # rounding keeps depth <= give exactly as share <= 1
         scale, unit = (1.0, "") if name == "linear" else (math.degrees(1.0), "_deg")
         m[f"{name}_travel_used{unit}"] = [scale * x_min, scale * x_max]
         m[f"{name}_travel_left{unit}"] = scale * min(x_min - lo, hi - x_max)
         m[f"{name}_past_stop{unit}"] = scale * depth
-    return m, bool(within)
+    return m, share
 
 
 def across_the_arm(result) -> dict[str, Any]:
@@ -178,15 +167,8 @@ def rigid_contact_checks(result, robot=None) -> dict[str, Any]:
     }
 
 
-def _complementarity(scenario, m: dict[str, Any]) -> dict[str, bool]:
-    """The verdict's complementarity entries: a rigid surface never pulls and is never entered (none otherwise)."""
-    if scenario.contact_model != "rigid":
-        return {}
-    return {"no_pull": m["pulling_samples"] == 0, "no_penetration": m["max_penetration"] <= PENETRATION_LIMIT}
-
-
-def evaluate(result, robot=None) -> dict[str, Any]:
-    """All metrics of ``result`` (a :class:`spacemanip.simulation.Result`) and the verdict.
+def evaluate(result, robot=None) -> tuple[dict[str, Any], Verdict]:
+    """All metrics of ``result`` (a :class:`spacemanip.results.Result`) and its verdict (:mod:`spacemanip.verdict`).
 
     ``robot`` is the run's :class:`~spacemanip.robot.Robot` when the caller has it (a campaign's thousands of
     runs then load its functions once); None makes one from the run's parameters.
@@ -194,9 +176,9 @@ def evaluate(result, robot=None) -> dict[str, Any]:
     Examples
     --------
     >>> from spacemanip import simulate
-    >>> m = evaluate(simulate(duration=1.0))  # what simulate() stores as result.metrics
-    >>> m["passed"], failed_entries(m["verdict"])
-    (False, ['push_completed'])
+    >>> metrics, verdict = evaluate(simulate(duration=1.0))  # what a Result holds as .metrics and .verdict
+    >>> metrics["touchdown_time"], verdict.passed, verdict.failed
+    (0.5, False, ['push_completed'])
     """
     s = result.scenario
     t = result.t
@@ -212,23 +194,26 @@ def evaluate(result, robot=None) -> dict[str, Any]:
     m["saturation_time"] = float(result.saturated.sum() * dt)
     m["base_drift"] = float(np.linalg.norm(result.base_position[-1] - result.base_position[0]))
     m["base_velocity_change"] = float(np.linalg.norm(result.z[-1, 0:3] - result.z[0, 0:3]))
-    joints, within_travel = travel(result)
+    joints, give_share = travel(result)
     m.update(joints)
     m.update(across_the_arm(result))
     m.update(rigid_contact_checks(result, robot))
     early = [e for e in result.events if e.kind in EARLY_END]
     m["push_end_reason"] = f"{early[0].kind} ({early[0].detail})" if early else "planned"
     m["push_ended_early_at"] = early[0].t if early else None
+    # What the verdict reads beside the metrics (verdict.RULES), not kept as metrics of their own.
+    facts = {"run_end": float(t[-1]), "stop_give_share": give_share, "pushed": 0.0, "push_completed": False}
     if not touch:
-        return _judged(m, {"touchdown": False, "within_travel": within_travel, **_complementarity(s, m)})
+        return m, judge({**m, **facts}, s, "flight")
     t0 = touch[0]
     # The push starts at the controller's first "push" sample; a controller that labels no phase pushes from touchdown.
     push = result.phase == "push" if np.any(result.phase != "") else t >= t0
     if not push.any():  # the travel ran out at touchdown, or the controller never pushed
-        verdict = {"touchdown": True, "push_completed": False, "within_travel": within_travel}
-        return _judged(m, {**verdict, **_complementarity(s, m)})
+        return m, judge({**m, **facts}, s, "touched")
     push_start = t[np.argmax(push)]
     push_end = early[0].t if early else push_start + s.push_duration
+    facts["pushed"] = float(min(t[-1], push_end) - push_start)
+    facts["push_completed"] = not early and bool(t[-1] >= push_end - dt)
     window = (t >= t0) & (t <= push_end)
     m["push_start"] = float(push_start)
     m["push_end"] = float(push_end)
@@ -259,58 +244,28 @@ def evaluate(result, robot=None) -> dict[str, Any]:
         m["ee_tilt_final_deg"] = float(np.degrees(result.ee_tilt[after][-1]))
     m["ee_tilt_initial_deg"] = float(np.degrees(result.ee_tilt[0]))
     m["max_attitude_error_after_touchdown_deg"] = float(attitude_error[after].max())
-    verdict = {
-        "push_completed": not early and bool(t[-1] >= push_end - dt),
-        "within_travel": within_travel,
-        "settles_within_2s": m["settling_time"] <= SETTLE_LIMIT,
-        "no_shock": m["peak_force"] <= SHOCK_LIMIT * fd,
-        "no_slip": max(m["slip_distance"], m["contact_point_travel"]) <= SLIP_LIMIT,
-        "attitude_within_0.5deg": m["max_attitude_error_deg"] <= ATTITUDE_LIMIT_DEG,
-    }
-    verdict.update(_complementarity(s, m))
-    return _judged(m, verdict)
+    return m, judge({**m, **facts}, s, "pushed")
 
 
-def _judged(m: dict[str, Any], verdict: dict[str, bool]) -> dict[str, Any]:
-    """``m`` with its verdict: the entries, then ``overall`` (all of them), also kept as ``m["passed"]``."""
-    m["passed"] = all(verdict.values())
-    m["verdict"] = {**verdict, OVERALL: m["passed"]}
-    return m
-
-
-def failed_entries(verdict: dict[str, bool]) -> list[str]:
-    """The verdict's entries that failed, ``overall`` left out (it fails whenever one of them does).
-
-    Parameters
-    ----------
-    verdict
-        ``metrics["verdict"]``.
-
-    Examples
-    --------
-    >>> failed_entries({"no_shock": False, "no_slip": True, "overall": False})
-    ['no_shock']
-    """
-    return [k for k, ok in verdict.items() if not ok and k != OVERALL]
-
-
-def format_metrics(metrics: dict[str, Any], everything: bool = False) -> str:
-    """The verdict (its entries, ``overall`` last), then the metrics that matter, then the rest if ``everything``.
+def format_metrics(metrics: dict[str, Any], verdict: Verdict, everything: bool = False) -> str:
+    """The verdict (its entries against their limits, ``overall`` last), the metrics that matter, the rest if asked.
 
     Parameters
     ----------
     metrics
-        :func:`evaluate`'s dictionary (``Result.metrics``).
+        :func:`evaluate`'s metrics (``Result.metrics``).
+    verdict
+        Its verdict (``Result.verdict``).
     everything
         Also list every other metric (the CLI's ``--all``); otherwise one line says how many are left out.
 
     Examples
     --------
-    >>> m = {"peak_force": 3.08, "desired_force": 3.0, "base_drift": 0.07,
-    ...      "verdict": {"no_shock": True, "overall": True}, "passed": True}
-    >>> print(format_metrics(m))
+    >>> from spacemanip.verdict import Entry
+    >>> m = {"peak_force": 3.08, "desired_force": 3.0, "base_drift": 0.07}
+    >>> print(format_metrics(m, Verdict((Entry("no_shock", True, 3.08, 3.9, "N"),))))
     verdict:
-      no_shock                                 PASS
+      no_shock                                 PASS  3.08 <= 3.9 N
       overall                                  PASS
     metrics:
       desired_force                            3 N
@@ -350,11 +305,9 @@ def format_metrics(metrics: dict[str, Any], everything: bool = False) -> str:
             text = str(v)
         return f"  {k:<40} {text} {units.get(k, '')}".rstrip()
 
-    rows = ["verdict:"]
-    rows += [f"  {k:<40} {'PASS' if ok else 'FAIL'}" for k, ok in metrics.get("verdict", {}).items()]
-    rows.append("metrics:")
+    rows = ["verdict:", *verdict.lines(), "metrics:"]
     rows += [row(k, metrics[k]) for k in HEADLINE if k in metrics]
-    rest = [k for k in metrics if k not in HEADLINE and k not in ("verdict", "passed")]
+    rest = [k for k in metrics if k not in HEADLINE]
     if everything:
         rows += [row(k, metrics[k]) for k in rest]
     elif rest:

@@ -18,7 +18,8 @@ from typing import Any
 
 import numpy as np
 
-from spacemanip.metrics import ATTITUDE_LIMIT_DEG, SETTLE_BAND, SHOCK_LIMIT, failed_entries
+from spacemanip.metrics import SETTLE_BAND
+from spacemanip.verdict import ATTITUDE_LIMIT_DEG, SHOCK_LIMIT
 
 __all__ = ["dashboard_series", "mark_phases", "phase_spans", "plot_dashboard", "plot_result", "plot_timing"]
 
@@ -210,8 +211,8 @@ def plot_dashboard(result: Any, robot: Any = None, show: bool = False):
     data = dashboard_series(result, robot)
     s, t = result.scenario, result.t
     fig, axes = plt.subplots(4, 2, figsize=(15, 11), sharex=True, layout="constrained")
-    verdict = "PASS" if result.metrics.get("passed") else "FAIL"
-    failed = failed_entries(result.verdict)
+    verdict = "PASS" if result.verdict.passed else "FAIL"
+    failed = result.verdict.failed
     because = f" ({', '.join(failed)})" if failed else ""
     fig.suptitle(
         f"{s.contact_model} contact, {np.degrees(s.surface.inclination):.0f}° slope, "

@@ -24,9 +24,11 @@ import numpy as np
 
 from spacemanip.gains import Gains, gains_from_toml_dict
 from spacemanip.layout import JOINT_STOPS
+from spacemanip.metrics import evaluate
 from spacemanip.scenario import Scenario
 from spacemanip.storage import check_output_folder as _check_folder
 from spacemanip.storage import folder_writer
+from spacemanip.verdict import Verdict
 
 __all__ = [
     "Event",
@@ -145,7 +147,9 @@ class Result:
     final_contact_state
         The contact at the end.
     metrics
-        Metrics and verdict.
+        Metrics (:func:`spacemanip.metrics.evaluate`).
+    verdict
+        The paper's verdict on the run (:class:`spacemanip.verdict.Verdict`), judged with the metrics.
     timing
         A real-time run's (``spacemanip hil``): per sample, how late it started and its compute time, s.
     wire
@@ -173,11 +177,12 @@ class Result:
     stop_peak: np.ndarray  # [θ1, d, φ]: the most each joint went past its travel (between samples too), ≥ 0
     final_contact_state: Any = None  # the contact's state at the end (anchors, modes): to restart or linearize
     metrics: dict[str, Any] = field(default_factory=dict)
+    verdict: Verdict = field(default_factory=Verdict)  # no entries: never judged, never passed
     timing: dict[str, np.ndarray] | None = None  # a real-time run's: per sample "late" and "compute", s
     wire: dict[str, Any] | None = None  # a run served over UDP: the wire's statistics (spacemanip.hil.udp)
 
     def __repr__(self) -> str:
-        verdict = "PASS" if self.metrics.get("passed") else "FAIL"
+        verdict = "PASS" if self.verdict.passed else "FAIL"
         return (
             f"Result({self.scenario.contact_model}, k = {self.scenario.surface.stiffness:.3g} N/m, "
             f"{self.t[-1]:.3g} s, {len(self.t)} samples, {len(self.events)} events, verdict {verdict})"
@@ -209,10 +214,6 @@ class Result:
         dJ = np.diff(self.contact_impulse, axis=0, prepend=self.contact_impulse[:1])
         dt = self.t[1] - self.t[0] if len(self.t) > 1 else 1.0
         return dJ @ self.scenario.surface.normal / dt
-
-    @property
-    def verdict(self) -> dict[str, bool]:
-        return self.metrics.get("verdict", {})
 
     def to_dataframe(self):
         """The time histories as a pandas DataFrame indexed by time (s); units in ``df.attrs["units"]``."""
@@ -263,6 +264,7 @@ class Result:
             "scenario": self.scenario.to_dict(),
             "gains": self.gains.to_toml_dict() if self.gains is not None else None,
             "metrics": self.metrics,
+            "verdict": self.verdict.to_record(),
             "events": [{"t": e.t, "kind": e.kind, "detail": e.detail} for e in self.events],
             "peak_force": self.peak_force,
             "stop_peak": list(self.stop_peak),
@@ -348,6 +350,7 @@ class Result:
             peak_force=float(record["peak_force"]),
             stop_peak=np.array(record["stop_peak"], dtype=float),
             metrics=metrics,
+            verdict=Verdict.from_record(record["verdict"]),
             wire=record.get("wire"),
         )
 
@@ -448,37 +451,41 @@ def result_from_records(
     gains: Any,
     robot,
     *,
-    t: np.ndarray,
     x: np.ndarray,
     u: np.ndarray,
     saturated: np.ndarray,
     contact_force: np.ndarray,
-    contacts: np.ndarray,
-    slipping: np.ndarray,
-    slid: np.ndarray,
+    fric: np.ndarray,
     phase: np.ndarray,
     events: list[Event],
     peak: float,
     foot: np.ndarray | None = None,
     stop_peak: np.ndarray | None = None,
+    final_contact_state: Any = None,
+    timing: dict[str, np.ndarray] | None = None,
 ) -> Result:
-    """A :class:`Result` from the sampled histories (``x`` = [q, z, ∫ contact force]).
+    """The :class:`Result` of a run from its per-sample records, its metrics and verdict judged: the one builder.
 
-    ``foot`` holds each sample's contact point and sole normal (computed from ``x`` when None);
-    ``stop_peak`` the most each joint went past its travel (from the samples when None).
+    Every way a run is made ends here: :func:`spacemanip.simulate` and the lanes (the C driver's records), the
+    plant served over UDP (its samples).  ``x`` holds [q, z, ∫ contact force] from t = 0 at the sensor rate.
 
     Parameters
     ----------
     scenario, gains, robot
-        What ran.
-    t, x, u
-        Times, states [q, z, impulse], commands.
-    saturated, contact_force, contacts, slipping, slid, phase
-        Per-sample records.
+        What ran (``gains`` None for a caller's controller without any).
+    x, u
+        States [q, z, impulse] and commands, one row a sample.
+    saturated, contact_force, phase
+        Per sample: a command clipped, the surface's force on the foot (inertial), the phase's label.
+    fric
+        Per sample: rim points touching, any slipping (> 0.5), the most any has slid (m).
     events, peak
-        The events and the peak force.
+        The events, the driver's first (sorted here by time, stably), and the peak force between samples.
     foot, stop_peak
-        Optional: the recorded contact point and sole normal, the stops' depths.
+        The recorded contact point and sole normal (from ``x`` when None); the most each joint went past its
+        travel (from the samples when None).
+    final_contact_state, timing
+        The contact's state at the end; a real-time run's timing (``"late"``, ``"compute"``, s).
     """
     if stop_peak is None:
         stop_peak = np.abs(robot.end_stops(x[:, :10], x[:, 10:19])[3]).max(axis=0, initial=0.0)
@@ -491,10 +498,10 @@ def result_from_records(
         pos, sole = foot[:, :3], foot[:, 3:]
     # Signed tilt of the foot's sole from the surface, about the lateral axis.
     tilt = np.arctan2(np.cross(s.normal, sole) @ s.lateral, sole @ s.normal)
-    return Result(
+    result = Result(
         scenario=scenario,
         gains=gains,
-        t=t,
+        t=np.arange(len(x)) * (1.0 / scenario.rates.force_sensor),
         q=x[:, :10],
         z=x[:, 10:19],
         commands=u,
@@ -503,12 +510,16 @@ def result_from_records(
         force_lateral=push[:, 1],
         ee_position=pos,
         ee_tilt=tilt,
-        contacts=contacts,
-        slipping=slipping,
-        slid=slid,
+        contacts=fric[:, 0].round().astype(int),
+        slipping=fric[:, 1] > 0.5,
+        slid=fric[:, 2],
         phase=phase,
-        events=events,
+        events=sorted(events, key=lambda e: e.t),  # stable: at a tie the driver's come first
         peak_force=peak,
         contact_impulse=x[:, 19:22],
         stop_peak=stop_peak,
+        final_contact_state=final_contact_state,
+        timing=timing,
     )
+    result.metrics, result.verdict = evaluate(result, robot)
+    return result

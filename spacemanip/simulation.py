@@ -1,182 +1,44 @@
-"""Closed-loop simulation of Section 4: the plant, the contact and a multi-rate controller.
+"""Closed-loop simulation of Section 4: running a prepared case through the compiled loop.
 
-:func:`simulate` runs the compiled loop: the compliant contact's generated
-functions driven by ``spacemanip/native/closed_loop.c``, or the rigid
-model's by ``rigid_loop.c`` (:mod:`spacemanip.rigid_contact`); :func:`simulate_many` runs
-many compliant cases in SIMD lanes of the compiled period, and
-:func:`simulate_batch` those groups on threads.  In the compliant loop the plant is
-integrated with fixed-step RK4 substeps inside each force-sensor period, the
-controller's command held between its samples (zero-order hold); touchdown
-and lift-off are located inside their substep (bisection to 2⁻²⁴ of it).
-
-Longer than most modules: it is the one home of what a compliant run needs
-before the C driver takes it (the run's checks, :func:`loop_inputs`, shared
-with the plant library, the FMU and the C example) and after (the records
-made a :class:`Result`), so that none of them assembles a case again.
+:func:`simulate` runs one :class:`~spacemanip.case.Case` (checked and assembled once by
+:func:`spacemanip.case.prepare`) in the compiled loop: the compliant contact's generated functions driven by
+``spacemanip/native/closed_loop.c``, or the rigid model's by ``rigid_loop.c`` (:mod:`spacemanip.rigid_contact`);
+paced to the wall clock with ``realtime``, or closed by a Python controller at each of its samples.
+:func:`simulate_many` runs many compliant cases in SIMD lanes of the compiled period, and :func:`simulate_batch`
+those groups on threads.  In the compliant loop the plant is integrated with fixed-step RK4 substeps inside each
+force-sensor period, the controller's command held between its samples (zero-order hold); touchdown and lift-off
+are located inside their substep (bisection to 2⁻²⁴ of it).  The driver's records become a :class:`Result`
+through :func:`spacemanip.results.result_from_records`, as every other run's do.
 """
 
 from __future__ import annotations
 
-import math
 import os
 import threading
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, fields
 
 import numpy as np
 
-from spacemanip.contact import FrictionState, surface_vector
-from spacemanip.control import (
-    Controller,
-    Gains,
-    Measurement,
-    actuator_limits,
-    control_vector,
-    controller_command,
-    initial_cstate,
-    load_gains,
-)
+from spacemanip.case import Case, prepare
+from spacemanip.contact import friction_state_of
+from spacemanip.control import Controller, Gains, Measurement, controller_command, load_gains
 from spacemanip.events import events_from_log
-from spacemanip.layout import (
-    CONTROL_LAYOUT,
-    FRIC,
-    JOINT_STOPS,
-    N_RIM,
-    NFRIC,
-    PHASES,
-    RECORD_FLAGS,
-    RECORDS,
-    size,
-)
-from spacemanip.native import EVENTS_FULL, NEED_COMMAND, ClosedLoop, DriverError, interrupt_all, lanes
+from spacemanip.layout import PHASES
+from spacemanip.native import EVENTS_FULL, NEED_COMMAND, ClosedLoop, DriverError, interrupt_all, lanes, run_lanes
 from spacemanip.progress import progress_bar
 from spacemanip.results import Event, Result, SimulationDiverged, result_from_records
 from spacemanip.rigid_contact import rigid_state, rigid_vector
 from spacemanip.robot import Robot
 from spacemanip.scenario import Scenario
 
-__all__ = [
-    "LoopInputs",
-    "Result",
-    "SimulationDiverged",
-    "check_run",
-    "loop_inputs",
-    "record_budget",
-    "simulate",
-    "simulate_batch",
-    "simulate_many",
-    "substeps_for",
-]
+__all__ = ["Result", "SimulationDiverged", "simulate", "simulate_batch", "simulate_many"]
 
 INITIAL_EVENTS = 4096  # room in the compiled loop's event log; a run that fills it runs again with more
-RECORD_BYTES = 8 * (sum(n for _, n in RECORDS) + len(RECORD_FLAGS))  # per sample
-RECORD_SHARE = 6  # a run's records may take a sixth of the machine's memory (4 GiB of 24: 13.8 hours at 1 kHz)
-SUBSTEP_SECONDS = 1.5e-6  # one RK4 substep of the compiled loop, measured 0.8–1.5 µs here: the slow end
-MAX_PREDICTED_SECONDS = 3600.0  # a run predicted to take longer than an hour is refused
-MAX_SUBSTEPS = 1e6  # per sample: past it the step count itself overflows any sensible budget
-
-
-def record_budget() -> int:
-    """Bytes a run's records may take on the machine this runs on: a sixth of its physical memory.
-
-    Examples
-    --------
-    >>> record_budget() > 0
-    True
-    """
-    try:
-        memory = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
-    except (ValueError, OSError, AttributeError):  # a platform that does not say: assume a 4 GiB machine
-        memory = 4 * 2**30
-    return memory // RECORD_SHARE
-
-
-def substeps_for(scenario: Scenario, robot: Robot, period: float) -> int:
-    """RK4 substeps per sensor period: the stiffest mode resolved at 1.5 ω h ≤ 0.3.
-
-    The modes: the foot on the surface, ω = √(k/m_ee), and each joint on its
-    end stop, ω = √(k_stop / m_j) with ``m_j = 1/(M⁻¹)_jj`` the joint's
-    free-floating inertia at the start.
-
-    Parameters
-    ----------
-    scenario, robot
-        The case and its robot.
-    period
-        The sensor period, s.
-
-    Examples
-    --------
-    >>> from spacemanip import Robot, Scenario
-    >>> substeps_for(Scenario.paper(), Robot(), 1e-3)  # the paper's ground, 1e4 N/m, at 1 kHz
-    1
-    >>> substeps_for(Scenario.paper(**{"surface.stiffness": 1e6}), Robot(), 1e-3)  # rock
-    8
-    """
-    k = max(scenario.surface.stiffness, scenario.surface.tangential_stiffness)
-    omega = math.sqrt(k / robot.params.end_effector.mass)
-    q0, _ = scenario.initial_state(robot)
-    inverse_inertia = np.diag(np.linalg.inv(robot.mass_matrix(q0)))
-    for _, section, _, _, iz in JOINT_STOPS:
-        stiffness = getattr(robot.params, section).stop_stiffness
-        omega = max(omega, math.sqrt(stiffness * inverse_inertia[iz]))
-    n = period * 1.5 * omega / 0.3
-    if not n <= MAX_SUBSTEPS:
-        raise ValueError(
-            f"end_effector.mass: the stiffest mode rings at {omega:.3g} rad/s, {n:.3g} substeps per sample "
-            f"(at most {MAX_SUBSTEPS:g}): raise end_effector.mass or lower surface.stiffness or stop_stiffness"
-        )
-    return max(1, math.ceil(n))
-
-
-def check_run(scenario: Scenario, duration: float, robot: Robot) -> int:
-    """Refuse a run too big to be sensible before it starts; return its substeps per sample.
-
-    A run records every sample (``RECORD_BYTES`` each): past :func:`record_budget`
-    (a sixth of this machine's memory) it is refused with its size.  Its cost is about ``SUBSTEP_SECONDS`` per RK4
-    substep: past ``MAX_PREDICTED_SECONDS`` it is refused with its predicted time.
-    Both name the keys that change them.
-
-    Parameters
-    ----------
-    scenario, duration, robot
-        The case, its simulated time (s) and its robot.
-
-    Examples
-    --------
-    >>> from spacemanip import Robot, Scenario
-    >>> check_run(Scenario.paper(), 7.5, Robot())  # substeps per sample
-    1
-    >>> check_run(Scenario.paper(), 1e9, Robot())
-    Traceback (most recent call last):
-    ...
-    ValueError: duration: 1e+09 s at rates.force_sensor = 1000 Hz records 3.05e+05 GiB (budget ...
-    """
-    if not (math.isfinite(duration) and duration > 0):
-        raise ValueError(f"duration: must be a finite number > 0 s, got {duration}")
-    samples = duration * scenario.rates.force_sensor
-    size = samples * RECORD_BYTES
-    budget = record_budget()
-    if size > budget:
-        raise ValueError(
-            f"duration: {duration:g} s at rates.force_sensor = {scenario.rates.force_sensor:g} Hz records "
-            f"{size / 2**30:.3g} GiB (budget {budget / 2**30:.3g} GiB, a sixth of this machine's "
-            f"{RECORD_SHARE * budget / 2**30:.3g} GiB of memory): shorten push_duration or duration"
-        )
-    n_sub = substeps_for(scenario, robot, 1.0 / scenario.rates.force_sensor)
-    predicted = samples * n_sub * SUBSTEP_SECONDS
-    if predicted > MAX_PREDICTED_SECONDS:
-        raise ValueError(
-            f"surface.stiffness: {n_sub} RK4 substeps per sample for {duration:g} s would take ~{predicted:.3g} s "
-            f"(budget {MAX_PREDICTED_SECONDS:g} s): lower surface.stiffness or the stops' stop_stiffness, raise "
-            "end_effector.mass, or shorten duration"
-        )
-    return n_sub
 
 
 def simulate(
-    scenario: Scenario | None = None,
+    scenario: Scenario | Case | None = None,
     gains: Gains | str | None = None,
     controller: Controller | None = None,
     duration: float | None = None,
@@ -196,7 +58,8 @@ def simulate(
     Parameters
     ----------
     scenario
-        The case to run (``Scenario.paper()`` when None).
+        The case to run (``Scenario.paper()`` when None), or a :class:`~spacemanip.case.Case` already prepared
+        (:func:`spacemanip.case.prepare`: its gains, duration, robot and substeps; none of them given again here).
     gains
         Gains of the paper's controller, or a path to a gains TOML file
         (``data/gains.toml`` when None).  Ignored when ``controller`` is given.
@@ -213,8 +76,8 @@ def simulate(
         simulator table; :func:`spacemanip.hil.realtime.run_realtime` adds the timing record).  The paper's
         controller only.
     substeps
-        RK4 substeps per sensor sample in place of the stiffest mode's count (:func:`check_run`): a finer
-        reference run, never a coarser one.
+        RK4 substeps per sensor sample in place of the stiffest mode's count (:func:`spacemanip.case.check_run`):
+        a finer reference run, never a coarser one.
 
     Raises
     ------
@@ -225,39 +88,91 @@ def simulate(
     --------
     >>> from spacemanip import Scenario, simulate
     >>> result = simulate(Scenario.paper(), duration=1.0)  # 1 s: touched down, the push not done
-    >>> result.metrics["touchdown_time"], result.metrics["verdict"]["overall"]
+    >>> result.metrics["touchdown_time"], result.verdict.passed
     (0.5, False)
-    >>> [k for k, ok in result.verdict.items() if not ok]
-    ['push_completed', 'overall']
+    >>> result.verdict.failed
+    ['push_completed']
     """
-    scenario = scenario if scenario is not None else Scenario.paper()
-    if not isinstance(scenario, Scenario):
-        raise TypeError(f"scenario: expected a Scenario (e.g. Scenario.paper()), got {type(scenario).__name__}")
-    if isinstance(gains, str) or hasattr(gains, "__fspath__"):
-        gains = load_gains(gains)
-    if gains is not None and not isinstance(gains, Gains):
-        raise TypeError(f"gains: expected Gains, a path to a gains TOML file or None, got {type(gains).__name__}")
-    if controller is None:
-        gains = gains if gains is not None else load_gains()
-    elif not all(callable(getattr(controller, name, None)) for name in ("reset", "update")):
+    if controller is not None and not all(callable(getattr(controller, name, None)) for name in ("reset", "update")):
         raise TypeError(
             f"controller: expected an object with rate, reset(robot, scenario, q0) and update(t, m) "
             f"(spacemanip.control.Controller), got {type(controller).__name__}"
         )
-    if robot is not None and not isinstance(robot, Robot):
-        raise TypeError(f"robot: expected a Robot for the scenario's parameters or None, got {type(robot).__name__}")
-    robot = robot if robot is not None else Robot(scenario.params)
-    duration = scenario.duration if duration is None else _seconds(duration)
-    n_sub = check_run(scenario, duration, robot)
+    if isinstance(scenario, Case):
+        given = [n for n, v in (("gains", gains), ("duration", duration), ("robot", robot), ("substeps", substeps))
+                 if v is not None]
+        if given:
+            raise TypeError(f"{', '.join(given)}: a prepared Case carries its own; give them to prepare()")
+        case = scenario
+    else:
+        case = prepare(scenario, gains, duration, robot, substeps)
     if realtime and controller is not None:
         raise ValueError("realtime: paces the paper's compiled controller only; a Python controller runs offline")
-    if substeps is not None:
-        if isinstance(substeps, bool) or not isinstance(substeps, int) or not n_sub <= substeps <= MAX_SUBSTEPS:
-            raise ValueError(
-                f"substeps: expected a whole number from the case's own {n_sub} to {MAX_SUBSTEPS:g}, got {substeps!r}"
-            )
-        n_sub = substeps
-    return _simulate_compiled(scenario, gains, controller, duration, robot, progress, n_sub, realtime=bool(realtime))
+    with progress_bar(case.n_samples, "samples", progress) as bar:
+        return _run(case, controller, bar, bool(realtime))
+
+
+def _run(case: Case, controller: Controller | None, bar, realtime: bool) -> Result:
+    """One case through the driver: the paper's controller in C, or ``controller`` answering at its samples."""
+    if controller is not None:
+        controller.reset(case.robot, case.scenario, case.q0)
+        case = case.driven_by(controller)
+    inputs = case.inputs().args()
+    robot, scenario = case.robot, case.scenario
+    rigid = rigid_vector(robot, scenario.surface.restitution) if scenario.contact_model == "rigid" else None
+    # A rigid foot on a slope across the arm chatters between flat and tipped, two events a sample: room for
+    # that from the start (2.6 MB for a 32.5 s run), not a second run.
+    max_events = INITIAL_EVENTS if rigid is None else max(INITIAL_EVENTS, 2 * case.n_samples + 64)
+    while True:
+        loop = ClosedLoop(
+            *inputs,
+            external=controller is not None,
+            aligned=robot.aligned_geometry,
+            max_events=max_events,
+            sensor=scenario.sensor,
+            realtime=realtime,
+            rigid=rigid,
+        )
+        py_events: list[Event] = []
+        phases = list(PHASES)
+        try:
+            if controller is None:
+                loop.run()
+            else:
+                phases = _drive(loop, controller, case.h_s, py_events, bar)
+            break
+        except DriverError as exc:
+            if exc.code != EVENTS_FULL:
+                raise SimulationDiverged(str(exc)) from None
+        # A stick/slip chatter filled the event log: run again with room for eight times as many.
+        max_events *= 8
+        if controller is not None:
+            controller.reset(robot, scenario, case.q0)
+    bar.update(case.n_samples - bar.n)
+    return _result_of(loop, case, phases, py_events, realtime)
+
+
+def _result_of(loop: ClosedLoop, case: Case, phases: list[str], py_events: list[Event], realtime: bool) -> Result:
+    """The :class:`Result` of a finished run: its driver's records, decoded, to the one builder."""
+    sim, surface = loop.sim, case.scenario.surface
+    events = events_from_log(loop.events, phases, loop.event_values if loop.rigid else None)
+    return result_from_records(
+        case.scenario,
+        case.gains,
+        case.robot,
+        x=loop.rec_x,
+        u=loop.rec_u,
+        saturated=loop.rec_flags[:, 0].astype(bool),
+        contact_force=loop.rec_force,
+        fric=loop.rec_fric,
+        phase=np.array(phases)[loop.rec_flags[:, 1]],
+        events=events + py_events,  # the driver's first: at a tie they stay first
+        peak=sim.peak,
+        foot=loop.rec_foot,
+        stop_peak=None if loop.rigid else np.array(sim.stop_peak),  # rigid: the stops hold to the drift
+        final_contact_state=rigid_state(sim) if loop.rigid else friction_state_of(np.array(sim.fric), surface),
+        timing={"late": loop.rec_late, "compute": loop.rec_compute} if realtime else None,
+    )
 
 
 def simulate_batch(
@@ -342,183 +257,6 @@ def simulate_batch(
         pool.shutdown(wait=True)
 
 
-@dataclass(frozen=True)
-class LoopInputs:
-    """What the C driver needs of a case, in :class:`spacemanip.native.ClosedLoop`'s order.
-
-    Parameters
-    ----------
-    p, surface, control, limits
-        The robot's parameters, the surface's vector, the controller's (zeros for a caller's own controller), the
-        actuators' limits.
-    x0, fric0, cstate0
-        The initial plant state ``[q, z, 0 (3)]``, contact state (nothing touching), paper controller state.
-    n_samples, per_ctrl, n_sub, h_s
-        Sensor samples, sensor samples per control sample, RK4 substeps per sample, the sensor period (s).
-    """
-
-    p: np.ndarray
-    surface: np.ndarray
-    control: np.ndarray
-    limits: np.ndarray
-    x0: np.ndarray
-    fric0: np.ndarray
-    cstate0: np.ndarray
-    n_samples: int
-    per_ctrl: int
-    n_sub: int
-    h_s: float
-
-    def args(self) -> tuple:
-        """The fields in order, uncopied: :class:`~spacemanip.native.ClosedLoop`'s positional arguments."""
-        return tuple(getattr(self, f.name) for f in fields(self))
-
-
-def loop_inputs(
-    scenario: Scenario,
-    robot: Robot,
-    gains: Gains | None,
-    duration: float | None = None,
-    ctrl_rate: float | None = None,
-    n_sub: int | None = None,
-) -> LoopInputs:
-    """The driver's inputs for ``scenario``: the one place they are assembled (simulation, plant, FMU, C case).
-
-    Parameters
-    ----------
-    scenario, robot
-        The case and its robot.
-    gains
-        The paper controller's gains (None: a caller's own controller, the ``control`` vector is zeros).
-    duration
-        Simulated time, s (the scenario's when None).
-    ctrl_rate
-        The controller's rate, Hz (the manipulator's when None).
-    n_sub
-        RK4 substeps per sample (:func:`substeps_for` when None).
-
-    Examples
-    --------
-    >>> from spacemanip import Robot, Scenario, load_gains
-    >>> case = loop_inputs(Scenario.paper(), Robot(), load_gains())
-    >>> len(case.args()), case.x0.shape  # the driver's positional arguments; the state [q, z, impulse]
-    (11, (22,))
-    """
-    q0, z0 = scenario.initial_state(robot)
-    h_s = 1.0 / scenario.rates.force_sensor
-    duration = scenario.duration if duration is None else duration
-    return LoopInputs(
-        p=robot.p,
-        surface=surface_vector(scenario.surface, robot.params),
-        control=control_vector(scenario, robot, gains) if gains is not None else np.zeros(size(CONTROL_LAYOUT)),
-        limits=actuator_limits(robot.params),
-        x0=np.concatenate([q0, z0, np.zeros(3)]),
-        fric0=np.zeros(NFRIC),
-        cstate0=initial_cstate(q0),  # the joints hold their initial position during the approach
-        n_samples=math.floor(duration / h_s + 1e-9),
-        per_ctrl=scenario.rates.samples_per(scenario.rates.manipulator if ctrl_rate is None else ctrl_rate),
-        n_sub=substeps_for(scenario, robot, h_s) if n_sub is None else n_sub,
-        h_s=h_s,
-    )
-
-
-def _simulate_compiled(
-    scenario: Scenario,
-    gains: Gains | None,
-    controller: Controller | None,
-    duration: float,
-    robot: Robot,
-    progress: bool,
-    n_sub: int,
-    realtime: bool = False,
-) -> Result:
-    q0 = scenario.initial_state(robot)[0]
-    ctrl_rate = scenario.rates.manipulator
-    if controller is not None:
-        controller.reset(robot, scenario, q0)
-        ctrl_rate = getattr(controller, "rate", ctrl_rate)
-        scenario.rates.samples_per(ctrl_rate, "controller.rate")  # refused here, by name, before the C driver
-        gains = getattr(controller, "gains", None)
-    case = loop_inputs(scenario, robot, gains if controller is None else None, duration, ctrl_rate, n_sub)
-    h_s, n_samples, inputs = case.h_s, case.n_samples, case.args()
-    rigid = rigid_vector(robot, scenario.surface.restitution) if scenario.contact_model == "rigid" else None
-    # A rigid foot on a slope across the arm chatters between flat and tipped, two events a sample: room for
-    # that from the start (2.6 MB for a 32.5 s run), not a second run.
-    max_events = INITIAL_EVENTS if rigid is None else max(INITIAL_EVENTS, 2 * n_samples + 64)
-    with progress_bar(n_samples, "samples", progress) as bar:
-        while True:
-            loop = ClosedLoop(
-                *inputs,
-                external=controller is not None,
-                aligned=robot.aligned_geometry,
-                max_events=max_events,
-                sensor=scenario.sensor,
-                realtime=realtime,
-                rigid=rigid,
-            )
-            py_events: list[Event] = []
-            phases = list(PHASES)
-            try:
-                if controller is None:
-                    loop.run()
-                else:
-                    phases = _drive(loop, controller, h_s, py_events, bar)
-                break
-            except DriverError as exc:
-                if exc.code != EVENTS_FULL:
-                    raise SimulationDiverged(str(exc)) from None
-            # A stick/slip chatter filled the event log: run again with room for eight times as many.
-            max_events *= 8
-            if controller is not None:
-                controller.reset(robot, scenario, q0)
-        bar.update(n_samples - bar.n)
-    return _result_of(loop, scenario, gains, robot, phases, py_events, realtime)
-
-
-def _result_of(
-    loop: ClosedLoop,
-    scenario: Scenario,
-    gains: Gains | None,
-    robot: Robot,
-    phases: list[str],
-    py_events: list[Event],
-    realtime: bool = False,
-) -> Result:
-    """The :class:`Result` of a finished run from its driver's records, with its metrics."""
-    n_samples, h_s = loop.sim.n_samples, loop.sim.h_s
-    events = events_from_log(loop.events, phases, loop.event_values if loop.rigid else None)
-    events = sorted(events + py_events, key=lambda e: e.t)  # stable: at a tie the driver's come first
-    x, fric = loop.rec_x, loop.rec_fric
-    result = result_from_records(
-        scenario,
-        gains,
-        robot,
-        t=np.arange(n_samples + 1) * h_s,
-        x=x,
-        u=loop.rec_u,
-        saturated=loop.rec_flags[:, 0].astype(bool),
-        contact_force=loop.rec_force,
-        contacts=fric[:, 0].round().astype(int),
-        slipping=fric[:, 1] > 0.5,
-        slid=fric[:, 2],
-        phase=np.array(phases)[loop.rec_flags[:, 1]],
-        events=events,
-        peak=loop.sim.peak,
-        foot=loop.rec_foot,
-        stop_peak=None if loop.rigid else np.array(loop.sim.stop_peak),  # rigid: the stops hold to the drift
-    )
-    if loop.rigid:
-        result.final_contact_state = rigid_state(loop.sim)
-    else:
-        result.final_contact_state = _friction_state(np.array(loop.sim.fric), scenario)
-    if realtime:
-        result.timing = {"late": loop.rec_late, "compute": loop.rec_compute}
-    from spacemanip.metrics import evaluate
-
-    result.metrics = evaluate(result, robot)
-    return result
-
-
 def simulate_many(
     scenarios: Sequence[Scenario],
     gains: Sequence[Gains],
@@ -573,32 +311,27 @@ def _run_many(scenarios, gains, robots, duration):
 
     A run whose event log fills (a stick/slip chatter) runs again in lanes with room for eight times as many.
     """
-    from spacemanip.native import run_lanes
-
     robots = {} if robots is None else robots
     out: list[Result | Exception | None] = [None] * len(scenarios)
-    cases: dict[int, tuple[LoopInputs, Robot]] = {}
+    cases: dict[int, Case] = {}
     loops: dict[int, ClosedLoop] = {}
     max_events = INITIAL_EVENTS
 
-    def loop_of(i: int, case: LoopInputs, robot: Robot) -> ClosedLoop:
-        aligned = robot.aligned_geometry
-        return ClosedLoop(
-            *case.args(), external=False, aligned=aligned, max_events=max_events, sensor=scenarios[i].sensor
-        )
+    def loop_of(case: Case) -> ClosedLoop:
+        aligned = case.robot.aligned_geometry
+        inputs = case.inputs().args()
+        return ClosedLoop(*inputs, external=False, aligned=aligned, max_events=max_events, sensor=case.scenario.sensor)
 
     for i, (scenario, g) in enumerate(zip(scenarios, gains)):
         robot = robots.get(scenario.params) or robots.setdefault(scenario.params, Robot(scenario.params))
         try:
-            run_for = scenario.duration if duration is None else _seconds(duration)
-            n_sub = check_run(scenario, run_for, robot)
+            case = prepare(scenario, g, duration, robot)
             if scenario.contact_model == "compliant":
-                case = loop_inputs(scenario, robot, g, run_for, scenario.rates.manipulator, n_sub)
-                loop = loop_of(i, case, robot)
+                loop = loop_of(case)
                 if loop.lane_ready:  # the one rule of what runs in lanes
-                    cases[i], loops[i] = (case, robot), loop
+                    cases[i], loops[i] = case, loop
                     continue
-            out[i] = simulate(scenario, g, duration=duration, robot=robot)
+            out[i] = simulate(case)
         except (SimulationDiverged, ValueError, TypeError) as exc:
             out[i] = exc
     finished = []
@@ -608,21 +341,21 @@ def _run_many(scenarios, gains, robots, duration):
             if isinstance(outcome, DriverError) and outcome.code == EVENTS_FULL:
                 again[i] = cases[i]
             else:
-                finished.append((i, loops[i], cases[i][1], outcome))
+                finished.append((i, loops[i], cases[i], outcome))
         cases, max_events = again, 8 * max_events
-        loops = {i: loop_of(i, case, robot) for i, (case, robot) in cases.items()}
-    return scenarios, gains, out, finished
+        loops = {i: loop_of(case) for i, case in cases.items()}
+    return out, finished
 
 
-def _finish_many(scenarios, gains, out, finished) -> list[Result | Exception]:
+def _finish_many(out, finished) -> list[Result | Exception]:
     """:func:`simulate_many`'s results from :func:`_run_many`'s records (Python only)."""
-    for i, loop, robot, outcome in finished:
+    for i, loop, case, outcome in finished:
         if isinstance(outcome, KeyboardInterrupt):
             raise KeyboardInterrupt
         if isinstance(outcome, DriverError):
             out[i] = SimulationDiverged(str(outcome))
         else:
-            out[i] = _result_of(loop, scenarios[i], gains[i], robot, list(PHASES), [])
+            out[i] = _result_of(loop, case, list(PHASES), [], False)
     return out
 
 
@@ -633,25 +366,6 @@ def _scenarios(scenarios) -> list[Scenario]:
         if not isinstance(s, Scenario):
             raise TypeError(f"scenarios[{i}]: expected a Scenario (e.g. Scenario.paper()), got {type(s).__name__}")
     return out
-
-
-def _seconds(duration) -> float:
-    """A duration given as a number of seconds (a string or a boolean is not one)."""
-    if isinstance(duration, (bool, np.bool_)) or not isinstance(duration, (int, float, np.integer, np.floating)):
-        raise TypeError(f"duration: expected a number of seconds, got {type(duration).__name__} {duration!r}")
-    try:
-        return float(duration)
-    except OverflowError:
-        return math.inf  # refused by check_run as not finite
-
-
-def _friction_state(f: np.ndarray, scenario: Scenario) -> FrictionState:
-    """The driver's ``fric`` vector as a :class:`FrictionState` (anchors back in inertial points)."""
-    n, s = N_RIM, scenario.surface
-    along = f[FRIC["anchor"] : FRIC["anchor"] + 2 * n].reshape(n, 2)
-    anchors = (s.origin @ s.normal) * s.normal + along[:, :1] * s.fall_line + along[:, 1:] * s.lateral
-    T, S, L = FRIC["touching"], FRIC["slipping"], FRIC["slid"]
-    return FrictionState(anchors, f[T : T + n] > 0.5, f[S : S + n] > 0.5, f[L : L + n].copy())
 
 
 def _drive(loop: ClosedLoop, controller: Controller, h_s: float, events: list, bar) -> list[str]:

@@ -30,7 +30,7 @@ deterministic table), whatever the number or order of the workers.
 A file is checked whole before anything is written: every key and table,
 every dispersion's arguments (finite numbers, ``low <= high``), one draw of
 each against its key, and the base scenario and run 0's, the extreme
-values of each dispersion included, through :func:`spacemanip.simulation.check_run`
+values of each dispersion included, through :func:`spacemanip.case.check_run`
 (the duration and memory ``simulate`` would refuse).
 
 Longer than most modules: it is the one home of what a campaign file may
@@ -433,8 +433,8 @@ def _check_runs(campaign: Campaign) -> None:
     The extremes are each dispersion's bounds (a normal's mean ± 4 std, inside its own bounds) with the other
     keys at the base's values: the stiffest surface and the longest push are where the budget is crossed.
     """
+    from spacemanip.case import check_run
     from spacemanip.robot import Robot
-    from spacemanip.simulation import check_run
 
     robots: dict = {}
     cases = [("the base scenario", campaign.base)]

@@ -89,7 +89,7 @@ def reproduce(results: str | Path, run: int):
     if stored.get("seed") != seed:
         raise ValueError(f"run {run}: its stored seed {stored.get('seed')} is not the campaign's ({seed}): edited")
     inputs = campaign.inputs(run)
-    drawn = {k: v for k, v in row_of(campaign, run, inputs, None, "").items() if k.startswith("in.")}
+    drawn = {k: v for k, v in row_of(campaign, run, inputs, None, None, "").items() if k.startswith("in.")}
     stored_inputs = {k: v for k, v in stored.items() if k.startswith("in.")}
     for key in sorted(set(drawn) | set(stored_inputs)):
         if not _same(stored_inputs.get(key), drawn.get(key)):
@@ -98,7 +98,7 @@ def reproduce(results: str | Path, run: int):
                 f"({drawn.get(key)!r}): edited"
             )
     result = campaign.simulate(run)
-    row = {k: v for k, v in row_of(campaign, run, inputs, result.metrics, "").items() if v is not None}
+    row = {k: v for k, v in row_of(campaign, run, inputs, result.metrics, result.verdict, "").items() if v is not None}
     diffs = [
         f"{key}: stored {stored.get(key)!r}, now {row.get(key)!r}"
         for key in sorted(set(row) | set(stored))
@@ -129,7 +129,7 @@ def rerun(results: str | Path, run: int, out: str | Path | None = None):
     >>> folder = tempfile.mkdtemp()
     >>> store = run_campaign(load_campaign("paper_envelope", runs=2), folder, workers=1, progress=False)
     >>> again = rerun(folder, 1)
-    >>> again.reproduced, bool(again.metrics["passed"]) == bool(store.runs().set_index("run").loc[1, "passed"])
+    >>> again.reproduced, again.verdict.passed == bool(store.runs().set_index("run").loc[1, "passed"])
     (True, True)
     """
     result, diffs = reproduce(results, run)

@@ -34,9 +34,9 @@ import numpy as np
 
 from spacemanip.campaign.design import Campaign
 from spacemanip.campaign.store import TASK, Store, series_bytes, task_ranges
-from spacemanip.metrics import OVERALL, failed_entries
 from spacemanip.progress import progress_bar
 from spacemanip.scenario import Scenario
+from spacemanip.verdict import Verdict
 
 __all__ = ["TASK", "local_cluster", "memory_bound", "row_of", "run_campaign", "run_task", "task_ranges"]
 
@@ -53,8 +53,18 @@ _ROBOTS: dict = {}  # per worker process: one Robot per parameter set
 _GAINS: dict = {}  # per worker process: the campaign's gains by their text
 
 
-def row_of(campaign: Campaign, i: int, inputs: dict[str, Any], metrics: dict[str, Any] | None, error: str) -> dict:
+def row_of(
+    campaign: Campaign,
+    i: int,
+    inputs: dict[str, Any],
+    metrics: dict[str, Any] | None,
+    verdict: Verdict | None,
+    error: str,
+) -> dict:
     """Run ``i``'s row: inputs (vectors by component), metrics, verdict entries, failure reason, seed.
+
+    The verdict flattened: ``verdict.<entry>`` (passed or not) per entry, ``passed`` for the whole,
+    ``failure`` its failed entries (:attr:`Verdict.failed`) or the error.
 
     Parameters
     ----------
@@ -64,8 +74,8 @@ def row_of(campaign: Campaign, i: int, inputs: dict[str, Any], metrics: dict[str
         The run's index.
     inputs
         Its dispersed inputs.
-    metrics
-        Its metrics (None when it raised).
+    metrics, verdict
+        Its metrics and verdict (None when it raised).
     error
         Why it raised ("" when it did not).
     """
@@ -75,10 +85,7 @@ def row_of(campaign: Campaign, i: int, inputs: dict[str, Any], metrics: dict[str
             row.update({f"in.{key}[{j}]": float(v) for j, v in enumerate(value)})
         else:
             row[f"in.{key}"] = value if isinstance(value, str) else float(value)
-    verdict = (metrics or {}).get("verdict", {})
     for key, value in (metrics or {}).items():
-        if key in ("verdict", "passed"):
-            continue
         if isinstance(value, list):
             row.update({f"{key}[{j}]": float(v) for j, v in enumerate(value)})
         elif isinstance(value, (bool, np.bool_)):
@@ -87,12 +94,10 @@ def row_of(campaign: Campaign, i: int, inputs: dict[str, Any], metrics: dict[str
             row[key] = value
         else:
             row[key] = math.nan if value is None else float(value)
-    failed = failed_entries(verdict)
-    for key, ok in verdict.items():
-        if key != OVERALL:  # the row's "passed" column
-            row[f"verdict.{key}"] = bool(ok)
-    row["passed"] = bool((metrics or {}).get("passed", False))
-    row["failure"] = error or ", ".join(failed)
+    verdict = verdict if verdict is not None else Verdict()
+    row.update({f"verdict.{e.name}": e.passed for e in verdict})
+    row["passed"] = verdict.passed
+    row["failure"] = error or ", ".join(verdict.failed)
     return row
 
 
@@ -155,10 +160,11 @@ def run_task(campaign: Campaign, first: int, end: int) -> list[dict]:
     first, end
         The range of run indices.
     """
+    from spacemanip.case import check_run
     from spacemanip.native import lanes
     from spacemanip.results import SimulationDiverged
     from spacemanip.robot import Robot
-    from spacemanip.simulation import check_run, simulate_many
+    from spacemanip.simulation import simulate_many
 
     gains = _gains_of(campaign)
     rows: dict[int, dict] = {}
@@ -171,7 +177,7 @@ def run_task(campaign: Campaign, first: int, end: int) -> list[dict]:
             robot = _ROBOTS.get(scenario.params) or _ROBOTS.setdefault(scenario.params, Robot(scenario.params))
             ready.append((check_run(scenario, campaign.duration or scenario.duration, robot), i, scenario))
         except (ValueError, TypeError) as exc:
-            rows[i] = row_of(campaign, i, drawn.get(i, {}), None, f"{type(exc).__name__}: {exc}")
+            rows[i] = row_of(campaign, i, drawn.get(i, {}), None, None, f"{type(exc).__name__}: {exc}")
     ready.sort(key=lambda entry: entry[0])  # stable: by substeps, then by index
     width = lanes()
     for k in range(0, len(ready), width):
@@ -179,9 +185,9 @@ def run_task(campaign: Campaign, first: int, end: int) -> list[dict]:
         results = simulate_many([sc for _, _, sc in group], [gains] * len(group), _ROBOTS, campaign.duration)
         for (_, i, _), result in zip(group, results):
             if isinstance(result, (SimulationDiverged, ValueError, TypeError)):  # recorded, never stops the campaign
-                rows[i] = row_of(campaign, i, drawn[i], None, f"{type(result).__name__}: {result}")
+                rows[i] = row_of(campaign, i, drawn[i], None, None, f"{type(result).__name__}: {result}")
             else:
-                rows[i] = row_of(campaign, i, drawn[i], result.metrics, "")
+                rows[i] = row_of(campaign, i, drawn[i], result.metrics, result.verdict, "")
         del results  # the group's records go before the next group's are made
     return [rows[i] for i in range(first, end)]
 

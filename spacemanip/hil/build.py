@@ -16,11 +16,10 @@ import sys
 from pathlib import Path
 
 from spacemanip.backend import GENERATED, NATIVE, manifest
-from spacemanip.gains import Gains, load_gains
+from spacemanip.case import prepare
+from spacemanip.gains import Gains
 from spacemanip.library_build import CFLAGS, build_key, compile_objects, compiler, library_sources
-from spacemanip.robot import Robot
 from spacemanip.scenario import Scenario
-from spacemanip.simulation import loop_inputs
 
 __all__ = ["build_plant", "write_case"]
 
@@ -74,12 +73,11 @@ def write_case(path: Path, scenario: Scenario | None = None, gains: Gains | None
     path
         The file.
     scenario, gains
-        The case (the paper's when None) and its gains (the defaults when None).
+        The case (the paper's when None) and its gains (the defaults when None), checked as
+        :func:`spacemanip.case.prepare` checks every run.
     """
-    scenario = scenario if scenario is not None else Scenario.paper()
-    gains = gains if gains is not None else load_gains()
-    robot = Robot(scenario.params)
-    c = loop_inputs(scenario, robot, gains)
+    case = prepare(scenario, gains)
+    robot, c = case.robot, case.inputs()
     entries = {
         "n_samples": [c.n_samples],
         "per_ctrl": [c.per_ctrl],

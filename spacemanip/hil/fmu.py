@@ -42,19 +42,18 @@ from spacemanip.backend import (
     manifest,
     parameter_layout,
 )
+from spacemanip.case import MAX_SUBSTEPS, Case, plant_case
 from spacemanip.contact import hunt_crossley_lambda
 from spacemanip.layout import DIVERGED_SPEED, N_RIM, NX, SURFACE_LAYOUT
 from spacemanip.params import bound_of
-from spacemanip.robot import Robot
 from spacemanip.scenario import Scenario
-from spacemanip.simulation import loop_inputs
 
 __all__ = ["build_fmu", "variables"]
 
 MODEL = "spacemanip_plant"
 MAX_EVENTS = 100_000
 AXES = ("x", "y", "z")
-MAX_N_SUB = 1_000_000  # RK4 substeps per period: spacemanip.simulation.MAX_SUBSTEPS
+MAX_N_SUB = int(MAX_SUBSTEPS)  # RK4 substeps per period, as any run's
 
 
 def _names(prefix: str, layout) -> list[str]:
@@ -64,38 +63,38 @@ def _names(prefix: str, layout) -> list[str]:
     return out
 
 
-def variables(scenario: Scenario | None = None) -> list[dict]:
+def variables(scenario: Scenario | Case | None = None) -> list[dict]:
     """The FMU's Real variables in value-reference order: name, causality, block, start value and description.
 
     Parameters
     ----------
     scenario
-        Whose numbers the start values are (the paper's case when None).
+        Whose numbers the start values are (the paper's case when None), or its prepared
+        :class:`~spacemanip.case.Case`.
     """
-    scenario = scenario if scenario is not None else Scenario.paper()
-    case = loop_inputs(scenario, Robot(scenario.params), None)
+    inputs = (scenario if isinstance(scenario, Case) else plant_case(scenario)).inputs(stepped=True)
     m = manifest()
     state = [f"q.{n}" for n in m["coordinates"]] + [f"z.{n}" for n in m["velocities"]]
     state += [f"impulse.{a}" for a in AXES]
     wrench = [f"{kind}_{a}" for kind in ("force", "torque") for a in AXES]
     blocks = [
-        ("p", "parameter", _names("", parameter_layout()), case.p, "the robot (paper.toml)"),
+        ("p", "parameter", _names("", parameter_layout()), inputs.p, "the robot (paper.toml)"),
         (
             "surface",
             "parameter",
             _names("surface.", SURFACE_LAYOUT),
-            case.surface,
+            inputs.surface,
             "the contact law's surface",
         ),
         (
             "limits",
             "parameter",
             [f"limits.{n}" for n in m["inputs"]],
-            case.limits,
+            inputs.limits,
             "actuator limit, |u|",
         ),
-        ("x0", "parameter", [f"start.{n}" for n in state], case.x0, "initial state"),
-        ("h_s", "parameter", ["h_s"], [case.h_s], "period of a step, s"),
+        ("x0", "parameter", [f"start.{n}" for n in state], inputs.x0, "initial state"),
+        ("h_s", "parameter", ["h_s"], [inputs.h_s], "period of a step, s"),
         ("command", "input", [f"command.{n}" for n in m["inputs"]], np.zeros(5), "actuator command"),
         (
             "reading_in",
@@ -293,9 +292,8 @@ def build_fmu(out: Path, scenario: Scenario | None = None) -> Path:
     cc = compiler()
     if cc is None:
         raise RuntimeError("no C compiler found (tried $CC, cc, gcc)")
-    scenario = scenario if scenario is not None else Scenario.paper()
-    reals = variables(scenario)
-    n_sub = loop_inputs(scenario, Robot(scenario.params), None).n_sub
+    case = plant_case(scenario)
+    scenario, reals, n_sub = case.scenario, variables(case), case.n_sub
     sources = [*generated_sources(), *NATIVE_SOURCES, NATIVE / "fmu.c"]
     digest = hashlib.sha256(b"".join(p.read_bytes() for p in sources))
     digest.update(repr([(v["name"], v["start"]) for v in reals]).encode())

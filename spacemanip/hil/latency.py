@@ -16,7 +16,6 @@ import numpy as np
 
 from spacemanip.gains import Gains, load_gains
 from spacemanip.hil.udp import SilRun, run_controller, serve_plant
-from spacemanip.metrics import failed_entries
 from spacemanip.scenario import Scenario
 
 __all__ = ["latency_study", "plot_latency_study", "predicted", "served_run"]
@@ -116,8 +115,8 @@ def latency_study(
                 "peak": peak,
                 "overshoot": peak / scenario.desired_force - 1.0,
                 "settling": m["settling_time"],
-                "passed": bool(m["passed"]),
-                "failed": failed_entries(m["verdict"]),
+                "passed": r.verdict.passed,
+                "failed": r.verdict.failed,
                 "delay_margin": math.radians(pm_deg) / crossover,
                 **{f"predicted_{k}": v for k, v in predicted(latency, pm_deg, crossover).items()},
             }

@@ -7,15 +7,13 @@ commands, and in table mode the force sensor's reading, period by period.
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 
+from spacemanip.case import Case, plant_case
 from spacemanip.layout import FRIC, N_RIM
 from spacemanip.native import ClosedLoop
 from spacemanip.robot import Robot
 from spacemanip.scenario import Scenario
-from spacemanip.simulation import loop_inputs
 
 __all__ = ["MODES", "Plant", "plant"]
 
@@ -109,27 +107,30 @@ class Plant:
         return self._loop.events
 
 
-def plant(scenario: Scenario | None = None, robot: Robot | None = None, mode: str = "full") -> Plant:
+def plant(scenario: Scenario | Case | None = None, robot: Robot | None = None, mode: str = "full") -> Plant:
     """The plant of ``scenario`` (the paper's case when None) at its initial state.
 
     Parameters
     ----------
     scenario
-        The case: robot parameters, surface, approach, rates.
+        The case: robot parameters, surface, approach, rates; or a :class:`~spacemanip.case.Case` prepared
+        (:func:`~spacemanip.case.prepare`, :func:`~spacemanip.case.plant_case`), whose robot it takes.
     robot
-        Its robot (built from ``scenario.params`` when None).
+        Its robot (built from ``scenario.params`` when None; not with a Case, which has its own).
     mode
         ``"full"``: the whole plant driven by actuator commands; ``"table"``: the simulator table of the
         paper's Section 5, the main body and the arm driven by a measured end-effector wrench.
     """
     if mode not in MODES:
         raise ValueError(f"mode: must be one of {', '.join(MODES)}, got {mode!r}")
-    scenario = scenario if scenario is not None else Scenario.paper()
-    if not isinstance(scenario, Scenario):
-        raise TypeError(f"scenario: expected a Scenario (e.g. Scenario.paper()), got {type(scenario).__name__}")
-    robot = robot if robot is not None else Robot(scenario.params)
-    case = replace(loop_inputs(scenario, robot, None), n_samples=0, per_ctrl=1)  # the caller is the controller
-    loop = ClosedLoop(*case.args(), external=True, aligned=robot.aligned_geometry)
+    if isinstance(scenario, Case):
+        if robot is not None:
+            raise TypeError("robot: a prepared Case carries its own")
+        case = scenario
+    else:
+        case = plant_case(scenario, robot)
+    inputs = case.inputs(stepped=True)  # the caller is the controller
+    loop = ClosedLoop(*inputs.args(), external=True, aligned=case.robot.aligned_geometry)
     if mode == "full":
         loop.plant_start()
-    return Plant(loop, mode, case.h_s)
+    return Plant(loop, mode, inputs.h_s)

@@ -12,7 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from spacemanip.gains import Gains, load_gains
+from spacemanip.case import Case
+from spacemanip.gains import Gains
 from spacemanip.results import Result
 from spacemanip.scenario import Scenario
 from spacemanip.simulation import simulate
@@ -83,7 +84,10 @@ def timing_of(result: Result) -> Timing:
 
 
 def run_realtime(
-    scenario: Scenario | None = None, gains: Gains | None = None, duration: float | None = None, progress: bool = False
+    scenario: Scenario | Case | None = None,
+    gains: Gains | None = None,
+    duration: float | None = None,
+    progress: bool = False,
 ) -> Result:
     """Run ``scenario`` with the paper's compiled controller, one sensor sample per period of wall-clock time.
 
@@ -92,12 +96,11 @@ def run_realtime(
     Parameters
     ----------
     scenario, gains, duration
-        As :func:`spacemanip.simulate` takes them (the paper's case, the default gains, its duration).
+        As :func:`spacemanip.simulate` takes them (the paper's case, the default gains, its duration), or a
+        prepared :class:`~spacemanip.case.Case` alone.
     progress
         Show a progress bar.
     """
-    scenario = scenario if scenario is not None else Scenario.paper()
-    gains = gains if gains is not None else load_gains()
     return simulate(scenario, gains, duration=duration, progress=progress, realtime=True)
 
 

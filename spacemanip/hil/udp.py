@@ -47,12 +47,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from spacemanip.case import Case, plant_case, prepare
 from spacemanip.control import Measurement, controller_command, paper_controller
 from spacemanip.events import events_from_log
 from spacemanip.gains import Gains, load_gains
 from spacemanip.hil.plant import plant
 from spacemanip.layout import NX, RETRACT_STROKE
-from spacemanip.metrics import evaluate
 from spacemanip.results import Event, Result, result_from_records
 from spacemanip.robot import QUATERNION_TOLERANCE, Robot
 from spacemanip.scenario import Scenario
@@ -228,7 +228,7 @@ class ControllerRun(WireCounts):
 
 def serve_plant(
     port: int,
-    scenario: Scenario | None = None,
+    scenario: Scenario | Case | None = None,
     gains: Gains | None = None,
     duration: float | None = None,
     latency: float = 0.0,
@@ -244,7 +244,8 @@ def serve_plant(
     port
         The UDP port (0: any free one, told to ``ready``).
     scenario, gains, duration
-        The case, the gains the watchdog's joint hold uses, the simulated time.
+        The case, the gains the watchdog's joint hold uses, the simulated time, checked as every run is
+        (:func:`spacemanip.case.prepare`); or a prepared :class:`~spacemanip.case.Case` alone.
     latency
         Injected delay of the commands, s (a whole number of samples, at most :data:`MAX_LATENCY`).
     sample_timeout
@@ -259,28 +260,30 @@ def serve_plant(
     Raises
     ------
     ValueError
-        A port out of range or in use, a latency out of range; before anything runs.
+        A port out of range or in use, a latency out of range, a run refused; before anything runs.
     TimeoutError
         No controller said HELLO within ``connect_timeout``.
     """
     check_port(port, "--port", free=True)
-    scenario = scenario if scenario is not None else Scenario.paper()
-    gains = gains if gains is not None else load_gains()
-    h = 1.0 / scenario.rates.force_sensor
+    if isinstance(scenario, Case):
+        if gains is not None or duration is not None:
+            raise TypeError("gains, duration: a prepared Case carries its own")
+        case = scenario
+    else:
+        case = prepare(scenario, gains, duration)
+    scenario, gains, robot, n, h = case.scenario, case.gains, case.robot, case.n_samples, case.h_s
     if not (isinstance(latency, (int, float)) and math.isfinite(latency) and 0.0 <= latency <= MAX_LATENCY):
         raise ValueError(f"latency: must be within [0, {MAX_LATENCY * 1e3:g}] ms, got {latency!r} s")
     delay = round(latency / h)
     if abs(delay * h - latency) > 1e-9:
         raise ValueError(f"latency: must be a whole number of {h * 1e3:g} ms samples >= 0, got {latency}")
-    robot = Robot(scenario.params)
-    n = int(np.floor((scenario.duration if duration is None else duration) / h + 1e-9))
     run = SilRun(latency=latency)
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
         try:
             sock.bind(("127.0.0.1", port))
         except OSError as exc:
             raise ValueError(f"--port {port}: cannot serve on udp://127.0.0.1:{port} ({exc.strerror})") from None
-        p = plant(scenario, robot)
+        p = plant(case)
         if ready is not None:
             ready(sock.getsockname()[1])
         peer = _await_hello(sock, connect_timeout, run)
@@ -317,7 +320,7 @@ def serve_plant(
             last = u
             p.step(u)
         sock.sendto(pack(BYE, n, n * h, (), run.session), peer)
-    run.result = rec.result(scenario, gains, robot, p, h)
+    run.result = rec.result(case, p)
     run.result.wire = run.wire()
     return run
 
@@ -422,30 +425,24 @@ class _Records:
         self.fric[k] = p.contact
         self.saturated[k] = p.saturated
 
-    def result(self, scenario, gains, robot, p, h) -> Result:
-        n = len(self.x)
-        events = sorted(events_from_log(p.events, [""]) + self.events, key=lambda e: e.t)
-        normal = np.asarray(scenario.surface.normal)
-        result = result_from_records(
-            scenario,
-            gains,
-            robot,
-            t=np.arange(n) * h,
+    def result(self, case: Case, p) -> Result:
+        events = events_from_log(p.events, [""]) + self.events  # the plant's first: at a tie they stay first
+        normal = np.asarray(case.scenario.surface.normal)
+        return result_from_records(
+            case.scenario,
+            case.gains,
+            case.robot,
             x=self.x,
             u=self.u,
             saturated=self.saturated,
             contact_force=self.force,
-            contacts=self.fric[:, 0].round().astype(int),
-            slipping=self.fric[:, 1] > 0.5,
-            slid=self.fric[:, 2],
-            phase=np.full(n, ""),
+            fric=self.fric,
+            phase=np.full(len(self.x), ""),
             events=events,
             peak=float(max(0.0, (self.force @ normal).max())),
             foot=self.foot,
             stop_peak=p.stop_peak,
         )
-        result.metrics = evaluate(result, robot)
-        return result
 
 
 def run_controller(
@@ -483,10 +480,10 @@ def run_controller(
         No state of its session came from the plant within ``timeout`` s.
     """
     check_port(port, "--connect", free=False)
-    scenario = scenario if scenario is not None else Scenario.paper()
-    robot = Robot(scenario.params)
+    case = plant_case(scenario)
+    scenario = case.scenario
     controller = paper_controller(gains if gains is not None else load_gains())
-    controller.reset(robot, scenario, scenario.initial_state(robot)[0])
+    controller.reset(case.robot, scenario, case.q0)
     run = ControllerRun(session=secrets.randbits(64) or 1)
     plant_address = ("127.0.0.1", port)
     answered = -1  # the last sample answered

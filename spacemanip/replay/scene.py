@@ -190,7 +190,6 @@ def scene_data(result: Any, title: str = "") -> dict[str, Any]:
     poses = body_poses(p, result.q[keep])
     force = contact_force_on_robot(result)[keep]
     metrics = result.metrics or {}
-    verdict = metrics.get("verdict", {})
     phases = sorted(set(map(str, result.phase)))
     slope = math.degrees(s.surface.inclination)
     title = title or (
@@ -235,8 +234,8 @@ def scene_data(result: Any, title: str = "") -> dict[str, Any]:
         "frames": frames,
         "events": [{"t": float(e.t), "kind": e.kind, "detail": e.detail} for e in result.events],
         "verdict": {
-            "passed": bool(metrics.get("passed", False)),
-            "checks": {k: bool(v) for k, v in verdict.items()},
+            "passed": result.verdict.passed,
+            "checks": result.verdict.as_dict(),
             "metrics": numbers,
         },
     }
