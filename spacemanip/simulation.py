@@ -99,8 +99,11 @@ def simulate(
             f"(spacemanip.control.Controller), got {type(controller).__name__}"
         )
     if isinstance(scenario, Case):
-        given = [n for n, v in (("gains", gains), ("duration", duration), ("robot", robot), ("substeps", substeps))
-                 if v is not None]
+        given = [
+            n
+            for n, v in (("gains", gains), ("duration", duration), ("robot", robot), ("substeps", substeps))
+            if v is not None
+        ]
         if given:
             raise TypeError(f"{', '.join(given)}: a prepared Case carries its own; give them to prepare()")
         case = scenario
