@@ -51,9 +51,10 @@ from benchmarks.plain import plain_runs  # noqa: E402
 from benchmarks.stage_costs import bench_stage_costs, timed_simulate  # noqa: E402
 from spacemanip import Robot, Scenario, simulate, simulate_batch  # noqa: E402
 from spacemanip.backend import manifest  # noqa: E402
+from spacemanip.case import check_run  # noqa: E402
 from spacemanip.control import load_gains, paper_controller  # noqa: E402
 from spacemanip.native import lanes  # noqa: E402
-from spacemanip.simulation import check_run, simulate_many  # noqa: E402
+from spacemanip.simulation import simulate_many  # noqa: E402
 
 
 def median_time(fn: Callable[[], object], repeat: int, number: int) -> float:
@@ -254,7 +255,7 @@ def bench_batch(args, rows_out: list[str]) -> dict[str, float]:
         t0 = time.perf_counter()
         results = simulate_batch([s] * args.runs, workers=workers)
         wall = time.perf_counter() - t0
-        assert all(r.metrics["passed"] for r in results)
+        assert all(r.verdict.passed for r in results)
         # Each measurement from the same memory: the last batch's records (2.7 MB a run) freed, else this one
         # faults in fresh pages (~5 µs each on this VM), which threads that fault together pay twice.
         del results

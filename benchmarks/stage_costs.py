@@ -20,9 +20,9 @@ import numpy as np
 
 from spacemanip import Robot, Scenario, simulate
 from spacemanip.backend import compiled_library, compiler
+from spacemanip.case import loop_inputs
 from spacemanip.control import load_gains
 from spacemanip.native import ClosedLoop
-from spacemanip.simulation import loop_inputs
 
 HARNESS = Path(__file__).with_name("stage_costs.c")
 VECTORS = ("x", "fric", "u", "cstate", "wrench", "sensor_sum")  # then p, surface, control: the harness's order

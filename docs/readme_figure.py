@@ -20,8 +20,8 @@ def draw(out: Path) -> Path:
     from spacemanip import simulate
 
     result = simulate()
-    if not result.metrics["passed"]:  # the README says the paper's case passes
-        raise SystemExit(f"the paper's case fails its verdict: {result.metrics['verdict']}")
+    if not result.verdict.passed:  # the README says the paper's case passes
+        raise SystemExit(f"the paper's case fails its verdict: {result.verdict.failed}")
     force, _ = result.plot()
     force.savefig(out, dpi=90)
     return out

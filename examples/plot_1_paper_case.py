@@ -19,7 +19,7 @@ SHORT = os.environ.get("SPACEMANIP_EXAMPLES_SHORT") == "1"
 scenario = Scenario.paper()
 result = simulate(scenario, duration=1.0 if SHORT else None)
 print(result)
-print(format_metrics(result.metrics))
+print(format_metrics(result.metrics, result.verdict))
 
 # %%
 # Fig. 3 (the push normal to the surface, beside its desired value) and Fig. 4
@@ -35,7 +35,7 @@ stiff = Scenario.paper(
     **{"surface.stiffness": 1e5, "surface.inclination_deg": 20.0, "desired_force": 5.0, "push_duration": 4.0}
 )
 other = simulate(stiff, duration=1.0 if SHORT else None)
-print(format_metrics(other.metrics))
+print(format_metrics(other.metrics, other.verdict))
 
 import matplotlib.pyplot as plt  # noqa: E402
 

@@ -83,7 +83,6 @@ CEILING = 700  # lines no module may have, whatever its reason
 LONGER = {
     "spacemanip.cli": "every subcommand's options, examples and exit codes in one parser, the top floor",
     "spacemanip.params": "the robot's schema: one dataclass and one list of checks per section, each naming its bound",
-    "spacemanip.simulation": "what a compliant run needs before the C driver takes it and the Result after",
     "spacemanip.backend": "the build, its cache and the two back ends that share one calling convention",
     "spacemanip.results": "a run's record both ways (columns, save, checked load): nothing else touches its files",
     "spacemanip.scenario": "every scenario key's check with its bound, beside the keys",

@@ -101,10 +101,11 @@ def test_the_verdict_comes_first_and_agrees_with_the_api(tmp_path, capsys):
     assert main(args) == 1
     text = capsys.readouterr().out
     assert text.startswith("verdict:")
-    printed = dict(re.findall(r"^  (\S+)\s+(PASS|FAIL)$", text.split("metrics:")[0], flags=re.M))
-    m = simulate(Scenario.paper(**{"surface.stiffness": 1e3}), duration=0.6).metrics
-    assert printed == {k: "PASS" if ok else "FAIL" for k, ok in m["verdict"].items()}
-    assert list(printed)[-1] == "overall" and m["verdict"]["overall"] is m["passed"] is False
+    printed = re.findall(r"^  (\S+)\s+(PASS|FAIL)(?:  (.*))?$", text.split("metrics:")[0], flags=re.M)
+    v = simulate(Scenario.paper(**{"surface.stiffness": 1e3}), duration=0.6).verdict
+    # Each entry as the API judges it, with what it measured against its limit; ``overall`` last, without one.
+    assert printed == [(e.name, "PASS" if e.passed else "FAIL", e.describe()) for e in v] + [("overall", "FAIL", "")]
+    assert v.passed is False and v.failed
     assert "more with --all" in text and "base_drift" not in text
     assert main([*args, "--all"]) == 1
     assert "base_drift" in capsys.readouterr().out

@@ -25,12 +25,12 @@ def paper_run():
 @pytest.mark.parametrize("stiffness", [1e3, 1e5])
 def test_verdict_over_surface_stiffness(stiffness):
     r = simulate(Scenario.paper(**{"surface.stiffness": stiffness}))
-    assert r.metrics["passed"], r.metrics
+    assert r.verdict.passed, r.verdict
 
 
 def test_paper_case_verdict(paper_run):
     m = paper_run.metrics
-    assert m["passed"], m
+    assert paper_run.verdict.passed, paper_run.verdict
     assert m["settling_time"] <= 2.0
     assert m["peak_force"] <= 1.3 * 3.0
     assert m["slip_distance"] <= 1e-3 and m["contact_point_travel"] <= 1e-3
@@ -63,9 +63,9 @@ def test_a_slope_across_the_arm_needs_the_friction_the_bound_says():
     assert ratio == pytest.approx(np.tan(np.radians(10.0)), rel=1e-9)
     bound = ratio * r.force[pushing, 0]
     assert np.all(tangential >= 0.999 * bound) and np.all(tangential <= 1.03 * bound)
-    assert r.metrics["passed"] and not r.metrics["slip_beyond_the_arm"]
+    assert r.verdict.passed and not r.metrics["slip_beyond_the_arm"]
     slides = simulate(Scenario.paper(**s, **{"surface.friction": 0.9 * ratio}))
-    assert slides.metrics["slip_beyond_the_arm"] and not slides.metrics["verdict"]["no_slip"]
+    assert slides.metrics["slip_beyond_the_arm"] and not slides.verdict["no_slip"].passed
 
 
 def test_touchdown_is_an_event_at_the_analytic_time():
@@ -130,7 +130,8 @@ def test_result_api(paper_run, tmp_path):
     record = json.loads((tmp_path / "run" / "run.json").read_text())
     assert record["scenario"]["surface"]["inclination_deg"] == pytest.approx(10.0)
     assert record["scenario"]["params"]["main_body"]["mass"] == 328.0
-    assert record["metrics"]["passed"] is True
+    assert "verdict" not in record["metrics"] and all(e["passed"] for e in record["verdict"])
+    assert [e["name"] for e in record["verdict"]] == [e.name for e in r.verdict]
     # The saved scenario reproduces the run's scenario.
     again = Scenario.paper(
         **{
@@ -155,7 +156,7 @@ def test_a_saved_result_loads_back_the_same(paper_run, tmp_path):
         np.testing.assert_array_equal(getattr(back, name), getattr(r, name), err_msg=name)
     assert back.events == r.events
     assert back.metrics == r.metrics  # JSON keeps a float's every digit; infinities come back as floats
-    assert back.metrics["passed"] is True and back.peak_force == r.peak_force
+    assert back.verdict == r.verdict and back.verdict.passed and back.peak_force == r.peak_force
 
 
 class ZeroController:
@@ -184,7 +185,7 @@ def test_unstable_gains_fail_the_verdict():
     """A force loop far past the Routh bound Ki < b (1 + Kp)/m oscillates between the actuator's limits."""
     gains = load_gains(**{"force.normal_ki": 5e4, "force.normal_damping": 0.0, "force.normal_kp": 0.0})
     r = simulate(Scenario.paper(), gains=gains, duration=3.0)
-    assert not r.metrics["passed"]
+    assert not r.verdict.passed
     assert r.metrics["saturation_time"] > 0.5
 
 

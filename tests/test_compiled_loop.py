@@ -49,7 +49,7 @@ def test_the_compiled_and_the_python_controller_paths_give_the_same_trajectory(o
     _assert_same_run(compiled, python)
     kinds = {e.kind for e in compiled.events}
     assert {"touchdown", "phase"} <= kinds
-    assert compiled.metrics["passed"]
+    assert compiled.verdict.passed
 
 
 @pytest.mark.parametrize(
@@ -209,7 +209,7 @@ def test_finer_substeps_converge_on_the_same_run_and_coarser_ones_are_refused():
     the slope, where that error builds) the difference is well inside it.
     """
     from spacemanip import simulate
-    from spacemanip.simulation import check_run
+    from spacemanip.case import check_run
 
     s, robot = Scenario.paper(), Robot()
     n = check_run(s, 2.0, robot)

@@ -160,8 +160,8 @@ def test_a_bad_setup_reaching_the_c_driver_is_a_status_not_a_signal():
     substep count < 1 and a period that is not > 0, before any division."""
     from dataclasses import replace
 
+    from spacemanip.case import loop_inputs
     from spacemanip.native import ClosedLoop
-    from spacemanip.simulation import loop_inputs
 
     robot = Robot(S.params)
     case = loop_inputs(S, robot, G, duration=0.1)

@@ -34,7 +34,7 @@ CHILD = textwrap.dedent(
         from dataclasses import replace
         from spacemanip import Robot, Scenario, load_gains
         from spacemanip.native import ClosedLoop
-        from spacemanip.simulation import loop_inputs
+        from spacemanip.case import loop_inputs
         s = Scenario.paper()
         robot = Robot(s.params)
         case = loop_inputs(s, robot, load_gains(), duration=0.1)

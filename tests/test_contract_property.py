@@ -168,7 +168,7 @@ def test_drawn_datagrams_never_stop_the_plant_nor_reach_its_physics(injected):
     assert time.monotonic() - t0 < 30
     assert run.commands == 200 and run.held == 0 and run.watchdog_t is None
     assert run.refused == len(injected) == sum(run.by_reason.values())
-    assert run.result is not None and "passed" in run.result.metrics
+    assert run.result is not None and len(run.result.verdict) > 0
 
 
 @settings(BOUNDED, max_examples=10)

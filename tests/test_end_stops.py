@@ -17,12 +17,13 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from spacemanip import Robot, load_params
+from spacemanip.case import loop_inputs
 from spacemanip.cli import main
 from spacemanip.control import paper_controller
 from spacemanip.native import ClosedLoop
 from spacemanip.rigid_contact import rigid_vector
 from spacemanip.scenario import Scenario
-from spacemanip.simulation import loop_inputs, simulate
+from spacemanip.simulation import simulate
 
 # (joint, its coordinate in q, its rate in z, the parameter section, the actuator input in u or None)
 JOINTS = [("rotary", 7, 7, "link1", 3), ("linear", 8, 3, "link2", 4), ("hinge", 9, 8, "compliance", None)]
@@ -142,10 +143,10 @@ def test_the_60s_push_ends_by_stroke_exhausted_inside_the_travel():
     """3 N for 60 s would move the base 16 m: the controller ends the push, every joint stays inside its travel."""
     s = Scenario.paper(push_duration=60.0)
     r = simulate(s)
-    m = r.metrics
+    m, v = r.metrics, r.verdict
     exhausted = [e for e in r.events if e.kind == "stroke exhausted"]
     assert exhausted and exhausted[0].detail == "linear joint"
-    assert not m["verdict"]["push_completed"] and m["verdict"]["within_travel"] and not m["passed"]
+    assert not v["push_completed"].passed and v["within_travel"].passed and not v.passed
     assert m["push_end_reason"] == "stroke exhausted (linear joint)"
     p = s.params
     for (lo, hi), give, x in (
@@ -163,9 +164,9 @@ def test_the_60s_push_ends_by_stroke_exhausted_inside_the_travel():
 def test_the_60s_push_with_rigid_contact_ends_the_same_way():
     s = Scenario.paper(contact_model="rigid", push_duration=60.0)
     r = simulate(s, duration=9.5)  # past the early end, the release and the retract's start
-    m = r.metrics
+    m, v = r.metrics, r.verdict
     assert m["push_end_reason"] == "stroke exhausted (linear joint)"
-    assert not m["verdict"]["push_completed"] and m["verdict"]["within_travel"]
+    assert not v["push_completed"].passed and v["within_travel"].passed
     assert m["linear_travel_left"] > 0
 
 
@@ -205,7 +206,7 @@ def test_the_stops_hold_an_immovable_base_with_the_verdict_reading_them():
     assert any(e.kind == "end stop" and e.detail == "linear joint, lower end" for e in r.events)
     depth = m["linear_past_stop"]
     assert depth >= -r.q[:, 8].min() > 0  # the samples' deepest, or deeper between them
-    assert m["verdict"]["within_travel"] == (depth <= r.scenario.params.link2.stop_give)
+    assert r.verdict["within_travel"].passed == (depth <= r.scenario.params.link2.stop_give)
 
 
 def test_a_python_controller_that_drives_into_the_stop_is_stopped_by_it():
@@ -228,7 +229,7 @@ def test_a_python_controller_that_drives_into_the_stop_is_stopped_by_it():
     assert any(e.kind == "end stop" for e in r.events)
     assert r.q[:, 8].max() > hi  # into the stop ...
     assert r.stop_peak[1] < give  # ... and held there: 20 N on 1e5 N/m plus the impact
-    assert r.metrics["verdict"]["within_travel"]
+    assert r.verdict["within_travel"].passed
 
 
 # ------------------------------------------------------------------ the rigid model's stops

@@ -51,8 +51,8 @@ def test_a_corner_of_the_envelope_passes_the_verdict(k, e, incl, az, speed, impr
     """Stiffness 1e2 and 1e6 × restitution 0.1 and 0.9 × level and 20°, and a slope across, at both approach speeds."""
     surface = {"surface.stiffness": k, "surface.restitution": e, "surface.inclination_deg": incl}
     s = Scenario.paper(**IMPROVED, **surface, **{"surface.azimuth_deg": az}, approach_speed=speed)
-    m = simulate(s, gains=improved).metrics
-    assert m["passed"], {name: ok for name, ok in m["verdict"].items() if not ok}
+    verdict = simulate(s, gains=improved).verdict
+    assert verdict.passed, [e for e in verdict if not e.passed]
 
 
 def test_without_the_tangential_integral_the_foot_no_longer_slides_on_soft_ground(improved):
@@ -77,10 +77,9 @@ def test_a_reference_that_rises_takes_the_overshoot_out_of_springy_soft_ground(i
     """
     springy = {"surface.stiffness": 1e2, "surface.restitution": 0.9, "surface.inclination_deg": 0.0}
     step, ramp = (
-        simulate(Scenario.paper(**{**IMPROVED, "push_rise": rise}, **springy), gains=improved).metrics
-        for rise in (0.0, 1.5)
+        simulate(Scenario.paper(**{**IMPROVED, "push_rise": rise}, **springy), gains=improved) for rise in (0.0, 1.5)
     )
-    assert step["peak_force"] > 1.2 * 3.0 and ramp["peak_force"] < 1.05 * 3.0 and ramp["passed"]
+    assert step.metrics["peak_force"] > 1.2 * 3.0 and ramp.metrics["peak_force"] < 1.05 * 3.0 and ramp.verdict.passed
     r = simulate(Scenario.paper(**IMPROVED), gains=improved)
     i = r.t.searchsorted(r.metrics["touchdown_time"] + 0.75)
     assert 1.5 - 0.6 <= r.force[i, 0] <= 1.5 + 0.05

@@ -246,7 +246,7 @@ def test_served_over_udp_at_zero_latency_the_run_is_the_offline_one():
     for name in ("q", "z", "force"):
         got, want = getattr(run.result, name), getattr(r, name)
         assert np.abs(got - want).max() <= 1e-9 * np.abs(want).max(), name
-    assert run.result.metrics["passed"]
+    assert run.result.verdict.passed
 
 
 def test_latency_below_the_delay_margin_holds_as_predicted_and_above_it_does_not():

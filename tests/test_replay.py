@@ -80,7 +80,7 @@ def test_the_scene_carries_the_run(run):
     # the force drawn is the saved push turned back into the surface's force on the foot: its normal part is the push
     assert np.dot(frames["force"][kept], run.scenario.surface.normal) == pytest.approx(frames["normal"][kept], abs=1e-3)
     assert [e["kind"] for e in data["events"]] == [e.kind for e in run.events]
-    assert data["verdict"]["passed"] is True and data["verdict"]["checks"] == run.verdict
+    assert data["verdict"]["passed"] is True and data["verdict"]["checks"] == run.verdict.as_dict()
     assert set(data["phases"]) == {"approach", "push", "release", "retract"}
 
 

@@ -111,7 +111,7 @@ def test_no_rim_point_goes_into_the_surface(name):
     assert _rim_gaps(s, Robot(s.params), r.q).min() > -1e-9
     assert r.metrics["max_penetration"] == pytest.approx(max(-_rim_gaps(s, Robot(s.params), r.q).min(), 0.0))
     assert r.metrics["pulling_samples"] == 0
-    assert r.verdict.get("no_pull", True) and r.verdict.get("no_penetration", True)  # (no verdict without touchdown)
+    assert all(r.verdict[name].passed for name in ("no_pull", "no_penetration") if name in r.verdict)
 
 
 @pytest.fixture(scope="module")
@@ -120,9 +120,8 @@ def rigid_run():
 
 
 def test_rigid_case_settles_without_slip_and_holds_attitude(rigid_run):
-    m = rigid_run.metrics
-    v = m["verdict"]
-    assert v["push_completed"] and v["settles_within_2s"] and v["no_slip"] and v["attitude_within_0.5deg"], m
+    m, v = rigid_run.metrics, rigid_run.verdict
+    assert not {"push_completed", "settles", "no_slip", "attitude_held"} & set(v.failed), v
     assert m["steady_error"] < 0.01
     assert m["flat_time"] is not None and abs(m["ee_tilt_final_deg"]) < 1e-6  # held flat by λθ
 
@@ -135,22 +134,22 @@ def test_a_run_that_pulls_or_enters_the_surface_fails_the_verdict(rigid_run):
 
     from spacemanip.metrics import evaluate
 
-    assert rigid_run.verdict["no_pull"] and rigid_run.verdict["no_penetration"]
+    assert rigid_run.verdict["no_pull"].passed and rigid_run.verdict["no_penetration"].passed
     n = rigid_run.scenario.surface.normal
     pulled = copy.copy(rigid_run)
     pulled.contact_impulse = rigid_run.contact_impulse.copy()
     pulled.contact_impulse[3000:] -= 0.01 * n
-    m = evaluate(pulled)
-    assert m["pulling_samples"] == 1
+    m, v = evaluate(pulled)
+    assert m["pulling_samples"] == 1 and v["no_pull"].measured == 1
     assert m["min_normal_force"] == pytest.approx(rigid_run.normal_force[3000] - 10.0, abs=1e-6)
-    assert not m["verdict"]["no_pull"] and m["verdict"]["no_penetration"] and not m["passed"]
+    assert v.failed == ["no_shock", "no_pull"] and not v.passed
     entered = copy.copy(rigid_run)
     entered.q = rigid_run.q.copy()
     k = int(np.argmax(rigid_run.contacts == 8))  # a sample with the sole flat on the surface
     entered.q[k, :3] -= 2e-6 * n
-    m = evaluate(entered)
-    assert m["max_penetration"] == pytest.approx(2e-6, rel=0.01)
-    assert not m["verdict"]["no_penetration"] and m["verdict"]["no_pull"] and not m["passed"]
+    m, v = evaluate(entered)
+    assert m["max_penetration"] == pytest.approx(2e-6, rel=0.01) == v["no_penetration"].measured
+    assert v.failed == ["no_shock", "no_penetration"] and v["no_penetration"].limit == 1e-6
 
 
 def test_rigid_touchdown_is_an_impulse_so_no_shock_is_out_of_reach(rigid_run):
@@ -160,7 +159,7 @@ def test_rigid_touchdown_is_an_impulse_so_no_shock_is_out_of_reach(rigid_run):
     because it happens before the first sample that sees the contact.
     """
     m = rigid_run.metrics
-    assert not m["verdict"]["no_shock"]
+    assert not rigid_run.verdict["no_shock"].passed
     touch = next(e for e in rigid_run.events if e.kind == "touchdown")
     impulse = float(touch.detail.split("impulse ")[1].split(" ")[0])
     assert 0.01 < impulse < 0.1  # N s: (1 + e) m_eff v with m_eff of a few kg at 1 cm/s
@@ -232,7 +231,7 @@ def test_the_rigid_surface_never_pulls_and_is_never_entered(inclination, azimuth
     robot = Robot(s.params)
     r = simulate(s, robot=robot)
     normal = np.diff(r.contact_impulse, axis=0) @ s.surface.normal / (r.t[1] - r.t[0])
-    assert normal.min() >= -1e-6 and r.metrics["pulling_samples"] == 0 and r.verdict["no_pull"]
+    assert normal.min() >= -1e-6 and r.metrics["pulling_samples"] == 0 and r.verdict["no_pull"].passed
     depth = -_rim_gaps(s, robot, r.q).min()
     assert depth <= 1e-6 and r.metrics["max_penetration"] == pytest.approx(max(depth, 0.0))
     P0, _ = robot.system_momentum(r.q[0], r.z[0])

@@ -53,18 +53,11 @@ _ROBOTS: dict = {}  # per worker process: one Robot per parameter set
 _GAINS: dict = {}  # per worker process: the campaign's gains by their text
 
 
-def row_of(
-    campaign: Campaign,
-    i: int,
-    inputs: dict[str, Any],
-    metrics: dict[str, Any] | None,
-    verdict: Verdict | None,
-    error: str,
-) -> dict:
-    """Run ``i``'s row: inputs (vectors by component), metrics, verdict entries, failure reason, seed.
+def row_of(campaign: Campaign, i: int, inputs: dict, metrics: dict | None, verdict: Verdict | None, error: str) -> dict:
+    """Run ``i``'s row: inputs (vectors by component), metrics, the verdict flattened, failure reason, seed.
 
-    The verdict flattened: ``verdict.<entry>`` (passed or not) per entry, ``passed`` for the whole,
-    ``failure`` its failed entries (:attr:`Verdict.failed`) or the error.
+    The verdict's columns: ``verdict.<entry>`` per entry (passed or not), ``passed`` for the whole, and
+    ``failure``: its failed entries (:attr:`~spacemanip.verdict.Verdict.failed`), or the error.
 
     Parameters
     ----------
