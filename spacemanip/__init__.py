@@ -4,13 +4,16 @@ The paper is "Force Control of a Space Manipulator"; equation numbers in the
 docstrings refer to it.
 """
 
+from spacemanip.case import Case, prepare
 from spacemanip.control import Command, Controller, Measurement, load_gains, paper_controller
 from spacemanip.params import Params, load_params
 from spacemanip.robot import Robot
 from spacemanip.scenario import Scenario
 from spacemanip.simulation import Result, SimulationDiverged, simulate, simulate_batch
+from spacemanip.verdict import Verdict
 
 __all__ = [
+    "Case",
     "Command",
     "Controller",
     "Measurement",
@@ -19,9 +22,11 @@ __all__ = [
     "Robot",
     "Scenario",
     "SimulationDiverged",
+    "Verdict",
     "load_gains",
     "load_params",
     "paper_controller",
+    "prepare",
     "simulate",
     "simulate_batch",
 ]

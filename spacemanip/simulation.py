@@ -111,15 +111,15 @@ def simulate(
         case = prepare(scenario, gains, duration, robot, substeps)
     if realtime and controller is not None:
         raise ValueError("realtime: paces the paper's compiled controller only; a Python controller runs offline")
+    if controller is not None:
+        controller.reset(case.robot, case.scenario, case.q0)
+        case = case.driven_by(controller)
     with progress_bar(case.n_samples, "samples", progress) as bar:
         return _run(case, controller, bar, bool(realtime))
 
 
 def _run(case: Case, controller: Controller | None, bar, realtime: bool) -> Result:
-    """One case through the driver: the paper's controller in C, or ``controller`` answering at its samples."""
-    if controller is not None:
-        controller.reset(case.robot, case.scenario, case.q0)
-        case = case.driven_by(controller)
+    """One case through the driver: the paper's controller in C, or ``controller`` (reset) answering at its samples."""
     inputs = case.inputs().args()
     robot, scenario = case.robot, case.scenario
     rigid = rigid_vector(robot, scenario.surface.restitution) if scenario.contact_model == "rigid" else None
