@@ -339,6 +339,8 @@ class Result:
         kinds = {"contacts": int, "slipping": bool, "saturated": bool, "phase": str}
         scalars = {attr: df[attr].to_numpy(dtype=kinds.get(attr, float)) for attr, _ in _SCALARS}
         metrics = record["metrics"]
+        if "verdict" not in record and "verdict" in metrics:  # the verdict was a dict of booleans in the metrics
+            raise ValueError("saved before the verdict had limits and measured values: run its case again")
         _restore_infinities(metrics)
         return cls(
             scenario=Scenario.from_dict(record["scenario"]),

@@ -117,3 +117,16 @@ def test_the_campaign_row_flattens_the_verdict(stiff_run):
     refused = row_of(campaign, 1, {}, None, None, "ValueError: no")
     assert refused["passed"] is False and refused["failure"] == "ValueError: no"
     assert not any(k.startswith("verdict.") for k in refused)
+
+
+def test_a_run_saved_with_the_old_untyped_verdict_is_refused_in_one_line(stiff_run, tmp_path):
+    from spacemanip.results import Result
+
+    folder = tmp_path / "run"
+    stiff_run.save(folder)
+    record = json.loads((folder / "run.json").read_text())
+    del record["verdict"]
+    record["metrics"]["verdict"] = {"no_shock": True, "overall": True}  # as run.json kept it before
+    (folder / "run.json").write_text(json.dumps(record))
+    with pytest.raises(ValueError, match="saved before the verdict had limits and measured values"):
+        Result.load(folder)
