@@ -21,7 +21,7 @@ import numpy as np
 from spacemanip import Robot, Scenario, simulate
 from spacemanip.backend import compiled_library, compiler
 from spacemanip.control import load_gains
-from spacemanip.native import ClosedLoop
+from spacemanip.native import Driver
 from spacemanip.simulation import loop_inputs
 
 HARNESS = Path(__file__).with_name("stage_costs.c")
@@ -30,33 +30,33 @@ STATES = (("clear", 20.0), ("pushing", 3.0))  # s into the 30 s push case: free 
 CALLS, REPEATS = 2_000, 60  # short means, many, the functions taking turns: a shared VM's slow spells last seconds
 
 
-def _loop(scenario: Scenario, robot: Robot, duration: float) -> tuple[ClosedLoop, tuple]:
+def _loop(scenario: Scenario, robot: Robot, duration: float) -> tuple[Driver, tuple]:
     """The compiled loop of ``scenario`` with the paper's controller, one RK4 substep a sample, not yet run;
     and its arguments (``p``, ``surface``, ``control`` first)."""
     args = loop_inputs(scenario, robot, load_gains(), duration, scenario.rates.manipulator, 1).args()
-    return ClosedLoop(*args, external=False, aligned=robot.aligned_geometry, sensor=scenario.sensor), args
+    return Driver(*args, external=False, aligned=robot.aligned_geometry, sensor=scenario.sensor), args
 
 
 def timed_simulate(scenario: Scenario, robot: Robot) -> tuple[float, float]:
     """One :func:`~spacemanip.simulate` call of ``scenario`` on ``robot``: its time and, inside it, its C loop's
-    (``ClosedLoop.run``; the rest is Python: the inputs, the result and its metrics), s."""
+    (``Driver.run``; the rest is Python: the inputs, the result and its metrics), s."""
     inner: list[float] = []
-    run = ClosedLoop.run
+    run = Driver.run
 
-    def timed_run(loop: ClosedLoop) -> int:
+    def timed_run(loop: Driver) -> int:
         t0 = time.perf_counter()
         try:
             return run(loop)
         finally:
             inner.append(time.perf_counter() - t0)
 
-    ClosedLoop.run = timed_run
+    Driver.run = timed_run
     try:
         t0 = time.perf_counter()
         simulate(scenario, robot=robot)
         whole = time.perf_counter() - t0
     finally:
-        ClosedLoop.run = run
+        Driver.run = run
     return whole, sum(inner)
 
 

@@ -2,7 +2,7 @@
 
 These are the one home of the compliant contact law and of the controller
 that the compiled simulation runs (:mod:`spacemanip.simulation` drives them
-from C, ``spacemanip/native/closed_loop.c``).  Vectors the C driver passes:
+from C, ``spacemanip/native/compliant_loop.c``).  Vectors the C driver passes:
 
 ``x``, ``fric``, ``surface``, ``control``, ``cstate`` and ``loop``, laid
 out as :mod:`derive.layouts` says (``STATE_LAYOUT``, ``FRIC_LAYOUT``, …).

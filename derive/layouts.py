@@ -1,10 +1,13 @@
-"""Every layout the generated code, the C driver and the run time share, written once.
+"""Every layout the generated code and its callers (the C drivers, the run time) share, written once.
 
 ``make derive`` writes them to ``generated/MANIFEST.json`` (read by
 :mod:`spacemanip.layout`) and to ``generated/closed_loop_layout.h`` (included
-by ``spacemanip/native/closed_loop.c``), so no layout is typed twice: a
-vector's order, the driver's struct, the event and status codes, the phase
-names and the driver's thresholds all come from here.
+by the drivers in ``spacemanip/native/``), so no layout is typed twice: a
+vector's order, the event and status codes, the phase names and the
+driver's thresholds all come from here.  The drivers' own struct (``sm_sim``:
+set-up, records, interrupt flag, real-time pacing) is not: it is the run
+time's, ``spacemanip/native/sm_sim.h``, checked against its ``ctypes`` face
+at load.
 """
 
 from __future__ import annotations
@@ -144,16 +147,6 @@ LIMITS = (("diverged_speed", 1e3), ("too_deep", 0.05))
 RETRACT_STROKE = 0.03
 BISECTIONS = 24  # a touchdown or lift-off is located inside its substep to 2^-24 of it
 
-#: The records the driver writes, one row per sample: (name, columns).
-RECORDS = (
-    ("rec_x", 22),  # the state
-    ("rec_u", 5),  # the command applied (saturated)
-    ("rec_force", 3),  # the contact force, inertial
-    ("rec_fric", 3),  # rim points touching, any slipping, most slid
-    ("rec_foot", 6),  # the contact point and the sole's normal, inertial
-)
-RECORD_FLAGS = ("saturated", "phase")  # rec_flags: integers per sample
-
 NX = sum(n for _, n in STATE_LAYOUT)
 NFRIC = sum(n for _, n in FRIC_LAYOUT)
 
@@ -175,55 +168,6 @@ def size(layout) -> int:
 def rim_angles() -> list[tuple[float, float]]:
     """(cos, sin) of the ``N_RIM`` points evenly on the rim of the foot's sole (a disc)."""
     return [(math.cos(2 * math.pi * i / N_RIM), math.sin(2 * math.pi * i / N_RIM)) for i in range(N_RIM)]
-
-
-#: The C driver's state, ``sm_sim``: (name, C type, count).  ctypes builds its mirror from the manifest.
-SIM_STRUCT = (
-    # set once
-    *((name, "long long", 1) for name in ("n_samples", "per_ctrl", "n_sub", "external", "max_events", "aligned")),
-    ("h_s", "double", 1),
-    *((name, "const double *", 1) for name in ("p", "surface", "control")),
-    ("limits", "double", 5),
-    # the run's state
-    *((name, "long long", 1) for name in ("k", "resume", "saturated", "phase", "n_events", "pending")),
-    ("interrupt", "volatile long long", 1),  # set from another thread (Ctrl-C): the run stops at the next sample
-    ("x", "double", NX),  # the end of the pending substep
-    ("fric", "double", NFRIC),
-    ("cstate", "double", size(CSTATE_LAYOUT)),
-    ("u", "double", 5),
-    ("raw", "double", 5),
-    ("x_start", "double", NX),  # the pending substep's start (accepted)
-    ("gap_start", "double", 1),  # and the lowest rim point's gap there
-    *((name, "double", 6) for name in ("reading", "wrench", "sensor_sum", "average", "foot")),
-    ("sensor_std", "double", 6),  # the force sensor's white noise: std of each of [force (3), torque (3)]
-    ("sensor_bias", "double", 6),  # and its bias
-    ("noise_seed", "long long", 1),  # the noise is a pure function of (noise_seed, sample, component)
-    ("stop_depth", "double", len(JOINT_STOPS)),  # each joint's depth past its travel, now
-    ("stop_peak", "double", len(JOINT_STOPS)),  # and the most of the run
-    *((name, "double", 1) for name in ("gap", "peak", "fail_t", "fail_value")),
-    *((name, "double *", 1) for name, _ in RECORDS),
-    ("rec_flags", "long long *", 1),
-    ("event_t", "double *", 1),
-    *((name, "long long *", 1) for name in ("event_kind", "event_detail")),
-    ("event_value", "double *", 1),
-    # The rigid model (rigid_loop.c): its constants (RIGID_LAYOUT) and the foot's contact mode.
-    ("rigid", "const double *", 1),
-    *((name, "long long", 1) for name in ("contact_mode", "contact_point", "contact_other", "sliding")),
-    ("held", "long long", len(JOINT_STOPS)),  # per joint: +1 held at its upper stop, −1 at its lower, 0 free
-    ("anchor", "double", 3),
-    ("anchor_rotation", "double", 9),
-    ("slide_direction", "double", 3),
-    ("slid_total", "double", 1),
-    ("time_steps", "long long", 1),  # steps taken by the rim's time-stepping complementarity (Painlevé's paradox)
-    # Real time (spacemanip hil): each sample starts at its absolute deadline rt_t0 + k h_s (CLOCK_MONOTONIC, ns);
-    # recorded per sample: how late it woke, and the compute time from its wake-up to the next sample's.
-    ("realtime", "long long", 1),
-    ("rt_t0", "double", 1),
-    ("rt_wake", "double", 1),
-    *((name, "double *", 1) for name in ("rec_late", "rec_compute")),
-    ("iw", "casadi_int *", 1),  # work vectors of the generated functions
-    ("w", "double *", 1),
-)
 
 
 def manifest_entry() -> dict:
@@ -253,14 +197,11 @@ def manifest_entry() -> dict:
         "status": [[name, code, message] for name, code, message in STATUS],
         "limits": dict(LIMITS),
         "retract_stroke": RETRACT_STROKE,
-        "records": pairs(RECORDS),
-        "record_flags": list(RECORD_FLAGS),
-        "sim_struct": [list(f) for f in SIM_STRUCT],
     }
 
 
 def c_header(sz_arg: int, sz_res: int, lanes: list[str]) -> str:
-    """``closed_loop_layout.h``: the driver's constants, codes and struct.
+    """``closed_loop_layout.h``: the vector sizes, offsets, codes and thresholds the drivers share with the model.
 
     ``sz_arg``, ``sz_res``: the most argument and result pointers a loop function takes, its nested calls'
     included (CasADi's ``sz_arg``/``sz_res``): the driver's ``arg``/``res`` arrays are that long.
@@ -302,10 +243,6 @@ def c_header(sz_arg: int, sz_res: int, lanes: list[str]) -> str:
         "enum { "
         + ", ".join(f"EV_{kind.upper().replace(' ', '_').replace('-', '')} = {i}" for i, kind in enumerate(EVENT_KINDS))
         + " };",
-        "",
-        "typedef struct {",
-        *(f"  {ctype} {name}{f'[{n}]' if n > 1 else ''};" for name, ctype, n in SIM_STRUCT),
-        "} sm_sim;",
         "",
         f"#define SM_LANES {LANES} /* runs per call of the period over lanes (derive/lanes.py) */",
         *(f"int {name}(const double **arg, double **res);" for name in lanes),

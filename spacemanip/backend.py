@@ -30,6 +30,7 @@ import numpy as np
 
 from spacemanip.library_build import (
     CFLAGS,
+    DRIVER_SOURCES,
     PORTABLE_CFLAGS,
     answers_known_call,
     build_key,
@@ -66,9 +67,9 @@ def _generated_dir() -> Path:
 
 
 GENERATED = _generated_dir()
-# Hand-written C compiled with the generated sources: the horizon drivers of the compliant and the rigid loop.
+# Hand-written C compiled with the generated sources: the drivers of the compliant and the rigid loop.
 NATIVE = Path(__file__).resolve().parent / "native"
-NATIVE_SOURCES = (NATIVE / "closed_loop.c", NATIVE / "rigid_loop.c")
+NATIVE_SOURCES = tuple(NATIVE / name for name in DRIVER_SOURCES)
 SHIPPED = Path(__file__).resolve().parent / "compiled"  # where a platform wheel's own build of the library lies
 
 Shape = tuple[int, int]

@@ -1,8 +1,9 @@
 """The closed loop's layouts, as ``make derive`` wrote them to ``generated/MANIFEST.json``.
 
 One author (``derive/layouts.py``), read here: the order of every vector the
-generated functions and the C driver exchange, the phase names, the event and
-status codes, the driver's struct.  Nothing here is typed by hand.
+generated functions and the C drivers exchange, the phase names, the event and
+status codes.  Nothing here is typed by hand.  The drivers' own struct and
+records are the run time's (:mod:`spacemanip.native`), not the derivation's.
 """
 
 from __future__ import annotations
@@ -26,8 +27,6 @@ __all__ = [
     "NX",
     "N_RIM",
     "PHASES",
-    "RECORDS",
-    "RECORD_FLAGS",
     "RETRACT_STROKE",
     "RIGID",
     "RIGID_LAYOUT",
@@ -35,7 +34,6 @@ __all__ = [
     "RIGID_MODE_LAYOUT",
     "RIGID_THRESHOLDS",
     "RIM_ANGLES",
-    "SIM_STRUCT",
     "STATE_LAYOUT",
     "STATUS",
     "SURFACE_LAYOUT",
@@ -73,8 +71,6 @@ SURFACE_LAYOUT = _pairs("surface")
 CONTROL_LAYOUT = _pairs("control")
 CSTATE_LAYOUT = _pairs("cstate")
 LOOP_LAYOUT = _pairs("loop")
-RECORDS = _pairs("records")
-RECORD_FLAGS: tuple[str, ...] = tuple(_L["record_flags"])  # the integer records per sample: rec_flags' columns
 NX, NFRIC = size(STATE_LAYOUT), size(FRIC_LAYOUT)
 FRIC = offsets(FRIC_LAYOUT)
 CSTATE = offsets(CSTATE_LAYOUT)
@@ -88,7 +84,6 @@ FAILURES: dict[int, str] = {code: message for _, code, message in _L["status"] i
 DIVERGED_SPEED: float = _L["limits"]["diverged_speed"]
 TOO_DEEP: float = _L["limits"]["too_deep"]
 RETRACT_STROKE: float = _L["retract_stroke"]  # m the linear joint pulls back after a release
-SIM_STRUCT: tuple[tuple[str, str, int], ...] = tuple(tuple(f) for f in _L["sim_struct"])
 RIGID_MODE_LAYOUT = _pairs("rigid_mode")  # the constraint rows a rigid contact mode holds (derive/rigid.py)
 RIGID_LAYOUT = _pairs("rigid")  # the rigid driver's constants (rim points, restitutions, travel)
 RIGID = offsets(RIGID_LAYOUT)

@@ -28,6 +28,8 @@ from pathlib import Path
 
 __all__ = [
     "CFLAGS",
+    "DRIVER_SOURCES",
+    "PLANT_HEADERS",
     "PORTABLE_CFLAGS",
     "answers_known_call",
     "build_key",
@@ -50,6 +52,22 @@ CFLAGS = (
 )
 # A wheel travels to other machines of its platform: the same flags without host-only instructions.
 PORTABLE_CFLAGS = tuple(f for f in CFLAGS if f != "-march=native")
+# The hand-written drivers in the package's native/ folder, one job a file: the steps both drivers share, the
+# random numbers, the real-time pacing, the compliant model's steps, its loop, its lanes, the plant alone, the
+# struct's layout for its ctypes face, and the rigid model's driver.
+DRIVER_SOURCES = (
+    "steps.c",
+    "rng.c",
+    "pacing.c",
+    "compliant_steps.c",
+    "compliant_loop.c",
+    "lanes.c",
+    "plant_api.c",
+    "sm_sim.c",
+    "rigid_loop.c",
+)
+# The plant library's public headers (make plant copies them beside the generated ones): its API and its struct.
+PLANT_HEADERS = ("sm_plant.h", "sm_sim.h")
 
 
 def compiler() -> str | None:
@@ -73,7 +91,7 @@ def library_sources(generated: Path, native: Path) -> tuple[list[Path], list[Pat
     manifest = json.loads((generated / "MANIFEST.json").read_text(encoding="utf-8"))
     lib = manifest["library"]
     names = manifest.get("sources", [f"{lib}.c", f"{lib}_lanes.c"])  # before the model was split, one file
-    sources = [generated / n for n in names] + [native / "closed_loop.c", native / "rigid_loop.c"]
+    sources = [generated / n for n in names] + [native / n for n in DRIVER_SOURCES]
     headers = [*sorted(generated.glob("*.h")), *sorted(native.glob("*.h"))]
     return sources, headers
 

@@ -93,7 +93,7 @@ class RigidState:
 
 
 def rigid_state(sim) -> RigidState:
-    """The driver's rigid contact state (a :class:`spacemanip.native.ClosedLoop`'s ``sim``)."""
+    """The driver's rigid contact state (a :class:`spacemanip.native.Driver`'s ``sim``)."""
     return RigidState(
         mode=RIGID_MODES[sim.contact_mode],
         point=int(sim.contact_point),
@@ -113,9 +113,9 @@ def rigid_event(t: float, kind: str, detail: int, value: float) -> Event | None:
     Parameters
     ----------
     t, kind, detail
-        As :attr:`spacemanip.native.ClosedLoop.events` gives them.
+        As :attr:`spacemanip.native.Driver.events` gives them.
     value
-        Its value (:attr:`~spacemanip.native.ClosedLoop.event_values`): an impact's impulse or speed.
+        Its value (:attr:`~spacemanip.native.Driver.event_values`): an impact's impulse or speed.
     """
     bounced = ", bounced" if detail & BOUNCED else ""
     detail &= ~BOUNCED

@@ -1,7 +1,7 @@
 """Closed-loop simulation of Section 4: the plant, the contact and a multi-rate controller.
 
 :func:`simulate` runs the compiled loop: the compliant contact's generated
-functions driven by ``spacemanip/native/closed_loop.c``, or the rigid
+functions driven by ``spacemanip/native/compliant_loop.c``, or the rigid
 model's by ``rigid_loop.c`` (:mod:`spacemanip.rigid_contact`); :func:`simulate_many` runs
 many compliant cases in SIMD lanes of the compiled period, and
 :func:`simulate_batch` those groups on threads.  In the compliant loop the plant is
@@ -45,11 +45,18 @@ from spacemanip.layout import (
     N_RIM,
     NFRIC,
     PHASES,
-    RECORD_FLAGS,
-    RECORDS,
     size,
 )
-from spacemanip.native import EVENTS_FULL, NEED_COMMAND, ClosedLoop, DriverError, interrupt_all, lanes
+from spacemanip.native import (
+    EVENTS_FULL,
+    NEED_COMMAND,
+    RECORD_FLAGS,
+    RECORDS,
+    Driver,
+    DriverError,
+    interrupt_all,
+    lanes,
+)
 from spacemanip.progress import progress_bar
 from spacemanip.results import Event, Result, SimulationDiverged, result_from_records
 from spacemanip.rigid_contact import rigid_state, rigid_vector
@@ -189,7 +196,7 @@ def simulate(
 
     With the paper's controller (``controller`` None) the whole loop runs in
     compiled code: the generated RK4 substep, contact update and controller
-    (Eqs. 8, 9, 12, 13) driven by ``spacemanip/native/closed_loop.c``.  A
+    (Eqs. 8, 9, 12, 13) driven by ``spacemanip/native/compliant_loop.c``.  A
     Python ``controller`` is called at each of its samples from the same
     driver, so both give the same trajectory (to rounding) for the same laws.
 
@@ -344,7 +351,7 @@ def simulate_batch(
 
 @dataclass(frozen=True)
 class LoopInputs:
-    """What the C driver needs of a case, in :class:`spacemanip.native.ClosedLoop`'s order.
+    """What the C driver needs of a case, in :class:`spacemanip.native.Driver`'s order.
 
     Parameters
     ----------
@@ -370,7 +377,7 @@ class LoopInputs:
     h_s: float
 
     def args(self) -> tuple:
-        """The fields in order, uncopied: :class:`~spacemanip.native.ClosedLoop`'s positional arguments."""
+        """The fields in order, uncopied: :class:`~spacemanip.native.Driver`'s positional arguments."""
         return tuple(getattr(self, f.name) for f in fields(self))
 
 
@@ -447,7 +454,7 @@ def _simulate_compiled(
     max_events = INITIAL_EVENTS if rigid is None else max(INITIAL_EVENTS, 2 * n_samples + 64)
     with progress_bar(n_samples, "samples", progress) as bar:
         while True:
-            loop = ClosedLoop(
+            loop = Driver(
                 *inputs,
                 external=controller is not None,
                 aligned=robot.aligned_geometry,
@@ -476,7 +483,7 @@ def _simulate_compiled(
 
 
 def _result_of(
-    loop: ClosedLoop,
+    loop: Driver,
     scenario: Scenario,
     gains: Gains | None,
     robot: Robot,
@@ -578,12 +585,12 @@ def _run_many(scenarios, gains, robots, duration):
     robots = {} if robots is None else robots
     out: list[Result | Exception | None] = [None] * len(scenarios)
     cases: dict[int, tuple[LoopInputs, Robot]] = {}
-    loops: dict[int, ClosedLoop] = {}
+    loops: dict[int, Driver] = {}
     max_events = INITIAL_EVENTS
 
-    def loop_of(i: int, case: LoopInputs, robot: Robot) -> ClosedLoop:
+    def loop_of(i: int, case: LoopInputs, robot: Robot) -> Driver:
         aligned = robot.aligned_geometry
-        return ClosedLoop(
+        return Driver(
             *case.args(), external=False, aligned=aligned, max_events=max_events, sensor=scenarios[i].sensor
         )
 
@@ -654,7 +661,7 @@ def _friction_state(f: np.ndarray, scenario: Scenario) -> FrictionState:
     return FrictionState(anchors, f[T : T + n] > 0.5, f[S : S + n] > 0.5, f[L : L + n].copy())
 
 
-def _drive(loop: ClosedLoop, controller: Controller, h_s: float, events: list, bar) -> list[str]:
+def _drive(loop: Driver, controller: Controller, h_s: float, events: list, bar) -> list[str]:
     """The per-sample path: the driver stops at each control sample and ``controller`` answers.
 
     Returns the phase labels by the codes the driver recorded (the paper's, then any new ones the controller used).

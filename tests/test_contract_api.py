@@ -160,20 +160,20 @@ def test_a_bad_setup_reaching_the_c_driver_is_a_status_not_a_signal():
     substep count < 1 and a period that is not > 0, before any division."""
     from dataclasses import replace
 
-    from spacemanip.native import ClosedLoop
+    from spacemanip.native import Driver
     from spacemanip.simulation import loop_inputs
 
     robot = Robot(S.params)
     case = loop_inputs(S, robot, G, duration=0.1)
     for per_ctrl in (0, -2):  # sm_start takes it (the plant API has no control period); sm_run refuses it
-        loop = ClosedLoop(*case.args(), external=False, aligned=robot.aligned_geometry)
+        loop = Driver(*case.args(), external=False, aligned=robot.aligned_geometry)
         loop.sim.per_ctrl = per_ctrl
         with pytest.raises(DriverError, match="setup out of range") as exc:
             loop.run()
         assert exc.value.code == -8
     for bad in ({"n_sub": 0}, {"h_s": float("nan")}, {"h_s": -1e-3}, {"h_s": float("inf")}):
         with pytest.raises(DriverError, match="setup out of range") as exc:
-            ClosedLoop(*replace(case, **bad).args(), external=False, aligned=robot.aligned_geometry)
+            Driver(*replace(case, **bad).args(), external=False, aligned=robot.aligned_geometry)
         assert exc.value.code == -8, bad
 
 

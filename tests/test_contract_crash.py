@@ -33,12 +33,12 @@ CHILD = textwrap.dedent(
         # Python's checks bypassed: the C driver alone meets the bad value
         from dataclasses import replace
         from spacemanip import Robot, Scenario, load_gains
-        from spacemanip.native import ClosedLoop
+        from spacemanip.native import Driver
         from spacemanip.simulation import loop_inputs
         s = Scenario.paper()
         robot = Robot(s.params)
         case = loop_inputs(s, robot, load_gains(), duration=0.1)
-        loop = ClosedLoop(*case.args(), external=False, aligned=robot.aligned_geometry)
+        loop = Driver(*case.args(), external=False, aligned=robot.aligned_geometry)
         setattr(loop.sim, field, value)
         loop.run()
 

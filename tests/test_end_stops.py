@@ -19,7 +19,7 @@ from scipy.integrate import solve_ivp
 from spacemanip import Robot, load_params
 from spacemanip.cli import main
 from spacemanip.control import paper_controller
-from spacemanip.native import ClosedLoop
+from spacemanip.native import Driver
 from spacemanip.rigid_contact import rigid_vector
 from spacemanip.scenario import Scenario
 from spacemanip.simulation import loop_inputs, simulate
@@ -239,12 +239,12 @@ def far_case():
     return s, Robot(s.params)
 
 
-def _rigid_plant(s: Scenario, robot: Robot, q0, z0) -> ClosedLoop:
-    """The compiled rigid plant started at (q0, z0), stepped by :meth:`ClosedLoop.plant_step`."""
+def _rigid_plant(s: Scenario, robot: Robot, q0, z0) -> Driver:
+    """The compiled rigid plant started at (q0, z0), stepped by :meth:`Driver.plant_step`."""
     case = loop_inputs(s, robot, None, duration=1.0)
     args = list(case.args())
     args[4] = np.concatenate([q0, z0, np.zeros(3)])  # x0
-    return ClosedLoop(*args, external=True, aligned=robot.aligned_geometry, rigid=rigid_vector(robot, 0.5))
+    return Driver(*args, external=True, aligned=robot.aligned_geometry, rigid=rigid_vector(robot, 0.5))
 
 
 def test_rigid_stop_impact_reverses_the_joint_with_restitution_and_keeps_momentum(far_case):

@@ -1,7 +1,7 @@
 """``make plant``: the plant as C libraries, and the paper's case as a file a C program reads.
 
 ``python -m spacemanip.hil.build --out DIR [--case FILE]`` compiles ``generated/`` and the driver
-(``spacemanip/native/closed_loop.c``, whose plant API ``sm_plant.h`` declares) into
+(``spacemanip/native/``: ``plant_api.c`` and the steps it is made of, whose API ``sm_plant.h`` declares) into
 ``DIR/libspacemanip_plant.a`` and ``.so`` with the headers beside them, using the compiler and flags of the
 run time's own build (:data:`spacemanip.library_build.CFLAGS`), so that a C program linked with them computes what
 :func:`spacemanip.simulate` computes.  ``--case`` also writes the paper's case (:func:`write_case`).
@@ -17,7 +17,7 @@ from pathlib import Path
 
 from spacemanip.backend import GENERATED, NATIVE, manifest
 from spacemanip.gains import Gains, load_gains
-from spacemanip.library_build import CFLAGS, build_key, compile_objects, compiler, library_sources
+from spacemanip.library_build import CFLAGS, PLANT_HEADERS, build_key, compile_objects, compiler, library_sources
 from spacemanip.robot import Robot
 from spacemanip.scenario import Scenario
 from spacemanip.simulation import loop_inputs
@@ -25,7 +25,6 @@ from spacemanip.simulation import loop_inputs
 __all__ = ["build_plant", "write_case"]
 
 LIBRARY = "spacemanip_plant"
-OWN_HEADERS = ("sm_plant.h",)  # beside the generated headers (closed_loop_layout.h, the model's)
 
 
 def build_plant(out: Path) -> tuple[Path, Path]:
@@ -46,7 +45,7 @@ def build_plant(out: Path) -> tuple[Path, Path]:
     out.mkdir(parents=True, exist_ok=True)
     sources, headers = library_sources(GENERATED, NATIVE)
     static, shared = out / f"lib{LIBRARY}.a", out / f"lib{LIBRARY}.so"
-    names = [*OWN_HEADERS, "closed_loop_layout.h", *manifest()["headers"]]
+    names = [*PLANT_HEADERS, "closed_loop_layout.h", *manifest()["headers"]]  # ours, then the generated
     stamp = out / ".build-key"
     key = build_key(sources, headers, CFLAGS) + " " + cc
     if static.exists() and shared.exists() and stamp.exists() and stamp.read_text().strip() == key:

@@ -1,8 +1,8 @@
 """The plant alone, one force-sensor period a call (``sm_plant.h``): full robot or simulator table.
 
-The same C as :func:`spacemanip.simulate` runs (``spacemanip/native/closed_loop.c``), without its
-controller and records: a caller (a test bench, an FMU's master, a real-time loop) supplies the actuator
-commands, and in table mode the force sensor's reading, period by period.
+The same C as :func:`spacemanip.simulate` runs (``spacemanip/native/plant_api.c`` and the compliant
+steps it shares), without its controller and records: a caller (a test bench, an FMU's master, a
+real-time loop) supplies the actuator commands, and in table mode the force sensor's reading, period by period.
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from dataclasses import replace
 import numpy as np
 
 from spacemanip.layout import FRIC, N_RIM
-from spacemanip.native import ClosedLoop
+from spacemanip.native import Driver
 from spacemanip.robot import Robot
 from spacemanip.scenario import Scenario
 from spacemanip.simulation import loop_inputs
@@ -28,14 +28,14 @@ class Plant:
     Parameters
     ----------
     loop
-        The driver's state (a :class:`spacemanip.native.ClosedLoop`), started.
+        The driver's state (a :class:`spacemanip.native.Driver`), started.
     mode
         ``"full"`` (commands in, the contact computed) or ``"table"`` (commands and a measured reading in).
     period
         The sensor period, s.
     """
 
-    def __init__(self, loop: ClosedLoop, mode: str, period: float):
+    def __init__(self, loop: Driver, mode: str, period: float):
         self._loop, self.mode, self.period = loop, mode, period
 
     def step(self, command: np.ndarray, reading: np.ndarray | None = None) -> None:
@@ -129,7 +129,7 @@ def plant(scenario: Scenario | None = None, robot: Robot | None = None, mode: st
         raise TypeError(f"scenario: expected a Scenario (e.g. Scenario.paper()), got {type(scenario).__name__}")
     robot = robot if robot is not None else Robot(scenario.params)
     case = replace(loop_inputs(scenario, robot, None), n_samples=0, per_ctrl=1)  # the caller is the controller
-    loop = ClosedLoop(*case.args(), external=True, aligned=robot.aligned_geometry)
+    loop = Driver(*case.args(), external=True, aligned=robot.aligned_geometry)
     if mode == "full":
         loop.plant_start()
     return Plant(loop, mode, case.h_s)

@@ -1,7 +1,10 @@
-"""The C drivers of the closed loop (``closed_loop.c``: compliant; ``rigid_loop.c``: rigid) and their ``ctypes`` mirror.
+"""The C drivers of the closed loop (``compliant_loop.c``, ``rigid_loop.c``) and their ``ctypes`` face.
 
-:class:`ClosedLoop` owns one run's buffers: records, events and the generated
-functions' work vectors.  ``ctypes`` releases the GIL during the call, so runs
+:class:`Driver` owns one run's buffers, compliant or rigid: records, events
+and the generated functions' work vectors.  :class:`Sim` mirrors the drivers'
+own struct, ``sm_sim.h`` (the run time's, written by hand, not generated),
+and is checked field by field against the compiled one when the library
+loads (:func:`check_struct`).  ``ctypes`` releases the GIL during the call, so runs
 in different threads proceed in parallel (:func:`spacemanip.simulation.simulate_batch`);
 :func:`run_lanes` runs several in one thread, their control periods in one
 SIMD call of the generated ``closed_loop_period_lanes`` (``derive/lanes.py``).
@@ -18,15 +21,19 @@ from functools import cache
 import numpy as np
 
 from spacemanip.backend import library
-from spacemanip.layout import EVENT_KINDS, FAILURES, RECORD_FLAGS, RECORDS, SIM_STRUCT, STATUS
+from spacemanip.layout import CSTATE_LAYOUT, EVENT_KINDS, FAILURES, JOINT_STOPS, NFRIC, NX, STATUS, size
 
 __all__ = [
     "DONE",
     "EVENTS_FULL",
     "INTERRUPTED",
     "NEED_COMMAND",
-    "ClosedLoop",
+    "RECORDS",
+    "RECORD_FLAGS",
+    "Driver",
     "DriverError",
+    "Sim",
+    "check_struct",
     "interrupt_all",
     "lanes",
     "run_lanes",
@@ -37,24 +44,108 @@ DONE, NEED_COMMAND, EVENTS_FULL, INTERRUPTED = (
     STATUS[k] for k in ("DONE", "NEED_COMMAND", "EVENTS_FULL", "INTERRUPTED")
 )
 _ACTIVE: weakref.WeakSet = weakref.WeakSet()  # the runs in progress, for interrupt_all
-_CTYPES = {"long long": ctypes.c_longlong, "volatile long long": ctypes.c_longlong, "double": ctypes.c_double}
+#: The records a driver writes, one row per sample: (``sm_sim`` field, columns).
+RECORDS = (
+    ("rec_x", NX),  # the state
+    ("rec_u", 5),  # the command applied (saturated)
+    ("rec_force", 3),  # the contact force, inertial
+    ("rec_fric", 3),  # rim points touching, any slipping, most slid
+    ("rec_foot", 6),  # the contact point and the sole's normal, inertial
+)
+RECORD_FLAGS = ("saturated", "phase")  # rec_flags: integers per sample
+
+_NCS, _NSTOPS = size(CSTATE_LAYOUT), len(JOINT_STOPS)
+_LL, _D, _P = ctypes.c_longlong, ctypes.c_double, ctypes.c_void_p  # pointers as addresses
 
 
 class Sim(ctypes.Structure):
-    """The driver's ``sm_sim``, field by field from ``generated/MANIFEST.json`` (pointers as addresses)."""
+    """The drivers' ``sm_sim`` (``spacemanip/native/sm_sim.h``), field by field: pointers as addresses.
+
+    The vector sizes are the generated code's (``MANIFEST.json``); the rest is
+    the struct's own.  :func:`check_struct` compares it with the compiled
+    struct when the library loads.
+    """
 
     _fields_ = [
-        (name, ctypes.c_void_p if ctype.endswith("*") else _CTYPES[ctype] * n if n > 1 else _CTYPES[ctype])
-        for name, ctype, n in SIM_STRUCT
+        *((name, _LL) for name in ("n_samples", "per_ctrl", "n_sub", "external", "max_events", "aligned")),
+        ("h_s", _D),
+        *((name, _P) for name in ("p", "surface", "control")),
+        ("limits", _D * 5),
+        *((name, _LL) for name in ("k", "resume", "saturated", "phase", "n_events", "pending")),
+        ("interrupt", _LL),  # volatile in C: set from another thread (Ctrl-C)
+        ("x", _D * NX),
+        ("fric", _D * NFRIC),
+        ("cstate", _D * _NCS),
+        ("u", _D * 5),
+        ("raw", _D * 5),
+        ("x_start", _D * NX),
+        ("gap_start", _D),
+        *((name, _D * 6) for name in ("reading", "wrench", "sensor_sum", "average", "foot")),
+        ("sensor_std", _D * 6),
+        ("sensor_bias", _D * 6),
+        ("noise_seed", _LL),
+        ("stop_depth", _D * _NSTOPS),
+        ("stop_peak", _D * _NSTOPS),
+        *((name, _D) for name in ("gap", "peak", "fail_t", "fail_value")),
+        *((name, _P) for name, _ in RECORDS),
+        ("rec_flags", _P),
+        ("event_t", _P),
+        *((name, _P) for name in ("event_kind", "event_detail")),
+        ("event_value", _P),
+        ("rigid", _P),
+        *((name, _LL) for name in ("contact_mode", "contact_point", "contact_other", "sliding")),
+        ("held", _LL * _NSTOPS),
+        ("anchor", _D * 3),
+        ("anchor_rotation", _D * 9),
+        ("slide_direction", _D * 3),
+        ("slid_total", _D),
+        ("time_steps", _LL),
+        ("realtime", _LL),
+        ("rt_t0", _D),
+        ("rt_wake", _D),
+        *((name, _P) for name in ("rec_late", "rec_compute")),
+        ("iw", _P),
+        ("w", _P),
     ]
+
+
+def check_struct(lib: ctypes.CDLL, face: type[ctypes.Structure] = Sim) -> None:
+    """Refuse a ``ctypes`` face that differs from the compiled ``sm_sim``: its size, or a field's name, offset, size.
+
+    Parameters
+    ----------
+    lib
+        The compiled library (its ``sm_struct_size`` and ``sm_sim_field``).
+    face
+        The ``ctypes.Structure`` that mirrors it.
+
+    Raises
+    ------
+    RuntimeError
+        Naming the first field that differs.
+    """
+    lib.sm_sim_field.restype = ctypes.c_char_p
+    lib.sm_sim_field.argtypes = [ctypes.c_longlong, ctypes.POINTER(_LL), ctypes.POINTER(_LL)]
+    compiled, offset, width = [], _LL(), _LL()
+    while (name := lib.sm_sim_field(len(compiled), ctypes.byref(offset), ctypes.byref(width))) is not None:
+        compiled.append((name.decode(), offset.value, width.value))
+    ours = [(name, getattr(face, name).offset, getattr(face, name).size) for name, _ in face._fields_]
+    where = "spacemanip/native/sm_sim.h and its ctypes face spacemanip.native.Sim"
+    for c, o in zip(compiled, ours):
+        if c != o:
+            raise RuntimeError(f"{where} differ at {c[0]!r} (name, offset, bytes) {c} against {o}")
+    if len(compiled) != len(ours) or lib.sm_struct_size() != ctypes.sizeof(face):
+        raise RuntimeError(
+            f"{where} differ: {len(compiled)} fields of {lib.sm_struct_size()} bytes "
+            f"against {len(ours)} of {ctypes.sizeof(face)}"
+        )
 
 
 @cache
 def _checked_library() -> ctypes.CDLL:
-    """The compiled library, once its driver's struct is checked against the manifest's."""
+    """The compiled library, once its drivers' struct is checked against :class:`Sim`."""
     lib = library()
-    if lib.sm_struct_size() != ctypes.sizeof(Sim):
-        raise RuntimeError("closed_loop.c's sm_sim differs from generated/MANIFEST.json's: run 'make derive'")
+    check_struct(lib)
     lib.sm_run.argtypes = lib.sm_start.argtypes = lib.sm_plant_start.argtypes = [ctypes.POINTER(Sim)]
     lib.sm_rigid_run.argtypes = lib.sm_rigid_start.argtypes = [ctypes.POINTER(Sim)]
     lib.sm_plant_step.argtypes = lib.sm_rigid_step.argtypes = [ctypes.POINTER(Sim), ctypes.c_void_p]
@@ -70,8 +161,8 @@ def _checked_library() -> ctypes.CDLL:
     return lib
 
 
-class ClosedLoop:
-    """One compliant run: the driver's state and pre-allocated records of ``n_samples + 1`` samples.
+class Driver:
+    """One run of a C driver, compliant or rigid: its state and pre-allocated records of ``n_samples + 1`` samples.
 
     Parameters
     ----------
@@ -214,7 +305,7 @@ class ClosedLoop:
     def plant_step(self, command: np.ndarray) -> None:
         """One sensor period of the full plant with ``command`` [τ0 (3), τ1, f2] held (saturated).
 
-        A rigid plant starts where :class:`ClosedLoop` left it (``sm_rigid_start``: no contact, no
+        A rigid plant starts where :class:`Driver` left it (``sm_rigid_start``: no contact, no
         stop held), or again at :meth:`plant_start`; a compliant one after :meth:`plant_start`.
         """
         u = _vector(command, 5, "command")
@@ -257,25 +348,25 @@ def lanes() -> int:
     return int(_checked_library().sm_lanes())
 
 
-def run_lanes(loops: list[ClosedLoop]) -> list[int | Exception]:
+def run_lanes(loops: list[Driver]) -> list[int | Exception]:
     """Run ``loops`` to their ends, :func:`lanes` at a time in one instruction stream; each one's outcome.
 
     Runs are grouped by their substeps per sample (a group shares one sequence of calls).
 
     A run's outcome is ``DONE`` or the :class:`DriverError` (``KeyboardInterrupt`` for an interrupt) that
-    :meth:`ClosedLoop.run` would raise.  Every run must be :attr:`ClosedLoop.lane_ready`.  The trajectories
-    are those of :meth:`ClosedLoop.run` to rounding: the lanes compute the contact in every RK4 stage
+    :meth:`Driver.run` would raise.  Every run must be :attr:`Driver.lane_ready`.  The trajectories
+    are those of :meth:`Driver.run` to rounding: the lanes compute the contact in every RK4 stage
     (exactly zero when the foot is clear) where the scalar path skips it.
 
     Parameters
     ----------
     loops
-        The runs, started (as :class:`ClosedLoop` leaves them).
+        The runs, started (as :class:`Driver` leaves them).
     """
     lib, width = _checked_library(), lanes()
     bad = [i for i, loop in enumerate(loops) if not loop.lane_ready]
     if bad:
-        raise ValueError(f"loops: run {bad[0]} cannot run in lanes (see ClosedLoop.lane_ready)")
+        raise ValueError(f"loops: run {bad[0]} cannot run in lanes (see Driver.lane_ready)")
     out: list[int | Exception | None] = [None] * len(loops)
     order = sorted(range(len(loops)), key=lambda i: loops[i].sim.n_sub)
     groups, current = [], []

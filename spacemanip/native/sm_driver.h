@@ -1,8 +1,11 @@
-/* The steps the horizon drivers share (closed_loop.c: the compliant loop; rigid_loop.c: the rigid one).
- * Internal to the library: the plant's public API is sm_plant.h. */
+/* The steps the horizon drivers share (steps.c; used by compliant_steps.c and rigid_loop.c), with the random
+ * numbers (rng.h) and the pacing (pacing.h) they use.  Internal to the library: the plant's public API is
+ * sm_plant.h. */
 #ifndef SM_DRIVER_H
 #define SM_DRIVER_H
 
+#include "pacing.h"
+#include "rng.h"
 #include "sm_plant.h"
 
 /* Whether the plant's counts and period are usable (n_sub >= 1; n_samples, max_events >= 0; h_s > 0), and a
@@ -22,8 +25,6 @@ int sm_take_command(sm_sim *s, double t, const double *cstate, const double *raw
 int sm_check_state(sm_sim *s, double t);
 /* Sample k's start: paced in real time, the sensor's error at k added to s->sensor_sum. */
 void sm_sample_start(sm_sim *s, long long k);
-/* The last sample k recorded: in real time, its compute time closed. */
-void sm_run_done(sm_sim *s, long long k);
 
 /* The rigid model's run, as sm_run: SM_DONE, SM_NEED_COMMAND (external controller) or an error. */
 int sm_rigid_run(sm_sim *s);

@@ -1,9 +1,10 @@
 /* The plant of spacemanip's closed loop as plain C: the free-floating manipulator, its compliant contact with
  * the surface, the compliance hinge and the joints' end stops, stepped one force-sensor period at a time.
  *
- * Built from generated/ (CasADi's C output: no CasADi or Python at run time) and closed_loop.c by
- * `make plant` into build/plant/libspacemanip_plant.{a,so}.  The layouts are generated/closed_loop_layout.h's
- * and generated/MANIFEST.json's ("closed_loop"); in short:
+ * Built from generated/ (CasADi's C output: no CasADi or Python at run time) and the drivers of
+ * spacemanip/native/ (plant_api.c and the compliant steps it is made of) by `make plant` into
+ * build/plant/libspacemanip_plant.{a,so}.  The struct sm_sim is sm_sim.h's; the vector layouts are
+ * generated/closed_loop_layout.h's and generated/MANIFEST.json's ("closed_loop"); in short:
  *
  *   state x (NX = 22)   [q (10): r (3, inertial), base quaternion (w, x, y, z), θ1, d, φ;
  *                        z (9): ṙ (3, inertial), ḋ, ω0 (3, base frame), θ̇1, φ̇;
@@ -34,7 +35,7 @@
 #ifndef SM_PLANT_H
 #define SM_PLANT_H
 
-#include "closed_loop_layout.h"
+#include "sm_sim.h"
 
 /* The largest integer and real work vectors any plant function needs (allocate iw, w of these sizes). */
 void sm_work_size(long long *n_iw, long long *n_w);
