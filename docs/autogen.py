@@ -165,7 +165,7 @@ EQUATIONS = [
         "11",
         r"K_{p_s}(F_s - F_s^d) + K_{i_s} \int (F_s - F_s^d)\,dt = 0",
         "its linearization: the force loop's model for the gains "
-        "(`gain_design.loops.paper_force_plant`, $P = z^{-1}$)",
+        "(`spacemanip.gain_design.loops.paper_force_plant`, $P = z^{-1}$)",
         [],
         [
             "test_gain_design.py::test_paper_force_model_margin_is_analytic",
@@ -190,7 +190,8 @@ EQUATIONS = [
         "14",
         r"K_{33}\dot{\omega}_{0-1} "
         r"= K_{P\theta}(\theta_b^d - \theta_b) + K_{D\theta}(\dot{\theta}_b^d - \dot{\theta}_b)",
-        "its linearization: the attitude loop's model (`gain_design.loops.paper_attitude_plant`, $1/(K_{33} s^2)$)",
+        "its linearization: the attitude loop's model "
+        "(`spacemanip.gain_design.loops.paper_attitude_plant`, $1/(K_{33} s^2)$)",
         [],
         ["test_control.py::test_default_attitude_loop_is_stable_and_slower_than_the_force_loop"],
     ),

@@ -14,7 +14,7 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))  # autogen.py
-sys.path.insert(0, str(HERE.parent))  # gain_design, as the checkout has it
+sys.path.insert(0, str(HERE.parent))  # the checkout first (spacemanip, and gain_design/ as spacemanip.gain_design)
 
 import autogen  # noqa: E402
 

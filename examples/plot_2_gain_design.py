@@ -15,8 +15,8 @@ import control as ct
 import matplotlib.pyplot as plt
 import numpy as np
 
-from gain_design.loops import linear_loops, loop_frd, margins, valid_band
 from spacemanip import Scenario
+from spacemanip.gain_design.loops import linear_loops, loop_frd, margins, valid_band
 
 SHORT = os.environ.get("SPACEMANIP_EXAMPLES_SHORT") == "1"
 stiffnesses = (1e4,) if SHORT else (1e2, 1e4, 1e6)

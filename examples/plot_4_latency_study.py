@@ -16,8 +16,8 @@ import math
 import os
 import sys
 
-from gain_design.loops import linear_loops, margins
 from spacemanip import Scenario
+from spacemanip.gain_design.loops import linear_loops, margins
 from spacemanip.gains import load_gains
 from spacemanip.hil.latency import latency_study, plot_latency_study
 

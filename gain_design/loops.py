@@ -13,8 +13,8 @@ from dataclasses import dataclass
 import control as ct
 import numpy as np
 
-from gain_design.linearization import LinearLoop
-from spacemanip.gains import Gains
+from spacemanip.gain_design.linearization import LinearLoop, linearize, operating_point
+from spacemanip.gains import Gains, load_gains
 
 __all__ = [
     "Margins",
@@ -201,9 +201,6 @@ def linear_loops(scenario, gains: Gains | None = None, sensor_delay: int = 0) ->
         loop); ``force_plant`` and ``attitude_plant``: the plants alone.
         Margins: ``ct.stability_margins(loop_frd(L, valid_band(scenario, name)))``.
     """
-    from gain_design.linearization import linearize, operating_point
-    from spacemanip.gains import load_gains
-
     gains = gains if gains is not None else load_gains()
     lin = linearize(operating_point(scenario, gains))
     Pf, Pa = plant(lin["force"], "force_plant"), plant(lin["attitude"], "attitude_plant")

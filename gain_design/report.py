@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from gain_design.loops import (
+from spacemanip.gain_design.loops import (
     attitude_loop,
     force_loop,
     loop_frd,
@@ -18,7 +18,7 @@ from gain_design.loops import (
     paper_force_plant,
     valid_band,
 )
-from gain_design.synthesis import Design, report_dict
+from spacemanip.gain_design.synthesis import Design, report_dict
 
 __all__ = ["gains_toml", "write_gains", "write_json", "write_plots"]
 

@@ -23,8 +23,9 @@ from typing import Any
 import control as ct
 import numpy as np
 
-from gain_design.linearization import linearize, operating_point
-from gain_design.loops import (
+from spacemanip import Robot
+from spacemanip.gain_design.linearization import linearize, operating_point
+from spacemanip.gain_design.loops import (
     Margins,
     attitude_loop,
     force_loop,
@@ -37,6 +38,7 @@ from spacemanip.gains import Gains
 from spacemanip.metrics import failed_entries
 from spacemanip.progress import progress_bar
 from spacemanip.scenario import Scenario
+from spacemanip.simulation import simulate_batch
 
 __all__ = [
     "Design",
@@ -358,8 +360,6 @@ def nonlinear_check(
     progress
         Show a progress bar (tqdm, on a terminal).
     """
-    from spacemanip.simulation import simulate_batch
-
     ratio = scenario.surface.tangential_stiffness / scenario.surface.stiffness
     cases = [
         replace(scenario, surface=replace(scenario.surface, stiffness=k, tangential_stiffness=ratio * k, restitution=e))
@@ -429,8 +429,6 @@ def pitch_inertia_of(scenario: Scenario, gains: Gains) -> float:
 
 
 def _pitch_inertia(op) -> float:
-    from spacemanip import Robot
-
     robot = Robot(op.scenario.params)
     K33, _, _ = robot.attitude_loop_reduction(op.q, op.z, np.zeros(9))
     return float(K33[1, 1])
@@ -438,8 +436,6 @@ def _pitch_inertia(op) -> float:
 
 def _pd_offset(op, gains: Gains, inertia: float, dt: float, w_min: float) -> dict[str, Any]:
     """What the pure PD of Eq. (12) leaves under a constant push torque, and the remedies."""
-    from spacemanip import Robot
-
     robot = Robot(op.scenario.params)
     _, _, push_map = robot.attitude_loop_reduction(op.q, op.z, np.zeros(9))
     push = op.scenario.desired_force * op.scenario.surface.normal  # the surface's force on the robot

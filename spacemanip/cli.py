@@ -17,10 +17,29 @@ import math
 import os
 import sys
 import tomllib
+from importlib.metadata import entry_points, version
 from pathlib import Path
 from typing import Any
 
-__all__ = ["build_parser", "main", "parse_assignment"]
+import numpy as np
+
+from spacemanip.gains import check_travel_margins, load_gains
+from spacemanip.hil.realtime import plot_against_offline, run_realtime, timing_of
+from spacemanip.hil.udp import MAX_LATENCY, check_port, run_controller, serve_plant
+from spacemanip.keys import format_keys, key_reference
+from spacemanip.metrics import format_metrics
+from spacemanip.replay.video import ffmpeg_executable
+from spacemanip.results import Result, SimulationDiverged, check_output_folder
+from spacemanip.robot import Robot
+from spacemanip.scenario import Scenario
+from spacemanip.simulation import check_run, simulate
+
+__all__ = ["COMMANDS", "add_command", "build_parser", "check_output_file", "main", "parse_assignment"]
+
+#: The entry-point group through which a package above this one adds a subcommand: ``spacemanip tune`` is
+#: spacemanip.gain_design's (``pyproject.toml``), so that this module never imports the gain design, which
+#: imports the run time: no package-level cycle.  Each entry point is ``register(subparsers)``.
+COMMANDS = "spacemanip.commands"
 
 
 def parse_assignment(text: str) -> tuple[str, Any]:
@@ -46,11 +65,6 @@ def _case(args: argparse.Namespace, command: str):
 
     Every input is checked here, before anything runs or is written.
     """
-    from spacemanip.gains import check_travel_margins, load_gains
-    from spacemanip.results import check_output_folder
-    from spacemanip.robot import Robot
-    from spacemanip.scenario import Scenario
-    from spacemanip.simulation import check_run
 
     try:
         overrides = dict(parse_assignment(s) for s in args.set)
@@ -80,7 +94,6 @@ def _case(args: argparse.Namespace, command: str):
 
 def _check_hil_options(args: argparse.Namespace) -> None:
     """``hil``'s own options, in range before anything runs: ports, the injected latency, one mode at a time."""
-    from spacemanip.hil.udp import MAX_LATENCY, check_port
 
     if args.connect is not None and args.plant_only:
         raise ValueError("--connect and --plant-only: one process is the plant, the other its controller")
@@ -94,8 +107,6 @@ def _check_hil_options(args: argparse.Namespace) -> None:
 
 
 def _simulate(args: argparse.Namespace) -> int:
-    from spacemanip.metrics import format_metrics
-    from spacemanip.simulation import SimulationDiverged, simulate
 
     case = _case(args, "simulate")
     if case is None:
@@ -126,18 +137,12 @@ def _save(result, out, command: str, extra=None) -> int:
 
 
 def _hil(args: argparse.Namespace) -> int:
-    import numpy as np
-
-    from spacemanip.hil.realtime import plot_against_offline, run_realtime, timing_of
-    from spacemanip.metrics import format_metrics
-    from spacemanip.simulation import SimulationDiverged, simulate
 
     case = _case(args, "hil")
     if case is None:
         return 2
     scenario, gains, out, robot = case
     if args.connect is not None:
-        from spacemanip.hil.udp import run_controller
 
         try:
             ran = run_controller(args.connect, scenario, gains, timeout=args.wait)
@@ -151,7 +156,6 @@ def _hil(args: argparse.Namespace) -> int:
         )
         return 0
     if args.plant_only:
-        from spacemanip.hil.udp import serve_plant
 
         try:
             run = serve_plant(
@@ -187,8 +191,23 @@ def _hil(args: argparse.Namespace) -> int:
     return _save(result, out, "hil", {"realtime_vs_offline.png": plot_against_offline(result, offline)})
 
 
-def _check_output_file(name: str | None, option: str, folder: bool = False) -> None:
-    """An output file's (or ``folder``'s) place: not the other kind, under a folder we can write."""
+def check_output_file(name: str | None, option: str, folder: bool = False) -> None:
+    """Refuse an output file's (or ``folder``'s) place unless it is not the other kind, under a folder we can write.
+
+    Parameters
+    ----------
+    name
+        The option's value (None: not given, nothing to check).
+    option
+        The option, named in the error.
+    folder
+        Whether it names a folder.
+
+    Raises
+    ------
+    ValueError
+        Naming the option.
+    """
     if name is None:
         return
     kind = "folder" if folder else "file"
@@ -204,55 +223,9 @@ def _check_output_file(name: str | None, option: str, folder: bool = False) -> N
         raise ValueError(f"{option}: cannot write under {parent}")
 
 
-def _parse_range(text: str) -> tuple[float, float]:
-    lo, sep, hi = text.partition(":")
-    try:
-        return (float(lo), float(hi if sep else lo))
-    except ValueError:
-        raise ValueError(f"--stiffness {text!r}: expected LOW:HIGH in N/m, e.g. 1e2:1e6") from None
-
-
-def _tune(args: argparse.Namespace) -> int:
-    from gain_design.report import write_gains, write_json, write_plots
-    from gain_design.synthesis import design, format_report, parse_specs
-    from spacemanip.gains import load_gains
-    from spacemanip.scenario import Scenario
-
-    try:
-        try:
-            restitutions = tuple(float(x) for x in args.restitution.split(","))
-        except ValueError:
-            raise ValueError(f"--restitution {args.restitution!r}: expected numbers separated by commas") from None
-        specs = parse_specs(dict(parse_assignment(s) for s in args.spec), _parse_range(args.stiffness), restitutions)
-        scenario = Scenario.paper(args.config)
-        base = load_gains(args.gains) if args.gains else load_gains()
-        _check_output_file(args.out, "--out")
-        _check_output_file(args.json, "--json")
-        _check_output_file(args.plots, "--plots", folder=True)
-    except ValueError as exc:
-        print(f"spacemanip tune: {exc}", file=sys.stderr)
-        return 2
-    n = specs.stiffness_points * len(specs.restitutions)
-    print(f"tuning over {n} surfaces, {specs.stiffness[0]:.3g} to {specs.stiffness[1]:.3g} N/m ...", file=sys.stderr)
-    d = design(scenario, base, specs, choose=not args.check, progress=True)
-    print(format_report(d))
-    if args.out is not None:
-        write_gains(d, Path(args.out))
-        print(f"wrote {args.out}")
-    if args.json is not None:
-        write_json(d, Path(args.json))
-        print(f"wrote {args.json}")
-    if args.plots is not None:
-        from gain_design.synthesis import pitch_inertia_of
-
-        for p in write_plots(d, Path(args.plots), pitch_inertia_of(scenario, base), scenario):
-            print(f"wrote {p}")
-    return 0 if d.passed else 1
-
-
 def _campaign(args: argparse.Namespace) -> int:
+    # Here, not at the top: the campaign package imports pandas and pyarrow (1 to 2 s), which no other command needs.
     from spacemanip.campaign import load_campaign, rerun, run_campaign, write_report
-    from spacemanip.results import SimulationDiverged
 
     try:
         if args.action == "run":
@@ -280,7 +253,6 @@ def _campaign(args: argparse.Namespace) -> int:
     if args.action == "report":
         print(f"wrote {report}")
         return 0
-    from spacemanip.metrics import format_metrics
 
     print(format_metrics(result.metrics, everything=args.all))
     if result.reproduced:
@@ -295,7 +267,6 @@ def _campaign(args: argparse.Namespace) -> int:
 
 
 def _keys(args: argparse.Namespace) -> int:
-    from spacemanip.keys import format_keys, key_reference
 
     try:
         print(format_keys(key_reference(args.section)))
@@ -306,8 +277,6 @@ def _keys(args: argparse.Namespace) -> int:
 
 
 def _animate(args: argparse.Namespace) -> int:
-    from spacemanip.replay.video import ffmpeg_executable
-    from spacemanip.results import Result
 
     folder = Path(args.run)
     try:
@@ -316,13 +285,13 @@ def _animate(args: argparse.Namespace) -> int:
         out = Path(args.out) if args.out else folder / "replay.html"
         if out.suffix.lower() != ".html":
             raise ValueError(f"--out: {out.name} must end in .html")
-        _check_output_file(str(out), "--out")
+        check_output_file(str(out), "--out")
         video = None
         if args.video is not None:
             video = Path(args.video) if args.video else folder / ("replay.mp4" if ffmpeg_executable() else "replay.gif")
             if video.suffix.lower() not in (".mp4", ".gif"):
                 raise ValueError(f"--video: {video.name} must end in .mp4 or .gif")
-            _check_output_file(str(video), "--video")
+            check_output_file(str(video), "--video")
         result = Result.load(folder)
     except (ValueError, KeyError, OSError) as exc:
         print(f"spacemanip animate: {exc}", file=sys.stderr)
@@ -346,9 +315,6 @@ every key, its unit, default and bound: spacemanip keys (files: spacemanip/data/
     "hil": """examples:
   spacemanip hil --out out/hil                           real time, with timing.csv and the offline run beside it
   spacemanip hil --plant-only --port 47011 &  spacemanip hil --connect 47011   the plant and a controller over UDP""",
-    "tune": """examples:
-  spacemanip tune --check                                the default gains' margins and nonlinear verdict
-  spacemanip tune --stiffness 1e3:1e5 --spec gm_db=8 --out my_gains.toml --plots out/tune""",
     "campaign": """examples:
   spacemanip campaign run paper_envelope --runs 40 --out out/envelope   a packaged campaign, by name
   spacemanip campaign report out/envelope                out/envelope/report/report.md and its plots""",
@@ -370,20 +336,32 @@ every key, its unit, default and bound: spacemanip keys (files: spacemanip/data/
 }
 
 
-def _parser(sub, name: str, help: str):
+def add_command(sub, name: str, help: str, examples: str | None = None) -> argparse.ArgumentParser:
+    """A subcommand's parser, its ``help`` as its description and its ``examples`` under its ``--help``.
+
+    Parameters
+    ----------
+    sub
+        The subparsers it joins (``add_subparsers``).
+    name
+        The subcommand.
+    help
+        One line: what it does.
+    examples
+        Two examples (default: this module's for ``name``).
+    """
+    epilog = examples if examples is not None else _EXAMPLES[name]
     return sub.add_parser(
-        name, help=help, description=help, epilog=_EXAMPLES[name], formatter_class=argparse.RawDescriptionHelpFormatter
+        name, help=help, description=help, epilog=epilog, formatter_class=argparse.RawDescriptionHelpFormatter
     )
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The command line's parser: every subcommand, its options and its examples (what ``--help`` shows)."""
-    from importlib.metadata import version
-
     ap = argparse.ArgumentParser(prog="spacemanip", description="Force control of a free-floating space manipulator.")
     ap.add_argument("--version", action="version", version=f"%(prog)s {version('spacemanip')}")
     sub = ap.add_subparsers(dest="command", required=True)
-    sim = _parser(sub, "simulate", "run a closed-loop scenario (default: the paper's Section 4 case)")
+    sim = add_command(sub, "simulate", "run a closed-loop scenario (default: the paper's Section 4 case)")
     sim.add_argument("--config", type=Path, help="TOML file of scenario keys and robot parameter sections")
     sim.add_argument(
         "--set",
@@ -397,7 +375,7 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--out", help="folder for timeseries.csv, run.json and the plots")
     sim.add_argument("--quiet", action="store_true", help="no progress line")
     sim.add_argument("--all", action="store_true", help="print every metric, not only those that matter")
-    hil = _parser(sub, "hil", "run a scenario in real time (plant and controller paced by the wall clock)")
+    hil = add_command(sub, "hil", "run a scenario in real time (plant and controller paced by the wall clock)")
     for action in sim._actions[1:]:  # the same options as simulate (every one but --help)
         hil._add_action(action)
     hil.add_argument("--plant-only", action="store_true", help="serve the plant over UDP on 127.0.0.1 (lockstep)")
@@ -407,23 +385,11 @@ def build_parser() -> argparse.ArgumentParser:
     hil.add_argument(
         "--wait", type=float, default=10.0, help="s to wait for the other side (the controller's HELLO, the plant's)"
     )
-    tune = _parser(sub, "tune", "choose the PI/PD gains and report stability margins over the surface grid")
-    tune.add_argument("--config", type=Path, help="TOML file of scenario keys and robot parameter sections")
-    tune.add_argument("--stiffness", default="1e2:1e6", help="surface stiffness range LOW:HIGH, N/m (default 1e2:1e6)")
-    tune.add_argument(
-        "--restitution",
-        default="0.3,0.9",
-        help="surface restitutions (its damping), comma-separated (default 0.3,0.9)",
-    )
-    tune.add_argument("--spec", action="append", default=[], metavar="KEY=VALUE", help="a requirement, e.g. gm_db=6")
-    tune.add_argument("--gains", type=Path, help="starting gains (damping and hold gains are kept from it)")
-    tune.add_argument("--check", action="store_true", help="only check --gains (or the defaults), choose nothing")
-    tune.add_argument("--out", help="write the gains TOML here")
-    tune.add_argument("--json", help="write the full report (open loops and margins) here")
-    tune.add_argument("--plots", help="folder for the Bode and Nyquist plots")
-    camp = _parser(sub, "campaign", "robustness campaigns: run, rerun one run, report")
+    for command in sorted(entry_points(group=COMMANDS), key=lambda e: e.name):  # tune (spacemanip.gain_design)
+        command.load()(sub)
+    camp = add_command(sub, "campaign", "robustness campaigns: run, rerun one run, report")
     actions = camp.add_subparsers(dest="action", required=True)
-    run = _parser(actions, "run", "run a campaign file (resumes a results folder that holds it)")
+    run = add_command(actions, "run", "run a campaign file (resumes a results folder that holds it)")
     run.add_argument("file", help="a packaged campaign's name (paper_envelope, mass_properties, ...) or a TOML file")
     run.add_argument("--runs", type=int, help="runs (overrides the file's)")
     run.add_argument("--seed", type=int, help="seed (overrides the file's)")
@@ -431,16 +397,16 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
     run.add_argument("--scheduler", help="a Dask scheduler's address, or local:N for a LocalCluster of N workers")
     run.add_argument("--task", type=int, help="runs per task and chunk file of a new folder (default 1024)")
-    again = _parser(actions, "rerun", "run one run of a campaign again, with its full time series")
+    again = add_command(actions, "rerun", "run one run of a campaign again, with its full time series")
     again.add_argument("results", help="the campaign's results folder")
     again.add_argument("--run", type=int, required=True, help="the run's id")
     again.add_argument("--out", help="folder for its time series, record and plots")
     again.add_argument("--animate", action="store_true", help="with --out: write its 3D replay, replay.html, there")
     again.add_argument("--all", action="store_true", help="print every metric, not only those that matter")
-    rep = _parser(actions, "report", "write report.md and its plots into RESULTS/report")
+    rep = add_command(actions, "report", "write report.md and its plots into RESULTS/report")
     rep.add_argument("results", help="the campaign's results folder")
     rep.add_argument("--against", help="a baseline campaign's results folder, put side by side with this one")
-    anim = _parser(sub, "animate", "write a saved run's 3D replay: one HTML file that opens with no server")
+    anim = add_command(sub, "animate", "write a saved run's 3D replay: one HTML file that opens with no server")
     anim.add_argument("run", help="a run's folder (simulate --out, hil --out, campaign rerun --out)")
     anim.add_argument("--out", help="the HTML file (default RUN/replay.html)")
     anim.add_argument(
@@ -450,7 +416,7 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="FILE",
         help="also a video for slides: FILE.mp4 (needs imageio-ffmpeg) or FILE.gif (default RUN/replay.mp4 or .gif)",
     )
-    keys = _parser(sub, "keys", "list every scenario, robot and gain key: unit, default, bound and reason")
+    keys = add_command(sub, "keys", "list every scenario, robot and gain key: unit, default, bound and reason")
     keys.add_argument("section", nargs="?", help="a group (scenario, robot, gains) or a section (surface, link2, ...)")
     return ap
 
@@ -513,9 +479,8 @@ def _dispatch(args: argparse.Namespace) -> int:
         return _simulate(args)
     if args.command == "hil":
         return _hil(args)
-    if args.command == "tune":
-        return _tune(args)
-    return 2
+    handler = getattr(args, "handler", None)  # a command an entry point registered (add_command)
+    return handler(args) if handler is not None else 2
 
 
 if __name__ == "__main__":

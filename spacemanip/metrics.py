@@ -21,7 +21,9 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from spacemanip.backend import GeneratedFunction, load_function
+from spacemanip.contact import rim_offsets
 from spacemanip.layout import JOINT_STOPS
+from spacemanip.robot import Robot
 
 __all__ = ["across_the_arm", "attitude_error_deg", "evaluate", "failed_entries", "format_metrics", "travel"]
 
@@ -156,9 +158,6 @@ def rigid_contact_checks(result, robot=None) -> dict[str, Any]:
     surface only pushes and is not entered; a compliant one is entered by its own spring's compression.
     ``robot``: the run's :class:`~spacemanip.robot.Robot`, made from its parameters when None.
     """
-    from spacemanip.contact import rim_offsets
-    from spacemanip.robot import Robot
-
     s = result.scenario
     fn = result.normal_force
     rim = rim_offsets(s.params)

@@ -18,7 +18,8 @@ from typing import Any
 
 import numpy as np
 
-from spacemanip.metrics import ATTITUDE_LIMIT_DEG, SETTLE_BAND, SHOCK_LIMIT, failed_entries
+from spacemanip.metrics import ATTITUDE_LIMIT_DEG, SETTLE_BAND, SHOCK_LIMIT, attitude_error_deg, failed_entries
+from spacemanip.robot import Robot
 
 __all__ = ["dashboard_series", "mark_phases", "phase_spans", "plot_dashboard", "plot_result", "plot_timing"]
 
@@ -149,8 +150,6 @@ def dashboard_series(result: Any, robot: Any = None) -> dict[str, Any]:
     """
     from scipy.integrate import cumulative_trapezoid
 
-    from spacemanip.metrics import attitude_error_deg
-    from spacemanip.robot import Robot
 
     p = result.scenario.params
     robot = robot if robot is not None else Robot(p)

@@ -24,6 +24,8 @@ import numpy as np
 
 from spacemanip.gains import Gains, gains_from_toml_dict
 from spacemanip.layout import JOINT_STOPS
+from spacemanip.plots import plot_dashboard, plot_result, plot_timing
+from spacemanip.replay import write_replay, write_video
 from spacemanip.scenario import Scenario
 from spacemanip.storage import check_output_folder as _check_folder
 from spacemanip.storage import folder_writer
@@ -281,7 +283,6 @@ class Result:
         if self.timing is not None:
             import pandas as pd
 
-            from spacemanip.plots import plot_timing
 
             timing = {"t": self.t, "late_s": self.timing["late"], "compute_s": self.timing["compute"]}
             pd.DataFrame(timing).to_csv(scratch / "timing.csv", index=False, float_format="%.9g")
@@ -361,8 +362,6 @@ class Result:
         show
             Show the figures (else draw off screen).
         """
-        from spacemanip.plots import plot_dashboard, plot_result
-
         if kind == "paper":
             return plot_result(self, show=show)
         if kind == "dashboard":
@@ -379,8 +378,6 @@ class Result:
         title
             The page's heading (default: the scenario in a line).
         """
-        from spacemanip.replay import write_replay, write_video
-
         suffix = Path(path).suffix.lower()
         if suffix in (".mp4", ".gif"):
             return write_video(self, path)

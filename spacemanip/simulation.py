@@ -47,6 +47,7 @@ from spacemanip.layout import (
     PHASES,
     size,
 )
+from spacemanip.metrics import evaluate
 from spacemanip.native import (
     EVENTS_FULL,
     NEED_COMMAND,
@@ -56,6 +57,7 @@ from spacemanip.native import (
     DriverError,
     interrupt_all,
     lanes,
+    run_lanes,
 )
 from spacemanip.progress import progress_bar
 from spacemanip.results import Event, Result, SimulationDiverged, result_from_records
@@ -520,7 +522,6 @@ def _result_of(
         result.final_contact_state = _friction_state(np.array(loop.sim.fric), scenario)
     if realtime:
         result.timing = {"late": loop.rec_late, "compute": loop.rec_compute}
-    from spacemanip.metrics import evaluate
 
     result.metrics = evaluate(result, robot)
     return result
@@ -580,8 +581,6 @@ def _run_many(scenarios, gains, robots, duration):
 
     A run whose event log fills (a stick/slip chatter) runs again in lanes with room for eight times as many.
     """
-    from spacemanip.native import run_lanes
-
     robots = {} if robots is None else robots
     out: list[Result | Exception | None] = [None] * len(scenarios)
     cases: dict[int, tuple[LoopInputs, Robot]] = {}

@@ -6,22 +6,31 @@ import ast
 import inspect
 import subprocess
 import sys
+import tomllib
 from pathlib import Path
 
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-PACKAGES = ("spacemanip", "gain_design")
+PACKAGES = ("spacemanip", "gain_design")  # the repository's source folders
+# The name each folder installs under (pyproject.toml's package-dir): the gain design is spacemanip.gain_design.
+INSTALLED = {"spacemanip": "spacemanip", "gain_design": "spacemanip.gain_design"}
 
 
 def _modules() -> dict[str, Path]:
+    """Every module of the project by the name it is imported as, and its file."""
     out = {}
     for pkg in PACKAGES:
         for path in (ROOT / pkg).rglob("*.py"):
-            parts = path.relative_to(ROOT).with_suffix("").parts
+            parts = (INSTALLED[pkg], *path.relative_to(ROOT / pkg).with_suffix("").parts)
             name = ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
             out[name] = path
     return out
+
+
+def _folder(path: Path) -> str:
+    """The repository's source folder (a package of PACKAGES) that holds ``path``."""
+    return path.relative_to(ROOT).parts[0]
 
 
 def _imports(path: Path, modules: dict[str, Path]) -> set[str]:
@@ -61,6 +70,58 @@ def test_no_module_imports_in_a_circle():
             visit(m)
 
 
+def test_no_package_imports_in_a_circle():
+    """The module test's graph, folded onto the repository's packages: the gain design imports the run time, and
+    nothing of the run time (its command line included) imports the gain design back; ``tune`` joins the command
+    line through an entry point (``spacemanip.cli.COMMANDS``)."""
+    modules = _modules()
+    edges: dict[tuple[str, str], str] = {}
+    for m, path in modules.items():
+        for n in _imports(path, modules):
+            a, b = _folder(path), _folder(modules[n])
+            if a != b:
+                edges.setdefault((a, b), f"{m} → {n}")
+    for (a, b), example in edges.items():
+        assert (b, a) not in edges, f"packages {a} and {b} import each other: {example}; {edges[(b, a)]}"
+    assert ("gain_design", "spacemanip") in edges  # the one arrow there is (a check that the graph is read)
+
+
+def test_the_pyproject_installs_the_names_this_test_reads():
+    """The wheel puts no generic top-level name into site-packages: gain_design/ is spacemanip.gain_design."""
+    pyproject = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["tool"]["setuptools"]
+    assert pyproject["package-dir"]["spacemanip.gain_design"] == "gain_design"
+    assert all(p.split(".")[0] == "spacemanip" for p in pyproject["packages"]), pyproject["packages"]
+    entry = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["project"]["entry-points"]
+    assert entry["spacemanip.commands"]["tune"] == "spacemanip.gain_design.command:register"
+
+
+def _function_imports(tree: ast.Module, modules: dict[str, Path]):
+    """The project imports inside functions of ``tree``: (line, module) of each."""
+    for fn in ast.walk(tree):
+        if isinstance(fn, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            for node in ast.walk(fn):
+                if isinstance(node, ast.ImportFrom) and node.level == 0 and node.module in modules:
+                    yield node.lineno, node.module
+                elif isinstance(node, ast.Import):
+                    yield from ((node.lineno, a.name) for a in node.names if a.name in modules)
+
+
+def test_project_imports_inside_functions_say_why():
+    """A project import belongs at the top of its module; one inside a function has a comment saying why (above
+    it or the imports it opens with, or on its line): a lazy import for start-up time, an optional extra."""
+    modules = _modules()
+    silent = []
+    for name, path in modules.items():
+        lines = path.read_text(encoding="utf-8").splitlines()
+        for lineno, module in _function_imports(ast.parse("\n".join(lines)), modules):
+            i = lineno - 1
+            while i > 0 and lines[i - 1].strip().startswith(("from ", "import ")):
+                i -= 1  # up over the imports just above it
+            if "#" not in lines[lineno - 1] and not lines[i - 1].strip().startswith("#"):
+                silent.append(f"{name}:{lineno} imports {module} inside a function with no comment saying why")
+    assert not silent, "\n".join(silent)
+
+
 def test_the_run_time_never_imports_the_derivation():
     """Nothing under spacemanip/ or gain_design/ names derive or sympy; a run leaves neither in sys.modules."""
     for path in _modules().values():
@@ -90,7 +151,7 @@ LONGER = {
     "spacemanip.campaign.store": "a results folder's record: its identity, the chunks checked on load, merge, series",
     "spacemanip.campaign.design": "what a campaign file may say and every check of it, before its folder exists",
     "spacemanip.hil.udp": "the protocol and both of its ends, so the packet format and its checks have one home",
-    "gain_design.synthesis": "the design, its checks and the report's text and JSON, so printed and saved agree",
+    "spacemanip.gain_design.synthesis": "the design, its checks and the report's text and JSON: printed, saved agree",
 }
 
 
@@ -138,7 +199,7 @@ def test_every_public_function_and_class_has_a_docstring_naming_its_parameters()
 def test_every_public_module_puts_its_all_right_after_the_imports():
     for name, path in _modules().items():
         body = ast.parse(path.read_text(encoding="utf-8")).body
-        if name in PACKAGES and name != "spacemanip":
+        if name == "spacemanip.gain_design":
             continue  # gain_design/__init__ only describes the package
         head = [n for n in body if not (isinstance(n, ast.Expr) and isinstance(n.value, ast.Constant))]
         rest = [n for n in head if not isinstance(n, (ast.Import, ast.ImportFrom))]

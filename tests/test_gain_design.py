@@ -8,9 +8,9 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from gain_design.linearization import linearize, operating_point
-from gain_design.loops import force_loop, margins, paper_force_plant, plant
 from spacemanip.control import PaperController, load_gains
+from spacemanip.gain_design.linearization import linearize, operating_point
+from spacemanip.gain_design.loops import force_loop, margins, paper_force_plant, plant
 from spacemanip.layout import CONTROL_LAYOUT, offsets
 from spacemanip.scenario import Scenario
 from spacemanip.simulation import simulate

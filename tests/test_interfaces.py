@@ -6,10 +6,10 @@ import control as ct
 import numpy as np
 import pytest
 
-from gain_design.loops import linear_loops, loop_frd, valid_band
-from gain_design.synthesis import Specs, design
 from spacemanip import Scenario, load_gains, simulate
 from spacemanip.control import Command, ForceHoldController
+from spacemanip.gain_design.loops import linear_loops, loop_frd, valid_band
+from spacemanip.gain_design.synthesis import Specs, design
 
 
 @pytest.fixture(scope="module")

@@ -48,8 +48,11 @@ from typing import Any
 import numpy as np
 
 from spacemanip.campaign.shipped import campaign_path
+from spacemanip.gains import gains_from_toml_dict, load_gains
 from spacemanip.params import read_toml
+from spacemanip.robot import Robot
 from spacemanip.scenario import Scenario
+from spacemanip.simulation import check_run, simulate_many
 
 __all__ = ["Campaign", "Dispersion", "load_campaign"]
 
@@ -201,7 +204,6 @@ class Campaign:
         """The campaign's gains (:class:`spacemanip.control.Gains`) from :attr:`gains_text`, not from a path."""
         import tomllib
 
-        from spacemanip.gains import gains_from_toml_dict, load_gains
 
         return gains_from_toml_dict(tomllib.loads(self.gains_text)) if self.gains_text is not None else load_gains()
 
@@ -268,8 +270,6 @@ class Campaign:
 
         Returns per run its ``Result`` or the exception it ended with.  Arguments as :meth:`simulate`'s.
         """
-        from spacemanip.simulation import simulate_many
-
         gains = gains if gains is not None else self.load_gains()
         out: list = [None] * len(runs)
         made = []  # (place, scenario) of the runs whose scenario could be made
@@ -404,7 +404,6 @@ def load_campaign(
         if not isinstance(gains, str):
             raise ValueError(f"campaign.gains: expected the path of a gains file, got {gains!r}")
         gains = str(path.parent / gains) if not Path(gains).is_absolute() else gains
-        from spacemanip.gains import load_gains
 
         load_gains(gains)  # checked (and read through read_toml) before its text is kept
         gains_text = Path(gains).read_text(encoding="utf-8")
@@ -433,9 +432,6 @@ def _check_runs(campaign: Campaign) -> None:
     The extremes are each dispersion's bounds (a normal's mean ± 4 std, inside its own bounds) with the other
     keys at the base's values: the stiffest surface and the longest push are where the budget is crossed.
     """
-    from spacemanip.robot import Robot
-    from spacemanip.simulation import check_run
-
     robots: dict = {}
     cases = [("the base scenario", campaign.base)]
     for d in campaign.dispersions:

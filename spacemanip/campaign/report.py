@@ -22,6 +22,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from spacemanip.campaign.store import read_record, saved_campaign
+
 __all__ = ["METRICS", "beyond_the_arm", "compare", "sensitivity", "wilson_interval", "write_report"]
 
 #: The metrics a report looks at, each with its unit and the direction that is worse.
@@ -84,8 +86,6 @@ def read_rows(folder: Path, runs: int | None = None) -> pd.DataFrame:
 
 def _retained_section(folder: Path) -> list[str]:
     """Markdown lines: the runs whose series are kept, and any that are missing (``retained.json``)."""
-    from spacemanip.campaign.store import read_record
-
     path = folder / "retained.json"
     try:
         record = read_record(path)
@@ -158,7 +158,6 @@ def write_report(results: str | Path, against: str | Path | None = None) -> Path
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
-    from spacemanip.campaign.store import saved_campaign
 
     folder = Path(results).absolute()
     campaign = saved_campaign(folder)  # a damaged or edited folder: a ValueError naming what

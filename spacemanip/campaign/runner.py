@@ -32,11 +32,15 @@ from urllib.parse import urlsplit
 
 import numpy as np
 
-from spacemanip.campaign.design import Campaign
+from spacemanip.campaign.design import Campaign, extremes
 from spacemanip.campaign.store import TASK, Store, series_bytes, task_ranges
 from spacemanip.metrics import OVERALL, failed_entries
+from spacemanip.native import lanes
 from spacemanip.progress import progress_bar
+from spacemanip.results import SimulationDiverged
+from spacemanip.robot import Robot
 from spacemanip.scenario import Scenario
+from spacemanip.simulation import check_run, simulate_many
 
 __all__ = ["TASK", "local_cluster", "memory_bound", "row_of", "run_campaign", "run_task", "task_ranges"]
 
@@ -131,9 +135,6 @@ def memory_bound(campaign: Campaign, workers: int) -> int:
     workers
         Worker processes.
     """
-    from spacemanip.campaign.design import extremes
-    from spacemanip.native import lanes
-
     # The longest run: the base's or a dispersion's extreme (the slowest approach), 10 % on top for the others'.
     cases = [Scenario.paper(**campaign.base)]
     for d in campaign.dispersions:
@@ -155,11 +156,6 @@ def run_task(campaign: Campaign, first: int, end: int) -> list[dict]:
     first, end
         The range of run indices.
     """
-    from spacemanip.native import lanes
-    from spacemanip.results import SimulationDiverged
-    from spacemanip.robot import Robot
-    from spacemanip.simulation import check_run, simulate_many
-
     gains = _gains_of(campaign)
     rows: dict[int, dict] = {}
     drawn: dict[int, dict[str, Any]] = {}
@@ -268,8 +264,6 @@ def run_campaign(
         store.merge()
         wanted = store.missing_series()
         if wanted:
-            from spacemanip.native import lanes
-
             width = lanes()
             groups = [(campaign, wanted[k : k + width]) for k in range(0, len(wanted), width)]
             with progress_bar(len(wanted), "series", progress, every=PROGRESS_EVERY) as bar:

@@ -40,7 +40,9 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from spacemanip.campaign.design import Campaign
+from spacemanip import __version__
+from spacemanip.backend import manifest
+from spacemanip.campaign.design import Campaign, load_campaign
 
 __all__ = ["TASK", "Store", "identity", "saved_campaign", "series_bytes", "task_ranges"]
 
@@ -66,9 +68,6 @@ def task_ranges(runs: int, task: int = TASK) -> list[tuple[int, int]]:
 
 def identity(campaign: Campaign) -> dict[str, Any]:
     """What a results folder of ``campaign`` must hold to be resumed (:data:`IDENTITY`)."""
-    from spacemanip import __version__
-    from spacemanip.backend import manifest
-
     return {
         "text": campaign.text,
         "extends": campaign.extends[1] if campaign.extends is not None else None,
@@ -386,8 +385,6 @@ def saved_campaign(folder: str | Path) -> Campaign:
     >>> c.runs, c.seed
     (2, 7)
     """
-    from spacemanip.campaign.design import load_campaign
-
     folder = Path(folder).absolute()
     if not (folder / "campaign.json").exists():
         raise ValueError(f"{folder}: not a campaign's results folder (no campaign.json)")

@@ -21,7 +21,8 @@ from functools import cache
 import numpy as np
 
 from spacemanip.backend import library
-from spacemanip.layout import CSTATE_LAYOUT, EVENT_KINDS, FAILURES, JOINT_STOPS, NFRIC, NX, STATUS, size
+from spacemanip.layout import EVENT_KINDS, FAILURES, STATUS
+from spacemanip.native.sim import RECORD_FLAGS, RECORDS, Sim, check_struct
 
 __all__ = [
     "DONE",
@@ -44,103 +45,6 @@ DONE, NEED_COMMAND, EVENTS_FULL, INTERRUPTED = (
     STATUS[k] for k in ("DONE", "NEED_COMMAND", "EVENTS_FULL", "INTERRUPTED")
 )
 _ACTIVE: weakref.WeakSet = weakref.WeakSet()  # the runs in progress, for interrupt_all
-#: The records a driver writes, one row per sample: (``sm_sim`` field, columns).
-RECORDS = (
-    ("rec_x", NX),  # the state
-    ("rec_u", 5),  # the command applied (saturated)
-    ("rec_force", 3),  # the contact force, inertial
-    ("rec_fric", 3),  # rim points touching, any slipping, most slid
-    ("rec_foot", 6),  # the contact point and the sole's normal, inertial
-)
-RECORD_FLAGS = ("saturated", "phase")  # rec_flags: integers per sample
-
-_NCS, _NSTOPS = size(CSTATE_LAYOUT), len(JOINT_STOPS)
-_LL, _D, _P = ctypes.c_longlong, ctypes.c_double, ctypes.c_void_p  # pointers as addresses
-
-
-class Sim(ctypes.Structure):
-    """The drivers' ``sm_sim`` (``spacemanip/native/sm_sim.h``), field by field: pointers as addresses.
-
-    The vector sizes are the generated code's (``MANIFEST.json``); the rest is
-    the struct's own.  :func:`check_struct` compares it with the compiled
-    struct when the library loads.
-    """
-
-    _fields_ = [
-        *((name, _LL) for name in ("n_samples", "per_ctrl", "n_sub", "external", "max_events", "aligned")),
-        ("h_s", _D),
-        *((name, _P) for name in ("p", "surface", "control")),
-        ("limits", _D * 5),
-        *((name, _LL) for name in ("k", "resume", "saturated", "phase", "n_events", "pending")),
-        ("interrupt", _LL),  # volatile in C: set from another thread (Ctrl-C)
-        ("x", _D * NX),
-        ("fric", _D * NFRIC),
-        ("cstate", _D * _NCS),
-        ("u", _D * 5),
-        ("raw", _D * 5),
-        ("x_start", _D * NX),
-        ("gap_start", _D),
-        *((name, _D * 6) for name in ("reading", "wrench", "sensor_sum", "average", "foot")),
-        ("sensor_std", _D * 6),
-        ("sensor_bias", _D * 6),
-        ("noise_seed", _LL),
-        ("stop_depth", _D * _NSTOPS),
-        ("stop_peak", _D * _NSTOPS),
-        *((name, _D) for name in ("gap", "peak", "fail_t", "fail_value")),
-        *((name, _P) for name, _ in RECORDS),
-        ("rec_flags", _P),
-        ("event_t", _P),
-        *((name, _P) for name in ("event_kind", "event_detail")),
-        ("event_value", _P),
-        ("rigid", _P),
-        *((name, _LL) for name in ("contact_mode", "contact_point", "contact_other", "sliding")),
-        ("held", _LL * _NSTOPS),
-        ("anchor", _D * 3),
-        ("anchor_rotation", _D * 9),
-        ("slide_direction", _D * 3),
-        ("slid_total", _D),
-        ("time_steps", _LL),
-        ("realtime", _LL),
-        ("rt_t0", _D),
-        ("rt_wake", _D),
-        *((name, _P) for name in ("rec_late", "rec_compute")),
-        ("iw", _P),
-        ("w", _P),
-    ]
-
-
-def check_struct(lib: ctypes.CDLL, face: type[ctypes.Structure] = Sim) -> None:
-    """Refuse a ``ctypes`` face that differs from the compiled ``sm_sim``: its size, or a field's name, offset, size.
-
-    Parameters
-    ----------
-    lib
-        The compiled library (its ``sm_struct_size`` and ``sm_sim_field``).
-    face
-        The ``ctypes.Structure`` that mirrors it.
-
-    Raises
-    ------
-    RuntimeError
-        Naming the first field that differs.
-    """
-    lib.sm_sim_field.restype = ctypes.c_char_p
-    lib.sm_sim_field.argtypes = [ctypes.c_longlong, ctypes.POINTER(_LL), ctypes.POINTER(_LL)]
-    compiled, offset, width = [], _LL(), _LL()
-    while (name := lib.sm_sim_field(len(compiled), ctypes.byref(offset), ctypes.byref(width))) is not None:
-        compiled.append((name.decode(), offset.value, width.value))
-    ours = [(name, getattr(face, name).offset, getattr(face, name).size) for name, _ in face._fields_]
-    where = "spacemanip/native/sm_sim.h and its ctypes face spacemanip.native.Sim"
-    for c, o in zip(compiled, ours):
-        if c != o:
-            raise RuntimeError(f"{where} differ at {c[0]!r} (name, offset, bytes) {c} against {o}")
-    if len(compiled) != len(ours) or lib.sm_struct_size() != ctypes.sizeof(face):
-        raise RuntimeError(
-            f"{where} differ: {len(compiled)} fields of {lib.sm_struct_size()} bytes "
-            f"against {len(ours)} of {ctypes.sizeof(face)}"
-        )
-
-
 @cache
 def _checked_library() -> ctypes.CDLL:
     """The compiled library, once its drivers' struct is checked against :class:`Sim`."""
