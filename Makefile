@@ -55,13 +55,13 @@ build/example/paper_case: examples/paper_case/main.c build/plant/libspacemanip_p
 fmu: $(STAMP)  ## an FMI 2.0 co-simulation FMU of the plant: build/fmu/spacemanip_plant.fmu
 	$(PY) -m spacemanip.hil.fmu --out build/fmu
 
-wheel-check: $(STAMP)  ## build the (platform) wheel, install it in a fresh venv, run the paper's case with its own compiled model (no cache) and a shipped campaign from an empty folder
+wheel-check: $(STAMP)  ## build the (platform) wheel, install it in a fresh venv, run the paper's case with its own compiled model (none built into the cache) and a shipped campaign from an empty folder
 	rm -rf build/wheel-check && mkdir -p build/wheel-check
 	$(PY) -m pip wheel --quiet --no-deps . -w build/wheel-check
 	$(PYTHON) -m venv build/wheel-check/venv
 	build/wheel-check/venv/bin/pip install --quiet build/wheel-check/spacemanip-*.whl
 	run=$$(mktemp -d) && cd $$run && SPACEMANIP_CACHE=$$run/cache $(CURDIR)/build/wheel-check/venv/bin/spacemanip simulate --quiet --out paper \
-	  && { test ! -e $$run/cache || { echo "wheel-check: the wheel's own library was not used (it compiled into the cache)"; exit 1; }; } \
+	  && { test -z "$$(find $$run/cache -name '*.so' 2>/dev/null)" || { echo "wheel-check: the wheel's own library was not used (it compiled into the cache)"; exit 1; }; } \
 	  && $(CURDIR)/build/wheel-check/venv/bin/spacemanip --version \
 	  && $(CURDIR)/build/wheel-check/venv/bin/spacemanip keys surface > /dev/null \
 	  && $(CURDIR)/build/wheel-check/venv/bin/spacemanip campaign run paper_envelope --runs 4 --workers 1 --out envelope \

@@ -52,7 +52,7 @@ def bench_first_use(rows_out: list[str]) -> dict[str, float]:
         )
         env = {**os.environ, "PYTHONPATH": str(tmp / "site"), "SPACEMANIP_CACHE": str(tmp / "cache-wheel")}
         from_wheel = _timed(simulate, env, run)
-        if (tmp / "cache-wheel").exists():
+        if any((tmp / "cache-wheel").rglob("*.so")):  # its step-cost calibration may be there, never a library
             raise RuntimeError("the installed wheel compiled into its cache: its own library was not used")
         env = {**os.environ, "PYTHONPATH": str(ROOT), "SPACEMANIP_CACHE": str(tmp / "cache")}
         fresh = _timed(simulate, env, run)

@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 import os
 import threading
+import time
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, fields
@@ -47,12 +48,12 @@ from spacemanip.layout import (
     PHASES,
     size,
 )
+from spacemanip.machine import RECORD_SHARE, measured, record_budget
 from spacemanip.metrics import evaluate
 from spacemanip.native import (
     EVENTS_FULL,
     NEED_COMMAND,
-    RECORD_FLAGS,
-    RECORDS,
+    RECORD_BYTES,
     Driver,
     DriverError,
     interrupt_all,
@@ -75,30 +76,36 @@ __all__ = [
     "simulate",
     "simulate_batch",
     "simulate_many",
+    "substep_seconds",
     "substeps_for",
 ]
 
 INITIAL_EVENTS = 4096  # room in the compiled loop's event log; a run that fills it runs again with more
-RECORD_BYTES = 8 * (sum(n for _, n in RECORDS) + len(RECORD_FLAGS))  # per sample
-RECORD_SHARE = 6  # a run's records may take a sixth of the machine's memory (4 GiB of 24: 13.8 hours at 1 kHz)
-SUBSTEP_SECONDS = 1.5e-6  # one RK4 substep of the compiled loop, measured 0.8–1.5 µs here: the slow end
 MAX_PREDICTED_SECONDS = 3600.0  # a run predicted to take longer than an hour is refused
 MAX_SUBSTEPS = 1e6  # per sample: past it the step count itself overflows any sensible budget
 
 
-def record_budget() -> int:
-    """Bytes a run's records may take on the machine this runs on: a sixth of its physical memory.
+def substep_seconds() -> float:
+    """Seconds one RK4 substep of the compiled loop takes here: 1 s of the paper's case at 8 a sample, best of 5.
+
+    Measured once per library and machine, then cached (:func:`spacemanip.machine.measured`).
 
     Examples
     --------
-    >>> record_budget() > 0
+    >>> 1e-8 < substep_seconds() < 1e-3
     True
     """
-    try:
-        memory = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
-    except (ValueError, OSError, AttributeError):  # a platform that does not say: assume a 4 GiB machine
-        memory = 4 * 2**30
-    return memory // RECORD_SHARE
+    return measured("substep_seconds", _time_substeps)
+
+
+def _time_substeps() -> float:
+    robot, seconds = Robot(), []  # the best of 5: another process's load is not the machine's speed
+    case = loop_inputs(Scenario.paper(), robot, load_gains(), duration=1.0, n_sub=8)
+    for loop in [Driver(*case.args(), external=False, aligned=robot.aligned_geometry) for _ in range(5)]:
+        start = time.perf_counter()
+        loop.run()
+        seconds.append(time.perf_counter() - start)
+    return min(seconds) / (case.n_samples * case.n_sub)
 
 
 def substeps_for(scenario: Scenario, robot: Robot, period: float) -> int:
@@ -143,8 +150,8 @@ def check_run(scenario: Scenario, duration: float, robot: Robot) -> int:
     """Refuse a run too big to be sensible before it starts; return its substeps per sample.
 
     A run records every sample (``RECORD_BYTES`` each): past :func:`record_budget`
-    (a sixth of this machine's memory) it is refused with its size.  Its cost is about ``SUBSTEP_SECONDS`` per RK4
-    substep: past ``MAX_PREDICTED_SECONDS`` it is refused with its predicted time.
+    (a sixth of this machine's memory) it is refused with its size.  Its cost is :func:`substep_seconds` (this
+    machine's) per RK4 substep: past ``MAX_PREDICTED_SECONDS`` it is refused with its predicted time.
     Both name the keys that change them.
 
     Parameters
@@ -174,12 +181,13 @@ def check_run(scenario: Scenario, duration: float, robot: Robot) -> int:
             f"{RECORD_SHARE * budget / 2**30:.3g} GiB of memory): shorten push_duration or duration"
         )
     n_sub = substeps_for(scenario, robot, 1.0 / scenario.rates.force_sensor)
-    predicted = samples * n_sub * SUBSTEP_SECONDS
+    cost = substep_seconds()
+    predicted = samples * n_sub * cost
     if predicted > MAX_PREDICTED_SECONDS:
         raise ValueError(
             f"surface.stiffness: {n_sub} RK4 substeps per sample for {duration:g} s would take ~{predicted:.3g} s "
-            f"(budget {MAX_PREDICTED_SECONDS:g} s): lower surface.stiffness or the stops' stop_stiffness, raise "
-            "end_effector.mass, or shorten duration"
+            f"at {cost * 1e6:.2g} µs a substep, measured on this machine (budget {MAX_PREDICTED_SECONDS:g} s): "
+            "lower surface.stiffness or the stops' stop_stiffness, raise end_effector.mass, or shorten duration"
         )
     return n_sub
 

@@ -14,7 +14,14 @@ import pytest
 import spacemanip
 
 # The public faces: what ``import spacemanip`` exports, and the packages a user imports by name in the guide.
-PUBLIC = ("spacemanip", "spacemanip.campaign", "spacemanip.keys", "spacemanip.metrics", "spacemanip.simulation")
+PUBLIC = (
+    "spacemanip",
+    "spacemanip.campaign",
+    "spacemanip.keys",
+    "spacemanip.machine",
+    "spacemanip.metrics",
+    "spacemanip.simulation",
+)
 
 
 def _modules() -> list[str]:

@@ -22,7 +22,7 @@ import numpy as np
 
 from spacemanip.backend import library
 from spacemanip.layout import EVENT_KINDS, FAILURES, STATUS
-from spacemanip.native.sim import RECORD_FLAGS, RECORDS, Sim, check_struct
+from spacemanip.native.sim import RECORD_BYTES, RECORD_FLAGS, RECORDS, Sim, check_struct
 
 __all__ = [
     "DONE",
@@ -30,6 +30,7 @@ __all__ = [
     "INTERRUPTED",
     "NEED_COMMAND",
     "RECORDS",
+    "RECORD_BYTES",
     "RECORD_FLAGS",
     "Driver",
     "DriverError",

@@ -12,7 +12,7 @@ import ctypes
 
 from spacemanip.layout import CSTATE_LAYOUT, JOINT_STOPS, NFRIC, NX, size
 
-__all__ = ["RECORDS", "RECORD_FLAGS", "Sim", "check_struct"]
+__all__ = ["RECORDS", "RECORD_BYTES", "RECORD_FLAGS", "Sim", "check_struct"]
 
 #: The records a driver writes, one row per sample: (``sm_sim`` field, columns).
 RECORDS = (
@@ -23,6 +23,7 @@ RECORDS = (
     ("rec_foot", 6),  # the contact point and the sole's normal, inertial
 )
 RECORD_FLAGS = ("saturated", "phase")  # rec_flags: integers per sample
+RECORD_BYTES = 8 * (sum(n for _, n in RECORDS) + len(RECORD_FLAGS))  # a sample's records
 
 _NCS, _NSTOPS = size(CSTATE_LAYOUT), len(JOINT_STOPS)
 _LL, _D, _P = ctypes.c_longlong, ctypes.c_double, ctypes.c_void_p  # pointers as addresses
