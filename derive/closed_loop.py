@@ -27,7 +27,7 @@ the controller and every loop function built from them.
 Every law is written for SX, branch-free (``if_else``), so that the same
 expression is the simulation's, the Python controller's (``paper_control``,
 evaluated by :class:`spacemanip.control.PaperController`) and the
-linearization's (:mod:`gain_design.linearization`, which opens one loop at a
+linearization's (:mod:`spacemanip.gain_design.linearization`, which opens one loop at a
 time by the ``loop`` argument).
 """
 

@@ -1,8 +1,11 @@
 """Gain design: linear plants from Eqs. (10)–(14) and their margins with python-control.
 
-``gain_design.loops`` holds the loop transfer functions — the paper's reduced
-models and the exact linearization of :mod:`spacemanip.linearization` with the
-sample-and-hold of each rate — and their stability margins.  It reads the
-model from :mod:`spacemanip`; gains it designs are data that :mod:`spacemanip`
-reads.
+Installed as ``spacemanip.gain_design`` (the folder stays at the
+repository's top).  ``spacemanip.gain_design.loops`` holds the loop transfer
+functions — the paper's reduced models and the exact linearization of
+:mod:`spacemanip.gain_design.linearization` with the sample-and-hold of each
+rate — and their stability margins.  It reads the model from
+:mod:`spacemanip`; gains it designs are data that :mod:`spacemanip` reads, and
+its ``tune`` joins the command line by an entry point
+(:mod:`spacemanip.gain_design.command`), which the command line never imports.
 """

@@ -28,7 +28,7 @@ __all__ = [
     "paper_attitude_plant",
     "paper_force_plant",
     "pi_controller",
-    "plant",
+    "state_space",
     "valid_band",
 ]
 
@@ -66,8 +66,8 @@ def delay(samples: int, dt: float) -> ct.StateSpace:
     return ct.ss(A, B, C, [[0.0]], dt)
 
 
-def plant(loop: LinearLoop, name: str = "plant") -> ct.StateSpace:
-    """A :class:`~gain_design.linearization.LinearLoop` as a python-control system, inputs, outputs and states named.
+def state_space(loop: LinearLoop, name: str = "plant") -> ct.StateSpace:
+    """A :class:`~spacemanip.gain_design.linearization.LinearLoop` as a python-control system, its signals named.
 
     Parameters
     ----------
@@ -187,7 +187,7 @@ def linear_loops(scenario, gains: Gains | None = None, sensor_delay: int = 0) ->
     ----------
     scenario
         The case (its surface, rates and push); the loops are linearized at a
-        pushing state of its nonlinear run (:func:`gain_design.linearization.operating_point`).
+        pushing state of its nonlinear run (:func:`spacemanip.gain_design.linearization.operating_point`).
     gains
         The controller's gains (``data/gains.toml`` when None).
     sensor_delay
@@ -203,7 +203,7 @@ def linear_loops(scenario, gains: Gains | None = None, sensor_delay: int = 0) ->
     """
     gains = gains if gains is not None else load_gains()
     lin = linearize(operating_point(scenario, gains))
-    Pf, Pa = plant(lin["force"], "force_plant"), plant(lin["attitude"], "attitude_plant")
+    Pf, Pa = state_space(lin["force"], "force_plant"), state_space(lin["attitude"], "attitude_plant")
     return {
         "force": force_loop(Pf, gains, sensor_delay),
         "attitude": attitude_loop(Pa, gains, sensor_delay),

@@ -137,7 +137,7 @@ def write_plots(d: Design, folder: Path, inertia: float, scenario) -> list[Path]
 
     Drawn by python-control (``bode_plot`` with the margins marked,
     ``nyquist_plot`` with the negative frequencies mirrored and arrows) from
-    each loop's response over its valid band (:func:`gain_design.loops.valid_band`).
+    each loop's response over its valid band (:func:`spacemanip.gain_design.loops.valid_band`).
 
     Parameters
     ----------

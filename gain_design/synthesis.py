@@ -32,7 +32,7 @@ from spacemanip.gain_design.loops import (
     margins,
     paper_attitude_plant,
     paper_force_plant,
-    plant,
+    state_space,
 )
 from spacemanip.gains import Gains
 from spacemanip.metrics import failed_entries
@@ -260,7 +260,7 @@ def design(
                 )
                 op = operating_point(replace(scenario, surface=surface), base)
                 lin = linearize(op)
-                plants.append((float(k), e, plant(lin["force"]), plant(lin["attitude"]), travel_left(op)))
+                plants.append((float(k), e, state_space(lin["force"]), state_space(lin["attitude"]), travel_left(op)))
                 bar.update(1)
     op = operating_point(scenario, base)
 

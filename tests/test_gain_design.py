@@ -10,7 +10,7 @@ import pytest
 
 from spacemanip.control import PaperController, load_gains
 from spacemanip.gain_design.linearization import linearize, operating_point
-from spacemanip.gain_design.loops import force_loop, margins, paper_force_plant, plant
+from spacemanip.gain_design.loops import force_loop, margins, paper_force_plant, state_space
 from spacemanip.layout import CONTROL_LAYOUT, offsets
 from spacemanip.scenario import Scenario
 from spacemanip.simulation import simulate
@@ -25,7 +25,7 @@ def setting():
     s = Scenario.paper()
     g = load_gains()
     op = operating_point(s, g, after_touchdown=STEP_AT)
-    P = plant(linearize(op)["force"])
+    P = state_space(linearize(op)["force"])
     return s, g, P
 
 

@@ -95,7 +95,7 @@ def latency_study(
         Delays to inject, s.
     pm_deg, crossover
         The force loop's phase margin (°) and crossover (rad/s) at the case's surface, as ``spacemanip tune``
-        reports them (``gain_design.loops.margins``).
+        reports them (``spacemanip.gain_design.loops.margins``).
     scenario, gains
         The case (the paper's) and its gains (the defaults).
     """
