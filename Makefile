@@ -64,10 +64,11 @@ wheel-check: $(STAMP)  ## build the (platform) wheel, install it in a fresh venv
 	  && { test -z "$$(find $$run/cache -name '*.so' 2>/dev/null)" || { echo "wheel-check: the wheel's own library was not used (it compiled into the cache)"; exit 1; }; } \
 	  && $(CURDIR)/build/wheel-check/venv/bin/spacemanip --version \
 	  && $(CURDIR)/build/wheel-check/venv/bin/spacemanip keys surface > /dev/null \
+	  && $(CURDIR)/build/wheel-check/venv/bin/spacemanip tune --help > /dev/null \
 	  && $(CURDIR)/build/wheel-check/venv/bin/spacemanip campaign run paper_envelope --runs 4 --workers 1 --out envelope \
 	  && $(CURDIR)/build/wheel-check/venv/bin/spacemanip campaign report envelope \
 	  && $(CURDIR)/build/wheel-check/venv/bin/python -c "import importlib.util as u, sys; \
-	  bad = [m for m in ('derive', 'generated', 'sympy') if u.find_spec(m)]; \
+	  bad = [m for m in ('derive', 'generated', 'gain_design', 'sympy') if u.find_spec(m)]; \
 	  sys.exit(f'installed beside the wheel: {bad}' if bad else 0)" && ls paper envelope/report && rm -rf $$run
 
 lint: $(STAMP)
