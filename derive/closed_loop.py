@@ -2,7 +2,7 @@
 
 These are the one home of the compliant contact law and of the controller
 that the compiled simulation runs (:mod:`spacemanip.simulation` drives them
-from C, ``spacemanip/native/closed_loop.c``).  Vectors the C driver passes:
+from C, ``spacemanip/native/compliant_loop.c``).  Vectors the C driver passes:
 
 ``x``, ``fric``, ``surface``, ``control``, ``cstate`` and ``loop``, laid
 out as :mod:`derive.layouts` says (``STATE_LAYOUT``, ``FRIC_LAYOUT``, …).
@@ -27,7 +27,7 @@ the controller and every loop function built from them.
 Every law is written for SX, branch-free (``if_else``), so that the same
 expression is the simulation's, the Python controller's (``paper_control``,
 evaluated by :class:`spacemanip.control.PaperController`) and the
-linearization's (:mod:`gain_design.linearization`, which opens one loop at a
+linearization's (:mod:`spacemanip.gain_design.linearization`, which opens one loop at a
 time by the ``loop`` argument).
 """
 

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from gain_design.loops import (
+from spacemanip.gain_design.loops import (
     attitude_loop,
     force_loop,
     loop_frd,
@@ -18,7 +18,7 @@ from gain_design.loops import (
     paper_force_plant,
     valid_band,
 )
-from gain_design.synthesis import Design, report_dict
+from spacemanip.gain_design.synthesis import Design, report_dict
 
 __all__ = ["gains_toml", "write_gains", "write_json", "write_plots"]
 
@@ -137,7 +137,7 @@ def write_plots(d: Design, folder: Path, inertia: float, scenario) -> list[Path]
 
     Drawn by python-control (``bode_plot`` with the margins marked,
     ``nyquist_plot`` with the negative frequencies mirrored and arrows) from
-    each loop's response over its valid band (:func:`gain_design.loops.valid_band`).
+    each loop's response over its valid band (:func:`spacemanip.gain_design.loops.valid_band`).
 
     Parameters
     ----------

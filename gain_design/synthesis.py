@@ -23,19 +23,21 @@ from typing import Any
 import control as ct
 import numpy as np
 
-from gain_design.linearization import linearize, operating_point
-from gain_design.loops import (
+from spacemanip import Robot
+from spacemanip.gain_design.linearization import linearize, operating_point
+from spacemanip.gain_design.loops import (
     Margins,
     attitude_loop,
     force_loop,
     margins,
     paper_attitude_plant,
     paper_force_plant,
-    plant,
+    state_space,
 )
 from spacemanip.gains import Gains
 from spacemanip.progress import progress_bar
 from spacemanip.scenario import Scenario
+from spacemanip.simulation import simulate_batch
 
 __all__ = [
     "Design",
@@ -257,7 +259,7 @@ def design(
                 )
                 op = operating_point(replace(scenario, surface=surface), base)
                 lin = linearize(op)
-                plants.append((float(k), e, plant(lin["force"]), plant(lin["attitude"]), travel_left(op)))
+                plants.append((float(k), e, state_space(lin["force"]), state_space(lin["attitude"]), travel_left(op)))
                 bar.update(1)
     op = operating_point(scenario, base)
 
@@ -357,8 +359,6 @@ def nonlinear_check(
     progress
         Show a progress bar (tqdm, on a terminal).
     """
-    from spacemanip.simulation import simulate_batch
-
     ratio = scenario.surface.tangential_stiffness / scenario.surface.stiffness
     cases = [
         replace(scenario, surface=replace(scenario.surface, stiffness=k, tangential_stiffness=ratio * k, restitution=e))
@@ -428,8 +428,6 @@ def pitch_inertia_of(scenario: Scenario, gains: Gains) -> float:
 
 
 def _pitch_inertia(op) -> float:
-    from spacemanip import Robot
-
     robot = Robot(op.scenario.params)
     K33, _, _ = robot.attitude_loop_reduction(op.q, op.z, np.zeros(9))
     return float(K33[1, 1])
@@ -437,8 +435,6 @@ def _pitch_inertia(op) -> float:
 
 def _pd_offset(op, gains: Gains, inertia: float, dt: float, w_min: float) -> dict[str, Any]:
     """What the pure PD of Eq. (12) leaves under a constant push torque, and the remedies."""
-    from spacemanip import Robot
-
     robot = Robot(op.scenario.params)
     _, _, push_map = robot.attitude_loop_reduction(op.q, op.z, np.zeros(9))
     push = op.scenario.desired_force * op.scenario.surface.normal  # the surface's force on the robot

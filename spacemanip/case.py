@@ -12,7 +12,7 @@ positional inputs are :meth:`Case.inputs`, assembled by :func:`loop_inputs` and 
 from __future__ import annotations
 
 import math
-import os
+import time
 from dataclasses import dataclass, fields, replace
 from typing import Any
 
@@ -20,7 +20,9 @@ import numpy as np
 
 from spacemanip.contact import surface_vector
 from spacemanip.control import Gains, actuator_limits, control_vector, initial_cstate, load_gains
-from spacemanip.layout import CONTROL_LAYOUT, JOINT_STOPS, NFRIC, RECORD_FLAGS, RECORDS, size
+from spacemanip.layout import CONTROL_LAYOUT, JOINT_STOPS, NFRIC, size
+from spacemanip.machine import RECORD_SHARE, measured, record_budget
+from spacemanip.native import RECORD_BYTES, Driver
 from spacemanip.robot import Robot
 from spacemanip.scenario import Scenario
 
@@ -32,29 +34,35 @@ __all__ = [
     "plant_case",
     "prepare",
     "record_budget",
+    "substep_seconds",
     "substeps_for",
 ]
 
-RECORD_BYTES = 8 * (sum(n for _, n in RECORDS) + len(RECORD_FLAGS))  # per sample
-RECORD_SHARE = 6  # a run's records may take a sixth of the machine's memory (4 GiB of 24: 13.8 hours at 1 kHz)
-SUBSTEP_SECONDS = 1.5e-6  # one RK4 substep of the compiled loop, measured 0.8–1.5 µs here: the slow end
 MAX_PREDICTED_SECONDS = 3600.0  # a run predicted to take longer than an hour is refused
 MAX_SUBSTEPS = 1e6  # per sample: past it the step count itself overflows any sensible budget
 
 
-def record_budget() -> int:
-    """Bytes a run's records may take on the machine this runs on: a sixth of its physical memory.
+def substep_seconds() -> float:
+    """Seconds one RK4 substep of the compiled loop takes here: 1 s of the paper's case at 8 a sample, best of 5.
+
+    Measured once per library and machine, then cached (:func:`spacemanip.machine.measured`).
 
     Examples
     --------
-    >>> record_budget() > 0
+    >>> 1e-8 < substep_seconds() < 1e-3
     True
     """
-    try:
-        memory = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
-    except (ValueError, OSError, AttributeError):  # a platform that does not say: assume a 4 GiB machine
-        memory = 4 * 2**30
-    return memory // RECORD_SHARE
+    return measured("substep_seconds", _time_substeps)
+
+
+def _time_substeps() -> float:
+    robot, seconds = Robot(), []  # the best of 5: another process's load is not the machine's speed
+    case = loop_inputs(Scenario.paper(), robot, load_gains(), duration=1.0, n_sub=8)
+    for loop in [Driver(*case.args(), external=False, aligned=robot.aligned_geometry) for _ in range(5)]:
+        start = time.perf_counter()
+        loop.run()
+        seconds.append(time.perf_counter() - start)
+    return min(seconds) / (case.n_samples * case.n_sub)
 
 
 def substeps_for(scenario: Scenario, robot: Robot, period: float, q0: np.ndarray | None = None) -> int:
@@ -101,8 +109,8 @@ def check_run(scenario: Scenario, duration: float, robot: Robot, q0: np.ndarray 
     """Refuse a run too big to be sensible before it starts; return its substeps per sample.
 
     A run records every sample (``RECORD_BYTES`` each): past :func:`record_budget`
-    (a sixth of this machine's memory) it is refused with its size.  Its cost is about ``SUBSTEP_SECONDS`` per RK4
-    substep: past ``MAX_PREDICTED_SECONDS`` it is refused with its predicted time.
+    (a sixth of this machine's memory) it is refused with its size.  Its cost is :func:`substep_seconds` (this
+    machine's) per RK4 substep: past ``MAX_PREDICTED_SECONDS`` it is refused with its predicted time.
     Both name the keys that change them.
 
     Parameters
@@ -134,19 +142,20 @@ def check_run(scenario: Scenario, duration: float, robot: Robot, q0: np.ndarray 
             f"{RECORD_SHARE * budget / 2**30:.3g} GiB of memory): shorten push_duration or duration"
         )
     n_sub = substeps_for(scenario, robot, 1.0 / scenario.rates.force_sensor, q0)
-    predicted = samples * n_sub * SUBSTEP_SECONDS
+    cost = substep_seconds()
+    predicted = samples * n_sub * cost
     if predicted > MAX_PREDICTED_SECONDS:
         raise ValueError(
             f"surface.stiffness: {n_sub} RK4 substeps per sample for {duration:g} s would take ~{predicted:.3g} s "
-            f"(budget {MAX_PREDICTED_SECONDS:g} s): lower surface.stiffness or the stops' stop_stiffness, raise "
-            "end_effector.mass, or shorten duration"
+            f"at {cost * 1e6:.2g} µs a substep, measured on this machine (budget {MAX_PREDICTED_SECONDS:g} s): "
+            "lower surface.stiffness or the stops' stop_stiffness, raise end_effector.mass, or shorten duration"
         )
     return n_sub
 
 
 @dataclass(frozen=True)
 class LoopInputs:
-    """What the C driver needs of a case, in :class:`spacemanip.native.ClosedLoop`'s order.
+    """What the C driver needs of a case, in :class:`spacemanip.native.Driver`'s order.
 
     Parameters
     ----------
@@ -172,7 +181,7 @@ class LoopInputs:
     h_s: float
 
     def args(self) -> tuple:
-        """The fields in order, uncopied: :class:`~spacemanip.native.ClosedLoop`'s positional arguments."""
+        """The fields in order, uncopied: :class:`~spacemanip.native.Driver`'s positional arguments."""
         return tuple(getattr(self, f.name) for f in fields(self))
 
 

@@ -18,7 +18,8 @@ from typing import Any
 
 import numpy as np
 
-from spacemanip.metrics import SETTLE_BAND
+from spacemanip.metrics import SETTLE_BAND, attitude_error_deg
+from spacemanip.robot import Robot
 from spacemanip.verdict import ATTITUDE_LIMIT_DEG, SHOCK_LIMIT
 
 __all__ = ["dashboard_series", "mark_phases", "phase_spans", "plot_dashboard", "plot_result", "plot_timing"]
@@ -149,9 +150,6 @@ def dashboard_series(result: Any, robot: Any = None) -> dict[str, Any]:
         A :class:`spacemanip.Robot` with the run's parameters (made when None).
     """
     from scipy.integrate import cumulative_trapezoid
-
-    from spacemanip.metrics import attitude_error_deg
-    from spacemanip.robot import Robot
 
     p = result.scenario.params
     robot = robot if robot is not None else Robot(p)

@@ -2,7 +2,7 @@
 
 :func:`simulate` runs one :class:`~spacemanip.case.Case` (checked and assembled once by
 :func:`spacemanip.case.prepare`) in the compiled loop: the compliant contact's generated functions driven by
-``spacemanip/native/closed_loop.c``, or the rigid model's by ``rigid_loop.c`` (:mod:`spacemanip.rigid_contact`);
+``spacemanip/native/compliant_loop.c``, or the rigid model's by ``rigid_loop.c`` (:mod:`spacemanip.rigid_contact`);
 paced to the wall clock with ``realtime``, or closed by a Python controller at each of its samples.
 :func:`simulate_many` runs many compliant cases in SIMD lanes of the compiled period, and :func:`simulate_batch`
 those groups on threads.  In the compliant loop the plant is integrated with fixed-step RK4 substeps inside each
@@ -25,7 +25,7 @@ from spacemanip.contact import friction_state_of
 from spacemanip.control import Controller, Gains, Measurement, controller_command, load_gains
 from spacemanip.events import events_from_log
 from spacemanip.layout import PHASES
-from spacemanip.native import EVENTS_FULL, NEED_COMMAND, ClosedLoop, DriverError, interrupt_all, lanes, run_lanes
+from spacemanip.native import EVENTS_FULL, NEED_COMMAND, Driver, DriverError, interrupt_all, lanes, run_lanes
 from spacemanip.progress import progress_bar
 from spacemanip.results import Event, Result, SimulationDiverged, result_from_records
 from spacemanip.rigid_contact import rigid_state, rigid_vector
@@ -51,7 +51,7 @@ def simulate(
 
     With the paper's controller (``controller`` None) the whole loop runs in
     compiled code: the generated RK4 substep, contact update and controller
-    (Eqs. 8, 9, 12, 13) driven by ``spacemanip/native/closed_loop.c``.  A
+    (Eqs. 8, 9, 12, 13) driven by ``spacemanip/native/compliant_loop.c``.  A
     Python ``controller`` is called at each of its samples from the same
     driver, so both give the same trajectory (to rounding) for the same laws.
 
@@ -127,7 +127,7 @@ def _run(case: Case, controller: Controller | None, bar, realtime: bool) -> Resu
     # that from the start (2.6 MB for a 32.5 s run), not a second run.
     max_events = INITIAL_EVENTS if rigid is None else max(INITIAL_EVENTS, 2 * case.n_samples + 64)
     while True:
-        loop = ClosedLoop(
+        loop = Driver(
             *inputs,
             external=controller is not None,
             aligned=robot.aligned_geometry,
@@ -155,7 +155,7 @@ def _run(case: Case, controller: Controller | None, bar, realtime: bool) -> Resu
     return _result_of(loop, case, phases, py_events, realtime)
 
 
-def _result_of(loop: ClosedLoop, case: Case, phases: list[str], py_events: list[Event], realtime: bool) -> Result:
+def _result_of(loop: Driver, case: Case, phases: list[str], py_events: list[Event], realtime: bool) -> Result:
     """The :class:`Result` of a finished run: its driver's records, decoded, to the one builder."""
     sim, surface = loop.sim, case.scenario.surface
     events = events_from_log(loop.events, phases, loop.event_values if loop.rigid else None)
@@ -317,13 +317,13 @@ def _run_many(scenarios, gains, robots, duration):
     robots = {} if robots is None else robots
     out: list[Result | Exception | None] = [None] * len(scenarios)
     cases: dict[int, Case] = {}
-    loops: dict[int, ClosedLoop] = {}
+    loops: dict[int, Driver] = {}
     max_events = INITIAL_EVENTS
 
-    def loop_of(case: Case) -> ClosedLoop:
+    def loop_of(case: Case) -> Driver:
         aligned = case.robot.aligned_geometry
         inputs = case.inputs().args()
-        return ClosedLoop(*inputs, external=False, aligned=aligned, max_events=max_events, sensor=case.scenario.sensor)
+        return Driver(*inputs, external=False, aligned=aligned, max_events=max_events, sensor=case.scenario.sensor)
 
     for i, (scenario, g) in enumerate(zip(scenarios, gains)):
         robot = robots.get(scenario.params) or robots.setdefault(scenario.params, Robot(scenario.params))
@@ -371,7 +371,7 @@ def _scenarios(scenarios) -> list[Scenario]:
     return out
 
 
-def _drive(loop: ClosedLoop, controller: Controller, h_s: float, events: list, bar) -> list[str]:
+def _drive(loop: Driver, controller: Controller, h_s: float, events: list, bar) -> list[str]:
     """The per-sample path: the driver stops at each control sample and ``controller`` answers.
 
     Returns the phase labels by the codes the driver recorded (the paper's, then any new ones the controller used).

@@ -1,8 +1,8 @@
 """The plant alone, one force-sensor period a call (``sm_plant.h``): full robot or simulator table.
 
-The same C as :func:`spacemanip.simulate` runs (``spacemanip/native/closed_loop.c``), without its
-controller and records: a caller (a test bench, an FMU's master, a real-time loop) supplies the actuator
-commands, and in table mode the force sensor's reading, period by period.
+The same C as :func:`spacemanip.simulate` runs (``spacemanip/native/plant_api.c`` and the compliant
+steps it shares), without its controller and records: a caller (a test bench, an FMU's master, a
+real-time loop) supplies the actuator commands, and in table mode the force sensor's reading, period by period.
 """
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ import numpy as np
 
 from spacemanip.case import Case, plant_case
 from spacemanip.layout import FRIC, N_RIM
-from spacemanip.native import ClosedLoop
+from spacemanip.native import Driver
 from spacemanip.robot import Robot
 from spacemanip.scenario import Scenario
 
@@ -26,14 +26,14 @@ class Plant:
     Parameters
     ----------
     loop
-        The driver's state (a :class:`spacemanip.native.ClosedLoop`), started.
+        The driver's state (a :class:`spacemanip.native.Driver`), started.
     mode
         ``"full"`` (commands in, the contact computed) or ``"table"`` (commands and a measured reading in).
     period
         The sensor period, s.
     """
 
-    def __init__(self, loop: ClosedLoop, mode: str, period: float):
+    def __init__(self, loop: Driver, mode: str, period: float):
         self._loop, self.mode, self.period = loop, mode, period
 
     def step(self, command: np.ndarray, reading: np.ndarray | None = None) -> None:
@@ -130,7 +130,7 @@ def plant(scenario: Scenario | Case | None = None, robot: Robot | None = None, m
     else:
         case = plant_case(scenario, robot)
     inputs = case.inputs(stepped=True)  # the caller is the controller
-    loop = ClosedLoop(*inputs.args(), external=True, aligned=case.robot.aligned_geometry)
+    loop = Driver(*inputs.args(), external=True, aligned=case.robot.aligned_geometry)
     if mode == "full":
         loop.plant_start()
     return Plant(loop, mode, inputs.h_s)

@@ -1,7 +1,10 @@
-"""The C drivers of the closed loop (``closed_loop.c``: compliant; ``rigid_loop.c``: rigid) and their ``ctypes`` mirror.
+"""The C drivers of the closed loop (``compliant_loop.c``, ``rigid_loop.c``) and their ``ctypes`` face.
 
-:class:`ClosedLoop` owns one run's buffers: records, events and the generated
-functions' work vectors.  ``ctypes`` releases the GIL during the call, so runs
+:class:`Driver` owns one run's buffers, compliant or rigid: records, events
+and the generated functions' work vectors.  :class:`Sim` mirrors the drivers'
+own struct, ``sm_sim.h`` (the run time's, written by hand, not generated),
+and is checked field by field against the compiled one when the library
+loads (:func:`check_struct`).  ``ctypes`` releases the GIL during the call, so runs
 in different threads proceed in parallel (:func:`spacemanip.simulation.simulate_batch`);
 :func:`run_lanes` runs several in one thread, their control periods in one
 SIMD call of the generated ``closed_loop_period_lanes`` (``derive/lanes.py``).
@@ -18,15 +21,21 @@ from functools import cache
 import numpy as np
 
 from spacemanip.backend import library
-from spacemanip.layout import EVENT_KINDS, FAILURES, RECORD_FLAGS, RECORDS, SIM_STRUCT, STATUS
+from spacemanip.layout import EVENT_KINDS, FAILURES, STATUS
+from spacemanip.native.sim import RECORD_BYTES, RECORD_FLAGS, RECORDS, Sim, check_struct
 
 __all__ = [
     "DONE",
     "EVENTS_FULL",
     "INTERRUPTED",
     "NEED_COMMAND",
-    "ClosedLoop",
+    "RECORDS",
+    "RECORD_BYTES",
+    "RECORD_FLAGS",
+    "Driver",
     "DriverError",
+    "Sim",
+    "check_struct",
     "interrupt_all",
     "lanes",
     "run_lanes",
@@ -37,24 +46,11 @@ DONE, NEED_COMMAND, EVENTS_FULL, INTERRUPTED = (
     STATUS[k] for k in ("DONE", "NEED_COMMAND", "EVENTS_FULL", "INTERRUPTED")
 )
 _ACTIVE: weakref.WeakSet = weakref.WeakSet()  # the runs in progress, for interrupt_all
-_CTYPES = {"long long": ctypes.c_longlong, "volatile long long": ctypes.c_longlong, "double": ctypes.c_double}
-
-
-class Sim(ctypes.Structure):
-    """The driver's ``sm_sim``, field by field from ``generated/MANIFEST.json`` (pointers as addresses)."""
-
-    _fields_ = [
-        (name, ctypes.c_void_p if ctype.endswith("*") else _CTYPES[ctype] * n if n > 1 else _CTYPES[ctype])
-        for name, ctype, n in SIM_STRUCT
-    ]
-
-
 @cache
 def _checked_library() -> ctypes.CDLL:
-    """The compiled library, once its driver's struct is checked against the manifest's."""
+    """The compiled library, once its drivers' struct is checked against :class:`Sim`."""
     lib = library()
-    if lib.sm_struct_size() != ctypes.sizeof(Sim):
-        raise RuntimeError("closed_loop.c's sm_sim differs from generated/MANIFEST.json's: run 'make derive'")
+    check_struct(lib)
     lib.sm_run.argtypes = lib.sm_start.argtypes = lib.sm_plant_start.argtypes = [ctypes.POINTER(Sim)]
     lib.sm_rigid_run.argtypes = lib.sm_rigid_start.argtypes = [ctypes.POINTER(Sim)]
     lib.sm_plant_step.argtypes = lib.sm_rigid_step.argtypes = [ctypes.POINTER(Sim), ctypes.c_void_p]
@@ -70,8 +66,8 @@ def _checked_library() -> ctypes.CDLL:
     return lib
 
 
-class ClosedLoop:
-    """One compliant run: the driver's state and pre-allocated records of ``n_samples + 1`` samples.
+class Driver:
+    """One run of a C driver, compliant or rigid: its state and pre-allocated records of ``n_samples + 1`` samples.
 
     Parameters
     ----------
@@ -214,7 +210,7 @@ class ClosedLoop:
     def plant_step(self, command: np.ndarray) -> None:
         """One sensor period of the full plant with ``command`` [τ0 (3), τ1, f2] held (saturated).
 
-        A rigid plant starts where :class:`ClosedLoop` left it (``sm_rigid_start``: no contact, no
+        A rigid plant starts where :class:`Driver` left it (``sm_rigid_start``: no contact, no
         stop held), or again at :meth:`plant_start`; a compliant one after :meth:`plant_start`.
         """
         u = _vector(command, 5, "command")
@@ -257,25 +253,25 @@ def lanes() -> int:
     return int(_checked_library().sm_lanes())
 
 
-def run_lanes(loops: list[ClosedLoop]) -> list[int | Exception]:
+def run_lanes(loops: list[Driver]) -> list[int | Exception]:
     """Run ``loops`` to their ends, :func:`lanes` at a time in one instruction stream; each one's outcome.
 
     Runs are grouped by their substeps per sample (a group shares one sequence of calls).
 
     A run's outcome is ``DONE`` or the :class:`DriverError` (``KeyboardInterrupt`` for an interrupt) that
-    :meth:`ClosedLoop.run` would raise.  Every run must be :attr:`ClosedLoop.lane_ready`.  The trajectories
-    are those of :meth:`ClosedLoop.run` to rounding: the lanes compute the contact in every RK4 stage
+    :meth:`Driver.run` would raise.  Every run must be :attr:`Driver.lane_ready`.  The trajectories
+    are those of :meth:`Driver.run` to rounding: the lanes compute the contact in every RK4 stage
     (exactly zero when the foot is clear) where the scalar path skips it.
 
     Parameters
     ----------
     loops
-        The runs, started (as :class:`ClosedLoop` leaves them).
+        The runs, started (as :class:`Driver` leaves them).
     """
     lib, width = _checked_library(), lanes()
     bad = [i for i, loop in enumerate(loops) if not loop.lane_ready]
     if bad:
-        raise ValueError(f"loops: run {bad[0]} cannot run in lanes (see ClosedLoop.lane_ready)")
+        raise ValueError(f"loops: run {bad[0]} cannot run in lanes (see Driver.lane_ready)")
     out: list[int | Exception | None] = [None] * len(loops)
     order = sorted(range(len(loops)), key=lambda i: loops[i].sim.n_sub)
     groups, current = [], []
