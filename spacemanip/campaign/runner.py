@@ -3,22 +3,19 @@
 A run is :func:`spacemanip.simulate` of the campaign's scenario *i*; its row
 holds the dispersed inputs, every metric and verdict entry, the failure
 reason and the run's seed.  A task is a fixed range of run indices
-(:data:`TASK` of them, :func:`task_ranges`); a worker draws its runs, sorts
-them by their RK4 substeps per sample so that each group of SIMD lanes is
-full, runs one group at a time and reduces each run to its row before the
-next group starts: a worker holds :func:`~spacemanip.native.lanes` runs'
-records at most, whatever the campaign's size.  The parent writes each task's
-rows as one chunk file (``spacemanip.campaign.store``) and keeps no rows; a
-campaign killed or interrupted restarts with the same command and runs the
-tasks whose chunk is not there.
+(:data:`TASK` of them, :func:`task_ranges`); a worker draws its runs, groups them into SIMD lanes
+(:mod:`spacemanip.campaign.lanes`), runs one group at a time and reduces each run to its row before the next
+group starts: a worker holds :func:`~spacemanip.native.lanes` runs' records at most, whatever the campaign's
+size.  The parent writes each task's rows as one chunk file (``spacemanip.campaign.store``) and keeps no rows;
+a campaign interrupted restarts with the same command and runs the tasks whose chunk is not there.
 
-The time series of the runs the campaign keeps (the worst per metric, the
-first failures per verdict entry) are made at the end by running those runs
-again: a run is a pure function of (seed, index), bit for bit.
+The time series of the runs the campaign keeps (the worst per metric, the first failures per verdict entry)
+are made at the end by running those runs again: a run is a pure function of (seed, index), bit for bit.
 """
 
 from __future__ import annotations
 
+import gc
 import math
 import multiprocessing
 import os
@@ -33,6 +30,7 @@ from urllib.parse import urlsplit
 import numpy as np
 
 from spacemanip.campaign.design import Campaign
+from spacemanip.campaign.lanes import ROBOTS, by_lanes, lane_groups, lane_key
 from spacemanip.campaign.store import TASK, Store, series_bytes, task_ranges
 from spacemanip.metrics import OVERALL, failed_entries
 from spacemanip.progress import progress_bar
@@ -49,8 +47,8 @@ PROGRESS_EVERY = 5.0  # s between progress lines in a log (a terminal gets the b
 #: each sample's records (``RECORD_BYTES``) with its Result and the metrics' temporaries (3× measured room).
 PROCESS_BYTES = 400 * 2**20
 SAMPLE_BYTES = 3 * 328 + 400
-_ROBOTS: dict = {}  # per worker process: one Robot per parameter set
 _GAINS: dict = {}  # per worker process: the campaign's gains by their text
+_FROZEN = False  # per worker process: _freeze_heap has run
 
 
 def row_of(campaign: Campaign, i: int, inputs: dict[str, Any], metrics: dict[str, Any] | None, error: str) -> dict:
@@ -143,6 +141,19 @@ def memory_bound(campaign: Campaign, workers: int) -> int:
     return (workers + 1) * PROCESS_BYTES + workers * lanes() * math.ceil(samples) * SAMPLE_BYTES
 
 
+def _freeze_heap() -> None:
+    """Once per process: what is alive now (modules, the model) leaves the cyclic collector's full passes.
+
+    A run makes thousands of small containers, so the collector runs often; its full passes over the heap of
+    numpy, pandas and scipy took 3.6 % of a worker's time on the envelope (``perf``), 1.8 % frozen.
+    """
+    global _FROZEN
+    if not _FROZEN:
+        gc.collect()
+        gc.freeze()
+        _FROZEN = True
+
+
 def run_task(campaign: Campaign, first: int, end: int) -> list[dict]:
     """Rows of runs ``first`` to ``end - 1``, in order; the runs grouped by substeps into full SIMD lanes.
 
@@ -155,29 +166,24 @@ def run_task(campaign: Campaign, first: int, end: int) -> list[dict]:
     first, end
         The range of run indices.
     """
-    from spacemanip.native import lanes
     from spacemanip.results import SimulationDiverged
-    from spacemanip.robot import Robot
-    from spacemanip.simulation import check_run, simulate_many
+    from spacemanip.simulation import simulate_many
 
+    _freeze_heap()
     gains = _gains_of(campaign)
     rows: dict[int, dict] = {}
     drawn: dict[int, dict[str, Any]] = {}
-    ready: list[tuple[int, int, Any]] = []  # (substeps per sample, run, scenario)
+    ready: list[tuple[tuple[int, int], tuple[int, Any]]] = []  # (lane key, (run, scenario))
     for i in range(first, end):
         try:
             drawn[i] = campaign.inputs(i)
             scenario = campaign.scenario(i, drawn[i])
-            robot = _ROBOTS.get(scenario.params) or _ROBOTS.setdefault(scenario.params, Robot(scenario.params))
-            ready.append((check_run(scenario, campaign.duration or scenario.duration, robot), i, scenario))
+            ready.append((lane_key(campaign, scenario), (i, scenario)))
         except (ValueError, TypeError) as exc:
             rows[i] = row_of(campaign, i, drawn.get(i, {}), None, f"{type(exc).__name__}: {exc}")
-    ready.sort(key=lambda entry: entry[0])  # stable: by substeps, then by index
-    width = lanes()
-    for k in range(0, len(ready), width):
-        group = ready[k : k + width]
-        results = simulate_many([sc for _, _, sc in group], [gains] * len(group), _ROBOTS, campaign.duration)
-        for (_, i, _), result in zip(group, results):
+    for group in by_lanes(ready):
+        results = simulate_many([sc for _, sc in group], [gains] * len(group), ROBOTS, campaign.duration)
+        for (i, _), result in zip(group, results):
             if isinstance(result, (SimulationDiverged, ValueError, TypeError)):  # recorded, never stops the campaign
                 rows[i] = row_of(campaign, i, drawn[i], None, f"{type(result).__name__}: {result}")
             else:
@@ -198,7 +204,7 @@ def run_series(campaign: Campaign, runs: list[int]) -> list[tuple[int, bytes | s
         The runs' indices (a lane group's worth: a run alone costs a whole group).
     """
     out = []
-    for i, result in zip(runs, campaign.simulate_many(runs, _ROBOTS, _gains_of(campaign))):
+    for i, result in zip(runs, campaign.simulate_many(runs, ROBOTS, _gains_of(campaign))):
         if isinstance(result, Exception):
             out.append((i, f"{type(result).__name__}: {result}"))
         else:
@@ -268,10 +274,9 @@ def run_campaign(
         store.merge()
         wanted = store.missing_series()
         if wanted:
-            from spacemanip.native import lanes
-
-            width = lanes()
-            groups = [(campaign, wanted[k : k + width]) for k in range(0, len(wanted), width)]
+            # Grouped by substeps and length: in arrival order most groups would split into several lane
+            # runs of one or two lanes each (the retained runs are the extremes: stiff ground, failures).
+            groups = [(campaign, runs) for runs in lane_groups(campaign, wanted)]
             with progress_bar(len(wanted), "series", progress, every=PROGRESS_EVERY) as bar:
                 for done in run_all(_run_series_of, groups):
                     for i, data in done:

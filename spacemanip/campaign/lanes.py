@@ -1,0 +1,79 @@
+"""How a campaign's runs are placed in groups of SIMD lanes (:func:`spacemanip.native.run_lanes`).
+
+A group of lanes shares one RK4 substep count and runs until its longest run ends, its finished lanes idle; a
+lane's arithmetic does not depend on the others, so the placement changes the time a campaign takes, never a row.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from spacemanip.campaign.design import Campaign
+from spacemanip.scenario import Scenario
+
+__all__ = ["ROBOTS", "by_lanes", "lane_groups", "lane_key"]
+
+ROBOTS: dict = {}  # per process: one Robot per parameter set (the runs' checks and lanes share them)
+
+
+def lane_key(campaign: Campaign, scenario: Scenario) -> tuple[int, int]:
+    """How a run is placed in SIMD lanes: (RK4 substeps per sample, samples); refused runs raise ValueError.
+
+    A group of lanes shares one substep count and runs until its longest run ends, its finished lanes idle:
+    runs sorted by this key fill their groups with runs of nearly one length (the envelope's runs last
+    7,250–8,000 samples; sorted by substeps alone a group computed 89 % useful lanes, by both 92 %).
+
+    Parameters
+    ----------
+    campaign, scenario
+        The campaign and one of its runs' scenario.
+    """
+    from spacemanip.robot import Robot
+    from spacemanip.simulation import check_run
+
+    robot = ROBOTS.get(scenario.params) or ROBOTS.setdefault(scenario.params, Robot(scenario.params))
+    duration = campaign.duration or scenario.duration
+    return check_run(scenario, duration, robot), math.floor(duration * scenario.rates.force_sensor)
+
+
+def lane_groups(campaign: Campaign, runs: list[int]) -> list[list[int]]:
+    """``runs`` in groups of :func:`~spacemanip.native.lanes` that share a substep count, sorted by
+    :func:`lane_key` (a run whose scenario is refused goes alone at the end: its group only reports it).
+
+    Parameters
+    ----------
+    campaign
+        The campaign.
+    runs
+        Run indices.
+    """
+    keyed, refused = [], []
+    for i in runs:
+        try:
+            keyed.append((lane_key(campaign, campaign.scenario(i)), i))
+        except (ValueError, TypeError):
+            refused.append([i])
+    return by_lanes(keyed) + refused
+
+
+def by_lanes(keyed: list[tuple[tuple[int, int], Any]]) -> list[list[Any]]:
+    """Items keyed by :func:`lane_key`, sorted (stable) and cut into groups that fill the lanes: at most
+    :func:`~spacemanip.native.lanes` each, one substep count each (a group across two counts would run as two
+    part-empty ones).
+
+    Parameters
+    ----------
+    keyed
+        (key, item) pairs.
+    """
+    from spacemanip.native import lanes
+
+    groups: list[list[Any]] = []
+    last = None
+    for key, item in sorted(keyed, key=lambda entry: entry[0]):
+        if not groups or len(groups[-1]) == lanes() or key[0] != last:
+            groups.append([])
+        groups[-1].append(item)
+        last = key[0]
+    return groups

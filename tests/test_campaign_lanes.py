@@ -1,0 +1,73 @@
+"""How a campaign's runs are placed in SIMD lanes (issue: campaigns at scale, point 3's throughput).
+
+A worker sorts its runs by (substeps per sample, samples) so that each group of lanes shares one substep count
+and its runs end nearly together, and the retained runs are rerun in groups made the same way.  A lane's
+arithmetic does not depend on the lanes beside it, so a run's row is the same whichever runs share its group:
+the tests below run a range of runs together and each run alone, and compare the rows bit for bit.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from spacemanip.campaign import load_campaign
+from spacemanip.campaign.design import Campaign
+from spacemanip.campaign.lanes import lane_groups, lane_key
+from spacemanip.campaign.runner import run_task
+from spacemanip.native import lanes
+
+
+@pytest.fixture(scope="module")
+def envelope():
+    return load_campaign("paper_envelope", runs=40)
+
+
+def test_lane_groups_share_a_substep_count_and_hold_every_run_once(envelope):
+    runs = list(range(envelope.runs))
+    groups = lane_groups(envelope, runs)
+    assert sorted(i for g in groups for i in g) == runs
+    keys = [[lane_key(envelope, envelope.scenario(i)) for i in g] for g in groups]
+    assert all(1 <= len(g) <= lanes() for g in groups)
+    assert all(len({n for n, _ in k}) == 1 for k in keys)  # one substep count per group: one lane call
+    flat = [key for k in keys for key in k]
+    assert flat == sorted(flat)  # by substeps, then by length
+    assert len({n for n, _ in flat}) > 1  # the envelope's ground spans several substep counts: a real sort
+
+
+def test_a_refused_run_goes_alone_at_the_end(envelope, monkeypatch):
+    scenario = Campaign.scenario
+
+    def refuse_run_3(self, i, inputs=None):
+        if i == 3:
+            raise ValueError("surface.stiffness: refused for the test")
+        return scenario(self, i, inputs)
+
+    monkeypatch.setattr(Campaign, "scenario", refuse_run_3)
+    groups = lane_groups(envelope, list(range(10)))
+    assert groups[-1] == [3] and sorted(i for g in groups[:-1] for i in g) == [0, 1, 2, 4, 5, 6, 7, 8, 9]
+
+
+def _same(a: dict, b: dict) -> bool:
+    if a.keys() != b.keys():
+        return False
+    for k, x in a.items():
+        y = b[k]
+        if isinstance(x, float) and isinstance(y, float):
+            if np.float64(x).view(np.uint64) != np.float64(y).view(np.uint64) and not (math.isnan(x) and math.isnan(y)):
+                return False
+        elif x != y:
+            return False
+    return True
+
+
+def test_a_runs_row_does_not_depend_on_the_runs_beside_it_in_lanes(envelope):
+    """24 envelope runs (several substep counts, passes and failures): together, sorted into lane groups, and each
+    alone in its group, the same rows to the last bit."""
+    together = run_task(envelope, 0, 24)
+    alone = [run_task(envelope, i, i + 1)[0] for i in range(24)]
+    assert {r["passed"] for r in together} == {True, False}  # failures among them: their metrics too
+    assert [r["run"] for r in together] == list(range(24))
+    assert [k for k, (a, b) in enumerate(zip(together, alone)) if not _same(a, b)] == []
