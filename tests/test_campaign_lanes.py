@@ -15,7 +15,7 @@ import pytest
 
 from spacemanip.campaign import load_campaign
 from spacemanip.campaign.design import Campaign
-from spacemanip.campaign.lanes import lane_groups, lane_key
+from spacemanip.campaign.lanes import by_lanes, lane_groups, lane_key
 from spacemanip.campaign.runner import run_task
 from spacemanip.native import lanes
 
@@ -71,3 +71,24 @@ def test_a_runs_row_does_not_depend_on_the_runs_beside_it_in_lanes(envelope):
     assert {r["passed"] for r in together} == {True, False}  # failures among them: their metrics too
     assert [r["run"] for r in together] == list(range(24))
     assert [k for k, (a, b) in enumerate(zip(together, alone)) if not _same(a, b)] == []
+
+
+def _useful_share(groups: list[list[tuple[int, int]]]) -> float:
+    """Lane-samples that belong to a run over those computed: a group computes lanes() lanes × its substeps ×
+    its longest run's samples, whatever its runs' own lengths and number."""
+    useful = sum(n * samples for g in groups for n, samples in g)
+    return useful / sum(lanes() * g[0][0] * max(samples for _, samples in g) for g in groups)
+
+
+def test_the_envelopes_lane_groups_compute_mostly_runs_not_idle_lanes():
+    """One worker's task of the envelope (runs 0–999): 93 % of what the lanes compute belongs to a run, against
+    86 % for groups cut every 8 runs of the substep order as before (a cut across two counts ran as two
+    part-empty groups; measured 10.0 → 9.2 s of C for these runs)."""
+    campaign = load_campaign("paper_envelope", runs=1000)
+    keys = [lane_key(campaign, campaign.scenario(i)) for i in range(1000)]
+    keyed = [(key, key) for key in keys]
+    ours = _useful_share([list(g) for g in by_lanes(keyed)])
+    order = sorted(keys, key=lambda key: key[0])  # by substeps alone, ties in run order: as before
+    cut = [order[k : k + lanes()] for k in range(0, len(order), lanes())]
+    split = [[e for e in g if e[0] == n] for g in cut for n in sorted({e[0] for e in g})]
+    assert ours >= 0.91 and _useful_share(split) < ours - 0.03, (ours, _useful_share(split))
