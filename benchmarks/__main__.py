@@ -143,7 +143,7 @@ def bench_dynamics(args, rows_out: list[str]) -> None:
 
 def bench_closed_loop(args, rows_out: list[str]) -> dict[str, float]:
     """The paper's case with a long push: compiled, Python-controller and naive paths."""
-    s = Scenario.paper(push_duration=args.push)
+    s = Scenario.from_settings(push_duration=args.push)
     robot = Robot(s.params)
     simulate(s, robot=robot, duration=0.1)  # warm: the library is built and loaded
     runs, alone = [], []
@@ -168,7 +168,7 @@ def bench_closed_loop(args, rows_out: list[str]) -> dict[str, float]:
     rows.append(("Python controller (per-period path)", t_python, s.duration, f"|Δq|/|q| {dq:.1e}"))
     # The rigid model against the compliant loop: runs in pairs, each pair's ratio, so that the VM's drifting
     # speed (up to 2x over minutes) falls out of the ratio.
-    rigid_case = Scenario.paper(push_duration=args.push, contact_model="rigid")
+    rigid_case = Scenario.from_settings(push_duration=args.push, contact_model="rigid")
     pairs = []
     for _ in range(args.repeat):
         t0 = time.perf_counter()
@@ -187,7 +187,7 @@ def bench_closed_loop(args, rows_out: list[str]) -> dict[str, float]:
     if args.kane is not None:
         from benchmarks.naive import run_naive
 
-        naive_s = s if args.naive_push is None else Scenario.paper(push_duration=args.naive_push)
+        naive_s = s if args.naive_push is None else Scenario.from_settings(push_duration=args.naive_push)
         t0 = time.perf_counter()
         nv = run_naive(naive_s, args.kane[0])
         t_naive = time.perf_counter() - t0
@@ -226,7 +226,7 @@ def bench_closed_loop(args, rows_out: list[str]) -> dict[str, float]:
 
 def accuracy(robot: Robot, **overrides) -> dict[str, float]:
     """The default case's (with ``overrides``) largest differences from the same case at 10 RK4 substeps a sample."""
-    s = Scenario.paper(**overrides)
+    s = Scenario.from_settings(**overrides)
     gains = load_gains()
     coarse = simulate(s, gains, robot=robot)
     fine = simulate(s, gains, duration=s.duration, robot=robot, substeps=10 * check_run(s, s.duration, robot))
@@ -505,7 +505,7 @@ def main(argv: list[str] | None = None) -> int:
     lines.append("")
     bench_operations(lines)
     lines.append("")
-    ceilings = bench_stage_costs(lines, Scenario.paper(push_duration=args.push), Robot(), loop)
+    ceilings = bench_stage_costs(lines, Scenario.from_settings(push_duration=args.push), Robot(), loop)
     lines.append("")
     first = bench_first_use(lines)
     lines.append("")

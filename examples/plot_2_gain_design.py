@@ -26,7 +26,7 @@ stiffnesses = (1e4,) if SHORT else (1e2, 1e4, 1e6)
 print(f"{'k [N/m]':>9} | {'loop':>8} | {'GM [dB]':>8} | {'PM [deg]':>8} | {'crossover [rad/s]':>17}")
 responses, systems = {}, {}
 for k in stiffnesses:
-    s = Scenario.paper(**{"surface.stiffness": k})
+    s = Scenario.from_settings(**{"surface.stiffness": k})
     loops = linear_loops(s)
     for name in ("force", "attitude"):
         band = valid_band(s, name)

@@ -54,7 +54,7 @@ def _case(args: argparse.Namespace, command: str):
 
     try:
         overrides = dict(parse_assignment(s) for s in args.set)
-        scenario = Scenario.paper(args.config, **overrides)
+        scenario = Scenario.from_settings(args.config, **overrides)
         gains = load_gains(args.gains) if args.gains else load_gains()
         check_travel_margins(gains, scenario.params)
         if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
@@ -224,7 +224,7 @@ def _tune(args: argparse.Namespace) -> int:
         except ValueError:
             raise ValueError(f"--restitution {args.restitution!r}: expected numbers separated by commas") from None
         specs = parse_specs(dict(parse_assignment(s) for s in args.spec), _parse_range(args.stiffness), restitutions)
-        scenario = Scenario.paper(args.config)
+        scenario = Scenario.from_settings(args.config)
         base = load_gains(args.gains) if args.gains else load_gains()
         _check_output_file(args.out, "--out")
         _check_output_file(args.json, "--json")

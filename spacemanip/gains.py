@@ -1,18 +1,19 @@
 """Gains of the paper's controller: the values ``spacemanip tune`` designs, read from TOML and checked.
 
 Gains are data: :mod:`gain_design` writes ``data/gains.toml``, the run time
-reads it here.  Every key is refused with its name when unknown, not a
-number, or negative; the travel margins also against the joints' travel.
+reads it here, through the schema (:mod:`spacemanip.schema`): every key is
+refused with its name when unknown, not a number, negative or past its
+bound; the travel margins also against the joints' travel.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from spacemanip.params import check_bound, finite_number, nonnegative, read_default, read_toml
+from spacemanip import schema
 
 __all__ = ["Gains", "check_travel_margins", "gains_from_toml_dict", "load_gains"]
 
@@ -54,38 +55,13 @@ class Gains:
     travel_linear_margin: float = 0.01  # m
 
     def to_toml_dict(self) -> dict[str, dict[str, Any]]:
-        d = asdict(self)
-        return {
-            "force": {
-                k: d[k]
-                for k in (
-                    "normal_kp",
-                    "normal_ki",
-                    "tangential_kp",
-                    "tangential_ki",
-                    "normal_damping",
-                    "tangential_damping",
-                )
-            },
-            "hold": {k.removeprefix("hold_"): d[k] for k in d if k.startswith("hold_")},
-            "attitude": {
-                "kp": d["attitude_kp"],
-                "kd": d["attitude_kd"],
-                "push_feedforward": d["attitude_push_feedforward"],
-            },
-            "travel": {
-                "rotary_margin_deg": math.degrees(d["travel_rotary_margin"]),
-                "linear_margin": d["travel_linear_margin"],
-            },
-        }
+        """The gains in the file's sections, keys and units (degrees for ``_deg`` keys)."""
+        return schema.write("gains", {s.key: getattr(self, _field(s)) for s in schema.settings("gains")})
 
 
-_GAIN_KEYS = {
-    "force": ("normal_kp", "normal_ki", "tangential_kp", "tangential_ki", "normal_damping", "tangential_damping"),
-    "hold": ("linear_kp", "linear_kd", "rotary_kp", "rotary_kd"),
-    "attitude": ("kp", "kd", "push_feedforward"),
-    "travel": ("rotary_margin_deg", "linear_margin"),
-}
+def _field(s: schema.Setting) -> str:
+    """The :class:`Gains` field of a key: its name, prefixed by its section outside ``[force]``."""
+    return s.field if s.section == "force" else f"{s.section}_{s.field}"
 
 
 def load_gains(path: str | Path | None = None, **overrides: Any) -> Gains:
@@ -106,7 +82,7 @@ def load_gains(path: str | Path | None = None, **overrides: Any) -> Gains:
     >>> load_gains(**{"force.normal_kp": 0.1}).normal_kp
     0.1
     """
-    updates = _dotted(read_toml(path)) if path is not None else {}
+    updates = schema.dotted(schema.read_toml(path), ["gains"]) if path is not None else {}
     updates.update(overrides)
     return _gains(updates)
 
@@ -119,45 +95,12 @@ def gains_from_toml_dict(tables: dict[str, dict[str, Any]]) -> Gains:
     tables
         Sections as :meth:`Gains.to_toml_dict` writes them.
     """
-    return _gains(_dotted(tables))
-
-
-def _dotted(tables: dict[str, Any]) -> dict[str, Any]:
-    tables = dict(tables)
-    tables.pop("report", None)  # a tuning report may sit beside the gains
-    out: dict[str, Any] = {}
-    for section, table in tables.items():
-        if not isinstance(table, dict):
-            raise ValueError(f"{section}: unknown key (known: {', '.join(_GAIN_KEYS)})")
-        out.update({f"{section}.{k}": v for k, v in table.items()})
-    return out
+    return _gains(schema.dotted(tables, ["gains"]))
 
 
 def _gains(updates: dict[str, Any]) -> Gains:
-    raw = read_default("gains.toml")
-    for dotted, value in updates.items():
-        section, _, key = dotted.partition(".")
-        if section not in _GAIN_KEYS or key not in _GAIN_KEYS[section]:
-            known = ", ".join(f"{s}.{k}" for s, ks in _GAIN_KEYS.items() for k in ks)
-            raise ValueError(f"{dotted}: unknown gain (known: {known})")
-        raw[section][key] = value
-    values: dict[str, Any] = {}
-    for section, keys in _GAIN_KEYS.items():
-        for key in keys:
-            name = f"{section}.{key}"
-            v = raw[section][key]
-            if key == "push_feedforward":
-                if not isinstance(v, bool):
-                    raise ValueError(f"{name}: expected true or false, got {v!r}")
-                values["attitude_push_feedforward"] = v
-                continue
-            field_name = key if section == "force" else f"{section}_{key}"
-            value = nonnegative(name, finite_number(name, v))
-            check_bound("gains", name, v)
-            if key.endswith("_deg"):  # degrees in the file, radians inside
-                field_name, value = field_name.removesuffix("_deg"), math.radians(value)
-            values[field_name] = value
-    return Gains(**values)
+    values = schema.read("gains", updates)
+    return Gains(**{_field(s): values[s.key] for s in schema.settings("gains")})
 
 
 def check_travel_margins(gains: Gains, params: Any) -> None:
@@ -170,11 +113,6 @@ def check_travel_margins(gains: Gains, params: Any) -> None:
     params
         The robot's travel.
     """
-    rotary = ("rotary_margin_deg", gains.travel_rotary_margin, "link1.angle_limits_deg", params.link1.angle_limits)
-    linear = ("linear_margin", gains.travel_linear_margin, "link2.stroke", params.link2.stroke)
-    for (key, margin, travel, (lo, hi)), scale in ((rotary, math.degrees(1.0)), (linear, 1.0)):  # shown in file units
-        if not 2 * margin < hi - lo:
-            raise ValueError(
-                f"travel.{key}: must be < half the joint's travel ({travel} spans {(hi - lo) * scale:g}), "
-                f"got {margin * scale:g}"
-            )
+    values = {**schema.flat(params.to_toml_dict()), **schema.flat(gains.to_toml_dict())}
+    for s in schema.settings("gains"):  # the relations to the robot's travel (bounds.toml: under_half_of)
+        s.check_relations(values[s.key], values)

@@ -128,7 +128,7 @@ def across_the_arm(result) -> dict[str, Any]:
     Examples
     --------
     >>> from spacemanip import Scenario, simulate
-    >>> a = across_the_arm(simulate(Scenario.paper(**{"surface.azimuth_deg": 90.0}), duration=0.05))
+    >>> a = across_the_arm(simulate(Scenario.from_settings(**{"surface.azimuth_deg": 90.0}), duration=0.05))
     >>> round(a["slope_across_arm_deg"], 1), round(a["friction_needed_across"], 3), a["slip_beyond_the_arm"]
     (10.0, 0.176, False)
     """

@@ -1,42 +1,30 @@
-"""Scenarios: the paper's Section 4 case and its variations.
+"""Scenarios: the paper's Section 4 case (:meth:`Scenario.paper`) and any other (:meth:`Scenario.from_settings`).
 
-``Scenario.paper(**overrides)`` takes dotted keys: scenario keys
+``Scenario.from_settings(**overrides)`` takes dotted keys: scenario keys
 (``"desired_force"``, ``"surface.stiffness"``, ``"surface.inclination_deg"``,
 ``"rates.attitude"``, …) and robot parameters (``"main_body.mass"``, …).
-Everything is validated before anything runs; the checks of every key with
-its bound live here, beside the keys, which makes the module longer than most.
+Everything is checked before anything runs, through the one schema of every
+setting (:mod:`spacemanip.schema`: each key's unit, check, relations and bound).
 """
 
 from __future__ import annotations
 
 import math
 import numbers
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from spacemanip import schema
 from spacemanip.contact import Surface, rim_offsets
-from spacemanip.params import (
-    SCHEMA,
-    Params,
-    bound_of,
-    check_bound,
-    finite_number,
-    load_params,
-    nonnegative,
-    positive,
-    read_default,
-    read_toml,
-    vector,
-)
+from spacemanip.params import Params, load_params
 
-__all__ = ["Rates", "Scenario", "scenario_keys"]
+__all__ = ["Rates", "Scenario", "refusal"]
 
-CONTACT_MODELS = ("compliant", "rigid")
-MAX_STIFFNESS = 1e9  # N/m: a bound on surface.stiffness past any real ground
+FILES = ("scenario", "paper")  # a scenario's settings: its own file's keys and the robot's
 
 
 @dataclass(frozen=True)
@@ -77,7 +65,7 @@ class Rates:
             rate = float(rate)
         except OverflowError:  # a whole number too large for a float: as out of range as infinity
             rate = math.inf
-        lowest = bound_of("scenario", "rates.manipulator")["min"]
+        lowest = schema.setting("scenario", "rates.manipulator").low
         if not (math.isfinite(rate) and lowest <= rate <= self.force_sensor):
             raise ValueError(
                 f"{name}: must be a finite number within [{lowest:g}, {self.force_sensor:g}] Hz (at most the force "
@@ -157,7 +145,7 @@ class Scenario:
     Examples
     --------
     >>> from spacemanip import Scenario
-    >>> s = Scenario.paper(**{"surface.stiffness": 1e5})
+    >>> s = Scenario.from_settings(**{"surface.stiffness": 1e5})
     >>> s.surface.stiffness, s.duration, round(s.longest_push, 2)  # N/m, s, s
     (100000.0, 7.5, 6.89)
     """
@@ -183,8 +171,19 @@ class Scenario:
     sensor: Sensor = Sensor()
 
     @classmethod
-    def paper(cls, config: str | Path | None = None, **overrides: Any) -> Scenario:
-        """The Section 4 case: Table 1, a 10° slope approached at 1.0 cm/s, a push normal to it.
+    def paper(cls) -> Scenario:
+        """The paper's Section 4 case: Table 1, a 10° slope approached at 1.0 cm/s, a push normal to it.
+
+        Examples
+        --------
+        >>> Scenario.paper().surface.inclination == Scenario.from_settings().surface.inclination
+        True
+        """
+        return cls.from_settings()
+
+    @classmethod
+    def from_settings(cls, config: str | Path | None = None, **overrides: Any) -> Scenario:
+        """Any case: the paper's, with the settings of a file and of dotted keys on top.
 
         Parameters
         ----------
@@ -192,55 +191,41 @@ class Scenario:
             Optional TOML file with scenario keys (as in ``data/scenario.toml``)
             and robot sections (as in ``data/paper.toml``).
         **overrides
-            Dotted keys, e.g. ``Scenario.paper(**{"surface.stiffness": 1e5})``.
+            Dotted keys of either file, e.g. ``Scenario.from_settings(**{"surface.stiffness": 1e5})``, or a
+            section as a table (``surface={"stiffness": 1e5}``); they win over the file's.
+
+        Raises
+        ------
+        ValueError
+            An unknown key, or a value its check, a relation or its bound refuses (:mod:`spacemanip.schema`).
+
+        Examples
+        --------
+        >>> Scenario.from_settings(**{"surface.stiffness": 1e5, "main_body.mass": 300.0}).params.main_body.mass
+        300.0
         """
-        raw = read_default("scenario.toml")
-        robot: dict[str, Any] = {}
-        if config is not None:
-            user = read_toml(config)
-            for key, value in user.items():
-                if key in SCHEMA:
-                    if not isinstance(value, dict):
-                        raise ValueError(f"{key}: expected a table of values, got {value!r}")
-                    robot.update({f"{key}.{k}": v for k, v in value.items()})
-                else:
-                    overrides = {key: value, **overrides}
-        flat: dict[str, Any] = {}
-        for key, value in overrides.items():  # a whole section as a table: surface={...}, main_body={...}
-            if "." not in key and (key in SCHEMA or isinstance(raw.get(key), dict)):
-                if not isinstance(value, dict):
-                    raise ValueError(f"{key}: expected a table of values, got {value!r}")
-                flat.update({f"{key}.{k}": v for k, v in value.items()})
-            else:
-                flat[key] = value
-        for key, value in flat.items():
-            head, _, tail = key.partition(".")
-            if head in SCHEMA:
+        given = schema.dotted(schema.read_toml(config), FILES) if config is not None else {}
+        given.update(schema.dotted(overrides, FILES))
+        robot, case = {}, {}
+        for key, value in given.items():
+            if schema.file_of(key, FILES) == "paper":
                 robot[key] = value
-            elif tail:
-                if not isinstance(raw.get(head), dict):
-                    raise ValueError(f"{key}: unknown key (known: {', '.join(scenario_keys())})")
-                if tail not in raw[head]:
-                    raise ValueError(f"{key}: unknown key (known: {', '.join(sorted(raw[head]))})")
-                raw[head][tail] = value
             else:
-                if key not in raw or isinstance(raw[key], dict):
-                    raise ValueError(f"{key}: unknown key (known: {', '.join(scenario_keys())})")
-                raw[key] = value
-        return _validate(raw, _params(robot))
+                case[key] = value
+        return _scenario(case, _params(robot))
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> Scenario:
-        """The scenario :meth:`to_dict` wrote (as ``run.json`` keeps it with a result)."""
-        overrides: dict[str, Any] = {}
-        for key, value in d.items():
-            if key == "params":
-                overrides.update({f"{s}.{k}": v for s, table in value.items() for k, v in table.items()})
-            elif isinstance(value, dict):
-                overrides.update({f"{key}.{k}": v for k, v in value.items()})
-            else:
-                overrides[key] = value
-        return cls.paper(**overrides)
+        """The scenario :meth:`to_dict` wrote (as ``run.json`` keeps it with a result).
+
+        Parameters
+        ----------
+        d
+            Its scenario keys in the file's layout and units, and the robot's under ``"params"``.
+        """
+        d = dict(d)
+        robot = d.pop("params")
+        return cls.from_settings(**schema.flat(d), **schema.flat(robot))
 
     @property
     def duration(self) -> float:
@@ -343,20 +328,37 @@ class Scenario:
         return low
 
     def to_dict(self) -> dict[str, Any]:
-        """Scenario keys in the file's units, and the robot parameters, for saving with a result."""
-        d = asdict(self)
-        d.pop("params")
-        d["surface"]["inclination_deg"] = math.degrees(d["surface"].pop("inclination"))
-        d["surface"]["azimuth_deg"] = math.degrees(d["surface"].pop("azimuth"))
-        d["surface"]["tangential_stiffness_ratio"] = self.surface.tangential_stiffness / self.surface.stiffness
-        del d["surface"]["tangential_stiffness"]
-        for key in ("approach_angle", "approach_azimuth"):
-            d[f"{key}_deg"] = math.degrees(d.pop(key))
-        for key in ("initial_attitude", "initial_rate"):
-            d[f"{key}_deg"] = [math.degrees(x) for x in d.pop(key)]
-        d["sensor"] = {k: list(v) if isinstance(v, tuple) else v for k, v in d["sensor"].items()}
-        d["params"] = self.params.to_toml_dict()
-        return d
+        """Scenario keys in the file's layout and units, and the robot parameters, for saving with a result."""
+        values = {}
+        for s in schema.settings("scenario"):
+            holder = getattr(self, s.section) if s.section else self
+            if s.key == "surface.tangential_stiffness_ratio":
+                values[s.key] = self.surface.tangential_stiffness / self.surface.stiffness
+            else:
+                values[s.key] = getattr(holder, s.field)
+        return {**schema.write("scenario", values), "params": self.params.to_toml_dict()}
+
+
+def refusal(settings: dict[str, Any]) -> ValueError | TypeError | None:
+    """Why these settings make no scenario (the error :meth:`Scenario.from_settings` raises), or None.
+
+    Parameters
+    ----------
+    settings
+        Dotted keys, as :meth:`Scenario.from_settings` takes them.
+
+    Examples
+    --------
+    >>> print(refusal({"surface.restitution": 1.5}))
+    surface.restitution: must be in (0, 1], got 1.5
+    >>> refusal({"surface.restitution": 0.5}) is None
+    True
+    """
+    try:
+        Scenario.from_settings(**settings)
+    except (ValueError, TypeError) as exc:
+        return exc
+    return None
 
 
 def _params(robot: dict[str, Any]) -> Params:
@@ -376,135 +378,41 @@ def _params_of(items: tuple[tuple[str, Any], ...]) -> Params:
     return load_params(**dict(items))
 
 
-def scenario_keys() -> list[str]:
-    """Every dotted scenario key accepted by :meth:`Scenario.paper` (robot keys come from ``paper.toml``)."""
-    raw = read_default("scenario.toml")
-    keys = []
-    for k, v in raw.items():
-        keys.extend(f"{k}.{kk}" for kk in v) if isinstance(v, dict) else keys.append(k)
-    return keys
+def _scenario(case: dict[str, Any], params: Params) -> Scenario:
+    """The scenario of ``case`` (dotted scenario keys, file units) for ``params``, checked through the schema.
 
-
-def _validate(raw: dict[str, Any], params: Params) -> Scenario:
-    s = raw["surface"]
-    hinge = max(abs(a) for a in params.compliance.angle_limits)
-    incl_deg = finite_number("surface.inclination_deg", s["inclination_deg"])
-    if not abs(math.radians(incl_deg)) < hinge:
-        raise ValueError(
-            f"surface.inclination_deg: must be within ±{math.degrees(hinge):.0f}° (the compliance hinge's travel, "
-            f"compliance.angle_limits_deg), got {incl_deg}"
-        )
-    restitution = finite_number("surface.restitution", s["restitution"])
-    if not 0.0 < restitution <= 1.0:
-        raise ValueError(f"surface.restitution: must be in (0, 1], got {restitution}")
-    stiffness = positive("surface.stiffness", s["stiffness"])
-    if stiffness > MAX_STIFFNESS:
-        raise ValueError(
-            f"surface.stiffness: must be <= {MAX_STIFFNESS:.0e} N/m (rock is ~1e6–1e8 under a 5 cm foot; stiffer "
-            f"needs thousands of substeps per sample), got {stiffness:g}"
-        )
-    surface = Surface(
-        inclination=math.radians(incl_deg),
-        azimuth=math.radians(finite_number("surface.azimuth_deg", s["azimuth_deg"])),
-        height=finite_number("surface.height", s["height"]),
-        stiffness=positive("surface.stiffness", s["stiffness"]),
-        restitution=restitution,
-        friction=nonnegative("surface.friction", s["friction"]),
-        reference_speed=positive("surface.reference_speed", s["reference_speed"]),
-        tangential_stiffness=positive("surface.tangential_stiffness_ratio", s["tangential_stiffness_ratio"])
-        * positive("surface.stiffness", s["stiffness"]),
-    )
-    r = raw["rates"]
-    rates = Rates(*(positive(f"rates.{k}", r[k]) for k in ("force_sensor", "manipulator", "attitude")))
-    for fast, slow in (("force_sensor", "manipulator"), ("manipulator", "attitude")):
-        ratio = getattr(rates, fast) / getattr(rates, slow)
-        if ratio < 1.0 - 1e-9 or abs(ratio - round(ratio)) > 1e-9:
-            raise ValueError(f"rates.{fast}: must be a whole multiple of rates.{slow} (got a ratio of {ratio:.4g})")
-    model = raw["contact_model"]
-    if model not in CONTACT_MODELS:
-        raise ValueError(f"contact_model: must be one of {', '.join(CONTACT_MODELS)}, got {model!r}")
-    if model == "rigid" and params.end_effector.sole_compliance > 0.0:
+    Two rules need more than a key and its neighbours, and stay here: a rigid contact has no sole pad, and
+    the approach, however it is tilted, must close on the surface within 60° of its normal.
+    """
+    v = schema.read("scenario", case, others=schema.flat(params.to_toml_dict()))
+    if v["contact_model"] == "rigid" and params.end_effector.sole_compliance > 0.0:
         raise ValueError(
             "end_effector.sole_compliance: must be 0 with contact_model = 'rigid' (its constraints hold the sole "
             f"itself on the surface, so a pad has no place in it), got {params.end_effector.sole_compliance}"
         )
-    force = positive("desired_force", raw["desired_force"])
-    if force > params.link2.force_limit:
-        raise ValueError(f"desired_force: must be <= link2.force_limit ({params.link2.force_limit} N), got {force}")
-    speed = positive("approach_speed", raw["approach_speed"])
-    if speed > 0.1:
-        raise ValueError(f"approach_speed: must be <= 0.1 m/s (a sampling approach, not a crash), got {speed}")
-    extension = finite_number("initial_extension", raw["initial_extension"])
-    lo, hi = params.link2.stroke
-    if not lo <= extension <= hi:
-        raise ValueError(f"initial_extension: must be within link2.stroke [{lo}, {hi}] m, got {extension}")
-    touchdown = positive("touchdown_force", raw["touchdown_force"])
-    if touchdown >= force:
-        raise ValueError(f"touchdown_force: must be < desired_force ({force} N), got {touchdown}")
-    push = positive("push_duration", raw["push_duration"])
-    rise = nonnegative("push_rise", raw["push_rise"])
-    if rise >= push:
-        raise ValueError(f"push_rise: must be < push_duration ({push} s), got {rise}")
-    along = raw["approach_along"]
-    if along not in ("normal", "arm"):
-        raise ValueError(f"approach_along: must be 'normal' or 'arm', got {along!r}")
-    angle = finite_number("approach_angle_deg", raw["approach_angle_deg"])
-    if not 0.0 <= angle <= 60.0:
-        raise ValueError(
-            f"approach_angle_deg: must be within [0, 60]° off the {along}'s axis (an approach, not a graze), "
-            f"got {angle}"
-        )
-    attitude = vector("initial_attitude_deg", raw["initial_attitude_deg"])
-    if math.sqrt(sum(x * x for x in attitude)) > 30.0:
-        raise ValueError(
-            f"initial_attitude_deg: must be at most 30° from level (a craft under attitude control), got {attitude}"
-        )
-    rate = vector("initial_rate_deg", raw["initial_rate_deg"])
-    if math.sqrt(sum(x * x for x in rate)) > 10.0:
-        raise ValueError(f"initial_rate_deg: must be at most 10 deg/s (a craft under attitude control), got {rate}")
-    sn = raw["sensor"]
-    seed = sn["noise_seed"]
-    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**63:
-        raise ValueError(f"sensor.noise_seed: expected a whole number in [0, 2^63), got {seed!r}")
-    sensor = Sensor(
-        force_noise=nonnegative("sensor.force_noise", sn["force_noise"]),
-        torque_noise=nonnegative("sensor.torque_noise", sn["torque_noise"]),
-        force_bias=vector("sensor.force_bias", sn["force_bias"]),
-        torque_bias=vector("sensor.torque_bias", sn["torque_bias"]),
-        noise_seed=seed,
-    )
+    fields: dict[str, dict[str, Any]] = {"": {}, "surface": {}, "sensor": {}, "rates": {}}
+    for s in schema.settings("scenario"):
+        fields[s.section][s.field] = v[s.key]
+    surface = fields["surface"]
+    surface["tangential_stiffness"] = surface.pop("tangential_stiffness_ratio") * surface["stiffness"]
     scenario = Scenario(
         params=params,
-        surface=surface,
-        rates=rates,
-        contact_model=model,
-        approach_speed=speed,
-        desired_force=force,
-        push_duration=push,
-        push_rise=rise,
-        release_duration=positive("release_duration", raw["release_duration"]),
-        after_release=nonnegative("after_release", raw["after_release"]),
-        initial_gap=positive("initial_gap", raw["initial_gap"]),
-        initial_extension=extension,
-        touchdown_force=touchdown,
-        approach_angle=math.radians(angle),
-        approach_azimuth=math.radians(finite_number("approach_azimuth_deg", raw["approach_azimuth_deg"])),
-        approach_along=along,
-        initial_attitude=tuple(math.radians(x) for x in attitude),
-        initial_rate=tuple(math.radians(x) for x in rate),
-        sensor=sensor,
+        surface=Surface(**surface),
+        rates=Rates(**fields["rates"]),
+        sensor=Sensor(**fields["sensor"]),
+        **fields[""],
     )
-    for key, value in raw.items():  # data/bounds.toml's physical bounds, once each key's own check has passed
-        if isinstance(value, dict):
-            for k, v in value.items():
-                check_bound("scenario", f"{key}.{k}", v)
-        else:
-            check_bound("scenario", key, value)
-    closing = -float(scenario.approach_velocity @ surface.normal) / speed
+    closing = -float(scenario.approach_velocity @ scenario.surface.normal) / scenario.approach_speed
     if closing < 0.5:  # the same graze as 60° off the normal, whatever the axis
         off = math.degrees(math.acos(max(-1.0, min(1.0, closing))))
         raise ValueError(
             f"approach_along: the approach runs {off:.1f}° off the surface's normal (approach_angle_deg "
-            f"{angle}° off the {along}'s axis, on a {incl_deg}° slope); it must be within 60°"
+            f"{_given(case, 'approach_angle_deg')}° off the {scenario.approach_along}'s axis, on a "
+            f"{_given(case, 'surface.inclination_deg')}° slope); it must be within 60°"
         )
     return scenario
+
+
+def _given(case: dict[str, Any], key: str) -> Any:
+    """A key's value as the case gave it (file units), or its default."""
+    return case[key] if key in case else schema.setting("scenario", key).default

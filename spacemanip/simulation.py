@@ -111,7 +111,7 @@ def substeps_for(scenario: Scenario, robot: Robot, period: float) -> int:
     >>> from spacemanip import Robot, Scenario
     >>> substeps_for(Scenario.paper(), Robot(), 1e-3)  # the paper's ground, 1e4 N/m, at 1 kHz
     1
-    >>> substeps_for(Scenario.paper(**{"surface.stiffness": 1e6}), Robot(), 1e-3)  # rock
+    >>> substeps_for(Scenario.from_settings(**{"surface.stiffness": 1e6}), Robot(), 1e-3)  # rock
     8
     """
     k = max(scenario.surface.stiffness, scenario.surface.tangential_stiffness)
@@ -278,7 +278,7 @@ def simulate_batch(
     Parameters
     ----------
     scenarios
-        The cases (e.g. ``[Scenario.paper(**{"surface.stiffness": k}) for k in ks]``).
+        The cases (e.g. ``[Scenario.from_settings(**{"surface.stiffness": k}) for k in ks]``).
     gains
         One set for all, a path to a gains file, or one set per scenario.
     duration
@@ -294,7 +294,7 @@ def simulate_batch(
     Examples
     --------
     >>> from spacemanip import Scenario, simulate_batch
-    >>> runs = simulate_batch([Scenario.paper(**{"surface.stiffness": k}) for k in (1e3, 1e5)], duration=1.0)
+    >>> runs = simulate_batch([Scenario.from_settings(**{"surface.stiffness": k}) for k in (1e3, 1e5)], duration=1.0)
     >>> [f"{r.scenario.surface.stiffness:g} N/m: {r.metrics['peak_force']:.2f} N" for r in runs]
     ['1000 N/m: 3.00 N', '100000 N/m: 2.91 N']
     """
@@ -554,8 +554,8 @@ def simulate_many(
     Examples
     --------
     >>> from spacemanip import Scenario, load_gains
-    >>> runs = simulate_many([Scenario.paper(**{"surface.restitution": e}) for e in (0.2, 0.8)], [load_gains()] * 2,
-    ...                      duration=1.0)
+    >>> cases = [Scenario.from_settings(**{"surface.restitution": e}) for e in (0.2, 0.8)]
+    >>> runs = simulate_many(cases, [load_gains()] * 2, duration=1.0)
     >>> [type(r).__name__ for r in runs]
     ['Result', 'Result']
     """

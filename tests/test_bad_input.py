@@ -44,7 +44,7 @@ CLI = [
     (["simulate", "--duration", "-1"], 2, "--duration: must be a finite number > 0 s"),
     (["simulate", "--duration", "1e20"], 2, "GiB of memory): shorten push_duration or duration"),
     (["simulate", "--set", "push_duration=5e4"], 2, "GiB of memory): shorten push_duration or duration"),
-    (["simulate", "--set", "surface.stiffness=1e12"], 2, "surface.stiffness: must be <= 1e+09 N/m"),
+    (["simulate", "--set", "surface.stiffness=1e12"], 2, "surface.stiffness: must be within [1, 1e+09] N/m"),
     (["simulate", "--set", "end_effector.mass=1e-300"], 2, "end_effector.mass: must be within [0.001, 100] kg"),
     # where the results go
     (["simulate", "--out", "{file}"], 2, "--out: {file} is a file, not a folder"),
@@ -79,15 +79,15 @@ CLI = [
     (["simulate", "--set", "surface.restitution=0"], 2, "surface.restitution: must be in (0, 1]"),
     (["simulate", "--set", "surface.inclination_deg=95"], 2, "surface.inclination_deg: must be within ±30°"),
     (["simulate", "--set", "desired_force=50"], 2, "desired_force: must be <= link2.force_limit"),
-    (["simulate", "--set", "approach_speed=1"], 2, "approach_speed: must be <= 0.1 m/s"),
+    (["simulate", "--set", "approach_speed=1"], 2, "approach_speed: must be within [1e-09, 0.1] m/s"),
     (["simulate", "--set", "initial_extension=0.3"], 2, "initial_extension: must be within link2.stroke"),
-    (["simulate", "--set", "compliance.rest_angle_deg=40"], 2, "compliance.rest_angle_deg: must lie within"),
+    (["simulate", "--set", "compliance.rest_angle_deg=40"], 2, "compliance.rest_angle_deg: must be within compliance.angle_limits_deg"),
     (["simulate", "--set", "link1.angle_limits_deg=[5, 40]"], 2, "link1.angle_limits_deg: must contain 0"),
     (["simulate", "--set", "link1.angle_limits_deg=[-1, 1]"], 2, "travel.rotary_margin_deg: must be < half"),
     (["simulate", "--set", "rates.attitude=300"], 2, "rates.manipulator: must be a whole multiple of"),
     (["simulate", "--set", "touchdown_force=5"], 2, "touchdown_force: must be < desired_force"),
     (["simulate", "--set", "contact_model=magnetic"], 2, "contact_model: must be one of"),
-    (["simulate", "--set", "approach_along=sideways"], 2, "approach_along: must be 'normal' or 'arm'"),
+    (["simulate", "--set", "approach_along=sideways"], 2, "approach_along: must be one of 'normal', 'arm'"),
     (["simulate", "--set", "push_rise=5"], 2, "push_rise: must be < push_duration (5.0 s)"),
     (["simulate", "--set", "push_rise=-1"], 2, "push_rise: must be >= 0"),
     (
@@ -171,8 +171,12 @@ API = [
     ),
     (lambda: simulate(duration=float("inf")), ValueError, "duration: must be a finite number > 0 s"),
     (lambda: simulate(duration=1e7), ValueError, "a sixth of this machine's"),
-    (lambda: Scenario.paper(surface=3), ValueError, "surface: expected a table of values, got 3"),
-    (lambda: Scenario.paper(**{"main_body.mass": np.str_("x")}), ValueError, "main_body.mass: expected a number"),
+    (lambda: Scenario.from_settings(surface=3), ValueError, "surface: expected a table of values, got 3"),
+    (
+        lambda: Scenario.from_settings(**{"main_body.mass": np.str_("x")}),
+        ValueError,
+        "main_body.mass: expected a number",
+    ),
     (lambda: load_params(main_body={"mass": -1.0}), ValueError, "main_body.mass: must be > 0"),
     (lambda: load_gains(**{"travel.linear_margin": -0.1}), ValueError, "travel.linear_margin: must be >= 0"),
     (lambda: simulate_batch([Scenario.paper()], errors="ignore"), ValueError, "errors: must be 'raise' or 'keep'"),
@@ -190,7 +194,9 @@ def test_the_api_refuses_with_a_named_error(call, kind, message):
 def test_numbers_of_numpy_are_numbers():
     p = load_params(**{"main_body.mass": np.float32(300.0), "link1.torque_limit": np.int64(4)})
     assert p.main_body.mass == 300.0 and p.link1.torque_limit == 4.0
-    assert Scenario.paper(surface={"stiffness": 1e5}).surface.stiffness == 1e5  # a section as a table, as load_params
+    assert (
+        Scenario.from_settings(surface={"stiffness": 1e5}).surface.stiffness == 1e5
+    )  # a section as a table, as load_params
 
 
 def test_an_empty_batch_is_empty():

@@ -57,13 +57,15 @@ def test_simulate_help_names_where_the_keys_are(capsys):
 
 
 def test_keys_lists_every_key_the_code_accepts_with_the_files_defaults():
-    from spacemanip.gains import _GAIN_KEYS
-    from spacemanip.params import field_names
-    from spacemanip.scenario import scenario_keys
+    from spacemanip.schema import read_default
 
     listed = {k.key: k for k in key_reference()}
-    gains = {f"{s}.{k}" for s, ks in _GAIN_KEYS.items() for k in ks}
-    assert set(listed) == set(scenario_keys()) | set(field_names()) | gains
+    every = set()  # every key of the three files, read here from the files themselves, not from the schema
+    for name in ("scenario.toml", "paper.toml", "gains.toml"):
+        for head, value in read_default(name).items():
+            if head != "report":
+                every |= {f"{head}.{k}" for k in value} if isinstance(value, dict) else {head}
+    assert set(listed) == every
     for group in ("scenario", "paper", "gains"):
         raw = tomllib.loads(resources.files("spacemanip.data").joinpath(f"{group}.toml").read_text())
         for section, table in raw.items():
@@ -78,7 +80,7 @@ def test_each_listed_bound_is_what_the_validation_refuses_with():
     listed = {k.key: k for k in key_reference("scenario")}
     for key, bad in (("approach_speed", 0.2), ("surface.restitution", 1.5), ("contact_model", "magnetic")):
         with pytest.raises(ValueError) as refused:
-            Scenario.paper(**{key: bad})
+            Scenario.from_settings(**{key: bad})
         message = str(refused.value).removeprefix(f"{key}: ").split(", got")[0]
         assert message in listed[key].bound, (key, message, listed[key].bound)
     assert listed["surface.stiffness"].unit == "N/m" and listed["approach_speed"].unit == "m/s"
@@ -102,7 +104,7 @@ def test_the_verdict_comes_first_and_agrees_with_the_api(tmp_path, capsys):
     text = capsys.readouterr().out
     assert text.startswith("verdict:")
     printed = dict(re.findall(r"^  (\S+)\s+(PASS|FAIL)$", text.split("metrics:")[0], flags=re.M))
-    m = simulate(Scenario.paper(**{"surface.stiffness": 1e3}), duration=0.6).metrics
+    m = simulate(Scenario.from_settings(**{"surface.stiffness": 1e3}), duration=0.6).metrics
     assert printed == {k: "PASS" if ok else "FAIL" for k, ok in m["verdict"].items()}
     assert list(printed)[-1] == "overall" and m["verdict"]["overall"] is m["passed"] is False
     assert "more with --all" in text and "base_drift" not in text

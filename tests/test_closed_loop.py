@@ -24,7 +24,7 @@ def paper_run():
 
 @pytest.mark.parametrize("stiffness", [1e3, 1e5])
 def test_verdict_over_surface_stiffness(stiffness):
-    r = simulate(Scenario.paper(**{"surface.stiffness": stiffness}))
+    r = simulate(Scenario.from_settings(**{"surface.stiffness": stiffness}))
     assert r.metrics["passed"], r.metrics
 
 
@@ -56,7 +56,7 @@ def test_a_slope_across_the_arm_needs_the_friction_the_bound_says():
     foot slides, as the bound flags.
     """
     s = {"surface.azimuth_deg": 90.0, "surface.stiffness": 1e5}
-    r = simulate(Scenario.paper(**s))
+    r = simulate(Scenario.from_settings(**s))
     pushing = (r.phase == "push") & (r.t > r.metrics["touchdown_time"] + 2.0)
     tangential = np.hypot(r.force[pushing, 1], r.force_lateral[pushing])
     ratio = r.metrics["friction_needed_across"]
@@ -64,7 +64,7 @@ def test_a_slope_across_the_arm_needs_the_friction_the_bound_says():
     bound = ratio * r.force[pushing, 0]
     assert np.all(tangential >= 0.999 * bound) and np.all(tangential <= 1.03 * bound)
     assert r.metrics["passed"] and not r.metrics["slip_beyond_the_arm"]
-    slides = simulate(Scenario.paper(**s, **{"surface.friction": 0.9 * ratio}))
+    slides = simulate(Scenario.from_settings(**s, **{"surface.friction": 0.9 * ratio}))
     assert slides.metrics["slip_beyond_the_arm"] and not slides.metrics["verdict"]["no_slip"]
 
 
@@ -72,7 +72,7 @@ def test_touchdown_is_an_event_at_the_analytic_time():
     """5 mm at 1 cm/s with nothing pushing: touchdown at 0.5 s, whatever the sensor rate."""
     times = []
     for rate in (1000.0, 3000.0):
-        r = simulate(Scenario.paper(**{"rates.force_sensor": rate}), duration=0.52)
+        r = simulate(Scenario.from_settings(**{"rates.force_sensor": rate}), duration=0.52)
         times.append([e.t for e in r.events if e.kind == "touchdown"][0])
     assert times[0] == pytest.approx(0.5, abs=1e-6)
     assert times[1] == pytest.approx(0.5, abs=1e-6)
@@ -132,7 +132,7 @@ def test_result_api(paper_run, tmp_path):
     assert record["scenario"]["params"]["main_body"]["mass"] == 328.0
     assert record["metrics"]["passed"] is True
     # The saved scenario reproduces the run's scenario.
-    again = Scenario.paper(
+    again = Scenario.from_settings(
         **{
             "surface.stiffness": record["scenario"]["surface"]["stiffness"],
             "desired_force": record["scenario"]["desired_force"],

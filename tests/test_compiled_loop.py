@@ -42,7 +42,7 @@ def _assert_same_run(a, b, rel=REL):
     ],
 )
 def test_the_compiled_and_the_python_controller_paths_give_the_same_trajectory(overrides):
-    s = Scenario.paper(**overrides)
+    s = Scenario.from_settings(**overrides)
     gains = load_gains()
     compiled = simulate(s, gains)
     python = simulate(s, controller=paper_controller(gains))
@@ -60,7 +60,7 @@ def test_the_compiled_and_the_python_controller_paths_give_the_same_trajectory(o
     ],
 )
 def test_both_paths_agree_when_the_travel_runs_out(overrides, kinds):
-    s = Scenario.paper(**overrides)
+    s = Scenario.from_settings(**overrides)
     compiled = simulate(s)
     python = simulate(s, controller=paper_controller())
     _assert_same_run(compiled, python)
@@ -74,7 +74,7 @@ def test_the_aligned_specialization_is_the_general_model():
     A 1e-12 m offset of link 1's centre of mass takes the general path; it moves the trajectory by ~1e-12.
     """
     s = Scenario.paper()
-    shifted = Scenario.paper(**{"link1.com": [1e-12, 0.0, 0.0]})
+    shifted = Scenario.from_settings(**{"link1.com": [1e-12, 0.0, 0.0]})
     assert Robot(s.params).aligned_geometry and not Robot(shifted.params).aligned_geometry
     _assert_same_run(simulate(s), simulate(shifted))
 
@@ -85,7 +85,7 @@ def test_a_batch_returns_each_scenarios_own_run_in_order():
     The 3e4 N/m case needs two substeps per sample and runs alone; the others share a group of lanes.
     """
     stiffnesses = [1e3, 1e4, 3e4, 1e3]
-    scenarios = [Scenario.paper(**{"surface.stiffness": k}) for k in stiffnesses]
+    scenarios = [Scenario.from_settings(**{"surface.stiffness": k}) for k in stiffnesses]
     batch = simulate_batch(scenarios, workers=2)
     assert [r.scenario.surface.stiffness for r in batch] == stiffnesses
     for r, s in zip(batch, scenarios):
@@ -102,7 +102,7 @@ def test_a_batch_takes_one_gain_set_per_scenario_and_keeps_failures_in_place():
     assert runs[0].gains == good and runs[1].gains.normal_kp == 2.0
     with pytest.raises(ValueError, match="gains: 1 sets for 2 scenarios"):
         simulate_batch([s, s], gains=[good])
-    soft = Scenario.paper(**{"surface.stiffness": 1.0, "approach_speed": 0.1})
+    soft = Scenario.from_settings(**{"surface.stiffness": 1.0, "approach_speed": 0.1})
     out = simulate_batch([s, soft], duration=1.0, errors="keep")
     assert out[0].t[-1] == pytest.approx(1.0) and isinstance(out[1], SimulationDiverged)
     with pytest.raises(SimulationDiverged, match="scenario 1: foot too deep"):
@@ -124,14 +124,14 @@ def test_runs_in_simd_lanes_are_their_scalar_runs():
 
     scenarios = [
         Scenario.paper(),
-        Scenario.paper(push_duration=2.0),  # ends 3 s earlier than its neighbours
-        Scenario.paper(**{"surface.friction": 0.3, "surface.inclination_deg": 15.0}),
-        Scenario.paper(**{"sensor.force_noise": 0.05, "sensor.noise_seed": 7}),
-        Scenario.paper(**{"surface.stiffness": 1.0, "approach_speed": 0.1}),  # sinks 5 cm at ~0.6 s
-        Scenario.paper(**{"surface.stiffness": 1e5}),  # three substeps per sample: a group of their own
-        Scenario.paper(**{"surface.stiffness": 1e5, "surface.restitution": 0.8}),
-        Scenario.paper(**{"rates.force_sensor": 2000.0}),  # two sensor samples per control sample: not a lane
-        *[Scenario.paper(**{"surface.restitution": e}) for e in (0.1, 0.5, 0.9)],  # past one group of lanes
+        Scenario.from_settings(push_duration=2.0),  # ends 3 s earlier than its neighbours
+        Scenario.from_settings(**{"surface.friction": 0.3, "surface.inclination_deg": 15.0}),
+        Scenario.from_settings(**{"sensor.force_noise": 0.05, "sensor.noise_seed": 7}),
+        Scenario.from_settings(**{"surface.stiffness": 1.0, "approach_speed": 0.1}),  # sinks 5 cm at ~0.6 s
+        Scenario.from_settings(**{"surface.stiffness": 1e5}),  # three substeps per sample: a group of their own
+        Scenario.from_settings(**{"surface.stiffness": 1e5, "surface.restitution": 0.8}),
+        Scenario.from_settings(**{"rates.force_sensor": 2000.0}),  # two sensor samples per control sample: not a lane
+        *[Scenario.from_settings(**{"surface.restitution": e}) for e in (0.1, 0.5, 0.9)],  # past one group of lanes
     ]
     assert len(scenarios) > lanes()
     gains = load_gains()
@@ -145,7 +145,7 @@ def test_runs_in_simd_lanes_are_their_scalar_runs():
 
 def test_the_compiled_path_stops_with_a_clear_error_when_the_foot_sinks():
     """At 10 cm/s onto 1 N/m the foot (≈2.4 kg) would sink v √(m/k) ≈ 15 cm: the run stops at 5 cm, naming when."""
-    soft = Scenario.paper(**{"surface.stiffness": 1.0, "approach_speed": 0.1})
+    soft = Scenario.from_settings(**{"surface.stiffness": 1.0, "approach_speed": 0.1})
     with pytest.raises(SimulationDiverged, match=r"foot too deep into the surface at t=0\.6\d+ s \(0\.05"):
         simulate(soft, duration=3.0)
 

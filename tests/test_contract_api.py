@@ -22,9 +22,8 @@ from spacemanip.control import paper_controller
 from spacemanip.hil.plant import plant
 from spacemanip.hil.udp import run_controller, serve_plant
 from spacemanip.native import DriverError
-from spacemanip.params import bound_of, field_names, read_default, read_toml
+from spacemanip.schema import bound_of, read_default, read_toml, settings
 from spacemanip.results import Result
-from spacemanip.scenario import scenario_keys
 from spacemanip.simulation import simulate_many
 
 
@@ -109,14 +108,18 @@ API = [
     (lambda: Robot().mass_matrix(_q((2, 5))), ValueError, "mass_matrix: q must have shape (10,) or (n, 10), got"),
     (lambda: Robot().mass_matrix(np.zeros(9)), ValueError, "mass_matrix: q must have shape (10,), got (9,)"),
     # physical bounds through every loader
-    (lambda: Scenario.paper(**{"surface.height": 1e12}), ValueError, "surface.height: must be within [-1000, 1000]"),
-    (lambda: Scenario.paper(**{"rates.attitude": 1e-300}), ValueError, "rates.attitude: must be within [0.1"),
     (
-        lambda: Scenario.paper(**{"rates.manipulator": 0.01, "rates.attitude": 0.01}),
+        lambda: Scenario.from_settings(**{"surface.height": 1e12}),
+        ValueError,
+        "surface.height: must be within [-1000, 1000]",
+    ),
+    (lambda: Scenario.from_settings(**{"rates.attitude": 1e-300}), ValueError, "rates.attitude: must be within [0.1"),
+    (
+        lambda: Scenario.from_settings(**{"rates.manipulator": 0.01, "rates.attitude": 0.01}),
         ValueError,
         "rates.manipulator: must be within",
     ),
-    (lambda: Scenario.paper(surface={"height": -5e3}), ValueError, "surface.height: must be within"),
+    (lambda: Scenario.from_settings(surface={"height": -5e3}), ValueError, "surface.height: must be within"),
     (
         lambda: Scenario.from_dict({**S.to_dict(), "initial_gap": 50.0}),
         ValueError,
@@ -134,7 +137,7 @@ API = [
     (lambda: read_toml("/dev/zero"), ValueError, "/dev/zero: not a regular file"),
     (lambda: load_params("/dev/zero"), ValueError, "/dev/zero: not a regular file"),
     (lambda: load_gains("/dev/urandom"), ValueError, "/dev/urandom: not a regular file"),
-    (lambda: Scenario.paper("/dev/null"), ValueError, "/dev/null: not a regular file"),
+    (lambda: Scenario.from_settings("/dev/null"), ValueError, "/dev/null: not a regular file"),
     (lambda: read_toml("/"), ValueError, "/: is a folder, not a TOML file"),
     (lambda: read_toml("/" + "y" * 300), ValueError, "cannot be read (File name too long)"),
     # the UDP ends: ports, latency, a controller with no plant
@@ -206,22 +209,19 @@ def test_every_numeric_key_has_a_physical_bound_with_its_reason_and_its_default_
         value = defaults[head][tail] if tail else defaults[head]
         for x in value if isinstance(value, list) else [value]:
             assert bound["min"] <= x <= bound["max"], f"{key}: its default {x} is outside its own bound"
-    known = field_names() if file == "paper" else scenario_keys() if file == "scenario" else None
-    if known is not None:  # the bounds' file names no key that does not exist
-        assert {k.partition(":")[2] for k in _all_bounds() if k.startswith(f"{file}:")} <= set(known)
-
-
-def _all_bounds():
-    from spacemanip.params import _bounds
-
-    return _bounds()
+    # the bounds' file names no key that does not exist
+    known = {s.key for s in settings(file)}
+    named = read_default("bounds.toml")[file]
+    for head, entry in named.items():
+        inner = [head] if "why" in entry else [f"{head}.{k}" for k in entry]
+        assert set(inner) <= known, (file, set(inner) - known)
 
 
 # ------------------------------------------------------------------ a saved run: its series checked on load
 @pytest.fixture(scope="module")
 def saved(tmp_path_factory):
     root = tmp_path_factory.mktemp("saved")
-    a, b = simulate(duration=0.3), simulate(Scenario.paper(approach_speed=0.02), duration=0.3)
+    a, b = simulate(duration=0.3), simulate(Scenario.from_settings(approach_speed=0.02), duration=0.3)
     a.save(root / "a")
     b.save(root / "b")
     return root

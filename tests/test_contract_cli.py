@@ -179,7 +179,7 @@ def test_an_internal_error_is_named_a_bug_in_one_line_with_exit_3(monkeypatch, c
     def broken(*args, **kwargs):
         raise KeyError("planted")
 
-    monkeypatch.setattr(spacemanip.scenario.Scenario, "paper", classmethod(broken))
+    monkeypatch.setattr(spacemanip.scenario.Scenario, "from_settings", classmethod(broken))
     assert main(["simulate", "--quiet"]) == 3
     err = capsys.readouterr().err
     assert "internal error (KeyError: 'planted'): a bug of spacemanip's" in err and "Traceback" not in err

@@ -24,10 +24,9 @@ from spacemanip import Scenario
 from spacemanip.cli import main
 from spacemanip.hil import udp
 from spacemanip.hil.latency import served_run
-from spacemanip.params import field_names, read_default
-from spacemanip.scenario import scenario_keys
+from spacemanip.schema import read_default, settings
 
-KEYS = scenario_keys() + field_names()
+KEYS = [s.key for s in settings("scenario")] + [s.key for s in settings("paper")]
 BOUNDED = settings(
     max_examples=25,
     deadline=timedelta(seconds=30),
@@ -79,7 +78,7 @@ def _names_a_key(message: str) -> bool:
 @given(overrides())
 def test_a_drawn_scenario_is_a_scenario_or_a_refusal_naming_a_key(drawn):
     try:
-        s = Scenario.paper(**drawn)
+        s = Scenario.from_settings(**drawn)
     except (ValueError, TypeError) as exc:
         assert _names_a_key(str(exc)), str(exc)
         event("refused")

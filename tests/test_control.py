@@ -38,7 +38,7 @@ def test_default_attitude_loop_is_stable_and_slower_than_the_force_loop():
 def test_gain_refusals(tmp_path):
     with pytest.raises(ValueError, match=r"force\.normal_kp: must be >= 0"):
         load_gains(**{"force.normal_kp": -1.0})
-    with pytest.raises(ValueError, match=r"force\.gain: unknown gain"):
+    with pytest.raises(ValueError, match=r"force\.gain: unknown key"):
         load_gains(**{"force.gain": 1.0})
     with pytest.raises(ValueError, match=r"attitude\.push_feedforward: expected true or false"):
         load_gains(**{"attitude.push_feedforward": 1})

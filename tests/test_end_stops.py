@@ -140,7 +140,7 @@ def test_a_joint_rebounds_from_its_stop_with_the_stops_restitution(joint):
 
 def test_the_60s_push_ends_by_stroke_exhausted_inside_the_travel():
     """3 N for 60 s would move the base 16 m: the controller ends the push, every joint stays inside its travel."""
-    s = Scenario.paper(push_duration=60.0)
+    s = Scenario.from_settings(push_duration=60.0)
     r = simulate(s)
     m = r.metrics
     exhausted = [e for e in r.events if e.kind == "stroke exhausted"]
@@ -161,7 +161,7 @@ def test_the_60s_push_ends_by_stroke_exhausted_inside_the_travel():
 
 
 def test_the_60s_push_with_rigid_contact_ends_the_same_way():
-    s = Scenario.paper(contact_model="rigid", push_duration=60.0)
+    s = Scenario.from_settings(contact_model="rigid", push_duration=60.0)
     r = simulate(s, duration=9.5)  # past the early end, the release and the retract's start
     m = r.metrics
     assert m["push_end_reason"] == "stroke exhausted (linear joint)"
@@ -181,7 +181,7 @@ def test_cli_exit_code_follows_the_verdict_and_warns_before_running(capsys):
     [
         ("initial_extension=0.3", "initial_extension: must be within link2.stroke"),
         ("initial_extension=-0.01", "initial_extension: must be within link2.stroke"),
-        ("compliance.rest_angle_deg=40", "compliance.rest_angle_deg: must lie within compliance.angle_limits_deg"),
+        ("compliance.rest_angle_deg=40", "compliance.rest_angle_deg: must be within compliance.angle_limits_deg"),
         ("link1.angle_limits_deg=[5, 40]", "link1.angle_limits_deg: must contain 0"),
         ("link1.angle_limits_deg=[-1, 1]", "travel.rotary_margin_deg: must be < half the joint's travel"),
         ("link2.stop_stiffness=0", "link2.stop_stiffness: must be > 0"),
@@ -200,7 +200,7 @@ def test_the_stops_hold_an_immovable_base_with_the_verdict_reading_them():
     The foot is then pinned between surface and base; the lower stop carries
     the load (its depth bounded by its stiffness), and the verdict says how far.
     """
-    r = simulate(Scenario.paper(**{"main_body.mass": 1e6}))
+    r = simulate(Scenario.from_settings(**{"main_body.mass": 1e6}))
     m = r.metrics
     assert any(e.kind == "end stop" and e.detail == "linear joint, lower end" for e in r.events)
     depth = m["linear_past_stop"]
@@ -222,7 +222,7 @@ def test_a_python_controller_that_drives_into_the_stop_is_stopped_by_it():
 
             return Command(np.array([0.0, 0.0, 0.0, 0.0, 20.0]), phase="push")
 
-    s = Scenario.paper(initial_gap=1.0)  # the surface out of reach: the arm extends in free flight
+    s = Scenario.from_settings(initial_gap=1.0)  # the surface out of reach: the arm extends in free flight
     r = simulate(s, controller=Extend(), duration=1.0)
     hi, give = s.params.link2.stroke[1], s.params.link2.stop_give
     assert any(e.kind == "end stop" for e in r.events)
@@ -235,7 +235,7 @@ def test_a_python_controller_that_drives_into_the_stop_is_stopped_by_it():
 @pytest.fixture(scope="module")
 def far_case():
     """The rigid model with the surface 100 m away: free flight with impulsive stops."""
-    s = Scenario.paper(contact_model="rigid", **{"surface.height": -100.0})
+    s = Scenario.from_settings(contact_model="rigid", **{"surface.height": -100.0})
     return s, Robot(s.params)
 
 
@@ -287,19 +287,21 @@ def test_rigid_stop_holds_a_driven_joint_and_lets_it_go_when_the_drive_reverses(
 
 def test_longest_push_follows_the_momentum_balance():
     """Analytic limit: a base that does not approach (v_a → 0) extends d by F t² cos α / (2 m_b) under the push."""
-    s = Scenario.paper(approach_speed=1e-9, release_duration=1e-6)
+    s = Scenario.from_settings(approach_speed=1e-9, release_duration=1e-6)
     p = s.params
     m_b = p.main_body.mass + p.link1.mass
     room = p.link2.stroke[1] - s.initial_extension
     expected = math.sqrt(2 * m_b * room / (s.desired_force * math.cos(s.surface.inclination)))
     assert s.longest_push == pytest.approx(expected, rel=1e-4)
-    assert Scenario.paper(approach_speed=0.1).longest_push == 0.0  # the approach alone overruns the stroke's start
+    assert (
+        Scenario.from_settings(approach_speed=0.1).longest_push == 0.0
+    )  # the approach alone overruns the stroke's start
 
 
 def test_python_controller_and_rigid_controller_share_the_travel_logic():
     """PaperController ends a push the same way on its own (the rigid loop's controller)."""
     ctrl = paper_controller()
-    s = Scenario.paper(push_duration=60.0)
+    s = Scenario.from_settings(push_duration=60.0)
     r = simulate(s, controller=ctrl)
     assert ctrl.exhausted == "linear" and ctrl.push_length < s.push_duration
     assert r.metrics["push_end_reason"] == "stroke exhausted (linear joint)"

@@ -50,7 +50,7 @@ def improved():
 def test_a_corner_of_the_envelope_passes_the_verdict(k, e, incl, az, speed, improved):
     """Stiffness 1e2 and 1e6 × restitution 0.1 and 0.9 × level and 20°, and a slope across, at both approach speeds."""
     surface = {"surface.stiffness": k, "surface.restitution": e, "surface.inclination_deg": incl}
-    s = Scenario.paper(**IMPROVED, **surface, **{"surface.azimuth_deg": az}, approach_speed=speed)
+    s = Scenario.from_settings(**IMPROVED, **surface, **{"surface.azimuth_deg": az}, approach_speed=speed)
     m = simulate(s, gains=improved).metrics
     assert m["passed"], {name: ok for name, ok in m["verdict"].items() if not ok}
 
@@ -63,7 +63,7 @@ def test_without_the_tangential_integral_the_foot_no_longer_slides_on_soft_groun
     """
     for k in (1e2, 3e2):
         step = {**IMPROVED, "push_rise": 0.0, "initial_extension": 0.05}  # the integral's part alone
-        s = Scenario.paper(**step, **{"surface.stiffness": k, "surface.inclination_deg": 10.0})
+        s = Scenario.from_settings(**step, **{"surface.stiffness": k, "surface.inclination_deg": 10.0})
         chased, held = (simulate(s, gains=g).metrics for g in (load_gains(), improved))
         moved = [max(m["slip_distance"], m["contact_point_travel"]) for m in (chased, held)]
         assert held["slip_distance"] == 0.0 < chased["slip_distance"] and moved[1] < 0.6 * moved[0]
@@ -77,10 +77,10 @@ def test_a_reference_that_rises_takes_the_overshoot_out_of_springy_soft_ground(i
     """
     springy = {"surface.stiffness": 1e2, "surface.restitution": 0.9, "surface.inclination_deg": 0.0}
     step, ramp = (
-        simulate(Scenario.paper(**{**IMPROVED, "push_rise": rise}, **springy), gains=improved).metrics
+        simulate(Scenario.from_settings(**{**IMPROVED, "push_rise": rise}, **springy), gains=improved).metrics
         for rise in (0.0, 1.5)
     )
     assert step["peak_force"] > 1.2 * 3.0 and ramp["peak_force"] < 1.05 * 3.0 and ramp["passed"]
-    r = simulate(Scenario.paper(**IMPROVED), gains=improved)
+    r = simulate(Scenario.from_settings(**IMPROVED), gains=improved)
     i = r.t.searchsorted(r.metrics["touchdown_time"] + 0.75)
     assert 1.5 - 0.6 <= r.force[i, 0] <= 1.5 + 0.05

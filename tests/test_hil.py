@@ -58,7 +58,7 @@ def test_the_simulator_table_fed_the_sensor_reproduces_the_base_trajectory():
 
     errors = []
     for rate in (1000.0, 2000.0):
-        s = Scenario.paper(**{"rates.force_sensor": rate})
+        s = Scenario.from_settings(**{"rates.force_sensor": rate})
         full, table = _drive(s, simulate(s), trapezoid)
         errors.append(np.abs(table[:, :3] - full[:, :3]).max())
         assert np.abs(table[:, 3:7] - full[:, 3:7]).max() < 5e-5
@@ -210,9 +210,9 @@ def test_a_real_time_run_is_the_offline_run_paced_by_the_clock(contact_model):
     from spacemanip.hil.realtime import run_realtime, timing_of
 
     t0 = time.perf_counter()
-    r = run_realtime(Scenario.paper(contact_model=contact_model), duration=0.3)
+    r = run_realtime(Scenario.from_settings(contact_model=contact_model), duration=0.3)
     wall = time.perf_counter() - t0
-    offline = simulate(Scenario.paper(contact_model=contact_model), duration=0.3)
+    offline = simulate(Scenario.from_settings(contact_model=contact_model), duration=0.3)
     assert wall >= 0.3
     assert np.array_equal(r.q, offline.q) and np.array_equal(r.force, offline.force)
     assert np.all(np.isfinite(r.timing["late"])) and np.all(np.isfinite(r.timing["compute"]))

@@ -14,7 +14,7 @@ from spacemanip.control import Command, ForceHoldController
 
 @pytest.fixture(scope="module")
 def surface_1e4():
-    return Scenario.paper(**{"surface.stiffness": 1e4, "surface.restitution": 0.3})
+    return Scenario.from_settings(**{"surface.stiffness": 1e4, "surface.restitution": 0.3})
 
 
 def test_linear_loops_are_named_python_control_systems_with_the_reports_margins(surface_1e4):
@@ -59,7 +59,7 @@ def test_a_controller_without_phases_is_measured_from_touchdown():
 def test_progress_bars_stay_out_of_logs(capsys):
     """Asked for progress with stderr not a terminal (a log, a pipe): nothing is written."""
     simulate(Scenario.paper(), duration=0.2, progress=True)
-    simulate(Scenario.paper(contact_model="rigid"), duration=0.05, progress=True)
+    simulate(Scenario.from_settings(contact_model="rigid"), duration=0.05, progress=True)
     assert capsys.readouterr().err == ""
 
 
@@ -83,10 +83,12 @@ def test_the_sensor_noise_is_seeded_white_and_gaussian_with_its_bias():
 def test_a_noisy_run_is_a_pure_function_of_its_seed_on_both_controller_paths():
     from spacemanip.control import paper_controller
 
-    s = Scenario.paper(**{"sensor.force_noise": 0.02, "sensor.noise_seed": 9, "approach_angle_deg": 5.0})
+    s = Scenario.from_settings(**{"sensor.force_noise": 0.02, "sensor.noise_seed": 9, "approach_angle_deg": 5.0})
     a, b = simulate(s), simulate(s, controller=paper_controller())
     assert np.max(np.abs(a.q - b.q)) <= 1e-9 * np.max(np.abs(a.q))
     again = simulate(s)
     assert np.array_equal(a.q, again.q)
-    other = simulate(Scenario.paper(**{"sensor.force_noise": 0.02, "sensor.noise_seed": 10, "approach_angle_deg": 5.0}))
+    other = simulate(
+        Scenario.from_settings(**{"sensor.force_noise": 0.02, "sensor.noise_seed": 10, "approach_angle_deg": 5.0})
+    )
     assert not np.array_equal(a.q, other.q)

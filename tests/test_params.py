@@ -7,7 +7,7 @@ import math
 import pytest
 
 from spacemanip import load_params
-from spacemanip.params import field_names
+from spacemanip.schema import settings
 
 
 def test_defaults_are_table_1():
@@ -109,5 +109,5 @@ def test_every_field_is_documented_in_the_default_file():
             section = ln.strip("[] ")
         elif "=" in ln and not ln.startswith("#"):
             lines[f"{section}.{ln.split('=')[0].strip()}"] = ln
-    for dotted in field_names():
+    for dotted in [s.key for s in settings("paper")]:
         assert "#" in lines[dotted], f"{dotted} has no reason in paper.toml"

@@ -51,7 +51,7 @@ GOLDEN_CASES = {
 
 def _golden_run(name: str):
     settings, controller, duration = GOLDEN_CASES[name]
-    s = Scenario.paper(contact_model="rigid", **settings)
+    s = Scenario.from_settings(contact_model="rigid", **settings)
     return s, simulate(s, controller=controller() if controller else None, duration=duration)
 
 
@@ -116,7 +116,7 @@ def test_no_rim_point_goes_into_the_surface(name):
 
 @pytest.fixture(scope="module")
 def rigid_run():
-    return simulate(Scenario.paper(contact_model="rigid"))
+    return simulate(Scenario.from_settings(contact_model="rigid"))
 
 
 def test_rigid_case_settles_without_slip_and_holds_attitude(rigid_run):
@@ -189,7 +189,7 @@ def test_a_stop_impact_while_the_foot_is_held_never_pulls(inclination, azimuth, 
     towards it to 0.9 cm/s away); on 20° at 45° the surface's share would pull (−48 N s before issue 26), so the
     foot lets go instead and the surface takes only what pushes.  Momentum balances (the surface's impulse
     counts the share), no sample pulls and no rim point goes in."""
-    s = Scenario.paper(
+    s = Scenario.from_settings(
         contact_model="rigid",
         **{
             "surface.inclination_deg": inclination,
@@ -228,7 +228,7 @@ def test_the_rigid_surface_never_pulls_and_is_never_entered(inclination, azimuth
     compliant model's on the same slope within 5 % (measured −0.5 % to +3.3 %: the same controller holding the
     same F_d, the contacts' dynamics apart)."""
     settings = {"surface.inclination_deg": inclination, "surface.azimuth_deg": azimuth, "surface.friction": friction}
-    s = Scenario.paper(contact_model="rigid", **settings)
+    s = Scenario.from_settings(contact_model="rigid", **settings)
     robot = Robot(s.params)
     r = simulate(s, robot=robot)
     normal = np.diff(r.contact_impulse, axis=0) @ s.surface.normal / (r.t[1] - r.t[0])
@@ -238,7 +238,7 @@ def test_the_rigid_surface_never_pulls_and_is_never_entered(inclination, azimuth
     P0, _ = robot.system_momentum(r.q[0], r.z[0])
     P, _ = robot.system_momentum(r.q, r.z)
     assert np.abs(P - P0 - r.contact_impulse).max() < 1e-6 * np.abs(r.contact_impulse).max()
-    c = simulate(Scenario.paper(**settings), robot=robot)
+    c = simulate(Scenario.from_settings(**settings), robot=robot)
     means = []
     for run in (r, c):
         push = (run.t >= run.metrics["push_start"]) & (run.t <= run.metrics["push_end"])
@@ -251,7 +251,7 @@ def test_a_sole_on_an_oblique_slope_rests_on_its_edge_without_chatter():
     mode), and stays there.  Without that mode it chattered between flat and tipped onto one point: 10,311
     events in the run; now 388 (measured; mostly the edge's slip and stick before it settles), 4 tips, and the
     line holds most of the push."""
-    s = Scenario.paper(
+    s = Scenario.from_settings(
         contact_model="rigid",
         **{"surface.inclination_deg": 5.0, "surface.azimuth_deg": 30.0, "surface.friction": 0.1},
     )
@@ -291,7 +291,7 @@ def test_an_oblique_slope_keeps_the_rigid_run_physical(settings):
     consistent force lets go: momentum balances to RK4's error, the rates stay the arm's, and no rim point goes
     deeper than the flat-and-tipped chatter's drift (a known limit, 0.13 mm measured).
     """
-    s = Scenario.paper(contact_model="rigid", **settings)
+    s = Scenario.from_settings(contact_model="rigid", **settings)
     robot = Robot(s.params)
     r = simulate(s, robot=robot)
     P0, _ = robot.system_momentum(r.q[0], r.z[0])
@@ -306,7 +306,7 @@ def test_a_slide_that_jammed_runs_to_its_end():
     grows without bound and the event-driven model has no consistent force (the run stopped with Painlevé's
     reason).  Now those steps are time steps of the rim's complementarity (Stewart–Trinkle / Anitescu–Potra),
     and the run ends: physical (momentum to the surface's impulse, the arm's rates), no pull, no penetration."""
-    s = Scenario.paper(contact_model="rigid", **JAM)
+    s = Scenario.from_settings(contact_model="rigid", **JAM)
     robot = Robot(s.params)
     r = simulate(s, robot=robot)
     assert r.t[-1] >= s.duration - 1e-3
@@ -339,7 +339,7 @@ def _mode(
 @pytest.fixture(scope="module")
 def moving():
     """The paper's robot on a 10° slope, its arm out and every rate perturbed, under a mixed command."""
-    s = Scenario.paper(contact_model="rigid", **{"surface.inclination_deg": 10.0})
+    s = Scenario.from_settings(contact_model="rigid", **{"surface.inclination_deg": 10.0})
     robot = Robot(s.params)
     q, z = s.initial_state(robot)
     q = q.copy()

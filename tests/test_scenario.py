@@ -21,7 +21,7 @@ def test_paper_defaults_and_attributes():
 
 
 def test_dotted_overrides():
-    s = Scenario.paper(
+    s = Scenario.from_settings(
         **{
             "surface.stiffness": 1e5,
             "surface.friction": 0.3,
@@ -41,7 +41,7 @@ def test_dotted_overrides():
 def test_config_file(tmp_path):
     f = tmp_path / "case.toml"
     f.write_text("desired_force = 2.0\n[surface]\nstiffness = 1e3\n[main_body]\nmass = 350.0\n")
-    s = Scenario.paper(f, push_duration=2.0)
+    s = Scenario.from_settings(f, push_duration=2.0)
     assert (s.desired_force, s.surface.stiffness, s.params.main_body.mass, s.push_duration) == (2.0, 1e3, 350.0, 2.0)
 
 
@@ -54,7 +54,7 @@ def test_top_level_api():
 
 def test_an_approach_along_the_arm_brings_no_velocity_across_it():
     """Along the arm (the linear joint's axis) the main body arrives with nothing across the arm's plane."""
-    s = Scenario.paper(approach_along="arm", **{"surface.azimuth_deg": 90.0})
+    s = Scenario.from_settings(approach_along="arm", **{"surface.azimuth_deg": 90.0})
     robot = Robot(s.params)
     _, z = s.initial_state(robot)
     arm = np.array(s.params.link2.joint_axis)  # the base starts level: base and inertial frames agree
@@ -62,7 +62,7 @@ def test_an_approach_along_the_arm_brings_no_velocity_across_it():
     assert z[0:3] @ np.array(s.params.link1.joint_axis) == 0.0  # across the arm's plane
     closing = s.approach_speed * np.cos(np.radians(10.0))
     assert s.duration == pytest.approx(s.initial_gap / closing + 7.0, rel=1e-12)
-    normal = Scenario.paper(**{"surface.azimuth_deg": 90.0})
+    normal = Scenario.from_settings(**{"surface.azimuth_deg": 90.0})
     assert np.allclose(normal.approach_velocity, -normal.approach_speed * normal.surface.normal, atol=1e-18)
     with pytest.raises(ValueError, match=r"approach_along: the approach runs 70\.0° off the surface's normal"):
-        Scenario.paper(approach_along="arm", approach_angle_deg=60.0, approach_azimuth_deg=0.0)
+        Scenario.from_settings(approach_along="arm", approach_angle_deg=60.0, approach_azimuth_deg=0.0)

@@ -41,6 +41,7 @@ folder exists.
 from __future__ import annotations
 
 import math
+import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -48,8 +49,9 @@ from typing import Any
 import numpy as np
 
 from spacemanip.campaign.shipped import campaign_path
-from spacemanip.params import read_toml
-from spacemanip.scenario import Scenario
+from spacemanip.gains import Gains, gains_from_toml_dict, load_gains
+from spacemanip.scenario import Scenario, refusal
+from spacemanip.schema import read_toml
 
 __all__ = ["Campaign", "Dispersion", "load_campaign"]
 
@@ -197,12 +199,8 @@ class Campaign:
     retain_failures: int = DEFAULT_RETAIN_FAILURES
     gains_text: str | None = None
 
-    def load_gains(self):
-        """The campaign's gains (:class:`spacemanip.control.Gains`) from :attr:`gains_text`, not from a path."""
-        import tomllib
-
-        from spacemanip.gains import gains_from_toml_dict, load_gains
-
+    def load_gains(self) -> Gains:
+        """The campaign's gains from :attr:`gains_text`, not from a path."""
         return gains_from_toml_dict(tomllib.loads(self.gains_text)) if self.gains_text is not None else load_gains()
 
     def inputs(self, i: int) -> dict[str, Any]:
@@ -222,7 +220,7 @@ class Campaign:
             value = d.draw(rng)
             if d.dist == "normal":  # truncated: redrawn outside its low/high and what the key accepts
                 for _ in range(REDRAWS):
-                    if d.within(value) and _accepted(self.base, d.key, value):
+                    if d.within(value) and refusal({**self.base, d.key: value}) is None:
                         break
                     value = d.draw(rng)
                 else:
@@ -236,52 +234,7 @@ class Campaign:
         ``inputs``: :meth:`inputs` of ``i`` when the caller has them already (drawn when None).
         """
         noise = {"sensor.noise_seed": self.run_seed(i) % 2**63}
-        return Scenario.paper(**{**noise, **self.base, **(self.inputs(i) if inputs is None else inputs)})
-
-    def simulate(self, i: int, robots: dict | None = None, gains=None):
-        """Run ``i`` as the campaign ran it (:meth:`simulate_many` of it alone): the same numbers, bit for bit.
-
-        A lane's arithmetic does not depend on the other lanes, so a run alone in its group of SIMD lanes
-        is the run it was in any group.
-
-        Parameters
-        ----------
-        i
-            The run's index.
-        robots
-            Robots by parameter set, to reuse and to add to (a worker's cache); none kept when None.
-        gains
-            The campaign's gains, loaded already (loaded from ``self.gains`` when None).
-
-        Raises
-        ------
-        SimulationDiverged, ValueError, TypeError
-            What the run ended with, when it did not finish.
-        """
-        (result,) = self.simulate_many([i], robots, gains)
-        if isinstance(result, Exception):
-            raise result
-        return result
-
-    def simulate_many(self, runs: list[int], robots: dict | None = None, gains=None) -> list:
-        """Run ``runs`` together (:func:`spacemanip.simulation.simulate_many`: SIMD lanes where they fit).
-
-        Returns per run its ``Result`` or the exception it ended with.  Arguments as :meth:`simulate`'s.
-        """
-        from spacemanip.simulation import simulate_many
-
-        gains = gains if gains is not None else self.load_gains()
-        out: list = [None] * len(runs)
-        made = []  # (place, scenario) of the runs whose scenario could be made
-        for j, i in enumerate(runs):
-            try:
-                made.append((j, self.scenario(i)))
-            except (ValueError, TypeError) as exc:
-                out[j] = exc
-        done = simulate_many([sc for _, sc in made], [gains] * len(made), robots, self.duration)
-        for (j, _), result in zip(made, done):
-            out[j] = result
-        return out
+        return Scenario.from_settings(**{**noise, **self.base, **(self.inputs(i) if inputs is None else inputs)})
 
     def run_seed(self, i: int) -> int:
         """A 64-bit integer naming run ``i``'s random stream (recorded with its row)."""
@@ -404,8 +357,6 @@ def load_campaign(
         if not isinstance(gains, str):
             raise ValueError(f"campaign.gains: expected the path of a gains file, got {gains!r}")
         gains = str(path.parent / gains) if not Path(gains).is_absolute() else gains
-        from spacemanip.gains import load_gains
-
         load_gains(gains)  # checked (and read through read_toml) before its text is kept
         gains_text = Path(gains).read_text(encoding="utf-8")
     campaign = Campaign(
@@ -469,7 +420,7 @@ def extremes(d: Dispersion) -> list[tuple[str, Any]]:
         hi = np.minimum(np.asarray(a["mean"], float) + 4 * np.asarray(a["std"], float), a.get("high", np.inf))
         out = []
         for what, v in (("mean - 4 std", lo), ("mean + 4 std", hi)):
-            if _accepted({}, d.key, _shaped(v)):  # an extreme the key refuses is never drawn (redrawn)
+            if refusal({d.key: _shaped(v)}) is None:  # an extreme the key refuses is never drawn (redrawn)
                 out.append((what, _shaped(v)))
         return out
     if d.dist == "choice":
@@ -479,7 +430,7 @@ def extremes(d: Dispersion) -> list[tuple[str, Any]]:
 
 def _scenario_of(overrides: dict[str, Any], what: str) -> Scenario:
     try:
-        return Scenario.paper(**overrides)
+        return Scenario.from_settings(**overrides)
     except TypeError as exc:  # a value of a type no key takes
         raise ValueError(f"{what}: {exc}") from None
 
@@ -497,14 +448,6 @@ def _sections(path: Path) -> dict[str, Any]:
     if bad:
         raise ValueError(f"campaign.{sorted(bad)[0]}: unknown key (known: {', '.join(sorted(CAMPAIGN_KEYS))})")
     return raw
-
-
-def _accepted(base: dict[str, Any], key: str, value: Any) -> bool:
-    try:
-        Scenario.paper(**{**base, key: value})
-    except (ValueError, TypeError):
-        return False
-    return True
 
 
 def _whole(name: str, value: Any, low: int, high: int) -> int:
@@ -543,10 +486,9 @@ def _dispersion(key: str, spec: Any, base: dict[str, Any]) -> Dispersion:
     d = Dispersion(key, dist, args)
 
     def accepted(value: Any, what: str) -> None:
-        try:
-            Scenario.paper(**{**base, key: value})
-        except (ValueError, TypeError) as exc:
-            raise ValueError(f"{key}: its {what} {value!r} is refused: {exc}") from None
+        refused = refusal({**base, key: value})
+        if refused is not None:
+            raise ValueError(f"{key}: its {what} {value!r} is refused: {refused}") from None
 
     if dist in ("uniform", "loguniform"):
         lo, hi = np.asarray(args["low"], float), np.asarray(args["high"], float)
@@ -574,14 +516,13 @@ def _dispersion(key: str, spec: Any, base: dict[str, Any]) -> Dispersion:
         rng = np.random.default_rng(0)
         value = d.draw(rng)
         for _ in range(REDRAWS if dist == "normal" else 0):  # truncated as a run truncates it
-            if d.within(value) and _accepted(base, key, value):
+            if d.within(value) and refusal({**base, key: value}) is None:
                 break
             value = d.draw(rng)
-        try:
-            Scenario.paper(**{**base, key: value})
-        except (ValueError, TypeError) as exc:
+        refused = refusal({**base, key: value})
+        if refused is not None:
             raise ValueError(
-                f"{key}: a {dist} draw ({value!r}) is refused: {exc}"
-                + ('; a whole-number key takes dist = "choice" or "fixed"' if "whole number" in str(exc) else "")
+                f"{key}: a {dist} draw ({value!r}) is refused: {refused}"
+                + ('; a whole-number key takes dist = "choice" or "fixed"' if "whole number" in str(refused) else "")
             ) from None
     return d

@@ -11,7 +11,7 @@ import math
 from pathlib import Path
 from typing import Any
 
-from spacemanip.campaign.runner import row_of
+from spacemanip.campaign.runner import row_of, simulate_run
 from spacemanip.campaign.store import CHUNK_NAME, saved_campaign
 
 __all__ = ["reproduce", "rerun", "stored_row"]
@@ -97,7 +97,7 @@ def reproduce(results: str | Path, run: int):
                 f"run {run}: its stored {key} = {stored_inputs.get(key)!r} is not what the campaign draws "
                 f"({drawn.get(key)!r}): edited"
             )
-    result = campaign.simulate(run)
+    result = simulate_run(campaign, run)
     row = {k: v for k, v in row_of(campaign, run, inputs, result.metrics, "").items() if v is not None}
     diffs = [
         f"{key}: stored {stored.get(key)!r}, now {row.get(key)!r}"

@@ -34,11 +34,24 @@ import numpy as np
 
 from spacemanip.campaign.design import Campaign
 from spacemanip.campaign.store import TASK, Store, series_bytes, task_ranges
+from spacemanip.gains import Gains
 from spacemanip.metrics import OVERALL, failed_entries
 from spacemanip.progress import progress_bar
+from spacemanip.results import Result
 from spacemanip.scenario import Scenario
+from spacemanip.simulation import simulate_many
 
-__all__ = ["TASK", "local_cluster", "memory_bound", "row_of", "run_campaign", "run_task", "task_ranges"]
+__all__ = [
+    "TASK",
+    "local_cluster",
+    "memory_bound",
+    "row_of",
+    "run_campaign",
+    "run_task",
+    "simulate_run",
+    "simulate_runs",
+    "task_ranges",
+]
 
 SCHEDULER_TIMEOUT = 5.0  # s to connect to a Dask scheduler before the campaign is refused
 WORKERS_TIMEOUT = 60.0  # s for a scheduler with no workers to get one
@@ -135,9 +148,9 @@ def memory_bound(campaign: Campaign, workers: int) -> int:
     from spacemanip.native import lanes
 
     # The longest run: the base's or a dispersion's extreme (the slowest approach), 10 % on top for the others'.
-    cases = [Scenario.paper(**campaign.base)]
+    cases = [Scenario.from_settings(**campaign.base)]
     for d in campaign.dispersions:
-        cases += [Scenario.paper(**{**campaign.base, d.key: v}) for _, v in extremes(d)]
+        cases += [Scenario.from_settings(**{**campaign.base, d.key: v}) for _, v in extremes(d)]
     rate = max(c.rates.force_sensor for c in cases)
     samples = rate * (campaign.duration or 1.1 * max(c.duration for c in cases))
     return (workers + 1) * PROCESS_BYTES + workers * lanes() * math.ceil(samples) * SAMPLE_BYTES
@@ -158,7 +171,7 @@ def run_task(campaign: Campaign, first: int, end: int) -> list[dict]:
     from spacemanip.native import lanes
     from spacemanip.results import SimulationDiverged
     from spacemanip.robot import Robot
-    from spacemanip.simulation import check_run, simulate_many
+    from spacemanip.simulation import check_run
 
     gains = _gains_of(campaign)
     rows: dict[int, dict] = {}
@@ -186,6 +199,64 @@ def run_task(campaign: Campaign, first: int, end: int) -> list[dict]:
     return [rows[i] for i in range(first, end)]
 
 
+def simulate_run(campaign: Campaign, i: int, robots: dict | None = None, gains: Gains | None = None) -> Result:
+    """Run ``i`` of ``campaign`` as the campaign ran it (:func:`simulate_runs` of it alone): the same numbers, bit
+    for bit.
+
+    A lane's arithmetic does not depend on the other lanes, so a run alone in its group of SIMD lanes
+    is the run it was in any group.
+
+    Parameters
+    ----------
+    campaign
+        The campaign.
+    i
+        The run's index.
+    robots
+        Robots by parameter set, to reuse and to add to (a worker's cache); none kept when None.
+    gains
+        The campaign's gains, loaded already (:meth:`Campaign.load_gains` when None).
+
+    Raises
+    ------
+    SimulationDiverged, ValueError, TypeError
+        What the run ended with, when it did not finish.
+    """
+    (result,) = simulate_runs(campaign, [i], robots, gains)
+    if isinstance(result, Exception):
+        raise result
+    return result
+
+
+def simulate_runs(
+    campaign: Campaign, runs: list[int], robots: dict | None = None, gains: Gains | None = None
+) -> list[Result | Exception]:
+    """Runs ``runs`` of ``campaign`` together (:func:`spacemanip.simulation.simulate_many`: SIMD lanes where they
+    fit): per run its ``Result`` or the exception it ended with.
+
+    Parameters
+    ----------
+    campaign
+        The campaign.
+    runs
+        The runs' indices.
+    robots, gains
+        As :func:`simulate_run`'s.
+    """
+    gains = gains if gains is not None else campaign.load_gains()
+    out: list = [None] * len(runs)
+    made = []  # (place, scenario) of the runs whose scenario could be made
+    for j, i in enumerate(runs):
+        try:
+            made.append((j, campaign.scenario(i)))
+        except (ValueError, TypeError) as exc:
+            out[j] = exc
+    done = simulate_many([sc for _, sc in made], [gains] * len(made), robots, campaign.duration)
+    for (j, _), result in zip(made, done):
+        out[j] = result
+    return out
+
+
 def run_series(campaign: Campaign, runs: list[int]) -> list[tuple[int, bytes | str]]:
     """Run ``runs`` again, together in SIMD lanes, for their time series: per run its Parquet bytes
     (:func:`~spacemanip.campaign.store.series_bytes`), or why it has none (it was refused or diverged).
@@ -198,7 +269,7 @@ def run_series(campaign: Campaign, runs: list[int]) -> list[tuple[int, bytes | s
         The runs' indices (a lane group's worth: a run alone costs a whole group).
     """
     out = []
-    for i, result in zip(runs, campaign.simulate_many(runs, _ROBOTS, _gains_of(campaign))):
+    for i, result in zip(runs, simulate_runs(campaign, runs, _ROBOTS, _gains_of(campaign))):
         if isinstance(result, Exception):
             out.append((i, f"{type(result).__name__}: {result}"))
         else:

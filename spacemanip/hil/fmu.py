@@ -44,7 +44,7 @@ from spacemanip.backend import (
 )
 from spacemanip.contact import hunt_crossley_lambda
 from spacemanip.layout import DIVERGED_SPEED, N_RIM, NX, SURFACE_LAYOUT
-from spacemanip.params import bound_of
+from spacemanip.schema import bound_of
 from spacemanip.robot import Robot
 from spacemanip.scenario import Scenario
 from spacemanip.simulation import loop_inputs
