@@ -13,7 +13,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from spacemanip import schema
+import spacemanip.schema as schema
+from spacemanip.toml_reader import read_toml
 
 __all__ = ["Gains", "check_travel_margins", "gains_from_toml_dict", "load_gains"]
 
@@ -82,7 +83,7 @@ def load_gains(path: str | Path | None = None, **overrides: Any) -> Gains:
     >>> load_gains(**{"force.normal_kp": 0.1}).normal_kp
     0.1
     """
-    updates = schema.dotted(schema.read_toml(path), ["gains"]) if path is not None else {}
+    updates = schema.dotted(read_toml(path), ["gains"]) if path is not None else {}
     updates.update(overrides)
     return _gains(updates)
 

@@ -14,7 +14,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from spacemanip import schema
+import spacemanip.schema as schema
 
 __all__ = ["GROUPS", "Key", "format_keys", "key_reference"]
 

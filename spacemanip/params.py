@@ -15,8 +15,9 @@ from typing import Any
 
 import numpy as np
 
-from spacemanip import schema
+import spacemanip.schema as schema
 from spacemanip.contact import hunt_crossley_lambda
+from spacemanip.toml_reader import read_toml
 
 __all__ = ["Params", "load_params", "params_from_dict"]
 
@@ -204,6 +205,6 @@ def load_params(path: str | Path | None = None, **overrides: Any) -> Params:
     ...
     ValueError: main_body.mass: must be > 0, got -1.0
     """
-    updates = schema.dotted(schema.read_toml(path), ["paper"]) if path is not None else {}
+    updates = schema.dotted(read_toml(path), ["paper"]) if path is not None else {}
     updates.update(schema.dotted(overrides, ["paper"]))
     return _params(schema.read("paper", updates))

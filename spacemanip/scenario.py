@@ -18,9 +18,10 @@ from typing import Any
 
 import numpy as np
 
-from spacemanip import schema
+import spacemanip.schema as schema
 from spacemanip.contact import Surface, rim_offsets
 from spacemanip.params import Params, load_params
+from spacemanip.toml_reader import read_toml
 
 __all__ = ["Rates", "Scenario", "refusal"]
 
@@ -204,7 +205,7 @@ class Scenario:
         >>> Scenario.from_settings(**{"surface.stiffness": 1e5, "main_body.mass": 300.0}).params.main_body.mass
         300.0
         """
-        given = schema.dotted(schema.read_toml(config), FILES) if config is not None else {}
+        given = schema.dotted(read_toml(config), FILES) if config is not None else {}
         given.update(schema.dotted(overrides, FILES))
         robot, case = {}, {}
         for key, value in given.items():

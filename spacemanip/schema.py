@@ -24,19 +24,17 @@ import copy
 import functools
 import math
 import numbers
-import os
 import re
-import stat
-import tomllib
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from importlib import resources
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-__all__ = ["FILES", "Setting", "bound_of", "check_bound", "read_toml", "setting", "settings"]
+from spacemanip.toml_reader import read_default_once
+
+__all__ = ["FILES", "Setting", "bound_of", "check_bound", "setting", "settings"]
 
 #: The settings' files by name: the robot ("paper"), the case and the controller's gains.
 FILES = {"paper": "paper.toml", "scenario": "scenario.toml", "gains": "gains.toml"}
@@ -392,10 +390,10 @@ def _comments(file: str) -> dict[str, str]:
 @functools.cache
 def _schema() -> dict[str, dict[str, Setting]]:
     """Every file's settings by dotted key, in the file's order."""
-    data = _read_default_once(SCHEMA_DATA)
+    data = read_default_once(SCHEMA_DATA)
     out: dict[str, dict[str, Setting]] = {}
     for file in FILES:
-        defaults = _read_default_once(FILES[file])
+        defaults = read_default_once(FILES[file])
         comments = _comments(file)
         entries = data.get(file, {})
         table: dict[str, Setting] = {}
@@ -547,7 +545,7 @@ def file_of(key: str, files: Iterable[str]) -> str | None:
 
 
 def unknown(file: str, key: str) -> ValueError:
-    """The refusal of a key ``file`` does not have, naming those it does: its section's, or the file's tables and keys."""
+    """The refusal of a key ``file`` lacks, naming those it has: its section's, or its tables and top keys."""
     head = key.partition(".")[0]
     if "." in key and head in sections(file):
         known = [s.key.rpartition(".")[2] for s in settings(file) if s.section == head]
@@ -615,77 +613,3 @@ def flat(tables: Mapping[str, Any]) -> dict[str, Any]:
         else:
             out[key] = value
     return out
-
-
-# ------------------------------------------------------------------ the files
-MAX_TOML_BYTES = 1 << 20  # a parameter, gains or campaign file is a few kB; a MiB is far past any real one
-
-
-def read_toml(path: str | Path) -> dict[str, Any]:
-    """A user's TOML file, or a ``ValueError`` naming the file and what is wrong with it.
-
-    The one reader of every user file (parameters, scenarios, gains, campaigns): it refuses what is not a
-    regular file (a folder, a FIFO that would block, a device such as ``/dev/zero`` that never ends) and a
-    file larger than ``MAX_TOML_BYTES``, before reading it; a syntax error names the line.
-
-    Parameters
-    ----------
-    path
-        The file.
-
-    Examples
-    --------
-    >>> read_toml("/")
-    Traceback (most recent call last):
-    ...
-    ValueError: /: is a folder, not a TOML file
-    """
-    if not isinstance(path, (str, os.PathLike)):
-        raise TypeError(f"path: expected a file name, got {type(path).__name__} {path!r}")
-    path = Path(path)
-    try:
-        # O_NONBLOCK: opening a FIFO does not wait for a writer; fstat of what was opened, not of the name,
-        # so nothing can be swapped in between the check and the read.
-        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
-    except FileNotFoundError:
-        raise ValueError(f"{path}: no such file") from None
-    except OSError as exc:
-        raise ValueError(f"{path}: cannot be read ({exc.strerror})") from None
-    try:
-        info = os.fstat(fd)
-        if stat.S_ISDIR(info.st_mode):
-            raise ValueError(f"{path}: is a folder, not a TOML file")
-        if not stat.S_ISREG(info.st_mode):
-            raise ValueError(f"{path}: not a regular file (a FIFO, a device or a socket), not a TOML file")
-        if info.st_size > MAX_TOML_BYTES:
-            raise ValueError(
-                f"{path}: {info.st_size} bytes, larger than a TOML file of settings can be ({MAX_TOML_BYTES} bytes)"
-            )
-        with os.fdopen(os.dup(fd), "rb") as f:
-            data = f.read(MAX_TOML_BYTES + 1)
-    except OSError as exc:
-        raise ValueError(f"{path}: cannot be read ({exc.strerror})") from None
-    finally:
-        os.close(fd)
-    if len(data) > MAX_TOML_BYTES:  # it grew after the check
-        raise ValueError(f"{path}: larger than a TOML file of settings can be ({MAX_TOML_BYTES} bytes)")
-    try:
-        text = data.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise ValueError(f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ValueError(f"{path}: not valid TOML ({exc})") from None
-    except RecursionError:
-        raise ValueError(f"{path}: not valid TOML (nested too deeply)") from None
-
-
-def read_default(name: str) -> dict[str, Any]:
-    """One of the TOML files shipped in ``spacemanip/data`` (a fresh copy: the caller may change it)."""
-    return copy.deepcopy(_read_default_once(name))
-
-
-@functools.cache
-def _read_default_once(name: str) -> dict[str, Any]:
-    return tomllib.loads(resources.files("spacemanip.data").joinpath(name).read_text(encoding="utf-8"))

@@ -82,13 +82,13 @@ CEILING = 700  # lines no module may have, whatever its reason
 # The modules over the budget, each with its reason: the test reads this list, not the modules' own prose.
 LONGER = {
     "spacemanip.cli": "every subcommand's options, examples and exit codes in one parser, the top floor",
-    "spacemanip.params": "the robot's schema: one dataclass and one list of checks per section, each naming its bound",
+    "spacemanip.schema": "the one schema of every setting: each key's checks, relations, bound, units and conversion",
     "spacemanip.simulation": "what a compliant run needs before the C driver takes it and the Result after",
     "spacemanip.backend": "the build, its cache and the two back ends that share one calling convention",
     "spacemanip.results": "a run's record both ways (columns, save, checked load): nothing else touches its files",
-    "spacemanip.scenario": "every scenario key's check with its bound, beside the keys",
     "spacemanip.campaign.store": "a results folder's record: its identity, the chunks checked on load, merge, series",
     "spacemanip.campaign.design": "what a campaign file may say and every check of it, before its folder exists",
+    "spacemanip.campaign.runner": "a campaign's runs on processes or Dask, by task and by series, and a run alone",
     "spacemanip.hil.udp": "the protocol and both of its ends, so the packet format and its checks have one home",
     "gain_design.synthesis": "the design, its checks and the report's text and JSON, so printed and saved agree",
 }

@@ -81,7 +81,11 @@ CLI = [
     (["simulate", "--set", "desired_force=50"], 2, "desired_force: must be <= link2.force_limit"),
     (["simulate", "--set", "approach_speed=1"], 2, "approach_speed: must be within [1e-09, 0.1] m/s"),
     (["simulate", "--set", "initial_extension=0.3"], 2, "initial_extension: must be within link2.stroke"),
-    (["simulate", "--set", "compliance.rest_angle_deg=40"], 2, "compliance.rest_angle_deg: must be within compliance.angle_limits_deg"),
+    (
+        ["simulate", "--set", "compliance.rest_angle_deg=40"],
+        2,
+        "compliance.rest_angle_deg: must be within compliance.angle_limits_deg",
+    ),
     (["simulate", "--set", "link1.angle_limits_deg=[5, 40]"], 2, "link1.angle_limits_deg: must contain 0"),
     (["simulate", "--set", "link1.angle_limits_deg=[-1, 1]"], 2, "travel.rotary_margin_deg: must be < half"),
     (["simulate", "--set", "rates.attitude=300"], 2, "rates.manipulator: must be a whole multiple of"),

@@ -22,9 +22,10 @@ from spacemanip.control import paper_controller
 from spacemanip.hil.plant import plant
 from spacemanip.hil.udp import run_controller, serve_plant
 from spacemanip.native import DriverError
-from spacemanip.schema import bound_of, read_default, read_toml, settings
 from spacemanip.results import Result
+from spacemanip.schema import bound_of, settings
 from spacemanip.simulation import simulate_many
+from spacemanip.toml_reader import read_default, read_toml
 
 
 class _AtRate:

@@ -20,13 +20,13 @@ import numpy as np
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
-from spacemanip import Scenario
+from spacemanip import Scenario, schema
 from spacemanip.cli import main
 from spacemanip.hil import udp
 from spacemanip.hil.latency import served_run
-from spacemanip.schema import read_default, settings
+from spacemanip.toml_reader import read_default
 
-KEYS = [s.key for s in settings("scenario")] + [s.key for s in settings("paper")]
+KEYS = [s.key for f in ("scenario", "paper") for s in schema.settings(f)]
 BOUNDED = settings(
     max_examples=25,
     deadline=timedelta(seconds=30),

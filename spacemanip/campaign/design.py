@@ -51,7 +51,7 @@ import numpy as np
 from spacemanip.campaign.shipped import campaign_path
 from spacemanip.gains import Gains, gains_from_toml_dict, load_gains
 from spacemanip.scenario import Scenario, refusal
-from spacemanip.schema import read_toml
+from spacemanip.toml_reader import read_toml
 
 __all__ = ["Campaign", "Dispersion", "load_campaign"]
 

@@ -44,9 +44,9 @@ from spacemanip.backend import (
 )
 from spacemanip.contact import hunt_crossley_lambda
 from spacemanip.layout import DIVERGED_SPEED, N_RIM, NX, SURFACE_LAYOUT
-from spacemanip.schema import bound_of
 from spacemanip.robot import Robot
 from spacemanip.scenario import Scenario
+from spacemanip.schema import bound_of
 from spacemanip.simulation import loop_inputs
 
 __all__ = ["build_fmu", "variables"]
