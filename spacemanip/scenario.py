@@ -379,13 +379,19 @@ def _params_of(items: tuple[tuple[str, Any], ...]) -> Params:
     return load_params(**dict(items))
 
 
+@lru_cache(maxsize=256)
+def _robot_values(params: Params) -> dict[str, Any]:
+    """The robot's keys in the file's units, for the scenario's relations to them (shared: never changed)."""
+    return schema.flat(params.to_toml_dict())
+
+
 def _scenario(case: dict[str, Any], params: Params) -> Scenario:
     """The scenario of ``case`` (dotted scenario keys, file units) for ``params``, checked through the schema.
 
     Two rules need more than a key and its neighbours, and stay here: a rigid contact has no sole pad, and
     the approach, however it is tilted, must close on the surface within 60° of its normal.
     """
-    v = schema.read("scenario", case, others=schema.flat(params.to_toml_dict()))
+    v = schema.read("scenario", case, others=_robot_values(params))
     if v["contact_model"] == "rigid" and params.end_effector.sole_compliance > 0.0:
         raise ValueError(
             "end_effector.sole_compliance: must be 0 with contact_model = 'rigid' (its constraints hold the sole "

@@ -20,7 +20,6 @@ A value passes three checks in turn, each with its own one-line message naming t
 
 from __future__ import annotations
 
-import copy
 import functools
 import math
 import numbers
@@ -471,6 +470,7 @@ def setting_of(key: str) -> Setting:
     raise KeyError(key)
 
 
+@functools.cache
 def sections(file: str) -> tuple[str, ...]:
     """A file's tables, in its order."""
     return tuple(dict.fromkeys(s.section for s in settings(file) if s.section))
@@ -579,17 +579,24 @@ def read(
     for key in updates:
         if key not in table:
             raise unknown(file, key)
-    values: dict[str, Any] = {}
-    for key, s in table.items():
-        if key not in updates and complete:
-            raise ValueError(f"{key}: missing")
-        values[key] = s.checked(updates[key] if key in updates else copy.deepcopy(s.default))
+    checked, code = _defaults(file)
+    given = [(key, s) for key, s in table.items() if key in updates]  # in the file's order, as each is checked
+    if complete and len(given) < len(table):
+        raise ValueError(f"{next(k for k in table if k not in updates)}: missing")
+    values = {**checked, **{key: s.checked(updates[key]) for key, s in given}}
     scope = {**(others or {}), **values}
     for key, s in table.items():
         s.check_relations(values[key], scope)
-    for key, s in table.items():
-        s.check_bound(updates[key] if key in updates else s.default)
-    return {key: s.to_code(values[key]) for key, s in table.items()}
+    for key, s in given:  # a default lies inside its bound (tests/test_contract_api.py holds the data to it)
+        s.check_bound(updates[key])
+    return {**code, **{key: s.to_code(values[key]) for key, s in given}}
+
+
+@functools.cache
+def _defaults(file: str) -> tuple[dict[str, Any], dict[str, Any]]:
+    """A file's defaults checked (file units) and in the code's units, once: shared, never changed."""
+    checked = {key: s.checked(s.default) for key, s in _schema()[file].items()}
+    return checked, {key: _schema()[file][key].to_code(v) for key, v in checked.items()}
 
 
 def write(file: str, values: Mapping[str, Any]) -> dict[str, Any]:
