@@ -48,9 +48,10 @@ from typing import Any
 
 import numpy as np
 
+import spacemanip.schema as schema
 from spacemanip.campaign.shipped import campaign_path
 from spacemanip.gains import Gains, gains_from_toml_dict, load_gains
-from spacemanip.scenario import Scenario, refusal
+from spacemanip.scenario import FILES, Scenario, refusal
 from spacemanip.toml_reader import read_toml
 
 __all__ = ["Campaign", "Dispersion", "load_campaign"]
@@ -105,7 +106,7 @@ class Dispersion:
     Parameters
     ----------
     key
-        A dotted key of :meth:`spacemanip.Scenario.paper` (scenario or robot parameter).
+        A dotted key of :meth:`spacemanip.Scenario.from_settings` (a scenario or robot setting).
     dist
         ``uniform``, ``loguniform``, ``normal``, ``choice`` or ``fixed``.
     args
@@ -521,8 +522,10 @@ def _dispersion(key: str, spec: Any, base: dict[str, Any]) -> Dispersion:
             value = d.draw(rng)
         refused = refusal({**base, key: value})
         if refused is not None:
+            file = schema.file_of(key, FILES)
+            whole = file is not None and getattr(schema.setting(file, key), "check", None) == "whole"
             raise ValueError(
                 f"{key}: a {dist} draw ({value!r}) is refused: {refused}"
-                + ('; a whole-number key takes dist = "choice" or "fixed"' if "whole number" in str(refused) else "")
+                + ('; a whole-number key takes dist = "choice" or "fixed"' if whole else "")
             ) from None
     return d
