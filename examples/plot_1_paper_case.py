@@ -30,8 +30,8 @@ force_figure, positions_figure = result.plot()
 # Changing the surface and the push
 # ---------------------------------
 # Any scenario key (``spacemanip keys`` lists them with their bounds) is an
-# argument of ``Scenario.paper``: here a stiffer, steeper surface and a 5 N push.
-stiff = Scenario.paper(
+# argument of ``Scenario.from_settings``: here a stiffer, steeper surface and a 5 N push.
+stiff = Scenario.from_settings(
     **{"surface.stiffness": 1e5, "surface.inclination_deg": 20.0, "desired_force": 5.0, "push_duration": 4.0}
 )
 other = simulate(stiff, duration=1.0 if SHORT else None)

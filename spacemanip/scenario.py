@@ -397,7 +397,7 @@ def _scenario(case: dict[str, Any], params: Params) -> Scenario:
             "end_effector.sole_compliance: must be 0 with contact_model = 'rigid' (its constraints hold the sole "
             f"itself on the surface, so a pad has no place in it), got {params.end_effector.sole_compliance}"
         )
-    fields: dict[str, dict[str, Any]] = {"": {}, "surface": {}, "sensor": {}, "rates": {}}
+    fields: dict[str, dict[str, Any]] = {section: {} for section in ("", *schema.sections("scenario"))}
     for s in schema.settings("scenario"):
         fields[s.section][s.field] = v[s.key]
     surface = fields["surface"]

@@ -419,13 +419,34 @@ def _schema() -> dict[str, dict[str, Setting]]:
                     relations=relations,
                 )
         out[file] = table
-    every = {k for table in out.values() for k in table}
-    for table in out.values():  # the data's own consistency, once: a relation names a key that exists
+    _check_data(data, out)
+    return out
+
+
+FIELDS = {"min", "max", "unit", "why", "check", "choices", *RELATIONS}  # what a key's line in bounds.toml may say
+
+
+def _check_data(data: dict[str, Any], schema: dict[str, dict[str, Setting]]) -> None:
+    """The schema's data consistent, once: each line of ``bounds.toml`` a key, its fields and check known, each
+    relation naming a key that exists (a typo there would be a check that silently never runs)."""
+    every = {k for table in schema.values() for k in table}
+    for file, tables in data.items():
+        for head, entry in tables.items():
+            lines = {head: entry} if "why" in entry or "unit" in entry else {f"{head}.{k}": e for k, e in entry.items()}
+            for key, line in lines.items():
+                if key not in schema.get(file, {}):
+                    raise RuntimeError(f"bounds.toml: [{file}] {key} is not a key of {FILES.get(file, file)}")
+                if set(line) - FIELDS:
+                    raise RuntimeError(f"bounds.toml: {key}: unknown field {sorted(set(line) - FIELDS)[0]}")
+    for table in schema.values():
         for s in table.values():
+            if s.check not in CHECKS and s.check not in ("whole", "choice"):
+                raise RuntimeError(f"bounds.toml: {s.key}: unknown check {s.check!r} (known: {', '.join(CHECKS)})")
+            if s.check == "choice" and not s.choices:
+                raise RuntimeError(f"bounds.toml: {s.key}: a name needs its choices")
             for kind, target in s.relations:
                 if isinstance(target, str) and target not in every:
                     raise RuntimeError(f"bounds.toml: {s.key}'s {kind} names {target}, not a key of any file")
-    return out
 
 
 def settings(file: str) -> tuple[Setting, ...]:

@@ -1,4 +1,4 @@
-"""Scenario.paper and its overrides."""
+"""Scenario.paper (the paper's case) and Scenario.from_settings (any case)."""
 
 from __future__ import annotations
 
