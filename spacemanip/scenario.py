@@ -207,13 +207,8 @@ class Scenario:
         """
         given = schema.dotted(read_toml(config), FILES) if config is not None else {}
         given.update(schema.dotted(overrides, FILES))
-        robot, case = {}, {}
-        for key, value in given.items():
-            if schema.file_of(key, FILES) == "paper":
-                robot[key] = value
-            else:
-                case[key] = value
-        return _scenario(case, _params(robot))
+        robot = {key: value for key, value in given.items() if schema.file_of(key, FILES) == "paper"}
+        return _scenario({key: value for key, value in given.items() if key not in robot}, _params(robot))
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> Scenario:
@@ -412,14 +407,13 @@ def _scenario(case: dict[str, Any], params: Params) -> Scenario:
     closing = -float(scenario.approach_velocity @ scenario.surface.normal) / scenario.approach_speed
     if closing < 0.5:  # the same graze as 60° off the normal, whatever the axis
         off = math.degrees(math.acos(max(-1.0, min(1.0, closing))))
+        given = {
+            k: case.get(k, schema.setting("scenario", k).default)
+            for k in ("approach_angle_deg", "surface.inclination_deg")
+        }
         raise ValueError(
             f"approach_along: the approach runs {off:.1f}° off the surface's normal (approach_angle_deg "
-            f"{_given(case, 'approach_angle_deg')}° off the {scenario.approach_along}'s axis, on a "
-            f"{_given(case, 'surface.inclination_deg')}° slope); it must be within 60°"
+            f"{given['approach_angle_deg']}° off the {scenario.approach_along}'s axis, on a "
+            f"{given['surface.inclination_deg']}° slope); it must be within 60°"
         )
     return scenario
-
-
-def _given(case: dict[str, Any], key: str) -> Any:
-    """A key's value as the case gave it (file units), or its default."""
-    return case[key] if key in case else schema.setting("scenario", key).default

@@ -33,7 +33,22 @@ import numpy as np
 
 from spacemanip.toml_reader import read_default_once
 
-__all__ = ["FILES", "Setting", "bound_of", "check_bound", "setting", "settings"]
+__all__ = [
+    "FILES",
+    "Setting",
+    "bound_of",
+    "check_bound",
+    "dotted",
+    "file_of",
+    "flat",
+    "read",
+    "sections",
+    "setting",
+    "setting_of",
+    "settings",
+    "unknown",
+    "write",
+]
 
 #: The settings' files by name: the robot ("paper"), the case and the controller's gains.
 FILES = {"paper": "paper.toml", "scenario": "scenario.toml", "gains": "gains.toml"}
@@ -484,7 +499,7 @@ def setting(file: str, key: str) -> Setting | None:
 
 
 def setting_of(key: str) -> Setting:
-    """The setting of a dotted key, whichever file has it (the files share no key)."""
+    """The setting of a dotted ``key``, whichever file has it (the files share no key); ``KeyError`` if none."""
     for table in _schema().values():
         if key in table:
             return table[key]
@@ -493,7 +508,7 @@ def setting_of(key: str) -> Setting:
 
 @functools.cache
 def sections(file: str) -> tuple[str, ...]:
-    """A file's tables, in its order."""
+    """The tables of ``file`` (a name of :data:`FILES`), in its order."""
     return tuple(dict.fromkeys(s.section for s in settings(file) if s.section))
 
 
@@ -541,7 +556,10 @@ def check_bound(file: str, name: str, value: Any) -> None:
 
 # ------------------------------------------------------------------ reading a file's settings
 def dotted(tables: Mapping[str, Any], files: Iterable[str]) -> dict[str, Any]:
-    """Tables as a file or ``**kwargs`` give them, flattened to dotted keys: a section's table to ``section.key``."""
+    """``tables`` as a file or ``**kwargs`` give them, flattened: a section of ``files`` to ``section.key``.
+
+    A section given as something other than a table is refused, naming it; a record (the tuning report) is left out.
+    """
     known = {sec for f in files for sec in sections(f)}
     out: dict[str, Any] = {}
     for key, value in tables.items():
@@ -557,7 +575,7 @@ def dotted(tables: Mapping[str, Any], files: Iterable[str]) -> dict[str, Any]:
 
 
 def file_of(key: str, files: Iterable[str]) -> str | None:
-    """Which of ``files`` a dotted key belongs to: the one that has its section (or the key itself)."""
+    """Which of ``files`` a dotted ``key`` belongs to: the one that has its section or the key itself (else None)."""
     head = key.partition(".")[0] if "." in key else key
     for f in files:
         if head in sections(f) or setting(f, key) is not None:
@@ -566,7 +584,7 @@ def file_of(key: str, files: Iterable[str]) -> str | None:
 
 
 def unknown(file: str, key: str) -> ValueError:
-    """The refusal of a key ``file`` lacks, naming those it has: its section's, or its tables and top keys."""
+    """The refusal of a ``key`` that ``file`` lacks, naming those it has: its section's, or its tables and keys."""
     head = key.partition(".")[0]
     if "." in key and head in sections(file):
         known = [s.key.rpartition(".")[2] for s in settings(file) if s.section == head]
@@ -621,7 +639,7 @@ def _defaults(file: str) -> tuple[dict[str, Any], dict[str, Any]]:
 
 
 def write(file: str, values: Mapping[str, Any]) -> dict[str, Any]:
-    """The code's values (by dotted key) as the file lays them out: tables, file units, lists."""
+    """The code's ``values`` (by dotted key) as ``file`` lays them out: tables, file units, lists."""
     out: dict[str, Any] = {}
     for s in settings(file):
         v = s.to_file(values[s.key])
@@ -633,7 +651,7 @@ def write(file: str, values: Mapping[str, Any]) -> dict[str, Any]:
 
 
 def flat(tables: Mapping[str, Any]) -> dict[str, Any]:
-    """What :func:`write` wrote, by dotted key again (file units)."""
+    """``tables`` as :func:`write` wrote them, by dotted key again (file units)."""
     out: dict[str, Any] = {}
     for key, value in tables.items():
         if isinstance(value, Mapping):
