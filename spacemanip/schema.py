@@ -53,8 +53,8 @@ __all__ = [
 #: The settings' files by name: the robot ("paper"), the case and the controller's gains.
 FILES = {"paper": "paper.toml", "scenario": "scenario.toml", "gains": "gains.toml"}
 SCHEMA_DATA = "bounds.toml"
-#: Tables of a data file that record rather than set (the last tuning's report beside the gains).
-RECORDS = ("report",)
+#: Tables of a file that record rather than set: the last tuning's report beside the gains.
+RECORDS = {"gains": ("report",)}
 
 
 # ------------------------------------------------------------------ a value's own check
@@ -412,7 +412,7 @@ def _schema() -> dict[str, dict[str, Setting]]:
         entries = data.get(file, {})
         table: dict[str, Setting] = {}
         for head, value in defaults.items():
-            if head in RECORDS:
+            if head in RECORDS.get(file, ()):
                 continue
             items = value.items() if isinstance(value, dict) else [(None, value)]
             for name, default in items:
@@ -561,9 +561,10 @@ def dotted(tables: Mapping[str, Any], files: Iterable[str]) -> dict[str, Any]:
     A section given as something other than a table is refused, naming it; a record (the tuning report) is left out.
     """
     known = {sec for f in files for sec in sections(f)}
+    records = {r for f in files for r in RECORDS.get(f, ())}
     out: dict[str, Any] = {}
     for key, value in tables.items():
-        if key in RECORDS:
+        if key in records:
             continue
         if key in known:
             if not isinstance(value, Mapping):
