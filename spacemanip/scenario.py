@@ -25,7 +25,7 @@ from spacemanip.toml_reader import read_toml
 
 __all__ = ["Rates", "Scenario", "refusal"]
 
-FILES = ("scenario", "paper")  # a scenario's settings: its own file's keys and the robot's
+SCENARIO_FILES = ("scenario", "paper")  # a scenario's settings: its own file's keys and the robot's
 
 
 @dataclass(frozen=True)
@@ -205,9 +205,9 @@ class Scenario:
         >>> Scenario.from_settings(**{"surface.stiffness": 1e5, "main_body.mass": 300.0}).params.main_body.mass
         300.0
         """
-        given = schema.dotted(read_toml(config), FILES) if config is not None else {}
-        given.update(schema.dotted(overrides, FILES))
-        robot = {key: value for key, value in given.items() if schema.file_of(key, FILES) == "paper"}
+        given = schema.dotted(read_toml(config), SCENARIO_FILES) if config is not None else {}
+        given.update(schema.dotted(overrides, SCENARIO_FILES))
+        robot = {key: value for key, value in given.items() if schema.file_of(key, SCENARIO_FILES) == "paper"}
         return _scenario({key: value for key, value in given.items() if key not in robot}, _params(robot))
 
     @classmethod

@@ -51,7 +51,7 @@ import numpy as np
 import spacemanip.schema as schema
 from spacemanip.campaign.shipped import campaign_path
 from spacemanip.gains import Gains, gains_from_toml_dict, load_gains
-from spacemanip.scenario import FILES, Scenario, refusal
+from spacemanip.scenario import SCENARIO_FILES, Scenario, refusal
 from spacemanip.toml_reader import read_toml
 
 __all__ = ["Campaign", "Dispersion", "load_campaign"]
@@ -522,7 +522,7 @@ def _dispersion(key: str, spec: Any, base: dict[str, Any]) -> Dispersion:
             value = d.draw(rng)
         refused = refusal({**base, key: value})
         if refused is not None:
-            file = schema.file_of(key, FILES)
+            file = schema.file_of(key, SCENARIO_FILES)
             whole = file is not None and getattr(schema.setting(file, key), "check", None) == "whole"
             raise ValueError(
                 f"{key}: a {dist} draw ({value!r}) is refused: {refused}"
