@@ -79,7 +79,7 @@ def tune(args: argparse.Namespace) -> int:
         except ValueError:
             raise ValueError(f"--restitution {args.restitution!r}: expected numbers separated by commas") from None
         specs = parse_specs(dict(parse_assignment(s) for s in args.spec), _parse_range(args.stiffness), restitutions)
-        scenario = Scenario.paper(args.config)
+        scenario = Scenario.from_settings(args.config)
         base = load_gains(args.gains) if args.gains else load_gains()
         check_output_file(args.out, "--out")
         check_output_file(args.json, "--json")

@@ -86,7 +86,7 @@ def substeps_for(scenario: Scenario, robot: Robot, period: float, q0: np.ndarray
     >>> from spacemanip import Robot, Scenario
     >>> substeps_for(Scenario.paper(), Robot(), 1e-3)  # the paper's ground, 1e4 N/m, at 1 kHz
     1
-    >>> substeps_for(Scenario.paper(**{"surface.stiffness": 1e6}), Robot(), 1e-3)  # rock
+    >>> substeps_for(Scenario.from_settings(**{"surface.stiffness": 1e6}), Robot(), 1e-3)  # rock
     8
     """
     k = max(scenario.surface.stiffness, scenario.surface.tangential_stiffness)

@@ -69,7 +69,7 @@ def _case(args: argparse.Namespace, command: str):
 
     try:
         overrides = dict(parse_assignment(s) for s in args.set)
-        scenario = Scenario.paper(args.config, **overrides)
+        scenario = Scenario.from_settings(args.config, **overrides)
         gains = load_gains(args.gains) if args.gains else load_gains()
         check_travel_margins(gains, scenario.params)
         if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):

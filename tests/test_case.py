@@ -47,7 +47,7 @@ def test_a_python_controller_run_computes_its_initial_state_once(monkeypatch):
 
 
 def test_a_prepared_case_runs_as_the_scenario_does_bit_for_bit():
-    s = Scenario.paper(**{"surface.stiffness": 1e5})
+    s = Scenario.from_settings(**{"surface.stiffness": 1e5})
     case = prepare(s, duration=1.0)
     a, b = simulate(case), simulate(s, duration=1.0)
     for name in ("q", "z", "commands", "force", "slid", "contacts"):
@@ -64,7 +64,7 @@ def test_a_prepared_case_carries_its_own_gains_duration_robot_and_substeps():
 
 
 def test_the_case_assembles_the_drivers_inputs_as_loop_inputs_does():
-    s = Scenario.paper(**{"surface.stiffness": 1e6})
+    s = Scenario.from_settings(**{"surface.stiffness": 1e6})
     case = prepare(s, duration=2.0)
     direct = loop_inputs(s, case.robot, load_gains(), 2.0)
     for a, b in zip(case.inputs().args(), direct.args()):
@@ -76,7 +76,7 @@ def test_the_case_assembles_the_drivers_inputs_as_loop_inputs_does():
 
 def test_the_plant_alone_has_no_horizon_to_size():
     """A plant stepped by its caller is not refused for a duration it never records (a whole run of it is)."""
-    s = Scenario.paper(push_duration=1e5, **{"rates.force_sensor": 1e4, "rates.manipulator": 1e4})  # 400 GB
+    s = Scenario.from_settings(push_duration=1e5, **{"rates.force_sensor": 1e4, "rates.manipulator": 1e4})  # 400 GB
     with pytest.raises(ValueError, match=r"^duration: .* records .* GiB"):
         prepare(s)
     case = plant_case(s)

@@ -28,7 +28,7 @@ from spacemanip.verdict import (
 @pytest.fixture(scope="module")
 def stiff_run():
     """Rock, 2 s: touched down and pushing, the push not done (push_completed fails, the rest is judged)."""
-    return simulate(Scenario.paper(**{"surface.stiffness": 1e6}), duration=2.0)
+    return simulate(Scenario.from_settings(**{"surface.stiffness": 1e6}), duration=2.0)
 
 
 def test_entry_names_carry_no_number_and_the_limits_are_the_constants(stiff_run):
@@ -81,7 +81,7 @@ def test_the_stages_decide_the_entries():
     facts = {"touchdown_time": 0.5, "run_end": 1.0, "stop_give_share": 0.0, "pushed": 0.0, "push_completed": False}
     assert [e.name for e in judge(facts, s, "touched")] == ["touchdown", "push_completed", "within_travel"]
     assert [e.name for e in judge({**facts, "touchdown_time": None}, s, "flight")] == ["touchdown", "within_travel"]
-    rigid = Scenario.paper(contact_model="rigid")
+    rigid = Scenario.from_settings(contact_model="rigid")
     flight = judge({**facts, "pulling_samples": 0, "max_penetration": 2e-6}, rigid, "flight")
     assert flight.failed == ["no_penetration"] and flight["no_penetration"].measured == 2e-6
     with pytest.raises(ValueError, match="stage: one of flight, touched, pushed"):

@@ -45,8 +45,8 @@ from spacemanip.backend import (
 from spacemanip.case import MAX_SUBSTEPS, Case, plant_case
 from spacemanip.contact import hunt_crossley_lambda
 from spacemanip.layout import DIVERGED_SPEED, N_RIM, NX, SURFACE_LAYOUT
-from spacemanip.params import bound_of
 from spacemanip.scenario import Scenario
+from spacemanip.schema import bound_of
 
 __all__ = ["build_fmu", "variables"]
 
