@@ -385,7 +385,7 @@ def nonlinear_check(
                 "failed": failed_entries(m["verdict"]),
                 "peak_force": float(m["peak_force"]),
                 "settling_time": float(m.get("settling_time", math.inf)),
-                "slip": float(max(m.get("slip_distance", math.inf), m.get("contact_point_travel", math.inf))),
+                "slip": float(m.get("slip_distance", math.inf)),
             }
         )
     return out

@@ -15,7 +15,7 @@ import pandas as pd
 import pytest
 
 from spacemanip.campaign import load_campaign, rerun, run_campaign, write_report
-from spacemanip.campaign.report import compare, wilson_interval
+from spacemanip.campaign.report import beyond_the_arm, compare, ground_give, wilson_interval
 from spacemanip.cli import main
 
 SMALL = """
@@ -139,7 +139,7 @@ def test_rows_hold_inputs_metrics_verdicts_and_the_metadata(serial, small):
     assert raised.any() and df.loc[raised, "failure"].str.contains("link2.inertia").all()
     # Kept: the 2 worst by each of the five default metrics (NaN never), the first 3 failures of each entry.
     worst = set()
-    for m in ("peak_force", "settling_time", "slip_distance", "contact_point_travel", "max_attitude_error_deg"):
+    for m in ("peak_force", "settling_time", "slip_distance", "ground_give", "max_attitude_error_deg"):
         worst |= set(df.dropna(subset=[m]).sort_values([m, "run"], ascending=[False, True])["run"].head(2))
     for v in (c for c in df.columns if c.startswith("verdict.")):
         worst |= set(df.loc[df[v] == False, "run"].head(3))  # noqa: E712 (None: not judged)
@@ -184,6 +184,28 @@ def test_wilson_interval_limits():
     lo, hi = wilson_interval(900_000, 1_000_000)
     wald = 1.959963984540054 * math.sqrt(0.9 * 0.1 / 1e6)
     assert hi - lo == pytest.approx(2 * wald, rel=1e-3)  # the normal approximation for large n
+
+
+def test_infeasible_draws_are_counted_apart_and_the_ground_give_fails_none():
+    """μ < 1.1 tan β is infeasible (counted apart, with the bound μ < tan β inside it); the rest's rate and its
+    Wilson bound are the controller's; the ground's give is a line of its own with its prediction beside it."""
+    df = pd.DataFrame(
+        {
+            "run": range(6),
+            "passed": [True, True, False, False, False, True],
+            "infeasible": [False, False, False, True, True, False],
+            "friction_short_across": [False, False, False, False, True, False],
+            "ground_give": [1e-4, 2.5e-3, 0.0, 1e-3, 4e-3, 5e-4],
+            "ground_give_predicted": [1e-4, 2.4e-3, 0.0, 1e-3, 4e-3, 5e-4],
+        }
+    )
+    text = "\n".join(beyond_the_arm(df))
+    lo, hi = wilson_interval(3, 4)
+    assert "infeasible draws: 2 of 6" in text and "1 below the bound μ < tan β itself" in text
+    assert "2 of them fail (they are 66.7 % of the 3 failures)" in text
+    assert f"75.00 % pass** (3 of 4); 95 % Wilson interval [{100 * lo:.2f} %, {100 * hi:.2f} %]" in text
+    give = "\n".join(ground_give(df))
+    assert "worst 4 mm (run 4, predicted 4 mm)" in give and "2 of 6 runs give more than 1 mm" in give
 
 
 def test_the_report_says_what_drives_failure(serial):

@@ -33,7 +33,7 @@ def test_paper_case_verdict(paper_run):
     assert m["passed"], m
     assert m["settling_time"] <= 2.0
     assert m["peak_force"] <= 1.3 * 3.0
-    assert m["slip_distance"] <= 1e-3 and m["contact_point_travel"] <= 1e-3
+    assert m["slip_distance"] <= 1e-3 and m["ground_give"] <= 1e-3
     assert m["max_attitude_error_deg"] <= 0.5
     assert m["steady_error"] < 0.01
 
@@ -63,9 +63,10 @@ def test_a_slope_across_the_arm_needs_the_friction_the_bound_says():
     assert ratio == pytest.approx(np.tan(np.radians(10.0)), rel=1e-9)
     bound = ratio * r.force[pushing, 0]
     assert np.all(tangential >= 0.999 * bound) and np.all(tangential <= 1.03 * bound)
-    assert r.metrics["passed"] and not r.metrics["slip_beyond_the_arm"]
+    assert r.metrics["passed"] and not r.metrics["infeasible"]
     slides = simulate(Scenario.paper(**s, **{"surface.friction": 0.9 * ratio}))
-    assert slides.metrics["slip_beyond_the_arm"] and not slides.metrics["verdict"]["no_slip"]
+    assert slides.metrics["infeasible"] and slides.metrics["friction_short_across"]
+    assert not slides.metrics["verdict"]["no_slip"]
 
 
 def test_touchdown_is_an_event_at_the_analytic_time():

@@ -65,7 +65,7 @@ def test_without_the_tangential_integral_the_foot_no_longer_slides_on_soft_groun
         step = {**IMPROVED, "push_rise": 0.0, "initial_extension": 0.05}  # the integral's part alone
         s = Scenario.paper(**step, **{"surface.stiffness": k, "surface.inclination_deg": 10.0})
         chased, held = (simulate(s, gains=g).metrics for g in (load_gains(), improved))
-        moved = [max(m["slip_distance"], m["contact_point_travel"]) for m in (chased, held)]
+        moved = [max(m["slip_distance"], m["ground_give"]) for m in (chased, held)]
         assert held["slip_distance"] == 0.0 < chased["slip_distance"] and moved[1] < 0.6 * moved[0]
 
 

@@ -82,7 +82,7 @@ RETAIN_METRICS = (
     "peak_force",
     "settling_time",
     "slip_distance",
-    "contact_point_travel",
+    "ground_give",
     "max_attitude_error_deg",
     "overshoot",
     "steady_error",

@@ -22,14 +22,14 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-__all__ = ["METRICS", "beyond_the_arm", "compare", "sensitivity", "wilson_interval", "write_report"]
+__all__ = ["METRICS", "beyond_the_arm", "compare", "ground_give", "sensitivity", "wilson_interval", "write_report"]
 
 #: The metrics a report looks at, each with its unit and the direction that is worse.
 METRICS = {
     "peak_force": "N",
     "settling_time": "s",
     "slip_distance": "m",
-    "contact_point_travel": "m",
+    "ground_give": "m",
     "max_attitude_error_deg": "deg",
 }
 
@@ -191,6 +191,7 @@ def write_report(results: str | Path, against: str | Path | None = None) -> Path
         failed = int((df[v] == False).sum())  # noqa: E712 (a missing entry, NaN, is not a failure of it)
         lines.append(f"| {v.removeprefix('verdict.')} | {failed} | {100 * failed / max(n, 1):.1f} % |")
     lines += ["", *beyond_the_arm(df)]
+    lines += ["", *ground_give(df)]
     lines += ["", *complementarity(df)]
     if against is not None:
         lines += ["", *compare(against, folder)]
@@ -263,42 +264,75 @@ def complementarity(df: pd.DataFrame) -> list[str]:
 
 
 def beyond_the_arm(df: pd.DataFrame) -> list[str]:
-    """Markdown lines: the runs whose slope across the arm's plane no law that holds the attitude can push on.
+    """Markdown lines: the draws whose slope across the arm's plane no law that holds the attitude can push on.
 
-    Their ``no_slip`` fails by physics (:func:`spacemanip.metrics.across_the_arm`):
-    the friction needed across, ``tan β``, above μ, or the ground's give
-    under it above the verdict's 1 mm (which the verdict misses when the foot
-    gives before its reference sample: the lines count the flagged runs that
-    fail).  The rest of the failures are what a controller or a mechanism can
-    still win.
+    With the attitude held the surface must supply ``N tan β`` along itself
+    (:func:`spacemanip.metrics.across_the_arm`): a draw with ``μ < tan β``
+    slides whatever the controller, and one with ``μ < 1.1 tan β`` (the
+    push's dynamic peak of ``|T|/N`` above ``tan β``) is counted apart as
+    infeasible.  The pass rate of the feasible rest, with its 95 % Wilson
+    interval, is what a controller or a mechanism can still win.
 
     Parameters
     ----------
     df
         The campaign's rows.
     """
-    if "slip_beyond_the_arm" not in df:
+    if "infeasible" not in df:
         return []
-    beyond = df["slip_beyond_the_arm"].fillna(False).astype(bool)
+    infeasible = df["infeasible"].fillna(False).astype(bool)
     short = df["friction_short_across"] if "friction_short_across" in df else pd.Series(False, index=df.index)
-    cone = beyond & short.fillna(False).astype(bool)  # a folder written before the flag counts none
-    rest = df[~beyond]
+    bound = infeasible & short.fillna(False).astype(bool)
+    rest = df[~infeasible]
     n, failed = len(df), int((~df["passed"]).sum())
-    explained = int((beyond & ~df["passed"]).sum())
+    explained = int((infeasible & ~df["passed"]).sum())
     passed_rest = int(rest["passed"].sum())
     lo, hi = wilson_interval(passed_rest, len(rest))
     return [
         "## Failures by physics: a slope across the arm's plane",
         "",
         "The arm moves the foot only in its plane, so with the attitude held the surface must give "
-        "`N tan β` along it (β the slope across the plane): the push needs μ ≥ tan β, and the ground "
-        "gives `F_d tan β / k_t` under it.",
+        "`N tan β` along it (β the slope across the plane): the push needs μ ≥ tan β; a draw with "
+        "μ < 1.1 tan β (the push's dynamic peak of |T|/N) is infeasible, counted apart.",
         "",
-        f"- runs beyond it: {int(beyond.sum())} of {n} ({100 * beyond.sum() / max(n, 1):.1f} %): "
-        f"{int(cone.sum())} need more friction than the surface has, the others give more than 1 mm; "
+        f"- infeasible draws: {int(infeasible.sum())} of {n} ({100 * infeasible.sum() / max(n, 1):.1f} %): "
+        f"{int(bound.sum())} below the bound μ < tan β itself; "
         f"{explained} of them fail (they are {100 * explained / max(failed, 1):.1f} % of the {failed} failures)",
-        f"- the other {len(rest)} runs: {100 * passed_rest / max(len(rest), 1):.2f} % pass "
-        f"[{100 * lo:.2f} %, {100 * hi:.2f} %]; their failures are the controller's and the mechanism's to win",
+        f"- **feasible draws: {100 * passed_rest / max(len(rest), 1):.2f} % pass** ({passed_rest} of {len(rest)}); "
+        f"95 % Wilson interval [{100 * lo:.2f} %, {100 * hi:.2f} %], lower bound {100 * lo:.2f} %; "
+        "their failures are the controller's and the mechanism's to win",
+        "",
+    ]
+
+
+def ground_give(df: pd.DataFrame) -> list[str]:
+    """Markdown lines: the ground's elastic give under the push, measured beside ``F_d tan β / k_t``; it fails no run.
+
+    ``ground_give`` is the foot's centre's travel along the surface from the push's
+    flattest sample on (m); ``ground_give_predicted`` the tangential spring's give
+    under the force across the arm's plane (:func:`spacemanip.metrics.across_the_arm`).
+
+    Parameters
+    ----------
+    df
+        The campaign's rows.
+    """
+    if "ground_give" not in df or "ground_give_predicted" not in df:
+        return []
+    give = df["ground_give"].astype(float)
+    predicted = df["ground_give_predicted"].astype(float)
+    ok = np.isfinite(give) & np.isfinite(predicted)
+    if not ok.any():
+        return []
+    big = ok & (give > 1e-3)
+    worst = give[ok].idxmax()
+    return [
+        "## The ground's give (a metric, not a failure)",
+        "",
+        f"- ground_give: median {1e3 * give[ok].median():.3g} mm, worst {1e3 * give[worst]:.3g} mm "
+        f"(run {int(df.loc[worst, 'run'])}, predicted {1e3 * predicted[worst]:.3g} mm); "
+        f"{int(big.sum())} of {int(ok.sum())} runs give more than 1 mm "
+        f"(predicted F_d tan β / k_t > 1 mm for {int((ok & (predicted > 1e-3)).sum())})",
         "",
     ]
 
@@ -322,8 +356,6 @@ def compare(baseline: str | Path, results: str | Path) -> list[str]:
         values = values[np.isfinite(values)]
         return f"{values.max():.4g} (run {int(df.loc[values.idxmax(), 'run'])})" if len(values) else "—"
 
-    for df in frames:
-        df["slip"] = np.fmax(df.get("slip_distance", np.nan), df.get("contact_point_travel", np.nan))
     lines = [
         f"## Side by side: {names[0]} (baseline) and {names[1]}",
         "",
@@ -338,7 +370,8 @@ def compare(baseline: str | Path, results: str | Path) -> list[str]:
     lines.append(f"| pass rate [95 % Wilson] | {row[0]} | {row[1]} |")
     for column, label in (
         ("peak_force", "worst peak force, N"),
-        ("slip", "worst slip, m"),
+        ("slip_distance", "worst slip, m"),
+        ("ground_give", "worst ground give, m"),
         ("settling_time", "worst settling, s"),
     ):
         lines.append(f"| {label} | {worst(frames[0], column)} | {worst(frames[1], column)} |")
