@@ -19,11 +19,11 @@ import sympy as sp
 from derive import layouts
 from derive.closed_loop import aligned_entries, attitude_error, build_closed_loop
 from derive.dynamics import Dynamics, bias, build_dynamics
-from derive.end_stops import end_stops
+from derive.end_stops import end_stops, joint_stops
 from derive.lanes import lanes_file
 from derive.linear_algebra import cholesky_solve
 from derive.model import Model, build_model
-from derive.symbols import COORDINATES, INPUTS, PARAMETER_LAYOUT, VELOCITIES
+from derive.symbols import AXES, COORDINATES, INPUTS, PARAMETER_LAYOUT, VELOCITIES, make_symbols, variant_layouts
 from derive.to_casadi import SympyToSX, named_function, unpack
 
 DERIVE_DIR = Path(__file__).resolve().parent
@@ -49,9 +49,10 @@ def factor_attitude(M, h, Jee, R0, total_mass, q, z) -> tuple[ca.SX, ca.SX, ca.S
     M_lvl, J_lvl = (ca.substitute(e, q, level) for e in (M, Jee))
     h_lvl = ca.substitute(h, ca.vertcat(q, z), ca.vertcat(level, ca.DM.zeros(3), z[3:]))
     M_rx = R0 @ M_lvl[0:3, 3:]
-    M_out = ca.SX.zeros(9, 9)
-    for i in range(9):
-        for j in range(i, 9):
+    n = z.numel()
+    M_out = ca.SX.zeros(n, n)
+    for i in range(n):
+        for j in range(i, n):
             if j >= 3:
                 M_out[i, j] = M_out[j, i] = M_rx[i, j - 3] if i < 3 else M_lvl[i, j]
             elif i == j:
@@ -69,17 +70,25 @@ class Signature:
     outputs: tuple[tuple[str, tuple[int, int]], ...]
 
 
-def build_functions(m: Model, d: Dynamics) -> list[ca.Function]:
-    """The exported functions, in a fixed order.
+#: The model's variants (``compliance.axes``) and the suffix of their functions' names: the paper's one-axis
+#: model keeps the plain names (and its bytes); the two-axis gimbal's model functions carry ``_axes2``.
+VARIANT_SUFFIX = {1: "", 2: "_axes2"}
+#: Functions that do not depend on the compliance's variant (one copy serves both).
+SHARED_FUNCTIONS = ("attitude_error",)
 
-    Inputs are among ``q`` (10), ``z`` (9), ``u`` (5: τ0 in the base frame, τ1,
+
+def build_functions(m: Model, d: Dynamics) -> list[ca.Function]:
+    """The exported functions, in a fixed order, named with their variant's suffix (:data:`VARIANT_SUFFIX`).
+
+    Inputs are among ``q`` (10, 11 for two axes), ``z`` (9, 10), ``u`` (5: τ0 in the base frame, τ1,
     f2), ``f_ee`` (6: force and torque on the end effector at its contact point,
     inertial), ``a_ref`` (6: the contact point's inertial acceleration and the
     end effector's angular acceleration that the constraint imposes) and ``p``.
     """
     s = m.s
-    q = ca.SX.sym("q", len(COORDINATES))
-    z = ca.SX.sym("z", len(VELOCITIES))
+    layout = variant_layouts(s.axes)[2]
+    q = ca.SX.sym("q", s.q.rows)
+    z = ca.SX.sym("z", s.z.rows)
     u = ca.SX.sym("u", len(INPUTS))
     p = ca.SX.sym("p", s.p.rows)
     f_ee = ca.SX.sym("f_ee", 6)
@@ -102,7 +111,7 @@ def build_functions(m: Model, d: Dynamics) -> list[ca.Function]:
     total_mass = sum(sx(x) for x in d.mass.values())
     M, h, Jee = factor_attitude(sx(m.mass_matrix), h, sx(m.ee_jacobian), R0, total_mass, q, z)
     Jdz = rate_of(Jee @ z)
-    Q_stops, U_stops, stop_power, stop_depth = end_stops(q, z, unpack(PARAMETER_LAYOUT, p))
+    Q_stops, U_stops, stop_power, stop_depth = end_stops(q, z, unpack(layout, p), s.axes)
     Q = sx(d.generalized_force) + Q_stops
     T = sx(d.kinetic_energy)
     U_spring = sx(d.spring_energy) + U_stops
@@ -111,7 +120,7 @@ def build_functions(m: Model, d: Dynamics) -> list[ca.Function]:
     def accelerations(Q_ext: ca.SX) -> ca.SX:
         return cholesky_solve(M, Q - h + Q_ext)
 
-    Q_ext = ca.SX.sym("Q_ext", 9)
+    Q_ext = ca.SX.sym("Q_ext", z.numel())
     zdot = accelerations(Jee.T @ f_ee)
 
     # Constrained dynamics: M ż = Q − h + Jeeᵀ λ, Jee ż + J̇ee z = a_ref.
@@ -124,7 +133,7 @@ def build_functions(m: Model, d: Dynamics) -> list[ca.Function]:
 
     # Eqs. (10) and (13): the rotary joint's row and the base's rotational rows of
     # M ż + h = Q + Jeeᵀ λ, with the contact force λ = ṗ0 (Eq. 3: the only external force).
-    zd = ca.SX.sym("zdot", 9)
+    zd = ca.SX.sym("zdot", z.numel())
     K44 = M[7, 7]
     h1 = M[7, :] @ zd - K44 * zd[7] + h[7]
     J_rot = Jee[:3, 7]
@@ -132,7 +141,11 @@ def build_functions(m: Model, d: Dynamics) -> list[ca.Function]:
     h2 = M[4:7, :] @ zd - K33 @ zd[4:7] + h[4:7]
     push_map = Jee[:3, 4:7].T  # (r̃0ᵀ A0−1 + A10ᵀ Jᵀ): the contact force's moment about the base's centre of mass
 
-    F = named_function
+    suffix = VARIANT_SUFFIX[s.axes]
+
+    def F(name: str, ins, outs) -> ca.Function:
+        return named_function(name if name in SHARED_FUNCTIONS else name + suffix, ins, outs)
+
     Iq, Iz, Iu, Ip = ("q", q), ("z", z), ("u", u), ("p", p)
     return [
         F("mass_matrix", [Iq, Ip], [("M", M)]),
@@ -316,6 +329,12 @@ def write_generated(out_dir: Path) -> dict:
     t_sympy = time.perf_counter() - t0
     functions = build_functions(model, dyn)
     functions += build_closed_loop({f.name(): f for f in functions}, PARAMETER_LAYOUT)
+    # The two-axis gimbal's model (its closed loop is not derived yet: the run time refuses it there).
+    t1 = time.perf_counter()
+    gimbal = build_model(make_symbols(2))
+    t_sympy += time.perf_counter() - t1
+    variant2 = [f for f in build_functions(gimbal, build_dynamics(gimbal)) if f.name() not in SHARED_FUNCTIONS]
+    functions += variant2
     t_casadi = time.perf_counter() - t0 - t_sympy
 
     out_dir = Path(out_dir)
@@ -353,6 +372,18 @@ def write_generated(out_dir: Path) -> dict:
         "velocities": list(VELOCITIES),
         "inputs": list(INPUTS),
         "parameters": [{"name": n, "size": k} for n, k in PARAMETER_LAYOUT],
+        # Each compliance variant's vectors and where its model functions are (the top-level entries are axes 1's).
+        "variants": {
+            str(axes): {
+                "coordinates": list(variant_layouts(axes)[0]),
+                "velocities": list(variant_layouts(axes)[1]),
+                "parameters": [{"name": n, "size": k} for n, k in variant_layouts(axes)[2]],
+                "suffix": VARIANT_SUFFIX[axes],
+                "joint_stops": [list(j) for j in joint_stops(axes)],
+                "closed_loop": axes == 1,
+            }
+            for axes in AXES
+        },
         "aligned_geometry": [[i, v] for i, v in aligned_entries(PARAMETER_LAYOUT)],
         "closed_loop": layouts.manifest_entry(),
         "functions": {

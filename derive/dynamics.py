@@ -70,7 +70,7 @@ class Dynamics:
     mass: dict[int, sp.Expr]
     inertia: dict[int, sp.Matrix]
     compliance_torque: sp.Expr  # τ3, Section 3: passive spring-damper
-    generalized_force: sp.Matrix  # Q (9), without the end-effector wrench
+    generalized_force: sp.Matrix  # Q (one per velocity), without the end-effector wrench
     kinetic_energy: sp.Expr
     spring_energy: sp.Expr
     linear_momentum: sp.Matrix  # inertial
@@ -102,13 +102,21 @@ def build_dynamics(m: Model) -> Dynamics:
     tau3 = -k * (phi - phi0) - c * phi_dot
     u = s.u
     Q = sp.Matrix([0, 0, 0, u[4], u[0], u[1], u[2], u[3], tau3])
+    spring = sp.Rational(1, 2) * k * (phi - phi0) ** 2
+    if s.axes == 2:
+        # The roll hinge's spring-damper, between the gimbal's massless ring and the foot: its torque's virtual
+        # work is on ψ alone (the ring and the foot share the pitch rate).
+        psi, psi_dot = s.q[10], z[9]
+        kr, cr, psi0 = P["roll.stiffness"][0], P["roll.damping"][0], P["roll.rest_angle"][0]
+        Q = sp.Matrix.vstack(Q, sp.Matrix([-kr * (psi - psi0) - cr * psi_dot]))
+        spring += sp.Rational(1, 2) * kr * (psi - psi0) ** 2
     return Dynamics(
         mass=mass,
         inertia=J,
         compliance_torque=tau3,
         generalized_force=Q,
         kinetic_energy=T,
-        spring_energy=sp.Rational(1, 2) * k * (phi - phi0) ** 2,
+        spring_energy=spring,
         linear_momentum=lin,
         angular_momentum=ang,
     )

@@ -20,6 +20,13 @@ JOINT_STOPS = (
     ("linear", "link2", "stroke", 8, 3),
     ("hinge", "compliance", "angle_limits", 9, 8),
 )
+#: A two-axis compliance's roll hinge (``compliance.axes`` = 2): ψ and ψ̇.
+ROLL_STOP = ("roll", "roll", "angle_limits", 10, 9)
+
+
+def joint_stops(axes: int) -> tuple[tuple[str, str, str, int, int], ...]:
+    """The stops of the model with ``axes`` compliance hinges."""
+    return JOINT_STOPS + ((ROLL_STOP,) if axes == 2 else ())
 
 
 def stop_law(x, v, lo, hi, k, lam) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
@@ -37,14 +44,15 @@ def stop_law(x, v, lo, hi, k, lam) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
     return push_up - push_down, energy, dissipation, up - down
 
 
-def end_stops(q, z, p: dict[str, ca.SX]) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
-    """The stops of all three joints: generalized force (9), stored energy, dissipated power, depths (3).
+def end_stops(q, z, p: dict[str, ca.SX], axes: int = 1) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
+    """The stops of every joint: generalized force (one per velocity), stored energy, dissipated power, depths.
 
-    ``p`` holds the parameter vector's named slices (``derive.symbols.PARAMETER_LAYOUT``).
+    ``p`` holds the parameter vector's named slices (``derive.symbols.variant_layouts``); with ``axes`` = 2
+    the roll hinge has its stops too.
     """
     Q = [ca.SX(0)] * z.numel()
     energy, dissipation, depths = ca.SX(0), ca.SX(0), []
-    for _, section, travel, iq, iz in JOINT_STOPS:
+    for _, section, travel, iq, iz in joint_stops(axes):
         limits = p[f"{section}.{travel}"]
         f, e, d, depth = stop_law(
             q[iq], z[iz], limits[0], limits[1], p[f"{section}.stop_stiffness"], p[f"{section}.stop_damping"]

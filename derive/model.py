@@ -95,7 +95,9 @@ def chain_frames(s: Symbols) -> Frames:
     C0 = quaternion_to_rotation(q[3:7, 0])  # A_{-1,0}
     R01 = axis_rotation(P["link1.joint_axis"], q[7])  # A_{0,1}
     R12 = sp.eye(3)  # the linear joint does not rotate: A_{1,2} = I
-    R23 = axis_rotation(P["compliance.axis"], q[9])  # A_{2,3}
+    R23 = axis_rotation(P["compliance.axis"], q[9])  # A_{2,3}: the pitch hinge
+    if s.axes == 2:  # a gimbal: the roll hinge after it, about the foot's own x axis (its ring is massless)
+        R23 = R23 * axis_rotation(sp.Matrix([1, 0, 0]), q[10])
     parent = {(-1, 0): C0, (0, 1): R01, (1, 2): R12, (2, 3): R23}
     A: dict[tuple[int, int], sp.Matrix] = {}
     for i in range(-1, 4):
@@ -206,17 +208,24 @@ def calM(s: Symbols) -> sp.Matrix:
 
 
 def joint_selection(s: Symbols) -> sp.Matrix:
-    """S, 15×9: the paper's full rate vector (ṙ, ṙ1, ω0, ω10, ω32) = S z.
+    """S, 15×n: the paper's full rate vector (ṙ, ṙ1, ω0, ω10, ω32) = S z.
 
-    The joints admit one axis each: ṙ1 = ḋ e_lin, ω10 = θ̇1 e_rot, ω32 = φ̇ e_hinge.
+    The joints admit one axis each: ṙ1 = ḋ e_lin, ω10 = θ̇1 e_rot, ω32 = φ̇ e_hinge
+    (ω32 in frame 3).  A gimbal's foot turns about the pitch axis seen from
+    the rolled foot, ``Rx(ψ)ᵀ e_hinge``, and about its own x: ω32 = φ̇ Rx(ψ)ᵀ e_hinge + ψ̇ x.
     """
     P = s.params
-    S = sp.zeros(15, 9)
+    S = sp.zeros(15, s.z.rows)
     S[0:3, 0:3] = sp.eye(3)
     S[3:6, 3] = P["link2.joint_axis"]
     S[6:9, 4:7] = sp.eye(3)
     S[9:12, 7] = P["link1.joint_axis"]
-    S[12:15, 8] = P["compliance.axis"]
+    if s.axes == 2:
+        x = sp.Matrix([1, 0, 0])
+        S[12:15, 8] = axis_rotation(x, s.q[10]).T * P["compliance.axis"]
+        S[12:15, 9] = x
+    else:
+        S[12:15, 8] = P["compliance.axis"]
     return S
 
 
@@ -228,8 +237,8 @@ class Model:
     A: Frames
     geometry: Geometry
     mass_matrix: sp.Matrix
-    body_velocity: dict[int, sp.Matrix]  # Vi, 3×9: COM velocity in frame i = Vi z
-    body_rate: dict[int, sp.Matrix]  # Wi, 3×9: angular velocity in frame i = Wi z
+    body_velocity: dict[int, sp.Matrix]  # Vi, 3×n: COM velocity in frame i = Vi z
+    body_rate: dict[int, sp.Matrix]  # Wi, 3×n: angular velocity in frame i = Wi z
     body_position: dict[int, sp.Matrix]  # COM position, inertial
     body_rotation: dict[int, sp.Matrix]  # A_{-1,i}
     qdot: sp.Matrix
@@ -266,7 +275,7 @@ def build_model(s: Symbols | None = None) -> Model:
     contact_position = origin[3] + rot[3] * s.params["end_effector.contact_point"]
 
     z = s.z
-    qdot = sp.Matrix.vstack(z[0:3, 0], quaternion_rate(s.q[3:7, 0], z[4:7, 0]), sp.Matrix([z[7], z[3], z[8]]))
+    qdot = sp.Matrix.vstack(z[0:3, 0], quaternion_rate(s.q[3:7, 0], z[4:7, 0]), sp.Matrix([z[7], z[3], *z[8:, 0]]))
 
     # Velocity of the contact point: origin of frame 3 plus ω̂3 × c, in frame 3.
     c = s.params["end_effector.contact_point"]

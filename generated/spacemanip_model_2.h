@@ -53,24 +53,24 @@ int qdot_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, c
 #define qdot_SZ_RES 1
 #define qdot_SZ_IW 0
 #define qdot_SZ_W 0
-int end_stops(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int end_stops_checkout(void);
-void end_stops_release(int mem);
-void end_stops_incref(void);
-void end_stops_decref(void);
-casadi_int end_stops_n_in(void);
-casadi_int end_stops_n_out(void);
-casadi_real end_stops_default_in(casadi_int i);
-const char* end_stops_name_in(casadi_int i);
-const char* end_stops_name_out(casadi_int i);
-const casadi_int* end_stops_sparsity_in(casadi_int i);
-const casadi_int* end_stops_sparsity_out(casadi_int i);
-int end_stops_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int end_stops_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define end_stops_SZ_ARG 3
-#define end_stops_SZ_RES 4
-#define end_stops_SZ_IW 0
-#define end_stops_SZ_W 0
+int total_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int total_energy_checkout(void);
+void total_energy_release(int mem);
+void total_energy_incref(void);
+void total_energy_decref(void);
+casadi_int total_energy_n_in(void);
+casadi_int total_energy_n_out(void);
+casadi_real total_energy_default_in(casadi_int i);
+const char* total_energy_name_in(casadi_int i);
+const char* total_energy_name_out(casadi_int i);
+const casadi_int* total_energy_sparsity_in(casadi_int i);
+const casadi_int* total_energy_sparsity_out(casadi_int i);
+int total_energy_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int total_energy_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define total_energy_SZ_ARG 3
+#define total_energy_SZ_RES 1
+#define total_energy_SZ_IW 0
+#define total_energy_SZ_W 0
 int ee_pose(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int ee_pose_checkout(void);
 void ee_pose_release(int mem);
@@ -89,60 +89,6 @@ int ee_pose_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw
 #define ee_pose_SZ_RES 2
 #define ee_pose_SZ_IW 0
 #define ee_pose_SZ_W 0
-int ee_jacobian(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int ee_jacobian_checkout(void);
-void ee_jacobian_release(int mem);
-void ee_jacobian_incref(void);
-void ee_jacobian_decref(void);
-casadi_int ee_jacobian_n_in(void);
-casadi_int ee_jacobian_n_out(void);
-casadi_real ee_jacobian_default_in(casadi_int i);
-const char* ee_jacobian_name_in(casadi_int i);
-const char* ee_jacobian_name_out(casadi_int i);
-const casadi_int* ee_jacobian_sparsity_in(casadi_int i);
-const casadi_int* ee_jacobian_sparsity_out(casadi_int i);
-int ee_jacobian_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int ee_jacobian_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define ee_jacobian_SZ_ARG 2
-#define ee_jacobian_SZ_RES 1
-#define ee_jacobian_SZ_IW 0
-#define ee_jacobian_SZ_W 0
-int ee_bias_acceleration(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int ee_bias_acceleration_checkout(void);
-void ee_bias_acceleration_release(int mem);
-void ee_bias_acceleration_incref(void);
-void ee_bias_acceleration_decref(void);
-casadi_int ee_bias_acceleration_n_in(void);
-casadi_int ee_bias_acceleration_n_out(void);
-casadi_real ee_bias_acceleration_default_in(casadi_int i);
-const char* ee_bias_acceleration_name_in(casadi_int i);
-const char* ee_bias_acceleration_name_out(casadi_int i);
-const casadi_int* ee_bias_acceleration_sparsity_in(casadi_int i);
-const casadi_int* ee_bias_acceleration_sparsity_out(casadi_int i);
-int ee_bias_acceleration_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int ee_bias_acceleration_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define ee_bias_acceleration_SZ_ARG 3
-#define ee_bias_acceleration_SZ_RES 1
-#define ee_bias_acceleration_SZ_IW 0
-#define ee_bias_acceleration_SZ_W 0
-int base_rotation(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int base_rotation_checkout(void);
-void base_rotation_release(int mem);
-void base_rotation_incref(void);
-void base_rotation_decref(void);
-casadi_int base_rotation_n_in(void);
-casadi_int base_rotation_n_out(void);
-casadi_real base_rotation_default_in(casadi_int i);
-const char* base_rotation_name_in(casadi_int i);
-const char* base_rotation_name_out(casadi_int i);
-const casadi_int* base_rotation_sparsity_in(casadi_int i);
-const casadi_int* base_rotation_sparsity_out(casadi_int i);
-int base_rotation_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int base_rotation_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define base_rotation_SZ_ARG 2
-#define base_rotation_SZ_RES 1
-#define base_rotation_SZ_IW 0
-#define base_rotation_SZ_W 0
 int attitude_loop_reduction(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int attitude_loop_reduction_checkout(void);
 void attitude_loop_reduction_release(int mem);
@@ -161,24 +107,6 @@ int attitude_loop_reduction_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, c
 #define attitude_loop_reduction_SZ_RES 3
 #define attitude_loop_reduction_SZ_IW 0
 #define attitude_loop_reduction_SZ_W 0
-int paper_control(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int paper_control_checkout(void);
-void paper_control_release(int mem);
-void paper_control_incref(void);
-void paper_control_decref(void);
-casadi_int paper_control_n_in(void);
-casadi_int paper_control_n_out(void);
-casadi_real paper_control_default_in(casadi_int i);
-const char* paper_control_name_in(casadi_int i);
-const char* paper_control_name_out(casadi_int i);
-const casadi_int* paper_control_sparsity_in(casadi_int i);
-const casadi_int* paper_control_sparsity_out(casadi_int i);
-int paper_control_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int paper_control_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define paper_control_SZ_ARG 8
-#define paper_control_SZ_RES 2
-#define paper_control_SZ_IW 0
-#define paper_control_SZ_W 0
 int table_substep(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int table_substep_checkout(void);
 void table_substep_release(int mem);
@@ -233,24 +161,150 @@ int rigid_no_stops_step_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casad
 #define rigid_no_stops_step_SZ_RES 4
 #define rigid_no_stops_step_SZ_IW 0
 #define rigid_no_stops_step_SZ_W 549
-int rigid_impact(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int rigid_impact_checkout(void);
-void rigid_impact_release(int mem);
-void rigid_impact_incref(void);
-void rigid_impact_decref(void);
-casadi_int rigid_impact_n_in(void);
-casadi_int rigid_impact_n_out(void);
-casadi_real rigid_impact_default_in(casadi_int i);
-const char* rigid_impact_name_in(casadi_int i);
-const char* rigid_impact_name_out(casadi_int i);
-const casadi_int* rigid_impact_sparsity_in(casadi_int i);
-const casadi_int* rigid_impact_sparsity_out(casadi_int i);
-int rigid_impact_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int rigid_impact_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define rigid_impact_SZ_ARG 5
-#define rigid_impact_SZ_RES 3
-#define rigid_impact_SZ_IW 0
-#define rigid_impact_SZ_W 0
+int rigid_rim(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int rigid_rim_checkout(void);
+void rigid_rim_release(int mem);
+void rigid_rim_incref(void);
+void rigid_rim_decref(void);
+casadi_int rigid_rim_n_in(void);
+casadi_int rigid_rim_n_out(void);
+casadi_real rigid_rim_default_in(casadi_int i);
+const char* rigid_rim_name_in(casadi_int i);
+const char* rigid_rim_name_out(casadi_int i);
+const casadi_int* rigid_rim_sparsity_in(casadi_int i);
+const casadi_int* rigid_rim_sparsity_out(casadi_int i);
+int rigid_rim_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int rigid_rim_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define rigid_rim_SZ_ARG 3
+#define rigid_rim_SZ_RES 2
+#define rigid_rim_SZ_IW 0
+#define rigid_rim_SZ_W 0
+int mass_matrix_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int mass_matrix_axes2_checkout(void);
+void mass_matrix_axes2_release(int mem);
+void mass_matrix_axes2_incref(void);
+void mass_matrix_axes2_decref(void);
+casadi_int mass_matrix_axes2_n_in(void);
+casadi_int mass_matrix_axes2_n_out(void);
+casadi_real mass_matrix_axes2_default_in(casadi_int i);
+const char* mass_matrix_axes2_name_in(casadi_int i);
+const char* mass_matrix_axes2_name_out(casadi_int i);
+const casadi_int* mass_matrix_axes2_sparsity_in(casadi_int i);
+const casadi_int* mass_matrix_axes2_sparsity_out(casadi_int i);
+int mass_matrix_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int mass_matrix_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define mass_matrix_axes2_SZ_ARG 2
+#define mass_matrix_axes2_SZ_RES 1
+#define mass_matrix_axes2_SZ_IW 0
+#define mass_matrix_axes2_SZ_W 0
+int bias_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int bias_axes2_checkout(void);
+void bias_axes2_release(int mem);
+void bias_axes2_incref(void);
+void bias_axes2_decref(void);
+casadi_int bias_axes2_n_in(void);
+casadi_int bias_axes2_n_out(void);
+casadi_real bias_axes2_default_in(casadi_int i);
+const char* bias_axes2_name_in(casadi_int i);
+const char* bias_axes2_name_out(casadi_int i);
+const casadi_int* bias_axes2_sparsity_in(casadi_int i);
+const casadi_int* bias_axes2_sparsity_out(casadi_int i);
+int bias_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int bias_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define bias_axes2_SZ_ARG 3
+#define bias_axes2_SZ_RES 1
+#define bias_axes2_SZ_IW 0
+#define bias_axes2_SZ_W 0
+int forward_dynamics_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int forward_dynamics_axes2_checkout(void);
+void forward_dynamics_axes2_release(int mem);
+void forward_dynamics_axes2_incref(void);
+void forward_dynamics_axes2_decref(void);
+casadi_int forward_dynamics_axes2_n_in(void);
+casadi_int forward_dynamics_axes2_n_out(void);
+casadi_real forward_dynamics_axes2_default_in(casadi_int i);
+const char* forward_dynamics_axes2_name_in(casadi_int i);
+const char* forward_dynamics_axes2_name_out(casadi_int i);
+const casadi_int* forward_dynamics_axes2_sparsity_in(casadi_int i);
+const casadi_int* forward_dynamics_axes2_sparsity_out(casadi_int i);
+int forward_dynamics_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int forward_dynamics_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define forward_dynamics_axes2_SZ_ARG 5
+#define forward_dynamics_axes2_SZ_RES 1
+#define forward_dynamics_axes2_SZ_IW 0
+#define forward_dynamics_axes2_SZ_W 0
+int qdot_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int qdot_axes2_checkout(void);
+void qdot_axes2_release(int mem);
+void qdot_axes2_incref(void);
+void qdot_axes2_decref(void);
+casadi_int qdot_axes2_n_in(void);
+casadi_int qdot_axes2_n_out(void);
+casadi_real qdot_axes2_default_in(casadi_int i);
+const char* qdot_axes2_name_in(casadi_int i);
+const char* qdot_axes2_name_out(casadi_int i);
+const casadi_int* qdot_axes2_sparsity_in(casadi_int i);
+const casadi_int* qdot_axes2_sparsity_out(casadi_int i);
+int qdot_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int qdot_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define qdot_axes2_SZ_ARG 2
+#define qdot_axes2_SZ_RES 1
+#define qdot_axes2_SZ_IW 0
+#define qdot_axes2_SZ_W 0
+int total_energy_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int total_energy_axes2_checkout(void);
+void total_energy_axes2_release(int mem);
+void total_energy_axes2_incref(void);
+void total_energy_axes2_decref(void);
+casadi_int total_energy_axes2_n_in(void);
+casadi_int total_energy_axes2_n_out(void);
+casadi_real total_energy_axes2_default_in(casadi_int i);
+const char* total_energy_axes2_name_in(casadi_int i);
+const char* total_energy_axes2_name_out(casadi_int i);
+const casadi_int* total_energy_axes2_sparsity_in(casadi_int i);
+const casadi_int* total_energy_axes2_sparsity_out(casadi_int i);
+int total_energy_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int total_energy_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define total_energy_axes2_SZ_ARG 3
+#define total_energy_axes2_SZ_RES 1
+#define total_energy_axes2_SZ_IW 0
+#define total_energy_axes2_SZ_W 0
+int ee_jacobian_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int ee_jacobian_axes2_checkout(void);
+void ee_jacobian_axes2_release(int mem);
+void ee_jacobian_axes2_incref(void);
+void ee_jacobian_axes2_decref(void);
+casadi_int ee_jacobian_axes2_n_in(void);
+casadi_int ee_jacobian_axes2_n_out(void);
+casadi_real ee_jacobian_axes2_default_in(casadi_int i);
+const char* ee_jacobian_axes2_name_in(casadi_int i);
+const char* ee_jacobian_axes2_name_out(casadi_int i);
+const casadi_int* ee_jacobian_axes2_sparsity_in(casadi_int i);
+const casadi_int* ee_jacobian_axes2_sparsity_out(casadi_int i);
+int ee_jacobian_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int ee_jacobian_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define ee_jacobian_axes2_SZ_ARG 2
+#define ee_jacobian_axes2_SZ_RES 1
+#define ee_jacobian_axes2_SZ_IW 0
+#define ee_jacobian_axes2_SZ_W 0
+int attitude_loop_reduction_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int attitude_loop_reduction_axes2_checkout(void);
+void attitude_loop_reduction_axes2_release(int mem);
+void attitude_loop_reduction_axes2_incref(void);
+void attitude_loop_reduction_axes2_decref(void);
+casadi_int attitude_loop_reduction_axes2_n_in(void);
+casadi_int attitude_loop_reduction_axes2_n_out(void);
+casadi_real attitude_loop_reduction_axes2_default_in(casadi_int i);
+const char* attitude_loop_reduction_axes2_name_in(casadi_int i);
+const char* attitude_loop_reduction_axes2_name_out(casadi_int i);
+const casadi_int* attitude_loop_reduction_axes2_sparsity_in(casadi_int i);
+const casadi_int* attitude_loop_reduction_axes2_sparsity_out(casadi_int i);
+int attitude_loop_reduction_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int attitude_loop_reduction_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define attitude_loop_reduction_axes2_SZ_ARG 4
+#define attitude_loop_reduction_axes2_SZ_RES 3
+#define attitude_loop_reduction_axes2_SZ_IW 0
+#define attitude_loop_reduction_axes2_SZ_W 0
 void spacemanip_model_2_casadi_version(int* major, int* minor, int* patch);
 int spacemanip_model_2_casadi_int_size(void);
 int spacemanip_model_2_casadi_real_size(void);

@@ -7,6 +7,8 @@ status codes, the driver's struct.  Nothing here is typed by hand.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 from spacemanip.backend import manifest
 
 __all__ = [
@@ -40,8 +42,11 @@ __all__ = [
     "STATUS",
     "SURFACE_LAYOUT",
     "TOO_DEEP",
+    "VARIANTS",
+    "Variant",
     "offsets",
     "size",
+    "variant",
 ]
 
 _L = manifest()["closed_loop"]
@@ -95,3 +100,74 @@ RIGID = offsets(RIGID_LAYOUT)
 RIGID_MODES: tuple[str, ...] = tuple(_L["rigid_modes"])  # the foot's contact modes, by the driver's code
 RIGID_THRESHOLDS: dict[str, float] = dict(_L["rigid_thresholds"])
 BOUNCED: int = _L["bounced"]  # added to an event's detail when its impact bounced
+
+
+@dataclass(frozen=True)
+class Variant:
+    """One compliance variant of the model (``compliance.axes``), as ``derive`` wrote it to the manifest.
+
+    ``coordinates`` and ``velocities`` name q's and z's entries; ``parameters`` is the layout of ``p``;
+    the variant's model functions are named with ``suffix``; ``joint_stops`` as :data:`JOINT_STOPS`;
+    ``closed_loop``: whether its closed loop (controller, contact, drivers) is derived.
+    """
+
+    axes: int
+    coordinates: tuple[str, ...]
+    velocities: tuple[str, ...]
+    parameters: tuple[tuple[str, int], ...]
+    suffix: str
+    joint_stops: tuple[tuple[str, str, str, int, int], ...]
+    closed_loop: bool
+
+    @property
+    def nq(self) -> int:
+        """How many coordinates q has."""
+        return len(self.coordinates)
+
+    @property
+    def nz(self) -> int:
+        """How many velocities z has."""
+        return len(self.velocities)
+
+    def q_index(self, name: str) -> int:
+        """Where coordinate ``name`` (``"theta1"``, ``"d"``, ``"phi"``, ``"psi"``, ...) sits in q."""
+        return self.coordinates.index(name)
+
+    def function(self, name: str) -> str:
+        """The manifest's name of model function ``name`` for this variant (a shared one keeps its name)."""
+        own = name + self.suffix
+        return own if own in manifest()["functions"] else name
+
+
+VARIANTS: dict[int, Variant] = {
+    int(axes): Variant(
+        axes=int(axes),
+        coordinates=tuple(v["coordinates"]),
+        velocities=tuple(v["velocities"]),
+        parameters=tuple((e["name"], int(e["size"])) for e in v["parameters"]),
+        suffix=v["suffix"],
+        joint_stops=tuple(tuple(j) for j in v["joint_stops"]),
+        closed_loop=bool(v["closed_loop"]),
+    )
+    for axes, v in manifest()["variants"].items()
+}
+
+
+def variant(axes: int, part: str | None = None) -> Variant:
+    """The model variant with ``axes`` compliance hinges; ``part`` names a consumer that needs its closed loop.
+
+    Raises a one-line ``ValueError`` naming ``part`` when that variant's closed loop is not derived yet.
+
+    Examples
+    --------
+    >>> variant(2).nq, variant(2).nz, variant(1).q_index("phi")
+    (11, 10, 9)
+    """
+    v = VARIANTS.get(int(axes))
+    if v is None:
+        raise ValueError(f"compliance.axes: the model has variants {sorted(VARIANTS)}, got {axes!r}")
+    if part is not None and not v.closed_loop:
+        raise ValueError(
+            f"compliance.axes = {axes}: {part} does not support the two-axis compliance yet (its model only: Robot)"
+        )
+    return v

@@ -265,13 +265,35 @@ class EndEffector:
 
 @dataclass(frozen=True)
 class Compliance(EndStops):
-    """The passive compliance mechanism: a torsional spring-damper hinge."""
+    """The passive compliance mechanism: a torsional spring-damper hinge (the pitch hinge of a gimbal if ``axes`` = 2).
+
+    ``axes``: 1 is the paper's one hinge about ``axis``; 2 adds the :class:`Roll` hinge after it, about the
+    foot's own x axis (a gimbal that lays the sole flat on a slope in any direction).
+    """
 
     axis: Vector
     stiffness: float
     damping: float
     rest_angle: float
     angle_limits: Range
+    axes: int
+
+
+@dataclass(frozen=True)
+class Roll(EndStops):
+    """The second hinge of a two-axis compliance (``compliance.axes`` = 2), about the foot's own x axis."""
+
+    stiffness: float
+    damping: float
+    rest_angle: float
+    angle_limits: Range
+
+
+def compliance_axes(name: str, value: Any) -> int:
+    """The number of the compliance's hinges: 1 (the paper's) or 2 (a gimbal)."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral) or int(value) not in (1, 2):
+        raise ValueError(f"{name}: must be 1 (the paper's hinge) or 2 (pitch, then roll about the foot's x), got {value!r}")
+    return int(value)
 
 
 def restitution(name: str, value: Any) -> float:
@@ -358,6 +380,17 @@ SCHEMA: dict[str, tuple[type, dict[str, Check]]] = {
             "damping": nonnegative,
             "rest_angle_deg": angle_deg,
             "angle_limits_deg": interval_deg,
+            "axes": compliance_axes,
+            **_STOP_CHECKS_DEG,
+        },
+    ),
+    "roll": (
+        Roll,
+        {
+            "stiffness": nonnegative,
+            "damping": nonnegative,
+            "rest_angle_deg": angle_deg,
+            "angle_limits_deg": interval_deg,
             **_STOP_CHECKS_DEG,
         },
     ),
@@ -374,8 +407,8 @@ class Params:
 
     Parameters
     ----------
-    main_body, link1, link2, end_effector, compliance
-        The five sections of ``paper.toml``.
+    main_body, link1, link2, end_effector, compliance, roll
+        The sections of ``paper.toml`` (``roll`` acts only when ``compliance.axes`` = 2).
     """
 
     main_body: MainBody
@@ -383,6 +416,7 @@ class Params:
     link2: Link2
     end_effector: EndEffector
     compliance: Compliance
+    roll: Roll
 
     def get(self, dotted: str) -> Any:
         """The value of a field by its internal dotted name, e.g. ``"link2.mass"``."""
@@ -520,7 +554,25 @@ def params_from_dict(raw: Mapping[str, Any]) -> Params:
     if unknown:
         raise ValueError(f"{sorted(unknown)[0]}: unknown section (known: {', '.join(SCHEMA)})")
     _check_start_inside_travel(sections["link1"], sections["compliance"])
+    _check_gimbal(sections["compliance"], sections["roll"])
     return Params(**sections)
+
+
+def _check_gimbal(compliance: Compliance, roll: Roll) -> None:
+    """A two-axis compliance rolls about the foot's x axis: the pitch axis must stand apart from it, the roll start inside."""
+    if compliance.axes != 2:
+        return
+    if abs(compliance.axis[0]) > math.cos(math.radians(30.0)):
+        raise ValueError(
+            f"compliance.axis: a two-axis compliance rolls about the foot's x axis, so its pitch axis must be at least "
+            f"30° from x, got {list(compliance.axis)}"
+        )
+    lo, hi = roll.angle_limits
+    if not lo <= roll.rest_angle <= hi:
+        raise ValueError(
+            f"roll.rest_angle_deg: must lie within roll.angle_limits_deg "
+            f"[{math.degrees(lo):g}, {math.degrees(hi):g}], got {math.degrees(roll.rest_angle):g}"
+        )
 
 
 def _check_start_inside_travel(link1: Link1, compliance: Compliance) -> None:

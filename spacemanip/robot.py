@@ -2,8 +2,9 @@
 
 Like Pinocchio's ``Model``, a :class:`Robot` is constant: the parameters and
 the loaded functions.  Every method takes the state explicitly, either one
-state (``q`` of shape (10,)) or a batch (``q`` of shape (n, 10)); a batch is
-evaluated in one call into compiled code.
+state (``q`` of shape (nq,)) or a batch (``q`` of shape (n, nq)); a batch is
+evaluated in one call into compiled code.  The sizes are the model variant's
+(``compliance.axes``: :func:`spacemanip.layout.variant`), read from the manifest.
 """
 
 from __future__ import annotations
@@ -13,12 +14,12 @@ from functools import cached_property
 
 import numpy as np
 
-from spacemanip.backend import GeneratedFunction, load_function, manifest, parameter_layout, resolve_backend
+from spacemanip.backend import GeneratedFunction, load_function, manifest, resolve_backend
+from spacemanip.layout import variant
 from spacemanip.params import Params, load_params
 
 __all__ = ["Robot"]
 
-NQ, NZ, NU = 10, 9, 5
 _ZEROS = {6: np.zeros(6)}  # read-only default wrench / constraint acceleration
 _ZEROS[6].flags.writeable = False
 
@@ -26,9 +27,9 @@ _ZEROS[6].flags.writeable = False
 QUATERNION_TOLERANCE = 1e-6  # |‖q‖ − 1| a state's base quaternion may be off: the integrators renormalize it
 
 
-def _check_quaternion(q) -> None:
+def _check_quaternion(q, nq: int) -> None:
     """Refuse a configuration whose base quaternion is not unit (a rotation of determinant ‖q‖⁴ otherwise)."""
-    if len(q) != NQ:
+    if len(q) != nq:
         return  # the generated function's own check names the shape
     n2 = float(q[3] * q[3] + q[4] * q[4] + q[5] * q[5] + q[6] * q[6])
     if not abs(n2 - 1.0) <= 2 * QUATERNION_TOLERANCE:  # ‖q‖² − 1 ≈ 2 (‖q‖ − 1); NaN fails too
@@ -38,10 +39,10 @@ def _check_quaternion(q) -> None:
         )
 
 
-def _check_quaternions(q: np.ndarray) -> None:
-    if q.shape == (NQ, 1):  # one configuration as a column (the generated functions take it): checked, not skipped
-        _check_quaternion(q[:, 0])
-    elif q.shape[1] == NQ and len(q):  # any other shape: the generated function's own check names it
+def _check_quaternions(q: np.ndarray, nq: int) -> None:
+    if q.shape == (nq, 1):  # one configuration as a column (the generated functions take it): checked, not skipped
+        _check_quaternion(q[:, 0], nq)
+    elif q.shape[1] == nq and len(q):  # any other shape: the generated function's own check names it
         n = np.linalg.norm(q[:, 3:7], axis=1)
         bad = ~(np.abs(n - 1.0) <= QUATERNION_TOLERANCE)
         if bad.any():
@@ -69,10 +70,12 @@ class Robot:
 
     Notes
     -----
-    ``q = [r (3), base quaternion (w, x, y, z), θ1, d, φ]``,
-    ``z = [ṙ (3, inertial), ḋ, ω0 (3, base frame), θ̇1, φ̇]`` (Eq. 1) and
-    ``u = [τ0 (3, base frame), τ1, f2]``.  τ0 is an external torque on the
-    base (thrusters; wheel momentum is not modelled).
+    ``q = [r (3), base quaternion (w, x, y, z), θ1, d, φ (, ψ)]``,
+    ``z = [ṙ (3, inertial), ḋ, ω0 (3, base frame), θ̇1, φ̇ (, ψ̇)]`` (Eq. 1) and
+    ``u = [τ0 (3, base frame), τ1, f2]``; ψ is the roll hinge of a two-axis
+    compliance (``compliance.axes`` = 2), whose sizes ``nq``, ``nz`` the
+    manifest gives.  τ0 is an external torque on the base (thrusters; wheel
+    momentum is not modelled).
 
     Examples
     --------
@@ -90,14 +93,17 @@ class Robot:
     def __init__(self, params: Params | None = None, backend: str = "auto"):
         self.params = params if params is not None else load_params()
         self.backend = resolve_backend(backend)
-        self.p = self.params.vector(parameter_layout())
+        self.variant = variant(self.params.compliance.axes)
+        self.nq, self.nz = self.variant.nq, self.variant.nz
+        self.p = self.params.vector(list(self.variant.parameters))
         self._functions: dict[str, GeneratedFunction] = {}
 
     def __repr__(self) -> str:
         p = self.params
         masses = ", ".join(f"{m:g}" for m in (p.main_body.mass, p.link1.mass, p.link2.mass, p.end_effector.mass))
         geometry = "aligned geometry" if self.aligned_geometry else "general geometry"
-        return f"Robot({self.backend}, masses [{masses}] kg, {geometry})"
+        axes = "" if self.variant.axes == 1 else f", {self.variant.axes}-axis compliance"
+        return f"Robot({self.backend}, masses [{masses}] kg, {geometry}{axes})"
 
     @cached_property
     def aligned_geometry(self) -> bool:
@@ -105,7 +111,7 @@ class Robot:
 
         The closed loop then runs the generated functions specialized to it (the same numbers, fewer operations).
         """
-        return all(self.p[i] == v for i, v in manifest()["aligned_geometry"])
+        return self.variant.closed_loop and all(self.p[i] == v for i, v in manifest()["aligned_geometry"])
 
     def function(self, name: str) -> GeneratedFunction:
         """The generated function ``name``, loaded once.
@@ -116,21 +122,22 @@ class Robot:
         Parameters
         ----------
         name
-            As ``generated/MANIFEST.json`` lists it.
+            As ``generated/MANIFEST.json`` lists it (the one-axis name: the variant's suffix is added here).
         """
         f = self._functions.get(name)
         if f is None:
-            has_p = any(n == "p" for n, _ in manifest()["functions"][name]["inputs"])
-            f = self._functions.setdefault(name, load_function(name, self.backend, {"p": self.p} if has_p else None))
+            own = self.variant.function(name)
+            has_p = any(n == "p" for n, _ in manifest()["functions"][own]["inputs"])
+            f = self._functions.setdefault(name, load_function(own, self.backend, {"p": self.p} if has_p else None))
         return f
 
     def _eval(self, name: str, *args: np.ndarray) -> tuple[np.ndarray, ...]:
         f = self._functions.get(name) or self.function(name)
         q = args[0]
         if _is_batch(q):
-            _check_quaternions(np.asarray(q))
+            _check_quaternions(np.asarray(q), self.nq)
             return f.batch(*args)
-        _check_quaternion(q)
+        _check_quaternion(q, self.nq)
         return f(*args)
 
     def _zeros_like_batch(self, q: np.ndarray, size: int) -> np.ndarray:
@@ -138,7 +145,7 @@ class Robot:
 
     # ------------------------------------------------------------ Eq. (2)
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
-        """M(q) of Eq. (2), 9×9, symmetric positive definite."""
+        """M(q) of Eq. (2), nz×nz, symmetric positive definite."""
         return self._eval("mass_matrix", q)[0]
 
     def generalized_momentum(self, q: np.ndarray, z: np.ndarray) -> np.ndarray:
@@ -200,7 +207,7 @@ class Robot:
         return pos, rot
 
     def ee_jacobian(self, q: np.ndarray) -> np.ndarray:
-        """6×9: [contact-point velocity; end-effector angular velocity] (inertial) = J z."""
+        """6×nz: [contact-point velocity; end-effector angular velocity] (inertial) = J z."""
         return self._eval("ee_jacobian", q)[0]
 
     def ee_bias_acceleration(self, q: np.ndarray, z: np.ndarray) -> np.ndarray:
@@ -240,8 +247,9 @@ class Robot:
         return self._eval("total_energy", q, z)[0][..., 0]
 
     def end_stops(self, q: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """The joints' end stops (``derive.end_stops``): generalized force Q (9), stored energy, dissipated power,
-        and each joint's depth past its travel ``[θ1, d, φ]`` (positive past the upper end, negative past the lower).
+        """The joints' end stops (``derive.end_stops``): generalized force Q (nz), stored energy, dissipated power,
+        and each joint's depth past its travel ``[θ1, d, φ (, ψ)]`` (positive past the upper end, negative past the
+        lower).
         """
         Q, energy, power, depth = self._eval("end_stops", q, z)
         return Q, energy[..., 0], power[..., 0], depth
@@ -249,9 +257,12 @@ class Robot:
     # --------------------------------------------------------------- states
     @cached_property
     def rest_configuration(self) -> np.ndarray:
-        """q with the base at the origin, level, joints at zero, the linear joint mid-stroke."""
-        q = np.zeros(NQ)
-        q[3] = 1.0
-        q[8] = float(np.mean(self.params.link2.stroke))
-        q[9] = self.params.compliance.rest_angle
+        """q with the base at the origin, level, joints at zero, the linear joint mid-stroke, the hinges at rest."""
+        v, p = self.variant, self.params
+        q = np.zeros(v.nq)
+        q[v.q_index("qw")] = 1.0
+        q[v.q_index("d")] = float(np.mean(p.link2.stroke))
+        q[v.q_index("phi")] = p.compliance.rest_angle
+        if "psi" in v.coordinates:
+            q[v.q_index("psi")] = p.roll.rest_angle
         return q

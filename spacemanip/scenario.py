@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from spacemanip.contact import Surface, rim_offsets
+from spacemanip.layout import variant
 from spacemanip.params import (
     SCHEMA,
     Params,
@@ -285,16 +286,20 @@ class Scenario:
         """
         from scipy.spatial.transform import Rotation
 
+        v = robot.variant
         q = robot.rest_configuration.copy()
-        q[8] = self.initial_extension
+        q[v.q_index("d")] = self.initial_extension
         x, y, z_, w = Rotation.from_rotvec(self.initial_attitude).as_quat()
-        q[3:7] = w, x, y, z_
+        quat = v.q_index("qw")
+        q[quat : quat + 4] = w, x, y, z_
         pos, R3 = robot.ee_pose(q)
         gaps = self.surface.gap(pos + rim_offsets(self.params) @ R3.T)
-        q[0:3] += self.surface.normal * (self.initial_gap - gaps.min())
-        z = np.zeros(9)
-        z[0:3] = self.approach_velocity
-        z[4:7] = self.initial_rate
+        r = v.q_index("x")
+        q[r : r + 3] += self.surface.normal * (self.initial_gap - gaps.min())
+        z = np.zeros(v.nz)
+        vel, rate = v.velocities.index("vx"), v.velocities.index("wx")
+        z[vel : vel + 3] = self.approach_velocity
+        z[rate : rate + 3] = self.initial_rate
         return q, z
 
     @property
@@ -385,7 +390,12 @@ def scenario_keys() -> list[str]:
     return keys
 
 
+#: What a scenario runs in: a compliance variant whose closed loop is not derived yet is refused before any of them.
+RUN_TIME_PARTS = "the closed loop (simulate, the rigid model, campaigns, tune, hil, the FMU and the plant library)"
+
+
 def _validate(raw: dict[str, Any], params: Params) -> Scenario:
+    variant(params.compliance.axes, part=RUN_TIME_PARTS)
     s = raw["surface"]
     hinge = max(abs(a) for a in params.compliance.angle_limits)
     incl_deg = finite_number("surface.inclination_deg", s["inclination_deg"])

@@ -18,20 +18,23 @@ def serialized_robot() -> Robot:
     return Robot(backend="serialized")
 
 
-def random_state(rng: np.random.Generator, scale: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
-    """A random configuration (unit quaternion, joints within their travel) and velocity."""
+def random_state(rng: np.random.Generator, scale: float = 1.0, axes: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """A random configuration (unit quaternion, joints within their travel) and velocity; ``axes`` hinges."""
     quat = rng.normal(size=4)
     quat /= np.linalg.norm(quat)
     q = np.concatenate(
         [rng.normal(size=3), quat, [rng.uniform(-0.7, 0.7), rng.uniform(0.0, 0.25), rng.uniform(-0.5, 0.5)]]
     )
-    z = scale * rng.normal(size=9)
+    if axes == 2:  # ψ drawn after the one-axis state's numbers, which stay the same
+        q = np.append(q, rng.uniform(-0.5, 0.5))
+    z = scale * rng.normal(size=8 + axes)
     return q, z
 
 
-def tilted_params():
+def tilted_params(**overrides):
     """Parameters with every joint axis and offset off the default's symmetry planes."""
     return load_params(
+        **overrides,
         **{
             "link1.joint_axis": list(np.array([0.2, 0.95, 0.1]) / np.linalg.norm([0.2, 0.95, 0.1])),
             "link2.joint_axis": list(np.array([0.1, -0.2, -0.97]) / np.linalg.norm([0.1, -0.2, -0.97])),

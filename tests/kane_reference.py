@@ -26,25 +26,26 @@ def _vec(frame: me.ReferenceFrame, v) -> me.Vector:
 class KaneModel:
     """Numeric mass matrix and forcing of Kane's equations ``M u̇ = F``."""
 
-    mass: object  # callable(q_euler, u) -> (9, 9)
-    forcing: object  # callable(q_euler, u, inputs, f_ee) -> (9,)
+    mass: object  # callable(q_euler, u) -> (n, n), n = 9 (one axis) or 10 (two)
+    forcing: object  # callable(q_euler, u, inputs, f_ee) -> (n,)
     dcm: object  # callable(euler) -> base-to-inertial rotation
-    qdot: object  # callable(q_euler, u) -> (9,): the kinematical equations solved for the coordinates' rates
+    qdot: object  # callable(q_euler, u) -> (n,): the kinematical equations solved for the coordinates' rates
     end_effector: object  # callable(q_euler, u) -> contact point, E-to-inertial rotation, its velocity, E's rate
 
     def state_from_quaternion_model(self, q: np.ndarray) -> np.ndarray:
         """Our q (with a quaternion) as Kane's coordinates (with body-fixed XYZ Euler angles)."""
         w, x, y, z = q[3:7]
         euler = Rotation.from_quat([x, y, z, w]).as_euler("XYZ")
-        return np.concatenate([q[0:3], euler, q[7:10]])
+        return np.concatenate([q[0:3], euler, q[7:]])
 
 
 def build_kane_model(params: Params) -> KaneModel:
     """Kane's equations for ``params`` (numbers substituted before the derivation)."""
     t = me.dynamicsymbols._t
-    x, y, zc, e1, e2, e3, th, d, phi = me.dynamicsymbols("x y zc e1 e2 e3 th d phi")
-    u = me.dynamicsymbols("u1:10")
-    coords = [x, y, zc, e1, e2, e3, th, d, phi]
+    gimbal = params.compliance.axes == 2
+    x, y, zc, e1, e2, e3, th, d, phi, psi = me.dynamicsymbols("x y zc e1 e2 e3 th d phi psi")
+    u = me.dynamicsymbols("u1:11" if gimbal else "u1:10")
+    coords = [x, y, zc, e1, e2, e3, th, d, phi, *([psi] if gimbal else [])]
     tau = sp.symbols("tau0x tau0y tau0z tau1 f2")
     fe = sp.symbols("fx fy fz mx my mz")
     P = params
@@ -54,15 +55,22 @@ def build_kane_model(params: Params) -> KaneModel:
     Bq = N.orientnew("Bq", "Body", [e1, e2, e3], "XYZ")  # a twin whose rate is the Euler one
     L1 = me.ReferenceFrame("L1")
     L1.orient_axis(B, _vec(B, P.link1.joint_axis), th)
-    E = me.ReferenceFrame("E")
-    E.orient_axis(L1, _vec(L1, P.compliance.axis), phi)
+    G = me.ReferenceFrame("G")  # the pitch hinge's child: the foot itself, or a gimbal's massless ring
+    G.orient_axis(L1, _vec(L1, P.compliance.axis), phi)
+    if gimbal:
+        E = me.ReferenceFrame("E")
+        E.orient_axis(G, G.x, psi)
+    else:
+        E = G
 
     # Angular and linear velocities are stated in the speeds directly (the
     # kinematical equations only tie the Euler rates to u5..u7), which keeps
     # Kane's expressions small.
     B.set_ang_vel(N, u[4] * B.x + u[5] * B.y + u[6] * B.z)
     L1.set_ang_vel(B, u[7] * _vec(L1, P.link1.joint_axis))
-    E.set_ang_vel(L1, u[8] * _vec(E, P.compliance.axis))
+    G.set_ang_vel(L1, u[8] * _vec(G, P.compliance.axis))
+    if gimbal:
+        E.set_ang_vel(G, u[9] * G.x)
     base = me.Point("base")
     base.set_vel(N, u[0] * N.x + u[1] * N.y + u[2] * N.z)
     joint = base.locatenew("joint", _vec(B, P.main_body.joint_position))
@@ -92,6 +100,7 @@ def build_kane_model(params: Params) -> KaneModel:
         w_B.dot(B.z) - u[6],
         th.diff(t) - u[7],
         phi.diff(t) - u[8],
+        *([psi.diff(t) - u[9]] if gimbal else []),
     ]
 
     def body(name, frame, com, section):
@@ -106,7 +115,7 @@ def build_kane_model(params: Params) -> KaneModel:
     ]
     a_rot = _vec(L1, P.link1.joint_axis)
     a_lin = _vec(L1, P.link2.joint_axis)
-    a_hinge = _vec(E, P.compliance.axis)
+    a_hinge = _vec(G, P.compliance.axis)
     c = P.compliance
     tau3 = -c.stiffness * (phi - c.rest_angle) - c.damping * u[8]
     loads = [
@@ -115,11 +124,15 @@ def build_kane_model(params: Params) -> KaneModel:
         (B, -tau[3] * a_rot),
         (o2, tau[4] * a_lin),  # the linear joint pushes link 2 ...
         (joint, -tau[4] * a_lin),  # ... and link 1 back, at a point of link 1 on the line of action
-        (E, tau3 * a_hinge),
+        (G, tau3 * a_hinge),
         (L1, -tau3 * a_hinge),
         (contact, fe[0] * N.x + fe[1] * N.y + fe[2] * N.z),
         (E, fe[3] * N.x + fe[4] * N.y + fe[5] * N.z),
     ]
+    if gimbal:
+        r = P.roll
+        tau_roll = -r.stiffness * (psi - r.rest_angle) - r.damping * u[9]
+        loads += [(E, tau_roll * G.x), (G, -tau_roll * G.x)]
     kane = me.KanesMethod(N, q_ind=coords, u_ind=u, kd_eqs=kd)
     kane.kanes_equations(bodies, loads)
     M = kane.mass_matrix

@@ -87,8 +87,10 @@ def test_literal_equation_2_product_matches(robot):
 def _integrate(robot: Robot, q0, z0, inputs, f_ee=None, t_end=20.0):
     """DOP853 at 1e-12; also integrates the external impulse and angular impulse about the origin."""
 
+    nq, nz = robot.nq, robot.nz
+
     def rhs(t, x):
-        q, z = x[:10], x[10:19]
+        q, z = x[:nq], x[nq : nq + nz]
         u = inputs(t)
         w = np.zeros(6) if f_ee is None else f_ee
         zdot = robot.forward_dynamics(q, z, u, w)
@@ -109,10 +111,16 @@ def _base_rotation(q):
     return Rotation.from_quat([x, y, z, w]).as_matrix()
 
 
-def test_free_flight_conserves_momentum_with_joint_inputs(robot):
-    """No external force or base torque: P and H stay constant whatever τ1 and f2 do (20 s)."""
+#: A two-axis compliance (a gimbal: pitch, then roll about the foot's x) whose roll spring differs from the pitch's.
+GIMBAL = {"compliance.axes": 2, "roll.stiffness": 0.7, "roll.damping": 0.3, "roll.rest_angle_deg": -4.0}
+
+
+@pytest.mark.parametrize("axes", [1, 2])
+def test_free_flight_conserves_momentum_with_joint_inputs(robot, axes):
+    """No external force or base torque: P and H stay constant whatever τ1 and f2 do (20 s), with either compliance."""
+    robot = robot if axes == 1 else Robot(load_params(**GIMBAL))
     rng = np.random.default_rng(RNG_SEED + 4)
-    q0, z0 = random_state(rng, scale=0.2)
+    q0, z0 = random_state(rng, scale=0.2, axes=axes)
 
     def inputs(t):
         return np.array([0.0, 0.0, 0.0, 0.05 * np.sin(1.3 * t), 2.0 * np.cos(0.7 * t + 0.4)])
@@ -121,8 +129,9 @@ def test_free_flight_conserves_momentum_with_joint_inputs(robot):
     P0, H0 = robot.system_momentum(q0, z0)
     scale_P = np.linalg.norm(P0)
     scale_H = np.linalg.norm(H0)
+    nq, nz = robot.nq, robot.nz
     for x in sol.y.T[:: max(1, sol.y.shape[1] // 50)]:
-        P, H = robot.system_momentum(x[:10], x[10:19])
+        P, H = robot.system_momentum(x[:nq], x[nq : nq + nz])
         assert np.linalg.norm(P - P0) / scale_P < 1e-9
         assert np.linalg.norm(H - H0) / scale_H < 1e-9
 
@@ -147,15 +156,25 @@ def test_external_wrench_changes_momentum_by_its_impulse(robot):
 ELASTIC_STOPS = {f"{joint}.stop_restitution": 1.0 for joint in ("link1", "link2", "compliance")}
 
 
-def test_energy_is_conserved_without_inputs_or_damping():
-    """The joints hit their stops on the way; elastic stops (restitution 1, λ = 0) store and return the energy."""
-    r = Robot(load_params(**{"compliance.damping": 0.0, "compliance.stiffness": 2.0, **ELASTIC_STOPS}))
+@pytest.mark.parametrize("axes", [1, 2])
+def test_energy_is_conserved_without_inputs_or_damping(axes):
+    """The joints hit their stops on the way; elastic stops (restitution 1, λ = 0) store and return the energy.
+
+    The gimbal's roll hinge has its own spring (0.7 N m/rad) and elastic stops; its draw (ψ ∈ ±0.5 rad against a
+    ±30° travel, 0.3 rad/s per velocity) runs it into them.
+    """
+    two = {**GIMBAL, "roll.damping": 0.0, "roll.stop_restitution": 1.0} if axes == 2 else {}
+    r = Robot(load_params(**{"compliance.damping": 0.0, "compliance.stiffness": 2.0, **ELASTIC_STOPS, **two}))
     rng = np.random.default_rng(RNG_SEED + 6)
-    q0, z0 = random_state(rng, scale=0.3)
+    q0, z0 = random_state(rng, scale=0.3, axes=axes)
     sol = _integrate(r, q0, z0, lambda t: np.zeros(5))
     E0 = r.total_energy(q0, z0)
-    E = [r.total_energy(x[:10], x[10:19]) for x in sol.y.T[:: max(1, sol.y.shape[1] // 50)]]
+    states = sol.y.T[:: max(1, sol.y.shape[1] // 50)]
+    E = [r.total_energy(x[: r.nq], x[r.nq : r.nq + r.nz]) for x in states]
     assert np.max(np.abs(np.array(E) - E0)) / E0 < 1e-8
+    if axes == 2:  # the roll hinge hit its stops on the way
+        depths = np.array([r.end_stops(x[: r.nq], x[r.nq : r.nq + r.nz])[3] for x in sol.y.T])
+        assert np.any(depths[:, -1] != 0.0)  # the roll hinge's stops
 
 
 def test_planar_motion_stays_planar(robot):
