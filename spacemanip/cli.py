@@ -41,6 +41,26 @@ def parse_assignment(text: str) -> tuple[str, Any]:
     return key.strip(), parsed
 
 
+def preset_scenario(preset: str, config: Path | None, overrides: dict[str, Any]):
+    """The scenario and the default gains file of ``--preset`` (``paper``: the defaults; ``flight``: issue 25's).
+
+    Parameters
+    ----------
+    preset
+        ``"paper"`` or ``"flight"``.
+    config, overrides
+        ``--config`` and ``--set``: over the preset's settings (a config file with the flight preset is refused).
+    """
+    from spacemanip.campaign.shipped import packaged_campaigns
+    from spacemanip.scenario import Scenario
+
+    if preset == "paper":
+        return Scenario.paper(config, **overrides), None
+    if config is not None:
+        raise ValueError("--config with --preset flight: set changes with --set, or copy them into the file")
+    return Scenario.flight(**overrides), packaged_campaigns() / "flight_gains.toml"
+
+
 def _case(args: argparse.Namespace, command: str):
     """The scenario, gains, output folder and robot that ``simulate``/``hil`` were asked for; None when refused.
 
@@ -49,13 +69,12 @@ def _case(args: argparse.Namespace, command: str):
     from spacemanip.gains import check_travel_margins, load_gains
     from spacemanip.results import check_output_folder
     from spacemanip.robot import Robot
-    from spacemanip.scenario import Scenario
     from spacemanip.simulation import check_run
 
     try:
         overrides = dict(parse_assignment(s) for s in args.set)
-        scenario = Scenario.paper(args.config, **overrides)
-        gains = load_gains(args.gains) if args.gains else load_gains()
+        scenario, preset_gains = preset_scenario(args.preset, args.config, overrides)
+        gains = load_gains(args.gains or preset_gains)
         check_travel_margins(gains, scenario.params)
         if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
             raise ValueError(f"--duration: must be a finite number > 0 s, got {args.duration}")
@@ -216,7 +235,6 @@ def _tune(args: argparse.Namespace) -> int:
     from gain_design.report import write_gains, write_json, write_plots
     from gain_design.synthesis import design, format_report, parse_specs
     from spacemanip.gains import load_gains
-    from spacemanip.scenario import Scenario
 
     try:
         try:
@@ -224,8 +242,8 @@ def _tune(args: argparse.Namespace) -> int:
         except ValueError:
             raise ValueError(f"--restitution {args.restitution!r}: expected numbers separated by commas") from None
         specs = parse_specs(dict(parse_assignment(s) for s in args.spec), _parse_range(args.stiffness), restitutions)
-        scenario = Scenario.paper(args.config)
-        base = load_gains(args.gains) if args.gains else load_gains()
+        scenario, preset_gains = preset_scenario(args.preset, args.config, {})
+        base = load_gains(args.gains or preset_gains)
         _check_output_file(args.out, "--out")
         _check_output_file(args.json, "--json")
         _check_output_file(args.plots, "--plots", folder=True)
@@ -386,6 +404,12 @@ def build_parser() -> argparse.ArgumentParser:
     sim = _parser(sub, "simulate", "run a closed-loop scenario (default: the paper's Section 4 case)")
     sim.add_argument("--config", type=Path, help="TOML file of scenario keys and robot parameter sections")
     sim.add_argument(
+        "--preset",
+        choices=("paper", "flight"),
+        default="paper",
+        help="the case and its gains: the paper's (default) or the flight configuration (data/flight.toml)",
+    )
+    sim.add_argument(
         "--set",
         action="append",
         default=[],
@@ -409,6 +433,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     tune = _parser(sub, "tune", "choose the PI/PD gains and report stability margins over the surface grid")
     tune.add_argument("--config", type=Path, help="TOML file of scenario keys and robot parameter sections")
+    tune.add_argument(
+        "--preset", choices=("paper", "flight"), default="paper", help="the case and its gains: paper or flight"
+    )
     tune.add_argument("--stiffness", default="1e2:1e6", help="surface stiffness range LOW:HIGH, N/m (default 1e2:1e6)")
     tune.add_argument(
         "--restitution",

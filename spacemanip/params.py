@@ -292,7 +292,7 @@ class Roll(EndStops):
 def compliance_axes(name: str, value: Any) -> int:
     """The number of the compliance's hinges: 1 (the paper's) or 2 (a gimbal)."""
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral) or int(value) not in (1, 2):
-        raise ValueError(f"{name}: must be 1 (the paper's hinge) or 2 (pitch, then roll about the foot's x), got {value!r}")
+        raise ValueError(f"{name}: must be 1 (the paper's hinge) or 2 (a gimbal: pitch, then roll), got {value}")
     return int(value)
 
 
@@ -559,7 +559,7 @@ def params_from_dict(raw: Mapping[str, Any]) -> Params:
 
 
 def _check_gimbal(compliance: Compliance, roll: Roll) -> None:
-    """A two-axis compliance rolls about the foot's x axis: the pitch axis must stand apart from it, the roll start inside."""
+    """A gimbal rolls about the foot's x axis: its pitch axis stands apart from x, its roll starts inside its travel."""
     if compliance.axes != 2:
         return
     if abs(compliance.axis[0]) > math.cos(math.radians(30.0)):

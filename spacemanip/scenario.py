@@ -34,7 +34,9 @@ from spacemanip.params import (
     vector,
 )
 
-__all__ = ["Rates", "Scenario", "scenario_keys"]
+__all__ = ["Rates", "Scenario", "flight_settings", "scenario_keys"]
+
+FLIGHT = "flight.toml"  # the flight configuration's settings over the paper's (issue 25)
 
 CONTACT_MODELS = ("compliant", "rigid")
 MAX_STIFFNESS = 1e9  # N/m: a bound on surface.stiffness past any real ground
@@ -231,6 +233,23 @@ class Scenario:
         return _validate(raw, _params(robot))
 
     @classmethod
+    def flight(cls, **overrides: Any) -> Scenario:
+        """The flight configuration (``data/flight.toml``, issue 25) over the paper's case (``--preset flight``).
+
+        Parameters
+        ----------
+        **overrides
+            Dotted keys over the flight configuration's, as for :meth:`paper`.
+
+        Examples
+        --------
+        >>> s = Scenario.flight(**{"surface.stiffness": 1e5})
+        >>> s.approach_along, s.push_rise, s.params.end_effector.sole_compliance, s.surface.stiffness
+        ('arm', 1.5, 0.0001, 100000.0)
+        """
+        return cls.paper(**{**flight_settings(), **overrides})
+
+    @classmethod
     def from_dict(cls, d: dict[str, Any]) -> Scenario:
         """The scenario :meth:`to_dict` wrote (as ``run.json`` keeps it with a result)."""
         overrides: dict[str, Any] = {}
@@ -379,6 +398,23 @@ def _frozen(value: Any) -> Any:
 @lru_cache(maxsize=256)
 def _params_of(items: tuple[tuple[str, Any], ...]) -> Params:
     return load_params(**dict(items))
+
+
+def flight_settings() -> dict[str, Any]:
+    """The flight configuration's keys over the paper's (``data/flight.toml``), dotted for :meth:`Scenario.paper`.
+
+    Examples
+    --------
+    >>> flight_settings()["approach_along"]
+    'arm'
+    """
+    flat: dict[str, Any] = {}
+    for key, value in read_default(FLIGHT).items():
+        if isinstance(value, dict):
+            flat.update({f"{key}.{k}": v for k, v in value.items()})
+        else:
+            flat[key] = value
+    return flat
 
 
 def scenario_keys() -> list[str]:

@@ -44,5 +44,5 @@ def tilted_params(**overrides):
             "link2.com": [0.005, -0.003, -0.17],
             "end_effector.com": [0.01, 0.0, -0.04],
             "compliance.rest_angle_deg": 5.0,
-        }
+        },
     )

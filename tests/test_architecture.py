@@ -90,7 +90,7 @@ LONGER = {
     "spacemanip.campaign.store": "a results folder's record: its identity, the chunks checked on load, merge, series",
     "spacemanip.campaign.design": "what a campaign file may say and every check of it, before its folder exists",
     "spacemanip.hil.udp": "the protocol and both of its ends, so the packet format and its checks have one home",
-    "spacemanip.campaign.report": "every section of report.md beside the others: rates, failures by physics, give, plots",
+    "spacemanip.campaign.report": "every section of report.md in one place: rates, failures by physics, give, plots",
     "gain_design.synthesis": "the design, its checks and the report's text and JSON, so printed and saved agree",
 }
 

@@ -15,7 +15,6 @@ from spacemanip import Robot, load_params
 from tests.conftest import tilted_params
 from tests.kane_reference import build_kane_model
 
-
 GIMBAL = {"compliance.axes": 2, "roll.rest_angle_deg": -4.0, "roll.stiffness": 0.7, "roll.damping": 0.3}
 CASES = {
     "default": lambda: load_params(),
