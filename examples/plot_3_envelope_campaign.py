@@ -16,6 +16,8 @@ import tempfile
 from pathlib import Path
 
 import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
 
 from spacemanip.campaign import load_campaign, run_campaign, write_report
 
@@ -56,3 +58,49 @@ side_by_side = write_report(folder / "improved", against=folder / "paper")
 text = side_by_side.read_text(encoding="utf-8")
 section = text[text.index("## Side by side") :]
 print(section[: section.find("\n## ", 4)] if "\n## " in section[4:] else section)
+
+# %%
+# And with the flight configuration (``campaigns/envelope_flight.toml``:
+# ``Scenario.flight()``, ``spacemanip simulate --preset flight``).  The three
+# side by side on the same draws: the pass rate by the ground's stiffness
+# (per decade) and by the slope across the arm's plane, where the arm cannot
+# move the foot and the surface must hold ``N tan β`` along itself.  A draw
+# whose friction is short of that (μ < 1.1 tan β) is infeasible whatever the
+# controller: it is left out of these rates, as the report counts it apart.
+#
+# Measured on all 2,000 draws of the envelope (seed 20261214, ``spacemanip
+# campaign run``, issue 25's verdict: ``no_slip`` judges the sole's sliding,
+# the ground's give is a metric): the paper's configuration passes
+# 62.98 % of the 1,988 feasible draws [60.83, 65.07] %, the improved and the flight configurations 92.91 % of the
+# 1,988 feasible draws [91.69, 93.96] % (the flight configuration is the
+# improved one with the paper's single hinge until the two-axis gimbal's
+# closed loop is derived).  The remaining failures: 110 settle outside the
+# 5 % band in 2 s, mostly with the slope across the arm past 15° (the foot on
+# its edge: the push along the sole's normal leaves a normal force of
+# ``F_d cos β``), and 64 slide more than 1 mm, mostly on soft ground
+# (1e2–1e3 N/m) inclined 15–20°.
+flight = load_campaign("envelope_flight", runs=RUNS)
+run_campaign(flight, folder / "flight", progress=False)
+frames = {name: pd.read_parquet(folder / name / "runs.parquet") for name in ("paper", "improved", "flight")}
+fig, (by_k, by_slope) = plt.subplots(1, 2, figsize=(10, 4), layout="constrained")
+k_edges = np.array([1e2, 1e3, 1e4, 1e5, 1e6])
+slope_edges = np.array([0.0, 5.0, 10.0, 15.0, 20.0])
+width = 0.27
+for j, (name, df) in enumerate(frames.items()):
+    df = df[~df["infeasible"].astype(bool)]
+    for ax, column, edges in (
+        (by_k, "in.surface.stiffness", k_edges),
+        (by_slope, "slope_across_arm_deg", slope_edges),
+    ):
+        bins = np.clip(np.searchsorted(edges, df[column].to_numpy(), side="right") - 1, 0, len(edges) - 2)
+        rates = [100 * df["passed"][bins == b].mean() if (bins == b).any() else np.nan for b in range(len(edges) - 1)]
+        ax.bar(np.arange(len(edges) - 1) + (j - 1) * width, rates, width, label=name)
+by_k.set_xticks(range(4), ["1e2–1e3", "1e3–1e4", "1e4–1e5", "1e5–1e6"])
+by_k.set_xlabel("ground stiffness [N/m]")
+by_slope.set_xticks(range(4), ["0–5", "5–10", "10–15", "15–20"])
+by_slope.set_xlabel("slope across the arm's plane [deg]")
+for ax in (by_k, by_slope):
+    ax.set_ylabel("feasible draws passing [%]")
+    ax.set_ylim(0, 105)
+by_slope.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+fig.suptitle(f"paper / improved / flight on the same {RUNS} draws")

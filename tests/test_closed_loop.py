@@ -69,6 +69,15 @@ def test_a_slope_across_the_arm_needs_the_friction_the_bound_says():
     assert not slides.metrics["verdict"]["no_slip"]
 
 
+def test_a_draw_short_of_the_friction_margin_is_infeasible_not_a_controller_failure():
+    """μ = 1.05 tan β across the arm: above the static bound, inside the 10 % the push's dynamic peak needs."""
+    s = {"surface.azimuth_deg": 90.0, "surface.inclination_deg": 15.0}
+    needed = float(np.tan(np.radians(15.0)))
+    for mu, infeasible in ((1.05 * needed, True), (1.15 * needed, False)):
+        m = simulate(Scenario.paper(**s, **{"surface.friction": mu}), duration=0.05).metrics
+        assert m["infeasible"] is infeasible and not m["friction_short_across"]
+
+
 def test_touchdown_is_an_event_at_the_analytic_time():
     """5 mm at 1 cm/s with nothing pushing: touchdown at 0.5 s, whatever the sensor rate."""
     times = []

@@ -1,8 +1,9 @@
-"""The envelope's corners, flown as ``campaigns/envelope_improved.toml`` flies them (issue: robust over the surface).
+"""The envelope's corners, flown with the flight configuration (issue 25; ``campaigns/envelope_flight.toml``).
 
-The improved configuration: a sole pad (1e-4 m/N), the approach along the arm
-with the arm 7 cm out, the push's reference rising over 1.5 s, and no
-tangential force integral (``campaigns/improved_gains.toml``).  Each corner
+The flight configuration (``spacemanip/data/flight.toml``, ``Scenario.flight``):
+a sole pad (1e-4 m/N), the approach along the arm with the arm 7 cm out, the
+push's reference rising over 1.5 s, and no tangential force integral
+(``campaigns/flight_gains.toml``), with the paper's one hinge.  Each corner
 that still fails is marked with the physics that fails it (strict: a corner
 that starts to pass fails the test, so the list stays true).
 """
@@ -15,29 +16,39 @@ import pytest
 
 from spacemanip import Scenario, simulate
 from spacemanip.campaign import load_campaign
+from spacemanip.cli import preset_scenario
 from spacemanip.control import load_gains
+from spacemanip.scenario import flight_settings
 
-CAMPAIGN = load_campaign(Path(__file__).parent.parent / "campaigns" / "envelope_improved.toml")
+CAMPAIGN = load_campaign(Path(__file__).parent.parent / "campaigns" / "envelope_flight.toml")
 IMPROVED = CAMPAIGN.base  # the file's own: what the corners fly is what the campaign flies
 
 SOFT_STEEP = "1e2 N/m at 20°: the ground turns the sole too weakly (k r²/2 = 0.125 N m/rad, the hinge 0.2): it slides"
-SPRINGY_SOFT = "1e2 N/m at e = 0.9 and 20°: the sole, as weakly turned, gives 3.6 mm along the ground"
+SPRINGY_SLOW = "1e2 N/m at e = 0.9 and 20° at 0.5 cm/s: the weakly turned sole rocks, the force settles in 2.7 s"
 ACROSS = "20° across the arm: the one-axis hinge cannot lay the foot flat, it rests on its edge and sways"
 CORNERS = [
-    pytest.param(k, e, incl, az, marks=pytest.mark.xfail(strict=True, reason=why) if why else ())
-    for k, e, incl, az, why in [
-        (1e2, 0.1, 0.0, 0.0, None),
-        (1e2, 0.1, 20.0, 0.0, SOFT_STEEP),
-        (1e2, 0.9, 0.0, 0.0, None),
-        (1e2, 0.9, 20.0, 0.0, SPRINGY_SOFT),
-        (1e6, 0.1, 0.0, 0.0, None),
-        (1e6, 0.1, 20.0, 0.0, None),
-        (1e6, 0.9, 0.0, 0.0, None),
-        (1e6, 0.9, 20.0, 0.0, None),
-        (1e4, 0.3, 10.0, 90.0, None),
-        (1e4, 0.3, 20.0, 90.0, ACROSS),
+    pytest.param(k, e, incl, az, speed, marks=pytest.mark.xfail(strict=True, reason=why) if why else ())
+    for k, e, incl, az, slow, fast in [
+        (1e2, 0.1, 0.0, 0.0, None, None),
+        (1e2, 0.1, 20.0, 0.0, SOFT_STEEP, SOFT_STEEP),
+        (1e2, 0.9, 0.0, 0.0, None, None),
+        (1e2, 0.9, 20.0, 0.0, SPRINGY_SLOW, None),
+        (1e6, 0.1, 0.0, 0.0, None, None),
+        (1e6, 0.1, 20.0, 0.0, None, None),
+        (1e6, 0.9, 0.0, 0.0, None, None),
+        (1e6, 0.9, 20.0, 0.0, None, None),
+        (1e4, 0.3, 10.0, 90.0, None, None),
+        (1e4, 0.3, 20.0, 90.0, ACROSS, ACROSS),
     ]
+    for speed, why in ((0.005, slow), (0.02, fast))
 ]
+
+
+def test_the_flight_campaign_flies_the_flight_configuration():
+    """envelope_flight.toml's base is data/flight.toml's settings, key for key, and its gains are the preset's."""
+    assert CAMPAIGN.base == flight_settings()
+    scenario, gains = preset_scenario("flight", None, {})
+    assert scenario == Scenario.flight() and Path(gains).resolve() == Path(CAMPAIGN.gains).resolve()
 
 
 @pytest.fixture(scope="module")
@@ -45,8 +56,7 @@ def improved():
     return load_gains(CAMPAIGN.gains)
 
 
-@pytest.mark.parametrize(("k", "e", "incl", "az"), CORNERS)
-@pytest.mark.parametrize("speed", [0.005, 0.02])
+@pytest.mark.parametrize(("k", "e", "incl", "az", "speed"), CORNERS)
 def test_a_corner_of_the_envelope_passes_the_verdict(k, e, incl, az, speed, improved):
     """Stiffness 1e2 and 1e6 × restitution 0.1 and 0.9 × level and 20°, and a slope across, at both approach speeds."""
     surface = {"surface.stiffness": k, "surface.restitution": e, "surface.inclination_deg": incl}
