@@ -35,8 +35,10 @@ def _free_flight(robot: Robot, q0, z0, u, t_end: float):
     stops there (an event on each end) and restarts, so no step straddles it.
     """
 
+    nq, nz = robot.nq, robot.nz
+
     def rhs(_t, x):
-        q, z = x[:10], x[10:19]
+        q, z = x[:nq], x[nq : nq + nz]
         _, _, power, _ = robot.end_stops(q, z)
         work = u[3] * z[7] + u[4] * z[3]  # τ1 θ̇1 + f2 ḋ
         return np.concatenate([robot.qdot(q, z), robot.forward_dynamics(q, z, u), [power, work]])
@@ -48,7 +50,12 @@ def _free_flight(robot: Robot, q0, z0, u, t_end: float):
         crossing.terminal = True
         return crossing
 
-    ends = [end(iq, limit) for joint, iq, _, _, _ in JOINTS for limit in _travel(robot.params, joint)]
+    stops = robot.variant.joint_stops  # every joint's, a gimbal's roll hinge included
+    ends = [
+        end(iq, limit)
+        for _, section, travel, iq, _ in stops
+        for limit in getattr(robot.params, section).__dict__[travel]
+    ]
     t, x = 0.0, np.concatenate([q0, z0, [0.0, 0.0]])
     ts, xs = [t], [x]
     while t < t_end:
@@ -110,6 +117,38 @@ def test_free_flight_into_the_stops_keeps_momentum_and_balances_energy(restituti
         assert np.max(np.abs(dissipated)) == 0.0
     else:
         assert dissipated[-1] > 1e-3 * work[-1]  # the bumpers took a real share
+
+
+def test_a_gimbals_roll_hinge_into_its_stop_keeps_momentum_and_balances_energy():
+    """The two-axis compliance's foot rolls freely into its upper stop (restitution 0.5) in free flight, no damper else.
+
+    The roll stop is internal: P and H do not change; the energy lost is what its Hunt–Crossley damping dissipated.
+    """
+    params = load_params(
+        **{"compliance.axes": 2, "compliance.damping": 0.0, "roll.damping": 0.0, "roll.stiffness": 0.0},
+        **{"roll.stop_restitution": 0.5},
+    )
+    robot = Robot(params)
+    q0 = robot.rest_configuration.copy()
+    roll = robot.variant.q_index("psi")
+    q0[roll] = params.roll.angle_limits[1] - 0.01
+    z0 = np.zeros(robot.nz)
+    z0[0:3] = [0.02, -0.01, 0.005]
+    z0[robot.variant.velocities.index("psi_dot")] = 0.5  # rad/s towards the upper end
+    _, x = _free_flight(robot, q0, z0, np.zeros(5), 0.5)
+    nq, nz = robot.nq, robot.nz
+    depth = robot.end_stops(x[:, :nq], x[:, nq : nq + nz])[3]
+    assert depth[:, -1].max() > 0  # the roll stop was reached
+    P0, H0 = robot.system_momentum(q0, z0)
+    P, H = robot.system_momentum(x[:, :nq], x[:, nq : nq + nz])
+    assert np.max(np.linalg.norm(P - P0, axis=1)) / np.linalg.norm(P0) < 1e-9
+    assert np.max(np.linalg.norm(H - H0, axis=1)) / np.linalg.norm(H0) < 1e-9
+    energy = robot.total_energy(x[:, :nq], x[:, nq : nq + nz])
+    dissipated = x[:, nq + nz]
+    rolling = np.zeros(robot.nz)
+    rolling[robot.variant.velocities.index("psi_dot")] = z0[robot.variant.velocities.index("psi_dot")]
+    assert dissipated[-1] > 0.5 * robot.kinetic_energy(q0, rolling)  # e = 0.5 takes 3/4 of the roll's own
+    assert np.max(np.abs(energy - energy[0] + dissipated)) < 1e-8 * energy[0]
 
 
 @pytest.mark.parametrize("joint", ["rotary", "linear", "hinge"])
