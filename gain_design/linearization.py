@@ -31,7 +31,7 @@ from spacemanip.backend import casadi_function
 from spacemanip.contact import surface_vector
 from spacemanip.control import control_vector
 from spacemanip.gains import Gains
-from spacemanip.layout import CSTATE, CSTATE_LAYOUT, FRIC, LOOP_LAYOUT, NFRIC, size
+from spacemanip.layout import CSTATE, CSTATE_LAYOUT, FRIC, LOOP_LAYOUT, LOOP_VARIANT, NFRIC, size
 from spacemanip.robot import Robot
 from spacemanip.scenario import Scenario
 from spacemanip.simulation import simulate
@@ -194,8 +194,9 @@ def linearize(op: OperatingPoint) -> dict[str, LinearLoop]:
     zdot = casadi_function("forward_dynamics")(q, z, u, wrench, p)
     qd = casadi_function("qdot")(q, z)
     # Rotation-vector kinematics, first order: δθ̇ = ω + ½ δθ × ω.
-    xdot = ca.vertcat(qd[0:3], z[4:7] + 0.5 * ca.cross(x[3:6], z[4:7]), qd[7:10], zdot)
-    x0 = np.concatenate([op.q[0:3], np.zeros(3), op.q[7:10], op.z])
+    w0, joints = LOOP_VARIANT.base_rate, LOOP_VARIANT.joints
+    xdot = ca.vertcat(qd[0:3], z[w0] + 0.5 * ca.cross(x[3:6], z[w0]), qd[joints], zdot)
+    x0 = np.concatenate([op.q[0:3], np.zeros(3), op.q[joints], op.z])
     u0 = np.asarray(ca.Function("u0", [x, xi, w_in, tau_in], [u_force])(x0, np.zeros(2), 0.0, 0.0)).ravel()
 
     def num(expr, wrt):

@@ -34,6 +34,7 @@ from gain_design.loops import (
     plant,
 )
 from spacemanip.gains import Gains
+from spacemanip.layout import LOOP_VARIANT
 from spacemanip.metrics import failed_entries
 from spacemanip.progress import progress_bar
 from spacemanip.scenario import Scenario
@@ -395,7 +396,11 @@ def travel_left(op) -> tuple[float, float]:
     """How far the rotary (rad) and the linear joint (m) are from their nearest end at the operating point."""
     p = op.scenario.params
     return tuple(
-        float(min(x - lo, hi - x)) for x, (lo, hi) in ((op.q[7], p.link1.angle_limits), (op.q[8], p.link2.stroke))
+        float(min(x - lo, hi - x))
+        for x, (lo, hi) in (
+            (op.q[LOOP_VARIANT.q_index("theta1")], p.link1.angle_limits),
+            (op.q[LOOP_VARIANT.q_index("d")], p.link2.stroke),
+        )
     )
 
 
@@ -432,7 +437,7 @@ def _pitch_inertia(op) -> float:
     from spacemanip import Robot
 
     robot = Robot(op.scenario.params)
-    K33, _, _ = robot.attitude_loop_reduction(op.q, op.z, np.zeros(9))
+    K33, _, _ = robot.attitude_loop_reduction(op.q, op.z, np.zeros(robot.nz))
     return float(K33[1, 1])
 
 
@@ -441,7 +446,7 @@ def _pd_offset(op, gains: Gains, inertia: float, dt: float, w_min: float) -> dic
     from spacemanip import Robot
 
     robot = Robot(op.scenario.params)
-    _, _, push_map = robot.attitude_loop_reduction(op.q, op.z, np.zeros(9))
+    _, _, push_map = robot.attitude_loop_reduction(op.q, op.z, np.zeros(robot.nz))
     push = op.scenario.desired_force * op.scenario.surface.normal  # the surface's force on the robot
     torque = push_map @ push
     offset = float(np.linalg.norm(torque) / gains.attitude_kp)

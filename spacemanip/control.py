@@ -14,7 +14,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from spacemanip.gains import Gains, check_travel_margins, load_gains
-from spacemanip.layout import CONTROL_LAYOUT, CSTATE, CSTATE_LAYOUT, EXHAUSTED, LOOP_LAYOUT, PHASES, size
+from spacemanip.layout import CONTROL_LAYOUT, CSTATE, CSTATE_LAYOUT, EXHAUSTED, LOOP_LAYOUT, LOOP_VARIANT, PHASES, size
 from spacemanip.results import SimulationDiverged, travel_event
 from spacemanip.robot import Robot
 
@@ -148,7 +148,7 @@ def initial_cstate(q0: np.ndarray) -> np.ndarray:
         The initial configuration.
     """
     cstate = np.zeros(size(CSTATE_LAYOUT))
-    cstate[CSTATE["hold"] : CSTATE["hold"] + 2] = q0[7], q0[8]
+    cstate[CSTATE["hold"] : CSTATE["hold"] + 2] = q0[LOOP_VARIANT.q_index("theta1")], q0[LOOP_VARIANT.q_index("d")]
     return cstate
 
 

@@ -22,12 +22,15 @@ __all__ = [
     "FAILURES",
     "FRIC",
     "FRIC_LAYOUT",
+    "IMPULSE_BLOCK",
     "JOINT_STOPS",
     "LOOP_LAYOUT",
+    "LOOP_VARIANT",
     "NFRIC",
     "NX",
     "N_RIM",
     "PHASES",
+    "Q_BLOCK",
     "RECORDS",
     "RECORD_FLAGS",
     "RETRACT_STROKE",
@@ -43,7 +46,9 @@ __all__ = [
     "SURFACE_LAYOUT",
     "TOO_DEEP",
     "VARIANTS",
+    "Z_BLOCK",
     "Variant",
+    "block",
     "offsets",
     "size",
     "variant",
@@ -68,6 +73,12 @@ def offsets(layout: tuple[tuple[str, int], ...]) -> dict[str, int]:
 def size(layout: tuple[tuple[str, int], ...]) -> int:
     """The length of a vector laid out by ``layout``."""
     return sum(n for _, n in layout)
+
+
+def block(layout: tuple[tuple[str, int], ...], name: str) -> slice:
+    """Where block ``name`` of a vector laid out by ``layout`` lies."""
+    start = offsets(layout)[name]
+    return slice(start, start + dict(layout)[name])
 
 
 N_RIM: int = _L["n_rim"]
@@ -133,6 +144,30 @@ class Variant:
         """Where coordinate ``name`` (``"theta1"``, ``"d"``, ``"phi"``, ``"psi"``, ...) sits in q."""
         return self.coordinates.index(name)
 
+    def z_index(self, name: str) -> int:
+        """Where velocity ``name`` (``"vx"``, ``"d_dot"``, ``"wx"``, ``"theta1_dot"``, ...) sits in z."""
+        return self.velocities.index(name)
+
+    @property
+    def quaternion(self) -> slice:
+        """The base quaternion's (w, x, y, z) place in q."""
+        return slice(self.q_index("qw"), self.q_index("qz") + 1)
+
+    @property
+    def joints(self) -> slice:
+        """The joints' coordinates in q: θ1, d and the compliance's hinges."""
+        return slice(self.q_index("theta1"), self.nq)
+
+    @property
+    def joint_rates(self) -> list[int]:
+        """The joints' rates' places in z, in the order of :attr:`joints` (θ̇1, ḋ, φ̇, ...)."""
+        return [self.z_index(f"{name}_dot") for name in self.coordinates[self.joints]]
+
+    @property
+    def base_rate(self) -> slice:
+        """The base's angular velocity ω0 (base frame) in z."""
+        return slice(self.z_index("wx"), self.z_index("wz") + 1)
+
     def function(self, name: str) -> str:
         """The manifest's name of model function ``name`` for this variant (a shared one keeps its name)."""
         own = name + self.suffix
@@ -151,6 +186,11 @@ VARIANTS: dict[int, Variant] = {
     )
     for axes, v in manifest()["variants"].items()
 }
+
+
+#: The model the closed loop (the drivers, their state ``x``) runs: the one variant whose loop is derived.
+LOOP_VARIANT: Variant = next(v for v in VARIANTS.values() if v.closed_loop)
+Q_BLOCK, Z_BLOCK, IMPULSE_BLOCK = (block(STATE_LAYOUT, name) for name in ("q", "z", "impulse"))  # x's blocks
 
 
 def variant(axes: int, part: str | None = None) -> Variant:

@@ -155,11 +155,13 @@ def dashboard_series(result: Any, robot: Any = None) -> dict[str, Any]:
     p = result.scenario.params
     robot = robot if robot is not None else Robot(p)
     q, z, u, t = result.q, result.z, result.commands, result.t
+    v = robot.variant
+    iq, iz = v.q_index, v.z_index
     deg = np.degrees
     joints = {
-        "rotary joint θ1": (deg(q[:, 7]), tuple(deg(p.link1.angle_limits)), "deg"),
-        "linear joint d": (q[:, 8] * 1e3, tuple(1e3 * np.asarray(p.link2.stroke)), "mm"),
-        "compliance hinge φ": (deg(q[:, 9]), tuple(deg(p.compliance.angle_limits)), "deg"),
+        "rotary joint θ1": (deg(q[:, iq("theta1")]), tuple(deg(p.link1.angle_limits)), "deg"),
+        "linear joint d": (q[:, iq("d")] * 1e3, tuple(1e3 * np.asarray(p.link2.stroke)), "mm"),
+        "compliance hinge φ": (deg(q[:, iq("phi")]), tuple(deg(p.compliance.angle_limits)), "deg"),
     }
     commands = {
         **{f"τ0 {a}": (u[:, i], p.main_body.torque_limit, "N m") for i, a in enumerate("xyz")},
@@ -169,8 +171,9 @@ def dashboard_series(result: Any, robot: Any = None) -> dict[str, Any]:
     P, _ = robot.system_momentum(q, z)
     residual = np.linalg.norm(P - P[0] - result.contact_impulse, axis=1)
     energy = robot.total_energy(q, z)
-    actuators = (u[:, :3] * z[:, 4:7]).sum(axis=1) + u[:, 3] * z[:, 7] + u[:, 4] * z[:, 3]
-    dampers = p.compliance.damping * z[:, 8] ** 2 + robot.end_stops(q, z)[2]
+    joint_power = u[:, 3] * z[:, iz("theta1_dot")] + u[:, 4] * z[:, iz("d_dot")]
+    actuators = (u[:, :3] * z[:, v.base_rate]).sum(axis=1) + joint_power
+    dampers = p.compliance.damping * z[:, iz("phi_dot")] ** 2 + robot.end_stops(q, z)[2]
     work = cumulative_trapezoid(actuators, t, initial=0.0) if len(t) > 1 else np.zeros_like(t)
     lost = cumulative_trapezoid(dampers, t, initial=0.0) if len(t) > 1 else np.zeros_like(t)
     change = energy - energy[0]

@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from spacemanip.gains import Gains, gains_from_toml_dict
-from spacemanip.layout import JOINT_STOPS
+from spacemanip.layout import IMPULSE_BLOCK, JOINT_STOPS, LOOP_VARIANT, Q_BLOCK, Z_BLOCK
 from spacemanip.scenario import Scenario
 from spacemanip.storage import check_output_folder as _check_folder
 from spacemanip.storage import folder_writer
@@ -190,15 +190,15 @@ class Result:
     @property
     def base_attitude(self) -> np.ndarray:
         """Quaternions (w, x, y, z) of the main body."""
-        return self.q[:, 3:7]
+        return self.q[:, LOOP_VARIANT.quaternion]
 
     @property
     def joints(self) -> np.ndarray:
-        return self.q[:, 7:10]
+        return self.q[:, LOOP_VARIANT.joints]
 
     @property
     def joint_rates(self) -> np.ndarray:
-        return self.z[:, [7, 3, 8]]
+        return self.z[:, LOOP_VARIANT.joint_rates]
 
     @property
     def normal_force(self) -> np.ndarray:
@@ -481,11 +481,11 @@ def result_from_records(
         Optional: the recorded contact point and sole normal, the stops' depths.
     """
     if stop_peak is None:
-        stop_peak = np.abs(robot.end_stops(x[:, :10], x[:, 10:19])[3]).max(axis=0, initial=0.0)
+        stop_peak = np.abs(robot.end_stops(x[:, Q_BLOCK], x[:, Z_BLOCK])[3]).max(axis=0, initial=0.0)
     s = scenario.surface
     push = contact_force @ s.frame.T * np.array([-1.0, -1.0, 1.0])  # [along the fall line, lateral, into the surface]
     if foot is None:
-        pos, R3 = robot.ee_pose(x[:, :10])
+        pos, R3 = robot.ee_pose(x[:, Q_BLOCK])
         sole = R3[:, :, 2]
     else:
         pos, sole = foot[:, :3], foot[:, 3:]
@@ -495,8 +495,8 @@ def result_from_records(
         scenario=scenario,
         gains=gains,
         t=t,
-        q=x[:, :10],
-        z=x[:, 10:19],
+        q=x[:, Q_BLOCK],
+        z=x[:, Z_BLOCK],
         commands=u,
         saturated=saturated,
         force=np.stack([push[:, 2], push[:, 0]], axis=1),
@@ -509,6 +509,6 @@ def result_from_records(
         phase=phase,
         events=events,
         peak_force=peak,
-        contact_impulse=x[:, 19:22],
+        contact_impulse=x[:, IMPULSE_BLOCK],
         stop_peak=stop_peak,
     )

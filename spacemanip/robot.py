@@ -82,7 +82,7 @@ class Robot:
     >>> import numpy as np
     >>> from spacemanip import Robot
     >>> robot = Robot()
-    >>> q, z = robot.rest_configuration, np.zeros(9)
+    >>> q, z = robot.rest_configuration, np.zeros(robot.nz)
     >>> zdot = robot.forward_dynamics(q, z, np.array([0, 0, 0, 0.1, 2.0]))  # τ1 = 0.1 N m, f2 = 2 N
     >>> round(float(zdot[3]), 4)  # the linear joint's acceleration, m/s²
     0.6013

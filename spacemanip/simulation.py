@@ -45,8 +45,10 @@ from spacemanip.layout import (
     N_RIM,
     NFRIC,
     PHASES,
+    Q_BLOCK,
     RECORD_FLAGS,
     RECORDS,
+    Z_BLOCK,
     size,
 )
 from spacemanip.native import EVENTS_FULL, NEED_COMMAND, ClosedLoop, DriverError, interrupt_all, lanes
@@ -668,7 +670,7 @@ def _drive(loop: ClosedLoop, controller: Controller, h_s: float, events: list, b
     while rc == NEED_COMMAND:
         k = loop.sim.k
         t = k * h_s
-        m = Measurement(t, x[:10].copy(), x[10:19].copy(), average[:3].copy(), average[3:].copy())
+        m = Measurement(t, x[Q_BLOCK].copy(), x[Z_BLOCK].copy(), average[:3].copy(), average[3:].copy())
         cmd = controller_command(controller, t, m)
         events.extend(Event(t, kind, detail) for kind, detail in cmd.events)
         if k == 0 and cmd.phase != phase:  # the controller's own first label names the start

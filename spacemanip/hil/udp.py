@@ -51,7 +51,7 @@ from spacemanip.control import Measurement, controller_command, paper_controller
 from spacemanip.events import events_from_log
 from spacemanip.gains import Gains, load_gains
 from spacemanip.hil.plant import plant
-from spacemanip.layout import NX, RETRACT_STROKE
+from spacemanip.layout import LOOP_VARIANT, NX, Q_BLOCK, RETRACT_STROKE, STATE_LAYOUT, Z_BLOCK, offsets
 from spacemanip.metrics import evaluate
 from spacemanip.results import Event, Result, result_from_records
 from spacemanip.robot import QUATERNION_TOLERANCE, Robot
@@ -387,6 +387,12 @@ def _await_command(sock: socket.socket, k: int, timeout: float, run: SilRun, pee
     return None
 
 
+# The joints' places in the plant's state x (the manifest's layout): what the watchdog's hold reads.
+X = offsets(STATE_LAYOUT)
+ROTARY, LINEAR = (X["q"] + LOOP_VARIANT.q_index(name) for name in ("theta1", "d"))
+ROTARY_RATE, LINEAR_RATE = (X["z"] + LOOP_VARIANT.z_index(name) for name in ("theta1_dot", "d_dot"))
+
+
 class _Fallback:
     """The watchdog's commands: the last command ramped to zero, then the joints held, the linear one retracted."""
 
@@ -396,15 +402,15 @@ class _Fallback:
         # travel margin inside the ends.
         lo, hi = robot.params.link2.stroke
         margin = gains.travel_linear_margin
-        self.hold = np.array([x[7], min(max(x[8] - RETRACT_STROKE, lo + margin), hi - margin)])
+        self.hold = np.array([x[ROTARY], min(max(x[LINEAR] - RETRACT_STROKE, lo + margin), hi - margin)])
 
     def __call__(self, t: float, x: np.ndarray) -> np.ndarray:
         s = (t - self.t0) / self.ramp
         if s < 1.0:
             return self.last * (1.0 - s)
         g = self.g
-        tau1 = -g.hold_rotary_kp * (x[7] - self.hold[0]) - g.hold_rotary_kd * x[17]
-        f2 = -g.hold_linear_kp * (x[8] - self.hold[1]) - g.hold_linear_kd * x[13]
+        tau1 = -g.hold_rotary_kp * (x[ROTARY] - self.hold[0]) - g.hold_rotary_kd * x[ROTARY_RATE]
+        f2 = -g.hold_linear_kp * (x[LINEAR] - self.hold[1]) - g.hold_linear_kd * x[LINEAR_RATE]
         return np.array([0.0, 0.0, 0.0, tau1, f2])
 
 
@@ -528,11 +534,11 @@ def run_controller(
             if not (np.all(np.isfinite(x)) and np.all(np.isfinite(reading))):
                 run.refuse("not finite", f"STATE {k}: a state or reading that is not finite")
                 continue
-            norm = float(np.linalg.norm(x[3:7]))
+            norm = float(np.linalg.norm(x[Q_BLOCK][LOOP_VARIANT.quaternion]))
             if not abs(norm - 1.0) <= QUATERNION_TOLERANCE:  # no plant's state: its attitude is not a rotation
                 run.refuse("not a state", f"STATE {k}: a base quaternion of norm {norm:.9g}, not 1")
                 continue
-            m = Measurement(t, x[:10], x[10:19], reading[:3], reading[3:])
+            m = Measurement(t, x[Q_BLOCK], x[Z_BLOCK], reading[:3], reading[3:])
             sock.sendto(pack(COMMAND, k, t, controller_command(controller, t, m).u, run.session), plant_address)
             answered = k
             run.sent += 1

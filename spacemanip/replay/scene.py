@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from spacemanip.contact import rim_offsets
+from spacemanip.layout import variant
 
 __all__ = ["BODIES", "body_poses", "body_shapes", "contact_force_on_robot", "scene_data", "solid_from_inertia"]
 
@@ -107,13 +108,14 @@ def body_poses(params: Any, q: np.ndarray) -> dict[str, tuple[np.ndarray, np.nda
         Coordinates (n, 10): ``[r, base quaternion (w, x, y, z), θ1, d, φ]``.
     """
     q = np.atleast_2d(np.asarray(q, dtype=float))
-    R0 = _rotation_of_quaternion(q[:, 3:7])
-    r0 = q[:, 0:3]
+    v = variant(params.compliance.axes, part="the 3D replay")
+    R0 = _rotation_of_quaternion(q[:, v.quaternion])
+    r0 = q[:, v.q_index("x") : v.q_index("x") + 3]
     joint = r0 + R0 @ np.asarray(params.main_body.joint_position)
-    R1 = R0 @ _axis_rotation(np.asarray(params.link1.joint_axis, dtype=float), q[:, 7])
-    link2 = joint + q[:, 8:9] * (R1 @ np.asarray(params.link2.joint_axis, dtype=float))
+    R1 = R0 @ _axis_rotation(np.asarray(params.link1.joint_axis, dtype=float), q[:, v.q_index("theta1")])
+    link2 = joint + q[:, [v.q_index("d")]] * (R1 @ np.asarray(params.link2.joint_axis, dtype=float))
     hinge = link2 + R1 @ np.asarray(params.link2.hinge_position)
-    R3 = R1 @ _axis_rotation(np.asarray(params.compliance.axis, dtype=float), q[:, 9])
+    R3 = R1 @ _axis_rotation(np.asarray(params.compliance.axis, dtype=float), q[:, v.q_index("phi")])
     foot = hinge + R3 @ np.asarray(params.end_effector.contact_point)
     return {
         "main_body": (r0, R0),
