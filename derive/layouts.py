@@ -13,11 +13,12 @@ import math
 
 from derive.end_stops import JOINT_STOPS
 from derive.lanes import LANES
+from derive.symbols import COORDINATES, VELOCITIES
 
 N_RIM = 8  # points on the foot's rim: with 4, the centre line lands at once and the load jumps (1.27 F_d at 1e5 N/m)
 
 #: The closed loop's plant state ``x``.
-STATE_LAYOUT = (("q", 10), ("z", 9), ("impulse", 3))  # impulse: ∫ contact force dt, inertial
+STATE_LAYOUT = (("q", len(COORDINATES)), ("z", len(VELOCITIES)), ("impulse", 3))  # impulse: ∫ contact force dt
 #: Per rim point: its anchor (coordinates along the fall line and across the slope), touching and slipping
 #: (0/1) and the path length it slid.
 FRIC_LAYOUT = (("anchor", 2 * N_RIM), ("touching", N_RIM), ("slipping", N_RIM), ("slid", N_RIM))
@@ -275,6 +276,11 @@ def c_header(sz_arg: int, sz_res: int, lanes: list[str]) -> str:
         '#include "spacemanip_model.h"',
         "",
         f"#define NX {NX}",
+        # x's blocks and sizes, and each velocity's place in z: the drivers type no size of the model by hand.
+        *(f"#define X_{name.upper()} {i}" for name, i in offsets(STATE_LAYOUT).items()),
+        f"#define NQ {len(COORDINATES)}",
+        f"#define NZ {len(VELOCITIES)}",
+        *(f"#define Z_{name.upper()} {i}" for i, name in enumerate(VELOCITIES)),
         f"#define NRIM {N_RIM}",
         f"#define NFRIC {NFRIC}",
         f"#define TOUCHING {fric['touching']}",

@@ -4,6 +4,20 @@
 #include "spacemanip_model.h"
 
 #define NX 22
+#define X_Q 0
+#define X_Z 10
+#define X_IMPULSE 19
+#define NQ 10
+#define NZ 9
+#define Z_VX 0
+#define Z_VY 1
+#define Z_VZ 2
+#define Z_D_DOT 3
+#define Z_WX 4
+#define Z_WY 5
+#define Z_WZ 6
+#define Z_THETA1_DOT 7
+#define Z_PHI_DOT 8
 #define NRIM 8
 #define NFRIC 40
 #define TOUCHING 16

@@ -256,7 +256,7 @@ int sm_check_state(sm_sim *s, double t) {
   double zmax = 0.0;
   int finite = 1, i;
   for (i = 0; i < NX; ++i) finite &= isfinite(s->x[i]);
-  for (i = 10; i < 19; ++i) zmax = fabs(s->x[i]) > zmax ? fabs(s->x[i]) : zmax;
+  for (i = X_Z; i < X_Z + NZ; ++i) zmax = fabs(s->x[i]) > zmax ? fabs(s->x[i]) : zmax;
   if (!finite || zmax > DIVERGED_SPEED) {
     s->fail_t = t;
     s->fail_value = finite ? zmax : NAN;

@@ -172,7 +172,7 @@ static int step(sm_sim *s, const double *x, const double *mode, double h, double
 /* W, the contact point's inverse inertia (3x3, row-major: the change of its velocity per unit impulse on it), the
  * mode's other rows keeping their velocities: the inverse of the impulses of three unit velocity changes. */
 static int point_compliance(sm_sim *s, const double *x, const double *stuck_mode, double *W) {
-  double target[6 + NSTOPS], keep[6 + NSTOPS], impulse[6 + NSTOPS], response[9 * (6 + NSTOPS)];
+  double target[6 + NSTOPS], keep[6 + NSTOPS], impulse[6 + NSTOPS], response[NZ * (6 + NSTOPS)];
   double velocity[6 + NSTOPS], L[9], det;
   const double *arg[SZ_ARG] = {x, stuck_mode, target, keep, s->p};
   double *res[SZ_RES] = {impulse, response, velocity};
@@ -198,16 +198,16 @@ static int point_compliance(sm_sim *s, const double *x, const double *stuck_mode
  * other stops' keeping their velocities). */
 static int impact(sm_sim *s, double *x, const double *mode, const double *target, const double *keep,
                   double *impulse) {
-  double response[9 * (6 + NSTOPS)], velocity[6 + NSTOPS];
+  double response[NZ * (6 + NSTOPS)], velocity[6 + NSTOPS];
   const double *arg[SZ_ARG] = {x, mode, target, keep, s->p};
   double *res[SZ_RES] = {impulse, response, velocity};
   int i, j;
   if ((s->aligned ? rigid_impact_aligned : rigid_impact)(arg, res, s->iw, s->w, 0)) return SM_EVAL_FAILED;
-  for (i = 0; i < 9; ++i)
-    for (j = 0; j < 6 + NSTOPS; ++j) x[10 + i] += response[i + 9 * j] * impulse[j];
+  for (i = 0; i < NZ; ++i)
+    for (j = 0; j < 6 + NSTOPS; ++j) x[X_Z + i] += response[i + NZ * j] * impulse[j];
   /* The contact's impulse on the robot (T^T times the linear rows' impulses) counts in x's surface impulse. */
   for (i = 0; i < 3; ++i)
-    for (j = 0; j < 3; ++j) x[19 + i] += mode[MODE_ROWS + 3 * j + i] * impulse[j];
+    for (j = 0; j < 3; ++j) x[X_IMPULSE + i] += mode[MODE_ROWS + 3 * j + i] * impulse[j];
   return 0;
 }
 
@@ -388,7 +388,7 @@ static void row_wrench(const foot_geometry *g, const double *mode, const double 
 #define RIM_ITERATIONS 400
 
 typedef struct {
-  double rows[3 * NRIM * 9], response[9 * 3 * NRIM];
+  double rows[3 * NRIM * NZ], response[NZ * 3 * NRIM];
 } rim_rows;
 
 /* The rim's rows at x and their response M^-1 J^T, with the joints a stop holds kept at their rates: the response
@@ -399,7 +399,7 @@ static int rim_jacobian(sm_sim *s, const double *x, rim_rows *rr) {
   const double *arg[SZ_ARG] = {x, s->rigid + RIGID_RIM, s->p};
   double *res[SZ_RES] = {rr->rows, rr->response};
   double mode[NMODE], target[6 + NSTOPS] = {0}, keep[6 + NSTOPS] = {0}, impulse[6 + NSTOPS];
-  double response[9 * (6 + NSTOPS)], velocity[6 + NSTOPS], A[NSTOPS][NSTOPS + 3 * NRIM];
+  double response[NZ * (6 + NSTOPS)], velocity[6 + NSTOPS], A[NSTOPS][NSTOPS + 3 * NRIM];
   int held[NSTOPS], count = 0, i, j, k, c;
   if ((s->aligned ? rigid_rim_aligned : rigid_rim)(arg, res, s->iw, s->w, 0)) return SM_EVAL_FAILED;
   for (i = 0; i < NSTOPS; ++i)
@@ -414,8 +414,8 @@ static int rim_jacobian(sm_sim *s, const double *x, rim_rows *rr) {
   }
   /* [E M^-1 E^T | E M^-1 J^T], reduced (Gauss-Jordan, E M^-1 E^T positive definite): (E M^-1 E^T)^-1 E M^-1 J^T */
   for (i = 0; i < count; ++i) {
-    for (j = 0; j < count; ++j) A[i][j] = response[stop_z[held[i]] + 9 * (6 + held[j])];
-    for (c = 0; c < 3 * NRIM; ++c) A[i][count + c] = rr->response[stop_z[held[i]] + 9 * c];
+    for (j = 0; j < count; ++j) A[i][j] = response[stop_z[held[i]] + NZ * (6 + held[j])];
+    for (c = 0; c < 3 * NRIM; ++c) A[i][count + c] = rr->response[stop_z[held[i]] + NZ * c];
   }
   for (i = 0; i < count; ++i) {
     const double pivot = A[i][i];
@@ -427,8 +427,8 @@ static int rim_jacobian(sm_sim *s, const double *x, rim_rows *rr) {
       }
   }
   for (c = 0; c < 3 * NRIM; ++c)
-    for (k = 0; k < 9; ++k)
-      for (i = 0; i < count; ++i) rr->response[k + 9 * c] -= response[k + 9 * (6 + held[i])] * A[i][count + c];
+    for (k = 0; k < NZ; ++k)
+      for (i = 0; i < count; ++i) rr->response[k + NZ * c] -= response[k + NZ * (6 + held[i])] * A[i][count + c];
   return 0;
 }
 
@@ -511,7 +511,7 @@ static void rim_solve(const sm_sim *s, const rim_rows *rr, const int *in, const 
   for (a = 0; a < N3; ++a)
     for (j = 0; j < N3; ++j) {
       double acc = 0.0;
-      for (k = 0; k < 9; ++k) acc += rr->rows[a + N3 * k] * rr->response[k + 9 * j];
+      for (k = 0; k < NZ; ++k) acc += rr->rows[a + N3 * k] * rr->response[k + NZ * j];
       W[a][j] = acc;
     }
   memset(P, 0, N3 * sizeof(double));
@@ -561,16 +561,16 @@ static void rim_velocities(const rim_rows *rr, const double *z, double *v) {
   int a, k;
   for (a = 0; a < 3 * NRIM; ++a) {
     v[a] = 0.0;
-    for (k = 0; k < 9; ++k) v[a] += rr->rows[a + 3 * NRIM * k] * z[k];
+    for (k = 0; k < NZ; ++k) v[a] += rr->rows[a + 3 * NRIM * k] * z[k];
   }
 }
 
 /* The rim's impulses P applied to x: its rates (M^-1 J^T P) and its surface impulse (sum of P). */
 static void apply_rim_impulse(const rim_rows *rr, const double *P, double *x) {
   int i, j;
-  for (i = 0; i < 9; ++i)
-    for (j = 0; j < 3 * NRIM; ++j) x[10 + i] += rr->response[i + 9 * j] * P[j];
-  for (j = 0; j < 3 * NRIM; ++j) x[19 + j % 3] += P[j];
+  for (i = 0; i < NZ; ++i)
+    for (j = 0; j < 3 * NRIM; ++j) x[X_Z + i] += rr->response[i + NZ * j] * P[j];
+  for (j = 0; j < 3 * NRIM; ++j) x[X_IMPULSE + j % 3] += P[j];
 }
 
 /* The contact mode the rim's impulse P leaves (the geometry g; v: the points' velocities after): the points that
@@ -617,7 +617,7 @@ static int contact_impact(sm_sim *s, double *x, long long point, double t, int p
   foot_geometry g;
   rim_rows rr;
   if ((rc = geometry(s, x, &g)) || (rc = rim_jacobian(s, x, &rr))) return rc;
-  rim_velocities(&rr, x + 10, v0);
+  rim_velocities(&rr, x + X_Z, v0);
   for (i = 0; i < NRIM; ++i) {
     in[i] = i == point || g.gaps[i] <= AT_THE_SURFACE || s->contact_mode == MODE_FLAT_CONTACT || i == s->contact_point ||
             i == s->contact_other;
@@ -632,7 +632,7 @@ static int contact_impact(sm_sim *s, double *x, long long point, double t, int p
     for (i = 0; i < 3 * NRIM; ++i) P[i] *= 1.0 + s->rigid[RIGID_RESTITUTION];
   }
   apply_rim_impulse(&rr, P, x);
-  rim_velocities(&rr, x + 10, v);
+  rim_velocities(&rr, x + X_Z, v);
   mode_from_impulse(s, &g, in, P, v);
   for (i = 0; i < 3 * NRIM; ++i) total[i % 3] += P[i];
   if (s->contact_mode == MODE_FREE_CONTACT && dot3(P + 3 * point, n) > 0.0) bounced = BOUNCED;
@@ -659,7 +659,7 @@ static int time_step(sm_sim *s, const double *x, double hp, double *out) {
   mode_vector(s, mode);
   if ((rc = step(s, x, mode, hp, x_free)) || (rc = geometry(s, x_free, &gf)) || (rc = rim_jacobian(s, x, &rr)))
     return rc;
-  rim_velocities(&rr, x_free + 10, v_free);
+  rim_velocities(&rr, x_free + X_Z, v_free);
   for (i = 0; i < NRIM; ++i) {
     const double vn = dot3(v_free + 3 * i, n);
     in[i] = gf.gaps[i] < TOO_DEEP;
@@ -671,7 +671,7 @@ static int time_step(sm_sim *s, const double *x, double hp, double *out) {
   apply_rim_impulse(&rr, P, xs);
   if ((rc = step(s, xs, mode, hp, out)) || (rc = geometry(s, out, &ge)) || (rc = rim_jacobian(s, out, &rr)))
     return rc;
-  rim_velocities(&rr, out + 10, v);
+  rim_velocities(&rr, out + X_Z, v);
   {
     /* The points it holds end at rest, not still going in (at 6e-5 m/s, the mode's rows would then have let
      * them 1e-6 m in): a plastic impulse on them at the step's end, the same solve. */
@@ -684,7 +684,7 @@ static int time_step(sm_sim *s, const double *x, double hp, double *out) {
     if (any) {
       rim_solve(s, &rr, held, v, zero, P2);
       apply_rim_impulse(&rr, P2, out);
-      rim_velocities(&rr, out + 10, v);
+      rim_velocities(&rr, out + X_Z, v);
       for (i = 0; i < 3 * NRIM; ++i) P[i] += P2[i];
     }
   }
@@ -698,7 +698,7 @@ static int time_step(sm_sim *s, const double *x, double hp, double *out) {
  * leaves, a line turns about its end, a sole onto its side) and the impact is solved again. */
 static int stop_impact(sm_sim *s, double *x, int joint, int side, double t) {
   double mode[NMODE], target[6 + NSTOPS] = {0}, keep[6 + NSTOPS], impulse[6 + NSTOPS], x0[NX], w[6];
-  const double v = x[10 + stop_z[joint]];
+  const double v = x[X_Z + stop_z[joint]];
   const int bounces = fabs(v) > s->rigid[RIGID_STOP_PLASTIC + joint];
   foot_geometry g;
   long long a, b;
@@ -895,7 +895,7 @@ static int pulled(const sm_sim *s, const double *x, const double *y) {
   double d[3];
   int i;
   if (s->contact_mode == MODE_FREE_CONTACT) return 0;
-  for (i = 0; i < 3; ++i) d[i] = y[19 + i] - x[19 + i];
+  for (i = 0; i < 3; ++i) d[i] = y[X_IMPULSE + i] - x[X_IMPULSE + i];
   return dot3(d, s->surface + SURFACE_NORMAL) < 0.0;
 }
 
@@ -1000,7 +1000,7 @@ static int advance(sm_sim *s, double t, foot_geometry *g, rates *r, double *used
         ++pieces;
         continue;
       }
-      if ((ratio < PAINLEVE_NEAR || fabs(x[17]) > FAST_RATE || fabs(x[18]) > FAST_RATE) && pieces < 4 * PIECES &&
+      if ((ratio < PAINLEVE_NEAR || fabs(x[X_Z + Z_THETA1_DOT]) > FAST_RATE || fabs(x[X_Z + Z_PHI_DOT]) > FAST_RATE) && pieces < 4 * PIECES &&
           rest > 1.5 * h / PIECES)
         piece = h / PIECES;
       if ((rc = step(s, x, mode, piece, trial)) || (rc = geometry(s, trial, g))) return rc;
@@ -1125,7 +1125,7 @@ static int sense(sm_sim *s, const foot_geometry *g, const rates *r, const double
     return SM_TOO_DEEP;
   }
   s->gap = lowest;
-  for (i = 0; i < 3; ++i) force[i] = (s->x[19 + i] - impulse_before[i]) / s->h_s;
+  for (i = 0; i < 3; ++i) force[i] = (s->x[X_IMPULSE + i] - impulse_before[i]) / s->h_s;
   for (i = 0; i < 3; ++i) { /* R^T: the foot frame */
     s->reading[i] = g->R[i] * force[0] + g->R[3 + i] * force[1] + g->R[6 + i] * force[2];
     s->reading[3 + i] = g->R[i] * r->wrench[3] + g->R[3 + i] * r->wrench[4] + g->R[6 + i] * r->wrench[5];
@@ -1143,7 +1143,7 @@ static int period(sm_sim *s, double t) {
   foot_geometry g;
   rates r;
   int rc;
-  memcpy(impulse_before, s->x + 19, sizeof impulse_before);
+  memcpy(impulse_before, s->x + X_IMPULSE, sizeof impulse_before);
   if ((rc = advance(s, t, &g, &r, used))) return rc;
   mode_vector(s, now);
   if (memcmp(used, now, sizeof now) && (rc = derivative(s, s->x, now, &r))) return rc; /* the mode changed */
@@ -1177,7 +1177,7 @@ int sm_rigid_start(sm_sim *s) {
   clear_contact(s);
   mode_vector(s, mode);
   if ((rc = geometry(s, s->x, &g)) || (rc = derivative(s, s->x, mode, &r))) return rc;
-  memcpy(impulse_now, s->x + 19, sizeof impulse_now); /* the reading's mean force is 0 before the first period */
+  memcpy(impulse_now, s->x + X_IMPULSE, sizeof impulse_now); /* the reading's mean force is 0 before the first period */
   return sense(s, &g, &r, impulse_now, 0.0);
 }
 
