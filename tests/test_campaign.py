@@ -15,7 +15,7 @@ import pandas as pd
 import pytest
 
 from spacemanip.campaign import load_campaign, rerun, run_campaign, write_report
-from spacemanip.campaign.report import beyond_the_arm, compare, ground_give, wilson_interval
+from spacemanip.campaign.report import beyond_the_arm, compare, feasible_failures, ground_give, wilson_interval
 from spacemanip.cli import main
 
 SMALL = """
@@ -206,6 +206,12 @@ def test_infeasible_draws_are_counted_apart_and_the_ground_give_fails_none():
     assert f"75.00 % pass** (3 of 4); 95 % Wilson interval [{100 * lo:.2f} %, {100 * hi:.2f} %]" in text
     give = "\n".join(ground_give(df))
     assert "worst 4 mm (run 4, predicted 4 mm)" in give and "2 of 6 runs give more than 1 mm" in give
+    df["slope_across_arm_deg"] = [1.0, 2.0, 17.0, 19.0, 19.5, 3.0]
+    df["in.surface.stiffness"] = [1e2, 2e2, 3e2, 1e5, 1e5, 1e6]
+    df["verdict.settles_within_2s"] = [True, True, False, False, True, True]
+    df["settling_time"] = [1.0, 1.0, 4.5, 3.0, 1.0, 1.0]
+    where = "\n".join(feasible_failures(df))  # run 2 alone is feasible and failed
+    assert "| settles_within_2s | 1 | 4.5 s | 1e2: 1 | 15–20: 1 |" in where
 
 
 def test_the_report_says_what_drives_failure(serial):

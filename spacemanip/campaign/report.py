@@ -22,7 +22,16 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-__all__ = ["METRICS", "beyond_the_arm", "compare", "ground_give", "sensitivity", "wilson_interval", "write_report"]
+__all__ = [
+    "METRICS",
+    "beyond_the_arm",
+    "compare",
+    "feasible_failures",
+    "ground_give",
+    "sensitivity",
+    "wilson_interval",
+    "write_report",
+]
 
 #: The metrics a report looks at, each with its unit and the direction that is worse.
 METRICS = {
@@ -192,6 +201,7 @@ def write_report(results: str | Path, against: str | Path | None = None) -> Path
         lines.append(f"| {v.removeprefix('verdict.')} | {failed} | {100 * failed / max(n, 1):.1f} % |")
     lines += ["", *beyond_the_arm(df)]
     lines += ["", *ground_give(df)]
+    lines += ["", *feasible_failures(df)]
     lines += ["", *complementarity(df)]
     if against is not None:
         lines += ["", *compare(against, folder)]
@@ -303,6 +313,50 @@ def beyond_the_arm(df: pd.DataFrame) -> list[str]:
         "their failures are the controller's and the mechanism's to win",
         "",
     ]
+
+
+def feasible_failures(df: pd.DataFrame) -> list[str]:
+    """Markdown lines: where the feasible draws' failures lie, per verdict entry, by ground stiffness and slope across.
+
+    Counts over decades of ``in.surface.stiffness`` and 5° bins of the slope across the arm's plane, with each
+    entry's median number (settling time, slide): the two inputs the issue found to drive them (the foot on its
+    edge across the arm, the weakly turned sole on soft ground).
+
+    Parameters
+    ----------
+    df
+        The campaign's rows.
+    """
+    need = ("infeasible", "slope_across_arm_deg", "in.surface.stiffness")
+    if any(c not in df for c in need):
+        return []
+    finite = np.isfinite(df["slope_across_arm_deg"].astype(float)) & np.isfinite(
+        df["in.surface.stiffness"].astype(float)
+    )
+    failed = df[finite & ~df["infeasible"].fillna(False).astype(bool) & ~df["passed"]]  # runs that raised: apart
+    if not len(failed):
+        return ["## The feasible draws' failures", "", "None.", ""]
+    decade = np.floor(np.log10(failed["in.surface.stiffness"].astype(float))).astype(int)
+    across = (failed["slope_across_arm_deg"].astype(float) // 5 * 5).astype(int)
+    lines = ["## The feasible draws' failures, where they lie", ""]
+    lines += [
+        "| entry | failed | median | by stiffness decade (N/m) | by slope across the arm (deg) |",
+        "|---|---|---|---|---|",
+    ]
+    numbers = {
+        "verdict.settles_within_2s": ("settling_time", 1.0, "s"),
+        "verdict.no_slip": ("slip_distance", 1e3, "mm"),
+    }
+    for v in (c for c in failed.columns if c.startswith("verdict.")):
+        sel = failed[v] == False  # noqa: E712 (NaN: not judged)
+        if not sel.any():
+            continue
+        column, scale, unit = numbers.get(v, (None, 1.0, ""))
+        median = f"{scale * failed.loc[sel, column].astype(float).median():.3g} {unit}" if column in failed else "—"
+        by_k = ", ".join(f"1e{d}: {n}" for d, n in decade[sel].value_counts().sort_index().items())
+        by_b = ", ".join(f"{b}–{b + 5}: {n}" for b, n in across[sel].value_counts().sort_index().items())
+        lines.append(f"| {v.removeprefix('verdict.')} | {int(sel.sum())} | {median} | {by_k} | {by_b} |")
+    return [*lines, ""]
 
 
 def ground_give(df: pd.DataFrame) -> list[str]:
