@@ -20,6 +20,9 @@ from spacemanip.cli import main, parse_assignment
         (["--set", "surface.friction=nan"], "surface.friction: must be finite"),
         (["--set", "rates.attitude=300"], "rates.manipulator: must be a whole multiple of rates.attitude"),
         (["--set", "novalue"], "expected key=value"),
+        (["--set", "compliance.axes=2"], "compliance.axes = 2: the closed loop (simulate"),
+        (["--set", "compliance.axes=3"], "compliance.axes: must be 1 (the paper's hinge) or 2"),
+        (["--preset", "flight", "--config", "c.toml"], "--config with --preset flight"),
     ],
 )
 def test_bad_input_is_refused_before_anything_runs(args, message, tmp_path, capsys):
@@ -45,6 +48,17 @@ def test_a_short_run_prints_metrics_and_writes_files(tmp_path, capsys):
     assert "touchdown_time" in text and "verdict:" in text
     files = {"timeseries.csv", "run.json", "force.png", "positions.png", "dashboard.png"}
     assert {p.name for p in out.iterdir()} == files
+
+
+def test_the_flight_preset_runs_its_settings_with_its_gains(tmp_path):
+    """--preset flight: data/flight.toml over the paper's case, flown with campaigns/flight_gains.toml."""
+    import json
+
+    out = tmp_path / "run"
+    assert main(["simulate", "--preset", "flight", "--duration", "0.6", "--out", str(out), "--quiet"]) == 1
+    record = json.loads((out / "run.json").read_text())
+    assert record["scenario"]["approach_along"] == "arm" and record["scenario"]["push_rise"] == 1.5
+    assert record["gains"]["force"]["tangential_ki"] == 0.0
 
 
 def test_values_are_read_as_toml():
