@@ -24,7 +24,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from spacemanip.backend import GeneratedFunction, load_function
-from spacemanip.layout import JOINT_STOPS
+from spacemanip.layout import JOINT_STOPS, LOOP_VARIANT
 
 __all__ = ["across_the_arm", "attitude_error_deg", "evaluate", "failed_entries", "format_metrics", "travel"]
 
@@ -141,7 +141,7 @@ def across_the_arm(result) -> dict[str, Any]:
     (10.0, 0.176, False)
     """
     s = result.scenario
-    base = Rotation.from_quat(np.roll(result.q[0, 3:7], -1)).as_matrix()  # (w, x, y, z) → scipy's (x, y, z, w)
+    base = Rotation.from_quat(np.roll(result.base_attitude[0], -1)).as_matrix()  # (w, x, y, z) → scipy's (x, y, z, w)
     across = base @ np.array(s.params.link1.joint_axis)
     sin_b = min(abs(float(across @ s.surface.normal)), 1.0)
     ratio = sin_b / math.sqrt(1.0 - sin_b * sin_b) if sin_b < 1.0 else math.inf
@@ -218,7 +218,8 @@ def evaluate(result, robot=None) -> dict[str, Any]:
     dt = t[1] - t[0] if len(t) > 1 else 0.0
     m["saturation_time"] = float(result.saturated.sum() * dt)
     m["base_drift"] = float(np.linalg.norm(result.base_position[-1] - result.base_position[0]))
-    m["base_velocity_change"] = float(np.linalg.norm(result.z[-1, 0:3] - result.z[0, 0:3]))
+    v = slice(LOOP_VARIANT.z_index("vx"), LOOP_VARIANT.z_index("vz") + 1)  # the base's velocity in z
+    m["base_velocity_change"] = float(np.linalg.norm(result.z[-1, v] - result.z[0, v]))
     joints, within_travel = travel(result)
     m.update(joints)
     m.update(across_the_arm(result))

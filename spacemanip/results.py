@@ -185,7 +185,7 @@ class Result:
 
     @property
     def base_position(self) -> np.ndarray:
-        return self.q[:, 0:3]
+        return self.q[:, LOOP_VARIANT.q_index("x") : LOOP_VARIANT.q_index("z") + 1]
 
     @property
     def base_attitude(self) -> np.ndarray:

@@ -27,28 +27,29 @@ _ZEROS[6].flags.writeable = False
 QUATERNION_TOLERANCE = 1e-6  # |‖q‖ − 1| a state's base quaternion may be off: the integrators renormalize it
 
 
-def _check_quaternion(q, nq: int) -> None:
-    """Refuse a configuration whose base quaternion is not unit (a rotation of determinant ‖q‖⁴ otherwise)."""
+def _check_quaternion(q, nq: int, w: int) -> None:
+    """Refuse a configuration whose base quaternion (``q[w : w + 4]``) is not unit (a rotation of determinant ‖q‖⁴)."""
     if len(q) != nq:
         return  # the generated function's own check names the shape
-    n2 = float(q[3] * q[3] + q[4] * q[4] + q[5] * q[5] + q[6] * q[6])
+    n2 = float(q[w] * q[w] + q[w + 1] * q[w + 1] + q[w + 2] * q[w + 2] + q[w + 3] * q[w + 3])
     if not abs(n2 - 1.0) <= 2 * QUATERNION_TOLERANCE:  # ‖q‖² − 1 ≈ 2 (‖q‖ − 1); NaN fails too
         norm = math.sqrt(n2) if n2 >= 0 else n2
         raise ValueError(
-            f"q[3:7]: the base quaternion must have norm 1 (within {QUATERNION_TOLERANCE:g}), got {norm:.9g}"
+            f"q[{w}:{w + 4}]: the base quaternion must have norm 1 (within {QUATERNION_TOLERANCE:g}), got {norm:.9g}"
         )
 
 
-def _check_quaternions(q: np.ndarray, nq: int) -> None:
+def _check_quaternions(q: np.ndarray, nq: int, w: int) -> None:
     if q.shape == (nq, 1):  # one configuration as a column (the generated functions take it): checked, not skipped
-        _check_quaternion(q[:, 0], nq)
+        _check_quaternion(q[:, 0], nq, w)
     elif q.shape[1] == nq and len(q):  # any other shape: the generated function's own check names it
-        n = np.linalg.norm(q[:, 3:7], axis=1)
+        n = np.linalg.norm(q[:, w : w + 4], axis=1)
         bad = ~(np.abs(n - 1.0) <= QUATERNION_TOLERANCE)
         if bad.any():
             i = int(np.argmax(bad))
             raise ValueError(
-                f"q[{i}, 3:7]: the base quaternion must have norm 1 (within {QUATERNION_TOLERANCE:g}), got {n[i]:.9g}"
+                f"q[{i}, {w}:{w + 4}]: the base quaternion must have norm 1 (within {QUATERNION_TOLERANCE:g}), "
+                f"got {n[i]:.9g}"
             )
 
 
@@ -95,6 +96,7 @@ class Robot:
         self.backend = resolve_backend(backend)
         self.variant = variant(self.params.compliance.axes)
         self.nq, self.nz = self.variant.nq, self.variant.nz
+        self._w = self.variant.quaternion.start  # the base quaternion's first entry in q
         self.p = self.params.vector(list(self.variant.parameters))
         self._functions: dict[str, GeneratedFunction] = {}
 
@@ -135,9 +137,9 @@ class Robot:
         f = self._functions.get(name) or self.function(name)
         q = args[0]
         if _is_batch(q):
-            _check_quaternions(np.asarray(q), self.nq)
+            _check_quaternions(np.asarray(q), self.nq, self._w)
             return f.batch(*args)
-        _check_quaternion(q, self.nq)
+        _check_quaternion(q, self.nq, self._w)
         return f(*args)
 
     def _zeros_like_batch(self, q: np.ndarray, size: int) -> np.ndarray:
