@@ -13,9 +13,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from spacemanip.cli import add_command, check_output_file, parse_assignment
+from spacemanip.cli import add_command, check_output_file, parse_assignment, preset_scenario
 from spacemanip.gains import load_gains
-from spacemanip.scenario import Scenario
 
 __all__ = ["register", "tune"]
 
@@ -35,6 +34,9 @@ def register(sub) -> None:
     what = "choose the PI/PD gains and report stability margins over the surface grid"
     parser = add_command(sub, "tune", what, EXAMPLES)
     parser.add_argument("--config", type=Path, help="TOML file of scenario keys and robot parameter sections")
+    parser.add_argument(
+        "--preset", choices=("paper", "flight"), default="paper", help="the case and its gains: paper or flight"
+    )
     parser.add_argument(
         "--stiffness", default="1e2:1e6", help="surface stiffness range LOW:HIGH, N/m (default 1e2:1e6)"
     )
@@ -79,8 +81,8 @@ def tune(args: argparse.Namespace) -> int:
         except ValueError:
             raise ValueError(f"--restitution {args.restitution!r}: expected numbers separated by commas") from None
         specs = parse_specs(dict(parse_assignment(s) for s in args.spec), _parse_range(args.stiffness), restitutions)
-        scenario = Scenario.from_settings(args.config)
-        base = load_gains(args.gains) if args.gains else load_gains()
+        scenario, preset_gains = preset_scenario(args.preset, args.config, {})
+        base = load_gains(args.gains or preset_gains)
         check_output_file(args.out, "--out")
         check_output_file(args.json, "--json")
         check_output_file(args.plots, "--plots", folder=True)

@@ -35,6 +35,7 @@ from spacemanip.gain_design.loops import (
     state_space,
 )
 from spacemanip.gains import Gains
+from spacemanip.layout import LOOP_VARIANT
 from spacemanip.progress import progress_bar
 from spacemanip.scenario import Scenario
 from spacemanip.simulation import simulate_batch
@@ -384,7 +385,7 @@ def nonlinear_check(
                 "failed": r.verdict.failed,
                 "peak_force": float(m["peak_force"]),
                 "settling_time": float(m.get("settling_time", math.inf)),
-                "slip": float(max(m.get("slip_distance", math.inf), m.get("contact_point_travel", math.inf))),
+                "slip": float(m.get("slip_distance", math.inf)),
             }
         )
     return out
@@ -394,7 +395,11 @@ def travel_left(op) -> tuple[float, float]:
     """How far the rotary (rad) and the linear joint (m) are from their nearest end at the operating point."""
     p = op.scenario.params
     return tuple(
-        float(min(x - lo, hi - x)) for x, (lo, hi) in ((op.q[7], p.link1.angle_limits), (op.q[8], p.link2.stroke))
+        float(min(x - lo, hi - x))
+        for x, (lo, hi) in (
+            (op.q[LOOP_VARIANT.q_index("theta1")], p.link1.angle_limits),
+            (op.q[LOOP_VARIANT.q_index("d")], p.link2.stroke),
+        )
     )
 
 
@@ -429,14 +434,14 @@ def pitch_inertia_of(scenario: Scenario, gains: Gains) -> float:
 
 def _pitch_inertia(op) -> float:
     robot = Robot(op.scenario.params)
-    K33, _, _ = robot.attitude_loop_reduction(op.q, op.z, np.zeros(9))
+    K33, _, _ = robot.attitude_loop_reduction(op.q, op.z, np.zeros(robot.nz))
     return float(K33[1, 1])
 
 
 def _pd_offset(op, gains: Gains, inertia: float, dt: float, w_min: float) -> dict[str, Any]:
     """What the pure PD of Eq. (12) leaves under a constant push torque, and the remedies."""
     robot = Robot(op.scenario.params)
-    _, _, push_map = robot.attitude_loop_reduction(op.q, op.z, np.zeros(9))
+    _, _, push_map = robot.attitude_loop_reduction(op.q, op.z, np.zeros(robot.nz))
     push = op.scenario.desired_force * op.scenario.surface.normal  # the surface's force on the robot
     torque = push_map @ push
     offset = float(np.linalg.norm(torque) / gains.attitude_kp)

@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from spacemanip.campaign.shipped import packaged_campaigns
 from spacemanip.case import prepare
 from spacemanip.gains import check_travel_margins, load_gains
 from spacemanip.hil.realtime import plot_against_offline, run_realtime, timing_of
@@ -60,6 +61,23 @@ def parse_assignment(text: str) -> tuple[str, Any]:
     return key.strip(), parsed
 
 
+def preset_scenario(preset: str, config: Path | None, overrides: dict[str, Any]):
+    """The scenario and the default gains file of ``--preset`` (``paper``: the defaults; ``flight``: issue 25's).
+
+    Parameters
+    ----------
+    preset
+        ``"paper"`` or ``"flight"``.
+    config, overrides
+        ``--config`` and ``--set``: over the preset's settings (a config file with the flight preset is refused).
+    """
+    if preset == "paper":
+        return Scenario.from_settings(config, **overrides), None
+    if config is not None:
+        raise ValueError("--config with --preset flight: set changes with --set, or copy them into the file")
+    return Scenario.flight(**overrides), packaged_campaigns() / "flight_gains.toml"
+
+
 def _case(args: argparse.Namespace, command: str):
     """The prepared case (:func:`spacemanip.case.prepare`) and output folder ``simulate``/``hil`` were asked for;
     None when refused.
@@ -69,8 +87,8 @@ def _case(args: argparse.Namespace, command: str):
 
     try:
         overrides = dict(parse_assignment(s) for s in args.set)
-        scenario = Scenario.from_settings(args.config, **overrides)
-        gains = load_gains(args.gains) if args.gains else load_gains()
+        scenario, preset_gains = preset_scenario(args.preset, args.config, overrides)
+        gains = load_gains(args.gains or preset_gains)
         check_travel_margins(gains, scenario.params)
         if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
             raise ValueError(f"--duration: must be a finite number > 0 s, got {args.duration}")
@@ -359,6 +377,12 @@ def build_parser() -> argparse.ArgumentParser:
     sub = ap.add_subparsers(dest="command", required=True)
     sim = add_command(sub, "simulate", "run a closed-loop scenario (default: the paper's Section 4 case)")
     sim.add_argument("--config", type=Path, help="TOML file of scenario keys and robot parameter sections")
+    sim.add_argument(
+        "--preset",
+        choices=("paper", "flight"),
+        default="paper",
+        help="the case and its gains: the paper's (default) or the flight configuration (data/flight.toml)",
+    )
     sim.add_argument(
         "--set",
         action="append",

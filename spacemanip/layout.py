@@ -8,6 +8,8 @@ records are the run time's (:mod:`spacemanip.native`), not the derivation's.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 from spacemanip.backend import manifest
 
 __all__ = [
@@ -21,12 +23,15 @@ __all__ = [
     "FAILURES",
     "FRIC",
     "FRIC_LAYOUT",
+    "IMPULSE_BLOCK",
     "JOINT_STOPS",
     "LOOP_LAYOUT",
+    "LOOP_VARIANT",
     "NFRIC",
     "NX",
     "N_RIM",
     "PHASES",
+    "Q_BLOCK",
     "RETRACT_STROKE",
     "RIGID",
     "RIGID_LAYOUT",
@@ -38,8 +43,13 @@ __all__ = [
     "STATUS",
     "SURFACE_LAYOUT",
     "TOO_DEEP",
+    "VARIANTS",
+    "Z_BLOCK",
+    "Variant",
+    "block",
     "offsets",
     "size",
+    "variant",
 ]
 
 _L = manifest()["closed_loop"]
@@ -61,6 +71,12 @@ def offsets(layout: tuple[tuple[str, int], ...]) -> dict[str, int]:
 def size(layout: tuple[tuple[str, int], ...]) -> int:
     """The length of a vector laid out by ``layout``."""
     return sum(n for _, n in layout)
+
+
+def block(layout: tuple[tuple[str, int], ...], name: str) -> slice:
+    """Where block ``name`` of a vector laid out by ``layout`` lies."""
+    start = offsets(layout)[name]
+    return slice(start, start + dict(layout)[name])
 
 
 N_RIM: int = _L["n_rim"]
@@ -90,3 +106,103 @@ RIGID = offsets(RIGID_LAYOUT)
 RIGID_MODES: tuple[str, ...] = tuple(_L["rigid_modes"])  # the foot's contact modes, by the driver's code
 RIGID_THRESHOLDS: dict[str, float] = dict(_L["rigid_thresholds"])
 BOUNCED: int = _L["bounced"]  # added to an event's detail when its impact bounced
+
+
+@dataclass(frozen=True)
+class Variant:
+    """One compliance variant of the model (``compliance.axes``), as ``derive`` wrote it to the manifest.
+
+    ``coordinates`` and ``velocities`` name q's and z's entries; ``parameters`` is the layout of ``p``;
+    the variant's model functions are named with ``suffix``; ``joint_stops`` as :data:`JOINT_STOPS`;
+    ``closed_loop``: whether its closed loop (controller, contact, drivers) is derived.
+    """
+
+    axes: int
+    coordinates: tuple[str, ...]
+    velocities: tuple[str, ...]
+    parameters: tuple[tuple[str, int], ...]
+    suffix: str
+    joint_stops: tuple[tuple[str, str, str, int, int], ...]
+    closed_loop: bool
+
+    @property
+    def nq(self) -> int:
+        """How many coordinates q has."""
+        return len(self.coordinates)
+
+    @property
+    def nz(self) -> int:
+        """How many velocities z has."""
+        return len(self.velocities)
+
+    def q_index(self, name: str) -> int:
+        """Where coordinate ``name`` (``"theta1"``, ``"d"``, ``"phi"``, ``"psi"``, ...) sits in q."""
+        return self.coordinates.index(name)
+
+    def z_index(self, name: str) -> int:
+        """Where velocity ``name`` (``"vx"``, ``"d_dot"``, ``"wx"``, ``"theta1_dot"``, ...) sits in z."""
+        return self.velocities.index(name)
+
+    @property
+    def quaternion(self) -> slice:
+        """The base quaternion's (w, x, y, z) place in q."""
+        return slice(self.q_index("qw"), self.q_index("qz") + 1)
+
+    @property
+    def joints(self) -> slice:
+        """The joints' coordinates in q: θ1, d and the compliance's hinges."""
+        return slice(self.q_index("theta1"), self.nq)
+
+    @property
+    def joint_rates(self) -> list[int]:
+        """The joints' rates' places in z, in the order of :attr:`joints` (θ̇1, ḋ, φ̇, ...)."""
+        return [self.z_index(f"{name}_dot") for name in self.coordinates[self.joints]]
+
+    @property
+    def base_rate(self) -> slice:
+        """The base's angular velocity ω0 (base frame) in z."""
+        return slice(self.z_index("wx"), self.z_index("wz") + 1)
+
+    def function(self, name: str) -> str:
+        """The manifest's name of model function ``name`` for this variant (a shared one keeps its name)."""
+        own = name + self.suffix
+        return own if own in manifest()["functions"] else name
+
+
+VARIANTS: dict[int, Variant] = {
+    int(axes): Variant(
+        axes=int(axes),
+        coordinates=tuple(v["coordinates"]),
+        velocities=tuple(v["velocities"]),
+        parameters=tuple((e["name"], int(e["size"])) for e in v["parameters"]),
+        suffix=v["suffix"],
+        joint_stops=tuple(tuple(j) for j in v["joint_stops"]),
+        closed_loop=bool(v["closed_loop"]),
+    )
+    for axes, v in manifest()["variants"].items()
+}
+
+
+#: The model the closed loop (the drivers, their state ``x``) runs: the one variant whose loop is derived.
+LOOP_VARIANT: Variant = next(v for v in VARIANTS.values() if v.closed_loop)
+Q_BLOCK, Z_BLOCK, IMPULSE_BLOCK = (block(STATE_LAYOUT, name) for name in ("q", "z", "impulse"))  # x's blocks
+
+
+def variant(axes: int, part: str | None = None) -> Variant:
+    """The model variant with ``axes`` compliance hinges; ``part`` names a consumer that needs its closed loop.
+
+    Raises a one-line ``ValueError`` naming ``part`` when that variant's closed loop is not derived yet.
+
+    Examples
+    --------
+    >>> variant(2).nq, variant(2).nz, variant(1).q_index("phi")
+    (11, 10, 9)
+    """
+    v = VARIANTS.get(int(axes))
+    if v is None:
+        raise ValueError(f"compliance.axes: the model has variants {sorted(VARIANTS)}, got {axes!r}")
+    if part is not None and not v.closed_loop:
+        raise ValueError(
+            f"compliance.axes = {axes}: {part} does not support the two-axis compliance yet (its model only: Robot)"
+        )
+    return v

@@ -1,7 +1,11 @@
 """Metrics of a closed-loop run: the push's force, settling, slip, attitude, travel, complementarity.
 
 :func:`evaluate` measures a run and judges it: the verdict's entries and their limits are
-:mod:`spacemanip.verdict`'s (its :data:`~spacemanip.verdict.RULES`), read from these metrics.
+:mod:`spacemanip.verdict`'s (its :data:`~spacemanip.verdict.RULES`), read from these metrics.  The sole's
+sliding on the surface (the friction model's slip, ``slip_distance``) is what ``no_slip`` judges: the paper's
+push "without any shock forces nor slips".  The ground's own elastic give under a sole that sticks to it is
+not a slip: ``ground_give`` (the foot's centre along the surface from the push's flattest sample on) is
+reported beside its prediction ``ground_give_predicted`` (``F_d tan β / k_t``) and fails no run.
 """
 
 from __future__ import annotations
@@ -15,9 +19,9 @@ from scipy.spatial.transform import Rotation
 
 from spacemanip.backend import GeneratedFunction, load_function
 from spacemanip.contact import rim_offsets
-from spacemanip.layout import JOINT_STOPS
+from spacemanip.layout import JOINT_STOPS, LOOP_VARIANT
 from spacemanip.robot import Robot
-from spacemanip.verdict import SLIP_LIMIT, Verdict, judge
+from spacemanip.verdict import Verdict, judge
 
 __all__ = ["across_the_arm", "attitude_error_deg", "evaluate", "format_metrics", "travel"]
 
@@ -31,11 +35,15 @@ HEADLINE = (
     "settling_time",
     "steady_error",
     "slip_distance",
-    "contact_point_travel",
+    "ground_give",
+    "ground_give_predicted",
     "max_attitude_error_deg",
     "push_end_reason",
     "linear_travel_left",
 )
+#: A draw is feasible when its friction covers the slope across the arm's plane with this margin (issue 25): the
+#: push's dynamic peak of ``|T|/N`` was measured at 0.195 against ``tan β`` = 0.176 at 10° across the arm.
+FRICTION_MARGIN = 1.1
 PULL_TOLERANCE = 1e-6  # N: a sample's mean normal force below −this pulls (the impulse's round-off is ~1e-12 N)
 
 
@@ -106,10 +114,11 @@ def across_the_arm(result) -> dict[str, Any]:
     tangential force that does that is ``|T| = N tan β`` with ``sin β = n·y``:
     the push needs friction ``μ ≥ tan β`` across the arm's plane, and the
     ground's tangential spring ``k_t`` (of the whole foot) gives under it by
-    ``F_d tan β / k_t``.  Beyond ``μ`` the foot slides with any law that
-    holds the attitude; beyond ``SLIP_LIMIT`` it moves more than the verdict
-    allows, which the verdict sees when the give comes after its reference
-    (the first sample with the most rim points down), as it mostly does.
+    ``F_d tan β / k_t`` (``ground_give_predicted``, beside the measured
+    ``ground_give``).  Beyond ``μ`` the foot slides with any law that holds
+    the attitude (``friction_short_across``); a draw is ``infeasible`` when
+    ``μ < FRICTION_MARGIN tan β``, the margin covering the push's dynamic
+    peak of ``|T|/N`` above its static ``tan β``.
 
     Parameters
     ----------
@@ -120,21 +129,20 @@ def across_the_arm(result) -> dict[str, Any]:
     --------
     >>> from spacemanip import Scenario, simulate
     >>> a = across_the_arm(simulate(Scenario.from_settings(**{"surface.azimuth_deg": 90.0}), duration=0.05))
-    >>> round(a["slope_across_arm_deg"], 1), round(a["friction_needed_across"], 3), a["slip_beyond_the_arm"]
+    >>> round(a["slope_across_arm_deg"], 1), round(a["friction_needed_across"], 3), a["infeasible"]
     (10.0, 0.176, False)
     """
     s = result.scenario
-    base = Rotation.from_quat(np.roll(result.q[0, 3:7], -1)).as_matrix()  # (w, x, y, z) → scipy's (x, y, z, w)
+    base = Rotation.from_quat(np.roll(result.base_attitude[0], -1)).as_matrix()  # (w, x, y, z) → scipy's (x, y, z, w)
     across = base @ np.array(s.params.link1.joint_axis)
     sin_b = min(abs(float(across @ s.surface.normal)), 1.0)
     ratio = sin_b / math.sqrt(1.0 - sin_b * sin_b) if sin_b < 1.0 else math.inf
-    creep = s.desired_force * ratio / s.surface.tangential_stiffness
     return {
         "slope_across_arm_deg": math.degrees(math.asin(sin_b)),
         "friction_needed_across": ratio,
-        "creep_across": creep,
+        "ground_give_predicted": s.desired_force * ratio / s.surface.tangential_stiffness,
         "friction_short_across": bool(ratio > s.surface.friction),
-        "slip_beyond_the_arm": bool(ratio > s.surface.friction or creep > SLIP_LIMIT),
+        "infeasible": bool(FRICTION_MARGIN * ratio > s.surface.friction),
     }
 
 
@@ -192,7 +200,8 @@ def evaluate(result, robot=None) -> tuple[dict[str, Any], Verdict]:
     dt = t[1] - t[0] if len(t) > 1 else 0.0
     m["saturation_time"] = float(result.saturated.sum() * dt)
     m["base_drift"] = float(np.linalg.norm(result.base_position[-1] - result.base_position[0]))
-    m["base_velocity_change"] = float(np.linalg.norm(result.z[-1, 0:3] - result.z[0, 0:3]))
+    v = slice(LOOP_VARIANT.z_index("vx"), LOOP_VARIANT.z_index("vz") + 1)  # the base's velocity in z
+    m["base_velocity_change"] = float(np.linalg.norm(result.z[-1, v] - result.z[0, v]))
     joints, give_share = travel(result)
     m.update(joints)
     m.update(across_the_arm(result))
@@ -234,11 +243,11 @@ def evaluate(result, robot=None) -> tuple[dict[str, Any], Verdict]:
         fall, lateral = s.surface.fall_line, s.surface.lateral
         p = result.ee_position[flat]
         along = np.stack([p @ fall, p @ lateral], axis=1)
-        m["contact_point_travel"] = float(np.linalg.norm(along - along[0], axis=1).max())
+        m["ground_give"] = float(np.linalg.norm(along - along[0], axis=1).max())
         m["flat_time"] = float(t[flat][0])
         m["ee_tilt_final_deg"] = float(np.degrees(result.ee_tilt[flat][-1]))
     else:
-        m["contact_point_travel"] = math.inf
+        m["ground_give"] = math.inf
         m["flat_time"] = None
         m["ee_tilt_final_deg"] = float(np.degrees(result.ee_tilt[after][-1]))
     m["ee_tilt_initial_deg"] = float(np.degrees(result.ee_tilt[0]))
@@ -277,7 +286,8 @@ def format_metrics(metrics: dict[str, Any], verdict: Verdict, everything: bool =
         "touchdown_time": "s",
         "settling_time": "s",
         "slip_distance": "m",
-        "contact_point_travel": "m",
+        "ground_give": "m",
+        "ground_give_predicted": "m",
         "base_drift": "m",
         "base_velocity_change": "m/s",
         "linear_travel_used": "m",
@@ -289,7 +299,6 @@ def format_metrics(metrics: dict[str, Any], verdict: Verdict, everything: bool =
         "push_end": "s",
         "flat_time": "s",
         "force_rms_error_after_settling": "N",
-        "creep_across": "m",
         "slope_across_arm_deg": "deg",
         "min_normal_force": "N",
         "max_penetration": "m",

@@ -8,6 +8,7 @@ radians in :class:`Params` (the suffix is dropped).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -107,9 +108,24 @@ class EndEffector:
 
 @dataclass(frozen=True)
 class Compliance(EndStops):
-    """The passive compliance mechanism: a torsional spring-damper hinge."""
+    """The passive compliance mechanism: a torsional spring-damper hinge (the pitch hinge of a gimbal if ``axes`` = 2).
+
+    ``axes``: 1 is the paper's one hinge about ``axis``; 2 adds the :class:`Roll` hinge after it, about the
+    foot's own x axis (a gimbal that lays the sole flat on a slope in any direction).
+    """
 
     axis: Vector
+    stiffness: float
+    damping: float
+    rest_angle: float
+    angle_limits: Range
+    axes: int
+
+
+@dataclass(frozen=True)
+class Roll(EndStops):
+    """The second hinge of a two-axis compliance (``compliance.axes`` = 2), about the foot's own x axis."""
+
     stiffness: float
     damping: float
     rest_angle: float
@@ -122,8 +138,8 @@ class Params:
 
     Parameters
     ----------
-    main_body, link1, link2, end_effector, compliance
-        The five sections of ``paper.toml``.
+    main_body, link1, link2, end_effector, compliance, roll
+        The sections of ``paper.toml`` (``roll`` acts only when ``compliance.axes`` = 2).
     """
 
     main_body: MainBody
@@ -131,6 +147,7 @@ class Params:
     link2: Link2
     end_effector: EndEffector
     compliance: Compliance
+    roll: Roll
 
     def get(self, dotted: str) -> Any:
         """The value of a field by its internal dotted name, e.g. ``"link2.mass"``."""
@@ -158,6 +175,7 @@ SECTIONS = {
     "link2": Link2,
     "end_effector": EndEffector,
     "compliance": Compliance,
+    "roll": Roll,
 }
 
 
@@ -176,7 +194,19 @@ def params_from_dict(raw: Mapping[str, Any]) -> Params:
     raw
         Every section and key of ``paper.toml``, in its units.
     """
-    return _params(schema.read("paper", schema.dotted(raw, ["paper"]), complete=True))
+    params = _params(schema.read("paper", schema.dotted(raw, ["paper"]), complete=True))
+    _check_gimbal(params.compliance)
+    return params
+
+
+def _check_gimbal(compliance: Compliance) -> None:
+    """A gimbal rolls about the foot's x axis: its pitch axis must stand apart from x (a rule of the model's
+    geometry, which the schema's per-key data cannot say)."""
+    if compliance.axes == 2 and abs(compliance.axis[0]) > math.cos(math.radians(30.0)):
+        raise ValueError(
+            f"compliance.axis: a two-axis compliance rolls about the foot's x axis, so its pitch axis must be at least "
+            f"30° from x, got {list(compliance.axis)}"
+        )
 
 
 def load_params(path: str | Path | None = None, **overrides: Any) -> Params:

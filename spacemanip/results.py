@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from spacemanip.gains import Gains, gains_from_toml_dict
-from spacemanip.layout import JOINT_STOPS
+from spacemanip.layout import IMPULSE_BLOCK, JOINT_STOPS, LOOP_VARIANT, Q_BLOCK, Z_BLOCK
 from spacemanip.metrics import evaluate
 from spacemanip.plots import plot_dashboard, plot_result, plot_timing
 from spacemanip.replay import write_replay, write_video
@@ -192,20 +192,20 @@ class Result:
 
     @property
     def base_position(self) -> np.ndarray:
-        return self.q[:, 0:3]
+        return self.q[:, LOOP_VARIANT.q_index("x") : LOOP_VARIANT.q_index("z") + 1]
 
     @property
     def base_attitude(self) -> np.ndarray:
         """Quaternions (w, x, y, z) of the main body."""
-        return self.q[:, 3:7]
+        return self.q[:, LOOP_VARIANT.quaternion]
 
     @property
     def joints(self) -> np.ndarray:
-        return self.q[:, 7:10]
+        return self.q[:, LOOP_VARIANT.joints]
 
     @property
     def joint_rates(self) -> np.ndarray:
-        return self.z[:, [7, 3, 8]]
+        return self.z[:, LOOP_VARIANT.joint_rates]
 
     @property
     def normal_force(self) -> np.ndarray:
@@ -486,11 +486,11 @@ def result_from_records(
         The contact's state at the end; a real-time run's timing (``"late"``, ``"compute"``, s).
     """
     if stop_peak is None:
-        stop_peak = np.abs(robot.end_stops(x[:, :10], x[:, 10:19])[3]).max(axis=0, initial=0.0)
+        stop_peak = np.abs(robot.end_stops(x[:, Q_BLOCK], x[:, Z_BLOCK])[3]).max(axis=0, initial=0.0)
     s = scenario.surface
     push = contact_force @ s.frame.T * np.array([-1.0, -1.0, 1.0])  # [along the fall line, lateral, into the surface]
     if foot is None:
-        pos, R3 = robot.ee_pose(x[:, :10])
+        pos, R3 = robot.ee_pose(x[:, Q_BLOCK])
         sole = R3[:, :, 2]
     else:
         pos, sole = foot[:, :3], foot[:, 3:]
@@ -500,8 +500,8 @@ def result_from_records(
         scenario=scenario,
         gains=gains,
         t=np.arange(len(x)) * (1.0 / scenario.rates.force_sensor),
-        q=x[:, :10],
-        z=x[:, 10:19],
+        q=x[:, Q_BLOCK],
+        z=x[:, Z_BLOCK],
         commands=u,
         saturated=saturated,
         force=np.stack([push[:, 2], push[:, 0]], axis=1),
@@ -514,7 +514,7 @@ def result_from_records(
         phase=phase,
         events=sorted(events, key=lambda e: e.t),  # stable: at a tie the driver's come first
         peak_force=peak,
-        contact_impulse=x[:, 19:22],
+        contact_impulse=x[:, IMPULSE_BLOCK],
         stop_peak=stop_peak,
         final_contact_state=final_contact_state,
         timing=timing,

@@ -20,10 +20,13 @@ import numpy as np
 
 import spacemanip.schema as schema
 from spacemanip.contact import Surface, rim_offsets
+from spacemanip.layout import variant
 from spacemanip.params import Params, load_params
-from spacemanip.toml_reader import read_toml
+from spacemanip.toml_reader import read_default, read_toml
 
-__all__ = ["Rates", "Scenario", "refusal"]
+__all__ = ["Rates", "Scenario", "flight_settings", "refusal"]
+
+FLIGHT = "flight.toml"  # the flight configuration's settings over the paper's (issue 25)
 
 SCENARIO_FILES = ("scenario", "paper")  # a scenario's settings: its own file's keys and the robot's
 
@@ -211,6 +214,23 @@ class Scenario:
         return _scenario({key: value for key, value in given.items() if key not in robot}, _params(robot))
 
     @classmethod
+    def flight(cls, **overrides: Any) -> Scenario:
+        """The flight configuration (``data/flight.toml``, issue 25) over the paper's case (``--preset flight``).
+
+        Parameters
+        ----------
+        **overrides
+            Dotted keys over the flight configuration's, as for :meth:`from_settings`.
+
+        Examples
+        --------
+        >>> s = Scenario.flight(**{"surface.stiffness": 1e5})
+        >>> s.approach_along, s.push_rise, s.params.end_effector.sole_compliance, s.surface.stiffness
+        ('arm', 1.5, 0.0001, 100000.0)
+        """
+        return cls.from_settings(**{**flight_settings(), **overrides})
+
+    @classmethod
     def from_dict(cls, d: dict[str, Any]) -> Scenario:
         """The scenario :meth:`to_dict` wrote (as ``run.json`` keeps it with a result).
 
@@ -266,16 +286,20 @@ class Scenario:
         """
         from scipy.spatial.transform import Rotation
 
+        v = robot.variant
         q = robot.rest_configuration.copy()
-        q[8] = self.initial_extension
+        q[v.q_index("d")] = self.initial_extension
         x, y, z_, w = Rotation.from_rotvec(self.initial_attitude).as_quat()
-        q[3:7] = w, x, y, z_
+        quat = v.q_index("qw")
+        q[quat : quat + 4] = w, x, y, z_
         pos, R3 = robot.ee_pose(q)
         gaps = self.surface.gap(pos + rim_offsets(self.params) @ R3.T)
-        q[0:3] += self.surface.normal * (self.initial_gap - gaps.min())
-        z = np.zeros(9)
-        z[0:3] = self.approach_velocity
-        z[4:7] = self.initial_rate
+        r = v.q_index("x")
+        q[r : r + 3] += self.surface.normal * (self.initial_gap - gaps.min())
+        z = np.zeros(v.nz)
+        vel, rate = v.velocities.index("vx"), v.velocities.index("wx")
+        z[vel : vel + 3] = self.approach_velocity
+        z[rate : rate + 3] = self.initial_rate
         return q, z
 
     @property
@@ -374,6 +398,22 @@ def _params_of(items: tuple[tuple[str, Any], ...]) -> Params:
     return load_params(**dict(items))
 
 
+def flight_settings() -> dict[str, Any]:
+    """The flight configuration's keys over the paper's (``data/flight.toml``), dotted for
+    :meth:`Scenario.from_settings`.
+
+    Examples
+    --------
+    >>> flight_settings()["approach_along"]
+    'arm'
+    """
+    return schema.flat(read_default(FLIGHT))
+
+
+#: What a scenario runs in: a compliance variant whose closed loop is not derived yet is refused before any of them.
+RUN_TIME_PARTS = "the closed loop (simulate, the rigid model, campaigns, tune, hil, the FMU and the plant library)"
+
+
 @lru_cache(maxsize=256)
 def _robot_values(params: Params) -> dict[str, Any]:
     """The robot's keys in the file's units, for the scenario's relations to them (shared: never changed)."""
@@ -386,6 +426,7 @@ def _scenario(case: dict[str, Any], params: Params) -> Scenario:
     Two rules need more than a key and its neighbours, and stay here: a rigid contact has no sole pad, and
     the approach, however it is tilted, must close on the surface within 60° of its normal.
     """
+    variant(params.compliance.axes, part=RUN_TIME_PARTS)
     v = schema.read("scenario", case, others=_robot_values(params))
     if v["contact_model"] == "rigid" and params.end_effector.sole_compliance > 0.0:
         raise ValueError(

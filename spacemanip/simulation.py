@@ -24,7 +24,7 @@ from spacemanip.case import Case, prepare
 from spacemanip.contact import friction_state_of
 from spacemanip.control import Controller, Gains, Measurement, controller_command, load_gains
 from spacemanip.events import events_from_log
-from spacemanip.layout import PHASES
+from spacemanip.layout import PHASES, Q_BLOCK, Z_BLOCK
 from spacemanip.native import EVENTS_FULL, NEED_COMMAND, Driver, DriverError, interrupt_all, lanes, run_lanes
 from spacemanip.progress import progress_bar
 from spacemanip.results import Event, Result, SimulationDiverged, result_from_records
@@ -385,7 +385,7 @@ def _drive(loop: Driver, controller: Controller, h_s: float, events: list, bar) 
     while rc == NEED_COMMAND:
         k = loop.sim.k
         t = k * h_s
-        m = Measurement(t, x[:10].copy(), x[10:19].copy(), average[:3].copy(), average[3:].copy())
+        m = Measurement(t, x[Q_BLOCK].copy(), x[Z_BLOCK].copy(), average[:3].copy(), average[3:].copy())
         cmd = controller_command(controller, t, m)
         events.extend(Event(t, kind, detail) for kind, detail in cmd.events)
         if k == 0 and cmd.phase != phase:  # the controller's own first label names the start

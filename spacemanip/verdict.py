@@ -3,10 +3,11 @@
 The entries (issue "The paper's closed loop"), in the order :data:`RULES` lists them: the push started on
 touchdown and lasted the ``push_duration`` asked for (not ended early because a joint's travel ran out); no
 joint went past its end stop by more than the stop's give; the normal force within ±5 % of F_d no later than
-``SETTLE_LIMIT`` after touchdown and until the push ends; peak force ≤ ``SHOCK_LIMIT`` F_d; no rim point slides
-more than ``SLIP_LIMIT`` after touchdown, nor the foot's centre along the surface from the push's flattest
-sample on; the base attitude within ``ATTITUDE_LIMIT_DEG`` of its command; and, on a rigid surface, no sample
-pulls and no rim point enters it by more than ``PENETRATION_LIMIT``.
+``SETTLE_LIMIT`` after touchdown and until the push ends; peak force ≤ ``SHOCK_LIMIT`` F_d; the sole does not
+slide on the surface more than ``SLIP_LIMIT`` after touchdown (the friction model's slip: the ground's own give
+under a sole that sticks to it is a metric, ``ground_give``, not a slip); the base attitude within
+``ATTITUDE_LIMIT_DEG`` of its command; and, on a rigid surface, no sample pulls and no rim point enters it by
+more than ``PENETRATION_LIMIT``.
 
 A :class:`Verdict` is made once, with the run's metrics, when its :class:`~spacemanip.results.Result` is built
 (:func:`judge`, from :func:`spacemanip.metrics.evaluate`); the CLI prints it, a campaign flattens it into its
@@ -38,7 +39,7 @@ __all__ = [
 
 SETTLE_LIMIT = 2.0  # s after touchdown for the normal force to stay within the band around F_d
 SHOCK_LIMIT = 1.3  # × F_d: the peak force
-SLIP_LIMIT = 1e-3  # m: how far a rim point, or the foot's centre, may move along the surface
+SLIP_LIMIT = 1e-3  # m: how far the sole may slide on the surface after touchdown
 ATTITUDE_LIMIT_DEG = 0.5  # deg: the base attitude's error
 PENETRATION_LIMIT = 1e-6  # m: a rigid surface's rim points stay on or above it (issue 26)
 OVERALL = "overall"  # the name :meth:`Verdict.as_dict` gives the whole verdict, after its entries
@@ -276,13 +277,7 @@ RULES: tuple[Rule, ...] = (
     Rule("within_travel", "% of the give", STAGES, lambda f: 100.0 * f["stop_give_share"], lambda s, f: 100.0),
     Rule("settles", "s", ("pushed",), _metric("settling_time"), lambda s, f: SETTLE_LIMIT),
     Rule("no_shock", "N", ("pushed",), _metric("peak_force"), lambda s, f: SHOCK_LIMIT * s.desired_force),
-    Rule(
-        "no_slip",
-        "m",
-        ("pushed",),
-        lambda f: max(f["slip_distance"], f["contact_point_travel"]),
-        lambda s, f: SLIP_LIMIT,
-    ),
+    Rule("no_slip", "m", ("pushed",), _metric("slip_distance"), lambda s, f: SLIP_LIMIT),
     Rule("attitude_held", "deg", ("pushed",), _metric("max_attitude_error_deg"), lambda s, f: ATTITUDE_LIMIT_DEG),
     Rule("no_pull", "samples", STAGES, _metric("pulling_samples"), lambda s, f: 0.0, applies=_rigid),
     Rule("no_penetration", "m", STAGES, _metric("max_penetration"), lambda s, f: PENETRATION_LIMIT, applies=_rigid),

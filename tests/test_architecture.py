@@ -150,6 +150,7 @@ LONGER = {
     "spacemanip.campaign.design": "what a campaign file may say and every check of it, before its folder exists",
     "spacemanip.campaign.runner": "a campaign's runs on processes or Dask, by task and by series, and a run alone",
     "spacemanip.hil.udp": "the protocol and both of its ends, so the packet format and its checks have one home",
+    "spacemanip.campaign.report": "every section of report.md in one place: rates, failures by physics, give, plots",
     "spacemanip.gain_design.synthesis": "the design, its checks and the report's text and JSON: printed, saved agree",
 }
 

@@ -45,7 +45,7 @@ def test_each_entry_is_its_measured_value_against_its_limit(stiff_run):
     m, v = stiff_run.metrics, stiff_run.verdict
     assert v["settles"].measured == m["settling_time"]
     assert v["no_shock"].measured == m["peak_force"]
-    assert v["no_slip"].measured == max(m["slip_distance"], m["contact_point_travel"])
+    assert v["no_slip"].measured == m["slip_distance"]
     assert v["attitude_held"].measured == m["max_attitude_error_deg"]
     for e in v:
         if e.name != "push_completed":  # within a sample of its length and not ended early (its own test)
