@@ -143,6 +143,7 @@ CEILING = 700  # lines no module may have, whatever its reason
 # The modules over the budget, each with its reason: the test reads this list, not the modules' own prose.
 LONGER = {
     "spacemanip.cli": "every subcommand's options, examples and exit codes in one parser, the top floor",
+    "spacemanip.scenario": "a case's dataclasses, its three constructors and the two rules the schema cannot say",
     "spacemanip.schema": "the one schema of every setting: each key's checks, relations, bound, units and conversion",
     "spacemanip.backend": "the build, its cache and the two back ends that share one calling convention",
     "spacemanip.results": "a run's record both ways (columns, save, checked load): nothing else touches its files",
