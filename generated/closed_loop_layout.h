@@ -114,6 +114,7 @@ typedef struct {
   double slide_direction[3];
   double slid_total;
   long long time_steps;
+  long long resting;
   long long realtime;
   double rt_t0;
   double rt_wake;

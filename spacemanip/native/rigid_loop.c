@@ -50,6 +50,15 @@
  * at once. */
 #define AT_THE_SURFACE 1e-9
 
+/* Rim points this near the surface (m) that the mode does not hold consistently: the sample rests (rests). */
+#define REST_MARGIN 1e-5
+/* A resting sole is flat (the event-driven sole, its orientation held) only with every rim point this near the
+ * surface (m): a sole entered flat while still tilted sank 3e-6 m as its rows' drift closed. */
+#define FLAT_READY 1e-8
+#ifndef REST_PIECES
+#define REST_PIECES 4
+#endif
+
 static const int stop_q[NSTOPS] = STOP_COORDINATES, stop_z[NSTOPS] = STOP_RATES;
 
 typedef struct { /* the foot's geometry at a state */
@@ -576,13 +585,28 @@ static void apply_rim_impulse(const rim_rows *rr, const double *P, double *x) {
 /* The contact mode the rim's impulse P leaves (the geometry g; v: the points' velocities after): the points that
  * push (or lie under the surface) and are at rest along the normal (a bouncing point has left): none free, one an edge, two a line, three or
  * more the sole flat; sliding where the mode's point still moves along the surface. */
-static void mode_from_impulse(sm_sim *s, const foot_geometry *g, const int *in, const double *P, const double *v) {
+static void mode_from_impulse(sm_sim *s, const foot_geometry *g, const int *in, const double *P, const double *v,
+                              double leaving) {
   const double *n = s->surface + SURFACE_NORMAL;
   long long held[NRIM], count = 0, i;
   double vt[3], speed, vn;
   for (i = 0; i < NRIM; ++i)
-    if (in[i] && (dot3(P + 3 * i, n) > 0.0 || g->gaps[i] <= AT_THE_SURFACE) && dot3(v + 3 * i, n) < STICK_SPEED)
+    if (in[i] && (dot3(P + 3 * i, n) > 0.0 || g->gaps[i] <= AT_THE_SURFACE) && dot3(v + 3 * i, n) < leaving)
       held[count++] = i;
+  if (count >= 3 && isinf(leaving)) { /* resting: a sole flat only when it lies on the surface, else its two most loaded */
+    int flat = 1;
+    for (i = 0; i < NRIM; ++i) flat &= g->gaps[i] <= FLAT_READY;
+    if (!flat) {
+      long long k, j;
+      for (k = 0; k < 2; ++k)
+        for (j = k + 1; j < count; ++j)
+          if (dot3(P + 3 * held[j], n) > dot3(P + 3 * held[k], n)) {
+            const long long swap = held[k];
+            held[k] = held[j], held[j] = swap;
+          }
+      count = 2;
+    }
+  }
   s->sliding = 0;
   enter_mode(s, g, count == 0 ? MODE_FREE_CONTACT : count == 1 ? MODE_EDGE_CONTACT : count == 2 ? MODE_LINE_CONTACT : MODE_FLAT_CONTACT,
              count ? held[0] : -1, count > 1 ? held[1] : -1);
@@ -614,6 +638,7 @@ static int contact_impact(sm_sim *s, double *x, long long point, double t, int p
   const double *n = s->surface + SURFACE_NORMAL;
   double v0[3 * NRIM], v[3 * NRIM], lower[NRIM] = {0}, P[3 * NRIM], total[3] = {0.0, 0.0, 0.0};
   int in[NRIM], i, rc, count = 0, bounced = 0;
+  long long held_before[2];
   foot_geometry g;
   rim_rows rr;
   if ((rc = geometry(s, x, &g)) || (rc = rim_jacobian(s, x, &rr))) return rc;
@@ -623,6 +648,8 @@ static int contact_impact(sm_sim *s, double *x, long long point, double t, int p
             i == s->contact_other;
     count += in[i];
   }
+  held_before[0] = s->contact_mode == MODE_EDGE_CONTACT || s->contact_mode == MODE_LINE_CONTACT ? s->contact_point : -1;
+  held_before[1] = s->contact_mode == MODE_LINE_CONTACT ? s->contact_other : -1;
   rim_solve(s, &rr, in, v0, lower, P);
   if (count == 1 && s->contact_mode == MODE_FREE_CONTACT && !plastic && -dot3(v0 + 3 * point, n) > BOUNCE_SPEED) {
     /* Poisson's restitution: the restitution phase gives back e times the compression's whole impulse, so the
@@ -633,7 +660,17 @@ static int contact_impact(sm_sim *s, double *x, long long point, double t, int p
   }
   apply_rim_impulse(&rr, P, x);
   rim_velocities(&rr, x + 10, v);
-  mode_from_impulse(s, &g, in, P, v);
+  mode_from_impulse(s, &g, in, P, v, STICK_SPEED);
+  /* An impact on one rim point that lifts its neighbour the mode held, still at the surface: the foot rocks about
+   * that side of its rim (a rocking block's plastic impacts, kept going by the push: 467 impacts in 25 deg at
+   * 60 deg's run, one every 3.5 ms).  It rests from the next sample on (rests).  A sole that slaps down across its
+   * rim (the paper's case: from rim point 4 onto 0) is no rocking on a side: it lands flat, event-driven. */
+  for (i = 0; i < 2; ++i)
+    if (held_before[i] >= 0 && (held_before[i] - point + NRIM) % NRIM != 0 &&
+        ((held_before[i] - point + NRIM) % NRIM == 1 || (point - held_before[i] + NRIM) % NRIM == 1) &&
+        held_before[i] != s->contact_point && held_before[i] != s->contact_other &&
+        s->contact_mode != MODE_FLAT_CONTACT && g.gaps[held_before[i]] <= REST_MARGIN)
+      s->resting = 1;
   for (i = 0; i < 3 * NRIM; ++i) total[i % 3] += P[i];
   if (s->contact_mode == MODE_FREE_CONTACT && dot3(P + 3 * point, n) > 0.0) bounced = BOUNCED;
   return sm_event_value(s, t, s->contact_mode == MODE_FLAT_CONTACT ? EV_FLAT : EV_TOUCHDOWN,
@@ -649,7 +686,20 @@ static int contact_impact(sm_sim *s, double *x, long long point, double t, int p
  * on or above it, and one that would have gone into it ends at rest on it or leaving: n v >= max(0, n v_free -
  * gap_free / hp) (v_free, gap_free: after the step with no impulse; v: the Delassus prediction v_free + W P).
  * The momentum changes by the surface's impulse P exactly; the mode after is the points P holds. */
-static int time_step(sm_sim *s, const double *x, double hp, double *out) {
+/* Adds the rim's impulses P to sum (3 per point) and their moment about the foot's origin (inertial) to moment. */
+static void add_moment(const sm_sim *s, const foot_geometry *g, const double *P, double *moment) {
+  int i, k;
+  if (!moment) return;
+  for (i = 0; i < 3 * NRIM; ++i) moment[3 + i] += P[i];
+  for (i = 0; i < NRIM; ++i) {
+    double r[3], rP[3];
+    rotate(g->R, rim_point(s, i), r);
+    cross3(r, P + 3 * i, rP);
+    for (k = 0; k < 3; ++k) moment[k] += rP[k];
+  }
+}
+
+static int time_step(sm_sim *s, const double *x, double hp, double *out, double *moment) {
   const double *n = s->surface + SURFACE_NORMAL;
   double x_free[NX], xs[NX], mode[NMODE], v_free[3 * NRIM], v[3 * NRIM], lower[NRIM], P[3 * NRIM];
   foot_geometry gf, ge;
@@ -667,6 +717,7 @@ static int time_step(sm_sim *s, const double *x, double hp, double *out) {
     if (gf.gaps[i] <= 0.0 && lower[i] < 0.0) lower[i] = 0.0;
   }
   rim_solve(s, &rr, in, v_free, lower, P);
+  add_moment(s, &gf, P, moment); /* applied at x; gf's rotation is x's to O(omega hp) */
   memcpy(xs, x, sizeof xs);
   apply_rim_impulse(&rr, P, xs);
   if ((rc = step(s, xs, mode, hp, out)) || (rc = geometry(s, out, &ge)) || (rc = rim_jacobian(s, out, &rr)))
@@ -683,12 +734,13 @@ static int time_step(sm_sim *s, const double *x, double hp, double *out) {
     }
     if (any) {
       rim_solve(s, &rr, held, v, zero, P2);
+      add_moment(s, &ge, P2, moment);
       apply_rim_impulse(&rr, P2, out);
       rim_velocities(&rr, out + 10, v);
       for (i = 0; i < 3 * NRIM; ++i) P[i] += P2[i];
     }
   }
-  mode_from_impulse(s, &ge, in, P, v);
+  mode_from_impulse(s, &ge, in, P, v, STICK_SPEED);
   return 0;
 }
 
@@ -957,6 +1009,60 @@ static int locate_reversal(sm_sim *s, const double *x, const double *mode, doubl
   return 0;
 }
 
+/* Whether a line contact's wrench w (force, moment about the foot's origin) at geometry g is one its two rim points
+ * can give: both normal forces push (release_wanted) and the friction it asks for lies in their cones.  The line's
+ * rows hold its turning about n without bound; two points at +-L/2 give a moment m_n about n only by tangential
+ * forces (m_n / L each way) beside their share of the line's tangential force, f_i / f_n of it: each within
+ * mu f_i.  On 15 deg at 135 deg the line held 0.39 N m about n, twenty times what its points' friction gives
+ * (mu f_n L / 2 = 0.018 N m), and the moment that came with it made one end pull (-3 N). */
+static int line_holds(const sm_sim *s, const foot_geometry *g, const double *w) {
+  const double *n = s->surface + SURFACE_NORMAL, mu = s->surface[SURFACE_FRICTION], fn = dot3(w, n);
+  double rA[3], rB[3], rM[3], l[3], ax[3], m[3], rf[3], ft[3], L, ma, ends[2];
+  long long a, b;
+  int i, k;
+  if (release_wanted(s, g, w, &a, &b) != KEEP) return 0;
+  rotate(g->R, rim_point(s, s->contact_point), rA);
+  rotate(g->R, rim_point(s, s->contact_other), rB);
+  for (i = 0; i < 3; ++i) rM[i] = 0.5 * (rA[i] + rB[i]), l[i] = rB[i] - rA[i], ft[i] = w[i] - fn * n[i];
+  L = sqrt(dot3(l, l));
+  line_axes(s, g->R, s->contact_point, s->contact_other, l, ax);
+  cross3(rM, w, rf);
+  for (i = 0; i < 3; ++i) m[i] = w[3 + i] - rf[i];
+  ma = dot3(m, ax);
+  ends[0] = 0.5 * fn - ma / L, ends[1] = 0.5 * fn + ma / L;
+  for (k = 0; k < 2; ++k)
+    if (sqrt(dot3(ft, ft)) * ends[k] / fn + fabs(dot3(m, n)) / L > mu * ends[k]) return 0;
+  return 1;
+}
+
+
+/* Whether the sample from x (geometry g) goes in time steps of the rim's complementarity (resting): two or more
+ * rim points within REST_MARGIN of the surface that the event-driven modes cannot hold, an edge (or nothing)
+ * with another point at the surface, or a line its points cannot hold (line_holds).  There the event-driven model
+ * chattered: on 15 deg at 135 deg an impact on one rim point lifted the other (the plastic impulse's answer, a
+ * rocking block's), the line that formed let go at the next sample, 9,930 events in a run, while the compliant
+ * foot rests on the two.  Persistent multi-point contact is what time stepping is for (Moreau-Jean: the contacts
+ * near the surface in every step's complementarity problem, as ODE, Bullet, MuJoCo and Drake solve it); the
+ * event-driven modes keep what they hold exactly (a flat sole, a line that holds, an edge alone, flight). */
+static int rests(sm_sim *s, const double *x, const foot_geometry *g, int *rest) {
+  int i, near = 0, rc;
+  *rest = 0;
+  if (s->contact_mode == MODE_FLAT_CONTACT) return 0;
+  for (i = 0; i < NSTOPS; ++i)
+    if (s->held[i]) return 0; /* a stop's multiplier and impacts: the event-driven steps */
+  for (i = 0; i < NRIM; ++i) near += g->gaps[i] <= REST_MARGIN;
+  if (near < 2) return 0;
+  if (s->contact_mode == MODE_LINE_CONTACT) {
+    double mode[NMODE];
+    rates r;
+    mode_vector(s, mode);
+    if ((rc = derivative(s, x, mode, &r))) return rc;
+    if (line_holds(s, g, r.wrench)) return 0;
+  }
+  *rest = 1;
+  return 0;
+}
+
 /* One sensor period from s->x under s->u, split at each impact in it; then the transition at its end.
  * g: the geometry at the end; r: the rates there under the mode vector `used`. */
 static int advance(sm_sim *s, double t, foot_geometry *g, rates *r, double *used) {
@@ -964,6 +1070,73 @@ static int advance(sm_sim *s, double t, foot_geometry *g, rates *r, double *used
   double x[NX], trial[NX], mode[NMODE], start_p[3], start_vt[3], done = 0.0;
   int was_sliding, rc, side, joint;
   memcpy(x, s->x, sizeof x);
+  {
+    /* Resting (rests): the sample in time steps, the mode after each the points its impulse holds; no events but
+     * the foot's leaving.  A joint that reaches its stop hands the rest of the sample to the event-driven steps. */
+    foot_geometry g0;
+    int rest = 0;
+    if (s->resting) {
+      if ((rc = geometry(s, x, &g0)) || (rc = rests(s, x, &g0, &rest))) return rc;
+      s->resting = rest;
+    }
+    if (s->resting) {
+      const long long before = s->contact_mode;
+      double moment[3 + 3 * NRIM] = {0.0}, impulse0[3], p0[3], vt0[3];
+      int k;
+      memcpy(impulse0, x + 19, sizeof impulse0);
+      contact_point(s, s->contact_mode, s->contact_point, s->contact_other, &g0, p0, vt0);
+      for (k = 0; k < REST_PIECES; ++k) {
+        if ((rc = time_step(s, x, h / REST_PIECES, trial, moment))) return rc;
+        if (stop_crossed(s, trial, &side) >= 0) break;
+        ++s->time_steps;
+        memcpy(x, trial, sizeof x);
+      }
+      done = (double)k / REST_PIECES;
+      if (k == REST_PIECES) {
+        int i, all[NRIM];
+        double v[3 * NRIM];
+        rim_rows rr;
+        memcpy(s->x, x, sizeof x);
+        if ((rc = geometry(s, s->x, g)) || (rc = rim_jacobian(s, s->x, &rr))) return rc;
+        /* the mode: the points that pushed over the sample (a resting point's impulse comes and goes between the
+         * pieces, at a few nm from the surface) */
+        rim_velocities(&rr, s->x + 10, v);
+        {
+          /* the points that pushed or lie at the surface end the sample at rest on it or leaving (a plastic
+           * impulse on them, the same solve): the mode that follows holds them from there without drift */
+          double P2[3 * NRIM], zero[NRIM] = {0};
+          int any = 0;
+          for (i = 0; i < NRIM; ++i) {
+            all[i] = dot3(moment + 3 + 3 * i, s->surface + SURFACE_NORMAL) > 0.0 || g->gaps[i] <= AT_THE_SURFACE;
+            any |= all[i] && dot3(v + 3 * i, s->surface + SURFACE_NORMAL) < 0.0;
+          }
+          if (any) {
+            rim_solve(s, &rr, all, v, zero, P2);
+            add_moment(s, g, P2, moment);
+            apply_rim_impulse(&rr, P2, s->x);
+            rim_velocities(&rr, s->x + 10, v);
+          }
+        }
+        for (i = 0; i < NRIM; ++i) all[i] = 1;
+        mode_from_impulse(s, g, all, moment + 3, v, INFINITY);
+        if (s->contact_mode != MODE_FREE_CONTACT && s->contact_mode == before && s->sliding) {
+          double p[3], vt[3], d[3], dn;
+          contact_point(s, s->contact_mode, s->contact_point, s->contact_other, g, p, vt);
+          for (i = 0; i < 3; ++i) d[i] = p[i] - p0[i];
+          dn = dot3(d, s->surface + SURFACE_NORMAL);
+          for (i = 0; i < 3; ++i) d[i] -= dn * s->surface[SURFACE_NORMAL + i];
+          s->slid_total += sqrt(dot3(d, d));
+        }
+        /* the reading: the sample's mean force and moment, from the time steps' impulses */
+        mode_vector(s, used);
+        memset(r, 0, sizeof *r);
+        for (i = 0; i < 3; ++i) r->wrench[i] = (s->x[19 + i] - impulse0[i]) / h, r->wrench[3 + i] = moment[i] / h;
+        if (before != MODE_FREE_CONTACT && s->contact_mode == MODE_FREE_CONTACT)
+          return sm_event_value(s, t + h, EV_LIFTOFF, before, 0.0);
+        return 0;
+      }
+    }
+  }
   if (holds_anything(s)) { /* the new command may make a multiplier pull: complementarity before the step */
     foot_geometry g0;
     rates r0;
@@ -977,7 +1150,7 @@ static int advance(sm_sim *s, double t, foot_geometry *g, rates *r, double *used
   }
   {
     const long long start_mode = s->contact_mode, start_point = s->contact_point, start_other = s->contact_other;
-    int impacts = 0, pieces = 0, finish = 0, stiff = 0;
+    int impacts = 0, pieces = 0, finish = 0, stiff = 0, chattered = 0;
     for (;;) {
       const double rest = (1.0 - done) * h;
       double piece = rest, frac_contact = 2.0, frac_stop = 2.0, frac_release = 2.0, frac, t_event, ratio;
@@ -987,12 +1160,13 @@ static int advance(sm_sim *s, double t, foot_geometry *g, rates *r, double *used
        * rates up to 400 rad/s); under PAINLEVE_STOP (or below zero) the event-driven model has no answer. */
       if ((rc = sliding_ratio(s, x, &ratio))) return rc;
       if (ratio < PAINLEVE_STOP || impacts >= CHATTER || stiff) {
+        chattered |= impacts >= CHATTER;
         /* At or past the paradox (no consistent sliding force, or one growing without bound), or where the modes
          * chatter (a point that lands at no impulse and lets go at once: the acceleration-level problem has no
          * consistent mode): the rest of the step is time steps of the rim's complementarity (time_step), which
          * have an answer there. */
         if (pieces < 4 * PIECES && rest > 1.5 * h / PIECES) piece = h / PIECES; /* its error O(piece^2) */
-        if ((rc = time_step(s, x, piece, trial)) || (rc = geometry(s, trial, g))) return rc;
+        if ((rc = time_step(s, x, piece, trial, NULL)) || (rc = geometry(s, trial, g))) return rc;
         ++s->time_steps;
         if (piece == rest) break;
         memcpy(x, trial, sizeof x);
@@ -1086,7 +1260,7 @@ static int advance(sm_sim *s, double t, foot_geometry *g, rates *r, double *used
         if ((rc = step(s, x, mode, (1.0 - done) * h, trial))) return rc; /* into trial: no aliased arguments */
         while (pulled(s, x, trial) && done < 1.0) { /* as above: the rest in time steps */
           const double piece = (1.0 - done) * h > 1.5 * h / PIECES ? h / PIECES : (1.0 - done) * h;
-          if ((rc = time_step(s, x, piece, trial))) return rc;
+          if ((rc = time_step(s, x, piece, trial, NULL))) return rc;
           ++s->time_steps;
           memcpy(x, trial, sizeof x);
           done += piece / h;
@@ -1097,6 +1271,9 @@ static int advance(sm_sim *s, double t, foot_geometry *g, rates *r, double *used
       if ((rc = geometry(s, trial, g))) return rc;
     }
     memcpy(s->x, trial, sizeof trial);
+    /* Modes that chattered rest from the next sample on, as long as the foot rests (rests): hysteresis, so that
+     * the event-driven modes do not take it up again at the next sample and chatter as before. */
+    if (chattered) s->resting = 1;
     if (was_sliding) { /* the path the contact point slid, along the surface, in the mode the step began in */
       double p[3], vt[3], d[3], dn;
       int i;
@@ -1173,6 +1350,7 @@ int sm_rigid_start(sm_sim *s) {
   if ((rc = sm_start(s))) return rc;
   s->slid_total = 0.0;
   s->time_steps = 0;
+  s->resting = 0;
   memset(s->held, 0, sizeof s->held);
   clear_contact(s);
   mode_vector(s, mode);
