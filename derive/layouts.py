@@ -215,7 +215,7 @@ SIM_STRUCT = (
     ("slide_direction", "double", 3),
     ("slid_total", "double", 1),
     ("time_steps", "long long", 1),  # steps taken by the rim's time-stepping complementarity (Painlevé's paradox)
-    ("resting", "long long", 1),  # 1 while the foot rests on rim points the event-driven modes cannot hold: time steps
+    ("resting", "long long", 1),  # 1: the foot rests on rim points the event-driven modes cannot hold (time steps)
     # Real time (spacemanip hil): each sample starts at its absolute deadline rt_t0 + k h_s (CLOCK_MONOTONIC, ns);
     # recorded per sample: how late it woke, and the compute time from its wake-up to the next sample's.
     ("realtime", "long long", 1),

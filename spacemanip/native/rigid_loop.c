@@ -52,9 +52,11 @@
 
 /* Rim points this near the surface (m) that the mode does not hold consistently: the sample rests (rests). */
 #define REST_MARGIN 1e-5
-/* A resting sole is flat (the event-driven sole, its orientation held) only with every rim point this near the
- * surface (m): a sole entered flat while still tilted sank 3e-6 m as its rows' drift closed. */
-#define FLAT_READY 1e-8
+/* A resting rim point touches the surface within this (m): the time steps leave one that carries no impulse in a
+ * sample a few nm above it (2e-9 to 2e-8 m on 15 deg at 135 deg).  A resting sole is flat (the event-driven sole,
+ * its orientation held) only with every rim point this near: a sole entered flat while still tilted by microns
+ * sank 3e-6 m as its rows' drift closed. */
+#define REST_TOUCH 1e-7
 #ifndef REST_PIECES
 #define REST_PIECES 4
 #endif
@@ -591,11 +593,12 @@ static void mode_from_impulse(sm_sim *s, const foot_geometry *g, const int *in, 
   long long held[NRIM], count = 0, i;
   double vt[3], speed, vn;
   for (i = 0; i < NRIM; ++i)
-    if (in[i] && (dot3(P + 3 * i, n) > 0.0 || g->gaps[i] <= AT_THE_SURFACE) && dot3(v + 3 * i, n) < leaving)
+    if (in[i] && (dot3(P + 3 * i, n) > 0.0 || g->gaps[i] <= (isinf(leaving) ? REST_TOUCH : AT_THE_SURFACE)) &&
+        dot3(v + 3 * i, n) < leaving)
       held[count++] = i;
   if (count >= 3 && isinf(leaving)) { /* resting: a sole flat only when it lies on the surface, else its two most loaded */
     int flat = 1;
-    for (i = 0; i < NRIM; ++i) flat &= g->gaps[i] <= FLAT_READY;
+    for (i = 0; i < NRIM; ++i) flat &= g->gaps[i] <= REST_TOUCH;
     if (!flat) {
       long long k, j;
       for (k = 0; k < 2; ++k)
@@ -669,8 +672,11 @@ static int contact_impact(sm_sim *s, double *x, long long point, double t, int p
     if (held_before[i] >= 0 && (held_before[i] - point + NRIM) % NRIM != 0 &&
         ((held_before[i] - point + NRIM) % NRIM == 1 || (point - held_before[i] + NRIM) % NRIM == 1) &&
         held_before[i] != s->contact_point && held_before[i] != s->contact_other &&
-        s->contact_mode != MODE_FLAT_CONTACT && g.gaps[held_before[i]] <= REST_MARGIN)
-      s->resting = 1;
+        s->contact_mode != MODE_FLAT_CONTACT && g.gaps[held_before[i]] <= REST_MARGIN && s->resting != 1) {
+      /* rocking once each way: the first impact is remembered (-(1 + NRIM lifted + landed)), the one back rests */
+      s->resting = s->resting == -(1 + NRIM * point + held_before[i]) ? 1 : -(1 + NRIM * held_before[i] + point);
+      break;
+    }
   for (i = 0; i < 3 * NRIM; ++i) total[i % 3] += P[i];
   if (s->contact_mode == MODE_FREE_CONTACT && dot3(P + 3 * point, n) > 0.0) bounced = BOUNCED;
   return sm_event_value(s, t, s->contact_mode == MODE_FLAT_CONTACT ? EV_FLAT : EV_TOUCHDOWN,
@@ -1075,12 +1081,12 @@ static int advance(sm_sim *s, double t, foot_geometry *g, rates *r, double *used
      * the foot's leaving.  A joint that reaches its stop hands the rest of the sample to the event-driven steps. */
     foot_geometry g0;
     int rest = 0;
-    if (s->resting) {
+    if (s->resting == 1) {
       if ((rc = geometry(s, x, &g0)) || (rc = rests(s, x, &g0, &rest))) return rc;
       s->resting = rest;
     }
-    if (s->resting) {
-      const long long before = s->contact_mode;
+    if (s->resting == 1) {
+      const long long before = s->contact_mode, before_point = s->contact_point, before_other = s->contact_other;
       double moment[3 + 3 * NRIM] = {0.0}, impulse0[3], p0[3], vt0[3];
       int k;
       memcpy(impulse0, x + 19, sizeof impulse0);
@@ -1119,7 +1125,8 @@ static int advance(sm_sim *s, double t, foot_geometry *g, rates *r, double *used
         }
         for (i = 0; i < NRIM; ++i) all[i] = 1;
         mode_from_impulse(s, g, all, moment + 3, v, INFINITY);
-        if (s->contact_mode != MODE_FREE_CONTACT && s->contact_mode == before && s->sliding) {
+        if (s->contact_mode != MODE_FREE_CONTACT && s->contact_mode == before && s->contact_point == before_point &&
+            s->contact_other == before_other && s->sliding) { /* the path its contact point slid, as below */
           double p[3], vt[3], d[3], dn;
           contact_point(s, s->contact_mode, s->contact_point, s->contact_other, g, p, vt);
           for (i = 0; i < 3; ++i) d[i] = p[i] - p0[i];
