@@ -262,6 +262,32 @@ def test_a_sole_on_an_oblique_slope_rests_on_its_edge_without_chatter():
     assert r.metrics["max_penetration"] <= 1e-6 and r.metrics["pulling_samples"] == 0
 
 
+@pytest.mark.parametrize(("inclination", "azimuth", "friction"), [(15, 135, 0.3), (20, 45, 0.5), (25, 60, 0.6)])
+def test_a_foot_that_rocked_on_a_side_of_its_rim_rests(inclination, azimuth, friction):
+    """The slopes on which the foot rocked between two neighbouring rim points (each plastic impact on one lifted
+    the other, the push kept it going: 9,930, 1,068 and 6,445 events a run, 6,696, 643 and 4,510 of them
+    touchdowns, one every 0.7-10 ms) now rest: after two impacts each way about a side the samples go in time
+    steps of the rim's complementarity until the event-driven modes can hold the foot again.  Measured 85, 79 and
+    74 events (4, 4 and 12 touchdowns; the rest the edge's slip and stick in its first slide, as on the other
+    slopes), none over the push's last 2.5 s, and no rim point over 1e-6 m in (9e-11 m at most).  The compliant
+    foot on the same slopes: 12-14 events."""
+    s = Scenario.paper(
+        contact_model="rigid",
+        **{"surface.inclination_deg": inclination, "surface.azimuth_deg": azimuth, "surface.friction": friction},
+    )
+    r = simulate(s)
+    touchdowns = [e for e in r.events if e.kind in ("touchdown", "tip", "flat")]
+    assert len(r.events) < 200 and len(touchdowns) < 30
+    # The push's last 2.5 s (before: the edge's first slide and the second point's landing, a real impact: on
+    # 25 deg at 60 deg it bounces the foot off for 13 ms, on 20 deg at 45 deg it comes at 2.93 s): on the surface
+    # in every sample, not one contact event.
+    start, end = r.metrics["push_end"] - 2.5, r.metrics["push_end"]
+    assert (r.contacts[(r.t >= start) & (r.t <= end)] > 0).all()
+    assert not [e for e in r.events if e.kind in ("touchdown", "tip", "flat", "lift-off") and start <= e.t <= end]
+    assert r.final_contact_state.time_steps > 1000  # the rest in time steps (whole samples in 4 pieces)
+    assert r.metrics["max_penetration"] <= 1e-6 and r.metrics["pulling_samples"] == 0
+
+
 #: The envelope's unknown surface (campaigns/paper_envelope.toml), run 50 of its first 200 with rigid contact.
 JAM = {
     "approach_speed": 0.010303,
