@@ -57,9 +57,8 @@
  * its orientation held) only with every rim point this near: a sole entered flat while still tilted by microns
  * sank 3e-6 m as its rows' drift closed. */
 #define REST_TOUCH 1e-7
-#ifndef REST_PIECES
+/* Time steps a resting sample takes (each two RK4 steps and two rim solves): their error is first order. */
 #define REST_PIECES 4
-#endif
 
 static const int stop_q[NSTOPS] = STOP_COORDINATES, stop_z[NSTOPS] = STOP_RATES;
 
@@ -669,8 +668,7 @@ static int contact_impact(sm_sim *s, double *x, long long point, double t, int p
    * 60 deg's run, one every 3.5 ms).  It rests from the next sample on (rests).  A sole that slaps down across its
    * rim (the paper's case: from rim point 4 onto 0) is no rocking on a side: it lands flat, event-driven. */
   for (i = 0; i < 2; ++i)
-    if (held_before[i] >= 0 && (held_before[i] - point + NRIM) % NRIM != 0 &&
-        ((held_before[i] - point + NRIM) % NRIM == 1 || (point - held_before[i] + NRIM) % NRIM == 1) &&
+    if (held_before[i] >= 0 && ((held_before[i] - point + NRIM) % NRIM == 1 || (point - held_before[i] + NRIM) % NRIM == 1) &&
         held_before[i] != s->contact_point && held_before[i] != s->contact_other &&
         s->contact_mode != MODE_FLAT_CONTACT && g.gaps[held_before[i]] <= REST_MARGIN && s->resting != 1) {
       /* rocking once each way: the first impact is remembered (-(1 + NRIM lifted + landed)), the one back rests */
@@ -685,27 +683,29 @@ static int contact_impact(sm_sim *s, double *x, long long point, double t, int p
                         sqrt(dot3(total, total)));
 }
 
+/* The rim's impulses P (at geometry g) added to sums (none: NULL): their moment about the foot's origin (inertial,
+ * sums[0..2]), then each point's impulse (3 per point). */
+static void add_impulses(const sm_sim *s, const foot_geometry *g, const double *P, double *sums) {
+  int i, k;
+  if (!sums) return;
+  for (i = 0; i < 3 * NRIM; ++i) sums[3 + i] += P[i];
+  for (i = 0; i < NRIM; ++i) {
+    double r[3], rP[3];
+    rotate(g->R, rim_point(s, i), r);
+    cross3(r, P + 3 * i, rP);
+    for (k = 0; k < 3; ++k) sums[k] += rP[k];
+  }
+}
+
 /* A time step of hp from x into out where the event-driven model has no consistent sliding force (Painlevé's
  * paradox: the sliding compliance n W (n - mu s) at or below PAINLEVE_STOP of n W n): the Stewart-Trinkle /
  * Anitescu-Potra step.  The rim's impulse P (rim_solve, each point's friction cone) is applied at the step's start
  * and the step then taken free of the contact (the stops held), P such that every point near the surface ends
  * on or above it, and one that would have gone into it ends at rest on it or leaving: n v >= max(0, n v_free -
  * gap_free / hp) (v_free, gap_free: after the step with no impulse; v: the Delassus prediction v_free + W P).
- * The momentum changes by the surface's impulse P exactly; the mode after is the points P holds. */
-/* Adds the rim's impulses P to sum (3 per point) and their moment about the foot's origin (inertial) to moment. */
-static void add_moment(const sm_sim *s, const foot_geometry *g, const double *P, double *moment) {
-  int i, k;
-  if (!moment) return;
-  for (i = 0; i < 3 * NRIM; ++i) moment[3 + i] += P[i];
-  for (i = 0; i < NRIM; ++i) {
-    double r[3], rP[3];
-    rotate(g->R, rim_point(s, i), r);
-    cross3(r, P + 3 * i, rP);
-    for (k = 0; k < 3; ++k) moment[k] += rP[k];
-  }
-}
-
-static int time_step(sm_sim *s, const double *x, double hp, double *out, double *moment) {
+ * The momentum changes by the surface's impulse P exactly; the mode after is the points P holds.  sums (or NULL):
+ * the impulses added (add_impulses). */
+static int time_step(sm_sim *s, const double *x, double hp, double *out, double *sums) {
   const double *n = s->surface + SURFACE_NORMAL;
   double x_free[NX], xs[NX], mode[NMODE], v_free[3 * NRIM], v[3 * NRIM], lower[NRIM], P[3 * NRIM];
   foot_geometry gf, ge;
@@ -723,7 +723,7 @@ static int time_step(sm_sim *s, const double *x, double hp, double *out, double 
     if (gf.gaps[i] <= 0.0 && lower[i] < 0.0) lower[i] = 0.0;
   }
   rim_solve(s, &rr, in, v_free, lower, P);
-  add_moment(s, &gf, P, moment); /* applied at x; gf's rotation is x's to O(omega hp) */
+  add_impulses(s, &gf, P, sums); /* applied at x; gf's rotation is x's to O(omega hp) */
   memcpy(xs, x, sizeof xs);
   apply_rim_impulse(&rr, P, xs);
   if ((rc = step(s, xs, mode, hp, out)) || (rc = geometry(s, out, &ge)) || (rc = rim_jacobian(s, out, &rr)))
@@ -740,7 +740,7 @@ static int time_step(sm_sim *s, const double *x, double hp, double *out, double 
     }
     if (any) {
       rim_solve(s, &rr, held, v, zero, P2);
-      add_moment(s, &ge, P2, moment);
+      add_impulses(s, &ge, P2, sums);
       apply_rim_impulse(&rr, P2, out);
       rim_velocities(&rr, out + 10, v);
       for (i = 0; i < 3 * NRIM; ++i) P[i] += P2[i];
@@ -1041,6 +1041,26 @@ static int line_holds(const sm_sim *s, const foot_geometry *g, const double *w) 
   return 1;
 }
 
+typedef struct { /* the driver's contact mode, as enter_mode sets it */
+  long long mode, point, other, sliding;
+  double anchor[3], anchor_rotation[9], slide_direction[3];
+} contact_state;
+
+static contact_state keep_contact(const sm_sim *s) {
+  contact_state c;
+  c.mode = s->contact_mode, c.point = s->contact_point, c.other = s->contact_other, c.sliding = s->sliding;
+  memcpy(c.anchor, s->anchor, sizeof c.anchor);
+  memcpy(c.anchor_rotation, s->anchor_rotation, sizeof c.anchor_rotation);
+  memcpy(c.slide_direction, s->slide_direction, sizeof c.slide_direction);
+  return c;
+}
+
+static void restore_contact(sm_sim *s, const contact_state *c) {
+  s->contact_mode = c->mode, s->contact_point = c->point, s->contact_other = c->other, s->sliding = c->sliding;
+  memcpy(s->anchor, c->anchor, sizeof c->anchor);
+  memcpy(s->anchor_rotation, c->anchor_rotation, sizeof c->anchor_rotation);
+  memcpy(s->slide_direction, c->slide_direction, sizeof c->slide_direction);
+}
 
 /* Whether the sample from x (geometry g) goes in time steps of the rim's complementarity (resting): two or more
  * rim points within REST_MARGIN of the surface that the event-driven modes cannot hold, an edge (or nothing)
@@ -1087,13 +1107,17 @@ static int advance(sm_sim *s, double t, foot_geometry *g, rates *r, double *used
     }
     if (s->resting == 1) {
       const long long before = s->contact_mode, before_point = s->contact_point, before_other = s->contact_other;
-      double moment[3 + 3 * NRIM] = {0.0}, impulse0[3], p0[3], vt0[3];
+      double sums[3 + 3 * NRIM] = {0.0}, impulse0[3], p0[3], vt0[3];
       int k;
       memcpy(impulse0, x + 19, sizeof impulse0);
       contact_point(s, s->contact_mode, s->contact_point, s->contact_other, &g0, p0, vt0);
       for (k = 0; k < REST_PIECES; ++k) {
-        if ((rc = time_step(s, x, h / REST_PIECES, trial, moment))) return rc;
-        if (stop_crossed(s, trial, &side) >= 0) break;
+        const contact_state kept = keep_contact(s);
+        if ((rc = time_step(s, x, h / REST_PIECES, trial, sums))) return rc;
+        if (stop_crossed(s, trial, &side) >= 0) { /* the piece not taken: nor its mode */
+          restore_contact(s, &kept);
+          break;
+        }
         ++s->time_steps;
         memcpy(x, trial, sizeof x);
       }
@@ -1113,18 +1137,18 @@ static int advance(sm_sim *s, double t, foot_geometry *g, rates *r, double *used
           double P2[3 * NRIM], zero[NRIM] = {0};
           int any = 0;
           for (i = 0; i < NRIM; ++i) {
-            all[i] = dot3(moment + 3 + 3 * i, s->surface + SURFACE_NORMAL) > 0.0 || g->gaps[i] <= AT_THE_SURFACE;
+            all[i] = dot3(sums + 3 + 3 * i, s->surface + SURFACE_NORMAL) > 0.0 || g->gaps[i] <= AT_THE_SURFACE;
             any |= all[i] && dot3(v + 3 * i, s->surface + SURFACE_NORMAL) < 0.0;
           }
           if (any) {
             rim_solve(s, &rr, all, v, zero, P2);
-            add_moment(s, g, P2, moment);
+            add_impulses(s, g, P2, sums);
             apply_rim_impulse(&rr, P2, s->x);
             rim_velocities(&rr, s->x + 10, v);
           }
         }
         for (i = 0; i < NRIM; ++i) all[i] = 1;
-        mode_from_impulse(s, g, all, moment + 3, v, INFINITY);
+        mode_from_impulse(s, g, all, sums + 3, v, INFINITY);
         if (s->contact_mode != MODE_FREE_CONTACT && s->contact_mode == before && s->contact_point == before_point &&
             s->contact_other == before_other && s->sliding) { /* the path its contact point slid, as below */
           double p[3], vt[3], d[3], dn;
@@ -1137,7 +1161,7 @@ static int advance(sm_sim *s, double t, foot_geometry *g, rates *r, double *used
         /* the reading: the sample's mean force and moment, from the time steps' impulses */
         mode_vector(s, used);
         memset(r, 0, sizeof *r);
-        for (i = 0; i < 3; ++i) r->wrench[i] = (s->x[19 + i] - impulse0[i]) / h, r->wrench[3 + i] = moment[i] / h;
+        for (i = 0; i < 3; ++i) r->wrench[i] = (s->x[19 + i] - impulse0[i]) / h, r->wrench[3 + i] = sums[i] / h;
         if (before != MODE_FREE_CONTACT && s->contact_mode == MODE_FREE_CONTACT)
           return sm_event_value(s, t + h, EV_LIFTOFF, before, 0.0);
         return 0;
