@@ -215,8 +215,9 @@ SIM_STRUCT = (
     ("slide_direction", "double", 3),
     ("slid_total", "double", 1),
     ("time_steps", "long long", 1),  # steps taken by the rim's time-stepping complementarity (Painlevé's paradox)
-    # 1: the foot rests on rim points the event-driven modes cannot hold (rigid_loop.c's time steps); −(1 + N_RIM i
-    # + j): the last impact lifted rim point i for its neighbour j (rocking once each way about a side rests)
+    # ≥ 1: the foot rests on rim points the event-driven modes cannot hold (rigid_loop.c's time steps), 1 + the
+    # samples in a row its line would hold; −(1 + N_RIM i + j): the last impact lifted rim point i for its
+    # neighbour j (rocking once each way about a side rests)
     ("resting", "long long", 1),
     # Real time (spacemanip hil): each sample starts at its absolute deadline rt_t0 + k h_s (CLOCK_MONOTONIC, ns);
     # recorded per sample: how late it woke, and the compute time from its wake-up to the next sample's.

@@ -57,8 +57,12 @@
  * its orientation held) only with every rim point this near: a sole entered flat while still tilted by microns
  * sank 3e-6 m as its rows' drift closed. */
 #define REST_TOUCH 1e-7
-/* Time steps a resting sample takes (each two RK4 steps and two rim solves): their error is first order. */
-#define REST_PIECES 4
+/* Time steps a resting sample takes (each two RK4 steps and two rim solves): their error is first order.  With 4
+ * the push's force over its last 2.5 s varied by 0.44 N (std) on 25 deg at 60 deg (the compliant foot's 0.07 N)
+ * and 5 deg at 30 deg settled in 3.4 s instead of 0.97 s; with 8, 0.003 N and 0.90 s. */
+#define REST_PIECES 8
+/* Samples in a row a line its points hold (line_holds) must last before it leaves the time steps. */
+#define LINE_HELD 20
 
 static const int stop_q[NSTOPS] = STOP_COORDINATES, stop_z[NSTOPS] = STOP_RATES;
 
@@ -670,7 +674,7 @@ static int contact_impact(sm_sim *s, double *x, long long point, double t, int p
   for (i = 0; i < 2; ++i)
     if (held_before[i] >= 0 && ((held_before[i] - point + NRIM) % NRIM == 1 || (point - held_before[i] + NRIM) % NRIM == 1) &&
         held_before[i] != s->contact_point && held_before[i] != s->contact_other &&
-        s->contact_mode != MODE_FLAT_CONTACT && g.gaps[held_before[i]] <= REST_MARGIN && s->resting != 1) {
+        s->contact_mode != MODE_FLAT_CONTACT && g.gaps[held_before[i]] <= REST_MARGIN && s->resting < 1) {
       /* rocking once each way: the first impact is remembered (-(1 + NRIM lifted + landed)), the one back rests */
       s->resting = s->resting == -(1 + NRIM * point + held_before[i]) ? 1 : -(1 + NRIM * held_before[i] + point);
       break;
@@ -1070,9 +1074,10 @@ static void restore_contact(sm_sim *s, const contact_state *c) {
  * foot rests on the two.  Persistent multi-point contact is what time stepping is for (Moreau-Jean: the contacts
  * near the surface in every step's complementarity problem, as ODE, Bullet, MuJoCo and Drake solve it); the
  * event-driven modes keep what they hold exactly (a flat sole, a line that holds, an edge alone, flight). */
-static int rests(sm_sim *s, const double *x, const foot_geometry *g, int *rest) {
+static int rests(sm_sim *s, const double *x, const foot_geometry *g, int *rest, int *line_held) {
   int i, near = 0, rc;
   *rest = 0;
+  *line_held = 0;
   if (s->contact_mode == MODE_FLAT_CONTACT) return 0;
   for (i = 0; i < NSTOPS; ++i)
     if (s->held[i]) return 0; /* a stop's multiplier and impacts: the event-driven steps */
@@ -1083,7 +1088,10 @@ static int rests(sm_sim *s, const double *x, const foot_geometry *g, int *rest) 
     rates r;
     mode_vector(s, mode);
     if ((rc = derivative(s, x, mode, &r))) return rc;
-    if (line_holds(s, g, r.wrench)) return 0;
+    if (line_holds(s, g, r.wrench)) {
+      *line_held = 1;
+      return 0;
+    }
   }
   *rest = 1;
   return 0;
@@ -1101,11 +1109,15 @@ static int advance(sm_sim *s, double t, foot_geometry *g, rates *r, double *used
      * the foot's leaving.  A joint that reaches its stop hands the rest of the sample to the event-driven steps. */
     foot_geometry g0;
     int rest = 0;
-    if (s->resting == 1) {
-      if ((rc = geometry(s, x, &g0)) || (rc = rests(s, x, &g0, &rest))) return rc;
-      s->resting = rest;
+    if (s->resting >= 1) {
+      /* A line its points can hold takes the foot back after LINE_HELD samples in a row (hysteresis: a line that
+       * holds for a sample between two rocking impacts let go again at once, 274 events instead of 85 on 15 deg
+       * at 135 deg); anything else that the event-driven modes hold, at once. */
+      int line_held;
+      if ((rc = geometry(s, x, &g0)) || (rc = rests(s, x, &g0, &rest, &line_held))) return rc;
+      s->resting = rest ? 1 : line_held && s->resting < LINE_HELD ? s->resting + 1 : 0;
     }
-    if (s->resting == 1) {
+    if (s->resting >= 1) {
       const long long before = s->contact_mode, before_point = s->contact_point, before_other = s->contact_other;
       double sums[3 + 3 * NRIM] = {0.0}, impulse0[3], p0[3], vt0[3];
       int k;
