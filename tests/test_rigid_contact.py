@@ -268,7 +268,7 @@ def test_a_foot_that_rocked_on_a_side_of_its_rim_rests(inclination, azimuth, fri
     the other, the push kept it going: 9,930, 1,068 and 6,445 events a run, 6,696, 643 and 4,510 of them
     touchdowns, one every 0.7-10 ms) now rest: after two impacts each way about a side the samples go in time
     steps of the rim's complementarity until the event-driven modes can hold the foot again.  Measured 85, 79 and
-    74 events (4, 4 and 12 touchdowns; the rest the edge's slip and stick in its first slide, as on the other
+    69 events (4, 4 and 10 touchdowns; the rest the edge's slip and stick in its first slide, as on the other
     slopes), none over the push's last 2.5 s, and no rim point over 1e-6 m in (9e-11 m at most).  The compliant
     foot on the same slopes: 12-14 events."""
     s = Scenario.paper(
@@ -284,7 +284,7 @@ def test_a_foot_that_rocked_on_a_side_of_its_rim_rests(inclination, azimuth, fri
     start, end = r.metrics["push_end"] - 2.5, r.metrics["push_end"]
     assert (r.contacts[(r.t >= start) & (r.t <= end)] > 0).all()
     assert not [e for e in r.events if e.kind in ("touchdown", "tip", "flat", "lift-off") and start <= e.t <= end]
-    assert r.final_contact_state.time_steps > 1000  # the rest in time steps (whole samples in 4 pieces)
+    assert r.final_contact_state.time_steps > 1000  # the rest in time steps (whole samples in 8 pieces)
     assert r.metrics["max_penetration"] <= 1e-6 and r.metrics["pulling_samples"] == 0
 
 
