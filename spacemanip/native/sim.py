@@ -71,6 +71,7 @@ class Sim(ctypes.Structure):
         ("slide_direction", _D * 3),
         ("slid_total", _D),
         ("time_steps", _LL),
+        ("resting", _LL),
         ("realtime", _LL),
         ("rt_t0", _D),
         ("rt_wake", _D),
