@@ -270,7 +270,7 @@ def test_a_foot_that_rocked_on_a_side_of_its_rim_rests(inclination, azimuth, fri
     69 events (4, 4 and 10 touchdowns; the rest the edge's slip and stick in its first slide, as on the other
     slopes), none over the push's last 2.5 s, and no rim point over 1e-6 m in (9e-11 m at most).  The compliant
     foot on the same slopes: 12-14 events."""
-    s = Scenario.paper(
+    s = Scenario.from_settings(
         contact_model="rigid",
         **{"surface.inclination_deg": inclination, "surface.azimuth_deg": azimuth, "surface.friction": friction},
     )

@@ -21,7 +21,7 @@ static const struct {
     FIELD(rec_u),         FIELD(rec_force),   FIELD(rec_fric),       FIELD(rec_foot),     FIELD(rec_flags),
     FIELD(event_t),       FIELD(event_kind),  FIELD(event_detail),   FIELD(event_value),  FIELD(rigid),
     FIELD(contact_mode),  FIELD(contact_point), FIELD(contact_other), FIELD(sliding),     FIELD(held),
-    FIELD(anchor),        FIELD(anchor_rotation), FIELD(slide_direction), FIELD(slid_total), FIELD(time_steps),
+    FIELD(anchor),        FIELD(anchor_rotation), FIELD(slide_direction), FIELD(slid_total), FIELD(time_steps), FIELD(resting),
     FIELD(realtime),      FIELD(rt_t0),       FIELD(rt_wake),        FIELD(rec_late),     FIELD(rec_compute),
     FIELD(iw),            FIELD(w),
 };
