@@ -118,4 +118,5 @@ def test_a_packaged_campaign_runs_by_name(tmp_path, capsys):
     assert main(["campaign", "run", "paper_envelope", "--runs", "2", "--workers", "1", "--out", str(out)]) == 0
     assert "2 runs" in capsys.readouterr().out and (out / "runs.parquet").is_file()
     assert main(["campaign", "run", "no_such_campaign"]) == 2
-    assert "packaged: envelope_flight, envelope_improved, envelope_sole_pad, mass_properties, paper_envelope" in capsys.readouterr().err
+    packaged = "envelope_flight, envelope_improved, envelope_sole_pad, mass_properties, paper_envelope"
+    assert f"packaged: {packaged}" in capsys.readouterr().err
