@@ -63,6 +63,25 @@ def attitude_error_deg(quat: np.ndarray) -> np.ndarray:
     return np.degrees(np.linalg.norm(theta, axis=1))
 
 
+def _worst_attitude(quat: np.ndarray):
+    """The largest :func:`attitude_error_deg` of ``quat``'s samples (those of a mask, or all), as a function.
+
+    The error's size, ``2 atan2(|v|, |w|)`` (the generated function's), grows with ``|v|² / w²``: that ranks
+    the samples in a few vector operations and the generated function is evaluated at the worst one only
+    (equal to its value there; another sample's within rounding, 1e-15 relative, could only be one it ties with).
+    """
+    v = quat[:, 1:4]
+    rank = np.einsum("ij,ij->i", v, v) / np.square(quat[:, 0])
+    if not np.all(np.isfinite(rank)):  # w = 0 somewhere (a half turn): rank by the function itself
+        rank = attitude_error_deg(quat)
+
+    def worst(mask: np.ndarray | None) -> float:
+        where = np.arange(len(quat)) if mask is None else np.flatnonzero(mask)
+        return float(attitude_error_deg(quat[where[np.argmax(rank[where])], None])[0])
+
+    return worst
+
+
 def travel(result) -> tuple[dict[str, Any], float]:
     """Each joint's travel used, the travel left at its closest, how far past a stop it went; the worst share of a give.
 
@@ -143,12 +162,29 @@ def rigid_contact_checks(result, robot=None) -> dict[str, Any]:
 
     ``min_normal_force``: the least of :attr:`~spacemanip.results.Result.normal_force`
     (N, negative: the surface pulled); ``pulling_samples``: how many samples pulled; ``max_penetration``: the
-    deepest any rim point went below the surface (m, 0 if none), from ``q`` and the rim's geometry.  A rigid
-    surface only pushes and is not entered; a compliant one is entered by its own spring's compression.
+    deepest any rim point went below the surface at a sample (m, 0 if none): the compliant drivers' own reduction
+    (``result.depth_peak``, their lowest rim point at each recorded state), else from ``q`` and the rim's
+    geometry (the two agree to 1e-15 m, tests/test_metrics_reduced.py).  A rigid surface only pushes and is not
+    entered; a compliant one is entered by its own spring's compression.
     ``robot``: the run's :class:`~spacemanip.robot.Robot`, made from its parameters when None.
     """
-    s = result.scenario
     fn = result.normal_force
+    depth = result.depth_peak if result.depth_peak is not None else rim_depth(result, robot)
+    return {
+        "min_normal_force": float(fn.min(initial=0.0)),
+        "pulling_samples": int((fn < -PULL_TOLERANCE).sum()),
+        "max_penetration": max(float(depth), 0.0),
+    }
+
+
+def rim_depth(result, robot=None) -> float:
+    """The deepest any rim point of ``result`` went below the surface at a sample, m (≤ 0: none did), from ``q``.
+
+    The poses of the samples' feet (``Robot.ee_pose``) and the rim's geometry: what
+    :func:`rigid_contact_checks` reads for a run whose driver did not reduce it (the rigid model's, a plant
+    served over UDP).
+    """
+    s = result.scenario
     rim = rim_offsets(s.params)
     # Every rim point is one sole radius from the sole's centre: a sample whose centre is farther than that
     # from the surface has its whole rim above it, and needs no pose (most of a run is free flight).
@@ -159,11 +195,7 @@ def rigid_contact_checks(result, robot=None) -> dict[str, Any]:
         # Rim point k's gap n·(pos + R r_k − origin) = gap(pos) + (Rᵀ n)·r_k: one product, not a point cloud.
         gaps = s.surface.gap(pos)[:, None] + (s.surface.normal @ R3) @ rim.T
         depth = -float(gaps.min())
-    return {
-        "min_normal_force": float(fn.min(initial=0.0)),
-        "pulling_samples": int((fn < -PULL_TOLERANCE).sum()),
-        "max_penetration": max(depth, 0.0),
-    }
+    return depth
 
 
 def evaluate(result, robot=None) -> tuple[dict[str, Any], Verdict]:
@@ -187,8 +219,8 @@ def evaluate(result, robot=None) -> tuple[dict[str, Any], Verdict]:
     # The peak between samples, or a sample's mean force (how a rigid contact's impact impulse shows).
     m: dict[str, Any] = {"desired_force": fd, "peak_force": max(result.peak_force, float(fn.max(initial=0.0)))}
     m["touchdown_time"] = touch[0] if touch else None
-    attitude_error = attitude_error_deg(result.base_attitude)
-    m["max_attitude_error_deg"] = float(attitude_error.max())
+    worst_attitude = _worst_attitude(result.base_attitude)
+    m["max_attitude_error_deg"] = worst_attitude(None)
     dt = t[1] - t[0] if len(t) > 1 else 0.0
     m["saturation_time"] = float(result.saturated.sum() * dt)
     m["base_drift"] = float(np.linalg.norm(result.base_position[-1] - result.base_position[0]))
@@ -242,7 +274,7 @@ def evaluate(result, robot=None) -> tuple[dict[str, Any], Verdict]:
         m["flat_time"] = None
         m["ee_tilt_final_deg"] = float(np.degrees(result.ee_tilt[after][-1]))
     m["ee_tilt_initial_deg"] = float(np.degrees(result.ee_tilt[0]))
-    m["max_attitude_error_after_touchdown_deg"] = float(attitude_error[after].max())
+    m["max_attitude_error_after_touchdown_deg"] = worst_attitude(after)
     return m, judge({**m, **facts}, s, "pushed")
 
 

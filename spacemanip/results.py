@@ -148,6 +148,9 @@ class Result:
         How far each joint went past its travel.
     final_contact_state
         The contact at the end.
+    depth_peak
+        The deepest the lowest rim point went below the surface at a sample, m (≥ 0), reduced by the compliant
+        drivers as they record (None: :func:`spacemanip.metrics.rigid_contact_checks` computes it from ``q``).
     metrics
         Metrics (:func:`spacemanip.metrics.evaluate`).
     verdict
@@ -178,6 +181,7 @@ class Result:
     contact_impulse: np.ndarray  # ∫ (surface's force on the robot) dt, inertial
     stop_peak: np.ndarray  # [θ1, d, φ]: the most each joint went past its travel (between samples too), ≥ 0
     final_contact_state: Any = None  # the contact's state at the end (anchors, modes): to restart or linearize
+    depth_peak: float | None = None  # the compliant drivers' reduction of the rim's depth at the samples, m
     metrics: dict[str, Any] = field(default_factory=dict)
     verdict: Verdict = field(default_factory=Verdict)  # no entries: never judged, never passed
     timing: dict[str, np.ndarray] | None = None  # a real-time run's: per sample "late" and "compute", s
@@ -461,6 +465,7 @@ def result_from_records(
     stop_peak: np.ndarray | None = None,
     final_contact_state: Any = None,
     timing: dict[str, np.ndarray] | None = None,
+    depth_peak: float | None = None,
 ) -> Result:
     """The :class:`Result` of a run from its per-sample records, its metrics and verdict judged: the one builder.
 
@@ -484,6 +489,8 @@ def result_from_records(
         travel (from the samples when None).
     final_contact_state, timing
         The contact's state at the end; a real-time run's timing (``"late"``, ``"compute"``, s).
+    depth_peak
+        The driver's deepest rim point over the recorded samples, m (:attr:`Result.depth_peak`; None: from ``x``).
     """
     if stop_peak is None:
         stop_peak = np.abs(robot.end_stops(x[:, :10], x[:, 10:19])[3]).max(axis=0, initial=0.0)
@@ -518,6 +525,7 @@ def result_from_records(
         stop_peak=stop_peak,
         final_contact_state=final_contact_state,
         timing=timing,
+        depth_peak=depth_peak,
     )
     result.metrics, result.verdict = evaluate(result, robot)
     return result

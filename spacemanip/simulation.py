@@ -175,6 +175,7 @@ def _result_of(loop: Driver, case: Case, phases: list[str], py_events: list[Even
         stop_peak=None if loop.rigid else np.array(sim.stop_peak),  # rigid: the stops hold to the drift
         final_contact_state=rigid_state(sim) if loop.rigid else friction_state_of(np.array(sim.fric), surface),
         timing={"late": loop.rec_late, "compute": loop.rec_compute} if realtime else None,
+        depth_peak=None if loop.rigid else sim.depth_peak,  # the rigid driver's rim has its own modes
     )
 
 

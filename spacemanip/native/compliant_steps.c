@@ -55,6 +55,9 @@ static void record(sm_sim *s, long long k) {
   s->rec_fric[3 * k + 2] = slid;
   s->rec_flags[2 * k] = s->saturated;
   s->rec_flags[2 * k + 1] = s->phase;
+  /* The metrics' max_penetration, reduced here: s->gap is the lowest rim point's at the state just recorded,
+   * so a run's records need no second pass over their poses (spacemanip.metrics.rigid_contact_checks). */
+  if (-s->gap > s->depth_peak) s->depth_peak = -s->gap;
 }
 
 /* Accept the end of the pending substep (time t) from its contact update there (in a): after redoing the

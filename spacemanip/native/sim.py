@@ -58,6 +58,7 @@ class Sim(ctypes.Structure):
         ("stop_depth", _D * _NSTOPS),
         ("stop_peak", _D * _NSTOPS),
         *((name, _D) for name in ("gap", "peak", "fail_t", "fail_value")),
+        ("depth_peak", _D),  # the deepest rim point at a recorded sample (compliant drivers; 0 for the rigid one)
         *((name, _P) for name, _ in RECORDS),
         ("rec_flags", _P),
         ("event_t", _P),

@@ -17,7 +17,7 @@ static const struct {
     FIELD(cstate),        FIELD(u),           FIELD(raw),            FIELD(x_start),      FIELD(gap_start),
     FIELD(reading),       FIELD(wrench),      FIELD(sensor_sum),     FIELD(average),      FIELD(foot),
     FIELD(sensor_std),    FIELD(sensor_bias), FIELD(noise_seed),     FIELD(stop_depth),   FIELD(stop_peak),
-    FIELD(gap),           FIELD(peak),        FIELD(fail_t),         FIELD(fail_value),   FIELD(rec_x),
+    FIELD(gap),           FIELD(peak),        FIELD(fail_t),         FIELD(fail_value),   FIELD(depth_peak), FIELD(rec_x),
     FIELD(rec_u),         FIELD(rec_force),   FIELD(rec_fric),       FIELD(rec_foot),     FIELD(rec_flags),
     FIELD(event_t),       FIELD(event_kind),  FIELD(event_detail),   FIELD(event_value),  FIELD(rigid),
     FIELD(contact_mode),  FIELD(contact_point), FIELD(contact_other), FIELD(sliding),     FIELD(held),

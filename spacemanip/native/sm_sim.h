@@ -31,6 +31,7 @@ typedef struct {
   double stop_depth[NSTOPS]; /* each joint's depth past its travel, now */
   double stop_peak[NSTOPS];  /* and the most of the run */
   double gap, peak, fail_t, fail_value;
+  double depth_peak; /* the deepest the lowest rim point went below the surface at a recorded sample (compliant) */
   /* the records, one row per sample (spacemanip.native.RECORDS), and the event log */
   double *rec_x, *rec_u, *rec_force, *rec_fric, *rec_foot;
   long long *rec_flags;

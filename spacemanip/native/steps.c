@@ -38,6 +38,7 @@ int sm_start(sm_sim *s) {
   s->pending = 0;
   s->n_events = 0;
   s->peak = 0.0;
+  s->depth_peak = 0.0;
   memset(s->sensor_sum, 0, sizeof s->sensor_sum);
   memset(s->stop_depth, 0, sizeof s->stop_depth);
   memset(s->stop_peak, 0, sizeof s->stop_peak);
