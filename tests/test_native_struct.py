@@ -35,5 +35,5 @@ def test_a_face_out_of_step_with_the_header_is_refused_naming_the_field():
     narrow = [(n, ctypes.c_double * 5) if n == "x" else (n, t) for n, t in fields]  # x of 5, not NX
     with pytest.raises(RuntimeError, match="differ at 'x'"):
         check_struct(library(), _face(narrow))
-    with pytest.raises(RuntimeError, match="67 fields of"):
+    with pytest.raises(RuntimeError, match=f"{len(fields)} fields of"):  # the compiled count, against one fewer
         check_struct(library(), _face(fields[:-1]))
