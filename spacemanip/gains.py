@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -114,6 +115,13 @@ def check_travel_margins(gains: Gains, params: Any) -> None:
     params
         The robot's travel.
     """
+    _checked_travel_margins(gains, params)
+
+
+@lru_cache(maxsize=64)
+def _checked_travel_margins(gains: Gains, params: Any) -> None:
+    """:func:`check_travel_margins` once per (gains, parameters), both frozen: a campaign's runs share them and
+    each run's check cost more than its metrics' reductions (a refusal raises, and is not kept)."""
     values = {**schema.flat(params.to_toml_dict()), **schema.flat(gains.to_toml_dict())}
     for s in schema.settings("gains"):  # the relations to the robot's travel (bounds.toml: under_half_of)
         s.check_relations(values[s.key], values)

@@ -63,23 +63,22 @@ def attitude_error_deg(quat: np.ndarray) -> np.ndarray:
     return np.degrees(np.linalg.norm(theta, axis=1))
 
 
-def _worst_attitude(quat: np.ndarray):
-    """The largest :func:`attitude_error_deg` of ``quat``'s samples (those of a mask, or all), as a function.
+def _worst_attitude_errors(quat: np.ndarray, after: int | None = None) -> tuple[float, float | None]:
+    """The largest :func:`attitude_error_deg` of ``quat``'s samples, and of those from sample ``after`` on.
 
     The error's size, ``2 atan2(|v|, |w|)`` (the generated function's), grows with ``|v|² / w²``: that ranks
-    the samples in a few vector operations and the generated function is evaluated at the worst one only
-    (equal to its value there; another sample's within rounding, 1e-15 relative, could only be one it ties with).
+    the samples in a few vector operations and the generated function is evaluated at the worst ones only
+    (its values there; another sample's within rounding, 1e-15 relative, could only be one it ties with).
     """
-    v = quat[:, 1:4]
-    rank = np.einsum("ij,ij->i", v, v) / np.square(quat[:, 0])
+    w, x, y, z = (quat[:, j] for j in range(4))
+    rank = (x * x + y * y + z * z) / (w * w)
     if not np.all(np.isfinite(rank)):  # w = 0 somewhere (a half turn): rank by the function itself
         rank = attitude_error_deg(quat)
-
-    def worst(mask: np.ndarray | None) -> float:
-        where = np.arange(len(quat)) if mask is None else np.flatnonzero(mask)
-        return float(attitude_error_deg(quat[where[np.argmax(rank[where])], None])[0])
-
-    return worst
+    worst = [int(np.argmax(rank))]
+    if after is not None:
+        worst.append(after + int(np.argmax(rank[after:])))
+    errors = attitude_error_deg(quat[worst])
+    return float(errors[0]), float(errors[-1]) if after is not None else None
 
 
 def travel(result) -> tuple[dict[str, Any], float]:
@@ -219,8 +218,10 @@ def evaluate(result, robot=None) -> tuple[dict[str, Any], Verdict]:
     # The peak between samples, or a sample's mean force (how a rigid contact's impact impulse shows).
     m: dict[str, Any] = {"desired_force": fd, "peak_force": max(result.peak_force, float(fn.max(initial=0.0)))}
     m["touchdown_time"] = touch[0] if touch else None
-    worst_attitude = _worst_attitude(result.base_attitude)
-    m["max_attitude_error_deg"] = worst_attitude(None)
+    # t is the sample times in order: the samples from touchdown on are a tail.
+    after_touch = int(np.searchsorted(t, touch[0], side="left")) if touch else None
+    worst_attitude, worst_after_touch = _worst_attitude_errors(result.base_attitude, after_touch)
+    m["max_attitude_error_deg"] = worst_attitude
     dt = t[1] - t[0] if len(t) > 1 else 0.0
     m["saturation_time"] = float(result.saturated.sum() * dt)
     m["base_drift"] = float(np.linalg.norm(result.base_position[-1] - result.base_position[0]))
@@ -274,7 +275,7 @@ def evaluate(result, robot=None) -> tuple[dict[str, Any], Verdict]:
         m["flat_time"] = None
         m["ee_tilt_final_deg"] = float(np.degrees(result.ee_tilt[after][-1]))
     m["ee_tilt_initial_deg"] = float(np.degrees(result.ee_tilt[0]))
-    m["max_attitude_error_after_touchdown_deg"] = worst_attitude(after)
+    m["max_attitude_error_after_touchdown_deg"] = worst_after_touch
     return m, judge({**m, **facts}, s, "pushed")
 
 

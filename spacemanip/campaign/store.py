@@ -407,15 +407,26 @@ def series_bytes(result) -> bytes:
     result
         The run (:class:`spacemanip.results.Result`).
     """
-    df = result.to_dataframe().reset_index()
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    df = result.to_dataframe()
+    units, df.attrs = df.attrs, {}  # a column taken from a frame with attrs deep-copies them: 40 % of the time
+    columns = {"t": pa.array(df.index.to_numpy())}
     for name in df.columns:
-        if name != "t" and df[name].dtype == np.float64:
-            df[name] = df[name].astype(np.float32)
-        elif df[name].dtype.kind == "i":
-            df[name] = df[name].astype(np.int8 if df[name].abs().max() < 128 else np.int32)
-    df["phase"] = df["phase"].astype("category")
+        values = df[name].to_numpy()
+        if values.dtype == np.float64:
+            values = values.astype(np.float32)
+        elif values.dtype.kind == "i":
+            values = values.astype(np.int8 if np.abs(values).max(initial=0) < 128 else np.int32)
+        columns[name] = pa.array(values).dictionary_encode() if name == "phase" else pa.array(values)
+    # Straight to Arrow (pandas' own conversion took as long as the compression); the units where pandas keeps a
+    # frame's attrs, so pd.read_parquet gives them back, and the phase a dictionary (read: a category).
+    table = pa.table(columns, metadata={b"PANDAS_ATTRS": json.dumps(units).encode()})
     buf = io.BytesIO()
-    df.to_parquet(buf, index=False, compression="zstd")
+    # Dictionary pages for the few-valued columns only: tried on a float signal, Parquet builds one and drops it.
+    few = [name for name in table.column_names if name in ("phase", "contacts", "slipping", "saturated")]
+    pq.write_table(table, buf, compression="zstd", use_dictionary=few)
     return buf.getvalue()
 
 
