@@ -262,7 +262,7 @@ def simulate_batch(
 
 
 def simulate_many(
-    scenarios: Sequence[Scenario],
+    scenarios: Sequence[Scenario | Case],
     gains: Sequence[Gains],
     robots: dict | None = None,
     duration: float | None = None,
@@ -279,9 +279,10 @@ def simulate_many(
     Parameters
     ----------
     scenarios
-        The cases.
+        The cases: scenarios, or cases prepared already (:func:`spacemanip.case.prepare`, as a campaign's runner
+        does to place them in lanes: their duration and robot are their own).
     gains
-        One set per scenario.
+        One set per scenario (a prepared case's must be its own).
     robots
         Robots by parameter set, to reuse and to add to; none kept when None.
     duration
@@ -301,12 +302,14 @@ def simulate_many(
     >>> [type(r).__name__ for r in runs]
     ['Result', 'Result']
     """
-    scenarios, gains = _scenarios(scenarios), list(gains)
+    scenarios, gains = _scenarios(scenarios, cases=True), list(gains)
     if len(gains) != len(scenarios):  # zip would leave the runs past the shorter list None, without a word
         raise ValueError(f"gains: {len(gains)} sets for {len(scenarios)} scenarios (one set per scenario)")
     for i, g in enumerate(gains):
         if not isinstance(g, Gains):
             raise TypeError(f"gains[{i}]: expected Gains (e.g. load_gains()), got {type(g).__name__}")
+        if isinstance(scenarios[i], Case) and scenarios[i].gains != g:
+            raise ValueError(f"gains[{i}]: scenarios[{i}] is a Case prepared with other gains (give it its own)")
     return _finish_many(*_run_many(scenarios, gains, robots, duration))
 
 
@@ -327,9 +330,12 @@ def _run_many(scenarios, gains, robots, duration):
         return Driver(*inputs, external=False, aligned=aligned, max_events=max_events, sensor=case.scenario.sensor)
 
     for i, (scenario, g) in enumerate(zip(scenarios, gains)):
-        robot = robots.get(scenario.params) or robots.setdefault(scenario.params, Robot(scenario.params))
         try:
-            case = prepare(scenario, g, duration, robot)
+            if isinstance(scenario, Case):  # checked and assembled once, by the caller
+                case, scenario = scenario, scenario.scenario
+            else:
+                robot = robots.get(scenario.params) or robots.setdefault(scenario.params, Robot(scenario.params))
+                case = prepare(scenario, g, duration, robot)
             if scenario.contact_model == "compliant":
                 loop = loop_of(case)
                 if loop.lane_ready:  # the one rule of what runs in lanes
@@ -363,11 +369,12 @@ def _finish_many(out, finished) -> list[Result | Exception]:
     return out
 
 
-def _scenarios(scenarios) -> list[Scenario]:
-    """``scenarios`` as a list, each a :class:`Scenario` (a TypeError naming the first that is not)."""
+def _scenarios(scenarios, cases: bool = False) -> list:
+    """``scenarios`` as a list, each a :class:`Scenario` (or a :class:`Case` with ``cases``; a TypeError naming
+    the first that is not)."""
     out = list(scenarios)
     for i, s in enumerate(out):
-        if not isinstance(s, Scenario):
+        if not isinstance(s, Scenario) and not (cases and isinstance(s, Case)):
             raise TypeError(f"scenarios[{i}]: expected a Scenario (e.g. Scenario.paper()), got {type(s).__name__}")
     return out
 

@@ -10,7 +10,7 @@ import math
 from typing import Any
 
 from spacemanip.campaign.design import Campaign
-from spacemanip.case import check_run
+from spacemanip.case import Case, check_run
 from spacemanip.native import lanes
 from spacemanip.robot import Robot
 from spacemanip.scenario import Scenario
@@ -20,7 +20,7 @@ __all__ = ["ROBOTS", "by_lanes", "lane_groups", "lane_key"]
 ROBOTS: dict = {}  # per process: one Robot per parameter set (the runs' checks and lanes share them)
 
 
-def lane_key(campaign: Campaign, scenario: Scenario) -> tuple[int, int]:
+def lane_key(campaign: Campaign, scenario: Scenario | Case) -> tuple[int, int]:
     """How a run is placed in SIMD lanes: (RK4 substeps per sample, samples); refused runs raise ValueError.
 
     A group of lanes shares one substep count and runs until its longest run ends, its finished lanes idle:
@@ -30,8 +30,11 @@ def lane_key(campaign: Campaign, scenario: Scenario) -> tuple[int, int]:
     Parameters
     ----------
     campaign, scenario
-        The campaign and one of its runs' scenario.
+        The campaign and one of its runs' scenario, or its case prepared already (:func:`spacemanip.case.prepare`
+        checked it and counted its substeps: not again here).
     """
+    if isinstance(scenario, Case):
+        return scenario.n_sub, math.floor(scenario.duration * scenario.scenario.rates.force_sensor)
     robot = ROBOTS.get(scenario.params) or ROBOTS.setdefault(scenario.params, Robot(scenario.params))
     duration = campaign.duration or scenario.duration
     return check_run(scenario, duration, robot), math.floor(duration * scenario.rates.force_sensor)

@@ -32,10 +32,12 @@ import numpy as np
 from spacemanip.campaign.design import Campaign, extremes
 from spacemanip.campaign.lanes import ROBOTS, by_lanes, lane_groups, lane_key
 from spacemanip.campaign.store import TASK, Store, series_bytes, task_ranges
+from spacemanip.case import Case, prepare
 from spacemanip.gains import Gains
 from spacemanip.native import lanes
 from spacemanip.progress import progress_bar
 from spacemanip.results import Result, SimulationDiverged
+from spacemanip.robot import Robot
 from spacemanip.scenario import Scenario
 from spacemanip.simulation import simulate_many
 from spacemanip.verdict import Verdict
@@ -179,16 +181,19 @@ def run_task(campaign: Campaign, first: int, end: int) -> list[dict]:
     gains = _gains_of(campaign)
     rows: dict[int, dict] = {}
     drawn: dict[int, dict[str, Any]] = {}
-    ready: list[tuple[tuple[int, int], tuple[int, Any]]] = []  # (lane key, (run, scenario))
+    ready: list[tuple[tuple[int, int], tuple[int, Case]]] = []  # (lane key, (run, case))
     for i in range(first, end):
         try:
             drawn[i] = campaign.inputs(i)
             scenario = campaign.scenario(i, drawn[i])
-            ready.append((lane_key(campaign, scenario), (i, scenario)))
+            robot = ROBOTS.get(scenario.params) or ROBOTS.setdefault(scenario.params, Robot(scenario.params))
+            # Checked and assembled once (its substeps are its lane key): simulate_many runs the case as it is.
+            case = prepare(scenario, gains, campaign.duration, robot)
+            ready.append((lane_key(campaign, case), (i, case)))
         except (ValueError, TypeError) as exc:
             rows[i] = row_of(campaign, i, drawn.get(i, {}), None, None, f"{type(exc).__name__}: {exc}")
     for group in by_lanes(ready):
-        results = simulate_many([sc for _, sc in group], [gains] * len(group), ROBOTS, campaign.duration)
+        results = simulate_many([case for _, case in group], [gains] * len(group), ROBOTS, campaign.duration)
         for (i, _), result in zip(group, results):
             if isinstance(result, (SimulationDiverged, ValueError, TypeError)):  # recorded, never stops the campaign
                 rows[i] = row_of(campaign, i, drawn[i], None, None, f"{type(result).__name__}: {result}")
