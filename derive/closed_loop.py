@@ -43,7 +43,6 @@ from derive.layouts import (
     FRIC_LAYOUT,
     LOOP_LAYOUT,
     NFRIC,
-    NX,
     RETRACT_STROKE,
     SURFACE_LAYOUT,
     offsets,
@@ -51,9 +50,13 @@ from derive.layouts import (
     size,
 )
 from derive.rigid import build_rigid
+from derive.symbols import COORDINATES, VELOCITIES
 from derive.to_casadi import named_function, unpack
 
 TOUCHING, SLIPPING, SLID = (offsets(FRIC_LAYOUT)[k] for k in ("touching", "slipping", "slid"))
+# The controller's joints, by name: every variant keeps the paper's coordinates first, in the paper's order.
+THETA1, D = COORDINATES.index("theta1"), COORDINATES.index("d")
+THETA1_DOT, D_DOT = VELOCITIES.index("theta1_dot"), VELOCITIES.index("d_dot")
 CLEAR_MARGIN = 1e-9  # m of clearance under which the contact's forces are computed (zero or not)
 
 
@@ -235,7 +238,7 @@ def paper_control(
     phase = ca.if_else(lands, 1, phase)
     t_push = t - td
     # The travel: the push ends early when a joint would reach its end during the release.
-    left = travel_left(ca.vertcat(q[7], q[8]), ca.vertcat(z[7], z[3]), g)
+    left = travel_left(ca.vertcat(q[THETA1], q[D]), ca.vertcat(z[THETA1_DOT], z[D_DOT]), g)
     ends = ca.logic_and(phase == 1, ca.logic_or(left[0] < 0, left[1] < 0))
     exhausted = ca.if_else(ends, ca.if_else(left[1] < 0, 2, 1), c["exhausted"])
     push_length = ca.if_else(ends, t_push, push_length)
@@ -244,7 +247,7 @@ def paper_control(
     phase = ca.if_else(ca.logic_and(forcing, t_push > push_length), 2, phase)
     retracts = ca.logic_and(forcing, t_push > push_length + g["release_duration"])
     phase = ca.if_else(retracts, 3, phase)
-    hold = ca.if_else(retracts, ca.vertcat(q[7], retract_target(q[8], g)), c["hold"])
+    hold = ca.if_else(retracts, ca.vertcat(q[THETA1], retract_target(q[D], g)), c["hold"])
     integral = ca.if_else(retracts, ca.DM.zeros(2), c["integral"])
 
     ramp = ca.fmax(0, 1 - (t_push - push_length) / g["release_duration"])
@@ -259,14 +262,14 @@ def paper_control(
     v_c = J_ee @ z
     v_n = ca.dot(normal, v_c) * normal
     w_inertial = tangent * w[0] - normal * w[1] - g["normal_damping"] * v_n - g["tangential_damping"] * (v_c - v_n)
-    force_joint = ca.horzcat(J_ee[:, 7], J_ee[:, 3]).T @ w_inertial  # contact-point velocity per (θ̇1, ḋ): Eq. (9)
+    force_joint = ca.horzcat(J_ee[:, THETA1_DOT], J_ee[:, D_DOT]).T @ w_inertial  # contact-point velocity per (θ̇1, ḋ): Eq. (9)
     saturated = ca.logic_or(ca.fabs(force_joint[0]) > g["limits"][0], ca.fabs(force_joint[1]) > g["limits"][1])
     forcing = ca.logic_or(phase == 1, phase == 2)
     # Conditional integration: while an actuator saturates, the integrators stop winding up.
     integral = ca.if_else(ca.logic_and(forcing, ca.logic_not(saturated)), integral + error * g["period"], integral)
     kp = ca.vertcat(g["hold_rotary_kp"], g["hold_linear_kp"])
     kd = ca.vertcat(g["hold_rotary_kd"], g["hold_linear_kd"])
-    hold_joint = -kp * (ca.vertcat(q[7], q[8]) - hold) - kd * ca.vertcat(z[7], z[3])
+    hold_joint = -kp * (ca.vertcat(q[THETA1], q[D]) - hold) - kd * ca.vertcat(z[THETA1_DOT], z[D_DOT])
     joint = ca.if_else(forcing, force_joint, hold_joint)
 
     tau = -g["attitude_kp"] * attitude_error(q[3:7]) - g["attitude_kd"] * z[4:7]
@@ -305,12 +308,14 @@ def aligned_entries(layout) -> list[tuple[int, float]]:
     return out
 
 
-def build_closed_loop(fns: dict[str, ca.Function], layout) -> list[ca.Function]:
+def build_closed_loop(fns: dict[str, ca.Function], layout, variant: str = "", rigid: bool = True) -> list[ca.Function]:
     """The closed loop's functions, built on the model's ee_pose, ee_jacobian, qdot and forward_dynamics.
 
-    The compliant contact's (here) and the rigid one's (:func:`derive.rigid.build_rigid`).  Each comes
-    twice: for any geometry, and ``<name>_aligned`` for the :data:`ALIGNED_GEOMETRY` (which ignores the
-    entries of ``p`` it fixes).
+    The compliant contact's (here) and, with ``rigid``, the rigid one's (:func:`derive.rigid.build_rigid`).
+    Each comes twice: for any geometry, and ``<name>_aligned`` for the :data:`ALIGNED_GEOMETRY` (which ignores
+    the entries of ``p`` it fixes).  ``fns`` are one model variant's functions by their plain names, ``layout``
+    its parameter layout; ``variant`` (``""`` for the paper's hinge, ``"_axes2"`` for the gimbal) ends every
+    name, and the SIMD lanes' forms are the paper's variant's only.
     """
     fixed = dict(aligned_entries(layout))
 
@@ -322,13 +327,18 @@ def build_closed_loop(fns: dict[str, ca.Function], layout) -> list[ca.Function]:
 
     out = []
     for geometry, suffix in ((general, ""), (aligned, "_aligned")):
-        out += _closed_loop_functions(fns, geometry, suffix) + build_rigid(fns, geometry, suffix, rk4)
+        out += _closed_loop_functions(fns, geometry, suffix, variant)
+        out += build_rigid(fns, geometry, suffix, rk4) if rigid else []
     return out
 
 
-def _closed_loop_functions(fns: dict[str, ca.Function], geometry: Callable, suffix: str) -> list[ca.Function]:
+def _closed_loop_functions(
+    fns: dict[str, ca.Function], geometry: Callable, geometry_suffix: str, variant: str
+) -> list[ca.Function]:
     ee_pose, ee_jacobian, rotation = fns["ee_pose"], fns["ee_jacobian"], fns["base_rotation"]
-    x = ca.SX.sym("x", NX)
+    suffix = geometry_suffix + variant
+    nq, nz = fns["qdot"].size1_in(0), fns["qdot"].size1_in(1)  # the variant's sizes, from its own model
+    x = ca.SX.sym("x", nq + nz + 3)
     fric = ca.SX.sym("fric", NFRIC)
     u = ca.SX.sym("u", 5)
     p_in = ca.SX.sym("p", fns["ee_pose"].size1_in(1))
@@ -343,7 +353,7 @@ def _closed_loop_functions(fns: dict[str, ca.Function], geometry: Callable, suff
         return named_function(name + suffix, ins, outs)
 
     Ix, Ifr, Ip, Is, Iu = ("x", x), ("fric", fric), ("p", p_in), ("surface", surface), ("u", u)
-    q, z = x[:10], x[10:19]
+    q, z = x[:nq], x[nq : nq + nz]
 
     def xdot(wrench: ca.SX) -> ca.SX:  # the state's rate under the surface's wrench on the end effector
         q_ext = ee_jacobian(q, p).T @ wrench
@@ -396,7 +406,7 @@ def _closed_loop_functions(fns: dict[str, ca.Function], geometry: Callable, suff
     table = F("table_derivative", [Ix, ("u", u), ("reading", reading), Ip], [("xdot", table_xdot)])
 
     # The controller alone, for a Python-side caller and the linearization (which opens loops by ``loop``).
-    q_in, z_in, reading, loop = ca.SX.sym("q", 10), ca.SX.sym("z", 9), ca.SX.sym("reading", 6), ca.SX.sym("loop", 4)
+    q_in, z_in, reading, loop = ca.SX.sym("q", nq), ca.SX.sym("z", nz), ca.SX.sym("reading", 6), ca.SX.sym("loop", 4)
     cs_alone, u_alone = paper_control(cstate, t, q_in, z_in, reading, control, p, ee_pose, ee_jacobian, rotation, loop)
     controller = [("cstate", cstate), ("t", t), ("q", q_in), ("z", z_in), ("reading", reading), ("control", control)]
 
@@ -409,7 +419,7 @@ def _closed_loop_functions(fns: dict[str, ca.Function], geometry: Callable, suff
         substep,
         update_fn,
         _period(update_fn, head, substep, suffix),
-        *(_lanes(update_fn, head, inline_substep) if suffix == "_aligned" else []),
+        *(_lanes(update_fn, head, inline_substep) if suffix == "_aligned" else []),  # the paper's variant only
         _table_substep(table, suffix),
     ]
 
@@ -420,7 +430,7 @@ def _lanes(update: ca.Function, head: ca.Function, inline_substep: Callable) -> 
     A run with several substeps per sample takes the first in the period and each further one as an
     update and a substep, as ``sm_run`` does.
     """
-    x, fric, u = ca.SX.sym("x", NX), ca.SX.sym("fric", NFRIC), ca.SX.sym("u", 5)
+    x, fric, u = ca.SX.sym("x", update.size1_in(0)), ca.SX.sym("fric", NFRIC), ca.SX.sym("u", 5)
     p, surface = ca.SX.sym("p", update.size1_in(2)), ca.SX.sym("surface", update.size1_in(3))
     h, wrench = ca.SX.sym("h"), ca.SX.sym("wrench", 6)
     ins = [("x", x), ("fric", fric), ("u", u), ("p", p), ("surface", surface), ("h", h), ("wrench", wrench)]
@@ -441,7 +451,7 @@ def _derivative(clearance: ca.Function, touching: ca.Function, free: ca.Function
     surface means no point touches: the surface's wrench is exactly zero and
     its computation (half of a stage's operations) is skipped.
     """
-    x, fric, u = ca.MX.sym("x", NX), ca.MX.sym("fric", NFRIC), ca.MX.sym("u", 5)
+    x, fric, u = ca.MX.sym("x", touching.size1_in(0)), ca.MX.sym("fric", NFRIC), ca.MX.sym("u", 5)
     p, surface = ca.MX.sym("p", touching.size1_in(3)), ca.MX.sym("surface", touching.size1_in(4))
     clear = clearance(x, p, surface) > CLEAR_MARGIN
     xdot = ca.if_else(clear, free(x, u, p), touching(x, fric, u, p, surface), True)
@@ -459,7 +469,7 @@ def _substep(derivative: ca.Function, loaded: ca.Function, suffix: str) -> ca.Fu
     the size, and the loop runs out of the instruction cache when a
     sample's code does not fit in it (measured: 1.3× faster per substep).
     """
-    x, fric, u = ca.MX.sym("x", NX), ca.MX.sym("fric", NFRIC), ca.MX.sym("u", 5)
+    x, fric, u = ca.MX.sym("x", derivative.size1_in(0)), ca.MX.sym("fric", NFRIC), ca.MX.sym("u", 5)
     p, surface = ca.MX.sym("p", derivative.size1_in(3)), ca.MX.sym("surface", derivative.size1_in(4))
     h, wrench = ca.MX.sym("h"), ca.MX.sym("wrench", 6)
     x_next = rk4(lambda xs: derivative(xs, fric, u, p, surface), x, h, loaded(x, u, wrench, p))
@@ -469,7 +479,7 @@ def _substep(derivative: ca.Function, loaded: ca.Function, suffix: str) -> ca.Fu
 
 def _table_substep(derivative: ca.Function, suffix: str) -> ca.Function:
     """``table_substep``: one RK4 substep of the simulator table's plant, the sensor's reading held over it."""
-    x, u, reading = ca.MX.sym("x", NX), ca.MX.sym("u", 5), ca.MX.sym("reading", 6)
+    x, u, reading = ca.MX.sym("x", derivative.size1_in(0)), ca.MX.sym("u", 5), ca.MX.sym("reading", 6)
     p, h = ca.MX.sym("p", derivative.size1_in(3)), ca.MX.sym("h")
     x_next = rk4(lambda xs: derivative(xs, u, reading, p), x, h)
     names = ["x", "u", "reading", "p", "h"]
@@ -485,7 +495,7 @@ def _period(update: ca.Function, head: ca.Function, substep: Callable, suffix: s
     zero there, and the result is the short-circuited period's to rounding.
     """
     sym = ca.SX.sym if lanes else ca.MX.sym
-    x, fric, cstate = sym("x", NX), sym("fric", NFRIC), sym("cstate", head.size1_in(1))
+    x, fric, cstate = sym("x", update.size1_in(0)), sym("fric", NFRIC), sym("cstate", head.size1_in(1))
     sensor_sum, scale, t = sym("sensor_sum", 6), sym("scale"), sym("t")
     p, surface, control, h = (
         sym("p", update.size1_in(2)),

@@ -73,6 +73,10 @@ class Signature:
 #: The model's variants (``compliance.axes``) and the suffix of their functions' names: the paper's one-axis
 #: model keeps the plain names (and its bytes); the two-axis gimbal's model functions carry ``_axes2``.
 VARIANT_SUFFIX = {1: "", 2: "_axes2"}
+#: What each variant's closed loop is derived with beyond the compliant contact, the controller and the
+#: simulator table: the rigid contact's model (derive/rigid.py) and the SIMD lanes' forms (derive/lanes.py).
+#: The gimbal's have not been derived yet: the run time refuses them for it, naming the part.
+PARTS = {1: {"rigid": True, "lanes": True}, 2: {"rigid": False, "lanes": False}}
 #: Functions that do not depend on the compliance's variant (one copy serves both).
 SHARED_FUNCTIONS = ("attitude_error",)
 
@@ -329,12 +333,14 @@ def write_generated(out_dir: Path) -> dict:
     t_sympy = time.perf_counter() - t0
     functions = build_functions(model, dyn)
     functions += build_closed_loop({f.name(): f for f in functions}, PARAMETER_LAYOUT)
-    # The two-axis gimbal's model (its closed loop is not derived yet: the run time refuses it there).
+    # The two-axis gimbal's model and its compliant closed loop (no rigid model, no SIMD lanes yet: PARTS).
     t1 = time.perf_counter()
     gimbal = build_model(make_symbols(2))
     t_sympy += time.perf_counter() - t1
     variant2 = [f for f in build_functions(gimbal, build_dynamics(gimbal)) if f.name() not in SHARED_FUNCTIONS]
     functions += variant2
+    plain = {f.name().removesuffix(VARIANT_SUFFIX[2]): f for f in variant2}
+    functions += build_closed_loop(plain, variant_layouts(2)[2], VARIANT_SUFFIX[2], rigid=PARTS[2]["rigid"])
     t_casadi = time.perf_counter() - t0 - t_sympy
 
     out_dir = Path(out_dir)
@@ -356,7 +362,14 @@ def write_generated(out_dir: Path) -> dict:
         for f in functions
         if f.name().startswith(("closed_loop_", "contact_update", "table_", "rigid_", "paper_control"))
     ]
-    header = layouts.c_header(max(f.sz_arg() for f in loop), max(f.sz_res() for f in loop), [f.name() for f in lanes])
+    variant_names = {axes: VARIANT_SUFFIX[axes] for axes in AXES if axes != 1}
+    renamed = {
+        axes: [f.name().removesuffix(suffix) for f in loop if f.name().endswith(suffix)]
+        for axes, suffix in variant_names.items()
+    }
+    header = layouts.c_header(
+        max(f.sz_arg() for f in loop), max(f.sz_res() for f in loop), [f.name() for f in lanes], renamed
+    )
     (tmp / "closed_loop_layout.h").write_text(header, encoding="utf-8")
 
     files = sorted(p.name for p in tmp.iterdir())
@@ -380,7 +393,9 @@ def write_generated(out_dir: Path) -> dict:
                 "parameters": [{"name": n, "size": k} for n, k in variant_layouts(axes)[2]],
                 "suffix": VARIANT_SUFFIX[axes],
                 "joint_stops": [list(j) for j in joint_stops(axes)],
-                "closed_loop": axes == 1,
+                "state": [[name, n] for name, n in layouts.state_layout(axes)],
+                "closed_loop": True,
+                "parts": PARTS[axes],
             }
             for axes in AXES
         },

@@ -14,14 +14,22 @@ from __future__ import annotations
 
 import math
 
-from derive.end_stops import JOINT_STOPS
+from derive.end_stops import JOINT_STOPS, joint_stops
 from derive.lanes import LANES
-from derive.symbols import COORDINATES, VELOCITIES
+from derive.symbols import AXES, variant_layouts
 
 N_RIM = 8  # points on the foot's rim: with 4, the centre line lands at once and the load jumps (1.27 F_d at 1e5 N/m)
 
-#: The closed loop's plant state ``x``.
-STATE_LAYOUT = (("q", len(COORDINATES)), ("z", len(VELOCITIES)), ("impulse", 3))  # impulse: ∫ contact force dt
+
+
+def state_layout(axes: int = 1) -> tuple[tuple[str, int], ...]:
+    """The closed loop's plant state ``x`` for the model with ``axes`` compliance hinges (impulse: ∫ contact force dt)."""
+    coordinates, velocities, _ = variant_layouts(axes)
+    return (("q", len(coordinates)), ("z", len(velocities)), ("impulse", 3))
+
+
+#: The closed loop's plant state ``x`` of the paper's one-axis model.
+STATE_LAYOUT = state_layout(1)
 #: Per rim point: its anchor (coordinates along the fall line and across the slope), touching and slipping
 #: (0/1) and the path length it slid.
 FRIC_LAYOUT = (("anchor", 2 * N_RIM), ("touching", N_RIM), ("slipping", N_RIM), ("slid", N_RIM))
@@ -201,27 +209,58 @@ def manifest_entry() -> dict:
     }
 
 
-def c_header(sz_arg: int, sz_res: int, lanes: list[str]) -> str:
+def _variant_lines(axes: int, renamed: list[str]) -> list[str]:
+    """The header's lines that differ between the model's variants: x's blocks, q's and z's sizes, the stops.
+
+    ``renamed``: the loop functions the drivers call by their plain names, which this variant's build maps to
+    its own (``<name>_axes2``): one driver source serves every variant.
+    """
+    _, velocities, _ = variant_layouts(axes)
+    stops = joint_stops(axes)
+    coordinates = variant_layouts(axes)[0]
+    layout = state_layout(axes)
+    suffix = "" if axes == 1 else f"_axes{axes}"
+    return [
+        f"#define NX {size(layout)}",
+        # x's blocks and sizes, and each velocity's place in z: the drivers type no size of the model by hand.
+        *(f"#define X_{name.upper()} {i}" for name, i in offsets(layout).items()),
+        f"#define NQ {len(coordinates)}",
+        f"#define NZ {len(velocities)}",
+        *(f"#define Z_{name.upper()} {i}" for i, name in enumerate(velocities)),
+        f"#define NSTOPS {len(stops)}",
+        "#define STOP_COORDINATES {" + ", ".join(str(j[3]) for j in stops) + "}",
+        "#define STOP_RATES {" + ", ".join(str(j[4]) for j in stops) + "}",
+        *(f"#define {name} {name}{suffix}\n#define {name}_work {name}{suffix}_work" for name in renamed),
+    ]
+
+
+def c_header(sz_arg: int, sz_res: int, lanes: list[str], renamed: dict[int, list[str]] | None = None) -> str:
     """``closed_loop_layout.h``: the vector sizes, offsets, codes and thresholds the drivers share with the model.
 
     ``sz_arg``, ``sz_res``: the most argument and result pointers a loop function takes, its nested calls'
     included (CasADi's ``sz_arg``/``sz_res``): the driver's ``arg``/``res`` arrays are that long.
-    ``lanes``: the functions :mod:`derive.lanes` prints, declared for the driver.
+    ``lanes``: the functions :mod:`derive.lanes` prints, declared for the driver.  ``renamed``: per variant
+    other than the paper's, the loop functions its build (``-DSM_AXES=<axes>``) maps to its own.
     """
     fric = offsets(FRIC_LAYOUT)
     cstate = offsets(CSTATE_LAYOUT)
+    renamed = renamed or {}
+    variants = []
+    for axes in AXES:
+        variants.append(f"#{'if' if axes == AXES[0] else 'elif'} SM_AXES == {axes}")
+        variants += _variant_lines(axes, renamed.get(axes, []))
+    variants += ["#else", '#error "SM_AXES: the model has no such compliance variant"', "#endif"]
     lines = [
         "/* Written by derive/layouts.py (make derive): the closed-loop driver's layouts. Do not edit. */",
         "#ifndef CLOSED_LOOP_LAYOUT_H",
         "#define CLOSED_LOOP_LAYOUT_H",
         '#include "spacemanip_model.h"',
         "",
-        f"#define NX {NX}",
-        # x's blocks and sizes, and each velocity's place in z: the drivers type no size of the model by hand.
-        *(f"#define X_{name.upper()} {i}" for name, i in offsets(STATE_LAYOUT).items()),
-        f"#define NQ {len(COORDINATES)}",
-        f"#define NZ {len(VELOCITIES)}",
-        *(f"#define Z_{name.upper()} {i}" for i, name in enumerate(VELOCITIES)),
+        "/* The compliance's variant the drivers are compiled for (compliance.axes): 1 unless the build says. */",
+        "#ifndef SM_AXES",
+        "#define SM_AXES 1",
+        "#endif",
+        *variants,
         f"#define NRIM {N_RIM}",
         f"#define NFRIC {NFRIC}",
         f"#define TOUCHING {fric['touching']}",
@@ -230,14 +269,11 @@ def c_header(sz_arg: int, sz_res: int, lanes: list[str]) -> str:
         f"#define NCS {size(CSTATE_LAYOUT)}",
         f"#define CS_PHASE {cstate['phase']}",
         f"#define CS_EXHAUSTED {cstate['exhausted']}",
-        f"#define NSTOPS {len(JOINT_STOPS)}",
         f"#define BISECTIONS {BISECTIONS}",
         f"#define NMODE {size(RIGID_MODE_LAYOUT)}",
         *(f"#define MODE_{name.upper()} {i}" for name, i in offsets(RIGID_MODE_LAYOUT).items()),
         *(f"#define RIGID_{name.upper()} {i}" for name, i in offsets(RIGID_LAYOUT).items()),
         *(f"#define SURFACE_{name.upper()} {i}" for name, i in offsets(SURFACE_LAYOUT).items()),
-        "#define STOP_COORDINATES {" + ", ".join(str(j[3]) for j in JOINT_STOPS) + "}",
-        "#define STOP_RATES {" + ", ".join(str(j[4]) for j in JOINT_STOPS) + "}",
         *(f"#define {name.upper()} {value!r}" for name, value in RIGID_THRESHOLDS),
         f"#define BOUNCED {BOUNCED}",
         f"#define SZ_ARG {sz_arg}",

@@ -3,6 +3,11 @@
 #define CLOSED_LOOP_LAYOUT_H
 #include "spacemanip_model.h"
 
+/* The compliance's variant the drivers are compiled for (compliance.axes): 1 unless the build says. */
+#ifndef SM_AXES
+#define SM_AXES 1
+#endif
+#if SM_AXES == 1
 #define NX 22
 #define X_Q 0
 #define X_Z 10
@@ -18,6 +23,56 @@
 #define Z_WZ 6
 #define Z_THETA1_DOT 7
 #define Z_PHI_DOT 8
+#define NSTOPS 3
+#define STOP_COORDINATES {7, 8, 9}
+#define STOP_RATES {7, 3, 8}
+#elif SM_AXES == 2
+#define NX 24
+#define X_Q 0
+#define X_Z 11
+#define X_IMPULSE 21
+#define NQ 11
+#define NZ 10
+#define Z_VX 0
+#define Z_VY 1
+#define Z_VZ 2
+#define Z_D_DOT 3
+#define Z_WX 4
+#define Z_WY 5
+#define Z_WZ 6
+#define Z_THETA1_DOT 7
+#define Z_PHI_DOT 8
+#define Z_PSI_DOT 9
+#define NSTOPS 4
+#define STOP_COORDINATES {7, 8, 9, 10}
+#define STOP_RATES {7, 3, 8, 9}
+#define paper_control paper_control_axes2
+#define paper_control_work paper_control_axes2_work
+#define closed_loop_derivative closed_loop_derivative_axes2
+#define closed_loop_derivative_work closed_loop_derivative_axes2_work
+#define closed_loop_substep closed_loop_substep_axes2
+#define closed_loop_substep_work closed_loop_substep_axes2_work
+#define contact_update contact_update_axes2
+#define contact_update_work contact_update_axes2_work
+#define closed_loop_period closed_loop_period_axes2
+#define closed_loop_period_work closed_loop_period_axes2_work
+#define table_substep table_substep_axes2
+#define table_substep_work table_substep_axes2_work
+#define paper_control_aligned paper_control_aligned_axes2
+#define paper_control_aligned_work paper_control_aligned_axes2_work
+#define closed_loop_derivative_aligned closed_loop_derivative_aligned_axes2
+#define closed_loop_derivative_aligned_work closed_loop_derivative_aligned_axes2_work
+#define closed_loop_substep_aligned closed_loop_substep_aligned_axes2
+#define closed_loop_substep_aligned_work closed_loop_substep_aligned_axes2_work
+#define contact_update_aligned contact_update_aligned_axes2
+#define contact_update_aligned_work contact_update_aligned_axes2_work
+#define closed_loop_period_aligned closed_loop_period_aligned_axes2
+#define closed_loop_period_aligned_work closed_loop_period_aligned_axes2_work
+#define table_substep_aligned table_substep_aligned_axes2
+#define table_substep_aligned_work table_substep_aligned_axes2_work
+#else
+#error "SM_AXES: the model has no such compliance variant"
+#endif
 #define NRIM 8
 #define NFRIC 40
 #define TOUCHING 16
@@ -26,7 +81,6 @@
 #define NCS 12
 #define CS_PHASE 0
 #define CS_EXHAUSTED 11
-#define NSTOPS 3
 #define BISECTIONS 24
 #define NMODE 54
 #define MODE_POINT 0
@@ -52,8 +106,6 @@
 #define SURFACE_TANGENTIAL_STIFFNESS 13
 #define SURFACE_TANGENTIAL_DAMPING 14
 #define SURFACE_RADIUS 15
-#define STOP_COORDINATES {7, 8, 9}
-#define STOP_RATES {7, 3, 8}
 #define STICK_SPEED 1e-06
 #define BOUNCE_SPEED 0.005
 #define EVENTS_PER_STEP 8

@@ -17,42 +17,6 @@ extern "C" {
 #define casadi_int long long int
 #endif
 
-int kinetic_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int kinetic_energy_checkout(void);
-void kinetic_energy_release(int mem);
-void kinetic_energy_incref(void);
-void kinetic_energy_decref(void);
-casadi_int kinetic_energy_n_in(void);
-casadi_int kinetic_energy_n_out(void);
-casadi_real kinetic_energy_default_in(casadi_int i);
-const char* kinetic_energy_name_in(casadi_int i);
-const char* kinetic_energy_name_out(casadi_int i);
-const casadi_int* kinetic_energy_sparsity_in(casadi_int i);
-const casadi_int* kinetic_energy_sparsity_out(casadi_int i);
-int kinetic_energy_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int kinetic_energy_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define kinetic_energy_SZ_ARG 3
-#define kinetic_energy_SZ_RES 1
-#define kinetic_energy_SZ_IW 0
-#define kinetic_energy_SZ_W 0
-int paper_control(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int paper_control_checkout(void);
-void paper_control_release(int mem);
-void paper_control_incref(void);
-void paper_control_decref(void);
-casadi_int paper_control_n_in(void);
-casadi_int paper_control_n_out(void);
-casadi_real paper_control_default_in(casadi_int i);
-const char* paper_control_name_in(casadi_int i);
-const char* paper_control_name_out(casadi_int i);
-const casadi_int* paper_control_sparsity_in(casadi_int i);
-const casadi_int* paper_control_sparsity_out(casadi_int i);
-int paper_control_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int paper_control_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define paper_control_SZ_ARG 8
-#define paper_control_SZ_RES 2
-#define paper_control_SZ_IW 0
-#define paper_control_SZ_W 0
 int closed_loop_derivative(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int closed_loop_derivative_checkout(void);
 void closed_loop_derivative_release(int mem);
@@ -125,24 +89,6 @@ int closed_loop_period_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi
 #define closed_loop_period_SZ_RES 15
 #define closed_loop_period_SZ_IW 0
 #define closed_loop_period_SZ_W 988
-int paper_control_aligned(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int paper_control_aligned_checkout(void);
-void paper_control_aligned_release(int mem);
-void paper_control_aligned_incref(void);
-void paper_control_aligned_decref(void);
-casadi_int paper_control_aligned_n_in(void);
-casadi_int paper_control_aligned_n_out(void);
-casadi_real paper_control_aligned_default_in(casadi_int i);
-const char* paper_control_aligned_name_in(casadi_int i);
-const char* paper_control_aligned_name_out(casadi_int i);
-const casadi_int* paper_control_aligned_sparsity_in(casadi_int i);
-const casadi_int* paper_control_aligned_sparsity_out(casadi_int i);
-int paper_control_aligned_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int paper_control_aligned_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define paper_control_aligned_SZ_ARG 8
-#define paper_control_aligned_SZ_RES 2
-#define paper_control_aligned_SZ_IW 0
-#define paper_control_aligned_SZ_W 0
 int closed_loop_derivative_aligned(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int closed_loop_derivative_aligned_checkout(void);
 void closed_loop_derivative_aligned_release(int mem);
@@ -215,24 +161,150 @@ int closed_loop_period_aligned_work_bytes(casadi_int *sz_arg, casadi_int* sz_res
 #define closed_loop_period_aligned_SZ_RES 15
 #define closed_loop_period_aligned_SZ_IW 0
 #define closed_loop_period_aligned_SZ_W 855
-int rigid_kinematics_aligned(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int rigid_kinematics_aligned_checkout(void);
-void rigid_kinematics_aligned_release(int mem);
-void rigid_kinematics_aligned_incref(void);
-void rigid_kinematics_aligned_decref(void);
-casadi_int rigid_kinematics_aligned_n_in(void);
-casadi_int rigid_kinematics_aligned_n_out(void);
-casadi_real rigid_kinematics_aligned_default_in(casadi_int i);
-const char* rigid_kinematics_aligned_name_in(casadi_int i);
-const char* rigid_kinematics_aligned_name_out(casadi_int i);
-const casadi_int* rigid_kinematics_aligned_sparsity_in(casadi_int i);
-const casadi_int* rigid_kinematics_aligned_sparsity_out(casadi_int i);
-int rigid_kinematics_aligned_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int rigid_kinematics_aligned_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define rigid_kinematics_aligned_SZ_ARG 4
-#define rigid_kinematics_aligned_SZ_RES 4
-#define rigid_kinematics_aligned_SZ_IW 0
-#define rigid_kinematics_aligned_SZ_W 0
+int closed_loop_derivative_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int closed_loop_derivative_axes2_checkout(void);
+void closed_loop_derivative_axes2_release(int mem);
+void closed_loop_derivative_axes2_incref(void);
+void closed_loop_derivative_axes2_decref(void);
+casadi_int closed_loop_derivative_axes2_n_in(void);
+casadi_int closed_loop_derivative_axes2_n_out(void);
+casadi_real closed_loop_derivative_axes2_default_in(casadi_int i);
+const char* closed_loop_derivative_axes2_name_in(casadi_int i);
+const char* closed_loop_derivative_axes2_name_out(casadi_int i);
+const casadi_int* closed_loop_derivative_axes2_sparsity_in(casadi_int i);
+const casadi_int* closed_loop_derivative_axes2_sparsity_out(casadi_int i);
+int closed_loop_derivative_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int closed_loop_derivative_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define closed_loop_derivative_axes2_SZ_ARG 21
+#define closed_loop_derivative_axes2_SZ_RES 4
+#define closed_loop_derivative_axes2_SZ_IW 0
+#define closed_loop_derivative_axes2_SZ_W 532
+int closed_loop_substep_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int closed_loop_substep_axes2_checkout(void);
+void closed_loop_substep_axes2_release(int mem);
+void closed_loop_substep_axes2_incref(void);
+void closed_loop_substep_axes2_decref(void);
+casadi_int closed_loop_substep_axes2_n_in(void);
+casadi_int closed_loop_substep_axes2_n_out(void);
+casadi_real closed_loop_substep_axes2_default_in(casadi_int i);
+const char* closed_loop_substep_axes2_name_in(casadi_int i);
+const char* closed_loop_substep_axes2_name_out(casadi_int i);
+const casadi_int* closed_loop_substep_axes2_sparsity_in(casadi_int i);
+const casadi_int* closed_loop_substep_axes2_sparsity_out(casadi_int i);
+int closed_loop_substep_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int closed_loop_substep_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define closed_loop_substep_axes2_SZ_ARG 28
+#define closed_loop_substep_axes2_SZ_RES 5
+#define closed_loop_substep_axes2_SZ_IW 0
+#define closed_loop_substep_axes2_SZ_W 814
+int contact_update_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int contact_update_axes2_checkout(void);
+void contact_update_axes2_release(int mem);
+void contact_update_axes2_incref(void);
+void contact_update_axes2_decref(void);
+casadi_int contact_update_axes2_n_in(void);
+casadi_int contact_update_axes2_n_out(void);
+casadi_real contact_update_axes2_default_in(casadi_int i);
+const char* contact_update_axes2_name_in(casadi_int i);
+const char* contact_update_axes2_name_out(casadi_int i);
+const casadi_int* contact_update_axes2_sparsity_in(casadi_int i);
+const casadi_int* contact_update_axes2_sparsity_out(casadi_int i);
+int contact_update_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int contact_update_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define contact_update_axes2_SZ_ARG 4
+#define contact_update_axes2_SZ_RES 6
+#define contact_update_axes2_SZ_IW 0
+#define contact_update_axes2_SZ_W 0
+int closed_loop_period_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int closed_loop_period_axes2_checkout(void);
+void closed_loop_period_axes2_release(int mem);
+void closed_loop_period_axes2_incref(void);
+void closed_loop_period_axes2_decref(void);
+casadi_int closed_loop_period_axes2_n_in(void);
+casadi_int closed_loop_period_axes2_n_out(void);
+casadi_real closed_loop_period_axes2_default_in(casadi_int i);
+const char* closed_loop_period_axes2_name_in(casadi_int i);
+const char* closed_loop_period_axes2_name_out(casadi_int i);
+const casadi_int* closed_loop_period_axes2_sparsity_in(casadi_int i);
+const casadi_int* closed_loop_period_axes2_sparsity_out(casadi_int i);
+int closed_loop_period_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int closed_loop_period_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define closed_loop_period_axes2_SZ_ARG 38
+#define closed_loop_period_axes2_SZ_RES 15
+#define closed_loop_period_axes2_SZ_IW 0
+#define closed_loop_period_axes2_SZ_W 1046
+int closed_loop_derivative_aligned_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int closed_loop_derivative_aligned_axes2_checkout(void);
+void closed_loop_derivative_aligned_axes2_release(int mem);
+void closed_loop_derivative_aligned_axes2_incref(void);
+void closed_loop_derivative_aligned_axes2_decref(void);
+casadi_int closed_loop_derivative_aligned_axes2_n_in(void);
+casadi_int closed_loop_derivative_aligned_axes2_n_out(void);
+casadi_real closed_loop_derivative_aligned_axes2_default_in(casadi_int i);
+const char* closed_loop_derivative_aligned_axes2_name_in(casadi_int i);
+const char* closed_loop_derivative_aligned_axes2_name_out(casadi_int i);
+const casadi_int* closed_loop_derivative_aligned_axes2_sparsity_in(casadi_int i);
+const casadi_int* closed_loop_derivative_aligned_axes2_sparsity_out(casadi_int i);
+int closed_loop_derivative_aligned_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int closed_loop_derivative_aligned_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define closed_loop_derivative_aligned_axes2_SZ_ARG 21
+#define closed_loop_derivative_aligned_axes2_SZ_RES 4
+#define closed_loop_derivative_aligned_axes2_SZ_IW 0
+#define closed_loop_derivative_aligned_axes2_SZ_W 425
+int closed_loop_substep_aligned_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int closed_loop_substep_aligned_axes2_checkout(void);
+void closed_loop_substep_aligned_axes2_release(int mem);
+void closed_loop_substep_aligned_axes2_incref(void);
+void closed_loop_substep_aligned_axes2_decref(void);
+casadi_int closed_loop_substep_aligned_axes2_n_in(void);
+casadi_int closed_loop_substep_aligned_axes2_n_out(void);
+casadi_real closed_loop_substep_aligned_axes2_default_in(casadi_int i);
+const char* closed_loop_substep_aligned_axes2_name_in(casadi_int i);
+const char* closed_loop_substep_aligned_axes2_name_out(casadi_int i);
+const casadi_int* closed_loop_substep_aligned_axes2_sparsity_in(casadi_int i);
+const casadi_int* closed_loop_substep_aligned_axes2_sparsity_out(casadi_int i);
+int closed_loop_substep_aligned_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int closed_loop_substep_aligned_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define closed_loop_substep_aligned_axes2_SZ_ARG 28
+#define closed_loop_substep_aligned_axes2_SZ_RES 5
+#define closed_loop_substep_aligned_axes2_SZ_IW 0
+#define closed_loop_substep_aligned_axes2_SZ_W 707
+int contact_update_aligned_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int contact_update_aligned_axes2_checkout(void);
+void contact_update_aligned_axes2_release(int mem);
+void contact_update_aligned_axes2_incref(void);
+void contact_update_aligned_axes2_decref(void);
+casadi_int contact_update_aligned_axes2_n_in(void);
+casadi_int contact_update_aligned_axes2_n_out(void);
+casadi_real contact_update_aligned_axes2_default_in(casadi_int i);
+const char* contact_update_aligned_axes2_name_in(casadi_int i);
+const char* contact_update_aligned_axes2_name_out(casadi_int i);
+const casadi_int* contact_update_aligned_axes2_sparsity_in(casadi_int i);
+const casadi_int* contact_update_aligned_axes2_sparsity_out(casadi_int i);
+int contact_update_aligned_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int contact_update_aligned_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define contact_update_aligned_axes2_SZ_ARG 4
+#define contact_update_aligned_axes2_SZ_RES 6
+#define contact_update_aligned_axes2_SZ_IW 0
+#define contact_update_aligned_axes2_SZ_W 0
+int closed_loop_period_aligned_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int closed_loop_period_aligned_axes2_checkout(void);
+void closed_loop_period_aligned_axes2_release(int mem);
+void closed_loop_period_aligned_axes2_incref(void);
+void closed_loop_period_aligned_axes2_decref(void);
+casadi_int closed_loop_period_aligned_axes2_n_in(void);
+casadi_int closed_loop_period_aligned_axes2_n_out(void);
+casadi_real closed_loop_period_aligned_axes2_default_in(casadi_int i);
+const char* closed_loop_period_aligned_axes2_name_in(casadi_int i);
+const char* closed_loop_period_aligned_axes2_name_out(casadi_int i);
+const casadi_int* closed_loop_period_aligned_axes2_sparsity_in(casadi_int i);
+const casadi_int* closed_loop_period_aligned_axes2_sparsity_out(casadi_int i);
+int closed_loop_period_aligned_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int closed_loop_period_aligned_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define closed_loop_period_aligned_axes2_SZ_ARG 38
+#define closed_loop_period_aligned_axes2_SZ_RES 15
+#define closed_loop_period_aligned_axes2_SZ_IW 0
+#define closed_loop_period_aligned_axes2_SZ_W 939
 void spacemanip_model_0_casadi_version(int* major, int* minor, int* patch);
 int spacemanip_model_0_casadi_int_size(void);
 int spacemanip_model_0_casadi_real_size(void);

@@ -17,24 +17,24 @@ extern "C" {
 #define casadi_int long long int
 #endif
 
-int bias(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int bias_checkout(void);
-void bias_release(int mem);
-void bias_incref(void);
-void bias_decref(void);
-casadi_int bias_n_in(void);
-casadi_int bias_n_out(void);
-casadi_real bias_default_in(casadi_int i);
-const char* bias_name_in(casadi_int i);
-const char* bias_name_out(casadi_int i);
-const casadi_int* bias_sparsity_in(casadi_int i);
-const casadi_int* bias_sparsity_out(casadi_int i);
-int bias_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int bias_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define bias_SZ_ARG 3
-#define bias_SZ_RES 1
-#define bias_SZ_IW 0
-#define bias_SZ_W 0
+int generalized_momentum(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int generalized_momentum_checkout(void);
+void generalized_momentum_release(int mem);
+void generalized_momentum_incref(void);
+void generalized_momentum_decref(void);
+casadi_int generalized_momentum_n_in(void);
+casadi_int generalized_momentum_n_out(void);
+casadi_real generalized_momentum_default_in(casadi_int i);
+const char* generalized_momentum_name_in(casadi_int i);
+const char* generalized_momentum_name_out(casadi_int i);
+const casadi_int* generalized_momentum_sparsity_in(casadi_int i);
+const casadi_int* generalized_momentum_sparsity_out(casadi_int i);
+int generalized_momentum_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int generalized_momentum_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define generalized_momentum_SZ_ARG 3
+#define generalized_momentum_SZ_RES 1
+#define generalized_momentum_SZ_IW 0
+#define generalized_momentum_SZ_W 0
 int generalized_force(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int generalized_force_checkout(void);
 void generalized_force_release(int mem);
@@ -53,24 +53,6 @@ int generalized_force_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_
 #define generalized_force_SZ_RES 1
 #define generalized_force_SZ_IW 0
 #define generalized_force_SZ_W 0
-int generalized_forward_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int generalized_forward_dynamics_checkout(void);
-void generalized_forward_dynamics_release(int mem);
-void generalized_forward_dynamics_incref(void);
-void generalized_forward_dynamics_decref(void);
-casadi_int generalized_forward_dynamics_n_in(void);
-casadi_int generalized_forward_dynamics_n_out(void);
-casadi_real generalized_forward_dynamics_default_in(casadi_int i);
-const char* generalized_forward_dynamics_name_in(casadi_int i);
-const char* generalized_forward_dynamics_name_out(casadi_int i);
-const casadi_int* generalized_forward_dynamics_sparsity_in(casadi_int i);
-const casadi_int* generalized_forward_dynamics_sparsity_out(casadi_int i);
-int generalized_forward_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int generalized_forward_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define generalized_forward_dynamics_SZ_ARG 5
-#define generalized_forward_dynamics_SZ_RES 1
-#define generalized_forward_dynamics_SZ_IW 0
-#define generalized_forward_dynamics_SZ_W 0
 int constrained_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int constrained_dynamics_checkout(void);
 void constrained_dynamics_release(int mem);
@@ -89,6 +71,60 @@ int constrained_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casa
 #define constrained_dynamics_SZ_RES 2
 #define constrained_dynamics_SZ_IW 0
 #define constrained_dynamics_SZ_W 0
+int total_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int total_energy_checkout(void);
+void total_energy_release(int mem);
+void total_energy_incref(void);
+void total_energy_decref(void);
+casadi_int total_energy_n_in(void);
+casadi_int total_energy_n_out(void);
+casadi_real total_energy_default_in(casadi_int i);
+const char* total_energy_name_in(casadi_int i);
+const char* total_energy_name_out(casadi_int i);
+const casadi_int* total_energy_sparsity_in(casadi_int i);
+const casadi_int* total_energy_sparsity_out(casadi_int i);
+int total_energy_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int total_energy_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define total_energy_SZ_ARG 3
+#define total_energy_SZ_RES 1
+#define total_energy_SZ_IW 0
+#define total_energy_SZ_W 0
+int ee_pose(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int ee_pose_checkout(void);
+void ee_pose_release(int mem);
+void ee_pose_incref(void);
+void ee_pose_decref(void);
+casadi_int ee_pose_n_in(void);
+casadi_int ee_pose_n_out(void);
+casadi_real ee_pose_default_in(casadi_int i);
+const char* ee_pose_name_in(casadi_int i);
+const char* ee_pose_name_out(casadi_int i);
+const casadi_int* ee_pose_sparsity_in(casadi_int i);
+const casadi_int* ee_pose_sparsity_out(casadi_int i);
+int ee_pose_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int ee_pose_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define ee_pose_SZ_ARG 2
+#define ee_pose_SZ_RES 2
+#define ee_pose_SZ_IW 0
+#define ee_pose_SZ_W 0
+int ee_bias_acceleration(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int ee_bias_acceleration_checkout(void);
+void ee_bias_acceleration_release(int mem);
+void ee_bias_acceleration_incref(void);
+void ee_bias_acceleration_decref(void);
+casadi_int ee_bias_acceleration_n_in(void);
+casadi_int ee_bias_acceleration_n_out(void);
+casadi_real ee_bias_acceleration_default_in(casadi_int i);
+const char* ee_bias_acceleration_name_in(casadi_int i);
+const char* ee_bias_acceleration_name_out(casadi_int i);
+const casadi_int* ee_bias_acceleration_sparsity_in(casadi_int i);
+const casadi_int* ee_bias_acceleration_sparsity_out(casadi_int i);
+int ee_bias_acceleration_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int ee_bias_acceleration_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define ee_bias_acceleration_SZ_ARG 3
+#define ee_bias_acceleration_SZ_RES 1
+#define ee_bias_acceleration_SZ_IW 0
+#define ee_bias_acceleration_SZ_W 0
 int base_rotation(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int base_rotation_checkout(void);
 void base_rotation_release(int mem);
@@ -125,24 +161,24 @@ int attitude_error_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int
 #define attitude_error_SZ_RES 1
 #define attitude_error_SZ_IW 0
 #define attitude_error_SZ_W 0
-int force_loop_reduction(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int force_loop_reduction_checkout(void);
-void force_loop_reduction_release(int mem);
-void force_loop_reduction_incref(void);
-void force_loop_reduction_decref(void);
-casadi_int force_loop_reduction_n_in(void);
-casadi_int force_loop_reduction_n_out(void);
-casadi_real force_loop_reduction_default_in(casadi_int i);
-const char* force_loop_reduction_name_in(casadi_int i);
-const char* force_loop_reduction_name_out(casadi_int i);
-const casadi_int* force_loop_reduction_sparsity_in(casadi_int i);
-const casadi_int* force_loop_reduction_sparsity_out(casadi_int i);
-int force_loop_reduction_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int force_loop_reduction_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define force_loop_reduction_SZ_ARG 4
-#define force_loop_reduction_SZ_RES 3
-#define force_loop_reduction_SZ_IW 0
-#define force_loop_reduction_SZ_W 0
+int table_substep(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int table_substep_checkout(void);
+void table_substep_release(int mem);
+void table_substep_incref(void);
+void table_substep_decref(void);
+casadi_int table_substep_n_in(void);
+casadi_int table_substep_n_out(void);
+casadi_real table_substep_default_in(casadi_int i);
+const char* table_substep_name_in(casadi_int i);
+const char* table_substep_name_out(casadi_int i);
+const casadi_int* table_substep_sparsity_in(casadi_int i);
+const casadi_int* table_substep_sparsity_out(casadi_int i);
+int table_substep_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int table_substep_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define table_substep_SZ_ARG 9
+#define table_substep_SZ_RES 2
+#define table_substep_SZ_IW 0
+#define table_substep_SZ_W 395
 int rigid_derivative(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int rigid_derivative_checkout(void);
 void rigid_derivative_release(int mem);
@@ -197,6 +233,24 @@ int rigid_kinematics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_i
 #define rigid_kinematics_SZ_RES 4
 #define rigid_kinematics_SZ_IW 0
 #define rigid_kinematics_SZ_W 0
+int paper_control_aligned(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int paper_control_aligned_checkout(void);
+void paper_control_aligned_release(int mem);
+void paper_control_aligned_incref(void);
+void paper_control_aligned_decref(void);
+casadi_int paper_control_aligned_n_in(void);
+casadi_int paper_control_aligned_n_out(void);
+casadi_real paper_control_aligned_default_in(casadi_int i);
+const char* paper_control_aligned_name_in(casadi_int i);
+const char* paper_control_aligned_name_out(casadi_int i);
+const casadi_int* paper_control_aligned_sparsity_in(casadi_int i);
+const casadi_int* paper_control_aligned_sparsity_out(casadi_int i);
+int paper_control_aligned_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int paper_control_aligned_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define paper_control_aligned_SZ_ARG 8
+#define paper_control_aligned_SZ_RES 2
+#define paper_control_aligned_SZ_IW 0
+#define paper_control_aligned_SZ_W 0
 int rigid_impact_aligned(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int rigid_impact_aligned_checkout(void);
 void rigid_impact_aligned_release(int mem);
@@ -233,78 +287,42 @@ int rigid_rim_aligned_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_
 #define rigid_rim_aligned_SZ_RES 2
 #define rigid_rim_aligned_SZ_IW 0
 #define rigid_rim_aligned_SZ_W 0
-int generalized_force_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int generalized_force_axes2_checkout(void);
-void generalized_force_axes2_release(int mem);
-void generalized_force_axes2_incref(void);
-void generalized_force_axes2_decref(void);
-casadi_int generalized_force_axes2_n_in(void);
-casadi_int generalized_force_axes2_n_out(void);
-casadi_real generalized_force_axes2_default_in(casadi_int i);
-const char* generalized_force_axes2_name_in(casadi_int i);
-const char* generalized_force_axes2_name_out(casadi_int i);
-const casadi_int* generalized_force_axes2_sparsity_in(casadi_int i);
-const casadi_int* generalized_force_axes2_sparsity_out(casadi_int i);
-int generalized_force_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int generalized_force_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define generalized_force_axes2_SZ_ARG 5
-#define generalized_force_axes2_SZ_RES 1
-#define generalized_force_axes2_SZ_IW 0
-#define generalized_force_axes2_SZ_W 0
-int constrained_dynamics_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int constrained_dynamics_axes2_checkout(void);
-void constrained_dynamics_axes2_release(int mem);
-void constrained_dynamics_axes2_incref(void);
-void constrained_dynamics_axes2_decref(void);
-casadi_int constrained_dynamics_axes2_n_in(void);
-casadi_int constrained_dynamics_axes2_n_out(void);
-casadi_real constrained_dynamics_axes2_default_in(casadi_int i);
-const char* constrained_dynamics_axes2_name_in(casadi_int i);
-const char* constrained_dynamics_axes2_name_out(casadi_int i);
-const casadi_int* constrained_dynamics_axes2_sparsity_in(casadi_int i);
-const casadi_int* constrained_dynamics_axes2_sparsity_out(casadi_int i);
-int constrained_dynamics_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int constrained_dynamics_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define constrained_dynamics_axes2_SZ_ARG 5
-#define constrained_dynamics_axes2_SZ_RES 2
-#define constrained_dynamics_axes2_SZ_IW 0
-#define constrained_dynamics_axes2_SZ_W 0
-int system_momentum_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int system_momentum_axes2_checkout(void);
-void system_momentum_axes2_release(int mem);
-void system_momentum_axes2_incref(void);
-void system_momentum_axes2_decref(void);
-casadi_int system_momentum_axes2_n_in(void);
-casadi_int system_momentum_axes2_n_out(void);
-casadi_real system_momentum_axes2_default_in(casadi_int i);
-const char* system_momentum_axes2_name_in(casadi_int i);
-const char* system_momentum_axes2_name_out(casadi_int i);
-const casadi_int* system_momentum_axes2_sparsity_in(casadi_int i);
-const casadi_int* system_momentum_axes2_sparsity_out(casadi_int i);
-int system_momentum_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int system_momentum_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define system_momentum_axes2_SZ_ARG 3
-#define system_momentum_axes2_SZ_RES 2
-#define system_momentum_axes2_SZ_IW 0
-#define system_momentum_axes2_SZ_W 0
-int ee_pose_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int ee_pose_axes2_checkout(void);
-void ee_pose_axes2_release(int mem);
-void ee_pose_axes2_incref(void);
-void ee_pose_axes2_decref(void);
-casadi_int ee_pose_axes2_n_in(void);
-casadi_int ee_pose_axes2_n_out(void);
-casadi_real ee_pose_axes2_default_in(casadi_int i);
-const char* ee_pose_axes2_name_in(casadi_int i);
-const char* ee_pose_axes2_name_out(casadi_int i);
-const casadi_int* ee_pose_axes2_sparsity_in(casadi_int i);
-const casadi_int* ee_pose_axes2_sparsity_out(casadi_int i);
-int ee_pose_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int ee_pose_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define ee_pose_axes2_SZ_ARG 2
-#define ee_pose_axes2_SZ_RES 2
-#define ee_pose_axes2_SZ_IW 0
-#define ee_pose_axes2_SZ_W 0
+int generalized_momentum_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int generalized_momentum_axes2_checkout(void);
+void generalized_momentum_axes2_release(int mem);
+void generalized_momentum_axes2_incref(void);
+void generalized_momentum_axes2_decref(void);
+casadi_int generalized_momentum_axes2_n_in(void);
+casadi_int generalized_momentum_axes2_n_out(void);
+casadi_real generalized_momentum_axes2_default_in(casadi_int i);
+const char* generalized_momentum_axes2_name_in(casadi_int i);
+const char* generalized_momentum_axes2_name_out(casadi_int i);
+const casadi_int* generalized_momentum_axes2_sparsity_in(casadi_int i);
+const casadi_int* generalized_momentum_axes2_sparsity_out(casadi_int i);
+int generalized_momentum_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int generalized_momentum_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define generalized_momentum_axes2_SZ_ARG 3
+#define generalized_momentum_axes2_SZ_RES 1
+#define generalized_momentum_axes2_SZ_IW 0
+#define generalized_momentum_axes2_SZ_W 0
+int total_energy_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int total_energy_axes2_checkout(void);
+void total_energy_axes2_release(int mem);
+void total_energy_axes2_incref(void);
+void total_energy_axes2_decref(void);
+casadi_int total_energy_axes2_n_in(void);
+casadi_int total_energy_axes2_n_out(void);
+casadi_real total_energy_axes2_default_in(casadi_int i);
+const char* total_energy_axes2_name_in(casadi_int i);
+const char* total_energy_axes2_name_out(casadi_int i);
+const casadi_int* total_energy_axes2_sparsity_in(casadi_int i);
+const casadi_int* total_energy_axes2_sparsity_out(casadi_int i);
+int total_energy_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int total_energy_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define total_energy_axes2_SZ_ARG 3
+#define total_energy_axes2_SZ_RES 1
+#define total_energy_axes2_SZ_IW 0
+#define total_energy_axes2_SZ_W 0
 int ee_bias_acceleration_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int ee_bias_acceleration_axes2_checkout(void);
 void ee_bias_acceleration_axes2_release(int mem);
@@ -323,6 +341,24 @@ int ee_bias_acceleration_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res
 #define ee_bias_acceleration_axes2_SZ_RES 1
 #define ee_bias_acceleration_axes2_SZ_IW 0
 #define ee_bias_acceleration_axes2_SZ_W 0
+int attitude_loop_reduction_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int attitude_loop_reduction_axes2_checkout(void);
+void attitude_loop_reduction_axes2_release(int mem);
+void attitude_loop_reduction_axes2_incref(void);
+void attitude_loop_reduction_axes2_decref(void);
+casadi_int attitude_loop_reduction_axes2_n_in(void);
+casadi_int attitude_loop_reduction_axes2_n_out(void);
+casadi_real attitude_loop_reduction_axes2_default_in(casadi_int i);
+const char* attitude_loop_reduction_axes2_name_in(casadi_int i);
+const char* attitude_loop_reduction_axes2_name_out(casadi_int i);
+const casadi_int* attitude_loop_reduction_axes2_sparsity_in(casadi_int i);
+const casadi_int* attitude_loop_reduction_axes2_sparsity_out(casadi_int i);
+int attitude_loop_reduction_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int attitude_loop_reduction_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define attitude_loop_reduction_axes2_SZ_ARG 4
+#define attitude_loop_reduction_axes2_SZ_RES 3
+#define attitude_loop_reduction_axes2_SZ_IW 0
+#define attitude_loop_reduction_axes2_SZ_W 0
 void spacemanip_model_1_casadi_version(int* major, int* minor, int* patch);
 int spacemanip_model_1_casadi_int_size(void);
 int spacemanip_model_1_casadi_real_size(void);

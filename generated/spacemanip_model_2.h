@@ -17,24 +17,6 @@ extern "C" {
 #define casadi_int long long int
 #endif
 
-int generalized_momentum(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int generalized_momentum_checkout(void);
-void generalized_momentum_release(int mem);
-void generalized_momentum_incref(void);
-void generalized_momentum_decref(void);
-casadi_int generalized_momentum_n_in(void);
-casadi_int generalized_momentum_n_out(void);
-casadi_real generalized_momentum_default_in(casadi_int i);
-const char* generalized_momentum_name_in(casadi_int i);
-const char* generalized_momentum_name_out(casadi_int i);
-const casadi_int* generalized_momentum_sparsity_in(casadi_int i);
-const casadi_int* generalized_momentum_sparsity_out(casadi_int i);
-int generalized_momentum_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int generalized_momentum_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define generalized_momentum_SZ_ARG 3
-#define generalized_momentum_SZ_RES 1
-#define generalized_momentum_SZ_IW 0
-#define generalized_momentum_SZ_W 0
 int qdot(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int qdot_checkout(void);
 void qdot_release(int mem);
@@ -53,42 +35,42 @@ int qdot_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, c
 #define qdot_SZ_RES 1
 #define qdot_SZ_IW 0
 #define qdot_SZ_W 0
-int total_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int total_energy_checkout(void);
-void total_energy_release(int mem);
-void total_energy_incref(void);
-void total_energy_decref(void);
-casadi_int total_energy_n_in(void);
-casadi_int total_energy_n_out(void);
-casadi_real total_energy_default_in(casadi_int i);
-const char* total_energy_name_in(casadi_int i);
-const char* total_energy_name_out(casadi_int i);
-const casadi_int* total_energy_sparsity_in(casadi_int i);
-const casadi_int* total_energy_sparsity_out(casadi_int i);
-int total_energy_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int total_energy_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define total_energy_SZ_ARG 3
-#define total_energy_SZ_RES 1
-#define total_energy_SZ_IW 0
-#define total_energy_SZ_W 0
-int ee_pose(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int ee_pose_checkout(void);
-void ee_pose_release(int mem);
-void ee_pose_incref(void);
-void ee_pose_decref(void);
-casadi_int ee_pose_n_in(void);
-casadi_int ee_pose_n_out(void);
-casadi_real ee_pose_default_in(casadi_int i);
-const char* ee_pose_name_in(casadi_int i);
-const char* ee_pose_name_out(casadi_int i);
-const casadi_int* ee_pose_sparsity_in(casadi_int i);
-const casadi_int* ee_pose_sparsity_out(casadi_int i);
-int ee_pose_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int ee_pose_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define ee_pose_SZ_ARG 2
-#define ee_pose_SZ_RES 2
-#define ee_pose_SZ_IW 0
-#define ee_pose_SZ_W 0
+int kinetic_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int kinetic_energy_checkout(void);
+void kinetic_energy_release(int mem);
+void kinetic_energy_incref(void);
+void kinetic_energy_decref(void);
+casadi_int kinetic_energy_n_in(void);
+casadi_int kinetic_energy_n_out(void);
+casadi_real kinetic_energy_default_in(casadi_int i);
+const char* kinetic_energy_name_in(casadi_int i);
+const char* kinetic_energy_name_out(casadi_int i);
+const casadi_int* kinetic_energy_sparsity_in(casadi_int i);
+const casadi_int* kinetic_energy_sparsity_out(casadi_int i);
+int kinetic_energy_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int kinetic_energy_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define kinetic_energy_SZ_ARG 3
+#define kinetic_energy_SZ_RES 1
+#define kinetic_energy_SZ_IW 0
+#define kinetic_energy_SZ_W 0
+int end_stops(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int end_stops_checkout(void);
+void end_stops_release(int mem);
+void end_stops_incref(void);
+void end_stops_decref(void);
+casadi_int end_stops_n_in(void);
+casadi_int end_stops_n_out(void);
+casadi_real end_stops_default_in(casadi_int i);
+const char* end_stops_name_in(casadi_int i);
+const char* end_stops_name_out(casadi_int i);
+const casadi_int* end_stops_sparsity_in(casadi_int i);
+const casadi_int* end_stops_sparsity_out(casadi_int i);
+int end_stops_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int end_stops_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define end_stops_SZ_ARG 3
+#define end_stops_SZ_RES 4
+#define end_stops_SZ_IW 0
+#define end_stops_SZ_W 0
 int attitude_loop_reduction(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int attitude_loop_reduction_checkout(void);
 void attitude_loop_reduction_release(int mem);
@@ -107,24 +89,24 @@ int attitude_loop_reduction_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, c
 #define attitude_loop_reduction_SZ_RES 3
 #define attitude_loop_reduction_SZ_IW 0
 #define attitude_loop_reduction_SZ_W 0
-int table_substep(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int table_substep_checkout(void);
-void table_substep_release(int mem);
-void table_substep_incref(void);
-void table_substep_decref(void);
-casadi_int table_substep_n_in(void);
-casadi_int table_substep_n_out(void);
-casadi_real table_substep_default_in(casadi_int i);
-const char* table_substep_name_in(casadi_int i);
-const char* table_substep_name_out(casadi_int i);
-const casadi_int* table_substep_sparsity_in(casadi_int i);
-const casadi_int* table_substep_sparsity_out(casadi_int i);
-int table_substep_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int table_substep_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define table_substep_SZ_ARG 9
-#define table_substep_SZ_RES 2
-#define table_substep_SZ_IW 0
-#define table_substep_SZ_W 395
+int paper_control(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int paper_control_checkout(void);
+void paper_control_release(int mem);
+void paper_control_incref(void);
+void paper_control_decref(void);
+casadi_int paper_control_n_in(void);
+casadi_int paper_control_n_out(void);
+casadi_real paper_control_default_in(casadi_int i);
+const char* paper_control_name_in(casadi_int i);
+const char* paper_control_name_out(casadi_int i);
+const casadi_int* paper_control_sparsity_in(casadi_int i);
+const casadi_int* paper_control_sparsity_out(casadi_int i);
+int paper_control_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int paper_control_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define paper_control_SZ_ARG 8
+#define paper_control_SZ_RES 2
+#define paper_control_SZ_IW 0
+#define paper_control_SZ_W 0
 int rigid_no_stops_derivative(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int rigid_no_stops_derivative_checkout(void);
 void rigid_no_stops_derivative_release(int mem);
@@ -179,6 +161,24 @@ int rigid_rim_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_
 #define rigid_rim_SZ_RES 2
 #define rigid_rim_SZ_IW 0
 #define rigid_rim_SZ_W 0
+int rigid_kinematics_aligned(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int rigid_kinematics_aligned_checkout(void);
+void rigid_kinematics_aligned_release(int mem);
+void rigid_kinematics_aligned_incref(void);
+void rigid_kinematics_aligned_decref(void);
+casadi_int rigid_kinematics_aligned_n_in(void);
+casadi_int rigid_kinematics_aligned_n_out(void);
+casadi_real rigid_kinematics_aligned_default_in(casadi_int i);
+const char* rigid_kinematics_aligned_name_in(casadi_int i);
+const char* rigid_kinematics_aligned_name_out(casadi_int i);
+const casadi_int* rigid_kinematics_aligned_sparsity_in(casadi_int i);
+const casadi_int* rigid_kinematics_aligned_sparsity_out(casadi_int i);
+int rigid_kinematics_aligned_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int rigid_kinematics_aligned_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define rigid_kinematics_aligned_SZ_ARG 4
+#define rigid_kinematics_aligned_SZ_RES 4
+#define rigid_kinematics_aligned_SZ_IW 0
+#define rigid_kinematics_aligned_SZ_W 0
 int mass_matrix_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int mass_matrix_axes2_checkout(void);
 void mass_matrix_axes2_release(int mem);
@@ -233,42 +233,78 @@ int forward_dynamics_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, ca
 #define forward_dynamics_axes2_SZ_RES 1
 #define forward_dynamics_axes2_SZ_IW 0
 #define forward_dynamics_axes2_SZ_W 0
-int qdot_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int qdot_axes2_checkout(void);
-void qdot_axes2_release(int mem);
-void qdot_axes2_incref(void);
-void qdot_axes2_decref(void);
-casadi_int qdot_axes2_n_in(void);
-casadi_int qdot_axes2_n_out(void);
-casadi_real qdot_axes2_default_in(casadi_int i);
-const char* qdot_axes2_name_in(casadi_int i);
-const char* qdot_axes2_name_out(casadi_int i);
-const casadi_int* qdot_axes2_sparsity_in(casadi_int i);
-const casadi_int* qdot_axes2_sparsity_out(casadi_int i);
-int qdot_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int qdot_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define qdot_axes2_SZ_ARG 2
-#define qdot_axes2_SZ_RES 1
-#define qdot_axes2_SZ_IW 0
-#define qdot_axes2_SZ_W 0
-int total_energy_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int total_energy_axes2_checkout(void);
-void total_energy_axes2_release(int mem);
-void total_energy_axes2_incref(void);
-void total_energy_axes2_decref(void);
-casadi_int total_energy_axes2_n_in(void);
-casadi_int total_energy_axes2_n_out(void);
-casadi_real total_energy_axes2_default_in(casadi_int i);
-const char* total_energy_axes2_name_in(casadi_int i);
-const char* total_energy_axes2_name_out(casadi_int i);
-const casadi_int* total_energy_axes2_sparsity_in(casadi_int i);
-const casadi_int* total_energy_axes2_sparsity_out(casadi_int i);
-int total_energy_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int total_energy_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define total_energy_axes2_SZ_ARG 3
-#define total_energy_axes2_SZ_RES 1
-#define total_energy_axes2_SZ_IW 0
-#define total_energy_axes2_SZ_W 0
+int generalized_forward_dynamics_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int generalized_forward_dynamics_axes2_checkout(void);
+void generalized_forward_dynamics_axes2_release(int mem);
+void generalized_forward_dynamics_axes2_incref(void);
+void generalized_forward_dynamics_axes2_decref(void);
+casadi_int generalized_forward_dynamics_axes2_n_in(void);
+casadi_int generalized_forward_dynamics_axes2_n_out(void);
+casadi_real generalized_forward_dynamics_axes2_default_in(casadi_int i);
+const char* generalized_forward_dynamics_axes2_name_in(casadi_int i);
+const char* generalized_forward_dynamics_axes2_name_out(casadi_int i);
+const casadi_int* generalized_forward_dynamics_axes2_sparsity_in(casadi_int i);
+const casadi_int* generalized_forward_dynamics_axes2_sparsity_out(casadi_int i);
+int generalized_forward_dynamics_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int generalized_forward_dynamics_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define generalized_forward_dynamics_axes2_SZ_ARG 5
+#define generalized_forward_dynamics_axes2_SZ_RES 1
+#define generalized_forward_dynamics_axes2_SZ_IW 0
+#define generalized_forward_dynamics_axes2_SZ_W 0
+int constrained_dynamics_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int constrained_dynamics_axes2_checkout(void);
+void constrained_dynamics_axes2_release(int mem);
+void constrained_dynamics_axes2_incref(void);
+void constrained_dynamics_axes2_decref(void);
+casadi_int constrained_dynamics_axes2_n_in(void);
+casadi_int constrained_dynamics_axes2_n_out(void);
+casadi_real constrained_dynamics_axes2_default_in(casadi_int i);
+const char* constrained_dynamics_axes2_name_in(casadi_int i);
+const char* constrained_dynamics_axes2_name_out(casadi_int i);
+const casadi_int* constrained_dynamics_axes2_sparsity_in(casadi_int i);
+const casadi_int* constrained_dynamics_axes2_sparsity_out(casadi_int i);
+int constrained_dynamics_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int constrained_dynamics_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define constrained_dynamics_axes2_SZ_ARG 5
+#define constrained_dynamics_axes2_SZ_RES 2
+#define constrained_dynamics_axes2_SZ_IW 0
+#define constrained_dynamics_axes2_SZ_W 0
+int system_momentum_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int system_momentum_axes2_checkout(void);
+void system_momentum_axes2_release(int mem);
+void system_momentum_axes2_incref(void);
+void system_momentum_axes2_decref(void);
+casadi_int system_momentum_axes2_n_in(void);
+casadi_int system_momentum_axes2_n_out(void);
+casadi_real system_momentum_axes2_default_in(casadi_int i);
+const char* system_momentum_axes2_name_in(casadi_int i);
+const char* system_momentum_axes2_name_out(casadi_int i);
+const casadi_int* system_momentum_axes2_sparsity_in(casadi_int i);
+const casadi_int* system_momentum_axes2_sparsity_out(casadi_int i);
+int system_momentum_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int system_momentum_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define system_momentum_axes2_SZ_ARG 3
+#define system_momentum_axes2_SZ_RES 2
+#define system_momentum_axes2_SZ_IW 0
+#define system_momentum_axes2_SZ_W 0
+int ee_pose_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int ee_pose_axes2_checkout(void);
+void ee_pose_axes2_release(int mem);
+void ee_pose_axes2_incref(void);
+void ee_pose_axes2_decref(void);
+casadi_int ee_pose_axes2_n_in(void);
+casadi_int ee_pose_axes2_n_out(void);
+casadi_real ee_pose_axes2_default_in(casadi_int i);
+const char* ee_pose_axes2_name_in(casadi_int i);
+const char* ee_pose_axes2_name_out(casadi_int i);
+const casadi_int* ee_pose_axes2_sparsity_in(casadi_int i);
+const casadi_int* ee_pose_axes2_sparsity_out(casadi_int i);
+int ee_pose_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int ee_pose_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define ee_pose_axes2_SZ_ARG 2
+#define ee_pose_axes2_SZ_RES 2
+#define ee_pose_axes2_SZ_IW 0
+#define ee_pose_axes2_SZ_W 0
 int ee_jacobian_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int ee_jacobian_axes2_checkout(void);
 void ee_jacobian_axes2_release(int mem);
@@ -287,24 +323,42 @@ int ee_jacobian_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_
 #define ee_jacobian_axes2_SZ_RES 1
 #define ee_jacobian_axes2_SZ_IW 0
 #define ee_jacobian_axes2_SZ_W 0
-int attitude_loop_reduction_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int attitude_loop_reduction_axes2_checkout(void);
-void attitude_loop_reduction_axes2_release(int mem);
-void attitude_loop_reduction_axes2_incref(void);
-void attitude_loop_reduction_axes2_decref(void);
-casadi_int attitude_loop_reduction_axes2_n_in(void);
-casadi_int attitude_loop_reduction_axes2_n_out(void);
-casadi_real attitude_loop_reduction_axes2_default_in(casadi_int i);
-const char* attitude_loop_reduction_axes2_name_in(casadi_int i);
-const char* attitude_loop_reduction_axes2_name_out(casadi_int i);
-const casadi_int* attitude_loop_reduction_axes2_sparsity_in(casadi_int i);
-const casadi_int* attitude_loop_reduction_axes2_sparsity_out(casadi_int i);
-int attitude_loop_reduction_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int attitude_loop_reduction_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define attitude_loop_reduction_axes2_SZ_ARG 4
-#define attitude_loop_reduction_axes2_SZ_RES 3
-#define attitude_loop_reduction_axes2_SZ_IW 0
-#define attitude_loop_reduction_axes2_SZ_W 0
+int paper_control_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int paper_control_axes2_checkout(void);
+void paper_control_axes2_release(int mem);
+void paper_control_axes2_incref(void);
+void paper_control_axes2_decref(void);
+casadi_int paper_control_axes2_n_in(void);
+casadi_int paper_control_axes2_n_out(void);
+casadi_real paper_control_axes2_default_in(casadi_int i);
+const char* paper_control_axes2_name_in(casadi_int i);
+const char* paper_control_axes2_name_out(casadi_int i);
+const casadi_int* paper_control_axes2_sparsity_in(casadi_int i);
+const casadi_int* paper_control_axes2_sparsity_out(casadi_int i);
+int paper_control_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int paper_control_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define paper_control_axes2_SZ_ARG 8
+#define paper_control_axes2_SZ_RES 2
+#define paper_control_axes2_SZ_IW 0
+#define paper_control_axes2_SZ_W 0
+int table_substep_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int table_substep_axes2_checkout(void);
+void table_substep_axes2_release(int mem);
+void table_substep_axes2_incref(void);
+void table_substep_axes2_decref(void);
+casadi_int table_substep_axes2_n_in(void);
+casadi_int table_substep_axes2_n_out(void);
+casadi_real table_substep_axes2_default_in(casadi_int i);
+const char* table_substep_axes2_name_in(casadi_int i);
+const char* table_substep_axes2_name_out(casadi_int i);
+const casadi_int* table_substep_axes2_sparsity_in(casadi_int i);
+const casadi_int* table_substep_axes2_sparsity_out(casadi_int i);
+int table_substep_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int table_substep_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define table_substep_axes2_SZ_ARG 9
+#define table_substep_axes2_SZ_RES 2
+#define table_substep_axes2_SZ_IW 0
+#define table_substep_axes2_SZ_W 409
 void spacemanip_model_2_casadi_version(int* major, int* minor, int* patch);
 int spacemanip_model_2_casadi_int_size(void);
 int spacemanip_model_2_casadi_real_size(void);

@@ -35,6 +35,24 @@ int mass_matrix_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *s
 #define mass_matrix_SZ_RES 1
 #define mass_matrix_SZ_IW 0
 #define mass_matrix_SZ_W 0
+int bias(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int bias_checkout(void);
+void bias_release(int mem);
+void bias_incref(void);
+void bias_decref(void);
+casadi_int bias_n_in(void);
+casadi_int bias_n_out(void);
+casadi_real bias_default_in(casadi_int i);
+const char* bias_name_in(casadi_int i);
+const char* bias_name_out(casadi_int i);
+const casadi_int* bias_sparsity_in(casadi_int i);
+const casadi_int* bias_sparsity_out(casadi_int i);
+int bias_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int bias_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define bias_SZ_ARG 3
+#define bias_SZ_RES 1
+#define bias_SZ_IW 0
+#define bias_SZ_W 0
 int forward_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int forward_dynamics_checkout(void);
 void forward_dynamics_release(int mem);
@@ -53,6 +71,24 @@ int forward_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_i
 #define forward_dynamics_SZ_RES 1
 #define forward_dynamics_SZ_IW 0
 #define forward_dynamics_SZ_W 0
+int generalized_forward_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int generalized_forward_dynamics_checkout(void);
+void generalized_forward_dynamics_release(int mem);
+void generalized_forward_dynamics_incref(void);
+void generalized_forward_dynamics_decref(void);
+casadi_int generalized_forward_dynamics_n_in(void);
+casadi_int generalized_forward_dynamics_n_out(void);
+casadi_real generalized_forward_dynamics_default_in(casadi_int i);
+const char* generalized_forward_dynamics_name_in(casadi_int i);
+const char* generalized_forward_dynamics_name_out(casadi_int i);
+const casadi_int* generalized_forward_dynamics_sparsity_in(casadi_int i);
+const casadi_int* generalized_forward_dynamics_sparsity_out(casadi_int i);
+int generalized_forward_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int generalized_forward_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define generalized_forward_dynamics_SZ_ARG 5
+#define generalized_forward_dynamics_SZ_RES 1
+#define generalized_forward_dynamics_SZ_IW 0
+#define generalized_forward_dynamics_SZ_W 0
 int system_momentum(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int system_momentum_checkout(void);
 void system_momentum_release(int mem);
@@ -71,24 +107,6 @@ int system_momentum_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_in
 #define system_momentum_SZ_RES 2
 #define system_momentum_SZ_IW 0
 #define system_momentum_SZ_W 0
-int end_stops(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int end_stops_checkout(void);
-void end_stops_release(int mem);
-void end_stops_incref(void);
-void end_stops_decref(void);
-casadi_int end_stops_n_in(void);
-casadi_int end_stops_n_out(void);
-casadi_real end_stops_default_in(casadi_int i);
-const char* end_stops_name_in(casadi_int i);
-const char* end_stops_name_out(casadi_int i);
-const casadi_int* end_stops_sparsity_in(casadi_int i);
-const casadi_int* end_stops_sparsity_out(casadi_int i);
-int end_stops_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int end_stops_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define end_stops_SZ_ARG 3
-#define end_stops_SZ_RES 4
-#define end_stops_SZ_IW 0
-#define end_stops_SZ_W 0
 int ee_jacobian(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int ee_jacobian_checkout(void);
 void ee_jacobian_release(int mem);
@@ -107,24 +125,24 @@ int ee_jacobian_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *s
 #define ee_jacobian_SZ_RES 1
 #define ee_jacobian_SZ_IW 0
 #define ee_jacobian_SZ_W 0
-int ee_bias_acceleration(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int ee_bias_acceleration_checkout(void);
-void ee_bias_acceleration_release(int mem);
-void ee_bias_acceleration_incref(void);
-void ee_bias_acceleration_decref(void);
-casadi_int ee_bias_acceleration_n_in(void);
-casadi_int ee_bias_acceleration_n_out(void);
-casadi_real ee_bias_acceleration_default_in(casadi_int i);
-const char* ee_bias_acceleration_name_in(casadi_int i);
-const char* ee_bias_acceleration_name_out(casadi_int i);
-const casadi_int* ee_bias_acceleration_sparsity_in(casadi_int i);
-const casadi_int* ee_bias_acceleration_sparsity_out(casadi_int i);
-int ee_bias_acceleration_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int ee_bias_acceleration_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define ee_bias_acceleration_SZ_ARG 3
-#define ee_bias_acceleration_SZ_RES 1
-#define ee_bias_acceleration_SZ_IW 0
-#define ee_bias_acceleration_SZ_W 0
+int force_loop_reduction(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int force_loop_reduction_checkout(void);
+void force_loop_reduction_release(int mem);
+void force_loop_reduction_incref(void);
+void force_loop_reduction_decref(void);
+casadi_int force_loop_reduction_n_in(void);
+casadi_int force_loop_reduction_n_out(void);
+casadi_real force_loop_reduction_default_in(casadi_int i);
+const char* force_loop_reduction_name_in(casadi_int i);
+const char* force_loop_reduction_name_out(casadi_int i);
+const casadi_int* force_loop_reduction_sparsity_in(casadi_int i);
+const casadi_int* force_loop_reduction_sparsity_out(casadi_int i);
+int force_loop_reduction_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int force_loop_reduction_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define force_loop_reduction_SZ_ARG 4
+#define force_loop_reduction_SZ_RES 3
+#define force_loop_reduction_SZ_IW 0
+#define force_loop_reduction_SZ_W 0
 int rigid_impact(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int rigid_impact_checkout(void);
 void rigid_impact_release(int mem);
@@ -233,42 +251,42 @@ int rigid_no_stops_step_aligned_work_bytes(casadi_int *sz_arg, casadi_int* sz_re
 #define rigid_no_stops_step_aligned_SZ_RES 4
 #define rigid_no_stops_step_aligned_SZ_IW 0
 #define rigid_no_stops_step_aligned_SZ_W 357
-int generalized_momentum_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int generalized_momentum_axes2_checkout(void);
-void generalized_momentum_axes2_release(int mem);
-void generalized_momentum_axes2_incref(void);
-void generalized_momentum_axes2_decref(void);
-casadi_int generalized_momentum_axes2_n_in(void);
-casadi_int generalized_momentum_axes2_n_out(void);
-casadi_real generalized_momentum_axes2_default_in(casadi_int i);
-const char* generalized_momentum_axes2_name_in(casadi_int i);
-const char* generalized_momentum_axes2_name_out(casadi_int i);
-const casadi_int* generalized_momentum_axes2_sparsity_in(casadi_int i);
-const casadi_int* generalized_momentum_axes2_sparsity_out(casadi_int i);
-int generalized_momentum_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int generalized_momentum_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define generalized_momentum_axes2_SZ_ARG 3
-#define generalized_momentum_axes2_SZ_RES 1
-#define generalized_momentum_axes2_SZ_IW 0
-#define generalized_momentum_axes2_SZ_W 0
-int generalized_forward_dynamics_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int generalized_forward_dynamics_axes2_checkout(void);
-void generalized_forward_dynamics_axes2_release(int mem);
-void generalized_forward_dynamics_axes2_incref(void);
-void generalized_forward_dynamics_axes2_decref(void);
-casadi_int generalized_forward_dynamics_axes2_n_in(void);
-casadi_int generalized_forward_dynamics_axes2_n_out(void);
-casadi_real generalized_forward_dynamics_axes2_default_in(casadi_int i);
-const char* generalized_forward_dynamics_axes2_name_in(casadi_int i);
-const char* generalized_forward_dynamics_axes2_name_out(casadi_int i);
-const casadi_int* generalized_forward_dynamics_axes2_sparsity_in(casadi_int i);
-const casadi_int* generalized_forward_dynamics_axes2_sparsity_out(casadi_int i);
-int generalized_forward_dynamics_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int generalized_forward_dynamics_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define generalized_forward_dynamics_axes2_SZ_ARG 5
-#define generalized_forward_dynamics_axes2_SZ_RES 1
-#define generalized_forward_dynamics_axes2_SZ_IW 0
-#define generalized_forward_dynamics_axes2_SZ_W 0
+int generalized_force_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int generalized_force_axes2_checkout(void);
+void generalized_force_axes2_release(int mem);
+void generalized_force_axes2_incref(void);
+void generalized_force_axes2_decref(void);
+casadi_int generalized_force_axes2_n_in(void);
+casadi_int generalized_force_axes2_n_out(void);
+casadi_real generalized_force_axes2_default_in(casadi_int i);
+const char* generalized_force_axes2_name_in(casadi_int i);
+const char* generalized_force_axes2_name_out(casadi_int i);
+const casadi_int* generalized_force_axes2_sparsity_in(casadi_int i);
+const casadi_int* generalized_force_axes2_sparsity_out(casadi_int i);
+int generalized_force_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int generalized_force_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define generalized_force_axes2_SZ_ARG 5
+#define generalized_force_axes2_SZ_RES 1
+#define generalized_force_axes2_SZ_IW 0
+#define generalized_force_axes2_SZ_W 0
+int qdot_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int qdot_axes2_checkout(void);
+void qdot_axes2_release(int mem);
+void qdot_axes2_incref(void);
+void qdot_axes2_decref(void);
+casadi_int qdot_axes2_n_in(void);
+casadi_int qdot_axes2_n_out(void);
+casadi_real qdot_axes2_default_in(casadi_int i);
+const char* qdot_axes2_name_in(casadi_int i);
+const char* qdot_axes2_name_out(casadi_int i);
+const casadi_int* qdot_axes2_sparsity_in(casadi_int i);
+const casadi_int* qdot_axes2_sparsity_out(casadi_int i);
+int qdot_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int qdot_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define qdot_axes2_SZ_ARG 2
+#define qdot_axes2_SZ_RES 1
+#define qdot_axes2_SZ_IW 0
+#define qdot_axes2_SZ_W 0
 int kinetic_energy_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int kinetic_energy_axes2_checkout(void);
 void kinetic_energy_axes2_release(int mem);
@@ -341,6 +359,42 @@ int force_loop_reduction_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res
 #define force_loop_reduction_axes2_SZ_RES 3
 #define force_loop_reduction_axes2_SZ_IW 0
 #define force_loop_reduction_axes2_SZ_W 0
+int paper_control_aligned_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int paper_control_aligned_axes2_checkout(void);
+void paper_control_aligned_axes2_release(int mem);
+void paper_control_aligned_axes2_incref(void);
+void paper_control_aligned_axes2_decref(void);
+casadi_int paper_control_aligned_axes2_n_in(void);
+casadi_int paper_control_aligned_axes2_n_out(void);
+casadi_real paper_control_aligned_axes2_default_in(casadi_int i);
+const char* paper_control_aligned_axes2_name_in(casadi_int i);
+const char* paper_control_aligned_axes2_name_out(casadi_int i);
+const casadi_int* paper_control_aligned_axes2_sparsity_in(casadi_int i);
+const casadi_int* paper_control_aligned_axes2_sparsity_out(casadi_int i);
+int paper_control_aligned_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int paper_control_aligned_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define paper_control_aligned_axes2_SZ_ARG 8
+#define paper_control_aligned_axes2_SZ_RES 2
+#define paper_control_aligned_axes2_SZ_IW 0
+#define paper_control_aligned_axes2_SZ_W 0
+int table_substep_aligned_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int table_substep_aligned_axes2_checkout(void);
+void table_substep_aligned_axes2_release(int mem);
+void table_substep_aligned_axes2_incref(void);
+void table_substep_aligned_axes2_decref(void);
+casadi_int table_substep_aligned_axes2_n_in(void);
+casadi_int table_substep_aligned_axes2_n_out(void);
+casadi_real table_substep_aligned_axes2_default_in(casadi_int i);
+const char* table_substep_aligned_axes2_name_in(casadi_int i);
+const char* table_substep_aligned_axes2_name_out(casadi_int i);
+const casadi_int* table_substep_aligned_axes2_sparsity_in(casadi_int i);
+const casadi_int* table_substep_aligned_axes2_sparsity_out(casadi_int i);
+int table_substep_aligned_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int table_substep_aligned_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define table_substep_aligned_axes2_SZ_ARG 9
+#define table_substep_aligned_axes2_SZ_RES 2
+#define table_substep_aligned_axes2_SZ_IW 0
+#define table_substep_aligned_axes2_SZ_W 296
 void spacemanip_model_3_casadi_version(int* major, int* minor, int* patch);
 int spacemanip_model_3_casadi_int_size(void);
 int spacemanip_model_3_casadi_real_size(void);

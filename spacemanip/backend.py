@@ -37,6 +37,7 @@ from spacemanip.library_build import (
     build_library,
     compiler,
     library_sources,
+    variant_builds,
 )
 
 __all__ = [
@@ -54,6 +55,7 @@ __all__ = [
     "parameter_layout",
     "resolve_backend",
     "shipped_library",
+    "variant_library",
 ]
 
 
@@ -168,7 +170,7 @@ def _build_into_cache(target: Path) -> Path:
         raise RuntimeError(f"cache: cannot create {target.parent} ({exc.strerror}); set SPACEMANIP_CACHE") from None
     sources, _ = library_sources(GENERATED, NATIVE)
     print(f"spacemanip: compiling the generated model, once per version and machine, into {target}", file=sys.stderr)
-    build_library(sources, [GENERATED, NATIVE], target, CFLAGS, cc=cc)
+    build_library(sources, [GENERATED, NATIVE], target, CFLAGS, cc=cc, variants=variant_builds(GENERATED, NATIVE))
     stamp_tmp = stamp.with_name(stamp.name + f".{os.getpid()}")
     stamp_tmp.write_text(_sha256(target) + "\n")
     os.replace(stamp_tmp, stamp)
@@ -462,6 +464,37 @@ def library() -> ctypes.CDLL:
     compiled_library.cache_clear()
     path = _build_into_cache(_cache_target())  # checked before it is stamped: a failure raises, naming the compiler
     return ctypes.CDLL(str(path))
+
+
+@cache
+def variant_library(axes: int) -> ctypes.CDLL:
+    """The drivers of the compliance variant with ``axes`` hinges (the paper's one: :func:`library`), loaded once.
+
+    A variant's library is built beside the paper's, from the same model (:func:`spacemanip.library_build.variant_builds`);
+    one that does not load or answer the known call is rebuilt with it, once.
+
+    Parameters
+    ----------
+    axes
+        ``compliance.axes``.
+    """
+    paper = library()
+    if axes == 1:
+        return paper
+    names = {v.axes: v.library for v in variant_builds(GENERATED, NATIVE)}
+    if axes not in names:
+        raise ValueError(f"compliance.axes = {axes}: its closed loop is not derived (variants {sorted(names)})")
+    path = compiled_library().with_name(names[axes])
+    why = answers_known_call(path) if path.is_file() else "it is missing"
+    if why is None:
+        return ctypes.CDLL(str(path))
+    print(f"spacemanip: the variant library {path} is not usable ({why}): building the libraries again", file=sys.stderr)
+    target = _cache_target()
+    for stale in (target, target.with_suffix(".so.sha256")):
+        stale.unlink(missing_ok=True)
+    compiled_library.cache_clear()
+    _build_into_cache(target)
+    return ctypes.CDLL(str(target.with_name(names[axes])))
 
 
 _warned = False

@@ -20,7 +20,7 @@ import numpy as np
 
 from spacemanip.contact import surface_vector
 from spacemanip.control import Gains, actuator_limits, control_vector, initial_cstate, load_gains
-from spacemanip.layout import CONTROL_LAYOUT, JOINT_STOPS, NFRIC, size
+from spacemanip.layout import CONTROL_LAYOUT, NFRIC, size
 from spacemanip.machine import RECORD_SHARE, measured, record_budget
 from spacemanip.native import RECORD_BYTES, Driver
 from spacemanip.robot import Robot
@@ -93,7 +93,7 @@ def substeps_for(scenario: Scenario, robot: Robot, period: float, q0: np.ndarray
     omega = math.sqrt(k / robot.params.end_effector.mass)
     q0 = scenario.initial_state(robot)[0] if q0 is None else q0
     inverse_inertia = np.diag(np.linalg.inv(robot.mass_matrix(q0)))
-    for _, section, _, _, iz in JOINT_STOPS:
+    for _, section, _, _, iz in robot.variant.joint_stops:
         stiffness = getattr(robot.params, section).stop_stiffness
         omega = max(omega, math.sqrt(stiffness * inverse_inertia[iz]))
     n = period * 1.5 * omega / 0.3

@@ -114,7 +114,9 @@ class Variant:
 
     ``coordinates`` and ``velocities`` name q's and z's entries; ``parameters`` is the layout of ``p``;
     the variant's model functions are named with ``suffix``; ``joint_stops`` as :data:`JOINT_STOPS`;
-    ``closed_loop``: whether its closed loop (controller, contact, drivers) is derived.
+    ``closed_loop``: whether its closed loop (controller, compliant contact, drivers) is derived; ``state``: the
+    layout of its drivers' state ``x`` (:data:`STATE_LAYOUT`'s blocks); ``parts``: which optional parts of the
+    closed loop are derived for it (``"rigid"``: the rigid contact's model, ``"lanes"``: the SIMD lanes' forms).
     """
 
     axes: int
@@ -124,6 +126,32 @@ class Variant:
     suffix: str
     joint_stops: tuple[tuple[str, str, str, int, int], ...]
     closed_loop: bool
+    state: tuple[tuple[str, int], ...] = ()
+    parts: tuple[tuple[str, bool], ...] = ()
+
+    @property
+    def nx(self) -> int:
+        """How many entries the drivers' state ``x`` = [q, z, impulse] has."""
+        return size(self.state)
+
+    @property
+    def q_block(self) -> slice:
+        """q's place in x."""
+        return block(self.state, "q")
+
+    @property
+    def z_block(self) -> slice:
+        """z's place in x."""
+        return block(self.state, "z")
+
+    @property
+    def impulse_block(self) -> slice:
+        """The contact impulse's place in x."""
+        return block(self.state, "impulse")
+
+    def derived(self, part: str) -> bool:
+        """Whether the optional closed-loop part ``part`` (``"rigid"``, ``"lanes"``) is derived for this variant."""
+        return dict(self.parts).get(part, False)
 
     @property
     def nq(self) -> int:
@@ -178,31 +206,42 @@ VARIANTS: dict[int, Variant] = {
         suffix=v["suffix"],
         joint_stops=tuple(tuple(j) for j in v["joint_stops"]),
         closed_loop=bool(v["closed_loop"]),
+        state=tuple((n, int(k)) for n, k in v["state"]),
+        parts=tuple(sorted((k, bool(b)) for k, b in v["parts"].items())),
     )
     for axes, v in manifest()["variants"].items()
 }
 
 
-#: The model the closed loop (the drivers, their state ``x``) runs: the one variant whose loop is derived.
-LOOP_VARIANT: Variant = next(v for v in VARIANTS.values() if v.closed_loop)
+#: The paper's one-axis model: the default variant, and the one every part of the closed loop supports.
+LOOP_VARIANT: Variant = VARIANTS[1]
 Q_BLOCK, Z_BLOCK, IMPULSE_BLOCK = (block(STATE_LAYOUT, name) for name in ("q", "z", "impulse"))  # x's blocks
 
 
-def variant(axes: int, part: str | None = None) -> Variant:
-    """The model variant with ``axes`` compliance hinges; ``part`` names a consumer that needs its closed loop.
+def variant(axes: int, part: str | None = None, needs: str | None = None) -> Variant:
+    """The model variant with ``axes`` compliance hinges; ``part`` names a consumer of its closed loop.
 
-    Raises a one-line ``ValueError`` naming ``part`` when that variant's closed loop is not derived yet.
+    Raises a one-line ``ValueError`` naming ``part`` when that variant's closed loop is not derived, or (``needs``:
+    a key of :attr:`Variant.parts`, or ``"none"`` for a consumer written for the paper's one axis only) when the
+    part it needs is not.
 
     Examples
     --------
-    >>> variant(2).nq, variant(2).nz, variant(1).q_index("phi")
-    (11, 10, 9)
+    >>> variant(2).nq, variant(2).nz, variant(1).q_index("phi"), variant(2).nx
+    (11, 10, 9, 24)
+    >>> variant(2, part="the rigid contact model", needs="rigid")
+    Traceback (most recent call last):
+    ...
+    ValueError: compliance.axes = 2: the rigid contact model does not support the two-axis compliance yet (use compliance.axes = 1)
     """
     v = VARIANTS.get(int(axes))
     if v is None:
         raise ValueError(f"compliance.axes: the model has variants {sorted(VARIANTS)}, got {axes!r}")
-    if part is not None and not v.closed_loop:
+    lacking = part is not None and (
+        not v.closed_loop or (needs is not None and v.axes != 1 and (needs == "none" or not v.derived(needs)))
+    )
+    if lacking:
         raise ValueError(
-            f"compliance.axes = {axes}: {part} does not support the two-axis compliance yet (its model only: Robot)"
+            f"compliance.axes = {axes}: {part} does not support the two-axis compliance yet (use compliance.axes = 1)"
         )
     return v

@@ -24,6 +24,7 @@ import tempfile
 import time
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
 from pathlib import Path
 
 __all__ = [
@@ -31,11 +32,13 @@ __all__ = [
     "DRIVER_SOURCES",
     "PLANT_HEADERS",
     "PORTABLE_CFLAGS",
+    "VariantBuild",
     "answers_known_call",
     "build_key",
     "build_library",
     "compiler",
     "library_sources",
+    "variant_builds",
 ]
 
 # IEEE semantics kept (no -ffast-math); -march=native is safe in the cache because its key includes the host.
@@ -66,6 +69,9 @@ DRIVER_SOURCES = (
     "sm_sim.c",
     "rigid_loop.c",
 )
+# The driver source each optional part of a variant's closed loop is (MANIFEST.json's variants' "parts"): a
+# variant without it is built without it.
+PART_SOURCES = {"rigid": "rigid_loop.c", "lanes": "lanes.c"}
 # The plant library's public headers (make plant copies them beside the generated ones): its API and its struct.
 PLANT_HEADERS = ("sm_plant.h", "sm_sim.h")
 
@@ -94,6 +100,44 @@ def library_sources(generated: Path, native: Path) -> tuple[list[Path], list[Pat
     sources = [generated / n for n in names] + [native / n for n in DRIVER_SOURCES]
     headers = [*sorted(generated.glob("*.h")), *sorted(native.glob("*.h"))]
     return sources, headers
+
+
+@dataclass(frozen=True)
+class VariantBuild:
+    """A compliance variant's drivers (``compliance.axes`` > 1), linked beside the paper's with the same model.
+
+    ``library``: the file name (``<library><suffix>.so``, beside the main one); ``sources``: the driver files it
+    compiles again with ``flags`` (``-DSM_AXES=<axes>``: ``closed_loop_layout.h``'s sizes and function names).
+    """
+
+    axes: int
+    library: str
+    sources: tuple[Path, ...]
+    flags: tuple[str, ...]
+
+
+def variant_builds(generated: Path, native: Path) -> list[VariantBuild]:
+    """The variants (``MANIFEST.json``'s ``variants`` past the paper's one axis) whose closed loop is derived.
+
+    Each is its own library of the model's objects and its drivers compiled for it; a part its closed loop is not
+    derived with (``parts``: the rigid model, the SIMD lanes) leaves that driver file out.
+
+    Parameters
+    ----------
+    generated
+        The ``generated/`` folder.
+    native
+        The package's ``native/`` folder.
+    """
+    manifest = json.loads((generated / "MANIFEST.json").read_text(encoding="utf-8"))
+    out = []
+    for axes, v in sorted(manifest.get("variants", {}).items(), key=lambda kv: int(kv[0])):
+        if int(axes) == 1 or not v.get("closed_loop"):
+            continue
+        left_out = {PART_SOURCES[part] for part, derived in v.get("parts", {}).items() if not derived}
+        sources = tuple(native / n for n in DRIVER_SOURCES if n not in left_out)
+        out.append(VariantBuild(int(axes), f"{manifest['library']}{v['suffix']}.so", sources, (f"-DSM_AXES={axes}",)))
+    return out
 
 
 def _cpu_model() -> str:
@@ -237,8 +281,13 @@ def build_library(
     cc: str | None = None,
     jobs: int | None = None,
     progress: Callable[[str], None] | None = _progress,
+    variants: list[VariantBuild] = (),
 ) -> Path:
     """Compile ``sources`` into the shared library ``target`` (:func:`compile_objects`); check it; return ``target``.
+
+    Each of ``variants`` (:func:`variant_builds`) is linked beside it from the same model objects and its own
+    drivers' objects, checked the same way, and renamed into place before ``target`` (whose presence says
+    that all of them are there).
 
     Objects and the library are built in a scratch folder beside ``target``
     and the library renamed into place only once it has loaded and answered
@@ -261,6 +310,8 @@ def build_library(
         Files compiled at once (default: the cores this process may use).
     progress
         Called with a line per compiled file (None: quiet).
+    variants
+        The compliance variants' libraries to build beside ``target``.
 
     Raises
     ------
@@ -275,15 +326,24 @@ def build_library(
     start = time.perf_counter()
     try:
         objects = compile_objects(sources, include, scratch, flags, cc, jobs, progress)
-        built = scratch / target.name
-        command = [cc, *flags, "-shared", *map(str, objects), "-o", str(built), "-lm"]
-        out = subprocess.run(command, capture_output=True, text=True)
-        if out.returncode != 0:
-            raise RuntimeError(f"{cc} failed to link {target.name}:\n{out.stderr[-4000:]}")
-        why = answers_known_call(built)
-        if why is not None:
-            raise RuntimeError(f"the library {cc} built is not usable: {why}; check the compiler ($CC={cc})")
-        os.replace(built, target)
+        model = [o for src, o in zip(sources, objects) if src.name not in DRIVER_SOURCES]
+        links = [(target.name, objects)]
+        for v in variants:  # the model's objects once; each variant's drivers compiled for it
+            folder = scratch / f"axes{v.axes}"
+            folder.mkdir()
+            own = compile_objects(list(v.sources), include, folder, (*flags, *v.flags), cc, jobs, progress)
+            links.append((v.library, model + own))
+        for name, objs in links:
+            built = scratch / name
+            command = [cc, *flags, "-shared", *map(str, objs), "-o", str(built), "-lm"]
+            out = subprocess.run(command, capture_output=True, text=True)
+            if out.returncode != 0:
+                raise RuntimeError(f"{cc} failed to link {name}:\n{out.stderr[-4000:]}")
+            why = answers_known_call(built)
+            if why is not None:
+                raise RuntimeError(f"the library {cc} built is not usable: {why}; check the compiler ($CC={cc})")
+        for name, _ in links[::-1]:
+            os.replace(scratch / name, target.with_name(name))
     finally:
         shutil.rmtree(scratch, ignore_errors=True)
     if progress:

@@ -19,7 +19,7 @@ from scipy.spatial.transform import Rotation
 
 from spacemanip.backend import GeneratedFunction, load_function
 from spacemanip.contact import rim_offsets
-from spacemanip.layout import JOINT_STOPS, LOOP_VARIANT
+
 from spacemanip.robot import Robot
 from spacemanip.verdict import Verdict, judge
 
@@ -88,9 +88,10 @@ def travel(result) -> tuple[dict[str, Any], float]:
     """
     m: dict[str, Any] = {}
     share = 0.0
-    coordinates = result.q[:, [iq for *_, iq, _ in JOINT_STOPS]]  # one pass over the run, not one per reduction
+    stops = result.variant.joint_stops  # the variant's joints (a gimbal's roll hinge too)
+    coordinates = result.q[:, [iq for *_, iq, _ in stops]]  # one pass over the run, not one per reduction
     lows, highs = coordinates.min(axis=0, initial=np.inf), coordinates.max(axis=0, initial=-np.inf)
-    for j, (name, section, limits, _, _) in enumerate(JOINT_STOPS):
+    for j, (name, section, limits, _, _) in enumerate(stops):
         joint = getattr(result.scenario.params, section)
         lo, hi = getattr(joint, limits)
         x_min, x_max = float(lows[j]), float(highs[j])
@@ -200,7 +201,7 @@ def evaluate(result, robot=None) -> tuple[dict[str, Any], Verdict]:
     dt = t[1] - t[0] if len(t) > 1 else 0.0
     m["saturation_time"] = float(result.saturated.sum() * dt)
     m["base_drift"] = float(np.linalg.norm(result.base_position[-1] - result.base_position[0]))
-    v = slice(LOOP_VARIANT.z_index("vx"), LOOP_VARIANT.z_index("vz") + 1)  # the base's velocity in z
+    v = slice(result.variant.z_index("vx"), result.variant.z_index("vz") + 1)  # the base's velocity in z
     m["base_velocity_change"] = float(np.linalg.norm(result.z[-1, v] - result.z[0, v]))
     joints, give_share = travel(result)
     m.update(joints)

@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from spacemanip.gains import Gains, gains_from_toml_dict
-from spacemanip.layout import IMPULSE_BLOCK, JOINT_STOPS, LOOP_VARIANT, Q_BLOCK, Z_BLOCK
+from spacemanip.layout import VARIANTS, Variant, variant
 from spacemanip.metrics import evaluate
 from spacemanip.plots import plot_dashboard, plot_result, plot_timing
 from spacemanip.replay import write_replay, write_video
@@ -78,16 +78,17 @@ def travel_event(joint: str) -> tuple[str, str]:
 
 
 def stop_detail(joint: int, upper: bool) -> str:
-    """An end-stop event's detail: which joint (``JOINT_STOPS``) and which end.
+    """An end-stop event's detail: which joint (a variant's ``joint_stops``) and which end.
 
     Parameters
     ----------
     joint
-        Index in JOINT_STOPS.
+        Index in a variant's ``joint_stops`` (every variant's list starts with the one before's).
     upper
         The upper end (else the lower).
     """
-    return f"{JOINT_STOPS[joint][0]} joint, {'upper' if upper else 'lower'} end"
+    stops = max((v.joint_stops for v in VARIANTS.values()), key=len)
+    return f"{stops[joint][0]} joint, {'upper' if upper else 'lower'} end"
 
 
 # Columns of the time series: (name, unit, how to read it from a Result, how to put it back).
@@ -191,21 +192,26 @@ class Result:
         )
 
     @property
+    def variant(self) -> Variant:
+        """The model variant that ran (``compliance.axes``): the places of q's and z's entries."""
+        return variant(self.scenario.params.compliance.axes)
+
+    @property
     def base_position(self) -> np.ndarray:
-        return self.q[:, LOOP_VARIANT.q_index("x") : LOOP_VARIANT.q_index("z") + 1]
+        return self.q[:, self.variant.q_index("x") : self.variant.q_index("z") + 1]
 
     @property
     def base_attitude(self) -> np.ndarray:
         """Quaternions (w, x, y, z) of the main body."""
-        return self.q[:, LOOP_VARIANT.quaternion]
+        return self.q[:, self.variant.quaternion]
 
     @property
     def joints(self) -> np.ndarray:
-        return self.q[:, LOOP_VARIANT.joints]
+        return self.q[:, self.variant.joints]
 
     @property
     def joint_rates(self) -> np.ndarray:
-        return self.z[:, LOOP_VARIANT.joint_rates]
+        return self.z[:, self.variant.joint_rates]
 
     @property
     def normal_force(self) -> np.ndarray:
@@ -485,12 +491,13 @@ def result_from_records(
     final_contact_state, timing
         The contact's state at the end; a real-time run's timing (``"late"``, ``"compute"``, s).
     """
+    v = robot.variant  # the state's blocks: the variant's (compliance.axes)
     if stop_peak is None:
-        stop_peak = np.abs(robot.end_stops(x[:, Q_BLOCK], x[:, Z_BLOCK])[3]).max(axis=0, initial=0.0)
+        stop_peak = np.abs(robot.end_stops(x[:, v.q_block], x[:, v.z_block])[3]).max(axis=0, initial=0.0)
     s = scenario.surface
     push = contact_force @ s.frame.T * np.array([-1.0, -1.0, 1.0])  # [along the fall line, lateral, into the surface]
     if foot is None:
-        pos, R3 = robot.ee_pose(x[:, Q_BLOCK])
+        pos, R3 = robot.ee_pose(x[:, v.q_block])
         sole = R3[:, :, 2]
     else:
         pos, sole = foot[:, :3], foot[:, 3:]
@@ -500,8 +507,8 @@ def result_from_records(
         scenario=scenario,
         gains=gains,
         t=np.arange(len(x)) * (1.0 / scenario.rates.force_sensor),
-        q=x[:, Q_BLOCK],
-        z=x[:, Z_BLOCK],
+        q=x[:, v.q_block],
+        z=x[:, v.z_block],
         commands=u,
         saturated=saturated,
         force=np.stack([push[:, 2], push[:, 0]], axis=1),
@@ -514,7 +521,7 @@ def result_from_records(
         phase=phase,
         events=sorted(events, key=lambda e: e.t),  # stable: at a tie the driver's come first
         peak_force=peak,
-        contact_impulse=x[:, IMPULSE_BLOCK],
+        contact_impulse=x[:, v.impulse_block],
         stop_peak=stop_peak,
         final_contact_state=final_contact_state,
         timing=timing,

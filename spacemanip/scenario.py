@@ -410,8 +410,8 @@ def flight_settings() -> dict[str, Any]:
     return schema.flat(read_default(FLIGHT))
 
 
-#: What a scenario runs in: a compliance variant whose closed loop is not derived yet is refused before any of them.
-RUN_TIME_PARTS = "the closed loop (simulate, the rigid model, campaigns, tune, hil, the FMU and the plant library)"
+#: The parts of the run time a two-axis compliance does not run in yet: each refuses it in one line, naming itself.
+RUN_TIME_PARTS = "the rigid contact model, tune's linearization, hil (UDP), the FMU and the plant library"
 
 
 @lru_cache(maxsize=256)
@@ -426,8 +426,9 @@ def _scenario(case: dict[str, Any], params: Params) -> Scenario:
     Two rules need more than a key and its neighbours, and stay here: a rigid contact has no sole pad, and
     the approach, however it is tilted, must close on the surface within 60° of its normal.
     """
-    variant(params.compliance.axes, part=RUN_TIME_PARTS)
     v = schema.read("scenario", case, others=_robot_values(params))
+    if v["contact_model"] == "rigid":
+        variant(params.compliance.axes, part="the rigid contact model (contact_model = 'rigid')", needs="rigid")
     if v["contact_model"] == "rigid" and params.end_effector.sole_compliance > 0.0:
         raise ValueError(
             "end_effector.sole_compliance: must be 0 with contact_model = 'rigid' (its constraints hold the sole "

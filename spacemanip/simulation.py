@@ -24,7 +24,7 @@ from spacemanip.case import Case, prepare
 from spacemanip.contact import friction_state_of
 from spacemanip.control import Controller, Gains, Measurement, controller_command, load_gains
 from spacemanip.events import events_from_log
-from spacemanip.layout import PHASES, Q_BLOCK, Z_BLOCK
+from spacemanip.layout import PHASES
 from spacemanip.native import EVENTS_FULL, NEED_COMMAND, Driver, DriverError, interrupt_all, lanes, run_lanes
 from spacemanip.progress import progress_bar
 from spacemanip.results import Event, Result, SimulationDiverged, result_from_records
@@ -135,6 +135,7 @@ def _run(case: Case, controller: Controller | None, bar, realtime: bool) -> Resu
             sensor=scenario.sensor,
             realtime=realtime,
             rigid=rigid,
+            variant=robot.variant,
         )
         py_events: list[Event] = []
         phases = list(PHASES)
@@ -323,7 +324,8 @@ def _run_many(scenarios, gains, robots, duration):
     def loop_of(case: Case) -> Driver:
         aligned = case.robot.aligned_geometry
         inputs = case.inputs().args()
-        return Driver(*inputs, external=False, aligned=aligned, max_events=max_events, sensor=case.scenario.sensor)
+        sensor, variant = case.scenario.sensor, case.robot.variant
+        return Driver(*inputs, external=False, aligned=aligned, max_events=max_events, sensor=sensor, variant=variant)
 
     for i, (scenario, g) in enumerate(zip(scenarios, gains)):
         robot = robots.get(scenario.params) or robots.setdefault(scenario.params, Robot(scenario.params))
@@ -385,7 +387,8 @@ def _drive(loop: Driver, controller: Controller, h_s: float, events: list, bar) 
     while rc == NEED_COMMAND:
         k = loop.sim.k
         t = k * h_s
-        m = Measurement(t, x[Q_BLOCK].copy(), x[Z_BLOCK].copy(), average[:3].copy(), average[3:].copy())
+        q, z = x[loop.variant.q_block].copy(), x[loop.variant.z_block].copy()
+        m = Measurement(t, q, z, average[:3].copy(), average[3:].copy())
         cmd = controller_command(controller, t, m)
         events.extend(Event(t, kind, detail) for kind, detail in cmd.events)
         if k == 0 and cmd.phase != phase:  # the controller's own first label names the start

@@ -20,9 +20,9 @@ from functools import cache
 
 import numpy as np
 
-from spacemanip.backend import library
-from spacemanip.layout import EVENT_KINDS, FAILURES, STATUS
-from spacemanip.native.sim import RECORD_BYTES, RECORD_FLAGS, RECORDS, Sim, check_struct
+from spacemanip.backend import variant_library
+from spacemanip.layout import EVENT_KINDS, FAILURES, LOOP_VARIANT, STATUS, Variant
+from spacemanip.native.sim import RECORD_BYTES, RECORD_FLAGS, RECORDS, Sim, check_struct, records, sim_face
 
 __all__ = [
     "DONE",
@@ -47,22 +47,29 @@ DONE, NEED_COMMAND, EVENTS_FULL, INTERRUPTED = (
 )
 _ACTIVE: weakref.WeakSet = weakref.WeakSet()  # the runs in progress, for interrupt_all
 @cache
-def _checked_library() -> ctypes.CDLL:
-    """The compiled library, once its drivers' struct is checked against :class:`Sim`."""
-    lib = library()
-    check_struct(lib)
-    lib.sm_run.argtypes = lib.sm_start.argtypes = lib.sm_plant_start.argtypes = [ctypes.POINTER(Sim)]
-    lib.sm_rigid_run.argtypes = lib.sm_rigid_start.argtypes = [ctypes.POINTER(Sim)]
-    lib.sm_plant_step.argtypes = lib.sm_rigid_step.argtypes = [ctypes.POINTER(Sim), ctypes.c_void_p]
-    lib.sm_table_step.argtypes = [ctypes.POINTER(Sim), ctypes.c_void_p, ctypes.c_void_p]
-    lib.sm_run_lanes.argtypes = [
-        ctypes.c_void_p,
-        ctypes.c_int,
-        ctypes.c_int,
-        ctypes.c_int,
-        ctypes.c_int,
-        ctypes.c_void_p,
-    ]
+def _checked_library(v: Variant = LOOP_VARIANT) -> ctypes.CDLL:
+    """The compiled drivers of variant ``v``, once their struct is checked against its :func:`sim_face`.
+
+    A part not derived for the variant (``Variant.parts``: the rigid model, the lanes) is not in its library.
+    """
+    lib = variant_library(v.axes)
+    face = sim_face(v)
+    check_struct(lib, face)
+    lib.sm_run.argtypes = lib.sm_start.argtypes = lib.sm_plant_start.argtypes = [ctypes.POINTER(face)]
+    lib.sm_plant_step.argtypes = [ctypes.POINTER(face), ctypes.c_void_p]
+    lib.sm_table_step.argtypes = [ctypes.POINTER(face), ctypes.c_void_p, ctypes.c_void_p]
+    if v.axes == 1 or v.derived("rigid"):
+        lib.sm_rigid_run.argtypes = lib.sm_rigid_start.argtypes = [ctypes.POINTER(face)]
+        lib.sm_rigid_step.argtypes = [ctypes.POINTER(face), ctypes.c_void_p]
+    if v.axes == 1 or v.derived("lanes"):
+        lib.sm_run_lanes.argtypes = [
+            ctypes.c_void_p,
+            ctypes.c_int,
+            ctypes.c_int,
+            ctypes.c_int,
+            ctypes.c_int,
+            ctypes.c_void_p,
+        ]
     return lib
 
 
@@ -95,6 +102,8 @@ class Driver:
         The rigid model's constants (``RIGID_LAYOUT``, :func:`spacemanip.rigid_contact.rigid_vector`): the run is
         the rigid driver's (``rigid_loop.c``, one step per sensor sample; ``fric0`` and ``n_sub`` unused), else
         the compliant one's.
+    variant
+        The model variant (``compliance.axes``) the inputs are for: its drivers run them.
     """
 
     def __init__(
@@ -116,12 +125,16 @@ class Driver:
         sensor=None,
         realtime: bool = False,
         rigid: np.ndarray | None = None,
+        variant: Variant = LOOP_VARIANT,
     ):
-        self.lib = _checked_library()
+        if rigid is not None and not (variant.axes == 1 or variant.derived("rigid")):
+            raise ValueError(f"compliance.axes = {variant.axes}: the rigid contact model does not support it yet")
+        self.variant = variant
+        self.lib = _checked_library(variant)
         n = n_samples + 1
         self._keep = [np.ascontiguousarray(a, dtype=float) for a in (p, surface, control)]
         self.rigid = rigid is not None
-        for name, columns in RECORDS:  # every row is written (or the run raises)
+        for name, columns in records(variant):  # every row is written (or the run raises)
             setattr(self, name, np.empty((n, columns)))
         self.rec_flags = np.empty((n, len(RECORD_FLAGS)), dtype=np.int64)
         self.event_t = np.zeros(max_events)
@@ -132,7 +145,7 @@ class Driver:
         self.lib.sm_work_size(ctypes.byref(n_iw), ctypes.byref(n_w))
         self.iw = np.zeros(max(n_iw.value, 1), dtype=np.int64)
         self.w = np.zeros(max(n_w.value, 1))
-        s = Sim()
+        s = sim_face(variant)()
         s.n_samples, s.per_ctrl, s.n_sub, s.external, s.max_events = (
             n_samples,
             per_ctrl,
@@ -145,7 +158,7 @@ class Driver:
         s.p, s.surface, s.control = (a.ctypes.data for a in self._keep)
         s.limits[:] = np.asarray(limits, dtype=float)
         s.x[:], s.fric[:], s.cstate[:] = x0, fric0, cstate0
-        for name in (*(r for r, _ in RECORDS), "rec_flags", "event_t", "event_kind", "event_detail", "event_value"):
+        for name in (*(r for r, _ in records(variant)), "rec_flags", "event_t", "event_kind", "event_detail", "event_value"):
             setattr(s, name, getattr(self, name).ctypes.data)
         s.iw, s.w = self.iw.ctypes.data, self.w.ctypes.data
         if realtime:
@@ -200,7 +213,8 @@ class Driver:
         """Whether :func:`run_lanes` takes this run (the paper's controller, aligned geometry, one control sample
         per sensor sample, not paced in real time)."""
         s = self.sim
-        return not self.rigid and not s.external and bool(s.aligned) and s.per_ctrl == 1 and not s.realtime
+        lanes_derived = self.variant.axes == 1 or self.variant.derived("lanes")
+        return lanes_derived and not self.rigid and not s.external and bool(s.aligned) and s.per_ctrl == 1 and not s.realtime
 
     def plant_start(self) -> None:
         """The plant alone (``sm_plant.h``): start at the initial state (its contact update; rigid: no contact)."""
