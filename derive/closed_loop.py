@@ -262,7 +262,9 @@ def paper_control(
     v_c = J_ee @ z
     v_n = ca.dot(normal, v_c) * normal
     w_inertial = tangent * w[0] - normal * w[1] - g["normal_damping"] * v_n - g["tangential_damping"] * (v_c - v_n)
-    force_joint = ca.horzcat(J_ee[:, THETA1_DOT], J_ee[:, D_DOT]).T @ w_inertial  # contact-point velocity per (θ̇1, ḋ): Eq. (9)
+    force_joint = (
+        ca.horzcat(J_ee[:, THETA1_DOT], J_ee[:, D_DOT]).T @ w_inertial
+    )  # contact-point velocity per (θ̇1, ḋ): Eq. (9)
     saturated = ca.logic_or(ca.fabs(force_joint[0]) > g["limits"][0], ca.fabs(force_joint[1]) > g["limits"][1])
     forcing = ca.logic_or(phase == 1, phase == 2)
     # Conditional integration: while an actuator saturates, the integrators stop winding up.

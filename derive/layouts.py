@@ -21,9 +21,8 @@ from derive.symbols import AXES, variant_layouts
 N_RIM = 8  # points on the foot's rim: with 4, the centre line lands at once and the load jumps (1.27 F_d at 1e5 N/m)
 
 
-
 def state_layout(axes: int = 1) -> tuple[tuple[str, int], ...]:
-    """The closed loop's plant state ``x`` for the model with ``axes`` compliance hinges (impulse: ∫ contact force dt)."""
+    """The closed loop's plant state ``x`` with ``axes`` compliance hinges (impulse: ∫ contact force dt)."""
     coordinates, velocities, _ = variant_layouts(axes)
     return (("q", len(coordinates)), ("z", len(velocities)), ("impulse", 3))
 

@@ -31,7 +31,7 @@ from spacemanip.backend import casadi_function
 from spacemanip.contact import surface_vector
 from spacemanip.control import control_vector
 from spacemanip.gains import Gains
-from spacemanip.layout import CSTATE, CSTATE_LAYOUT, FRIC, LOOP_LAYOUT, LOOP_VARIANT, NFRIC, size
+from spacemanip.layout import CSTATE, CSTATE_LAYOUT, FRIC, LOOP_LAYOUT, LOOP_VARIANT, NFRIC, size, variant
 from spacemanip.robot import Robot
 from spacemanip.scenario import Scenario
 from spacemanip.simulation import simulate
@@ -105,6 +105,7 @@ def operating_point(scenario: Scenario, gains: Gains, after_touchdown: float = 3
     after_touchdown
         S into the push, after its reference has risen.
     """
+    variant(scenario.params.compliance.axes, part="tune's linearization", needs="none")  # its loops are axes 1's
     # A push whose reference rises takes that much longer to reach its operating point.
     duration = scenario.approach_time + after_touchdown + scenario.push_rise
     probe = simulate(scenario, gains=gains, duration=duration)

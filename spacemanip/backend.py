@@ -470,8 +470,9 @@ def library() -> ctypes.CDLL:
 def variant_library(axes: int) -> ctypes.CDLL:
     """The drivers of the compliance variant with ``axes`` hinges (the paper's one: :func:`library`), loaded once.
 
-    A variant's library is built beside the paper's, from the same model (:func:`spacemanip.library_build.variant_builds`);
-    one that does not load or answer the known call is rebuilt with it, once.
+    A variant's library is built beside the paper's, from the same model
+    (:func:`spacemanip.library_build.variant_builds`); one that does not load or answer the known call is
+    rebuilt with it, once.
 
     Parameters
     ----------
@@ -488,7 +489,9 @@ def variant_library(axes: int) -> ctypes.CDLL:
     why = answers_known_call(path) if path.is_file() else "it is missing"
     if why is None:
         return ctypes.CDLL(str(path))
-    print(f"spacemanip: the variant library {path} is not usable ({why}): building the libraries again", file=sys.stderr)
+    print(
+        f"spacemanip: the variant library {path} is not usable ({why}): building the libraries again", file=sys.stderr
+    )
     target = _cache_target()
     for stale in (target, target.with_suffix(".so.sha256")):
         stale.unlink(missing_ok=True)

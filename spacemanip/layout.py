@@ -229,10 +229,10 @@ def variant(axes: int, part: str | None = None, needs: str | None = None) -> Var
     --------
     >>> variant(2).nq, variant(2).nz, variant(1).q_index("phi"), variant(2).nx
     (11, 10, 9, 24)
-    >>> variant(2, part="the rigid contact model", needs="rigid")
+    >>> variant(2, part="the rigid contact model", needs="rigid")  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
-    ValueError: compliance.axes = 2: the rigid contact model does not support the two-axis compliance yet (use compliance.axes = 1)
+    ValueError: compliance.axes = 2: the rigid contact model does not support the two-axis compliance yet ...
     """
     v = VARIANTS.get(int(axes))
     if v is None:

@@ -19,7 +19,6 @@ from scipy.spatial.transform import Rotation
 
 from spacemanip.backend import GeneratedFunction, load_function
 from spacemanip.contact import rim_offsets
-
 from spacemanip.robot import Robot
 from spacemanip.verdict import Verdict, judge
 

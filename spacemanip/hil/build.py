@@ -18,6 +18,7 @@ from pathlib import Path
 from spacemanip.backend import GENERATED, NATIVE, manifest
 from spacemanip.case import prepare
 from spacemanip.gains import Gains
+from spacemanip.layout import variant
 from spacemanip.library_build import CFLAGS, PLANT_HEADERS, build_key, compile_objects, compiler, library_sources
 from spacemanip.scenario import Scenario
 
@@ -76,6 +77,7 @@ def write_case(path: Path, scenario: Scenario | None = None, gains: Gains | None
         :func:`spacemanip.case.prepare` checks every run.
     """
     case = prepare(scenario, gains)
+    variant(case.robot.variant.axes, part="the plant library's case file", needs="none")
     robot, c = case.robot, case.inputs()
     entries = {
         "n_samples": [c.n_samples],

@@ -44,7 +44,7 @@ from spacemanip.backend import (
 )
 from spacemanip.case import MAX_SUBSTEPS, Case, plant_case
 from spacemanip.contact import hunt_crossley_lambda
-from spacemanip.layout import DIVERGED_SPEED, N_RIM, NX, SURFACE_LAYOUT
+from spacemanip.layout import DIVERGED_SPEED, N_RIM, NX, SURFACE_LAYOUT, variant
 from spacemanip.scenario import Scenario
 from spacemanip.schema import bound_of
 
@@ -72,7 +72,9 @@ def variables(scenario: Scenario | Case | None = None) -> list[dict]:
         Whose numbers the start values are (the paper's case when None), or its prepared
         :class:`~spacemanip.case.Case`.
     """
-    inputs = (scenario if isinstance(scenario, Case) else plant_case(scenario)).inputs(stepped=True)
+    case = scenario if isinstance(scenario, Case) else plant_case(scenario)
+    variant(case.robot.variant.axes, part="the FMU", needs="none")
+    inputs = case.inputs(stepped=True)
     m = manifest()
     state = [f"q.{n}" for n in m["coordinates"]] + [f"z.{n}" for n in m["velocities"]]
     state += [f"impulse.{a}" for a in AXES]

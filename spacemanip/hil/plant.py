@@ -130,7 +130,7 @@ def plant(scenario: Scenario | Case | None = None, robot: Robot | None = None, m
     else:
         case = plant_case(scenario, robot)
     inputs = case.inputs(stepped=True)  # the caller is the controller
-    loop = Driver(*inputs.args(), external=True, aligned=case.robot.aligned_geometry)
+    loop = Driver(*inputs.args(), external=True, aligned=case.robot.aligned_geometry, variant=case.robot.variant)
     if mode == "full":
         loop.plant_start()
     return Plant(loop, mode, inputs.h_s)

@@ -52,7 +52,7 @@ from spacemanip.control import Measurement, controller_command, paper_controller
 from spacemanip.events import events_from_log
 from spacemanip.gains import Gains, load_gains
 from spacemanip.hil.plant import plant
-from spacemanip.layout import LOOP_VARIANT, NX, Q_BLOCK, RETRACT_STROKE, STATE_LAYOUT, Z_BLOCK, offsets
+from spacemanip.layout import LOOP_VARIANT, NX, Q_BLOCK, RETRACT_STROKE, STATE_LAYOUT, Z_BLOCK, offsets, variant
 from spacemanip.results import Event, Result, result_from_records
 from spacemanip.robot import QUATERNION_TOLERANCE, Robot
 from spacemanip.scenario import Scenario
@@ -271,6 +271,7 @@ def serve_plant(
         case = scenario
     else:
         case = prepare(scenario, gains, duration)
+    variant(case.robot.variant.axes, part="hil (the UDP plant)", needs="none")  # its wire carries axes 1's state
     scenario, gains, robot, n, h = case.scenario, case.gains, case.robot, case.n_samples, case.h_s
     if not (isinstance(latency, (int, float)) and math.isfinite(latency) and 0.0 <= latency <= MAX_LATENCY):
         raise ValueError(f"latency: must be within [0, {MAX_LATENCY * 1e3:g}] ms, got {latency!r} s")
@@ -487,6 +488,7 @@ def run_controller(
     """
     check_port(port, "--connect", free=False)
     case = plant_case(scenario)
+    variant(case.robot.variant.axes, part="hil (the UDP controller)", needs="none")
     scenario = case.scenario
     controller = paper_controller(gains if gains is not None else load_gains())
     controller.reset(case.robot, scenario, case.q0)

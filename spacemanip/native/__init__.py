@@ -46,6 +46,8 @@ DONE, NEED_COMMAND, EVENTS_FULL, INTERRUPTED = (
     STATUS[k] for k in ("DONE", "NEED_COMMAND", "EVENTS_FULL", "INTERRUPTED")
 )
 _ACTIVE: weakref.WeakSet = weakref.WeakSet()  # the runs in progress, for interrupt_all
+
+
 @cache
 def _checked_library(v: Variant = LOOP_VARIANT) -> ctypes.CDLL:
     """The compiled drivers of variant ``v``, once their struct is checked against its :func:`sim_face`.
@@ -158,7 +160,14 @@ class Driver:
         s.p, s.surface, s.control = (a.ctypes.data for a in self._keep)
         s.limits[:] = np.asarray(limits, dtype=float)
         s.x[:], s.fric[:], s.cstate[:] = x0, fric0, cstate0
-        for name in (*(r for r, _ in records(variant)), "rec_flags", "event_t", "event_kind", "event_detail", "event_value"):
+        for name in (
+            *(r for r, _ in records(variant)),
+            "rec_flags",
+            "event_t",
+            "event_kind",
+            "event_detail",
+            "event_value",
+        ):
             setattr(s, name, getattr(self, name).ctypes.data)
         s.iw, s.w = self.iw.ctypes.data, self.w.ctypes.data
         if realtime:
@@ -214,7 +223,14 @@ class Driver:
         per sensor sample, not paced in real time)."""
         s = self.sim
         lanes_derived = self.variant.axes == 1 or self.variant.derived("lanes")
-        return lanes_derived and not self.rigid and not s.external and bool(s.aligned) and s.per_ctrl == 1 and not s.realtime
+        return (
+            lanes_derived
+            and not self.rigid
+            and not s.external
+            and bool(s.aligned)
+            and s.per_ctrl == 1
+            and not s.realtime
+        )
 
     def plant_start(self) -> None:
         """The plant alone (``sm_plant.h``): start at the initial state (its contact update; rigid: no contact)."""
