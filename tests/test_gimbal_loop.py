@@ -1,0 +1,105 @@
+"""The two-axis compliance's closed loop (``compliance.axes = 2``): the gimbal lays the foot flat, physics holds.
+
+The gimbal's contact, controller and drivers are the paper's, derived again over the gimbal's model
+(``derive/closed_loop.py``, functions ``*_axes2``) and compiled into their own library beside the paper's.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from spacemanip import Robot
+from spacemanip.scenario import Scenario
+from spacemanip.simulation import simulate
+
+FLIGHT_GAINS = "campaigns/flight_gains.toml"
+ACROSS = {"surface.inclination_deg": 15.0, "surface.azimuth_deg": 90.0}  # the slope falls across the arm's plane
+
+
+def _sole_tilt_deg(result) -> np.ndarray:
+    """Per sample, the angle (deg) between the sole's normal and the surface's, from the foot's pose."""
+    robot = Robot(result.scenario.params)
+    _, rotation = robot.ee_pose(result.q)
+    cos = np.clip(rotation[:, :, 2] @ result.scenario.surface.normal, -1.0, 1.0)
+    return np.degrees(np.arccos(cos))
+
+
+def _end_of_push(result) -> int:
+    """The last sample of the push phase (before the release ramps the force down)."""
+    return int(np.flatnonzero(np.asarray(result.phase) == "push")[-1])
+
+
+@pytest.fixture(scope="module")
+def across_runs():
+    """The flight settings on a 15° slope across the arm: with the paper's hinge, and with the gimbal."""
+    return {axes: simulate(Scenario.flight(**{"compliance.axes": axes, **ACROSS}), gains=FLIGHT_GAINS) for axes in (1, 2)}
+
+
+def test_the_gimbal_lays_the_foot_flat_on_a_slope_across_the_arm(across_runs):
+    """The roll hinge turns the sole onto the slope: under 1° from the surface at the end of the push.
+
+    The paper's hinge turns about the arm's pitch axis only, so its sole stays on its edge, at the slope's 15°;
+    the gimbal's roll ψ takes up the slope's whole 15° (its spring holds a little of it).
+    """
+    one, two = across_runs[1], across_runs[2]
+    end_one, end_two = _end_of_push(one), _end_of_push(two)
+    assert _sole_tilt_deg(one)[end_one] > 14.0
+    assert _sole_tilt_deg(two)[end_two] < 1.0
+    assert 13.0 < -np.degrees(two.q[end_two, two.variant.q_index("psi")]) < 16.0
+    assert two.contacts[end_two] == 8  # every rim point on the ground: flat, not on an edge
+    assert two.verdict.passed, two.verdict
+
+
+def test_a_gimbal_run_changes_the_robots_momentum_by_the_surfaces_impulse(across_runs):
+    """Only the surface pushes the robot (τ0 is a torque): P(t) − P(0) = ∫F dt, to RK4's accuracy, as for one axis.
+
+    On the slope across the arm the roll hinge moves 15° and the foot lands rim point by rim point: every part of
+    the gimbal's plant (its springs, dampers, the contact through its foot pose) is in the balance.
+    """
+    r = across_runs[2]
+    robot = Robot(r.scenario.params)
+    assert robot.nz == 10 and r.q.shape[1] == 11 and r.z.shape[1] == 10
+    P0, _ = robot.system_momentum(r.q[0], r.z[0])
+    scale = max(np.linalg.norm(r.contact_impulse[-1]), 1e-3)
+    for i in range(0, len(r.t), 250):
+        P, _ = robot.system_momentum(r.q[i], r.z[i])
+        assert np.linalg.norm(P - P0 - r.contact_impulse[i]) <= 1e-6 * scale
+
+
+@pytest.mark.parametrize(
+    "surface",
+    [{"surface.inclination_deg": 0.0}, {}, {"surface.inclination_deg": 20.0, "surface.azimuth_deg": 180.0}],
+    ids=["level", "the paper's 10 deg along the arm", "20 deg along the arm, falling towards the base"],
+)
+def test_the_paper_case_with_the_gimbal_behaves_like_the_paper_hinge(surface):
+    """Where the slope has no part across the arm, the roll hinge stays at rest: the same run, to rounding.
+
+    By symmetry nothing turns the foot about its own x, so ψ stays at 0 (the spring's rest); the contact force
+    and the verdict are the one-axis run's.  Tolerance: 1e-6 N on the force, a millionth of the 3 N push and far
+    above the rounding of a model whose extra row is zero (measured: the runs agree to 1e-12 N).
+    """
+    one = simulate(Scenario.from_settings(**{"compliance.axes": 1, **surface}))
+    two = simulate(Scenario.from_settings(**{"compliance.axes": 2, **surface}))
+    assert two.verdict.passed == one.verdict.passed
+    assert [e.name for e in two.verdict.entries if not e.passed] == [e.name for e in one.verdict.entries if not e.passed]
+    np.testing.assert_allclose(two.force, one.force, rtol=0.0, atol=1e-6)
+    assert np.abs(two.q[:, two.variant.q_index("psi")]).max() < 1e-9
+
+
+def test_the_parts_not_derived_for_the_gimbal_refuse_it_naming_themselves():
+    """The rigid contact model, tune's linearization, the UDP plant, the FMU and the plant library: one line each."""
+    from spacemanip.gain_design.linearization import operating_point
+    from spacemanip.hil.fmu import variables
+    from spacemanip.hil.udp import serve_plant
+
+    gimbal = {"compliance.axes": 2}
+    with pytest.raises(ValueError, match=r"compliance\.axes = 2: the rigid contact model .* does not support"):
+        Scenario.from_settings(**gimbal, contact_model="rigid")
+    scenario = Scenario.from_settings(**gimbal)
+    with pytest.raises(ValueError, match=r"compliance\.axes = 2: tune's linearization does not support"):
+        operating_point(scenario, None)
+    with pytest.raises(ValueError, match=r"compliance\.axes = 2: the FMU does not support"):
+        variables(scenario)
+    with pytest.raises(ValueError, match=r"compliance\.axes = 2: hil \(the UDP plant\) does not support"):
+        serve_plant(0, scenario, duration=1.0)
