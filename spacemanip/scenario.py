@@ -410,10 +410,6 @@ def flight_settings() -> dict[str, Any]:
     return schema.flat(read_default(FLIGHT))
 
 
-#: The parts of the run time a two-axis compliance does not run in yet: each refuses it in one line, naming itself.
-RUN_TIME_PARTS = "the rigid contact model, tune's linearization, hil (UDP), the FMU and the plant library"
-
-
 @lru_cache(maxsize=256)
 def _robot_values(params: Params) -> dict[str, Any]:
     """The robot's keys in the file's units, for the scenario's relations to them (shared: never changed)."""

@@ -20,8 +20,8 @@ from spacemanip.cli import main, parse_assignment
         (["--set", "surface.friction=nan"], "surface.friction: must be finite"),
         (["--set", "rates.attitude=300"], "rates.manipulator: must be a whole multiple of rates.attitude"),
         (["--set", "novalue"], "expected key=value"),
-        (["--set", "compliance.axes=2", "--set", "contact_model=rigid"], "compliance.axes = 2: the rigid contact model"),
-        (["--set", "compliance.axes=3"], "compliance.axes: must be 1 (the paper's hinge) or 2"),
+        (["--set", "compliance.axes=2", "--set", "contact_model=rigid"], "compliance.axes = 2: the rigid contact"),
+        (["--set", "compliance.axes=3"], "compliance.axes: expected a whole number in [1, 2], got 3"),
         (["--preset", "flight", "--config", "c.toml"], "--config with --preset flight"),
     ],
 )

@@ -33,7 +33,8 @@ def _end_of_push(result) -> int:
 @pytest.fixture(scope="module")
 def across_runs():
     """The flight settings on a 15° slope across the arm: with the paper's hinge, and with the gimbal."""
-    return {axes: simulate(Scenario.flight(**{"compliance.axes": axes, **ACROSS}), gains=FLIGHT_GAINS) for axes in (1, 2)}
+    runs = {axes: Scenario.flight(**{"compliance.axes": axes, **ACROSS}) for axes in (1, 2)}
+    return {axes: simulate(scenario, gains=FLIGHT_GAINS) for axes, scenario in runs.items()}
 
 
 def test_the_gimbal_lays_the_foot_flat_on_a_slope_across_the_arm(across_runs):
@@ -82,7 +83,8 @@ def test_the_paper_case_with_the_gimbal_behaves_like_the_paper_hinge(surface):
     one = simulate(Scenario.from_settings(**{"compliance.axes": 1, **surface}))
     two = simulate(Scenario.from_settings(**{"compliance.axes": 2, **surface}))
     assert two.verdict.passed == one.verdict.passed
-    assert [e.name for e in two.verdict.entries if not e.passed] == [e.name for e in one.verdict.entries if not e.passed]
+    failed = [[e.name for e in r.verdict.entries if not e.passed] for r in (one, two)]
+    assert failed[1] == failed[0]
     np.testing.assert_allclose(two.force, one.force, rtol=0.0, atol=1e-6)
     assert np.abs(two.q[:, two.variant.q_index("psi")]).max() < 1e-9
 
