@@ -31,20 +31,23 @@ from spacemanip.backend import casadi_function
 from spacemanip.contact import surface_vector
 from spacemanip.control import control_vector
 from spacemanip.gains import Gains
-from spacemanip.layout import CSTATE, CSTATE_LAYOUT, FRIC, LOOP_LAYOUT, LOOP_VARIANT, NFRIC, size, variant
+from spacemanip.layout import CSTATE, CSTATE_LAYOUT, FRIC, LOOP_LAYOUT, LOOP_VARIANT, NFRIC, Variant, size
 from spacemanip.robot import Robot
 from spacemanip.scenario import Scenario
 from spacemanip.simulation import simulate
 
 __all__ = ["LinearLoop", "OperatingPoint", "linearize", "operating_point"]
 
-#: The local state of the linearization: base position, attitude as a rotation vector from the operating
-#: point's, the joints, the generalized velocities (Eq. 1), then the force PI's two integrators.
-STATE_NAMES = (
-    *("x", "y", "z", "rot_x", "rot_y", "rot_z", "theta1", "d", "phi"),
-    *("vx", "vy", "vz", "d_dot", "wx", "wy", "wz", "theta1_dot", "phi_dot"),
-    *("int_Ft", "int_Fn"),
-)
+
+
+def state_names(v: Variant = LOOP_VARIANT) -> tuple[str, ...]:
+    """The local state of the linearization for model variant ``v``: base position, attitude as a rotation
+    vector from the operating point's, the joints (a gimbal's roll too), the generalized velocities (Eq. 1),
+    then the force PI's two integrators."""
+    return (*("x", "y", "z", "rot_x", "rot_y", "rot_z"), *v.coordinates[v.joints], *v.velocities, "int_Ft", "int_Fn")
+
+
+STATE_NAMES = state_names()  # the paper's one-axis model's
 
 
 @dataclass(frozen=True)
@@ -105,7 +108,6 @@ def operating_point(scenario: Scenario, gains: Gains, after_touchdown: float = 3
     after_touchdown
         S into the push, after its reference has risen.
     """
-    variant(scenario.params.compliance.axes, part="tune's linearization", needs="none")  # its loops are axes 1's
     # A push whose reference rises takes that much longer to reach its operating point.
     duration = scenario.approach_time + after_touchdown + scenario.push_rise
     probe = simulate(scenario, gains=gains, duration=duration)
@@ -150,15 +152,19 @@ def linearize(op: OperatingPoint) -> dict[str, LinearLoop]:
     period_attitude = 1.0 / op.scenario.rates.attitude
     s = op.scenario
     robot = Robot(s.params)
-    p = robot.p
+    p, v = robot.p, robot.variant
+    n_joints = v.joints.stop - v.joints.start
 
-    x = ca.SX.sym("x", 18)
+    def model(name: str) -> ca.Function:  # the variant's generated function (a gimbal's *_axes2)
+        return casadi_function(v.function(name))
+
+    x = ca.SX.sym("x", 6 + n_joints + v.nz)
     xi = ca.SX.sym("xi", 2)  # ∫ tangential force, ∫ normal force error
     w_in = ca.SX.sym("w_n")
     tau_in = ca.SX.sym("tau0_y")
-    quat = _quat_mul(ca.DM(op.q[3:7]), _rotation_from_vector(x[3:6]))
-    q = ca.vertcat(x[0:3], quat, x[6:9])
-    z = x[9:18]
+    quat = _quat_mul(ca.DM(op.q[v.quaternion]), _rotation_from_vector(x[3:6]))
+    q = ca.vertcat(x[0:3], quat, x[6 : 6 + n_joints])
+    z = x[6 + n_joints :]
 
     # The simulation's contact law, every rim point stuck at its anchor of op.
     surf = s.surface
@@ -168,10 +174,10 @@ def linearize(op: OperatingPoint) -> dict[str, LinearLoop]:
         op.anchors @ np.stack([surf.fall_line, surf.lateral]).T
     ).ravel()
     fric[FRIC["touching"] : FRIC["touching"] + n_rim] = 1.0
-    _, wrench, reading, *_ = casadi_function("contact_update")(
+    _, wrench, reading, *_ = model("contact_update")(
         ca.vertcat(q, z, 0, 0, 0), fric, p, surface_vector(surf, s.params)
     )
-    _, R3 = casadi_function("ee_pose")(q, p)
+    _, R3 = model("ee_pose")(q, p)
     fn_meas = ca.dot(wrench[:3], R3[:, 2])  # what the sensor reads along the sole's normal
 
     # The controller while pushing, its attitude law sampled at every call (the loop is lifted after).
@@ -181,7 +187,7 @@ def linearize(op: OperatingPoint) -> dict[str, LinearLoop]:
     cstate[CSTATE["touchdown_time"]] = op.t - 1.0  # well inside the push (its length is push_duration)
     cstate[CSTATE["push_length"]] = s.push_duration
     cstate = ca.vertcat(cstate[: CSTATE["integral"]], xi, cstate[CSTATE["integral"] + 2 :])
-    paper_control = casadi_function("paper_control")
+    paper_control = model("paper_control")
     assert size(LOOP_LAYOUT) == 4  # inject (w_n, τ0_y), open (normal PI, pitch PD)
 
     def law(loop):
@@ -192,10 +198,10 @@ def linearize(op: OperatingPoint) -> dict[str, LinearLoop]:
     u_att, _ = law(ca.vertcat(0, tau_in, 0, 1))
 
     u = ca.SX.sym("u", 5)
-    zdot = casadi_function("forward_dynamics")(q, z, u, wrench, p)
-    qd = casadi_function("qdot")(q, z)
+    zdot = model("forward_dynamics")(q, z, u, wrench, p)
+    qd = model("qdot")(q, z)
     # Rotation-vector kinematics, first order: δθ̇ = ω + ½ δθ × ω.
-    w0, joints = LOOP_VARIANT.base_rate, LOOP_VARIANT.joints
+    w0, joints = v.base_rate, v.joints
     xdot = ca.vertcat(qd[0:3], z[w0] + 0.5 * ca.cross(x[3:6], z[w0]), qd[joints], zdot)
     x0 = np.concatenate([op.q[0:3], np.zeros(3), op.q[joints], op.z])
     u0 = np.asarray(ca.Function("u0", [x, xi, w_in, tau_in], [u_force])(x0, np.zeros(2), 0.0, 0.0)).ravel()
@@ -209,7 +215,7 @@ def linearize(op: OperatingPoint) -> dict[str, LinearLoop]:
     Xi_x, Xi_xi = num(xi_next, x), num(xi_next, xi)
     C_fn = num(fn_meas, x)
     theta = casadi_function("attitude_error")(quat)
-    C_att = num(ca.vertcat(theta[1], z[5]), x)
+    C_att = num(ca.vertcat(theta[1], z[v.z_index("wy")]), x)
     loops = {}
     for name, law_u, w_sym, y_C in (("force", u_force, w_in, C_fn), ("attitude", u_att, tau_in, C_att)):
         Kx, Kxi, Kw = num(law_u, x), num(law_u, xi), num(law_u, w_sym)
@@ -231,6 +237,7 @@ def linearize(op: OperatingPoint) -> dict[str, LinearLoop]:
             (str(w_sym.name()),),
             ("F_n",) if name == "force" else ("theta_y", "omega_y"),
             period if name == "force" else period_attitude,
+            state_names(v),
         )
     return loops
 

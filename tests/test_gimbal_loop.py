@@ -90,8 +90,7 @@ def test_the_paper_case_with_the_gimbal_behaves_like_the_paper_hinge(surface):
 
 
 def test_the_parts_not_derived_for_the_gimbal_refuse_it_naming_themselves():
-    """The rigid contact model, tune's linearization, the UDP plant, the FMU and the plant library: one line each."""
-    from spacemanip.gain_design.linearization import operating_point
+    """The rigid contact model, the UDP plant and the FMU: one line each."""
     from spacemanip.hil.fmu import variables
     from spacemanip.hil.udp import serve_plant
 
@@ -99,8 +98,6 @@ def test_the_parts_not_derived_for_the_gimbal_refuse_it_naming_themselves():
     with pytest.raises(ValueError, match=r"compliance\.axes = 2: the rigid contact model .* does not support"):
         Scenario.from_settings(**gimbal, contact_model="rigid")
     scenario = Scenario.from_settings(**gimbal)
-    with pytest.raises(ValueError, match=r"compliance\.axes = 2: tune's linearization does not support"):
-        operating_point(scenario, None)
     with pytest.raises(ValueError, match=r"compliance\.axes = 2: the FMU does not support"):
         variables(scenario)
     with pytest.raises(ValueError, match=r"compliance\.axes = 2: hil \(the UDP plant\) does not support"):
