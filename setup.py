@@ -51,7 +51,8 @@ class BuildWithLibrary(build_py):
         sources, headers = lb.library_sources(generated, native)
         library = json.loads((generated / "MANIFEST.json").read_text(encoding="utf-8"))["library"]
         out = Path(self.build_lib) / "spacemanip" / "compiled"
-        lb.build_library(sources, [generated, native], out / f"{library}.so", lb.PORTABLE_CFLAGS)
+        variants = lb.variant_builds(generated, native)  # the gimbal's drivers, beside the paper's
+        lb.build_library(sources, [generated, native], out / f"{library}.so", lb.PORTABLE_CFLAGS, variants=variants)
         key = lb.build_key(sources, headers, lb.PORTABLE_CFLAGS, host=False)
         (out / f"{library}.key").write_text(key + "\n", encoding="utf-8")
 

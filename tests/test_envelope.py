@@ -2,8 +2,9 @@
 
 The flight configuration (``spacemanip/data/flight.toml``, ``Scenario.flight``):
 a sole pad (1e-4 m/N), the approach along the arm with the arm 7 cm out, the
-push's reference rising over 1.5 s, and no tangential force integral
-(``campaigns/flight_gains.toml``), with the paper's one hinge.  Each corner
+push's reference rising over 1.5 s, no tangential force integral
+(``campaigns/flight_gains.toml``), and the two-axis compliance (a gimbal) with its hinges 1 cm above the
+sole.  Each corner
 that still fails is marked with the physics that fails it (strict: a corner
 that starts to pass fails the test, so the list stays true).
 """
@@ -25,7 +26,7 @@ IMPROVED = CAMPAIGN.base  # the file's own: what the corners fly is what the cam
 
 SOFT_STEEP = "1e2 N/m at 20°: the ground turns the sole too weakly (k r²/2 = 0.125 N m/rad, the hinge 0.2): it slides"
 SPRINGY_SLOW = "1e2 N/m at e = 0.9 and 20° at 0.5 cm/s: the weakly turned sole rocks, the force settles in 2.7 s"
-ACROSS = "20° across the arm: the one-axis hinge cannot lay the foot flat, it rests on its edge and sways"
+ACROSS = "20° across the arm: the gimbal turns the sole 20° on its rim under the rising push, the force settles in 2.6 s"
 CORNERS = [
     pytest.param(k, e, incl, az, speed, marks=pytest.mark.xfail(strict=True, reason=why) if why else ())
     for k, e, incl, az, slow, fast in [
