@@ -26,7 +26,7 @@ IMPROVED = CAMPAIGN.base  # the file's own: what the corners fly is what the cam
 
 SOFT_STEEP = "1e2 N/m at 20°: the ground turns the sole too weakly (k r²/2 = 0.125 N m/rad, the hinge 0.2): it slides"
 SPRINGY_SLOW = "1e2 N/m at e = 0.9 and 20° at 0.5 cm/s: the weakly turned sole rocks, the force settles in 2.7 s"
-ACROSS = "20° across the arm: the gimbal turns the sole 20° on its rim under the rising push, the force settles in 2.6 s"
+ACROSS = "20° across the arm: the gimbal turns the sole 20° on its rim under the rising push; it settles in 2.6 s"
 CORNERS = [
     pytest.param(k, e, incl, az, speed, marks=pytest.mark.xfail(strict=True, reason=why) if why else ())
     for k, e, incl, az, slow, fast in [
