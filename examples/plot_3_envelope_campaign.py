@@ -71,14 +71,11 @@ print(section[: section.find("\n## ", 4)] if "\n## " in section[4:] else section
 # Measured on all 2,000 draws of the envelope (seed 20261214, ``spacemanip
 # campaign run``, issue 25's verdict: ``no_slip`` judges the sole's sliding,
 # the ground's give is a metric): the paper's configuration passes
-# 62.98 % of the 1,988 feasible draws [60.83, 65.07] %, the improved and the flight configurations 92.91 % of the
-# 1,988 feasible draws [91.69, 93.96] % (the flight configuration is the
-# improved one with the paper's single hinge until the two-axis gimbal's
-# closed loop is derived).  The remaining failures: 110 settle outside the
-# 5 % band in 2 s, mostly with the slope across the arm past 15° (the foot on
-# its edge: the push along the sole's normal leaves a normal force of
-# ``F_d cos β``), and 64 slide more than 1 mm, mostly on soft ground
-# (1e2–1e3 N/m) inclined 15–20°.
+# 62.98 % of the 1,988 feasible draws [60.83, 65.07] %, the improved one 92.91 % [91.69, 93.96] %, and the
+# flight configuration (the improved one with the two-axis gimbal, its hinges 1 cm above the sole) 95.42 %
+# [94.41, 96.26] %.  The flight configuration's remaining 91 failures: 52 settle outside the 5 % band in
+# 2 s, 40 of them with the slope across the arm past 15° (the gimbal turns the sole flat on its rim while the
+# push rises), and 39 slide more than 1 mm, 33 of them on the softest ground (1e2 N/m).
 flight = load_campaign("envelope_flight", runs=RUNS)
 run_campaign(flight, folder / "flight", progress=False)
 frames = {name: pd.read_parquet(folder / name / "runs.parquet") for name in ("paper", "improved", "flight")}
