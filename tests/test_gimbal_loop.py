@@ -102,3 +102,23 @@ def test_the_parts_not_derived_for_the_gimbal_refuse_it_naming_themselves():
         variables(scenario)
     with pytest.raises(ValueError, match=r"compliance\.axes = 2: hil \(the UDP plant\) does not support"):
         serve_plant(0, scenario, duration=1.0)
+
+
+def test_the_python_controller_and_the_plant_alone_run_the_gimbal():
+    """The Python path (``paper_control_axes2`` answering the driver) is the compiled loop's run to rounding, and
+    the plant alone steps the gimbal's state [q (11), z (10), impulse (3)].
+
+    Tolerance: 1e-9 of the force's largest magnitude, as tests/test_compiled_loop.py holds the one-axis paths (the
+    same expression, evaluated in CasADi; measured here: 4e-16 N).
+    """
+    from spacemanip import paper_controller
+    from spacemanip.control import load_gains
+    from spacemanip.hil.plant import plant
+
+    scenario, gains = Scenario.flight(**ACROSS), load_gains(FLIGHT_GAINS)
+    compiled = simulate(scenario, gains=gains, duration=2.0)
+    python = simulate(scenario, controller=paper_controller(gains), duration=2.0)
+    np.testing.assert_allclose(python.force, compiled.force, rtol=0.0, atol=1e-9 * np.abs(compiled.force).max())
+    alone = plant(scenario)
+    alone.step(np.zeros(5))
+    assert alone.x.shape == (compiled.variant.nx,) == (24,)
