@@ -10,13 +10,14 @@ circle.
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import sys
 from pathlib import Path
 
 from spacemanip.cli import add_command, check_output_file, parse_assignment, preset_scenario
 from spacemanip.gains import load_gains
 
-__all__ = ["register", "tune"]
+__all__ = ["design", "register", "register_design", "tune"]
 
 EXAMPLES = """examples:
   spacemanip tune --check                                the default gains' margins and nonlinear verdict
@@ -103,3 +104,130 @@ def tune(args: argparse.Namespace) -> int:
         for p in write_plots(d, Path(args.plots), pitch_inertia_of(scenario, base), scenario):
             print(f"wrote {p}")
     return 0 if d.passed else 1
+
+
+DESIGN_EXAMPLES = """examples:
+  spacemanip design paper_envelope --out out/design                 the default space, budget and samples
+  spacemanip design paper_envelope --budget 24 --design-runs 200 --validation-runs 1000 --out out/quick
+  spacemanip design my_envelope.toml --design my_space.toml --set main_body.mass=110 --out out/light
+exit status: 0 certified (the lower bound reaches --target), 1 not (the report says which entry fails and why),
+2 refused input"""
+
+
+def register_design(sub) -> None:
+    """Add ``design`` to the command line's subcommands (:func:`design`).
+
+    Parameters
+    ----------
+    sub
+        The command line's subparsers (``add_subparsers``).
+    """
+    what = "find the gains and the passive mechanism that keep the verdict over an envelope, and certify them"
+    parser = add_command(sub, "design", what, DESIGN_EXAMPLES)
+    parser.add_argument("envelope", help="a campaign file (its dispersions and [design] table) or a shipped one's name")
+    parser.add_argument("--design", type=Path, help="a design file ([design]) in place of the campaign file's own")
+    parser.add_argument("--config", type=Path, help="TOML file of scenario keys and robot parameter sections")
+    parser.add_argument("--preset", choices=("paper", "flight"), default="paper", help="the base configuration")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="a setting over the base")
+    parser.add_argument("--gains", type=Path, help="the base gains (the search starts there)")
+    parser.add_argument("--spec", action="append", default=[], metavar="KEY=VALUE", help="a linear spec, as tune's")
+    parser.add_argument("--stiffness", help="the linear grid's LOW:HIGH, N/m (default: the envelope's stiffness range)")
+    parser.add_argument("--restitution", default="0.3,0.9", help="the linear grid's restitutions (default 0.3,0.9)")
+    parser.add_argument("--budget", type=int, help="candidates flown over the design sample (default 96)")
+    parser.add_argument("--design-runs", type=int, help="draws of the design sample (default 1000)")
+    parser.add_argument("--validation-runs", type=int, help="draws of the validation sample (default 5000)")
+    parser.add_argument("--seed", type=int, help="the design sample's and the search's seed (default 1)")
+    parser.add_argument("--validation-seed", type=int, help="the validation sample's seed (default seed + 1)")
+    parser.add_argument("--target", type=float, help="the lower confidence bound to certify (default 0.99)")
+    parser.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
+    parser.add_argument("--scheduler", help="a Dask scheduler for the campaigns: tcp://HOST:PORT or local:N")
+    parser.add_argument("--out", required=True, help="the design folder (created; the same command resumes it)")
+    parser.add_argument(
+        "--quiet", action="store_true", help="no progress lines on the terminal (design.log keeps them)"
+    )
+    parser.set_defaults(handler=design)
+
+
+def design(args: argparse.Namespace) -> int:
+    """Run ``spacemanip design``: the requirement checked whole, the search, the certificate, the report.
+
+    Parameters
+    ----------
+    args
+        The parsed command line.
+    """
+    from spacemanip.gain_design.design_report import write_design
+    from spacemanip.gain_design.requirement import load_requirement
+    from spacemanip.gain_design.search import DesignImpossible, design_configuration
+    from spacemanip.scenario import SCENARIO_FILES, flight_settings
+    from spacemanip.schema import dotted
+    from spacemanip.toml_reader import read_toml
+
+    try:
+        if importlib.util.find_spec("cma") is None:
+            raise ValueError("the search needs cma (CMA-ES): pip install 'spacemanip[design]'")
+        if args.workers is not None and not 1 <= args.workers <= 256:
+            raise ValueError(f"--workers: expected 1 to 256 processes, got {args.workers}")
+        if args.scheduler is not None:
+            from spacemanip.campaign.runner import check_scheduler_address
+
+            check_scheduler_address(args.scheduler)
+        try:
+            restitutions = tuple(float(x) for x in args.restitution.split(","))
+        except ValueError:
+            raise ValueError(f"--restitution {args.restitution!r}: expected numbers separated by commas") from None
+        if args.preset == "flight" and args.config is not None:
+            raise ValueError("--config with --preset flight: set changes with --set, or copy them into the file")
+        base = flight_settings() if args.preset == "flight" else {}
+        if args.config is not None:
+            base.update(dotted(read_toml(args.config), SCENARIO_FILES))
+        assigned = dict(parse_assignment(s) for s in args.set)
+        preset_gains = None
+        if args.preset == "flight":
+            from spacemanip.campaign.shipped import packaged_campaigns
+
+            preset_gains = packaged_campaigns() / "flight_gains.toml"
+        gains = load_gains(args.gains or preset_gains)
+        stiffness = _parse_range(args.stiffness) if args.stiffness else None
+        specs = {
+            "items": dict(parse_assignment(s) for s in args.spec),
+            "stiffness": stiffness,
+            "restitutions": restitutions,
+        }
+        overrides = {
+            "budget": args.budget,
+            "design_runs": args.design_runs,
+            "validation_runs": args.validation_runs,
+            "seed": args.seed,
+            "validation_seed": args.validation_seed,
+            "target": args.target,
+        }
+        command = "spacemanip design " + " ".join(sys.argv[2:]) if sys.argv[1:2] == ["design"] else ""
+        req = load_requirement(args.envelope, args.design, base, assigned, gains, specs, overrides, command)
+        check_output_file(args.out, "--out", folder=True)
+    except (ValueError, FileNotFoundError) as exc:
+        print(f"spacemanip design: {exc}", file=sys.stderr)
+        return 2
+    try:
+        result = design_configuration(req, args.out, args.workers, args.scheduler, args.quiet)
+    except DesignImpossible as exc:
+        print(f"spacemanip design: {exc.entry}: {exc}", file=sys.stderr)
+        return 1
+    except ValueError as exc:  # a folder that holds another design
+        print(f"spacemanip design: {exc}", file=sys.stderr)
+        return 2
+    report = write_design(result)
+    c = result.certificate
+    print(
+        f"{c['passed']} of {c['feasible']} feasible validation draws pass ({100 * c['pass_rate']:.2f} %); "
+        f"one-sided 95 % lower bound {100 * c['lower_bound']:.2f} % (target {100 * req.target:g} %); "
+        f"every limit at 80 %: {100 * c['strict_pass_rate']:.2f} %"
+    )
+    for name in ("scenario.toml", "gains.toml", "design.json"):
+        print(f"wrote {Path(args.out) / name}")
+    print(f"wrote {report}")
+    if not result.certified:
+        print("verdict: NOT CERTIFIED (the report says which entry fails, where, and why)")
+        return 1
+    print("verdict: CERTIFIED")
+    return 0

@@ -438,9 +438,10 @@ def _scenario_of(overrides: dict[str, Any], what: str) -> Scenario:
 def _sections(path: Path) -> dict[str, Any]:
     """A campaign file's tables, its sections and its ``[campaign]`` keys checked."""
     raw = read_toml(path)
-    unknown = set(raw) - {"campaign", "base", "dispersions"}
+    # [design] is `spacemanip design`'s (the design space and its samples over this envelope): a campaign skips it.
+    unknown = set(raw) - {"campaign", "base", "dispersions", "design"}
     if unknown:
-        raise ValueError(f"{sorted(unknown)[0]}: unknown section (known: campaign, base, dispersions)")
+        raise ValueError(f"{sorted(unknown)[0]}: unknown section (known: campaign, base, dispersions, design)")
     for section in ("campaign", "base", "dispersions"):
         if section in raw and not isinstance(raw[section], dict):
             raise ValueError(f"{section}: expected a table [{section}], got {raw[section]!r}")

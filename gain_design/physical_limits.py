@@ -1,0 +1,141 @@
+"""What no gains can change: the physical bounds a requirement meets before any controller acts.
+
+Three of them decide whether a verdict entry can hold at all:
+
+- **the touchdown impact** (``no_shock``): the first contact lasts about
+  ``π √(m / k)`` (the contact's half period, ``m`` the robot's inertia at the
+  touching rim point along the approach, every joint free: no actuator acts
+  within a millisecond), and its elastic peak is ``v √(k m)`` for an approach
+  at ``v`` on ground of stiffness ``k`` in series with the sole's pad.  When
+  that half period is shorter than a few control periods the force loop never
+  sees the impact: only the pad, the hinge and the approach speed change the
+  peak (the paper: "the passive compliance mechanism can absorb an impulsive
+  force").  Hunt–Crossley's damping changes the peak by a share of the
+  restitution's loss, so the elastic peak is an estimate, given beside the
+  measured peaks;
+- **friction across the arm's plane** (``no_slip``): with the attitude held the
+  ground must give ``N tan β`` along itself (β the slope across the arm's
+  plane): a draw with ``μ < tan β`` slides whatever the law;
+- **the stroke against the recoil** (``push_completed``): the push drives the
+  base back at ``F_d / m_b``; the linear joint must follow it for the whole
+  push and release (:attr:`spacemanip.Scenario.longest_push`).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from spacemanip.robot import Robot
+from spacemanip.scenario import Scenario
+from spacemanip.verdict import SHOCK_LIMIT
+
+__all__ = ["impact", "impact_stiffness_limit", "stroke", "touchdown_mass"]
+
+#: Control periods the force loop needs to act on a force it measures (its sample, its command, the drive's
+#: response over the next): an impact shorter than this is over before the loop can change it.
+LOOP_PERIODS = 3
+
+
+def touchdown_mass(scenario: Scenario) -> float:
+    """The robot's inertia at the sole's first touching point along the approach, every joint free, kg.
+
+    The smallest over the sole's centre and four rim points (a foot that lands on its rim turns about the
+    hinge, so less of the robot takes the impact): ``1 / (n J M⁻¹ Jᵀ n)`` with ``J`` the point's velocity
+    Jacobian and ``n`` the linear joint's axis, at the rest configuration.
+
+    Parameters
+    ----------
+    scenario
+        The case (its robot).
+    """
+    robot = Robot(scenario.params)
+    q = robot.rest_configuration
+    M = robot.mass_matrix(q)
+    J = robot.ee_jacobian(q)
+    _, rotation = robot.ee_pose(q)
+    Jv, Jw = J[:3], J[3:]
+    axis = Jv[:, robot.variant.z_index("d_dot")]
+    n = axis / np.linalg.norm(axis)
+    r = scenario.params.end_effector.foot_half_length
+    masses = []
+    for offset in ((0, 0, 0), (r, 0, 0), (-r, 0, 0), (0, r, 0), (0, -r, 0)):
+        rim = np.asarray(rotation) @ np.asarray(offset, float)
+        skew = np.array([[0, -rim[2], rim[1]], [rim[2], 0, -rim[0]], [-rim[1], rim[0], 0]])
+        Jp = Jv - skew @ Jw
+        masses.append(1.0 / float(n @ Jp @ np.linalg.solve(M, Jp.T @ n)))
+    return min(masses)
+
+
+def _series(k: float, sole_compliance: float) -> float:
+    return 1.0 / (1.0 / k + sole_compliance)
+
+
+def impact(scenario: Scenario, stiffness: float, speed: float | None = None) -> dict[str, Any]:
+    """The touchdown impact's estimate on ground of ``stiffness``: its elastic peak, half period and whether the
+    force loop can act within it.
+
+    Parameters
+    ----------
+    scenario
+        The case (robot, sole pad, push, rates).
+    stiffness
+        The ground's stiffness, N/m.
+    speed
+        The approach speed, m/s (the scenario's when None).
+    """
+    v = scenario.approach_speed if speed is None else speed
+    m = touchdown_mass(scenario)
+    k = _series(stiffness, scenario.params.end_effector.sole_compliance)
+    half_period = math.pi * math.sqrt(m / k)
+    loop = LOOP_PERIODS / scenario.rates.manipulator
+    return {
+        "stiffness": stiffness,
+        "speed": v,
+        "mass": m,
+        "contact_stiffness": k,
+        "peak": v * math.sqrt(k * m),
+        "limit": SHOCK_LIMIT * scenario.desired_force,
+        "half_period": half_period,
+        "loop_time": loop,
+        "faster_than_loop": half_period < loop,
+    }
+
+
+def impact_stiffness_limit(scenario: Scenario, speed: float | None = None) -> float:
+    """The ground stiffness above which the impact's elastic peak passes ``no_shock``'s limit (inf: none), N/m.
+
+    ``v √(k_c m) = 1.3 F_d`` with ``k_c`` the ground in series with the pad: ``k_c = (1.3 F_d / v)² / m``.
+
+    Parameters
+    ----------
+    scenario
+        The case.
+    speed
+        The approach speed (the scenario's when None).
+    """
+    v = scenario.approach_speed if speed is None else speed
+    m = touchdown_mass(scenario)
+    kc = (SHOCK_LIMIT * scenario.desired_force / v) ** 2 / m
+    c = scenario.params.end_effector.sole_compliance
+    if c > 0 and kc >= 1.0 / c:
+        return math.inf  # the pad alone keeps the contact softer than that
+    return 1.0 / (1.0 / kc - c)
+
+
+def stroke(scenario: Scenario) -> dict[str, Any]:
+    """The push's length against the longest the linear joint's stroke allows under the base's recoil.
+
+    Parameters
+    ----------
+    scenario
+        The case.
+    """
+    longest = scenario.longest_push
+    return {
+        "push_duration": scenario.push_duration,
+        "longest_push": longest,
+        "possible": scenario.push_duration <= longest,
+    }
