@@ -2,7 +2,7 @@
 
 ``pip wheel .`` (and ``pip install .`` from a source tree or an sdist) runs
 ``build_py`` and then compiles ``generated/`` and the native drivers with
-:data:`spacemanip.library_build.PORTABLE_CFLAGS` (no ``-march=native``: a
+:data:`spacemanip.model.library_build.PORTABLE_CFLAGS` (no ``-march=native``: a
 wheel travels to other machines of its platform) into
 ``spacemanip/compiled/``, with the key of its sources beside it; the run time
 uses it while the key matches and otherwise builds into its cache.  The
@@ -30,7 +30,7 @@ ROOT = Path(__file__).resolve().parent
 
 def _library_build():
     # By path: importing the package would import numpy and CasADi, which the build's environment lacks.
-    spec = importlib.util.spec_from_file_location("_spacemanip_library_build", ROOT / "spacemanip" / "library_build.py")
+    spec = importlib.util.spec_from_file_location("_spacemanip_library_build", ROOT / "spacemanip" / "model" / "library_build.py")
     module = importlib.util.module_from_spec(spec)
     sys.modules[spec.name] = module  # its dataclasses look their module up there
     spec.loader.exec_module(module)
@@ -48,7 +48,7 @@ class BuildWithLibrary(build_py):
         if lb.compiler() is None:
             print("spacemanip: no C compiler: the wheel carries no compiled model", file=sys.stderr)
             return
-        generated, native = ROOT / "generated", ROOT / "spacemanip" / "native"
+        generated, native = ROOT / "generated", ROOT / "spacemanip" / "run" / "native"
         sources, headers = lb.library_sources(generated, native)
         library = json.loads((generated / "MANIFEST.json").read_text(encoding="utf-8"))["library"]
         out = Path(self.build_lib) / "spacemanip" / "compiled"

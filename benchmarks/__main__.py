@@ -50,11 +50,11 @@ from benchmarks.first_use import bench_first_use  # noqa: E402
 from benchmarks.plain import plain_runs  # noqa: E402
 from benchmarks.stage_costs import bench_stage_costs, timed_simulate  # noqa: E402
 from spacemanip import Robot, Scenario, simulate, simulate_batch  # noqa: E402
-from spacemanip.backend import manifest  # noqa: E402
-from spacemanip.case import check_run  # noqa: E402
-from spacemanip.control import load_gains, paper_controller  # noqa: E402
-from spacemanip.native import lanes  # noqa: E402
-from spacemanip.simulation import simulate_many  # noqa: E402
+from spacemanip.model.backend import manifest  # noqa: E402
+from spacemanip.run.case import check_run  # noqa: E402
+from spacemanip.run.control import load_gains, paper_controller  # noqa: E402
+from spacemanip.run.native import lanes  # noqa: E402
+from spacemanip.run.simulation import simulate_many  # noqa: E402
 
 
 def median_time(fn: Callable[[], object], repeat: int, number: int) -> float:

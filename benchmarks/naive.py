@@ -2,7 +2,7 @@
 
 Kane's equations from ``sympy.physics.mechanics`` (``tests/kane_reference.py``:
 Euler angles, ``lambdify(cse=True)``), the compliant contact in numpy, the
-paper's controller (:class:`spacemanip.control.PaperController`) called every
+paper's controller (:class:`spacemanip.run.control.PaperController`) called every
 control period, and ``scipy.integrate.solve_ivp`` (RK45) from one period to
 the next with the command held.  No event location: the touchdown falls
 where the adaptive steps put it.  Only ``make bench`` runs it.
@@ -17,11 +17,11 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.spatial.transform import Rotation
 
-from spacemanip.contact import rim_offsets
-from spacemanip.control import Measurement, paper_controller
-from spacemanip.layout import N_RIM
-from spacemanip.robot import Robot
-from spacemanip.scenario import Scenario
+from spacemanip.model.contact import rim_offsets
+from spacemanip.run.control import Measurement, paper_controller
+from spacemanip.model.layout import N_RIM
+from spacemanip.config.robot import Robot
+from spacemanip.config.scenario import Scenario
 
 
 @dataclass

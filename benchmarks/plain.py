@@ -5,9 +5,9 @@ from __future__ import annotations
 import time
 
 from spacemanip import Robot, Scenario
-from spacemanip.control import load_gains
-from spacemanip.native import lanes
-from spacemanip.simulation import simulate_many
+from spacemanip.run.control import load_gains
+from spacemanip.run.native import lanes
+from spacemanip.run.simulation import simulate_many
 
 
 def plain_runs(n: int) -> float:

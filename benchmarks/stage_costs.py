@@ -19,10 +19,10 @@ from pathlib import Path
 import numpy as np
 
 from spacemanip import Robot, Scenario, simulate
-from spacemanip.backend import compiled_library, compiler
-from spacemanip.case import loop_inputs
-from spacemanip.control import load_gains
-from spacemanip.native import Driver
+from spacemanip.model.backend import compiled_library, compiler
+from spacemanip.run.case import loop_inputs
+from spacemanip.run.control import load_gains
+from spacemanip.run.native import Driver
 
 HARNESS = Path(__file__).with_name("stage_costs.c")
 VECTORS = ("x", "fric", "u", "cstate", "wrench", "sensor_sum")  # then p, surface, control: the harness's order

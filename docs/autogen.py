@@ -3,7 +3,7 @@
 - ``notation.md``: the paper's symbols beside the layout slices of ``generated/MANIFEST.json``, the
   :class:`spacemanip.Result` attribute that holds each and its unit (the time series' own units); each
   named attribute is checked against its slice on a short run, so the table cannot drift from the code.
-- ``keys.md``: every scenario, robot and gain key (:func:`spacemanip.keys.key_reference`).
+- ``keys.md``: every scenario, robot and gain key (:func:`spacemanip.config.keys.key_reference`).
 - ``equations.md``: the paper's equations, each with its generated functions and its tests, both checked to exist.
 - ``bench.md``: ``make bench``'s last committed table (``docs/performance/bench.md``).
 """
@@ -15,8 +15,8 @@ from pathlib import Path
 import numpy as np
 
 from spacemanip import Scenario, simulate
-from spacemanip.backend import manifest
-from spacemanip.keys import GROUPS, key_reference
+from spacemanip.model.backend import manifest
+from spacemanip.config.keys import GROUPS, key_reference
 
 # The paper's symbol of each block of a vector, by the names the manifest gives its entries: (symbol, meaning,
 # the vector's names in that block, a named Result attribute equal to the slice or None).

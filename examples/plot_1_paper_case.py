@@ -11,7 +11,7 @@ the run: the verdict comes first, then the metrics that matter.
 import os
 
 from spacemanip import Scenario, simulate
-from spacemanip.metrics import format_metrics
+from spacemanip.outcome.metrics import format_metrics
 
 # A short horizon for the test suite (SPACEMANIP_EXAMPLES_SHORT=1); the full run otherwise.
 SHORT = os.environ.get("SPACEMANIP_EXAMPLES_SHORT") == "1"

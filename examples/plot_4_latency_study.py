@@ -18,7 +18,7 @@ import sys
 
 from spacemanip import Scenario
 from spacemanip.gain_design.loops import linear_loops, margins
-from spacemanip.gains import load_gains
+from spacemanip.config.gains import load_gains
 from spacemanip.hil.latency import latency_study, plot_latency_study
 
 SHORT = os.environ.get("SPACEMANIP_EXAMPLES_SHORT") == "1"

@@ -15,7 +15,7 @@ import numpy as np
 
 from spacemanip import Scenario, simulate
 from spacemanip.hil.realtime import plot_against_offline, run_realtime, timing_of
-from spacemanip.plots import plot_timing
+from spacemanip.view.plots import plot_timing
 
 SHORT = os.environ.get("SPACEMANIP_EXAMPLES_SHORT") == "1"
 duration = 0.3 if SHORT else 2.0

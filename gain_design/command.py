@@ -14,7 +14,7 @@ import sys
 from pathlib import Path
 
 from spacemanip.cli import add_command, check_output_file, parse_assignment, preset_scenario
-from spacemanip.gains import load_gains
+from spacemanip.config.gains import load_gains
 
 __all__ = ["register", "tune"]
 

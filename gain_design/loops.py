@@ -14,7 +14,7 @@ import control as ct
 import numpy as np
 
 from spacemanip.gain_design.linearization import LinearLoop, linearize, operating_point
-from spacemanip.gains import Gains, load_gains
+from spacemanip.config.gains import Gains, load_gains
 
 __all__ = [
     "Margins",

@@ -58,7 +58,7 @@ REASONS = {
 
 
 def gains_toml(d: Design) -> str:
-    """The gains as the TOML file :func:`spacemanip.control.load_gains` reads, with where they came from."""
+    """The gains as the TOML file :func:`spacemanip.run.control.load_gains` reads, with where they came from."""
     g = d.gains.to_toml_dict()
     s = d.specs
     lines = [

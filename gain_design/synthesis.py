@@ -34,11 +34,11 @@ from spacemanip.gain_design.loops import (
     paper_force_plant,
     state_space,
 )
-from spacemanip.gains import Gains
-from spacemanip.layout import variant
-from spacemanip.progress import progress_bar
-from spacemanip.scenario import Scenario
-from spacemanip.simulation import simulate_batch
+from spacemanip.config.gains import Gains
+from spacemanip.model.layout import variant
+from spacemanip.run.progress import progress_bar
+from spacemanip.config.scenario import Scenario
+from spacemanip.run.simulation import simulate_batch
 
 __all__ = [
     "Design",

@@ -4,13 +4,13 @@ The paper is "Force Control of a Space Manipulator"; equation numbers in the
 docstrings refer to it.
 """
 
-from spacemanip.case import Case, prepare
-from spacemanip.control import Command, Controller, Measurement, load_gains, paper_controller
-from spacemanip.params import Params, load_params
-from spacemanip.robot import Robot
-from spacemanip.scenario import Scenario
-from spacemanip.simulation import Result, SimulationDiverged, simulate, simulate_batch
-from spacemanip.verdict import Verdict
+from spacemanip.run.case import Case, prepare
+from spacemanip.run.control import Command, Controller, Measurement, load_gains, paper_controller
+from spacemanip.config.params import Params, load_params
+from spacemanip.config.robot import Robot
+from spacemanip.config.scenario import Scenario
+from spacemanip.run.simulation import Result, SimulationDiverged, simulate, simulate_batch
+from spacemanip.outcome.verdict import Verdict
 
 __all__ = [
     "Case",

@@ -24,16 +24,16 @@ from typing import Any
 import numpy as np
 
 from spacemanip.campaign.shipped import packaged_campaigns
-from spacemanip.case import prepare
-from spacemanip.gains import check_travel_margins, load_gains
+from spacemanip.run.case import prepare
+from spacemanip.config.gains import check_travel_margins, load_gains
 from spacemanip.hil.realtime import plot_against_offline, run_realtime, timing_of
 from spacemanip.hil.udp import MAX_LATENCY, check_port, run_controller, serve_plant
-from spacemanip.keys import format_keys, key_reference
-from spacemanip.metrics import format_metrics
-from spacemanip.replay.video import ffmpeg_executable
-from spacemanip.results import Result, SimulationDiverged, check_output_folder
-from spacemanip.scenario import Scenario
-from spacemanip.simulation import simulate
+from spacemanip.config.keys import format_keys, key_reference
+from spacemanip.outcome.metrics import format_metrics
+from spacemanip.view.replay.video import ffmpeg_executable
+from spacemanip.outcome.results import Result, SimulationDiverged, check_output_folder
+from spacemanip.config.scenario import Scenario
+from spacemanip.run.simulation import simulate
 
 __all__ = ["COMMANDS", "add_command", "build_parser", "check_output_file", "main", "parse_assignment"]
 
@@ -79,7 +79,7 @@ def preset_scenario(preset: str, config: Path | None, overrides: dict[str, Any])
 
 
 def _case(args: argparse.Namespace, command: str):
-    """The prepared case (:func:`spacemanip.case.prepare`) and output folder ``simulate``/``hil`` were asked for;
+    """The prepared case (:func:`spacemanip.run.case.prepare`) and output folder ``simulate``/``hil`` were asked for;
     None when refused.
 
     Every input is checked here, before anything runs or is written, and only here: the case is then run as is.

@@ -15,7 +15,7 @@ import sympy as sp
 from scipy.spatial.transform import Rotation
 from sympy.physics import mechanics as me
 
-from spacemanip.params import Params
+from spacemanip.config.params import Params
 
 
 def _vec(frame: me.ReferenceFrame, v) -> me.Vector:

@@ -143,11 +143,11 @@ CEILING = 700  # lines no module may have, whatever its reason
 # The modules over the budget, each with its reason: the test reads this list, not the modules' own prose.
 LONGER = {
     "spacemanip.cli": "every subcommand's options, examples and exit codes in one parser, the top floor",
-    "spacemanip.scenario": "a case's dataclasses, its three constructors and the two rules the schema cannot say",
-    "spacemanip.schema": "the one schema of every setting: each key's checks, relations, bound, units and conversion",
-    "spacemanip.backend": "the build, its cache and the two back ends that share one calling convention",
-    "spacemanip.simulation": "the compiled loop's entry points (a run, lanes, threads) and both ends of its records",
-    "spacemanip.results": "a run's record both ways (columns, save, checked load): nothing else touches its files",
+    "spacemanip.config.scenario": "a case's dataclasses, its three constructors and the two rules the schema cannot say",
+    "spacemanip.config.schema": "the one schema of every setting: each key's checks, relations, bound, units and conversion",
+    "spacemanip.model.backend": "the build, its cache and the two back ends that share one calling convention",
+    "spacemanip.run.simulation": "the compiled loop's entry points (a run, lanes, threads) and both ends of its records",
+    "spacemanip.outcome.results": "a run's record both ways (columns, save, checked load): nothing else touches its files",
     "spacemanip.campaign.store": "a results folder's record: its identity, the chunks checked on load, merge, series",
     "spacemanip.campaign.design": "what a campaign file may say and every check of it, before its folder exists",
     "spacemanip.campaign.runner": "a campaign's runs on processes or Dask, by task and by series, and a run alone",

@@ -98,7 +98,7 @@ def test_generated_matches_derive_sources():
     assert manifest["derive_sha256"] == derive_sha256(), "generated/ is stale: run 'make derive'"
     for name, digest in manifest["files"].items():
         assert hashlib.sha256((ROOT / "generated" / name).read_bytes()).hexdigest() == digest, name
-    from spacemanip.backend import parameter_layout
+    from spacemanip.model.backend import parameter_layout
 
     assert [n for n, _ in parameter_layout()] == [e["name"] for e in manifest["parameters"]]
     assert set(manifest["functions"]) >= {"mass_matrix", "forward_dynamics", "constrained_dynamics"}

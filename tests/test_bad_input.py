@@ -22,8 +22,8 @@ import pytest
 
 from spacemanip import Robot, Scenario, load_gains, load_params, simulate, simulate_batch
 from spacemanip.cli import main
-from spacemanip.control import Command
-from spacemanip.results import Result, SimulationDiverged
+from spacemanip.run.control import Command
+from spacemanip.outcome.results import Result, SimulationDiverged
 from tests.conftest import random_state
 
 SPACEMANIP = [sys.executable, "-m", "spacemanip.cli"]
@@ -259,7 +259,7 @@ def test_ctrl_c_stops_the_compiled_loop_at_once_and_writes_nothing(tmp_path):
 
 
 def test_a_corrupt_cached_library_is_rebuilt_not_loaded(tmp_path):
-    from spacemanip.backend import compiled_library
+    from spacemanip.model.backend import compiled_library
 
     built = compiled_library()
     cache = tmp_path / "cache"
@@ -279,7 +279,7 @@ def test_a_corrupt_cached_library_is_rebuilt_not_loaded(tmp_path):
 
 def test_the_cache_follows_xdg_and_refuses_a_file(tmp_path):
     env = {k: v for k, v in os.environ.items() if k != "SPACEMANIP_CACHE"}
-    show = "from spacemanip.backend import cache_dir; print(cache_dir())"
+    show = "from spacemanip.model.backend import cache_dir; print(cache_dir())"
     xdg = subprocess.run(
         [sys.executable, "-c", show], env={**env, "XDG_CACHE_HOME": str(tmp_path)}, capture_output=True, text=True
     )

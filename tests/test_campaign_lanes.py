@@ -18,7 +18,7 @@ from spacemanip.campaign import load_campaign
 from spacemanip.campaign.design import Campaign
 from spacemanip.campaign.lanes import by_lanes, lane_groups, lane_key
 from spacemanip.campaign.runner import run_task
-from spacemanip.native import lanes
+from spacemanip.run.native import lanes
 
 
 @pytest.fixture(scope="module")

@@ -1,16 +1,16 @@
-"""One path from a case to its result: checked and assembled once (spacemanip.case), every consumer taking it."""
+"""One path from a case to its result: checked and assembled once (spacemanip.run.case), every consumer taking it."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-import spacemanip.case as case_module
+import spacemanip.run.case as case_module
 from spacemanip import Case, Scenario, load_gains, prepare, simulate
-from spacemanip.case import loop_inputs, plant_case
+from spacemanip.run.case import loop_inputs, plant_case
 from spacemanip.cli import main
 from spacemanip.hil.plant import plant
-from spacemanip.scenario import Scenario as ScenarioClass
+from spacemanip.config.scenario import Scenario as ScenarioClass
 
 
 def _count(monkeypatch):

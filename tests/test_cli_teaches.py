@@ -10,8 +10,8 @@ from importlib.metadata import version
 import pytest
 
 from spacemanip.cli import main
-from spacemanip.keys import key_reference
-from spacemanip.scenario import Scenario
+from spacemanip.config.keys import key_reference
+from spacemanip.config.scenario import Scenario
 
 
 def _subcommands(parser=None, prefix=()) -> list[list[str]]:
@@ -57,7 +57,7 @@ def test_simulate_help_names_where_the_keys_are(capsys):
 
 
 def test_keys_lists_every_key_the_code_accepts_with_the_files_defaults():
-    from spacemanip.toml_reader import read_default
+    from spacemanip.config.toml_reader import read_default
 
     listed = {k.key: k for k in key_reference()}
     every = set()  # every key of the three files, read here from the files themselves, not from the schema

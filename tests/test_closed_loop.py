@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 from spacemanip import Robot
-from spacemanip.control import Command, load_gains
-from spacemanip.scenario import Scenario
-from spacemanip.simulation import SimulationDiverged, simulate
+from spacemanip.run.control import Command, load_gains
+from spacemanip.config.scenario import Scenario
+from spacemanip.run.simulation import SimulationDiverged, simulate
 
 GOLDEN = Path(__file__).parent / "golden" / "paper_default.json"
 
@@ -157,7 +157,7 @@ def test_result_api(paper_run, tmp_path):
 
 def test_a_saved_result_loads_back_the_same(paper_run, tmp_path):
     """Time series to the last bit (17 digits), scenario, parameters, gains, metrics and events."""
-    from spacemanip.results import Result
+    from spacemanip.outcome.results import Result
 
     r = paper_run
     r.save(tmp_path / "run")

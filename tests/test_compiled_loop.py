@@ -7,12 +7,12 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from spacemanip import Robot, simulate_batch
-from spacemanip.backend import load_function
-from spacemanip.contact import surface_vector
-from spacemanip.control import load_gains, paper_controller
-from spacemanip.layout import NFRIC, SURFACE_LAYOUT, offsets
-from spacemanip.scenario import Scenario
-from spacemanip.simulation import SimulationDiverged, simulate
+from spacemanip.model.backend import load_function
+from spacemanip.model.contact import surface_vector
+from spacemanip.run.control import load_gains, paper_controller
+from spacemanip.model.layout import NFRIC, SURFACE_LAYOUT, offsets
+from spacemanip.config.scenario import Scenario
+from spacemanip.run.simulation import SimulationDiverged, simulate
 
 # Both paths run the same C plant; they differ in the controller's arithmetic (generated C vs numpy), a few
 # ulps per sample that the stable loop does not amplify: 1e-9 of each signal's magnitude is far above that
@@ -119,8 +119,8 @@ def test_runs_in_simd_lanes_are_their_scalar_runs():
     in most runs, 1e-8 in one whose foot lands again and again (e = 0.1, 27 events: each landing is
     located by a bisection that rounding can tip by one step); 1e-7 bounds that, far below anything physical.
     """
-    from spacemanip.native import lanes
-    from spacemanip.simulation import simulate_many
+    from spacemanip.run.native import lanes
+    from spacemanip.run.simulation import simulate_many
 
     scenarios = [
         Scenario.paper(),
@@ -152,7 +152,7 @@ def test_the_compiled_path_stops_with_a_clear_error_when_the_foot_sinks():
 
 def test_a_full_event_log_is_grown_not_lost(monkeypatch):
     """With room for 2 events the driver stops, and the run is redone with more: the same events in the end."""
-    import spacemanip.simulation as simulation
+    import spacemanip.run.simulation as simulation
 
     s = Scenario.paper()
     normal, in_lanes = simulate(s), simulation.simulate_many([s], [load_gains()])[0]
@@ -209,7 +209,7 @@ def test_finer_substeps_converge_on_the_same_run_and_coarser_ones_are_refused():
     the slope, where that error builds) the difference is well inside it.
     """
     from spacemanip import simulate
-    from spacemanip.case import check_run
+    from spacemanip.run.case import check_run
 
     s, robot = Scenario.paper(), Robot()
     n = check_run(s, 2.0, robot)

@@ -11,8 +11,8 @@ from scipy.integrate import solve_ivp
 
 from derive import closed_loop
 from derive.closed_loop import SURFACE_LAYOUT
-from spacemanip.contact import Surface, hunt_crossley_beta, hunt_crossley_lambda
-from spacemanip.layout import N_RIM
+from spacemanip.model.contact import Surface, hunt_crossley_beta, hunt_crossley_lambda
+from spacemanip.model.layout import N_RIM
 
 
 def surface(incl_deg=0.0, k=1e4, e=0.3, mu=0.5, v_ref=0.01):
@@ -181,7 +181,7 @@ def test_a_sole_pad_in_series_is_the_two_element_contact_it_stands_for(k_ground,
     this grid of a finer sweep (1e2–1e6 N/m, e 0.1–0.9, 5–20 mm/s).
     """
     from spacemanip import load_params
-    from spacemanip.contact import foot_contact, surface_vector
+    from spacemanip.model.contact import foot_contact, surface_vector
 
     params = load_params(**{"end_effector.sole_compliance": 5e-5})
     pad = params.end_effector
@@ -208,7 +208,7 @@ def test_a_sole_pad_in_series_is_the_two_element_contact_it_stands_for(k_ground,
 
 def test_no_pad_is_the_ground_itself():
     from spacemanip import load_params
-    from spacemanip.contact import foot_contact
+    from spacemanip.model.contact import foot_contact
 
     ground = surface(k=3e4, e=0.4)
     assert foot_contact(ground, load_params()) == (3e4, 0.4)
@@ -222,10 +222,10 @@ def test_a_sole_sinking_into_damped_ground_sticks_while_its_pull_is_within_mu_ti
     μ k δ and μ Fn, the points stick, and the sole's tangential force is their springs' (0.29 of the normal).
     """
     from spacemanip import Robot
-    from spacemanip.backend import load_function
-    from spacemanip.contact import rim_offsets, surface_vector
-    from spacemanip.layout import FRIC, NFRIC, offsets
-    from spacemanip.scenario import Scenario
+    from spacemanip.model.backend import load_function
+    from spacemanip.model.contact import rim_offsets, surface_vector
+    from spacemanip.model.layout import FRIC, NFRIC, offsets
+    from spacemanip.config.scenario import Scenario
 
     s = Scenario.from_settings(**{"surface.stiffness": 1e2, "surface.restitution": 0.2, "surface.inclination_deg": 0.0})
     robot = Robot(s.params)

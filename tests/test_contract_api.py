@@ -18,14 +18,14 @@ import numpy as np
 import pytest
 
 from spacemanip import Robot, Scenario, load_gains, load_params, simulate, simulate_batch
-from spacemanip.control import paper_controller
+from spacemanip.run.control import paper_controller
 from spacemanip.hil.plant import plant
 from spacemanip.hil.udp import run_controller, serve_plant
-from spacemanip.native import DriverError
-from spacemanip.results import Result
-from spacemanip.schema import bound_of, settings
-from spacemanip.simulation import simulate_many
-from spacemanip.toml_reader import read_default, read_toml
+from spacemanip.run.native import DriverError
+from spacemanip.outcome.results import Result
+from spacemanip.config.schema import bound_of, settings
+from spacemanip.run.simulation import simulate_many
+from spacemanip.config.toml_reader import read_default, read_toml
 
 
 class _AtRate:
@@ -164,8 +164,8 @@ def test_a_bad_setup_reaching_the_c_driver_is_a_status_not_a_signal():
     substep count < 1 and a period that is not > 0, before any division."""
     from dataclasses import replace
 
-    from spacemanip.case import loop_inputs
-    from spacemanip.native import Driver
+    from spacemanip.run.case import loop_inputs
+    from spacemanip.run.native import Driver
 
     robot = Robot(S.params)
     case = loop_inputs(S, robot, G, duration=0.1)

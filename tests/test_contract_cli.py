@@ -174,12 +174,12 @@ def test_every_entry_point_refuses_in_one_line_and_writes_nothing(args, code, me
 def test_an_internal_error_is_named_a_bug_in_one_line_with_exit_3(monkeypatch, capsys):
     """The last-resort guard: a bug (here a KeyError planted in the scenario's loader) is not passed off as the
     user's input error (exit 2) nor shown as a traceback; SPACEMANIP_TRACEBACK=1 shows it."""
-    import spacemanip.scenario
+    import spacemanip.config.scenario
 
     def broken(*args, **kwargs):
         raise KeyError("planted")
 
-    monkeypatch.setattr(spacemanip.scenario.Scenario, "from_settings", classmethod(broken))
+    monkeypatch.setattr(spacemanip.config.scenario.Scenario, "from_settings", classmethod(broken))
     assert main(["simulate", "--quiet"]) == 3
     err = capsys.readouterr().err
     assert "internal error (KeyError: 'planted'): a bug of spacemanip's" in err and "Traceback" not in err

@@ -18,8 +18,8 @@ CHILD = textwrap.dedent(
     """
     import sys
     from spacemanip import simulate
-    from spacemanip.control import paper_controller
-    from spacemanip.native import DriverError
+    from spacemanip.run.control import paper_controller
+    from spacemanip.run.native import DriverError
 
     class AtRate:
         def __init__(self, rate):
@@ -33,8 +33,8 @@ CHILD = textwrap.dedent(
         # Python's checks bypassed: the C driver alone meets the bad value
         from dataclasses import replace
         from spacemanip import Robot, Scenario, load_gains
-        from spacemanip.native import Driver
-        from spacemanip.case import loop_inputs
+        from spacemanip.run.native import Driver
+        from spacemanip.run.case import loop_inputs
         s = Scenario.paper()
         robot = Robot(s.params)
         case = loop_inputs(s, robot, load_gains(), duration=0.1)

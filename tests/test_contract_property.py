@@ -24,7 +24,7 @@ from spacemanip import Scenario, schema
 from spacemanip.cli import main
 from spacemanip.hil import udp
 from spacemanip.hil.latency import served_run
-from spacemanip.toml_reader import read_default
+from spacemanip.config.toml_reader import read_default
 
 KEYS = [s.key for f in ("scenario", "paper") for s in schema.settings(f)]
 BOUNDED = settings(
@@ -136,7 +136,7 @@ def test_drawn_datagrams_never_stop_the_plant_nor_reach_its_physics(injected):
     """From a foreign socket, or from the controller's own in another session: every one refused and counted;
     every real command applied."""
     from spacemanip import Robot
-    from spacemanip.control import Measurement, controller_command, paper_controller
+    from spacemanip.run.control import Measurement, controller_command, paper_controller
 
     s = Scenario.paper()
     robot = Robot(s.params)

@@ -29,7 +29,7 @@ def _controller(attack=None):
     """A controller for served_run: the paper's PaperController on its own socket in session SESSION;
     ``attack(k, t, sock, plant_at)`` is called before each answer (the attacker's turn comes first)."""
     from spacemanip import Robot
-    from spacemanip.control import Measurement, controller_command, paper_controller
+    from spacemanip.run.control import Measurement, controller_command, paper_controller
 
     s = Scenario.paper()
     robot = Robot(s.params)
@@ -128,7 +128,7 @@ def test_the_wire_statistics_are_saved_in_run_json(tmp_path):
     assert (
         wire["refused_by_reason"] == {"malformed": 3} and "shorter than the 32-byte header" in wire["first_refusals"][0]
     )
-    from spacemanip.results import Result
+    from spacemanip.outcome.results import Result
 
     assert Result.load(tmp_path / "run").wire == wire
 

@@ -7,8 +7,8 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from spacemanip import load_params
-from spacemanip.backend import load_function
-from spacemanip.control import load_gains
+from spacemanip.model.backend import load_function
+from spacemanip.run.control import load_gains
 
 
 def test_default_force_loop_is_stable_from_1e2_to_1e6():

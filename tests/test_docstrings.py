@@ -17,10 +17,10 @@ import spacemanip
 PUBLIC = (
     "spacemanip",
     "spacemanip.campaign",
-    "spacemanip.keys",
-    "spacemanip.machine",
-    "spacemanip.metrics",
-    "spacemanip.simulation",
+    "spacemanip.config.keys",
+    "spacemanip.model.machine",
+    "spacemanip.outcome.metrics",
+    "spacemanip.run.simulation",
 )
 
 

@@ -13,7 +13,7 @@ from scipy.integrate import solve_ivp
 from scipy.spatial.transform import Rotation
 
 from spacemanip import Robot, load_params
-from spacemanip.backend import load_function
+from spacemanip.model.backend import load_function
 from tests.conftest import random_state, tilted_params
 
 RNG_SEED = 20261213
@@ -67,7 +67,7 @@ def test_literal_equation_2_product_matches(robot):
 
     from derive import model as dm
     from derive.symbols import make_symbols
-    from spacemanip.backend import parameter_layout
+    from spacemanip.model.backend import parameter_layout
 
     s = make_symbols()
     A = dm.chain_frames(s)

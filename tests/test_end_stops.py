@@ -17,13 +17,13 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from spacemanip import Robot, load_params
-from spacemanip.case import loop_inputs
+from spacemanip.run.case import loop_inputs
 from spacemanip.cli import main
-from spacemanip.control import paper_controller
-from spacemanip.native import Driver
-from spacemanip.rigid_contact import rigid_vector
-from spacemanip.scenario import Scenario
-from spacemanip.simulation import simulate
+from spacemanip.run.control import paper_controller
+from spacemanip.run.native import Driver
+from spacemanip.run.rigid_contact import rigid_vector
+from spacemanip.config.scenario import Scenario
+from spacemanip.run.simulation import simulate
 
 # (joint, its coordinate in q, its rate in z, the parameter section, the actuator input in u or None)
 JOINTS = [("rotary", 7, 7, "link1", 3), ("linear", 8, 3, "link2", 4), ("hinge", 9, 8, "compliance", None)]
@@ -258,7 +258,7 @@ def test_a_python_controller_that_drives_into_the_stop_is_stopped_by_it():
             pass
 
         def update(self, t, m):
-            from spacemanip.control import Command
+            from spacemanip.run.control import Command
 
             return Command(np.array([0.0, 0.0, 0.0, 0.0, 20.0]), phase="push")
 

@@ -8,12 +8,12 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from spacemanip.control import PaperController, load_gains
+from spacemanip.run.control import PaperController, load_gains
 from spacemanip.gain_design.linearization import linearize, operating_point
 from spacemanip.gain_design.loops import force_loop, margins, paper_force_plant, state_space
-from spacemanip.layout import CONTROL_LAYOUT, offsets
-from spacemanip.scenario import Scenario
-from spacemanip.simulation import simulate
+from spacemanip.model.layout import CONTROL_LAYOUT, offsets
+from spacemanip.config.scenario import Scenario
+from spacemanip.run.simulation import simulate
 
 STEP_AT = 3.0  # s after touchdown: the foot is flat and the push settled
 W_MIN = 2 * math.pi / 5.0  # below this the 5 s push is over

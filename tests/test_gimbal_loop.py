@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from spacemanip import Robot
-from spacemanip.scenario import Scenario
-from spacemanip.simulation import simulate
+from spacemanip.config.scenario import Scenario
+from spacemanip.run.simulation import simulate
 
 FLIGHT_GAINS = "campaigns/flight_gains.toml"
 ACROSS = {"surface.inclination_deg": 15.0, "surface.azimuth_deg": 90.0}  # the slope falls across the arm's plane
@@ -112,7 +112,7 @@ def test_the_python_controller_and_the_plant_alone_run_the_gimbal():
     same expression, evaluated in CasADi; measured here: 4e-16 N).
     """
     from spacemanip import paper_controller
-    from spacemanip.control import load_gains
+    from spacemanip.run.control import load_gains
     from spacemanip.hil.plant import plant
 
     scenario, gains = Scenario.flight(**ACROSS), load_gains(FLIGHT_GAINS)
@@ -126,9 +126,9 @@ def test_the_python_controller_and_the_plant_alone_run_the_gimbal():
 
 def test_a_saved_gimbal_run_loads_back_with_its_roll_and_replays(across_runs, tmp_path):
     """A gimbal run's series carry q's 11 and z's 10 columns (the variant's names), to the last bit, and replay."""
-    from spacemanip.plots import dashboard_series
-    from spacemanip.replay import scene_data
-    from spacemanip.results import Result
+    from spacemanip.view.plots import dashboard_series
+    from spacemanip.view.replay import scene_data
+    from spacemanip.outcome.results import Result
 
     r = across_runs[2]
     r.save(tmp_path / "run")

@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 from spacemanip import Scenario, simulate
-from spacemanip.backend import compiler
+from spacemanip.model.backend import compiler
 from spacemanip.hil import plant
 from spacemanip.hil.build import build_plant, write_case
-from spacemanip.native import DriverError
+from spacemanip.run.native import DriverError
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -152,7 +152,7 @@ def test_the_fmu_validates_and_co_simulates_the_paper_case_with_the_python_contr
     from fmpy.validation import validate_fmu
 
     from spacemanip import Robot
-    from spacemanip.control import Measurement, controller_command, paper_controller
+    from spacemanip.run.control import Measurement, controller_command, paper_controller
 
     assert validate_fmu(str(fmu_path)) == []
     s = Scenario.paper()
@@ -273,7 +273,7 @@ def _with_plant(client):
     import socket
 
     from spacemanip import Robot
-    from spacemanip.control import Measurement, controller_command, paper_controller
+    from spacemanip.run.control import Measurement, controller_command, paper_controller
     from spacemanip.hil import udp
     from spacemanip.hil.latency import served_run
 

@@ -7,9 +7,9 @@ import json
 import pytest
 
 from spacemanip import case, machine
-from spacemanip.machine import measured
-from spacemanip.robot import Robot
-from spacemanip.scenario import Scenario
+from spacemanip.model.machine import measured
+from spacemanip.config.robot import Robot
+from spacemanip.config.scenario import Scenario
 
 
 def test_the_step_cost_is_measured_once_per_library_and_read_back(tmp_path, monkeypatch):

@@ -1,4 +1,4 @@
-"""The drivers' own struct (``spacemanip/native/sm_sim.h``) against its ctypes face, ``spacemanip.native.Sim``."""
+"""The drivers' own struct (``spacemanip/run/native/sm_sim.h``) against its ctypes face, ``spacemanip.run.native.Sim``."""
 
 from __future__ import annotations
 
@@ -6,8 +6,8 @@ import ctypes
 
 import pytest
 
-from spacemanip.backend import library
-from spacemanip.native import Sim, check_struct
+from spacemanip.model.backend import library
+from spacemanip.run.native import Sim, check_struct
 
 
 def test_the_compiled_struct_is_its_ctypes_face_field_by_field():

@@ -7,7 +7,7 @@ import math
 import pytest
 
 from spacemanip import load_params
-from spacemanip.schema import settings
+from spacemanip.config.schema import settings
 
 
 def test_defaults_are_table_1():
@@ -55,7 +55,7 @@ def test_override_and_file(tmp_path):
 
 
 def test_round_trip_through_toml_dict():
-    from spacemanip.params import params_from_dict
+    from spacemanip.config.params import params_from_dict
 
     p = load_params(**{"compliance.rest_angle_deg": 3.0})
     again = params_from_dict(p.to_toml_dict())

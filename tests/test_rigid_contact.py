@@ -1,7 +1,7 @@
 """The rigid contact model: the paper's constraint multipliers, impacts, and the verdict it can reach.
 
-The model is compiled (``derive/rigid.py``, ``spacemanip/native/rigid_loop.c``).
-It replaced a Python loop (``spacemanip/rigid_contact.py`` up to commit
+The model is compiled (``derive/rigid.py``, ``spacemanip/run/native/rigid_loop.c``).
+It replaced a Python loop (``spacemanip/run/rigid_contact.py`` up to commit
 a5c37e5) whose runs of five cases are ``golden/rigid_python_loop.npz``:
 every 25th state (every one for ``stop``) and every event.  The compiled
 loop reproduces them to 1.5e-12 (the two sides' linear algebra rounds
@@ -18,11 +18,11 @@ import numpy as np
 import pytest
 
 from spacemanip import Robot
-from spacemanip.contact import rim_offsets
-from spacemanip.control import Command
-from spacemanip.layout import RIGID_MODE_LAYOUT, offsets, size
-from spacemanip.scenario import Scenario
-from spacemanip.simulation import simulate
+from spacemanip.model.contact import rim_offsets
+from spacemanip.run.control import Command
+from spacemanip.model.layout import RIGID_MODE_LAYOUT, offsets, size
+from spacemanip.config.scenario import Scenario
+from spacemanip.run.simulation import simulate
 
 GOLDEN = Path(__file__).parent / "golden" / "rigid_python_loop.npz"
 
@@ -132,7 +132,7 @@ def test_a_run_that_pulls_or_enters_the_surface_fails_the_verdict(rigid_run):
     simulated passes both."""
     import copy
 
-    from spacemanip.metrics import evaluate
+    from spacemanip.outcome.metrics import evaluate
 
     assert rigid_run.verdict["no_pull"].passed and rigid_run.verdict["no_penetration"].passed
     n = rigid_run.scenario.surface.normal

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from spacemanip import Robot
-from spacemanip.scenario import Scenario
+from spacemanip.config.scenario import Scenario
 
 
 def test_paper_defaults_and_attributes():

@@ -6,10 +6,10 @@ import math
 
 import pytest
 
-import spacemanip.schema as schema
+import spacemanip.config.schema as schema
 from spacemanip import Scenario, load_gains, load_params
-from spacemanip.keys import key_reference
-from spacemanip.toml_reader import read_default, read_default_once
+from spacemanip.config.keys import key_reference
+from spacemanip.config.toml_reader import read_default, read_default_once
 
 
 @pytest.fixture

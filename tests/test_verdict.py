@@ -11,7 +11,7 @@ import pytest
 
 from spacemanip import Scenario, simulate
 from spacemanip.campaign.runner import row_of
-from spacemanip.verdict import (
+from spacemanip.outcome.verdict import (
     ATTITUDE_LIMIT_DEG,
     RULES,
     SETTLE_LIMIT,
@@ -120,7 +120,7 @@ def test_the_campaign_row_flattens_the_verdict(stiff_run):
 
 
 def test_a_run_saved_with_the_old_untyped_verdict_is_refused_in_one_line(stiff_run, tmp_path):
-    from spacemanip.results import Result
+    from spacemanip.outcome.results import Result
 
     folder = tmp_path / "run"
     stiff_run.save(folder)

@@ -30,7 +30,7 @@ deterministic table), whatever the number or order of the workers.
 A file is checked whole before anything is written: every key and table,
 every dispersion's arguments (finite numbers, ``low <= high``), one draw of
 each against its key, and the base scenario and run 0's, the extreme
-values of each dispersion included, through :func:`spacemanip.case.check_run`
+values of each dispersion included, through :func:`spacemanip.run.case.check_run`
 (the duration and memory ``simulate`` would refuse).
 
 Longer than most modules: it is the one home of what a campaign file may
@@ -48,13 +48,13 @@ from typing import Any
 
 import numpy as np
 
-import spacemanip.schema as schema
+import spacemanip.config.schema as schema
 from spacemanip.campaign.shipped import campaign_path
-from spacemanip.case import check_run
-from spacemanip.gains import Gains, gains_from_toml_dict, load_gains
-from spacemanip.robot import Robot
-from spacemanip.scenario import SCENARIO_FILES, Scenario, refusal
-from spacemanip.toml_reader import read_toml
+from spacemanip.run.case import check_run
+from spacemanip.config.gains import Gains, gains_from_toml_dict, load_gains
+from spacemanip.config.robot import Robot
+from spacemanip.config.scenario import SCENARIO_FILES, Scenario, refusal
+from spacemanip.config.toml_reader import read_toml
 
 __all__ = ["Campaign", "Dispersion", "load_campaign"]
 

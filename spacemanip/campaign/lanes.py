@@ -1,4 +1,4 @@
-"""How a campaign's runs are placed in groups of SIMD lanes (:func:`spacemanip.native.run_lanes`).
+"""How a campaign's runs are placed in groups of SIMD lanes (:func:`spacemanip.run.native.run_lanes`).
 
 A group of lanes runs until its longest run ends, its finished lanes idle, and takes as many substep calls a
 sample as its run of the most RK4 substeps, its runs of fewer sitting those out; a lane's arithmetic does not
@@ -11,10 +11,10 @@ import math
 from typing import Any
 
 from spacemanip.campaign.design import Campaign
-from spacemanip.case import Case, check_run
-from spacemanip.native import lanes
-from spacemanip.robot import Robot
-from spacemanip.scenario import Scenario
+from spacemanip.run.case import Case, check_run
+from spacemanip.run.native import lanes
+from spacemanip.config.robot import Robot
+from spacemanip.config.scenario import Scenario
 
 __all__ = ["ROBOTS", "by_lanes", "lane_groups", "lane_key"]
 
@@ -33,7 +33,7 @@ def lane_key(campaign: Campaign, scenario: Scenario | Case) -> tuple[int, int]:
     Parameters
     ----------
     campaign, scenario
-        The campaign and one of its runs' scenario, or its case prepared already (:func:`spacemanip.case.prepare`
+        The campaign and one of its runs' scenario, or its case prepared already (:func:`spacemanip.run.case.prepare`
         checked it and counted its substeps: not again here).
     """
     if isinstance(scenario, Case):
@@ -44,7 +44,7 @@ def lane_key(campaign: Campaign, scenario: Scenario | Case) -> tuple[int, int]:
 
 
 def lane_groups(campaign: Campaign, runs: list[int]) -> list[list[int]]:
-    """``runs`` in groups of :func:`~spacemanip.native.lanes`, sorted by :func:`lane_key` (a run whose
+    """``runs`` in groups of :func:`~spacemanip.run.native.lanes`, sorted by :func:`lane_key` (a run whose
     scenario is refused goes alone at the end: its group only reports it).
 
     Parameters
@@ -65,7 +65,7 @@ def lane_groups(campaign: Campaign, runs: list[int]) -> list[list[int]]:
 
 def by_lanes(keyed: list[tuple[tuple[int, int], Any]]) -> list[list[Any]]:
     """Items keyed by :func:`lane_key`, sorted (stable) and cut into groups that fill the lanes,
-    :func:`~spacemanip.native.lanes` each: a group may span substep counts (its lanes of fewer substeps sit
+    :func:`~spacemanip.run.native.lanes` each: a group may span substep counts (its lanes of fewer substeps sit
     out the last substep calls of each sample), where one substep count a group left each count's last group
     part empty (of a 1,000-run task of the envelope, 93 % of the lane-substeps computed were a run's, now 98 %).
 

@@ -251,7 +251,7 @@ def write_report(results: str | Path, against: str | Path | None = None) -> Path
 def complementarity(df: pd.DataFrame) -> list[str]:
     """Whether the surface ever pulled or was entered (issue 26), counted from the rows' metrics.
 
-    ``pulling_samples`` and ``max_penetration`` (m) are every run's (:func:`spacemanip.metrics.rigid_contact_checks`);
+    ``pulling_samples`` and ``max_penetration`` (m) are every run's (:func:`spacemanip.outcome.metrics.rigid_contact_checks`);
     a rigid surface is not entered by more than 1e-6 m, a compliant one is by its spring's compression.
     """
     if "pulling_samples" not in df:
@@ -275,7 +275,7 @@ def beyond_the_arm(df: pd.DataFrame) -> list[str]:
     """Markdown lines: the draws whose slope across the arm's plane no law that holds the attitude can push on.
 
     With the attitude held the surface must supply ``N tan β`` along itself
-    (:func:`spacemanip.metrics.across_the_arm`): a draw with ``μ < tan β``
+    (:func:`spacemanip.outcome.metrics.across_the_arm`): a draw with ``μ < tan β``
     slides whatever the controller, and one with ``μ < 1.1 tan β`` (the
     push's dynamic peak of ``|T|/N`` above ``tan β``) is counted apart as
     infeasible.  The pass rate of the feasible rest, with its 95 % Wilson
@@ -396,7 +396,7 @@ def ground_give(df: pd.DataFrame) -> list[str]:
 
     ``ground_give`` is the foot's centre's travel along the surface from the push's
     flattest sample on (m); ``ground_give_predicted`` the tangential spring's give
-    under the force across the arm's plane (:func:`spacemanip.metrics.across_the_arm`).
+    under the force across the arm's plane (:func:`spacemanip.outcome.metrics.across_the_arm`).
 
     Parameters
     ----------

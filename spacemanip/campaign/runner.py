@@ -5,7 +5,7 @@ holds the dispersed inputs, every metric and verdict entry, the failure
 reason and the run's seed.  A task is a fixed range of run indices
 (:data:`TASK` of them, :func:`task_ranges`); a worker draws its runs, groups them into SIMD lanes
 (:mod:`spacemanip.campaign.lanes`), runs one group at a time and reduces each run to its row before the next
-group starts: a worker holds :func:`~spacemanip.native.lanes` runs' records at most, whatever the campaign's
+group starts: a worker holds :func:`~spacemanip.run.native.lanes` runs' records at most, whatever the campaign's
 size.  The parent writes each task's rows as one chunk file (``spacemanip.campaign.store``) and keeps of them
 only the columns that decide the retained runs (about 100 bytes a run);
 a campaign interrupted restarts with the same command and runs the tasks whose chunk is not there.
@@ -37,15 +37,15 @@ import pandas as pd
 from spacemanip.campaign.design import Campaign, extremes
 from spacemanip.campaign.lanes import ROBOTS, by_lanes, lane_groups, lane_key
 from spacemanip.campaign.store import TASK, Store, retained_of, retention_columns, series_bytes, task_ranges
-from spacemanip.case import Case, prepare
-from spacemanip.gains import Gains
-from spacemanip.native import lanes
-from spacemanip.progress import progress_bar
-from spacemanip.results import Result, SimulationDiverged
-from spacemanip.robot import Robot
-from spacemanip.scenario import Scenario
-from spacemanip.simulation import simulate_many
-from spacemanip.verdict import Verdict
+from spacemanip.run.case import Case, prepare
+from spacemanip.config.gains import Gains
+from spacemanip.run.native import lanes
+from spacemanip.run.progress import progress_bar
+from spacemanip.outcome.results import Result, SimulationDiverged
+from spacemanip.config.robot import Robot
+from spacemanip.config.scenario import Scenario
+from spacemanip.run.simulation import simulate_many
+from spacemanip.outcome.verdict import Verdict
 
 __all__ = [
     "TASK",
@@ -76,7 +76,7 @@ def row_of(campaign: Campaign, i: int, inputs: dict, metrics: dict | None, verdi
     """Run ``i``'s row: inputs (vectors by component), metrics, the verdict flattened, failure reason, seed.
 
     The verdict's columns: ``verdict.<entry>`` per entry (passed or not), ``passed`` for the whole, and
-    ``failure``: its failed entries (:attr:`~spacemanip.verdict.Verdict.failed`), or the error.
+    ``failure``: its failed entries (:attr:`~spacemanip.outcome.verdict.Verdict.failed`), or the error.
 
     Parameters
     ----------
@@ -241,7 +241,7 @@ def simulate_run(campaign: Campaign, i: int, robots: dict | None = None, gains: 
 def simulate_runs(
     campaign: Campaign, runs: list[int], robots: dict | None = None, gains: Gains | None = None
 ) -> list[Result | Exception]:
-    """Runs ``runs`` of ``campaign`` together (:func:`spacemanip.simulation.simulate_many`: SIMD lanes where they
+    """Runs ``runs`` of ``campaign`` together (:func:`spacemanip.run.simulation.simulate_many`: SIMD lanes where they
     fit): per run its ``Result`` or the exception it ended with.
 
     Parameters

@@ -41,7 +41,7 @@ import numpy as np
 import pandas as pd
 
 from spacemanip import __version__
-from spacemanip.backend import manifest
+from spacemanip.model.backend import manifest
 from spacemanip.campaign.design import Campaign, load_campaign
 
 __all__ = [
@@ -395,7 +395,7 @@ def series_bytes(result) -> bytes:
     Parameters
     ----------
     result
-        The run (:class:`spacemanip.results.Result`).
+        The run (:class:`spacemanip.outcome.results.Result`).
     """
     import pyarrow as pa
     import pyarrow.parquet as pq

@@ -1,6 +1,6 @@
 """The hardware simulation of the paper's Section 5: the plant outside Python, in real time, as an FMU, over UDP.
 
-- :mod:`~spacemanip.hil.plant`: the Python face of ``spacemanip/native/sm_plant.h`` (full robot, or the
+- :mod:`~spacemanip.hil.plant`: the Python face of ``spacemanip/run/native/sm_plant.h`` (full robot, or the
   simulator table driven by a measured wrench); :mod:`~spacemanip.hil.build` (``make plant``) builds the same C
   into a static and a shared library, and ``examples/paper_case`` runs the paper's case from C alone;
 - :mod:`~spacemanip.hil.fmu` (``make fmu``): an FMI 2.0 co-simulation FMU of it;

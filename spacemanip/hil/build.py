@@ -1,9 +1,9 @@
 """``make plant``: the plant as C libraries, and the paper's case as a file a C program reads.
 
 ``python -m spacemanip.hil.build --out DIR [--case FILE]`` compiles ``generated/`` and the driver
-(``spacemanip/native/``: ``plant_api.c`` and the steps it is made of, whose API ``sm_plant.h`` declares) into
+(``spacemanip/run/native/``: ``plant_api.c`` and the steps it is made of, whose API ``sm_plant.h`` declares) into
 ``DIR/libspacemanip_plant.a`` and ``.so`` with the headers beside them, using the compiler and flags of the
-run time's own build (:data:`spacemanip.library_build.CFLAGS`), so that a C program linked with them computes what
+run time's own build (:data:`spacemanip.model.library_build.CFLAGS`), so that a C program linked with them computes what
 :func:`spacemanip.simulate` computes.  ``--case`` also writes the paper's case (:func:`write_case`).
 """
 
@@ -15,12 +15,12 @@ import subprocess
 import sys
 from pathlib import Path
 
-from spacemanip.backend import GENERATED, NATIVE, manifest
-from spacemanip.case import prepare
-from spacemanip.gains import Gains
-from spacemanip.layout import variant
-from spacemanip.library_build import CFLAGS, PLANT_HEADERS, build_key, compile_objects, compiler, library_sources
-from spacemanip.scenario import Scenario
+from spacemanip.model.backend import GENERATED, NATIVE, manifest
+from spacemanip.run.case import prepare
+from spacemanip.config.gains import Gains
+from spacemanip.model.layout import variant
+from spacemanip.model.library_build import CFLAGS, PLANT_HEADERS, build_key, compile_objects, compiler, library_sources
+from spacemanip.config.scenario import Scenario
 
 __all__ = ["build_plant", "write_case"]
 
@@ -74,7 +74,7 @@ def write_case(path: Path, scenario: Scenario | None = None, gains: Gains | None
         The file.
     scenario, gains
         The case (the paper's when None) and its gains (the defaults when None), checked as
-        :func:`spacemanip.case.prepare` checks every run.
+        :func:`spacemanip.run.case.prepare` checks every run.
     """
     case = prepare(scenario, gains)
     variant(case.robot.variant.axes, part="the plant library's case file", needs="none")

@@ -1,10 +1,10 @@
-"""``make fmu``: an FMI 2.0 co-simulation FMU of the plant, built from the generated C (``spacemanip/native/fmu.c``).
+"""``make fmu``: an FMI 2.0 co-simulation FMU of the plant, built from the generated C (``spacemanip/run/native/fmu.c``).
 
 Variables (modelDescription.xml, structured names; each block's value references in ``fmu_layout.h``):
 
 - parameters (fixed): the robot's ``p`` under its ``paper.toml`` names (``main_body.mass``, ``link1.com[1]``…),
   the surface's vector (``surface.normal[1]``… ``surface.radius``: the contact law's own numbers, what
-  ``spacemanip.contact.surface_vector`` makes of a ``Surface``), the actuators' ``limits`` and the initial state
+  ``spacemanip.model.contact.surface_vector`` makes of a ``Surface``), the actuators' ``limits`` and the initial state
   ``start.x``…; the period ``h_s``; Integers ``n_sub`` (RK4 substeps per period) and ``table`` (1: the simulator
   table of the paper's Section 5, driven by the measured wrench);
 - inputs: ``command.tau0_x``… ``command.f2`` and, in table mode, ``measured.force_x``… ``measured.torque_z``;
@@ -32,7 +32,7 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-from spacemanip.backend import (
+from spacemanip.model.backend import (
     GENERATED,
     NATIVE,
     NATIVE_SOURCES,
@@ -42,11 +42,11 @@ from spacemanip.backend import (
     manifest,
     parameter_layout,
 )
-from spacemanip.case import MAX_SUBSTEPS, Case, plant_case
-from spacemanip.contact import hunt_crossley_lambda
-from spacemanip.layout import DIVERGED_SPEED, N_RIM, NX, SURFACE_LAYOUT, variant
-from spacemanip.scenario import Scenario
-from spacemanip.schema import bound_of
+from spacemanip.run.case import MAX_SUBSTEPS, Case, plant_case
+from spacemanip.model.contact import hunt_crossley_lambda
+from spacemanip.model.layout import DIVERGED_SPEED, N_RIM, NX, SURFACE_LAYOUT, variant
+from spacemanip.config.scenario import Scenario
+from spacemanip.config.schema import bound_of
 
 __all__ = ["build_fmu", "variables"]
 
@@ -70,7 +70,7 @@ def variables(scenario: Scenario | Case | None = None) -> list[dict]:
     ----------
     scenario
         Whose numbers the start values are (the paper's case when None), or its prepared
-        :class:`~spacemanip.case.Case`.
+        :class:`~spacemanip.run.case.Case`.
     """
     case = scenario if isinstance(scenario, Case) else plant_case(scenario)
     variant(case.robot.variant.axes, part="the FMU", needs="none")
@@ -163,7 +163,7 @@ def _parameter_bound(name: str) -> tuple[float, float]:
             v_lo = _bound("paper", f"{section}.stop_speed")[0]
             return 0.0, hunt_crossley_lambda(k_hi, e_lo, v_lo)
         return _bound("paper", key)
-    if section == "surface":  # the contact law's numbers per rim point (spacemanip.contact.surface_vector)
+    if section == "surface":  # the contact law's numbers per rim point (spacemanip.model.contact.surface_vector)
         k_lo, k_hi = _bound("scenario", "surface.stiffness")
         pad = _bound("paper", "end_effector.sole_compliance")[1]
         ratio_lo, ratio_hi = _bound("scenario", "surface.tangential_stiffness_ratio")

@@ -14,9 +14,9 @@ from collections.abc import Callable
 
 import numpy as np
 
-from spacemanip.gains import Gains, load_gains
+from spacemanip.config.gains import Gains, load_gains
 from spacemanip.hil.udp import SilRun, run_controller, serve_plant
-from spacemanip.scenario import Scenario
+from spacemanip.config.scenario import Scenario
 
 __all__ = ["latency_study", "plot_latency_study", "predicted", "served_run"]
 

@@ -1,6 +1,6 @@
 """The plant alone, one force-sensor period a call (``sm_plant.h``): full robot or simulator table.
 
-The same C as :func:`spacemanip.simulate` runs (``spacemanip/native/plant_api.c`` and the compliant
+The same C as :func:`spacemanip.simulate` runs (``spacemanip/run/native/plant_api.c`` and the compliant
 steps it shares), without its controller and records: a caller (a test bench, an FMU's master, a
 real-time loop) supplies the actuator commands, and in table mode the force sensor's reading, period by period.
 """
@@ -9,11 +9,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from spacemanip.case import Case, plant_case
-from spacemanip.layout import FRIC, N_RIM
-from spacemanip.native import Driver
-from spacemanip.robot import Robot
-from spacemanip.scenario import Scenario
+from spacemanip.run.case import Case, plant_case
+from spacemanip.model.layout import FRIC, N_RIM
+from spacemanip.run.native import Driver
+from spacemanip.config.robot import Robot
+from spacemanip.config.scenario import Scenario
 
 __all__ = ["MODES", "Plant", "plant"]
 
@@ -26,7 +26,7 @@ class Plant:
     Parameters
     ----------
     loop
-        The driver's state (a :class:`spacemanip.native.Driver`), started.
+        The driver's state (a :class:`spacemanip.run.native.Driver`), started.
     mode
         ``"full"`` (commands in, the contact computed) or ``"table"`` (commands and a measured reading in).
     period
@@ -39,7 +39,7 @@ class Plant:
     def step(self, command: np.ndarray, reading: np.ndarray | None = None) -> None:
         """Advance one period with ``command`` [τ0 (3, base frame), τ1, f2] held (and, in table mode, ``reading``).
 
-        Raises :class:`spacemanip.native.DriverError` when the plant fails (diverges, sinks, a non-finite command).
+        Raises :class:`spacemanip.run.native.DriverError` when the plant fails (diverges, sinks, a non-finite command).
         """
         if self.mode == "table":
             if reading is None:
@@ -113,8 +113,8 @@ def plant(scenario: Scenario | Case | None = None, robot: Robot | None = None, m
     Parameters
     ----------
     scenario
-        The case: robot parameters, surface, approach, rates; or a :class:`~spacemanip.case.Case` prepared
-        (:func:`~spacemanip.case.prepare`, :func:`~spacemanip.case.plant_case`), whose robot it takes.
+        The case: robot parameters, surface, approach, rates; or a :class:`~spacemanip.run.case.Case` prepared
+        (:func:`~spacemanip.run.case.prepare`, :func:`~spacemanip.run.case.plant_case`), whose robot it takes.
     robot
         Its robot (built from ``scenario.params`` when None; not with a Case, which has its own).
     mode

@@ -12,11 +12,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from spacemanip.case import Case
-from spacemanip.gains import Gains
-from spacemanip.results import Result
-from spacemanip.scenario import Scenario
-from spacemanip.simulation import simulate
+from spacemanip.run.case import Case
+from spacemanip.config.gains import Gains
+from spacemanip.outcome.results import Result
+from spacemanip.config.scenario import Scenario
+from spacemanip.run.simulation import simulate
 
 __all__ = ["Timing", "plot_against_offline", "run_realtime", "timing_of"]
 
@@ -97,7 +97,7 @@ def run_realtime(
     ----------
     scenario, gains, duration
         As :func:`spacemanip.simulate` takes them (the paper's case, the default gains, its duration), or a
-        prepared :class:`~spacemanip.case.Case` alone.
+        prepared :class:`~spacemanip.run.case.Case` alone.
     progress
         Show a progress bar.
     """

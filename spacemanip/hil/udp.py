@@ -47,15 +47,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from spacemanip.case import Case, plant_case, prepare
-from spacemanip.control import Measurement, controller_command, paper_controller
-from spacemanip.events import events_from_log
-from spacemanip.gains import Gains, load_gains
+from spacemanip.run.case import Case, plant_case, prepare
+from spacemanip.run.control import Measurement, controller_command, paper_controller
+from spacemanip.run.events import events_from_log
+from spacemanip.config.gains import Gains, load_gains
 from spacemanip.hil.plant import plant
-from spacemanip.layout import LOOP_VARIANT, NX, Q_BLOCK, RETRACT_STROKE, STATE_LAYOUT, Z_BLOCK, offsets, variant
-from spacemanip.results import Event, Result, result_from_records
-from spacemanip.robot import QUATERNION_TOLERANCE, Robot
-from spacemanip.scenario import Scenario
+from spacemanip.model.layout import LOOP_VARIANT, NX, Q_BLOCK, RETRACT_STROKE, STATE_LAYOUT, Z_BLOCK, offsets, variant
+from spacemanip.outcome.results import Event, Result, result_from_records
+from spacemanip.config.robot import QUATERNION_TOLERANCE, Robot
+from spacemanip.config.scenario import Scenario
 
 __all__ = ["VERSION", "ControllerRun", "SilRun", "WireCounts", "check_port", "run_controller", "serve_plant"]
 
@@ -245,7 +245,7 @@ def serve_plant(
         The UDP port (0: any free one, told to ``ready``).
     scenario, gains, duration
         The case, the gains the watchdog's joint hold uses, the simulated time, checked as every run is
-        (:func:`spacemanip.case.prepare`); or a prepared :class:`~spacemanip.case.Case` alone.
+        (:func:`spacemanip.run.case.prepare`); or a prepared :class:`~spacemanip.run.case.Case` alone.
     latency
         Injected delay of the commands, s (a whole number of samples, at most :data:`MAX_LATENCY`).
     sample_timeout

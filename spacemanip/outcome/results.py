@@ -1,0 +1,526 @@
+"""A run's results: its time histories, events and metrics; saved to a folder and loaded back.
+
+:class:`Result` is what :func:`spacemanip.simulate` returns.  ``save`` writes
+``timeseries.csv`` (every signal, 17 significant digits, so a load gives the
+same numbers), ``run.json`` (scenario, parameters, gains, metrics, events) and
+the paper's figures and the dashboard; :meth:`Result.load` reads them back, and refuses a series that is not the one the
+record was saved with (its size and SHA-256 are kept in ``run.json``).
+
+It is the one home of a run's record, both ways (the columns, the save, the checked load), so that nothing
+else reads or writes a run's files; its figures' and its replay's entry points stay beside it.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from spacemanip.config.gains import Gains, gains_from_toml_dict
+from spacemanip.model.layout import VARIANTS, Variant, variant
+from spacemanip.outcome.metrics import evaluate
+from spacemanip.view.plots import plot_dashboard, plot_result, plot_timing
+from spacemanip.outcome.records import SampledRun, push_start, run_records, sole_tilt
+from spacemanip.view.replay import write_replay, write_video
+from spacemanip.config.scenario import Scenario
+from spacemanip.outcome.storage import check_output_folder as _check_folder
+from spacemanip.outcome.storage import folder_writer
+from spacemanip.outcome.verdict import Verdict
+
+__all__ = [
+    "Event",
+    "Result",
+    "SimulationDiverged",
+    "check_output_folder",
+    "result_from_records",
+    "stop_detail",
+    "travel_event",
+]
+
+
+class SimulationDiverged(RuntimeError):
+    """The state left the range where the model means anything (non-finite, or absurd speeds)."""
+
+
+@dataclass
+class Event:
+    """A discrete event of the run: touchdown, lift-off, slip, stick, phase changes, end stops, an early end.
+
+    Parameters
+    ----------
+    t
+        Time, s.
+    kind
+        What happened.
+    detail
+        Where or which.
+    """
+
+    t: float
+    kind: str
+    detail: str = ""
+
+
+def travel_event(joint: str) -> tuple[str, str]:
+    """The (kind, detail) of the event that ends a push early because ``joint``'s travel ran out.
+
+    Parameters
+    ----------
+    joint
+        ``"linear"`` or ``"rotary"``.
+    """
+    return ("stroke exhausted", "linear joint") if joint == "linear" else ("travel exhausted", f"{joint} joint")
+
+
+def stop_detail(joint: int, upper: bool) -> str:
+    """An end-stop event's detail: which joint (a variant's ``joint_stops``) and which end.
+
+    Parameters
+    ----------
+    joint
+        Index in a variant's ``joint_stops`` (every variant's list starts with the one before's).
+    upper
+        The upper end (else the lower).
+    """
+    stops = max((v.joint_stops for v in VARIANTS.values()), key=len)
+    return f"{stops[joint][0]} joint, {'upper' if upper else 'lower'} end"
+
+
+# Columns of the time series beside q and z (whose columns are the run's variant's: :func:`_vectors`).
+_OTHER_VECTORS = (
+    ("commands", ("tau0_x", "tau0_y", "tau0_z", "tau1", "f2"), ("N m",) * 4 + ("N",)),
+    ("force", ("force_normal", "force_tangential"), ("N", "N")),
+    ("ee_position", ("ee_x", "ee_y", "ee_z"), ("m",) * 3),
+    ("contact_impulse", ("impulse_x", "impulse_y", "impulse_z"), ("N s",) * 3),
+)
+_LENGTHS = {"x", "y", "z", "d", "vx", "vy", "vz", "d_dot"}  # the rest of q and z: quaternion or angles, and rates
+
+
+def _vectors(v: Variant) -> tuple[tuple[str, tuple[str, ...], tuple[str, ...]], ...]:
+    """The series' vector columns: (attribute, column names, units), q's and z's named by the variant ``v``."""
+    q_units = tuple("m" if n in _LENGTHS else "" if n.startswith("q") else "rad" for n in v.coordinates)
+    z_units = tuple("m/s" if n in _LENGTHS else "rad/s" for n in v.velocities)
+    return (("q", v.coordinates, q_units), ("z", v.velocities, z_units), *_OTHER_VECTORS)
+
+
+_SCALARS = (
+    ("force_lateral", "N"),
+    ("ee_tilt", "rad"),
+    ("contacts", ""),
+    ("slipping", ""),
+    ("slid", "m"),
+    ("saturated", ""),
+    ("phase", ""),
+)
+
+
+@dataclass
+class Result(SampledRun):
+    """Time histories of one run, its events and its metrics.
+
+    Arrays are sampled at the force sensor's rate.  ``force`` is the push on
+    the surface, [normal (into it, positive), tangential along the fall line];
+    positions are inertial; ``joints`` = [θ1, d, φ].
+
+    Parameters
+    ----------
+    scenario, gains
+        What ran (gains None for a user's controller).
+    t, q, z
+        Times and states (Eq. 1).
+    commands, saturated
+        The commands applied and whether an actuator saturated.
+    force, force_lateral
+        The push: [normal, along the fall line] and across the slope, N.
+    ee_position, ee_tilt
+        The contact point (inertial) and the sole's tilt from the surface (rad).
+    contacts, slipping, slid
+        Rim points touching, any slipping, the most slid (m).
+    phase
+        The controller's phase per sample.
+    events
+        The discrete events.
+    peak_force
+        The push's peak, between samples too, N.
+    contact_impulse
+        ∫ the surface's force dt.
+    stop_peak
+        How far each joint went past its travel.
+    final_contact_state
+        The contact at the end.
+    depth_peak
+        The deepest the lowest rim point went below the surface at a sample, m (≥ 0), reduced by the compliant
+        drivers as they record (None: :func:`spacemanip.outcome.metrics.rigid_contact_checks` computes it from ``q``).
+    metrics
+        Metrics (:func:`spacemanip.outcome.metrics.evaluate`).
+    verdict
+        The paper's verdict on the run (:class:`spacemanip.outcome.verdict.Verdict`), judged with the metrics.
+    timing
+        A real-time run's (``spacemanip hil``): per sample, how late it started and its compute time, s.
+    wire
+        A run served over UDP (``spacemanip hil --plant-only``): packets sent, accepted, refused by reason.
+    """
+
+    scenario: Scenario
+    gains: Gains | None  # None for a user's controller
+    t: np.ndarray
+    q: np.ndarray
+    z: np.ndarray
+    commands: np.ndarray
+    saturated: np.ndarray
+    force: np.ndarray
+    force_lateral: np.ndarray
+    ee_position: np.ndarray
+    ee_tilt: np.ndarray
+    contacts: np.ndarray
+    slipping: np.ndarray
+    slid: np.ndarray
+    phase: np.ndarray
+    events: list[Event]
+    peak_force: float
+    contact_impulse: np.ndarray  # ∫ (surface's force on the robot) dt, inertial
+    stop_peak: np.ndarray  # [θ1, d, φ]: the most each joint went past its travel (between samples too), ≥ 0
+    final_contact_state: Any = None  # the contact's state at the end (anchors, modes): to restart or linearize
+    depth_peak: float | None = None  # the compliant drivers' reduction of the rim's depth at the samples, m
+    metrics: dict[str, Any] = field(default_factory=dict)
+    verdict: Verdict = field(default_factory=Verdict)  # no entries: never judged, never passed
+    timing: dict[str, np.ndarray] | None = None  # a real-time run's: per sample "late" and "compute", s
+    wire: dict[str, Any] | None = None  # a run served over UDP: the wire's statistics (spacemanip.hil.udp)
+
+    def __repr__(self) -> str:
+        verdict = "PASS" if self.verdict.passed else "FAIL"
+        return (
+            f"Result({self.scenario.contact_model}, k = {self.scenario.surface.stiffness:.3g} N/m, "
+            f"{self.t[-1]:.3g} s, {len(self.t)} samples, {len(self.events)} events, verdict {verdict})"
+        )
+
+    def tilt_at(self, i: int) -> float:
+        """The sole's signed tilt from the surface at sample ``i``, rad."""
+        return float(self.ee_tilt[i])
+
+    def push_start_sample(self, touchdown: int) -> int | None:
+        """The push's first sample: the controller's first ``"push"`` label (a controller that labels no phase
+        pushes from ``touchdown``, a sample index); None when it never pushed."""
+        return push_start(self.phase == "push", bool(np.any(self.phase != "")), touchdown)
+
+    def to_dataframe(self):
+        """The time histories as a pandas DataFrame indexed by time (s); units in ``df.attrs["units"]``."""
+        import pandas as pd
+
+        columns, units = {}, {}
+        for attr, names, unit in _vectors(self.variant):
+            values = getattr(self, attr)
+            for i, (name, u) in enumerate(zip(names, unit)):
+                columns[name], units[name] = values[:, i], u
+        for attr, unit in _SCALARS:
+            columns[attr], units[attr] = getattr(self, attr), unit
+        df = pd.DataFrame(columns, index=pd.Index(self.t, name="t"))
+        df.attrs["units"] = {"t": "s", **units}
+        return df
+
+    def save(self, folder: str | Path) -> list[Path]:
+        """Write ``timeseries.csv``, ``run.json`` (scenario, parameters, gains, metrics, events) and the plots.
+
+        The run is written into a fresh scratch folder beside ``folder`` and
+        renamed into place whole (a previous run there is renamed away first,
+        then removed): a reader sees the old run, the new one, or none, never
+        a mix.  A second writer to the same folder is refused while the first
+        holds its lock; scratch folders of writers that were killed are
+        removed by the next save.
+
+        Parameters
+        ----------
+        folder
+            Where the run goes: a new folder, or one a previous save wrote.
+
+        Raises
+        ------
+        ValueError
+            When ``folder`` cannot take a run (see :func:`check_output_folder`).
+        FileExistsError
+            When another process is saving into ``folder``.
+        """
+        folder = check_output_folder(folder)
+        with folder_writer(folder) as scratch:
+            self._write(scratch)
+        return sorted(folder / name for name in (*RUN_FILES, *(TIMING_FILES if self.timing is not None else ())))
+
+    def _write(self, scratch: Path) -> None:
+        self.to_dataframe().to_csv(scratch / "timeseries.csv", float_format="%.17g")
+        series = (scratch / "timeseries.csv").read_bytes()
+        record = {
+            "scenario": self.scenario.to_dict(),
+            "gains": self.gains.to_toml_dict() if self.gains is not None else None,
+            "metrics": self.metrics,
+            "verdict": self.verdict.to_record(),
+            "events": [{"t": e.t, "kind": e.kind, "detail": e.detail} for e in self.events],
+            "peak_force": self.peak_force,
+            "stop_peak": list(self.stop_peak),
+            # what Result.load checks before it believes the series belongs to this record
+            "timeseries": {"rows": len(self.t), "bytes": len(series), "sha256": hashlib.sha256(series).hexdigest()},
+        }
+        if self.wire is not None:
+            record["wire"] = self.wire
+        (scratch / "run.json").write_text(json.dumps(_jsonable(record), indent=2) + "\n", encoding="utf-8")
+        import matplotlib.pyplot as plt
+
+        figs = (*self.plot(), self.plot("dashboard"))
+        for fig, name in zip(figs, ("force.png", "positions.png", "dashboard.png")):
+            fig.savefig(scratch / name, dpi=120 if name != "dashboard.png" else 90)
+            plt.close(fig)
+        if self.timing is not None:
+            import pandas as pd
+
+            timing = {"t": self.t, "late_s": self.timing["late"], "compute_s": self.timing["compute"]}
+            pd.DataFrame(timing).to_csv(scratch / "timing.csv", index=False, float_format="%.9g")
+            fig = plot_timing(self)
+            fig.savefig(scratch / "timing.png", dpi=120)
+            plt.close(fig)
+
+    @classmethod
+    def load(cls, folder: str | Path) -> Result:
+        """A run written by :meth:`save`: time series, scenario, parameters, gains, metrics and events.
+
+        ``timeseries.csv`` is refused unless its size and SHA-256 are those ``run.json`` recorded (a truncated
+        or edited series, or another run's, is never paired with this record); a record saved before the hash
+        was kept is loaded unchecked.
+
+        Parameters
+        ----------
+        folder
+            The run's folder.
+
+        Raises
+        ------
+        FileNotFoundError
+            When ``run.json`` or ``timeseries.csv`` is missing.
+        ValueError
+            When either is damaged, or the series is not the one the record was saved with.
+        """
+        import pandas as pd
+
+        folder = Path(folder)
+        record = _read_record(folder / "run.json")
+        series = (folder / "timeseries.csv").read_bytes()
+        kept = record.get("timeseries")
+        if isinstance(kept, dict):
+            digest = hashlib.sha256(series).hexdigest()
+            if len(series) != kept.get("bytes") or digest != kept.get("sha256"):
+                raise ValueError(
+                    f"{folder / 'timeseries.csv'}: {len(series)} bytes, SHA-256 {digest[:12]}…; run.json recorded "
+                    f"{kept.get('bytes')} bytes, {str(kept.get('sha256'))[:12]}…: the series was truncated, edited or "
+                    "is another run's"
+                )
+        try:
+            df = pd.read_csv(io.BytesIO(series), index_col="t", keep_default_na=False)
+            if isinstance(kept, dict) and len(df) != kept.get("rows"):
+                raise ValueError(f"{len(df)} rows, run.json recorded {kept.get('rows')}")
+            return cls._from_record(record, df)
+        except (KeyError, TypeError, ValueError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
+            raise ValueError(f"{folder}: not a run saved by Result.save ({type(exc).__name__}: {exc})") from None
+
+    @classmethod
+    def _from_record(cls, record: dict, df) -> Result:
+        scenario = Scenario.from_dict(record["scenario"])
+        v = variant(scenario.params.compliance.axes)
+        arrays = {attr: df[list(names)].to_numpy(dtype=float) for attr, names, _ in _vectors(v)}
+        kinds = {"contacts": int, "slipping": bool, "saturated": bool, "phase": str}
+        scalars = {attr: df[attr].to_numpy(dtype=kinds.get(attr, float)) for attr, _ in _SCALARS}
+        metrics = record["metrics"]
+        if "verdict" not in record and "verdict" in metrics:  # the verdict was a dict of booleans in the metrics
+            raise ValueError("saved before the verdict had limits and measured values: run its case again")
+        _restore_infinities(metrics)
+        return cls(
+            scenario=scenario,
+            gains=gains_from_toml_dict(record["gains"]) if record["gains"] is not None else None,
+            t=df.index.to_numpy(dtype=float),
+            **arrays,
+            **scalars,
+            events=[Event(e["t"], e["kind"], e["detail"]) for e in record["events"]],
+            peak_force=float(record["peak_force"]),
+            stop_peak=np.array(record["stop_peak"], dtype=float),
+            metrics=metrics,
+            verdict=Verdict.from_record(record["verdict"]),
+            wire=record.get("wire"),
+        )
+
+    def plot(self, kind: str = "paper", show: bool = False):
+        """The run's figures: ``"paper"``, Figs. 3 and 4 (two figures); ``"dashboard"``, every signal by its bound.
+
+        Parameters
+        ----------
+        kind
+            ``"paper"`` or ``"dashboard"``.
+        show
+            Show the figures (else draw off screen).
+        """
+        if kind == "paper":
+            return plot_result(self, show=show)
+        if kind == "dashboard":
+            return plot_dashboard(self, show=show)
+        raise ValueError(f"plot: kind must be 'paper' or 'dashboard', got {kind!r}")
+
+    def animate(self, path: str | Path, title: str = "") -> Path:
+        """Write the 3D replay of this run: an ``.html`` page (three.js, self-contained), or an ``.mp4``/``.gif``.
+
+        Parameters
+        ----------
+        path
+            The file; ``.html`` for the page, ``.mp4`` or ``.gif`` for a video.
+        title
+            The page's heading (default: the scenario in a line).
+        """
+        suffix = Path(path).suffix.lower()
+        if suffix in (".mp4", ".gif"):
+            return write_video(self, path)
+        if suffix != ".html":
+            raise ValueError(f"animate: {Path(path).name} must end in .html, .mp4 or .gif")
+        return write_replay(self, path, title)
+
+
+RUN_FILES = ("dashboard.png", "force.png", "positions.png", "run.json", "timeseries.csv")  # what a saved run holds
+REPLAY_FILES = ("replay.html", "replay.mp4", "replay.gif")  # what `spacemanip animate` adds to a run's folder
+TIMING_FILES = ("timing.csv", "timing.png")  # and a real-time run's besides
+HIL_FILES = ("realtime_vs_offline.png",)  # and the one `spacemanip hil` adds beside them
+
+
+def _read_record(path: Path) -> dict:
+    """A run's ``run.json``: ``FileNotFoundError`` when missing, ``ValueError`` when it is not a run's record."""
+    try:
+        record = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"{path}: not a run's record ({exc})") from None
+    if not isinstance(record, dict):
+        raise ValueError(f"{path}: not a run's record (a JSON {type(record).__name__}, not an object)")
+    return record
+
+
+def check_output_folder(folder: str | Path) -> Path:
+    """``folder`` as a place a run can be saved to, or a ``ValueError`` saying why not (before anything runs).
+
+    Parameters
+    ----------
+    folder
+        The ``--out`` folder: new, or one that holds a previous run's files only.
+    """
+    return _check_folder(folder, (*RUN_FILES, *TIMING_FILES, *HIL_FILES, *REPLAY_FILES))
+
+
+def _jsonable(x):
+    if isinstance(x, dict):
+        return {k: _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, (np.floating, float)):
+        f = float(x)
+        return f if math.isfinite(f) else ("inf" if f > 0 else "-inf" if f < 0 else "nan")
+    if isinstance(x, np.integer):
+        return int(x)
+    if isinstance(x, np.bool_):
+        return bool(x)
+    return x
+
+
+def _restore_infinities(d: dict) -> None:
+    """JSON has no infinity: :func:`_jsonable` wrote it as a string; put the float back."""
+    for k, v in d.items():
+        if isinstance(v, dict):
+            _restore_infinities(v)
+        elif v in ("inf", "-inf", "nan"):
+            d[k] = float(v)
+
+
+def result_from_records(
+    scenario: Scenario,
+    gains: Any,
+    robot,
+    *,
+    x: np.ndarray,
+    u: np.ndarray,
+    saturated: np.ndarray,
+    contact_force: np.ndarray,
+    fric: np.ndarray,
+    phase: np.ndarray,
+    events: list[Event],
+    peak: float,
+    foot: np.ndarray | None = None,
+    stop_peak: np.ndarray | None = None,
+    final_contact_state: Any = None,
+    timing: dict[str, np.ndarray] | None = None,
+    depth_peak: float | None = None,
+) -> Result:
+    """The :class:`Result` of a run from its per-sample records, its metrics and verdict judged: the one builder.
+
+    Every way a run is made ends here: :func:`spacemanip.simulate` and the lanes (the C driver's records), the
+    plant served over UDP (its samples).  ``x`` holds [q, z, ∫ contact force] from t = 0 at the sensor rate.
+
+    Parameters
+    ----------
+    scenario, gains, robot
+        What ran (``gains`` None for a caller's controller without any).
+    x, u
+        States [q, z, impulse] and commands, one row a sample.
+    saturated, contact_force, phase
+        Per sample: a command clipped, the surface's force on the foot (inertial), the phase's label.
+    fric
+        Per sample: rim points touching, any slipping (> 0.5), the most any has slid (m).
+    events, peak
+        The events, the driver's first (sorted here by time, stably), and the peak force between samples.
+    foot, stop_peak
+        The recorded contact point and sole normal (from ``x`` when None); the most each joint went past its
+        travel (from the samples when None).
+    final_contact_state, timing
+        The contact's state at the end; a real-time run's timing (``"late"``, ``"compute"``, s).
+    depth_peak
+        The driver's deepest rim point over the recorded samples, m (:attr:`Result.depth_peak`; None: from ``x``).
+    """
+    records = run_records(
+        scenario,
+        robot,
+        x=x,
+        saturated=saturated,
+        contact_force=contact_force,
+        fric=fric,
+        phase=phase,
+        events=events,
+        peak=peak,
+        foot=foot,
+        stop_peak=stop_peak,
+        depth_peak=depth_peak,
+    )
+    tilt = sole_tilt(scenario.surface, records.sole)  # every sample's (RunRecords.tilt_at's, at one)
+    result = Result(
+        scenario=scenario,
+        gains=gains,
+        t=records.t,
+        q=records.q,
+        z=records.z,
+        commands=u,
+        saturated=saturated,
+        force=records.force,
+        force_lateral=records.force_lateral,
+        ee_position=records.ee_position,
+        ee_tilt=tilt,
+        contacts=records.contacts,
+        slipping=fric[:, 1] > 0.5,
+        slid=records.slid,
+        phase=phase,
+        events=records.events,
+        peak_force=peak,
+        contact_impulse=records.contact_impulse,
+        stop_peak=records.stop_peak,
+        final_contact_state=final_contact_state,
+        timing=timing,
+        depth_peak=depth_peak,
+    )
+    # Measured on the records, as a campaign's row is (run_records): a rerun's row is the campaign's, bit for bit.
+    result.metrics, result.verdict = evaluate(records, robot)
+    return result
