@@ -30,7 +30,8 @@ ROOT = Path(__file__).resolve().parent
 
 def _library_build():
     # By path: importing the package would import numpy and CasADi, which the build's environment lacks.
-    spec = importlib.util.spec_from_file_location("_spacemanip_library_build", ROOT / "spacemanip" / "model" / "library_build.py")
+    path = ROOT / "spacemanip" / "model" / "library_build.py"
+    spec = importlib.util.spec_from_file_location("_spacemanip_library_build", path)
     module = importlib.util.module_from_spec(spec)
     sys.modules[spec.name] = module  # its dataclasses look their module up there
     spec.loader.exec_module(module)

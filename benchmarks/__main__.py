@@ -50,7 +50,7 @@ from benchmarks.first_use import bench_first_use  # noqa: E402
 from benchmarks.plain import plain_runs  # noqa: E402
 from benchmarks.stage_costs import bench_stage_costs, timed_simulate  # noqa: E402
 from spacemanip import Robot, Scenario, simulate, simulate_batch  # noqa: E402
-from spacemanip.model.backend import manifest  # noqa: E402
+from spacemanip.model.layout import manifest  # noqa: E402
 from spacemanip.run.case import check_run  # noqa: E402
 from spacemanip.run.control import load_gains, paper_controller  # noqa: E402
 from spacemanip.run.native import lanes  # noqa: E402

@@ -17,11 +17,11 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.spatial.transform import Rotation
 
-from spacemanip.model.contact import rim_offsets
-from spacemanip.run.control import Measurement, paper_controller
-from spacemanip.model.layout import N_RIM
 from spacemanip.config.robot import Robot
 from spacemanip.config.scenario import Scenario
+from spacemanip.model.contact import rim_offsets
+from spacemanip.model.layout import N_RIM
+from spacemanip.run.control import Measurement, paper_controller
 
 
 @dataclass

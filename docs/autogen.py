@@ -15,8 +15,8 @@ from pathlib import Path
 import numpy as np
 
 from spacemanip import Scenario, simulate
-from spacemanip.model.backend import manifest
 from spacemanip.config.keys import GROUPS, key_reference
+from spacemanip.model.layout import manifest
 
 # The paper's symbol of each block of a vector, by the names the manifest gives its entries: (symbol, meaning,
 # the vector's names in that block, a named Result attribute equal to the slice or None).

@@ -17,8 +17,8 @@ import os
 import sys
 
 from spacemanip import Scenario
-from spacemanip.gain_design.loops import linear_loops, margins
 from spacemanip.config.gains import load_gains
+from spacemanip.gain_design.loops import linear_loops, margins
 from spacemanip.hil.latency import latency_study, plot_latency_study
 
 SHORT = os.environ.get("SPACEMANIP_EXAMPLES_SHORT") == "1"

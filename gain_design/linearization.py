@@ -27,13 +27,13 @@ from dataclasses import dataclass, replace
 import casadi as ca
 import numpy as np
 
-from spacemanip.model.backend import casadi_function
-from spacemanip.model.contact import surface_vector
-from spacemanip.run.control import control_vector
 from spacemanip.config.gains import Gains
-from spacemanip.model.layout import CSTATE, CSTATE_LAYOUT, FRIC, LOOP_LAYOUT, LOOP_VARIANT, NFRIC, Variant, size
 from spacemanip.config.robot import Robot
 from spacemanip.config.scenario import Scenario
+from spacemanip.model.backend import casadi_function
+from spacemanip.model.contact import surface_vector
+from spacemanip.model.layout import CSTATE, CSTATE_LAYOUT, FRIC, LOOP_LAYOUT, LOOP_VARIANT, NFRIC, Variant, size
+from spacemanip.run.control import control_vector
 from spacemanip.run.simulation import simulate
 
 __all__ = ["LinearLoop", "OperatingPoint", "linearize", "operating_point"]

@@ -13,8 +13,8 @@ from dataclasses import dataclass
 import control as ct
 import numpy as np
 
-from spacemanip.gain_design.linearization import LinearLoop, linearize, operating_point
 from spacemanip.config.gains import Gains, load_gains
+from spacemanip.gain_design.linearization import LinearLoop, linearize, operating_point
 
 __all__ = [
     "Margins",

@@ -24,6 +24,8 @@ import control as ct
 import numpy as np
 
 from spacemanip import Robot
+from spacemanip.config.gains import Gains
+from spacemanip.config.scenario import Scenario
 from spacemanip.gain_design.linearization import linearize, operating_point
 from spacemanip.gain_design.loops import (
     Margins,
@@ -34,10 +36,8 @@ from spacemanip.gain_design.loops import (
     paper_force_plant,
     state_space,
 )
-from spacemanip.config.gains import Gains
 from spacemanip.model.layout import variant
 from spacemanip.run.progress import progress_bar
-from spacemanip.config.scenario import Scenario
 from spacemanip.run.simulation import simulate_batch
 
 __all__ = [

@@ -23,16 +23,13 @@ from typing import Any
 
 import numpy as np
 
-from spacemanip.campaign.shipped import packaged_campaigns
-from spacemanip.run.case import prepare
 from spacemanip.config.gains import check_travel_margins, load_gains
-from spacemanip.hil.realtime import plot_against_offline, run_realtime, timing_of
-from spacemanip.hil.udp import MAX_LATENCY, check_port, run_controller, serve_plant
 from spacemanip.config.keys import format_keys, key_reference
-from spacemanip.outcome.metrics import format_metrics
-from spacemanip.view.replay.video import ffmpeg_executable
-from spacemanip.outcome.results import Result, SimulationDiverged, check_output_folder
 from spacemanip.config.scenario import Scenario
+from spacemanip.errors import SimulationDiverged
+from spacemanip.outcome.metrics import format_metrics
+from spacemanip.outcome.results import Result, check_output_folder
+from spacemanip.run.case import prepare
 from spacemanip.run.simulation import simulate
 
 __all__ = ["COMMANDS", "add_command", "build_parser", "check_output_file", "main", "parse_assignment"]
@@ -75,6 +72,8 @@ def preset_scenario(preset: str, config: Path | None, overrides: dict[str, Any])
         return Scenario.from_settings(config, **overrides), None
     if config is not None:
         raise ValueError("--config with --preset flight: set changes with --set, or copy them into the file")
+    from spacemanip.campaign.shipped import packaged_campaigns  # the campaign layer, only for the flight preset
+
     return Scenario.flight(**overrides), packaged_campaigns() / "flight_gains.toml"
 
 
@@ -112,6 +111,7 @@ def _case(args: argparse.Namespace, command: str):
 
 def _check_hil_options(args: argparse.Namespace) -> None:
     """``hil``'s own options, in range before anything runs: ports, the injected latency, one mode at a time."""
+    from spacemanip.hil.udp import MAX_LATENCY, check_port  # the hil layer, only when hil runs
 
     if args.connect is not None and args.plant_only:
         raise ValueError("--connect and --plant-only: one process is the plant, the other its controller")
@@ -155,6 +155,10 @@ def _save(result, out, command: str, extra=None) -> int:
 
 
 def _hil(args: argparse.Namespace) -> int:
+
+    # The hil layer, imported when its subcommand runs.
+    from spacemanip.hil.realtime import plot_against_offline, run_realtime, timing_of
+    from spacemanip.hil.udp import run_controller, serve_plant
 
     asked = _case(args, "hil")
     if asked is None:
@@ -291,6 +295,8 @@ def _keys(args: argparse.Namespace) -> int:
 
 
 def _animate(args: argparse.Namespace) -> int:
+
+    from spacemanip.view.replay.video import ffmpeg_executable  # the replay's layer, only when animate runs
 
     folder = Path(args.run)
     try:

@@ -86,6 +86,100 @@ def test_no_package_imports_in_a_circle():
     assert ("gain_design", "spacemanip") in edges  # the one arrow there is (a check that the graph is read)
 
 
+# The layers, lowest first: a module may import its own layer's and the layers below, never one above, and two
+# packages on one floor never import each other.  The top-level package's __init__ (the public API) is a floor of its
+# own; the command line sits above it, and the gain design's subcommand above the command line.
+LAYERS: tuple[tuple[str, ...], ...] = (
+    ("spacemanip.errors",),
+    ("spacemanip.model",),
+    ("spacemanip.config", "spacemanip.data"),
+    ("spacemanip.outcome",),
+    ("spacemanip.run",),
+    ("spacemanip.view",),
+    ("spacemanip",),
+    ("spacemanip.campaign", "spacemanip.hil"),
+    ("spacemanip.cli",),
+    ("spacemanip.gain_design",),
+)
+# Imports up the layers, each inside a function and loaded only when it runs, each with its reason.
+UPWARD = {
+    ("spacemanip.outcome.results", "spacemanip.view.plots"): "Result.plot and Result.save draw the run when asked",
+    ("spacemanip.outcome.results", "spacemanip.view.replay"): "Result.animate writes the replay when asked",
+}
+
+
+def _package(module: str) -> str:
+    """The layer package that holds ``module``: the longest entry of :data:`LAYERS` it is, or lies under."""
+    found = [p for floor in LAYERS for p in floor if module == p or module.startswith(p + ".")]
+    assert found, f"{module} is in no layer of LAYERS (add it to the floor it belongs to)"
+    return max(found, key=len)
+
+
+def _floor(package: str) -> int:
+    return next(i for i, floor in enumerate(LAYERS) if package in floor)
+
+
+def test_the_tree_shows_the_layers():
+    """Each folder of LAYERS exists, and nothing sits beside them at the package's top but the listed modules."""
+    top = {p.name.removesuffix(".py") for p in (ROOT / "spacemanip").iterdir() if not p.name.startswith(("_", "."))}
+    # the gain design lives at the repository's top (gain_design/, installed as spacemanip.gain_design)
+    listed = {p.split(".")[1] for floor in LAYERS for p in floor if p.count(".") == 1} - {"gain_design"}
+    unlisted = top - listed - {"generated", "campaigns", "compiled"}  # the build's and the wheel's copies
+    assert not unlisted, f"spacemanip/ holds {sorted(unlisted)}, in no layer of LAYERS"
+    assert not listed - top, f"LAYERS names {sorted(listed - top)}, which spacemanip/ does not hold"
+
+
+def test_no_import_runs_up_the_layers():
+    """Every import of the project, at a module's top or inside a function, goes to its own floor or one below."""
+    modules = _modules()
+    wrong, used = [], set()
+    for m, path in modules.items():
+        a = _package(m)
+        for n in _imports(path, modules):
+            b = _package(n)
+            if a == b or _floor(b) < _floor(a):
+                continue
+            where = (m, n) if (m, n) in UPWARD else None
+            if where:
+                used.add(where)
+                continue
+            side = "up" if _floor(b) > _floor(a) else "across"
+            wrong.append(f"{m} ({a}) imports {n} ({b}): {side} the layers")
+    assert not wrong, "\n".join(wrong)
+    assert used == UPWARD.keys(), f"listed in UPWARD but not imported (take them off): {sorted(UPWARD.keys() - used)}"
+
+
+def test_no_layer_package_imports_in_a_circle():
+    """The module graph folded onto the layer packages (and their subpackages, run.native, view.replay...):
+    no cycle, whatever the floors (the UPWARD imports, loaded only when called, aside)."""
+    modules = _modules()
+    # A package is its own node, and so is each module at the top (errors, cli), which belongs to no layer folder.
+    packages = {m if modules[m].name == "__init__.py" or m.count(".") == 1 else m.rpartition(".")[0] for m in modules}
+
+    def owner(m: str) -> str:
+        return max((p for p in packages if m == p or m.startswith(p + ".")), key=len)
+
+    graph: dict[str, set[str]] = {}
+    for m, path in modules.items():
+        a = owner(m)
+        lazy_up = {n for (u, n) in UPWARD if u == m}  # loaded when called, listed with their reasons
+        graph.setdefault(a, set()).update(owner(n) for n in _imports(path, modules) - lazy_up if owner(n) != a)
+    state: dict[str, int] = {}
+
+    def visit(p: str, trail: list[str]) -> None:
+        state[p] = 1
+        for q in sorted(graph.get(p, ())):
+            if state.get(q) == 1:
+                pytest.fail(f"package cycle: {' → '.join([*trail[trail.index(q) :], q])}")
+            if q not in state:
+                visit(q, [*trail, q])
+        state[p] = 2
+
+    for p in sorted(graph):
+        if p not in state:
+            visit(p, [p])
+
+
 def test_the_pyproject_installs_the_names_this_test_reads():
     """The wheel puts no generic top-level name into site-packages: gain_design/ is spacemanip.gain_design."""
     pyproject = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["tool"]["setuptools"]
@@ -143,11 +237,11 @@ CEILING = 700  # lines no module may have, whatever its reason
 # The modules over the budget, each with its reason: the test reads this list, not the modules' own prose.
 LONGER = {
     "spacemanip.cli": "every subcommand's options, examples and exit codes in one parser, the top floor",
-    "spacemanip.config.scenario": "a case's dataclasses, its three constructors and the two rules the schema cannot say",
-    "spacemanip.config.schema": "the one schema of every setting: each key's checks, relations, bound, units and conversion",
+    "spacemanip.config.scenario": "a case's dataclasses, its three constructors, the two rules the schema cannot say",
+    "spacemanip.config.schema": "the one schema of every setting: each key's checks, relations, bound, units",
     "spacemanip.model.backend": "the build, its cache and the two back ends that share one calling convention",
-    "spacemanip.run.simulation": "the compiled loop's entry points (a run, lanes, threads) and both ends of its records",
-    "spacemanip.outcome.results": "a run's record both ways (columns, save, checked load): nothing else touches its files",
+    "spacemanip.run.simulation": "the compiled loop's entry points (a run, lanes, threads), both ends of its records",
+    "spacemanip.outcome.results": "a run's record both ways (columns, save, checked load): nothing else reads them",
     "spacemanip.campaign.store": "a results folder's record: its identity, the chunks checked on load, merge, series",
     "spacemanip.campaign.design": "what a campaign file may say and every check of it, before its folder exists",
     "spacemanip.campaign.runner": "a campaign's runs on processes or Dask, by task and by series, and a run alone",

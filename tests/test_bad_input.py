@@ -22,8 +22,9 @@ import pytest
 
 from spacemanip import Robot, Scenario, load_gains, load_params, simulate, simulate_batch
 from spacemanip.cli import main
+from spacemanip.errors import SimulationDiverged
+from spacemanip.outcome.results import Result
 from spacemanip.run.control import Command
-from spacemanip.outcome.results import Result, SimulationDiverged
 from tests.conftest import random_state
 
 SPACEMANIP = [sys.executable, "-m", "spacemanip.cli"]

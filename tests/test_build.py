@@ -10,8 +10,14 @@ import sys
 
 import pytest
 
-from spacemanip import backend
-from spacemanip.model.library_build import PORTABLE_CFLAGS, answers_known_call, build_key, build_library, library_sources
+from spacemanip.model import backend
+from spacemanip.model.library_build import (
+    PORTABLE_CFLAGS,
+    answers_known_call,
+    build_key,
+    build_library,
+    library_sources,
+)
 
 FAKE_CC = """#!/bin/sh
 # A compiler that exits 0 and writes garbage where it was asked to write.

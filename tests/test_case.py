@@ -7,10 +7,10 @@ import pytest
 
 import spacemanip.run.case as case_module
 from spacemanip import Case, Scenario, load_gains, prepare, simulate
-from spacemanip.run.case import loop_inputs, plant_case
 from spacemanip.cli import main
-from spacemanip.hil.plant import plant
 from spacemanip.config.scenario import Scenario as ScenarioClass
+from spacemanip.hil.plant import plant
+from spacemanip.run.case import loop_inputs, plant_case
 
 
 def _count(monkeypatch):

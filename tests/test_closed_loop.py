@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from spacemanip import Robot
-from spacemanip.run.control import Command, load_gains
 from spacemanip.config.scenario import Scenario
+from spacemanip.run.control import Command, load_gains
 from spacemanip.run.simulation import SimulationDiverged, simulate
 
 GOLDEN = Path(__file__).parent / "golden" / "paper_default.json"

@@ -7,11 +7,11 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from spacemanip import Robot, simulate_batch
+from spacemanip.config.scenario import Scenario
 from spacemanip.model.backend import load_function
 from spacemanip.model.contact import surface_vector
-from spacemanip.run.control import load_gains, paper_controller
 from spacemanip.model.layout import NFRIC, SURFACE_LAYOUT, offsets
-from spacemanip.config.scenario import Scenario
+from spacemanip.run.control import load_gains, paper_controller
 from spacemanip.run.simulation import SimulationDiverged, simulate
 
 # Both paths run the same C plant; they differ in the controller's arithmetic (generated C vs numpy), a few

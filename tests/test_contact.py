@@ -222,10 +222,10 @@ def test_a_sole_sinking_into_damped_ground_sticks_while_its_pull_is_within_mu_ti
     μ k δ and μ Fn, the points stick, and the sole's tangential force is their springs' (0.29 of the normal).
     """
     from spacemanip import Robot
+    from spacemanip.config.scenario import Scenario
     from spacemanip.model.backend import load_function
     from spacemanip.model.contact import rim_offsets, surface_vector
     from spacemanip.model.layout import FRIC, NFRIC, offsets
-    from spacemanip.config.scenario import Scenario
 
     s = Scenario.from_settings(**{"surface.stiffness": 1e2, "surface.restitution": 0.2, "surface.inclination_deg": 0.0})
     robot = Robot(s.params)

@@ -18,14 +18,14 @@ import numpy as np
 import pytest
 
 from spacemanip import Robot, Scenario, load_gains, load_params, simulate, simulate_batch
-from spacemanip.run.control import paper_controller
+from spacemanip.config.schema import bound_of, settings
+from spacemanip.config.toml_reader import read_default, read_toml
 from spacemanip.hil.plant import plant
 from spacemanip.hil.udp import run_controller, serve_plant
-from spacemanip.run.native import DriverError
 from spacemanip.outcome.results import Result
-from spacemanip.config.schema import bound_of, settings
+from spacemanip.run.control import paper_controller
+from spacemanip.run.native import DriverError
 from spacemanip.run.simulation import simulate_many
-from spacemanip.config.toml_reader import read_default, read_toml
 
 
 class _AtRate:

@@ -20,11 +20,12 @@ import numpy as np
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
-from spacemanip import Scenario, schema
+from spacemanip import Scenario
 from spacemanip.cli import main
+from spacemanip.config import schema
+from spacemanip.config.toml_reader import read_default
 from spacemanip.hil import udp
 from spacemanip.hil.latency import served_run
-from spacemanip.config.toml_reader import read_default
 
 KEYS = [s.key for f in ("scenario", "paper") for s in schema.settings(f)]
 BOUNDED = settings(

@@ -17,12 +17,12 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from spacemanip import Robot, load_params
-from spacemanip.run.case import loop_inputs
 from spacemanip.cli import main
+from spacemanip.config.scenario import Scenario
+from spacemanip.run.case import loop_inputs
 from spacemanip.run.control import paper_controller
 from spacemanip.run.native import Driver
 from spacemanip.run.rigid_contact import rigid_vector
-from spacemanip.config.scenario import Scenario
 from spacemanip.run.simulation import simulate
 
 # (joint, its coordinate in q, its rate in z, the parameter section, the actuator input in u or None)

@@ -17,9 +17,9 @@ import pytest
 from spacemanip import Scenario, simulate
 from spacemanip.campaign import load_campaign
 from spacemanip.cli import preset_scenario
+from spacemanip.config.scenario import flight_settings
 from spacemanip.model.contact import foot_contact
 from spacemanip.run.control import load_gains
-from spacemanip.config.scenario import flight_settings
 
 CAMPAIGN = load_campaign(Path(__file__).parent.parent / "campaigns" / "envelope_flight.toml")
 IMPROVED = CAMPAIGN.base  # the file's own: what the corners fly is what the campaign flies

@@ -8,11 +8,11 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from spacemanip.run.control import PaperController, load_gains
+from spacemanip.config.scenario import Scenario
 from spacemanip.gain_design.linearization import linearize, operating_point
 from spacemanip.gain_design.loops import force_loop, margins, paper_force_plant, state_space
 from spacemanip.model.layout import CONTROL_LAYOUT, offsets
-from spacemanip.config.scenario import Scenario
+from spacemanip.run.control import PaperController, load_gains
 from spacemanip.run.simulation import simulate
 
 STEP_AT = 3.0  # s after touchdown: the foot is flat and the push settled

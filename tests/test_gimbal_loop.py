@@ -112,8 +112,8 @@ def test_the_python_controller_and_the_plant_alone_run_the_gimbal():
     same expression, evaluated in CasADi; measured here: 4e-16 N).
     """
     from spacemanip import paper_controller
-    from spacemanip.run.control import load_gains
     from spacemanip.hil.plant import plant
+    from spacemanip.run.control import load_gains
 
     scenario, gains = Scenario.flight(**ACROSS), load_gains(FLIGHT_GAINS)
     compiled = simulate(scenario, gains=gains, duration=2.0)
@@ -126,9 +126,9 @@ def test_the_python_controller_and_the_plant_alone_run_the_gimbal():
 
 def test_a_saved_gimbal_run_loads_back_with_its_roll_and_replays(across_runs, tmp_path):
     """A gimbal run's series carry q's 11 and z's 10 columns (the variant's names), to the last bit, and replay."""
+    from spacemanip.outcome.results import Result
     from spacemanip.view.plots import dashboard_series
     from spacemanip.view.replay import scene_data
-    from spacemanip.outcome.results import Result
 
     r = across_runs[2]
     r.save(tmp_path / "run")

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from spacemanip import Scenario, simulate
-from spacemanip.model.backend import compiler
 from spacemanip.hil import plant
 from spacemanip.hil.build import build_plant, write_case
+from spacemanip.model.backend import compiler
 from spacemanip.run.native import DriverError
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -273,9 +273,9 @@ def _with_plant(client):
     import socket
 
     from spacemanip import Robot
-    from spacemanip.run.control import Measurement, controller_command, paper_controller
     from spacemanip.hil import udp
     from spacemanip.hil.latency import served_run
+    from spacemanip.run.control import Measurement, controller_command, paper_controller
 
     s = Scenario.paper()
     robot = Robot(s.params)

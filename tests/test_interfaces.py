@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from spacemanip import Scenario, load_gains, simulate
-from spacemanip.run.control import Command, ForceHoldController
 from spacemanip.gain_design.loops import linear_loops, loop_frd, valid_band
 from spacemanip.gain_design.synthesis import Specs, design
+from spacemanip.run.control import Command, ForceHoldController
 
 
 @pytest.fixture(scope="module")
@@ -65,8 +65,8 @@ def test_progress_bars_stay_out_of_logs(capsys):
 
 def test_the_sensor_noise_is_seeded_white_and_gaussian_with_its_bias():
     """The C driver's counter-based generator: the same (seed, sample) the same numbers, the stated moments."""
-    from spacemanip.run.native import sensor_offset
     from spacemanip.config.scenario import Sensor
+    from spacemanip.run.native import sensor_offset
 
     sensor = Sensor(force_noise=0.2, torque_noise=0.01, force_bias=(0.1, 0.0, -0.3), noise_seed=42)
     draws = np.array([sensor_offset(sensor, k) for k in range(20_000)])

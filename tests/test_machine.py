@@ -6,10 +6,11 @@ import json
 
 import pytest
 
-from spacemanip import case, machine
-from spacemanip.model.machine import measured
 from spacemanip.config.robot import Robot
 from spacemanip.config.scenario import Scenario
+from spacemanip.model import machine
+from spacemanip.model.machine import measured
+from spacemanip.run import case
 
 
 def test_the_step_cost_is_measured_once_per_library_and_read_back(tmp_path, monkeypatch):

@@ -2,7 +2,8 @@
 
 ``max_penetration`` is the compliant drivers' own reduction as they record (``Result.depth_peak``: the lowest
 rim point of each recorded state, from the generated contact update); the full formulation is
-:func:`spacemanip.outcome.metrics.rim_depth` (every sample's foot pose, ``Robot.ee_pose``, and the rim's geometry).  Both
+:func:`spacemanip.outcome.metrics.rim_depth` (every sample's foot pose, ``Robot.ee_pose``, and the rim's geometry).
+Both
 are the same geometry in a different order of operations: they agree to 1e-15 m (a femtometre, against
 penetrations of 1e-5 to 1e-1 m and the drivers' own 2⁻²⁴-of-a-substep event location).  The attitude error's
 maxima are the generated function's at the worst sample, ranked by ``|v|²/w²``: equal to the full array's max.
@@ -107,7 +108,8 @@ def _bits(metrics: dict) -> dict:
 
 
 def test_a_run_measured_on_its_records_is_measured_as_its_result_bit_for_bit(envelope):
-    """A Result's (and a campaign row's) metrics are measured on the run's records (spacemanip.outcome.records): the sole's
+    """A Result's (and a campaign row's) metrics are measured on the run's records (spacemanip.outcome.records): the
+    sole's
     tilt at the samples read, each in its block of TILT_BLOCK samples, and the phases by their codes.  Measured
     again on the Result (every sample's tilt, the phases' labels), every metric and verdict entry is the same."""
     _, results = envelope

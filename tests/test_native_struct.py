@@ -1,4 +1,5 @@
-"""The drivers' own struct (``spacemanip/run/native/sm_sim.h``) against its ctypes face, ``spacemanip.run.native.Sim``."""
+"""The drivers' own struct (``spacemanip/run/native/sm_sim.h``) against its ctypes face,
+``spacemanip.run.native.Sim``."""
 
 from __future__ import annotations
 

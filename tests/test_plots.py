@@ -12,8 +12,8 @@ import pytest
 
 import spacemanip
 from spacemanip.campaign.report import _pass_fail_figure
-from spacemanip.view.plots import dashboard_series, phase_spans
 from spacemanip.outcome.verdict import ATTITUDE_LIMIT_DEG
+from spacemanip.view.plots import dashboard_series, phase_spans
 
 
 @pytest.fixture(scope="module")

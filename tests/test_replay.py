@@ -21,9 +21,9 @@ import pytest
 
 import spacemanip
 from spacemanip.cli import main
+from spacemanip.config.robot import Robot
 from spacemanip.view.replay import body_poses, body_shapes, scene_data, write_replay
 from spacemanip.view.replay.scene import solid_from_inertia
-from spacemanip.config.robot import Robot
 
 WIDTH, HEIGHT, PANEL = 1280, 720, 330  # the window, and the side panel's width on its right
 

@@ -18,10 +18,10 @@ import numpy as np
 import pytest
 
 from spacemanip import Robot
-from spacemanip.model.contact import rim_offsets
-from spacemanip.run.control import Command
-from spacemanip.model.layout import RIGID_MODE_LAYOUT, offsets, size
 from spacemanip.config.scenario import Scenario
+from spacemanip.model.contact import rim_offsets
+from spacemanip.model.layout import RIGID_MODE_LAYOUT, offsets, size
+from spacemanip.run.control import Command
 from spacemanip.run.simulation import simulate
 
 GOLDEN = Path(__file__).parent / "golden" / "rigid_python_loop.npz"

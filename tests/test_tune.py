@@ -61,8 +61,8 @@ def test_default_gains_pass_the_check_and_the_report_lets_anyone_recompute(tmp_p
 
 
 def test_the_report_says_when_an_operating_point_is_within_a_stops_margin():
-    from spacemanip.run.control import load_gains
     from spacemanip.gain_design.synthesis import Design, GridPoint, Specs, travel_notes
+    from spacemanip.run.control import load_gains
 
     near = GridPoint(1e6, 0.3, None, None, None, None, travel_left=(0.5, 0.004))  # 4 mm from the stroke's end
     far = GridPoint(1e2, 0.3, None, None, None, None, travel_left=(0.5, 0.1))

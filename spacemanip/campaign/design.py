@@ -50,11 +50,11 @@ import numpy as np
 
 import spacemanip.config.schema as schema
 from spacemanip.campaign.shipped import campaign_path
-from spacemanip.run.case import check_run
 from spacemanip.config.gains import Gains, gains_from_toml_dict, load_gains
 from spacemanip.config.robot import Robot
 from spacemanip.config.scenario import SCENARIO_FILES, Scenario, refusal
 from spacemanip.config.toml_reader import read_toml
+from spacemanip.run.case import check_run
 
 __all__ = ["Campaign", "Dispersion", "load_campaign"]
 

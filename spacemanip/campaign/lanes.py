@@ -11,10 +11,10 @@ import math
 from typing import Any
 
 from spacemanip.campaign.design import Campaign
-from spacemanip.run.case import Case, check_run
-from spacemanip.run.native import lanes
 from spacemanip.config.robot import Robot
 from spacemanip.config.scenario import Scenario
+from spacemanip.run.case import Case, check_run
+from spacemanip.run.native import lanes
 
 __all__ = ["ROBOTS", "by_lanes", "lane_groups", "lane_key"]
 

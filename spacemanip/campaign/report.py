@@ -251,7 +251,8 @@ def write_report(results: str | Path, against: str | Path | None = None) -> Path
 def complementarity(df: pd.DataFrame) -> list[str]:
     """Whether the surface ever pulled or was entered (issue 26), counted from the rows' metrics.
 
-    ``pulling_samples`` and ``max_penetration`` (m) are every run's (:func:`spacemanip.outcome.metrics.rigid_contact_checks`);
+    ``pulling_samples`` and ``max_penetration`` (m) are every run's
+    (:func:`spacemanip.outcome.metrics.rigid_contact_checks`);
     a rigid surface is not entered by more than 1e-6 m, a compliant one is by its spring's compression.
     """
     if "pulling_samples" not in df:

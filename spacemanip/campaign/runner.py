@@ -37,15 +37,16 @@ import pandas as pd
 from spacemanip.campaign.design import Campaign, extremes
 from spacemanip.campaign.lanes import ROBOTS, by_lanes, lane_groups, lane_key
 from spacemanip.campaign.store import TASK, Store, retained_of, retention_columns, series_bytes, task_ranges
-from spacemanip.run.case import Case, prepare
 from spacemanip.config.gains import Gains
-from spacemanip.run.native import lanes
-from spacemanip.run.progress import progress_bar
-from spacemanip.outcome.results import Result, SimulationDiverged
 from spacemanip.config.robot import Robot
 from spacemanip.config.scenario import Scenario
-from spacemanip.run.simulation import simulate_many
+from spacemanip.errors import SimulationDiverged
+from spacemanip.outcome.results import Result
 from spacemanip.outcome.verdict import Verdict
+from spacemanip.run.case import Case, prepare
+from spacemanip.run.native import lanes
+from spacemanip.run.progress import progress_bar
+from spacemanip.run.simulation import simulate_many
 
 __all__ = [
     "TASK",

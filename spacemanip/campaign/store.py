@@ -41,8 +41,8 @@ import numpy as np
 import pandas as pd
 
 from spacemanip import __version__
-from spacemanip.model.backend import manifest
 from spacemanip.campaign.design import Campaign, load_campaign
+from spacemanip.model.layout import manifest
 
 __all__ = [
     "TASK",

@@ -17,8 +17,8 @@ from typing import Any
 import numpy as np
 
 import spacemanip.config.schema as schema
-from spacemanip.model.contact import hunt_crossley_lambda
 from spacemanip.config.toml_reader import read_toml
+from spacemanip.model.contact import hunt_crossley_lambda
 
 __all__ = ["Params", "load_params", "params_from_dict"]
 

@@ -14,9 +14,9 @@ from functools import cached_property
 
 import numpy as np
 
-from spacemanip.model.backend import GeneratedFunction, load_function, manifest, resolve_backend
-from spacemanip.model.layout import variant
 from spacemanip.config.params import Params, load_params
+from spacemanip.model.backend import GeneratedFunction, load_function, resolve_backend
+from spacemanip.model.layout import manifest, variant
 
 __all__ = ["Robot"]
 

@@ -19,10 +19,10 @@ from typing import Any
 import numpy as np
 
 import spacemanip.config.schema as schema
-from spacemanip.model.contact import Surface, rim_offsets
-from spacemanip.model.layout import variant
 from spacemanip.config.params import Params, load_params
 from spacemanip.config.toml_reader import read_default, read_toml
+from spacemanip.model.contact import Surface, rim_offsets
+from spacemanip.model.layout import variant
 
 __all__ = ["Rates", "Scenario", "flight_settings", "refusal"]
 

@@ -15,12 +15,12 @@ import subprocess
 import sys
 from pathlib import Path
 
-from spacemanip.model.backend import GENERATED, NATIVE, manifest
-from spacemanip.run.case import prepare
 from spacemanip.config.gains import Gains
-from spacemanip.model.layout import variant
-from spacemanip.model.library_build import CFLAGS, PLANT_HEADERS, build_key, compile_objects, compiler, library_sources
 from spacemanip.config.scenario import Scenario
+from spacemanip.model.backend import NATIVE
+from spacemanip.model.layout import GENERATED, manifest, variant
+from spacemanip.model.library_build import CFLAGS, PLANT_HEADERS, build_key, compile_objects, compiler, library_sources
+from spacemanip.run.case import prepare
 
 __all__ = ["build_plant", "write_case"]
 

@@ -1,4 +1,5 @@
-"""``make fmu``: an FMI 2.0 co-simulation FMU of the plant, built from the generated C (``spacemanip/run/native/fmu.c``).
+"""``make fmu``: an FMI 2.0 co-simulation FMU of the plant, built from the generated C
+(``spacemanip/run/native/fmu.c``).
 
 Variables (modelDescription.xml, structured names; each block's value references in ``fmu_layout.h``):
 
@@ -32,6 +33,8 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
+from spacemanip.config.scenario import Scenario
+from spacemanip.config.schema import bound_of
 from spacemanip.model.backend import (
     GENERATED,
     NATIVE,
@@ -42,11 +45,9 @@ from spacemanip.model.backend import (
     manifest,
     parameter_layout,
 )
-from spacemanip.run.case import MAX_SUBSTEPS, Case, plant_case
 from spacemanip.model.contact import hunt_crossley_lambda
 from spacemanip.model.layout import DIVERGED_SPEED, N_RIM, NX, SURFACE_LAYOUT, variant
-from spacemanip.config.scenario import Scenario
-from spacemanip.config.schema import bound_of
+from spacemanip.run.case import MAX_SUBSTEPS, Case, plant_case
 
 __all__ = ["build_fmu", "variables"]
 

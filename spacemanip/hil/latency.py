@@ -15,8 +15,8 @@ from collections.abc import Callable
 import numpy as np
 
 from spacemanip.config.gains import Gains, load_gains
-from spacemanip.hil.udp import SilRun, run_controller, serve_plant
 from spacemanip.config.scenario import Scenario
+from spacemanip.hil.udp import SilRun, run_controller, serve_plant
 
 __all__ = ["latency_study", "plot_latency_study", "predicted", "served_run"]
 

@@ -9,11 +9,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from spacemanip.run.case import Case, plant_case
-from spacemanip.model.layout import FRIC, N_RIM
-from spacemanip.run.native import Driver
 from spacemanip.config.robot import Robot
 from spacemanip.config.scenario import Scenario
+from spacemanip.model.layout import FRIC, N_RIM
+from spacemanip.run.case import Case, plant_case
+from spacemanip.run.native import Driver
 
 __all__ = ["MODES", "Plant", "plant"]
 

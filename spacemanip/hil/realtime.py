@@ -12,10 +12,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from spacemanip.run.case import Case
 from spacemanip.config.gains import Gains
-from spacemanip.outcome.results import Result
 from spacemanip.config.scenario import Scenario
+from spacemanip.outcome.results import Result
+from spacemanip.run.case import Case
 from spacemanip.run.simulation import simulate
 
 __all__ = ["Timing", "plot_against_offline", "run_realtime", "timing_of"]

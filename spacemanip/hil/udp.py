@@ -47,15 +47,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from spacemanip.config.gains import Gains, load_gains
+from spacemanip.config.robot import QUATERNION_TOLERANCE, Robot
+from spacemanip.config.scenario import Scenario
+from spacemanip.errors import Event
+from spacemanip.hil.plant import plant
+from spacemanip.model.layout import LOOP_VARIANT, NX, Q_BLOCK, RETRACT_STROKE, STATE_LAYOUT, Z_BLOCK, offsets, variant
+from spacemanip.outcome.results import Result, result_from_records
 from spacemanip.run.case import Case, plant_case, prepare
 from spacemanip.run.control import Measurement, controller_command, paper_controller
 from spacemanip.run.events import events_from_log
-from spacemanip.config.gains import Gains, load_gains
-from spacemanip.hil.plant import plant
-from spacemanip.model.layout import LOOP_VARIANT, NX, Q_BLOCK, RETRACT_STROKE, STATE_LAYOUT, Z_BLOCK, offsets, variant
-from spacemanip.outcome.results import Event, Result, result_from_records
-from spacemanip.config.robot import QUATERNION_TOLERANCE, Robot
-from spacemanip.config.scenario import Scenario
 
 __all__ = ["VERSION", "ControllerRun", "SilRun", "WireCounts", "check_port", "run_controller", "serve_plant"]
 

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import ctypes
 import hashlib
-import json
 import os
 import sys
 import threading
@@ -28,6 +27,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from spacemanip.model.layout import GENERATED, manifest
 from spacemanip.model.library_build import (
     CFLAGS,
     DRIVER_SOURCES,
@@ -51,7 +51,6 @@ __all__ = [
     "generated_sources",
     "library",
     "load_function",
-    "manifest",
     "parameter_layout",
     "resolve_backend",
     "shipped_library",
@@ -59,31 +58,12 @@ __all__ = [
 ]
 
 
-def _generated_dir() -> Path:
-    """``generated/``: ``$SPACEMANIP_GENERATED``, the package's copy (an installed wheel), or the checkout's."""
-    if os.environ.get("SPACEMANIP_GENERATED"):
-        return Path(os.environ["SPACEMANIP_GENERATED"])
-    package = Path(__file__).resolve().parent.parent
-    installed, checkout = package / "generated", package.parent / "generated"
-    return installed if (installed / "MANIFEST.json").exists() else checkout
-
-
-GENERATED = _generated_dir()
 # Hand-written C compiled with the generated sources: the drivers of the compliant and the rigid loop.
 NATIVE = Path(__file__).resolve().parent.parent / "run" / "native"
 NATIVE_SOURCES = tuple(NATIVE / name for name in DRIVER_SOURCES)
 SHIPPED = Path(__file__).resolve().parent.parent / "compiled"  # where a platform wheel's own build of the library lies
 
 Shape = tuple[int, int]
-
-
-@cache
-def manifest() -> dict:
-    """``generated/MANIFEST.json``: parameter order and function signatures."""
-    path = GENERATED / "MANIFEST.json"
-    if not path.exists():
-        raise FileNotFoundError(f"{path} is missing: run 'make derive'")
-    return json.loads(path.read_text(encoding="utf-8"))
 
 
 def parameter_layout() -> list[tuple[str, int]]:

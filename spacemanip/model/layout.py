@@ -8,9 +8,11 @@ records are the run time's (:mod:`spacemanip.run.native`), not the derivation's.
 
 from __future__ import annotations
 
+import json
+import os
 from dataclasses import dataclass
-
-from spacemanip.model.backend import manifest
+from functools import cache
+from pathlib import Path
 
 __all__ = [
     "BOUNCED",
@@ -23,6 +25,7 @@ __all__ = [
     "FAILURES",
     "FRIC",
     "FRIC_LAYOUT",
+    "GENERATED",
     "IMPULSE_BLOCK",
     "JOINT_STOPS",
     "LOOP_LAYOUT",
@@ -47,10 +50,34 @@ __all__ = [
     "Z_BLOCK",
     "Variant",
     "block",
+    "manifest",
     "offsets",
     "size",
+    "stop_detail",
     "variant",
 ]
+
+
+def _generated_dir() -> Path:
+    """``generated/``: ``$SPACEMANIP_GENERATED``, the package's copy (an installed wheel), or the checkout's."""
+    if os.environ.get("SPACEMANIP_GENERATED"):
+        return Path(os.environ["SPACEMANIP_GENERATED"])
+    package = Path(__file__).resolve().parent.parent
+    installed, checkout = package / "generated", package.parent / "generated"
+    return installed if (installed / "MANIFEST.json").exists() else checkout
+
+
+GENERATED = _generated_dir()
+
+
+@cache
+def manifest() -> dict:
+    """``generated/MANIFEST.json``: parameter order and function signatures."""
+    path = GENERATED / "MANIFEST.json"
+    if not path.exists():
+        raise FileNotFoundError(f"{path} is missing: run 'make derive'")
+    return json.loads(path.read_text(encoding="utf-8"))
+
 
 _L = manifest()["closed_loop"]
 
@@ -245,3 +272,17 @@ def variant(axes: int, part: str | None = None, needs: str | None = None) -> Var
             f"compliance.axes = {axes}: {part} does not support the two-axis compliance yet (use compliance.axes = 1)"
         )
     return v
+
+
+def stop_detail(joint: int, upper: bool) -> str:
+    """An end-stop event's detail: which joint (a variant's ``joint_stops``) and which end.
+
+    Parameters
+    ----------
+    joint
+        Index in a variant's ``joint_stops`` (every variant's list starts with the one before's).
+    upper
+        The upper end (else the lower).
+    """
+    stops = max((v.joint_stops for v in VARIANTS.values()), key=len)
+    return f"{stops[joint][0]} joint, {'upper' if upper else 'lower'} end"

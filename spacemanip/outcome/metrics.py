@@ -1,7 +1,8 @@
 """Metrics of a closed-loop run: the push's force, settling, slip, attitude, travel, complementarity.
 
 :func:`evaluate` measures a run and judges it: the verdict's entries and their limits are
-:mod:`spacemanip.outcome.verdict`'s (its :data:`~spacemanip.outcome.verdict.RULES`), read from these metrics.  The sole's
+:mod:`spacemanip.outcome.verdict`'s (its :data:`~spacemanip.outcome.verdict.RULES`), read from these metrics.  The
+sole's
 sliding on the surface (the friction model's slip, ``slip_distance``) is what ``no_slip`` judges: the paper's
 push "without any shock forces nor slips".  The ground's own elastic give under a sole that sticks to it is
 not a slip: ``ground_give`` (the foot's centre along the surface from the push's flattest sample on) is
@@ -17,9 +18,9 @@ from typing import Any
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from spacemanip.config.robot import Robot
 from spacemanip.model.backend import GeneratedFunction, load_function
 from spacemanip.model.contact import rim_offsets
-from spacemanip.config.robot import Robot
 from spacemanip.outcome.verdict import Verdict, judge
 
 __all__ = ["across_the_arm", "attitude_error_deg", "evaluate", "format_metrics", "travel"]

@@ -1,4 +1,5 @@
-"""A run's per-sample records as its metrics read them: the one formulation a :class:`~spacemanip.outcome.results.Result`
+"""A run's per-sample records as its metrics read them: the one formulation a
+:class:`~spacemanip.outcome.results.Result`
 and a campaign's row are both measured on (:func:`spacemanip.outcome.metrics.evaluate`).
 
 :func:`run_records` makes a run's :class:`RunRecords` from a driver's records; a Result is built from them
@@ -14,8 +15,8 @@ from typing import Any
 
 import numpy as np
 
-from spacemanip.model.layout import Variant, variant
 from spacemanip.config.scenario import Scenario
+from spacemanip.model.layout import Variant, variant
 from spacemanip.outcome.verdict import Verdict
 
 __all__ = ["TILT_BLOCK", "Judged", "RunRecords", "SampledRun", "push_start", "run_records", "sole_tilt"]
@@ -23,7 +24,8 @@ __all__ = ["TILT_BLOCK", "Judged", "RunRecords", "SampledRun", "push_start", "ru
 
 def sole_tilt(surface, sole: np.ndarray) -> np.ndarray:
     """The sole's signed tilt from ``surface``, rad, about its lateral axis, of each of the soles' normals ``sole``
-    (n, 3; inertial): :attr:`Result.ee_tilt <spacemanip.outcome.results.Result.ee_tilt>` and :meth:`RunRecords.tilt_at`."""
+    (n, 3; inertial): :attr:`Result.ee_tilt <spacemanip.outcome.results.Result.ee_tilt>` and
+    :meth:`RunRecords.tilt_at`."""
     return np.arctan2(np.cross(surface.normal, sole) @ surface.lateral, sole @ surface.normal)
 
 
@@ -37,7 +39,8 @@ def push_start(push: np.ndarray, labelled: bool, touchdown: int) -> int | None:
 
 
 class SampledRun:
-    """What a :class:`~spacemanip.outcome.results.Result` and a run's :class:`RunRecords` derive alike from their samples
+    """What a :class:`~spacemanip.outcome.results.Result` and a run's :class:`RunRecords` derive alike from their
+    samples
     (one formula for both)."""
 
     scenario: Scenario
@@ -92,7 +95,8 @@ class Judged:
     scenario
         What ran.
     metrics, verdict
-        :func:`spacemanip.outcome.metrics.evaluate`'s, as a :class:`~spacemanip.outcome.results.Result` of the run holds them.
+        :func:`spacemanip.outcome.metrics.evaluate`'s, as a :class:`~spacemanip.outcome.results.Result` of the run
+        holds them.
     """
 
     scenario: Scenario
@@ -138,7 +142,7 @@ class RunRecords(SampledRun):
     slid: np.ndarray
     phase_labels: np.ndarray
     phase_codes: np.ndarray | None
-    events: list  # spacemanip.outcome.results.Event's
+    events: list  # spacemanip.errors.Event's
     peak_force: float
     contact_impulse: np.ndarray
     stop_peak: np.ndarray

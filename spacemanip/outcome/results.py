@@ -23,73 +23,20 @@ from typing import Any
 import numpy as np
 
 from spacemanip.config.gains import Gains, gains_from_toml_dict
-from spacemanip.model.layout import VARIANTS, Variant, variant
-from spacemanip.outcome.metrics import evaluate
-from spacemanip.view.plots import plot_dashboard, plot_result, plot_timing
-from spacemanip.outcome.records import SampledRun, push_start, run_records, sole_tilt
-from spacemanip.view.replay import write_replay, write_video
 from spacemanip.config.scenario import Scenario
+from spacemanip.errors import Event
+from spacemanip.model.layout import Variant, variant
+from spacemanip.outcome.metrics import evaluate
+from spacemanip.outcome.records import SampledRun, push_start, run_records, sole_tilt
 from spacemanip.outcome.storage import check_output_folder as _check_folder
 from spacemanip.outcome.storage import folder_writer
 from spacemanip.outcome.verdict import Verdict
 
 __all__ = [
-    "Event",
     "Result",
-    "SimulationDiverged",
     "check_output_folder",
     "result_from_records",
-    "stop_detail",
-    "travel_event",
 ]
-
-
-class SimulationDiverged(RuntimeError):
-    """The state left the range where the model means anything (non-finite, or absurd speeds)."""
-
-
-@dataclass
-class Event:
-    """A discrete event of the run: touchdown, lift-off, slip, stick, phase changes, end stops, an early end.
-
-    Parameters
-    ----------
-    t
-        Time, s.
-    kind
-        What happened.
-    detail
-        Where or which.
-    """
-
-    t: float
-    kind: str
-    detail: str = ""
-
-
-def travel_event(joint: str) -> tuple[str, str]:
-    """The (kind, detail) of the event that ends a push early because ``joint``'s travel ran out.
-
-    Parameters
-    ----------
-    joint
-        ``"linear"`` or ``"rotary"``.
-    """
-    return ("stroke exhausted", "linear joint") if joint == "linear" else ("travel exhausted", f"{joint} joint")
-
-
-def stop_detail(joint: int, upper: bool) -> str:
-    """An end-stop event's detail: which joint (a variant's ``joint_stops``) and which end.
-
-    Parameters
-    ----------
-    joint
-        Index in a variant's ``joint_stops`` (every variant's list starts with the one before's).
-    upper
-        The upper end (else the lower).
-    """
-    stops = max((v.joint_stops for v in VARIANTS.values()), key=len)
-    return f"{stops[joint][0]} joint, {'upper' if upper else 'lower'} end"
 
 
 # Columns of the time series beside q and z (whose columns are the run's variant's: :func:`_vectors`).
@@ -279,6 +226,8 @@ class Result(SampledRun):
 
             timing = {"t": self.t, "late_s": self.timing["late"], "compute_s": self.timing["compute"]}
             pd.DataFrame(timing).to_csv(scratch / "timing.csv", index=False, float_format="%.9g")
+            from spacemanip.view.plots import plot_timing  # the presentation layer, loaded when a run is drawn
+
             fig = plot_timing(self)
             fig.savefig(scratch / "timing.png", dpi=120)
             plt.close(fig)
@@ -360,6 +309,9 @@ class Result(SampledRun):
         show
             Show the figures (else draw off screen).
         """
+        # The presentation layer above this one, loaded only when a run is drawn: the record does not depend on it.
+        from spacemanip.view.plots import plot_dashboard, plot_result
+
         if kind == "paper":
             return plot_result(self, show=show)
         if kind == "dashboard":
@@ -376,6 +328,9 @@ class Result(SampledRun):
         title
             The page's heading (default: the scenario in a line).
         """
+        # The presentation layer above this one, loaded only when a run is animated.
+        from spacemanip.view.replay import write_replay, write_video
+
         suffix = Path(path).suffix.lower()
         if suffix in (".mp4", ".gif"):
             return write_video(self, path)

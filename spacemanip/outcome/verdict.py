@@ -260,7 +260,8 @@ def _rigid(scenario: Any) -> bool:
     return scenario.contact_model == "rigid"
 
 
-#: The paper's verdict, in the order it is printed.  ``facts`` beside the metrics (:func:`spacemanip.outcome.metrics.evaluate`):
+#: The paper's verdict, in the order it is printed.  ``facts`` beside the metrics
+#: (:func:`spacemanip.outcome.metrics.evaluate`):
 #: ``run_end`` (s), ``pushed`` (s the push lasted), ``push_completed``, ``stop_give_share`` (the deepest any joint
 #: went past its stop, as a share of that stop's give; ``100 × share ≤ 100`` rounds exactly as each depth ≤ its give).
 RULES: tuple[Rule, ...] = (

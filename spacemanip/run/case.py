@@ -18,13 +18,13 @@ from typing import Any
 
 import numpy as np
 
-from spacemanip.model.contact import surface_vector
-from spacemanip.run.control import Gains, actuator_limits, control_vector, initial_cstate, load_gains
-from spacemanip.model.layout import CONTROL_LAYOUT, NFRIC, Variant, size
-from spacemanip.model.machine import RECORD_SHARE, measured, record_budget
-from spacemanip.run.native import RECORD_BYTES, Driver
 from spacemanip.config.robot import Robot
 from spacemanip.config.scenario import Scenario
+from spacemanip.model.contact import surface_vector
+from spacemanip.model.layout import CONTROL_LAYOUT, NFRIC, Variant, size
+from spacemanip.model.machine import RECORD_SHARE, measured, record_budget
+from spacemanip.run.control import Gains, actuator_limits, control_vector, initial_cstate, load_gains
+from spacemanip.run.native import RECORD_BYTES, Driver
 
 __all__ = [
     "Case",

@@ -15,6 +15,8 @@ from typing import Any, Protocol
 import numpy as np
 
 from spacemanip.config.gains import Gains, check_travel_margins, load_gains
+from spacemanip.config.robot import Robot
+from spacemanip.errors import SimulationDiverged, travel_event
 from spacemanip.model.layout import (
     CONTROL_LAYOUT,
     CSTATE,
@@ -26,8 +28,6 @@ from spacemanip.model.layout import (
     Variant,
     size,
 )
-from spacemanip.outcome.results import SimulationDiverged, travel_event
-from spacemanip.config.robot import Robot
 
 __all__ = [
     "Command",

@@ -1,4 +1,4 @@
-"""The C drivers' event log, decoded: what happened in a run, as :class:`~spacemanip.outcome.results.Event` objects.
+"""The C drivers' event log, decoded: what happened in a run, as :class:`~spacemanip.errors.Event` objects.
 
 The compiled loops (``spacemanip/run/native/``) log each event as (time, kind, detail) with a small integer for
 its detail; this module is the one place that reads those integers back (the phase's index, the rim point,
@@ -7,8 +7,8 @@ the joint stop and its end, the travel that ran out, the rigid driver's contact 
 
 from __future__ import annotations
 
-from spacemanip.model.layout import EXHAUSTED
-from spacemanip.outcome.results import Event, stop_detail, travel_event
+from spacemanip.errors import Event, travel_event
+from spacemanip.model.layout import EXHAUSTED, stop_detail
 from spacemanip.run.rigid_contact import rigid_event
 
 __all__ = ["events_from_log"]

@@ -25,10 +25,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from spacemanip.model.contact import rim_offsets
-from spacemanip.model.layout import BOUNCED, JOINT_STOPS, N_RIM, RIGID, RIGID_LAYOUT, RIGID_MODES, size
-from spacemanip.outcome.results import Event, stop_detail
 from spacemanip.config.robot import Robot
+from spacemanip.errors import Event
+from spacemanip.model.contact import rim_offsets
+from spacemanip.model.layout import BOUNCED, JOINT_STOPS, N_RIM, RIGID, RIGID_LAYOUT, RIGID_MODES, size, stop_detail
 
 __all__ = ["STOP_BOUNCE", "RigidState", "rigid_event", "rigid_state", "rigid_vector"]
 

@@ -2,7 +2,8 @@
 
 :func:`simulate` runs one :class:`~spacemanip.run.case.Case` (checked and assembled once by
 :func:`spacemanip.run.case.prepare`) in the compiled loop: the compliant contact's generated functions driven by
-``spacemanip/run/native/compliant_loop.c``, or the rigid model's by ``rigid_loop.c`` (:mod:`spacemanip.run.rigid_contact`);
+``spacemanip/run/native/compliant_loop.c``, or the rigid model's by ``rigid_loop.c``
+(:mod:`spacemanip.run.rigid_contact`);
 paced to the wall clock with ``realtime``, or closed by a Python controller at each of its samples.
 :func:`simulate_many` runs many compliant cases in SIMD lanes of the compiled period, and :func:`simulate_batch`
 those groups on threads.  In the compliant loop the plant is integrated with fixed-step RK4 substeps inside each
@@ -20,19 +21,20 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-from spacemanip.run.case import Case, prepare
-from spacemanip.model.contact import friction_state_of
-from spacemanip.run.control import Controller, Gains, Measurement, controller_command, load_gains
-from spacemanip.run.events import events_from_log
-from spacemanip.model.layout import PHASES
-from spacemanip.outcome.metrics import evaluate
-from spacemanip.run.native import EVENTS_FULL, NEED_COMMAND, Driver, DriverError, interrupt_all, lanes, run_lanes
-from spacemanip.run.progress import progress_bar
-from spacemanip.outcome.records import Judged, run_records
-from spacemanip.outcome.results import Event, Result, SimulationDiverged, result_from_records
-from spacemanip.run.rigid_contact import rigid_state, rigid_vector
 from spacemanip.config.robot import Robot
 from spacemanip.config.scenario import Scenario
+from spacemanip.errors import Event, SimulationDiverged
+from spacemanip.model.contact import friction_state_of
+from spacemanip.model.layout import PHASES
+from spacemanip.outcome.metrics import evaluate
+from spacemanip.outcome.records import Judged, run_records
+from spacemanip.outcome.results import Result, result_from_records
+from spacemanip.run.case import Case, prepare
+from spacemanip.run.control import Controller, Gains, Measurement, controller_command, load_gains
+from spacemanip.run.events import events_from_log
+from spacemanip.run.native import EVENTS_FULL, NEED_COMMAND, Driver, DriverError, interrupt_all, lanes, run_lanes
+from spacemanip.run.progress import progress_bar
+from spacemanip.run.rigid_contact import rigid_state, rigid_vector
 
 __all__ = ["Result", "SimulationDiverged", "simulate", "simulate_batch", "simulate_many"]
 
@@ -189,7 +191,8 @@ _LABELS = np.array(PHASES)  # the compiled controller's phase labels, by the cod
 
 
 def _records(loop: Driver) -> dict:
-    """A finished driver's per-sample records and reductions, as :func:`spacemanip.outcome.records.run_records` takes them."""
+    """A finished driver's per-sample records and reductions, as :func:`spacemanip.outcome.records.run_records` takes
+    them."""
     sim = loop.sim
     return {
         "x": loop.rec_x,

@@ -1,1 +1,2 @@
-"""What a run looks like: its figures (:mod:`~spacemanip.view.plots`) and its 3D replay (:mod:`~spacemanip.view.replay`)."""
+"""What a run looks like: its figures (:mod:`~spacemanip.view.plots`) and its 3D replay
+(:mod:`~spacemanip.view.replay`)."""

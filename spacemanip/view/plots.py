@@ -18,8 +18,8 @@ from typing import Any
 
 import numpy as np
 
-from spacemanip.outcome.metrics import SETTLE_BAND, attitude_error_deg
 from spacemanip.config.robot import Robot
+from spacemanip.outcome.metrics import SETTLE_BAND, attitude_error_deg
 from spacemanip.outcome.verdict import ATTITUDE_LIMIT_DEG, SHOCK_LIMIT
 
 __all__ = ["dashboard_series", "mark_phases", "phase_spans", "plot_dashboard", "plot_result", "plot_timing"]
