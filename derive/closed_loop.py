@@ -1,8 +1,8 @@
 """The closed loop as CasADi functions: contact laws, one RK4 substep, the stick/slip update, the paper's controller.
 
 These are the one home of the compliant contact law and of the controller
-that the compiled simulation runs (:mod:`spacemanip.run.simulation` drives them
-from C, ``spacemanip/run/native/compliant_loop.c``).  Vectors the C driver passes:
+that the compiled simulation runs (:mod:`spacemanip.simulation` drives them
+from C, ``spacemanip/native/compliant_loop.c``).  Vectors the C driver passes:
 
 ``x``, ``fric``, ``surface``, ``control``, ``cstate`` and ``loop``, laid
 out as :mod:`derive.layouts` says (``STATE_LAYOUT``, ``FRIC_LAYOUT``, …).
@@ -26,7 +26,7 @@ the controller and every loop function built from them.
 
 Every law is written for SX, branch-free (``if_else``), so that the same
 expression is the simulation's, the Python controller's (``paper_control``,
-evaluated by :class:`spacemanip.run.control.PaperController`) and the
+evaluated by :class:`spacemanip.control.PaperController`) and the
 linearization's (:mod:`spacemanip.gain_design.linearization`, which opens one loop at a
 time by the ``loop`` argument).
 """
@@ -211,7 +211,7 @@ def retract_target(d, g: dict[str, ca.SX]) -> ca.SX:
 def paper_control(
     cstate, t, q, z, reading, control, p, ee_pose, ee_jacobian, base_rotation, loop=None
 ) -> tuple[ca.SX, ca.SX]:
-    """One sample of the hierarchical controller of Fig. 2 (:class:`spacemanip.run.control.PaperController`).
+    """One sample of the hierarchical controller of Fig. 2 (:class:`spacemanip.control.PaperController`).
 
     Returns the controller's next state and the raw command ``u`` (before the
     actuators' saturation).  Force control: Eq. (9) ``[τ1, f2] = Jᵀ w`` with

@@ -1,12 +1,12 @@
 """Every layout the generated code and its callers (the C drivers, the run time) share, written once.
 
 ``make derive`` writes them to ``generated/MANIFEST.json`` (read by
-:mod:`spacemanip.model.layout`) and to ``generated/closed_loop_layout.h`` (included
-by the drivers in ``spacemanip/run/native/``), so no layout is typed twice: a
+:mod:`spacemanip.layout`) and to ``generated/closed_loop_layout.h`` (included
+by the drivers in ``spacemanip/native/``), so no layout is typed twice: a
 vector's order, the event and status codes, the phase names and the
 driver's thresholds all come from here.  The drivers' own struct (``sm_sim``:
 set-up, records, interrupt flag, real-time pacing) is not: it is the run
-time's, ``spacemanip/run/native/sm_sim.h``, checked against its ``ctypes`` face
+time's, ``spacemanip/native/sm_sim.h``, checked against its ``ctypes`` face
 at load.
 """
 

@@ -2,7 +2,7 @@
 
 The foot is held by kinematic constraints whose multipliers are the contact's
 wrench.  One function covers every mode because a mode is data, the
-``RIGID_MODE_LAYOUT`` vector the C driver (``spacemanip/run/native/rigid_loop.c``)
+``RIGID_MODE_LAYOUT`` vector the C driver (``spacemanip/native/rigid_loop.c``)
 sets from its mode logic:
 
 - linear rows ``T (v + ω × r)`` on the velocity of the contact point ``r``
