@@ -32,7 +32,7 @@ print(f"{len(runs)} runs, {int(runs['passed'].sum())} passed")
 
 # %%
 # The report (``spacemanip campaign report``): the pass rate with its 95 %
-# Wilson interval, the failures per verdict entry, the worst runs with their
+# Clopper–Pearson interval, the failures per verdict entry, the worst runs with their
 # ids, the rank correlations of the inputs with the metrics.
 report = write_report(folder / "paper")
 print(report.read_text(encoding="utf-8"))

@@ -13,9 +13,17 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from scipy.stats import beta
 
 from spacemanip.campaign import load_campaign, rerun, run_campaign, write_report
-from spacemanip.campaign.report import beyond_the_arm, compare, feasible_failures, ground_give, wilson_interval
+from spacemanip.campaign.report import (
+    beyond_the_arm,
+    compare,
+    feasible_failures,
+    ground_give,
+    pass_rate_interval,
+    pass_rate_lower_bound,
+)
 from spacemanip.cli import main
 
 SMALL = """
@@ -175,20 +183,24 @@ def test_a_retained_series_is_the_run_rounded_to_float32(serial):
             assert np.array_equal(kept[name].astype(full[name].dtype), full[name]), name
 
 
-def test_wilson_interval_limits():
-    lo, hi = wilson_interval(0, 10)
-    z2 = 1.959963984540054**2
-    assert lo == 0.0 and hi == pytest.approx(z2 / (10 + z2), rel=1e-12)  # the closed form for no success
-    lo, hi = wilson_interval(50, 100)
-    assert 0.5 - lo == pytest.approx(hi - 0.5, rel=1e-12)  # symmetric about one half
-    lo, hi = wilson_interval(900_000, 1_000_000)
-    wald = 1.959963984540054 * math.sqrt(0.9 * 0.1 / 1e6)
-    assert hi - lo == pytest.approx(2 * wald, rel=1e-3)  # the normal approximation for large n
+def test_the_pass_rate_interval_is_clopper_pearson():
+    """The exact interval's closed forms at the ends (0 or n of n passed) and its Beta quantiles in between."""
+    lo, hi = pass_rate_interval(0, 10)
+    assert lo == 0.0 and hi == pytest.approx(1 - 0.025 ** (1 / 10), rel=1e-9)
+    lo, hi = pass_rate_interval(2000, 2000)
+    assert hi == 1.0 and lo == pytest.approx(0.025 ** (1 / 2000), rel=1e-9)
+    assert pass_rate_lower_bound(2000, 2000) == pytest.approx(0.05 ** (1 / 2000), rel=1e-9)  # ~99.85 %, no failure
+    lo, hi = pass_rate_interval(4965, 5000)
+    assert lo == pytest.approx(beta.ppf(0.025, 4965, 36), rel=1e-9)
+    assert hi == pytest.approx(beta.ppf(0.975, 4966, 35), rel=1e-9)
+    assert pass_rate_lower_bound(4965, 5000) == pytest.approx(beta.ppf(0.05, 4965, 36), rel=1e-9)
+    assert lo < pass_rate_lower_bound(4965, 5000) < 4965 / 5000  # one-sided at 95 %: above the two-sided's 97.5 %
+    assert pass_rate_interval(0, 0) == (0.0, 1.0) and pass_rate_lower_bound(0, 0) == 0.0
 
 
 def test_infeasible_draws_are_counted_apart_and_the_ground_give_fails_none():
     """μ < 1.1 tan β is infeasible (counted apart, with the bound μ < tan β inside it); the rest's rate and its
-    Wilson bound are the controller's; the ground's give is a line of its own with its prediction beside it."""
+    exact bound are the controller's; the ground's give is a line of its own with its prediction beside it."""
     df = pd.DataFrame(
         {
             "run": range(6),
@@ -200,10 +212,11 @@ def test_infeasible_draws_are_counted_apart_and_the_ground_give_fails_none():
         }
     )
     text = "\n".join(beyond_the_arm(df))
-    lo, hi = wilson_interval(3, 4)
+    lo, hi = pass_rate_interval(3, 4)
     assert "infeasible draws: 2 of 6" in text and "1 below the bound μ < tan β itself" in text
     assert "2 of them fail (they are 66.7 % of the 3 failures)" in text
-    assert f"75.00 % pass** (3 of 4); 95 % Wilson interval [{100 * lo:.2f} %, {100 * hi:.2f} %]" in text
+    assert f"75.00 % pass** (3 of 4); 95 % Clopper–Pearson interval [{100 * lo:.2f} %, {100 * hi:.2f} %]" in text
+    assert f"one-sided 95 % lower bound {100 * pass_rate_lower_bound(3, 4):.2f} %" in text
     give = "\n".join(ground_give(df))
     assert "worst 4 mm (run 4, predicted 4 mm)" in give and "2 of 6 runs give more than 1 mm" in give
     df["slope_across_arm_deg"] = [1.0, 2.0, 17.0, 19.0, 19.5, 3.0]
@@ -225,7 +238,7 @@ def test_infeasible_draws_are_counted_apart_and_the_ground_give_fails_none():
 def test_the_report_says_what_drives_failure(serial):
     report = write_report(serial)
     text = report.read_text()
-    assert "95 % Wilson interval" in text and "Spearman rank correlation" in text
+    assert "95 % Clopper–Pearson interval" in text and "Spearman rank correlation" in text
     assert (report.parent / "histograms.png").exists() and (report.parent / "envelope.png").exists()
 
 

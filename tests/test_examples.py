@@ -16,7 +16,7 @@ SCRIPTS = sorted((ROOT / "examples").glob("plot_*.py"))
 SHOWS = {
     "plot_1_paper_case.py": "verdict:",
     "plot_2_gain_design.py": "GM [dB] | PM [deg]",
-    "plot_3_envelope_campaign.py": "Wilson",
+    "plot_3_envelope_campaign.py": "Clopper–Pearson",
     "plot_4_latency_study.py": "| latency | predicted PM",
     "plot_5_realtime_run.py": "the offline run's, bit for bit",
 }

@@ -1,7 +1,7 @@
 """What a campaign says: the pass rate with its confidence interval, what fails, the worst runs, what drives it.
 
 ``write_report(results)`` writes ``report.md`` and its PNGs into
-``RESULTS/report/``: the pass rate with its 95 % Wilson interval, failures
+``RESULTS/report/``: the pass rate with its exact 95 % interval, failures
 per verdict entry, the worst runs per metric (their ids ready for
 ``spacemanip campaign rerun``), the sensitivity of each failure and metric to
 each dispersed input (Sobol indices by SALib for a Sobol design, Spearman
@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from scipy.stats import binomtest
 
 from spacemanip.campaign.store import read_record, saved_campaign
 
@@ -30,8 +31,9 @@ __all__ = [
     "compare",
     "feasible_failures",
     "ground_give",
+    "pass_rate_interval",
+    "pass_rate_lower_bound",
     "sensitivity",
-    "wilson_interval",
     "write_report",
 ]
 
@@ -45,22 +47,40 @@ METRICS = {
 }
 
 
-def wilson_interval(passed: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
-    """The Wilson score interval of a proportion ``passed / n`` (95 % for the default ``z``).
+def pass_rate_interval(passed: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
+    """The exact (Clopper–Pearson) two-sided interval of a pass rate ``passed / n``.
+
+    Exact rather than Wilson's: its coverage is at least ``confidence`` whatever the true rate, which a claim
+    about a rate near 100 % needs (``scipy.stats.binomtest(...).proportion_ci(method="exact")``).
 
     Parameters
     ----------
     passed, n
-        Successes and trials.
-    z
-        The normal quantile of the confidence level.
+        Runs that passed and runs.
+    confidence
+        The interval's confidence level.
     """
     if n == 0:
         return 0.0, 1.0
-    p = passed / n
-    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return max(0.0, centre - half), min(1.0, centre + half)
+    ci = binomtest(passed, n).proportion_ci(confidence_level=confidence, method="exact")
+    return float(ci.low), float(ci.high)
+
+
+def pass_rate_lower_bound(passed: int, n: int, confidence: float = 0.95) -> float:
+    """The exact (Clopper–Pearson) one-sided lower bound of a pass rate ``passed / n``: the rate a claim "it
+    passes at least this often" can be made with, at ``confidence``.
+
+    Parameters
+    ----------
+    passed, n
+        Runs that passed and runs.
+    confidence
+        The bound's confidence level.
+    """
+    if n == 0:
+        return 0.0
+    test = binomtest(passed, n, alternative="greater")
+    return float(test.proportion_ci(confidence_level=confidence, method="exact").low)
 
 
 def read_rows(folder: Path, runs: int | None = None) -> pd.DataFrame:
@@ -176,7 +196,7 @@ def write_report(results: str | Path, against: str | Path | None = None) -> Path
     out = folder / "report"
     out.mkdir(exist_ok=True)
     n, passed = len(df), int(df["passed"].sum())
-    lo, hi = wilson_interval(passed, n)
+    lo, hi = pass_rate_interval(passed, n)
     verdicts = [c for c in df.columns if c.startswith("verdict.")]
     lines = [
         f"# Campaign report: {n} runs, seed {campaign.seed}",
@@ -186,7 +206,7 @@ def write_report(results: str | Path, against: str | Path | None = None) -> Path
             if n < campaign.runs
             else []
         ),
-        f"**Pass rate {100 * passed / max(n, 1):.2f} %** ({passed} of {n}); 95 % Wilson interval "
+        f"**Pass rate {100 * passed / max(n, 1):.2f} %** ({passed} of {n}); 95 % Clopper–Pearson interval "
         f"[{100 * lo:.2f} %, {100 * hi:.2f} %].",
         "",
         "## Failures per verdict entry",
@@ -279,8 +299,8 @@ def beyond_the_arm(df: pd.DataFrame) -> list[str]:
     (:func:`spacemanip.outcome.metrics.across_the_arm`): a draw with ``μ < tan β``
     slides whatever the controller, and one with ``μ < 1.1 tan β`` (the
     push's dynamic peak of ``|T|/N`` above ``tan β``) is counted apart as
-    infeasible.  The pass rate of the feasible rest, with its 95 % Wilson
-    interval, is what a controller or a mechanism can still win.
+    infeasible.  The pass rate of the feasible rest, with its exact 95 %
+    interval and one-sided lower bound, is what a controller or a mechanism can still win.
 
     Parameters
     ----------
@@ -296,7 +316,8 @@ def beyond_the_arm(df: pd.DataFrame) -> list[str]:
     n, failed = len(df), int((~df["passed"]).sum())
     explained = int((infeasible & ~df["passed"]).sum())
     passed_rest = int(rest["passed"].sum())
-    lo, hi = wilson_interval(passed_rest, len(rest))
+    lo, hi = pass_rate_interval(passed_rest, len(rest))
+    bound_rest = pass_rate_lower_bound(passed_rest, len(rest))
     return [
         "## Failures by physics: a slope across the arm's plane",
         "",
@@ -308,7 +329,8 @@ def beyond_the_arm(df: pd.DataFrame) -> list[str]:
         f"{int(bound.sum())} below the bound μ < tan β itself; "
         f"{explained} of them fail (they are {100 * explained / max(failed, 1):.1f} % of the {failed} failures)",
         f"- **feasible draws: {100 * passed_rest / max(len(rest), 1):.2f} % pass** ({passed_rest} of {len(rest)}); "
-        f"95 % Wilson interval [{100 * lo:.2f} %, {100 * hi:.2f} %], lower bound {100 * lo:.2f} %; "
+        f"95 % Clopper–Pearson interval [{100 * lo:.2f} %, {100 * hi:.2f} %], one-sided 95 % lower bound "
+        f"{100 * bound_rest:.2f} %; "
         "their failures are the controller's and the mechanism's to win",
         "",
     ]
@@ -452,9 +474,9 @@ def compare(baseline: str | Path, results: str | Path) -> list[str]:
     row = []
     for df in frames:
         n, passed = len(df), int(df["passed"].sum())
-        lo, hi = wilson_interval(passed, n)
+        lo, hi = pass_rate_interval(passed, n)
         row.append(f"{100 * passed / max(n, 1):.2f} % of {n} [{100 * lo:.2f}, {100 * hi:.2f}] %")
-    lines.append(f"| pass rate [95 % Wilson] | {row[0]} | {row[1]} |")
+    lines.append(f"| pass rate [95 % Clopper–Pearson] | {row[0]} | {row[1]} |")
     for column, label in (
         ("peak_force", "worst peak force, N"),
         ("slip_distance", "worst slip, m"),
