@@ -19,7 +19,7 @@ import numpy as np
 import pandas as pd
 from scipy.stats import binomtest
 
-from spacemanip.verdict import ATTITUDE_LIMIT_DEG, SETTLE_LIMIT, SHOCK_LIMIT, SLIP_LIMIT
+from spacemanip.outcome.verdict import ATTITUDE_LIMIT_DEG, SETTLE_LIMIT, SHOCK_LIMIT, SLIP_LIMIT
 
 __all__ = [
     "CONFIDENCE",
@@ -75,7 +75,13 @@ def clopper_pearson_lower(passed: int, n: int, confidence: float = CONFIDENCE) -
 
 
 def feasible(rows: pd.DataFrame) -> pd.Series:
-    """The draws a law that holds the attitude can pass (not ``infeasible``; a run that raised counts as feasible)."""
+    """The draws a law that holds the attitude can pass (not ``infeasible``; a run that raised counts as feasible).
+
+    Parameters
+    ----------
+    rows
+        A campaign's rows.
+    """
     if "infeasible" not in rows:
         return pd.Series(True, index=rows.index)
     return ~rows["infeasible"].fillna(False).astype(bool)

@@ -156,12 +156,14 @@ def design(args: argparse.Namespace) -> int:
     args
         The parsed command line.
     """
+    # Here, not at the top: the search imports the campaign engine (pandas, pyarrow) and python-control, which
+    # registering the subcommand must not pay.
+    from spacemanip.config.scenario import SCENARIO_FILES, flight_settings
+    from spacemanip.config.schema import dotted
+    from spacemanip.config.toml_reader import read_toml
     from spacemanip.gain_design.design_report import write_design
     from spacemanip.gain_design.requirement import load_requirement
     from spacemanip.gain_design.search import DesignImpossible, design_configuration
-    from spacemanip.scenario import SCENARIO_FILES, flight_settings
-    from spacemanip.schema import dotted
-    from spacemanip.toml_reader import read_toml
 
     try:
         if importlib.util.find_spec("cma") is None:
@@ -169,7 +171,7 @@ def design(args: argparse.Namespace) -> int:
         if args.workers is not None and not 1 <= args.workers <= 256:
             raise ValueError(f"--workers: expected 1 to 256 processes, got {args.workers}")
         if args.scheduler is not None:
-            from spacemanip.campaign.runner import check_scheduler_address
+            from spacemanip.campaign.runner import check_scheduler_address  # the campaign engine: only when asked
 
             check_scheduler_address(args.scheduler)
         try:
@@ -184,7 +186,7 @@ def design(args: argparse.Namespace) -> int:
         assigned = dict(parse_assignment(s) for s in args.set)
         preset_gains = None
         if args.preset == "flight":
-            from spacemanip.campaign.shipped import packaged_campaigns
+            from spacemanip.campaign.shipped import packaged_campaigns  # the flight gains' folder: only when asked
 
             preset_gains = packaged_campaigns() / "flight_gains.toml"
         gains = load_gains(args.gains or preset_gains)

@@ -15,10 +15,10 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-import spacemanip.schema as schema
+import spacemanip.config.schema as schema
 from spacemanip.campaign.design import Campaign
-from spacemanip.gains import Gains
-from spacemanip.scenario import SCENARIO_FILES
+from spacemanip.config.gains import Gains
+from spacemanip.config.scenario import SCENARIO_FILES
 
 __all__ = ["campaign_text", "gains_text", "scenario_text", "toml_value", "write_whole"]
 

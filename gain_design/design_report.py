@@ -19,11 +19,11 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from spacemanip.config.scenario import Scenario
 from spacemanip.gain_design import physical_limits
 from spacemanip.gain_design.certificate import feasible
 from spacemanip.gain_design.configuration import gains_text, scenario_text, write_whole
 from spacemanip.gain_design.search import DesignResult
-from spacemanip.scenario import Scenario
 
 __all__ = ["failure_reasons", "write_design"]
 

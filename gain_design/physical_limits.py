@@ -28,9 +28,9 @@ from typing import Any
 
 import numpy as np
 
-from spacemanip.robot import Robot
-from spacemanip.scenario import Scenario
-from spacemanip.verdict import SHOCK_LIMIT
+from spacemanip.config.robot import Robot
+from spacemanip.config.scenario import Scenario
+from spacemanip.outcome.verdict import SHOCK_LIMIT
 
 __all__ = ["impact", "impact_stiffness_limit", "stroke", "touchdown_mass"]
 

@@ -27,17 +27,17 @@ import hashlib
 import json
 import math
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import spacemanip.schema as schema
+import spacemanip.config.schema as schema
 from spacemanip.campaign.design import Campaign, load_campaign
 from spacemanip.campaign.shipped import campaign_path
+from spacemanip.config.gains import Gains, load_gains
+from spacemanip.config.scenario import SCENARIO_FILES, Scenario
+from spacemanip.config.toml_reader import read_toml
 from spacemanip.gain_design.synthesis import Specs, parse_specs
-from spacemanip.gains import Gains, load_gains
-from spacemanip.scenario import SCENARIO_FILES, Scenario
-from spacemanip.toml_reader import read_toml
 
 __all__ = [
     "DEFAULT_SPACE",
@@ -152,6 +152,8 @@ class Requirement:
         The design space.
     budget, design_runs, validation_runs, seed, validation_seed, target
         As the design table's.
+    command
+        The command line that asked for it, as the outputs record it.
     """
 
     envelope: Campaign
@@ -167,7 +169,6 @@ class Requirement:
     validation_seed: int = DEFAULTS["seed"] + 1
     target: float = DEFAULTS["target"]
     command: str = ""
-    notes: list[str] = field(default_factory=list)
 
     @property
     def continuous(self) -> tuple[DesignKey, ...]:

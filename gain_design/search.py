@@ -40,15 +40,16 @@ from typing import Any
 
 import numpy as np
 
+import spacemanip.config.schema as schema
 from spacemanip import __version__
 from spacemanip.campaign.design import load_campaign
 from spacemanip.campaign.runner import run_campaign
+from spacemanip.config.gains import Gains, check_travel_margins, load_gains
+from spacemanip.config.scenario import Scenario
 from spacemanip.gain_design.certificate import certificate, score
 from spacemanip.gain_design.configuration import campaign_text, gains_text, write_whole
 from spacemanip.gain_design.requirement import Requirement, recentred
 from spacemanip.gain_design.synthesis import design as synthesize
-from spacemanip.gains import Gains, check_travel_margins, load_gains
-from spacemanip.scenario import Scenario
 
 __all__ = ["Candidate", "DesignImpossible", "DesignResult", "configuration", "design_configuration", "linear_check"]
 
@@ -123,6 +124,8 @@ class DesignResult:
         The design folder.
     elapsed
         Seconds this session took.
+    settings, gains
+        The chosen configuration: dotted scenario settings over the paper's, and its gains.
     """
 
     requirement: Requirement
@@ -283,8 +286,6 @@ def _combinations(req: Requirement) -> list[dict[str, Any]]:
 
 def _start(req: Requirement, gains: Gains) -> list[float]:
     """The base configuration's place on the unit cube (its values clipped into the space's ranges)."""
-    import spacemanip.schema as schema
-
     flat = {**_gain_values(gains), **req.base}
     return [k.to_unit(float(flat.get(k.key, schema.setting_of(k.key).default))) for k in req.continuous]
 
@@ -446,7 +447,15 @@ def design_configuration(
 
 
 class DesignImpossible(ValueError):
-    """No candidate could be flown: the entry that fails and why."""
+    """No candidate could be flown: the entry that fails and why.
+
+    Parameters
+    ----------
+    entry
+        What fails (``"linear"``: the margins).
+    reason
+        Why, in one line.
+    """
 
     def __init__(self, entry: str, reason: str):
         super().__init__(reason)

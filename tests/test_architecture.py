@@ -248,6 +248,8 @@ LONGER = {
     "spacemanip.hil.udp": "the protocol and both of its ends, so the packet format and its checks have one home",
     "spacemanip.campaign.report": "every section of report.md in one place: rates, failures by physics, give, plots",
     "spacemanip.gain_design.synthesis": "the design, its checks and the report's text and JSON: printed, saved agree",
+    "spacemanip.gain_design.requirement": "what a design may ask and every check of it, before its folder exists",
+    "spacemanip.gain_design.search": "the search's state in one place (candidates, CMA-ES, resume), so a kill resumes it",
 }
 
 
