@@ -73,6 +73,7 @@ def tune(args: argparse.Namespace) -> int:
     """
     # Here, not at the top: the design imports python-control and matplotlib (about 3.5 s), which registering
     # the subcommand (every command line's start) must not pay.
+    from spacemanip.gain_design.physical_limits import nonlinear_reasons
     from spacemanip.gain_design.report import write_gains, write_json, write_plots
     from spacemanip.gain_design.synthesis import design, format_report, parse_specs, pitch_inertia_of
 
@@ -94,6 +95,10 @@ def tune(args: argparse.Namespace) -> int:
     print(f"tuning over {n} surfaces, {specs.stiffness[0]:.3g} to {specs.stiffness[1]:.3g} N/m ...", file=sys.stderr)
     d = design(scenario, base, specs, choose=not args.check, progress=True)
     print(format_report(d))
+    reasons = nonlinear_reasons(scenario, d.points)
+    if reasons:
+        print("why the nonlinear verdict fails (what no gains can change):")
+        print("\n".join(f"  - {r}" for r in reasons))
     if args.out is not None:
         write_gains(d, Path(args.out))
         print(f"wrote {args.out}")
@@ -161,7 +166,7 @@ def design(args: argparse.Namespace) -> int:
     from spacemanip.config.scenario import SCENARIO_FILES, flight_settings
     from spacemanip.config.schema import dotted
     from spacemanip.config.toml_reader import read_toml
-    from spacemanip.gain_design.design_report import write_design
+    from spacemanip.gain_design.design_report import write_design, write_impossible
     from spacemanip.gain_design.requirement import load_requirement
     from spacemanip.gain_design.search import DesignImpossible, design_configuration
 
@@ -213,7 +218,10 @@ def design(args: argparse.Namespace) -> int:
     try:
         result = design_configuration(req, args.out, args.workers, args.scheduler, args.quiet)
     except DesignImpossible as exc:
+        report = write_impossible(Path(args.out), req, exc)
         print(f"spacemanip design: {exc.entry}: {exc}", file=sys.stderr)
+        print(f"wrote {report}")
+        print("verdict: IMPOSSIBLE")
         return 1
     except ValueError as exc:  # a folder that holds another design
         print(f"spacemanip design: {exc}", file=sys.stderr)

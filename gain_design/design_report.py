@@ -25,7 +25,7 @@ from spacemanip.gain_design.certificate import feasible
 from spacemanip.gain_design.configuration import gains_text, scenario_text, write_whole
 from spacemanip.gain_design.search import DesignResult
 
-__all__ = ["failure_reasons", "write_design"]
+__all__ = ["failure_reasons", "write_design", "write_impossible"]
 
 
 def _certificate_line(result: DesignResult) -> str:
@@ -340,5 +340,32 @@ def write_design(result: DesignResult) -> Path:
             "",
         ]
     path = folder / "report.md"
+    write_whole(path, "\n".join(lines) + "\n")
+    return path
+
+
+def write_impossible(folder: Path, req: Any, exc: Exception) -> Path:
+    """``report/report.md`` of a requirement a physical bound rules out: the entry, the bound, nothing flown.
+
+    Parameters
+    ----------
+    folder
+        The design folder.
+    req
+        The requirement.
+    exc
+        The :class:`~spacemanip.gain_design.search.DesignImpossible` raised (its ``entry`` and reason).
+    """
+    path = folder / "report" / "report.md"
+    lines = [
+        f"# Design {req.fingerprint()}: IMPOSSIBLE",
+        "",
+        f"`{req.command or 'spacemanip design'}`",
+        "",
+        f"- verdict entry: **{getattr(exc, 'entry', '?')}**, over the whole envelope ({req.envelope_path.name})",
+        f"- why: {exc}",
+        "",
+        "No candidate was flown: the bound holds whatever the gains and the design space's mechanism are.",
+    ]
     write_whole(path, "\n".join(lines) + "\n")
     return path

@@ -32,7 +32,7 @@ from spacemanip.config.robot import Robot
 from spacemanip.config.scenario import Scenario
 from spacemanip.outcome.verdict import SHOCK_LIMIT
 
-__all__ = ["impact", "impact_stiffness_limit", "stroke", "touchdown_mass"]
+__all__ = ["impact", "impact_stiffness_limit", "nonlinear_reasons", "stroke", "touchdown_mass"]
 
 #: Control periods the force loop needs to act on a force it measures (its sample, its command, the drive's
 #: response over the next): an impact shorter than this is over before the loop can change it.
@@ -139,3 +139,50 @@ def stroke(scenario: Scenario) -> dict[str, Any]:
         "longest_push": longest,
         "possible": scenario.push_duration <= longest,
     }
+
+
+def nonlinear_reasons(scenario: Scenario, points: list[Any]) -> list[str]:
+    """For each grid surface whose nonlinear verdict fails: whether a physical bound says no gains can pass it.
+
+    ``no_shock`` where the touchdown impact's elastic peak (:func:`impact`) passes the limit: no gains can, the
+    pad, the hinge or a slower approach can.  ``push_completed`` where the push outlasts the stroke
+    (:func:`stroke`).  Any other failure is not bounded by physics: the gains and the mechanism may win it
+    (``spacemanip design`` searches both with the nonlinear loop).
+
+    Parameters
+    ----------
+    scenario
+        The case tune checked.
+    points
+        Its grid points (:class:`spacemanip.gain_design.synthesis.GridPoint`), each with its ``nonlinear`` check.
+    """
+    lines = []
+    for p in points:
+        check = p.nonlinear
+        if check is None or check["passed"]:
+            continue
+        where = f"k = {p.stiffness:.3g} N/m, e = {p.restitution:g}"
+        for entry in check["failed"]:
+            if entry == "no_shock":
+                im = impact(scenario, p.stiffness)
+                periods = im["half_period"] * scenario.rates.manipulator
+                if im["peak"] > im["limit"]:
+                    lines.append(
+                        f"{where}: no_shock: no gains can meet it: the touchdown at {100 * im['speed']:.2g} cm/s "
+                        f"peaks near v√(k m) = {im['peak']:.3g} N (m = {im['mass']:.3g} kg at the rim) against "
+                        f"{im['limit']:.3g} N within π√(m/k) = {1e3 * im['half_period']:.3g} ms ({periods:.1f} "
+                        "control periods): the sole's pad, the hinge or a slower approach can (spacemanip design)"
+                    )
+                    continue
+            if entry == "push_completed" and not stroke(scenario)["possible"]:
+                s = stroke(scenario)
+                lines.append(
+                    f"{where}: push_completed: no gains can meet it: the stroke allows {s['longest_push']:.3g} s "
+                    f"under the base's recoil, the push lasts {s['push_duration']:g} s"
+                )
+                continue
+            lines.append(
+                f"{where}: {entry}: no physical bound rules it out; the gains and the passive mechanism may "
+                "(spacemanip design searches both with the nonlinear loop)"
+            )
+    return lines

@@ -46,6 +46,7 @@ from spacemanip.campaign.design import load_campaign
 from spacemanip.campaign.runner import run_campaign
 from spacemanip.config.gains import Gains, check_travel_margins, load_gains
 from spacemanip.config.scenario import Scenario
+from spacemanip.gain_design import physical_limits
 from spacemanip.gain_design.certificate import certificate, score
 from spacemanip.gain_design.configuration import campaign_text, gains_text, write_whole
 from spacemanip.gain_design.requirement import Requirement, recentred
@@ -341,6 +342,7 @@ def design_configuration(
         write_whole(held_path, json.dumps(ident, indent=1, sort_keys=True))
     log = _Log(folder, quiet)
     workers = workers or multiprocessing.cpu_count()
+    _check_possible(req)
     log(
         f"{req.fingerprint()}: {len(req.continuous)} continuous keys, {len(req.discrete)} enumerated, "
         f"budget {req.budget}, design sample {req.design_runs} draws (seed {req.seed})"
@@ -429,7 +431,7 @@ def design_configuration(
         best.values,
         req.validation_runs,
         req.validation_seed,
-        f"validation of candidate {best.index + 1} of the design in {folder.name}",
+        f"validation of candidate {best.index + 1} of design {req.fingerprint()}",
         workers,
         scheduler,
         not quiet,
@@ -444,6 +446,31 @@ def design_configuration(
     result = DesignResult(req_start, candidates, best, cert, rows, folder, time.monotonic() - t0, settings, gains)
     _write_ledger(folder, req_start, candidates, result)
     return result
+
+
+def _check_possible(req: Requirement) -> None:
+    """Refuse a requirement a physical bound rules out whatever the search picks: the push against the stroke.
+
+    The base's recoil under the push (:func:`spacemanip.gain_design.physical_limits.stroke`) is checked with the
+    design space's most favourable start of the linear joint (its lowest ``initial_extension``: the joint extends
+    as the base recedes), and the push's length and force as the requirement has them.
+    """
+    settings = dict(req.base)
+    ext = next((k for k in req.space if k.key == "initial_extension" and not k.discrete), None)
+    if ext is not None:
+        settings["initial_extension"] = ext.low
+    s = physical_limits.stroke(Scenario.from_settings(**settings))
+    if not s["possible"]:
+        start = (
+            f"initial_extension {settings.get('initial_extension', schema.setting_of('initial_extension').default)} m"
+        )
+        raise DesignImpossible(
+            "push_completed",
+            f"the push lasts {s['push_duration']:g} s but the linear joint's stroke allows at most "
+            f"{s['longest_push']:.3g} s under the base's recoil (momentum, from {start}, the base's "
+            f"{Scenario.from_settings(**settings).params.main_body.mass:g} kg): no gains or mechanism can complete it; "
+            "a shorter or softer push, or a longer stroke, can",
+        )
 
 
 class DesignImpossible(ValueError):

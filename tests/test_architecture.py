@@ -249,7 +249,7 @@ LONGER = {
     "spacemanip.campaign.report": "every section of report.md in one place: rates, failures by physics, give, plots",
     "spacemanip.gain_design.synthesis": "the design, its checks and the report's text and JSON: printed, saved agree",
     "spacemanip.gain_design.requirement": "what a design may ask and every check of it, before its folder exists",
-    "spacemanip.gain_design.search": "the search's state in one place (candidates, CMA-ES, resume), so a kill resumes it",
+    "spacemanip.gain_design.search": "the search's state in one place (candidates, CMA-ES, resume): a kill resumes it",
 }
 
 

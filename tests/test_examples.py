@@ -19,6 +19,7 @@ SHOWS = {
     "plot_3_envelope_campaign.py": "Clopper–Pearson",
     "plot_4_latency_study.py": "| latency | predicted PM",
     "plot_5_realtime_run.py": "the offline run's, bit for bit",
+    "plot_6_design.py": "one-sided 95 % lower bound",
 }
 
 
