@@ -314,14 +314,16 @@ def aligned_entries(layout) -> list[tuple[int, float]]:
     return out
 
 
-def build_closed_loop(fns: dict[str, ca.Function], layout, variant: str = "", rigid: bool = True) -> list[ca.Function]:
+def build_closed_loop(
+    fns: dict[str, ca.Function], layout, variant: str = "", rigid: bool = True, lanes: bool = True
+) -> list[ca.Function]:
     """The closed loop's functions, built on the model's ee_pose, ee_jacobian, qdot and forward_dynamics.
 
     The compliant contact's (here) and, with ``rigid``, the rigid one's (:func:`derive.rigid.build_rigid`).
     Each comes twice: for any geometry, and ``<name>_aligned`` for the :data:`ALIGNED_GEOMETRY` (which ignores
-    the entries of ``p`` it fixes).  ``fns`` are one model variant's functions by their plain names, ``layout``
-    its parameter layout; ``variant`` (``""`` for the paper's hinge, ``"_axes2"`` for the gimbal) ends every
-    name, and the SIMD lanes' forms are the paper's variant's only.
+    the entries of ``p`` it fixes); with ``lanes``, the aligned loop's SIMD lanes' forms as well
+    (``*_lanes_aligned``).  ``fns`` are one model variant's functions by their plain names, ``layout`` its
+    parameter layout; ``variant`` (``""`` for the paper's hinge, ``"_axes2"`` for the gimbal) ends every name.
     """
     fixed = dict(aligned_entries(layout))
 
@@ -333,13 +335,13 @@ def build_closed_loop(fns: dict[str, ca.Function], layout, variant: str = "", ri
 
     out = []
     for geometry, suffix in ((general, ""), (aligned, "_aligned")):
-        out += _closed_loop_functions(fns, geometry, suffix, variant)
+        out += _closed_loop_functions(fns, geometry, suffix, variant, lanes and suffix == "_aligned")
         out += build_rigid(fns, geometry, suffix, rk4) if rigid else []
     return out
 
 
 def _closed_loop_functions(
-    fns: dict[str, ca.Function], geometry: Callable, geometry_suffix: str, variant: str
+    fns: dict[str, ca.Function], geometry: Callable, geometry_suffix: str, variant: str, lanes: bool
 ) -> list[ca.Function]:
     ee_pose, ee_jacobian, rotation = fns["ee_pose"], fns["ee_jacobian"], fns["base_rotation"]
     suffix = geometry_suffix + variant
@@ -425,13 +427,16 @@ def _closed_loop_functions(
         substep,
         update_fn,
         _period(update_fn, head, substep, suffix),
-        *(_lanes(update_fn, head, inline_substep) if suffix == "_aligned" else []),  # the paper's variant only
+        *(_lanes(update_fn, head, inline_substep, suffix) if lanes else []),
         _table_substep(table, suffix),
     ]
 
 
-def _lanes(update: ca.Function, head: ca.Function, inline_substep: Callable) -> list[ca.Function]:
+def _lanes(update: ca.Function, head: ca.Function, inline_substep: Callable, suffix: str) -> list[ca.Function]:
     """The loop's functions as SX for :mod:`derive.lanes` (aligned geometry): a period, a substep, an update.
+
+    ``suffix`` is the aligned geometry's and the variant's (``_aligned``, ``_aligned_axes2``): the names are
+    ``closed_loop_period_lanes<suffix>`` and so on.
 
     A run with several substeps per sample takes the first in the period and each further one as an
     update and a substep, as ``sm_run`` does.
@@ -441,12 +446,12 @@ def _lanes(update: ca.Function, head: ca.Function, inline_substep: Callable) -> 
     h, wrench = ca.SX.sym("h"), ca.SX.sym("wrench", 6)
     ins = [("x", x), ("fric", fric), ("u", u), ("p", p), ("surface", surface), ("h", h), ("wrench", wrench)]
     substep = named_function(
-        "closed_loop_substep_lanes_aligned", ins, [("x_next", inline_substep(x, fric, u, p, surface, h, wrench))]
+        "closed_loop_substep_lanes" + suffix, ins, [("x_next", inline_substep(x, fric, u, p, surface, h, wrench))]
     )
     outs = [update.name_out(i) for i in range(update.n_out())]
     update_ins = [("x", x), ("fric", fric), ("p", p), ("surface", surface)]
-    contact = named_function("contact_update_lanes_aligned", update_ins, list(zip(outs, update(x, fric, p, surface))))
-    return [_period(update, head, inline_substep, "_aligned", lanes=True), substep, contact]
+    contact = named_function("contact_update_lanes" + suffix, update_ins, list(zip(outs, update(x, fric, p, surface))))
+    return [_period(update, head, inline_substep, suffix, lanes=True), substep, contact]
 
 
 def _derivative(clearance: ca.Function, touching: ca.Function, free: ca.Function, suffix: str) -> ca.Function:

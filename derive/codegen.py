@@ -75,8 +75,8 @@ class Signature:
 VARIANT_SUFFIX = {1: "", 2: "_axes2"}
 #: What each variant's closed loop is derived with beyond the compliant contact, the controller and the
 #: simulator table: the rigid contact's model (derive/rigid.py) and the SIMD lanes' forms (derive/lanes.py).
-#: The gimbal's have not been derived yet: the run time refuses them for it, naming the part.
-PARTS = {1: {"rigid": True, "lanes": True}, 2: {"rigid": False, "lanes": False}}
+#: The gimbal's rigid model has not been derived yet: the run time refuses it for it, naming the part.
+PARTS = {1: {"rigid": True, "lanes": True}, 2: {"rigid": False, "lanes": True}}
 #: Functions that do not depend on the compliance's variant (one copy serves both).
 SHARED_FUNCTIONS = ("attitude_error",)
 
@@ -333,14 +333,14 @@ def write_generated(out_dir: Path) -> dict:
     t_sympy = time.perf_counter() - t0
     functions = build_functions(model, dyn)
     functions += build_closed_loop({f.name(): f for f in functions}, PARAMETER_LAYOUT)
-    # The two-axis gimbal's model and its compliant closed loop (no rigid model, no SIMD lanes yet: PARTS).
+    # The two-axis gimbal's model and its compliant closed loop, with the parts derived for it (PARTS).
     t1 = time.perf_counter()
     gimbal = build_model(make_symbols(2))
     t_sympy += time.perf_counter() - t1
     variant2 = [f for f in build_functions(gimbal, build_dynamics(gimbal)) if f.name() not in SHARED_FUNCTIONS]
     functions += variant2
     plain = {f.name().removesuffix(VARIANT_SUFFIX[2]): f for f in variant2}
-    functions += build_closed_loop(plain, variant_layouts(2)[2], VARIANT_SUFFIX[2], rigid=PARTS[2]["rigid"])
+    functions += build_closed_loop(plain, variant_layouts(2)[2], VARIANT_SUFFIX[2], **PARTS[2])
     t_casadi = time.perf_counter() - t0 - t_sympy
 
     out_dir = Path(out_dir)
@@ -356,15 +356,21 @@ def write_generated(out_dir: Path) -> dict:
     sources = write_translation_units(tmp, parts)
     for f in functions:
         (tmp / f"{f.name()}.casadi").write_text(f.serialize(), encoding="utf-8")
-    (tmp / f"{LIBRARY}_lanes.c").write_text(lanes_file(lanes), encoding="utf-8")
+    lanes_sources = []
+    for axes in AXES:  # one file a variant: they compile in parallel, and the paper's keeps its bytes
+        suffix = VARIANT_SUFFIX[axes]
+        mine = [f for f in lanes if f.name().endswith("_aligned" + suffix)]
+        if mine:
+            lanes_sources.append(f"{LIBRARY}_lanes{suffix}.c")
+            (tmp / lanes_sources[-1]).write_text(lanes_file(mine), encoding="utf-8")
     loop = [
         f
         for f in functions
         if f.name().startswith(("closed_loop_", "contact_update", "table_", "rigid_", "paper_control"))
     ]
     variant_names = {axes: VARIANT_SUFFIX[axes] for axes in AXES if axes != 1}
-    renamed = {
-        axes: [f.name().removesuffix(suffix) for f in loop if f.name().endswith(suffix)]
+    renamed = {  # the drivers call a variant's loop and lanes functions by the paper's names
+        axes: [f.name().removesuffix(suffix) for f in loop + lanes if f.name().endswith(suffix)]
         for axes, suffix in variant_names.items()
     }
     header = layouts.c_header(
@@ -377,7 +383,7 @@ def write_generated(out_dir: Path) -> dict:
         "derive_sha256": derive_sha256(),
         "library": LIBRARY,
         # The C files the model compiles from, each its own translation unit (compiled in parallel), and their header.
-        "sources": [*sources, f"{LIBRARY}_lanes.c"],
+        "sources": [*sources, *lanes_sources],
         "headers": sorted(p.name for p in tmp.glob(f"{LIBRARY}*.h")),
         "casadi_version": ca.__version__,
         "sympy_version": sp.__version__,

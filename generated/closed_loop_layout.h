@@ -70,6 +70,12 @@
 #define closed_loop_period_aligned_work closed_loop_period_aligned_axes2_work
 #define table_substep_aligned table_substep_aligned_axes2
 #define table_substep_aligned_work table_substep_aligned_axes2_work
+#define closed_loop_period_lanes_aligned closed_loop_period_lanes_aligned_axes2
+#define closed_loop_period_lanes_aligned_work closed_loop_period_lanes_aligned_axes2_work
+#define closed_loop_substep_lanes_aligned closed_loop_substep_lanes_aligned_axes2
+#define closed_loop_substep_lanes_aligned_work closed_loop_substep_lanes_aligned_axes2_work
+#define contact_update_lanes_aligned contact_update_lanes_aligned_axes2
+#define contact_update_lanes_aligned_work contact_update_lanes_aligned_axes2_work
 #else
 #error "SM_AXES: the model has no such compliance variant"
 #endif
@@ -123,5 +129,8 @@ enum { EV_TOUCHDOWN = 0, EV_LIFTOFF = 1, EV_SLIP = 2, EV_STICK = 3, EV_PHASE = 4
 int closed_loop_period_lanes_aligned(const double **arg, double **res);
 int closed_loop_substep_lanes_aligned(const double **arg, double **res);
 int contact_update_lanes_aligned(const double **arg, double **res);
+int closed_loop_period_lanes_aligned_axes2(const double **arg, double **res);
+int closed_loop_substep_lanes_aligned_axes2(const double **arg, double **res);
+int contact_update_lanes_aligned_axes2(const double **arg, double **res);
 
 #endif

@@ -64,12 +64,16 @@ def _same(a: dict, b: dict) -> bool:
     return True
 
 
-def test_a_runs_row_does_not_depend_on_the_runs_beside_it_in_lanes(envelope):
-    """24 envelope runs (several substep counts, passes and failures): together, sorted into lane groups, and each
-    alone in its group, the same rows to the last bit."""
+@pytest.mark.parametrize("name", ["paper_envelope", "envelope_flight"])
+def test_a_runs_row_does_not_depend_on_the_runs_beside_it_in_lanes(name):
+    """24 envelope runs (several substep counts, passes and failures), of the paper's hinge and of the flight
+    configuration's gimbal: together, sorted into lane groups, and each alone in its group, the same rows to the
+    last bit."""
+    envelope = load_campaign(name, runs=40)
     together = run_task(envelope, 0, 24)
     alone = [run_task(envelope, i, i + 1)[0] for i in range(24)]
-    assert {r["passed"] for r in together} == {True, False}  # failures among them: their metrics too
+    if name == "paper_envelope":  # failures among them: their metrics too (the flight's first 24 all pass)
+        assert {r["passed"] for r in together} == {True, False}
     assert [r["run"] for r in together] == list(range(24))
     assert [k for k, (a, b) in enumerate(zip(together, alone)) if not _same(a, b)] == []
 

@@ -124,6 +124,34 @@ def test_the_python_controller_and_the_plant_alone_run_the_gimbal():
     assert alone.x.shape == (compiled.variant.nx,) == (24,)
 
 
+def test_gimbal_runs_in_simd_lanes_are_their_scalar_runs():
+    """The gimbal's runs share SIMD lanes (``*_lanes_aligned_axes2``, ``lanes.c`` built with ``SM_AXES=2``), each
+    its own :func:`simulate` run to rounding; a group of lanes holds one variant, so a mixed batch is split.
+
+    The lanes compute the contact in every RK4 stage (exactly zero clear of the surface) where the scalar path
+    skips it, as for one axis (tests/test_compiled_loop.py): 1e-7 of each signal bounds it (measured 1e-15).
+    """
+    from spacemanip.control import load_gains
+    from spacemanip.simulation import simulate_many
+    from tests.test_compiled_loop import _assert_same_run
+
+    gains = load_gains(FLIGHT_GAINS)
+    scenarios = [
+        Scenario.flight(),
+        Scenario.flight(**ACROSS),  # the roll hinge turns 15°
+        Scenario.flight(**{"surface.stiffness": 1e5}),  # more substeps per sample than its neighbours
+        Scenario.flight(push_duration=2.0),  # ends seconds before the others
+        Scenario.from_settings(),  # the paper's hinge: a group of its own
+    ]
+    runs = simulate_many(scenarios, [gains] * len(scenarios))
+    for run, s in zip(runs, scenarios):
+        alone = simulate(s, gains)
+        _assert_same_run(run, alone, rel=1e-7)
+        assert run.verdict.passed == alone.verdict.passed
+    judged = simulate_many(scenarios, [gains] * len(scenarios), series=False)
+    assert {type(j).__name__ for j in judged} == {"Judged"}  # every run went to the lanes, none to simulate()
+
+
 def test_a_saved_gimbal_run_loads_back_with_its_roll_and_replays(across_runs, tmp_path):
     """A gimbal run's series carry q's 11 and z's 10 columns (the variant's names), to the last bit, and replay."""
     from spacemanip.plots import dashboard_series

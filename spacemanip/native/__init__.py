@@ -286,8 +286,9 @@ def lanes() -> int:
 def run_lanes(loops: list[Driver]) -> list[int | Exception]:
     """Run ``loops`` to their ends, :func:`lanes` at a time in one instruction stream; each one's outcome.
 
-    Runs go in order of their substeps per sample, :func:`lanes` to a group: a group's samples take as many
-    substep calls as its run of the most substeps takes, a run of fewer sitting out the calls past its own.
+    Runs go in order of their substeps per sample, :func:`lanes` to a group of one model variant (the paper's
+    hinge, the gimbal): a group's samples take as many substep calls as its run of the most substeps takes, a
+    run of fewer sitting out the calls past its own.
 
     A run's outcome is ``DONE`` or the :class:`DriverError` (``KeyboardInterrupt`` for an interrupt) that
     :meth:`Driver.run` would raise.  Every run must be :attr:`Driver.lane_ready`.  The trajectories
@@ -299,15 +300,18 @@ def run_lanes(loops: list[Driver]) -> list[int | Exception]:
     loops
         The runs, started (as :class:`Driver` leaves them).
     """
-    lib, width = _checked_library(), lanes()
+    width = lanes()
     bad = [i for i, loop in enumerate(loops) if not loop.lane_ready]
     if bad:
         raise ValueError(f"loops: run {bad[0]} cannot run in lanes (see Driver.lane_ready)")
     out: list[int | Exception | None] = [None] * len(loops)
-    order = sorted(range(len(loops)), key=lambda i: loops[i].sim.n_sub)
-    groups = [order[k : k + width] for k in range(0, len(order), width)]
+    groups = []
+    for variant in dict.fromkeys(loop.variant for loop in loops):  # a group's runs share one variant's drivers
+        order = sorted((i for i, loop in enumerate(loops) if loop.variant == variant), key=lambda i: loops[i].sim.n_sub)
+        groups += [order[k : k + width] for k in range(0, len(order), width)]
     for members in groups:
         group = [loops[i] for i in members]
+        lib = group[0].lib
         sims = (ctypes.c_void_p * len(group))(*(ctypes.addressof(loop.sim) for loop in group))
         status = (ctypes.c_int * len(group))()
         p, surface, control = group[0]._keep

@@ -1,5 +1,6 @@
 /* Runs over SIMD lanes: SM_LANES runs' periods, substeps and contact updates each in one call of the
- * generated *_lanes_aligned functions (derive/lanes.py); every other step per run, as sm_run does it
+ * generated *_lanes_aligned functions (derive/lanes.py; a variant's build maps them to its own, e.g. the
+ * gimbal's *_lanes_aligned_axes2, in closed_loop_layout.h); every other step per run, as sm_run does it
  * (compliant_steps.c).  Not generated: written by hand.
  */
 #include <stdlib.h>
