@@ -200,6 +200,16 @@ class Result(SampledRun):
             f"{self.t[-1]:.3g} s, {len(self.t)} samples, {len(self.events)} events, verdict {verdict})"
         )
 
+    def __getattr__(self, name: str) -> Any:
+        # Only for a missing attribute: a series result_from_records left to be built when first read.
+        build = _LAZY_SERIES.get(name)
+        given = self.__dict__.get("_series_from")
+        if build is None or given is None:
+            raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+        value = build(self.scenario, given)
+        self.__dict__[name] = value
+        return value
+
     def tilt_at(self, i: int) -> float:
         """The sole's signed tilt from the surface at sample ``i``, rad."""
         return float(self.ee_tilt[i])
@@ -438,6 +448,28 @@ def _restore_infinities(d: dict) -> None:
             d[k] = float(v)
 
 
+@dataclass(frozen=True)
+class _SeriesSource:
+    """What a Result's series that no metric reads are built from, when first read (:data:`_LAZY_SERIES`)."""
+
+    sole: np.ndarray  # the sole's normal per sample (inertial)
+    fric: np.ndarray  # per sample: rim points touching, any slipping, the most slid
+    phase_labels: np.ndarray  # the phases' labels by code, or per sample when phase_codes is None
+    phase_codes: np.ndarray | None
+
+
+#: The series of a :class:`Result` that :func:`result_from_records` builds only when they are first read (its
+#: metrics do not read them: :func:`spacemanip.records.run_records` is what they are measured on), each by the
+#: formula an eager build used, so the values are the same bit for bit.
+_LAZY_SERIES = {
+    "ee_tilt": lambda scenario, given: sole_tilt(scenario.surface, given.sole),  # RunRecords.tilt_at's formula
+    "slipping": lambda scenario, given: given.fric[:, 1] > 0.5,
+    "phase": lambda scenario, given: (
+        given.phase_labels if given.phase_codes is None else given.phase_labels[given.phase_codes]
+    ),
+}
+
+
 def result_from_records(
     scenario: Scenario,
     gains: Any,
@@ -456,6 +488,7 @@ def result_from_records(
     final_contact_state: Any = None,
     timing: dict[str, np.ndarray] | None = None,
     depth_peak: float | None = None,
+    phase_codes: np.ndarray | None = None,
 ) -> Result:
     """The :class:`Result` of a run from its per-sample records, its metrics and verdict judged: the one builder.
 
@@ -469,7 +502,8 @@ def result_from_records(
     x, u
         States [q, z, impulse] and commands, one row a sample.
     saturated, contact_force, phase
-        Per sample: a command clipped, the surface's force on the foot (inertial), the phase's label.
+        Per sample: a command clipped, the surface's force on the foot (inertial), the phase's label (with
+        ``phase_codes``: the labels by code).
     fric
         Per sample: rim points touching, any slipping (> 0.5), the most any has slid (m).
     events, peak
@@ -481,6 +515,11 @@ def result_from_records(
         The contact's state at the end; a real-time run's timing (``"late"``, ``"compute"``, s).
     depth_peak
         The driver's deepest rim point over the recorded samples, m (:attr:`Result.depth_peak`; None: from ``x``).
+    phase_codes
+        Per sample the phase's code into ``phase`` (the driver's record), or None.
+
+    The series no metric reads (``ee_tilt``, ``slipping``, ``phase``) are built when first read, from the
+    records kept for them: a run whose caller wants its metrics and verdict does not pay for them.
     """
     records = run_records(
         scenario,
@@ -495,32 +534,33 @@ def result_from_records(
         foot=foot,
         stop_peak=stop_peak,
         depth_peak=depth_peak,
+        phase_codes=phase_codes,
     )
-    tilt = sole_tilt(scenario.surface, records.sole)  # every sample's (RunRecords.tilt_at's, at one)
-    result = Result(
-        scenario=scenario,
-        gains=gains,
-        t=records.t,
-        q=records.q,
-        z=records.z,
-        commands=u,
-        saturated=saturated,
-        force=records.force,
-        force_lateral=records.force_lateral,
-        ee_position=records.ee_position,
-        ee_tilt=tilt,
-        contacts=records.contacts,
-        slipping=fric[:, 1] > 0.5,
-        slid=records.slid,
-        phase=phase,
-        events=records.events,
-        peak_force=peak,
-        contact_impulse=records.contact_impulse,
-        stop_peak=records.stop_peak,
-        final_contact_state=final_contact_state,
-        timing=timing,
-        depth_peak=depth_peak,
-    )
+    eager = {
+        "scenario": scenario,
+        "gains": gains,
+        "t": records.t,
+        "q": records.q,
+        "z": records.z,
+        "commands": u,
+        "saturated": saturated,
+        "force": records.force,
+        "force_lateral": records.force_lateral,
+        "ee_position": records.ee_position,
+        "contacts": records.contacts,
+        "slid": records.slid,
+        "events": records.events,
+        "peak_force": peak,
+        "contact_impulse": records.contact_impulse,
+        "stop_peak": records.stop_peak,
+        "final_contact_state": final_contact_state,
+        "timing": timing,
+        "depth_peak": depth_peak,
+        "wire": None,
+    }
+    # Made without __init__, which would want every series now: the lazy ones come from __getattr__ when read.
+    result = Result.__new__(Result)
+    result.__dict__.update(eager, _series_from=_SeriesSource(records.sole, fric, records.phase_labels, phase_codes))
     # Measured on the records, as a campaign's row is (run_records): a rerun's row is the campaign's, bit for bit.
     result.metrics, result.verdict = evaluate(records, robot)
     return result

@@ -168,7 +168,8 @@ def _result_of(loop: Driver, case: Case, phases: list[str], py_events: list[Even
         case.robot,
         **_records(loop),
         u=loop.rec_u,
-        phase=np.array(phases)[loop.rec_flags[:, 1]],
+        phase=np.array(phases),  # by the codes the driver recorded: the per-sample labels built when read
+        phase_codes=loop.rec_flags[:, 1],
         events=events + py_events,  # the driver's first: at a tie they stay first
         final_contact_state=rigid_state(sim) if loop.rigid else friction_state_of(np.array(sim.fric), surface),
         timing={"late": loop.rec_late, "compute": loop.rec_compute} if realtime else None,
