@@ -131,8 +131,8 @@ def test_gimbal_runs_in_simd_lanes_are_their_scalar_runs():
     The lanes compute the contact in every RK4 stage (exactly zero clear of the surface) where the scalar path
     skips it, as for one axis (tests/test_compiled_loop.py): 1e-7 of each signal bounds it (measured 1e-15).
     """
-    from spacemanip.control import load_gains
-    from spacemanip.simulation import simulate_many
+    from spacemanip.run.control import load_gains
+    from spacemanip.run.simulation import simulate_many
     from tests.test_compiled_loop import _assert_same_run
 
     gains = load_gains(FLIGHT_GAINS)

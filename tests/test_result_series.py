@@ -1,11 +1,11 @@
-"""A run's :class:`~spacemanip.results.Result` with the series no metric reads built when first read (issue: speed,
+"""A run's :class:`~spacemanip.outcome.results.Result` with the series no metric reads built when first read (issue: speed,
 third stage): the same Result, bit for bit, as one built whole.
 
-``simulate`` measures a run on its records (:func:`spacemanip.records.run_records`) and leaves the sole's tilt, the
+``simulate`` measures a run on its records (:func:`spacemanip.outcome.records.run_records`) and leaves the sole's tilt, the
 per-sample phase labels and the slipping flags to be built when a caller reads them.  The reference here is the
 Result as it was built before: every series computed from the same driver records by the formulas it used
 (``sole_tilt`` of every sample's sole normal, the phase labels indexed by the driver's codes, ``fric[:, 1] > 0.5``),
-and its metrics measured on that Result itself (:func:`spacemanip.metrics.evaluate` reads a Result as well).
+and its metrics measured on that Result itself (:func:`spacemanip.outcome.metrics.evaluate` reads a Result as well).
 """
 
 from __future__ import annotations
@@ -18,10 +18,10 @@ import numpy as np
 import pytest
 
 from spacemanip import Scenario, load_gains, paper_controller
-from spacemanip.layout import PHASES
-from spacemanip.metrics import evaluate
-from spacemanip.records import sole_tilt
-from spacemanip.simulation import simulate
+from spacemanip.model.layout import PHASES
+from spacemanip.outcome.metrics import evaluate
+from spacemanip.outcome.records import sole_tilt
+from spacemanip.run.simulation import simulate
 
 FIELDS = (
     "t", "q", "z", "commands", "saturated", "force", "force_lateral", "ee_position", "ee_tilt", "contacts",

@@ -414,7 +414,7 @@ class _SeriesSource:
 
 
 #: The series of a :class:`Result` that :func:`result_from_records` builds only when they are first read (its
-#: metrics do not read them: :func:`spacemanip.records.run_records` is what they are measured on), each by the
+#: metrics do not read them: :func:`spacemanip.outcome.records.run_records` is what they are measured on), each by the
 #: formula an eager build used, so the values are the same bit for bit.
 _LAZY_SERIES = {
     "ee_tilt": lambda scenario, given: sole_tilt(scenario.surface, given.sole),  # RunRecords.tilt_at's formula
