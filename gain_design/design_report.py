@@ -21,7 +21,7 @@ import pandas as pd
 
 from spacemanip.config.scenario import Scenario
 from spacemanip.gain_design import physical_limits
-from spacemanip.gain_design.certificate import feasible
+from spacemanip.gain_design.certificate import CONFIDENCE, feasible
 from spacemanip.gain_design.configuration import gains_text, scenario_text, write_whole
 from spacemanip.gain_design.search import DesignResult
 
@@ -337,6 +337,9 @@ def write_design(result: DesignResult) -> Path:
             f"The lower bound {100 * result.certificate['lower_bound']:.2f} % misses the target "
             f"{100 * req.target:g} %: the entries above fail, where the table says; a bound that names a physical "
             "limit is not the controller's to win, the others may be with a larger budget or a wider design space.",
+            f"Even with no failure, a lower bound of {100 * req.target:g} % needs at least "
+            f"{math.ceil(math.log(1 - CONFIDENCE) / math.log(req.target))} feasible validation draws "
+            f"(this sample has {result.certificate['feasible']}).",
             "",
         ]
     path = folder / "report.md"

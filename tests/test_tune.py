@@ -78,3 +78,5 @@ def test_check_fails_when_the_nonlinear_verdict_fails_though_the_margins_hold(ca
     out = capsys.readouterr().out
     assert "linear margins: PASS; nonlinear verdict: FAIL" in out
     assert "nonlinear verdict at k = 1e+06 N/m, e = 0.3: no_shock" in out
+    # and says why no gains can: the touchdown's elastic peak on rock, over fewer than three control periods
+    assert "k = 1e+06 N/m, e = 0.3: no_shock: no gains can meet it" in out and "v√(k m) = 7.39 N" in out
