@@ -330,6 +330,8 @@ def design_configuration(
 
     t0 = time.monotonic()
     folder = Path(out)
+    if folder.is_dir() and any(folder.iterdir()) and not (folder / "requirement.json").exists():
+        raise ValueError(f"--out: {folder} holds files that are not a design's; choose a new folder")
     folder.mkdir(parents=True, exist_ok=True)
     ident = {**req.identity(), "version": __version__}
     held_path = folder / "requirement.json"
