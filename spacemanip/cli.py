@@ -32,12 +32,15 @@ from spacemanip.outcome.results import Result, check_output_folder
 from spacemanip.run.case import prepare
 from spacemanip.run.simulation import simulate
 
-__all__ = ["COMMANDS", "add_command", "build_parser", "check_output_file", "main", "parse_assignment"]
+__all__ = ["COMMANDS", "EXTRAS", "add_command", "build_parser", "check_output_file", "main", "parse_assignment"]
 
 #: The entry-point group through which a package above this one adds a subcommand: ``spacemanip tune`` is
 #: spacemanip.gain_design's (``pyproject.toml``), so that this module never imports the gain design, which
 #: imports the run time: no package-level cycle.  Each entry point is ``register(subparsers)``.
 COMMANDS = "spacemanip.commands"
+#: The optional extras (``pyproject.toml``'s optional-dependencies) by the module each brings: a command that
+#: needs one that is not installed says in one line which extra to install, and exits 2.
+EXTRAS = {"control": "tune", "SALib": "campaign", "dask": "dask", "distributed": "dask", "fmpy": "fmu"}
 
 
 def parse_assignment(text: str) -> tuple[str, Any]:
@@ -476,17 +479,30 @@ def main(argv: list[str] | None = None) -> int:
             raise
         print(f"spacemanip {args.command}: {_one_line(exc)}", file=sys.stderr)
         return 2
-    except Exception as exc:
-        # Anything else is a bug of spacemanip's, not the user's input: still one line (no traceback for a user),
-        # but named as a bug, with exit 3 and the way to see the traceback.
-        if os.environ.get("SPACEMANIP_TRACEBACK"):
-            raise
+    except ModuleNotFoundError as exc:
+        extra = EXTRAS.get((exc.name or "").partition(".")[0])
+        if extra is None:
+            return _internal_error(args.command, exc)
         print(
-            f"spacemanip {args.command}: internal error ({type(exc).__name__}: {_one_line(exc)}): a bug of "
-            "spacemanip's, not of the input; run again with SPACEMANIP_TRACEBACK=1 for the traceback and report it",
+            f"spacemanip {args.command}: needs {exc.name}, which is not installed: pip install 'spacemanip[{extra}]'",
             file=sys.stderr,
         )
-        return 3
+        return 2
+    except Exception as exc:
+        return _internal_error(args.command, exc)
+
+
+def _internal_error(command: str, exc: Exception) -> int:
+    """Anything else is a bug of spacemanip's, not the user's input: still one line (no traceback for a user), but
+    named as a bug, with exit 3 and the way to see the traceback."""
+    if os.environ.get("SPACEMANIP_TRACEBACK"):
+        raise exc
+    print(
+        f"spacemanip {command}: internal error ({type(exc).__name__}: {_one_line(exc)}): a bug of "
+        "spacemanip's, not of the input; run again with SPACEMANIP_TRACEBACK=1 for the traceback and report it",
+        file=sys.stderr,
+    )
+    return 3
 
 
 def _one_line(exc: BaseException) -> str:

@@ -331,6 +331,11 @@ def load_campaign(
     for key, spec in sorted(raw.get("dispersions", {}).items()):
         dispersions.append(_dispersion(key, spec, base))
     if design == "sobol":
+        try:  # the [campaign] extra, refused here before a folder is made rather than at the first run
+            import SALib  # noqa: F401
+        except ModuleNotFoundError:
+            msg = "campaign.design: a Sobol design needs SALib: pip install 'spacemanip[campaign]'"
+            raise ModuleNotFoundError(msg, name="SALib") from None
         for d in dispersions:
             if d.dist not in ("uniform", "loguniform"):
                 raise ValueError(f"{d.key}: a Sobol design takes uniform or loguniform keys only, got {d.dist}")

@@ -539,10 +539,10 @@ def _pass_fail_figure(df: pd.DataFrame, columns, labels, title: str):
 
 
 def _sobol_section(campaign, df: pd.DataFrame) -> list[str]:
-    from SALib.analyze import sobol
-
     if campaign.design != "sobol":
         return []
+    from SALib.analyze import sobol  # the [campaign] extra, needed by a Sobol design's report only
+
     problem = campaign.problem()
     rows = len(campaign.sobol_table())
     lines = ["First-order and total Sobol indices (SALib, Saltelli design):", ""]

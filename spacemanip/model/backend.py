@@ -26,6 +26,7 @@ from pathlib import Path
 
 import casadi as ca
 import numpy as np
+import platformdirs
 
 from spacemanip.model.layout import GENERATED, manifest
 from spacemanip.model.library_build import (
@@ -72,11 +73,11 @@ def parameter_layout() -> list[tuple[str, int]]:
 
 
 def cache_dir() -> Path:
-    """Where compiled libraries live: ``$SPACEMANIP_CACHE``, else ``$XDG_CACHE_HOME/spacemanip`` or ``~/.cache/…``."""
+    """Where compiled libraries live: ``$SPACEMANIP_CACHE``, else the platform's user cache (``platformdirs``:
+    ``$XDG_CACHE_HOME/spacemanip`` or ``~/.cache/spacemanip`` on Linux, ``~/Library/Caches/spacemanip`` on macOS)."""
     if os.environ.get("SPACEMANIP_CACHE"):
         return Path(os.environ["SPACEMANIP_CACHE"])
-    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
-    return Path(base) / "spacemanip"
+    return Path(platformdirs.user_cache_dir("spacemanip", appauthor=False))
 
 
 def _sha256(path: Path) -> str:
