@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from spacemanip.config.schema import setting
 from spacemanip.gain_design.loops import (
     attitude_loop,
     force_loop,
@@ -37,24 +38,10 @@ def _atomic_write(path: Path, text: str) -> None:
             os.unlink(tmp)
 
 
-REASONS = {
-    "normal_kp": "N/N, < 1: best worst-case margin over the grid and the rigid limit (Eq. 11, P = z⁻¹)",
-    "normal_ki": "N/(N s): Ki = bandwidth (1 + Kp), the slow pole of Eq. (11)'s loop",
-    "tangential_kp": "N/N: the tangential force is only held near zero (kept as given)",
-    "tangential_ki": "N/(N s) (kept as given)",
-    "normal_damping": "N s/m on the contact point's velocity: the loop needs damping, Ki < b (1+Kp)/m (kept as given)",
-    "tangential_damping": "N s/m along the surface (kept as given)",
-    "linear_kp": "N/m: soft joint hold before touchdown (kept as given)",
-    "linear_kd": "N s/m (kept as given)",
-    "rotary_kp": "N m/rad (kept as given)",
-    "rotary_kd": "N m s/rad (kept as given)",
-    "kp": "N m/rad: K33 ωn² on Eq. (14), K33 about the pitch axis while pushing",
-    "kd": "N m s/rad: 2 ζ ωn K33",
-    "push_feedforward": "Eq. (13)'s push torque cancelled from the measured force (else the offset τ/Kp stays)",
-    "rotary_margin_deg": "deg: the push ends when θ1 would come this close to an end after the release's run "
-    "(kept as given)",
-    "linear_margin": "m: likewise for the linear joint; covers the retract hold's transient (kept as given)",
-}
+def _reason(key: str) -> str:
+    """A gain's line comment: its unit and the reason for its value, both the schema's (``data/bounds.toml``)."""
+    s = setting("gains", key)
+    return f"{s.unit}: {s.reason}" if s.unit else s.reason
 
 
 def gains_toml(d: Design) -> str:
@@ -74,7 +61,7 @@ def gains_toml(d: Design) -> str:
         lines.append(f"[{section}]")
         for key, value in table.items():
             text = ("true" if value else "false") if isinstance(value, bool) else repr(float(value))
-            lines.append(f"{key} = {text:<22} # {REASONS[key]}")
+            lines.append(f"{key} = {text:<22} # {_reason(f'{section}.{key}')}")
         lines.append("")
     worst_f = min(p.force.gm_db for p in d.points)
     worst_a = min(p.attitude.gm_db for p in d.points)

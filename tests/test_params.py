@@ -98,16 +98,27 @@ def test_bad_file_is_refused(tmp_path):
         load_params(f)
 
 
-def test_every_field_is_documented_in_the_default_file():
-    """Each default value has a reason next to it (a comment on its line)."""
+def test_every_key_has_its_reason_in_the_schema_and_no_data_line_says_another():
+    """Each default's reason is ``bounds.toml``'s ``reason``; paper.toml and scenario.toml carry values only, and the
+    comments ``spacemanip tune`` writes into gains.toml are the schema's unit and reason, word for word."""
     from importlib import resources
 
-    text = resources.files("spacemanip.data").joinpath("paper.toml").read_text()
-    lines, section = {}, ""
-    for ln in text.splitlines():
-        if ln.startswith("["):
-            section = ln.strip("[] ")
-        elif "=" in ln and not ln.startswith("#"):
-            lines[f"{section}.{ln.split('=')[0].strip()}"] = ln
-    for dotted in [s.key for s in settings("paper")]:
-        assert "#" in lines[dotted], f"{dotted} has no reason in paper.toml"
+    from spacemanip.config.schema import FILES
+
+    for file in FILES:
+        assert not [s.key for s in settings(file) if not s.reason], f"{file}: keys with no reason in bounds.toml"
+    for file, name in FILES.items():
+        section = ""
+        for line in resources.files("spacemanip.data").joinpath(name).read_text(encoding="utf-8").splitlines():
+            if line.startswith("["):
+                section = line.strip("[] ")
+            elif "=" in line and not line.startswith("#") and section != "report":
+                key = f"{section}.{line.split('=')[0].strip()}" if section else line.split("=")[0].strip()
+                comment = line.partition("#")[2].strip()
+                if file != "gains":
+                    assert not comment, f"{name}: {key} says its reason on its line; it belongs in bounds.toml"
+                else:
+                    s = next(s for s in settings(file) if s.key == key)
+                    assert comment == (f"{s.unit}: {s.reason}" if s.unit else s.reason), key
+
+

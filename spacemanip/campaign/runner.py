@@ -65,8 +65,9 @@ WORKERS_TIMEOUT = 60.0  # s for a scheduler with no workers to get one
 DASK_WORKERS = 4  # a cluster's workers as the task size assumes them (unknown before connecting): tasks ≤ runs / 4
 PROGRESS_EVERY = 5.0  # s between progress lines in a log (a terminal gets the bar)
 #: A campaign's resident memory (:func:`memory_bound`): each process's own (Python, numpy, pandas, pyarrow,
-#: scipy, the compiled model: 200–250 MB measured), and per worker the runs of one group of SIMD lanes at once,
-#: each sample's records (``RECORD_BYTES``) with its Result and the metrics' temporaries (3× measured room).
+#: scipy, the compiled model), and per worker the runs of one group of SIMD lanes at once, each sample's records
+#: (``RECORD_BYTES``) with its Result and the metrics' temporaries; both with room over what they were seen to
+#: take (the CHANGELOG has the figures).
 PROCESS_BYTES = 400 * 2**20
 SAMPLE_BYTES = 3 * 328 + 400
 _GAINS: dict = {}  # per worker process: the campaign's gains by their text
@@ -446,8 +447,8 @@ def _executor(workers: int | None, scheduler: str | None) -> Iterator[Callable[[
         if pool is None:
             # The workers are forked from a heap frozen first: their collector never walks (nor copies, page by
             # page) what they inherit; the parent's own heap is the collector's again once they are started.  No
-            # collection first: it walked the whole heap (50-100 ms before any worker starts) to spare the workers
-            # the little cyclic garbage there is now, which they inherit frozen, shared with the parent.
+            # collection first: walking the whole heap delays every worker's start to spare them the little cyclic
+            # garbage there is, which they inherit frozen, shared with the parent.
             gc.freeze()
             try:
                 pool = multiprocessing.Pool(workers, initializer=_ignore_sigint)

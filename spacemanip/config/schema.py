@@ -3,8 +3,9 @@
 The packaged TOML files are the schema's data, read here and nowhere else:
 
 - ``data/paper.toml`` (the robot), ``data/scenario.toml`` (the case) and ``data/gains.toml`` (the controller):
-  every key and its default, and, in the line's comment, the reason for that default;
-- ``data/bounds.toml``: per key its ``unit``, its physical bound ``[min, max]`` with its reason ``why``, and
+  every key and its default;
+- ``data/bounds.toml``: per key its ``unit``, the ``reason`` for its default, its physical bound ``[min, max]``
+  with the bound's reason ``why``, and
   what the default's type does not say: its ``check`` where it is more than a number, a vector or an
   interval (``unit_vector``, ``principal_inertia``, ``restitution``), its ``choices``, and the relations
   that tie it to another key (``below``, ``at_most``, ``within``, ``contains``, ``within_travel``,
@@ -23,10 +24,8 @@ from __future__ import annotations
 import functools
 import math
 import numbers
-import re
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
-from importlib import resources
 from typing import Any
 
 import numpy as np
@@ -249,7 +248,7 @@ class Setting:
     why
         The bound's reason.
     reason
-        The default's reason (the file line's comment).
+        The default's reason (``bounds.toml``'s ``reason``).
     check
         Its own check, a name of :data:`CHECKS`, ``"whole"`` or ``"choice"``.
     choices
@@ -367,40 +366,6 @@ def _inferred_check(default: Any, low: Any) -> str:
     return "positive" if low > 0 else "nonnegative" if low == 0 else "number"
 
 
-# The unit symbols a data line's comment may open with (``# N m/rad: ...``), a product space-separated.
-_UNIT_SYMBOLS = {"N", "m", "s", "rad", "kg", "Hz", "deg", "%"}
-
-
-def _is_unit(token: str) -> bool:
-    parts = [p for p in re.split(r"[/()·]", token.rstrip(":,").replace("²", "")) if p]
-    return bool(parts) and all(p.rstrip("0123456789^-") in _UNIT_SYMBOLS for p in parts)
-
-
-def _reason(comment: str) -> str:
-    """A data line's comment without the unit it may open with (``N/m: loose regolith ...``): the reason."""
-    tokens = comment.split(" ")
-    n = 0
-    while n < len(tokens) and _is_unit(tokens[n]):
-        n += 1
-        if tokens[n - 1].endswith((":", ",")):
-            break
-    return " ".join(tokens[n:]).strip() if n else comment.strip()
-
-
-def _comments(file: str) -> dict[str, str]:
-    """The comment of every key line of a packaged file, by dotted key."""
-    section, out = "", {}
-    for line in resources.files("spacemanip.data").joinpath(FILES[file]).read_text(encoding="utf-8").splitlines():
-        stripped = line.strip()
-        if stripped.startswith("[") and stripped.endswith("]"):
-            section = stripped.strip("[]").strip()
-        elif stripped and not stripped.startswith("#") and "=" in stripped:
-            assignment, _, comment = stripped.partition("#")
-            name = assignment.partition("=")[0].strip().strip('"')
-            out[f"{section}.{name}" if section else name] = comment.strip()
-    return out
-
-
 @functools.cache
 def _schema() -> dict[str, dict[str, Setting]]:
     """Every file's settings by dotted key, in the file's order."""
@@ -408,7 +373,6 @@ def _schema() -> dict[str, dict[str, Setting]]:
     out: dict[str, dict[str, Setting]] = {}
     for file in FILES:
         defaults = read_default_once(FILES[file])
-        comments = _comments(file)
         entries = data.get(file, {})
         table: dict[str, Setting] = {}
         for head, value in defaults.items():
@@ -428,7 +392,7 @@ def _schema() -> dict[str, dict[str, Setting]]:
                     low=low,
                     high=high,
                     why=entry.get("why", ""),
-                    reason=_reason(comments.get(key, "")),
+                    reason=entry.get("reason", ""),
                     check=entry.get("check", _inferred_check(default, low)),
                     choices=tuple(entry.get("choices", ())),
                     relations=relations,
@@ -438,7 +402,8 @@ def _schema() -> dict[str, dict[str, Setting]]:
     return out
 
 
-FIELDS = {"min", "max", "unit", "why", "check", "choices", *RELATIONS}  # what a key's line in bounds.toml may say
+# What a key's line in bounds.toml may say.
+FIELDS = {"min", "max", "unit", "why", "reason", "check", "choices", *RELATIONS}
 
 
 def _check_data(data: dict[str, Any], schema: dict[str, dict[str, Setting]]) -> None:

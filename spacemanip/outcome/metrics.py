@@ -41,8 +41,8 @@ HEADLINE = (
     "push_end_reason",
     "linear_travel_left",
 )
-#: A draw is feasible when its friction covers the slope across the arm's plane with this margin (issue 25): the
-#: push's dynamic peak of ``|T|/N`` was measured at 0.195 against ``tan β`` = 0.176 at 10° across the arm.
+#: A draw is feasible when its friction covers the slope across the arm's plane with this margin: the push's
+#: dynamic peak of ``|T|/N`` rises above ``tan β`` (the two-axis and flight guide gives the measurement).
 FRICTION_MARGIN = 1.1
 PULL_TOLERANCE = 1e-6  # N: a sample's mean normal force below −this pulls (the impulse's round-off is ~1e-12 N)
 
