@@ -1,9 +1,9 @@
-"""A run's :class:`~spacemanip.outcome.results.Result` with the series no metric reads built when first read (issue: speed,
-third stage): the same Result, bit for bit, as one built whole.
+"""A run's :class:`~spacemanip.outcome.results.Result` with the series no metric reads built when first read
+(issue: speed, third stage): the same Result, bit for bit, as one built whole.
 
-``simulate`` measures a run on its records (:func:`spacemanip.outcome.records.run_records`) and leaves the sole's tilt, the
-per-sample phase labels and the slipping flags to be built when a caller reads them.  The reference here is the
-Result as it was built before: every series computed from the same driver records by the formulas it used
+``simulate`` measures a run on its records (:func:`spacemanip.outcome.records.run_records`) and leaves the sole's
+tilt, the per-sample phase labels and the slipping flags to be built when a caller reads them.  The reference here is
+the Result as it was built before: every series computed from the same driver records by the formulas it used
 (``sole_tilt`` of every sample's sole normal, the phase labels indexed by the driver's codes, ``fric[:, 1] > 0.5``),
 and its metrics measured on that Result itself (:func:`spacemanip.outcome.metrics.evaluate` reads a Result as well).
 """
