@@ -180,6 +180,21 @@ def test_no_layer_package_imports_in_a_circle():
             visit(p, [p])
 
 
+def test_a_lower_layer_loads_without_the_layers_above_it():
+    """Importing the model's layouts or the settings' schema loads neither CasADi nor a run, a plot or pandas: the
+    package's ``__init__`` imports its public names when they are first used."""
+    code = (
+        "import sys, spacemanip.model.layout, spacemanip.config.schema, spacemanip.errors; "
+        "print(sorted(m for m in ('casadi', 'matplotlib', 'pandas', 'spacemanip.run', 'spacemanip.view') "
+        "if m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd="/")
+    assert out.stdout.strip() == "[]"
+    code = "import spacemanip; print(spacemanip.Scenario.__module__, spacemanip.simulate.__module__)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd="/")
+    assert out.stdout.split() == ["spacemanip.config.scenario", "spacemanip.run.simulation"]
+
+
 def test_the_pyproject_installs_the_names_this_test_reads():
     """The wheel puts no generic top-level name into site-packages: gain_design/ is spacemanip.gain_design."""
     pyproject = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["tool"]["setuptools"]
