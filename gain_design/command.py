@@ -161,6 +161,10 @@ def design(args: argparse.Namespace) -> int:
     args
         The parsed command line.
     """
+    missing = [m for m in ("cma", "control") if importlib.util.find_spec(m) is None]
+    if missing:
+        print(f"spacemanip design: needs {' and '.join(missing)}: pip install 'spacemanip[design]'", file=sys.stderr)
+        return 2
     # Here, not at the top: the search imports the campaign engine (pandas, pyarrow) and python-control, which
     # registering the subcommand must not pay.
     from spacemanip.config.scenario import SCENARIO_FILES, flight_settings
@@ -171,8 +175,6 @@ def design(args: argparse.Namespace) -> int:
     from spacemanip.gain_design.search import DesignImpossible, design_configuration
 
     try:
-        if importlib.util.find_spec("cma") is None:
-            raise ValueError("the search needs cma (CMA-ES): pip install 'spacemanip[design]'")
         if args.workers is not None and not 1 <= args.workers <= 256:
             raise ValueError(f"--workers: expected 1 to 256 processes, got {args.workers}")
         if args.scheduler is not None:
