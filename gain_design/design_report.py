@@ -132,23 +132,30 @@ def failure_reasons(result: DesignResult) -> list[str]:
 
 
 def _bound(entry: str, sel: pd.DataFrame, scenario: Scenario) -> str:
+    """The physical bound behind an entry's failures, or that none applies (the mechanism's and the loop's)."""
     if entry == "no_shock" and "in.surface.stiffness" in sel:
         k = float(sel["in.surface.stiffness"].max())
         v = float(sel["in.approach_speed"].max()) if "in.approach_speed" in sel else None
         im = physical_limits.impact(scenario, k, v)
-        return (
-            f"touchdown impact at {k:.3g} N/m, {100 * im['speed']:.2g} cm/s: elastic peak v√(k m) ≈ {im['peak']:.3g} N "
-            f"(m = {im['mass']:.3g} kg at the rim, pad in series) against {im['limit']:.3g} N, over "
+        text = (
+            f"touchdown at {k:.3g} N/m, {100 * im['speed']:.2g} cm/s: elastic peak v√(k m) ≈ {im['peak']:.3g} N "
+            f"(m = {im['mass']:.3g} kg at the rim, pad in series) against {im['limit']:.3g} N over "
             f"{1e3 * im['half_period']:.3g} ms; measured {float(sel['peak_force'].max()):.3g} N"
         )
+        if im["peak"] > im["limit"]:
+            return f"**the impact**: {text}: only the pad, the hinge or a slower approach lower it"
+        return f"not the impact ({text}): the push's own overshoot or a bounce, the mechanism's and the loop's"
     if entry == "no_slip" and "friction_needed_across" in sel:
         margin = (sel["in.surface.friction"].astype(float) / sel["friction_needed_across"].astype(float)).min()
         return (
-            f"friction across the arm: the least μ / tan β among them is {margin:.2f} (needs > 1.1 for the push's peak)"
+            f"not friction alone: the least μ / tan β across the arm among them is {margin:.2f} (feasible: ≥ 1.1); "
+            "the landing's and the push's tangential force, the mechanism's and the loop's"
         )
     if entry == "push_completed":
         s = physical_limits.stroke(scenario)
-        return f"stroke vs recoil: push {s['push_duration']:g} s, stroke allows {s['longest_push']:.3g} s"
+        if not s["possible"]:
+            return f"**the stroke**: push {s['push_duration']:g} s, the stroke allows {s['longest_push']:.3g} s"
+        return f"not the stroke at the nominal approach (it allows {s['longest_push']:.3g} s): a stop reached"
     return "no physical bound applies: the mechanism's and the loop's"
 
 
