@@ -8,4 +8,11 @@ rate — and their stability margins.  It reads the model from
 :mod:`spacemanip`; gains it designs are data that :mod:`spacemanip` reads, and
 its ``tune`` joins the command line by an entry point
 (:mod:`spacemanip.gain_design.command`), which the command line never imports.
+
+``spacemanip design`` is the same package's: the requirement
+(:func:`spacemanip.gain_design.requirement.load_requirement`), the search and
+its certificate (:func:`spacemanip.gain_design.search.design_configuration`,
+:mod:`spacemanip.gain_design.certificate`), what no gains can change
+(:mod:`spacemanip.gain_design.physical_limits`) and the folder it writes
+(:func:`spacemanip.gain_design.design_report.write_design`).
 """
