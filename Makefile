@@ -32,7 +32,12 @@ derive-check: $(STAMP)  ## fail when generated/ is not what derive/ produces now
 test: $(STAMP)  ## the test suite, a file per worker process on up to 4 cores (pytest-xdist)
 	$(PY) -m pytest -q -n auto --maxprocesses=4 --dist loadfile
 
-bench: $(STAMP)  ## speed, side by side with baselines, as ratios; also docs/performance/bench.md
+BENCH_STAMP := $(VENV)/.bench-installed
+$(BENCH_STAMP): $(STAMP)
+	$(PY) -m pip install --quiet -e '.[test,bench]'
+	touch $(BENCH_STAMP)
+
+bench: $(BENCH_STAMP)  ## speed, side by side with baselines (MuJoCo's among them), as ratios; also docs/performance/bench.md
 	$(PY) -m benchmarks --markdown docs/performance/bench.md
 
 demo: $(STAMP)  ## the paper's Section 4 case: metrics, verdict, plots and data in out/paper

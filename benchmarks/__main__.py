@@ -23,7 +23,11 @@
    real-time factor's ceilings that leaves.
 9. First use: the first ``spacemanip simulate`` from a fresh wheel install and from a fresh cache
    (``benchmarks/first_use.py``).
-Then the targets of the speed issue.
+10. A design candidate: the flight configuration's linear margins on tune's grid, then 1,000 draws of the
+    envelope flown with it on all cores.
+Then the targets of the speed issue.  Row 1 also steps the same robot in MuJoCo (RK4 at 1 ms through
+``mujoco.rollout``, ``benchmarks/mujoco_compare.py``, the ``[bench]`` extra) in turns with ``simulate()``, and row 6
+runs ``campaigns/envelope_flight.toml`` (the gimbal, in SIMD lanes) beside ``paper_envelope.toml``.
 
 Times are medians of repeated runs where a run is short, single runs where it is long.
 """
@@ -210,6 +214,7 @@ def bench_closed_loop(args, rows_out: list[str]) -> dict[str, float]:
             f"{label:<40} {simulated:>7.1f} s {wall:>8.3f} s {simulated / wall:>12.1f} "
             f"{(wall / simulated) / per_s:>9.1f}  {agree}"
         )
+    out.update(bench_mujoco(args, rows_out, s, robot))
     out.update(accuracy(robot))
     rows_out.append(
         f"accuracy, the default case (the golden trajectory's) against 10× finer RK4 substeps: force "
@@ -223,6 +228,47 @@ def bench_closed_loop(args, rows_out: list[str]) -> dict[str, float]:
         "foot's turn onto the slope: its hinge damping, c/I ≈ 500 1/s, and the rim points' springs)"
     )
     return out
+
+
+def bench_mujoco(args, rows_out: list[str], s: Scenario, robot: Robot) -> dict[str, float]:
+    """Row 1's MuJoCo line: the same bodies, joints and one plane contact stepped by MuJoCo (RK4, 1 ms) through
+    ``mujoco.rollout``, taking turns with ``simulate()`` of the same case, the fastest of each
+    (``benchmarks/mujoco_compare.py``); nothing when the ``[bench]`` extra is not installed."""
+    try:
+        import mujoco
+    except ImportError:
+        rows_out.append("  (MuJoCo not installed: pip install -e '.[bench]' for its comparison)")
+        return {}
+    from benchmarks.mujoco_compare import contact_share, mujoco_model, mujoco_rollout
+    from spacemanip.run.case import prepare
+
+    case = prepare(s, None, None, robot)
+    ours = simulate(case)
+    commands = np.ascontiguousarray(ours.commands[: case.n_samples])  # the compiled run's commands, open loop
+    model, data, state = mujoco_model(case)
+    states = mujoco_rollout(model, data, state, commands)  # warm: its thread pool and pages
+    mj, sm = [], []
+    for _ in range(max(5, args.repeat)):  # in turns, so that a slow spell of a shared host hits both
+        t0 = time.perf_counter()
+        mujoco_rollout(model, data, state, commands)
+        t1 = time.perf_counter()
+        simulate(case)
+        t2 = time.perf_counter()
+        mj.append(t1 - t0)
+        sm.append(t2 - t1)
+    t_mj, t_sm = min(mj), min(sm)
+    touching = contact_share(model, states)
+    rows_out.append(
+        f"{'MuJoCo ' + mujoco.__version__ + ' (RK4 1 ms, mujoco.rollout)':<40} {s.duration:>7.1f} s {t_mj:>8.3f} s "
+        f"{s.duration / t_mj:>12.1f} {t_mj / t_sm:>9.1f}  the same bodies, joints and one plane contact, our run's "
+        f"commands open loop (its foot on the surface {touching:.0%} of the steps, ours "
+        f"{np.mean(ours.contacts > 0):.0%})"
+    )
+    rows_out.append(
+        f"  simulate() against MuJoCo, fastest of {len(mj)} turns each: {t_sm:.3f} s against {t_mj:.3f} s, "
+        f"{t_mj / t_sm:.1f}× MuJoCo's speed"
+    )
+    return {"mujoco": t_mj, "mujoco_ours": t_sm, "mujoco_ratio": t_mj / t_sm}
 
 
 def accuracy(robot: Robot, **overrides) -> dict[str, float]:
@@ -338,7 +384,8 @@ QUIET_SHARE = 0.96
 
 
 def bench_envelope(args, rows_out: list[str], scratch: str, default_rate: float) -> dict[str, float]:
-    """Row 6's envelope line: ``campaigns/paper_envelope.toml`` end to end on all cores, beside the default case.
+    """Row 6's envelope lines: ``campaigns/paper_envelope.toml`` and ``campaigns/envelope_flight.toml`` (the same
+    draws flown with the flight configuration's gimbal) end to end on all cores, beside the default case.
 
     From ``run_campaign`` to its merged ``runs.parquet`` and retained series, the local pool started inside the
     timing as ``campaign run`` starts it; the CPU time of the parent and its workers beside the wall time, which
@@ -349,8 +396,6 @@ def bench_envelope(args, rows_out: list[str], scratch: str, default_rate: float)
     from spacemanip.campaign import load_campaign, run_campaign
 
     cores = os.cpu_count() or 1
-    path = ROOT / "campaigns" / "paper_envelope.toml"
-    campaign = load_campaign(path, runs=args.envelope_runs)
 
     def cpu() -> float:
         return sum(
@@ -358,17 +403,46 @@ def bench_envelope(args, rows_out: list[str], scratch: str, default_rate: float)
             for u in (resource.getrusage(who) for who in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN))
         )
 
-    c0, t0 = cpu(), time.perf_counter()
-    run_campaign(campaign, Path(scratch) / "envelope", workers=cores, progress=False)
-    wall, used = time.perf_counter() - t0, cpu() - c0
-    rate = 60 * campaign.runs / wall
+    out = {}
+    for name, key in (("paper_envelope", "envelope"), ("envelope_flight", "envelope_flight")):
+        campaign = load_campaign(ROOT / "campaigns" / f"{name}.toml", runs=args.envelope_runs)
+        c0, t0 = cpu(), time.perf_counter()
+        run_campaign(campaign, Path(scratch) / name, workers=cores, progress=False)
+        wall, used = time.perf_counter() - t0, cpu() - c0
+        rate = out[key] = 60 * campaign.runs / wall
+        out[key + "_cpu"] = used / campaign.runs
+        label = f"{'envelope' if key == 'envelope' else 'flight envelope'}, {cores} worker(s)"
+        rows_out.append(
+            f"{label:<30} {wall:>7.2f} s {rate:>10.0f} {rate / default_rate:>6.2f}"
+            f"  ({campaign.runs} runs of campaigns/{name}.toml, × against the default case; CPU {used:.1f} s,"
+            f" {used / (cores * wall):.0%} of {cores} cores: {1e3 * used / campaign.runs:.1f} ms a run, all in, which"
+            f" at {QUIET_SHARE:.0%} of the cores is {60 * campaign.runs * cores * QUIET_SHARE / used:,.0f} runs/min)"
+        )
+    return out
+
+
+def bench_design_candidate(rows_out: list[str], scratch: str, draws: int) -> dict[str, float]:
+    """Row 10: one candidate of a design, judged as the design issue judges one: the linear loops' margins on
+    tune's grid of surfaces (``gain_design.synthesis.design`` checking the candidate's gains, without its
+    nonlinear runs), then ``draws`` draws of the envelope flown with them (``campaigns/envelope_flight.toml``) on
+    all cores; each part timed, and the two together."""
+    from spacemanip.campaign import load_campaign, run_campaign
+    from spacemanip.gain_design.synthesis import Specs, design
+
+    cores = os.cpu_count() or 1
+    campaign = load_campaign(ROOT / "campaigns" / "envelope_flight.toml", runs=draws)
+    specs = Specs()
+    t0 = time.perf_counter()
+    checked = design(Scenario.flight(), campaign.load_gains(), specs, choose=False, nonlinear=False)
+    t1 = time.perf_counter()
+    run_campaign(campaign, Path(scratch) / "candidate", workers=cores, progress=False)
+    t2 = time.perf_counter()
     rows_out.append(
-        f"{'envelope, ' + str(cores) + ' worker(s)':<30} {wall:>7.2f} s {rate:>10.0f} {rate / default_rate:>6.2f}"
-        f"  ({campaign.runs} runs of campaigns/paper_envelope.toml, × against the default case; CPU {used:.1f} s,"
-        f" {used / (cores * wall):.0%} of {cores} cores: {1e3 * used / campaign.runs:.1f} ms a run, all in, which"
-        f" at {QUIET_SHARE:.0%} of the cores is {60 * campaign.runs * cores * QUIET_SHARE / used:,.0f} runs/min)"
+        f"10. a design candidate, the flight configuration: its linear margins on {len(specs.grid())} × "
+        f"{len(specs.restitutions)} surfaces ({'met' if checked.passed else 'missed'}) {t1 - t0:.1f} s, then "
+        f"{draws:,} draws of the envelope flown on {cores} cores {t2 - t1:.1f} s: {t2 - t0:.1f} s a candidate"
     )
-    return {"envelope": rate}
+    return {"candidate": t2 - t0, "linear": t1 - t0, "candidate_flight": t2 - t1}
 
 
 def bench_operations(rows_out: list[str]) -> None:
@@ -484,10 +558,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--runs", type=int, default=200, help="runs in the batch measurement")
     ap.add_argument("--campaign-runs", type=int, default=600, help="runs in the campaign runner's measurement")
     ap.add_argument("--envelope-runs", type=int, default=2000, help="runs of campaigns/paper_envelope.toml in row 6")
-    ap.add_argument("--naive-push", type=float, default=None, help="a shorter push for the naive baseline, s")
+    ap.add_argument(
+        "--naive-push",
+        type=float,
+        default=2.0,
+        help="the naive baseline's push, s (its ratio is per simulated second; 30 s of it alone took 66 s)",
+    )
+    ap.add_argument("--candidate-draws", type=int, default=1000, help="envelope draws a design candidate flies")
     ap.add_argument("--no-baseline", action="store_true", help="skip the sympy baselines (~15 s build, ~2 min run)")
     ap.add_argument("--markdown", type=Path, help="also write the table as Markdown here (the docs' performance page)")
     args = ap.parse_args(argv)
+    started = time.perf_counter()
     args.kane = None
     if not args.no_baseline:
         from tests.kane_reference import build_kane_model
@@ -516,6 +597,9 @@ def main(argv: list[str] | None = None) -> int:
     lines.append("")
     first = bench_first_use(lines)
     lines.append("")
+    with tempfile.TemporaryDirectory() as scratch:
+        candidate = bench_design_candidate(lines, scratch, args.candidate_draws)
+    lines.append("")
     lines.append("targets (issue: speed):")
     lines.append(
         f"  real-time factor ≥ 300 on one core: {loop['rtf']:.0f}  {'met' if loop['rtf'] >= 300 else 'MISSED'}"
@@ -536,6 +620,12 @@ def main(argv: list[str] | None = None) -> int:
             f"code alone: {ceilings['rtf_generated']:.0f}, and with the contact free in every RK4 stage as well: "
             f"{ceilings['rtf_bare']:.0f}: four evaluations of the 9-DOF dynamics a sample "
             f"({ceilings['dynamics']:.0f} ns each), the contact update and the controller do not fit in 1 µs"
+        )
+    if "mujoco_ratio" in loop:
+        r = loop["mujoco_ratio"]
+        lines.append(
+            f"  simulate() of the {args.push:g} s push at ≥ 10× MuJoCo's time (issue: speed, third stage): {r:.1f}×  "
+            f"{'met' if r >= 10 else 'MISSED'}  ({loop['mujoco_ours']:.3f} s against {loop['mujoco']:.3f} s)"
         )
     ratio = loop["rigid_ratio"]
     lines.append(
@@ -563,6 +653,19 @@ def main(argv: list[str] | None = None) -> int:
         f"  ≥ 10,000 runs/min on {batch['cores']} cores for campaigns/paper_envelope.toml end to end (issue: campaigns "
         f"at scale): {envelope:.0f}  {'met' if envelope >= 10_000 else 'MISSED'}"
     )
+    flight = campaign["envelope_flight"] / envelope
+    lines.append(
+        f"  campaigns/envelope_flight.toml at ≥ 0.9× the runs/min of paper_envelope (issue: speed, third stage): "
+        f"{flight:.2f}×  {'met' if flight >= 0.9 else 'MISSED'}  ({campaign['envelope_flight']:.0f} against "
+        f"{envelope:.0f} runs/min; CPU a run {1e3 * campaign['envelope_flight_cpu']:.1f} against "
+        f"{1e3 * campaign['envelope_cpu']:.1f} ms)"
+    )
+    lines.append(
+        f"  a design candidate (its linear margins and {args.candidate_draws:,} draws of the envelope on "
+        f"{batch['cores']} cores) ≤ 10 s (issue: speed, third stage): {candidate['candidate']:.1f} s  "
+        f"{'met' if candidate['candidate'] <= 10 else 'MISSED'}  (margins {candidate['linear']:.1f} s, draws "
+        f"{candidate['candidate_flight']:.1f} s)"
+    )
     lines.append(
         f"  ≥ 5000 runs/min on {batch['cores']} cores through the campaign runner (issue: campaigns): {local:.0f}  "
         f"{'met' if local >= 5000 else 'MISSED'}"
@@ -582,6 +685,8 @@ def main(argv: list[str] | None = None) -> int:
                 f"  ≥ 1.8× from 1 to {batch['cores']} workers, {kind}: {up:.2f}×  {'met' if up >= 1.8 else 'MISSED'}"
                 f"  (this machine's own scaling, row 2's plain processes: {own:.2f}×; {up / own:.0%} of it)"
             )
+    lines.append("")
+    lines.append(f"the whole benchmark took {time.perf_counter() - started:.0f} s")
     print("\n".join(lines))
     if args.markdown is not None:
         write_markdown(args.markdown, lines, argv if argv is not None else sys.argv[1:])
