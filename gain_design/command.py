@@ -14,7 +14,6 @@ import sys
 from pathlib import Path
 
 from spacemanip.cli import add_command, check_output_file, parse_assignment, preset_scenario
-from spacemanip.gains import load_gains
 
 __all__ = ["register", "tune"]
 
@@ -81,8 +80,8 @@ def tune(args: argparse.Namespace) -> int:
         except ValueError:
             raise ValueError(f"--restitution {args.restitution!r}: expected numbers separated by commas") from None
         specs = parse_specs(dict(parse_assignment(s) for s in args.spec), _parse_range(args.stiffness), restitutions)
-        scenario, preset_gains = preset_scenario(args.preset, args.config, {})
-        base = load_gains(args.gains or preset_gains)
+        scenario = preset_scenario(args.preset, args.config, {}, args.gains)
+        base = scenario.gains
         check_output_file(args.out, "--out")
         check_output_file(args.json, "--json")
         check_output_file(args.plots, "--plots", folder=True)

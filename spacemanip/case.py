@@ -331,7 +331,8 @@ def prepare(
     scenario
         The case to run (``Scenario.paper()`` when None).
     gains
-        The paper controller's gains, or a path to a gains TOML file (``data/gains.toml`` when None).
+        The paper controller's gains, or a path to a gains TOML file, in place of the scenario's own
+        (:attr:`Scenario.gains`, which fly when None).  The case's scenario carries the gains that run.
     duration
         Simulated time, s (``scenario.duration`` when None).
     robot
@@ -366,7 +367,10 @@ def prepare(
                 f"substeps: expected a whole number from the case's own {n_sub} to {MAX_SUBSTEPS:g}, got {substeps!r}"
             )
         n_sub = substeps
-    gains = gains if gains is not None else load_gains()
+    if gains is None:
+        gains = scenario.gains
+    elif gains != scenario.gains or gains.source != scenario.gains.source:
+        scenario = replace(scenario, gains=gains)  # one configuration: the scenario names the gains it flies
     return Case(scenario, robot, gains, duration, n_sub, q0, z0, scenario.rates.manipulator)
 
 

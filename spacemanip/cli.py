@@ -23,16 +23,15 @@ from typing import Any
 
 import numpy as np
 
-from spacemanip.campaign.shipped import packaged_campaigns
 from spacemanip.case import prepare
-from spacemanip.gains import check_travel_margins, load_gains
+from spacemanip.gains import check_travel_margins
 from spacemanip.hil.realtime import plot_against_offline, run_realtime, timing_of
 from spacemanip.hil.udp import MAX_LATENCY, check_port, run_controller, serve_plant
 from spacemanip.keys import format_keys, key_reference
 from spacemanip.metrics import format_metrics
 from spacemanip.replay.video import ffmpeg_executable
 from spacemanip.results import Result, SimulationDiverged, check_output_folder
-from spacemanip.scenario import Scenario
+from spacemanip.scenario import PRESETS, Scenario, preset_file
 from spacemanip.simulation import simulate
 
 __all__ = ["COMMANDS", "add_command", "build_parser", "check_output_file", "main", "parse_assignment"]
@@ -61,21 +60,27 @@ def parse_assignment(text: str) -> tuple[str, Any]:
     return key.strip(), parsed
 
 
-def preset_scenario(preset: str, config: Path | None, overrides: dict[str, Any]):
-    """The scenario and the default gains file of ``--preset`` (``paper``: the defaults; ``flight``: issue 25's).
+def preset_scenario(preset: str, config: Path | None, overrides: dict[str, Any], gains: Path | None = None) -> Scenario:
+    """The configuration ``--preset``, ``--config``, ``--set`` and ``--gains`` ask for: robot, case and gains.
+
+    The same words give the same configuration as the API: ``--preset flight`` is :meth:`Scenario.flight`,
+    ``--config FILE`` is ``Scenario.from_settings(FILE)`` (with the gains its ``gains`` key names), each flying its
+    own gains unless ``--gains`` names others.
 
     Parameters
     ----------
     preset
-        ``"paper"`` or ``"flight"``.
+        A preset's name (:data:`spacemanip.scenario.PRESETS`): ``"paper"`` or ``"flight"``.
     config, overrides
         ``--config`` and ``--set``: over the preset's settings (a config file with the flight preset is refused).
+    gains
+        ``--gains``: a gains file in place of the configuration's own.
     """
-    if preset == "paper":
-        return Scenario.from_settings(config, **overrides), None
+    if config is not None and preset != "paper":
+        raise ValueError(f"--config with --preset {preset}: set changes with --set, or copy them into the file")
     if config is not None:
-        raise ValueError("--config with --preset flight: set changes with --set, or copy them into the file")
-    return Scenario.flight(**overrides), packaged_campaigns() / "flight_gains.toml"
+        return Scenario.from_settings(config, gains, **overrides)
+    return Scenario.from_settings(preset_file(preset), gains, **overrides)
 
 
 def _case(args: argparse.Namespace, command: str):
@@ -87,8 +92,8 @@ def _case(args: argparse.Namespace, command: str):
 
     try:
         overrides = dict(parse_assignment(s) for s in args.set)
-        scenario, preset_gains = preset_scenario(args.preset, args.config, overrides)
-        gains = load_gains(args.gains or preset_gains)
+        scenario = preset_scenario(args.preset, args.config, overrides, args.gains)
+        gains = scenario.gains
         check_travel_margins(gains, scenario.params)
         if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
             raise ValueError(f"--duration: must be a finite number > 0 s, got {args.duration}")
@@ -376,10 +381,14 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--version", action="version", version=f"%(prog)s {version('spacemanip')}")
     sub = ap.add_subparsers(dest="command", required=True)
     sim = add_command(sub, "simulate", "run a closed-loop scenario (default: the paper's Section 4 case)")
-    sim.add_argument("--config", type=Path, help="TOML file of scenario keys and robot parameter sections")
+    sim.add_argument(
+        "--config",
+        type=Path,
+        help="TOML file of scenario keys and robot parameter sections; its gains = FILE key names its gains",
+    )
     sim.add_argument(
         "--preset",
-        choices=("paper", "flight"),
+        choices=tuple(PRESETS),
         default="paper",
         help="the case and its gains: the paper's (default) or the flight configuration (data/flight.toml)",
     )
@@ -390,7 +399,11 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="KEY=VALUE",
         help="override a dotted key, e.g. surface.stiffness=1e5 or main_body.mass=300 (every key: spacemanip keys)",
     )
-    sim.add_argument("--gains", type=Path, help="gains TOML file (default: the designed gains of data/gains.toml)")
+    sim.add_argument(
+        "--gains",
+        type=Path,
+        help="gains TOML file (default: the configuration's own: the preset's, --config's gains, else data/gains.toml)",
+    )
     sim.add_argument("--duration", type=float, help="simulated time, s (default: the scenario's)")
     sim.add_argument("--out", help="folder for timeseries.csv, run.json and the plots")
     sim.add_argument("--quiet", action="store_true", help="no progress line")

@@ -143,7 +143,7 @@ def control_vector(scenario: Any, robot: Robot, gains: Gains) -> np.ndarray:
 def _gain_values(gains: Gains) -> dict[str, float]:
     """``gains``' fields as floats, made once per set: every run of a campaign has the same (``asdict``'s deep
     copy took 7 % of a run's setup)."""
-    return {k: float(v) for k, v in asdict(gains).items()}
+    return {k: float(v) for k, v in asdict(gains).items() if k != "source"}  # the file's name is no gain
 
 
 def actuator_limits(params: Any) -> np.ndarray:

@@ -8,16 +8,20 @@ bound; the travel margins also against the joints' travel.
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
-from dataclasses import dataclass
-from functools import lru_cache
+from dataclasses import dataclass, field, replace
+from functools import cached_property, lru_cache
 from pathlib import Path
 from typing import Any
 
 import spacemanip.schema as schema
 from spacemanip.toml_reader import read_toml
 
-__all__ = ["Gains", "check_travel_margins", "gains_from_toml_dict", "load_gains"]
+__all__ = ["Gains", "check_travel_margins", "default_gains", "gains_from_toml_dict", "load_gains"]
+
+DEFAULT_FILE = "gains.toml"  # the packaged defaults, spacemanip/data/gains.toml
 
 
 @dataclass(frozen=True)
@@ -38,6 +42,9 @@ class Gains:
         Eq. (13)'s push moment fed forward.
     travel_rotary_margin, travel_linear_margin
         How close (rad, m) a joint may come to an end before the push ends.
+    source
+        The name of the file they were read from (None: given in code, or recorded without one).  Not part of
+        their identity: two sets with the same values are equal, and share :attr:`digest`, wherever they came from.
     """
 
     normal_kp: float
@@ -55,10 +62,41 @@ class Gains:
     attitude_push_feedforward: bool = True
     travel_rotary_margin: float = math.radians(2.0)  # rad
     travel_linear_margin: float = 0.01  # m
+    source: str | None = field(default=None, compare=False)
 
     def to_toml_dict(self) -> dict[str, dict[str, Any]]:
         """The gains in the file's sections, keys and units (degrees for ``_deg`` keys)."""
         return schema.write("gains", {s.key: getattr(self, _field(s)) for s in schema.settings("gains")})
+
+    @cached_property
+    def digest(self) -> str:
+        """``sha256:`` and the hex digest of every gain's value (:meth:`to_toml_dict`, keys sorted, as JSON).
+
+        The content's hash, not the file's: a file that sets some keys and the defaults for the rest, and the same
+        values given in code, hash alike; any value changed by one bit hashes otherwise (JSON keeps a float's
+        shortest repr, which reads back to the same double).
+
+        Examples
+        --------
+        >>> load_gains().digest == load_gains(**{"force.normal_kp": load_gains().normal_kp}).digest
+        True
+        """
+        text = json.dumps(self.to_toml_dict(), sort_keys=True, separators=(",", ":"), allow_nan=False)
+        return "sha256:" + hashlib.sha256(text.encode()).hexdigest()
+
+    def provenance(self) -> dict[str, str | None]:
+        """What a record keeps of these gains besides their values: their :attr:`digest` and file name."""
+        return {"sha256": self.digest, "file": self.source}
+
+    def from_file(self, name: str | None) -> Gains:
+        """These gains, named as read from the file ``name`` (its name only, not its folder: a record is portable).
+
+        Parameters
+        ----------
+        name
+            A path or a file name (None: no file).
+        """
+        return replace(self, source=None if name is None else Path(name).name)
 
 
 def _field(s: schema.Setting) -> str:
@@ -84,9 +122,23 @@ def load_gains(path: str | Path | None = None, **overrides: Any) -> Gains:
     >>> load_gains(**{"force.normal_kp": 0.1}).normal_kp
     0.1
     """
+    if path is None and not overrides:
+        return default_gains()
     updates = schema.dotted(read_toml(path), ["gains"]) if path is not None else {}
     updates.update(overrides)
-    return _gains(updates)
+    return _gains(updates).from_file(str(path) if path is not None else None)
+
+
+@lru_cache(maxsize=1)
+def default_gains() -> Gains:
+    """The designed gains of ``data/gains.toml`` (what a scenario flies unless it names others), read once.
+
+    Examples
+    --------
+    >>> default_gains().source, default_gains() == load_gains()
+    ('gains.toml', True)
+    """
+    return _gains({}).from_file(DEFAULT_FILE)
 
 
 def gains_from_toml_dict(tables: dict[str, dict[str, Any]]) -> Gains:

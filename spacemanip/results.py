@@ -257,6 +257,8 @@ class Result(SampledRun):
         record = {
             "scenario": self.scenario.to_dict(),
             "gains": self.gains.to_toml_dict() if self.gains is not None else None,
+            # which gains flew: their content's hash (Gains.digest) and the file they were read from, if any
+            "gains_source": self.gains.provenance() if self.gains is not None else None,
             "metrics": self.metrics,
             "verdict": self.verdict.to_record(),
             "events": [{"t": e.t, "kind": e.kind, "detail": e.detail} for e in self.events],
@@ -327,7 +329,8 @@ class Result(SampledRun):
 
     @classmethod
     def _from_record(cls, record: dict, df) -> Result:
-        scenario = Scenario.from_dict(record["scenario"])
+        gains = _recorded_gains(record)
+        scenario = Scenario.from_dict(record["scenario"], gains)
         v = variant(scenario.params.compliance.axes)
         arrays = {attr: df[list(names)].to_numpy(dtype=float) for attr, names, _ in _vectors(v)}
         kinds = {"contacts": int, "slipping": bool, "saturated": bool, "phase": str}
@@ -338,7 +341,7 @@ class Result(SampledRun):
         _restore_infinities(metrics)
         return cls(
             scenario=scenario,
-            gains=gains_from_toml_dict(record["gains"]) if record["gains"] is not None else None,
+            gains=gains,
             t=df.index.to_numpy(dtype=float),
             **arrays,
             **scalars,
@@ -427,6 +430,27 @@ def _jsonable(x):
     if isinstance(x, np.bool_):
         return bool(x)
     return x
+
+
+def _recorded_gains(record: dict) -> Gains | None:
+    """The gains ``run.json`` recorded, checked against the hash recorded beside them (their file name restored).
+
+    A record saved before the hash was kept has none to check.
+    """
+    if record["gains"] is None:
+        return None
+    gains = gains_from_toml_dict(record["gains"])
+    source = record.get("gains_source")
+    if source is None:
+        return gains
+    if not isinstance(source, dict) or not isinstance(source.get("file"), (str, type(None))):
+        raise ValueError(f"gains_source: expected {{'sha256': ..., 'file': ...}}, got {source!r}")
+    if source.get("sha256") != gains.digest:
+        raise ValueError(
+            f"gains_source.sha256: the recorded gains hash to {gains.digest[:19]}…, run.json says "
+            f"{str(source.get('sha256'))[:19]}…: the gains were edited or are another run's"
+        )
+    return gains.from_file(source["file"])
 
 
 def _restore_infinities(d: dict) -> None:

@@ -1,4 +1,9 @@
-"""Scenarios: the paper's Section 4 case (:meth:`Scenario.paper`) and any other (:meth:`Scenario.from_settings`).
+"""Scenarios: the paper's Section 4 case (:meth:`Scenario.paper`), the presets (:meth:`Scenario.preset`), and any
+other (:meth:`Scenario.from_settings`).
+
+A scenario is a whole configuration: the robot (:attr:`Scenario.params`), the case, and the gains its controller
+flies (:attr:`Scenario.gains`): ``data/gains.toml``'s unless a preset, a ``--config`` file (its ``gains`` key) or the
+caller names others.  :func:`spacemanip.simulate` flies those gains unless it is given others.
 
 ``Scenario.from_settings(**overrides)`` takes dotted keys: scenario keys
 (``"desired_force"``, ``"surface.stiffness"``, ``"surface.inclination_deg"``,
@@ -11,8 +16,9 @@ from __future__ import annotations
 
 import math
 import numbers
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cached_property, lru_cache
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -20,13 +26,20 @@ import numpy as np
 
 import spacemanip.schema as schema
 from spacemanip.contact import Surface, rim_offsets
+from spacemanip.gains import Gains, default_gains, load_gains
 from spacemanip.layout import variant
 from spacemanip.params import Params, load_params
 from spacemanip.toml_reader import read_default, read_toml
 
-__all__ = ["Rates", "Scenario", "flight_settings", "refusal"]
+__all__ = ["PRESETS", "Rates", "Scenario", "flight_settings", "preset_file", "refusal"]
 
 FLIGHT = "flight.toml"  # the flight configuration's settings over the paper's (issue 25)
+
+#: The shipped configurations by name (``--preset``): the file of settings over the paper's defaults (in
+#: ``spacemanip/data``), which names its gains file; None for the paper's case itself and its ``data/gains.toml``.
+PRESETS: dict[str, str | None] = {"paper": None, "flight": FLIGHT}
+
+GAINS_KEY = "gains"  # a scenario file's key naming its gains file (relative to the scenario file's folder)
 
 SCENARIO_FILES = ("scenario", "paper")  # a scenario's settings: its own file's keys and the robot's
 
@@ -145,6 +158,8 @@ class Scenario:
         The main body's attitude error (rotation vector, rad) and angular velocity (rad/s, base frame) at t = 0.
     sensor
         The force sensor's noise and bias.
+    gains
+        The gains the paper's controller flies in this configuration (``data/gains.toml``'s unless named).
 
     Examples
     --------
@@ -173,6 +188,7 @@ class Scenario:
     initial_attitude: tuple[float, float, float] = (0.0, 0.0, 0.0)  # rotation vector, rad
     initial_rate: tuple[float, float, float] = (0.0, 0.0, 0.0)  # rad/s, base frame
     sensor: Sensor = Sensor()
+    gains: Gains = field(default_factory=default_gains)
 
     @classmethod
     def paper(cls) -> Scenario:
@@ -186,14 +202,20 @@ class Scenario:
         return cls.from_settings()
 
     @classmethod
-    def from_settings(cls, config: str | Path | None = None, **overrides: Any) -> Scenario:
-        """Any case: the paper's, with the settings of a file and of dotted keys on top.
+    def from_settings(
+        cls, config: str | Path | None = None, gains: Gains | str | Path | None = None, **overrides: Any
+    ) -> Scenario:
+        """Any case: the paper's, with the settings of a file and of dotted keys on top, and its gains.
 
         Parameters
         ----------
         config
             Optional TOML file with scenario keys (as in ``data/scenario.toml``)
-            and robot sections (as in ``data/paper.toml``).
+            and robot sections (as in ``data/paper.toml``), and optionally ``gains = "FILE.toml"``: the gains file
+            the configuration flies (a path relative to this file's folder).
+        gains
+            The gains (a :class:`Gains` or a gains file), in place of the file's ``gains`` (``data/gains.toml``
+            when neither names any).
         **overrides
             Dotted keys of either file, e.g. ``Scenario.from_settings(**{"surface.stiffness": 1e5})``, or a
             section as a table (``surface={"stiffness": 1e5}``); they win over the file's.
@@ -208,14 +230,18 @@ class Scenario:
         >>> Scenario.from_settings(**{"surface.stiffness": 1e5, "main_body.mass": 300.0}).params.main_body.mass
         300.0
         """
-        given = schema.dotted(read_toml(config), SCENARIO_FILES) if config is not None else {}
+        tables = read_toml(config) if config is not None else {}
+        named = tables.pop(GAINS_KEY, None)
+        given = schema.dotted(tables, SCENARIO_FILES)
         given.update(schema.dotted(overrides, SCENARIO_FILES))
         robot = {key: value for key, value in given.items() if schema.file_of(key, SCENARIO_FILES) == "paper"}
-        return _scenario({key: value for key, value in given.items() if key not in robot}, _params(robot))
+        flies = _gains_of(gains) if gains is not None else _named_gains(named, config)
+        return _scenario({key: value for key, value in given.items() if key not in robot}, _params(robot), flies)
 
     @classmethod
     def flight(cls, **overrides: Any) -> Scenario:
-        """The flight configuration (``data/flight.toml``, issue 25) over the paper's case (``--preset flight``).
+        """The flight configuration (``data/flight.toml``, issue 25) over the paper's case (``--preset flight``),
+        with the gains that file names (``data/flight_gains.toml``).
 
         Parameters
         ----------
@@ -227,21 +253,38 @@ class Scenario:
         >>> s = Scenario.flight(**{"surface.stiffness": 1e5})
         >>> s.approach_along, s.push_rise, s.params.end_effector.sole_compliance, s.surface.stiffness
         ('arm', 1.5, 0.0007, 100000.0)
+        >>> s.gains.tangential_ki, s.gains.source
+        (0.0, 'flight_gains.toml')
         """
-        return cls.from_settings(**{**flight_settings(), **overrides})
+        return cls.preset("flight", **overrides)
 
     @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> Scenario:
+    def preset(cls, name: str, **overrides: Any) -> Scenario:
+        """A shipped configuration by name (:data:`PRESETS`): its settings, its robot and its gains.
+
+        Parameters
+        ----------
+        name
+            ``"paper"`` or ``"flight"``.
+        **overrides
+            Dotted keys over the preset's, as for :meth:`from_settings`.
+        """
+        return cls.from_settings(preset_file(name), **overrides)
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any], gains: Gains | None = None) -> Scenario:
         """The scenario :meth:`to_dict` wrote (as ``run.json`` keeps it with a result).
 
         Parameters
         ----------
         d
             Its scenario keys in the file's layout and units, and the robot's under ``"params"``.
+        gains
+            The gains it flew (kept beside it in ``run.json``; ``data/gains.toml``'s when None).
         """
         d = dict(d)
         robot = d.pop("params")
-        return cls.from_settings(**schema.flat(d), **schema.flat(robot))
+        return cls.from_settings(gains=gains, **schema.flat(d), **schema.flat(robot))
 
     @property
     def duration(self) -> float:
@@ -400,14 +443,59 @@ def _params_of(items: tuple[tuple[str, Any], ...]) -> Params:
 
 def flight_settings() -> dict[str, Any]:
     """The flight configuration's keys over the paper's (``data/flight.toml``), dotted for
-    :meth:`Scenario.from_settings`.
+    :meth:`Scenario.from_settings` (its gains are :meth:`Scenario.flight`'s, not among them).
 
     Examples
     --------
     >>> flight_settings()["approach_along"]
     'arm'
     """
-    return schema.flat(read_default(FLIGHT))
+    tables = read_default(FLIGHT)
+    tables.pop(GAINS_KEY, None)
+    return schema.flat(tables)
+
+
+def preset_file(name: str) -> Path | None:
+    """The settings file of the preset ``name`` (:data:`PRESETS`), or None for the paper's own defaults.
+
+    Parameters
+    ----------
+    name
+        A preset's name.
+
+    Raises
+    ------
+    ValueError
+        An unknown preset, naming the known ones.
+
+    Examples
+    --------
+    >>> preset_file("flight").name, preset_file("paper")
+    ('flight.toml', None)
+    """
+    if name not in PRESETS:
+        raise ValueError(f"preset: unknown {name!r} (known: {', '.join(PRESETS)})")
+    file = PRESETS[name]
+    return None if file is None else Path(str(resources.files("spacemanip.data").joinpath(file)))
+
+
+def _gains_of(gains: Any) -> Gains:
+    """The ``gains`` a caller gave: a :class:`Gains`, or a gains file read through :func:`load_gains`."""
+    if isinstance(gains, Gains):
+        return gains
+    if isinstance(gains, str) or hasattr(gains, "__fspath__"):
+        return load_gains(gains)
+    raise TypeError(f"gains: expected Gains, a path to a gains TOML file or None, got {type(gains).__name__}")
+
+
+def _named_gains(named: Any, config: str | Path | None) -> Gains:
+    """The gains a scenario file names with its ``gains`` key (a path relative to its folder), or the defaults."""
+    if named is None:
+        return default_gains()
+    if not isinstance(named, str) or not named.strip():
+        raise ValueError(f"gains: expected the path of a gains TOML file (relative to {config}), got {named!r}")
+    path = Path(named)
+    return load_gains(path if path.is_absolute() else Path(config).parent / path)
 
 
 @lru_cache(maxsize=256)
@@ -430,7 +518,7 @@ def _rotation(attitude: tuple[float, float, float]) -> tuple[np.ndarray, tuple[f
     return matrix, tuple(float(c) for c in rotation.as_quat())
 
 
-def _scenario(case: dict[str, Any], params: Params) -> Scenario:
+def _scenario(case: dict[str, Any], params: Params, gains: Gains | None = None) -> Scenario:
     """The scenario of ``case`` (dotted scenario keys, file units) for ``params``, checked through the schema.
 
     Two rules need more than a key and its neighbours, and stay here: a rigid contact has no sole pad, and
@@ -454,6 +542,7 @@ def _scenario(case: dict[str, Any], params: Params) -> Scenario:
         surface=Surface(**surface),
         rates=Rates(**fields["rates"]),
         sensor=Sensor(**fields["sensor"]),
+        gains=gains if gains is not None else default_gains(),
         **fields[""],
     )
     closing = -float(scenario.approach_velocity @ scenario.surface.normal) / scenario.approach_speed

@@ -63,8 +63,9 @@ def simulate(
         The case to run (``Scenario.paper()`` when None), or a :class:`~spacemanip.case.Case` already prepared
         (:func:`spacemanip.case.prepare`: its gains, duration, robot and substeps; none of them given again here).
     gains
-        Gains of the paper's controller, or a path to a gains TOML file
-        (``data/gains.toml`` when None).  Ignored when ``controller`` is given.
+        Gains of the paper's controller, or a path to a gains TOML file, in place of the scenario's own
+        (:attr:`Scenario.gains`: ``Scenario.flight()`` flies its own, a scenario that names none
+        ``data/gains.toml``'s).  Ignored when ``controller`` is given.
     controller
         Any object following :class:`spacemanip.control.Controller`.
     duration
@@ -223,7 +224,8 @@ def simulate_batch(
     scenarios
         The cases (e.g. ``[Scenario.from_settings(**{"surface.stiffness": k}) for k in ks]``).
     gains
-        One set for all, a path to a gains file, or one set per scenario.
+        One set for all, a path to a gains file, or one set per scenario (None: each scenario's own,
+        :attr:`Scenario.gains`).
     duration
         Simulated time of every run (each scenario's own when None).
     workers
@@ -250,6 +252,8 @@ def simulate_batch(
         if len(gains) != len(scenarios):
             raise ValueError(f"gains: {len(gains)} sets for {len(scenarios)} scenarios")
         per_run = [g if isinstance(g, Gains) else load_gains(g) for g in gains]
+    elif gains is None:
+        per_run = [s.gains for s in scenarios]
     else:
         one = gains if isinstance(gains, Gains) else load_gains(gains)
         per_run = [one] * len(scenarios)

@@ -51,7 +51,7 @@ def test_a_short_run_prints_metrics_and_writes_files(tmp_path, capsys):
 
 
 def test_the_flight_preset_runs_its_settings_with_its_gains(tmp_path):
-    """--preset flight: data/flight.toml over the paper's case, flown with campaigns/flight_gains.toml."""
+    """--preset flight: data/flight.toml over the paper's case, flown with the gains it names (flight_gains.toml)."""
     import json
 
     out = tmp_path / "run"

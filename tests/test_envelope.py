@@ -3,9 +3,9 @@
 The flight configuration (``spacemanip/data/flight.toml``, ``Scenario.flight``):
 a sole pad (7e-4 m/N), the approach along the arm with the arm 7 cm out, the
 push's reference rising over 1.5 s from a 0.03 N reading, no tangential force integral
-(``campaigns/flight_gains.toml``), and the two-axis compliance (a gimbal) with its hinges 1 cm above the
-sole, softer (0.05 N m/rad in pitch, 0.1 in roll) and less damped than the paper's so that soft ground lays the
-sole flat.  Every corner passes.
+(``spacemanip/data/flight_gains.toml``, named by its ``gains`` key), and the two-axis compliance (a gimbal) with
+its hinges 1 cm above the sole, softer (0.05 N m/rad in pitch, 0.1 in roll) and less damped than the paper's so
+that soft ground lays the sole flat.  Every corner passes.
 """
 
 from __future__ import annotations
@@ -56,8 +56,9 @@ CORNERS = [
 def test_the_flight_campaign_flies_the_flight_configuration():
     """envelope_flight.toml's base is data/flight.toml's settings, key for key, and its gains are the preset's."""
     assert CAMPAIGN.base == flight_settings()
-    scenario, gains = preset_scenario("flight", None, {})
-    assert scenario == Scenario.flight() and Path(gains).resolve() == Path(CAMPAIGN.gains).resolve()
+    scenario = preset_scenario("flight", None, {})
+    assert scenario == Scenario.flight() and scenario.gains == CAMPAIGN.load_gains()
+    assert scenario.gains.source == CAMPAIGN.load_gains().source == "flight_gains.toml"
 
 
 @pytest.fixture(scope="module")

@@ -13,7 +13,6 @@ from spacemanip import Robot
 from spacemanip.scenario import Scenario
 from spacemanip.simulation import simulate
 
-FLIGHT_GAINS = "campaigns/flight_gains.toml"
 ACROSS = {"surface.inclination_deg": 15.0, "surface.azimuth_deg": 90.0}  # the slope falls across the arm's plane
 
 
@@ -34,7 +33,7 @@ def _end_of_push(result) -> int:
 def across_runs():
     """The flight settings on a 15° slope across the arm: with the paper's hinge, and with the gimbal."""
     runs = {axes: Scenario.flight(**{"compliance.axes": axes, **ACROSS}) for axes in (1, 2)}
-    return {axes: simulate(scenario, gains=FLIGHT_GAINS) for axes, scenario in runs.items()}
+    return {axes: simulate(scenario) for axes, scenario in runs.items()}  # each flies the flight preset's gains
 
 
 def test_the_gimbal_lays_the_foot_flat_on_a_slope_across_the_arm(across_runs):
@@ -90,18 +89,10 @@ def test_the_paper_case_with_the_gimbal_behaves_like_the_paper_hinge(surface):
 
 
 def test_the_parts_not_derived_for_the_gimbal_refuse_it_naming_themselves():
-    """The rigid contact model, the UDP plant and the FMU: one line each."""
-    from spacemanip.hil.fmu import variables
-    from spacemanip.hil.udp import serve_plant
-
+    """The rigid contact model (the one part left that the gimbal lacks): one line, naming itself."""
     gimbal = {"compliance.axes": 2}
     with pytest.raises(ValueError, match=r"compliance\.axes = 2: the rigid contact model .* does not support"):
         Scenario.from_settings(**gimbal, contact_model="rigid")
-    scenario = Scenario.from_settings(**gimbal)
-    with pytest.raises(ValueError, match=r"compliance\.axes = 2: the FMU does not support"):
-        variables(scenario)
-    with pytest.raises(ValueError, match=r"compliance\.axes = 2: hil \(the UDP plant\) does not support"):
-        serve_plant(0, scenario, duration=1.0)
 
 
 def test_the_python_controller_and_the_plant_alone_run_the_gimbal():
@@ -112,10 +103,10 @@ def test_the_python_controller_and_the_plant_alone_run_the_gimbal():
     same expression, evaluated in CasADi; measured here: 4e-16 N).
     """
     from spacemanip import paper_controller
-    from spacemanip.control import load_gains
     from spacemanip.hil.plant import plant
 
-    scenario, gains = Scenario.flight(**ACROSS), load_gains(FLIGHT_GAINS)
+    scenario = Scenario.flight(**ACROSS)
+    gains = scenario.gains
     compiled = simulate(scenario, gains=gains, duration=2.0)
     python = simulate(scenario, controller=paper_controller(gains), duration=2.0)
     np.testing.assert_allclose(python.force, compiled.force, rtol=0.0, atol=1e-9 * np.abs(compiled.force).max())

@@ -43,6 +43,7 @@ from __future__ import annotations
 import math
 import tomllib
 from dataclasses import dataclass
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -186,6 +187,9 @@ class Campaign:
         ``retain_failures`` runs (by index) that fail each verdict entry.
     gains_text
         The gains file's content (None for ``data/gains.toml``): what the runs use, wherever they run.
+    gains_name
+        The gains file's name as the campaign file names it (what each row records beside the gains' hash, also
+        when the runs read the results folder's copy of it).
     """
 
     text: str
@@ -201,10 +205,13 @@ class Campaign:
     extends: tuple[str, str] | None = None
     retain_failures: int = DEFAULT_RETAIN_FAILURES
     gains_text: str | None = None
+    gains_name: str | None = None
 
     def load_gains(self) -> Gains:
         """The campaign's gains from :attr:`gains_text`, not from a path."""
-        return gains_from_toml_dict(tomllib.loads(self.gains_text)) if self.gains_text is not None else load_gains()
+        if self.gains_text is None:
+            return load_gains()
+        return gains_from_toml_dict(tomllib.loads(self.gains_text)).from_file(self.gains_name or self.gains)
 
     def inputs(self, i: int) -> dict[str, Any]:
         """Run ``i``'s dispersed inputs (dotted key → value): a pure function of (seed, i)."""
@@ -354,12 +361,13 @@ def load_campaign(
     number = isinstance(duration, (int, float)) and not isinstance(duration, bool)
     if duration is not None and not (number and math.isfinite(duration) and duration > 0):
         raise ValueError(f"campaign.duration: must be a finite number > 0 s, got {duration!r}")
-    gains = str(gains) if gains is not None else head.get("gains")
+    named = head.get("gains")
+    gains = str(gains) if gains is not None else named
     gains_text = None
     if gains is not None:
         if not isinstance(gains, str):
             raise ValueError(f"campaign.gains: expected the path of a gains file, got {gains!r}")
-        gains = str(path.parent / gains) if not Path(gains).is_absolute() else gains
+        gains = str(_gains_path(gains, path.parent))
         load_gains(gains)  # checked (and read through read_toml) before its text is kept
         gains_text = Path(gains).read_text(encoding="utf-8")
     campaign = Campaign(
@@ -376,9 +384,23 @@ def load_campaign(
         retain_metric=tuple(dict.fromkeys(metrics)),
         retain_failures=failures,
         gains_text=gains_text,
+        gains_name=Path(named).name if isinstance(named, str) else None,
     )
     _check_runs(campaign)
     return campaign
+
+
+def _gains_path(name: str, folder: Path) -> Path:
+    """A campaign's ``gains``: a path (relative to the campaign file's folder), or the bare name of a gains file
+    shipped with a preset in ``spacemanip/data`` (``flight_gains.toml``) when no file of that name is beside it."""
+    path = Path(name)
+    if path.is_absolute():
+        return path
+    beside = folder / path
+    if beside.exists() or path.name != name:
+        return beside
+    shipped = Path(str(resources.files("spacemanip.data").joinpath(name)))
+    return shipped if shipped.is_file() else beside
 
 
 def _check_runs(campaign: Campaign) -> None:

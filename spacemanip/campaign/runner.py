@@ -73,7 +73,9 @@ _FROZEN = False  # per worker process: _freeze_heap has run
 
 
 def row_of(campaign: Campaign, i: int, inputs: dict, metrics: dict | None, verdict: Verdict | None, error: str) -> dict:
-    """Run ``i``'s row: inputs (vectors by component), metrics, the verdict flattened, failure reason, seed.
+    """Run ``i``'s row: inputs (vectors by component), metrics, the verdict flattened, failure reason, seed, and
+    the gains that flew (``gains_sha256``: :attr:`~spacemanip.gains.Gains.digest`; ``gains_file``: its file's name,
+    ``gains.toml`` for the packaged defaults).
 
     The verdict's columns: ``verdict.<entry>`` per entry (passed or not), ``passed`` for the whole, and
     ``failure``: its failed entries (:attr:`~spacemanip.verdict.Verdict.failed`), or the error.
@@ -91,7 +93,9 @@ def row_of(campaign: Campaign, i: int, inputs: dict, metrics: dict | None, verdi
     error
         Why it raised ("" when it did not).
     """
-    row: dict[str, Any] = {"run": i, "seed": str(campaign.run_seed(i))}
+    gains = _gains_of(campaign)
+    row: dict[str, Any] = {"run": i, "seed": str(campaign.run_seed(i)), "gains_sha256": gains.digest}
+    row["gains_file"] = gains.source
     for key, value in inputs.items():
         if isinstance(value, list):
             row.update({f"in.{key}[{j}]": float(v) for j, v in enumerate(value)})
@@ -114,7 +118,7 @@ def row_of(campaign: Campaign, i: int, inputs: dict, metrics: dict | None, verdi
 
 
 def _gains_of(campaign: Campaign):
-    key = campaign.gains_text
+    key = (campaign.gains_text, campaign.gains_name)
     if key not in _GAINS:
         _GAINS.clear()
         _GAINS[key] = campaign.load_gains()

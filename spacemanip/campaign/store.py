@@ -465,9 +465,11 @@ def retained_of(campaign: Campaign, df: pd.DataFrame) -> dict[int, list[str]]:
 
 
 def _column_order(name: str) -> tuple[int, str]:
-    """``run`` and ``seed`` first, then the inputs, the metrics, the verdict entries, ``passed`` and ``failure``."""
-    if name in ("run", "seed"):
-        return (0, "" if name == "run" else "1")
+    """``run``, ``seed`` and the gains first, then the inputs, the metrics, the verdict entries, ``passed`` and
+    ``failure``."""
+    first = ("run", "seed", "gains_sha256", "gains_file")
+    if name in first:
+        return (0, str(first.index(name)))
     if name.startswith("in."):
         return (1, name)
     if name.startswith("verdict."):

@@ -14,7 +14,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from spacemanip.gains import Gains, load_gains
+from spacemanip.gains import Gains
 from spacemanip.hil.udp import SilRun, run_controller, serve_plant
 from spacemanip.scenario import Scenario
 
@@ -96,10 +96,10 @@ def latency_study(
         The force loop's phase margin (°) and crossover (rad/s) at the case's surface, as ``spacemanip tune``
         reports them (``spacemanip.gain_design.loops.margins``).
     scenario, gains
-        The case (the paper's) and its gains (the defaults).
+        The case (the paper's) and its gains (the scenario's own).
     """
     scenario = scenario if scenario is not None else Scenario.paper()
-    gains = gains if gains is not None else load_gains()
+    gains = gains if gains is not None else scenario.gains
     rows = []
     for latency in latencies:
         run = served_run(latency, scenario, gains, sample_timeout=1.0)  # lockstep: waits, never holds
