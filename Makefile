@@ -3,6 +3,10 @@ PYTHON ?= python3
 VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
+# The configuration plant, example and fmu are built for (spacemanip/data's presets): paper (default) or flight.
+PRESET ?= paper
+SUFFIX := $(if $(filter-out paper,$(PRESET)),-$(PRESET))
+PLANT  := build/plant$(SUFFIX)
 
 .PHONY: setup docs derive derive-check test bench lint demo tune plant example fmu wheel-check clean
 
@@ -41,19 +45,19 @@ demo: $(STAMP)  ## the paper's Section 4 case: metrics, verdict, plots and data 
 tune: $(STAMP)  ## design the gains over 1e2–1e6 N/m and write the defaults that simulate uses (exit 1, a failed verdict, is reported, not an error of make)
 	$(VENV)/bin/spacemanip tune --gains spacemanip/data/gains.toml --out spacemanip/data/gains.toml --json out/tune/report.json --plots out/tune; test $$? -le 1
 
-plant: $(STAMP)  ## the plant as C (sm_plant.h): build/plant/libspacemanip_plant.{a,so} and its headers (rebuilt only when its sources change)
-	$(PY) -m spacemanip.hil.build --out build/plant --case build/plant/paper_case.txt
+plant: $(STAMP)  ## the plant as C (sm_plant.h) for PRESET's variant: build/plant[-PRESET]/libspacemanip_plant.{a,so}, its headers and its case (rebuilt only when its sources change)
+	$(PY) -m spacemanip.hil.build --out $(PLANT) --case $(PLANT)/$(PRESET)_case.txt --preset $(PRESET)
 
-example: plant build/example/paper_case  ## the paper's case from C alone (examples/paper_case): build/example/trajectory.csv
-	build/example/paper_case build/plant/paper_case.txt build/example/trajectory.csv
+example: plant build/example/$(PRESET)_case  ## PRESET's case from C alone (examples/paper_case): build/example/trajectory[-PRESET].csv
+	build/example/$(PRESET)_case $(PLANT)/$(PRESET)_case.txt build/example/trajectory$(SUFFIX).csv
+	@echo "example: build/example/trajectory$(SUFFIX).csv"
 
-build/example/paper_case: examples/paper_case/main.c build/plant/libspacemanip_plant.a
+build/example/$(PRESET)_case: examples/paper_case/main.c $(PLANT)/libspacemanip_plant.a
 	mkdir -p build/example
-	$${CC:-cc} -O2 -Ibuild/plant examples/paper_case/main.c build/plant/libspacemanip_plant.a -lm -o $@
-	@echo "example: build/example/trajectory.csv"
+	$${CC:-cc} -O2 -I$(PLANT) examples/paper_case/main.c $(PLANT)/libspacemanip_plant.a -lm -o $@
 
-fmu: $(STAMP)  ## an FMI 2.0 co-simulation FMU of the plant: build/fmu/spacemanip_plant.fmu
-	$(PY) -m spacemanip.hil.fmu --out build/fmu
+fmu: $(STAMP)  ## an FMI 2.0 co-simulation FMU of PRESET's plant: build/fmu[-PRESET]/spacemanip_plant.fmu
+	$(PY) -m spacemanip.hil.fmu --out build/fmu$(SUFFIX) --preset $(PRESET)
 
 wheel-check: $(STAMP)  ## build the (platform) wheel, install it in a fresh venv, run the paper's case with its own compiled model (none built into the cache) and a shipped campaign from an empty folder
 	rm -rf build/wheel-check && mkdir -p build/wheel-check

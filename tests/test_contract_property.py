@@ -17,6 +17,7 @@ import time
 from datetime import timedelta
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
@@ -112,17 +113,22 @@ def test_a_drawn_command_line_runs_or_refuses_in_one_line(drawn):
 
 
 # ------------------------------------------------------------------ datagrams
+OURS = (1, udp.LOOP_VARIANT.nx, udp.NU)  # the paper's variant's sizes, as a packet's header carries them
+
+
 def _datagram(session_choices):
     structured = st.builds(
-        lambda version, kind, session, k, t, payload: (
-            struct.pack("<4sHHQqd", b"SMHP", version, kind, session, k, t) + struct.pack(f"<{len(payload)}d", *payload)
+        lambda version, kind, session, k, t, sizes, payload: (
+            struct.pack("<4sHHQqdHHH", b"SMHP", version, kind, session, k, t, *sizes)
+            + struct.pack(f"<{len(payload)}d", *payload)
         ),
-        st.sampled_from([0, 1, 2, 3, 65535]),
+        st.sampled_from([0, 1, 2, udp.VERSION, 65535]),
         st.integers(0, 6),
         st.sampled_from(session_choices),
         st.integers(-(2**63), 2**63 - 1),
         st.floats(allow_nan=True, allow_infinity=True),
-        st.lists(st.floats(allow_nan=True, allow_infinity=True, width=64), max_size=udp.NX + 8),
+        st.sampled_from([OURS, (2, 24, udp.NU), (1, 24, udp.NU), (0, 0, 0)]),
+        st.lists(st.floats(allow_nan=True, allow_infinity=True, width=64), max_size=udp.LOOP_VARIANT.nx + 8),
     )
     return st.one_of(st.binary(max_size=320), structured)
 
@@ -158,7 +164,7 @@ def test_drawn_datagrams_never_stop_the_plant_nor_reach_its_physics(injected):
                 for at, own, data in injected:
                     if at == k:
                         (sock if own else other).sendto(data, plant_at)
-                x, reading = np.array(values[: udp.NX]), np.array(values[udp.NX :])
+                x, reading = np.array(values[: udp.LOOP_VARIANT.nx]), np.array(values[udp.LOOP_VARIANT.nx :])
                 m = Measurement(t, x[:10], x[10:19], reading[:3], reading[3:])
                 sock.sendto(udp.pack(udp.COMMAND, k, t, controller_command(controller, t, m).u, SESSION), plant_at)
 
@@ -174,7 +180,8 @@ def test_drawn_datagrams_never_stop_the_plant_nor_reach_its_physics(injected):
 @given(st.lists(st.tuples(st.booleans(), _datagram([0, 1, 2**64 - 1])), max_size=6))
 def test_drawn_datagrams_from_a_plant_never_stop_its_controller(sent):
     """A fake plant sends drawn datagrams (some in the controller's session), then BYE: the controller returns
-    its counts, each datagram either answered or refused."""
+    its counts, each datagram either answered or refused; one in its session of another variant than its own stops
+    it with a one-line error naming both (its plant is not the configuration it was started for)."""
     done = threading.Event()
 
     def serve(sock):
@@ -192,12 +199,25 @@ def test_drawn_datagrams_from_a_plant_never_stop_its_controller(sent):
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.bind(("127.0.0.1", 0))
     threading.Thread(target=serve, args=(sock,), daemon=True).start()
-    t0 = time.monotonic()
-    ran = udp.run_controller(sock.getsockname()[1], timeout=5.0)
-    assert done.wait(5.0) and time.monotonic() - t0 < 10
-    read = len(sent)  # a well-formed BYE of its session ends the run: what came after it is never read
+    read, other = len(sent), False  # a well-formed BYE of its session ends the run: what came after it is never read
     for i, (in_session, data) in enumerate(sent):
-        if in_session and len(data) == udp.HEADER.size and data[:8] == struct.pack("<4sHH", b"SMHP", 2, udp.BYE):
+        if not (in_session and len(data) >= udp.HEADER.size):
+            continue
+        magic, version, kind, *_, axes, nx, nu = udp.HEADER.unpack_from(data)
+        if magic != b"SMHP" or version != udp.VERSION or kind not in (1, 2, 3, 4):
+            continue
+        if (axes, nx, nu) != OURS:
+            other = True
+            break
+        if kind == udp.BYE and len(data) == udp.HEADER.size:
             read = i
             break
+    t0 = time.monotonic()
+    if other:
+        with pytest.raises(ValueError, match=r"the plant serves compliance\.axes") as refused:
+            udp.run_controller(sock.getsockname()[1], timeout=5.0)
+        assert "\n" not in str(refused.value)
+        return
+    ran = udp.run_controller(sock.getsockname()[1], timeout=5.0)
+    assert done.wait(5.0) and time.monotonic() - t0 < 10
     assert ran.sent + ran.refused == read and ran.refused == sum(ran.by_reason.values())

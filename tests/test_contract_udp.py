@@ -1,4 +1,4 @@
-"""The plant talks to one controller (protocol 2): a session, packets from anyone else refused and counted.
+"""The plant talks to one controller (protocol 3): a session, packets from anyone else refused and counted.
 
 The attacks of issue 27 replayed: a second socket on the machine answering each sample first with
 ``f2 = −40`` N (it had 500 commands applied, a 41.6 N peak against 3.08 N clean), and a BYE from another
@@ -47,7 +47,7 @@ def _controller(attack=None):
                     return
                 if attack is not None:
                     attack(k, t, sock, plant_at)
-                x, reading = np.array(values[: udp.NX]), np.array(values[udp.NX :])
+                x, reading = np.array(values[: udp.LOOP_VARIANT.nx]), np.array(values[udp.LOOP_VARIANT.nx :])
                 m = Measurement(t, x[:10], x[10:19], reading[:3], reading[3:])
                 sock.sendto(udp.pack(udp.COMMAND, k, t, controller_command(controller, t, m).u, SESSION), plant_at)
 
@@ -123,7 +123,7 @@ def test_the_wire_statistics_are_saved_in_run_json(tmp_path):
         run = served_run(0.0, controller=_controller(attack), duration=0.3, sample_timeout=1.0)
     run.result.save(tmp_path / "run")
     wire = json.loads((tmp_path / "run" / "run.json").read_text())["wire"]
-    assert wire["protocol"] == 2 and wire["session"] == f"{SESSION:016x}" and wire["states_sent"] == 300
+    assert wire["protocol"] == udp.VERSION and wire["session"] == f"{SESSION:016x}" and wire["states_sent"] == 300
     assert wire["commands_accepted"] == 300 and wire["refused"] == 3
     assert (
         wire["refused_by_reason"] == {"malformed": 3} and "shorter than the 32-byte header" in wire["first_refusals"][0]
@@ -167,7 +167,8 @@ def test_the_controller_counts_what_a_broken_or_foreign_plant_sends_and_runs_on(
         sock.sendto(b"\x00" * 7, controller)  # malformed
         sock.sendto(struct.pack("<4sHHqd", b"SMHP", 1, udp.STATE, 0, 0.0), controller)  # protocol 1
         sock.sendto(_state(0, session ^ 0xFF), controller)  # another session
-        bad = _state(0, session)[: udp.HEADER.size] + struct.pack(f"<{udp.NX + 6}d", *([np.nan] * (udp.NX + 6)))
+        n = udp.LOOP_VARIANT.nx + 6
+        bad = _state(0, session)[: udp.HEADER.size] + struct.pack(f"<{n}d", *([np.nan] * n))
         sock.sendto(bad, controller)  # not finite
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as other:
             other.sendto(_state(0, session), controller)  # a foreign sender

@@ -283,7 +283,7 @@ def _with_plant(client):
     controller.reset(robot, s, s.initial_state(robot)[0])
 
     def command_for(t, values):
-        x, reading = np.array(values[: udp.NX]), np.array(values[udp.NX :])
+        x, reading = np.array(values[: udp.LOOP_VARIANT.nx]), np.array(values[udp.LOOP_VARIANT.nx :])
         return controller_command(controller, t, Measurement(t, x[:10], x[10:19], reading[:3], reading[3:])).u
 
     def play(port):

@@ -1,12 +1,15 @@
-/* The paper's Section 4 case from C alone: the plant library (sm_plant.h) and the generated paper controller.
+/* A configuration's case from C alone: the plant library (sm_plant.h) and the generated paper controller.
  *
- *   make example     (builds build/plant, writes build/example/case.txt, runs this program)
+ *   make example                 (the paper's case: builds build/plant, writes its case file, runs this program)
+ *   make example PRESET=flight   (the flight configuration's gimbal: build/plant-flight, its own build of this)
  *   paper_case CASE OUT.csv
  *
- * CASE is written by `python -m spacemanip.hil.build --case` (the robot's parameters, the surface, the
- * controller's gains and limits, the initial state).  OUT.csv gets, per sensor sample: t, the surface's force
- * on the end effector (inertial, N), the base's position and the contact point's (inertial, m).  The same
- * numbers as spacemanip.simulate() on the same case, to round-off.
+ * CASE is written by `python -m spacemanip.hil.build --case` (the compliance variant, the robot's parameters, the
+ * surface, the controller's gains and limits, the initial state).  This program is compiled for the variant of
+ * the sm_plant.h it includes (SM_AXES, from the library's folder) and refuses a case or a library of another.
+ * OUT.csv gets, per sensor sample: t, the surface's force on the end effector (inertial, N), the base's position
+ * and the contact point's (inertial, m).  The same numbers as spacemanip.simulate() on the same case, to
+ * round-off.
  */
 #include <stdio.h>
 #include <stdlib.h>
@@ -17,7 +20,7 @@
 #define MAX_VALUES 256
 
 typedef struct {
-  double n_samples, per_ctrl, n_sub, aligned, h_s;
+  double axes, n_samples, per_ctrl, n_sub, aligned, h_s;
   double p[MAX_VALUES], surface[MAX_VALUES], control[MAX_VALUES], limits[5], x0[NX], cstate0[NCS];
 } paper_case;
 
@@ -41,7 +44,7 @@ static int read_case(const char *path, paper_case *c) {
     perror(path);
     return 1;
   }
-  bad = read_entry(f, "n_samples", &c->n_samples, 1) || read_entry(f, "per_ctrl", &c->per_ctrl, 1) ||
+  bad = read_entry(f, "axes", &c->axes, 1) || read_entry(f, "n_samples", &c->n_samples, 1) || read_entry(f, "per_ctrl", &c->per_ctrl, 1) ||
         read_entry(f, "n_sub", &c->n_sub, 1) || read_entry(f, "aligned", &c->aligned, 1) ||
         read_entry(f, "h_s", &c->h_s, 1) || read_entry(f, "p", c->p, MAX_VALUES) ||
         read_entry(f, "surface", c->surface, MAX_VALUES) || read_entry(f, "control", c->control, MAX_VALUES) ||
@@ -70,6 +73,11 @@ int main(int argc, char **argv) {
     return 2;
   }
   if (read_case(argv[1], &c)) return 2;
+  if ((long long)c.axes != SM_AXES || sm_plant_axes() != SM_AXES) {
+    fprintf(stderr, "case: compliance.axes = %g, this program is built for %d and its library for %lld: build both for "
+            "the case's (make example PRESET=...)\n", c.axes, SM_AXES, sm_plant_axes());
+    return 2;
+  }
   memset(&s, 0, sizeof s);
   s.n_sub = (long long)c.n_sub;
   s.aligned = (long long)c.aligned;
@@ -105,7 +113,7 @@ int main(int argc, char **argv) {
       const double *arg[SZ_ARG];
       double *res[SZ_RES];
       for (i = 0; i < 6; ++i) reading[i] = (sum[i] + s.reading[i]) * scale, sum[i] = 0.0;
-      arg[0] = cstate, arg[1] = &t, arg[2] = s.x, arg[3] = s.x + 10, arg[4] = reading, arg[5] = c.control;
+      arg[0] = cstate, arg[1] = &t, arg[2] = s.x, arg[3] = s.x + X_Z, arg[4] = reading, arg[5] = c.control;
       arg[6] = c.p, arg[7] = zero_loop;
       res[0] = next, res[1] = command;
       if ((s.aligned ? paper_control_aligned : paper_control)(arg, res, s.iw, s.w, 0)) {

@@ -1,10 +1,13 @@
-"""``make plant``: the plant as C libraries, and the paper's case as a file a C program reads.
+"""``make plant``: the plant as C libraries, and a configuration's case as a file a C program reads.
 
-``python -m spacemanip.hil.build --out DIR [--case FILE]`` compiles ``generated/`` and the driver
+``python -m spacemanip.hil.build --out DIR [--case FILE] [--preset NAME]`` compiles ``generated/`` and the driver
 (``spacemanip/native/``: ``plant_api.c`` and the steps it is made of, whose API ``sm_plant.h`` declares) into
 ``DIR/libspacemanip_plant.a`` and ``.so`` with the headers beside them, using the compiler and flags of the
 run time's own build (:data:`spacemanip.library_build.CFLAGS`), so that a C program linked with them computes what
-:func:`spacemanip.simulate` computes.  ``--case`` also writes the paper's case (:func:`write_case`).
+:func:`spacemanip.simulate` computes.  A library is built for the compliance variant of the preset
+(``compliance.axes``: the flight preset's gimbal is 2): the driver compiled with ``-DSM_AXES=<axes>``, and the copy
+of ``sm_plant.h`` beside it defining ``SM_AXES`` so that a program compiled with it has the same sizes.  ``--case``
+also writes the preset's case with its own gains (:func:`write_case`).
 """
 
 from __future__ import annotations
@@ -19,45 +22,76 @@ from spacemanip.backend import GENERATED, NATIVE, manifest
 from spacemanip.case import prepare
 from spacemanip.gains import Gains
 from spacemanip.layout import variant
-from spacemanip.library_build import CFLAGS, PLANT_HEADERS, build_key, compile_objects, compiler, library_sources
-from spacemanip.scenario import Scenario
+from spacemanip.library_build import (
+    CFLAGS,
+    DRIVER_SOURCES,
+    PLANT_HEADERS,
+    build_key,
+    compile_objects,
+    compiler,
+    library_sources,
+    variant_builds,
+)
+from spacemanip.scenario import PRESETS, Scenario
 
 __all__ = ["build_plant", "write_case"]
 
 LIBRARY = "spacemanip_plant"
 
 
-def build_plant(out: Path) -> tuple[Path, Path]:
-    """Compile the plant into ``out/lib<LIBRARY>.a`` and ``.so`` (and copy its headers there); return both.
+def build_plant(out: Path, axes: int = 1) -> tuple[Path, Path]:
+    """Compile the plant of variant ``axes`` into ``out/lib<LIBRARY>.a`` and ``.so`` (its headers beside); return both.
 
-    The C files compile in parallel; when ``out`` already holds the build of
-    the same sources, headers and flags (its ``.build-key``), nothing is
-    rebuilt.
+    The model's C compiles as the run time's; the drivers with ``-DSM_AXES=<axes>`` past the paper's one axis
+    (:func:`spacemanip.library_build.variant_builds`: the sizes and the function names of that variant).  The
+    files compile in parallel; when ``out`` already holds the build of the same sources, headers, flags and
+    variant (its ``.build-key``), nothing is rebuilt.
 
     Parameters
     ----------
     out
         The folder (created).
+    axes
+        ``compliance.axes`` of the configurations the library runs (a C program's case file says its own).
+
+    Raises
+    ------
+    ValueError
+        A variant whose closed loop is not derived.
     """
     cc = compiler()
     if cc is None:
         raise RuntimeError("no C compiler found (tried $CC, cc, gcc)")
-    out.mkdir(parents=True, exist_ok=True)
+    variant(axes, part="the plant library")  # refused in one line when its closed loop is not derived
     sources, headers = library_sources(GENERATED, NATIVE)
+    model = [src for src in sources if src.name not in DRIVER_SOURCES]
+    drivers, flags = [src for src in sources if src.name in DRIVER_SOURCES], ()
+    if axes != 1:
+        (build,) = [b for b in variant_builds(GENERATED, NATIVE) if b.axes == axes]
+        drivers, flags = list(build.sources), build.flags
+    out.mkdir(parents=True, exist_ok=True)
     static, shared = out / f"lib{LIBRARY}.a", out / f"lib{LIBRARY}.so"
     names = [*PLANT_HEADERS, "closed_loop_layout.h", *manifest()["headers"]]  # ours, then the generated
     stamp = out / ".build-key"
-    key = build_key(sources, headers, CFLAGS) + " " + cc
+    key = build_key(model + drivers, headers, (*CFLAGS, *flags)) + f" axes={axes} " + cc
     if static.exists() and shared.exists() and stamp.exists() and stamp.read_text().strip() == key:
         if all((out / n).exists() for n in names):
             return static, shared
     stamp.unlink(missing_ok=True)
-    objects = [str(o) for o in compile_objects(sources, [GENERATED, NATIVE], out, CFLAGS, cc)]
+    (out / "drivers").mkdir(exist_ok=True)  # their objects apart: compiled for the variant
+    objects = [str(o) for o in compile_objects(model, [GENERATED, NATIVE], out, CFLAGS, cc)]
+    objects += [str(o) for o in compile_objects(drivers, [GENERATED, NATIVE], out / "drivers", (*CFLAGS, *flags), cc)]
     static.unlink(missing_ok=True)
     subprocess.run(["ar", "rcs", str(static), *objects], check=True)
     subprocess.run([cc, *CFLAGS, "-shared", *objects, "-o", str(shared), "-lm"], check=True)
     for name in names:
         shutil.copyfile(NATIVE / name if (NATIVE / name).exists() else GENERATED / name, out / name)
+    api = out / "sm_plant.h"  # the library's own header says which variant it is: its program compiles for that one
+    api.write_text(
+        f"/* make plant: this library is built for compliance.axes = {axes}. */\n"
+        f"#ifndef SM_AXES\n#define SM_AXES {axes}\n#endif\n" + api.read_text(encoding="utf-8"),
+        encoding="utf-8",
+    )
     stamp.write_text(key + "\n")
     return static, shared
 
@@ -65,21 +99,22 @@ def build_plant(out: Path) -> tuple[Path, Path]:
 def write_case(path: Path, scenario: Scenario | None = None, gains: Gains | None = None) -> None:
     """Write a case as ``name count values…`` lines: what a C program needs to run it with the paper's controller.
 
-    Lines: ``n_samples``, ``per_ctrl``, ``n_sub``, ``aligned``, ``h_s``, ``p``, ``surface``, ``control``,
-    ``limits``, ``x0``, ``cstate0``; values printed to round-trip exactly (17 significant digits).
+    Lines: ``axes`` (the compliance variant: its program must be built for it), ``n_samples``, ``per_ctrl``,
+    ``n_sub``, ``aligned``, ``h_s``, ``p``, ``surface``, ``control``, ``limits``, ``x0``, ``cstate0``; values
+    printed to round-trip exactly (17 significant digits).
 
     Parameters
     ----------
     path
         The file.
     scenario, gains
-        The case (the paper's when None) and its gains (the defaults when None), checked as
+        The case (the paper's when None) and its gains (the scenario's own when None), checked as
         :func:`spacemanip.case.prepare` checks every run.
     """
     case = prepare(scenario, gains)
-    variant(case.robot.variant.axes, part="the plant library's case file", needs="none")
     robot, c = case.robot, case.inputs()
     entries = {
+        "axes": [robot.variant.axes],
         "n_samples": [c.n_samples],
         "per_ctrl": [c.per_ctrl],
         "n_sub": [c.n_sub],
@@ -97,16 +132,18 @@ def write_case(path: Path, scenario: Scenario | None = None, gains: Gains | None
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Build the plant libraries (and write the paper's case)."""
+    """Build the plant libraries for a preset's variant (and write its case)."""
     ap = argparse.ArgumentParser(prog="python -m spacemanip.hil.build", description=__doc__)
     ap.add_argument("--out", type=Path, required=True, help="folder for the libraries and headers")
-    ap.add_argument("--case", type=Path, help="also write the paper's case to this file")
+    ap.add_argument("--case", type=Path, help="also write the preset's case to this file")
+    ap.add_argument("--preset", choices=tuple(PRESETS), default="paper", help="the configuration (default: paper)")
     args = ap.parse_args(argv)
-    static, shared = build_plant(args.out)
-    print(f"plant: {static} and {shared}")
+    scenario = Scenario.preset(args.preset)
+    static, shared = build_plant(args.out, scenario.params.compliance.axes)
+    print(f"plant: {static} and {shared} (compliance.axes = {scenario.params.compliance.axes})")
     if args.case:
-        write_case(args.case)
-        print(f"case: {args.case}")
+        write_case(args.case, scenario)
+        print(f"case: {args.case} (--preset {args.preset})")
     return 0
 
 

@@ -11,7 +11,10 @@ Variables (modelDescription.xml, structured names; each block's value references
 - outputs: the state (``q.x``… ``z.phi_dot``, ``impulse.x``…), the surface's wrench (inertial), the sensor's
   reading (foot frame), ``gap`` and the foot (contact point, sole normal).
 
-Start values are the paper's case.  A communication step is a whole number of periods.  Every parameter has
+The FMU is built for one configuration (``make fmu PRESET=flight``, ``build_fmu(out, Scenario.flight())``): its
+compliance variant (``compliance.axes``: the flight preset's gimbal adds the roll hinge's parameters, ``q.psi``
+and ``z.psi_dot``), the driver compiled for it (``-DSM_AXES``), and its case's numbers as the start values (the
+paper's case by default).  A communication step is a whole number of periods.  Every parameter has
 the ``min`` and ``max`` of its physical bound (``data/bounds.toml``, in the FMU's SI units and radians; the
 surface's and the stops' damping derived from them), and ``fmi2SetReal`` refuses a value outside them, naming
 the variable and the bound, as ``fmi2SetInteger`` refuses ``n_sub`` outside [1, 10⁶].
@@ -32,20 +35,12 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-from spacemanip.backend import (
-    GENERATED,
-    NATIVE,
-    NATIVE_SOURCES,
-    PORTABLE_CFLAGS,
-    compiler,
-    generated_sources,
-    manifest,
-    parameter_layout,
-)
+from spacemanip.backend import GENERATED, NATIVE, NATIVE_SOURCES, PORTABLE_CFLAGS, compiler, generated_sources, manifest
 from spacemanip.case import MAX_SUBSTEPS, Case, plant_case
 from spacemanip.contact import hunt_crossley_lambda
-from spacemanip.layout import DIVERGED_SPEED, N_RIM, NX, SURFACE_LAYOUT, variant
-from spacemanip.scenario import Scenario
+from spacemanip.layout import DIVERGED_SPEED, N_RIM, SURFACE_LAYOUT
+from spacemanip.library_build import variant_builds
+from spacemanip.scenario import PRESETS, Scenario
 from spacemanip.schema import bound_of
 
 __all__ = ["build_fmu", "variables"]
@@ -73,14 +68,14 @@ def variables(scenario: Scenario | Case | None = None) -> list[dict]:
         :class:`~spacemanip.case.Case`.
     """
     case = scenario if isinstance(scenario, Case) else plant_case(scenario)
-    variant(case.robot.variant.axes, part="the FMU", needs="none")
+    v = case.robot.variant
     inputs = case.inputs(stepped=True)
     m = manifest()
-    state = [f"q.{n}" for n in m["coordinates"]] + [f"z.{n}" for n in m["velocities"]]
+    state = [f"q.{n}" for n in v.coordinates] + [f"z.{n}" for n in v.velocities]
     state += [f"impulse.{a}" for a in AXES]
     wrench = [f"{kind}_{a}" for kind in ("force", "torque") for a in AXES]
     blocks = [
-        ("p", "parameter", _names("", parameter_layout()), inputs.p, "the robot (paper.toml)"),
+        ("p", "parameter", _names("", v.parameters), inputs.p, "the robot (paper.toml)"),
         (
             "surface",
             "parameter",
@@ -140,7 +135,7 @@ def variables(scenario: Scenario | Case | None = None) -> list[dict]:
                     "max": hi,
                 }
             )
-    assert sum(v["block"] == "x" for v in out) == NX
+    assert sum(r["block"] == "x" for r in out) == v.nx
     return out
 
 
@@ -156,7 +151,7 @@ def _parameter_bound(name: str) -> tuple[float, float]:
     """The physical bound of one FMU parameter, SI units and radians: ``data/bounds.toml``'s, or derived from it."""
     key = re.sub(r"\[\d+\]$", "", name)
     section, _, field = key.partition(".")
-    if section in ("main_body", "link1", "link2", "end_effector", "compliance"):
+    if section in ("main_body", "link1", "link2", "end_effector", "compliance", "roll"):
         if field == "stop_damping":  # Hunt–Crossley λ: none (e = 1) up to the stiffest, deadest, slowest stop
             k_hi = _bound("paper", f"{section}.stop_stiffness")[1]
             e_lo = _bound("paper", f"{section}.stop_restitution")[0]
@@ -193,7 +188,7 @@ def _parameter_bound(name: str) -> tuple[float, float]:
             return -1.0, 1.0
         if field.startswith("z."):
             return -DIVERGED_SPEED, DIVERGED_SPEED
-        if field in ("q.theta1", "q.phi"):
+        if field in ("q.theta1", "q.phi", "q.psi"):
             return -math.pi, math.pi
         if field.startswith("impulse."):
             return -1e6, 1e6  # N s: a 10 kN push for 100 s
@@ -285,7 +280,8 @@ def build_fmu(out: Path, scenario: Scenario | None = None) -> Path:
     out
         The folder (created).
     scenario
-        Whose numbers the start values are (the paper's case when None).
+        The configuration it is built for: its compliance variant (the driver compiled for it) and its numbers as
+        the start values (the paper's case when None).
     """
     try:
         import fmpy
@@ -295,9 +291,13 @@ def build_fmu(out: Path, scenario: Scenario | None = None) -> Path:
     if cc is None:
         raise RuntimeError("no C compiler found (tried $CC, cc, gcc)")
     case = plant_case(scenario)
-    scenario, reals, n_sub = case.scenario, variables(case), case.n_sub
-    sources = [*generated_sources(), *NATIVE_SOURCES, NATIVE / "fmu.c"]
-    digest = hashlib.sha256(b"".join(p.read_bytes() for p in sources))
+    scenario, reals, n_sub, axes = case.scenario, variables(case), case.n_sub, case.robot.variant.axes
+    drivers, variant_flags = list(NATIVE_SOURCES), []
+    if axes != 1:  # the drivers compiled for the variant (its sizes and functions), those derived for it only
+        (build,) = [b for b in variant_builds(GENERATED, NATIVE) if b.axes == axes]
+        drivers, variant_flags = list(build.sources), list(build.flags)
+    sources = [*generated_sources(), *drivers, NATIVE / "fmu.c"]
+    digest = hashlib.sha256(b"".join(p.read_bytes() for p in sources) + repr(variant_flags).encode())
     digest.update(repr([(v["name"], v["start"]) for v in reals]).encode())
     guid = "{" + digest.hexdigest()[:32] + "}"
     headers = Path(fmpy.__file__).parent / "c-code"
@@ -311,7 +311,7 @@ def build_fmu(out: Path, scenario: Scenario | None = None) -> Path:
         )
         binary = root / "binaries" / "linux64" / f"{MODEL}.so"
         binary.parent.mkdir(parents=True)
-        flags = [*PORTABLE_CFLAGS, "-shared"]  # an FMU travels: no host-only instructions
+        flags = [*PORTABLE_CFLAGS, *variant_flags, "-shared"]  # an FMU travels: no host-only instructions
         flags.append("-Wno-stringop-overflow")  # GCC 12's false positive on CasADi's casadi_copy, once inlined
         command = [cc, *flags, f"-I{root}", f"-I{headers}", f"-I{GENERATED}", f"-I{NATIVE}", *map(str, sources)]
         subprocess.run([*command, "-o", str(binary), "-lm"], check=True)
@@ -327,8 +327,11 @@ def main(argv: list[str] | None = None) -> int:
     """Build the FMU."""
     ap = argparse.ArgumentParser(prog="python -m spacemanip.hil.fmu", description=__doc__)
     ap.add_argument("--out", type=Path, required=True, help="folder for spacemanip_plant.fmu")
+    ap.add_argument("--preset", choices=tuple(PRESETS), default="paper", help="the configuration (default: paper)")
     args = ap.parse_args(argv)
-    print(f"fmu: {build_fmu(args.out)}")
+    scenario = Scenario.preset(args.preset)
+    built = build_fmu(args.out, scenario)
+    print(f"fmu: {built} (--preset {args.preset}, compliance.axes = {scenario.params.compliance.axes})")
     return 0
 
 

@@ -57,7 +57,7 @@ class Plant:
 
     @property
     def x(self) -> np.ndarray:
-        """The state ``[q (10), z (9), impulse (3)]`` (a copy)."""
+        """The state ``[q, z, impulse (3)]`` of the case's variant (22 entries, 24 with the gimbal; a copy)."""
         return np.array(self._loop.sim.x)
 
     @property

@@ -6,17 +6,25 @@ The packet format (version :data:`VERSION`, little-endian), one datagram each:
 bytes   type    field
 ======  ======  ==============================================================================
 0–3     4 s     magic ``b"SMHP"``
-4–5     u16     protocol version (2; version 1 had no session field)
+4–5     u16     protocol version (3; version 2 had no variant's sizes, version 1 no session field)
 6–7     u16     kind: 1 HELLO (controller → plant), 2 STATE (plant → controller),
-                3 COMMAND (controller → plant), 4 BYE (plant → controller: the run is over;
-                controller → plant: it leaves, and the watchdog takes over at once)
+                3 COMMAND (controller → plant), 4 BYE (plant → controller: the run is over, or its
+                answer to a HELLO of another variant; controller → plant: it leaves, and the
+                watchdog takes over at once)
 8–15    u64     session: drawn at random (nonzero) by the controller for its run, sent in its HELLO;
                 every later packet of either side carries it
 16–23   i64     sample index k
 24–31   f64     time t = k h, s
-32–     f64 ×n  STATE: x (22: q, z, impulse) and the force sensor's reading (6, foot frame);
-                COMMAND: u (5: τ0 (3, base frame), τ1, f2); HELLO, BYE: nothing
+32–33   u16     the sender's compliance variant: ``compliance.axes`` (1: the paper's hinge, 2: the gimbal)
+34–35   u16     its state's size n_x (22 for axes 1, 24 for axes 2: q, z, impulse)
+36–37   u16     its command's size n_u (5)
+38–     f64 ×n  STATE: x (n_x) and the force sensor's reading (6, foot frame);
+                COMMAND: u (n_u: τ0 (3, base frame), τ1, f2); HELLO, BYE: nothing
 ======  ======  ==============================================================================
+
+A packet of another variant than the receiver's (its three sizes) is refused whole, before its payload is read:
+the plant answers such a HELLO with a BYE carrying its own sizes and waits on for its controller; a controller
+that hears its plant is of another variant stops, saying both in one line.
 
 A session, as a DDS participant keeps one: the plant (:func:`serve_plant`) takes the first well-formed
 HELLO with a nonzero session as its controller, and from then on accepts COMMAND and BYE only from that
@@ -50,28 +58,65 @@ import numpy as np
 from spacemanip.case import Case, plant_case, prepare
 from spacemanip.control import Measurement, controller_command, paper_controller
 from spacemanip.events import events_from_log
-from spacemanip.gains import Gains, load_gains
+from spacemanip.gains import Gains
 from spacemanip.hil.plant import plant
-from spacemanip.layout import LOOP_VARIANT, NX, Q_BLOCK, RETRACT_STROKE, STATE_LAYOUT, Z_BLOCK, offsets, variant
+from spacemanip.layout import LOOP_VARIANT, RETRACT_STROKE, Variant
 from spacemanip.results import Event, Result, result_from_records
 from spacemanip.robot import QUATERNION_TOLERANCE, Robot
 from spacemanip.scenario import Scenario
 
-__all__ = ["VERSION", "ControllerRun", "SilRun", "WireCounts", "check_port", "run_controller", "serve_plant"]
+__all__ = [
+    "VERSION",
+    "ControllerRun",
+    "OtherVariant",
+    "SilRun",
+    "WireCounts",
+    "check_port",
+    "run_controller",
+    "serve_plant",
+]
 
-VERSION = 2
+VERSION = 3
 MAGIC = b"SMHP"
 HELLO, STATE, COMMAND, BYE = 1, 2, 3, 4
-KINDS = {HELLO: "HELLO", STATE: "STATE", COMMAND: "COMMAND", BYE: "BYE"}
-HEADER = struct.Struct("<4sHHQqd")
-PAYLOAD = {HELLO: struct.Struct("<"), STATE: struct.Struct(f"<{NX + 6}d"), COMMAND: struct.Struct("<5d")}
-PAYLOAD[BYE] = PAYLOAD[HELLO]
+OTHER = -1  # what _packets yields for a packet of another variant (its kind is the sender's, not read)
+KINDS = {HELLO: "HELLO", STATE: "STATE", COMMAND: "COMMAND", BYE: "BYE", OTHER: "a packet of another variant"}
+HEADER = struct.Struct("<4sHHQqdHHH")
+NU = 5  # the command: τ0 (3), τ1, f2 (every variant's)
+NREADING = 6  # the force sensor's reading: force (3), torque (3)
 MAX_LATENCY = 1.0  # s: five times the paper's force loop's delay margin (188 ms); past it nothing is learnt
 KEPT_REASONS = 100  # the first refusals' reasons kept (the counts keep counting)
 
 
-def pack(kind: int, k: int, t: float, values=(), session: int = 0) -> bytes:
-    """One packet.
+class OtherVariant(ValueError):
+    """A well-formed packet of another compliance variant than the receiver's (its sizes differ).
+
+    Parameters
+    ----------
+    theirs
+        The sender's variant and sizes, in words.
+    session
+        The packet's session (a plant answers a HELLO in it).
+    ours
+        The receiver's, in words.
+    """
+
+    def __init__(self, theirs: str, session: int, ours: str):
+        super().__init__(f"{theirs}, not {ours}")
+        self.theirs, self.session = theirs, session
+
+
+def _payload_size(kind: int, v: Variant) -> int:
+    """The numbers a packet of ``kind`` carries for variant ``v``."""
+    return {STATE: v.nx + NREADING, COMMAND: NU}.get(kind, 0)
+
+
+def _sizes(v: Variant) -> str:
+    return f"compliance.axes = {v.axes} ({v.nx} states, {NU} commands)"
+
+
+def pack(kind: int, k: int, t: float, values=(), session: int = 0, v: Variant = LOOP_VARIANT) -> bytes:
+    """One packet of variant ``v`` (the paper's one-axis compliance unless given).
 
     Parameters
     ----------
@@ -80,31 +125,48 @@ def pack(kind: int, k: int, t: float, values=(), session: int = 0) -> bytes:
     k, t
         The sample and its time.
     values
-        The payload's numbers.
+        The payload's numbers (as many as ``kind`` carries for ``v``).
     session
         The run's session number (the controller's draw, nonzero).
+    v
+        The sender's model variant: its sizes go in the header.
     """
-    return HEADER.pack(MAGIC, VERSION, kind, session, k, t) + PAYLOAD[kind].pack(*values)
+    n = _payload_size(kind, v)
+    return HEADER.pack(MAGIC, VERSION, kind, session, k, t, v.axes, v.nx, NU) + struct.pack(f"<{n}d", *values)
 
 
-def unpack(data: bytes) -> tuple[int, int, int, float, tuple[float, ...]]:
-    """``(kind, session, k, t, payload)`` of a packet; ``ValueError`` naming what is wrong with a malformed one.
+def unpack(data: bytes, v: Variant = LOOP_VARIANT) -> tuple[int, int, int, float, tuple[float, ...]]:
+    """``(kind, session, k, t, payload)`` of a packet for a receiver of variant ``v``.
+
+    Raises
+    ------
+    OtherVariant
+        A well-formed header of another variant's sizes (the payload is not read).
+    ValueError
+        Naming what is wrong with a malformed packet.
 
     Parameters
     ----------
     data
         The datagram.
+    v
+        The receiver's model variant.
     """
     if len(data) < HEADER.size:
         raise ValueError(f"{len(data)} bytes: shorter than the {HEADER.size}-byte header")
-    magic, version, kind, session, k, t = HEADER.unpack_from(data)
+    magic, version, kind, session, k, t, axes, nx, nu = HEADER.unpack_from(data)
     if magic != MAGIC:
         raise ValueError(f"magic {magic!r}, not {MAGIC!r}")
     if version != VERSION:
         raise ValueError(f"protocol version {version}, not {VERSION}")
-    if kind not in PAYLOAD or len(data) != HEADER.size + PAYLOAD[kind].size:
-        raise ValueError(f"kind {kind} with {len(data) - HEADER.size} payload bytes")
-    return kind, session, k, t, PAYLOAD[kind].unpack_from(data, HEADER.size)
+    if kind not in (HELLO, STATE, COMMAND, BYE):
+        raise ValueError(f"kind {kind}, not one of {sorted(k for k in KINDS if k > 0)}")
+    if (axes, nx, nu) != (v.axes, v.nx, NU):
+        raise OtherVariant(f"compliance.axes = {axes} ({nx} states, {nu} commands)", session, _sizes(v))
+    n = _payload_size(kind, v)
+    if len(data) != HEADER.size + 8 * n:
+        raise ValueError(f"kind {kind} with {len(data) - HEADER.size} payload bytes, not {8 * n}")
+    return kind, session, k, t, struct.unpack_from(f"<{n}d", data, HEADER.size)
 
 
 def check_port(port, option: str, free: bool) -> int:
@@ -271,8 +333,8 @@ def serve_plant(
         case = scenario
     else:
         case = prepare(scenario, gains, duration)
-    variant(case.robot.variant.axes, part="hil (the UDP plant)", needs="none")  # its wire carries axes 1's state
     scenario, gains, robot, n, h = case.scenario, case.gains, case.robot, case.n_samples, case.h_s
+    v = robot.variant
     if not (isinstance(latency, (int, float)) and math.isfinite(latency) and 0.0 <= latency <= MAX_LATENCY):
         raise ValueError(f"latency: must be within [0, {MAX_LATENCY * 1e3:g}] ms, got {latency!r} s")
     delay = round(latency / h)
@@ -287,10 +349,10 @@ def serve_plant(
         p = plant(case)
         if ready is not None:
             ready(sock.getsockname()[1])
-        peer = _await_hello(sock, connect_timeout, run)
-        rec = _Records(n)
+        peer = _await_hello(sock, connect_timeout, run, v)
+        rec = _Records(n, v)
         commands: dict[int, np.ndarray] = {}
-        last = np.zeros(5)
+        last = np.zeros(NU)
         last_heard, fallback = 0.0, None
         for k in range(n + 1):
             t = k * h
@@ -298,9 +360,9 @@ def serve_plant(
             if k == n:
                 break
             if fallback is None:
-                sock.sendto(pack(STATE, k, t, (*p.x, *p.reading), run.session), peer)
+                sock.sendto(pack(STATE, k, t, (*p.x, *p.reading), run.session, v), peer)
                 run.states += 1
-                got = _await_command(sock, k, sample_timeout, run, peer)
+                got = _await_command(sock, k, sample_timeout, run, peer, v)
                 if isinstance(got, np.ndarray):
                     commands[k], last_heard = got, t
                     run.commands += 1
@@ -314,20 +376,21 @@ def serve_plant(
             elif k - delay in commands:
                 u = commands.pop(k - delay)
             elif k < delay:
-                u = np.zeros(5)  # nothing computed that long ago has arrived yet
+                u = np.zeros(NU)  # nothing computed that long ago has arrived yet
             else:
                 run.held += 1
                 u = last
             last = u
             p.step(u)
-        sock.sendto(pack(BYE, n, n * h, (), run.session), peer)
+        sock.sendto(pack(BYE, n, n * h, (), run.session, v), peer)
     run.result = rec.result(case, p)
     run.result.wire = run.wire()
     return run
 
 
-def _packets(sock: socket.socket, timeout: float, counts: WireCounts):
-    """``(kind, session, k, values, sender)`` of each well-formed packet within ``timeout``; the rest refused."""
+def _packets(sock: socket.socket, timeout: float, counts: WireCounts, v: Variant):
+    """``(kind, session, k, values, sender)`` of each well-formed packet of variant ``v`` within ``timeout``; the
+    malformed refused; one of another variant as ``(OTHER, session, 0, its sizes in words, sender)``."""
     end = time.monotonic() + timeout
     while (left := end - time.monotonic()) > 0:
         sock.settimeout(left)
@@ -339,7 +402,10 @@ def _packets(sock: socket.socket, timeout: float, counts: WireCounts):
             yield None, 0, 0, (), None
             continue
         try:
-            kind, session, k, _, values = unpack(data)
+            kind, session, k, _, values = unpack(data, v)
+        except OtherVariant as exc:
+            yield OTHER, exc.session, 0, exc.theirs, sender
+            continue
         except ValueError as exc:
             counts.refuse("malformed", f"from {_address(sender)}: {exc}")
             continue
@@ -350,25 +416,36 @@ def _address(sender) -> str:
     return f"{sender[0]}:{sender[1]}"
 
 
-def _await_hello(sock: socket.socket, timeout: float, run: SilRun):
-    for kind, session, _, _, sender in _packets(sock, timeout, run):
+def _await_hello(sock: socket.socket, timeout: float, run: SilRun, v: Variant):
+    others = 0
+    for kind, session, _, what, sender in _packets(sock, timeout, run, v):
         if kind is None:
             continue
-        if kind != HELLO:
+        if kind == OTHER:  # told which variant this plant is, so that the controller stops saying so
+            others += 1
+            run.refuse("other variant", f"from {_address(sender)}: {what}, not the plant's {_sizes(v)}")
+            sock.sendto(pack(BYE, 0, 0.0, (), session, v), sender)
+        elif kind != HELLO:
             run.refuse("before hello", f"{KINDS[kind]} from {_address(sender)} before any HELLO")
         elif session == 0:
             run.refuse("no session", f"HELLO from {_address(sender)} with session 0 (a session is drawn, nonzero)")
         else:
             run.session, run.controller = session, _address(sender)
             return sender
-    raise TimeoutError(f"no controller said HELLO within {timeout:g} s")
+    why = f" (refused {others} packets of another variant: the plant is {_sizes(v)})" if others else ""
+    raise TimeoutError(f"no controller said HELLO within {timeout:g} s{why}")
 
 
-def _await_command(sock: socket.socket, k: int, timeout: float, run: SilRun, peer) -> np.ndarray | str | None:
+def _await_command(
+    sock: socket.socket, k: int, timeout: float, run: SilRun, peer, v: Variant
+) -> np.ndarray | str | None:
     """Sample ``k``'s command from ``peer`` in ``run``'s session; ``"bye"`` when it leaves; None when none came."""
-    for kind, session, seq, values, sender in _packets(sock, timeout, run):
+    for kind, session, seq, values, sender in _packets(sock, timeout, run, v):
         if kind is None:
             continue  # the controller's socket closed under a STATE: its silence is the watchdog's to judge
+        if kind == OTHER:
+            run.refuse("other variant", f"from {_address(sender)}: {values}, not the plant's {_sizes(v)}")
+            continue
         if sender != peer:
             reason = "hello from another" if kind == HELLO else "foreign sender"
             run.refuse(reason, f"{KINDS[kind]} from {_address(sender)}, not the controller at {run.controller}")
@@ -391,39 +468,37 @@ def _await_command(sock: socket.socket, k: int, timeout: float, run: SilRun, pee
     return None
 
 
-# The joints' places in the plant's state x (the manifest's layout): what the watchdog's hold reads.  The UDP
-# plant serves the paper's one-axis variant only (serve_plant refuses a gimbal in one line): its layout is that one's.
-X = offsets(STATE_LAYOUT)
-ROTARY, LINEAR = (X["q"] + LOOP_VARIANT.q_index(name) for name in ("theta1", "d"))
-ROTARY_RATE, LINEAR_RATE = (X["z"] + LOOP_VARIANT.z_index(name) for name in ("theta1_dot", "d_dot"))
-
-
 class _Fallback:
     """The watchdog's commands: the last command ramped to zero, then the joints held, the linear one retracted."""
 
     def __init__(self, t0, last, x, gains: Gains, ramp: float, robot: Robot):
         self.t0, self.last, self.ramp, self.g = t0, np.array(last), ramp, gains
+        # The joints' places in the plant's state x (the run's variant's layout): what the hold reads.
+        v = robot.variant
+        q0, z0 = v.q_block.start, v.z_block.start
+        self.rotary, self.linear = (q0 + v.q_index(name) for name in ("theta1", "d"))
+        self.rotary_rate, self.linear_rate = (z0 + v.z_index(name) for name in ("theta1_dot", "d_dot"))
         # The paper controller's retract target (derive/closed_loop.py's retract_target): the stroke back, its
         # travel margin inside the ends.
         lo, hi = robot.params.link2.stroke
         margin = gains.travel_linear_margin
-        self.hold = np.array([x[ROTARY], min(max(x[LINEAR] - RETRACT_STROKE, lo + margin), hi - margin)])
+        self.hold = np.array([x[self.rotary], min(max(x[self.linear] - RETRACT_STROKE, lo + margin), hi - margin)])
 
     def __call__(self, t: float, x: np.ndarray) -> np.ndarray:
         s = (t - self.t0) / self.ramp
         if s < 1.0:
             return self.last * (1.0 - s)
         g = self.g
-        tau1 = -g.hold_rotary_kp * (x[ROTARY] - self.hold[0]) - g.hold_rotary_kd * x[ROTARY_RATE]
-        f2 = -g.hold_linear_kp * (x[LINEAR] - self.hold[1]) - g.hold_linear_kd * x[LINEAR_RATE]
+        tau1 = -g.hold_rotary_kp * (x[self.rotary] - self.hold[0]) - g.hold_rotary_kd * x[self.rotary_rate]
+        f2 = -g.hold_linear_kp * (x[self.linear] - self.hold[1]) - g.hold_linear_kd * x[self.linear_rate]
         return np.array([0.0, 0.0, 0.0, tau1, f2])
 
 
 class _Records:
     """The served run's samples, as the C driver records them for :func:`spacemanip.simulate`."""
 
-    def __init__(self, n: int):
-        self.x, self.u, self.force = np.empty((n + 1, NX)), np.empty((n + 1, 5)), np.empty((n + 1, 3))
+    def __init__(self, n: int, v: Variant):
+        self.x, self.u, self.force = np.empty((n + 1, v.nx)), np.empty((n + 1, NU)), np.empty((n + 1, 3))
         self.foot, self.fric = np.empty((n + 1, 6)), np.empty((n + 1, 3))
         self.saturated = np.zeros(n + 1, dtype=bool)
         self.events: list[Event] = []
@@ -472,7 +547,8 @@ def run_controller(
     port
         The plant's UDP port.
     scenario, gains
-        The case the plant serves (the controller's gains and references come from it).
+        The case the plant serves (the controller's references come from it) and the gains (the scenario's own
+        when None).
     timeout
         How long to wait for a state, s.
     stop_after
@@ -483,26 +559,25 @@ def run_controller(
     Raises
     ------
     ValueError
-        A port out of range.
+        A port out of range, or a plant of another compliance variant (naming both).
     TimeoutError
         No state of its session came from the plant within ``timeout`` s.
     """
     check_port(port, "--connect", free=False)
     case = plant_case(scenario)
-    variant(case.robot.variant.axes, part="hil (the UDP controller)", needs="none")
-    scenario = case.scenario
-    controller = paper_controller(gains if gains is not None else load_gains())
+    scenario, v = case.scenario, case.robot.variant
+    controller = paper_controller(gains if gains is not None else scenario.gains)
     controller.reset(case.robot, scenario, case.q0)
     run = ControllerRun(session=secrets.randbits(64) or 1)
     plant_address = ("127.0.0.1", port)
     answered = -1  # the last sample answered
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
-        hello = pack(HELLO, 0, 0.0, (), run.session)
+        hello = pack(HELLO, 0, 0.0, (), run.session, v)
         sock.sendto(hello, plant_address)
         heard = time.monotonic()
         while True:
             wait = hello_every if answered < 0 else timeout
-            got = next(_packets(sock, wait, run), False)
+            got = next(_packets(sock, wait, run, v), False)
             if got is False or got[0] is None:  # nothing in time, or the port unreachable (no plant there yet)
                 if time.monotonic() - heard >= timeout:
                     state = "the plant's state" if answered >= 0 else "a plant"
@@ -521,6 +596,11 @@ def run_controller(
             if session != run.session:
                 run.refuse("wrong session", f"{KINDS[kind]} with session {session:016x}, not {run.session:016x}")
                 continue
+            if kind == OTHER:
+                raise ValueError(
+                    f"--connect {port}: the plant serves {values}, this controller "
+                    f"{_sizes(v)}: run both sides with the same configuration (--preset, --config, --set)"
+                )
             if kind == BYE:
                 return run
             if kind != STATE or k <= answered:
@@ -530,15 +610,15 @@ def run_controller(
             t = k * (1.0 / scenario.rates.force_sensor)  # the plant's t = k h, to the bit
             if stop_after is not None and t >= stop_after:
                 return run
-            x, reading = np.array(values[:NX]), np.array(values[NX:])
+            x, reading = np.array(values[: v.nx]), np.array(values[v.nx :])
             if not (np.all(np.isfinite(x)) and np.all(np.isfinite(reading))):
                 run.refuse("not finite", f"STATE {k}: a state or reading that is not finite")
                 continue
-            norm = float(np.linalg.norm(x[Q_BLOCK][LOOP_VARIANT.quaternion]))
+            norm = float(np.linalg.norm(x[v.q_block][v.quaternion]))
             if not abs(norm - 1.0) <= QUATERNION_TOLERANCE:  # no plant's state: its attitude is not a rotation
                 run.refuse("not a state", f"STATE {k}: a base quaternion of norm {norm:.9g}, not 1")
                 continue
-            m = Measurement(t, x[Q_BLOCK], x[Z_BLOCK], reading[:3], reading[3:])
-            sock.sendto(pack(COMMAND, k, t, controller_command(controller, t, m).u, run.session), plant_address)
+            m = Measurement(t, x[v.q_block], x[v.z_block], reading[:3], reading[3:])
+            sock.sendto(pack(COMMAND, k, t, controller_command(controller, t, m).u, run.session, v), plant_address)
             answered = k
             run.sent += 1

@@ -32,6 +32,10 @@ void sm_work_size(long long *n_iw, long long *n_w) {
   }
 }
 
+long long sm_plant_axes(void) { return SM_AXES; }
+
+long long sm_plant_nx(void) { return NX; }
+
 int sm_plant_start(sm_sim *s) {
   accepted a;
   int rc;
