@@ -23,23 +23,24 @@ from typing import Any
 
 import numpy as np
 
-from spacemanip.case import prepare
-from spacemanip.gains import check_travel_margins
-from spacemanip.hil.realtime import plot_against_offline, run_realtime, timing_of
-from spacemanip.hil.udp import MAX_LATENCY, check_port, run_controller, serve_plant
-from spacemanip.keys import format_keys, key_reference
-from spacemanip.metrics import format_metrics
-from spacemanip.replay.video import ffmpeg_executable
-from spacemanip.results import Result, SimulationDiverged, check_output_folder
-from spacemanip.scenario import PRESETS, Scenario, preset_file
-from spacemanip.simulation import simulate
+from spacemanip.config.gains import check_travel_margins
+from spacemanip.config.keys import format_keys, key_reference
+from spacemanip.config.scenario import PRESETS, Scenario, preset_file
+from spacemanip.errors import SimulationDiverged
+from spacemanip.outcome.metrics import format_metrics
+from spacemanip.outcome.results import Result, check_output_folder
+from spacemanip.run.case import prepare
+from spacemanip.run.simulation import simulate
 
-__all__ = ["COMMANDS", "add_command", "build_parser", "check_output_file", "main", "parse_assignment"]
+__all__ = ["COMMANDS", "EXTRAS", "add_command", "build_parser", "check_output_file", "main", "parse_assignment"]
 
 #: The entry-point group through which a package above this one adds a subcommand: ``spacemanip tune`` is
 #: spacemanip.gain_design's (``pyproject.toml``), so that this module never imports the gain design, which
 #: imports the run time: no package-level cycle.  Each entry point is ``register(subparsers)``.
 COMMANDS = "spacemanip.commands"
+#: The optional extras (``pyproject.toml``'s optional-dependencies) by the module each brings: a command that
+#: needs one that is not installed says in one line which extra to install, and exits 2.
+EXTRAS = {"control": "tune", "SALib": "campaign", "dask": "dask", "distributed": "dask", "fmpy": "fmu"}
 
 
 def parse_assignment(text: str) -> tuple[str, Any]:
@@ -70,7 +71,7 @@ def preset_scenario(preset: str, config: Path | None, overrides: dict[str, Any],
     Parameters
     ----------
     preset
-        A preset's name (:data:`spacemanip.scenario.PRESETS`): ``"paper"`` or ``"flight"``.
+        A preset's name (:data:`spacemanip.config.scenario.PRESETS`): ``"paper"`` or ``"flight"``.
     config, overrides
         ``--config`` and ``--set``: over the preset's settings (a config file with the flight preset is refused).
     gains
@@ -84,7 +85,7 @@ def preset_scenario(preset: str, config: Path | None, overrides: dict[str, Any],
 
 
 def _case(args: argparse.Namespace, command: str):
-    """The prepared case (:func:`spacemanip.case.prepare`) and output folder ``simulate``/``hil`` were asked for;
+    """The prepared case (:func:`spacemanip.run.case.prepare`) and output folder ``simulate``/``hil`` were asked for;
     None when refused.
 
     Every input is checked here, before anything runs or is written, and only here: the case is then run as is.
@@ -117,6 +118,7 @@ def _case(args: argparse.Namespace, command: str):
 
 def _check_hil_options(args: argparse.Namespace) -> None:
     """``hil``'s own options, in range before anything runs: ports, the injected latency, one mode at a time."""
+    from spacemanip.hil.udp import MAX_LATENCY, check_port  # the hil layer, only when hil runs
 
     if args.connect is not None and args.plant_only:
         raise ValueError("--connect and --plant-only: one process is the plant, the other its controller")
@@ -160,6 +162,10 @@ def _save(result, out, command: str, extra=None) -> int:
 
 
 def _hil(args: argparse.Namespace) -> int:
+
+    # The hil layer, imported when its subcommand runs.
+    from spacemanip.hil.realtime import plot_against_offline, run_realtime, timing_of
+    from spacemanip.hil.udp import run_controller, serve_plant
 
     asked = _case(args, "hil")
     if asked is None:
@@ -296,6 +302,8 @@ def _keys(args: argparse.Namespace) -> int:
 
 
 def _animate(args: argparse.Namespace) -> int:
+
+    from spacemanip.view.replay.video import ffmpeg_executable  # the replay's layer, only when animate runs
 
     folder = Path(args.run)
     try:
@@ -483,17 +491,30 @@ def main(argv: list[str] | None = None) -> int:
             raise
         print(f"spacemanip {args.command}: {_one_line(exc)}", file=sys.stderr)
         return 2
-    except Exception as exc:
-        # Anything else is a bug of spacemanip's, not the user's input: still one line (no traceback for a user),
-        # but named as a bug, with exit 3 and the way to see the traceback.
-        if os.environ.get("SPACEMANIP_TRACEBACK"):
-            raise
+    except ModuleNotFoundError as exc:
+        extra = EXTRAS.get((exc.name or "").partition(".")[0])
+        if extra is None:
+            return _internal_error(args.command, exc)
         print(
-            f"spacemanip {args.command}: internal error ({type(exc).__name__}: {_one_line(exc)}): a bug of "
-            "spacemanip's, not of the input; run again with SPACEMANIP_TRACEBACK=1 for the traceback and report it",
+            f"spacemanip {args.command}: needs {exc.name}, which is not installed: pip install 'spacemanip[{extra}]'",
             file=sys.stderr,
         )
-        return 3
+        return 2
+    except Exception as exc:
+        return _internal_error(args.command, exc)
+
+
+def _internal_error(command: str, exc: Exception) -> int:
+    """Anything else is a bug of spacemanip's, not the user's input: still one line (no traceback for a user), but
+    named as a bug, with exit 3 and the way to see the traceback."""
+    if os.environ.get("SPACEMANIP_TRACEBACK"):
+        raise exc
+    print(
+        f"spacemanip {command}: internal error ({type(exc).__name__}: {_one_line(exc)}): a bug of "
+        "spacemanip's, not of the input; run again with SPACEMANIP_TRACEBACK=1 for the traceback and report it",
+        file=sys.stderr,
+    )
+    return 3
 
 
 def _one_line(exc: BaseException) -> str:

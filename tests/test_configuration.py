@@ -14,9 +14,9 @@ import pytest
 
 from spacemanip import Scenario, simulate
 from spacemanip.cli import main
-from spacemanip.gains import load_gains
-from spacemanip.results import Result
-from spacemanip.scenario import preset_file
+from spacemanip.config.gains import load_gains
+from spacemanip.config.scenario import preset_file
+from spacemanip.outcome.results import Result
 
 SERIES = ("t", "q", "z", "commands", "force", "force_lateral", "ee_position", "ee_tilt", "slid", "stop_peak")
 

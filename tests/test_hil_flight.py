@@ -20,9 +20,9 @@ from spacemanip import Scenario, simulate
 from spacemanip.cli import main
 from spacemanip.hil import udp
 from spacemanip.hil.latency import served_run
-from spacemanip.layout import variant
-from spacemanip.library_build import compiler
-from spacemanip.results import Result
+from spacemanip.model.layout import variant
+from spacemanip.model.library_build import compiler
+from spacemanip.outcome.results import Result
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -145,7 +145,7 @@ class _Zero:
         pass
 
     def update(self, t, measurement):
-        from spacemanip.control import Command
+        from spacemanip.run.control import Command
 
         return Command(u=np.zeros(5))
 

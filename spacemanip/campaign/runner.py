@@ -5,7 +5,7 @@ holds the dispersed inputs, every metric and verdict entry, the failure
 reason and the run's seed.  A task is a fixed range of run indices
 (:data:`TASK` of them, :func:`task_ranges`); a worker draws its runs, groups them into SIMD lanes
 (:mod:`spacemanip.campaign.lanes`), runs one group at a time and reduces each run to its row before the next
-group starts: a worker holds :func:`~spacemanip.native.lanes` runs' records at most, whatever the campaign's
+group starts: a worker holds :func:`~spacemanip.run.native.lanes` runs' records at most, whatever the campaign's
 size.  The parent writes each task's rows as one chunk file (``spacemanip.campaign.store``) and keeps of them
 only the columns that decide the retained runs (about 100 bytes a run);
 a campaign interrupted restarts with the same command and runs the tasks whose chunk is not there.
@@ -37,15 +37,16 @@ import pandas as pd
 from spacemanip.campaign.design import Campaign, extremes
 from spacemanip.campaign.lanes import ROBOTS, by_lanes, lane_groups, lane_key
 from spacemanip.campaign.store import TASK, Store, retained_of, retention_columns, series_bytes, task_ranges
-from spacemanip.case import Case, prepare
-from spacemanip.gains import Gains
-from spacemanip.native import lanes
-from spacemanip.progress import progress_bar
-from spacemanip.results import Result, SimulationDiverged
-from spacemanip.robot import Robot
-from spacemanip.scenario import Scenario
-from spacemanip.simulation import simulate_many
-from spacemanip.verdict import Verdict
+from spacemanip.config.gains import Gains
+from spacemanip.config.robot import Robot
+from spacemanip.config.scenario import Scenario
+from spacemanip.errors import SimulationDiverged
+from spacemanip.outcome.results import Result
+from spacemanip.outcome.verdict import Verdict
+from spacemanip.run.case import Case, prepare
+from spacemanip.run.native import lanes
+from spacemanip.run.progress import progress_bar
+from spacemanip.run.simulation import simulate_many
 
 __all__ = [
     "TASK",
@@ -64,8 +65,9 @@ WORKERS_TIMEOUT = 60.0  # s for a scheduler with no workers to get one
 DASK_WORKERS = 4  # a cluster's workers as the task size assumes them (unknown before connecting): tasks ≤ runs / 4
 PROGRESS_EVERY = 5.0  # s between progress lines in a log (a terminal gets the bar)
 #: A campaign's resident memory (:func:`memory_bound`): each process's own (Python, numpy, pandas, pyarrow,
-#: scipy, the compiled model: 200–250 MB measured), and per worker the runs of one group of SIMD lanes at once,
-#: each sample's records (``RECORD_BYTES``) with its Result and the metrics' temporaries (3× measured room).
+#: scipy, the compiled model), and per worker the runs of one group of SIMD lanes at once, each sample's records
+#: (``RECORD_BYTES``) with its Result and the metrics' temporaries; both with room over what they were seen to
+#: take (the CHANGELOG has the figures).
 PROCESS_BYTES = 400 * 2**20
 SAMPLE_BYTES = 3 * 328 + 400
 _GAINS: dict = {}  # per worker process: the campaign's gains by their text
@@ -74,11 +76,11 @@ _FROZEN = False  # per worker process: _freeze_heap has run
 
 def row_of(campaign: Campaign, i: int, inputs: dict, metrics: dict | None, verdict: Verdict | None, error: str) -> dict:
     """Run ``i``'s row: inputs (vectors by component), metrics, the verdict flattened, failure reason, seed, and
-    the gains that flew (``gains_sha256``: :attr:`~spacemanip.gains.Gains.digest`; ``gains_file``: its file's name,
-    ``gains.toml`` for the packaged defaults).
+    the gains that flew (``gains_sha256``: :attr:`~spacemanip.config.gains.Gains.digest`; ``gains_file``: its
+    file's name, ``gains.toml`` for the packaged defaults).
 
     The verdict's columns: ``verdict.<entry>`` per entry (passed or not), ``passed`` for the whole, and
-    ``failure``: its failed entries (:attr:`~spacemanip.verdict.Verdict.failed`), or the error.
+    ``failure``: its failed entries (:attr:`~spacemanip.outcome.verdict.Verdict.failed`), or the error.
 
     Parameters
     ----------
@@ -245,7 +247,7 @@ def simulate_run(campaign: Campaign, i: int, robots: dict | None = None, gains: 
 def simulate_runs(
     campaign: Campaign, runs: list[int], robots: dict | None = None, gains: Gains | None = None
 ) -> list[Result | Exception]:
-    """Runs ``runs`` of ``campaign`` together (:func:`spacemanip.simulation.simulate_many`: SIMD lanes where they
+    """Runs ``runs`` of ``campaign`` together (:func:`spacemanip.run.simulation.simulate_many`: SIMD lanes where they
     fit): per run its ``Result`` or the exception it ended with.
 
     Parameters
@@ -449,8 +451,8 @@ def _executor(workers: int | None, scheduler: str | None) -> Iterator[Callable[[
         if pool is None:
             # The workers are forked from a heap frozen first: their collector never walks (nor copies, page by
             # page) what they inherit; the parent's own heap is the collector's again once they are started.  No
-            # collection first: it walked the whole heap (50-100 ms before any worker starts) to spare the workers
-            # the little cyclic garbage there is now, which they inherit frozen, shared with the parent.
+            # collection first: walking the whole heap delays every worker's start to spare them the little cyclic
+            # garbage there is, which they inherit frozen, shared with the parent.
             gc.freeze()
             try:
                 pool = multiprocessing.Pool(workers, initializer=_ignore_sigint)

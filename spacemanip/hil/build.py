@@ -1,9 +1,9 @@
 """``make plant``: the plant as C libraries, and a configuration's case as a file a C program reads.
 
 ``python -m spacemanip.hil.build --out DIR [--case FILE] [--preset NAME]`` compiles ``generated/`` and the driver
-(``spacemanip/native/``: ``plant_api.c`` and the steps it is made of, whose API ``sm_plant.h`` declares) into
+(``spacemanip/run/native/``: ``plant_api.c`` and the steps it is made of, whose API ``sm_plant.h`` declares) into
 ``DIR/libspacemanip_plant.a`` and ``.so`` with the headers beside them, using the compiler and flags of the
-run time's own build (:data:`spacemanip.library_build.CFLAGS`), so that a C program linked with them computes what
+run time's own build (:data:`spacemanip.model.library_build.CFLAGS`), so that a C program linked with them computes what
 :func:`spacemanip.simulate` computes.  A library is built for the compliance variant of the preset
 (``compliance.axes``: the flight preset's gimbal is 2): the driver compiled with ``-DSM_AXES=<axes>``, and the copy
 of ``sm_plant.h`` beside it defining ``SM_AXES`` so that a program compiled with it has the same sizes.  ``--case``
@@ -18,11 +18,11 @@ import subprocess
 import sys
 from pathlib import Path
 
-from spacemanip.backend import GENERATED, NATIVE, manifest
-from spacemanip.case import prepare
-from spacemanip.gains import Gains
-from spacemanip.layout import variant
-from spacemanip.library_build import (
+from spacemanip.config.gains import Gains
+from spacemanip.config.scenario import PRESETS, Scenario
+from spacemanip.model.backend import NATIVE
+from spacemanip.model.layout import GENERATED, manifest, variant
+from spacemanip.model.library_build import (
     CFLAGS,
     DRIVER_SOURCES,
     PLANT_HEADERS,
@@ -32,7 +32,7 @@ from spacemanip.library_build import (
     library_sources,
     variant_builds,
 )
-from spacemanip.scenario import PRESETS, Scenario
+from spacemanip.run.case import prepare
 
 __all__ = ["build_plant", "write_case"]
 
@@ -43,7 +43,7 @@ def build_plant(out: Path, axes: int = 1) -> tuple[Path, Path]:
     """Compile the plant of variant ``axes`` into ``out/lib<LIBRARY>.a`` and ``.so`` (its headers beside); return both.
 
     The model's C compiles as the run time's; the drivers with ``-DSM_AXES=<axes>`` past the paper's one axis
-    (:func:`spacemanip.library_build.variant_builds`: the sizes and the function names of that variant).  The
+    (:func:`spacemanip.model.library_build.variant_builds`: the sizes and the function names of that variant).  The
     files compile in parallel; when ``out`` already holds the build of the same sources, headers, flags and
     variant (its ``.build-key``), nothing is rebuilt.
 
@@ -109,7 +109,7 @@ def write_case(path: Path, scenario: Scenario | None = None, gains: Gains | None
         The file.
     scenario, gains
         The case (the paper's when None) and its gains (the scenario's own when None), checked as
-        :func:`spacemanip.case.prepare` checks every run.
+        :func:`spacemanip.run.case.prepare` checks every run.
     """
     case = prepare(scenario, gains)
     robot, c = case.robot, case.inputs()

@@ -1,10 +1,11 @@
-"""``make fmu``: an FMI 2.0 co-simulation FMU of the plant, built from the generated C (``spacemanip/native/fmu.c``).
+"""``make fmu``: an FMI 2.0 co-simulation FMU of the plant, built from the generated C
+(``spacemanip/run/native/fmu.c``).
 
 Variables (modelDescription.xml, structured names; each block's value references in ``fmu_layout.h``):
 
 - parameters (fixed): the robot's ``p`` under its ``paper.toml`` names (``main_body.mass``, ``link1.com[1]``…),
   the surface's vector (``surface.normal[1]``… ``surface.radius``: the contact law's own numbers, what
-  ``spacemanip.contact.surface_vector`` makes of a ``Surface``), the actuators' ``limits`` and the initial state
+  ``spacemanip.model.contact.surface_vector`` makes of a ``Surface``), the actuators' ``limits`` and the initial state
   ``start.x``…; the period ``h_s``; Integers ``n_sub`` (RK4 substeps per period) and ``table`` (1: the simulator
   table of the paper's Section 5, driven by the measured wrench);
 - inputs: ``command.tau0_x``… ``command.f2`` and, in table mode, ``measured.force_x``… ``measured.torque_z``;
@@ -35,13 +36,13 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-from spacemanip.backend import GENERATED, NATIVE, NATIVE_SOURCES, PORTABLE_CFLAGS, compiler, generated_sources, manifest
-from spacemanip.case import MAX_SUBSTEPS, Case, plant_case
-from spacemanip.contact import hunt_crossley_lambda
-from spacemanip.layout import DIVERGED_SPEED, N_RIM, SURFACE_LAYOUT
-from spacemanip.library_build import variant_builds
-from spacemanip.scenario import PRESETS, Scenario
-from spacemanip.schema import bound_of
+from spacemanip.config.scenario import PRESETS, Scenario
+from spacemanip.config.schema import bound_of
+from spacemanip.model.backend import NATIVE, NATIVE_SOURCES, PORTABLE_CFLAGS, compiler, generated_sources
+from spacemanip.model.contact import hunt_crossley_lambda
+from spacemanip.model.layout import DIVERGED_SPEED, GENERATED, N_RIM, SURFACE_LAYOUT, manifest
+from spacemanip.model.library_build import variant_builds
+from spacemanip.run.case import MAX_SUBSTEPS, Case, plant_case
 
 __all__ = ["build_fmu", "variables"]
 
@@ -65,7 +66,7 @@ def variables(scenario: Scenario | Case | None = None) -> list[dict]:
     ----------
     scenario
         Whose numbers the start values are (the paper's case when None), or its prepared
-        :class:`~spacemanip.case.Case`.
+        :class:`~spacemanip.run.case.Case`.
     """
     case = scenario if isinstance(scenario, Case) else plant_case(scenario)
     v = case.robot.variant
@@ -158,7 +159,7 @@ def _parameter_bound(name: str) -> tuple[float, float]:
             v_lo = _bound("paper", f"{section}.stop_speed")[0]
             return 0.0, hunt_crossley_lambda(k_hi, e_lo, v_lo)
         return _bound("paper", key)
-    if section == "surface":  # the contact law's numbers per rim point (spacemanip.contact.surface_vector)
+    if section == "surface":  # the contact law's numbers per rim point (spacemanip.model.contact.surface_vector)
         k_lo, k_hi = _bound("scenario", "surface.stiffness")
         pad = _bound("paper", "end_effector.sole_compliance")[1]
         ratio_lo, ratio_hi = _bound("scenario", "surface.tangential_stiffness_ratio")
