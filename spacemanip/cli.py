@@ -127,6 +127,8 @@ def _check_hil_options(args: argparse.Namespace) -> None:
         check_port(args.connect, "--connect", free=False)
     if not (math.isfinite(args.latency_ms) and 0.0 <= args.latency_ms <= MAX_LATENCY * 1e3):
         raise ValueError(f"--latency-ms: must be within [0, {MAX_LATENCY * 1e3:g}] ms, got {args.latency_ms}")
+    if not (math.isfinite(args.sample_timeout_ms) and 0.0 < args.sample_timeout_ms <= 60e3):
+        raise ValueError(f"--sample-timeout-ms: must be within (0, 60000] ms, got {args.sample_timeout_ms}")
     if not (math.isfinite(args.wait) and 0.0 < args.wait <= 3600.0):
         raise ValueError(f"--wait: must be within (0, 3600] s, got {args.wait}")
 
@@ -189,6 +191,7 @@ def _hil(args: argparse.Namespace) -> int:
                 args.port,
                 case,
                 latency=args.latency_ms / 1e3,
+                sample_timeout=args.sample_timeout_ms / 1e3,
                 connect_timeout=args.wait,
                 ready=lambda port: print(f"plant: serving on udp://127.0.0.1:{port}", flush=True),
             )
@@ -422,6 +425,12 @@ def build_parser() -> argparse.ArgumentParser:
     hil.add_argument("--plant-only", action="store_true", help="serve the plant over UDP on 127.0.0.1 (lockstep)")
     hil.add_argument("--port", type=int, default=0, help="with --plant-only: the UDP port (default: any free one)")
     hil.add_argument("--latency-ms", type=float, default=0.0, help="with --plant-only: delay the commands, ms")
+    hil.add_argument(
+        "--sample-timeout-ms",
+        type=float,
+        default=20.0,
+        help="with --plant-only: ms a sample waits for its command before holding the last one (default 20)",
+    )
     hil.add_argument("--connect", type=int, metavar="PORT", help="be the controller of a plant served on PORT")
     hil.add_argument(
         "--wait", type=float, default=10.0, help="s to wait for the other side (the controller's HELLO, the plant's)"

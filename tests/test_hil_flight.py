@@ -52,15 +52,12 @@ def test_the_flight_plant_served_over_udp_from_the_command_line_is_the_offline_r
     """``spacemanip hil --preset flight --plant-only`` and ``hil --preset flight --connect`` over the loopback."""
     port, codes = _free_port(), {}
     out = tmp_path / "served"
-    plant = threading.Thread(
-        target=lambda: codes.setdefault(
-            "plant",
-            main(["hil", "--preset", "flight", "--plant-only", "--port", str(port), "--out", str(out), "--quiet"]),
-        )
-    )
+    served_args = ["hil", "--preset", "flight", "--plant-only", "--port", str(port), "--wait", "120", "--out", str(out)]
+    served_args += ["--sample-timeout-ms", "5000"]  # lockstep on a loaded machine: no command is held, none late
+    plant = threading.Thread(target=lambda: codes.setdefault("plant", main(served_args)))
     plant.start()
-    codes["controller"] = main(["hil", "--preset", "flight", "--connect", str(port), "--wait", "30", "--quiet"])
-    plant.join(120)
+    codes["controller"] = main(["hil", "--preset", "flight", "--connect", str(port), "--wait", "120", "--quiet"])
+    plant.join(300)
     assert codes == {"controller": 0, "plant": 0 if offline.verdict.passed else 1}
     served = Result.load(out)
     _same_run(served, offline)
