@@ -126,7 +126,7 @@ def test_the_wire_statistics_are_saved_in_run_json(tmp_path):
     assert wire["protocol"] == udp.VERSION and wire["session"] == f"{SESSION:016x}" and wire["states_sent"] == 300
     assert wire["commands_accepted"] == 300 and wire["refused"] == 3
     assert (
-        wire["refused_by_reason"] == {"malformed": 3} and "shorter than the 32-byte header" in wire["first_refusals"][0]
+        wire["refused_by_reason"] == {"malformed": 3} and "shorter than the 38-byte header" in wire["first_refusals"][0]
     )
     from spacemanip.outcome.results import Result
 
