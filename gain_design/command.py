@@ -166,7 +166,7 @@ def design(args: argparse.Namespace) -> int:
         return 2
     # Here, not at the top: the search imports the campaign engine (pandas, pyarrow) and python-control, which
     # registering the subcommand must not pay.
-    from spacemanip.config.scenario import SCENARIO_FILES, flight_settings
+    from spacemanip.config.scenario import GAINS_KEY, SCENARIO_FILES, flight_settings
     from spacemanip.config.schema import dotted
     from spacemanip.config.toml_reader import read_toml
     from spacemanip.gain_design.design_report import write_design, write_impossible
@@ -188,14 +188,12 @@ def design(args: argparse.Namespace) -> int:
             raise ValueError("--config with --preset flight: set changes with --set, or copy them into the file")
         base = flight_settings() if args.preset == "flight" else {}
         if args.config is not None:
-            base.update(dotted(read_toml(args.config), SCENARIO_FILES))
+            tables = read_toml(args.config)
+            tables.pop(GAINS_KEY, None)  # the file's gains are the configuration's, below
+            base.update(dotted(tables, SCENARIO_FILES))
         assigned = dict(parse_assignment(s) for s in args.set)
-        preset_gains = None
-        if args.preset == "flight":
-            from spacemanip.campaign.shipped import packaged_campaigns  # the flight gains' folder: only when asked
-
-            preset_gains = packaged_campaigns() / "flight_gains.toml"
-        gains = load_gains(args.gains or preset_gains)
+        # The configuration's own gains (the preset's, the --config file's gains key, data/gains.toml's), or --gains.
+        gains = preset_scenario(args.preset, args.config, {}, args.gains).gains
         stiffness = _parse_range(args.stiffness) if args.stiffness else None
         specs = {
             "items": dict(parse_assignment(s) for s in args.spec),

@@ -46,7 +46,7 @@ CASES = {
     "paper, 30 s push": lambda: (Scenario.from_settings(push_duration=30.0), None, None),
     "flight, slope across the arm": lambda: (
         Scenario.flight(**{"surface.inclination_deg": 15.0, "surface.azimuth_deg": 90.0}),
-        "campaigns/flight_gains.toml",
+        None,  # its own gains (data/flight_gains.toml, named by data/flight.toml)
         None,
     ),
     "rigid contact": lambda: (Scenario.from_settings(contact_model="rigid"), None, None),
