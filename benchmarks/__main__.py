@@ -422,24 +422,25 @@ def bench_envelope(args, rows_out: list[str], scratch: str, default_rate: float)
 
 
 def bench_design_candidate(rows_out: list[str], scratch: str, draws: int) -> dict[str, float]:
-    """Row 10: one candidate of a design, judged as the design issue judges one: the linear loops' margins on
-    tune's grid of surfaces (``gain_design.synthesis.design`` checking the candidate's gains, without its
-    nonlinear runs), then ``draws`` draws of the envelope flown with them (``campaigns/envelope_flight.toml``) on
-    all cores; each part timed, and the two together."""
+    """Row 10: one candidate of a design, judged as ``spacemanip design`` judges one: the linear loops' margins on
+    the specs' grid of surfaces (``gain_design.search.linear_check``), then ``draws`` draws of the envelope flown
+    with it (``campaigns/envelope_flight.toml``, the design sample's size) on all cores; each part timed, and the
+    two together."""
     from spacemanip.campaign import load_campaign, run_campaign
-    from spacemanip.gain_design.synthesis import Specs, design
+    from spacemanip.gain_design.search import linear_check
+    from spacemanip.gain_design.synthesis import Specs
 
     cores = os.cpu_count() or 1
     campaign = load_campaign(ROOT / "campaigns" / "envelope_flight.toml", runs=draws)
     specs = Specs()
     t0 = time.perf_counter()
-    checked = design(Scenario.flight(), campaign.load_gains(), specs, choose=False, nonlinear=False)
+    checked = linear_check(Scenario.flight(), campaign.load_gains(), specs)
     t1 = time.perf_counter()
     run_campaign(campaign, Path(scratch) / "candidate", workers=cores, progress=False)
     t2 = time.perf_counter()
     rows_out.append(
         f"10. a design candidate, the flight configuration: its linear margins on {len(specs.grid())} × "
-        f"{len(specs.restitutions)} surfaces ({'met' if checked.passed else 'missed'}) {t1 - t0:.1f} s, then "
+        f"{len(specs.restitutions)} surfaces ({'met' if checked['passed'] else 'missed'}) {t1 - t0:.1f} s, then "
         f"{draws:,} draws of the envelope flown on {cores} cores {t2 - t1:.1f} s: {t2 - t0:.1f} s a candidate"
     )
     return {"candidate": t2 - t0, "linear": t1 - t0, "candidate_flight": t2 - t1}
