@@ -55,21 +55,34 @@ build/example/paper_case: examples/paper_case/main.c build/plant/libspacemanip_p
 fmu: $(STAMP)  ## an FMI 2.0 co-simulation FMU of the plant: build/fmu/spacemanip_plant.fmu
 	$(PY) -m spacemanip.hil.fmu --out build/fmu
 
-wheel-check: $(STAMP)  ## build the (platform) wheel, install it in a fresh venv, run the paper's case with its own compiled model (none built into the cache) and a shipped campaign from an empty folder
-	rm -rf build/wheel-check && mkdir -p build/wheel-check
-	$(PY) -m pip wheel --quiet --no-deps . -w build/wheel-check
-	$(PYTHON) -m venv build/wheel-check/venv
-	build/wheel-check/venv/bin/pip install --quiet build/wheel-check/spacemanip-*.whl
-	run=$$(mktemp -d) && cd $$run && SPACEMANIP_CACHE=$$run/cache $(CURDIR)/build/wheel-check/venv/bin/spacemanip simulate --quiet --out paper \
+RELEASE_STAMP := $(VENV)/.release-installed
+$(RELEASE_STAMP): $(STAMP)
+	$(PY) -m pip install --quiet -e '.[test,release]'
+	touch $(RELEASE_STAMP)
+
+WHEEL := build/wheel-check
+wheel-check: $(RELEASE_STAMP)  ## sdist, then the wheel built from it (the compile's progress shown), repaired to manylinux and checked by auditwheel, installed in a fresh venv and run (the paper's case with its own compiled model, a shipped campaign); pip on Python 3.12 and 3.13 must take it too
+	rm -rf $(WHEEL) && mkdir -p $(WHEEL)
+	$(PY) -m build --outdir $(WHEEL)/dist .
+	PATH=$(CURDIR)/$(VENV)/bin:$$PATH $(VENV)/bin/auditwheel repair --wheel-dir $(WHEEL)/wheelhouse $(WHEEL)/dist/spacemanip-*-py3-none-linux_*.whl
+	$(VENV)/bin/auditwheel show $(WHEEL)/wheelhouse/spacemanip-*.whl | tee $(WHEEL)/show.txt
+	$(PY) release/check_wheel.py $(WHEEL)/wheelhouse $(WHEEL)/show.txt
+	$(PYTHON) -m venv $(WHEEL)/venv
+	$(WHEEL)/venv/bin/pip install --quiet $(WHEEL)/wheelhouse/spacemanip-*.whl
+	for v in 3.12 3.13; do $(PY) -m pip install --quiet --dry-run --ignore-installed --only-binary=:all: \
+	  --python-version $$v --target $(WHEEL)/py$$v $(WHEEL)/wheelhouse/spacemanip-*.whl && echo "wheel-check: pip on Python $$v takes the wheel and finds every dependency" || exit 1; done
+	run=$$(mktemp -d) && cd $$run && SPACEMANIP_CACHE=$$run/cache $(CURDIR)/$(WHEEL)/venv/bin/spacemanip simulate --quiet --out paper \
 	  && { test -z "$$(find $$run/cache -name '*.so' 2>/dev/null)" || { echo "wheel-check: the wheel's own library was not used (it compiled into the cache)"; exit 1; }; } \
-	  && $(CURDIR)/build/wheel-check/venv/bin/spacemanip --version \
-	  && $(CURDIR)/build/wheel-check/venv/bin/spacemanip keys surface > /dev/null \
-	  && $(CURDIR)/build/wheel-check/venv/bin/spacemanip tune --help > /dev/null \
-	  && $(CURDIR)/build/wheel-check/venv/bin/spacemanip campaign run paper_envelope --runs 4 --workers 1 --out envelope \
-	  && $(CURDIR)/build/wheel-check/venv/bin/spacemanip campaign report envelope \
-	  && $(CURDIR)/build/wheel-check/venv/bin/python -c "import importlib.util as u, sys; \
+	  && $(CURDIR)/$(WHEEL)/venv/bin/spacemanip --version \
+	  && $(CURDIR)/$(WHEEL)/venv/bin/spacemanip keys surface > /dev/null \
+	  && $(CURDIR)/$(WHEEL)/venv/bin/spacemanip tune --help > /dev/null \
+	  && $(CURDIR)/$(WHEEL)/venv/bin/spacemanip campaign run paper_envelope --runs 4 --workers 1 --out envelope \
+	  && $(CURDIR)/$(WHEEL)/venv/bin/spacemanip campaign report envelope \
+	  && $(CURDIR)/$(WHEEL)/venv/bin/python -c "import importlib.util as u, sys; \
 	  bad = [m for m in ('derive', 'generated', 'gain_design', 'sympy') if u.find_spec(m)]; \
 	  sys.exit(f'installed beside the wheel: {bad}' if bad else 0)" && ls paper envelope/report && rm -rf $$run
+	$(VENV)/bin/cibuildwheel --print-build-identifiers --platform linux --archs x86_64,aarch64
+	$(VENV)/bin/cibuildwheel --print-build-identifiers --platform macos --archs x86_64,arm64
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

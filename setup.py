@@ -6,7 +6,12 @@
 wheel travels to other machines of its platform) into
 ``spacemanip/compiled/``, with the key of its sources beside it; the run time
 uses it while the key matches and otherwise builds into its cache.  The
-wheel is then a platform wheel.  With no C compiler, or with
+wheel is then a platform wheel tagged ``py3-none-<platform>``: the library
+is loaded through ctypes and uses no symbol of Python's, so one wheel serves
+every Python the project supports (``requires-python``); ``auditwheel
+repair`` (``make wheel-check``) then turns ``linux_*`` into the manylinux
+tag the library's symbols allow.  Its compile prints a line per C file on
+standard error, which pip shows with ``-v`` and ``python -m build`` always.  With no C compiler, or with
 ``SPACEMANIP_NO_PREBUILT=1``, the wheel is built without it (the run time
 compiles on first use, or falls back to the serialized functions).  An
 editable install (``pip install -e``) uses the cache, never this step.
@@ -22,6 +27,7 @@ import sys
 from pathlib import Path
 
 from setuptools import setup
+from setuptools.command.bdist_wheel import bdist_wheel
 from setuptools.command.build_py import build_py
 from setuptools.dist import Distribution
 
@@ -65,4 +71,12 @@ class BinaryDistribution(Distribution):
         return True
 
 
-setup(cmdclass={"build_py": BuildWithLibrary}, distclass=BinaryDistribution)
+class WheelForEveryPython(bdist_wheel):
+    """A platform wheel for any Python 3: the library inside is loaded through ctypes, not imported."""
+
+    def get_tag(self) -> tuple[str, str, str]:
+        _, _, platform = super().get_tag()
+        return "py3", "none", platform
+
+
+setup(cmdclass={"build_py": BuildWithLibrary, "bdist_wheel": WheelForEveryPython}, distclass=BinaryDistribution)
