@@ -71,11 +71,20 @@ def mark_phases(ax: Any, result: Any, label: bool = False) -> None:
         ax.axvspan(a, b, color=PHASE_COLOURS.get(name, "0.6"), alpha=0.08, lw=0, zorder=0)
         if label and name and b > a:
             ax.text(0.5 * (a + b), 1.0, name, transform=ax.get_xaxis_transform(), ha="center", va="bottom", fontsize=7)
+    # One legend entry for each kind of mark, naming the events it stands for (the first mark carries it).
+    ticked = list(dict.fromkeys(e.kind for e in result.events if e.kind in _MINOR_EVENTS))
+    lined = list(dict.fromkeys(e.kind for e in result.events if e.kind not in _MINOR_EVENTS and e.kind != "phase"))
+    tick_label, line_label = f"{' / '.join(ticked)} (ticks at the top)", f"event: {', '.join(lined)}"
     for e in result.events:
         if e.kind in _MINOR_EVENTS:
-            ax.plot([e.t], [0.985], marker="|", ms=5, color="C3", transform=ax.get_xaxis_transform(), clip_on=False)
+            ax.plot(
+                [e.t], [0.985], marker="|", ms=5, ls="none", color="C3", transform=ax.get_xaxis_transform(),
+                clip_on=False, label=tick_label,
+            )
+            tick_label = "_"  # matplotlib leaves a label starting with "_" out of the legend
         elif e.kind != "phase":  # a phase change is the shading's edge already
-            ax.axvline(e.t, color="0.35", lw=0.6, ls=":", zorder=1)
+            ax.axvline(e.t, color="0.35", lw=0.6, ls=":", zorder=1, label=line_label)
+            line_label = "_"
 
 
 def _legend_outside(ax: Any) -> None:

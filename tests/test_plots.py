@@ -1,4 +1,6 @@
-"""The run's figures: the dashboard's panels are the run's own arrays and bounds, and no legend covers data."""
+"""The run's and the campaign report's figures: the dashboard's panels are the run's own arrays and bounds, no
+legend covers data, every mark is in a legend, and the report's axes carry units and go log where a quantity spans
+decades."""
 
 from __future__ import annotations
 
@@ -11,7 +13,8 @@ import pandas as pd
 import pytest
 
 import spacemanip
-from spacemanip.campaign.report import _pass_fail_figure
+from spacemanip.campaign import load_campaign, run_campaign
+from spacemanip.campaign.report import METRICS, _pass_fail_figure, read_rows, report_figures, sensitivity
 from spacemanip.plots import dashboard_series, phase_spans
 from spacemanip.verdict import ATTITUDE_LIMIT_DEG
 
@@ -97,6 +100,59 @@ def test_no_legend_covers_data(run, dashboard):
     assert _covered(force)
     plt.close(force)
     plt.close(positions)
+
+
+def test_every_event_mark_is_in_the_legend(run):
+    force, positions = run.plot()
+    kinds = {e.kind for e in run.events} - {"phase"}
+    assert kinds, "the paper's case has events to mark"
+    for fig in (force, positions):
+        for ax in fig.axes:
+            shown = " ".join(t.get_text() for t in ax.get_legend().get_texts())
+            missing = [k for k in kinds if k not in shown]
+            assert missing == [], f"{ax.get_ylabel()!r}: no legend entry for the marks of {missing} ({shown!r})"
+        plt.close(fig)
+
+
+@pytest.fixture(scope="module")
+def campaign_rows(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("envelope")
+    run_campaign(load_campaign("paper_envelope", runs=16), folder, workers=1, progress=False)
+    return read_rows(folder)
+
+
+def _has_unit(label: str) -> bool:
+    return label.rstrip().endswith("]") and "[" in label
+
+
+def test_the_campaign_reports_plots_read_right(campaign_rows):
+    """Each of the report's figures, drawn from a real campaign: no legend over a run, units on every axis, the
+    stiffness (1e2–1e6 N/m, log-uniform) on a log axis wherever it is drawn."""
+    df = campaign_rows
+    targets = [m for m in METRICS if m in df] + ["passed"]
+    figures = report_figures(df, sensitivity(df, targets))
+    assert set(figures) == {"pass_fail", "histograms", "envelope"}
+    for name, fig in figures.items():
+        assert _covered(fig) == [], name
+        for ax in fig.axes:
+            assert _has_unit(ax.get_xlabel()) and _has_unit(ax.get_ylabel()), (name, ax.get_xlabel(), ax.get_ylabel())
+            for label, scale in ((ax.get_xlabel(), ax.get_xscale()), (ax.get_ylabel(), ax.get_yscale())):
+                if "stiffness" in label:
+                    assert scale == "log", f"{name}: {label} on a {scale} axis"
+        plt.close(fig)
+
+
+def test_a_quantity_spanning_decades_goes_log_on_either_axis():
+    rng = np.random.default_rng(1)
+    df = pd.DataFrame({"e": rng.uniform(0.1, 0.9, 200), "k": 10 ** rng.uniform(2, 6, 200)})
+    df["passed"] = df["e"] > 0.3
+    fig = _pass_fail_figure(df, ("e", "k"), ("restitution [1]", "surface stiffness [N/m]"), "the envelope")
+    assert (fig.axes[0].get_xscale(), fig.axes[0].get_yscale()) == ("linear", "log")
+    plt.close(fig)
+    df["k"] = rng.uniform(1e4, 5e4, 200)  # under two decades: linear
+    fig = _pass_fail_figure(df, ("e", "k"), ("restitution [1]", "surface stiffness [N/m]"), "the envelope")
+    assert fig.axes[0].get_yscale() == "linear"
+    plt.close(fig)
 
 
 def test_the_campaign_envelopes_legend_covers_no_run():

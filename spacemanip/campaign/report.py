@@ -30,7 +30,10 @@ __all__ = [
     "compare",
     "feasible_failures",
     "ground_give",
+    "input_label",
+    "report_figures",
     "sensitivity",
+    "spans_decades",
     "wilson_interval",
     "write_report",
 ]
@@ -222,27 +225,11 @@ def write_report(results: str | Path, against: str | Path | None = None) -> Path
     for x in sens.index:
         lines.append(f"| {x.removeprefix('in.')} | " + " | ".join(f"{v:+.2f}" for v in sens.loc[x]) + " |")
     lines.append("")
-    if len(sens.index):
-        top = sens["passed"].abs().sort_values(ascending=False).index[:2]
-        if len(top) == 2:
-            labels = (top[0].removeprefix("in."), top[1].removeprefix("in."))
-            _pass_fail(df, top, labels, "pass / fail over the two most influential inputs", out / "pass_fail.png")
-            lines += ["![pass/fail](pass_fail.png)", ""]
-    fig, axes = plt.subplots(2, 2, figsize=(9, 7))  # no legends: each panel's title names its one histogram
-    for ax, metric in zip(axes.flat, ("peak_force", "settling_time", "slip_distance", "max_attitude_error_deg")):
-        if metric in df:
-            values = df[metric].astype(float)
-            ax.hist(values[np.isfinite(values)], bins=40)
-        ax.set_title(f"{metric} [{METRICS[metric]}]")
-    fig.tight_layout()
-    fig.savefig(out / "histograms.png", dpi=110)
-    plt.close(fig)
-    lines += ["![histograms](histograms.png)", ""]
-    k, e = "in.surface.stiffness", "in.surface.restitution"
-    if k in df and e in df:
-        labels = ("surface stiffness [N/m]", "restitution")
-        _pass_fail(df, (k, e), labels, "the envelope: stiffness × restitution", out / "envelope.png")
-        lines += ["![envelope](envelope.png)", ""]
+    figures = report_figures(df, sens)
+    for name, fig in figures.items():
+        fig.savefig(out / f"{name}.png", dpi=110)
+        plt.close(fig)
+        lines += [f"![{FIGURE_ALT[name]}]({name}.png)", ""]
     report = out / "report.md"
     report.write_text("\n".join(lines) + "\n", encoding="utf-8")
     return report
@@ -488,16 +475,75 @@ def compare(baseline: str | Path, results: str | Path) -> list[str]:
     return [*lines, ""]
 
 
-def _pass_fail(df: pd.DataFrame, columns, labels, title: str, path: Path) -> None:
-    """Runs that passed and failed over two inputs (a stiffness on a log axis)."""
+#: The report's figures, in the order the report shows them, with the text that stands for each.
+FIGURE_ALT = {"pass_fail": "pass/fail", "histograms": "histograms", "envelope": "envelope"}
+
+
+def spans_decades(values: pd.Series | np.ndarray) -> bool:
+    """Whether ``values`` are positive and span two decades or more (so a plot of them takes a log axis)."""
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v)]
+    return v.size > 1 and v.min() > 0 and v.max() >= 100 * v.min()
+
+
+def input_label(column: str) -> str:
+    """The axis label of an input column: its key and its unit (``in.surface.stiffness`` → ``... [N/m]``).
+
+    A key with no unit (a ratio such as the restitution) is labelled ``[1]``; a vector's entry keeps its
+    index (``main_body.inertia[0] [kg m^2]``).
+    """
+    from spacemanip.schema import setting_of
+
+    key = column.removeprefix("in.")
+    try:
+        unit = setting_of(key.partition("[")[0]).unit
+    except KeyError:
+        raise ValueError(f"{column}: not a key of the packaged files, so its unit is unknown") from None
+    return f"{key} [{unit or '1'}]"
+
+
+def report_figures(df: pd.DataFrame, sens: pd.DataFrame):
+    """The report's figures (matplotlib), by name: ``pass_fail``, ``histograms``, ``envelope`` where the rows allow.
+
+    ``pass_fail`` shows the runs over the two inputs that rank highest for ``passed`` in ``sens``
+    (:func:`sensitivity`), ``envelope`` over the surface's stiffness and restitution.  Every quantity that
+    spans decades (:func:`spans_decades`: the stiffness, drawn log-uniformly over four) is on a log axis, and
+    every axis label carries its unit.
+    """
     import matplotlib.pyplot as plt
 
-    fig = _pass_fail_figure(df, columns, labels, title)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    figures = {}
+    if len(sens.index):
+        top = sens["passed"].abs().sort_values(ascending=False).index[:2]
+        if len(top) == 2:
+            title = "pass / fail over the two most influential inputs"
+            figures["pass_fail"] = _pass_fail_figure(df, top, (input_label(top[0]), input_label(top[1])), title)
+    # No legends: one histogram a panel, named by its x label.
+    fig, axes = plt.subplots(2, 2, figsize=(9, 7), layout="constrained")
+    for ax, metric in zip(axes.flat, ("peak_force", "settling_time", "slip_distance", "max_attitude_error_deg")):
+        label = f"{metric} [{METRICS[metric]}]"
+        if metric in df:
+            values = df[metric].astype(float)
+            values = values[np.isfinite(values)]
+            if spans_decades(values):
+                ax.hist(values, bins=np.geomspace(values.min(), values.max(), 41))
+                ax.set_xscale("log")
+            else:
+                ax.hist(values, bins=40)
+        else:
+            ax.text(0.5, 0.5, "not recorded", transform=ax.transAxes, ha="center", va="center")
+        ax.set_xlabel(label)
+        ax.set_ylabel("runs [count]")
+    figures["histograms"] = fig
+    k, e = "in.surface.stiffness", "in.surface.restitution"
+    if k in df and e in df:
+        title = "the envelope: stiffness × restitution"
+        figures["envelope"] = _pass_fail_figure(df, (k, e), (input_label(k), input_label(e)), title)
+    return figures
 
 
 def _pass_fail_figure(df: pd.DataFrame, columns, labels, title: str):
+    """Runs that passed and failed over two inputs, each on a log axis where it spans decades."""
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(7, 5), layout="constrained")
@@ -505,8 +551,10 @@ def _pass_fail_figure(df: pd.DataFrame, columns, labels, title: str):
         sel = df["passed"] == ok
         name = f"{'pass' if ok else 'fail'} ({int(sel.sum())})"
         ax.plot(df.loc[sel, columns[0]], df.loc[sel, columns[1]], style, label=name)
-    if "stiffness" in columns[0]:
+    if spans_decades(df[columns[0]]):
         ax.set_xscale("log")
+    if spans_decades(df[columns[1]]):
+        ax.set_yscale("log")
     ax.set_xlabel(labels[0])
     ax.set_ylabel(labels[1])
     # Outside the axes: a legend inside covers points wherever the envelope puts them.
