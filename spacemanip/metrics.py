@@ -22,10 +22,51 @@ from spacemanip.contact import rim_offsets
 from spacemanip.robot import Robot
 from spacemanip.verdict import Verdict, judge
 
-__all__ = ["across_the_arm", "attitude_error_deg", "evaluate", "format_metrics", "travel"]
+__all__ = [
+    "METRIC_UNITS",
+    "across_the_arm",
+    "attitude_error_deg",
+    "evaluate",
+    "format_metrics",
+    "metric_unit",
+    "travel",
+]
 
 EARLY_END = ("stroke exhausted", "travel exhausted")  # the controller's events that end a push early
 SETTLE_BAND = 0.05  # the band around F_d the settling time is measured to (its limit: verdict.SETTLE_LIMIT)
+#: The unit of each metric with one (a key ending in ``_deg`` is in degrees: :func:`metric_unit`).
+METRIC_UNITS = {
+    "peak_force": "N",
+    "desired_force": "N",
+    "touchdown_time": "s",
+    "settling_time": "s",
+    "slip_distance": "m",
+    "ground_give": "m",
+    "ground_give_predicted": "m",
+    "base_drift": "m",
+    "base_velocity_change": "m/s",
+    "linear_travel_used": "m",
+    "linear_travel_left": "m",
+    "linear_past_stop": "m",
+    "push_ended_early_at": "s",
+    "saturation_time": "s",
+    "push_start": "s",
+    "push_end": "s",
+    "flat_time": "s",
+    "force_rms_error_after_settling": "N",
+    "slope_across_arm_deg": "deg",
+    "min_normal_force": "N",
+    "max_penetration": "m",
+    "overshoot": "× F_d",  # ratios to the desired force
+    "steady_error": "× F_d",
+}
+
+
+def metric_unit(key: str) -> str:
+    """The unit of the metric ``key`` as a report prints it ("" for a count, a flag or a name)."""
+    return METRIC_UNITS.get(key, "deg" if key.endswith("_deg") else "")
+
+
 # What a reader of one run looks at first, in this order (``format_metrics``; the rest behind ``--all``).
 HEADLINE = (
     "desired_force",
@@ -328,30 +369,6 @@ def format_metrics(metrics: dict[str, Any], verdict: Verdict, everything: bool =
       peak_force                               3.08 N
       (1 more with --all)
     """
-    units = {
-        "peak_force": "N",
-        "desired_force": "N",
-        "touchdown_time": "s",
-        "settling_time": "s",
-        "slip_distance": "m",
-        "ground_give": "m",
-        "ground_give_predicted": "m",
-        "base_drift": "m",
-        "base_velocity_change": "m/s",
-        "linear_travel_used": "m",
-        "linear_travel_left": "m",
-        "linear_past_stop": "m",
-        "push_ended_early_at": "s",
-        "saturation_time": "s",
-        "push_start": "s",
-        "push_end": "s",
-        "flat_time": "s",
-        "force_rms_error_after_settling": "N",
-        "slope_across_arm_deg": "deg",
-        "min_normal_force": "N",
-        "max_penetration": "m",
-    }
-
     def row(k: str, v: Any) -> str:
         if isinstance(v, float):
             text = f"{v:.4g}"
@@ -359,7 +376,7 @@ def format_metrics(metrics: dict[str, Any], verdict: Verdict, everything: bool =
             text = "[" + ", ".join(f"{x:.4g}" for x in v) + "]"
         else:
             text = str(v)
-        return f"  {k:<40} {text} {units.get(k, '')}".rstrip()
+        return f"  {k:<40} {text} {metric_unit(k)}".rstrip()
 
     rows = ["verdict:", *verdict.lines(), "metrics:"]
     rows += [row(k, metrics[k]) for k in HEADLINE if k in metrics]

@@ -85,6 +85,22 @@ def test_a_gimbal_foot_is_drawn_with_its_roll():
         abs(np.degrees(r.q[-1, v.q_index("psi")])), abs=1e-9
     )
     assert scene_data(r)["joint_axes"]["roll"] == [1.0, 0.0, 0.0]
+    title = scene_data(r)["title"]
+    assert title.startswith("gimbal foot (pitch and roll hinges), compliant contact, flight preset with "), title
+    assert "surface.azimuth_deg" in title and "surface.inclination_deg" in title  # what was changed, named
+
+
+def test_the_panel_gives_each_value_its_unit_and_the_header_names_the_configuration(run):
+    data = scene_data(run)
+    assert data["title"].startswith("single-hinge foot, compliant contact, paper preset: 10° slope"), data["title"]
+    rows = dict(data["panel"])
+    assert rows["settling time"] == f"{run.metrics['settling_time']:.4g} s"
+    assert rows["max attitude error"] == f"{run.metrics['max_attitude_error_deg']:.4g} deg"
+    assert rows["overshoot"] == f"{run.metrics['overshoot']:.4g} × F_d"
+    for name, value in data["panel"]:
+        number, _, unit = value.partition(" ")
+        float(number)
+        assert unit, f"{name}: {value!r} has no unit"
 
 
 def test_the_scene_carries_the_run(run):
@@ -170,6 +186,19 @@ def test_the_page_draws_the_robot_moving_in_a_real_browser(run, tmp_path):
     drift = run.base_position[np.searchsorted(run.t, 6.9)] - run.base_position[np.searchsorted(run.t, 0.2)]
     assert drift[2] > 0.05  # the base went up (away from the surface) ...
     assert rows[1][0] < rows[0][0]  # ... so the top of its silhouette is higher in the picture
+
+
+def test_the_whole_robots_view_shows_the_arm(run, tmp_path):
+    """The arm hangs under the main body: the whole robot's view must show it, not the body in front of it."""
+    page = write_replay(run, tmp_path / "replay.html")
+    shots = {}
+    for arm in (1, 0):
+        name = f"arm{arm}.png"
+        _browse(page, f"t=3&follow=0&camera=whole&arm={arm}", tmp_path, name)
+        shots[arm] = _picture(tmp_path, name)
+    arm = np.abs(shots[1] - shots[0]).sum(axis=2) > 30
+    # Measured: the arm is 0.23 % of the view through the see-through body, 0.0007 % behind an opaque one.
+    assert arm.mean() > 0.001, f"the arm covers {arm.mean():.4%} of the whole robot's view"
 
 
 def test_animate_on_the_command_line_writes_the_page_and_refuses_what_is_not_a_run(run, tmp_path, capsys):
