@@ -63,7 +63,18 @@ METRIC_UNITS = {
 
 
 def metric_unit(key: str) -> str:
-    """The unit of the metric ``key`` as a report prints it ("" for a count, a flag or a name)."""
+    """The unit of the metric ``key`` as a report prints it ("" for a count, a flag or a name).
+
+    Parameters
+    ----------
+    key
+        A metric's name (a key of :attr:`spacemanip.Result.metrics`).
+
+    Examples
+    --------
+    >>> metric_unit("settling_time"), metric_unit("max_attitude_error_deg"), metric_unit("push_end_reason")
+    ('s', 'deg', '')
+    """
     return METRIC_UNITS.get(key, "deg" if key.endswith("_deg") else "")
 
 

@@ -23,6 +23,7 @@ import numpy as np
 import pandas as pd
 
 from spacemanip.campaign.store import read_record, saved_campaign
+from spacemanip.schema import setting_of
 
 __all__ = [
     "METRICS",
@@ -480,20 +481,44 @@ FIGURE_ALT = {"pass_fail": "pass/fail", "histograms": "histograms", "envelope": 
 
 
 def spans_decades(values: pd.Series | np.ndarray) -> bool:
-    """Whether ``values`` are positive and span two decades or more (so a plot of them takes a log axis)."""
+    """Whether ``values`` are positive and span two decades or more (so a plot of them takes a log axis).
+
+    Parameters
+    ----------
+    values
+        The numbers (NaN and infinities ignored).
+
+    Examples
+    --------
+    >>> spans_decades([1e2, 3e4, 1e6]), spans_decades([1e4, 5e4]), spans_decades([0.0, 1.0, 500.0])
+    (True, False, False)
+    """
     v = np.asarray(values, dtype=float)
     v = v[np.isfinite(v)]
-    return v.size > 1 and v.min() > 0 and v.max() >= 100 * v.min()
+    return bool(v.size > 1 and v.min() > 0 and v.max() >= 100 * v.min())
 
 
 def input_label(column: str) -> str:
     """The axis label of an input column: its key and its unit (``in.surface.stiffness`` → ``... [N/m]``).
 
     A key with no unit (a ratio such as the restitution) is labelled ``[1]``; a vector's entry keeps its
-    index (``main_body.inertia[0] [kg m^2]``).
-    """
-    from spacemanip.schema import setting_of
+    index (``main_body.inertia[0] [kg m²]``).
 
+    Parameters
+    ----------
+    column
+        A row's input column, ``in.`` and the dispersed key (and ``[j]`` for a vector's entry).
+
+    Raises
+    ------
+    ValueError
+        The key is no key of the packaged files.
+
+    Examples
+    --------
+    >>> input_label("in.surface.stiffness"), input_label("in.surface.restitution")
+    ('surface.stiffness [N/m]', 'surface.restitution [1]')
+    """
     key = column.removeprefix("in.")
     try:
         unit = setting_of(key.partition("[")[0]).unit
@@ -509,6 +534,13 @@ def report_figures(df: pd.DataFrame, sens: pd.DataFrame):
     (:func:`sensitivity`), ``envelope`` over the surface's stiffness and restitution.  Every quantity that
     spans decades (:func:`spans_decades`: the stiffness, drawn log-uniformly over four) is on a log axis, and
     every axis label carries its unit.
+
+    Parameters
+    ----------
+    df
+        The campaign's rows (:func:`read_rows`).
+    sens
+        The rank correlations of the inputs with the targets, ``passed`` among them (:func:`sensitivity`).
     """
     import matplotlib.pyplot as plt
 

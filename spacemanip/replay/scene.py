@@ -17,9 +17,11 @@ from typing import Any
 
 import numpy as np
 
+from spacemanip import schema
 from spacemanip.contact import rim_offsets
 from spacemanip.layout import variant
 from spacemanip.metrics import metric_unit
+from spacemanip.scenario import Scenario
 
 __all__ = [
     "BODIES",
@@ -47,6 +49,11 @@ def configuration(scenario: Any) -> str:
     The preset is found by comparing the scenario's settings with the paper's and the flight preset's
     (:meth:`spacemanip.scenario.Scenario.flight`): the one it equals, or the nearer one and the keys changed.
 
+    Parameters
+    ----------
+    scenario
+        The run's scenario (:class:`spacemanip.scenario.Scenario`).
+
     Examples
     --------
     >>> from spacemanip.scenario import Scenario
@@ -55,9 +62,6 @@ def configuration(scenario: Any) -> str:
     >>> configuration(Scenario.from_settings(**{"surface.stiffness": 1e5}))
     'single-hinge foot, compliant contact, paper preset with surface.stiffness changed'
     """
-    from spacemanip import schema
-    from spacemanip.scenario import Scenario
-
     def flat(s: Any) -> dict[str, Any]:
         d = s.to_dict()
         return {**schema.flat({k: v for k, v in d.items() if k != "params"}), **schema.flat(d["params"])}
