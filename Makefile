@@ -19,8 +19,15 @@ $(DOCS_STAMP): $(STAMP)
 	$(PY) -m pip install --quiet -e '.[test,docs]'
 	touch $(DOCS_STAMP)
 
-docs: $(DOCS_STAMP)  ## the documentation site (Sphinx, gallery run from examples/), warnings as errors: build/docs/html
+MATHJAX := docs/node_modules/mathjax/es5/tex-chtml.js
+$(MATHJAX): docs/package-lock.json  ## MathJax at the lock's version and checksum, from the npm registry
+	npm ci --prefix docs --no-audit --no-fund --ignore-scripts
+	touch $@
+
+docs: $(DOCS_STAMP) $(MATHJAX)  ## the documentation site (Sphinx, gallery run from examples/, MathJax bundled: it reads offline), warnings as errors, then checked in headless Chromium with the network off: build/docs/html
+	rm -rf build/docs/html  # no page of an earlier build left behind (the gallery's runs are cached in docs/)
 	$(VENV)/bin/sphinx-build -W --keep-going -b html -j 1 docs build/docs/html
+	SPACEMANIP_DOCS_SITE=$(CURDIR)/build/docs/html SPACEMANIP_REQUIRE_BROWSER=1 $(PY) -m pytest -q -n 0 -p no:cacheprovider tests/test_docs_site.py
 	@echo "docs: build/docs/html/index.html"
 
 derive: $(STAMP)  ## regenerate generated/ from derive/ (deterministic)
