@@ -15,8 +15,8 @@ import pytest
 import spacemanip
 from spacemanip.campaign import load_campaign, run_campaign
 from spacemanip.campaign.report import METRICS, _pass_fail_figure, read_rows, report_figures, sensitivity
-from spacemanip.plots import dashboard_series, phase_spans
-from spacemanip.verdict import ATTITUDE_LIMIT_DEG
+from spacemanip.outcome.verdict import ATTITUDE_LIMIT_DEG
+from spacemanip.view.plots import dashboard_series, phase_spans
 
 
 @pytest.fixture(scope="module")
