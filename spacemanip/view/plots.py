@@ -242,7 +242,7 @@ def plot_dashboard(result: Any, robot: Any = None, show: bool = False):
         ax.plot(t, values / limit, lw=0.9, label=f"{name} / {limit:g} {unit}")
     ax.axhline(1.0, color="r", lw=0.8, ls="--", label="actuator limit")
     ax.axhline(-1.0, color="r", lw=0.8, ls="--")
-    ax.set_ylabel("command / its limit")
+    ax.set_ylabel("command / its limit [1]")
     ax = axes[1, 1]
     ax.plot(t, data["attitude_error_deg"], label="attitude error")
     ax.axhline(ATTITUDE_LIMIT_DEG, color="r", lw=0.8, ls="--", label=f"bound {ATTITUDE_LIMIT_DEG:g}°")
@@ -290,7 +290,7 @@ def plot_timing(result: Any):
         if key == "compute":
             panel.axvline(period * 1e6, color="r", ls="--", lw=0.8, label=f"period {period * 1e3:g} ms")
         panel.set_xlabel(f"{title} [µs]")
-        panel.set_ylabel("samples")
+        panel.set_ylabel("samples [count]")
         panel.legend(fontsize=8)
         panel.grid(alpha=0.3)
     fig.suptitle(f"real-time loop: {len(result.t)} samples at {1 / period:g} Hz")
