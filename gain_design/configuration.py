@@ -66,7 +66,7 @@ def write_whole(path: Path, text: str) -> None:
             os.unlink(tmp)
 
 
-def scenario_text(settings: dict[str, Any], header: list[str]) -> str:
+def scenario_text(settings: dict[str, Any], header: list[str], gains: str | None = None) -> str:
     """A scenario file of dotted ``settings`` (scenario and robot keys, file units), sections as the data files'.
 
     Parameters
@@ -75,6 +75,9 @@ def scenario_text(settings: dict[str, Any], header: list[str]) -> str:
         Dotted keys (``end_effector.sole_compliance``) and top-level scenario keys.
     header
         Comment lines (without ``#``) that open the file.
+    gains
+        The gains file the configuration flies, relative to this one (its ``gains`` key: ``--config`` and
+        ``Scenario.from_settings`` read them with it), or None.
     """
     top: dict[str, Any] = {}
     tables: dict[str, dict[str, Any]] = {}
@@ -88,6 +91,7 @@ def scenario_text(settings: dict[str, Any], header: list[str]) -> str:
         else:
             top[key] = settings[key]
     lines = [f"# {h}".rstrip() for h in header] + [""]
+    lines += [f"gains = {toml_value(gains)}"] if gains is not None else []
     lines += [f"{k} = {toml_value(v)}" for k, v in top.items()]
     for section, table in tables.items():
         lines += ["", f"[{section}]"] + [f"{k} = {toml_value(v)}" for k, v in table.items()]

@@ -61,7 +61,8 @@ def write_configuration(result: DesignResult) -> tuple[Path, Path]:
     scenario = result.folder / "scenario.toml"
     gains = result.folder / "gains.toml"
     write_whole(
-        scenario, scenario_text(settings, ["The scenario of a designed configuration over the paper's.", *header])
+        scenario,
+        scenario_text(settings, ["The scenario of a designed configuration over the paper's.", *header], gains.name),
     )
     write_whole(gains, gains_text(result.gains, ["The gains of a designed configuration.", *header]))
     return scenario, gains

@@ -195,7 +195,7 @@ def test_small_design_on_a_light_robot_writes_a_loadable_certified_configuration
     assert scenario.params.main_body.mass == 109.3
     assert scenario.params.compliance.damping == result.best.values["compliance.damping"]
     gains = load_gains(folder / "gains.toml")
-    assert gains == result.gains
+    assert gains == result.gains == scenario.gains  # the scenario file names its gains (its gains key)
     assert simulate(scenario, gains=gains).verdict.passed
     text = report.read_text(encoding="utf-8")
     for words in ("## Certificate", "Clopper-Pearson", "every limit at 80 %", "margins.png", "best_so_far.png"):
