@@ -23,9 +23,9 @@ from typing import Any
 
 import numpy as np
 
-from spacemanip.config.gains import check_travel_margins, load_gains
+from spacemanip.config.gains import check_travel_margins
 from spacemanip.config.keys import format_keys, key_reference
-from spacemanip.config.scenario import Scenario
+from spacemanip.config.scenario import PRESETS, Scenario, preset_file
 from spacemanip.errors import SimulationDiverged
 from spacemanip.outcome.metrics import format_metrics
 from spacemanip.outcome.results import Result, check_output_folder
@@ -61,23 +61,27 @@ def parse_assignment(text: str) -> tuple[str, Any]:
     return key.strip(), parsed
 
 
-def preset_scenario(preset: str, config: Path | None, overrides: dict[str, Any]):
-    """The scenario and the default gains file of ``--preset`` (``paper``: the defaults; ``flight``: issue 25's).
+def preset_scenario(preset: str, config: Path | None, overrides: dict[str, Any], gains: Path | None = None) -> Scenario:
+    """The configuration ``--preset``, ``--config``, ``--set`` and ``--gains`` ask for: robot, case and gains.
+
+    The same words give the same configuration as the API: ``--preset flight`` is :meth:`Scenario.flight`,
+    ``--config FILE`` is ``Scenario.from_settings(FILE)`` (with the gains its ``gains`` key names), each flying its
+    own gains unless ``--gains`` names others.
 
     Parameters
     ----------
     preset
-        ``"paper"`` or ``"flight"``.
+        A preset's name (:data:`spacemanip.config.scenario.PRESETS`): ``"paper"`` or ``"flight"``.
     config, overrides
         ``--config`` and ``--set``: over the preset's settings (a config file with the flight preset is refused).
+    gains
+        ``--gains``: a gains file in place of the configuration's own.
     """
-    if preset == "paper":
-        return Scenario.from_settings(config, **overrides), None
+    if config is not None and preset != "paper":
+        raise ValueError(f"--config with --preset {preset}: set changes with --set, or copy them into the file")
     if config is not None:
-        raise ValueError("--config with --preset flight: set changes with --set, or copy them into the file")
-    from spacemanip.campaign.shipped import packaged_campaigns  # the campaign layer, only for the flight preset
-
-    return Scenario.flight(**overrides), packaged_campaigns() / "flight_gains.toml"
+        return Scenario.from_settings(config, gains, **overrides)
+    return Scenario.from_settings(preset_file(preset), gains, **overrides)
 
 
 def _case(args: argparse.Namespace, command: str):
@@ -89,8 +93,8 @@ def _case(args: argparse.Namespace, command: str):
 
     try:
         overrides = dict(parse_assignment(s) for s in args.set)
-        scenario, preset_gains = preset_scenario(args.preset, args.config, overrides)
-        gains = load_gains(args.gains or preset_gains)
+        scenario = preset_scenario(args.preset, args.config, overrides, args.gains)
+        gains = scenario.gains
         check_travel_margins(gains, scenario.params)
         if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
             raise ValueError(f"--duration: must be a finite number > 0 s, got {args.duration}")
@@ -123,6 +127,8 @@ def _check_hil_options(args: argparse.Namespace) -> None:
         check_port(args.connect, "--connect", free=False)
     if not (math.isfinite(args.latency_ms) and 0.0 <= args.latency_ms <= MAX_LATENCY * 1e3):
         raise ValueError(f"--latency-ms: must be within [0, {MAX_LATENCY * 1e3:g}] ms, got {args.latency_ms}")
+    if not (math.isfinite(args.sample_timeout_ms) and 0.0 < args.sample_timeout_ms <= 60e3):
+        raise ValueError(f"--sample-timeout-ms: must be within (0, 60000] ms, got {args.sample_timeout_ms}")
     if not (math.isfinite(args.wait) and 0.0 < args.wait <= 3600.0):
         raise ValueError(f"--wait: must be within (0, 3600] s, got {args.wait}")
 
@@ -185,6 +191,7 @@ def _hil(args: argparse.Namespace) -> int:
                 args.port,
                 case,
                 latency=args.latency_ms / 1e3,
+                sample_timeout=args.sample_timeout_ms / 1e3,
                 connect_timeout=args.wait,
                 ready=lambda port: print(f"plant: serving on udp://127.0.0.1:{port}", flush=True),
             )
@@ -385,10 +392,14 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--version", action="version", version=f"%(prog)s {version('spacemanip')}")
     sub = ap.add_subparsers(dest="command", required=True)
     sim = add_command(sub, "simulate", "run a closed-loop scenario (default: the paper's Section 4 case)")
-    sim.add_argument("--config", type=Path, help="TOML file of scenario keys and robot parameter sections")
+    sim.add_argument(
+        "--config",
+        type=Path,
+        help="TOML file of scenario keys and robot parameter sections; its gains = FILE key names its gains",
+    )
     sim.add_argument(
         "--preset",
-        choices=("paper", "flight"),
+        choices=tuple(PRESETS),
         default="paper",
         help="the case and its gains: the paper's (default) or the flight configuration (data/flight.toml)",
     )
@@ -399,7 +410,11 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="KEY=VALUE",
         help="override a dotted key, e.g. surface.stiffness=1e5 or main_body.mass=300 (every key: spacemanip keys)",
     )
-    sim.add_argument("--gains", type=Path, help="gains TOML file (default: the designed gains of data/gains.toml)")
+    sim.add_argument(
+        "--gains",
+        type=Path,
+        help="gains TOML file (default: the configuration's own: the preset's, --config's gains, else data/gains.toml)",
+    )
     sim.add_argument("--duration", type=float, help="simulated time, s (default: the scenario's)")
     sim.add_argument("--out", help="folder for timeseries.csv, run.json and the plots")
     sim.add_argument("--quiet", action="store_true", help="no progress line")
@@ -410,6 +425,12 @@ def build_parser() -> argparse.ArgumentParser:
     hil.add_argument("--plant-only", action="store_true", help="serve the plant over UDP on 127.0.0.1 (lockstep)")
     hil.add_argument("--port", type=int, default=0, help="with --plant-only: the UDP port (default: any free one)")
     hil.add_argument("--latency-ms", type=float, default=0.0, help="with --plant-only: delay the commands, ms")
+    hil.add_argument(
+        "--sample-timeout-ms",
+        type=float,
+        default=20.0,
+        help="with --plant-only: ms a sample waits for its command before holding the last one (default 20)",
+    )
     hil.add_argument("--connect", type=int, metavar="PORT", help="be the controller of a plant served on PORT")
     hil.add_argument(
         "--wait", type=float, default=10.0, help="s to wait for the other side (the controller's HELLO, the plant's)"
