@@ -55,6 +55,7 @@ def test_the_dashboard_draws_the_run_and_its_bounds(run, dashboard):
     np.testing.assert_array_equal(_line(axes[2, 1], "normal force").get_ydata(), run.force[:, 0])
     assert [s[2] for s in phase_spans(run)] == ["approach", "push", "release", "retract"]
     assert dashboard.get_suptitle().endswith("PASS")
+    assert dashboard.get_suptitle().startswith("single-hinge foot, compliant contact, paper preset: 10° slope")
 
 
 def test_the_dashboards_physics_checks_hold(run):

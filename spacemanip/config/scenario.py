@@ -31,7 +31,7 @@ from spacemanip.config.toml_reader import read_default, read_toml
 from spacemanip.model.contact import Surface, rim_offsets
 from spacemanip.model.layout import variant
 
-__all__ = ["PRESETS", "Rates", "Scenario", "flight_settings", "preset_file", "refusal"]
+__all__ = ["PRESETS", "Rates", "Scenario", "describe_configuration", "flight_settings", "preset_file", "refusal"]
 
 FLIGHT = "flight.toml"  # the flight configuration's settings over the paper's (issue 25)
 
@@ -400,6 +400,46 @@ class Scenario:
             else:
                 values[s.key] = getattr(holder, s.field)
         return {**schema.write("scenario", values), "params": self.params.to_toml_dict()}
+
+
+def describe_configuration(scenario: Scenario) -> str:
+    """The configuration in words: the foot, the contact model and the preset it is (or how it differs).
+
+    The preset is found by comparing the scenario's settings with each preset's (:data:`PRESETS`): the one it
+    equals, or the nearest and the keys changed.  The replay's header and the dashboard's title show it.
+
+    Parameters
+    ----------
+    scenario
+        A scenario, a run's (``result.scenario``) or any.
+
+    Examples
+    --------
+    >>> describe_configuration(Scenario.flight())
+    'gimbal foot (pitch and roll hinges), compliant contact, flight preset'
+    >>> describe_configuration(Scenario.from_settings(**{"surface.stiffness": 1e5}))
+    'single-hinge foot, compliant contact, paper preset with surface.stiffness changed'
+    """
+
+    def flat(s: Scenario) -> dict[str, Any]:
+        d = s.to_dict()
+        return {**schema.flat({k: v for k, v in d.items() if k != "params"}), **schema.flat(d["params"])}
+
+    foot = "gimbal foot (pitch and roll hinges)" if scenario.params.compliance.axes == 2 else "single-hinge foot"
+    own = flat(scenario)
+    changed = {}
+    for name in PRESETS:
+        theirs = flat(Scenario.preset(name))
+        changed[name] = sorted(k for k in own.keys() | theirs.keys() if own.get(k) != theirs.get(k))
+    nearest = min(changed, key=lambda name: len(changed[name]))
+    keys = changed[nearest]
+    if not keys:
+        origin = f"{nearest} preset"
+    elif len(keys) <= 3:
+        origin = f"{nearest} preset with {', '.join(keys)} changed"
+    else:
+        origin = f"own settings ({len(keys)} keys differ from the {nearest} preset)"
+    return f"{foot}, {scenario.contact_model} contact, {origin}"
 
 
 def refusal(settings: dict[str, Any]) -> ValueError | TypeError | None:

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from spacemanip.config.robot import Robot
+from spacemanip.config.scenario import describe_configuration
 from spacemanip.outcome.metrics import SETTLE_BAND, attitude_error_deg
 from spacemanip.outcome.verdict import ATTITUDE_LIMIT_DEG, SHOCK_LIMIT
 
@@ -229,7 +230,7 @@ def plot_dashboard(result: Any, robot: Any = None, show: bool = False):
     failed = result.verdict.failed
     because = f" ({', '.join(failed)})" if failed else ""
     fig.suptitle(
-        f"{s.contact_model} contact, {np.degrees(s.surface.inclination):.0f}° slope, "
+        f"{describe_configuration(s)}: {np.degrees(s.surface.inclination):.0f}° slope, "
         f"k = {s.surface.stiffness:.3g} N/m, F_d = {s.desired_force:g} N: {verdict}{because}"
     )
     for panel, (name, (values, (lo, hi), unit)) in zip(axes[:3, 0], data["joints"].items()):

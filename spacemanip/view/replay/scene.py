@@ -17,8 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from spacemanip.config import schema
-from spacemanip.config.scenario import Scenario
+from spacemanip.config.scenario import describe_configuration
 from spacemanip.model.contact import rim_offsets
 from spacemanip.model.layout import variant
 from spacemanip.outcome.metrics import metric_unit
@@ -28,7 +27,6 @@ __all__ = [
     "PANEL_METRICS",
     "body_poses",
     "body_shapes",
-    "configuration",
     "contact_force_on_robot",
     "scene_data",
     "solid_from_inertia",
@@ -41,46 +39,6 @@ PANEL_METRICS = (
     "peak_force", "overshoot", "settling_time", "steady_error", "max_attitude_error_deg", "base_drift",
     "base_velocity_change", "slip_distance", "linear_travel_left", "rotary_travel_left_deg", "hinge_travel_left_deg",
 )
-
-
-def configuration(scenario: Any) -> str:
-    """The run's configuration in words: the foot, the contact model and the preset it is (or how it differs).
-
-    The preset is found by comparing the scenario's settings with the paper's and the flight preset's
-    (:meth:`spacemanip.config.scenario.Scenario.flight`): the one it equals, or the nearer one and the keys changed.
-
-    Parameters
-    ----------
-    scenario
-        The run's scenario (:class:`spacemanip.config.scenario.Scenario`).
-
-    Examples
-    --------
-    >>> from spacemanip.config.scenario import Scenario
-    >>> configuration(Scenario.flight())
-    'gimbal foot (pitch and roll hinges), compliant contact, flight preset'
-    >>> configuration(Scenario.from_settings(**{"surface.stiffness": 1e5}))
-    'single-hinge foot, compliant contact, paper preset with surface.stiffness changed'
-    """
-    def flat(s: Any) -> dict[str, Any]:
-        d = s.to_dict()
-        return {**schema.flat({k: v for k, v in d.items() if k != "params"}), **schema.flat(d["params"])}
-
-    foot = "gimbal foot (pitch and roll hinges)" if scenario.params.compliance.axes == 2 else "single-hinge foot"
-    own = flat(scenario)
-    changed = {}
-    for name, preset in (("paper", Scenario.from_settings()), ("flight", Scenario.flight())):
-        theirs = flat(preset)
-        changed[name] = sorted(k for k in own.keys() | theirs.keys() if own.get(k) != theirs.get(k))
-    nearest = min(changed, key=lambda name: len(changed[name]))
-    keys = changed[nearest]
-    if not keys:
-        origin = f"{nearest} preset"
-    elif len(keys) <= 3:
-        origin = f"{nearest} preset with {', '.join(keys)} changed"
-    else:
-        origin = f"own settings ({len(keys)} keys differ from the {nearest} preset)"
-    return f"{foot}, {scenario.contact_model} contact, {origin}"
 
 
 def solid_from_inertia(mass: float, inertia: tuple[float, float, float]) -> dict[str, Any]:
@@ -254,7 +212,8 @@ def scene_data(result: Any, title: str = "") -> dict[str, Any]:
     phases = sorted(set(map(str, result.phase)))
     slope = math.degrees(s.surface.inclination)
     title = title or (
-        f"{configuration(s)}: {slope:.0f}° slope, k = {s.surface.stiffness:.3g} N/m, F_d = {s.desired_force:g} N"
+        f"{describe_configuration(s)}: {slope:.0f}° slope, k = {s.surface.stiffness:.3g} N/m, "
+        f"F_d = {s.desired_force:g} N"
     )
     frames: dict[str, Any] = {"t": _rounded(result.t[keep], 6)}
     for name in (*BODIES, "hinge", "foot"):
