@@ -352,7 +352,11 @@ def design_configuration(
 
     base_gains = req.gains
     start_path = folder / "start_gains.json"
-    first = _linear_task((req.base, base_gains, req.specs))
+    base_path = folder / "base_linear.json"  # the base's linear check, read back on a resume (the folder's own)
+    first = json.loads(base_path.read_text(encoding="utf-8")) if base_path.exists() else None
+    if first is None:
+        first = _linear_task((req.base, base_gains, req.specs))
+        write_whole(base_path, json.dumps(first))
     if not first["passed"]:
         if start_path.exists():
             base_gains = load_gains(**json.loads(start_path.read_text(encoding="utf-8")))
