@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import ctypes
 import hashlib
+import importlib.util
 import json
 import math
 import os
@@ -37,6 +38,7 @@ __all__ = [
     "build_key",
     "build_library",
     "compiler",
+    "emit_layout",
     "library_sources",
     "variant_builds",
 ]
@@ -56,8 +58,8 @@ CFLAGS = (
 # A wheel travels to other machines of its platform: the same flags without host-only instructions.
 PORTABLE_CFLAGS = tuple(f for f in CFLAGS if f != "-march=native")
 # The hand-written drivers in the package's native/ folder, one job a file: the steps both drivers share, the
-# random numbers, the real-time pacing, the compliant model's steps, its loop, its lanes, the plant alone, the
-# struct's layout for its ctypes face, and the rigid model's driver.
+# random numbers, the real-time pacing, the compliant model's steps, its loop, its lanes, the plant alone and
+# the rigid model's driver.  Beside them each build compiles LAYOUT_SOURCE, emitted from the structs' header.
 DRIVER_SOURCES = (
     "steps.c",
     "rng.c",
@@ -66,9 +68,11 @@ DRIVER_SOURCES = (
     "compliant_loop.c",
     "lanes.c",
     "plant_api.c",
-    "sm_sim.c",
     "rigid_loop.c",
 )
+# The compiler's layout of the structs in STRUCT_HEADER (sm_layout_field), emitted into each build by the
+# header's parser (native/header.py) so that the ctypes faces made from the same header are checked at load.
+STRUCT_HEADER, LAYOUT_SOURCE, HEADER_PARSER = "sm_sim.h", "sm_layout.c", "header.py"
 # The driver source each optional part of a variant's closed loop is (MANIFEST.json's variants' "parts"): a
 # variant without it is built without it.
 PART_SOURCES = {"rigid": "rigid_loop.c", "lanes": "lanes.c"}
@@ -98,8 +102,31 @@ def library_sources(generated: Path, native: Path) -> tuple[list[Path], list[Pat
     lib = manifest["library"]
     names = manifest.get("sources", [f"{lib}.c", f"{lib}_lanes.c"])  # before the model was split, one file
     sources = [generated / n for n in names] + [native / n for n in DRIVER_SOURCES]
-    headers = [*sorted(generated.glob("*.h")), *sorted(native.glob("*.h"))]
+    headers = [*sorted(generated.glob("*.h")), *sorted(native.glob("*.h")), native / HEADER_PARSER]
     return sources, headers
+
+
+def emit_layout(include: list[Path], folder: Path) -> Path:
+    """Write ``folder/sm_layout.c``: the compiler's layout of the structs of the first ``sm_sim.h`` in ``include``.
+
+    The parser is the package's own (``native/header.py``), loaded by path: this module runs without the package.
+
+    Parameters
+    ----------
+    include
+        The folders searched for headers (the package's ``native/`` among them).
+    folder
+        Where the C file goes.
+    """
+    native = next(d for d in include if (d / STRUCT_HEADER).exists())
+    spec = importlib.util.spec_from_file_location("_spacemanip_native_header", native / HEADER_PARSER)
+    header = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = header  # its dataclasses look their module up there
+    spec.loader.exec_module(header)
+    out = folder / LAYOUT_SOURCE
+    structs = header.parse((native / STRUCT_HEADER).read_text(encoding="utf-8"))
+    out.write_text(header.layout_source(structs, STRUCT_HEADER), encoding="utf-8")
+    return out
 
 
 @dataclass(frozen=True)
@@ -325,13 +352,14 @@ def build_library(
     scratch = Path(tempfile.mkdtemp(prefix=".build-", dir=target.parent))
     start = time.perf_counter()
     try:
-        objects = compile_objects(sources, include, scratch, flags, cc, jobs, progress)
+        layout = emit_layout(include, scratch)
+        objects = compile_objects([*sources, layout], include, scratch, flags, cc, jobs, progress)
         model = [o for src, o in zip(sources, objects) if src.name not in DRIVER_SOURCES]
         links = [(target.name, objects)]
         for v in variants:  # the model's objects once; each variant's drivers compiled for it
             folder = scratch / f"axes{v.axes}"
             folder.mkdir()
-            own = compile_objects(list(v.sources), include, folder, (*flags, *v.flags), cc, jobs, progress)
+            own = compile_objects([*v.sources, layout], include, folder, (*flags, *v.flags), cc, jobs, progress)
             links.append((v.library, model + own))
         for name, objs in links:
             built = scratch / name

@@ -93,17 +93,18 @@ class RigidState:
 
 
 def rigid_state(sim) -> RigidState:
-    """The driver's rigid contact state (a :class:`spacemanip.native.Driver`'s ``sim``)."""
+    """The driver's rigid contact state (a :class:`spacemanip.native.Driver`'s ``sim``: its ``contact`` mode)."""
+    c = sim.contact
     return RigidState(
-        mode=RIGID_MODES[sim.contact_mode],
-        point=int(sim.contact_point),
-        other=int(sim.contact_other),
-        sliding=bool(sim.sliding),
-        anchor=np.array(sim.anchor),
-        anchor_rotation=np.array(sim.anchor_rotation).reshape(3, 3),
-        slid=float(sim.slid_total),
-        stops=tuple(int(h) for h in sim.held),
-        time_steps=int(sim.time_steps),
+        mode=RIGID_MODES[c.mode],
+        point=int(c.point),
+        other=int(c.other),
+        sliding=bool(c.sliding),
+        anchor=np.array(c.anchor),
+        anchor_rotation=np.array(c.anchor_rotation).reshape(3, 3),
+        slid=float(c.slid_total),
+        stops=tuple(int(h) for h in c.held),
+        time_steps=int(c.time_steps),
     )
 
 

@@ -171,7 +171,7 @@ def test_a_bad_setup_reaching_the_c_driver_is_a_status_not_a_signal():
     case = loop_inputs(S, robot, G, duration=0.1)
     for per_ctrl in (0, -2):  # sm_start takes it (the plant API has no control period); sm_run refuses it
         loop = Driver(*case.args(), external=False, aligned=robot.aligned_geometry)
-        loop.sim.per_ctrl = per_ctrl
+        loop.model.per_ctrl = per_ctrl
         with pytest.raises(DriverError, match="setup out of range") as exc:
             loop.run()
         assert exc.value.code == -8

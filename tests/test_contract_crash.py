@@ -39,7 +39,7 @@ CHILD = textwrap.dedent(
         robot = Robot(s.params)
         case = loop_inputs(s, robot, load_gains(), duration=0.1)
         loop = Driver(*case.args(), external=False, aligned=robot.aligned_geometry)
-        setattr(loop.sim, field, value)
+        setattr(loop.model, field, value)  # the run's constant model
         loop.run()
 
     try:

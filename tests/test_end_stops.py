@@ -318,11 +318,11 @@ def test_rigid_stop_holds_a_driven_joint_and_lets_it_go_when_the_drive_reverses(
         plant.plant_step(np.array([0, 0, 0, 0, 5.0 if k < 200 else -5.0]))
         x = np.array(plant.sim.x)
         if 20 < k < 200:
-            assert tuple(plant.sim.held) == (0, 1, 0)  # held (a slow, plastic impact)
+            assert tuple(plant.sim.contact.held) == (0, 1, 0)  # held (a slow, plastic impact)
             assert abs(x[8] - hi) < 1e-9 and abs(x[13]) < 1e-6
     assert [kind for _, kind, _ in plant.events] == ["end stop", "end stop left"]
     assert plant.events[1][0] == pytest.approx(0.2, abs=2e-3)
-    assert tuple(plant.sim.held) == (0, 0, 0) and x[8] < hi
+    assert tuple(plant.sim.contact.held) == (0, 0, 0) and x[8] < hi
 
 
 def test_longest_push_follows_the_momentum_balance():

@@ -60,6 +60,7 @@ int main(int argc, char **argv) {
   static paper_case c;
   static double event_t[4096];
   static long long event_kind[4096], event_detail[4096];
+  sm_model m;
   sm_sim s;
   long long n_iw, n_w, k;
   double cstate[NCS], sum[6] = {0}, command[5] = {0};
@@ -70,16 +71,18 @@ int main(int argc, char **argv) {
     return 2;
   }
   if (read_case(argv[1], &c)) return 2;
-  memset(&s, 0, sizeof s);
-  s.n_sub = (long long)c.n_sub;
-  s.aligned = (long long)c.aligned;
-  s.h_s = c.h_s;
-  s.p = c.p;
-  s.surface = c.surface;
-  s.control = c.control;
-  memcpy(s.limits, c.limits, sizeof s.limits);
+  memset(&m, 0, sizeof m); /* the model: what the run is set up with */
+  m.n_sub = (long long)c.n_sub;
+  m.aligned = (long long)c.aligned;
+  m.h_s = c.h_s;
+  m.p = c.p;
+  m.surface = c.surface;
+  m.control = c.control;
+  memcpy(m.limits, c.limits, sizeof m.limits);
+  m.max_events = 4096;
+  memset(&s, 0, sizeof s); /* the run's data */
+  s.model = &m;
   memcpy(s.x, c.x0, sizeof s.x);
-  s.max_events = 4096;
   s.event_t = event_t;
   s.event_kind = event_kind;
   s.event_detail = event_detail;
@@ -108,7 +111,7 @@ int main(int argc, char **argv) {
       arg[0] = cstate, arg[1] = &t, arg[2] = s.x, arg[3] = s.x + 10, arg[4] = reading, arg[5] = c.control;
       arg[6] = c.p, arg[7] = zero_loop;
       res[0] = next, res[1] = command;
-      if ((s.aligned ? paper_control_aligned : paper_control)(arg, res, s.iw, s.w, 0)) {
+      if ((m.aligned ? paper_control_aligned : paper_control)(arg, res, s.iw, s.w, 0)) {
         rc = SM_EVAL_FAILED;
         goto failed;
       }

@@ -1,10 +1,10 @@
 """The C drivers of the closed loop (``compliant_loop.c``, ``rigid_loop.c``) and their ``ctypes`` face.
 
 :class:`Driver` owns one run's buffers, compliant or rigid: records, events
-and the generated functions' work vectors.  :class:`Sim` mirrors the drivers'
-own struct, ``sm_sim.h`` (the run time's, written by hand, not generated),
-and is checked field by field against the compiled one when the library
-loads (:func:`check_struct`).  ``ctypes`` releases the GIL during the call, so runs
+and the generated functions' work vectors.  :class:`Model` and :class:`Sim` are
+the faces of the drivers' constant model and a run's data (``sm_sim.h``),
+made from the header and checked field by field against the compiled
+structs when the library loads (:func:`check_struct`).  ``ctypes`` releases the GIL during the call, so runs
 in different threads proceed in parallel (:func:`spacemanip.simulation.simulate_batch`);
 :func:`run_lanes` runs several in one thread, their control periods in one
 SIMD call of the generated ``closed_loop_period_lanes`` (``derive/lanes.py``).
@@ -22,7 +22,7 @@ import numpy as np
 
 from spacemanip.backend import variant_library
 from spacemanip.layout import EVENT_KINDS, FAILURES, LOOP_VARIANT, STATUS, Variant
-from spacemanip.native.sim import RECORD_BYTES, RECORD_FLAGS, RECORDS, Sim, check_struct, records, sim_face
+from spacemanip.native.sim import RECORD_BYTES, RECORD_FLAGS, RECORDS, Model, Sim, check_struct, faces, records
 
 __all__ = [
     "DONE",
@@ -34,6 +34,7 @@ __all__ = [
     "RECORD_FLAGS",
     "Driver",
     "DriverError",
+    "Model",
     "Sim",
     "check_struct",
     "interrupt_all",
@@ -50,13 +51,13 @@ _ACTIVE: weakref.WeakSet = weakref.WeakSet()  # the runs in progress, for interr
 
 @cache
 def _checked_library(v: Variant = LOOP_VARIANT) -> ctypes.CDLL:
-    """The compiled drivers of variant ``v``, once their struct is checked against its :func:`sim_face`.
+    """The compiled drivers of variant ``v``, once their structs are checked against their :func:`faces`.
 
     A part not derived for the variant (``Variant.parts``: the rigid model, the lanes) is not in its library.
     """
     lib = variant_library(v.axes)
-    face = sim_face(v)
-    check_struct(lib, face)
+    check_struct(lib, v)
+    face = faces(v)["sm_sim"]
     lib.sm_run.argtypes = lib.sm_start.argtypes = lib.sm_plant_start.argtypes = [ctypes.POINTER(face)]
     lib.sm_plant_step.argtypes = [ctypes.POINTER(face), ctypes.c_void_p]
     lib.sm_table_step.argtypes = [ctypes.POINTER(face), ctypes.c_void_p, ctypes.c_void_p]
@@ -147,18 +148,20 @@ class Driver:
         self.lib.sm_work_size(ctypes.byref(n_iw), ctypes.byref(n_w))
         self.iw = np.zeros(max(n_iw.value, 1), dtype=np.int64)
         self.w = np.zeros(max(n_w.value, 1))
-        s = sim_face(variant)()
-        s.n_samples, s.per_ctrl, s.n_sub, s.external, s.max_events = (
+        m = self.model = faces(variant)["sm_model"]()
+        m.n_samples, m.per_ctrl, m.n_sub, m.external, m.max_events = (
             n_samples,
             per_ctrl,
             n_sub,
             int(external),
             max_events,
         )
-        s.aligned = int(aligned)
-        s.h_s = h_s
-        s.p, s.surface, s.control = (a.ctypes.data for a in self._keep)
-        s.limits[:] = np.asarray(limits, dtype=float)
+        m.aligned = int(aligned)
+        m.h_s = h_s
+        m.p, m.surface, m.control = (a.ctypes.data for a in self._keep)
+        m.limits[:] = np.asarray(limits, dtype=float)
+        s = faces(variant)["sm_sim"]()
+        s.model = ctypes.addressof(m)  # kept alive by self.model
         s.x[:], s.fric[:], s.cstate[:] = x0, fric0, cstate0
         for name in (
             *(r for r, _ in records(variant)),
@@ -172,12 +175,12 @@ class Driver:
         s.iw, s.w = self.iw.ctypes.data, self.w.ctypes.data
         if realtime:
             self.rec_late, self.rec_compute = np.full(n, np.nan), np.full(n, np.nan)
-            s.realtime, s.rec_late, s.rec_compute = 1, self.rec_late.ctypes.data, self.rec_compute.ctypes.data
+            m.realtime, s.pacing.late, s.pacing.compute = 1, self.rec_late.ctypes.data, self.rec_compute.ctypes.data
         if sensor is not None:
-            s.sensor_std[:], s.sensor_bias[:], s.noise_seed = sensor.std, sensor.bias, sensor.noise_seed
+            m.sensor_std[:], m.sensor_bias[:], m.noise_seed = sensor.std, sensor.bias, sensor.noise_seed
         if self.rigid:
             self._keep.append(np.ascontiguousarray(rigid, dtype=float))
-            s.rigid = self._keep[-1].ctypes.data
+            m.rigid = self._keep[-1].ctypes.data
         self.sim = s
         self._check((self.lib.sm_rigid_start if self.rigid else self.lib.sm_start)(ctypes.byref(s)))
 
@@ -201,7 +204,7 @@ class Driver:
         run = self.lib.sm_rigid_run if self.rigid else self.lib.sm_run
         try:
             interruptible = signal.getsignal(signal.SIGINT) is signal.default_int_handler
-            if self.sim.external or not interruptible or threading.current_thread() is not threading.main_thread():
+            if self.model.external or not interruptible or threading.current_thread() is not threading.main_thread():
                 return self._check(run(ctypes.byref(self.sim)))
             box: list[int] = []
             worker = threading.Thread(target=lambda: box.append(run(ctypes.byref(self.sim))), daemon=True)
@@ -221,15 +224,15 @@ class Driver:
     def lane_ready(self) -> bool:
         """Whether :func:`run_lanes` takes this run (the paper's controller, aligned geometry, one control sample
         per sensor sample, not paced in real time)."""
-        s = self.sim
+        m = self.model
         lanes_derived = self.variant.axes == 1 or self.variant.derived("lanes")
         return (
             lanes_derived
             and not self.rigid
-            and not s.external
-            and bool(s.aligned)
-            and s.per_ctrl == 1
-            and not s.realtime
+            and not m.external
+            and m.aligned != 0
+            and m.per_ctrl == 1
+            and not m.realtime
         )
 
     def plant_start(self) -> None:
@@ -304,7 +307,7 @@ def run_lanes(loops: list[Driver]) -> list[int | Exception]:
     if bad:
         raise ValueError(f"loops: run {bad[0]} cannot run in lanes (see Driver.lane_ready)")
     out: list[int | Exception | None] = [None] * len(loops)
-    order = sorted(range(len(loops)), key=lambda i: loops[i].sim.n_sub)
+    order = sorted(range(len(loops)), key=lambda i: loops[i].model.n_sub)
     groups = [order[k : k + width] for k in range(0, len(order), width)]
     for members in groups:
         group = [loops[i] for i in members]

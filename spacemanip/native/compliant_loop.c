@@ -18,17 +18,17 @@
 
 #include "compliant_steps.h"
 
-static int control_sample_at(const sm_sim *s, long long k) { return k % s->per_ctrl == 0 && k < s->n_samples; }
+static int control_sample_at(const sm_sim *s, long long k) { return k % s->model->per_ctrl == 0 && k < s->model->n_samples; }
 
 /* Run samples s->k .. n_samples.  Returns SM_DONE, SM_NEED_COMMAND (external controller: the averaged
  * reading is in s->average; put the command in s->raw, set s->resume = 1 and call again) or an error. */
 int sm_run(sm_sim *s) {
-  const double h = s->n_sub >= 1 ? s->h_s / (double)s->n_sub : 0.0;
+  const double h = s->model->n_sub >= 1 ? s->model->h_s / (double)s->model->n_sub : 0.0;
   accepted a;
   if (!sm_horizon_ok(s)) return SM_BAD_SETUP;
   for (;;) {
     const long long k = s->k;
-    const double t = (double)k * s->h_s;
+    const double t = (double)k * s->model->h_s;
     const int control_sample = control_sample_at(s, k);
     int rc;
     if (s->interrupt) return SM_INTERRUPTED; /* checked once a sample: at most a sample's substeps late */
@@ -37,7 +37,7 @@ int sm_run(sm_sim *s) {
       if ((rc = sm_apply_command(s, s->raw, t)) || (rc = sm_begin_substep(s, h, NULL))) return rc;
     } else {
       sm_sample_start(s, k);
-      if ((rc = sm_settle(s, t, h, control_sample && !s->external, &a))) return rc;
+      if ((rc = sm_settle(s, t, h, control_sample && !s->model->external, &a))) return rc;
       if ((rc = sm_sample_end(s, k, t, h, control_sample, &a)) != GO_ON) return rc;
     }
     if ((rc = sm_finish_period(s, t, h, &a))) return rc;

@@ -11,26 +11,26 @@
 /* The general functions, or those of the aligned geometry (derive/closed_loop.py's ALIGNED_GEOMETRY). */
 /* wrench: the surface's wrench at (x, fric), from the contact update there (the first RK4 stage reuses it). */
 static int substep(sm_sim *s, const double *x, const double *fric, const double *wrench, double h, double *x_out) {
-  const double *arg[SZ_ARG] = {x, fric, s->u, s->p, s->surface, &h, wrench};
+  const double *arg[SZ_ARG] = {x, fric, s->u, s->model->p, s->model->surface, &h, wrench};
   double *res[SZ_RES] = {x_out};
-  return (s->aligned ? closed_loop_substep_aligned : closed_loop_substep)(arg, res, s->iw, s->w, 0);
+  return (s->model->aligned ? closed_loop_substep_aligned : closed_loop_substep)(arg, res, s->iw, s->w, 0);
 }
 
 /* The weight of each sensor sample in the average a control sample sees (the first sample stands alone). */
-double sm_average_weight(const sm_sim *s) { return s->k == 0 ? 1.0 : 1.0 / (double)s->per_ctrl; }
+double sm_average_weight(const sm_sim *s) { return s->k == 0 ? 1.0 : 1.0 / (double)s->model->per_ctrl; }
 
 static int update(sm_sim *s, const double *x, const double *fric, int with_control, double t, double h,
                   accepted *out) {
   if (with_control) {
     const double scale = sm_average_weight(s);
-    const double *arg[SZ_ARG] = {x, fric, s->cstate, s->sensor_sum, &scale, &t, s->p, s->surface, s->control, &h};
+    const double *arg[SZ_ARG] = {x, fric, s->cstate, s->sensor_sum, &scale, &t, s->model->p, s->model->surface, s->model->control, &h};
     double *res[SZ_RES] = {out->fric,       out->wrench, out->reading, &out->gap,   out->foot,
                       out->stop_depth, out->cstate, out->raw,     out->x_next};
-    return (s->aligned ? closed_loop_period_aligned : closed_loop_period)(arg, res, s->iw, s->w, 0);
+    return (s->model->aligned ? closed_loop_period_aligned : closed_loop_period)(arg, res, s->iw, s->w, 0);
   } else {
-    const double *arg[SZ_ARG] = {x, fric, s->p, s->surface};
+    const double *arg[SZ_ARG] = {x, fric, s->model->p, s->model->surface};
     double *res[SZ_RES] = {out->fric, out->wrench, out->reading, &out->gap, out->foot, out->stop_depth};
-    return (s->aligned ? contact_update_aligned : contact_update)(arg, res, s->iw, s->w, 0);
+    return (s->model->aligned ? contact_update_aligned : contact_update)(arg, res, s->iw, s->w, 0);
   }
 }
 
@@ -52,7 +52,7 @@ static void prefetch_row(const void *rec, long long row_bytes, long long k) {
 static void record(sm_sim *s, long long k) {
   double touching = 0.0, slipping = 0.0, slid = 0.0;
   int i;
-  if (k + AHEAD <= s->n_samples) { /* a row of the records (n_samples + 1 of them) */
+  if (k + AHEAD <= s->model->n_samples) { /* a row of the records (n_samples + 1 of them) */
     prefetch_row(s->rec_x, NX * sizeof(double), k);
     prefetch_row(s->rec_u, 5 * sizeof(double), k);
     prefetch_row(s->rec_force, 3 * sizeof(double), k);
@@ -124,7 +124,7 @@ int sm_accept_updated(sm_sim *s, double t, double h, int with_control, accepted 
   s->gap = a->gap;
   s->pending = 0;
   {
-    const double *n = s->surface;
+    const double *n = s->model->surface;
     double push = n[0] * a->wrench[0] + n[1] * a->wrench[1] + n[2] * a->wrench[2];
     if (push > s->peak) s->peak = push;
   }
@@ -151,7 +151,7 @@ int sm_begin_substep(sm_sim *s, double h, const double *x_next) {
 /* The substeps of sample k after its first (begun already), each accepted; then k + 1. */
 int sm_finish_period(sm_sim *s, double t, double h, accepted *a) {
   int i, rc;
-  for (i = 1; i < s->n_sub; ++i) {
+  for (i = 1; i < s->model->n_sub; ++i) {
     if ((rc = accept(s, t + i * h, h, 0, a)) || (rc = sm_begin_substep(s, h, NULL))) return rc;
   }
   s->k++;
@@ -182,7 +182,7 @@ int sm_settle(sm_sim *s, double t, double h, int fused, accepted *a) {
 int sm_sample_end(sm_sim *s, long long k, double t, double h, int control_sample, const accepted *a) {
   int i, rc;
   record(s, k);
-  if (k == s->n_samples) {
+  if (k == s->model->n_samples) {
     sm_run_done(s, k);
     return SM_DONE;
   }
@@ -195,7 +195,7 @@ int sm_sample_end(sm_sim *s, long long k, double t, double h, int control_sample
     for (i = 0; i < 6; ++i) s->average[i] = (s->sensor_sum[i] + s->reading[i]) * scale;
   }
   memset(s->sensor_sum, 0, sizeof s->sensor_sum);
-  if (s->external) return SM_NEED_COMMAND;
+  if (s->model->external) return SM_NEED_COMMAND;
   if ((rc = sm_take_command(s, t, a->cstate, a->raw))) return rc;
   return (rc = sm_begin_substep(s, h, a->x_next)) ? rc : GO_ON;
 }

@@ -21,6 +21,7 @@
 typedef struct {
   double real[FMU_N_REAL];
   fmi2Integer n_sub, table;
+  sm_model model;
   sm_sim sim;
   long long *iw;
   double *w;
@@ -106,23 +107,26 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c_) {
   static const long long aligned_index[] = FMU_ALIGNED_INDEX;
   static const double aligned_value[] = FMU_ALIGNED_VALUE;
   instance *c = c_;
+  sm_model *m = &c->model;
   sm_sim *s = &c->sim;
   size_t i;
   if (c->n_sub < 1 || !(c->real[FMU_VR_H_S] > 0.0)) {
     say(c, fmi2Error, "n_sub must be >= 1 and h_s > 0");
     return fmi2Error;
   }
-  memset(s, 0, sizeof *s);
-  s->n_sub = c->n_sub;
-  s->h_s = c->real[FMU_VR_H_S];
-  s->p = c->real + FMU_VR_P;
-  s->surface = c->real + FMU_VR_SURFACE;
-  memcpy(s->limits, c->real + FMU_VR_LIMITS, sizeof s->limits);
-  memcpy(s->x, c->real + FMU_VR_X0, sizeof s->x);
-  s->aligned = 1; /* the specialized functions only where they are exact */
+  memset(m, 0, sizeof *m);
+  m->n_sub = c->n_sub;
+  m->h_s = c->real[FMU_VR_H_S];
+  m->p = c->real + FMU_VR_P;
+  m->surface = c->real + FMU_VR_SURFACE;
+  memcpy(m->limits, c->real + FMU_VR_LIMITS, sizeof m->limits);
+  m->aligned = 1; /* the specialized functions only where they are exact */
   for (i = 0; i < sizeof aligned_index / sizeof aligned_index[0]; ++i)
-    if (s->p[aligned_index[i]] != aligned_value[i]) s->aligned = 0;
-  s->max_events = FMU_MAX_EVENTS;
+    if (m->p[aligned_index[i]] != aligned_value[i]) m->aligned = 0;
+  m->max_events = FMU_MAX_EVENTS;
+  memset(s, 0, sizeof *s);
+  s->model = m;
+  memcpy(s->x, c->real + FMU_VR_X0, sizeof s->x);
   s->event_t = c->event_t;
   s->event_kind = c->event_kind;
   s->event_detail = c->event_detail;
@@ -140,12 +144,12 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c_) {
 fmi2Status fmi2DoStep(fmi2Component c_, fmi2Real t, fmi2Real step, fmi2Boolean no_prior) {
   instance *c = c_;
   sm_sim *s = &c->sim;
-  const double periods = step / s->h_s;
+  const double periods = step / s->model->h_s;
   const long long n = (long long)floor(periods + 0.5);
   long long i;
   (void)no_prior;
   if (!c->initialized || c->failed) return fmi2Error;
-  if (n < 1 || fabs(periods - (double)n) > 1e-6 || fabs(t - (double)s->k * s->h_s) > 1e-6 * s->h_s) {
+  if (n < 1 || fabs(periods - (double)n) > 1e-6 || fabs(t - (double)s->k * s->model->h_s) > 1e-6 * s->model->h_s) {
     say(c, fmi2Error, "a communication step is a whole number of periods h_s, from where the last one ended");
     return fmi2Error;
   }

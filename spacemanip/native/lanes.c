@@ -12,7 +12,7 @@ int sm_lanes(void) { return SM_LANES; }
 /* Whether sm_run_lanes can take s: the paper's controller, aligned geometry, a control sample at each sensor
  * sample, no real-time pacing (else sm_run). */
 static int lane_ready(const sm_sim *s) {
-  return !s->external && s->aligned && s->per_ctrl == 1 && !s->realtime && !s->resume;
+  return !s->model->external && s->model->aligned && s->model->per_ctrl == 1 && !s->model->realtime && !s->resume;
 }
 
 /* One argument or result of a lanes function: element j for lane l at v[j * SM_LANES + l]. */
@@ -68,7 +68,7 @@ int sm_run_lanes(sm_sim **sims, int n, int n_p, int n_surface, int n_control, in
   if (n < 1 || n > SM_LANES) return SM_EVAL_FAILED;
   for (i = 0, n_sub = 1; i < n; ++i) {
     if (!sm_horizon_ok(sims[i])) return SM_BAD_SETUP;
-    if (sims[i]->n_sub > n_sub) n_sub = (int)sims[i]->n_sub;
+    if (sims[i]->model->n_sub > n_sub) n_sub = (int)sims[i]->model->n_sub;
   }
   /* every argument and result in one block, in the order they are taken below */
   total = (size_t)(NX + NFRIC + NCS + 6 + 1 + 1 + n_p + n_surface + n_control + 1 + 5 + 6) +
@@ -93,16 +93,16 @@ int sm_run_lanes(sm_sim **sims, int n, int n_p, int n_surface, int n_control, in
   }
   for (l = 0; l < SM_LANES; ++l) { /* idle lanes compute a copy of lane 0: finite, and never read */
     sm_sim *s = sims[l < n ? l : 0];
-    const double h = s->h_s / (double)s->n_sub;
-    lane_put(io.p, l, s->p);
-    lane_put(io.surface, l, s->surface);
-    lane_put(io.control, l, s->control);
+    const double h = s->model->h_s / (double)s->model->n_sub;
+    lane_put(io.p, l, s->model->p);
+    lane_put(io.surface, l, s->model->surface);
+    lane_put(io.control, l, s->model->control);
     lane_put(io.h, l, &h);
     lane_put(io.x, l, s->x);
     lane_put(io.fric, l, s->fric);
   }
   for (l = 0; l < n; ++l) {
-    h_sub[l] = sims[l]->h_s / (double)sims[l]->n_sub;
+    h_sub[l] = sims[l]->model->h_s / (double)sims[l]->model->n_sub;
     status[l] = lane_ready(sims[l]) ? RUNNING : SM_EVAL_FAILED;
     active += status[l] == RUNNING;
   }
@@ -117,13 +117,13 @@ int sm_run_lanes(sm_sim **sims, int n, int n_p, int n_surface, int n_control, in
       const double h = h_sub[l];
       double t, scale;
       if (status[l] != RUNNING) continue;
-      t = (double)s->k * s->h_s;
+      t = (double)s->k * s->model->h_s;
       scale = sm_average_weight(s);
       if (s->interrupt) {
         LANE_STOP(SM_INTERRUPTED);
         continue;
       }
-      if (s->k == s->n_samples) { /* the last sample, without the controller: the run ends (SM_DONE) */
+      if (s->k == s->model->n_samples) { /* the last sample, without the controller: the run ends (SM_DONE) */
         sm_sample_start(s, s->k);
         if ((rc = sm_settle(s, t, h, 0, &a)) == 0) rc = sm_sample_end(s, s->k, t, h, 0, &a);
         LANE_STOP(rc);
@@ -151,7 +151,7 @@ int sm_run_lanes(sm_sim **sims, int n, int n_p, int n_surface, int n_control, in
     }
     for (l = 0; l < n; ++l) { /* each run's accept, record, command and first substep from its lane */
       sm_sim *s = sims[l];
-      const double t = (double)s->k * s->h_s, h = h_sub[l];
+      const double t = (double)s->k * s->model->h_s, h = h_sub[l];
       if (status[l] != RUNNING) continue;
       lane_scatter_update(&a, &io, l);
       lane_get(a.cstate, io.o_cstate, l);
@@ -161,7 +161,7 @@ int sm_run_lanes(sm_sim **sims, int n, int n_p, int n_surface, int n_control, in
       if (rc != GO_ON) LANE_STOP(rc);
     }
     for (i = 1; i < n_sub; ++i) { /* the sample's further substeps: a contact update, then a substep */
-#define IN_SUBSTEP (status[l] == RUNNING && i < sims[l]->n_sub) /* lane l takes part in substep i */
+#define IN_SUBSTEP (status[l] == RUNNING && i < sims[l]->model->n_sub) /* lane l takes part in substep i */
       for (l = 0; l < n; ++l)
         if (IN_SUBSTEP) {
           lane_put(io.x, l, sims[l]->x);
@@ -174,7 +174,7 @@ int sm_run_lanes(sm_sim **sims, int n, int n_p, int n_surface, int n_control, in
       }
       for (l = 0; l < n; ++l) {
         sm_sim *s = sims[l];
-        const double h = h_sub[l], t = (double)s->k * s->h_s + i * h;
+        const double h = h_sub[l], t = (double)s->k * s->model->h_s + i * h;
         if (!IN_SUBSTEP) continue;
         lane_scatter_update(&a, &io, l);
         if ((rc = sm_accept_updated(s, t, h, 0, &a))) {

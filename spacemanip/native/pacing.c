@@ -20,22 +20,22 @@ static double monotonic_ns(void) {
 void sm_pace(sm_sim *s, long long k) {
   double deadline, now = monotonic_ns();
   struct timespec at;
-  if (s->rt_t0 == 0.0) {
-    s->rt_t0 = now;
+  if (s->pacing.t0 == 0.0) {
+    s->pacing.t0 = now;
 #ifdef __linux__
     prctl(PR_SET_TIMERSLACK, 1UL); /* wake at the deadline, not up to 50 µs after it (the default slack) */
 #endif
   }
-  if (k > 0) s->rec_compute[k - 1] = 1e-9 * (now - s->rt_wake);
-  deadline = s->rt_t0 + 1e9 * (double)k * s->h_s;
+  if (k > 0) s->pacing.compute[k - 1] = 1e-9 * (now - s->pacing.wake);
+  deadline = s->pacing.t0 + 1e9 * (double)k * s->model->h_s;
   at.tv_sec = (time_t)(deadline / 1e9);
   at.tv_nsec = (long)(deadline - 1e9 * (double)at.tv_sec);
   while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &at, NULL) == EINTR) {
   }
-  s->rt_wake = monotonic_ns();
-  s->rec_late[k] = 1e-9 * (s->rt_wake - deadline);
+  s->pacing.wake = monotonic_ns();
+  s->pacing.late[k] = 1e-9 * (s->pacing.wake - deadline);
 }
 
 void sm_run_done(sm_sim *s, long long k) {
-  if (s->realtime) s->rec_compute[k] = 1e-9 * (monotonic_ns() - s->rt_wake);
+  if (s->model->realtime) s->pacing.compute[k] = 1e-9 * (monotonic_ns() - s->pacing.wake);
 }

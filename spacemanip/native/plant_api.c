@@ -36,32 +36,32 @@ int sm_plant_start(sm_sim *s) {
   accepted a;
   int rc;
   if ((rc = sm_start(s))) return rc;
-  return sm_settle(s, 0.0, s->h_s / (double)s->n_sub, 0, &a);
+  return sm_settle(s, 0.0, s->model->h_s / (double)s->model->n_sub, 0, &a);
 }
 
 int sm_plant_step(sm_sim *s, const double *command) {
-  const double h = s->n_sub >= 1 ? s->h_s / (double)s->n_sub : 0.0, t = (double)s->k * s->h_s;
+  const double h = s->model->n_sub >= 1 ? s->model->h_s / (double)s->model->n_sub : 0.0, t = (double)s->k * s->model->h_s;
   accepted a;
   int rc;
   if (!sm_setup_ok(s)) return SM_BAD_SETUP;
   if ((rc = sm_apply_command(s, command, t)) || (rc = sm_begin_substep(s, h, NULL)) || (rc = sm_finish_period(s, t, h, &a)))
     return rc;
-  return sm_settle(s, (double)s->k * s->h_s, h, 0, &a);
+  return sm_settle(s, (double)s->k * s->model->h_s, h, 0, &a);
 }
 
 int sm_table_step(sm_sim *s, const double *command, const double *reading) {
-  const double h = s->n_sub >= 1 ? s->h_s / (double)s->n_sub : 0.0, t = (double)s->k * s->h_s;
+  const double h = s->model->n_sub >= 1 ? s->model->h_s / (double)s->model->n_sub : 0.0, t = (double)s->k * s->model->h_s;
   double x_next[NX];
   int i, rc;
   if (!sm_setup_ok(s)) return SM_BAD_SETUP;
   if ((rc = sm_apply_command(s, command, t))) return rc;
-  for (i = 0; i < s->n_sub; ++i) {
-    const double *arg[SZ_ARG] = {s->x, s->u, reading, s->p, &h};
+  for (i = 0; i < s->model->n_sub; ++i) {
+    const double *arg[SZ_ARG] = {s->x, s->u, reading, s->model->p, &h};
     double *res[SZ_RES] = {x_next};
-    if ((s->aligned ? table_substep_aligned : table_substep)(arg, res, s->iw, s->w, 0)) return SM_EVAL_FAILED;
+    if ((s->model->aligned ? table_substep_aligned : table_substep)(arg, res, s->iw, s->w, 0)) return SM_EVAL_FAILED;
     memcpy(s->x, x_next, sizeof x_next);
   }
   s->k++;
   memcpy(s->reading, reading, sizeof s->reading);
-  return sm_check_state(s, (double)s->k * s->h_s);
+  return sm_check_state(s, (double)s->k * s->model->h_s);
 }

@@ -87,7 +87,7 @@ static void rotate(const double *R, const double *v, double *out) { /* R v, R (3
   for (i = 0; i < 3; ++i) out[i] = R[3 * i] * v[0] + R[3 * i + 1] * v[1] + R[3 * i + 2] * v[2];
 }
 
-static const double *rim_point(const sm_sim *s, long long i) { return s->rigid + RIGID_RIM + 3 * i; }
+static const double *rim_point(const sm_sim *s, long long i) { return s->model->rigid + RIGID_RIM + 3 * i; }
 
 /* The contact point of a mode in the foot's frame: the rim point of an edge, the middle of a line's two, the
  * sole's centre. */
@@ -108,38 +108,38 @@ static void line_axes(const sm_sim *s, const double *R, long long a, long long b
   rotate(R, d, l);
   norm = sqrt(dot3(l, l));
   for (i = 0; i < 3; ++i) l[i] /= norm;
-  cross3(l, s->surface + SURFACE_NORMAL, ax);
+  cross3(l, s->model->surface + SURFACE_NORMAL, ax);
   norm = sqrt(dot3(ax, ax));
   for (i = 0; i < 3; ++i) ax[i] /= norm;
 }
 
 static int geometry(sm_sim *s, const double *x, foot_geometry *g) {
-  const double *arg[SZ_ARG] = {x, s->rigid + RIGID_RIM, s->p, s->surface};
+  const double *arg[SZ_ARG] = {x, s->model->rigid + RIGID_RIM, s->model->p, s->model->surface};
   double *res[SZ_RES] = {g->gaps, g->pos, g->R, g->twist};
-  return (s->aligned ? rigid_kinematics_aligned : rigid_kinematics)(arg, res, s->iw, s->w, 0) ? SM_EVAL_FAILED : 0;
+  return (s->model->aligned ? rigid_kinematics_aligned : rigid_kinematics)(arg, res, s->iw, s->w, 0) ? SM_EVAL_FAILED : 0;
 }
 
 /* The mode vector (RIGID_MODE_LAYOUT) of the driver's contact state and held stops. */
 static void mode_vector(const sm_sim *s, double *m) {
-  const double *n = s->surface + SURFACE_NORMAL, mu = s->surface[SURFACE_FRICTION];
+  const double *n = s->model->surface + SURFACE_NORMAL, mu = s->model->surface[SURFACE_FRICTION];
   int i;
   memset(m, 0, NMODE * sizeof(double));
-  if (s->contact_mode != MODE_FREE_CONTACT) {
-    mode_point(s, s->contact_mode, s->contact_point, s->contact_other, m + MODE_POINT);
-    if (s->sliding) {
+  if (s->contact.mode != MODE_FREE_CONTACT) {
+    mode_point(s, s->contact.mode, s->contact.point, s->contact.other, m + MODE_POINT);
+    if (s->contact.sliding) {
       for (i = 0; i < 3; ++i) {
         m[MODE_ROWS + i] = n[i];
-        m[MODE_FORCES + i] = n[i] - mu * s->slide_direction[i];
+        m[MODE_FORCES + i] = n[i] - mu * s->contact.slide_direction[i];
       }
       m[MODE_ACTIVE] = 1.0;
     } else {
       for (i = 0; i < 3; ++i) m[MODE_ROWS + 4 * i] = m[MODE_FORCES + 4 * i] = m[MODE_ACTIVE + i] = 1.0;
     }
-    if (s->contact_mode == MODE_FLAT_CONTACT)
+    if (s->contact.mode == MODE_FLAT_CONTACT)
       for (i = 0; i < 3; ++i) m[MODE_ACTIVE + 3 + i] = m[MODE_ANGULAR + 4 * i] = 1.0;
-    if (s->contact_mode == MODE_LINE_CONTACT) { /* rows a and n held (no tipping, no turning), free about l */
+    if (s->contact.mode == MODE_LINE_CONTACT) { /* rows a and n held (no tipping, no turning), free about l */
       double l[3], ax[3];
-      line_axes(s, s->anchor_rotation, s->contact_point, s->contact_other, l, ax);
+      line_axes(s, s->contact.anchor_rotation, s->contact.point, s->contact.other, l, ax);
       for (i = 0; i < 3; ++i) {
         m[MODE_ANGULAR + i] = ax[i];
         m[MODE_ANGULAR + 3 + i] = n[i];
@@ -149,12 +149,12 @@ static void mode_vector(const sm_sim *s, double *m) {
     }
   }
   for (i = 0; i < NSTOPS; ++i)
-    if (s->held[i]) {
+    if (s->contact.held[i]) {
       m[MODE_ACTIVE + 6 + i] = 1.0;
-      m[MODE_STOP_TARGET + i] = s->rigid[RIGID_TRAVEL + 2 * i + (s->held[i] > 0)];
+      m[MODE_STOP_TARGET + i] = s->model->rigid[RIGID_TRAVEL + 2 * i + (s->contact.held[i] > 0)];
     }
-  memcpy(m + MODE_ANCHOR, s->anchor, sizeof s->anchor);
-  memcpy(m + MODE_ANCHOR_ROTATION, s->anchor_rotation, sizeof s->anchor_rotation);
+  memcpy(m + MODE_ANCHOR, s->contact.anchor, sizeof s->contact.anchor);
+  memcpy(m + MODE_ANCHOR_ROTATION, s->contact.anchor_rotation, sizeof s->contact.anchor_rotation);
 }
 
 typedef int (*generated_fn)(const casadi_real **, casadi_real **, casadi_int *, casadi_real *, int);
@@ -170,17 +170,17 @@ static int holds_a_stop(const double *mode) {
 static int derivative(sm_sim *s, const double *x, const double *mode, rates *r) {
   static const generated_fn fn[2][2] = {{rigid_no_stops_derivative, rigid_no_stops_derivative_aligned},
                                         {rigid_derivative, rigid_derivative_aligned}};
-  const double *arg[SZ_ARG] = {x, s->u, mode, s->p};
+  const double *arg[SZ_ARG] = {x, s->u, mode, s->model->p};
   double *res[SZ_RES] = {r->xdot, r->wrench, r->stop_force};
-  return fn[holds_a_stop(mode)][s->aligned != 0](arg, res, s->iw, s->w, 0) ? SM_EVAL_FAILED : 0;
+  return fn[holds_a_stop(mode)][s->model->aligned != 0](arg, res, s->iw, s->w, 0) ? SM_EVAL_FAILED : 0;
 }
 
 static int step(sm_sim *s, const double *x, const double *mode, double h, double *out) {
   static const generated_fn fn[2][2] = {{rigid_no_stops_step, rigid_no_stops_step_aligned},
                                         {rigid_step, rigid_step_aligned}};
-  const double *arg[SZ_ARG] = {x, s->u, mode, s->p, &h};
+  const double *arg[SZ_ARG] = {x, s->u, mode, s->model->p, &h};
   double *res[SZ_RES] = {out};
-  return fn[holds_a_stop(mode)][s->aligned != 0](arg, res, s->iw, s->w, 0) ? SM_EVAL_FAILED : 0;
+  return fn[holds_a_stop(mode)][s->model->aligned != 0](arg, res, s->iw, s->w, 0) ? SM_EVAL_FAILED : 0;
 }
 
 /* W, the contact point's inverse inertia (3x3, row-major: the change of its velocity per unit impulse on it), the
@@ -188,14 +188,14 @@ static int step(sm_sim *s, const double *x, const double *mode, double h, double
 static int point_compliance(sm_sim *s, const double *x, const double *stuck_mode, double *W) {
   double target[6 + NSTOPS], keep[6 + NSTOPS], impulse[6 + NSTOPS], response[NZ * (6 + NSTOPS)];
   double velocity[6 + NSTOPS], L[9], det;
-  const double *arg[SZ_ARG] = {x, stuck_mode, target, keep, s->p};
+  const double *arg[SZ_ARG] = {x, stuck_mode, target, keep, s->model->p};
   double *res[SZ_RES] = {impulse, response, velocity};
   int i, k;
   for (i = 0; i < 6 + NSTOPS; ++i) keep[i] = i >= 3, target[i] = 0.0;
-  if ((s->aligned ? rigid_impact_aligned : rigid_impact)(arg, res, s->iw, s->w, 0)) return SM_EVAL_FAILED;
+  if ((s->model->aligned ? rigid_impact_aligned : rigid_impact)(arg, res, s->iw, s->w, 0)) return SM_EVAL_FAILED;
   for (k = 0; k < 3; ++k) {
     for (i = 0; i < 3; ++i) target[i] = velocity[i] + (i == k);
-    if ((s->aligned ? rigid_impact_aligned : rigid_impact)(arg, res, s->iw, s->w, 0)) return SM_EVAL_FAILED;
+    if ((s->model->aligned ? rigid_impact_aligned : rigid_impact)(arg, res, s->iw, s->w, 0)) return SM_EVAL_FAILED;
     for (i = 0; i < 3; ++i) L[3 * i + k] = impulse[i];
   }
   det = L[0] * (L[4] * L[8] - L[5] * L[7]) - L[1] * (L[3] * L[8] - L[5] * L[6]) + L[2] * (L[3] * L[7] - L[4] * L[6]);
@@ -213,10 +213,10 @@ static int point_compliance(sm_sim *s, const double *x, const double *stuck_mode
 static int impact(sm_sim *s, double *x, const double *mode, const double *target, const double *keep,
                   double *impulse) {
   double response[NZ * (6 + NSTOPS)], velocity[6 + NSTOPS];
-  const double *arg[SZ_ARG] = {x, mode, target, keep, s->p};
+  const double *arg[SZ_ARG] = {x, mode, target, keep, s->model->p};
   double *res[SZ_RES] = {impulse, response, velocity};
   int i, j;
-  if ((s->aligned ? rigid_impact_aligned : rigid_impact)(arg, res, s->iw, s->w, 0)) return SM_EVAL_FAILED;
+  if ((s->model->aligned ? rigid_impact_aligned : rigid_impact)(arg, res, s->iw, s->w, 0)) return SM_EVAL_FAILED;
   for (i = 0; i < NZ; ++i)
     for (j = 0; j < 6 + NSTOPS; ++j) x[X_Z + i] += response[i + NZ * j] * impulse[j];
   /* The contact's impulse on the robot (T^T times the linear rows' impulses) counts in x's surface impulse. */
@@ -227,20 +227,20 @@ static int impact(sm_sim *s, double *x, const double *mode, const double *target
 
 /* Where a contact point at p is held: its foot on the surface (p less its gap along the normal). */
 static void on_surface(const sm_sim *s, const double *p, double *anchor) {
-  const double *n = s->surface + SURFACE_NORMAL, gap = dot3(n, p) - s->surface[SURFACE_OFFSET];
+  const double *n = s->model->surface + SURFACE_NORMAL, gap = dot3(n, p) - s->model->surface[SURFACE_OFFSET];
   int i;
   for (i = 0; i < 3; ++i) anchor[i] = p[i] - gap * n[i];
 }
 
 static void clear_contact(sm_sim *s) {
   int i;
-  s->contact_mode = MODE_FREE_CONTACT;
-  s->contact_point = s->contact_other = -1;
-  s->sliding = 0;
-  memset(s->anchor, 0, sizeof s->anchor);
-  memset(s->slide_direction, 0, sizeof s->slide_direction);
-  memset(s->anchor_rotation, 0, sizeof s->anchor_rotation);
-  for (i = 0; i < 3; ++i) s->anchor_rotation[4 * i] = 1.0;
+  s->contact.mode = MODE_FREE_CONTACT;
+  s->contact.point = s->contact.other = -1;
+  s->contact.sliding = 0;
+  memset(s->contact.anchor, 0, sizeof s->contact.anchor);
+  memset(s->contact.slide_direction, 0, sizeof s->contact.slide_direction);
+  memset(s->contact.anchor_rotation, 0, sizeof s->contact.anchor_rotation);
+  for (i = 0; i < 3; ++i) s->contact.anchor_rotation[4 * i] = 1.0;
 }
 
 /* Q R (row-major) into out, Q the rotation that turns the unit vector `from` onto the unit vector `to` (Rodrigues):
@@ -272,25 +272,25 @@ static void turn_onto(const double *R, const double *from, const double *to, dou
  * where it is, projected onto the surface (the anchor; a flat sole's or a line's orientation turned to lie on it).
  * The sliding state is kept: a sliding sole that tips onto a line slides on it. */
 static void enter_mode(sm_sim *s, const foot_geometry *g, long long mode, long long a, long long b) {
-  const double *n = s->surface + SURFACE_NORMAL;
+  const double *n = s->model->surface + SURFACE_NORMAL;
   double foot[3], p[3];
-  const long long sliding = s->sliding;
+  const long long sliding = s->contact.sliding;
   double slide[3];
-  memcpy(slide, s->slide_direction, sizeof slide);
+  memcpy(slide, s->contact.slide_direction, sizeof slide);
   clear_contact(s);
   if (mode == MODE_FREE_CONTACT) return;
-  s->contact_mode = mode;
-  s->contact_point = mode == MODE_FLAT_CONTACT ? -1 : a;
-  s->contact_other = mode == MODE_LINE_CONTACT ? b : -1;
-  s->sliding = sliding;
-  memcpy(s->slide_direction, slide, sizeof slide);
+  s->contact.mode = mode;
+  s->contact.point = mode == MODE_FLAT_CONTACT ? -1 : a;
+  s->contact.other = mode == MODE_LINE_CONTACT ? b : -1;
+  s->contact.sliding = sliding;
+  memcpy(s->contact.slide_direction, slide, sizeof slide);
   mode_point(s, mode, a, b, foot);
   rotate(g->R, foot, p);
   for (int i = 0; i < 3; ++i) p[i] += g->pos[i];
-  on_surface(s, p, s->anchor);
+  on_surface(s, p, s->contact.anchor);
   if (mode == MODE_FLAT_CONTACT) {
     const double sole[3] = {g->R[2], g->R[5], g->R[8]};
-    turn_onto(g->R, sole, n, s->anchor_rotation);
+    turn_onto(g->R, sole, n, s->contact.anchor_rotation);
   } else if (mode == MODE_LINE_CONTACT) {
     double d[3], l[3], in_plane[3], ln, norm;
     for (int i = 0; i < 3; ++i) d[i] = rim_point(s, b)[i] - rim_point(s, a)[i];
@@ -300,9 +300,9 @@ static void enter_mode(sm_sim *s, const foot_geometry *g, long long mode, long l
     for (int i = 0; i < 3; ++i) l[i] /= norm, in_plane[i] = l[i] - ln * n[i];
     norm = sqrt(dot3(in_plane, in_plane));
     for (int i = 0; i < 3; ++i) in_plane[i] /= norm;
-    turn_onto(g->R, l, in_plane, s->anchor_rotation);
+    turn_onto(g->R, l, in_plane, s->contact.anchor_rotation);
   } else {
-    memcpy(s->anchor_rotation, g->R, sizeof g->R);
+    memcpy(s->contact.anchor_rotation, g->R, sizeof g->R);
   }
 }
 
@@ -316,30 +316,30 @@ static void enter_mode(sm_sim *s, const foot_geometry *g, long long mode, long l
 enum { KEEP = 0, LET_GO, ONTO_EDGE, ONTO_LINE };
 
 static int release_wanted(const sm_sim *s, const foot_geometry *g, const double *w, long long *a, long long *b) {
-  const double *n = s->surface + SURFACE_NORMAL, fn = dot3(w, n);
+  const double *n = s->model->surface + SURFACE_NORMAL, fn = dot3(w, n);
   int i;
-  if (s->contact_mode == MODE_FREE_CONTACT) return KEEP;
+  if (s->contact.mode == MODE_FREE_CONTACT) return KEEP;
   if (fn < 0.0) return LET_GO;
-  if (s->contact_mode == MODE_LINE_CONTACT) {
+  if (s->contact.mode == MODE_LINE_CONTACT) {
     double rA[3], rB[3], rM[3], l[3], ax[3], m[3], rf[3], L, ma;
-    rotate(g->R, rim_point(s, s->contact_point), rA);
-    rotate(g->R, rim_point(s, s->contact_other), rB);
+    rotate(g->R, rim_point(s, s->contact.point), rA);
+    rotate(g->R, rim_point(s, s->contact.other), rB);
     for (i = 0; i < 3; ++i) rM[i] = 0.5 * (rA[i] + rB[i]), l[i] = rB[i] - rA[i];
     L = sqrt(dot3(l, l));
-    line_axes(s, g->R, s->contact_point, s->contact_other, l, ax);
+    line_axes(s, g->R, s->contact.point, s->contact.other, l, ax);
     cross3(rM, w, rf);
     for (i = 0; i < 3; ++i) m[i] = w[3 + i] - rf[i]; /* about the line's middle */
     ma = dot3(m, ax); /* = (L / 2)(f_other - f_first) */
     if (0.5 * fn - ma / L < 0.0) {
-      *a = s->contact_other;
+      *a = s->contact.other;
       return ONTO_EDGE;
     }
     if (0.5 * fn + ma / L < 0.0) {
-      *a = s->contact_point;
+      *a = s->contact.point;
       return ONTO_EDGE;
     }
   }
-  if (s->contact_mode == MODE_FLAT_CONTACT) {
+  if (s->contact.mode == MODE_FLAT_CONTACT) {
     /* The centre of pressure c = n x m_t / fn (m_t the moment's part along the surface); beyond a side of the
      * polygon when c . e > d, e the side's outward unit normal and d its distance from the centre. */
     const double mn = dot3(w + 3, n);
@@ -366,7 +366,7 @@ static int release_wanted(const sm_sim *s, const foot_geometry *g, const double 
 
 /* Apply what release_wanted asked for, at time t, and log it. */
 static int release(sm_sim *s, const foot_geometry *g, int code, long long a, long long b, double t) {
-  const long long kind = s->contact_mode;
+  const long long kind = s->contact.mode;
   if (code == LET_GO) {
     clear_contact(s);
     return sm_event_value(s, t, EV_LIFTOFF, kind, 0.0);
@@ -410,21 +410,21 @@ typedef struct {
  * rigid_impact's response of a mode that holds only them).  Without it an impact with a joint at its stop moved
  * the light arm with the impulse meant for the whole robot (31 rad/s after a 5.5 N s touchdown). */
 static int rim_jacobian(sm_sim *s, const double *x, rim_rows *rr) {
-  const double *arg[SZ_ARG] = {x, s->rigid + RIGID_RIM, s->p};
+  const double *arg[SZ_ARG] = {x, s->model->rigid + RIGID_RIM, s->model->p};
   double *res[SZ_RES] = {rr->rows, rr->response};
   double mode[NMODE], target[6 + NSTOPS] = {0}, keep[6 + NSTOPS] = {0}, impulse[6 + NSTOPS];
   double response[NZ * (6 + NSTOPS)], velocity[6 + NSTOPS], A[NSTOPS][NSTOPS + 3 * NRIM];
   int held[NSTOPS], count = 0, i, j, k, c;
-  if ((s->aligned ? rigid_rim_aligned : rigid_rim)(arg, res, s->iw, s->w, 0)) return SM_EVAL_FAILED;
+  if ((s->model->aligned ? rigid_rim_aligned : rigid_rim)(arg, res, s->iw, s->w, 0)) return SM_EVAL_FAILED;
   for (i = 0; i < NSTOPS; ++i)
-    if (s->held[i]) held[count++] = i;
+    if (s->contact.held[i]) held[count++] = i;
   if (!count) return 0;
   {
-    const double *iarg[SZ_ARG] = {x, mode, target, keep, s->p};
+    const double *iarg[SZ_ARG] = {x, mode, target, keep, s->model->p};
     double *ires[SZ_RES] = {impulse, response, velocity};
     memset(mode, 0, sizeof mode);
     for (i = 0; i < count; ++i) mode[MODE_ACTIVE + 6 + held[i]] = 1.0;
-    if ((s->aligned ? rigid_impact_aligned : rigid_impact)(iarg, ires, s->iw, s->w, 0)) return SM_EVAL_FAILED;
+    if ((s->model->aligned ? rigid_impact_aligned : rigid_impact)(iarg, ires, s->iw, s->w, 0)) return SM_EVAL_FAILED;
   }
   /* [E M^-1 E^T | E M^-1 J^T], reduced (Gauss-Jordan, E M^-1 E^T positive definite): (E M^-1 E^T)^-1 E M^-1 J^T */
   for (i = 0; i < count; ++i) {
@@ -518,7 +518,7 @@ static void point_solve(const double *W, const double *u, double lower, const do
 
 static void rim_solve(const sm_sim *s, const rim_rows *rr, const int *in, const double *v0, const double *lower,
                       double *P) {
-  const double *n = s->surface + SURFACE_NORMAL, mu = s->surface[SURFACE_FRICTION];
+  const double *n = s->model->surface + SURFACE_NORMAL, mu = s->model->surface[SURFACE_FRICTION];
   static const int N3 = 3 * NRIM;
   double W[3 * NRIM][3 * NRIM], v[3 * NRIM];
   int i, j, k, a, it;
@@ -592,7 +592,7 @@ static void apply_rim_impulse(const rim_rows *rr, const double *P, double *x) {
  * more the sole flat; sliding where the mode's point still moves along the surface. */
 static void mode_from_impulse(sm_sim *s, const foot_geometry *g, const int *in, const double *P, const double *v,
                               double leaving) {
-  const double *n = s->surface + SURFACE_NORMAL;
+  const double *n = s->model->surface + SURFACE_NORMAL;
   long long held[NRIM], count = 0, i;
   double vt[3], speed, vn;
   for (i = 0; i < NRIM; ++i)
@@ -613,7 +613,7 @@ static void mode_from_impulse(sm_sim *s, const foot_geometry *g, const int *in, 
       count = 2;
     }
   }
-  s->sliding = 0;
+  s->contact.sliding = 0;
   enter_mode(s, g, count == 0 ? MODE_FREE_CONTACT : count == 1 ? MODE_EDGE_CONTACT : count == 2 ? MODE_LINE_CONTACT : MODE_FLAT_CONTACT,
              count ? held[0] : -1, count > 1 ? held[1] : -1);
   if (!count) return;
@@ -621,9 +621,9 @@ static void mode_from_impulse(sm_sim *s, const foot_geometry *g, const int *in, 
    * for a flat foot is the mean of the rim's) */
   memset(vt, 0, sizeof vt);
   {
-    long long m = s->contact_mode == MODE_FLAT_CONTACT ? NRIM : count, k;
+    long long m = s->contact.mode == MODE_FLAT_CONTACT ? NRIM : count, k;
     for (k = 0; k < m; ++k) {
-      const long long j = s->contact_mode == MODE_FLAT_CONTACT ? k : held[k];
+      const long long j = s->contact.mode == MODE_FLAT_CONTACT ? k : held[k];
       for (i = 0; i < 3; ++i) vt[i] += v[3 * j + i] / (double)m;
     }
   }
@@ -631,8 +631,8 @@ static void mode_from_impulse(sm_sim *s, const foot_geometry *g, const int *in, 
   for (i = 0; i < 3; ++i) vt[i] -= vn * n[i];
   speed = sqrt(dot3(vt, vt));
   if (speed > STICK_SPEED) {
-    s->sliding = 1;
-    for (i = 0; i < 3; ++i) s->slide_direction[i] = vt[i] / speed;
+    s->contact.sliding = 1;
+    for (i = 0; i < 3; ++i) s->contact.slide_direction[i] = vt[i] / speed;
   }
 }
 
@@ -641,7 +641,7 @@ static void mode_from_impulse(sm_sim *s, const foot_geometry *g, const int *in, 
  * that lands alone from free Poisson's restitution (none under BOUNCE_SPEED or when `plastic`).  The mode after
  * is the points that push and rest. */
 static int contact_impact(sm_sim *s, double *x, long long point, double t, int plastic) {
-  const double *n = s->surface + SURFACE_NORMAL;
+  const double *n = s->model->surface + SURFACE_NORMAL;
   double v0[3 * NRIM], v[3 * NRIM], lower[NRIM] = {0}, P[3 * NRIM], total[3] = {0.0, 0.0, 0.0};
   int in[NRIM], i, rc, count = 0, bounced = 0;
   long long held_before[2];
@@ -650,19 +650,19 @@ static int contact_impact(sm_sim *s, double *x, long long point, double t, int p
   if ((rc = geometry(s, x, &g)) || (rc = rim_jacobian(s, x, &rr))) return rc;
   rim_velocities(&rr, x + X_Z, v0);
   for (i = 0; i < NRIM; ++i) {
-    in[i] = i == point || g.gaps[i] <= AT_THE_SURFACE || s->contact_mode == MODE_FLAT_CONTACT || i == s->contact_point ||
-            i == s->contact_other;
+    in[i] = i == point || g.gaps[i] <= AT_THE_SURFACE || s->contact.mode == MODE_FLAT_CONTACT || i == s->contact.point ||
+            i == s->contact.other;
     count += in[i];
   }
-  held_before[0] = s->contact_mode == MODE_EDGE_CONTACT || s->contact_mode == MODE_LINE_CONTACT ? s->contact_point : -1;
-  held_before[1] = s->contact_mode == MODE_LINE_CONTACT ? s->contact_other : -1;
+  held_before[0] = s->contact.mode == MODE_EDGE_CONTACT || s->contact.mode == MODE_LINE_CONTACT ? s->contact.point : -1;
+  held_before[1] = s->contact.mode == MODE_LINE_CONTACT ? s->contact.other : -1;
   rim_solve(s, &rr, in, v0, lower, P);
-  if (count == 1 && s->contact_mode == MODE_FREE_CONTACT && !plastic && -dot3(v0 + 3 * point, n) > BOUNCE_SPEED) {
+  if (count == 1 && s->contact.mode == MODE_FREE_CONTACT && !plastic && -dot3(v0 + 3 * point, n) > BOUNCE_SPEED) {
     /* Poisson's restitution: the restitution phase gives back e times the compression's whole impulse, so the
      * kinetic energy never grows (it changes by (e^2 - 1)/2 P.W.P, or less while sliding).  Newton's law on the
      * normal velocity with Coulomb friction can add energy (Kane's paradox): 25 deg at 60 deg, mu = 0.6 bounced
      * higher and higher (0.13, 0.23, 0.32, 0.43 N s). */
-    for (i = 0; i < 3 * NRIM; ++i) P[i] *= 1.0 + s->rigid[RIGID_RESTITUTION];
+    for (i = 0; i < 3 * NRIM; ++i) P[i] *= 1.0 + s->model->rigid[RIGID_RESTITUTION];
   }
   apply_rim_impulse(&rr, P, x);
   rim_velocities(&rr, x + X_Z, v);
@@ -673,16 +673,16 @@ static int contact_impact(sm_sim *s, double *x, long long point, double t, int p
    * rim (the paper's case: from rim point 4 onto 0) is no rocking on a side: it lands flat, event-driven. */
   for (i = 0; i < 2; ++i)
     if (held_before[i] >= 0 && ((held_before[i] - point + NRIM) % NRIM == 1 || (point - held_before[i] + NRIM) % NRIM == 1) &&
-        held_before[i] != s->contact_point && held_before[i] != s->contact_other &&
-        s->contact_mode != MODE_FLAT_CONTACT && g.gaps[held_before[i]] <= REST_MARGIN && s->resting < 1) {
+        held_before[i] != s->contact.point && held_before[i] != s->contact.other &&
+        s->contact.mode != MODE_FLAT_CONTACT && g.gaps[held_before[i]] <= REST_MARGIN && s->contact.resting < 1) {
       /* rocking once each way: the first impact is remembered (-(1 + NRIM lifted + landed)), the one back rests */
-      s->resting = s->resting == -(1 + NRIM * point + held_before[i]) ? 1 : -(1 + NRIM * held_before[i] + point);
+      s->contact.resting = s->contact.resting == -(1 + NRIM * point + held_before[i]) ? 1 : -(1 + NRIM * held_before[i] + point);
       break;
     }
   for (i = 0; i < 3 * NRIM; ++i) total[i % 3] += P[i];
-  if (s->contact_mode == MODE_FREE_CONTACT && dot3(P + 3 * point, n) > 0.0) bounced = BOUNCED;
-  return sm_event_value(s, t, s->contact_mode == MODE_FLAT_CONTACT ? EV_FLAT : EV_TOUCHDOWN,
-                        s->contact_mode == MODE_LINE_CONTACT ? NRIM * (1 + s->contact_point) + s->contact_other
+  if (s->contact.mode == MODE_FREE_CONTACT && dot3(P + 3 * point, n) > 0.0) bounced = BOUNCED;
+  return sm_event_value(s, t, s->contact.mode == MODE_FLAT_CONTACT ? EV_FLAT : EV_TOUCHDOWN,
+                        s->contact.mode == MODE_LINE_CONTACT ? NRIM * (1 + s->contact.point) + s->contact.other
                                                              : point + bounced,
                         sqrt(dot3(total, total)));
 }
@@ -710,7 +710,7 @@ static void add_impulses(const sm_sim *s, const foot_geometry *g, const double *
  * The momentum changes by the surface's impulse P exactly; the mode after is the points P holds.  sums (or NULL):
  * the impulses added (add_impulses). */
 static int time_step(sm_sim *s, const double *x, double hp, double *out, double *sums) {
-  const double *n = s->surface + SURFACE_NORMAL;
+  const double *n = s->model->surface + SURFACE_NORMAL;
   double x_free[NX], xs[NX], mode[NMODE], v_free[3 * NRIM], v[3 * NRIM], lower[NRIM], P[3 * NRIM];
   foot_geometry gf, ge;
   rim_rows rr;
@@ -761,7 +761,7 @@ static int time_step(sm_sim *s, const double *x, double hp, double *out, double 
 static int stop_impact(sm_sim *s, double *x, int joint, int side, double t) {
   double mode[NMODE], target[6 + NSTOPS] = {0}, keep[6 + NSTOPS], impulse[6 + NSTOPS], x0[NX], w[6];
   const double v = x[X_Z + stop_z[joint]];
-  const int bounces = fabs(v) > s->rigid[RIGID_STOP_PLASTIC + joint];
+  const int bounces = fabs(v) > s->model->rigid[RIGID_STOP_PLASTIC + joint];
   foot_geometry g;
   long long a, b;
   int i, rc, tries;
@@ -769,8 +769,8 @@ static int stop_impact(sm_sim *s, double *x, int joint, int side, double t) {
   for (i = 6; i < 6 + NSTOPS; ++i) keep[i] = 0.0; /* a held stop's target is rest */
   if ((rc = geometry(s, x, &g))) return rc;
   memcpy(x0, x, sizeof x0);
-  s->held[joint] = side;
-  target[6 + joint] = bounces ? -s->rigid[RIGID_STOP_RESTITUTION + joint] * v : 0.0;
+  s->contact.held[joint] = side;
+  target[6 + joint] = bounces ? -s->model->rigid[RIGID_STOP_RESTITUTION + joint] * v : 0.0;
   for (tries = 0;; ++tries) {
     int code;
     mode_vector(s, mode);
@@ -780,7 +780,7 @@ static int stop_impact(sm_sim *s, double *x, int joint, int side, double t) {
     memcpy(x, x0, sizeof x0);
     if ((rc = release(s, &g, code, a, b, t))) return rc;
   }
-  if (bounces) s->held[joint] = 0;
+  if (bounces) s->contact.held[joint] = 0;
   return sm_event_value(s, t, EV_END_STOP, 2 * joint + (side > 0) + (bounces ? BOUNCED : 0), fabs(v));
 }
 
@@ -788,8 +788,8 @@ static int stop_impact(sm_sim *s, double *x, int joint, int side, double t) {
 static int stop_crossed(const sm_sim *s, const double *x, int *side) {
   int j;
   for (j = 0; j < NSTOPS; ++j) {
-    const double lo = s->rigid[RIGID_TRAVEL + 2 * j], hi = s->rigid[RIGID_TRAVEL + 2 * j + 1], c = x[stop_q[j]];
-    if (!s->held[j] && !(lo <= c && c <= hi)) {
+    const double lo = s->model->rigid[RIGID_TRAVEL + 2 * j], hi = s->model->rigid[RIGID_TRAVEL + 2 * j + 1], c = x[stop_q[j]];
+    if (!s->contact.held[j] && !(lo <= c && c <= hi)) {
       *side = c > hi ? 1 : -1;
       return j;
     }
@@ -802,14 +802,14 @@ static int stop_crossed(const sm_sim *s, const double *x, int *side) {
  * the edge's or the line's points; a flat foot holds them all. */
 static long long new_contact(const sm_sim *s, const foot_geometry *g) {
   long long i, lowest = -1;
-  if (s->contact_mode == MODE_FLAT_CONTACT) return -1;
+  if (s->contact.mode == MODE_FLAT_CONTACT) return -1;
   for (i = 0; i < NRIM; ++i)
-    if (i != s->contact_point && i != s->contact_other && g->gaps[i] < -CROSSING_DEPTH &&
+    if (i != s->contact.point && i != s->contact.other && g->gaps[i] < -CROSSING_DEPTH &&
         (lowest < 0 || g->gaps[i] < g->gaps[lowest])) {
       double r[3], w_r[3];
       rotate(g->R, rim_point(s, i), r);
       cross3(g->twist + 3, r, w_r);
-      if (dot3(g->twist, s->surface + SURFACE_NORMAL) + dot3(w_r, s->surface + SURFACE_NORMAL) < 0.0) lowest = i;
+      if (dot3(g->twist, s->model->surface + SURFACE_NORMAL) + dot3(w_r, s->model->surface + SURFACE_NORMAL) < 0.0) lowest = i;
     }
   return lowest;
 }
@@ -855,7 +855,7 @@ static int locate(sm_sim *s, const double *x, const double *mode, double h, int 
 /* The contact point p of a mode (the rim point on an edge, the sole's centre) and its velocity along the surface vt. */
 static void contact_point(const sm_sim *s, long long mode, long long point, long long other, const foot_geometry *g,
                           double *p, double *vt) {
-  const double *n = s->surface + SURFACE_NORMAL;
+  const double *n = s->model->surface + SURFACE_NORMAL;
   double foot[3], r[3], w_r[3], vn;
   int i;
   mode_point(s, mode, point, other, foot);
@@ -873,18 +873,18 @@ static void contact_point(const sm_sim *s, long long mode, long long point, long
  * point's inverse inertia (infinite when nothing slides).  Friction that leaves little of it is Painlevé's
  * paradox near: the sliding normal force grows as its inverse, and at zero no force is consistent with sliding. */
 static int sliding_ratio(sm_sim *s, const double *x, double *ratio) {
-  const double *n = s->surface + SURFACE_NORMAL, mu = s->surface[SURFACE_FRICTION];
+  const double *n = s->model->surface + SURFACE_NORMAL, mu = s->model->surface[SURFACE_FRICTION];
   double W[9], mode[NMODE], Wn[3], along = 0.0, d_n;
   int i, rc;
   *ratio = INFINITY;
-  if (!s->sliding || s->contact_mode == MODE_FREE_CONTACT) return 0;
-  s->sliding = 0; /* the stuck mode: the point held on all three rows */
+  if (!s->contact.sliding || s->contact.mode == MODE_FREE_CONTACT) return 0;
+  s->contact.sliding = 0; /* the stuck mode: the point held on all three rows */
   mode_vector(s, mode);
-  s->sliding = 1;
+  s->contact.sliding = 1;
   if ((rc = point_compliance(s, x, mode, W))) return rc;
   rotate(W, n, Wn);
   d_n = dot3(n, Wn);
-  for (i = 0; i < 3; ++i) along += s->slide_direction[i] * Wn[i]; /* s W n: W is symmetric */
+  for (i = 0; i < 3; ++i) along += s->contact.slide_direction[i] * Wn[i]; /* s W n: W is symmetric */
   *ratio = (d_n - mu * along) / d_n;
   return 0;
 }
@@ -895,7 +895,7 @@ static int pulls(const sm_sim *s, const foot_geometry *g, const rates *r) {
   long long a, b;
   int i;
   for (i = 0; i < NSTOPS; ++i)
-    if (s->held[i] && (double)s->held[i] * r->stop_force[i] > 0.0) return 1;
+    if (s->contact.held[i] && (double)s->contact.held[i] * r->stop_force[i] > 0.0) return 1;
   return release_wanted(s, g, r->wrench, &a, &b) != KEEP;
 }
 
@@ -911,9 +911,9 @@ static int settle(sm_sim *s, const double *x, const foot_geometry *g, double t, 
     if ((rc = derivative(s, x, mode, r))) return rc;
     if (changes == 2 * NSTOPS + 4) return 0; /* each change lets go of something: at most this many */
     for (i = 0; i < NSTOPS; ++i)
-      if (s->held[i] && (double)s->held[i] * r->stop_force[i] > 0.0) { /* a stop only pushes */
-        if ((rc = sm_event_value(s, t, EV_END_STOP_LEFT, 2 * i + (s->held[i] > 0), 0.0))) return rc;
-        s->held[i] = 0;
+      if (s->contact.held[i] && (double)s->contact.held[i] * r->stop_force[i] > 0.0) { /* a stop only pushes */
+        if ((rc = sm_event_value(s, t, EV_END_STOP_LEFT, 2 * i + (s->contact.held[i] > 0), 0.0))) return rc;
+        s->contact.held[i] = 0;
         released = 1;
       }
     if (released) continue;
@@ -925,29 +925,29 @@ static int settle(sm_sim *s, const double *x, const foot_geometry *g, double t, 
 /* After a step, at x (time t) with its geometry g: complementarity (settle), then slip or stick, from the
  * multipliers.  r: the rates at x under `mode`, the mode vector the multipliers came from. */
 static int transition(sm_sim *s, const double *x, const foot_geometry *g, double t, rates *r, double *mode) {
-  const double *n = s->surface + SURFACE_NORMAL, mu = s->surface[SURFACE_FRICTION];
+  const double *n = s->model->surface + SURFACE_NORMAL, mu = s->model->surface[SURFACE_FRICTION];
   double f[3], ft[3], fn, p[3], vt[3], speed, ft_norm;
   int i, rc;
   if ((rc = settle(s, x, g, t, r, mode))) return rc;
-  if (s->contact_mode == MODE_FREE_CONTACT) return 0;
+  if (s->contact.mode == MODE_FREE_CONTACT) return 0;
   memcpy(f, r->wrench, sizeof f);
   fn = dot3(f, n);
   for (i = 0; i < 3; ++i) ft[i] = f[i] - fn * n[i];
-  contact_point(s, s->contact_mode, s->contact_point, s->contact_other, g, p, vt);
+  contact_point(s, s->contact.mode, s->contact.point, s->contact.other, g, p, vt);
   speed = sqrt(dot3(vt, vt));
   ft_norm = sqrt(dot3(ft, ft));
-  if (!s->sliding && ft_norm > mu * fn) {
-    s->sliding = 1;
-    for (i = 0; i < 3; ++i) s->slide_direction[i] = speed > 1e-12 ? vt[i] / speed : -ft[i] / ft_norm;
-    return sm_event_value(s, t, EV_SLIP, s->contact_mode, 0.0);
+  if (!s->contact.sliding && ft_norm > mu * fn) {
+    s->contact.sliding = 1;
+    for (i = 0; i < 3; ++i) s->contact.slide_direction[i] = speed > 1e-12 ? vt[i] / speed : -ft[i] / ft_norm;
+    return sm_event_value(s, t, EV_SLIP, s->contact.mode, 0.0);
   }
-  if (s->sliding) {
-    if (speed < STICK_SPEED || dot3(vt, s->slide_direction) < 0.0) {
-      s->sliding = 0;
-      on_surface(s, p, s->anchor);
-      return sm_event_value(s, t, EV_STICK, s->contact_mode, 0.0);
+  if (s->contact.sliding) {
+    if (speed < STICK_SPEED || dot3(vt, s->contact.slide_direction) < 0.0) {
+      s->contact.sliding = 0;
+      on_surface(s, p, s->contact.anchor);
+      return sm_event_value(s, t, EV_STICK, s->contact.mode, 0.0);
     }
-    for (i = 0; i < 3; ++i) s->slide_direction[i] = vt[i] / speed;
+    for (i = 0; i < 3; ++i) s->contact.slide_direction[i] = vt[i] / speed;
   }
   return 0;
 }
@@ -956,17 +956,17 @@ static int transition(sm_sim *s, const double *x, const foot_geometry *g, double
 static int pulled(const sm_sim *s, const double *x, const double *y) {
   double d[3];
   int i;
-  if (s->contact_mode == MODE_FREE_CONTACT) return 0;
+  if (s->contact.mode == MODE_FREE_CONTACT) return 0;
   for (i = 0; i < 3; ++i) d[i] = y[X_IMPULSE + i] - x[X_IMPULSE + i];
-  return dot3(d, s->surface + SURFACE_NORMAL) < 0.0;
+  return dot3(d, s->model->surface + SURFACE_NORMAL) < 0.0;
 }
 
 /* Whether anything is held whose multiplier could pull: a contact or a stop. */
 static int holds_anything(const sm_sim *s) {
   int i;
-  if (s->contact_mode != MODE_FREE_CONTACT) return 1;
+  if (s->contact.mode != MODE_FREE_CONTACT) return 1;
   for (i = 0; i < NSTOPS; ++i)
-    if (s->held[i]) return 1;
+    if (s->contact.held[i]) return 1;
   return 0;
 }
 
@@ -998,9 +998,9 @@ static int locate_release(sm_sim *s, const double *x, const double *mode, double
 /* Whether a sliding contact's slip has turned against its direction at geometry g (Coulomb: it stuck on the way). */
 static int slip_reversed(const sm_sim *s, const foot_geometry *g) {
   double p[3], vt[3];
-  if (!s->sliding || s->contact_mode == MODE_FREE_CONTACT) return 0;
-  contact_point(s, s->contact_mode, s->contact_point, s->contact_other, g, p, vt);
-  return dot3(vt, s->slide_direction) < 0.0;
+  if (!s->contact.sliding || s->contact.mode == MODE_FREE_CONTACT) return 0;
+  contact_point(s, s->contact.mode, s->contact.point, s->contact.other, g, p, vt);
+  return dot3(vt, s->contact.slide_direction) < 0.0;
 }
 
 /* The fraction of a step of h from x (at whose end the slip has reversed) at which it reverses: bisection to
@@ -1026,16 +1026,16 @@ static int locate_reversal(sm_sim *s, const double *x, const double *mode, doubl
  * mu f_i.  On 15 deg at 135 deg the line held 0.39 N m about n, twenty times what its points' friction gives
  * (mu f_n L / 2 = 0.018 N m), and the moment that came with it made one end pull (-3 N). */
 static int line_holds(const sm_sim *s, const foot_geometry *g, const double *w) {
-  const double *n = s->surface + SURFACE_NORMAL, mu = s->surface[SURFACE_FRICTION], fn = dot3(w, n);
+  const double *n = s->model->surface + SURFACE_NORMAL, mu = s->model->surface[SURFACE_FRICTION], fn = dot3(w, n);
   double rA[3], rB[3], rM[3], l[3], ax[3], m[3], rf[3], ft[3], L, ma, ends[2];
   long long a, b;
   int i, k;
   if (release_wanted(s, g, w, &a, &b) != KEEP) return 0;
-  rotate(g->R, rim_point(s, s->contact_point), rA);
-  rotate(g->R, rim_point(s, s->contact_other), rB);
+  rotate(g->R, rim_point(s, s->contact.point), rA);
+  rotate(g->R, rim_point(s, s->contact.other), rB);
   for (i = 0; i < 3; ++i) rM[i] = 0.5 * (rA[i] + rB[i]), l[i] = rB[i] - rA[i], ft[i] = w[i] - fn * n[i];
   L = sqrt(dot3(l, l));
-  line_axes(s, g->R, s->contact_point, s->contact_other, l, ax);
+  line_axes(s, g->R, s->contact.point, s->contact.other, l, ax);
   cross3(rM, w, rf);
   for (i = 0; i < 3; ++i) m[i] = w[3 + i] - rf[i];
   ma = dot3(m, ax);
@@ -1052,18 +1052,18 @@ typedef struct { /* the driver's contact mode, as enter_mode sets it */
 
 static contact_state keep_contact(const sm_sim *s) {
   contact_state c;
-  c.mode = s->contact_mode, c.point = s->contact_point, c.other = s->contact_other, c.sliding = s->sliding;
-  memcpy(c.anchor, s->anchor, sizeof c.anchor);
-  memcpy(c.anchor_rotation, s->anchor_rotation, sizeof c.anchor_rotation);
-  memcpy(c.slide_direction, s->slide_direction, sizeof c.slide_direction);
+  c.mode = s->contact.mode, c.point = s->contact.point, c.other = s->contact.other, c.sliding = s->contact.sliding;
+  memcpy(c.anchor, s->contact.anchor, sizeof c.anchor);
+  memcpy(c.anchor_rotation, s->contact.anchor_rotation, sizeof c.anchor_rotation);
+  memcpy(c.slide_direction, s->contact.slide_direction, sizeof c.slide_direction);
   return c;
 }
 
 static void restore_contact(sm_sim *s, const contact_state *c) {
-  s->contact_mode = c->mode, s->contact_point = c->point, s->contact_other = c->other, s->sliding = c->sliding;
-  memcpy(s->anchor, c->anchor, sizeof c->anchor);
-  memcpy(s->anchor_rotation, c->anchor_rotation, sizeof c->anchor_rotation);
-  memcpy(s->slide_direction, c->slide_direction, sizeof c->slide_direction);
+  s->contact.mode = c->mode, s->contact.point = c->point, s->contact.other = c->other, s->contact.sliding = c->sliding;
+  memcpy(s->contact.anchor, c->anchor, sizeof c->anchor);
+  memcpy(s->contact.anchor_rotation, c->anchor_rotation, sizeof c->anchor_rotation);
+  memcpy(s->contact.slide_direction, c->slide_direction, sizeof c->slide_direction);
 }
 
 /* Whether the sample from x (geometry g) goes in time steps of the rim's complementarity (resting): two or more
@@ -1078,12 +1078,12 @@ static int rests(sm_sim *s, const double *x, const foot_geometry *g, int *rest, 
   int i, near = 0, rc;
   *rest = 0;
   *line_held = 0;
-  if (s->contact_mode == MODE_FLAT_CONTACT) return 0;
+  if (s->contact.mode == MODE_FLAT_CONTACT) return 0;
   for (i = 0; i < NSTOPS; ++i)
-    if (s->held[i]) return 0; /* a stop's multiplier and impacts: the event-driven steps */
+    if (s->contact.held[i]) return 0; /* a stop's multiplier and impacts: the event-driven steps */
   for (i = 0; i < NRIM; ++i) near += g->gaps[i] <= REST_MARGIN;
   if (near < 2) return 0;
-  if (s->contact_mode == MODE_LINE_CONTACT) {
+  if (s->contact.mode == MODE_LINE_CONTACT) {
     double mode[NMODE];
     rates r;
     mode_vector(s, mode);
@@ -1100,7 +1100,7 @@ static int rests(sm_sim *s, const double *x, const foot_geometry *g, int *rest, 
 /* One sensor period from s->x under s->u, split at each impact in it; then the transition at its end.
  * g: the geometry at the end; r: the rates there under the mode vector `used`. */
 static int advance(sm_sim *s, double t, foot_geometry *g, rates *r, double *used) {
-  const double h = s->h_s;
+  const double h = s->model->h_s;
   double x[NX], trial[NX], mode[NMODE], start_p[3], start_vt[3], done = 0.0;
   int was_sliding, rc, side, joint;
   memcpy(x, s->x, sizeof x);
@@ -1109,20 +1109,20 @@ static int advance(sm_sim *s, double t, foot_geometry *g, rates *r, double *used
      * the foot's leaving.  A joint that reaches its stop hands the rest of the sample to the event-driven steps. */
     foot_geometry g0;
     int rest = 0;
-    if (s->resting >= 1) {
+    if (s->contact.resting >= 1) {
       /* A line its points can hold takes the foot back after LINE_HELD samples in a row (hysteresis: a line that
        * holds for a sample between two rocking impacts let go again at once, 274 events instead of 85 on 15 deg
        * at 135 deg); anything else that the event-driven modes hold, at once. */
       int line_held;
       if ((rc = geometry(s, x, &g0)) || (rc = rests(s, x, &g0, &rest, &line_held))) return rc;
-      s->resting = rest ? 1 : line_held && s->resting < LINE_HELD ? s->resting + 1 : 0;
+      s->contact.resting = rest ? 1 : line_held && s->contact.resting < LINE_HELD ? s->contact.resting + 1 : 0;
     }
-    if (s->resting >= 1) {
-      const long long before = s->contact_mode, before_point = s->contact_point, before_other = s->contact_other;
+    if (s->contact.resting >= 1) {
+      const long long before = s->contact.mode, before_point = s->contact.point, before_other = s->contact.other;
       double sums[3 + 3 * NRIM] = {0.0}, impulse0[3], p0[3], vt0[3];
       int k;
       memcpy(impulse0, x + X_IMPULSE, sizeof impulse0);
-      contact_point(s, s->contact_mode, s->contact_point, s->contact_other, &g0, p0, vt0);
+      contact_point(s, s->contact.mode, s->contact.point, s->contact.other, &g0, p0, vt0);
       for (k = 0; k < REST_PIECES; ++k) {
         const contact_state kept = keep_contact(s);
         if ((rc = time_step(s, x, h / REST_PIECES, trial, sums))) return rc;
@@ -1130,7 +1130,7 @@ static int advance(sm_sim *s, double t, foot_geometry *g, rates *r, double *used
           restore_contact(s, &kept);
           break;
         }
-        ++s->time_steps;
+        ++s->contact.time_steps;
         memcpy(x, trial, sizeof x);
       }
       done = (double)k / REST_PIECES;
@@ -1149,8 +1149,8 @@ static int advance(sm_sim *s, double t, foot_geometry *g, rates *r, double *used
           double P2[3 * NRIM], zero[NRIM] = {0};
           int any = 0;
           for (i = 0; i < NRIM; ++i) {
-            all[i] = dot3(sums + 3 + 3 * i, s->surface + SURFACE_NORMAL) > 0.0 || g->gaps[i] <= AT_THE_SURFACE;
-            any |= all[i] && dot3(v + 3 * i, s->surface + SURFACE_NORMAL) < 0.0;
+            all[i] = dot3(sums + 3 + 3 * i, s->model->surface + SURFACE_NORMAL) > 0.0 || g->gaps[i] <= AT_THE_SURFACE;
+            any |= all[i] && dot3(v + 3 * i, s->model->surface + SURFACE_NORMAL) < 0.0;
           }
           if (any) {
             rim_solve(s, &rr, all, v, zero, P2);
@@ -1161,20 +1161,20 @@ static int advance(sm_sim *s, double t, foot_geometry *g, rates *r, double *used
         }
         for (i = 0; i < NRIM; ++i) all[i] = 1;
         mode_from_impulse(s, g, all, sums + 3, v, INFINITY);
-        if (s->contact_mode != MODE_FREE_CONTACT && s->contact_mode == before && s->contact_point == before_point &&
-            s->contact_other == before_other && s->sliding) { /* the path its contact point slid, as below */
+        if (s->contact.mode != MODE_FREE_CONTACT && s->contact.mode == before && s->contact.point == before_point &&
+            s->contact.other == before_other && s->contact.sliding) { /* the path its contact point slid, as below */
           double p[3], vt[3], d[3], dn;
-          contact_point(s, s->contact_mode, s->contact_point, s->contact_other, g, p, vt);
+          contact_point(s, s->contact.mode, s->contact.point, s->contact.other, g, p, vt);
           for (i = 0; i < 3; ++i) d[i] = p[i] - p0[i];
-          dn = dot3(d, s->surface + SURFACE_NORMAL);
-          for (i = 0; i < 3; ++i) d[i] -= dn * s->surface[SURFACE_NORMAL + i];
-          s->slid_total += sqrt(dot3(d, d));
+          dn = dot3(d, s->model->surface + SURFACE_NORMAL);
+          for (i = 0; i < 3; ++i) d[i] -= dn * s->model->surface[SURFACE_NORMAL + i];
+          s->contact.slid_total += sqrt(dot3(d, d));
         }
         /* the reading: the sample's mean force and moment, from the time steps' impulses */
         mode_vector(s, used);
         memset(r, 0, sizeof *r);
         for (i = 0; i < 3; ++i) r->wrench[i] = (s->x[X_IMPULSE + i] - impulse0[i]) / h, r->wrench[3 + i] = sums[i] / h;
-        if (before != MODE_FREE_CONTACT && s->contact_mode == MODE_FREE_CONTACT)
+        if (before != MODE_FREE_CONTACT && s->contact.mode == MODE_FREE_CONTACT)
           return sm_event_value(s, t + h, EV_LIFTOFF, before, 0.0);
         return 0;
       }
@@ -1185,14 +1185,14 @@ static int advance(sm_sim *s, double t, foot_geometry *g, rates *r, double *used
     rates r0;
     if ((rc = geometry(s, x, &g0)) || (rc = settle(s, x, &g0, t, &r0, mode))) return rc;
   }
-  was_sliding = s->sliding && s->contact_mode != MODE_FREE_CONTACT;
+  was_sliding = s->contact.sliding && s->contact.mode != MODE_FREE_CONTACT;
   if (was_sliding) { /* where the sliding point starts, for the path it slides */
     foot_geometry g0;
     if ((rc = geometry(s, x, &g0))) return rc;
-    contact_point(s, s->contact_mode, s->contact_point, s->contact_other, &g0, start_p, start_vt);
+    contact_point(s, s->contact.mode, s->contact.point, s->contact.other, &g0, start_p, start_vt);
   }
   {
-    const long long start_mode = s->contact_mode, start_point = s->contact_point, start_other = s->contact_other;
+    const long long start_mode = s->contact.mode, start_point = s->contact.point, start_other = s->contact.other;
     int impacts = 0, pieces = 0, finish = 0, stiff = 0, chattered = 0;
     for (;;) {
       const double rest = (1.0 - done) * h;
@@ -1210,7 +1210,7 @@ static int advance(sm_sim *s, double t, foot_geometry *g, rates *r, double *used
          * have an answer there. */
         if (pieces < 4 * PIECES && rest > 1.5 * h / PIECES) piece = h / PIECES; /* its error O(piece^2) */
         if ((rc = time_step(s, x, piece, trial, NULL)) || (rc = geometry(s, trial, g))) return rc;
-        ++s->time_steps;
+        ++s->contact.time_steps;
         if (piece == rest) break;
         memcpy(x, trial, sizeof x);
         done += piece / h;
@@ -1242,10 +1242,10 @@ static int advance(sm_sim *s, double t, foot_geometry *g, rates *r, double *used
         if ((rc = step(s, x, mode, frac_stick * piece, trial)) || (rc = geometry(s, trial, &ge))) return rc;
         memcpy(x, trial, sizeof x);
         done += frac_stick * piece / h;
-        s->sliding = 0;
-        contact_point(s, s->contact_mode, s->contact_point, s->contact_other, &ge, p, vt);
-        on_surface(s, p, s->anchor);
-        if ((rc = sm_event_value(s, t + done * h, EV_STICK, s->contact_mode, 0.0))) return rc;
+        s->contact.sliding = 0;
+        contact_point(s, s->contact.mode, s->contact.point, s->contact.other, &ge, p, vt);
+        on_surface(s, p, s->contact.anchor);
+        if ((rc = sm_event_value(s, t + done * h, EV_STICK, s->contact.mode, 0.0))) return rc;
         if (++impacts == EVENTS_PER_STEP || done >= 1.0) {
           finish = 1;
           break;
@@ -1304,7 +1304,7 @@ static int advance(sm_sim *s, double t, foot_geometry *g, rates *r, double *used
         while (pulled(s, x, trial) && done < 1.0) { /* as above: the rest in time steps */
           const double piece = (1.0 - done) * h > 1.5 * h / PIECES ? h / PIECES : (1.0 - done) * h;
           if ((rc = time_step(s, x, piece, trial, NULL))) return rc;
-          ++s->time_steps;
+          ++s->contact.time_steps;
           memcpy(x, trial, sizeof x);
           done += piece / h;
         }
@@ -1316,15 +1316,15 @@ static int advance(sm_sim *s, double t, foot_geometry *g, rates *r, double *used
     memcpy(s->x, trial, sizeof trial);
     /* Modes that chattered rest from the next sample on, as long as the foot rests (rests): hysteresis, so that
      * the event-driven modes do not take it up again at the next sample and chatter as before. */
-    if (chattered) s->resting = 1;
+    if (chattered) s->contact.resting = 1;
     if (was_sliding) { /* the path the contact point slid, along the surface, in the mode the step began in */
       double p[3], vt[3], d[3], dn;
       int i;
       contact_point(s, start_mode, start_point, start_other, g, p, vt);
       for (i = 0; i < 3; ++i) d[i] = p[i] - start_p[i];
-      dn = dot3(d, s->surface + SURFACE_NORMAL);
-      for (i = 0; i < 3; ++i) d[i] -= dn * s->surface[SURFACE_NORMAL + i];
-      s->slid_total += sqrt(dot3(d, d));
+      dn = dot3(d, s->model->surface + SURFACE_NORMAL);
+      for (i = 0; i < 3; ++i) d[i] -= dn * s->model->surface[SURFACE_NORMAL + i];
+      s->contact.slid_total += sqrt(dot3(d, d));
     }
   }
   return transition(s, s->x, g, t + h, r, used);
@@ -1335,7 +1335,7 @@ static int advance(sm_sim *s, double t, foot_geometry *g, rates *r, double *used
 static int sense(sm_sim *s, const foot_geometry *g, const rates *r, const double *impulse_before, double t) {
   double force[3], lowest = g->gaps[0];
   int i, rc;
-  const double push = dot3(s->surface + SURFACE_NORMAL, r->wrench);
+  const double push = dot3(s->model->surface + SURFACE_NORMAL, r->wrench);
   if (push > s->peak) s->peak = push;
   if ((rc = sm_check_state(s, t))) return rc;
   for (i = 1; i < NRIM; ++i) lowest = g->gaps[i] < lowest ? g->gaps[i] : lowest;
@@ -1345,7 +1345,7 @@ static int sense(sm_sim *s, const foot_geometry *g, const rates *r, const double
     return SM_TOO_DEEP;
   }
   s->gap = lowest;
-  for (i = 0; i < 3; ++i) force[i] = (s->x[X_IMPULSE + i] - impulse_before[i]) / s->h_s;
+  for (i = 0; i < 3; ++i) force[i] = (s->x[X_IMPULSE + i] - impulse_before[i]) / s->model->h_s;
   for (i = 0; i < 3; ++i) { /* R^T: the foot frame */
     s->reading[i] = g->R[i] * force[0] + g->R[3 + i] * force[1] + g->R[6 + i] * force[2];
     s->reading[3 + i] = g->R[i] * r->wrench[3] + g->R[3 + i] * r->wrench[4] + g->R[6 + i] * r->wrench[5];
@@ -1367,20 +1367,20 @@ static int period(sm_sim *s, double t) {
   if ((rc = advance(s, t, &g, &r, used))) return rc;
   mode_vector(s, now);
   if (memcmp(used, now, sizeof now) && (rc = derivative(s, s->x, now, &r))) return rc; /* the mode changed */
-  return sense(s, &g, &r, impulse_before, t + s->h_s);
+  return sense(s, &g, &r, impulse_before, t + s->model->h_s);
 }
 
 static void record(sm_sim *s, long long k) {
-  const long long touching = s->contact_mode == MODE_FLAT_CONTACT   ? NRIM
-                             : s->contact_mode == MODE_LINE_CONTACT ? 2
-                                                                    : s->contact_mode == MODE_EDGE_CONTACT;
+  const long long touching = s->contact.mode == MODE_FLAT_CONTACT   ? NRIM
+                             : s->contact.mode == MODE_LINE_CONTACT ? 2
+                                                                    : s->contact.mode == MODE_EDGE_CONTACT;
   memcpy(s->rec_x + NX * k, s->x, sizeof s->x);
   memcpy(s->rec_u + 5 * k, s->u, sizeof s->u);
   memcpy(s->rec_force + 3 * k, s->wrench, 3 * sizeof(double));
   memcpy(s->rec_foot + 6 * k, s->foot, sizeof s->foot);
   s->rec_fric[3 * k] = (double)touching;
-  s->rec_fric[3 * k + 1] = touching && s->sliding;
-  s->rec_fric[3 * k + 2] = s->slid_total;
+  s->rec_fric[3 * k + 1] = touching && s->contact.sliding;
+  s->rec_fric[3 * k + 2] = s->contact.slid_total;
   s->rec_flags[2 * k] = s->saturated;
   s->rec_flags[2 * k + 1] = s->phase;
 }
@@ -1391,10 +1391,10 @@ int sm_rigid_start(sm_sim *s) {
   rates r;
   int rc;
   if ((rc = sm_start(s))) return rc;
-  s->slid_total = 0.0;
-  s->time_steps = 0;
-  s->resting = 0;
-  memset(s->held, 0, sizeof s->held);
+  s->contact.slid_total = 0.0;
+  s->contact.time_steps = 0;
+  s->contact.resting = 0;
+  memset(s->contact.held, 0, sizeof s->contact.held);
   clear_contact(s);
   mode_vector(s, mode);
   if ((rc = geometry(s, s->x, &g)) || (rc = derivative(s, s->x, mode, &r))) return rc;
@@ -1403,7 +1403,7 @@ int sm_rigid_start(sm_sim *s) {
 }
 
 int sm_rigid_step(sm_sim *s, const double *command) {
-  const double t = (double)s->k * s->h_s;
+  const double t = (double)s->k * s->model->h_s;
   int rc;
   if (!sm_setup_ok(s)) return SM_BAD_SETUP;
   if ((rc = sm_apply_command(s, command, t)) || (rc = period(s, t))) return rc;
@@ -1417,7 +1417,7 @@ int sm_rigid_run(sm_sim *s) {
   if (!sm_horizon_ok(s)) return SM_BAD_SETUP; /* k % per_ctrl below */
   for (;;) {
     const long long k = s->k;
-    const double t = (double)k * s->h_s;
+    const double t = (double)k * s->model->h_s;
     int i, rc;
     if (s->interrupt) return SM_INTERRUPTED;
     if (s->resume) {
@@ -1426,22 +1426,22 @@ int sm_rigid_run(sm_sim *s) {
     } else {
       sm_sample_start(s, k); /* paced (real time) before the sample is recorded, as sm_run does */
       record(s, k);
-      if (k == s->n_samples) {
+      if (k == s->model->n_samples) {
         sm_run_done(s, k);
         return SM_DONE;
       }
       for (i = 0; i < 6; ++i) s->sensor_sum[i] += s->reading[i];
-      if (k % s->per_ctrl == 0) {
-        const double count = k == 0 ? 1.0 : (double)s->per_ctrl;
+      if (k % s->model->per_ctrl == 0) {
+        const double count = k == 0 ? 1.0 : (double)s->model->per_ctrl;
         static const double loop[4] = {0.0, 0.0, 0.0, 0.0};
         double cstate[NCS], raw[5];
         for (i = 0; i < 6; ++i) s->average[i] = s->sensor_sum[i] / count;
         memset(s->sensor_sum, 0, sizeof s->sensor_sum);
-        if (s->external) return SM_NEED_COMMAND;
+        if (s->model->external) return SM_NEED_COMMAND;
         {
-          const double *arg[SZ_ARG] = {s->cstate, &t, s->x, s->x + X_Z, s->average, s->control, s->p, loop};
+          const double *arg[SZ_ARG] = {s->cstate, &t, s->x, s->x + X_Z, s->average, s->model->control, s->model->p, loop};
           double *res[SZ_RES] = {cstate, raw};
-          if ((s->aligned ? paper_control_aligned : paper_control)(arg, res, s->iw, s->w, 0)) return SM_EVAL_FAILED;
+          if ((s->model->aligned ? paper_control_aligned : paper_control)(arg, res, s->iw, s->w, 0)) return SM_EVAL_FAILED;
         }
         if ((rc = sm_take_command(s, t, cstate, raw))) return rc;
       }

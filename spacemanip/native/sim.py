@@ -1,19 +1,35 @@
-"""The drivers' own struct, ``sm_sim`` (``spacemanip/native/sm_sim.h``), as ``ctypes`` sees it, and its check.
+"""The drivers' structs (``spacemanip/native/sm_sim.h``) as ``ctypes`` sees them, made from the header, and their check.
 
-The struct is the run time's, written by hand (not generated): what a run
-was set up with, where it stands, its records and event log, the rigid
-model's contact mode, the interrupt flag and the real-time pacing.  Only
-its vector sizes come from the generated code's layouts (``MANIFEST.json``).
+A run is a constant ``sm_model`` (sizes, period, parameter vectors, limits, sensor) and its data,
+``sm_sim`` (counters, state, records, event log), with the rigid contact's mode (``sm_contact_mode``) and
+the real-time pacing (``sm_pacing``) in their own structs.  Each face is parsed from the header
+(:mod:`spacemanip.native.header`), its vector sizes from the generated code's layouts (``MANIFEST.json``),
+and :func:`check_struct` compares every face with the compiler's layout when the library loads.
 """
 
 from __future__ import annotations
 
 import ctypes
 from functools import cache
+from pathlib import Path
 
 from spacemanip.layout import CSTATE_LAYOUT, LOOP_VARIANT, NFRIC, Variant, size
+from spacemanip.native.header import ctypes_faces, parse
 
-__all__ = ["RECORDS", "RECORD_BYTES", "RECORD_FLAGS", "Sim", "check_struct", "records", "sim_face"]
+__all__ = [
+    "HEADER",
+    "RECORDS",
+    "RECORD_BYTES",
+    "RECORD_FLAGS",
+    "Model",
+    "Sim",
+    "check_struct",
+    "faces",
+    "records",
+    "sim_face",
+]
+
+HEADER = Path(__file__).with_name("sm_sim.h")
 
 
 def records(v: Variant) -> tuple[tuple[str, int], ...]:
@@ -31,105 +47,68 @@ RECORDS = records(LOOP_VARIANT)  # the paper's variant's
 RECORD_FLAGS = ("saturated", "phase")  # rec_flags: integers per sample
 RECORD_BYTES = 8 * (sum(n for _, n in RECORDS) + len(RECORD_FLAGS))  # a sample's records (the paper's variant)
 
-_NCS = size(CSTATE_LAYOUT)
-_LL, _D, _P = ctypes.c_longlong, ctypes.c_double, ctypes.c_void_p  # pointers as addresses
-
 
 @cache
+def faces(v: Variant) -> dict[str, type[ctypes.Structure]]:
+    """Every struct of ``sm_sim.h`` as the drivers of variant ``v`` compile it, by its C name.
+
+    Parameters
+    ----------
+    v
+        The variant: its state's and stops' sizes.
+    """
+    sizes = {"NX": v.nx, "NFRIC": NFRIC, "NCS": size(CSTATE_LAYOUT), "NSTOPS": len(v.joint_stops)}
+    return ctypes_faces(parse(HEADER.read_text(encoding="utf-8")), sizes, "" if v.axes == 1 else f"_axes{v.axes}")
+
+
 def sim_face(v: Variant) -> type[ctypes.Structure]:
-    """The drivers' ``sm_sim`` as the drivers of variant ``v`` compile it (its state and stops' sizes)."""
-    nx, nstops = v.nx, len(v.joint_stops)
+    """The drivers' ``sm_sim`` (a run's data) as the drivers of variant ``v`` compile it.
 
-    class Sim(ctypes.Structure):
-        """The drivers' ``sm_sim`` (``spacemanip/native/sm_sim.h``), field by field: pointers as addresses.
-
-        The vector sizes are the generated code's (``MANIFEST.json``, the variant's); the rest is
-        the struct's own.  :func:`check_struct` compares it with the compiled
-        struct when the library loads.
-        """
-
-        _fields_ = _fields(nx, nstops)
-
-    Sim.__qualname__ = Sim.__name__ = "Sim" if v.axes == 1 else f"Sim_axes{v.axes}"
-    return Sim
-
-
-def _fields(nx: int, nstops: int) -> list:
-    return [
-        *((name, _LL) for name in ("n_samples", "per_ctrl", "n_sub", "external", "max_events", "aligned")),
-        ("h_s", _D),
-        *((name, _P) for name in ("p", "surface", "control")),
-        ("limits", _D * 5),
-        *((name, _LL) for name in ("k", "resume", "saturated", "phase", "n_events", "pending")),
-        ("interrupt", _LL),  # volatile in C: set from another thread (Ctrl-C)
-        ("x", _D * nx),
-        ("fric", _D * NFRIC),
-        ("cstate", _D * _NCS),
-        ("u", _D * 5),
-        ("raw", _D * 5),
-        ("x_start", _D * nx),
-        ("gap_start", _D),
-        *((name, _D * 6) for name in ("reading", "wrench", "sensor_sum", "average", "foot")),
-        ("sensor_std", _D * 6),
-        ("sensor_bias", _D * 6),
-        ("noise_seed", _LL),
-        ("stop_depth", _D * nstops),
-        ("stop_peak", _D * nstops),
-        *((name, _D) for name in ("gap", "peak", "fail_t", "fail_value")),
-        ("depth_peak", _D),  # the deepest rim point at a recorded sample (compliant drivers; 0 for the rigid one)
-        *((name, _P) for name, _ in records(LOOP_VARIANT)),
-        ("rec_flags", _P),
-        ("event_t", _P),
-        *((name, _P) for name in ("event_kind", "event_detail")),
-        ("event_value", _P),
-        ("rigid", _P),
-        *((name, _LL) for name in ("contact_mode", "contact_point", "contact_other", "sliding")),
-        ("held", _LL * nstops),
-        ("anchor", _D * 3),
-        ("anchor_rotation", _D * 9),
-        ("slide_direction", _D * 3),
-        ("slid_total", _D),
-        ("time_steps", _LL),
-        ("resting", _LL),
-        ("realtime", _LL),
-        ("rt_t0", _D),
-        ("rt_wake", _D),
-        *((name, _P) for name in ("rec_late", "rec_compute")),
-        ("iw", _P),
-        ("w", _P),
-    ]
+    Parameters
+    ----------
+    v
+        The variant.
+    """
+    return faces(v)["sm_sim"]
 
 
 Sim = sim_face(LOOP_VARIANT)  # the paper's variant's
+Model = faces(LOOP_VARIANT)["sm_model"]
 
 
-def check_struct(lib: ctypes.CDLL, face: type[ctypes.Structure] = Sim) -> None:
-    """Refuse a ``ctypes`` face that differs from the compiled ``sm_sim``: its size, or a field's name, offset, size.
+def check_struct(lib: ctypes.CDLL, v: Variant = LOOP_VARIANT, face: dict[str, type] | None = None) -> None:
+    """Refuse faces that differ from the compiled structs: a struct's size, or a field's name, offset, size.
 
     Parameters
     ----------
     lib
-        The compiled library (its ``sm_struct_size`` and ``sm_sim_field``).
+        The compiled library (its ``sm_layout_size`` and ``sm_layout_field``).
+    v
+        The variant it is compiled for.
     face
-        The ``ctypes.Structure`` that mirrors it.
+        The faces to check, by C name (default: :func:`faces` of ``v``).
 
     Raises
     ------
     RuntimeError
-        Naming the first field that differs.
+        Naming the struct and the first field that differs.
     """
-    lib.sm_sim_field.restype = ctypes.c_char_p
-    lib.sm_sim_field.argtypes = [ctypes.c_longlong, ctypes.POINTER(_LL), ctypes.POINTER(_LL)]
-    compiled, offset, width = [], _LL(), _LL()
-    while (name := lib.sm_sim_field(len(compiled), ctypes.byref(offset), ctypes.byref(width))) is not None:
-        compiled.append((name.decode(), offset.value, width.value))
-    ours = [(name, getattr(face, name).offset, getattr(face, name).size) for name, _ in face._fields_]
-    where = "spacemanip/native/sm_sim.h and its ctypes face spacemanip.native.Sim"
-    for c, o in zip(compiled, ours):
-        if c != o:
-            raise RuntimeError(f"{where} differ at {c[0]!r} (name, offset, bytes) {c} against {o}")
-    if len(compiled) != len(ours) or lib.sm_struct_size() != ctypes.sizeof(face):
-        raise RuntimeError(
-            f"{where} differ: {len(compiled)} fields of {lib.sm_struct_size()} bytes "
-            f"against {len(ours)} of {ctypes.sizeof(face)}"
-        )
+    lib.sm_layout_size.restype = ctypes.c_longlong
+    lib.sm_layout_size.argtypes = [ctypes.c_char_p]
+    lib.sm_layout_field.restype = ctypes.c_char_p
+    lib.sm_layout_field.argtypes = [ctypes.c_char_p, ctypes.c_longlong, ctypes.c_void_p, ctypes.c_void_p]
+    offset, width = ctypes.c_longlong(), ctypes.c_longlong()
+    for name, structure in (face or faces(v)).items():
+        compiled = []
+        while f := lib.sm_layout_field(name.encode(), len(compiled), ctypes.byref(offset), ctypes.byref(width)):
+            compiled.append((f.decode(), offset.value, width.value))
+        ours = [(f, getattr(structure, f).offset, getattr(structure, f).size) for f, _ in structure._fields_]
+        where = f"spacemanip/native/sm_sim.h's {name} and its ctypes face"
+        for c, o in zip(compiled, ours):
+            if c != o:
+                raise RuntimeError(f"{where} differ at {c[0]!r} (name, offset, bytes) {c} against {o}")
+        if len(compiled) != len(ours) or lib.sm_layout_size(name.encode()) != ctypes.sizeof(structure):
+            raise RuntimeError(
+                f"{where} differ: {len(compiled)} fields of {lib.sm_layout_size(name.encode())} bytes "
+                f"against {len(ours)} of {ctypes.sizeof(structure)}"
+            )

@@ -3,25 +3,26 @@
  *
  * Built from generated/ (CasADi's C output: no CasADi or Python at run time) and the drivers of
  * spacemanip/native/ (plant_api.c and the compliant steps it is made of) by `make plant` into
- * build/plant/libspacemanip_plant.{a,so}.  The struct sm_sim is sm_sim.h's; the vector layouts are
+ * build/plant/libspacemanip_plant.{a,so}.  The structs sm_model and sm_sim are sm_sim.h's; the vector layouts are
  * generated/closed_loop_layout.h's and generated/MANIFEST.json's ("closed_loop"); in short:
  *
  *   state x (NX = 22)   [q (10): r (3, inertial), base quaternion (w, x, y, z), θ1, d, φ;
  *                        z (9): ṙ (3, inertial), ḋ, ω0 (3, base frame), θ̇1, φ̇;
  *                        the surface's impulse on the robot (3, inertial)]
- *   command (5)         [τ0 (3, base frame, N m), τ1 (N m), f2 (N)]; saturated at sm_sim.limits
+ *   command (5)         [τ0 (3, base frame, N m), τ1 (N m), f2 (N)]; saturated at sm_model.limits
  *   reading (6)         the force sensor: force and moment on the end effector at its contact point, foot frame
  *   wrench (6)          the same, inertial
  *   p                   the robot's parameters, MANIFEST.json's "parameters" order
  *   surface             SURFACE_LAYOUT: normal (3), fall line (3), lateral (3), offset, stiffness, damping,
  *                       friction, tangential stiffness, tangential damping, sole radius
  *
- * Set in an sm_sim before sm_plant_start: n_sub (RK4 substeps per period), aligned (1 when p has the paper's
- * aligned geometry, MANIFEST.json's "aligned_geometry"), h_s (the period, s), p, surface, limits, x, fric
- * (zeros: nothing touching), max_events with event_t/event_kind/event_detail (room for the event log), iw
- * and w (work vectors of sm_work_size's sizes); sensor_std, sensor_bias and the records are the horizon
- * driver's (sm_run) and unused here.  After each call: x, wrench, reading, gap (the lowest rim point's
- * height), foot (contact point, sole normal), stop_depth, k (periods done) and the events.
+ * Set in an sm_model before sm_plant_start: n_sub (RK4 substeps per period), aligned (1 when p has the paper's
+ * aligned geometry, MANIFEST.json's "aligned_geometry"), h_s (the period, s), p, surface, limits and
+ * max_events (room for the event log); the rest (n_samples, per_ctrl, the sensor) is the horizon driver's
+ * (sm_run) and unused here.  In an sm_sim: model (pointing at it; the drivers never write through it), x,
+ * fric (zeros: nothing touching), event_t/event_kind/event_detail, iw and w (work vectors of sm_work_size's
+ * sizes); the records are sm_run's.  After each call, in the sm_sim: x, wrench, reading, gap (the lowest
+ * rim point's height), foot (contact point, sole normal), stop_depth, k (periods done) and the events.
  *
  * Two modes:
  *   full robot        sm_plant_step: the whole plant, driven by actuator commands;

@@ -9,7 +9,7 @@
 #include "sm_driver.h"
 
 int sm_event_value(sm_sim *s, double t, long long kind, long long detail, double value) {
-  if (s->n_events >= s->max_events) return SM_EVENTS_FULL;
+  if (s->n_events >= s->model->max_events) return SM_EVENTS_FULL;
   s->event_t[s->n_events] = t;
   s->event_kind[s->n_events] = kind;
   s->event_detail[s->n_events] = detail;
@@ -26,10 +26,10 @@ static int event(sm_sim *s, double t, long long kind, long long detail) {
  * setup is SM_BAD_SETUP, never a SIGFPE or a write past the records.  A horizon run (sm_run, sm_rigid_run)
  * also needs per_ctrl >= 1 (k % per_ctrl): sm_horizon_ok. */
 int sm_setup_ok(const sm_sim *s) {
-  return s->n_sub >= 1 && s->n_samples >= 0 && s->max_events >= 0 && s->h_s > 0.0 && isfinite(s->h_s);
+  return s->model->n_sub >= 1 && s->model->n_samples >= 0 && s->model->max_events >= 0 && s->model->h_s > 0.0 && isfinite(s->model->h_s);
 }
 
-int sm_horizon_ok(const sm_sim *s) { return sm_setup_ok(s) && s->per_ctrl >= 1; }
+int sm_horizon_ok(const sm_sim *s) { return sm_setup_ok(s) && s->model->per_ctrl >= 1; }
 
 int sm_start(sm_sim *s) {
   if (!sm_setup_ok(s)) return SM_BAD_SETUP;
@@ -49,7 +49,7 @@ int sm_apply_command(sm_sim *s, const double *raw, double t) {
   int i;
   s->saturated = 0;
   for (i = 0; i < 5; ++i) {
-    double r = raw[i], lim = s->limits[i];
+    double r = raw[i], lim = s->model->limits[i];
     if (!isfinite(r)) {
       s->fail_t = t;
       s->fail_value = r;
@@ -90,6 +90,6 @@ int sm_take_command(sm_sim *s, double t, const double *cstate, const double *raw
 
 /* Sample k's start: paced in real time, the sensor's error at k added to the sum the controller averages. */
 void sm_sample_start(sm_sim *s, long long k) {
-  if (s->realtime) sm_pace(s, k);
-  sm_sensor_add(s->noise_seed, k, s->sensor_std, s->sensor_bias, s->sensor_sum);
+  if (s->model->realtime) sm_pace(s, k);
+  sm_sensor_add(s->model->noise_seed, k, s->model->sensor_std, s->model->sensor_bias, s->sensor_sum);
 }
