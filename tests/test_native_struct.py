@@ -1,4 +1,4 @@
-"""The drivers' structs (``spacemanip/native/sm_sim.h``): the faces made from the header against the compiler's layout."""
+"""The drivers' structs (``spacemanip/native/sm_sim.h``): faces made from the header, against the compiled layout."""
 
 from __future__ import annotations
 
@@ -23,7 +23,8 @@ def test_every_struct_of_the_header_is_its_compiled_layout_field_by_field():
         assert lib.sm_layout_size(name.encode()) == ctypes.sizeof(face)
         names, i, offset, size = [], 0, ctypes.c_longlong(), ctypes.c_longlong()
         while (field := lib.sm_layout_field(name.encode(), i, ctypes.byref(offset), ctypes.byref(size))) is not None:
-            assert (offset.value, size.value) == (getattr(face, field.decode()).offset, getattr(face, field.decode()).size)
+            member = getattr(face, field.decode())
+            assert (offset.value, size.value) == (member.offset, member.size)
             names.append(field.decode())
             i += 1
         assert names == [n for n, _ in face._fields_]
