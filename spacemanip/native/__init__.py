@@ -107,6 +107,14 @@ class Driver:
         the compliant one's.
     variant
         The model variant (``compliance.axes``) the inputs are for: its drivers run them.
+
+    Attributes
+    ----------
+    model
+        The run's constant ``sm_model``: what the drivers read and never write.
+    sim
+        The run's data, ``sm_sim``: counters, state, records, the rigid contact's mode (``sim.contact``) and
+        the pacing (``sim.pacing``).
     """
 
     def __init__(

@@ -33,7 +33,8 @@ class Field:
     """One field of a struct as the header declares it.
 
     ``kind``: ``long long``, ``double``, ``casadi_int`` or a struct's name; ``pointer``: a pointer to it (a
-    ``ctypes`` face holds it as an address); ``dims``: its array sizes, numbers or size macros' names.
+    ``ctypes`` face holds it as an address); ``dims``: its array sizes, numbers or size macros' names;
+    ``volatile``: declared so (written from another thread).
     """
 
     name: str
