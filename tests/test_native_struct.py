@@ -1,4 +1,4 @@
-"""The drivers' structs (``spacemanip/native/sm_sim.h``): faces made from the header, against the compiled layout."""
+"""The drivers' structs (``spacemanip/run/native/sm_sim.h``): faces made from the header, against the compiled one."""
 
 from __future__ import annotations
 
@@ -6,11 +6,11 @@ import ctypes
 
 import pytest
 
-from spacemanip.backend import library
-from spacemanip.layout import LOOP_VARIANT
-from spacemanip.native import Model, Sim, check_struct
-from spacemanip.native.header import ctypes_faces, parse
-from spacemanip.native.sim import HEADER, faces
+from spacemanip.model.backend import library
+from spacemanip.model.layout import LOOP_VARIANT
+from spacemanip.run.native import Model, Sim, check_struct
+from spacemanip.run.native.header import ctypes_faces, parse
+from spacemanip.run.native.sim import HEADER, faces
 
 STRUCTS = ("sm_model", "sm_contact_mode", "sm_pacing", "sm_sim")
 

@@ -14,9 +14,9 @@ from pathlib import Path
 
 import pytest
 
-from spacemanip.backend import GENERATED, NATIVE
-from spacemanip.layout import VARIANTS
-from spacemanip.library_build import compiler
+from spacemanip.model.backend import GENERATED, NATIVE
+from spacemanip.model.layout import VARIANTS
+from spacemanip.model.library_build import compiler
 
 TESTS = Path(__file__).parent / "native"
 UNITS = sorted(TESTS.glob("test_*.c"))
