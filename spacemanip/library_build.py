@@ -55,6 +55,8 @@ CFLAGS = (
 )
 # A wheel travels to other machines of its platform: the same flags without host-only instructions.
 PORTABLE_CFLAGS = tuple(f for f in CFLAGS if f != "-march=native")
+# The rigid model's driver, by stage (rigid_contact.h): its modes, impacts, time steps, event-driven step, loop.
+RIGID_SOURCES = ("rigid_modes.c", "rigid_impacts.c", "rigid_time_steps.c", "rigid_event_step.c", "rigid_loop.c")
 # The hand-written drivers in the package's native/ folder, one job a file: the steps both drivers share, the
 # random numbers, the real-time pacing, the compliant model's steps, its loop, its lanes, the plant alone, the
 # struct's layout for its ctypes face, and the rigid model's driver.
@@ -67,11 +69,11 @@ DRIVER_SOURCES = (
     "lanes.c",
     "plant_api.c",
     "sm_sim.c",
-    "rigid_loop.c",
+    *RIGID_SOURCES,
 )
-# The driver source each optional part of a variant's closed loop is (MANIFEST.json's variants' "parts"): a
-# variant without it is built without it.
-PART_SOURCES = {"rigid": "rigid_loop.c", "lanes": "lanes.c"}
+# The driver sources of each optional part of a variant's closed loop (MANIFEST.json's variants' "parts"): a
+# variant without it is built without them.
+PART_SOURCES = {"rigid": RIGID_SOURCES, "lanes": ("lanes.c",)}
 # The plant library's public headers (make plant copies them beside the generated ones): its API and its struct.
 PLANT_HEADERS = ("sm_plant.h", "sm_sim.h")
 
@@ -134,7 +136,7 @@ def variant_builds(generated: Path, native: Path) -> list[VariantBuild]:
     for axes, v in sorted(manifest.get("variants", {}).items(), key=lambda kv: int(kv[0])):
         if int(axes) == 1 or not v.get("closed_loop"):
             continue
-        left_out = {PART_SOURCES[part] for part, derived in v.get("parts", {}).items() if not derived}
+        left_out = {n for part, derived in v.get("parts", {}).items() if not derived for n in PART_SOURCES[part]}
         sources = tuple(native / n for n in DRIVER_SOURCES if n not in left_out)
         out.append(VariantBuild(int(axes), f"{manifest['library']}{v['suffix']}.so", sources, (f"-DSM_AXES={axes}",)))
     return out

@@ -2,7 +2,7 @@
 
 The model is ``derive/rigid.py``'s generated functions (the constrained
 dynamics in every contact mode, an RK4 step, the impulse of a new
-constraint) driven by ``spacemanip/native/rigid_loop.c`` (the modes, impacts,
+constraint) driven by ``spacemanip/native/rigid_*.c`` (the modes, impacts,
 their location in the step and the transitions; its header describes
 them).  This module gives the driver its constants and reads its run back.
 
