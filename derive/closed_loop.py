@@ -314,14 +314,16 @@ def aligned_entries(layout) -> list[tuple[int, float]]:
     return out
 
 
-def build_closed_loop(fns: dict[str, ca.Function], layout, variant: str = "", rigid: bool = True) -> list[ca.Function]:
+def build_closed_loop(
+    fns: dict[str, ca.Function], layout, variant: str = "", rigid: bool = True, axes: int = 1
+) -> list[ca.Function]:
     """The closed loop's functions, built on the model's ee_pose, ee_jacobian, qdot and forward_dynamics.
 
     The compliant contact's (here) and, with ``rigid``, the rigid one's (:func:`derive.rigid.build_rigid`).
     Each comes twice: for any geometry, and ``<name>_aligned`` for the :data:`ALIGNED_GEOMETRY` (which ignores
     the entries of ``p`` it fixes).  ``fns`` are one model variant's functions by their plain names, ``layout``
     its parameter layout; ``variant`` (``""`` for the paper's hinge, ``"_axes2"`` for the gimbal) ends every
-    name, and the SIMD lanes' forms are the paper's variant's only.
+    name, and the SIMD lanes' forms are the paper's variant's only; ``axes``: the variant's compliance hinges.
     """
     fixed = dict(aligned_entries(layout))
 
@@ -334,7 +336,7 @@ def build_closed_loop(fns: dict[str, ca.Function], layout, variant: str = "", ri
     out = []
     for geometry, suffix in ((general, ""), (aligned, "_aligned")):
         out += _closed_loop_functions(fns, geometry, suffix, variant)
-        out += build_rigid(fns, geometry, suffix, rk4) if rigid else []
+        out += build_rigid(fns, geometry, suffix + variant, rk4, axes) if rigid else []
     return out
 
 

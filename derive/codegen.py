@@ -75,8 +75,8 @@ class Signature:
 VARIANT_SUFFIX = {1: "", 2: "_axes2"}
 #: What each variant's closed loop is derived with beyond the compliant contact, the controller and the
 #: simulator table: the rigid contact's model (derive/rigid.py) and the SIMD lanes' forms (derive/lanes.py).
-#: The gimbal's have not been derived yet: the run time refuses them for it, naming the part.
-PARTS = {1: {"rigid": True, "lanes": True}, 2: {"rigid": False, "lanes": False}}
+#: The gimbal's SIMD lanes have not been derived yet: the run time refuses them for it, naming the part.
+PARTS = {1: {"rigid": True, "lanes": True}, 2: {"rigid": True, "lanes": False}}
 #: Functions that do not depend on the compliance's variant (one copy serves both).
 SHARED_FUNCTIONS = ("attitude_error",)
 
@@ -333,14 +333,14 @@ def write_generated(out_dir: Path) -> dict:
     t_sympy = time.perf_counter() - t0
     functions = build_functions(model, dyn)
     functions += build_closed_loop({f.name(): f for f in functions}, PARAMETER_LAYOUT)
-    # The two-axis gimbal's model and its compliant closed loop (no rigid model, no SIMD lanes yet: PARTS).
+    # The two-axis gimbal's model and its closed loop, compliant and rigid (no SIMD lanes yet: PARTS).
     t1 = time.perf_counter()
     gimbal = build_model(make_symbols(2))
     t_sympy += time.perf_counter() - t1
     variant2 = [f for f in build_functions(gimbal, build_dynamics(gimbal)) if f.name() not in SHARED_FUNCTIONS]
     functions += variant2
     plain = {f.name().removesuffix(VARIANT_SUFFIX[2]): f for f in variant2}
-    functions += build_closed_loop(plain, variant_layouts(2)[2], VARIANT_SUFFIX[2], rigid=PARTS[2]["rigid"])
+    functions += build_closed_loop(plain, variant_layouts(2)[2], VARIANT_SUFFIX[2], rigid=PARTS[2]["rigid"], axes=2)
     t_casadi = time.perf_counter() - t0 - t_sympy
 
     out_dir = Path(out_dir)
@@ -396,6 +396,8 @@ def write_generated(out_dir: Path) -> dict:
                 "state": [[name, n] for name, n in layouts.state_layout(axes)],
                 "closed_loop": True,
                 "parts": PARTS[axes],
+                "rigid_mode": [[name, n] for name, n in layouts.rigid_mode_layout(axes)],
+                "rigid": [[name, n] for name, n in layouts.rigid_layout(axes)],
             }
             for axes in AXES
         },

@@ -90,26 +90,41 @@ LOOP_LAYOUT = (
 PHASES = ("approach", "push", "release", "retract")
 EXHAUSTED = ("", "rotary", "linear")  # why a push ended early, by the code in cstate's "exhausted"
 
-#: The rigid contact's mode as the C driver hands it to ``derive/rigid.py``'s functions: which constraint rows hold.
-RIGID_MODE_LAYOUT = (
-    ("point", 3),  # the contact point, end-effector frame: a rim point (edge), the sole's centre (flat, free)
-    ("rows", 9),  # the linear rows' directions T, row-major: I holds the point, [n; 0; 0] lets it slide
-    ("forces", 9),  # the directions their multipliers push along, row-major: T, or n − μ s for a sliding normal
-    ("active", 9),  # 0/1 per row: linear (3), angular (3), the stops of JOINT_STOPS (3)
-    ("anchor", 3),  # where the contact point is held, inertial
-    ("anchor_rotation", 9),  # the flat foot's held orientation, row-major
-    ("stop_target", 3),  # the end each held stop holds its joint at
-    ("angular", 9),  # the angular rows' axes A (rows A ω), row-major: I (flat), [a; n; l] (line: a and n held)
-)
-#: The rigid model's constants for the C driver: the rim points (end-effector frame), the surface's restitution,
-#: and per joint of JOINT_STOPS its stops' restitution and the speed under which a stop impact is plastic.
-RIGID_LAYOUT = (
-    ("rim", 3 * N_RIM),  # row i: rim point i
-    ("restitution", 1),
-    ("travel", 2 * len(JOINT_STOPS)),  # [lo, hi] per joint
-    ("stop_restitution", len(JOINT_STOPS)),
-    ("stop_plastic", len(JOINT_STOPS)),
-)
+def rigid_mode_layout(axes: int = 1) -> tuple[tuple[str, int], ...]:
+    """The rigid contact's mode as the C driver hands it to ``derive/rigid.py``'s functions: which rows hold.
+
+    One row per joint stop of the variant with ``axes`` compliance hinges (the gimbal's roll hinge has its own).
+    """
+    stops = len(joint_stops(axes))
+    return (
+        ("point", 3),  # the contact point, end-effector frame: a rim point (edge), the sole's centre (flat, free)
+        ("rows", 9),  # the linear rows' directions T, row-major: I holds the point, [n; 0; 0] lets it slide
+        ("forces", 9),  # the directions their multipliers push along, row-major: T, or n − μ s for a sliding normal
+        ("active", 6 + stops),  # 0/1 per row: linear (3), angular (3), the variant's joint stops
+        ("anchor", 3),  # where the contact point is held, inertial
+        ("anchor_rotation", 9),  # the flat foot's held orientation, row-major
+        ("stop_target", stops),  # the end each held stop holds its joint at
+        ("angular", 9),  # the angular rows' axes A (rows A ω), row-major: I (flat), [a; n; l] (line: a and n held)
+    )
+
+
+def rigid_layout(axes: int = 1) -> tuple[tuple[str, int], ...]:
+    """The rigid model's constants for the C driver: the rim points (end-effector frame), the surface's
+    restitution, and per joint stop of the variant its travel, its stops' restitution and the speed under which
+    a stop impact is plastic."""
+    stops = len(joint_stops(axes))
+    return (
+        ("rim", 3 * N_RIM),  # row i: rim point i
+        ("restitution", 1),
+        ("travel", 2 * stops),  # [lo, hi] per joint
+        ("stop_restitution", stops),
+        ("stop_plastic", stops),
+    )
+
+
+#: The paper's variant's (the manifest's top level; each variant's are under its ``variants`` entry).
+RIGID_MODE_LAYOUT = rigid_mode_layout(1)
+RIGID_LAYOUT = rigid_layout(1)
 RIGID_MODES = ("free", "edge", "flat", "line")  # the foot's contact: none, one rim point, the sole, two rim points
 #: The rigid model's thresholds (m/s; impacts per step).
 RIGID_THRESHOLDS = (
@@ -229,6 +244,10 @@ def _variant_lines(axes: int, renamed: list[str]) -> list[str]:
         f"#define NSTOPS {len(stops)}",
         "#define STOP_COORDINATES {" + ", ".join(str(j[3]) for j in stops) + "}",
         "#define STOP_RATES {" + ", ".join(str(j[4]) for j in stops) + "}",
+        # the rigid contact's mode vector and constants, whose stops' blocks are the variant's
+        f"#define NMODE {size(rigid_mode_layout(axes))}",
+        *(f"#define MODE_{name.upper()} {i}" for name, i in offsets(rigid_mode_layout(axes)).items()),
+        *(f"#define RIGID_{name.upper()} {i}" for name, i in offsets(rigid_layout(axes)).items()),
         *(f"#define {name} {name}{suffix}\n#define {name}_work {name}{suffix}_work" for name in renamed),
     ]
 
@@ -269,9 +288,6 @@ def c_header(sz_arg: int, sz_res: int, lanes: list[str], renamed: dict[int, list
         f"#define CS_PHASE {cstate['phase']}",
         f"#define CS_EXHAUSTED {cstate['exhausted']}",
         f"#define BISECTIONS {BISECTIONS}",
-        f"#define NMODE {size(RIGID_MODE_LAYOUT)}",
-        *(f"#define MODE_{name.upper()} {i}" for name, i in offsets(RIGID_MODE_LAYOUT).items()),
-        *(f"#define RIGID_{name.upper()} {i}" for name, i in offsets(RIGID_LAYOUT).items()),
         *(f"#define SURFACE_{name.upper()} {i}" for name, i in offsets(SURFACE_LAYOUT).items()),
         *(f"#define {name.upper()} {value!r}" for name, value in RIGID_THRESHOLDS),
         f"#define BOUNCED {BOUNCED}",

@@ -2,7 +2,7 @@
 
 The foot is held by kinematic constraints whose multipliers are the contact's
 wrench.  One function covers every mode because a mode is data, the
-``RIGID_MODE_LAYOUT`` vector the C driver (``spacemanip/native/rigid_loop.c``)
+``rigid_mode_layout`` vector the C driver (``spacemanip/native/rigid_modes.c``)
 sets from its mode logic:
 
 - linear rows ``T (v + ω × r)`` on the velocity of the contact point ``r``
@@ -11,7 +11,7 @@ sets from its mode logic:
 - angular rows ``A ω`` about the axes ``A``: ``A = I`` holds a flat foot's
   orientation; a sole on one edge (a line through two rim points, ``l``
   along it) holds ``a = l × n`` and ``n`` and turns freely about ``l``;
-- one row per joint held at an end stop, ``ż_j``.
+- one row per joint held at an end stop, ``ż_j`` (the gimbal's roll hinge has its own stops).
 
 Rows switched off by ``active`` get a unit diagonal and a zero right-hand
 side, so their multiplier is exactly zero and the system keeps its size
@@ -28,13 +28,23 @@ from __future__ import annotations
 
 import casadi as ca
 
-from derive.end_stops import JOINT_STOPS
-from derive.layouts import N_RIM, NX, RIGID_MODE_LAYOUT, SURFACE_LAYOUT, size
+from derive.end_stops import joint_stops
+from derive.layouts import N_RIM, SURFACE_LAYOUT, rigid_mode_layout, size, state_layout
 from derive.linear_algebra import cholesky_solve, lu_solve
 from derive.to_casadi import named_function, unpack
 
 BAUMGARTE = 50.0  # rad/s: constraint drift decays in ~20 ms, ω_b h = 0.05 at 1 kHz
-N_ROWS = 6 + len(JOINT_STOPS)
+
+
+def n_rows(axes: int = 1) -> int:
+    """The rows of a mode of the variant with ``axes`` compliance hinges: linear (3), angular (3), its stops."""
+    return 6 + len(joint_stops(axes))
+
+
+def _split(x, axes: int):
+    """``q`` and ``z`` of the driver's state ``x`` (``state_layout(axes)``)."""
+    nq, nz = (n for _, n in state_layout(axes)[:2])
+    return x[:nq], x[nq : nq + nz]
 
 
 def _matrix3(v: ca.SX) -> ca.SX:
@@ -47,14 +57,16 @@ def _rotation_error(E: ca.SX) -> ca.SX:
     return 0.5 * ca.vertcat(E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1])
 
 
-def constraint_rows(x, mode, p, fns: dict[str, ca.Function], stops: bool = True) -> dict[str, ca.SX]:
-    """The mode's rows on ``ż`` (``C``, ``D``: 9×9, or 6×9 without the stops' rows), their velocities, biases, errors.
+def constraint_rows(x, mode, p, fns: dict[str, ca.Function], stops: bool = True, axes: int = 1) -> dict[str, ca.SX]:
+    """The mode's rows on ``ż`` (``C``, ``D``: ``n_rows(axes)`` × nz, or 6 × nz without the stops' rows), their
+    velocities, biases, errors.
 
     Also the kinematics the wrench needs: the contact point's offset ``r``
     (inertial) and the rows' mask.
     """
-    q, z = x[:10], x[10:19]
-    m = unpack(RIGID_MODE_LAYOUT, mode)
+    q, z = _split(x, axes)
+    nz = z.numel()
+    m = unpack(rigid_mode_layout(axes), mode)
     pos, R3 = fns["ee_pose"](q, p)
     J = fns["ee_jacobian"](q, p)
     Jb = fns["ee_bias_acceleration"](q, z, p)
@@ -64,8 +76,8 @@ def constraint_rows(x, mode, p, fns: dict[str, ca.Function], stops: bool = True)
     T, D, A = _matrix3(m["rows"]), _matrix3(m["forces"]), _matrix3(m["angular"])
     # The point's velocity v + ω × r as rows on ż: J_v − [r]× J_ω.
     J_point = J[:3, :] - ca.skew(r) @ J[3:, :]
-    held = JOINT_STOPS if stops else ()
-    E = ca.SX.zeros(len(held), 9)
+    held = joint_stops(axes) if stops else ()
+    E = ca.SX.zeros(len(held), nz)
     stop_velocity, stop_error = [], []
     for j, (_, _, _, iq, iz) in enumerate(held):
         E[j, iz] = 1
@@ -99,7 +111,9 @@ def _masked(A: ca.SX, active: ca.SX) -> ca.SX:
     return out
 
 
-def rigid_derivative(x, u, mode, p, fns: dict[str, ca.Function], stops: bool = True) -> tuple[ca.SX, ca.SX, ca.SX]:
+def rigid_derivative(
+    x, u, mode, p, fns: dict[str, ca.Function], stops: bool = True, axes: int = 1
+) -> tuple[ca.SX, ca.SX, ca.SX]:
     """ẋ under the mode's constraints, the contact's wrench (inertial, at the contact point) and the stops' forces.
 
     ``M ż = Q − h + Dᵀ λ`` with ``C ż = −2 ω_b C z − ω_b² e − b`` (``e`` the
@@ -109,8 +123,8 @@ def rigid_derivative(x, u, mode, p, fns: dict[str, ca.Function], stops: bool = T
     stops' rows are left out (their forces zero): 22 % fewer operations for
     the usual case, no joint at a stop.
     """
-    q, z = x[:10], x[10:19]
-    rows = constraint_rows(x, mode, p, fns, stops)
+    q, z = _split(x, axes)
+    rows = constraint_rows(x, mode, p, fns, stops, axes)
     n = rows["C"].shape[0]
     active = rows["active"]
     C = ca.diag(active) @ rows["C"]
@@ -123,11 +137,11 @@ def rigid_derivative(x, u, mode, p, fns: dict[str, ca.Function], stops: bool = T
     zdot = Y[:, n] + Y[:, :n] @ lam
     force = rows["forces"].T @ lam[:3]
     wrench = ca.vertcat(force, ca.cross(rows["r"], force) + rows["angular"].T @ lam[3:6])
-    stop_force = lam[6:] if stops else ca.SX.zeros(len(JOINT_STOPS))
+    stop_force = lam[6:] if stops else ca.SX.zeros(len(joint_stops(axes)))
     return ca.vertcat(fns["qdot"](q, z), zdot, force), wrench, stop_force
 
 
-def rigid_impact(x, mode, target, keep, p, fns: dict[str, ca.Function]) -> tuple[ca.SX, ca.SX, ca.SX]:
+def rigid_impact(x, mode, target, keep, p, fns: dict[str, ca.Function], axes: int = 1) -> tuple[ca.SX, ca.SX, ca.SX]:
     """The impulse that brings the mode's rows to ``target`` velocities: ``C M⁻¹ Cᵀ Λ = target − C z``.
 
     A row with ``keep`` = 1 keeps its velocity instead (right-hand side 0): a
@@ -137,8 +151,8 @@ def rigid_impact(x, mode, target, keep, p, fns: dict[str, ca.Function]) -> tuple
     apply a ``Λ`` it has limited to the friction cone: ``Δz = M⁻¹ Cᵀ Λ``) and
     the rows' velocities before the impact.
     """
-    q, z = x[:10], x[10:19]
-    rows = constraint_rows(x, mode, p, fns)
+    q, z = _split(x, axes)
+    rows = constraint_rows(x, mode, p, fns, axes=axes)
     active = rows["active"]
     C = ca.diag(active) @ rows["C"]
     response = cholesky_solve(fns["mass_matrix"](q, p), C.T)
@@ -147,26 +161,28 @@ def rigid_impact(x, mode, target, keep, p, fns: dict[str, ca.Function]) -> tuple
     return impulse, response, velocity
 
 
-def build_rigid(fns: dict[str, ca.Function], geometry, suffix: str, rk4) -> list[ca.Function]:
+def build_rigid(fns: dict[str, ca.Function], geometry, suffix: str, rk4, axes: int = 1) -> list[ca.Function]:
     """``rigid_derivative``, ``rigid_step`` (an RK4 step), ``rigid_impact``, ``rigid_kinematics``, ``rigid_rim``.
 
     The derivative and the step come twice: with the stops' rows, and
     without (``rigid_no_stops_*``, which the driver calls while no stop
     holds a joint).  ``geometry`` maps the parameter vector (the aligned
-    geometry's fixed entries, or none), ``rk4`` is the closed loop's integrator.
+    geometry's fixed entries, or none), ``rk4`` is the closed loop's integrator; ``fns`` are the model
+    functions of the variant with ``axes`` compliance hinges, ``suffix`` ends every name.
     """
-    x, u = ca.SX.sym("x", NX), ca.SX.sym("u", 5)
-    mode, target = ca.SX.sym("mode", size(RIGID_MODE_LAYOUT)), ca.SX.sym("target", N_ROWS)
-    keep = ca.SX.sym("keep", N_ROWS)
+    nx, n_mode = size(state_layout(axes)), size(rigid_mode_layout(axes))
+    x, u = ca.SX.sym("x", nx), ca.SX.sym("u", 5)
+    mode, target = ca.SX.sym("mode", n_mode), ca.SX.sym("target", n_rows(axes))
+    keep = ca.SX.sym("keep", n_rows(axes))
     p_in = ca.SX.sym("p", fns["ee_pose"].size1_in(1))
     surface = ca.SX.sym("surface", size(SURFACE_LAYOUT))
     p = geometry(p_in)
     Ix, Iu, Im, Ip = ("x", x), ("u", u), ("mode", mode), ("p", p_in)
     derivatives, steps = [], []
-    xm, um, mm = ca.MX.sym("x", NX), ca.MX.sym("u", 5), ca.MX.sym("mode", size(RIGID_MODE_LAYOUT))
+    xm, um, mm = ca.MX.sym("x", nx), ca.MX.sym("u", 5), ca.MX.sym("mode", n_mode)
     pm, hm = ca.MX.sym("p", p_in.numel()), ca.MX.sym("h")
     for stops, name in ((True, "rigid"), (False, "rigid_no_stops")):
-        xdot, wrench, stop_force = rigid_derivative(x, u, mode, p, fns, stops)
+        xdot, wrench, stop_force = rigid_derivative(x, u, mode, p, fns, stops, axes)
         derivative = named_function(
             f"{name}_derivative{suffix}",
             [Ix, Iu, Im, Ip],
@@ -176,7 +192,7 @@ def build_rigid(fns: dict[str, ca.Function], geometry, suffix: str, rk4) -> list
         names = ["x", "u", "mode", "p", "h"]
         steps.append(ca.Function(f"{name}_step{suffix}", [xm, um, mm, pm, hm], [x_next], names, ["x_next"]))
         derivatives.append(derivative)
-    impulse, response, velocity = rigid_impact(x, mode, target, keep, p, fns)
+    impulse, response, velocity = rigid_impact(x, mode, target, keep, p, fns, axes)
     impact = named_function(
         "rigid_impact" + suffix,
         [Ix, Im, ("target", target), ("keep", keep), Ip],
@@ -184,7 +200,7 @@ def build_rigid(fns: dict[str, ca.Function], geometry, suffix: str, rk4) -> list
     )
     # The geometry the mode logic reads: each rim point's gap, the contact point, the foot's rotation, its twist.
     s = unpack(SURFACE_LAYOUT, surface)
-    q, z = x[:10], x[10:19]
+    q, z = _split(x, axes)
     pos, R3 = fns["ee_pose"](q, p)
     rim = ca.SX.sym("rim", 3, N_RIM)
     gaps = ca.vertcat(*[ca.dot(s["normal"], pos + R3 @ rim[:, i]) - s["offset"] for i in range(rim.shape[1])])

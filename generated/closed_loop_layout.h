@@ -26,6 +26,20 @@
 #define NSTOPS 3
 #define STOP_COORDINATES {7, 8, 9}
 #define STOP_RATES {7, 3, 8}
+#define NMODE 54
+#define MODE_POINT 0
+#define MODE_ROWS 3
+#define MODE_FORCES 12
+#define MODE_ACTIVE 21
+#define MODE_ANCHOR 30
+#define MODE_ANCHOR_ROTATION 33
+#define MODE_STOP_TARGET 42
+#define MODE_ANGULAR 45
+#define RIGID_RIM 0
+#define RIGID_RESTITUTION 24
+#define RIGID_TRAVEL 25
+#define RIGID_STOP_RESTITUTION 31
+#define RIGID_STOP_PLASTIC 34
 #elif SM_AXES == 2
 #define NX 24
 #define X_Q 0
@@ -46,6 +60,20 @@
 #define NSTOPS 4
 #define STOP_COORDINATES {7, 8, 9, 10}
 #define STOP_RATES {7, 3, 8, 9}
+#define NMODE 56
+#define MODE_POINT 0
+#define MODE_ROWS 3
+#define MODE_FORCES 12
+#define MODE_ACTIVE 21
+#define MODE_ANCHOR 31
+#define MODE_ANCHOR_ROTATION 34
+#define MODE_STOP_TARGET 43
+#define MODE_ANGULAR 47
+#define RIGID_RIM 0
+#define RIGID_RESTITUTION 24
+#define RIGID_TRAVEL 25
+#define RIGID_STOP_RESTITUTION 33
+#define RIGID_STOP_PLASTIC 37
 #define paper_control paper_control_axes2
 #define paper_control_work paper_control_axes2_work
 #define closed_loop_derivative closed_loop_derivative_axes2
@@ -58,6 +86,20 @@
 #define closed_loop_period_work closed_loop_period_axes2_work
 #define table_substep table_substep_axes2
 #define table_substep_work table_substep_axes2_work
+#define rigid_derivative rigid_derivative_axes2
+#define rigid_derivative_work rigid_derivative_axes2_work
+#define rigid_no_stops_derivative rigid_no_stops_derivative_axes2
+#define rigid_no_stops_derivative_work rigid_no_stops_derivative_axes2_work
+#define rigid_step rigid_step_axes2
+#define rigid_step_work rigid_step_axes2_work
+#define rigid_no_stops_step rigid_no_stops_step_axes2
+#define rigid_no_stops_step_work rigid_no_stops_step_axes2_work
+#define rigid_impact rigid_impact_axes2
+#define rigid_impact_work rigid_impact_axes2_work
+#define rigid_kinematics rigid_kinematics_axes2
+#define rigid_kinematics_work rigid_kinematics_axes2_work
+#define rigid_rim rigid_rim_axes2
+#define rigid_rim_work rigid_rim_axes2_work
 #define paper_control_aligned paper_control_aligned_axes2
 #define paper_control_aligned_work paper_control_aligned_axes2_work
 #define closed_loop_derivative_aligned closed_loop_derivative_aligned_axes2
@@ -70,6 +112,20 @@
 #define closed_loop_period_aligned_work closed_loop_period_aligned_axes2_work
 #define table_substep_aligned table_substep_aligned_axes2
 #define table_substep_aligned_work table_substep_aligned_axes2_work
+#define rigid_derivative_aligned rigid_derivative_aligned_axes2
+#define rigid_derivative_aligned_work rigid_derivative_aligned_axes2_work
+#define rigid_no_stops_derivative_aligned rigid_no_stops_derivative_aligned_axes2
+#define rigid_no_stops_derivative_aligned_work rigid_no_stops_derivative_aligned_axes2_work
+#define rigid_step_aligned rigid_step_aligned_axes2
+#define rigid_step_aligned_work rigid_step_aligned_axes2_work
+#define rigid_no_stops_step_aligned rigid_no_stops_step_aligned_axes2
+#define rigid_no_stops_step_aligned_work rigid_no_stops_step_aligned_axes2_work
+#define rigid_impact_aligned rigid_impact_aligned_axes2
+#define rigid_impact_aligned_work rigid_impact_aligned_axes2_work
+#define rigid_kinematics_aligned rigid_kinematics_aligned_axes2
+#define rigid_kinematics_aligned_work rigid_kinematics_aligned_axes2_work
+#define rigid_rim_aligned rigid_rim_aligned_axes2
+#define rigid_rim_aligned_work rigid_rim_aligned_axes2_work
 #else
 #error "SM_AXES: the model has no such compliance variant"
 #endif
@@ -82,20 +138,6 @@
 #define CS_PHASE 0
 #define CS_EXHAUSTED 11
 #define BISECTIONS 24
-#define NMODE 54
-#define MODE_POINT 0
-#define MODE_ROWS 3
-#define MODE_FORCES 12
-#define MODE_ACTIVE 21
-#define MODE_ANCHOR 30
-#define MODE_ANCHOR_ROTATION 33
-#define MODE_STOP_TARGET 42
-#define MODE_ANGULAR 45
-#define RIGID_RIM 0
-#define RIGID_RESTITUTION 24
-#define RIGID_TRAVEL 25
-#define RIGID_STOP_RESTITUTION 31
-#define RIGID_STOP_PLASTIC 34
 #define SURFACE_NORMAL 0
 #define SURFACE_FALL_LINE 3
 #define SURFACE_LATERAL 6

@@ -17,78 +17,96 @@ extern "C" {
 #define casadi_int long long int
 #endif
 
-int generalized_momentum(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int generalized_momentum_checkout(void);
-void generalized_momentum_release(int mem);
-void generalized_momentum_incref(void);
-void generalized_momentum_decref(void);
-casadi_int generalized_momentum_n_in(void);
-casadi_int generalized_momentum_n_out(void);
-casadi_real generalized_momentum_default_in(casadi_int i);
-const char* generalized_momentum_name_in(casadi_int i);
-const char* generalized_momentum_name_out(casadi_int i);
-const casadi_int* generalized_momentum_sparsity_in(casadi_int i);
-const casadi_int* generalized_momentum_sparsity_out(casadi_int i);
-int generalized_momentum_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int generalized_momentum_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define generalized_momentum_SZ_ARG 3
-#define generalized_momentum_SZ_RES 1
-#define generalized_momentum_SZ_IW 0
-#define generalized_momentum_SZ_W 0
-int generalized_force(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int generalized_force_checkout(void);
-void generalized_force_release(int mem);
-void generalized_force_incref(void);
-void generalized_force_decref(void);
-casadi_int generalized_force_n_in(void);
-casadi_int generalized_force_n_out(void);
-casadi_real generalized_force_default_in(casadi_int i);
-const char* generalized_force_name_in(casadi_int i);
-const char* generalized_force_name_out(casadi_int i);
-const casadi_int* generalized_force_sparsity_in(casadi_int i);
-const casadi_int* generalized_force_sparsity_out(casadi_int i);
-int generalized_force_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int generalized_force_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define generalized_force_SZ_ARG 5
-#define generalized_force_SZ_RES 1
-#define generalized_force_SZ_IW 0
-#define generalized_force_SZ_W 0
-int constrained_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int constrained_dynamics_checkout(void);
-void constrained_dynamics_release(int mem);
-void constrained_dynamics_incref(void);
-void constrained_dynamics_decref(void);
-casadi_int constrained_dynamics_n_in(void);
-casadi_int constrained_dynamics_n_out(void);
-casadi_real constrained_dynamics_default_in(casadi_int i);
-const char* constrained_dynamics_name_in(casadi_int i);
-const char* constrained_dynamics_name_out(casadi_int i);
-const casadi_int* constrained_dynamics_sparsity_in(casadi_int i);
-const casadi_int* constrained_dynamics_sparsity_out(casadi_int i);
-int constrained_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int constrained_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define constrained_dynamics_SZ_ARG 5
-#define constrained_dynamics_SZ_RES 2
-#define constrained_dynamics_SZ_IW 0
-#define constrained_dynamics_SZ_W 0
-int total_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int total_energy_checkout(void);
-void total_energy_release(int mem);
-void total_energy_incref(void);
-void total_energy_decref(void);
-casadi_int total_energy_n_in(void);
-casadi_int total_energy_n_out(void);
-casadi_real total_energy_default_in(casadi_int i);
-const char* total_energy_name_in(casadi_int i);
-const char* total_energy_name_out(casadi_int i);
-const casadi_int* total_energy_sparsity_in(casadi_int i);
-const casadi_int* total_energy_sparsity_out(casadi_int i);
-int total_energy_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int total_energy_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define total_energy_SZ_ARG 3
-#define total_energy_SZ_RES 1
-#define total_energy_SZ_IW 0
-#define total_energy_SZ_W 0
+int mass_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int mass_matrix_checkout(void);
+void mass_matrix_release(int mem);
+void mass_matrix_incref(void);
+void mass_matrix_decref(void);
+casadi_int mass_matrix_n_in(void);
+casadi_int mass_matrix_n_out(void);
+casadi_real mass_matrix_default_in(casadi_int i);
+const char* mass_matrix_name_in(casadi_int i);
+const char* mass_matrix_name_out(casadi_int i);
+const casadi_int* mass_matrix_sparsity_in(casadi_int i);
+const casadi_int* mass_matrix_sparsity_out(casadi_int i);
+int mass_matrix_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int mass_matrix_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define mass_matrix_SZ_ARG 2
+#define mass_matrix_SZ_RES 1
+#define mass_matrix_SZ_IW 0
+#define mass_matrix_SZ_W 0
+int bias(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int bias_checkout(void);
+void bias_release(int mem);
+void bias_incref(void);
+void bias_decref(void);
+casadi_int bias_n_in(void);
+casadi_int bias_n_out(void);
+casadi_real bias_default_in(casadi_int i);
+const char* bias_name_in(casadi_int i);
+const char* bias_name_out(casadi_int i);
+const casadi_int* bias_sparsity_in(casadi_int i);
+const casadi_int* bias_sparsity_out(casadi_int i);
+int bias_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int bias_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define bias_SZ_ARG 3
+#define bias_SZ_RES 1
+#define bias_SZ_IW 0
+#define bias_SZ_W 0
+int forward_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int forward_dynamics_checkout(void);
+void forward_dynamics_release(int mem);
+void forward_dynamics_incref(void);
+void forward_dynamics_decref(void);
+casadi_int forward_dynamics_n_in(void);
+casadi_int forward_dynamics_n_out(void);
+casadi_real forward_dynamics_default_in(casadi_int i);
+const char* forward_dynamics_name_in(casadi_int i);
+const char* forward_dynamics_name_out(casadi_int i);
+const casadi_int* forward_dynamics_sparsity_in(casadi_int i);
+const casadi_int* forward_dynamics_sparsity_out(casadi_int i);
+int forward_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int forward_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define forward_dynamics_SZ_ARG 5
+#define forward_dynamics_SZ_RES 1
+#define forward_dynamics_SZ_IW 0
+#define forward_dynamics_SZ_W 0
+int generalized_forward_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int generalized_forward_dynamics_checkout(void);
+void generalized_forward_dynamics_release(int mem);
+void generalized_forward_dynamics_incref(void);
+void generalized_forward_dynamics_decref(void);
+casadi_int generalized_forward_dynamics_n_in(void);
+casadi_int generalized_forward_dynamics_n_out(void);
+casadi_real generalized_forward_dynamics_default_in(casadi_int i);
+const char* generalized_forward_dynamics_name_in(casadi_int i);
+const char* generalized_forward_dynamics_name_out(casadi_int i);
+const casadi_int* generalized_forward_dynamics_sparsity_in(casadi_int i);
+const casadi_int* generalized_forward_dynamics_sparsity_out(casadi_int i);
+int generalized_forward_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int generalized_forward_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define generalized_forward_dynamics_SZ_ARG 5
+#define generalized_forward_dynamics_SZ_RES 1
+#define generalized_forward_dynamics_SZ_IW 0
+#define generalized_forward_dynamics_SZ_W 0
+int qdot(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int qdot_checkout(void);
+void qdot_release(int mem);
+void qdot_incref(void);
+void qdot_decref(void);
+casadi_int qdot_n_in(void);
+casadi_int qdot_n_out(void);
+casadi_real qdot_default_in(casadi_int i);
+const char* qdot_name_in(casadi_int i);
+const char* qdot_name_out(casadi_int i);
+const casadi_int* qdot_sparsity_in(casadi_int i);
+const casadi_int* qdot_sparsity_out(casadi_int i);
+int qdot_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int qdot_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define qdot_SZ_ARG 2
+#define qdot_SZ_RES 1
+#define qdot_SZ_IW 0
+#define qdot_SZ_W 0
 int ee_pose(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int ee_pose_checkout(void);
 void ee_pose_release(int mem);
@@ -107,114 +125,42 @@ int ee_pose_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw
 #define ee_pose_SZ_RES 2
 #define ee_pose_SZ_IW 0
 #define ee_pose_SZ_W 0
-int ee_bias_acceleration(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int ee_bias_acceleration_checkout(void);
-void ee_bias_acceleration_release(int mem);
-void ee_bias_acceleration_incref(void);
-void ee_bias_acceleration_decref(void);
-casadi_int ee_bias_acceleration_n_in(void);
-casadi_int ee_bias_acceleration_n_out(void);
-casadi_real ee_bias_acceleration_default_in(casadi_int i);
-const char* ee_bias_acceleration_name_in(casadi_int i);
-const char* ee_bias_acceleration_name_out(casadi_int i);
-const casadi_int* ee_bias_acceleration_sparsity_in(casadi_int i);
-const casadi_int* ee_bias_acceleration_sparsity_out(casadi_int i);
-int ee_bias_acceleration_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int ee_bias_acceleration_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define ee_bias_acceleration_SZ_ARG 3
-#define ee_bias_acceleration_SZ_RES 1
-#define ee_bias_acceleration_SZ_IW 0
-#define ee_bias_acceleration_SZ_W 0
-int base_rotation(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int base_rotation_checkout(void);
-void base_rotation_release(int mem);
-void base_rotation_incref(void);
-void base_rotation_decref(void);
-casadi_int base_rotation_n_in(void);
-casadi_int base_rotation_n_out(void);
-casadi_real base_rotation_default_in(casadi_int i);
-const char* base_rotation_name_in(casadi_int i);
-const char* base_rotation_name_out(casadi_int i);
-const casadi_int* base_rotation_sparsity_in(casadi_int i);
-const casadi_int* base_rotation_sparsity_out(casadi_int i);
-int base_rotation_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int base_rotation_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define base_rotation_SZ_ARG 2
-#define base_rotation_SZ_RES 1
-#define base_rotation_SZ_IW 0
-#define base_rotation_SZ_W 0
-int attitude_error(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int attitude_error_checkout(void);
-void attitude_error_release(int mem);
-void attitude_error_incref(void);
-void attitude_error_decref(void);
-casadi_int attitude_error_n_in(void);
-casadi_int attitude_error_n_out(void);
-casadi_real attitude_error_default_in(casadi_int i);
-const char* attitude_error_name_in(casadi_int i);
-const char* attitude_error_name_out(casadi_int i);
-const casadi_int* attitude_error_sparsity_in(casadi_int i);
-const casadi_int* attitude_error_sparsity_out(casadi_int i);
-int attitude_error_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int attitude_error_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define attitude_error_SZ_ARG 1
-#define attitude_error_SZ_RES 1
-#define attitude_error_SZ_IW 0
-#define attitude_error_SZ_W 0
-int table_substep(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int table_substep_checkout(void);
-void table_substep_release(int mem);
-void table_substep_incref(void);
-void table_substep_decref(void);
-casadi_int table_substep_n_in(void);
-casadi_int table_substep_n_out(void);
-casadi_real table_substep_default_in(casadi_int i);
-const char* table_substep_name_in(casadi_int i);
-const char* table_substep_name_out(casadi_int i);
-const casadi_int* table_substep_sparsity_in(casadi_int i);
-const casadi_int* table_substep_sparsity_out(casadi_int i);
-int table_substep_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int table_substep_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define table_substep_SZ_ARG 9
-#define table_substep_SZ_RES 2
-#define table_substep_SZ_IW 0
-#define table_substep_SZ_W 395
-int rigid_derivative(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int rigid_derivative_checkout(void);
-void rigid_derivative_release(int mem);
-void rigid_derivative_incref(void);
-void rigid_derivative_decref(void);
-casadi_int rigid_derivative_n_in(void);
-casadi_int rigid_derivative_n_out(void);
-casadi_real rigid_derivative_default_in(casadi_int i);
-const char* rigid_derivative_name_in(casadi_int i);
-const char* rigid_derivative_name_out(casadi_int i);
-const casadi_int* rigid_derivative_sparsity_in(casadi_int i);
-const casadi_int* rigid_derivative_sparsity_out(casadi_int i);
-int rigid_derivative_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int rigid_derivative_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define rigid_derivative_SZ_ARG 4
-#define rigid_derivative_SZ_RES 3
-#define rigid_derivative_SZ_IW 0
-#define rigid_derivative_SZ_W 0
-int rigid_step(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int rigid_step_checkout(void);
-void rigid_step_release(int mem);
-void rigid_step_incref(void);
-void rigid_step_decref(void);
-casadi_int rigid_step_n_in(void);
-casadi_int rigid_step_n_out(void);
-casadi_real rigid_step_default_in(casadi_int i);
-const char* rigid_step_name_in(casadi_int i);
-const char* rigid_step_name_out(casadi_int i);
-const casadi_int* rigid_step_sparsity_in(casadi_int i);
-const casadi_int* rigid_step_sparsity_out(casadi_int i);
-int rigid_step_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int rigid_step_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define rigid_step_SZ_ARG 9
-#define rigid_step_SZ_RES 4
-#define rigid_step_SZ_IW 0
-#define rigid_step_SZ_W 549
+int force_loop_reduction(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int force_loop_reduction_checkout(void);
+void force_loop_reduction_release(int mem);
+void force_loop_reduction_incref(void);
+void force_loop_reduction_decref(void);
+casadi_int force_loop_reduction_n_in(void);
+casadi_int force_loop_reduction_n_out(void);
+casadi_real force_loop_reduction_default_in(casadi_int i);
+const char* force_loop_reduction_name_in(casadi_int i);
+const char* force_loop_reduction_name_out(casadi_int i);
+const casadi_int* force_loop_reduction_sparsity_in(casadi_int i);
+const casadi_int* force_loop_reduction_sparsity_out(casadi_int i);
+int force_loop_reduction_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int force_loop_reduction_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define force_loop_reduction_SZ_ARG 4
+#define force_loop_reduction_SZ_RES 3
+#define force_loop_reduction_SZ_IW 0
+#define force_loop_reduction_SZ_W 0
+int paper_control(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int paper_control_checkout(void);
+void paper_control_release(int mem);
+void paper_control_incref(void);
+void paper_control_decref(void);
+casadi_int paper_control_n_in(void);
+casadi_int paper_control_n_out(void);
+casadi_real paper_control_default_in(casadi_int i);
+const char* paper_control_name_in(casadi_int i);
+const char* paper_control_name_out(casadi_int i);
+const casadi_int* paper_control_sparsity_in(casadi_int i);
+const casadi_int* paper_control_sparsity_out(casadi_int i);
+int paper_control_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int paper_control_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define paper_control_SZ_ARG 8
+#define paper_control_SZ_RES 2
+#define paper_control_SZ_IW 0
+#define paper_control_SZ_W 0
 int rigid_kinematics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int rigid_kinematics_checkout(void);
 void rigid_kinematics_release(int mem);
@@ -233,42 +179,60 @@ int rigid_kinematics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_i
 #define rigid_kinematics_SZ_RES 4
 #define rigid_kinematics_SZ_IW 0
 #define rigid_kinematics_SZ_W 0
-int paper_control_aligned(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int paper_control_aligned_checkout(void);
-void paper_control_aligned_release(int mem);
-void paper_control_aligned_incref(void);
-void paper_control_aligned_decref(void);
-casadi_int paper_control_aligned_n_in(void);
-casadi_int paper_control_aligned_n_out(void);
-casadi_real paper_control_aligned_default_in(casadi_int i);
-const char* paper_control_aligned_name_in(casadi_int i);
-const char* paper_control_aligned_name_out(casadi_int i);
-const casadi_int* paper_control_aligned_sparsity_in(casadi_int i);
-const casadi_int* paper_control_aligned_sparsity_out(casadi_int i);
-int paper_control_aligned_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int paper_control_aligned_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define paper_control_aligned_SZ_ARG 8
-#define paper_control_aligned_SZ_RES 2
-#define paper_control_aligned_SZ_IW 0
-#define paper_control_aligned_SZ_W 0
-int rigid_impact_aligned(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int rigid_impact_aligned_checkout(void);
-void rigid_impact_aligned_release(int mem);
-void rigid_impact_aligned_incref(void);
-void rigid_impact_aligned_decref(void);
-casadi_int rigid_impact_aligned_n_in(void);
-casadi_int rigid_impact_aligned_n_out(void);
-casadi_real rigid_impact_aligned_default_in(casadi_int i);
-const char* rigid_impact_aligned_name_in(casadi_int i);
-const char* rigid_impact_aligned_name_out(casadi_int i);
-const casadi_int* rigid_impact_aligned_sparsity_in(casadi_int i);
-const casadi_int* rigid_impact_aligned_sparsity_out(casadi_int i);
-int rigid_impact_aligned_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int rigid_impact_aligned_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define rigid_impact_aligned_SZ_ARG 5
-#define rigid_impact_aligned_SZ_RES 3
-#define rigid_impact_aligned_SZ_IW 0
-#define rigid_impact_aligned_SZ_W 0
+int rigid_rim(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int rigid_rim_checkout(void);
+void rigid_rim_release(int mem);
+void rigid_rim_incref(void);
+void rigid_rim_decref(void);
+casadi_int rigid_rim_n_in(void);
+casadi_int rigid_rim_n_out(void);
+casadi_real rigid_rim_default_in(casadi_int i);
+const char* rigid_rim_name_in(casadi_int i);
+const char* rigid_rim_name_out(casadi_int i);
+const casadi_int* rigid_rim_sparsity_in(casadi_int i);
+const casadi_int* rigid_rim_sparsity_out(casadi_int i);
+int rigid_rim_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int rigid_rim_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define rigid_rim_SZ_ARG 3
+#define rigid_rim_SZ_RES 2
+#define rigid_rim_SZ_IW 0
+#define rigid_rim_SZ_W 0
+int rigid_derivative_aligned(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int rigid_derivative_aligned_checkout(void);
+void rigid_derivative_aligned_release(int mem);
+void rigid_derivative_aligned_incref(void);
+void rigid_derivative_aligned_decref(void);
+casadi_int rigid_derivative_aligned_n_in(void);
+casadi_int rigid_derivative_aligned_n_out(void);
+casadi_real rigid_derivative_aligned_default_in(casadi_int i);
+const char* rigid_derivative_aligned_name_in(casadi_int i);
+const char* rigid_derivative_aligned_name_out(casadi_int i);
+const casadi_int* rigid_derivative_aligned_sparsity_in(casadi_int i);
+const casadi_int* rigid_derivative_aligned_sparsity_out(casadi_int i);
+int rigid_derivative_aligned_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int rigid_derivative_aligned_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define rigid_derivative_aligned_SZ_ARG 4
+#define rigid_derivative_aligned_SZ_RES 3
+#define rigid_derivative_aligned_SZ_IW 0
+#define rigid_derivative_aligned_SZ_W 0
+int rigid_step_aligned(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int rigid_step_aligned_checkout(void);
+void rigid_step_aligned_release(int mem);
+void rigid_step_aligned_incref(void);
+void rigid_step_aligned_decref(void);
+casadi_int rigid_step_aligned_n_in(void);
+casadi_int rigid_step_aligned_n_out(void);
+casadi_real rigid_step_aligned_default_in(casadi_int i);
+const char* rigid_step_aligned_name_in(casadi_int i);
+const char* rigid_step_aligned_name_out(casadi_int i);
+const casadi_int* rigid_step_aligned_sparsity_in(casadi_int i);
+const casadi_int* rigid_step_aligned_sparsity_out(casadi_int i);
+int rigid_step_aligned_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int rigid_step_aligned_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define rigid_step_aligned_SZ_ARG 9
+#define rigid_step_aligned_SZ_RES 4
+#define rigid_step_aligned_SZ_IW 0
+#define rigid_step_aligned_SZ_W 378
 int rigid_rim_aligned(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int rigid_rim_aligned_checkout(void);
 void rigid_rim_aligned_release(int mem);
@@ -287,42 +251,60 @@ int rigid_rim_aligned_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_
 #define rigid_rim_aligned_SZ_RES 2
 #define rigid_rim_aligned_SZ_IW 0
 #define rigid_rim_aligned_SZ_W 0
-int generalized_momentum_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int generalized_momentum_axes2_checkout(void);
-void generalized_momentum_axes2_release(int mem);
-void generalized_momentum_axes2_incref(void);
-void generalized_momentum_axes2_decref(void);
-casadi_int generalized_momentum_axes2_n_in(void);
-casadi_int generalized_momentum_axes2_n_out(void);
-casadi_real generalized_momentum_axes2_default_in(casadi_int i);
-const char* generalized_momentum_axes2_name_in(casadi_int i);
-const char* generalized_momentum_axes2_name_out(casadi_int i);
-const casadi_int* generalized_momentum_axes2_sparsity_in(casadi_int i);
-const casadi_int* generalized_momentum_axes2_sparsity_out(casadi_int i);
-int generalized_momentum_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int generalized_momentum_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define generalized_momentum_axes2_SZ_ARG 3
-#define generalized_momentum_axes2_SZ_RES 1
-#define generalized_momentum_axes2_SZ_IW 0
-#define generalized_momentum_axes2_SZ_W 0
-int total_energy_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int total_energy_axes2_checkout(void);
-void total_energy_axes2_release(int mem);
-void total_energy_axes2_incref(void);
-void total_energy_axes2_decref(void);
-casadi_int total_energy_axes2_n_in(void);
-casadi_int total_energy_axes2_n_out(void);
-casadi_real total_energy_axes2_default_in(casadi_int i);
-const char* total_energy_axes2_name_in(casadi_int i);
-const char* total_energy_axes2_name_out(casadi_int i);
-const casadi_int* total_energy_axes2_sparsity_in(casadi_int i);
-const casadi_int* total_energy_axes2_sparsity_out(casadi_int i);
-int total_energy_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int total_energy_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define total_energy_axes2_SZ_ARG 3
-#define total_energy_axes2_SZ_RES 1
-#define total_energy_axes2_SZ_IW 0
-#define total_energy_axes2_SZ_W 0
+int kinetic_energy_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int kinetic_energy_axes2_checkout(void);
+void kinetic_energy_axes2_release(int mem);
+void kinetic_energy_axes2_incref(void);
+void kinetic_energy_axes2_decref(void);
+casadi_int kinetic_energy_axes2_n_in(void);
+casadi_int kinetic_energy_axes2_n_out(void);
+casadi_real kinetic_energy_axes2_default_in(casadi_int i);
+const char* kinetic_energy_axes2_name_in(casadi_int i);
+const char* kinetic_energy_axes2_name_out(casadi_int i);
+const casadi_int* kinetic_energy_axes2_sparsity_in(casadi_int i);
+const casadi_int* kinetic_energy_axes2_sparsity_out(casadi_int i);
+int kinetic_energy_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int kinetic_energy_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define kinetic_energy_axes2_SZ_ARG 3
+#define kinetic_energy_axes2_SZ_RES 1
+#define kinetic_energy_axes2_SZ_IW 0
+#define kinetic_energy_axes2_SZ_W 0
+int ee_pose_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int ee_pose_axes2_checkout(void);
+void ee_pose_axes2_release(int mem);
+void ee_pose_axes2_incref(void);
+void ee_pose_axes2_decref(void);
+casadi_int ee_pose_axes2_n_in(void);
+casadi_int ee_pose_axes2_n_out(void);
+casadi_real ee_pose_axes2_default_in(casadi_int i);
+const char* ee_pose_axes2_name_in(casadi_int i);
+const char* ee_pose_axes2_name_out(casadi_int i);
+const casadi_int* ee_pose_axes2_sparsity_in(casadi_int i);
+const casadi_int* ee_pose_axes2_sparsity_out(casadi_int i);
+int ee_pose_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int ee_pose_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define ee_pose_axes2_SZ_ARG 2
+#define ee_pose_axes2_SZ_RES 2
+#define ee_pose_axes2_SZ_IW 0
+#define ee_pose_axes2_SZ_W 0
+int ee_jacobian_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int ee_jacobian_axes2_checkout(void);
+void ee_jacobian_axes2_release(int mem);
+void ee_jacobian_axes2_incref(void);
+void ee_jacobian_axes2_decref(void);
+casadi_int ee_jacobian_axes2_n_in(void);
+casadi_int ee_jacobian_axes2_n_out(void);
+casadi_real ee_jacobian_axes2_default_in(casadi_int i);
+const char* ee_jacobian_axes2_name_in(casadi_int i);
+const char* ee_jacobian_axes2_name_out(casadi_int i);
+const casadi_int* ee_jacobian_axes2_sparsity_in(casadi_int i);
+const casadi_int* ee_jacobian_axes2_sparsity_out(casadi_int i);
+int ee_jacobian_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int ee_jacobian_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define ee_jacobian_axes2_SZ_ARG 2
+#define ee_jacobian_axes2_SZ_RES 1
+#define ee_jacobian_axes2_SZ_IW 0
+#define ee_jacobian_axes2_SZ_W 0
 int ee_bias_acceleration_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int ee_bias_acceleration_axes2_checkout(void);
 void ee_bias_acceleration_axes2_release(int mem);
@@ -341,24 +323,132 @@ int ee_bias_acceleration_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res
 #define ee_bias_acceleration_axes2_SZ_RES 1
 #define ee_bias_acceleration_axes2_SZ_IW 0
 #define ee_bias_acceleration_axes2_SZ_W 0
-int attitude_loop_reduction_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int attitude_loop_reduction_axes2_checkout(void);
-void attitude_loop_reduction_axes2_release(int mem);
-void attitude_loop_reduction_axes2_incref(void);
-void attitude_loop_reduction_axes2_decref(void);
-casadi_int attitude_loop_reduction_axes2_n_in(void);
-casadi_int attitude_loop_reduction_axes2_n_out(void);
-casadi_real attitude_loop_reduction_axes2_default_in(casadi_int i);
-const char* attitude_loop_reduction_axes2_name_in(casadi_int i);
-const char* attitude_loop_reduction_axes2_name_out(casadi_int i);
-const casadi_int* attitude_loop_reduction_axes2_sparsity_in(casadi_int i);
-const casadi_int* attitude_loop_reduction_axes2_sparsity_out(casadi_int i);
-int attitude_loop_reduction_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int attitude_loop_reduction_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define attitude_loop_reduction_axes2_SZ_ARG 4
-#define attitude_loop_reduction_axes2_SZ_RES 3
-#define attitude_loop_reduction_axes2_SZ_IW 0
-#define attitude_loop_reduction_axes2_SZ_W 0
+int rigid_derivative_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int rigid_derivative_axes2_checkout(void);
+void rigid_derivative_axes2_release(int mem);
+void rigid_derivative_axes2_incref(void);
+void rigid_derivative_axes2_decref(void);
+casadi_int rigid_derivative_axes2_n_in(void);
+casadi_int rigid_derivative_axes2_n_out(void);
+casadi_real rigid_derivative_axes2_default_in(casadi_int i);
+const char* rigid_derivative_axes2_name_in(casadi_int i);
+const char* rigid_derivative_axes2_name_out(casadi_int i);
+const casadi_int* rigid_derivative_axes2_sparsity_in(casadi_int i);
+const casadi_int* rigid_derivative_axes2_sparsity_out(casadi_int i);
+int rigid_derivative_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int rigid_derivative_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define rigid_derivative_axes2_SZ_ARG 4
+#define rigid_derivative_axes2_SZ_RES 3
+#define rigid_derivative_axes2_SZ_IW 0
+#define rigid_derivative_axes2_SZ_W 0
+int rigid_step_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int rigid_step_axes2_checkout(void);
+void rigid_step_axes2_release(int mem);
+void rigid_step_axes2_incref(void);
+void rigid_step_axes2_decref(void);
+casadi_int rigid_step_axes2_n_in(void);
+casadi_int rigid_step_axes2_n_out(void);
+casadi_real rigid_step_axes2_default_in(casadi_int i);
+const char* rigid_step_axes2_name_in(casadi_int i);
+const char* rigid_step_axes2_name_out(casadi_int i);
+const casadi_int* rigid_step_axes2_sparsity_in(casadi_int i);
+const casadi_int* rigid_step_axes2_sparsity_out(casadi_int i);
+int rigid_step_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int rigid_step_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define rigid_step_axes2_SZ_ARG 9
+#define rigid_step_axes2_SZ_RES 4
+#define rigid_step_axes2_SZ_IW 0
+#define rigid_step_axes2_SZ_W 587
+int rigid_impact_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int rigid_impact_axes2_checkout(void);
+void rigid_impact_axes2_release(int mem);
+void rigid_impact_axes2_incref(void);
+void rigid_impact_axes2_decref(void);
+casadi_int rigid_impact_axes2_n_in(void);
+casadi_int rigid_impact_axes2_n_out(void);
+casadi_real rigid_impact_axes2_default_in(casadi_int i);
+const char* rigid_impact_axes2_name_in(casadi_int i);
+const char* rigid_impact_axes2_name_out(casadi_int i);
+const casadi_int* rigid_impact_axes2_sparsity_in(casadi_int i);
+const casadi_int* rigid_impact_axes2_sparsity_out(casadi_int i);
+int rigid_impact_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int rigid_impact_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define rigid_impact_axes2_SZ_ARG 5
+#define rigid_impact_axes2_SZ_RES 3
+#define rigid_impact_axes2_SZ_IW 0
+#define rigid_impact_axes2_SZ_W 0
+int rigid_rim_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int rigid_rim_axes2_checkout(void);
+void rigid_rim_axes2_release(int mem);
+void rigid_rim_axes2_incref(void);
+void rigid_rim_axes2_decref(void);
+casadi_int rigid_rim_axes2_n_in(void);
+casadi_int rigid_rim_axes2_n_out(void);
+casadi_real rigid_rim_axes2_default_in(casadi_int i);
+const char* rigid_rim_axes2_name_in(casadi_int i);
+const char* rigid_rim_axes2_name_out(casadi_int i);
+const casadi_int* rigid_rim_axes2_sparsity_in(casadi_int i);
+const casadi_int* rigid_rim_axes2_sparsity_out(casadi_int i);
+int rigid_rim_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int rigid_rim_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define rigid_rim_axes2_SZ_ARG 3
+#define rigid_rim_axes2_SZ_RES 2
+#define rigid_rim_axes2_SZ_IW 0
+#define rigid_rim_axes2_SZ_W 0
+int rigid_no_stops_derivative_aligned_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int rigid_no_stops_derivative_aligned_axes2_checkout(void);
+void rigid_no_stops_derivative_aligned_axes2_release(int mem);
+void rigid_no_stops_derivative_aligned_axes2_incref(void);
+void rigid_no_stops_derivative_aligned_axes2_decref(void);
+casadi_int rigid_no_stops_derivative_aligned_axes2_n_in(void);
+casadi_int rigid_no_stops_derivative_aligned_axes2_n_out(void);
+casadi_real rigid_no_stops_derivative_aligned_axes2_default_in(casadi_int i);
+const char* rigid_no_stops_derivative_aligned_axes2_name_in(casadi_int i);
+const char* rigid_no_stops_derivative_aligned_axes2_name_out(casadi_int i);
+const casadi_int* rigid_no_stops_derivative_aligned_axes2_sparsity_in(casadi_int i);
+const casadi_int* rigid_no_stops_derivative_aligned_axes2_sparsity_out(casadi_int i);
+int rigid_no_stops_derivative_aligned_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int rigid_no_stops_derivative_aligned_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define rigid_no_stops_derivative_aligned_axes2_SZ_ARG 4
+#define rigid_no_stops_derivative_aligned_axes2_SZ_RES 3
+#define rigid_no_stops_derivative_aligned_axes2_SZ_IW 0
+#define rigid_no_stops_derivative_aligned_axes2_SZ_W 0
+int rigid_no_stops_step_aligned_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int rigid_no_stops_step_aligned_axes2_checkout(void);
+void rigid_no_stops_step_aligned_axes2_release(int mem);
+void rigid_no_stops_step_aligned_axes2_incref(void);
+void rigid_no_stops_step_aligned_axes2_decref(void);
+casadi_int rigid_no_stops_step_aligned_axes2_n_in(void);
+casadi_int rigid_no_stops_step_aligned_axes2_n_out(void);
+casadi_real rigid_no_stops_step_aligned_axes2_default_in(casadi_int i);
+const char* rigid_no_stops_step_aligned_axes2_name_in(casadi_int i);
+const char* rigid_no_stops_step_aligned_axes2_name_out(casadi_int i);
+const casadi_int* rigid_no_stops_step_aligned_axes2_sparsity_in(casadi_int i);
+const casadi_int* rigid_no_stops_step_aligned_axes2_sparsity_out(casadi_int i);
+int rigid_no_stops_step_aligned_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int rigid_no_stops_step_aligned_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define rigid_no_stops_step_aligned_axes2_SZ_ARG 9
+#define rigid_no_stops_step_aligned_axes2_SZ_RES 4
+#define rigid_no_stops_step_aligned_axes2_SZ_IW 0
+#define rigid_no_stops_step_aligned_axes2_SZ_W 414
+int rigid_kinematics_aligned_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int rigid_kinematics_aligned_axes2_checkout(void);
+void rigid_kinematics_aligned_axes2_release(int mem);
+void rigid_kinematics_aligned_axes2_incref(void);
+void rigid_kinematics_aligned_axes2_decref(void);
+casadi_int rigid_kinematics_aligned_axes2_n_in(void);
+casadi_int rigid_kinematics_aligned_axes2_n_out(void);
+casadi_real rigid_kinematics_aligned_axes2_default_in(casadi_int i);
+const char* rigid_kinematics_aligned_axes2_name_in(casadi_int i);
+const char* rigid_kinematics_aligned_axes2_name_out(casadi_int i);
+const casadi_int* rigid_kinematics_aligned_axes2_sparsity_in(casadi_int i);
+const casadi_int* rigid_kinematics_aligned_axes2_sparsity_out(casadi_int i);
+int rigid_kinematics_aligned_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int rigid_kinematics_aligned_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define rigid_kinematics_aligned_axes2_SZ_ARG 4
+#define rigid_kinematics_aligned_axes2_SZ_RES 4
+#define rigid_kinematics_aligned_axes2_SZ_IW 0
+#define rigid_kinematics_aligned_axes2_SZ_W 0
 void spacemanip_model_1_casadi_version(int* major, int* minor, int* patch);
 int spacemanip_model_1_casadi_int_size(void);
 int spacemanip_model_1_casadi_real_size(void);

@@ -17,42 +17,42 @@ extern "C" {
 #define casadi_int long long int
 #endif
 
-int qdot(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int qdot_checkout(void);
-void qdot_release(int mem);
-void qdot_incref(void);
-void qdot_decref(void);
-casadi_int qdot_n_in(void);
-casadi_int qdot_n_out(void);
-casadi_real qdot_default_in(casadi_int i);
-const char* qdot_name_in(casadi_int i);
-const char* qdot_name_out(casadi_int i);
-const casadi_int* qdot_sparsity_in(casadi_int i);
-const casadi_int* qdot_sparsity_out(casadi_int i);
-int qdot_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int qdot_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define qdot_SZ_ARG 2
-#define qdot_SZ_RES 1
-#define qdot_SZ_IW 0
-#define qdot_SZ_W 0
-int kinetic_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int kinetic_energy_checkout(void);
-void kinetic_energy_release(int mem);
-void kinetic_energy_incref(void);
-void kinetic_energy_decref(void);
-casadi_int kinetic_energy_n_in(void);
-casadi_int kinetic_energy_n_out(void);
-casadi_real kinetic_energy_default_in(casadi_int i);
-const char* kinetic_energy_name_in(casadi_int i);
-const char* kinetic_energy_name_out(casadi_int i);
-const casadi_int* kinetic_energy_sparsity_in(casadi_int i);
-const casadi_int* kinetic_energy_sparsity_out(casadi_int i);
-int kinetic_energy_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int kinetic_energy_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define kinetic_energy_SZ_ARG 3
-#define kinetic_energy_SZ_RES 1
-#define kinetic_energy_SZ_IW 0
-#define kinetic_energy_SZ_W 0
+int generalized_force(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int generalized_force_checkout(void);
+void generalized_force_release(int mem);
+void generalized_force_incref(void);
+void generalized_force_decref(void);
+casadi_int generalized_force_n_in(void);
+casadi_int generalized_force_n_out(void);
+casadi_real generalized_force_default_in(casadi_int i);
+const char* generalized_force_name_in(casadi_int i);
+const char* generalized_force_name_out(casadi_int i);
+const casadi_int* generalized_force_sparsity_in(casadi_int i);
+const casadi_int* generalized_force_sparsity_out(casadi_int i);
+int generalized_force_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int generalized_force_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define generalized_force_SZ_ARG 5
+#define generalized_force_SZ_RES 1
+#define generalized_force_SZ_IW 0
+#define generalized_force_SZ_W 0
+int total_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int total_energy_checkout(void);
+void total_energy_release(int mem);
+void total_energy_incref(void);
+void total_energy_decref(void);
+casadi_int total_energy_n_in(void);
+casadi_int total_energy_n_out(void);
+casadi_real total_energy_default_in(casadi_int i);
+const char* total_energy_name_in(casadi_int i);
+const char* total_energy_name_out(casadi_int i);
+const casadi_int* total_energy_sparsity_in(casadi_int i);
+const casadi_int* total_energy_sparsity_out(casadi_int i);
+int total_energy_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int total_energy_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define total_energy_SZ_ARG 3
+#define total_energy_SZ_RES 1
+#define total_energy_SZ_IW 0
+#define total_energy_SZ_W 0
 int end_stops(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int end_stops_checkout(void);
 void end_stops_release(int mem);
@@ -71,42 +71,96 @@ int end_stops_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_
 #define end_stops_SZ_RES 4
 #define end_stops_SZ_IW 0
 #define end_stops_SZ_W 0
-int attitude_loop_reduction(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int attitude_loop_reduction_checkout(void);
-void attitude_loop_reduction_release(int mem);
-void attitude_loop_reduction_incref(void);
-void attitude_loop_reduction_decref(void);
-casadi_int attitude_loop_reduction_n_in(void);
-casadi_int attitude_loop_reduction_n_out(void);
-casadi_real attitude_loop_reduction_default_in(casadi_int i);
-const char* attitude_loop_reduction_name_in(casadi_int i);
-const char* attitude_loop_reduction_name_out(casadi_int i);
-const casadi_int* attitude_loop_reduction_sparsity_in(casadi_int i);
-const casadi_int* attitude_loop_reduction_sparsity_out(casadi_int i);
-int attitude_loop_reduction_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int attitude_loop_reduction_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define attitude_loop_reduction_SZ_ARG 4
-#define attitude_loop_reduction_SZ_RES 3
-#define attitude_loop_reduction_SZ_IW 0
-#define attitude_loop_reduction_SZ_W 0
-int paper_control(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int paper_control_checkout(void);
-void paper_control_release(int mem);
-void paper_control_incref(void);
-void paper_control_decref(void);
-casadi_int paper_control_n_in(void);
-casadi_int paper_control_n_out(void);
-casadi_real paper_control_default_in(casadi_int i);
-const char* paper_control_name_in(casadi_int i);
-const char* paper_control_name_out(casadi_int i);
-const casadi_int* paper_control_sparsity_in(casadi_int i);
-const casadi_int* paper_control_sparsity_out(casadi_int i);
-int paper_control_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int paper_control_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define paper_control_SZ_ARG 8
-#define paper_control_SZ_RES 2
-#define paper_control_SZ_IW 0
-#define paper_control_SZ_W 0
+int ee_jacobian(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int ee_jacobian_checkout(void);
+void ee_jacobian_release(int mem);
+void ee_jacobian_incref(void);
+void ee_jacobian_decref(void);
+casadi_int ee_jacobian_n_in(void);
+casadi_int ee_jacobian_n_out(void);
+casadi_real ee_jacobian_default_in(casadi_int i);
+const char* ee_jacobian_name_in(casadi_int i);
+const char* ee_jacobian_name_out(casadi_int i);
+const casadi_int* ee_jacobian_sparsity_in(casadi_int i);
+const casadi_int* ee_jacobian_sparsity_out(casadi_int i);
+int ee_jacobian_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int ee_jacobian_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define ee_jacobian_SZ_ARG 2
+#define ee_jacobian_SZ_RES 1
+#define ee_jacobian_SZ_IW 0
+#define ee_jacobian_SZ_W 0
+int base_rotation(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int base_rotation_checkout(void);
+void base_rotation_release(int mem);
+void base_rotation_incref(void);
+void base_rotation_decref(void);
+casadi_int base_rotation_n_in(void);
+casadi_int base_rotation_n_out(void);
+casadi_real base_rotation_default_in(casadi_int i);
+const char* base_rotation_name_in(casadi_int i);
+const char* base_rotation_name_out(casadi_int i);
+const casadi_int* base_rotation_sparsity_in(casadi_int i);
+const casadi_int* base_rotation_sparsity_out(casadi_int i);
+int base_rotation_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int base_rotation_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define base_rotation_SZ_ARG 2
+#define base_rotation_SZ_RES 1
+#define base_rotation_SZ_IW 0
+#define base_rotation_SZ_W 0
+int attitude_error(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int attitude_error_checkout(void);
+void attitude_error_release(int mem);
+void attitude_error_incref(void);
+void attitude_error_decref(void);
+casadi_int attitude_error_n_in(void);
+casadi_int attitude_error_n_out(void);
+casadi_real attitude_error_default_in(casadi_int i);
+const char* attitude_error_name_in(casadi_int i);
+const char* attitude_error_name_out(casadi_int i);
+const casadi_int* attitude_error_sparsity_in(casadi_int i);
+const casadi_int* attitude_error_sparsity_out(casadi_int i);
+int attitude_error_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int attitude_error_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define attitude_error_SZ_ARG 1
+#define attitude_error_SZ_RES 1
+#define attitude_error_SZ_IW 0
+#define attitude_error_SZ_W 0
+int table_substep(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int table_substep_checkout(void);
+void table_substep_release(int mem);
+void table_substep_incref(void);
+void table_substep_decref(void);
+casadi_int table_substep_n_in(void);
+casadi_int table_substep_n_out(void);
+casadi_real table_substep_default_in(casadi_int i);
+const char* table_substep_name_in(casadi_int i);
+const char* table_substep_name_out(casadi_int i);
+const casadi_int* table_substep_sparsity_in(casadi_int i);
+const casadi_int* table_substep_sparsity_out(casadi_int i);
+int table_substep_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int table_substep_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define table_substep_SZ_ARG 9
+#define table_substep_SZ_RES 2
+#define table_substep_SZ_IW 0
+#define table_substep_SZ_W 395
+int rigid_derivative(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int rigid_derivative_checkout(void);
+void rigid_derivative_release(int mem);
+void rigid_derivative_incref(void);
+void rigid_derivative_decref(void);
+casadi_int rigid_derivative_n_in(void);
+casadi_int rigid_derivative_n_out(void);
+casadi_real rigid_derivative_default_in(casadi_int i);
+const char* rigid_derivative_name_in(casadi_int i);
+const char* rigid_derivative_name_out(casadi_int i);
+const casadi_int* rigid_derivative_sparsity_in(casadi_int i);
+const casadi_int* rigid_derivative_sparsity_out(casadi_int i);
+int rigid_derivative_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int rigid_derivative_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define rigid_derivative_SZ_ARG 4
+#define rigid_derivative_SZ_RES 3
+#define rigid_derivative_SZ_IW 0
+#define rigid_derivative_SZ_W 0
 int rigid_no_stops_derivative(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int rigid_no_stops_derivative_checkout(void);
 void rigid_no_stops_derivative_release(int mem);
@@ -125,6 +179,24 @@ int rigid_no_stops_derivative_work_bytes(casadi_int *sz_arg, casadi_int* sz_res,
 #define rigid_no_stops_derivative_SZ_RES 3
 #define rigid_no_stops_derivative_SZ_IW 0
 #define rigid_no_stops_derivative_SZ_W 0
+int rigid_step(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int rigid_step_checkout(void);
+void rigid_step_release(int mem);
+void rigid_step_incref(void);
+void rigid_step_decref(void);
+casadi_int rigid_step_n_in(void);
+casadi_int rigid_step_n_out(void);
+casadi_real rigid_step_default_in(casadi_int i);
+const char* rigid_step_name_in(casadi_int i);
+const char* rigid_step_name_out(casadi_int i);
+const casadi_int* rigid_step_sparsity_in(casadi_int i);
+const casadi_int* rigid_step_sparsity_out(casadi_int i);
+int rigid_step_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int rigid_step_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define rigid_step_SZ_ARG 9
+#define rigid_step_SZ_RES 4
+#define rigid_step_SZ_IW 0
+#define rigid_step_SZ_W 549
 int rigid_no_stops_step(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int rigid_no_stops_step_checkout(void);
 void rigid_no_stops_step_release(int mem);
@@ -143,42 +215,60 @@ int rigid_no_stops_step_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casad
 #define rigid_no_stops_step_SZ_RES 4
 #define rigid_no_stops_step_SZ_IW 0
 #define rigid_no_stops_step_SZ_W 549
-int rigid_rim(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int rigid_rim_checkout(void);
-void rigid_rim_release(int mem);
-void rigid_rim_incref(void);
-void rigid_rim_decref(void);
-casadi_int rigid_rim_n_in(void);
-casadi_int rigid_rim_n_out(void);
-casadi_real rigid_rim_default_in(casadi_int i);
-const char* rigid_rim_name_in(casadi_int i);
-const char* rigid_rim_name_out(casadi_int i);
-const casadi_int* rigid_rim_sparsity_in(casadi_int i);
-const casadi_int* rigid_rim_sparsity_out(casadi_int i);
-int rigid_rim_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int rigid_rim_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define rigid_rim_SZ_ARG 3
-#define rigid_rim_SZ_RES 2
-#define rigid_rim_SZ_IW 0
-#define rigid_rim_SZ_W 0
-int rigid_kinematics_aligned(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int rigid_kinematics_aligned_checkout(void);
-void rigid_kinematics_aligned_release(int mem);
-void rigid_kinematics_aligned_incref(void);
-void rigid_kinematics_aligned_decref(void);
-casadi_int rigid_kinematics_aligned_n_in(void);
-casadi_int rigid_kinematics_aligned_n_out(void);
-casadi_real rigid_kinematics_aligned_default_in(casadi_int i);
-const char* rigid_kinematics_aligned_name_in(casadi_int i);
-const char* rigid_kinematics_aligned_name_out(casadi_int i);
-const casadi_int* rigid_kinematics_aligned_sparsity_in(casadi_int i);
-const casadi_int* rigid_kinematics_aligned_sparsity_out(casadi_int i);
-int rigid_kinematics_aligned_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int rigid_kinematics_aligned_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define rigid_kinematics_aligned_SZ_ARG 4
-#define rigid_kinematics_aligned_SZ_RES 4
-#define rigid_kinematics_aligned_SZ_IW 0
-#define rigid_kinematics_aligned_SZ_W 0
+int paper_control_aligned(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int paper_control_aligned_checkout(void);
+void paper_control_aligned_release(int mem);
+void paper_control_aligned_incref(void);
+void paper_control_aligned_decref(void);
+casadi_int paper_control_aligned_n_in(void);
+casadi_int paper_control_aligned_n_out(void);
+casadi_real paper_control_aligned_default_in(casadi_int i);
+const char* paper_control_aligned_name_in(casadi_int i);
+const char* paper_control_aligned_name_out(casadi_int i);
+const casadi_int* paper_control_aligned_sparsity_in(casadi_int i);
+const casadi_int* paper_control_aligned_sparsity_out(casadi_int i);
+int paper_control_aligned_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int paper_control_aligned_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define paper_control_aligned_SZ_ARG 8
+#define paper_control_aligned_SZ_RES 2
+#define paper_control_aligned_SZ_IW 0
+#define paper_control_aligned_SZ_W 0
+int table_substep_aligned(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int table_substep_aligned_checkout(void);
+void table_substep_aligned_release(int mem);
+void table_substep_aligned_incref(void);
+void table_substep_aligned_decref(void);
+casadi_int table_substep_aligned_n_in(void);
+casadi_int table_substep_aligned_n_out(void);
+casadi_real table_substep_aligned_default_in(casadi_int i);
+const char* table_substep_aligned_name_in(casadi_int i);
+const char* table_substep_aligned_name_out(casadi_int i);
+const casadi_int* table_substep_aligned_sparsity_in(casadi_int i);
+const casadi_int* table_substep_aligned_sparsity_out(casadi_int i);
+int table_substep_aligned_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int table_substep_aligned_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define table_substep_aligned_SZ_ARG 9
+#define table_substep_aligned_SZ_RES 2
+#define table_substep_aligned_SZ_IW 0
+#define table_substep_aligned_SZ_W 248
+int rigid_impact_aligned(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int rigid_impact_aligned_checkout(void);
+void rigid_impact_aligned_release(int mem);
+void rigid_impact_aligned_incref(void);
+void rigid_impact_aligned_decref(void);
+casadi_int rigid_impact_aligned_n_in(void);
+casadi_int rigid_impact_aligned_n_out(void);
+casadi_real rigid_impact_aligned_default_in(casadi_int i);
+const char* rigid_impact_aligned_name_in(casadi_int i);
+const char* rigid_impact_aligned_name_out(casadi_int i);
+const casadi_int* rigid_impact_aligned_sparsity_in(casadi_int i);
+const casadi_int* rigid_impact_aligned_sparsity_out(casadi_int i);
+int rigid_impact_aligned_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int rigid_impact_aligned_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define rigid_impact_aligned_SZ_ARG 5
+#define rigid_impact_aligned_SZ_RES 3
+#define rigid_impact_aligned_SZ_IW 0
+#define rigid_impact_aligned_SZ_W 0
 int mass_matrix_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int mass_matrix_axes2_checkout(void);
 void mass_matrix_axes2_release(int mem);
@@ -215,60 +305,6 @@ int bias_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz
 #define bias_axes2_SZ_RES 1
 #define bias_axes2_SZ_IW 0
 #define bias_axes2_SZ_W 0
-int forward_dynamics_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int forward_dynamics_axes2_checkout(void);
-void forward_dynamics_axes2_release(int mem);
-void forward_dynamics_axes2_incref(void);
-void forward_dynamics_axes2_decref(void);
-casadi_int forward_dynamics_axes2_n_in(void);
-casadi_int forward_dynamics_axes2_n_out(void);
-casadi_real forward_dynamics_axes2_default_in(casadi_int i);
-const char* forward_dynamics_axes2_name_in(casadi_int i);
-const char* forward_dynamics_axes2_name_out(casadi_int i);
-const casadi_int* forward_dynamics_axes2_sparsity_in(casadi_int i);
-const casadi_int* forward_dynamics_axes2_sparsity_out(casadi_int i);
-int forward_dynamics_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int forward_dynamics_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define forward_dynamics_axes2_SZ_ARG 5
-#define forward_dynamics_axes2_SZ_RES 1
-#define forward_dynamics_axes2_SZ_IW 0
-#define forward_dynamics_axes2_SZ_W 0
-int generalized_forward_dynamics_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int generalized_forward_dynamics_axes2_checkout(void);
-void generalized_forward_dynamics_axes2_release(int mem);
-void generalized_forward_dynamics_axes2_incref(void);
-void generalized_forward_dynamics_axes2_decref(void);
-casadi_int generalized_forward_dynamics_axes2_n_in(void);
-casadi_int generalized_forward_dynamics_axes2_n_out(void);
-casadi_real generalized_forward_dynamics_axes2_default_in(casadi_int i);
-const char* generalized_forward_dynamics_axes2_name_in(casadi_int i);
-const char* generalized_forward_dynamics_axes2_name_out(casadi_int i);
-const casadi_int* generalized_forward_dynamics_axes2_sparsity_in(casadi_int i);
-const casadi_int* generalized_forward_dynamics_axes2_sparsity_out(casadi_int i);
-int generalized_forward_dynamics_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int generalized_forward_dynamics_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define generalized_forward_dynamics_axes2_SZ_ARG 5
-#define generalized_forward_dynamics_axes2_SZ_RES 1
-#define generalized_forward_dynamics_axes2_SZ_IW 0
-#define generalized_forward_dynamics_axes2_SZ_W 0
-int constrained_dynamics_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int constrained_dynamics_axes2_checkout(void);
-void constrained_dynamics_axes2_release(int mem);
-void constrained_dynamics_axes2_incref(void);
-void constrained_dynamics_axes2_decref(void);
-casadi_int constrained_dynamics_axes2_n_in(void);
-casadi_int constrained_dynamics_axes2_n_out(void);
-casadi_real constrained_dynamics_axes2_default_in(casadi_int i);
-const char* constrained_dynamics_axes2_name_in(casadi_int i);
-const char* constrained_dynamics_axes2_name_out(casadi_int i);
-const casadi_int* constrained_dynamics_axes2_sparsity_in(casadi_int i);
-const casadi_int* constrained_dynamics_axes2_sparsity_out(casadi_int i);
-int constrained_dynamics_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int constrained_dynamics_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define constrained_dynamics_axes2_SZ_ARG 5
-#define constrained_dynamics_axes2_SZ_RES 2
-#define constrained_dynamics_axes2_SZ_IW 0
-#define constrained_dynamics_axes2_SZ_W 0
 int system_momentum_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int system_momentum_axes2_checkout(void);
 void system_momentum_axes2_release(int mem);
@@ -287,60 +323,60 @@ int system_momentum_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, cas
 #define system_momentum_axes2_SZ_RES 2
 #define system_momentum_axes2_SZ_IW 0
 #define system_momentum_axes2_SZ_W 0
-int ee_pose_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int ee_pose_axes2_checkout(void);
-void ee_pose_axes2_release(int mem);
-void ee_pose_axes2_incref(void);
-void ee_pose_axes2_decref(void);
-casadi_int ee_pose_axes2_n_in(void);
-casadi_int ee_pose_axes2_n_out(void);
-casadi_real ee_pose_axes2_default_in(casadi_int i);
-const char* ee_pose_axes2_name_in(casadi_int i);
-const char* ee_pose_axes2_name_out(casadi_int i);
-const casadi_int* ee_pose_axes2_sparsity_in(casadi_int i);
-const casadi_int* ee_pose_axes2_sparsity_out(casadi_int i);
-int ee_pose_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int ee_pose_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define ee_pose_axes2_SZ_ARG 2
-#define ee_pose_axes2_SZ_RES 2
-#define ee_pose_axes2_SZ_IW 0
-#define ee_pose_axes2_SZ_W 0
-int ee_jacobian_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int ee_jacobian_axes2_checkout(void);
-void ee_jacobian_axes2_release(int mem);
-void ee_jacobian_axes2_incref(void);
-void ee_jacobian_axes2_decref(void);
-casadi_int ee_jacobian_axes2_n_in(void);
-casadi_int ee_jacobian_axes2_n_out(void);
-casadi_real ee_jacobian_axes2_default_in(casadi_int i);
-const char* ee_jacobian_axes2_name_in(casadi_int i);
-const char* ee_jacobian_axes2_name_out(casadi_int i);
-const casadi_int* ee_jacobian_axes2_sparsity_in(casadi_int i);
-const casadi_int* ee_jacobian_axes2_sparsity_out(casadi_int i);
-int ee_jacobian_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int ee_jacobian_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define ee_jacobian_axes2_SZ_ARG 2
-#define ee_jacobian_axes2_SZ_RES 1
-#define ee_jacobian_axes2_SZ_IW 0
-#define ee_jacobian_axes2_SZ_W 0
-int paper_control_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int paper_control_axes2_checkout(void);
-void paper_control_axes2_release(int mem);
-void paper_control_axes2_incref(void);
-void paper_control_axes2_decref(void);
-casadi_int paper_control_axes2_n_in(void);
-casadi_int paper_control_axes2_n_out(void);
-casadi_real paper_control_axes2_default_in(casadi_int i);
-const char* paper_control_axes2_name_in(casadi_int i);
-const char* paper_control_axes2_name_out(casadi_int i);
-const casadi_int* paper_control_axes2_sparsity_in(casadi_int i);
-const casadi_int* paper_control_axes2_sparsity_out(casadi_int i);
-int paper_control_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int paper_control_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define paper_control_axes2_SZ_ARG 8
-#define paper_control_axes2_SZ_RES 2
-#define paper_control_axes2_SZ_IW 0
-#define paper_control_axes2_SZ_W 0
+int total_energy_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int total_energy_axes2_checkout(void);
+void total_energy_axes2_release(int mem);
+void total_energy_axes2_incref(void);
+void total_energy_axes2_decref(void);
+casadi_int total_energy_axes2_n_in(void);
+casadi_int total_energy_axes2_n_out(void);
+casadi_real total_energy_axes2_default_in(casadi_int i);
+const char* total_energy_axes2_name_in(casadi_int i);
+const char* total_energy_axes2_name_out(casadi_int i);
+const casadi_int* total_energy_axes2_sparsity_in(casadi_int i);
+const casadi_int* total_energy_axes2_sparsity_out(casadi_int i);
+int total_energy_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int total_energy_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define total_energy_axes2_SZ_ARG 3
+#define total_energy_axes2_SZ_RES 1
+#define total_energy_axes2_SZ_IW 0
+#define total_energy_axes2_SZ_W 0
+int force_loop_reduction_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int force_loop_reduction_axes2_checkout(void);
+void force_loop_reduction_axes2_release(int mem);
+void force_loop_reduction_axes2_incref(void);
+void force_loop_reduction_axes2_decref(void);
+casadi_int force_loop_reduction_axes2_n_in(void);
+casadi_int force_loop_reduction_axes2_n_out(void);
+casadi_real force_loop_reduction_axes2_default_in(casadi_int i);
+const char* force_loop_reduction_axes2_name_in(casadi_int i);
+const char* force_loop_reduction_axes2_name_out(casadi_int i);
+const casadi_int* force_loop_reduction_axes2_sparsity_in(casadi_int i);
+const casadi_int* force_loop_reduction_axes2_sparsity_out(casadi_int i);
+int force_loop_reduction_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int force_loop_reduction_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define force_loop_reduction_axes2_SZ_ARG 4
+#define force_loop_reduction_axes2_SZ_RES 3
+#define force_loop_reduction_axes2_SZ_IW 0
+#define force_loop_reduction_axes2_SZ_W 0
+int attitude_loop_reduction_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int attitude_loop_reduction_axes2_checkout(void);
+void attitude_loop_reduction_axes2_release(int mem);
+void attitude_loop_reduction_axes2_incref(void);
+void attitude_loop_reduction_axes2_decref(void);
+casadi_int attitude_loop_reduction_axes2_n_in(void);
+casadi_int attitude_loop_reduction_axes2_n_out(void);
+casadi_real attitude_loop_reduction_axes2_default_in(casadi_int i);
+const char* attitude_loop_reduction_axes2_name_in(casadi_int i);
+const char* attitude_loop_reduction_axes2_name_out(casadi_int i);
+const casadi_int* attitude_loop_reduction_axes2_sparsity_in(casadi_int i);
+const casadi_int* attitude_loop_reduction_axes2_sparsity_out(casadi_int i);
+int attitude_loop_reduction_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int attitude_loop_reduction_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define attitude_loop_reduction_axes2_SZ_ARG 4
+#define attitude_loop_reduction_axes2_SZ_RES 3
+#define attitude_loop_reduction_axes2_SZ_IW 0
+#define attitude_loop_reduction_axes2_SZ_W 0
 int table_substep_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int table_substep_axes2_checkout(void);
 void table_substep_axes2_release(int mem);
@@ -359,6 +395,60 @@ int table_substep_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casad
 #define table_substep_axes2_SZ_RES 2
 #define table_substep_axes2_SZ_IW 0
 #define table_substep_axes2_SZ_W 409
+int rigid_kinematics_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int rigid_kinematics_axes2_checkout(void);
+void rigid_kinematics_axes2_release(int mem);
+void rigid_kinematics_axes2_incref(void);
+void rigid_kinematics_axes2_decref(void);
+casadi_int rigid_kinematics_axes2_n_in(void);
+casadi_int rigid_kinematics_axes2_n_out(void);
+casadi_real rigid_kinematics_axes2_default_in(casadi_int i);
+const char* rigid_kinematics_axes2_name_in(casadi_int i);
+const char* rigid_kinematics_axes2_name_out(casadi_int i);
+const casadi_int* rigid_kinematics_axes2_sparsity_in(casadi_int i);
+const casadi_int* rigid_kinematics_axes2_sparsity_out(casadi_int i);
+int rigid_kinematics_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int rigid_kinematics_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define rigid_kinematics_axes2_SZ_ARG 4
+#define rigid_kinematics_axes2_SZ_RES 4
+#define rigid_kinematics_axes2_SZ_IW 0
+#define rigid_kinematics_axes2_SZ_W 0
+int rigid_impact_aligned_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int rigid_impact_aligned_axes2_checkout(void);
+void rigid_impact_aligned_axes2_release(int mem);
+void rigid_impact_aligned_axes2_incref(void);
+void rigid_impact_aligned_axes2_decref(void);
+casadi_int rigid_impact_aligned_axes2_n_in(void);
+casadi_int rigid_impact_aligned_axes2_n_out(void);
+casadi_real rigid_impact_aligned_axes2_default_in(casadi_int i);
+const char* rigid_impact_aligned_axes2_name_in(casadi_int i);
+const char* rigid_impact_aligned_axes2_name_out(casadi_int i);
+const casadi_int* rigid_impact_aligned_axes2_sparsity_in(casadi_int i);
+const casadi_int* rigid_impact_aligned_axes2_sparsity_out(casadi_int i);
+int rigid_impact_aligned_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int rigid_impact_aligned_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define rigid_impact_aligned_axes2_SZ_ARG 5
+#define rigid_impact_aligned_axes2_SZ_RES 3
+#define rigid_impact_aligned_axes2_SZ_IW 0
+#define rigid_impact_aligned_axes2_SZ_W 0
+int rigid_rim_aligned_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int rigid_rim_aligned_axes2_checkout(void);
+void rigid_rim_aligned_axes2_release(int mem);
+void rigid_rim_aligned_axes2_incref(void);
+void rigid_rim_aligned_axes2_decref(void);
+casadi_int rigid_rim_aligned_axes2_n_in(void);
+casadi_int rigid_rim_aligned_axes2_n_out(void);
+casadi_real rigid_rim_aligned_axes2_default_in(casadi_int i);
+const char* rigid_rim_aligned_axes2_name_in(casadi_int i);
+const char* rigid_rim_aligned_axes2_name_out(casadi_int i);
+const casadi_int* rigid_rim_aligned_axes2_sparsity_in(casadi_int i);
+const casadi_int* rigid_rim_aligned_axes2_sparsity_out(casadi_int i);
+int rigid_rim_aligned_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int rigid_rim_aligned_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define rigid_rim_aligned_axes2_SZ_ARG 3
+#define rigid_rim_aligned_axes2_SZ_RES 2
+#define rigid_rim_aligned_axes2_SZ_IW 0
+#define rigid_rim_aligned_axes2_SZ_W 0
 void spacemanip_model_2_casadi_version(int* major, int* minor, int* patch);
 int spacemanip_model_2_casadi_int_size(void);
 int spacemanip_model_2_casadi_real_size(void);

@@ -17,78 +17,42 @@ extern "C" {
 #define casadi_int long long int
 #endif
 
-int mass_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int mass_matrix_checkout(void);
-void mass_matrix_release(int mem);
-void mass_matrix_incref(void);
-void mass_matrix_decref(void);
-casadi_int mass_matrix_n_in(void);
-casadi_int mass_matrix_n_out(void);
-casadi_real mass_matrix_default_in(casadi_int i);
-const char* mass_matrix_name_in(casadi_int i);
-const char* mass_matrix_name_out(casadi_int i);
-const casadi_int* mass_matrix_sparsity_in(casadi_int i);
-const casadi_int* mass_matrix_sparsity_out(casadi_int i);
-int mass_matrix_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int mass_matrix_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define mass_matrix_SZ_ARG 2
-#define mass_matrix_SZ_RES 1
-#define mass_matrix_SZ_IW 0
-#define mass_matrix_SZ_W 0
-int bias(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int bias_checkout(void);
-void bias_release(int mem);
-void bias_incref(void);
-void bias_decref(void);
-casadi_int bias_n_in(void);
-casadi_int bias_n_out(void);
-casadi_real bias_default_in(casadi_int i);
-const char* bias_name_in(casadi_int i);
-const char* bias_name_out(casadi_int i);
-const casadi_int* bias_sparsity_in(casadi_int i);
-const casadi_int* bias_sparsity_out(casadi_int i);
-int bias_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int bias_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define bias_SZ_ARG 3
-#define bias_SZ_RES 1
-#define bias_SZ_IW 0
-#define bias_SZ_W 0
-int forward_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int forward_dynamics_checkout(void);
-void forward_dynamics_release(int mem);
-void forward_dynamics_incref(void);
-void forward_dynamics_decref(void);
-casadi_int forward_dynamics_n_in(void);
-casadi_int forward_dynamics_n_out(void);
-casadi_real forward_dynamics_default_in(casadi_int i);
-const char* forward_dynamics_name_in(casadi_int i);
-const char* forward_dynamics_name_out(casadi_int i);
-const casadi_int* forward_dynamics_sparsity_in(casadi_int i);
-const casadi_int* forward_dynamics_sparsity_out(casadi_int i);
-int forward_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int forward_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define forward_dynamics_SZ_ARG 5
-#define forward_dynamics_SZ_RES 1
-#define forward_dynamics_SZ_IW 0
-#define forward_dynamics_SZ_W 0
-int generalized_forward_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int generalized_forward_dynamics_checkout(void);
-void generalized_forward_dynamics_release(int mem);
-void generalized_forward_dynamics_incref(void);
-void generalized_forward_dynamics_decref(void);
-casadi_int generalized_forward_dynamics_n_in(void);
-casadi_int generalized_forward_dynamics_n_out(void);
-casadi_real generalized_forward_dynamics_default_in(casadi_int i);
-const char* generalized_forward_dynamics_name_in(casadi_int i);
-const char* generalized_forward_dynamics_name_out(casadi_int i);
-const casadi_int* generalized_forward_dynamics_sparsity_in(casadi_int i);
-const casadi_int* generalized_forward_dynamics_sparsity_out(casadi_int i);
-int generalized_forward_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int generalized_forward_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define generalized_forward_dynamics_SZ_ARG 5
-#define generalized_forward_dynamics_SZ_RES 1
-#define generalized_forward_dynamics_SZ_IW 0
-#define generalized_forward_dynamics_SZ_W 0
+int generalized_momentum(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int generalized_momentum_checkout(void);
+void generalized_momentum_release(int mem);
+void generalized_momentum_incref(void);
+void generalized_momentum_decref(void);
+casadi_int generalized_momentum_n_in(void);
+casadi_int generalized_momentum_n_out(void);
+casadi_real generalized_momentum_default_in(casadi_int i);
+const char* generalized_momentum_name_in(casadi_int i);
+const char* generalized_momentum_name_out(casadi_int i);
+const casadi_int* generalized_momentum_sparsity_in(casadi_int i);
+const casadi_int* generalized_momentum_sparsity_out(casadi_int i);
+int generalized_momentum_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int generalized_momentum_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define generalized_momentum_SZ_ARG 3
+#define generalized_momentum_SZ_RES 1
+#define generalized_momentum_SZ_IW 0
+#define generalized_momentum_SZ_W 0
+int constrained_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int constrained_dynamics_checkout(void);
+void constrained_dynamics_release(int mem);
+void constrained_dynamics_incref(void);
+void constrained_dynamics_decref(void);
+casadi_int constrained_dynamics_n_in(void);
+casadi_int constrained_dynamics_n_out(void);
+casadi_real constrained_dynamics_default_in(casadi_int i);
+const char* constrained_dynamics_name_in(casadi_int i);
+const char* constrained_dynamics_name_out(casadi_int i);
+const casadi_int* constrained_dynamics_sparsity_in(casadi_int i);
+const casadi_int* constrained_dynamics_sparsity_out(casadi_int i);
+int constrained_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int constrained_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define constrained_dynamics_SZ_ARG 5
+#define constrained_dynamics_SZ_RES 2
+#define constrained_dynamics_SZ_IW 0
+#define constrained_dynamics_SZ_W 0
 int system_momentum(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int system_momentum_checkout(void);
 void system_momentum_release(int mem);
@@ -107,42 +71,60 @@ int system_momentum_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_in
 #define system_momentum_SZ_RES 2
 #define system_momentum_SZ_IW 0
 #define system_momentum_SZ_W 0
-int ee_jacobian(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int ee_jacobian_checkout(void);
-void ee_jacobian_release(int mem);
-void ee_jacobian_incref(void);
-void ee_jacobian_decref(void);
-casadi_int ee_jacobian_n_in(void);
-casadi_int ee_jacobian_n_out(void);
-casadi_real ee_jacobian_default_in(casadi_int i);
-const char* ee_jacobian_name_in(casadi_int i);
-const char* ee_jacobian_name_out(casadi_int i);
-const casadi_int* ee_jacobian_sparsity_in(casadi_int i);
-const casadi_int* ee_jacobian_sparsity_out(casadi_int i);
-int ee_jacobian_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int ee_jacobian_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define ee_jacobian_SZ_ARG 2
-#define ee_jacobian_SZ_RES 1
-#define ee_jacobian_SZ_IW 0
-#define ee_jacobian_SZ_W 0
-int force_loop_reduction(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int force_loop_reduction_checkout(void);
-void force_loop_reduction_release(int mem);
-void force_loop_reduction_incref(void);
-void force_loop_reduction_decref(void);
-casadi_int force_loop_reduction_n_in(void);
-casadi_int force_loop_reduction_n_out(void);
-casadi_real force_loop_reduction_default_in(casadi_int i);
-const char* force_loop_reduction_name_in(casadi_int i);
-const char* force_loop_reduction_name_out(casadi_int i);
-const casadi_int* force_loop_reduction_sparsity_in(casadi_int i);
-const casadi_int* force_loop_reduction_sparsity_out(casadi_int i);
-int force_loop_reduction_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int force_loop_reduction_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define force_loop_reduction_SZ_ARG 4
-#define force_loop_reduction_SZ_RES 3
-#define force_loop_reduction_SZ_IW 0
-#define force_loop_reduction_SZ_W 0
+int kinetic_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int kinetic_energy_checkout(void);
+void kinetic_energy_release(int mem);
+void kinetic_energy_incref(void);
+void kinetic_energy_decref(void);
+casadi_int kinetic_energy_n_in(void);
+casadi_int kinetic_energy_n_out(void);
+casadi_real kinetic_energy_default_in(casadi_int i);
+const char* kinetic_energy_name_in(casadi_int i);
+const char* kinetic_energy_name_out(casadi_int i);
+const casadi_int* kinetic_energy_sparsity_in(casadi_int i);
+const casadi_int* kinetic_energy_sparsity_out(casadi_int i);
+int kinetic_energy_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int kinetic_energy_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define kinetic_energy_SZ_ARG 3
+#define kinetic_energy_SZ_RES 1
+#define kinetic_energy_SZ_IW 0
+#define kinetic_energy_SZ_W 0
+int ee_bias_acceleration(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int ee_bias_acceleration_checkout(void);
+void ee_bias_acceleration_release(int mem);
+void ee_bias_acceleration_incref(void);
+void ee_bias_acceleration_decref(void);
+casadi_int ee_bias_acceleration_n_in(void);
+casadi_int ee_bias_acceleration_n_out(void);
+casadi_real ee_bias_acceleration_default_in(casadi_int i);
+const char* ee_bias_acceleration_name_in(casadi_int i);
+const char* ee_bias_acceleration_name_out(casadi_int i);
+const casadi_int* ee_bias_acceleration_sparsity_in(casadi_int i);
+const casadi_int* ee_bias_acceleration_sparsity_out(casadi_int i);
+int ee_bias_acceleration_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int ee_bias_acceleration_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define ee_bias_acceleration_SZ_ARG 3
+#define ee_bias_acceleration_SZ_RES 1
+#define ee_bias_acceleration_SZ_IW 0
+#define ee_bias_acceleration_SZ_W 0
+int attitude_loop_reduction(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int attitude_loop_reduction_checkout(void);
+void attitude_loop_reduction_release(int mem);
+void attitude_loop_reduction_incref(void);
+void attitude_loop_reduction_decref(void);
+casadi_int attitude_loop_reduction_n_in(void);
+casadi_int attitude_loop_reduction_n_out(void);
+casadi_real attitude_loop_reduction_default_in(casadi_int i);
+const char* attitude_loop_reduction_name_in(casadi_int i);
+const char* attitude_loop_reduction_name_out(casadi_int i);
+const casadi_int* attitude_loop_reduction_sparsity_in(casadi_int i);
+const casadi_int* attitude_loop_reduction_sparsity_out(casadi_int i);
+int attitude_loop_reduction_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int attitude_loop_reduction_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define attitude_loop_reduction_SZ_ARG 4
+#define attitude_loop_reduction_SZ_RES 3
+#define attitude_loop_reduction_SZ_IW 0
+#define attitude_loop_reduction_SZ_W 0
 int rigid_impact(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int rigid_impact_checkout(void);
 void rigid_impact_release(int mem);
@@ -161,42 +143,6 @@ int rigid_impact_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *
 #define rigid_impact_SZ_RES 3
 #define rigid_impact_SZ_IW 0
 #define rigid_impact_SZ_W 0
-int table_substep_aligned(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int table_substep_aligned_checkout(void);
-void table_substep_aligned_release(int mem);
-void table_substep_aligned_incref(void);
-void table_substep_aligned_decref(void);
-casadi_int table_substep_aligned_n_in(void);
-casadi_int table_substep_aligned_n_out(void);
-casadi_real table_substep_aligned_default_in(casadi_int i);
-const char* table_substep_aligned_name_in(casadi_int i);
-const char* table_substep_aligned_name_out(casadi_int i);
-const casadi_int* table_substep_aligned_sparsity_in(casadi_int i);
-const casadi_int* table_substep_aligned_sparsity_out(casadi_int i);
-int table_substep_aligned_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int table_substep_aligned_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define table_substep_aligned_SZ_ARG 9
-#define table_substep_aligned_SZ_RES 2
-#define table_substep_aligned_SZ_IW 0
-#define table_substep_aligned_SZ_W 248
-int rigid_derivative_aligned(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int rigid_derivative_aligned_checkout(void);
-void rigid_derivative_aligned_release(int mem);
-void rigid_derivative_aligned_incref(void);
-void rigid_derivative_aligned_decref(void);
-casadi_int rigid_derivative_aligned_n_in(void);
-casadi_int rigid_derivative_aligned_n_out(void);
-casadi_real rigid_derivative_aligned_default_in(casadi_int i);
-const char* rigid_derivative_aligned_name_in(casadi_int i);
-const char* rigid_derivative_aligned_name_out(casadi_int i);
-const casadi_int* rigid_derivative_aligned_sparsity_in(casadi_int i);
-const casadi_int* rigid_derivative_aligned_sparsity_out(casadi_int i);
-int rigid_derivative_aligned_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int rigid_derivative_aligned_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define rigid_derivative_aligned_SZ_ARG 4
-#define rigid_derivative_aligned_SZ_RES 3
-#define rigid_derivative_aligned_SZ_IW 0
-#define rigid_derivative_aligned_SZ_W 0
 int rigid_no_stops_derivative_aligned(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int rigid_no_stops_derivative_aligned_checkout(void);
 void rigid_no_stops_derivative_aligned_release(int mem);
@@ -215,24 +161,6 @@ int rigid_no_stops_derivative_aligned_work_bytes(casadi_int *sz_arg, casadi_int*
 #define rigid_no_stops_derivative_aligned_SZ_RES 3
 #define rigid_no_stops_derivative_aligned_SZ_IW 0
 #define rigid_no_stops_derivative_aligned_SZ_W 0
-int rigid_step_aligned(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int rigid_step_aligned_checkout(void);
-void rigid_step_aligned_release(int mem);
-void rigid_step_aligned_incref(void);
-void rigid_step_aligned_decref(void);
-casadi_int rigid_step_aligned_n_in(void);
-casadi_int rigid_step_aligned_n_out(void);
-casadi_real rigid_step_aligned_default_in(casadi_int i);
-const char* rigid_step_aligned_name_in(casadi_int i);
-const char* rigid_step_aligned_name_out(casadi_int i);
-const casadi_int* rigid_step_aligned_sparsity_in(casadi_int i);
-const casadi_int* rigid_step_aligned_sparsity_out(casadi_int i);
-int rigid_step_aligned_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int rigid_step_aligned_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define rigid_step_aligned_SZ_ARG 9
-#define rigid_step_aligned_SZ_RES 4
-#define rigid_step_aligned_SZ_IW 0
-#define rigid_step_aligned_SZ_W 378
 int rigid_no_stops_step_aligned(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int rigid_no_stops_step_aligned_checkout(void);
 void rigid_no_stops_step_aligned_release(int mem);
@@ -251,6 +179,42 @@ int rigid_no_stops_step_aligned_work_bytes(casadi_int *sz_arg, casadi_int* sz_re
 #define rigid_no_stops_step_aligned_SZ_RES 4
 #define rigid_no_stops_step_aligned_SZ_IW 0
 #define rigid_no_stops_step_aligned_SZ_W 357
+int rigid_kinematics_aligned(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int rigid_kinematics_aligned_checkout(void);
+void rigid_kinematics_aligned_release(int mem);
+void rigid_kinematics_aligned_incref(void);
+void rigid_kinematics_aligned_decref(void);
+casadi_int rigid_kinematics_aligned_n_in(void);
+casadi_int rigid_kinematics_aligned_n_out(void);
+casadi_real rigid_kinematics_aligned_default_in(casadi_int i);
+const char* rigid_kinematics_aligned_name_in(casadi_int i);
+const char* rigid_kinematics_aligned_name_out(casadi_int i);
+const casadi_int* rigid_kinematics_aligned_sparsity_in(casadi_int i);
+const casadi_int* rigid_kinematics_aligned_sparsity_out(casadi_int i);
+int rigid_kinematics_aligned_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int rigid_kinematics_aligned_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define rigid_kinematics_aligned_SZ_ARG 4
+#define rigid_kinematics_aligned_SZ_RES 4
+#define rigid_kinematics_aligned_SZ_IW 0
+#define rigid_kinematics_aligned_SZ_W 0
+int generalized_momentum_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int generalized_momentum_axes2_checkout(void);
+void generalized_momentum_axes2_release(int mem);
+void generalized_momentum_axes2_incref(void);
+void generalized_momentum_axes2_decref(void);
+casadi_int generalized_momentum_axes2_n_in(void);
+casadi_int generalized_momentum_axes2_n_out(void);
+casadi_real generalized_momentum_axes2_default_in(casadi_int i);
+const char* generalized_momentum_axes2_name_in(casadi_int i);
+const char* generalized_momentum_axes2_name_out(casadi_int i);
+const casadi_int* generalized_momentum_axes2_sparsity_in(casadi_int i);
+const casadi_int* generalized_momentum_axes2_sparsity_out(casadi_int i);
+int generalized_momentum_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int generalized_momentum_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define generalized_momentum_axes2_SZ_ARG 3
+#define generalized_momentum_axes2_SZ_RES 1
+#define generalized_momentum_axes2_SZ_IW 0
+#define generalized_momentum_axes2_SZ_W 0
 int generalized_force_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int generalized_force_axes2_checkout(void);
 void generalized_force_axes2_release(int mem);
@@ -269,6 +233,60 @@ int generalized_force_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, c
 #define generalized_force_axes2_SZ_RES 1
 #define generalized_force_axes2_SZ_IW 0
 #define generalized_force_axes2_SZ_W 0
+int forward_dynamics_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int forward_dynamics_axes2_checkout(void);
+void forward_dynamics_axes2_release(int mem);
+void forward_dynamics_axes2_incref(void);
+void forward_dynamics_axes2_decref(void);
+casadi_int forward_dynamics_axes2_n_in(void);
+casadi_int forward_dynamics_axes2_n_out(void);
+casadi_real forward_dynamics_axes2_default_in(casadi_int i);
+const char* forward_dynamics_axes2_name_in(casadi_int i);
+const char* forward_dynamics_axes2_name_out(casadi_int i);
+const casadi_int* forward_dynamics_axes2_sparsity_in(casadi_int i);
+const casadi_int* forward_dynamics_axes2_sparsity_out(casadi_int i);
+int forward_dynamics_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int forward_dynamics_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define forward_dynamics_axes2_SZ_ARG 5
+#define forward_dynamics_axes2_SZ_RES 1
+#define forward_dynamics_axes2_SZ_IW 0
+#define forward_dynamics_axes2_SZ_W 0
+int generalized_forward_dynamics_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int generalized_forward_dynamics_axes2_checkout(void);
+void generalized_forward_dynamics_axes2_release(int mem);
+void generalized_forward_dynamics_axes2_incref(void);
+void generalized_forward_dynamics_axes2_decref(void);
+casadi_int generalized_forward_dynamics_axes2_n_in(void);
+casadi_int generalized_forward_dynamics_axes2_n_out(void);
+casadi_real generalized_forward_dynamics_axes2_default_in(casadi_int i);
+const char* generalized_forward_dynamics_axes2_name_in(casadi_int i);
+const char* generalized_forward_dynamics_axes2_name_out(casadi_int i);
+const casadi_int* generalized_forward_dynamics_axes2_sparsity_in(casadi_int i);
+const casadi_int* generalized_forward_dynamics_axes2_sparsity_out(casadi_int i);
+int generalized_forward_dynamics_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int generalized_forward_dynamics_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define generalized_forward_dynamics_axes2_SZ_ARG 5
+#define generalized_forward_dynamics_axes2_SZ_RES 1
+#define generalized_forward_dynamics_axes2_SZ_IW 0
+#define generalized_forward_dynamics_axes2_SZ_W 0
+int constrained_dynamics_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int constrained_dynamics_axes2_checkout(void);
+void constrained_dynamics_axes2_release(int mem);
+void constrained_dynamics_axes2_incref(void);
+void constrained_dynamics_axes2_decref(void);
+casadi_int constrained_dynamics_axes2_n_in(void);
+casadi_int constrained_dynamics_axes2_n_out(void);
+casadi_real constrained_dynamics_axes2_default_in(casadi_int i);
+const char* constrained_dynamics_axes2_name_in(casadi_int i);
+const char* constrained_dynamics_axes2_name_out(casadi_int i);
+const casadi_int* constrained_dynamics_axes2_sparsity_in(casadi_int i);
+const casadi_int* constrained_dynamics_axes2_sparsity_out(casadi_int i);
+int constrained_dynamics_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int constrained_dynamics_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define constrained_dynamics_axes2_SZ_ARG 5
+#define constrained_dynamics_axes2_SZ_RES 2
+#define constrained_dynamics_axes2_SZ_IW 0
+#define constrained_dynamics_axes2_SZ_W 0
 int qdot_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int qdot_axes2_checkout(void);
 void qdot_axes2_release(int mem);
@@ -287,24 +305,6 @@ int qdot_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz
 #define qdot_axes2_SZ_RES 1
 #define qdot_axes2_SZ_IW 0
 #define qdot_axes2_SZ_W 0
-int kinetic_energy_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int kinetic_energy_axes2_checkout(void);
-void kinetic_energy_axes2_release(int mem);
-void kinetic_energy_axes2_incref(void);
-void kinetic_energy_axes2_decref(void);
-casadi_int kinetic_energy_axes2_n_in(void);
-casadi_int kinetic_energy_axes2_n_out(void);
-casadi_real kinetic_energy_axes2_default_in(casadi_int i);
-const char* kinetic_energy_axes2_name_in(casadi_int i);
-const char* kinetic_energy_axes2_name_out(casadi_int i);
-const casadi_int* kinetic_energy_axes2_sparsity_in(casadi_int i);
-const casadi_int* kinetic_energy_axes2_sparsity_out(casadi_int i);
-int kinetic_energy_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int kinetic_energy_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define kinetic_energy_axes2_SZ_ARG 3
-#define kinetic_energy_axes2_SZ_RES 1
-#define kinetic_energy_axes2_SZ_IW 0
-#define kinetic_energy_axes2_SZ_W 0
 int end_stops_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int end_stops_axes2_checkout(void);
 void end_stops_axes2_release(int mem);
@@ -341,24 +341,60 @@ int base_rotation_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casad
 #define base_rotation_axes2_SZ_RES 1
 #define base_rotation_axes2_SZ_IW 0
 #define base_rotation_axes2_SZ_W 0
-int force_loop_reduction_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int force_loop_reduction_axes2_checkout(void);
-void force_loop_reduction_axes2_release(int mem);
-void force_loop_reduction_axes2_incref(void);
-void force_loop_reduction_axes2_decref(void);
-casadi_int force_loop_reduction_axes2_n_in(void);
-casadi_int force_loop_reduction_axes2_n_out(void);
-casadi_real force_loop_reduction_axes2_default_in(casadi_int i);
-const char* force_loop_reduction_axes2_name_in(casadi_int i);
-const char* force_loop_reduction_axes2_name_out(casadi_int i);
-const casadi_int* force_loop_reduction_axes2_sparsity_in(casadi_int i);
-const casadi_int* force_loop_reduction_axes2_sparsity_out(casadi_int i);
-int force_loop_reduction_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int force_loop_reduction_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define force_loop_reduction_axes2_SZ_ARG 4
-#define force_loop_reduction_axes2_SZ_RES 3
-#define force_loop_reduction_axes2_SZ_IW 0
-#define force_loop_reduction_axes2_SZ_W 0
+int paper_control_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int paper_control_axes2_checkout(void);
+void paper_control_axes2_release(int mem);
+void paper_control_axes2_incref(void);
+void paper_control_axes2_decref(void);
+casadi_int paper_control_axes2_n_in(void);
+casadi_int paper_control_axes2_n_out(void);
+casadi_real paper_control_axes2_default_in(casadi_int i);
+const char* paper_control_axes2_name_in(casadi_int i);
+const char* paper_control_axes2_name_out(casadi_int i);
+const casadi_int* paper_control_axes2_sparsity_in(casadi_int i);
+const casadi_int* paper_control_axes2_sparsity_out(casadi_int i);
+int paper_control_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int paper_control_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define paper_control_axes2_SZ_ARG 8
+#define paper_control_axes2_SZ_RES 2
+#define paper_control_axes2_SZ_IW 0
+#define paper_control_axes2_SZ_W 0
+int rigid_no_stops_derivative_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int rigid_no_stops_derivative_axes2_checkout(void);
+void rigid_no_stops_derivative_axes2_release(int mem);
+void rigid_no_stops_derivative_axes2_incref(void);
+void rigid_no_stops_derivative_axes2_decref(void);
+casadi_int rigid_no_stops_derivative_axes2_n_in(void);
+casadi_int rigid_no_stops_derivative_axes2_n_out(void);
+casadi_real rigid_no_stops_derivative_axes2_default_in(casadi_int i);
+const char* rigid_no_stops_derivative_axes2_name_in(casadi_int i);
+const char* rigid_no_stops_derivative_axes2_name_out(casadi_int i);
+const casadi_int* rigid_no_stops_derivative_axes2_sparsity_in(casadi_int i);
+const casadi_int* rigid_no_stops_derivative_axes2_sparsity_out(casadi_int i);
+int rigid_no_stops_derivative_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int rigid_no_stops_derivative_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define rigid_no_stops_derivative_axes2_SZ_ARG 4
+#define rigid_no_stops_derivative_axes2_SZ_RES 3
+#define rigid_no_stops_derivative_axes2_SZ_IW 0
+#define rigid_no_stops_derivative_axes2_SZ_W 0
+int rigid_no_stops_step_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int rigid_no_stops_step_axes2_checkout(void);
+void rigid_no_stops_step_axes2_release(int mem);
+void rigid_no_stops_step_axes2_incref(void);
+void rigid_no_stops_step_axes2_decref(void);
+casadi_int rigid_no_stops_step_axes2_n_in(void);
+casadi_int rigid_no_stops_step_axes2_n_out(void);
+casadi_real rigid_no_stops_step_axes2_default_in(casadi_int i);
+const char* rigid_no_stops_step_axes2_name_in(casadi_int i);
+const char* rigid_no_stops_step_axes2_name_out(casadi_int i);
+const casadi_int* rigid_no_stops_step_axes2_sparsity_in(casadi_int i);
+const casadi_int* rigid_no_stops_step_axes2_sparsity_out(casadi_int i);
+int rigid_no_stops_step_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int rigid_no_stops_step_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define rigid_no_stops_step_axes2_SZ_ARG 9
+#define rigid_no_stops_step_axes2_SZ_RES 4
+#define rigid_no_stops_step_axes2_SZ_IW 0
+#define rigid_no_stops_step_axes2_SZ_W 587
 int paper_control_aligned_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_control_aligned_axes2_checkout(void);
 void paper_control_aligned_axes2_release(int mem);
@@ -395,6 +431,42 @@ int table_substep_aligned_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_re
 #define table_substep_aligned_axes2_SZ_RES 2
 #define table_substep_aligned_axes2_SZ_IW 0
 #define table_substep_aligned_axes2_SZ_W 296
+int rigid_derivative_aligned_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int rigid_derivative_aligned_axes2_checkout(void);
+void rigid_derivative_aligned_axes2_release(int mem);
+void rigid_derivative_aligned_axes2_incref(void);
+void rigid_derivative_aligned_axes2_decref(void);
+casadi_int rigid_derivative_aligned_axes2_n_in(void);
+casadi_int rigid_derivative_aligned_axes2_n_out(void);
+casadi_real rigid_derivative_aligned_axes2_default_in(casadi_int i);
+const char* rigid_derivative_aligned_axes2_name_in(casadi_int i);
+const char* rigid_derivative_aligned_axes2_name_out(casadi_int i);
+const casadi_int* rigid_derivative_aligned_axes2_sparsity_in(casadi_int i);
+const casadi_int* rigid_derivative_aligned_axes2_sparsity_out(casadi_int i);
+int rigid_derivative_aligned_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int rigid_derivative_aligned_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define rigid_derivative_aligned_axes2_SZ_ARG 4
+#define rigid_derivative_aligned_axes2_SZ_RES 3
+#define rigid_derivative_aligned_axes2_SZ_IW 0
+#define rigid_derivative_aligned_axes2_SZ_W 0
+int rigid_step_aligned_axes2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int rigid_step_aligned_axes2_checkout(void);
+void rigid_step_aligned_axes2_release(int mem);
+void rigid_step_aligned_axes2_incref(void);
+void rigid_step_aligned_axes2_decref(void);
+casadi_int rigid_step_aligned_axes2_n_in(void);
+casadi_int rigid_step_aligned_axes2_n_out(void);
+casadi_real rigid_step_aligned_axes2_default_in(casadi_int i);
+const char* rigid_step_aligned_axes2_name_in(casadi_int i);
+const char* rigid_step_aligned_axes2_name_out(casadi_int i);
+const casadi_int* rigid_step_aligned_axes2_sparsity_in(casadi_int i);
+const casadi_int* rigid_step_aligned_axes2_sparsity_out(casadi_int i);
+int rigid_step_aligned_axes2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int rigid_step_aligned_axes2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define rigid_step_aligned_axes2_SZ_ARG 9
+#define rigid_step_aligned_axes2_SZ_RES 4
+#define rigid_step_aligned_axes2_SZ_IW 0
+#define rigid_step_aligned_axes2_SZ_W 441
 void spacemanip_model_3_casadi_version(int* major, int* minor, int* patch);
 int spacemanip_model_3_casadi_int_size(void);
 int spacemanip_model_3_casadi_real_size(void);

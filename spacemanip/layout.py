@@ -116,7 +116,9 @@ class Variant:
     the variant's model functions are named with ``suffix``; ``joint_stops`` as :data:`JOINT_STOPS`;
     ``closed_loop``: whether its closed loop (controller, compliant contact, drivers) is derived; ``state``: the
     layout of its drivers' state ``x`` (:data:`STATE_LAYOUT`'s blocks); ``parts``: which optional parts of the
-    closed loop are derived for it (``"rigid"``: the rigid contact's model, ``"lanes"``: the SIMD lanes' forms).
+    closed loop are derived for it (``"rigid"``: the rigid contact's model, ``"lanes"``: the SIMD lanes' forms);
+    ``rigid_mode`` and ``rigid``: its rigid contact's mode vector and constants (as :data:`RIGID_MODE_LAYOUT`
+    and :data:`RIGID_LAYOUT`, with a row and a travel per joint of its ``joint_stops``).
     """
 
     axes: int
@@ -128,6 +130,8 @@ class Variant:
     closed_loop: bool
     state: tuple[tuple[str, int], ...] = ()
     parts: tuple[tuple[str, bool], ...] = ()
+    rigid_mode: tuple[tuple[str, int], ...] = ()
+    rigid: tuple[tuple[str, int], ...] = ()
 
     @property
     def nx(self) -> int:
@@ -208,6 +212,8 @@ VARIANTS: dict[int, Variant] = {
         closed_loop=bool(v["closed_loop"]),
         state=tuple((n, int(k)) for n, k in v["state"]),
         parts=tuple(sorted((k, bool(b)) for k, b in v["parts"].items())),
+        rigid_mode=tuple((n, int(k)) for n, k in v.get("rigid_mode", _L["rigid_mode"])),
+        rigid=tuple((n, int(k)) for n, k in v.get("rigid", _L["rigid"])),
     )
     for axes, v in manifest()["variants"].items()
 }
@@ -229,10 +235,10 @@ def variant(axes: int, part: str | None = None, needs: str | None = None) -> Var
     --------
     >>> variant(2).nq, variant(2).nz, variant(1).q_index("phi"), variant(2).nx
     (11, 10, 9, 24)
-    >>> variant(2, part="the rigid contact model", needs="rigid")  # doctest: +ELLIPSIS
+    >>> variant(2, part="run_lanes", needs="lanes")  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
-    ValueError: compliance.axes = 2: the rigid contact model does not support the two-axis compliance yet ...
+    ValueError: compliance.axes = 2: run_lanes does not support the two-axis compliance yet ...
     """
     v = VARIANTS.get(int(axes))
     if v is None:

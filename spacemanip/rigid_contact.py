@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from spacemanip.contact import rim_offsets
-from spacemanip.layout import BOUNCED, JOINT_STOPS, N_RIM, RIGID, RIGID_LAYOUT, RIGID_MODES, size
+from spacemanip.layout import BOUNCED, LOOP_VARIANT, N_RIM, RIGID_MODES, VARIANTS, offsets, size
 from spacemanip.results import Event, stop_detail
 from spacemanip.robot import Robot
 
@@ -36,24 +36,26 @@ STOP_BOUNCE = 0.1  # of a stop's stop_speed: slower stop impacts are plastic (el
 
 
 def rigid_vector(robot: Robot, restitution: float) -> np.ndarray:
-    """The rigid driver's constants (``RIGID_LAYOUT``): rim points, the surface's restitution, the joints' stops.
+    """The rigid driver's constants (its variant's ``Variant.rigid`` layout): rim points, the surface's
+    restitution, the joints' stops (the gimbal's roll hinge among them).
 
     Parameters
     ----------
     robot
-        Its robot (the sole's radius, each joint's travel, stop restitution and ``stop_speed``).
+        Its robot (the sole's radius; each joint's travel, stop restitution and ``stop_speed``; its variant).
     restitution
         Of the surface's impacts.
     """
-    v = np.zeros(size(RIGID_LAYOUT))
+    layout = robot.variant.rigid
+    v, at = np.zeros(size(layout)), offsets(layout)
     rim = rim_offsets(robot.params).ravel()
-    v[RIGID["rim"] : RIGID["rim"] + rim.size] = rim
-    v[RIGID["restitution"]] = restitution
-    for j, (_, section, travel, _, _) in enumerate(JOINT_STOPS):
+    v[at["rim"] : at["rim"] + rim.size] = rim
+    v[at["restitution"]] = restitution
+    for j, (_, section, travel, _, _) in enumerate(robot.variant.joint_stops):
         joint = getattr(robot.params, section)
-        v[RIGID["travel"] + 2 * j : RIGID["travel"] + 2 * j + 2] = getattr(joint, travel)
-        v[RIGID["stop_restitution"] + j] = joint.stop_restitution
-        v[RIGID["stop_plastic"] + j] = STOP_BOUNCE * joint.stop_speed
+        v[at["travel"] + 2 * j : at["travel"] + 2 * j + 2] = getattr(joint, travel)
+        v[at["stop_restitution"] + j] = joint.stop_restitution
+        v[at["stop_plastic"] + j] = STOP_BOUNCE * joint.stop_speed
     return v
 
 
@@ -76,7 +78,7 @@ class RigidState:
     slid
         M slid in all.
     stops
-        Per joint of ``JOINT_STOPS``: +1 held at its upper stop, −1 at its lower, 0 free.
+        Per joint of the variant's ``joint_stops``: +1 held at its upper stop, −1 at its lower, 0 free.
     time_steps
         Pieces of steps the run took as time steps of the rim's complementarity (at Painlevé's paradox).
     """
@@ -130,6 +132,7 @@ def rigid_event(t: float, kind: str, detail: int, value: float) -> Event | None:
     if kind == "tip":
         return Event(t, kind, f"onto rim point {detail}")
     if kind == "end stop":
-        unit = "m/s" if JOINT_STOPS[detail // 2][4] == 3 else "rad/s"
+        stops = max((v.joint_stops for v in VARIANTS.values()), key=len)  # each variant's starts with the one before's
+        unit = "m/s" if stops[detail // 2][4] == LOOP_VARIANT.z_index("d_dot") else "rad/s"
         return Event(t, kind, f"{stop_detail(detail // 2, bool(detail % 2))}, at {value:.3g} {unit}{bounced}")
     return None

@@ -20,7 +20,7 @@ from spacemanip.cli import main, parse_assignment
         (["--set", "surface.friction=nan"], "surface.friction: must be finite"),
         (["--set", "rates.attitude=300"], "rates.manipulator: must be a whole multiple of rates.attitude"),
         (["--set", "novalue"], "expected key=value"),
-        (["--set", "compliance.axes=2", "--set", "contact_model=rigid"], "compliance.axes = 2: the rigid contact"),
+        (["--preset", "flight", "--set", "contact_model=rigid"], "end_effector.sole_compliance: must be 0 with"),
         (["--set", "compliance.axes=3"], "compliance.axes: expected a whole number in [1, 2], got 3"),
         (["--preset", "flight", "--config", "c.toml"], "--config with --preset flight"),
     ],

@@ -90,13 +90,11 @@ def test_the_paper_case_with_the_gimbal_behaves_like_the_paper_hinge(surface):
 
 
 def test_the_parts_not_derived_for_the_gimbal_refuse_it_naming_themselves():
-    """The rigid contact model, the UDP plant and the FMU: one line each."""
+    """The UDP plant and the FMU: one line each."""
     from spacemanip.hil.fmu import variables
     from spacemanip.hil.udp import serve_plant
 
     gimbal = {"compliance.axes": 2}
-    with pytest.raises(ValueError, match=r"compliance\.axes = 2: the rigid contact model .* does not support"):
-        Scenario.from_settings(**gimbal, contact_model="rigid")
     scenario = Scenario.from_settings(**gimbal)
     with pytest.raises(ValueError, match=r"compliance\.axes = 2: the FMU does not support"):
         variables(scenario)

@@ -17,6 +17,15 @@
 /* A multiplier's sign change inside a step is located to 2^-RELEASE_BISECTIONS of it (1.5e-8 s at 1 kHz). */
 #define RELEASE_BISECTIONS 16
 
+/* Whether the rotary joint or a compliance hinge (the gimbal's roll hinge too) turns faster than FAST_RATE at x. */
+static int turns_fast(const double *x) {
+  int fast = fabs(x[X_Z + Z_THETA1_DOT]) > FAST_RATE || fabs(x[X_Z + Z_PHI_DOT]) > FAST_RATE;
+#ifdef Z_PSI_DOT
+  fast = fast || fabs(x[X_Z + Z_PSI_DOT]) > FAST_RATE;
+#endif
+  return fast;
+}
+
 /* Whether a step of h from x ends past the crossing (a contact, or else a stop). */
 static int crossed_after(sm_sim *s, const double *x, const double *mode, double h, int contact, int *crossed) {
   double y[NX];
@@ -169,8 +178,7 @@ int rc_event_step(sm_sim *s, double t, double *x, double done, foot_geometry *g)
         ++pieces;
         continue;
       }
-      if ((ratio < PAINLEVE_NEAR || fabs(x[X_Z + Z_THETA1_DOT]) > FAST_RATE || fabs(x[X_Z + Z_PHI_DOT]) > FAST_RATE) && pieces < 4 * PIECES &&
-          rest > 1.5 * h / PIECES)
+      if ((ratio < PAINLEVE_NEAR || turns_fast(x)) && pieces < 4 * PIECES && rest > 1.5 * h / PIECES)
         piece = h / PIECES;
       if ((rc = rc_step(s, x, mode, piece, trial)) || (rc = rc_geometry(s, trial, g))) return rc;
       if (pulled(s, x, trial)) { /* RK4 across a push this stiff is no answer (a jam developing): time steps are */

@@ -2,11 +2,6 @@
  * points (projected Gauss-Seidel, each point's Coulomb cone), a new contact's impact and a joint's stop impact. */
 #include "rigid_contact.h"
 
-/* A resting rim point touches the surface within this (m): the time steps leave one that carries no impulse in a
- * sample a few nm above it (2e-9 to 2e-8 m on 15 deg at 135 deg).  A resting sole is flat (the event-driven sole,
- * its orientation held) only with every rim point this near: a sole entered flat while still tilted by microns
- * sank 3e-6 m as its rows' drift closed. */
-#define REST_TOUCH 1e-7
 /* Sweeps of the projected Gauss-Seidel at most. */
 #define RIM_ITERATIONS 400
 

@@ -140,12 +140,15 @@ int rc_rest_sample(sm_sim *s, double t, double *x, foot_geometry *g, rates *r, d
        * pieces, at a few nm from the surface) */
       rc_rim_velocities(&rr, s->x + X_Z, v);
       {
-        /* the points that pushed or lie at the surface end the sample at rest on it or leaving (a plastic
-         * impulse on them, the same solve): the mode that follows holds them from there without drift */
+        /* the points that pushed or touch the surface (REST_TOUCH: those the mode that follows may hold) end the
+         * sample at rest on it or leaving (a plastic impulse on them, the same solve): the mode holds them from
+         * there without drift.  A sole that turned flat still rolling onto points within REST_TOUCH but not at
+         * the surface (the gimbal's roll hinge turns it freely) was held flat with its rows' velocity not zero,
+         * and the rows' drift stabilization overshot: 1.3e-5 m into the surface 20 ms later. */
         double P2[3 * NRIM], zero[NRIM] = {0};
         int any = 0;
         for (i = 0; i < NRIM; ++i) {
-          all[i] = dot3(sums + 3 + 3 * i, s->surface + SURFACE_NORMAL) > 0.0 || g->gaps[i] <= AT_THE_SURFACE;
+          all[i] = dot3(sums + 3 + 3 * i, s->surface + SURFACE_NORMAL) > 0.0 || g->gaps[i] <= REST_TOUCH;
           any |= all[i] && dot3(v + 3 * i, s->surface + SURFACE_NORMAL) < 0.0;
         }
         if (any) {
