@@ -90,6 +90,7 @@ LOOP_LAYOUT = (
 PHASES = ("approach", "push", "release", "retract")
 EXHAUSTED = ("", "rotary", "linear")  # why a push ended early, by the code in cstate's "exhausted"
 
+
 def rigid_mode_layout(axes: int = 1) -> tuple[tuple[str, int], ...]:
     """The rigid contact's mode as the C driver hands it to ``derive/rigid.py``'s functions: which rows hold.
 

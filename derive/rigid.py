@@ -2,7 +2,7 @@
 
 The foot is held by kinematic constraints whose multipliers are the contact's
 wrench.  One function covers every mode because a mode is data, the
-``rigid_mode_layout`` vector the C driver (``spacemanip/native/rigid_modes.c``)
+``rigid_mode_layout`` vector the C driver (``spacemanip/run/native/rigid_modes.c``)
 sets from its mode logic:
 
 - linear rows ``T (v + ω × r)`` on the velocity of the contact point ``r``

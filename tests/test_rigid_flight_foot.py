@@ -2,7 +2,7 @@
 
 The roll hinge ψ is a joint of the rigid model like the others: its rate is in every mode's rows and in the
 rim's impulse solve and time steps, and its end stops are impacts or, once plastic, rows that hold it
-(``derive/rigid.py``, ``spacemanip/native/rigid_*.c``, built for the gimbal as ``*_axes2``).  The runs are the
+(``derive/rigid.py``, ``spacemanip/run/native/rigid_*.c``, built for the gimbal as ``*_axes2``).  The runs are the
 flight configuration (``data/flight.toml`` with its gains, ``campaigns/flight_gains.toml``) with
 ``contact_model = "rigid"`` and no sole pad: the pad is a compliance, which the rigid model's constraints do not
 have.  Each claim is checked from the records alone (``contact_impulse``, ``q``, ``z`` and the rim's geometry),
@@ -18,9 +18,9 @@ import pytest
 
 from spacemanip import Robot
 from spacemanip.campaign import load_campaign
-from spacemanip.contact import rim_offsets
-from spacemanip.scenario import Scenario, flight_settings
-from spacemanip.simulation import simulate
+from spacemanip.config.scenario import Scenario, flight_settings
+from spacemanip.model.contact import rim_offsets
+from spacemanip.run.simulation import simulate
 from tests.test_rigid_contact import ISSUE_SLOPES
 
 FLIGHT_GAINS = "campaigns/flight_gains.toml"
@@ -80,8 +80,14 @@ def test_the_rigid_flight_foot_never_pulls_and_is_never_entered(inclination, azi
 #: restitution × level and 20° along the arm, and 10° and 20° across it, at 0.5 and 2 cm/s.
 RIGID_CORNERS = [
     (e, incl, az, speed)
-    for e, incl, az in [(0.1, 0.0, 0.0), (0.1, 20.0, 0.0), (0.9, 0.0, 0.0), (0.9, 20.0, 0.0), (0.3, 10.0, 90.0)]
-    + [(0.3, 20.0, 90.0)]
+    for e, incl, az in [
+        (0.1, 0.0, 0.0),
+        (0.1, 20.0, 0.0),
+        (0.9, 0.0, 0.0),
+        (0.9, 20.0, 0.0),
+        (0.3, 10.0, 90.0),
+        (0.3, 20.0, 90.0),
+    ]
     for speed in (0.005, 0.02)
 ]
 
