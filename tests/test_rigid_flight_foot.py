@@ -144,13 +144,21 @@ def test_the_roll_hinges_end_stop_holds_in_the_rigid_model():
     ids=["level", "the paper's 10 deg along the arm", "20 deg along the arm, falling towards the base"],
 )
 def test_the_rigid_gimbal_on_a_slope_along_the_arm_is_the_paper_hinge(surface):
-    """Where nothing turns the foot about its own x, ψ stays at its rest and the gimbal's rigid run is the paper
-    hinge's (the same rows, one more joint at rest): the same events and forces, to 1e-6 N (a millionth of the
-    push) and 1e-9 m."""
+    """Where nothing turns the foot about its own x, ψ stays at rest and the gimbal's rigid push is the paper
+    hinge's: the same mean normal force (to 1e-4 of it; measured 3e-11 to 1.8e-5) and the same verdict.
+
+    Not the same run to rounding, as it is in the compliant model: a sole landing on several rim points at once
+    is statically indeterminate, and the rim's impulse solve (Gauss-Seidel, point by point) shares the impulse
+    among them a little unevenly; the paper hinge takes that as a wrench, the gimbal's free roll as a turn of
+    1e-8 to 3e-6 rad (measured), which then decides which rim point of a tied pair lands first.
+    """
     one = simulate(Scenario.from_settings(contact_model="rigid", **surface))
     two = simulate(Scenario.from_settings(contact_model="rigid", **{"compliance.axes": 2, **surface}))
-    assert np.abs(two.q[:, two.variant.q_index("psi")]).max() < 1e-9
-    assert [(e.kind, e.detail) for e in two.events] == [(e.kind, e.detail) for e in one.events]
-    np.testing.assert_allclose(two.force, one.force, rtol=0.0, atol=1e-6)
-    q_one = one.q[:, : one.variant.q_index("phi") + 1]
-    np.testing.assert_allclose(two.q[:, : two.variant.q_index("phi") + 1], q_one, rtol=0.0, atol=1e-9)
+    assert np.abs(two.q[:, two.variant.q_index("psi")]).max() < 1e-5
+    assert _push_mean(two) == pytest.approx(_push_mean(one), rel=1e-4)
+    assert sorted(two.verdict.failed) == sorted(one.verdict.failed)
+    # The first contact is the touchdown, also where the sole lands flat at once (level ground: every rim point
+    # together), which the driver logs as "flat"; before, such a run had no touchdown and failed the verdict.
+    for r in (one, two):
+        first = next(e for e in r.events if e.kind in ("touchdown", "flat"))
+        assert r.metrics["touchdown_time"] == first.t

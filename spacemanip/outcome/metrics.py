@@ -234,7 +234,8 @@ def evaluate(result, robot=None) -> tuple[dict[str, Any], Verdict]:
     t = result.t
     fn = result.force[:, 0]
     fd = s.desired_force
-    touch = [e.t for e in result.events if e.kind == "touchdown"]
+    # The first contact: a touchdown, or (rigid) a sole that lands flat at once, all its rim points together.
+    touch = [e.t for e in result.events if e.kind in ("touchdown", "flat")]
     # The peak between samples, or a sample's mean force (how a rigid contact's impact impulse shows).
     m: dict[str, Any] = {"desired_force": fd, "peak_force": max(result.peak_force, float(fn.max(initial=0.0)))}
     m["touchdown_time"] = touch[0] if touch else None
