@@ -3,7 +3,7 @@
 The roll hinge ψ is a joint of the rigid model like the others: its rate is in every mode's rows and in the
 rim's impulse solve and time steps, and its end stops are impacts or, once plastic, rows that hold it
 (``derive/rigid.py``, ``spacemanip/run/native/rigid_*.c``, built for the gimbal as ``*_axes2``).  The runs are the
-flight configuration (``data/flight.toml`` with its gains, ``campaigns/flight_gains.toml``) with
+flight configuration (``Scenario.flight()``: ``data/flight.toml`` with the gains it names) with
 ``contact_model = "rigid"`` and no sole pad: the pad is a compliance, which the rigid model's constraints do not
 have.  Each claim is checked from the records alone (``contact_impulse``, ``q``, ``z`` and the rim's geometry),
 not from the driver's modes; the compliant reference is the flight configuration as it flies, pad included.
@@ -23,8 +23,7 @@ from spacemanip.model.contact import rim_offsets
 from spacemanip.run.simulation import simulate
 from tests.test_rigid_contact import ISSUE_SLOPES
 
-FLIGHT_GAINS = "campaigns/flight_gains.toml"
-RIGID_FLIGHT = {**flight_settings(), "contact_model": "rigid", "end_effector.sole_compliance": 0.0}
+RIGID = {"contact_model": "rigid", "end_effector.sole_compliance": 0.0}  # over the flight configuration
 
 
 def _rim_gaps(s: Scenario, robot: Robot, q: np.ndarray) -> np.ndarray:
@@ -53,13 +52,13 @@ def _assert_physical(s: Scenario, robot: Robot, r) -> None:
 @cache
 def _compliant(settings: tuple) -> float:
     """The compliant flight configuration's mean normal force over its push on the same surface."""
-    return _push_mean(simulate(Scenario.flight(**dict(settings)), gains=FLIGHT_GAINS))
+    return _push_mean(simulate(Scenario.flight(**dict(settings))))
 
 
 def test_the_rigid_envelope_campaign_flies_the_flight_configuration():
     """envelope_flight_rigid.toml's base is the flight configuration's, rigid and without the pad, same gains."""
     c = load_campaign("campaigns/envelope_flight_rigid.toml")
-    assert c.base == RIGID_FLIGHT
+    assert c.base == {**flight_settings(), **RIGID}
     assert c.gains == load_campaign("campaigns/envelope_flight.toml").gains
 
 
@@ -68,9 +67,9 @@ def test_the_rigid_flight_foot_never_pulls_and_is_never_entered(inclination, azi
     """Issue 26's seven slopes with the gimbal foot: complementarity, the momentum balance, and the push's mean
     normal force the compliant flight foot's within 5 %."""
     surface = {"surface.inclination_deg": inclination, "surface.azimuth_deg": azimuth, "surface.friction": friction}
-    s = Scenario.from_settings(**RIGID_FLIGHT, **surface)
+    s = Scenario.flight(**RIGID, **surface)
     robot = Robot(s.params)
-    r = simulate(s, robot=robot, gains=FLIGHT_GAINS)
+    r = simulate(s, robot=robot)
     assert r.q.shape[1] == 11 and r.z.shape[1] == 10  # the gimbal's state: ψ and ψ̇
     _assert_physical(s, robot, r)
     assert _push_mean(r) == pytest.approx(_compliant(tuple(surface.items())), rel=0.05)
@@ -102,9 +101,9 @@ def test_the_rigid_flight_foot_at_the_envelopes_corners(e, incl, az, speed):
         "surface.azimuth_deg": az,
         "approach_speed": speed,
     }
-    s = Scenario.from_settings(**RIGID_FLIGHT, **surface)
+    s = Scenario.flight(**RIGID, **surface)
     robot = Robot(s.params)
-    r = simulate(s, robot=robot, gains=FLIGHT_GAINS)
+    r = simulate(s, robot=robot)
     _assert_physical(s, robot, r)
     for k in (1e6, 1e2):
         assert _push_mean(r) == pytest.approx(_compliant((*surface.items(), ("surface.stiffness", k))), rel=0.05)
@@ -113,8 +112,8 @@ def test_the_rigid_flight_foot_at_the_envelopes_corners(e, incl, az, speed):
 def test_the_roll_hinge_lays_the_rigid_sole_flat_across_the_arm():
     """On 15° across the arm the roll hinge turns the rigid sole onto the slope, as it turns the compliant one:
     all the rim's points on the surface and ψ within 2° of −15° at the push's end (its spring holds a little)."""
-    s = Scenario.from_settings(**RIGID_FLIGHT, **{"surface.inclination_deg": 15.0, "surface.azimuth_deg": 90.0})
-    r = simulate(s, gains=FLIGHT_GAINS)
+    s = Scenario.flight(**RIGID, **{"surface.inclination_deg": 15.0, "surface.azimuth_deg": 90.0})
+    r = simulate(s)
     end = int(np.flatnonzero(np.asarray(r.phase) == "push")[-1])
     assert r.contacts[end] == 8
     assert 13.0 < -np.degrees(r.q[end, r.variant.q_index("psi")]) < 16.0
@@ -126,9 +125,9 @@ def test_the_roll_hinges_end_stop_holds_in_the_rigid_model():
     of the slope, rests on its edge.  ψ never passes its travel by more than the constraint's drift (1e-6 rad),
     and the run stays physical."""
     settings = {"surface.inclination_deg": 15.0, "surface.azimuth_deg": 90.0, "roll.angle_limits_deg": [-5.0, 5.0]}
-    s = Scenario.from_settings(**RIGID_FLIGHT, **settings)
+    s = Scenario.flight(**RIGID, **settings)
     robot = Robot(s.params)
-    r = simulate(s, robot=robot, gains=FLIGHT_GAINS)
+    r = simulate(s, robot=robot)
     stops = [e for e in r.events if e.kind == "end stop" and e.detail.startswith("roll joint, lower end")]
     assert stops
     psi = r.q[:, r.variant.q_index("psi")]
