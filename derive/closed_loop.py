@@ -315,7 +315,7 @@ def aligned_entries(layout) -> list[tuple[int, float]]:
 
 
 def build_closed_loop(
-    fns: dict[str, ca.Function], layout, variant: str = "", rigid: bool = True, lanes: bool = True
+    fns: dict[str, ca.Function], layout, variant: str = "", rigid: bool = True, lanes: bool = True, axes: int = 1
 ) -> list[ca.Function]:
     """The closed loop's functions, built on the model's ee_pose, ee_jacobian, qdot and forward_dynamics.
 
@@ -323,7 +323,8 @@ def build_closed_loop(
     Each comes twice: for any geometry, and ``<name>_aligned`` for the :data:`ALIGNED_GEOMETRY` (which ignores
     the entries of ``p`` it fixes); with ``lanes``, the aligned loop's SIMD lanes' forms as well
     (``*_lanes_aligned``).  ``fns`` are one model variant's functions by their plain names, ``layout`` its
-    parameter layout; ``variant`` (``""`` for the paper's hinge, ``"_axes2"`` for the gimbal) ends every name.
+    parameter layout; ``variant`` (``""`` for the paper's hinge, ``"_axes2"`` for the gimbal) ends every name;
+    ``axes``: the variant's compliance hinges.
     """
     fixed = dict(aligned_entries(layout))
 
@@ -336,7 +337,7 @@ def build_closed_loop(
     out = []
     for geometry, suffix in ((general, ""), (aligned, "_aligned")):
         out += _closed_loop_functions(fns, geometry, suffix, variant, lanes and suffix == "_aligned")
-        out += build_rigid(fns, geometry, suffix, rk4) if rigid else []
+        out += build_rigid(fns, geometry, suffix + variant, rk4, axes) if rigid else []
     return out
 
 
