@@ -278,6 +278,24 @@ def test_modules_stay_small_or_say_why():
     assert all(sizes[name] <= CEILING for name in over), {n: sizes[n] for n in over if sizes[n] > CEILING}
 
 
+# The hand-written C files over the same budget, each with its reason (generated/ is make derive's, not counted).
+LONGER_C = {
+    "spacemanip/run/native/rigid_modes.c": "the rim's contact modes and the complementarity that picks them, one stage",
+}
+
+
+def test_c_files_stay_small_or_say_why():
+    files = [p for folder in (*PACKAGES, "examples", "tests") for p in sorted((ROOT / folder).rglob("*.[ch]"))]
+    sizes = {p.relative_to(ROOT).as_posix(): p.read_text(encoding="utf-8").count("\n") for p in files}
+    assert any(name.endswith("sm_sim.h") for name in sizes), "the drivers' C files were not found"
+    over = {name for name, lines in sizes.items() if lines > BUDGET}
+    unlisted = {name: sizes[name] for name in over - LONGER_C.keys()}
+    assert not unlisted, f"over {BUDGET} lines with no reason in LONGER_C: {unlisted}"
+    stale = sorted(LONGER_C.keys() - over)
+    assert not stale, f"listed in LONGER_C but within the budget now (take them off): {stale}"
+    assert all(sizes[name] <= CEILING for name in over), {n: sizes[n] for n in over if sizes[n] > CEILING}
+
+
 def _public_api():
     import importlib
 
