@@ -12,14 +12,17 @@ positional inputs are :meth:`Case.inputs`, assembled by :func:`loop_inputs` and 
 from __future__ import annotations
 
 import math
+import numbers
 import time
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, fields, is_dataclass, replace
 from typing import Any
 
 import numpy as np
 
+import spacemanip.schema as schema
 from spacemanip.contact import surface_vector
 from spacemanip.control import Gains, actuator_limits, control_vector, initial_cstate, load_gains
+from spacemanip.gains import check_travel_margins, gains_from_toml_dict
 from spacemanip.layout import CONTROL_LAYOUT, NFRIC, Variant, size
 from spacemanip.machine import RECORD_SHARE, measured, record_budget
 from spacemanip.native import RECORD_BYTES, Driver
@@ -29,10 +32,12 @@ from spacemanip.scenario import Scenario
 __all__ = [
     "Case",
     "LoopInputs",
+    "check_prepared",
     "check_run",
     "loop_inputs",
     "plant_case",
     "prepare",
+    "recheck",
     "record_budget",
     "substep_seconds",
     "substeps_for",
@@ -314,7 +319,8 @@ class Case:
         """
         rate = getattr(controller, "rate", self.scenario.rates.manipulator)
         self.scenario.rates.samples_per(rate, "controller.rate")  # refused here, by name, before the C driver
-        return replace(self, gains=getattr(controller, "gains", None), ctrl_rate=rate, external=True)
+        driven = replace(self, gains=getattr(controller, "gains", None), ctrl_rate=rate, external=True)
+        return _prepared(driven) if self.__dict__.get("_prepared", False) else driven
 
 
 def prepare(
@@ -366,8 +372,9 @@ def prepare(
                 f"substeps: expected a whole number from the case's own {n_sub} to {MAX_SUBSTEPS:g}, got {substeps!r}"
             )
         n_sub = substeps
-    gains = gains if gains is not None else load_gains()
-    return Case(scenario, robot, gains, duration, n_sub, q0, z0, scenario.rates.manipulator)
+    gains = _gains(gains) if gains is not None else load_gains()
+    check_travel_margins(gains, scenario.params)
+    return _prepared(Case(scenario, robot, gains, duration, n_sub, q0, z0, scenario.rates.manipulator))
 
 
 def plant_case(scenario: Scenario | None = None, robot: Robot | None = None) -> Case:
@@ -390,19 +397,103 @@ def plant_case(scenario: Scenario | None = None, robot: Robot | None = None) -> 
     robot = _robot(scenario, robot)
     q0, z0 = scenario.initial_state(robot)
     n_sub = substeps_for(scenario, robot, 1.0 / scenario.rates.force_sensor, q0)
-    return Case(scenario, robot, None, 0.0, n_sub, q0, z0, scenario.rates.force_sensor, external=True)
+    return _prepared(Case(scenario, robot, None, 0.0, n_sub, q0, z0, scenario.rates.force_sensor, external=True))
+
+
+def _prepared(case: Case) -> Case:
+    object.__setattr__(case, "_prepared", True)
+    return case
+
+
+def check_prepared(case: Case, name: str = "scenario") -> Case:
+    """Refuse a :class:`Case` that :func:`prepare` or :func:`plant_case` did not make (``dataclasses.replace``'s,
+    or built by hand): its inputs were never checked.
+
+    Parameters
+    ----------
+    case
+        The case handed to a run.
+    name
+        How a refusal names it.
+    """
+    if not case.__dict__.get("_prepared", False):
+        raise ValueError(
+            f"{name}: a Case not made by prepare() (replaced or built by hand): give its parts to prepare()"
+        )
+    return case
 
 
 def _scenario(scenario) -> Scenario:
     scenario = scenario if scenario is not None else Scenario.paper()
     if not isinstance(scenario, Scenario):
         raise TypeError(f"scenario: expected a Scenario (e.g. Scenario.paper()), got {type(scenario).__name__}")
+    if not schema.is_checked(scenario):
+        recheck(scenario, lambda: Scenario.from_dict(scenario.to_dict()), "scenario")
     return scenario
+
+
+def _gains(gains: Gains) -> Gains:
+    if not schema.is_checked(gains):
+        recheck(gains, lambda: gains_from_toml_dict(gains.to_toml_dict()), "gains")
+    return gains
+
+
+def recheck(obj: Any, rebuilt, name: str) -> None:
+    """Check ``obj`` (a scenario or gains that no schema read built: ``dataclasses.replace``'s, or made by hand)
+    through the schema again: ``rebuilt()`` reads its settings back as a file's would be, and every field of
+    ``obj`` must be what those settings give.
+
+    Parameters
+    ----------
+    obj
+        The object.
+    rebuilt
+        Makes the same kind of object from ``obj``'s settings, through the schema (refusing by key and bound).
+    name
+        How a refusal names it.
+
+    Raises
+    ------
+    ValueError
+        The key and its bound, in one line; or the field that does not follow from the settings.
+    """
+    try:
+        again = rebuilt()
+    except (ValueError, TypeError):
+        raise
+    except (ArithmeticError, AttributeError, KeyError, IndexError, RecursionError) as exc:
+        raise ValueError(f"{name}: its values are not settings ({type(exc).__name__}: {exc})") from None
+    where = _differs(obj, again, name)
+    if where is not None:
+        raise ValueError(f"{where}: does not follow from the settings (changed by hand?): build it from settings")
+
+
+def _differs(a: Any, b: Any, name: str) -> str | None:
+    """The first field (dotted, from ``name``) where ``a`` and ``b`` differ beyond the settings' round-off."""
+    if is_dataclass(a) and not isinstance(a, type):
+        if type(a) is not type(b):
+            return name
+        for f in fields(a):
+            where = _differs(getattr(a, f.name), getattr(b, f.name), f"{name}.{f.name}")
+            if where is not None:
+                return where
+        return None
+    if isinstance(a, (tuple, list, np.ndarray)):
+        if not isinstance(b, (tuple, list, np.ndarray)) or len(a) != len(b):
+            return name
+        return next((w for i, (x, y) in enumerate(zip(a, b)) if (w := _differs(x, y, f"{name}[{i}]"))), None)
+    if isinstance(a, (bool, np.bool_, str)) or isinstance(b, (bool, np.bool_, str)):
+        return None if type(a) is type(b) and a == b else name
+    if isinstance(a, numbers.Real) and isinstance(b, numbers.Real):
+        return None if math.isclose(float(a), float(b), rel_tol=1e-12, abs_tol=1e-300) else name
+    return None if a == b else name
 
 
 def _robot(scenario: Scenario, robot) -> Robot:
     if robot is not None and not isinstance(robot, Robot):
         raise TypeError(f"robot: expected a Robot for the scenario's parameters or None, got {type(robot).__name__}")
+    if robot is not None and robot.params != scenario.params:
+        raise ValueError("robot: built for other parameters than the scenario's (Robot(scenario.params))")
     return robot if robot is not None else Robot(scenario.params)
 
 

@@ -102,7 +102,7 @@ def gains_from_toml_dict(tables: dict[str, dict[str, Any]]) -> Gains:
 
 def _gains(updates: dict[str, Any]) -> Gains:
     values = schema.read("gains", updates)
-    return Gains(**{_field(s): values[s.key] for s in schema.settings("gains")})
+    return schema.mark_checked(Gains(**{_field(s): values[s.key] for s in schema.settings("gains")}))
 
 
 def check_travel_margins(gains: Gains, params: Any) -> None:

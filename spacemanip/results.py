@@ -1,10 +1,10 @@
 """A run's results: its time histories, events and metrics; saved to a folder and loaded back.
 
-:class:`Result` is what :func:`spacemanip.simulate` returns.  ``save`` writes
-``timeseries.csv`` (every signal, 17 significant digits, so a load gives the
-same numbers), ``run.json`` (scenario, parameters, gains, metrics, events) and
-the paper's figures and the dashboard; :meth:`Result.load` reads them back, and refuses a series that is not the one the
-record was saved with (its size and SHA-256 are kept in ``run.json``).
+:class:`Result` is what :func:`spacemanip.simulate` returns.  ``save`` writes ``timeseries.parquet`` (every
+signal, float64, so a load gives the same numbers; ``timeseries.csv`` beside it on request), ``run.json``
+(scenario, parameters, gains, metrics, events, and the seal of every file) and the paper's figures and the
+dashboard; :meth:`Result.load` reads them back and believes nothing it cannot verify: the seals, the schema,
+and the metrics and verdict measured again on the series.
 
 It is the one home of a run's record, both ways (the columns, the save, the checked load), so that nothing
 else reads or writes a run's files; its figures' and its replay's entry points stay beside it.
@@ -26,11 +26,12 @@ from spacemanip.gains import Gains, gains_from_toml_dict
 from spacemanip.layout import VARIANTS, Variant, variant
 from spacemanip.metrics import evaluate
 from spacemanip.plots import plot_dashboard, plot_result, plot_timing
+from spacemanip.reading import MAX_JSON_DEPTH, json_depth, read_bytes
 from spacemanip.records import SampledRun, push_start, run_records, sole_tilt
 from spacemanip.replay import write_replay, write_video
 from spacemanip.scenario import Scenario
 from spacemanip.storage import check_output_folder as _check_folder
-from spacemanip.storage import folder_writer
+from spacemanip.storage import content_seal, folder_writer, seal_text, unseal_text, verify_content, warn_unsealed
 from spacemanip.verdict import Verdict
 
 __all__ = [
@@ -224,20 +225,24 @@ class Result(SampledRun):
         df.attrs["units"] = {"t": "s", **units}
         return df
 
-    def save(self, folder: str | Path) -> list[Path]:
-        """Write ``timeseries.csv``, ``run.json`` (scenario, parameters, gains, metrics, events) and the plots.
+    def save(self, folder: str | Path, csv: bool = False, figures: dict | None = None) -> list[Path]:
+        """Write ``timeseries.parquet``, ``run.json`` (scenario, parameters, gains, metrics, events) and the plots.
 
-        The run is written into a fresh scratch folder beside ``folder`` and
-        renamed into place whole (a previous run there is renamed away first,
-        then removed): a reader sees the old run, the new one, or none, never
-        a mix.  A second writer to the same folder is refused while the first
-        holds its lock; scratch folders of writers that were killed are
-        removed by the next save.
+        The series is Parquet, float64 (the same numbers a load gives back); ``csv`` adds ``timeseries.csv``
+        (17 significant digits) for a user's own tools.  ``run.json`` seals every file the save writes (their
+        SHA-256) and itself (:func:`spacemanip.storage.seal_text`; keyed with ``SPACEMANIP_SEAL_KEY``).
+        The run is written into a fresh scratch folder beside ``folder`` and renamed into place whole (a
+        previous run there is renamed away first): a reader sees the old run, the new one, or none, never a mix.
+        A second writer to the same folder is refused while the first holds its lock.
 
         Parameters
         ----------
         folder
-            Where the run goes: a new folder, or one a previous save wrote.
+            Where the run goes: a new folder, or one a previous save wrote (its record recognized).
+        csv
+            Also write the series as ``timeseries.csv``.
+        figures
+            Further figures to save with the run and seal with it: file name (one of :data:`HIL_FILES`) → figure.
 
         Raises
         ------
@@ -246,14 +251,43 @@ class Result(SampledRun):
         FileExistsError
             When another process is saving into ``folder``.
         """
+        if not isinstance(csv, bool):
+            raise TypeError(f"csv: expected True or False, got {type(csv).__name__} {csv!r}")
+        for name in figures or {}:
+            if name not in HIL_FILES:
+                raise ValueError(
+                    f"figures: {name!r} is not a file a run's folder holds (one of {', '.join(HIL_FILES)})"
+                )
         folder = check_output_folder(folder)
-        with folder_writer(folder) as scratch:
-            self._write(scratch)
-        return sorted(folder / name for name in (*RUN_FILES, *(TIMING_FILES if self.timing is not None else ())))
+        with folder_writer(folder, OWNED_FILES, recheck=check_output_folder) as scratch:
+            written = self._write(scratch, csv, figures or {})
+        return sorted(folder / name for name in written)
 
-    def _write(self, scratch: Path) -> None:
-        self.to_dataframe().to_csv(scratch / "timeseries.csv", float_format="%.17g")
-        series = (scratch / "timeseries.csv").read_bytes()
+    def _write(self, scratch: Path, csv: bool, figures: dict) -> list[str]:
+        import matplotlib.pyplot as plt
+
+        files: dict[str, bytes] = {SERIES_FILE: series_parquet(self)}
+        if csv:
+            buf = io.StringIO()
+            self.to_dataframe().to_csv(buf, float_format="%.17g")
+            files[CSV_FILE] = buf.getvalue().encode()
+        figs = {
+            **dict(zip(("force.png", "positions.png"), self.plot())),
+            "dashboard.png": self.plot("dashboard"),
+            **figures,
+        }
+        if self.timing is not None:
+            import pandas as pd
+
+            timing = {"t": self.t, "late_s": self.timing["late"], "compute_s": self.timing["compute"]}
+            files["timing.csv"] = pd.DataFrame(timing).to_csv(index=False, float_format="%.9g").encode()
+            figs["timing.png"] = plot_timing(self)
+        for name, fig in figs.items():
+            buf = io.BytesIO()
+            fig.savefig(buf, format="png", dpi=90 if name == "dashboard.png" else 120)
+            if name in ("force.png", "positions.png", "dashboard.png", "timing.png"):
+                plt.close(fig)
+            files[name] = buf.getvalue()
         record = {
             "scenario": self.scenario.to_dict(),
             "gains": self.gains.to_toml_dict() if self.gains is not None else None,
@@ -262,68 +296,83 @@ class Result(SampledRun):
             "events": [{"t": e.t, "kind": e.kind, "detail": e.detail} for e in self.events],
             "peak_force": self.peak_force,
             "stop_peak": list(self.stop_peak),
-            # what Result.load checks before it believes the series belongs to this record
-            "timeseries": {"rows": len(self.t), "bytes": len(series), "sha256": hashlib.sha256(series).hexdigest()},
+            # what Result.load checks before it believes a file belongs to this record
+            "timeseries": {"file": SERIES_FILE, "rows": len(self.t), "bytes": len(files[SERIES_FILE])},
+            "files": {name: {"bytes": len(data), "sha256": content_seal(data)} for name, data in sorted(files.items())},
         }
         if self.wire is not None:
             record["wire"] = self.wire
-        (scratch / "run.json").write_text(json.dumps(_jsonable(record), indent=2) + "\n", encoding="utf-8")
-        import matplotlib.pyplot as plt
-
-        figs = (*self.plot(), self.plot("dashboard"))
-        for fig, name in zip(figs, ("force.png", "positions.png", "dashboard.png")):
-            fig.savefig(scratch / name, dpi=120 if name != "dashboard.png" else 90)
-            plt.close(fig)
-        if self.timing is not None:
-            import pandas as pd
-
-            timing = {"t": self.t, "late_s": self.timing["late"], "compute_s": self.timing["compute"]}
-            pd.DataFrame(timing).to_csv(scratch / "timing.csv", index=False, float_format="%.9g")
-            fig = plot_timing(self)
-            fig.savefig(scratch / "timing.png", dpi=120)
-            plt.close(fig)
+        for name, data in files.items():
+            (scratch / name).write_bytes(data)
+        (scratch / "run.json").write_bytes(seal_text(json.dumps(_jsonable(record), indent=2)))
+        return ["run.json", *files]
 
     @classmethod
     def load(cls, folder: str | Path) -> Result:
-        """A run written by :meth:`save`: time series, scenario, parameters, gains, metrics and events.
+        """A run written by :meth:`save`: time series, scenario, parameters, gains, metrics and events, verified.
 
-        ``timeseries.csv`` is refused unless its size and SHA-256 are those ``run.json`` recorded (a truncated
-        or edited series, or another run's, is never paired with this record); a record saved before the hash
-        was kept is loaded unchecked.
+        ``run.json``'s seal is checked against its bytes, the series' against the SHA-256 it recorded (every
+        other file the save sealed too), the scenario and gains go through the schema again, and the metrics and
+        the verdict are measured again on the series (:func:`spacemanip.metrics.evaluate`): a record whose
+        stored ones disagree is refused.  A record saved before seals (``timeseries.csv``, no ``"seal"``) loads
+        with a warning, once.
 
         Parameters
         ----------
         folder
-            The run's folder.
+            The run's folder, or its ``run.json``.
 
         Raises
         ------
         FileNotFoundError
-            When ``run.json`` or ``timeseries.csv`` is missing.
+            When ``run.json`` or the series is missing.
         ValueError
-            When either is damaged, or the series is not the one the record was saved with.
+            When a file is damaged, changed since it was sealed, or is not the one the record was saved with, or
+            the stored metrics or verdict are not the series'; in one line naming the file.
         """
-        import pandas as pd
-
         folder = Path(folder)
-        record = _read_record(folder / "run.json")
-        series = (folder / "timeseries.csv").read_bytes()
+        if folder.name == "run.json" and not folder.is_dir():
+            folder = folder.parent
+        data = read_bytes(folder / "run.json", MAX_RECORD_BYTES, "run's record")
+        sealed = unseal_text(data, str(folder / "run.json"))
+        record = _parse_record(data, folder / "run.json")
+        if not sealed:
+            warn_unsealed("run")
+        files = record.get("files") if sealed else None
+        if sealed and not isinstance(files, dict):
+            raise ValueError(f"{folder / 'run.json'}: sealed but lists no files: not a run saved by Result.save")
+        name = SERIES_FILE if files is not None and SERIES_FILE in files else CSV_FILE
         kept = record.get("timeseries")
-        if isinstance(kept, dict):
+        limit = kept.get("bytes") if isinstance(kept, dict) else None
+        limit = limit if isinstance(limit, int) and not isinstance(limit, bool) and limit >= 0 else MAX_SERIES_BYTES
+        series = read_bytes(folder / name, min(limit, MAX_SERIES_BYTES), "run's series")
+        if files is not None:
+            for other, entry in files.items():
+                if not isinstance(entry, dict) or not isinstance(other, str) or other not in OWNED_FILES:
+                    raise ValueError(f"{folder / 'run.json'}: its files' seals are damaged: refused")
+                got = series if other == name else read_bytes(folder / other, MAX_SERIES_BYTES, "run's file")
+                verify_content(got, entry.get("sha256"), str(folder / other))
+        elif isinstance(kept, dict):
             digest = hashlib.sha256(series).hexdigest()
             if len(series) != kept.get("bytes") or digest != kept.get("sha256"):
                 raise ValueError(
-                    f"{folder / 'timeseries.csv'}: {len(series)} bytes, SHA-256 {digest[:12]}…; run.json recorded "
+                    f"{folder / name}: {len(series)} bytes, SHA-256 {digest[:12]}…; run.json recorded "
                     f"{kept.get('bytes')} bytes, {str(kept.get('sha256'))[:12]}…: the series was truncated, edited or "
                     "is another run's"
                 )
+        if name == CSV_FILE:
+            warn_unsealed("run series in CSV")
         try:
-            df = pd.read_csv(io.BytesIO(series), index_col="t", keep_default_na=False)
+            df = _read_series(series, name)
             if isinstance(kept, dict) and len(df) != kept.get("rows"):
                 raise ValueError(f"{len(df)} rows, run.json recorded {kept.get('rows')}")
-            return cls._from_record(record, df)
-        except (KeyError, TypeError, ValueError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
+            result = cls._from_record(record, df)
+        except (KeyError, TypeError, ValueError, IndexError, AttributeError) as exc:
             raise ValueError(f"{folder}: not a run saved by Result.save ({type(exc).__name__}: {exc})") from None
+        except Exception as exc:  # pyarrow's and pandas' errors for a damaged file have no common base
+            raise ValueError(f"{folder / name}: damaged ({type(exc).__name__}: {exc})") from None
+        _check_measured(result, folder)
+        return result
 
     @classmethod
     def _from_record(cls, record: dict, df) -> Result:
@@ -384,23 +433,128 @@ class Result(SampledRun):
         return write_replay(self, path, title)
 
 
-RUN_FILES = ("dashboard.png", "force.png", "positions.png", "run.json", "timeseries.csv")  # what a saved run holds
+SERIES_FILE = "timeseries.parquet"  # a run's series: Parquet, float64
+CSV_FILE = "timeseries.csv"  # the user's option (save(csv=True)); the series of a record saved before Parquet
+RUN_FILES = ("dashboard.png", "force.png", "positions.png", "run.json", SERIES_FILE)  # what a saved run holds
 REPLAY_FILES = ("replay.html", "replay.mp4", "replay.gif")  # what `spacemanip animate` adds to a run's folder
 TIMING_FILES = ("timing.csv", "timing.png")  # and a real-time run's besides
 HIL_FILES = ("realtime_vs_offline.png",)  # and the one `spacemanip hil` adds beside them
+OWNED_FILES = (*RUN_FILES, CSV_FILE, *TIMING_FILES, *HIL_FILES, *REPLAY_FILES)  # all a run's folder may hold
+MAX_RECORD_BYTES = 64 * 2**20  # a run.json is tens of kB (its events); 64 MiB is past any the toolkit writes
+MAX_SERIES_BYTES = 8 * 2**30  # past any series a run's record budget allows (a sixth of a large machine's memory)
+METRIC_RTOL = 1e-9  # a metric measured again on the loaded series agrees to round-off (the series is float64)
 
 
-def _read_record(path: Path) -> dict:
-    """A run's ``run.json``: ``FileNotFoundError`` when missing, ``ValueError`` when it is not a run's record."""
+def _parse_record(data: bytes, path: Path) -> dict:
+    """A run's ``run.json`` parsed (depth-bounded), or a ``ValueError`` when it is not a run's record."""
     try:
-        record = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"{path}: not a run's record (not UTF-8: {exc.reason} at byte {exc.start})") from None
+    if json_depth(text) > MAX_JSON_DEPTH:
+        raise ValueError(f"{path}: not a run's record (nested deeper than {MAX_JSON_DEPTH})")
+    try:
+        record = json.loads(text)
+    except (json.JSONDecodeError, RecursionError) as exc:
         raise ValueError(f"{path}: not a run's record ({exc})") from None
     if not isinstance(record, dict):
         raise ValueError(f"{path}: not a run's record (a JSON {type(record).__name__}, not an object)")
     return record
+
+
+def series_parquet(result: Result) -> bytes:
+    """A run's time series as Parquet: every column float64 but the counts, flags and phase labels (exact).
+
+    Parameters
+    ----------
+    result
+        The run.
+    """
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    df = result.to_dataframe()
+    units, df.attrs = df.attrs, {}
+    columns = {"t": pa.array(df.index.to_numpy(dtype=np.float64))}
+    for name in df.columns:
+        columns[name] = pa.array(df[name].to_numpy())
+    table = pa.table(columns, metadata={b"spacemanip.units": json.dumps(units["units"]).encode()})
+    buf = io.BytesIO()
+    pq.write_table(table, buf, compression="zstd")
+    return buf.getvalue()
+
+
+def _read_series(data: bytes, name: str):
+    """The series' bytes as a DataFrame indexed by ``t``: Parquet, or an older record's CSV."""
+    import pandas as pd
+
+    if name == CSV_FILE:
+        return pd.read_csv(io.BytesIO(data), index_col="t", keep_default_na=False)
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    table = pq.read_table(pa.BufferReader(data))
+    for column, kind in zip(table.column_names, table.schema.types):
+        if column != "phase" and not (
+            pa.types.is_floating(kind) or pa.types.is_integer(kind) or pa.types.is_boolean(kind)
+        ):
+            raise ValueError(f"column {column} holds {kind}, not numbers")
+    return table.to_pandas().set_index("t")
+
+
+def _agree(a: Any, b: Any) -> bool:
+    if isinstance(a, bool) or isinstance(b, bool) or a is None or b is None or isinstance(a, str) or isinstance(b, str):
+        return type(a) is type(b) and a == b
+    if isinstance(a, (int, float)) and isinstance(b, (int, float)):
+        a, b = float(a), float(b)
+        if math.isnan(a) or math.isnan(b):
+            return math.isnan(a) and math.isnan(b)
+        return a == b or math.isclose(a, b, rel_tol=METRIC_RTOL, abs_tol=1e-12)
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a.keys() == b.keys() and all(_agree(a[k], b[k]) for k in a)
+    if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
+        return len(a) == len(b) and all(_agree(x, y) for x, y in zip(a, b))
+    return a == b
+
+
+def _check_measured(result: Result, folder: Path) -> None:
+    """Refuse a loaded run whose stored metrics or verdict are not those its series gives (measured again)."""
+    try:
+        metrics, verdict = evaluate(result)
+    except (ValueError, IndexError, KeyError, TypeError, ArithmeticError) as exc:
+        raise ValueError(
+            f"{folder / 'run.json'}: its series cannot be measured ({type(exc).__name__}: {exc})"
+        ) from None
+    stored = result.metrics
+    for key in sorted(set(metrics) | set(stored)):
+        if key not in stored or key not in metrics or not _agree(stored[key], _jsonable(metrics[key])):
+            raise ValueError(
+                f"{folder / 'run.json'}: metrics.{key} is {stored.get(key, 'missing')!r} but the series gives "
+                f"{metrics.get(key, 'none')!r}: the record was edited or is another run's: refused"
+            )
+    if not _agree(_jsonable(result.verdict.to_record()), _jsonable(verdict.to_record())):
+        entries = {e.name: e.passed for e in verdict.entries}
+        wrong = [e.name for e in result.verdict.entries if entries.get(e.name) != e.passed] or ["its entries"]
+        raise ValueError(
+            f"{folder / 'run.json'}: verdict {wrong[0]} is not the one the series gives: the record was edited: refused"
+        )
+
+
+def _recognize(folder: Path) -> str | None:
+    """Why ``folder`` (not empty) is not a run's folder a save wrote, or None: its ``run.json`` is a run's record,
+    its seal checked when it has one."""
+    path = folder / "run.json"
+    try:
+        data = read_bytes(path, MAX_RECORD_BYTES, "run's record")
+        unseal_text(data, str(path))
+        record = _parse_record(data, path)
+    except FileNotFoundError:
+        return "no run.json"
+    except ValueError as exc:
+        return str(exc)
+    if not {"scenario", "metrics", "verdict", "events"} <= record.keys():
+        return f"{path} is not a run's record"
+    return None
 
 
 def check_output_folder(folder: str | Path) -> Path:
@@ -409,9 +563,10 @@ def check_output_folder(folder: str | Path) -> Path:
     Parameters
     ----------
     folder
-        The ``--out`` folder: new, or one that holds a previous run's files only.
+        The ``--out`` folder: new, or one a previous save wrote (its files only, each a regular file, and its
+        ``run.json`` a run's record).
     """
-    return _check_folder(folder, (*RUN_FILES, *TIMING_FILES, *HIL_FILES, *REPLAY_FILES))
+    return _check_folder(folder, OWNED_FILES, recognize=_recognize)
 
 
 def _jsonable(x):

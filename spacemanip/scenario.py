@@ -352,8 +352,9 @@ class Scenario:
         values = {}
         for s in schema.settings("scenario"):
             holder = getattr(self, s.section) if s.section else self
-            if s.key == "surface.tangential_stiffness_ratio":
-                values[s.key] = self.surface.tangential_stiffness / self.surface.stiffness
+            if s.key == "surface.tangential_stiffness_ratio":  # no ratio to a stiffness of 0: refused by its key
+                k = self.surface.stiffness
+                values[s.key] = self.surface.tangential_stiffness / k if k else math.nan
             else:
                 values[s.key] = getattr(holder, s.field)
         return {**schema.write("scenario", values), "params": self.params.to_toml_dict()}
@@ -468,4 +469,5 @@ def _scenario(case: dict[str, Any], params: Params) -> Scenario:
             f"{given['approach_angle_deg']}° off the {scenario.approach_along}'s axis, on a "
             f"{given['surface.inclination_deg']}° slope); it must be within 60°"
         )
+    schema.mark_checked(scenario)
     return scenario

@@ -41,6 +41,8 @@ __all__ = [
     "dotted",
     "file_of",
     "flat",
+    "is_checked",
+    "mark_checked",
     "read",
     "sections",
     "setting",
@@ -55,6 +57,35 @@ FILES = {"paper": "paper.toml", "scenario": "scenario.toml", "gains": "gains.tom
 SCHEMA_DATA = "bounds.toml"
 #: Tables of a file that record rather than set: the last tuning's report beside the gains.
 RECORDS = {"gains": ("report",)}
+
+
+_CHECKED = "_through_schema"  # set on an object this module's read built (frozen: a replace makes a new one)
+
+
+def mark_checked(obj: Any) -> Any:
+    """Mark the frozen ``obj`` (a scenario, gains) as built from values :func:`read` checked; ``obj`` itself.
+
+    :func:`spacemanip.case.prepare` checks an object without the mark again (one made by
+    ``dataclasses.replace`` or by hand), whatever built it.
+
+    Parameters
+    ----------
+    obj
+        A frozen dataclass instance just built from :func:`read`'s values.
+    """
+    object.__setattr__(obj, _CHECKED, True)
+    return obj
+
+
+def is_checked(obj: Any) -> bool:
+    """Whether :func:`mark_checked` marked ``obj`` (a frozen object cannot be changed after it).
+
+    Parameters
+    ----------
+    obj
+        Any object.
+    """
+    return getattr(obj, "__dict__", {}).get(_CHECKED, False) is True
 
 
 # ------------------------------------------------------------------ a value's own check
@@ -287,10 +318,12 @@ class Setting:
 
     def checked(self, value: Any) -> Any:
         """``value`` through the key's own check, still in the file's units (vectors as tuples)."""
-        if self.check == "whole":
-            if isinstance(value, bool) or not isinstance(value, int) or not self.low <= value <= self.high:
+        if self.check == "whole":  # numpy's integers are whole numbers too (a campaign's draws are)
+            if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
                 raise ValueError(f"{self.key}: {self._whole_text()}, got {value!r}")
-            return value
+            if not self.low <= int(value) <= self.high:
+                raise ValueError(f"{self.key}: {self._whole_text()}, got {value!r}")
+            return int(value)
         if self.check == "choice":
             if not isinstance(value, str) or value not in self.choices:
                 raise ValueError(f"{self.key}: {self._choice_text()}, got {value!r}")

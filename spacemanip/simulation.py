@@ -20,7 +20,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-from spacemanip.case import Case, prepare
+from spacemanip.case import Case, check_prepared, prepare
 from spacemanip.contact import friction_state_of
 from spacemanip.control import Controller, Gains, Measurement, controller_command, load_gains
 from spacemanip.events import events_from_log
@@ -108,7 +108,7 @@ def simulate(
         ]
         if given:
             raise TypeError(f"{', '.join(given)}: a prepared Case carries its own; give them to prepare()")
-        case = scenario
+        case = check_prepared(scenario)
     else:
         case = prepare(scenario, gains, duration, robot, substeps)
     if realtime and controller is not None:
@@ -362,6 +362,7 @@ def _run_many(scenarios, gains, robots, duration):
     for i, (scenario, g) in enumerate(zip(scenarios, gains)):
         try:
             if isinstance(scenario, Case):  # checked and assembled once, by the caller
+                check_prepared(scenario, f"scenarios[{i}]")
                 case, scenario = scenario, scenario.scenario
             else:
                 robot = robots.get(scenario.params) or robots.setdefault(scenario.params, Robot(scenario.params))
