@@ -15,7 +15,6 @@ that share one calling convention, are kept side by side.
 from __future__ import annotations
 
 import ctypes
-import hashlib
 import json
 import os
 import sys
@@ -39,6 +38,7 @@ from spacemanip.library_build import (
     library_sources,
     variant_builds,
 )
+from spacemanip.reading import file_sha256, read_bytes
 
 __all__ = [
     "CompiledFunction",
@@ -99,8 +99,24 @@ def cache_dir() -> Path:
     return Path(base) / "spacemanip"
 
 
-def _sha256(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
+MAX_LIBRARY_BYTES = 1 << 30  # the compiled model is a few MB; a GiB is no library of ours (a link to /dev/zero)
+
+
+def _sha256(path: Path) -> str | None:
+    """The SHA-256 of the cached library at ``path``, or None when it is no regular file of a library's size."""
+    try:
+        return file_sha256(path, MAX_LIBRARY_BYTES, "compiled library")
+    except (OSError, ValueError):
+        return None
+
+
+def _stamped(path: Path) -> str | None:
+    """The hash a library's stamp holds, or None when the stamp is not one (missing, not a file, too long)."""
+    try:
+        text = read_bytes(path, 256, "library's stamp").decode("ascii").strip()
+    except (OSError, ValueError, UnicodeDecodeError):
+        return None
+    return text if len(text) == 64 else None
 
 
 def generated_sources() -> list[Path]:
@@ -150,7 +166,8 @@ def _cached_library() -> Path:
     """The cache's library: the stamped one, else built now."""
     target = _cache_target()
     stamp = target.with_suffix(".so.sha256")
-    if target.exists() and stamp.exists() and stamp.read_text().strip() == _sha256(target):
+    held = _stamped(stamp)
+    if held is not None and held == _sha256(target):
         return target
     return _build_into_cache(target)
 
@@ -172,7 +189,10 @@ def _build_into_cache(target: Path) -> Path:
     print(f"spacemanip: compiling the generated model, once per version and machine, into {target}", file=sys.stderr)
     build_library(sources, [GENERATED, NATIVE], target, CFLAGS, cc=cc, variants=variant_builds(GENERATED, NATIVE))
     stamp_tmp = stamp.with_name(stamp.name + f".{os.getpid()}")
-    stamp_tmp.write_text(_sha256(target) + "\n")
+    digest = _sha256(target)
+    if digest is None:
+        raise RuntimeError(f"cache: {target} was built but cannot be read back; set SPACEMANIP_CACHE elsewhere")
+    stamp_tmp.write_text(digest + "\n")
     os.replace(stamp_tmp, stamp)
     return target
 

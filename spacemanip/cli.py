@@ -94,6 +94,8 @@ def _case(args: argparse.Namespace, command: str):
             raise ValueError(f"--duration: must be a finite number > 0 s, got {args.duration}")
         if command == "hil":
             _check_hil_options(args)
+        if args.csv and args.out is None:
+            raise ValueError("--csv: writes the series beside the run's record, so it needs --out")
         out = check_output_folder(args.out) if args.out is not None else None
         case = prepare(scenario, gains, args.duration)
     except ValueError as exc:
@@ -115,6 +117,19 @@ def _check_hil_options(args: argparse.Namespace) -> None:
 
     if args.connect is not None and args.plant_only:
         raise ValueError("--connect and --plant-only: one process is the plant, the other its controller")
+    # Every option acts or is refused: those of one mode are refused in another, where they would do nothing.
+    for option, value in (("--port", args.port), ("--latency-ms", args.latency_ms)):
+        if value is not None and not args.plant_only:
+            raise ValueError(f"{option}: acts with --plant-only only (the plant served over UDP)")
+    if args.wait is not None and args.connect is None and not args.plant_only:
+        raise ValueError("--wait: acts with --plant-only or --connect only (the time to wait for the other side)")
+    if args.connect is not None and args.out is not None:
+        raise ValueError("--out with --connect: the controller records nothing; give --out to the --plant-only side")
+    if args.connect is not None and args.csv:
+        raise ValueError("--csv with --connect: the controller records nothing; give it to the --plant-only side")
+    args.port = 0 if args.port is None else args.port
+    args.latency_ms = 0.0 if args.latency_ms is None else args.latency_ms
+    args.wait = 10.0 if args.wait is None else args.wait
     check_port(args.port, "--port", free=True)
     if args.connect is not None:
         check_port(args.connect, "--connect", free=False)
@@ -136,17 +151,14 @@ def _simulate(args: argparse.Namespace) -> int:
         print(f"spacemanip simulate: the simulation diverged: {exc}", file=sys.stderr)
         return 1
     print(format_metrics(result.metrics, result.verdict, everything=args.all))
-    return _save(result, out, "simulate")
+    return _save(result, out, "simulate", csv=args.csv)
 
 
-def _save(result, out, command: str, extra=None) -> int:
-    """Write ``result`` (and ``extra``: name → figure) into ``out``; the exit status by its verdict."""
+def _save(result, out, command: str, extra=None, csv: bool = False) -> int:
+    """Write ``result`` (and ``extra``: name → figure, sealed with it) into ``out``; the exit status by its verdict."""
     if out is not None:
         try:
-            written = result.save(out)
-            for name, fig in (extra or {}).items():
-                fig.savefig(out / name, dpi=120)
-                written.append(out / name)
+            written = result.save(out, csv=csv, figures=extra)
         except (ValueError, FileExistsError, OSError) as exc:
             print(f"spacemanip {command}: --out: {exc}", file=sys.stderr)
             return 2
@@ -191,7 +203,7 @@ def _hil(args: argparse.Namespace) -> int:
             f"wire: {run.held} samples held the last command, {run.refused} packets refused"
             f"{f' ({why})' if why else ''}, watchdog {wd}"
         )
-        return _save(run.result, out, "hil")
+        return _save(run.result, out, "hil", csv=args.csv)
     try:
         result = run_realtime(case, progress=not args.quiet)
         offline = simulate(case)
@@ -202,7 +214,7 @@ def _hil(args: argparse.Namespace) -> int:
     print(timing_of(result).summary())
     same = all(np.array_equal(getattr(result, k), getattr(offline, k)) for k in ("q", "z", "force"))
     print(f"  trajectory            {'the offline run' if same else 'DIFFERS from the offline run'}, bit for bit")
-    return _save(result, out, "hil", {"realtime_vs_offline.png": plot_against_offline(result, offline)})
+    return _save(result, out, "hil", {"realtime_vs_offline.png": plot_against_offline(result, offline)}, args.csv)
 
 
 def check_output_file(name: str | None, option: str, folder: bool = False) -> None:
@@ -294,8 +306,9 @@ def _animate(args: argparse.Namespace) -> int:
 
     folder = Path(args.run)
     try:
-        if not (folder / "run.json").is_file() or not (folder / "timeseries.csv").is_file():
-            raise ValueError(f"{folder} is not a run's folder (no run.json and timeseries.csv; see simulate --out)")
+        series = ("timeseries.parquet", "timeseries.csv")
+        if not (folder / "run.json").is_file() or not any((folder / name).is_file() for name in series):
+            raise ValueError(f"{folder} is not a run's folder (no run.json and timeseries.parquet; see simulate --out)")
         out = Path(args.out) if args.out else folder / "replay.html"
         if out.suffix.lower() != ".html":
             raise ValueError(f"--out: {out.name} must end in .html")
@@ -370,9 +383,71 @@ def add_command(sub, name: str, help: str, examples: str | None = None) -> argpa
     )
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """argparse's parser whose usage errors are one line, as every other refusal is (exit 2)."""
+
+    def error(self, message: str):
+        """Print ``PROG: error: MESSAGE (see PROG --help)`` on one line and exit 2.
+
+        Parameters
+        ----------
+        message
+            argparse's message.
+        """
+        text = " ".join(message.split())
+        _write(sys.stderr, f"{self.prog}: error: {text} (see {self.prog} --help)\n")
+        raise SystemExit(2)
+
+
+def _write(stream, text: str) -> bool:
+    """Write ``text`` to ``stream`` (a closed or full one: False, never an exception)."""
+    try:
+        if stream is None:
+            return False
+        stream.write(text)
+        stream.flush()
+        return True
+    except (OSError, ValueError):
+        return False
+
+
+class _Guarded:
+    """A standard stream that a closed descriptor or a full device cannot turn into a failed run: writes that
+    fail are dropped, and remembered (``failed``) for a command whose only output is the stream."""
+
+    def __init__(self, stream):
+        self._stream, self.failed = stream, False
+
+    def write(self, text: str) -> int:
+        if not _write(self._stream, text):
+            self.failed = True
+        return len(text)
+
+    def flush(self) -> None:
+        try:
+            if self._stream is not None:
+                self._stream.flush()
+        except (OSError, ValueError):
+            self.failed = True
+
+    def isatty(self) -> bool:
+        try:
+            return self._stream is not None and self._stream.isatty()
+        except (OSError, ValueError):
+            return False
+
+    def fileno(self) -> int:
+        if self._stream is None:
+            raise OSError("the stream is closed")
+        return self._stream.fileno()
+
+    def __getattr__(self, name: str):
+        return getattr(self._stream, name)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The command line's parser: every subcommand, its options and its examples (what ``--help`` shows)."""
-    ap = argparse.ArgumentParser(prog="spacemanip", description="Force control of a free-floating space manipulator.")
+    ap = OneLineParser(prog="spacemanip", description="Force control of a free-floating space manipulator.")
     ap.add_argument("--version", action="version", version=f"%(prog)s {version('spacemanip')}")
     sub = ap.add_subparsers(dest="command", required=True)
     sim = add_command(sub, "simulate", "run a closed-loop scenario (default: the paper's Section 4 case)")
@@ -392,18 +467,19 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sim.add_argument("--gains", type=Path, help="gains TOML file (default: the designed gains of data/gains.toml)")
     sim.add_argument("--duration", type=float, help="simulated time, s (default: the scenario's)")
-    sim.add_argument("--out", help="folder for timeseries.csv, run.json and the plots")
+    sim.add_argument("--out", help="folder for timeseries.parquet, run.json (sealed) and the plots")
+    sim.add_argument("--csv", action="store_true", help="with --out: the series as timeseries.csv too")
     sim.add_argument("--quiet", action="store_true", help="no progress line")
     sim.add_argument("--all", action="store_true", help="print every metric, not only those that matter")
     hil = add_command(sub, "hil", "run a scenario in real time (plant and controller paced by the wall clock)")
     for action in sim._actions[1:]:  # the same options as simulate (every one but --help)
         hil._add_action(action)
     hil.add_argument("--plant-only", action="store_true", help="serve the plant over UDP on 127.0.0.1 (lockstep)")
-    hil.add_argument("--port", type=int, default=0, help="with --plant-only: the UDP port (default: any free one)")
-    hil.add_argument("--latency-ms", type=float, default=0.0, help="with --plant-only: delay the commands, ms")
+    hil.add_argument("--port", type=int, help="with --plant-only: the UDP port (default: any free one)")
+    hil.add_argument("--latency-ms", type=float, help="with --plant-only: delay the commands, ms (default 0)")
     hil.add_argument("--connect", type=int, metavar="PORT", help="be the controller of a plant served on PORT")
     hil.add_argument(
-        "--wait", type=float, default=10.0, help="s to wait for the other side (the controller's HELLO, the plant's)"
+        "--wait", type=float, help="s to wait for the other side (the controller's HELLO, the plant's; default 10)"
     )
     for command in sorted(entry_points(group=COMMANDS), key=lambda e: e.name):  # tune (spacemanip.gain_design)
         command.load()(sub)
@@ -449,7 +525,37 @@ def main(argv: list[str] | None = None) -> int:
     argv
         The arguments (``sys.argv[1:]`` when None).
     """
-    args = build_parser().parse_args(argv)
+    _hold_standard_descriptors()
+    out, err = _Guarded(sys.stdout), _Guarded(sys.stderr)
+    sys.stdout, sys.stderr = out, err
+    try:
+        try:
+            args = build_parser().parse_args(argv)
+        except SystemExit as exc:  # --help, --version (their output is the result) or a usage error
+            out.flush()
+            code = exc.code if isinstance(exc.code, int) else 2
+            return 2 if code == 0 and out.failed else code
+        status = _main(args)
+        out.flush()
+        return 2 if args.command == "keys" and out.failed else status
+    finally:
+        sys.stdout, sys.stderr = out._stream, err._stream
+
+
+def _hold_standard_descriptors() -> None:
+    """Put ``/dev/null`` on a closed descriptor 0, 1 or 2: else the next file opened would take its number, and
+    whatever writes to standard error (a compiler's progress, the C drivers) would write into that file."""
+    for fd in (0, 1, 2):
+        try:
+            os.fstat(fd)
+        except OSError:
+            null = os.open(os.devnull, os.O_RDWR)
+            if null != fd:
+                os.dup2(null, fd)
+                os.close(null)
+
+
+def _main(args: argparse.Namespace) -> int:
     try:
         return _dispatch(args)
     except KeyboardInterrupt:

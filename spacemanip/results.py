@@ -16,6 +16,7 @@ import hashlib
 import io
 import json
 import math
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -345,6 +346,14 @@ class Result(SampledRun):
         kept = record.get("timeseries")
         limit = kept.get("bytes") if isinstance(kept, dict) else None
         limit = limit if isinstance(limit, int) and not isinstance(limit, bool) and limit >= 0 else MAX_SERIES_BYTES
+        try:
+            size = os.stat(folder / name).st_size
+        except OSError:
+            size = None  # missing or unreadable: said by read_bytes
+        if files is not None and size is not None and size != limit:
+            raise ValueError(
+                f"{folder / name}: changed since it was written ({size:,} bytes, its record sealed {limit:,}): refused"
+            )
         series = read_bytes(folder / name, min(limit, MAX_SERIES_BYTES), "run's series")
         if files is not None:
             for other, entry in files.items():

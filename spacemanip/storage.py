@@ -279,6 +279,7 @@ def folder_lock(folder: Path, option: str = "--out") -> Iterator[None]:
 
     lock_path = _lock_path(folder)
     _check_lock_file(lock_path, option)
+    folder.parent.mkdir(parents=True, exist_ok=True)
     lock = FileLock(lock_path, timeout=0)
     try:
         lock.acquire()
@@ -387,7 +388,6 @@ def folder_writer(folder: Path, owned: tuple[str, ...], recheck=None) -> Iterato
         Called with ``folder`` under the lock, before anything is replaced: :func:`check_output_folder` again, so
         that what is replaced is what was checked.
     """
-    folder.parent.mkdir(parents=True, exist_ok=True)
     with folder_lock(folder):
         if recheck is not None:
             recheck(folder)

@@ -305,24 +305,29 @@ def test_save_is_whole_or_not_at_all(tmp_path):
     r.save(run)
     first = (run / "run.json").read_text()
     # A live writer holds the lock: another save is refused, the folder untouched.
-    holder = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(30)"])
+    hold = (
+        "import sys, time; from pathlib import Path; from spacemanip.storage import folder_lock\n"
+        "with folder_lock(Path(sys.argv[1])):\n    print('held', flush=True); time.sleep(30)"
+    )
+    holder = subprocess.Popen([sys.executable, "-c", hold, str(run)], stdout=subprocess.PIPE, text=True)
     try:
-        (tmp_path / ".run.lock").write_text(str(holder.pid))
-        with pytest.raises(ValueError, match=f"being written by another save \\(pid {holder.pid}\\)"):
+        assert holder.stdout.readline().strip() == "held"
+        with pytest.raises(FileExistsError, match="in use by another spacemanip process"):
             r.save(run)
         assert main(["simulate", "--quiet", "--duration", "0.6", "--out", str(run)]) == 2
     finally:
         holder.kill()
         holder.wait()
     assert (run / "run.json").read_text() == first
-    # A killed writer: its lock and scratch stay behind (its pid is gone); the next save cleans both.
+    # A killed writer: its lock file and marked scratch stay behind (its pid is gone); the next save cleans both.
     dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
     pid = int(dead.stdout)
     scratch = tmp_path / f".run.{pid}.abc123"
     scratch.mkdir()
-    (scratch / "timeseries.csv").write_text("half")
+    (scratch / ".spacemanip-scratch").write_text(f"{pid} abc123\n")
+    (scratch / "timeseries.parquet").write_text("half")
     (tmp_path / ".run.lock").write_text(str(pid))
     r.save(run)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
-    files = ["dashboard.png", "force.png", "positions.png", "run.json", "timeseries.csv"]
+    files = ["dashboard.png", "force.png", "positions.png", "run.json", "timeseries.parquet"]
     assert sorted(p.name for p in run.iterdir()) == files

@@ -158,7 +158,7 @@ def test_rerun_reproduces_a_run_bit_for_bit(serial, tmp_path):
     row = df[df["run"] == i].iloc[0]
     for key in ("peak_force", "settling_time", "max_attitude_error_deg", "base_drift"):
         assert result.metrics[key] == row[key] or (math.isinf(row[key]) and math.isinf(result.metrics[key]))
-    assert (tmp_path / "again" / "timeseries.csv").exists() and (tmp_path / "again" / "force.png").exists()
+    assert (tmp_path / "again" / "timeseries.parquet").exists() and (tmp_path / "again" / "force.png").exists()
 
 
 def test_a_retained_series_is_the_run_rounded_to_float32(serial):

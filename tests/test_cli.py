@@ -46,7 +46,7 @@ def test_a_short_run_prints_metrics_and_writes_files(tmp_path, capsys):
     text = capsys.readouterr().out
     assert code == 1  # 0.6 s: touched down but the push is not done, so the verdict cannot pass
     assert "touchdown_time" in text and "verdict:" in text
-    files = {"timeseries.csv", "run.json", "force.png", "positions.png", "dashboard.png"}
+    files = {"timeseries.parquet", "run.json", "force.png", "positions.png", "dashboard.png"}
     assert {p.name for p in out.iterdir()} == files
 
 

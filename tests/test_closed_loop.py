@@ -139,7 +139,7 @@ def test_result_api(paper_run, tmp_path):
     assert repr(r).startswith("Result(compliant, k = 1e+04 N/m, 7.5 s, 7501 samples")
     written = r.save(tmp_path / "run")
     names = {p.name for p in written}
-    assert names == {"timeseries.csv", "run.json", "force.png", "positions.png", "dashboard.png"}
+    assert names == {"timeseries.parquet", "run.json", "force.png", "positions.png", "dashboard.png"}
     record = json.loads((tmp_path / "run" / "run.json").read_text())
     assert record["scenario"]["surface"]["inclination_deg"] == pytest.approx(10.0)
     assert record["scenario"]["params"]["main_body"]["mass"] == 328.0

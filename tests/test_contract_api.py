@@ -7,6 +7,7 @@ the physical bounds' file covering every numeric key.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import shutil
@@ -17,6 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import spacemanip.storage as storage
 from spacemanip import Robot, Scenario, load_gains, load_params, simulate, simulate_batch
 from spacemanip.control import paper_controller
 from spacemanip.hil.plant import plant
@@ -234,28 +236,53 @@ def _copy(saved: Path, tmp_path: Path, name: str = "a") -> Path:
     return out
 
 
+def _as_old_record(run: Path) -> None:
+    """Turn a saved run into what a save before seals and Parquet wrote: timeseries.csv, its hash, no seal."""
+    result = Result.load(run)
+    result.to_dataframe().to_csv(run / "timeseries.csv", float_format="%.17g")
+    series = (run / "timeseries.csv").read_bytes()
+    record = json.loads((run / "run.json").read_text())
+    for key in ("seal", "files"):
+        del record[key]
+    record["timeseries"] = {"rows": len(result.t), "bytes": len(series), "sha256": hashlib.sha256(series).hexdigest()}
+    (run / "run.json").write_text(json.dumps(record, indent=2) + "\n")
+    (run / "timeseries.parquet").unlink()
+
+
 def test_a_truncated_series_is_refused(saved, tmp_path):
     run = _copy(saved, tmp_path)
-    data = (run / "timeseries.csv").read_bytes()
-    (run / "timeseries.csv").write_bytes(data[: data.rindex(b"\n", 0, len(data) - 1) + 1])  # the last row gone
-    with pytest.raises(ValueError, match="the series was truncated, edited or is another run's"):
+    data = (run / "timeseries.parquet").read_bytes()
+    (run / "timeseries.parquet").write_bytes(data[:-100])
+    with pytest.raises(ValueError, match=r"timeseries\.parquet: changed since it was written"):
         Result.load(run)
 
 
 def test_an_edited_series_is_refused(saved, tmp_path):
     run = _copy(saved, tmp_path)
-    text = (run / "timeseries.csv").read_text()
-    line = text.splitlines()[100]
-    (run / "timeseries.csv").write_text(text.replace(line, line.replace("0", "1", 1), 1))  # one digit, same size
-    assert (run / "timeseries.csv").stat().st_size == (saved / "a" / "timeseries.csv").stat().st_size
+    data = bytearray((run / "timeseries.parquet").read_bytes())
+    data[len(data) // 2] ^= 0x01  # one bit, same size
+    (run / "timeseries.parquet").write_bytes(bytes(data))
     with pytest.raises(ValueError, match="SHA-256"):
         Result.load(run)
 
 
 def test_another_runs_series_is_refused(saved, tmp_path):
     run = _copy(saved, tmp_path)
-    shutil.copy(saved / "b" / "timeseries.csv", run / "timeseries.csv")  # the metrics of one, the data of another
-    with pytest.raises(ValueError, match="another run's"):
+    shutil.copy(saved / "b" / "timeseries.parquet", run / "timeseries.parquet")  # the metrics of one, the data of b
+    with pytest.raises(ValueError, match=r"timeseries\.parquet: changed since it was written"):
+        Result.load(run)
+
+
+def test_an_old_records_series_is_still_checked(saved, tmp_path, monkeypatch):
+    monkeypatch.setattr(storage, "_warned", set())  # the warning is once per process
+    run = _copy(saved, tmp_path)
+    _as_old_record(run)
+    text = (run / "timeseries.csv").read_text()
+    line = text.splitlines()[100]
+    (run / "timeseries.csv").write_text(text.replace(line, line.replace("0", "1", 1), 1))  # one digit, same size
+    with pytest.raises(ValueError, match="the series was truncated, edited or is another run's"), pytest.warns(
+        UserWarning
+    ):
         Result.load(run)
 
 
@@ -272,14 +299,16 @@ def test_a_damaged_record_is_refused(saved, tmp_path):
         Result.load(run)
 
 
-def test_an_intact_run_loads_and_a_record_from_before_the_hash_loads_unchecked(saved, tmp_path):
+def test_an_intact_run_loads_and_a_record_from_before_the_seals_loads_with_a_warning(saved, tmp_path, monkeypatch):
+    monkeypatch.setattr(storage, "_warned", set())
     r = Result.load(saved / "a")
-    assert len(r.t) == 301 and r.metrics == json.loads((saved / "a" / "run.json").read_text())["metrics"]
+    record = json.loads((saved / "a" / "run.json").read_text())
+    assert len(r.t) == 301 and r.metrics == record["metrics"] and record["seal"]["kind"] == "sha256"
     run = _copy(saved, tmp_path)
-    record = json.loads((run / "run.json").read_text())
-    del record["timeseries"]  # what a save before this check wrote
-    (run / "run.json").write_text(json.dumps(record))
-    assert np.array_equal(Result.load(run).q, r.q)
+    _as_old_record(run)
+    with pytest.warns(UserWarning, match="written before this version's seals"):
+        old = Result.load(run)
+    assert np.array_equal(old.q, r.q) and old.metrics == r.metrics
 
 
 # ------------------------------------------------------------------ saving: a link refused, the umask honoured

@@ -126,13 +126,15 @@ def test_the_python_controller_and_the_plant_alone_run_the_gimbal():
 
 def test_a_saved_gimbal_run_loads_back_with_its_roll_and_replays(across_runs, tmp_path):
     """A gimbal run's series carry q's 11 and z's 10 columns (the variant's names), to the last bit, and replay."""
+    import pyarrow.parquet as pq
+
     from spacemanip.plots import dashboard_series
     from spacemanip.replay import scene_data
     from spacemanip.results import Result
 
     r = across_runs[2]
     r.save(tmp_path / "run")
-    header = (tmp_path / "run" / "timeseries.csv").read_text().split("\n", 1)[0].split(",")
+    header = pq.read_schema(tmp_path / "run" / "timeseries.parquet").names
     assert "psi" in header and "psi_dot" in header
     back = Result.load(tmp_path / "run")
     for name in ("q", "z", "commands", "force"):

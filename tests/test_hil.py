@@ -228,7 +228,7 @@ def test_spacemanip_hil_writes_the_run_its_timing_and_the_offline_comparison(tmp
 
     assert main(["hil", "--duration", "0.2", "--quiet", "--out", str(tmp_path / "rt")]) in (0, 1)
     names = {p.name for p in (tmp_path / "rt").iterdir()}
-    assert {"timing.csv", "timing.png", "realtime_vs_offline.png", "timeseries.csv", "run.json"} <= names
+    assert {"timing.csv", "timing.png", "realtime_vs_offline.png", "timeseries.parquet", "run.json"} <= names
     timing = np.loadtxt(tmp_path / "rt" / "timing.csv", delimiter=",", skiprows=1)
     assert timing.shape == (201, 3)
     assert main(["hil", "--duration", "-1"]) == 2

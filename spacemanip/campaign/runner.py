@@ -45,6 +45,7 @@ from spacemanip.results import Result, SimulationDiverged
 from spacemanip.robot import Robot
 from spacemanip.scenario import Scenario
 from spacemanip.simulation import simulate_many
+from spacemanip.storage import folder_lock
 from spacemanip.verdict import Verdict
 
 __all__ = [
@@ -362,38 +363,48 @@ def run_campaign(
     if task is None:
         task = task_size(campaign.runs, DASK_WORKERS if scheduler else workers or os.cpu_count() or 1)
     # A cluster is connected to first: a scheduler that does not answer, or is not one, leaves no folder behind.
-    with _executor(workers, scheduler) as run_all:
+    results = Path(results).absolute()
+    with _executor(workers, scheduler) as run_all, folder_lock(results):
         store = Store.open(results, campaign, task)  # checks every chunk there: what is done is read once
-        todo = [r for r in task_ranges(campaign.runs, store.task) if r[0] not in store.done_tasks]
-        remaining = sum(end - first for first, end in todo)
-        passed = total = 0
-        kept = []  # per task this session, the rows' columns that decide the retained runs (≈ 100 bytes a run)
-        with progress_bar(remaining, "runs", progress, every=PROGRESS_EVERY) as bar:
-            for first, end, rows in run_all(_run_task_of, [(campaign, a, b) for a, b in todo]):
-                store.add(first, end, rows)
-                kept.append(_retention_rows(campaign, rows))
-                passed += sum(r["passed"] for r in rows)
-                total += len(rows)
-                bar.update(len(rows))
-                bar.set_postfix_str(f"pass {100 * passed / max(total, 1):.1f} %")
-        # The series' reruns start at once when this session ran every task (the rows that decide them are
-        # here): the workers rerun while this process merges, where the merge used to leave them idle.
-        early: list[int] = []
-        if kept and len(todo) == len(task_ranges(campaign.runs, store.task)):
-            rows_by_run = pd.concat(kept, ignore_index=True).sort_values("run", kind="stable", ignore_index=True)
-            early = [i for i in retained_of(campaign, rows_by_run) if not store.series_path(i).exists()]
-        del kept
-        reruns = run_all(_run_series_of, _series_groups(campaign, early))
-        store.merge()
-        # What runs.parquet retains is the record: a run it keeps that the early reruns missed is run after them.
-        late = sorted(set(store.missing_series()) - set(early))
-        with progress_bar(len(early) + len(late), "series", progress, every=PROGRESS_EVERY) as bar:
-            for done in itertools.chain(reruns, run_all(_run_series_of, _series_groups(campaign, late))):
-                for i, data in done:
-                    store.add_series(i, data)
-                bar.update(len(done))
-        store.write_retained()
+        try:
+            _run_store(store, campaign, run_all, progress)
+        except BaseException:
+            store.remove_if_unused()  # a folder it made for nothing: gone again, with only its own files
+            raise
     return store
+
+
+def _run_store(store: Store, campaign: Campaign, run_all, progress) -> None:
+    """:func:`run_campaign`'s work in its open, locked folder: the tasks not done, the merge, the series."""
+    todo = [r for r in task_ranges(campaign.runs, store.task) if r[0] not in store.done_tasks]
+    remaining = sum(end - first for first, end in todo)
+    passed = total = 0
+    kept = []  # per task this session, the rows' columns that decide the retained runs (≈ 100 bytes a run)
+    with progress_bar(remaining, "runs", progress, every=PROGRESS_EVERY) as bar:
+        for first, end, rows in run_all(_run_task_of, [(campaign, a, b) for a, b in todo]):
+            store.add(first, end, rows)
+            kept.append(_retention_rows(campaign, rows))
+            passed += sum(r["passed"] for r in rows)
+            total += len(rows)
+            bar.update(len(rows))
+            bar.set_postfix_str(f"pass {100 * passed / max(total, 1):.1f} %")
+    # The series' reruns start at once when this session ran every task (the rows that decide them are
+    # here): the workers rerun while this process merges, where the merge used to leave them idle.
+    early: list[int] = []
+    if kept and len(todo) == len(task_ranges(campaign.runs, store.task)):
+        rows_by_run = pd.concat(kept, ignore_index=True).sort_values("run", kind="stable", ignore_index=True)
+        early = [i for i in retained_of(campaign, rows_by_run) if not store.series_path(i).exists()]
+    del kept
+    reruns = run_all(_run_series_of, _series_groups(campaign, early))
+    store.merge()
+    # What runs.parquet retains is the record: a run it keeps that the early reruns missed is run after them.
+    late = sorted(set(store.missing_series()) - set(early))
+    with progress_bar(len(early) + len(late), "series", progress, every=PROGRESS_EVERY) as bar:
+        for done in itertools.chain(reruns, run_all(_run_series_of, _series_groups(campaign, late))):
+            for i, data in done:
+                store.add_series(i, data)
+            bar.update(len(done))
+    store.write_retained()
 
 
 def check_scheduler_address(scheduler: str) -> None:

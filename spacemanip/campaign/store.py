@@ -43,6 +43,8 @@ import pandas as pd
 from spacemanip import __version__
 from spacemanip.backend import manifest
 from spacemanip.campaign.design import Campaign, load_campaign
+from spacemanip.reading import read_bytes, read_json
+from spacemanip.storage import content_seal, seal_text, unseal_text, verify_content, warn_unsealed
 
 __all__ = [
     "TASK",
@@ -51,6 +53,7 @@ __all__ = [
     "retained_of",
     "retention_columns",
     "saved_campaign",
+    "saved_store",
     "series_bytes",
     "task_ranges",
 ]
@@ -58,6 +61,8 @@ __all__ = [
 TASK = 1024  # runs per task and chunk: on the envelope 98 % of the lane-substeps a run's (256: about 93 %)
 CHUNK_NAME = re.compile(r"part-(\d{7,})-(\d{7,})\.parquet")
 SERIES_NAME = re.compile(r"run-(\d{7,})\.parquet")
+SCRATCH_NAME = re.compile(r"\.(.+)\.(\d+)")  # _write_whole's scratch file: ".<name>.<pid>"
+MAX_FILE_BYTES = 4 * 2**30  # a chunk, runs.parquet or a series of a campaign is megabytes; past this none is one
 #: What a folder's identity holds, and how a refusal names each part.
 IDENTITY = {
     "text": "campaign file",
@@ -96,6 +101,12 @@ def differences(held: dict[str, Any], now: dict[str, Any]) -> list[str]:
 class Store:
     """The results folder of one campaign.
 
+    ``campaign.json`` holds the folder's identity and the SHA-256 of every file written after it (chunks,
+    ``runs.parquet``, the retained series, ``retained.json``), and seals itself
+    (:func:`spacemanip.storage.seal_text`).  A file's hash is recorded before the file is renamed into place,
+    so a stopped campaign leaves a record that names every file present: a chunk listed but absent was never
+    finished, a file present but unlisted or changed is refused.
+
     Parameters
     ----------
     folder
@@ -106,12 +117,29 @@ class Store:
         Runs per chunk (fixed when the folder is created).
     done_tasks
         The first run of each chunk present, checked.
+    held
+        ``campaign.json``'s content (the identity, the task size, the files' hashes).
     """
 
-    def __init__(self, folder: Path, campaign: Campaign, task: int, done_tasks: set[int] | None = None):
+    def __init__(
+        self,
+        folder: Path,
+        campaign: Campaign,
+        task: int,
+        done_tasks: set[int] | None = None,
+        held: dict[str, Any] | None = None,
+    ):
         self.folder, self.campaign, self.task = folder, campaign, task
         self.done_tasks = done_tasks if done_tasks is not None else set()
+        self.held = held if held is not None else {**identity(campaign), "task": task, "files": {}}
+        self.sealed = self.held.pop("sealed", True) is not False  # False: a folder written before seals
+        self.created = False  # by this Store.open: removed again if the campaign stops before its first chunk
         self._added = False
+
+    @property
+    def files(self) -> dict[str, str]:
+        """Each sealed file (its path in the folder) and its SHA-256."""
+        return self.held.setdefault("files", {})
 
     @classmethod
     def open(cls, folder: str | Path, campaign: Campaign, task: int | None = None) -> Store:
@@ -131,8 +159,8 @@ class Store:
             raise ValueError(f"task: expected 1 to 100,000 runs per chunk, got {task!r}")
 
         folder = Path(folder).absolute()
-        if folder.exists() and not folder.is_dir():
-            raise ValueError(f"--out: {folder} is a file, not a folder")
+        if folder.is_symlink() or (folder.exists() and not folder.is_dir()):
+            raise ValueError(f"--out: {folder} is a file or a link, not a folder")
         now = identity(campaign)
         stamp = folder / "campaign.json"
         if stamp.exists() or stamp.is_symlink():
@@ -145,7 +173,7 @@ class Store:
                 )
             if not isinstance(held.get("task"), int) or held["task"] < 1:
                 raise ValueError(f"{folder}/campaign.json: no task size: written by an older version; a new folder")
-            store = cls(folder, campaign, held["task"])
+            store = cls(folder, campaign, held["task"], held=held)
             store.done_tasks = store.check_chunks()
             return store
         if folder.exists() and any(folder.iterdir()):
@@ -157,8 +185,69 @@ class Store:
             _write_whole(folder / campaign.extends[0], campaign.extends[1].encode())
         if campaign.gains_text is not None:  # the gains as run, kept with the results for a rerun
             _write_whole(folder / "gains.toml", campaign.gains_text.encode())
-        _write_whole(stamp, json.dumps({**now, "task": task}, indent=1).encode())  # last: the folder is whole
-        return cls(folder, campaign, task)
+        store = cls(folder, campaign, task)
+        store._write_stamp()  # last: the folder is whole
+        store.created = True
+        return store
+
+    def remove_if_unused(self) -> None:
+        """Remove a folder this Store created when no task finished in it: the files it wrote, nothing else."""
+        if not self.created or self.done_tasks:
+            return
+        names = ["campaign.json", "campaign.toml", "gains.toml"]
+        if self.campaign.extends is not None:
+            names.append(self.campaign.extends[0])
+        for name in names:
+            path = self.folder / name
+            if path.is_file() and not path.is_symlink():
+                path.unlink()
+        for sub in ("chunks", "series", ""):
+            try:
+                os.rmdir(self.folder / sub)
+            except OSError:
+                pass
+
+    def _write_stamp(self) -> None:
+        _write_whole(self.folder / "campaign.json", seal_text(json.dumps(self.held, indent=1)))
+
+    def _seal(self, name: str, data: bytes | None) -> None:
+        """Record ``name``'s hash (None: forget it) in ``campaign.json``, before the file itself is written."""
+        if data is None:
+            self.files.pop(name, None)
+        else:
+            self.files[name] = content_seal(data)
+        self._write_stamp()
+
+    def read_sealed(self, name: str) -> bytes:
+        """The bytes of the sealed file ``name`` (a path in the folder), verified against ``campaign.json``.
+
+        Parameters
+        ----------
+        name
+            E.g. ``"runs.parquet"``, ``"chunks/part-0000000-0001024.parquet"``.
+        """
+        data = read_bytes(self.folder / name, MAX_FILE_BYTES, "campaign's file")
+        if self.sealed:
+            if name not in self.files:
+                raise ValueError(f"{self.folder / name}: not sealed in campaign.json: not written by this campaign")
+            verify_content(data, self.files[name], str(self.folder / name))
+        return data
+
+    def verify(self) -> None:
+        """Check every sealed file and that no chunk or series is there that the record does not seal.
+
+        A file the record lists but that is absent is fine for a chunk (never finished) and is refused for the
+        merged rows and ``retained.json`` only when the caller reads them (:meth:`read_sealed`).
+        """
+        if not self.sealed:
+            return
+        for name in sorted(self.files):
+            if (self.folder / name).exists() or (self.folder / name).is_symlink():
+                self.read_sealed(name)
+        for sub, pattern in (("chunks", CHUNK_NAME), ("series", SERIES_NAME)):
+            for path in sorted((self.folder / sub).iterdir()) if (self.folder / sub).is_dir() else ():
+                if pattern.fullmatch(path.name) and f"{sub}/{path.name}" not in self.files:
+                    raise ValueError(f"{path}: not sealed in campaign.json: not written by this campaign; remove it")
 
     def expected_inputs(self) -> set[str]:
         """The input columns every row has."""
@@ -170,18 +259,22 @@ class Store:
     def check_chunks(self) -> set[int]:
         """Check every chunk file; the first runs of the tasks they hold.
 
-        Each chunk is read once (its ``run`` and ``seed`` columns and its schema): its name must be one of the
-        campaign's tasks, its rows exactly that task's runs in order, each seed the one the campaign draws for
-        the run and its input columns the campaign's.  Scratch files a killed run left are removed.
+        Each chunk's bytes must be those ``campaign.json`` sealed, and it is read once (its ``run`` and ``seed``
+        columns and its schema): its name must be one of the campaign's tasks, its rows exactly that task's runs
+        in order, each seed the one the campaign draws for the run and its input columns the campaign's.  The
+        scratch file of a writer that was killed (``.<chunk>.<pid>``, its pid gone) is removed; nothing else is.
         """
+        import pyarrow as pa
         import pyarrow.parquet as pq
 
         tasks = dict(task_ranges(self.campaign.runs, self.task))
         want = self.expected_inputs()
         done = set()
+        legacy = not self.sealed
+        self.verify()
         for path in sorted((self.folder / "chunks").iterdir()):
-            if path.name.startswith("."):  # a scratch file a killed process left: never a chunk
-                path.unlink(missing_ok=True)
+            if path.name.startswith("."):
+                _remove_dead_scratch(path)
                 continue
             m = CHUNK_NAME.fullmatch(path.name)
             where = f"{self.folder.name}/chunks/{path.name}"
@@ -191,11 +284,12 @@ class Store:
                     f"{self.task} runs): remove it to resume"
                 )
             first, end = int(m[1]), int(m[2])
-            if not path.is_file():
+            if path.is_symlink() or not path.is_file():
                 raise ValueError(f"{where}: not a regular file: remove it to resume")
+            data = self.read_sealed(f"chunks/{path.name}")
             try:
-                table = pq.read_table(path, columns=["run", "seed"])
-                names = set(pq.read_schema(path).names)
+                table = pq.read_table(pa.BufferReader(data), columns=["run", "seed"])
+                names = set(pq.read_schema(pa.BufferReader(data)).names)
             except Exception as exc:  # pyarrow's errors for a truncated or foreign file have no common base
                 raise ValueError(f"{where}: damaged ({type(exc).__name__}: {exc}): remove it to run it again") from None
             runs = table.column("run").to_numpy()
@@ -208,11 +302,24 @@ class Store:
             inputs = {c for c in names if c.startswith("in.")}
             if inputs and inputs != want:  # a chunk whose runs all raised before their draw has none
                 raise ValueError(f"{where}: its inputs {sorted(inputs)} are not this campaign's {sorted(want)}")
+            if legacy:
+                self.files[f"chunks/{path.name}"] = content_seal(data)
             done.add(first)
+        for name in [n for n in self.files if n.startswith("chunks/")]:
+            if not (self.folder / name).exists():  # sealed, then stopped before it was written: run again
+                self.files.pop(name)
+        if legacy:  # sealed from now on, as the structural checks above found it
+            for name in ("runs.parquet", "retained.json"):
+                if (self.folder / name).is_file():
+                    self.files[name] = content_seal(read_bytes(self.folder / name, MAX_FILE_BYTES))
+            for path in sorted((self.folder / "series").glob("run-*.parquet")):
+                self.files[f"series/{path.name}"] = content_seal(read_bytes(path, MAX_FILE_BYTES))
+            self.sealed = True
+            self._write_stamp()
         return done
 
     def add(self, first: int, end: int, rows: list[dict]) -> None:
-        """Store a finished task's rows as its chunk (written whole).
+        """Store a finished task's rows as its chunk (sealed, then written whole).
 
         Parameters
         ----------
@@ -223,36 +330,39 @@ class Store:
         """
         if [r["run"] for r in rows] != list(range(first, end)):
             raise RuntimeError(f"task {first}..{end - 1}: its rows are not its runs")  # a bug, never an input
-        _write_whole(self.folder / "chunks" / f"part-{first:07d}-{end:07d}.parquet", _parquet_rows(rows))
+        name = f"chunks/part-{first:07d}-{end:07d}.parquet"
+        data = _parquet_rows(rows)
+        self._seal(name, data)
+        _write_whole(self.folder / name, data)
         self.done_tasks.add(first)
         self._added = True
 
     def summary(self) -> tuple[int, int]:
-        """Runs stored and runs passed (``runs.parquet``'s ``passed`` column)."""
+        """Runs stored and runs passed (``runs.parquet``'s ``passed`` column, verified)."""
+        import pyarrow as pa
         import pyarrow.parquet as pq
 
-        target = self.folder / "runs.parquet"
-        if not target.exists():
+        if not (self.folder / "runs.parquet").exists():
             return 0, 0
-        passed = pq.read_table(target, columns=["passed"]).column("passed").to_numpy(zero_copy_only=False)
+        table = pq.read_table(pa.BufferReader(self.read_sealed("runs.parquet")), columns=["passed"])
+        passed = table.column("passed").to_numpy(zero_copy_only=False)
         return len(passed), int(passed.sum())
 
     def runs(self) -> pd.DataFrame:
-        """Every stored row, by run (``runs.parquet``, or the chunks before it is merged)."""
-        merged = self.folder / "runs.parquet"
-        if merged.exists() and not self._added:
-            return pd.read_parquet(merged)
+        """Every stored row, by run (``runs.parquet``, or the chunks before it is merged), verified."""
+        if (self.folder / "runs.parquet").exists() and not self._added:
+            return pd.read_parquet(io.BytesIO(self.read_sealed("runs.parquet")))
         parts = sorted(p for p in (self.folder / "chunks").glob("part-*.parquet"))
         if not parts:
             return pd.DataFrame({"run": []})
-        return (
-            pd.concat([pd.read_parquet(p) for p in parts], ignore_index=True).sort_values("run").reset_index(drop=True)
-        )
+        frames = [pd.read_parquet(io.BytesIO(self.read_sealed(f"chunks/{p.name}"))) for p in parts]
+        return pd.concat(frames, ignore_index=True).sort_values("run").reset_index(drop=True)
 
     def merge(self) -> None:
-        """Write ``runs.parquet``: the chunks in order, one at a time (constant memory), with the metadata.
+        """Write ``runs.parquet``: the chunks in order, one at a time, with the metadata; sealed.
 
-        A resume that added nothing and finds ``runs.parquet`` holding every chunk's rows leaves it as it is.
+        A resume that added nothing and finds ``runs.parquet`` as sealed leaves it as it is; one that is not
+        as sealed (a stop between its seal and its rename) is merged again from the verified chunks.
         """
         import pyarrow as pa
         import pyarrow.parquet as pq
@@ -261,16 +371,16 @@ class Store:
         parts = sorted(
             (self.folder / "chunks").glob("part-*.parquet"), key=lambda p: int(CHUNK_NAME.fullmatch(p.name)[1])
         )
-        expected = sum(int(CHUNK_NAME.fullmatch(p.name)[2]) - int(CHUNK_NAME.fullmatch(p.name)[1]) for p in parts)
-        if not self._added and target.exists():
+        if not self._added and target.is_file() and "runs.parquet" in self.files:
             try:
-                if pq.read_metadata(target).num_rows == expected:
-                    return
-            except Exception:  # a damaged runs.parquet: written again below
+                self.read_sealed("runs.parquet")
+                return
+            except ValueError:  # not as sealed: written again below, from the verified chunks
                 pass
         if not parts:
             return
-        schema = pa.unify_schemas([pq.read_schema(p) for p in parts], promote_options="permissive")
+        tables = {p: pa.BufferReader(self.read_sealed(f"chunks/{p.name}")) for p in parts}
+        schema = pa.unify_schemas([pq.read_schema(tables[p]) for p in parts], promote_options="permissive")
         names = sorted(schema.names, key=_column_order)
         schema = pa.schema([schema.field(n) for n in names])
         meta = {
@@ -282,24 +392,28 @@ class Store:
         tmp = self.folder / f".runs.parquet.{os.getpid()}"
         with pq.ParquetWriter(tmp, schema, compression="zstd") as writer:
             for p in parts:
-                table = pq.read_table(p)
+                tables[p].seek(0)
+                table = pq.read_table(tables[p])
                 columns = [
                     table.column(f.name).cast(f.type) if f.name in table.column_names else pa.nulls(len(table), f.type)
                     for f in schema
                 ]
                 writer.write_table(pa.Table.from_arrays(columns, schema=schema))
+        self._seal("runs.parquet", read_bytes(tmp, MAX_FILE_BYTES))
         os.replace(tmp, target)
         self._added = False
 
     def retained(self) -> dict[int, list[str]]:
         """The runs whose series the campaign keeps, and why (:func:`retained_of` ``runs.parquet``'s rows)."""
+        import pyarrow as pa
         import pyarrow.parquet as pq
 
-        target = self.folder / "runs.parquet"
-        if not target.exists():
+        if not (self.folder / "runs.parquet").exists():
             return {}
-        names = pq.read_schema(target).names
-        return retained_of(self.campaign, pd.read_parquet(target, columns=retention_columns(self.campaign, names)))
+        data = self.read_sealed("runs.parquet")
+        names = pq.read_schema(pa.BufferReader(data)).names
+        df = pd.read_parquet(io.BytesIO(data), columns=retention_columns(self.campaign, names))
+        return retained_of(self.campaign, df)
 
     def series_path(self, i: int) -> Path:
         """Where run ``i``'s retained series is."""
@@ -310,22 +424,28 @@ class Store:
         return [i for i in self.retained() if not self.series_path(i).exists()]
 
     def add_series(self, i: int, data: bytes | str) -> None:
-        """Store run ``i``'s series (Parquet bytes), or note why it has none (it raised)."""
+        """Store run ``i``'s series (Parquet bytes; sealed, then written), or note why it has none (it raised)."""
         if isinstance(data, bytes):
+            self._seal(f"series/{self.series_path(i).name}", data)
             _write_whole(self.series_path(i), data)
 
     def write_retained(self) -> None:
-        """Write ``retained.json`` (run → why, and whether its series is there); remove series no longer retained."""
+        """Write ``retained.json`` (run → why, and whether its series is there); remove the series this campaign
+        wrote that are no longer retained (sealed, as sealed); nothing else in ``series/`` is touched."""
         why = self.retained()
         for path in (self.folder / "series").glob("run-*.parquet"):
             m = SERIES_NAME.fullmatch(path.name)
-            if m is None or int(m[1]) not in why:
+            name = f"series/{path.name}"
+            if m is None or int(m[1]) in why or name not in self.files or path.is_symlink() or not path.is_file():
+                continue
+            if content_seal(read_bytes(path, MAX_FILE_BYTES)) == self.files[name]:
                 path.unlink()
+                self._seal(name, None)
         record = {str(i): {"why": w, "series": self.series_path(i).exists()} for i, w in why.items()}
         data = json.dumps(record, indent=1).encode()
-        target = self.folder / "retained.json"
-        if not target.is_file() or target.stat().st_size != len(data) or target.read_bytes() != data:
-            _write_whole(target, data)
+        if self.files.get("retained.json") != content_seal(data) or not (self.folder / "retained.json").is_file():
+            self._seal("retained.json", data)
+            _write_whole(self.folder / "retained.json", data)
 
 
 STAMP_BYTES = 16 * 2**20  # a campaign.json or retained.json larger than this is not one the runner wrote
@@ -333,32 +453,57 @@ STAMP_BYTES = 16 * 2**20  # a campaign.json or retained.json larger than this is
 
 def read_record(path: Path) -> Any:
     """A JSON record of the folder (``campaign.json``, ``retained.json``): a regular file under
-    :data:`STAMP_BYTES` (never a FIFO or a device, which would hang or never end), parsed.
+    :data:`STAMP_BYTES` (never a FIFO or a device, which would hang or never end), depth-bounded, parsed.
 
     Parameters
     ----------
     path
         The file.
     """
-    if not path.is_file():
-        raise ValueError(f"{path}: not a regular file")
-    if path.stat().st_size > STAMP_BYTES:
-        raise ValueError(f"{path}: {path.stat().st_size:,} bytes, more than a record ({STAMP_BYTES:,})")
-    return json.loads(path.read_text(encoding="utf-8"))
+    return read_json(path, STAMP_BYTES, "campaign's record")
 
 
 def _read_stamp(folder: Path) -> dict[str, Any]:
+    path = folder / "campaign.json"
     try:
-        held = read_record(folder / "campaign.json")
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError, ValueError) as exc:
-        raise ValueError(f"{folder}/campaign.json: damaged ({exc}); not a campaign's results folder") from None
+        data = read_bytes(path, STAMP_BYTES, "campaign's record")
+        sealed = unseal_text(data, str(path))
+        held = read_record(path) if not sealed else json.loads(data.decode("utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"{path}: damaged ({exc}); not a campaign's results folder") from None
     if not isinstance(held, dict) or not isinstance(held.get("runs"), int) or not isinstance(held.get("seed"), int):
-        raise ValueError(f"{folder}/campaign.json: damaged (no runs or seed); not a campaign's results folder")
+        raise ValueError(f"{path}: damaged (no runs or seed); not a campaign's results folder")
+    held.pop("seal", None)
+    held.pop("sealed", None)  # only a folder without a seal is read as one written before seals
+    if not sealed:
+        warn_unsealed("campaign folder")
+        held["sealed"] = False
+    elif not isinstance(held.get("files"), dict) or not all(
+        isinstance(k, str) and isinstance(v, str) for k, v in held["files"].items()
+    ):
+        raise ValueError(f"{path}: sealed but its files' hashes are damaged; not a campaign's results folder")
     return held
 
 
+def _remove_dead_scratch(path: Path) -> None:
+    """Remove ``path`` when it is a scratch file :func:`_write_whole` left (``.<name>.<pid>``, its writer gone)."""
+    m = SCRATCH_NAME.fullmatch(path.name)
+    if m is None or path.is_symlink() or not path.is_file():
+        return
+    pid = int(m[2])
+    if pid == os.getpid():
+        return
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        path.unlink(missing_ok=True)
+    except PermissionError:
+        pass
+
+
 def saved_campaign(folder: str | Path) -> Campaign:
-    """The campaign a results folder holds, as it was run (its size, seed and gains), checked against its record.
+    """The campaign a results folder holds, as it was run (its size, seed and gains), checked against its record
+    and every file's seal.
 
     Parameters
     ----------
@@ -375,6 +520,17 @@ def saved_campaign(folder: str | Path) -> Campaign:
     >>> c.runs, c.seed
     (2, 7)
     """
+    return saved_store(folder).campaign
+
+
+def saved_store(folder: str | Path) -> Store:
+    """The :class:`Store` of a finished or stopped campaign's folder, to read: its record and every seal checked.
+
+    Parameters
+    ----------
+    folder
+        A campaign's results folder.
+    """
     folder = Path(folder).absolute()
     if not (folder / "campaign.json").exists():
         raise ValueError(f"{folder}: not a campaign's results folder (no campaign.json)")
@@ -386,7 +542,9 @@ def saved_campaign(folder: str | Path) -> Campaign:
         raise ValueError(
             f"{folder}: its {', '.join(changed)} differ from campaign.json's record: the folder was edited"
         )
-    return campaign
+    store = Store(folder, campaign, held.get("task", TASK), held=held)
+    store.verify()
+    return store
 
 
 def series_bytes(result) -> bytes:
