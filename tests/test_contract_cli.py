@@ -89,7 +89,7 @@ CLI = [
     (["simulate", "--set", f"sensor.noise_seed={HUGE}"], 2, "sensor.noise_seed: expected a whole number"),
     (["simulate", "--duration", "1e999"], 2, "--duration: must be a finite number > 0 s"),
     (["tune", "--stiffness", "1e999:1e999"], 2, "--stiffness: expected 0 < low <= high"),
-    (["hil", "--latency-ms", "1e999"], 2, "--latency-ms: must be within [0, 1000] ms, got inf"),
+    (["hil", "--latency-ms", "1e999"], 2, "--latency-ms: acts with --plant-only only"),
     # gains: bounds, named
     (["simulate", "--gains", "{hot}"], 2, "force.normal_kp: must be within [0, 100] N/N"),
     (["tune", "--gains", "{hot}"], 2, "force.normal_kp: must be within [0, 100] N/N"),

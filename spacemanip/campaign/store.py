@@ -62,6 +62,7 @@ TASK = 1024  # runs per task and chunk: on the envelope 98 % of the lane-substep
 CHUNK_NAME = re.compile(r"part-(\d{7,})-(\d{7,})\.parquet")
 SERIES_NAME = re.compile(r"run-(\d{7,})\.parquet")
 SCRATCH_NAME = re.compile(r"\.(.+)\.(\d+)")  # _write_whole's scratch file: ".<name>.<pid>"
+DERIVED = ("runs.parquet", "retained.json")  # made again from the chunks by a resume when not as sealed
 MAX_FILE_BYTES = 4 * 2**30  # a chunk, runs.parquet or a series of a campaign is megabytes; past this none is one
 #: What a folder's identity holds, and how a refusal names each part.
 IDENTITY = {
@@ -233,15 +234,30 @@ class Store:
             verify_content(data, self.files[name], str(self.folder / name))
         return data
 
-    def verify(self) -> None:
+    def verify(self, derived: bool = True) -> None:
         """Check every sealed file and that no chunk or series is there that the record does not seal.
 
         A file the record lists but that is absent is fine for a chunk (never finished) and is refused for the
         merged rows and ``retained.json`` only when the caller reads them (:meth:`read_sealed`).
+
+        Parameters
+        ----------
+        derived
+            Check ``runs.parquet`` and ``retained.json`` too (a resume does not: it makes them again from the
+            verified chunks when they are not as sealed).
         """
+        for name, key in (("campaign.toml", "text"), ("gains.toml", "gains")):
+            held = self.held.get(key)
+            path = self.folder / name
+            if held is None and not path.exists():
+                continue
+            if held is None or read_bytes(path, STAMP_BYTES, "campaign file").decode("utf-8", "replace") != held:
+                raise ValueError(f"{path}: not the file campaign.json holds: the folder was edited")
         if not self.sealed:
             return
         for name in sorted(self.files):
+            if not derived and name in DERIVED:
+                continue
             if (self.folder / name).exists() or (self.folder / name).is_symlink():
                 self.read_sealed(name)
         for sub, pattern in (("chunks", CHUNK_NAME), ("series", SERIES_NAME)):
@@ -271,7 +287,7 @@ class Store:
         want = self.expected_inputs()
         done = set()
         legacy = not self.sealed
-        self.verify()
+        self.verify(derived=False)
         for path in sorted((self.folder / "chunks").iterdir()):
             if path.name.startswith("."):
                 _remove_dead_scratch(path)
@@ -443,7 +459,9 @@ class Store:
                 self._seal(name, None)
         record = {str(i): {"why": w, "series": self.series_path(i).exists()} for i, w in why.items()}
         data = json.dumps(record, indent=1).encode()
-        if self.files.get("retained.json") != content_seal(data) or not (self.folder / "retained.json").is_file():
+        target = self.folder / "retained.json"
+        current = read_bytes(target, STAMP_BYTES) if target.is_file() and not target.is_symlink() else None
+        if self.files.get("retained.json") != content_seal(data) or current != data:
             self._seal("retained.json", data)
             _write_whole(self.folder / "retained.json", data)
 
