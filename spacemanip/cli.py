@@ -23,17 +23,14 @@ from typing import Any
 
 import numpy as np
 
-from spacemanip.campaign.shipped import packaged_campaigns
-from spacemanip.case import prepare
-from spacemanip.gains import check_travel_margins, load_gains
-from spacemanip.hil.realtime import plot_against_offline, run_realtime, timing_of
-from spacemanip.hil.udp import MAX_LATENCY, check_port, run_controller, serve_plant
-from spacemanip.keys import format_keys, key_reference
-from spacemanip.metrics import format_metrics
-from spacemanip.replay.video import ffmpeg_executable
-from spacemanip.results import Result, SimulationDiverged, check_output_folder
-from spacemanip.scenario import Scenario
-from spacemanip.simulation import simulate
+from spacemanip.config.gains import check_travel_margins, load_gains
+from spacemanip.config.keys import format_keys, key_reference
+from spacemanip.config.scenario import Scenario
+from spacemanip.errors import SimulationDiverged
+from spacemanip.outcome.metrics import format_metrics
+from spacemanip.outcome.results import Result, check_output_folder
+from spacemanip.run.case import prepare
+from spacemanip.run.simulation import simulate
 
 __all__ = ["COMMANDS", "add_command", "build_parser", "check_output_file", "main", "parse_assignment"]
 
@@ -75,11 +72,13 @@ def preset_scenario(preset: str, config: Path | None, overrides: dict[str, Any])
         return Scenario.from_settings(config, **overrides), None
     if config is not None:
         raise ValueError("--config with --preset flight: set changes with --set, or copy them into the file")
+    from spacemanip.campaign.shipped import packaged_campaigns  # the campaign layer, only for the flight preset
+
     return Scenario.flight(**overrides), packaged_campaigns() / "flight_gains.toml"
 
 
 def _case(args: argparse.Namespace, command: str):
-    """The prepared case (:func:`spacemanip.case.prepare`) and output folder ``simulate``/``hil`` were asked for;
+    """The prepared case (:func:`spacemanip.run.case.prepare`) and output folder ``simulate``/``hil`` were asked for;
     None when refused.
 
     Every input is checked here, before anything runs or is written, and only here: the case is then run as is.
@@ -114,6 +113,7 @@ def _case(args: argparse.Namespace, command: str):
 
 def _check_hil_options(args: argparse.Namespace) -> None:
     """``hil``'s own options, in range before anything runs: ports, the injected latency, one mode at a time."""
+    from spacemanip.hil.udp import MAX_LATENCY, check_port  # the hil layer, only when hil runs
 
     if args.connect is not None and args.plant_only:
         raise ValueError("--connect and --plant-only: one process is the plant, the other its controller")
@@ -167,6 +167,10 @@ def _save(result, out, command: str, extra=None, csv: bool = False) -> int:
 
 
 def _hil(args: argparse.Namespace) -> int:
+
+    # The hil layer, imported when its subcommand runs.
+    from spacemanip.hil.realtime import plot_against_offline, run_realtime, timing_of
+    from spacemanip.hil.udp import run_controller, serve_plant
 
     asked = _case(args, "hil")
     if asked is None:
@@ -304,6 +308,8 @@ def _keys(args: argparse.Namespace) -> int:
 
 def _animate(args: argparse.Namespace) -> int:
 
+    from spacemanip.view.replay.video import ffmpeg_executable  # the replay's layer, only when animate runs
+
     folder = Path(args.run)
     try:
         series = ("timeseries.parquet", "timeseries.csv")
@@ -416,33 +422,33 @@ class _Guarded:
     fail are dropped, and remembered (``failed``) for a command whose only output is the stream."""
 
     def __init__(self, stream):
-        self._stream, self.failed = stream, False
+        self.stream, self.failed = stream, False
 
     def write(self, text: str) -> int:
-        if not _write(self._stream, text):
+        if not _write(self.stream, text):
             self.failed = True
         return len(text)
 
     def flush(self) -> None:
         try:
-            if self._stream is not None:
-                self._stream.flush()
+            if self.stream is not None:
+                self.stream.flush()
         except (OSError, ValueError):
             self.failed = True
 
     def isatty(self) -> bool:
         try:
-            return self._stream is not None and self._stream.isatty()
+            return self.stream is not None and self.stream.isatty()
         except (OSError, ValueError):
             return False
 
     def fileno(self) -> int:
-        if self._stream is None:
+        if self.stream is None:
             raise OSError("the stream is closed")
-        return self._stream.fileno()
+        return self.stream.fileno()
 
     def __getattr__(self, name: str):
-        return getattr(self._stream, name)
+        return getattr(self.stream, name)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -539,7 +545,7 @@ def main(argv: list[str] | None = None) -> int:
         out.flush()
         return 2 if args.command == "keys" and out.failed else status
     finally:
-        sys.stdout, sys.stderr = out._stream, err._stream
+        sys.stdout, sys.stderr = out.stream, err.stream
 
 
 def _hold_standard_descriptors() -> None:

@@ -17,10 +17,10 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-import spacemanip.storage as storage
+import spacemanip.outcome.storage as storage
 from spacemanip.campaign import load_campaign, rerun, run_campaign, write_report
 from spacemanip.campaign.store import saved_campaign
-from spacemanip.storage import folder_lock, seal_text
+from spacemanip.outcome.storage import folder_lock, seal_text
 
 from .test_records_contract import tree_hash
 
@@ -221,7 +221,7 @@ def test_a_users_files_in_a_campaign_folder_stay(campaign, folder, tmp_path):
 def test_a_second_campaign_on_a_folder_in_use_is_refused(campaign, tmp_path):
     out = tmp_path / "c"
     hold = (
-        "import sys, time; from pathlib import Path; from spacemanip.storage import folder_lock\n"
+        "import sys, time; from pathlib import Path; from spacemanip.outcome.storage import folder_lock\n"
         "with folder_lock(Path(sys.argv[1])):\n    print('held', flush=True); time.sleep(60)"
     )
     holder = subprocess.Popen([sys.executable, "-c", hold, str(out)], stdout=subprocess.PIPE, text=True)

@@ -21,16 +21,16 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-import spacemanip.storage as storage
+import spacemanip.outcome.storage as storage
 from spacemanip import Scenario, load_gains, prepare, simulate, simulate_batch
-from spacemanip.case import plant_case
 from spacemanip.cli import main
-from spacemanip.reading import MAX_JSON_DEPTH, json_depth, read_bytes, read_json
-from spacemanip.results import Result
-from spacemanip.schema import setting
-from spacemanip.simulation import simulate_many
-from spacemanip.storage import folder_lock, seal_text, unseal_text
-from spacemanip.toml_reader import read_toml
+from spacemanip.config.schema import setting
+from spacemanip.config.toml_reader import read_toml
+from spacemanip.model.reading import MAX_JSON_DEPTH, json_depth, read_bytes, read_json
+from spacemanip.outcome.results import Result
+from spacemanip.outcome.storage import folder_lock, seal_text, unseal_text
+from spacemanip.run.case import plant_case
+from spacemanip.run.simulation import simulate_many
 
 
 def tree_hash(root: Path) -> str:
@@ -643,7 +643,7 @@ def test_json_depth_is_bounded_before_parsing(tmp_path):
 
 @pytest.mark.parametrize("make", [_to_dev_zero, _fifo, _a_folder, _sparse], ids=["zero", "fifo", "folder", "large"])
 def test_a_cached_library_that_is_not_a_library_is_not_hashed_forever(tmp_path, make):
-    from spacemanip import backend
+    from spacemanip.model import backend
 
     make(tmp_path / "lib.so")
     assert backend._sha256(tmp_path / "lib.so") in (None, hashlib.sha256(b"\0" * 80 * 2**20).hexdigest())
@@ -731,7 +731,7 @@ def test_an_output_it_cannot_write_is_exit_2(args):
 def test_a_held_lock_refuses_a_second_save_and_a_dead_ones_lock_is_taken_over(run, tmp_path):
     out = tmp_path / "run"
     hold = (
-        "import sys, time; from pathlib import Path; from spacemanip.storage import folder_lock\n"
+        "import sys, time; from pathlib import Path; from spacemanip.outcome.storage import folder_lock\n"
         "with folder_lock(Path(sys.argv[1])):\n    print('held', flush=True); time.sleep(60)"
     )
     holder = subprocess.Popen([sys.executable, "-c", hold, str(out)], stdout=subprocess.PIPE, text=True)

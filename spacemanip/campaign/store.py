@@ -41,10 +41,10 @@ import numpy as np
 import pandas as pd
 
 from spacemanip import __version__
-from spacemanip.backend import manifest
 from spacemanip.campaign.design import Campaign, load_campaign
-from spacemanip.reading import read_bytes, read_json
-from spacemanip.storage import content_seal, seal_text, unseal_text, verify_content, warn_unsealed
+from spacemanip.model.layout import manifest
+from spacemanip.model.reading import read_bytes, read_json
+from spacemanip.outcome.storage import content_seal, seal_text, unseal_text, verify_content, warn_unsealed
 
 __all__ = [
     "TASK",
@@ -104,7 +104,7 @@ class Store:
 
     ``campaign.json`` holds the folder's identity and the SHA-256 of every file written after it (chunks,
     ``runs.parquet``, the retained series, ``retained.json``), and seals itself
-    (:func:`spacemanip.storage.seal_text`).  A file's hash is recorded before the file is renamed into place,
+    (:func:`spacemanip.outcome.storage.seal_text`).  A file's hash is recorded before the file is renamed into place,
     so a stopped campaign leaves a record that names every file present: a chunk listed but absent was never
     finished, a file present but unlisted or changed is refused.
 
@@ -571,7 +571,7 @@ def series_bytes(result) -> bytes:
     Parameters
     ----------
     result
-        The run (:class:`spacemanip.results.Result`).
+        The run (:class:`spacemanip.outcome.results.Result`).
     """
     import pyarrow as pa
     import pyarrow.parquet as pq
