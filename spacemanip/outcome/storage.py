@@ -227,7 +227,6 @@ def check_output_folder(folder: str | Path, owned: tuple[str, ...], recognize=No
         why = recognize(folder) if entries and recognize is not None else None
         if why is not None:
             raise ValueError(f"{option}: {folder} is not a folder this toolkit saved ({why}); choose a new folder")
-    _check_lock_file(_lock_path(folder), option)
     existing = folder.parent
     while not existing.exists():
         existing = existing.parent
@@ -235,6 +234,7 @@ def check_output_folder(folder: str | Path, owned: tuple[str, ...], recognize=No
         raise ValueError(f"{option}: {existing} is a file, so {folder} cannot be created under it")
     if not os.access(existing, os.W_OK | os.X_OK):
         raise ValueError(f"{option}: {existing} is not writable")
+    _check_lock_file(_lock_path(folder), option)
     return folder
 
 
