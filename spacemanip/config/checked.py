@@ -39,7 +39,8 @@ def checked_scenario(scenario: Scenario) -> Scenario:
     ValueError: desired_force: must be > 0, got -5.0
     """
     if not schema.is_checked(scenario):
-        recheck(scenario, lambda: Scenario.from_dict(scenario.to_dict()), "scenario")
+        gains = checked_gains(scenario.gains) if isinstance(scenario.gains, Gains) else scenario.gains
+        recheck(scenario, lambda: Scenario.from_dict(scenario.to_dict(), gains=gains), "scenario")
     return scenario
 
 
@@ -92,6 +93,8 @@ def _differs(a: Any, b: Any, name: str) -> str | None:
         if type(a) is not type(b):
             return name
         for f in fields(a):
+            if not f.compare:  # not part of the value (e.g. the file gains were read from)
+                continue
             where = _differs(getattr(a, f.name), getattr(b, f.name), f"{name}.{f.name}")
             if where is not None:
                 return where

@@ -336,7 +336,8 @@ def prepare(
     scenario
         The case to run (``Scenario.paper()`` when None).
     gains
-        The paper controller's gains, or a path to a gains TOML file (``data/gains.toml`` when None).
+        The paper controller's gains, or a path to a gains TOML file, in place of the scenario's own
+        (:attr:`Scenario.gains`, which fly when None).  The case's scenario carries the gains that run.
     duration
         Simulated time, s (``scenario.duration`` when None).
     robot
@@ -371,7 +372,13 @@ def prepare(
                 f"substeps: expected a whole number from the case's own {n_sub} to {MAX_SUBSTEPS:g}, got {substeps!r}"
             )
         n_sub = substeps
-    gains = checked_gains(gains) if gains is not None else load_gains()
+    if gains is None:
+        gains = scenario.gains
+    else:
+        gains = checked_gains(gains)
+        if gains != scenario.gains or gains.source != scenario.gains.source:
+            # one configuration: the scenario names the gains it flies (both checked: the result is too)
+            scenario = schema.mark_checked(replace(scenario, gains=gains))
     check_travel_margins(gains, scenario.params)
     return schema.mark_checked(Case(scenario, robot, gains, duration, n_sub, q0, z0, scenario.rates.manipulator))
 

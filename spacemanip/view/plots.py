@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from spacemanip.config.robot import Robot
+from spacemanip.config.scenario import describe_configuration
 from spacemanip.outcome.metrics import SETTLE_BAND, attitude_error_deg
 from spacemanip.outcome.verdict import ATTITUDE_LIMIT_DEG, SHOCK_LIMIT
 
@@ -71,11 +72,20 @@ def mark_phases(ax: Any, result: Any, label: bool = False) -> None:
         ax.axvspan(a, b, color=PHASE_COLOURS.get(name, "0.6"), alpha=0.08, lw=0, zorder=0)
         if label and name and b > a:
             ax.text(0.5 * (a + b), 1.0, name, transform=ax.get_xaxis_transform(), ha="center", va="bottom", fontsize=7)
+    # One legend entry for each kind of mark, naming the events it stands for (the first mark carries it).
+    ticked = list(dict.fromkeys(e.kind for e in result.events if e.kind in _MINOR_EVENTS))
+    lined = list(dict.fromkeys(e.kind for e in result.events if e.kind not in _MINOR_EVENTS and e.kind != "phase"))
+    tick_label, line_label = f"{' / '.join(ticked)} (ticks at the top)", f"event: {', '.join(lined)}"
     for e in result.events:
         if e.kind in _MINOR_EVENTS:
-            ax.plot([e.t], [0.985], marker="|", ms=5, color="C3", transform=ax.get_xaxis_transform(), clip_on=False)
+            ax.plot(
+                [e.t], [0.985], marker="|", ms=5, ls="none", color="C3", transform=ax.get_xaxis_transform(),
+                clip_on=False, label=tick_label,
+            )
+            tick_label = "_"  # matplotlib leaves a label starting with "_" out of the legend
         elif e.kind != "phase":  # a phase change is the shading's edge already
-            ax.axvline(e.t, color="0.35", lw=0.6, ls=":", zorder=1)
+            ax.axvline(e.t, color="0.35", lw=0.6, ls=":", zorder=1, label=line_label)
+            line_label = "_"
 
 
 def _legend_outside(ax: Any) -> None:
@@ -220,7 +230,7 @@ def plot_dashboard(result: Any, robot: Any = None, show: bool = False):
     failed = result.verdict.failed
     because = f" ({', '.join(failed)})" if failed else ""
     fig.suptitle(
-        f"{s.contact_model} contact, {np.degrees(s.surface.inclination):.0f}° slope, "
+        f"{describe_configuration(s)}: {np.degrees(s.surface.inclination):.0f}° slope, "
         f"k = {s.surface.stiffness:.3g} N/m, F_d = {s.desired_force:g} N: {verdict}{because}"
     )
     for panel, (name, (values, (lo, hi), unit)) in zip(axes[:3, 0], data["joints"].items()):
@@ -233,7 +243,7 @@ def plot_dashboard(result: Any, robot: Any = None, show: bool = False):
         ax.plot(t, values / limit, lw=0.9, label=f"{name} / {limit:g} {unit}")
     ax.axhline(1.0, color="r", lw=0.8, ls="--", label="actuator limit")
     ax.axhline(-1.0, color="r", lw=0.8, ls="--")
-    ax.set_ylabel("command / its limit")
+    ax.set_ylabel("command / its limit [1]")
     ax = axes[1, 1]
     ax.plot(t, data["attitude_error_deg"], label="attitude error")
     ax.axhline(ATTITUDE_LIMIT_DEG, color="r", lw=0.8, ls="--", label=f"bound {ATTITUDE_LIMIT_DEG:g}°")
@@ -281,7 +291,7 @@ def plot_timing(result: Any):
         if key == "compute":
             panel.axvline(period * 1e6, color="r", ls="--", lw=0.8, label=f"period {period * 1e3:g} ms")
         panel.set_xlabel(f"{title} [µs]")
-        panel.set_ylabel("samples")
+        panel.set_ylabel("samples [count]")
         panel.legend(fontsize=8)
         panel.grid(alpha=0.3)
     fig.suptitle(f"real-time loop: {len(result.t)} samples at {1 / period:g} Hz")

@@ -17,13 +17,28 @@ from typing import Any
 
 import numpy as np
 
+from spacemanip.config.scenario import describe_configuration
 from spacemanip.model.contact import rim_offsets
 from spacemanip.model.layout import variant
+from spacemanip.outcome.metrics import metric_unit
 
-__all__ = ["BODIES", "body_poses", "body_shapes", "contact_force_on_robot", "scene_data", "solid_from_inertia"]
+__all__ = [
+    "BODIES",
+    "PANEL_METRICS",
+    "body_poses",
+    "body_shapes",
+    "contact_force_on_robot",
+    "scene_data",
+    "solid_from_inertia",
+]
 
 BODIES = ("main_body", "link1", "link2", "end_effector")
 FRAME_RATE = 30.0  # replay frames per simulated second at most: the eye sees no more, the file stays small
+#: The metrics the page's side panel lists, each with its unit (:func:`spacemanip.outcome.metrics.metric_unit`).
+PANEL_METRICS = (
+    "peak_force", "overshoot", "settling_time", "steady_error", "max_attitude_error_deg", "base_drift",
+    "base_velocity_change", "slip_distance", "linear_travel_left", "rotary_travel_left_deg", "hinge_travel_left_deg",
+)
 
 
 def solid_from_inertia(mass: float, inertia: tuple[float, float, float]) -> dict[str, Any]:
@@ -197,7 +212,8 @@ def scene_data(result: Any, title: str = "") -> dict[str, Any]:
     phases = sorted(set(map(str, result.phase)))
     slope = math.degrees(s.surface.inclination)
     title = title or (
-        f"{s.contact_model} contact, {slope:.0f}° slope, k = {s.surface.stiffness:.3g} N/m, F_d = {s.desired_force:g} N"
+        f"{describe_configuration(s)}: {slope:.0f}° slope, k = {s.surface.stiffness:.3g} N/m, "
+        f"F_d = {s.desired_force:g} N"
     )
     frames: dict[str, Any] = {"t": _rounded(result.t[keep], 6)}
     for name in (*BODIES, "hinge", "foot"):
@@ -243,4 +259,10 @@ def scene_data(result: Any, title: str = "") -> dict[str, Any]:
             "checks": result.verdict.as_dict(),
             "metrics": numbers,
         },
+        # The side panel's rows: a name and a value with its unit, as printed (the page shows them as they are).
+        "panel": [
+            [k.removesuffix("_deg").replace("_", " "), f"{numbers[k]:.4g} {metric_unit(k)}".rstrip()]
+            for k in PANEL_METRICS
+            if k in numbers
+        ],
     }
