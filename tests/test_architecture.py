@@ -257,6 +257,7 @@ LONGER = {
     "spacemanip.model.backend": "the build, its cache and the two back ends that share one calling convention",
     "spacemanip.run.case": "every consumer's case in one home: its checks whatever built it, size, time, inputs",
     "spacemanip.run.simulation": "the compiled loop's entry points (a run, lanes, threads), both ends of its records",
+    "spacemanip.outcome.metrics": "every metric of a run, and the check that a loaded record's are its series'",
     "spacemanip.outcome.results": "a run's record both ways (columns, save, checked load): nothing else reads them",
     "spacemanip.campaign.store": "a results folder's record: its identity, the chunks checked on load, merge, series",
     "spacemanip.campaign.design": "what a campaign file may say and every check of it, before its folder exists",

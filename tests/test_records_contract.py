@@ -778,3 +778,23 @@ def test_a_seal_round_trips_and_any_change_breaks_it(body):
 
 def test_a_record_without_a_seal_is_an_old_one():
     assert unseal_text(b'{"a": 1}\n', "x") is False
+
+
+@pytest.mark.parametrize(
+    ("stored", "measured", "agree"),
+    [
+        (float("inf"), np.float64("inf"), True),
+        ("inf", float("inf"), True),
+        (float("nan"), np.nan, True),
+        (1.0, 1.0 + 1e-12, True),
+        (1.0, 1.0 + 1e-6, False),
+        (None, 0.0, False),
+        (True, 1, False),
+        ("planned", "planned", True),
+        ([1.0, 2.0], (1.0, 2.0), True),
+    ],
+)
+def test_a_remeasured_metric_agrees_only_to_round_off(stored, measured, agree):
+    from spacemanip.outcome.metrics import _agree, _plain
+
+    assert _agree(_plain(stored), _plain(measured)) is agree

@@ -27,6 +27,7 @@ __all__ = [
     "METRIC_UNITS",
     "across_the_arm",
     "attitude_error_deg",
+    "check_remeasured",
     "evaluate",
     "format_metrics",
     "metric_unit",
@@ -398,3 +399,63 @@ def format_metrics(metrics: dict[str, Any], verdict: Verdict, everything: bool =
     elif rest:
         rows.append(f"  ({len(rest)} more with --all)")
     return "\n".join(rows)
+
+
+REMEASURED_RTOL = 1e-9  # a metric measured again on a loaded float64 series agrees to round-off
+
+
+def _plain(x: Any) -> Any:
+    """``x`` as a record keeps it: numpy's scalars as Python's, a non-finite float as its name (JSON has none)."""
+    if isinstance(x, dict):
+        return {k: _plain(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_plain(v) for v in x]
+    if isinstance(x, np.generic):
+        x = x.item()
+    if isinstance(x, float) and not math.isfinite(x):
+        return "nan" if math.isnan(x) else ("inf" if x > 0 else "-inf")
+    return x
+
+
+def _agree(a: Any, b: Any) -> bool:
+    """Whether two plain values (:func:`_plain`) agree: numbers to :data:`REMEASURED_RTOL`, the rest exactly."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a.keys() == b.keys() and all(_agree(a[k], b[k]) for k in a)
+    if isinstance(a, list) and isinstance(b, list):
+        return len(a) == len(b) and all(_agree(x, y) for x, y in zip(a, b))
+    numbers = (int, float)
+    if isinstance(a, numbers) and isinstance(b, numbers) and not isinstance(a, bool) and not isinstance(b, bool):
+        return math.isclose(a, b, rel_tol=REMEASURED_RTOL, abs_tol=1e-12)
+    return type(a) is type(b) and a == b
+
+
+def check_remeasured(result, where: str) -> None:
+    """Refuse a loaded run whose stored metrics or verdict are not those its series gives, measured again.
+
+    Parameters
+    ----------
+    result
+        A :class:`~spacemanip.outcome.results.Result` as loaded: its stored ``metrics`` and ``verdict``.
+    where
+        Its record, as a refusal names it.
+
+    Raises
+    ------
+    ValueError
+        Naming the first metric (or verdict entry) that differs: the record was edited or is another run's.
+    """
+    try:
+        metrics, verdict = evaluate(result)
+    except (ValueError, IndexError, KeyError, TypeError, ArithmeticError) as exc:
+        raise ValueError(f"{where}: its series cannot be measured ({type(exc).__name__}: {exc})") from None
+    stored, measured = _plain(result.metrics), _plain(metrics)
+    for key in sorted(set(measured) | set(stored)):
+        if key not in stored or key not in measured or not _agree(stored[key], measured[key]):
+            raise ValueError(
+                f"{where}: metrics.{key} is {stored.get(key, 'missing')!r} but the series gives "
+                f"{measured.get(key, 'none')!r}: the record was edited or is another run's: refused"
+            )
+    if not _agree(_plain(result.verdict.to_record()), _plain(verdict.to_record())):
+        entries = {e.name: e.passed for e in verdict.entries}
+        wrong = [e.name for e in result.verdict.entries if entries.get(e.name) != e.passed] or ["its entries"]
+        raise ValueError(f"{where}: verdict {wrong[0]} is not the one the series gives: the record was edited: refused")

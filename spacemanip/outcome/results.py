@@ -28,7 +28,7 @@ from spacemanip.config.scenario import Scenario
 from spacemanip.errors import Event
 from spacemanip.model.layout import Variant, variant
 from spacemanip.model.reading import MAX_JSON_DEPTH, json_depth, read_bytes
-from spacemanip.outcome.metrics import evaluate
+from spacemanip.outcome.metrics import check_remeasured, evaluate
 from spacemanip.outcome.records import SampledRun, push_start, run_records, sole_tilt
 from spacemanip.outcome.storage import check_output_folder as _check_folder
 from spacemanip.outcome.storage import (
@@ -348,7 +348,7 @@ class Result(SampledRun):
             raise ValueError(f"{folder}: not a run saved by Result.save ({type(exc).__name__}: {exc})") from None
         except Exception as exc:  # pyarrow's and pandas' errors for a damaged file have no common base
             raise ValueError(f"{folder / name}: damaged ({type(exc).__name__}: {exc})") from None
-        _check_measured(result, folder)
+        check_remeasured(result, str(folder / "run.json"))
         return result
 
     @classmethod
@@ -426,7 +426,6 @@ HIL_FILES = ("realtime_vs_offline.png",)  # and the one `spacemanip hil` adds be
 OWNED_FILES = (*RUN_FILES, CSV_FILE, *TIMING_FILES, *HIL_FILES, *REPLAY_FILES)  # all a run's folder may hold
 MAX_RECORD_BYTES = 64 * 2**20  # a run.json is tens of kB (its events); 64 MiB is past any the toolkit writes
 MAX_SERIES_BYTES = 8 * 2**30  # past any series a run's record budget allows (a sixth of a large machine's memory)
-METRIC_RTOL = 1e-9  # a metric measured again on the loaded series agrees to round-off (the series is float64)
 
 
 def _parse_record(data: bytes, path: Path) -> dict:
@@ -484,44 +483,6 @@ def _read_series(data: bytes, name: str):
         ):
             raise ValueError(f"column {column} holds {kind}, not numbers")
     return table.to_pandas().set_index("t")
-
-
-def _agree(a: Any, b: Any) -> bool:
-    if isinstance(a, bool) or isinstance(b, bool) or a is None or b is None or isinstance(a, str) or isinstance(b, str):
-        return type(a) is type(b) and a == b
-    if isinstance(a, (int, float)) and isinstance(b, (int, float)):
-        a, b = float(a), float(b)
-        if math.isnan(a) or math.isnan(b):
-            return math.isnan(a) and math.isnan(b)
-        return a == b or math.isclose(a, b, rel_tol=METRIC_RTOL, abs_tol=1e-12)
-    if isinstance(a, dict) and isinstance(b, dict):
-        return a.keys() == b.keys() and all(_agree(a[k], b[k]) for k in a)
-    if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
-        return len(a) == len(b) and all(_agree(x, y) for x, y in zip(a, b))
-    return a == b
-
-
-def _check_measured(result: Result, folder: Path) -> None:
-    """Refuse a loaded run whose stored metrics or verdict are not those its series gives (measured again)."""
-    try:
-        metrics, verdict = evaluate(result)
-    except (ValueError, IndexError, KeyError, TypeError, ArithmeticError) as exc:
-        raise ValueError(
-            f"{folder / 'run.json'}: its series cannot be measured ({type(exc).__name__}: {exc})"
-        ) from None
-    stored = result.metrics
-    for key in sorted(set(metrics) | set(stored)):
-        if key not in stored or key not in metrics or not _agree(stored[key], _jsonable(metrics[key])):
-            raise ValueError(
-                f"{folder / 'run.json'}: metrics.{key} is {stored.get(key, 'missing')!r} but the series gives "
-                f"{metrics.get(key, 'none')!r}: the record was edited or is another run's: refused"
-            )
-    if not _agree(_jsonable(result.verdict.to_record()), _jsonable(verdict.to_record())):
-        entries = {e.name: e.passed for e in verdict.entries}
-        wrong = [e.name for e in result.verdict.entries if entries.get(e.name) != e.passed] or ["its entries"]
-        raise ValueError(
-            f"{folder / 'run.json'}: verdict {wrong[0]} is not the one the series gives: the record was edited: refused"
-        )
 
 
 def _recognize(folder: Path) -> str | None:
