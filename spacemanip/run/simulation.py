@@ -29,7 +29,7 @@ from spacemanip.model.layout import PHASES
 from spacemanip.outcome.metrics import evaluate
 from spacemanip.outcome.records import Judged, run_records
 from spacemanip.outcome.results import Result, result_from_records
-from spacemanip.run.case import Case, prepare
+from spacemanip.run.case import Case, check_prepared, prepare
 from spacemanip.run.control import Controller, Gains, Measurement, controller_command, load_gains
 from spacemanip.run.events import events_from_log
 from spacemanip.run.native import EVENTS_FULL, NEED_COMMAND, Driver, DriverError, interrupt_all, lanes, run_lanes
@@ -111,7 +111,7 @@ def simulate(
         ]
         if given:
             raise TypeError(f"{', '.join(given)}: a prepared Case carries its own; give them to prepare()")
-        case = scenario
+        case = check_prepared(scenario)
     else:
         case = prepare(scenario, gains, duration, robot, substeps)
     if realtime and controller is not None:
@@ -370,6 +370,7 @@ def _run_many(scenarios, gains, robots, duration):
     for i, (scenario, g) in enumerate(zip(scenarios, gains)):
         try:
             if isinstance(scenario, Case):  # checked and assembled once, by the caller
+                check_prepared(scenario, f"scenarios[{i}]")
                 case, scenario = scenario, scenario.scenario
             else:
                 robot = robots.get(scenario.params) or robots.setdefault(scenario.params, Robot(scenario.params))
