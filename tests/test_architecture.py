@@ -255,7 +255,9 @@ LONGER = {
     "spacemanip.config.scenario": "a case's dataclasses, its three constructors, the two rules the schema cannot say",
     "spacemanip.config.schema": "the one schema of every setting: each key's checks, relations, bound, units",
     "spacemanip.model.backend": "the build, its cache and the two back ends that share one calling convention",
+    "spacemanip.run.case": "every consumer's case in one home: its checks whatever built it, size, time, inputs",
     "spacemanip.run.simulation": "the compiled loop's entry points (a run, lanes, threads), both ends of its records",
+    "spacemanip.outcome.metrics": "every metric of a run, and the check that a loaded record's are its series'",
     "spacemanip.outcome.results": "a run's record both ways (columns, save, checked load): nothing else reads them",
     "spacemanip.campaign.store": "a results folder's record: its identity, the chunks checked on load, merge, series",
     "spacemanip.campaign.design": "what a campaign file may say and every check of it, before its folder exists",
@@ -275,6 +277,24 @@ def test_modules_stay_small_or_say_why():
     assert not unlisted, f"over {BUDGET} lines with no reason in LONGER: {unlisted}"
     stale = sorted(LONGER.keys() - over)
     assert not stale, f"listed in LONGER but within the budget now (take them off): {stale}"
+    assert all(sizes[name] <= CEILING for name in over), {n: sizes[n] for n in over if sizes[n] > CEILING}
+
+
+# The hand-written C files over the same budget, each with its reason (generated/ is make derive's, not counted).
+LONGER_C = {
+    "spacemanip/run/native/rigid_modes.c": "the rim's contact modes and the complementarity that picks them, one stage",
+}
+
+
+def test_c_files_stay_small_or_say_why():
+    files = [p for folder in (*PACKAGES, "examples", "tests") for p in sorted((ROOT / folder).rglob("*.[ch]"))]
+    sizes = {p.relative_to(ROOT).as_posix(): p.read_text(encoding="utf-8").count("\n") for p in files}
+    assert any(name.endswith("sm_sim.h") for name in sizes), "the drivers' C files were not found"
+    over = {name for name, lines in sizes.items() if lines > BUDGET}
+    unlisted = {name: sizes[name] for name in over - LONGER_C.keys()}
+    assert not unlisted, f"over {BUDGET} lines with no reason in LONGER_C: {unlisted}"
+    stale = sorted(LONGER_C.keys() - over)
+    assert not stale, f"listed in LONGER_C but within the budget now (take them off): {stale}"
     assert all(sizes[name] <= CEILING for name in over), {n: sizes[n] for n in over if sizes[n] > CEILING}
 
 

@@ -20,7 +20,7 @@ from spacemanip.cli import main, parse_assignment
         (["--set", "surface.friction=nan"], "surface.friction: must be finite"),
         (["--set", "rates.attitude=300"], "rates.manipulator: must be a whole multiple of rates.attitude"),
         (["--set", "novalue"], "expected key=value"),
-        (["--set", "compliance.axes=2", "--set", "contact_model=rigid"], "compliance.axes = 2: the rigid contact"),
+        (["--preset", "flight", "--set", "contact_model=rigid"], "end_effector.sole_compliance: must be 0 with"),
         (["--set", "compliance.axes=3"], "compliance.axes: expected a whole number in [1, 2], got 3"),
         (["--preset", "flight", "--config", "c.toml"], "--config with --preset flight"),
     ],
@@ -46,7 +46,7 @@ def test_a_short_run_prints_metrics_and_writes_files(tmp_path, capsys):
     text = capsys.readouterr().out
     assert code == 1  # 0.6 s: touched down but the push is not done, so the verdict cannot pass
     assert "touchdown_time" in text and "verdict:" in text
-    files = {"timeseries.csv", "run.json", "force.png", "positions.png", "dashboard.png"}
+    files = {"timeseries.parquet", "run.json", "force.png", "positions.png", "dashboard.png"}
     assert {p.name for p in out.iterdir()} == files
 
 

@@ -11,6 +11,7 @@ import pytest
 
 from spacemanip import Robot
 from spacemanip.config.scenario import Scenario
+from spacemanip.model.layout import variant
 from spacemanip.run.simulation import simulate
 
 ACROSS = {"surface.inclination_deg": 15.0, "surface.azimuth_deg": 90.0}  # the slope falls across the arm's plane
@@ -88,11 +89,11 @@ def test_the_paper_case_with_the_gimbal_behaves_like_the_paper_hinge(surface):
     assert np.abs(two.q[:, two.variant.q_index("psi")]).max() < 1e-9
 
 
-def test_the_parts_not_derived_for_the_gimbal_refuse_it_naming_themselves():
-    """The rigid contact model (the one part left that the gimbal lacks): one line, naming itself."""
-    gimbal = {"compliance.axes": 2}
-    with pytest.raises(ValueError, match=r"compliance\.axes = 2: the rigid contact model .* does not support"):
-        Scenario.from_settings(**gimbal, contact_model="rigid")
+def test_every_part_of_the_closed_loop_takes_the_gimbal():
+    """Every optional part of the closed loop is derived for the gimbal (the rigid model was the last): none
+    refuses it, and the rigid contact model takes it."""
+    assert all(dict(variant(2).parts).values()), variant(2).parts
+    Scenario.from_settings(**{"compliance.axes": 2, "end_effector.sole_compliance": 0.0}, contact_model="rigid")
 
 
 def test_the_python_controller_and_the_plant_alone_run_the_gimbal():
@@ -144,13 +145,15 @@ def test_gimbal_runs_in_simd_lanes_are_their_scalar_runs():
 
 def test_a_saved_gimbal_run_loads_back_with_its_roll_and_replays(across_runs, tmp_path):
     """A gimbal run's series carry q's 11 and z's 10 columns (the variant's names), to the last bit, and replay."""
+    import pyarrow.parquet as pq
+
     from spacemanip.outcome.results import Result
     from spacemanip.view.plots import dashboard_series
     from spacemanip.view.replay import scene_data
 
     r = across_runs[2]
     r.save(tmp_path / "run")
-    header = (tmp_path / "run" / "timeseries.csv").read_text().split("\n", 1)[0].split(",")
+    header = pq.read_schema(tmp_path / "run" / "timeseries.parquet").names
     assert "psi" in header and "psi_dot" in header
     back = Result.load(tmp_path / "run")
     for name in ("q", "z", "commands", "force"):

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import ctypes
 import hashlib
+import importlib.util
 import json
 import math
 import os
@@ -37,6 +38,7 @@ __all__ = [
     "build_key",
     "build_library",
     "compiler",
+    "emit_layout",
     "library_sources",
     "variant_builds",
 ]
@@ -55,9 +57,11 @@ CFLAGS = (
 )
 # A wheel travels to other machines of its platform: the same flags without host-only instructions.
 PORTABLE_CFLAGS = tuple(f for f in CFLAGS if f != "-march=native")
+# The rigid model's driver, by stage (rigid_contact.h): its modes, impacts, time steps, event-driven step, loop.
+RIGID_SOURCES = ("rigid_modes.c", "rigid_impacts.c", "rigid_time_steps.c", "rigid_event_step.c", "rigid_loop.c")
 # The hand-written drivers in the package's native/ folder, one job a file: the steps both drivers share, the
-# random numbers, the real-time pacing, the compliant model's steps, its loop, its lanes, the plant alone, the
-# struct's layout for its ctypes face, and the rigid model's driver.
+# random numbers, the real-time pacing, the compliant model's steps, its loop, its lanes, the plant alone and
+# the rigid model's driver.  Beside them each build compiles LAYOUT_SOURCE, emitted from the structs' header.
 DRIVER_SOURCES = (
     "steps.c",
     "rng.c",
@@ -66,12 +70,14 @@ DRIVER_SOURCES = (
     "compliant_loop.c",
     "lanes.c",
     "plant_api.c",
-    "sm_sim.c",
-    "rigid_loop.c",
+    *RIGID_SOURCES,
 )
-# The driver source each optional part of a variant's closed loop is (MANIFEST.json's variants' "parts"): a
-# variant without it is built without it.
-PART_SOURCES = {"rigid": "rigid_loop.c", "lanes": "lanes.c"}
+# The compiler's layout of the structs in STRUCT_HEADER (sm_layout_field), emitted into each build by the
+# header's parser (native/header.py) so that the ctypes faces made from the same header are checked at load.
+STRUCT_HEADER, LAYOUT_SOURCE, HEADER_PARSER = "sm_sim.h", "sm_layout.c", "header.py"
+# The driver sources of each optional part of a variant's closed loop (MANIFEST.json's variants' "parts"): a
+# variant without it is built without them.
+PART_SOURCES = {"rigid": RIGID_SOURCES, "lanes": ("lanes.c",)}
 # The plant library's public headers (make plant copies them beside the generated ones): its API and its struct.
 PLANT_HEADERS = ("sm_plant.h", "sm_sim.h")
 
@@ -98,8 +104,31 @@ def library_sources(generated: Path, native: Path) -> tuple[list[Path], list[Pat
     lib = manifest["library"]
     names = manifest.get("sources", [f"{lib}.c", f"{lib}_lanes.c"])  # before the model was split, one file
     sources = [generated / n for n in names] + [native / n for n in DRIVER_SOURCES]
-    headers = [*sorted(generated.glob("*.h")), *sorted(native.glob("*.h"))]
+    headers = [*sorted(generated.glob("*.h")), *sorted(native.glob("*.h")), native / HEADER_PARSER]
     return sources, headers
+
+
+def emit_layout(include: list[Path], folder: Path) -> Path:
+    """Write ``folder/sm_layout.c``: the compiler's layout of the structs of the first ``sm_sim.h`` in ``include``.
+
+    The parser is the package's own (``native/header.py``), loaded by path: this module runs without the package.
+
+    Parameters
+    ----------
+    include
+        The folders searched for headers (the package's ``native/`` among them).
+    folder
+        Where the C file goes.
+    """
+    native = next(d for d in include if (d / STRUCT_HEADER).exists())
+    spec = importlib.util.spec_from_file_location("_spacemanip_native_header", native / HEADER_PARSER)
+    header = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = header  # its dataclasses look their module up there
+    spec.loader.exec_module(header)
+    out = folder / LAYOUT_SOURCE
+    structs = header.parse((native / STRUCT_HEADER).read_text(encoding="utf-8"))
+    out.write_text(header.layout_source(structs, STRUCT_HEADER), encoding="utf-8")
+    return out
 
 
 @dataclass(frozen=True)
@@ -134,7 +163,7 @@ def variant_builds(generated: Path, native: Path) -> list[VariantBuild]:
     for axes, v in sorted(manifest.get("variants", {}).items(), key=lambda kv: int(kv[0])):
         if int(axes) == 1 or not v.get("closed_loop"):
             continue
-        left_out = {PART_SOURCES[part] for part, derived in v.get("parts", {}).items() if not derived}
+        left_out = {n for part, derived in v.get("parts", {}).items() if not derived for n in PART_SOURCES[part]}
         sources = tuple(native / n for n in DRIVER_SOURCES if n not in left_out)
         out.append(VariantBuild(int(axes), f"{manifest['library']}{v['suffix']}.so", sources, (f"-DSM_AXES={axes}",)))
     return out
@@ -325,13 +354,14 @@ def build_library(
     scratch = Path(tempfile.mkdtemp(prefix=".build-", dir=target.parent))
     start = time.perf_counter()
     try:
-        objects = compile_objects(sources, include, scratch, flags, cc, jobs, progress)
+        layout = emit_layout(include, scratch)
+        objects = compile_objects([*sources, layout], include, scratch, flags, cc, jobs, progress)
         model = [o for src, o in zip(sources, objects) if src.name not in DRIVER_SOURCES]
         links = [(target.name, objects)]
         for v in variants:  # the model's objects once; each variant's drivers compiled for it
             folder = scratch / f"axes{v.axes}"
             folder.mkdir()
-            own = compile_objects(list(v.sources), include, folder, (*flags, *v.flags), cc, jobs, progress)
+            own = compile_objects([*v.sources, layout], include, folder, (*flags, *v.flags), cc, jobs, progress)
             links.append((v.library, model + own))
         for name, objs in links:
             built = scratch / name

@@ -18,6 +18,9 @@ from typing import Any
 
 import numpy as np
 
+import spacemanip.config.schema as schema
+from spacemanip.config.checked import checked_gains, checked_scenario
+from spacemanip.config.gains import check_travel_margins
 from spacemanip.config.robot import Robot
 from spacemanip.config.scenario import Scenario
 from spacemanip.model.contact import surface_vector
@@ -29,6 +32,7 @@ from spacemanip.run.native import RECORD_BYTES, Driver
 __all__ = [
     "Case",
     "LoopInputs",
+    "check_prepared",
     "check_run",
     "loop_inputs",
     "plant_case",
@@ -314,7 +318,8 @@ class Case:
         """
         rate = getattr(controller, "rate", self.scenario.rates.manipulator)
         self.scenario.rates.samples_per(rate, "controller.rate")  # refused here, by name, before the C driver
-        return replace(self, gains=getattr(controller, "gains", None), ctrl_rate=rate, external=True)
+        driven = replace(self, gains=getattr(controller, "gains", None), ctrl_rate=rate, external=True)
+        return schema.mark_checked(driven) if schema.is_checked(self) else driven
 
 
 def prepare(
@@ -369,9 +374,13 @@ def prepare(
         n_sub = substeps
     if gains is None:
         gains = scenario.gains
-    elif gains != scenario.gains or gains.source != scenario.gains.source:
-        scenario = replace(scenario, gains=gains)  # one configuration: the scenario names the gains it flies
-    return Case(scenario, robot, gains, duration, n_sub, q0, z0, scenario.rates.manipulator)
+    else:
+        gains = checked_gains(gains)
+        if gains != scenario.gains or gains.source != scenario.gains.source:
+            # one configuration: the scenario names the gains it flies (both checked: the result is too)
+            scenario = schema.mark_checked(replace(scenario, gains=gains))
+    check_travel_margins(gains, scenario.params)
+    return schema.mark_checked(Case(scenario, robot, gains, duration, n_sub, q0, z0, scenario.rates.manipulator))
 
 
 def plant_case(scenario: Scenario | None = None, robot: Robot | None = None) -> Case:
@@ -394,19 +403,38 @@ def plant_case(scenario: Scenario | None = None, robot: Robot | None = None) -> 
     robot = _robot(scenario, robot)
     q0, z0 = scenario.initial_state(robot)
     n_sub = substeps_for(scenario, robot, 1.0 / scenario.rates.force_sensor, q0)
-    return Case(scenario, robot, None, 0.0, n_sub, q0, z0, scenario.rates.force_sensor, external=True)
+    case = Case(scenario, robot, None, 0.0, n_sub, q0, z0, scenario.rates.force_sensor, external=True)
+    return schema.mark_checked(case)
+
+
+def check_prepared(case: Case, name: str = "scenario") -> Case:
+    """``case`` itself, if :func:`prepare` or :func:`plant_case` made it (else a ``ValueError``: a Case that
+    ``dataclasses.replace`` or a caller built was never checked).
+
+    Parameters
+    ----------
+    case
+        The case handed to a run.
+    name
+        How a refusal names it.
+    """
+    if not schema.is_checked(case):
+        raise ValueError(f"{name}: a Case not made by prepare() (replaced or built by hand): give its parts to it")
+    return case
 
 
 def _scenario(scenario) -> Scenario:
     scenario = scenario if scenario is not None else Scenario.paper()
     if not isinstance(scenario, Scenario):
         raise TypeError(f"scenario: expected a Scenario (e.g. Scenario.paper()), got {type(scenario).__name__}")
-    return scenario
+    return checked_scenario(scenario)
 
 
 def _robot(scenario: Scenario, robot) -> Robot:
     if robot is not None and not isinstance(robot, Robot):
         raise TypeError(f"robot: expected a Robot for the scenario's parameters or None, got {type(robot).__name__}")
+    if robot is not None and robot.params != scenario.params:
+        raise ValueError("robot: built for other parameters than the scenario's (Robot(scenario.params))")
     return robot if robot is not None else Robot(scenario.params)
 
 

@@ -30,7 +30,7 @@ static double sensor_component(long long seed, long long k, const double *std, c
 }
 
 /* The force sensor's error at sample k, per component of [force (3), torque (3)].  Shared with rigid_loop.c
- * and exported (spacemanip.native.sensor_offset). */
+ * and exported (spacemanip.run.native.sensor_offset). */
 void sm_sensor_offset(long long seed, long long k, const double *std, const double *bias, double *out) {
   int j;
   for (j = 0; j < 6; ++j) out[j] = sensor_component(seed, k, std, bias, j);

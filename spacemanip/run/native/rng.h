@@ -1,5 +1,5 @@
 /* The force sensor's error from a counter-based generator (rng.c): the same numbers for the same (seed, sample,
- * component), in any order.  Exported: spacemanip.native.sensor_offset calls it. */
+ * component), in any order.  Exported: spacemanip.run.native.sensor_offset calls it. */
 #ifndef SM_RNG_H
 #define SM_RNG_H
 
