@@ -235,9 +235,9 @@ def test_a_second_campaign_on_a_folder_in_use_is_refused(campaign, tmp_path):
         holder.wait()
 
 
-@pytest.mark.parametrize("text", ["", str(os.getpid()), "1", "424242"])
+@pytest.mark.parametrize("text", ["", "{pid}", "1", "424242"])  # {pid}: this process (the same id on every worker)
 def test_a_stale_campaign_lock_is_taken_over(campaign, tmp_path, text):
-    (tmp_path / ".c.lock").write_text(text)
+    (tmp_path / ".c.lock").write_text(text.format(pid=os.getpid()))
     run_campaign(load_campaign("paper_envelope", runs=2, seed=1), tmp_path / "c", workers=1, progress=False)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["c"]
 

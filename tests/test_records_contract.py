@@ -746,9 +746,10 @@ def test_a_held_lock_refuses_a_second_save_and_a_dead_ones_lock_is_taken_over(ru
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
 
 
-@pytest.mark.parametrize("text", ["", "1", str(os.getpid()), "999999999", "spacemanip 1"])
+@pytest.mark.parametrize("text", ["", "1", "{pid}", "999999999", "spacemanip 1"])  # {pid}: this process
 def test_a_lock_file_no_process_holds_is_taken_over(run, tmp_path, text):
-    (tmp_path / ".run.lock").write_text(text)  # pid 1 is alive but holds no lock: not a spacemanip save's
+    # pid 1 is alive but holds no lock: not a spacemanip save's
+    (tmp_path / ".run.lock").write_text(text.format(pid=os.getpid()))
     run.save(tmp_path / "run")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
 
