@@ -45,9 +45,8 @@
 /* Rim points this near the surface (m) that the mode does not hold consistently: the sample rests (rests). */
 #define REST_MARGIN 1e-5
 /* A resting rim point touches the surface within this (m): the time steps leave one that carries no impulse in a
- * sample a few nm above it (2e-9 to 2e-8 m on 15 deg at 135 deg).  A resting sole is flat (the event-driven sole,
- * its orientation held) only with every rim point this near: a sole entered flat while still tilted by microns
- * sank 3e-6 m as its rows' drift closed. */
+ * sample a few nm above it.  A resting sole is flat (the event-driven sole, its orientation held) only with every
+ * rim point this near: a sole entered flat while still tilted by microns sinks as its rows' drift closes. */
 #define REST_TOUCH 1e-7
 
 typedef struct { /* the foot's geometry at a state */

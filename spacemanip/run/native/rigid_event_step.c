@@ -6,11 +6,10 @@
 /* Painlevé's paradox near (sliding_ratio): under NEAR a step goes in PIECES, under STOP the step is the rim's time
  * step (time_step). */
 #define PAINLEVE_NEAR 0.2
-#define PAINLEVE_STOP 0.1 /* 0.01 left RK4 steps whose push grows as 1/ratio: momentum off by 1.5e-6 (25 at 60) */
+#define PAINLEVE_STOP 0.1 /* lower, RK4 steps take a push that grows as 1/ratio and lose the momentum */
 #define PIECES 16
-/* Over this rotary or hinge rate (rad/s) a step goes in PIECES: RK4's error in the momentum, which it does not
- * hold exactly (P is not linear in the state), was 1.4e-6 N s a step at 2.5 rad/s (1e-6 of the surface's
- * impulse the bound). */
+/* Over this rotary or hinge rate (rad/s) a step goes in PIECES: RK4 does not hold the momentum exactly (P is not
+ * linear in the state), and a fast turn's error in a step passes its bound, 1e-6 of the surface's impulse. */
 #define FAST_RATE 1.0
 /* Mode changes inside one step from which its rest goes in time steps (time_step): the modes chatter. */
 #define CHATTER 3
@@ -126,7 +125,7 @@ static int slip_reversed(const sm_sim *s, const foot_geometry *g) {
 
 /* The fraction of a step of h from x (at whose end the slip has reversed) at which it reverses: bisection to
  * 2^-RELEASE_BISECTIONS.  Sliding on across it, friction pushes the point the other way for the rest of the step
- * (RK4 across that: momentum 5e-6 N s off a step). */
+ * (RK4 across that jump loses the momentum's balance). */
 static int locate_reversal(sm_sim *s, const double *x, const double *mode, double h, double *frac) {
   double lo = 0.0, hi = 1.0, y[NX];
   foot_geometry g;

@@ -51,8 +51,8 @@ static int impact(sm_sim *s, double *x, const double *mode, const double *target
 
 /* The rim's rows at x and their response M^-1 J^T, with the joints a stop holds kept at their rates: the response
  * less its part along the held rows, M^-1 E^T (E M^-1 E^T)^-1 E M^-1 J^T (E: the held joints' rows, M^-1 E^T from
- * rigid_impact's response of a mode that holds only them).  Without it an impact with a joint at its stop moved
- * the light arm with the impulse meant for the whole robot (31 rad/s after a 5.5 N s touchdown). */
+ * rigid_impact's response of a mode that holds only them).  Without it an impact with a joint at its stop would
+ * move the light arm with the impulse meant for the whole robot, and spin it. */
 int rc_rim_jacobian(sm_sim *s, const double *x, rim_rows *rr) {
   const double *arg[SZ_ARG] = {x, s->model->rigid + RIGID_RIM, s->model->p};
   double *res[SZ_RES] = {rr->rows, rr->response};
@@ -304,16 +304,16 @@ int rc_contact_impact(sm_sim *s, double *x, long long point, double t, int plast
   if (count == 1 && s->contact.mode == MODE_FREE_CONTACT && !plastic && -dot3(v0 + 3 * point, n) > BOUNCE_SPEED) {
     /* Poisson's restitution: the restitution phase gives back e times the compression's whole impulse, so the
      * kinetic energy never grows (it changes by (e^2 - 1)/2 P.W.P, or less while sliding).  Newton's law on the
-     * normal velocity with Coulomb friction can add energy (Kane's paradox): 25 deg at 60 deg, mu = 0.6 bounced
-     * higher and higher (0.13, 0.23, 0.32, 0.43 N s). */
+     * normal velocity with Coulomb friction can add energy (Kane's paradox): a sliding foot bounces higher and
+     * higher. */
     for (i = 0; i < 3 * NRIM; ++i) P[i] *= 1.0 + s->model->rigid[RIGID_RESTITUTION];
   }
   rc_apply_rim_impulse(&rr, P, x);
   rc_rim_velocities(&rr, x + X_Z, v);
   rc_mode_from_impulse(s, &g, in, P, v, STICK_SPEED);
   /* An impact on one rim point that lifts its neighbour the mode held, still at the surface: the foot rocks about
-   * that side of its rim (a rocking block's plastic impacts, kept going by the push: 467 impacts in 25 deg at
-   * 60 deg's run, one every 3.5 ms).  It rests from the next sample on (rests).  A sole that slaps down across its
+   * that side of its rim (a rocking block's plastic impacts, kept going by the push, one every few
+   * milliseconds).  It rests from the next sample on (rests).  A sole that slaps down across its
    * rim (the paper's case: from rim point 4 onto 0) is no rocking on a side: it lands flat, event-driven. */
   for (i = 0; i < 2; ++i)
     if (held_before[i] >= 0 && ((held_before[i] - point + NRIM) % NRIM == 1 || (point - held_before[i] + NRIM) % NRIM == 1) &&

@@ -386,8 +386,8 @@ int rc_holds_anything(const sm_sim *s) {
  * can give: both normal forces push (release_wanted) and the friction it asks for lies in their cones.  The line's
  * rows hold its turning about n without bound; two points at +-L/2 give a moment m_n about n only by tangential
  * forces (m_n / L each way) beside their share of the line's tangential force, f_i / f_n of it: each within
- * mu f_i.  On 15 deg at 135 deg the line held 0.39 N m about n, twenty times what its points' friction gives
- * (mu f_n L / 2 = 0.018 N m), and the moment that came with it made one end pull (-3 N). */
+ * mu f_i.  Unchecked, the line's rows hold a moment about n many times what its points' friction gives
+ * (mu f_n L / 2), and the moment that comes with it makes one end pull. */
 int rc_line_holds(const sm_sim *s, const foot_geometry *g, const double *w) {
   const double *n = s->model->surface + SURFACE_NORMAL, mu = s->model->surface[SURFACE_FRICTION], fn = dot3(w, n);
   double rA[3], rB[3], rM[3], l[3], ax[3], m[3], rf[3], ft[3], L, ma, ends[2];

@@ -3,9 +3,9 @@
  * in them. */
 #include "rigid_contact.h"
 
-/* Time steps a resting sample takes (each two RK4 steps and two rim solves): their error is first order.  With 4
- * the push's force over its last 2.5 s varied by 0.44 N (std) on 25 deg at 60 deg (the compliant foot's 0.07 N)
- * and 5 deg at 30 deg settled in 3.4 s instead of 0.97 s; with 8, 0.003 N and 0.90 s. */
+/* Time steps a resting sample takes (each two RK4 steps and two rim solves): their error is first order, so too
+ * few leave the resting push's force ragged and its settling slow; 8 settle it as the compliant foot does
+ * (CHANGELOG.md, 0.2.0, measurements behind choices in the C core). */
 #define REST_PIECES 8
 /* Samples in a row a line its points hold (line_holds) must last before it leaves the time steps. */
 #define LINE_HELD 20
@@ -66,11 +66,12 @@ int rc_time_step(sm_sim *s, const double *x, double hp, double *out, double *sum
 /* Whether the sample from x (geometry g) goes in time steps of the rim's complementarity (resting): two or more
  * rim points within REST_MARGIN of the surface that the event-driven modes cannot hold, an edge (or nothing)
  * with another point at the surface, or a line its points cannot hold (line_holds).  There the event-driven model
- * chattered: on 15 deg at 135 deg an impact on one rim point lifted the other (the plastic impulse's answer, a
- * rocking block's), the line that formed let go at the next sample, 9,930 events in a run, while the compliant
- * foot rests on the two.  Persistent multi-point contact is what time stepping is for (Moreau-Jean: the contacts
- * near the surface in every step's complementarity problem, as ODE, Bullet, MuJoCo and Drake solve it); the
- * event-driven modes keep what they hold exactly (a flat sole, a line that holds, an edge alone, flight). */
+ * chatters: an impact on one rim point lifts the other (the plastic impulse's answer, a rocking block's) and the
+ * line that forms lets go at the next sample, while the compliant foot rests on the two (CHANGELOG.md, 0.2.0,
+ * measurements behind choices in the C core).  Persistent multi-point contact is what time stepping is for
+ * (Moreau-Jean: the contacts near the surface in every step's complementarity problem, as ODE, Bullet, MuJoCo and
+ * Drake solve it); the event-driven modes keep what they hold exactly (a flat sole, a line that holds, an edge
+ * alone, flight). */
 static int rests(sm_sim *s, const double *x, const foot_geometry *g, int *rest, int *line_held) {
   int i, near = 0, rc;
   *rest = 0;
@@ -107,8 +108,8 @@ int rc_rest_sample(sm_sim *s, double t, double *x, foot_geometry *g, rates *r, d
   int rest = 0;
   if (s->contact.resting >= 1) {
     /* A line its points can hold takes the foot back after LINE_HELD samples in a row (hysteresis: a line that
-     * holds for a sample between two rocking impacts let go again at once, 274 events instead of 85 on 15 deg
-     * at 135 deg); anything else that the event-driven modes hold, at once. */
+     * holds for a sample between two rocking impacts lets go again at once, and the modes chatter); anything
+     * else that the event-driven modes hold, at once. */
     int line_held;
     if ((rc = rc_geometry(s, x, &g0)) || (rc = rests(s, x, &g0, &rest, &line_held))) return rc;
     s->contact.resting = rest ? 1 : line_held && s->contact.resting < LINE_HELD ? s->contact.resting + 1 : 0;
@@ -143,8 +144,8 @@ int rc_rest_sample(sm_sim *s, double t, double *x, foot_geometry *g, rates *r, d
         /* the points that pushed or touch the surface (REST_TOUCH: those the mode that follows may hold) end the
          * sample at rest on it or leaving (a plastic impulse on them, the same solve): the mode holds them from
          * there without drift.  A sole that turned flat still rolling onto points within REST_TOUCH but not at
-         * the surface (the gimbal's roll hinge turns it freely) was held flat with its rows' velocity not zero,
-         * and the rows' drift stabilization overshot: 1.3e-5 m into the surface 20 ms later. */
+         * the surface (the gimbal's roll hinge turns it freely) would be held flat with its rows' velocity not
+         * zero, and the rows' drift stabilization would overshoot into the surface. */
         double P2[3 * NRIM], zero[NRIM] = {0};
         int any = 0;
         for (i = 0; i < NRIM; ++i) {
