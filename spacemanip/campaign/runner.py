@@ -395,7 +395,7 @@ def _run_store(store: Store, campaign: Campaign, run_all, progress) -> None:
             bar.update(len(rows))
             bar.set_postfix_str(f"pass {100 * passed / max(total, 1):.1f} %")
     # The series' reruns start at once when this session ran every task (the rows that decide them are
-    # here): the workers rerun while this process merges, where the merge used to leave them idle.
+    # here), so that the workers rerun while this process merges rather than wait for it.
     early: list[int] = []
     if kept and len(todo) == len(task_ranges(campaign.runs, store.task)):
         rows_by_run = pd.concat(kept, ignore_index=True).sort_values("run", kind="stable", ignore_index=True)

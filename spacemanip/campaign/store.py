@@ -58,7 +58,7 @@ __all__ = [
     "task_ranges",
 ]
 
-TASK = 1024  # runs per task and chunk: on the envelope 98 % of the lane-substeps a run's (256: about 93 %)
+TASK = 1024  # runs per task and chunk: enough that a task's lane groups stay full (the CHANGELOG has the fill)
 CHUNK_NAME = re.compile(r"part-(\d{7,})-(\d{7,})\.parquet")
 SERIES_NAME = re.compile(r"run-(\d{7,})\.parquet")
 SCRATCH_NAME = re.compile(r"\.(.+)\.(\d+)")  # _write_whole's scratch file: ".<name>.<pid>"

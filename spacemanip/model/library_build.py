@@ -102,7 +102,7 @@ def library_sources(generated: Path, native: Path) -> tuple[list[Path], list[Pat
     """
     manifest = json.loads((generated / "MANIFEST.json").read_text(encoding="utf-8"))
     lib = manifest["library"]
-    names = manifest.get("sources", [f"{lib}.c", f"{lib}_lanes.c"])  # before the model was split, one file
+    names = manifest.get("sources", [f"{lib}.c", f"{lib}_lanes.c"])  # an older manifest lists none: model, lanes
     sources = [generated / n for n in names] + [native / n for n in DRIVER_SOURCES]
     headers = [*sorted(generated.glob("*.h")), *sorted(native.glob("*.h")), native / HEADER_PARSER]
     return sources, headers
