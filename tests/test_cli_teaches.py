@@ -34,16 +34,13 @@ SUBCOMMANDS = _subcommands()
 
 
 def test_version_is_the_installed_distributions(capsys):
-    with pytest.raises(SystemExit) as done:
-        main(["--version"])
-    assert done.value.code == 0
+    assert main(["--version"]) == 0  # main returns argparse's exit status (it raises no SystemExit)
     assert capsys.readouterr().out.strip() == f"spacemanip {version('spacemanip')}"
 
 
 @pytest.mark.parametrize("command", SUBCOMMANDS, ids=" ".join)
 def test_every_help_shows_two_examples_of_its_own_command(command, capsys):
-    with pytest.raises(SystemExit):
-        main([*command, "--help"])
+    assert main([*command, "--help"]) == 0
     text = capsys.readouterr().out
     examples = text.split("examples:")[1]
     runs = re.findall(r"^  spacemanip (\S+)", examples, flags=re.M)
@@ -51,8 +48,7 @@ def test_every_help_shows_two_examples_of_its_own_command(command, capsys):
 
 
 def test_simulate_help_names_where_the_keys_are(capsys):
-    with pytest.raises(SystemExit):
-        main(["simulate", "--help"])
+    assert main(["simulate", "--help"]) == 0
     assert "spacemanip keys" in capsys.readouterr().out
 
 
