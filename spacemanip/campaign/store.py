@@ -586,7 +586,7 @@ def series_bytes(result) -> bytes:
         elif values.dtype.kind == "i":
             values = values.astype(np.int8 if np.abs(values).max(initial=0) < 128 else np.int32)
         columns[name] = pa.array(values).dictionary_encode() if name == "phase" else pa.array(values)
-    # Straight to Arrow (pandas' own conversion took as long as the compression); the units where pandas keeps a
+    # Straight to Arrow (pandas' own conversion costs as much as the compression); the units where pandas keeps a
     # frame's attrs, so pd.read_parquet gives them back, and the phase a dictionary (read: a category).
     table = pa.table(columns, metadata={b"PANDAS_ATTRS": json.dumps(units).encode()})
     buf = io.BytesIO()
