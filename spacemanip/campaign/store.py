@@ -577,7 +577,7 @@ def series_bytes(result) -> bytes:
     import pyarrow.parquet as pq
 
     df = result.to_dataframe()
-    units, df.attrs = df.attrs, {}  # a column taken from a frame with attrs deep-copies them: 40 % of the time
+    units, df.attrs = df.attrs, {}  # a column taken from a frame with attrs deep-copies them, at every column
     columns = {"t": pa.array(df.index.to_numpy())}
     for name in df.columns:
         values = df[name].to_numpy()
