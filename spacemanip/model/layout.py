@@ -262,10 +262,12 @@ def variant(axes: int, part: str | None = None, needs: str | None = None) -> Var
     --------
     >>> variant(2).nq, variant(2).nz, variant(1).q_index("phi"), variant(2).nx
     (11, 10, 9, 24)
-    >>> variant(2, part="run_lanes", needs="lanes")  # doctest: +ELLIPSIS
+    >>> variant(2, part="run_lanes", needs="lanes").derived("lanes")  # every part is derived for the gimbal
+    True
+    >>> variant(3)
     Traceback (most recent call last):
     ...
-    ValueError: compliance.axes = 2: run_lanes does not support the two-axis compliance yet ...
+    ValueError: compliance.axes: the model has variants [1, 2], got 3
     """
     v = VARIANTS.get(int(axes))
     if v is None:

@@ -444,6 +444,17 @@ def check_remeasured(result, where: str) -> None:
     ------
     ValueError
         Naming the first metric (or verdict entry) that differs: the record was edited or is another run's.
+
+    Examples
+    --------
+    >>> import dataclasses
+    >>> from spacemanip import simulate
+    >>> run = simulate(duration=1.0)
+    >>> check_remeasured(run, "run.json")  # a run's own metrics: nothing to say
+    >>> edited = dataclasses.replace(run, metrics={**run.metrics, "peak_force": 1.0})
+    >>> check_remeasured(edited, "run.json")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ValueError: run.json: metrics.peak_force is 1.0 but the series gives ...: refused
     """
     try:
         metrics, verdict = evaluate(result)
