@@ -17,6 +17,7 @@ from spacemanip.cli import main
 from spacemanip.config.gains import load_gains
 from spacemanip.config.scenario import preset_file
 from spacemanip.outcome.results import Result
+from spacemanip.outcome.storage import seal_text
 
 SERIES = ("t", "q", "z", "commands", "force", "force_lateral", "ee_position", "ee_tilt", "slid", "stop_peak")
 
@@ -73,7 +74,11 @@ def test_a_record_whose_gains_do_not_match_their_hash_is_refused(tmp_path):
     path = tmp_path / "run" / "run.json"
     record = json.loads(path.read_text())
     record["gains"]["force"]["normal_kp"] *= 2.0
-    path.write_text(json.dumps(record))
+    path.write_text(json.dumps(record))  # the seal refuses the edit first
+    with pytest.raises(ValueError, match=r"run\.json: its seal is damaged"):
+        Result.load(tmp_path / "run")
+    record.pop("seal")  # resealed as a forger who knows the plain scheme would: the gains' own hash refuses it
+    path.write_bytes(seal_text(json.dumps(record, indent=2)))
     with pytest.raises(ValueError, match=r"gains_source\.sha256"):
         Result.load(tmp_path / "run")
 

@@ -121,12 +121,14 @@ def test_the_campaign_row_flattens_the_verdict(stiff_run):
 
 def test_a_run_saved_with_the_old_untyped_verdict_is_refused_in_one_line(stiff_run, tmp_path):
     from spacemanip.outcome.results import Result
+    from spacemanip.outcome.storage import seal_text
 
     folder = tmp_path / "run"
     stiff_run.save(folder)
     record = json.loads((folder / "run.json").read_text())
     del record["verdict"]
     record["metrics"]["verdict"] = {"no_shock": True, "overall": True}  # as run.json kept it before
-    (folder / "run.json").write_text(json.dumps(record))
+    record.pop("seal")  # resealed, so the check under test is the one that refuses, not the seal
+    (folder / "run.json").write_bytes(seal_text(json.dumps(record, indent=2)))
     with pytest.raises(ValueError, match="saved before the verdict had limits and measured values"):
         Result.load(folder)
