@@ -23,6 +23,7 @@ from hypothesis import strategies as st
 
 from spacemanip.campaign import load_campaign, rerun, run_campaign
 from spacemanip.cli import main
+from spacemanip.outcome.storage import content_seal, seal_text
 
 QUICK = """
 [campaign]
@@ -131,6 +132,17 @@ def test_campaign_run_refuses_bad_input_before_writing_anything(case, message, t
     assert time.monotonic() - t0 < 30  # a bound on hanging, not a speed claim (the unanswered port: at once)
 
 
+def _reseal(folder: Path, *names: str, **entries) -> None:
+    """Seal ``folder``'s edited files (and ``entries`` changed in ``campaign.json``) as the toolkit would, so that
+    the check a case is about refuses, not the seal."""
+    held = json.loads((folder / "campaign.json").read_text())
+    held.pop("seal")
+    held.update(entries)
+    for name in names:
+        held["files"][name] = content_seal((folder / name).read_bytes())
+    (folder / "campaign.json").write_bytes(seal_text(json.dumps(held, indent=1)))
+
+
 def _damage(folder: Path, how: str) -> None:
     if how == "no campaign.json":
         (folder / "campaign.json").unlink()
@@ -144,6 +156,7 @@ def _damage(folder: Path, how: str) -> None:
     elif how == "runs.parquet truncated":
         data = (folder / "runs.parquet").read_bytes()
         (folder / "runs.parquet").write_bytes(data[: len(data) // 2])
+        _reseal(folder, "runs.parquet")  # past the seal: the Parquet reader refuses it
     elif how == "runs.parquet missing":
         (folder / "runs.parquet").unlink()
     elif how == "campaign.toml edited":
@@ -153,10 +166,12 @@ def _damage(folder: Path, how: str) -> None:
     elif how == "runs.parquet duplicated rows":
         table = pq.read_table(folder / "runs.parquet")
         pq.write_table(pa.concat_tables([table, table]), folder / "runs.parquet")
+        _reseal(folder, "runs.parquet")
     elif how == "runs.parquet foreign rows":
         table = pq.read_table(folder / "runs.parquet")
         runs = pa.array([r + 100 for r in table.column("run").to_pylist()])
         pq.write_table(table.set_column(table.schema.get_field_index("run"), "run", runs), folder / "runs.parquet")
+        _reseal(folder, "runs.parquet")
     elif how == "a folder that is not a campaign's":
         for p in folder.iterdir():
             shutil.rmtree(p) if p.is_dir() else p.unlink()
@@ -164,7 +179,7 @@ def _damage(folder: Path, how: str) -> None:
 
 REPORT_CASES = [
     ("no campaign.json", "not a campaign's results folder (no campaign.json)"),
-    ("campaign.json garbage", "campaign.json: damaged"),
+    ("campaign.json garbage", "campaign.json: not a campaign's record (not valid JSON"),
     ("campaign.json a FIFO", "campaign.json: not a regular file"),
     ("runs.parquet truncated", "runs.parquet: damaged"),
     ("runs.parquet missing", "runs.parquet: missing"),
@@ -194,6 +209,7 @@ def _edit_chunk(folder: Path, column: str, value) -> None:
     values[1] = value
     i = table.schema.get_field_index(column)
     pq.write_table(table.set_column(i, column, pa.array(values, table.schema.field(i).type)), path)
+    _reseal(folder, "chunks/part-0000000-0000004.parquet")  # past the seal: the check against the campaign
 
 
 RERUN_CASES = [
@@ -248,13 +264,12 @@ def test_a_resume_with_anything_changed_is_refused_naming_it(done, change, named
     elif change == "seed":
         args += ["--seed", "4"]
     elif change in ("version", "generated"):
-        stamp = json.loads((folder / "campaign.json").read_text())
-        stamp["version" if change == "version" else "generated_sha256"] = "0.0.0-elsewhere"
-        (folder / "campaign.json").write_text(json.dumps(stamp))
+        _reseal(folder, **{"version" if change == "version" else "generated_sha256": "0.0.0-elsewhere"})
     elif change == "foreign chunk":
         other = tmp_path / "other"
         run_campaign(load_campaign(path, seed=99), other, workers=1, progress=False, task=4)
         shutil.copy(other / "chunks" / "part-0000004-0000006.parquet", folder / "chunks")
+        _reseal(folder, "chunks/part-0000004-0000006.parquet")  # past the seal: its seeds are refused
     else:
         (folder / "chunks" / "part-0000000-0000004 (copy).parquet").write_bytes(b"")
     before = sorted((p.name, p.stat().st_mtime_ns) for p in folder.rglob("*") if p.is_file())

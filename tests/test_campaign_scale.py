@@ -23,6 +23,7 @@ import pytest
 from spacemanip.campaign import load_campaign, run_campaign
 from spacemanip.campaign.runner import memory_bound
 from spacemanip.campaign.store import Store
+from spacemanip.outcome.storage import content_seal, seal_text
 
 SHORT = """
 [campaign]
@@ -97,14 +98,16 @@ def test_disk_holds_the_rows_and_the_retained_series_only(big):
 def test_a_no_op_resume_reads_each_chunk_once_and_writes_nothing(big, monkeypatch):
     path, out, _, _ = big
     before = {p.name: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file()}
-    reads: dict[str, int] = {}
-    real = pq.read_table
+    import spacemanip.campaign.store as store_module
 
-    def counted(source, *args, **kwargs):
+    reads: dict[str, int] = {}
+    real = store_module.read_bytes
+
+    def counted(source, *args, **kwargs):  # every file the store reads, its bytes read once, then checked
         reads[Path(source).name] = reads.get(Path(source).name, 0) + 1
         return real(source, *args, **kwargs)
 
-    monkeypatch.setattr(pq, "read_table", counted)
+    monkeypatch.setattr(store_module, "read_bytes", counted)
     store = run_campaign(load_campaign(path), out, workers=2, progress=False)
     chunks = sorted(p.name for p in (out / "chunks").iterdir())
     assert len(chunks) == 20 and store.done_tasks == set(range(0, 20_000, 1024))
@@ -137,5 +140,11 @@ def test_store_checks_each_chunk_it_resumes_from(big, tmp_path):
     (copy / "series").mkdir()
     first = copy / "chunks" / "part-0000000-0001024.parquet"
     shutil.copy(first, copy / "chunks" / "part-0001024-0002048.parquet")  # a duplicate under another task's name
+    with pytest.raises(ValueError, match=r"part-0001024-0002048\.parquet: changed since it was written"):
+        Store.open(copy, load_campaign(path))  # the seal refuses it first
+    held = json.loads((copy / "campaign.json").read_text())  # sealed as the toolkit would: the rows are checked
+    held.pop("seal")
+    held["files"]["chunks/part-0001024-0002048.parquet"] = content_seal(first.read_bytes())
+    (copy / "campaign.json").write_bytes(seal_text(json.dumps(held, indent=1)))
     with pytest.raises(ValueError, match=r"holds runs other than 1024\.\.2047"):
         Store.open(copy, load_campaign(path))

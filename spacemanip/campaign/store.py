@@ -234,7 +234,7 @@ class Store:
             verify_content(data, self.files[name], str(self.folder / name))
         return data
 
-    def verify(self, derived: bool = True) -> None:
+    def verify(self, derived: bool = True, chunks: bool = True) -> None:
         """Check every sealed file and that no chunk or series is there that the record does not seal.
 
         A file the record lists but that is absent is fine for a chunk (never finished) and is refused for the
@@ -245,6 +245,9 @@ class Store:
         derived
             Check ``runs.parquet`` and ``retained.json`` too (a resume does not: it makes them again from the
             verified chunks when they are not as sealed).
+        chunks
+            Check the chunks' bytes too (:meth:`check_chunks` does not: it checks each one as it reads it, so
+            that a resume reads each chunk once).
         """
         for name, key in (("campaign.toml", "text"), ("gains.toml", "gains")):
             held = self.held.get(key)
@@ -256,7 +259,7 @@ class Store:
         if not self.sealed:
             return
         for name in sorted(self.files):
-            if not derived and name in DERIVED:
+            if (not derived and name in DERIVED) or (not chunks and name.startswith("chunks/")):
                 continue
             if (self.folder / name).exists() or (self.folder / name).is_symlink():
                 self.read_sealed(name)
@@ -287,7 +290,7 @@ class Store:
         want = self.expected_inputs()
         done = set()
         legacy = not self.sealed
-        self.verify(derived=False)
+        self.verify(derived=False, chunks=False)  # each chunk's bytes are checked below, as it is read
         for path in sorted((self.folder / "chunks").iterdir()):
             if path.name.startswith("."):
                 _remove_dead_scratch(path)
