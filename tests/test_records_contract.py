@@ -11,6 +11,7 @@ import dataclasses
 import hashlib
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -411,6 +412,22 @@ def test_a_keyed_seal_is_the_users_option(run, tmp_path, monkeypatch, sealed_wit
     else:
         with pytest.raises(ValueError, match=message):
             Result.load(tmp_path / "run")
+
+
+@pytest.mark.parametrize("keyed", [False, True])
+@pytest.mark.parametrize("body", [{}, {"by_reason": {}}, {"a": {}, "b": "{}", "c": [], "d": {"e": {}}}])
+def test_a_seal_leaves_the_body_as_it_was_even_with_empty_dicts_in_it(body, keyed, monkeypatch):
+    # A body holding "{}" (a hil run's wire with nothing refused) was once sealed by substituting the first
+    # "{}" of the whole text: its empty dict took the digest and the seal kept its placeholder.
+    if keyed:
+        monkeypatch.setenv(storage.SEAL_KEY_ENV, "k1")
+    else:
+        monkeypatch.delenv(storage.SEAL_KEY_ENV, raising=False)
+    data = seal_text(json.dumps(body, indent=2))
+    read = json.loads(data)
+    assert re.fullmatch("[0-9a-f]{64}", read.pop("seal")["digest"])
+    assert read == body
+    assert unseal_text(data, "run.json") is True
 
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])

@@ -109,9 +109,13 @@ def seal_text(body: str) -> bytes:
         raise RuntimeError("seal_text: not a JSON object's text")  # a bug, never an input
     head = head[:-1].rstrip()
     comma = "," if not head.endswith("{") else ""
-    template = f'{head}{comma}\n  "seal": {{"kind": "{kind}", "digest": "{{}}"}}\n}}\n'
-    blank = template.replace("{}", "0" * 64, 1).encode()
-    return template.replace("{}", _digest(blank, kind, key), 1).encode()
+
+    # The digest goes into the seal line alone: the body may hold "{}" itself (an empty dict, as a run's
+    # wire has with nothing refused), so no text substitution over the whole file.
+    def sealed(digest: str) -> bytes:
+        return f'{head}{comma}\n  "seal": {{"kind": "{kind}", "digest": "{digest}"}}\n}}\n'.encode()
+
+    return sealed(_digest(sealed("0" * 64), kind, key))
 
 
 def unseal_text(data: bytes, name: str) -> bool:
