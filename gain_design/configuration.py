@@ -10,15 +10,13 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import tempfile
-from pathlib import Path
 from typing import Any
 
 import spacemanip.config.schema as schema
 from spacemanip.campaign.design import Campaign
 from spacemanip.config.gains import Gains
 from spacemanip.config.scenario import SCENARIO_FILES
+from spacemanip.gain_design.report import write_whole
 
 __all__ = ["campaign_text", "gains_text", "scenario_text", "toml_value", "write_whole"]
 
@@ -50,20 +48,6 @@ def toml_value(v: Any) -> str:
 
 def _key(k: str) -> str:
     return k if k.replace("_", "").isalnum() else json.dumps(k)
-
-
-def write_whole(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file beside it: a kill leaves the old file or the new one."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
 
 
 def scenario_text(settings: dict[str, Any], header: list[str], gains: str | None = None) -> str:

@@ -21,11 +21,11 @@ from spacemanip.gain_design.loops import (
 )
 from spacemanip.gain_design.synthesis import Design, report_dict
 
-__all__ = ["gains_toml", "write_gains", "write_json", "write_plots"]
+__all__ = ["gains_toml", "write_gains", "write_json", "write_plots", "write_whole"]
 
 
-def _atomic_write(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file, so a failure leaves nothing half-written."""
+def write_whole(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file beside it: a kill leaves the old file or the new one."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
@@ -91,7 +91,7 @@ def write_gains(d: Design, path: Path) -> None:
     path
         The TOML file to write (atomically).
     """
-    _atomic_write(path, gains_toml(d))
+    write_whole(path, gains_toml(d))
 
 
 def write_json(d: Design, path: Path) -> None:
@@ -116,7 +116,7 @@ def write_json(d: Design, path: Path) -> None:
             return clean(x.item())
         return x
 
-    _atomic_write(path, json.dumps(clean(report_dict(d)), indent=1) + "\n")
+    write_whole(path, json.dumps(clean(report_dict(d)), indent=1) + "\n")
 
 
 def write_plots(d: Design, folder: Path, inertia: float, scenario) -> list[Path]:
